@@ -1,0 +1,5 @@
+//! Thin build script: all logic lives in the `flexmb-codegen` crate.
+fn main() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    flexmb_codegen::build_all(&dir);
+}

@@ -1,0 +1,19 @@
+//! flexmb-runtime: what runs a flexible multibody simulation.
+//!
+//! - [`model`]: model files (TOML) parsed and validated into a [`model::Model`];
+//! - [`shape`], [`quadrature`], [`integrals`]: beam functions (eq. 88) and the constant
+//!   substructure matrices of eqs. (5), (14), (16), (83)-(86);
+//! - [`kinematics`]: direction cosines and the angular-velocity transformation (eqs. 80-81);
+//! - [`zero_order`]: the zero-order (rigid-body maneuver) problem, eqs. (30)-(34), and its
+//!   recursive kinematical synthesis, eqs. (42)-(58), on the generic (run-time sized) path;
+//! - [`dynamics`]: the [`dynamics::Dynamics`] trait every path implements;
+//! - [`integrate`]: RK4 and Dormand-Prince 5(4).
+
+pub mod dynamics;
+pub mod integrals;
+pub mod integrate;
+pub mod kinematics;
+pub mod model;
+pub mod quadrature;
+pub mod shape;
+pub mod zero_order;

@@ -1,0 +1,385 @@
+//! The model: what a model file describes, after parsing and validation.
+//!
+//! A model file (TOML, see `docs/model-format.md`) is read into the raw types of [`file`], checked
+//! by [`validate`] and turned into a [`Model`]: bodies in tree order (every parent before its
+//! children, the root first), all names resolved to indices, all points in body axes (m), all
+//! units SI. A `Model` never changes after it is built; working memory lives elsewhere.
+//!
+//! Conventions (the paper's, Sec. II and VI):
+//! - every body has body axes `x_s y_s z_s` embedded in the undeformed body;
+//! - a child's body-axes origin is at its hinge; the hinge is a point `L_pq` fixed in the parent's
+//!   body axes (eq. 42a); hinges constrain translation and leave rotation free (spherical);
+//! - a beam lies along its body x axis, from `xi[0]*length` to `xi[1]*length`;
+//! - attitudes are 1-2-3 angles `theta_s` (eq. 80), angular velocities are body-axes `omega_s`.
+
+pub mod error;
+pub mod file;
+pub mod validate;
+
+use nalgebra::{Matrix3, Vector3};
+use std::path::PathBuf;
+
+pub use error::ModelError;
+
+/// A validated model. Build one with [`Model::from_file`] or [`Model::from_str`].
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Model name (the file stem unless the file sets `name`).
+    pub name: String,
+    /// The file it was read from (for messages and generated headers).
+    pub source: PathBuf,
+    /// Bodies in tree order: `bodies[0]` is the root, every parent comes before its children,
+    /// siblings keep the order in which they were declared.
+    pub bodies: Vec<Body>,
+    pub torquers: Vec<Torquer>,
+    pub actuators: Vec<Actuator>,
+    pub control: Control,
+    pub simulation: Simulation,
+}
+
+impl Model {
+    /// Reads, parses and validates a model file.
+    pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Model, ModelError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Io {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parses and validates model text; `path` is used in messages only.
+    #[allow(clippy::should_implement_trait)]
+    pub fn from_str(text: &str, path: impl AsRef<std::path::Path>) -> Result<Model, ModelError> {
+        validate::parse_and_validate(text, path.as_ref())
+    }
+
+    /// Index of the body with this name.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+}
+
+/// One substructure.
+#[derive(Debug, Clone)]
+pub struct Body {
+    pub name: String,
+    /// Index of the parent in `Model::bodies`; `None` for the root.
+    pub parent: Option<usize>,
+    /// Hinge point `L_pq` on the parent, in the parent's body axes (m); zero for the root.
+    pub hinge: Vector3<f64>,
+    /// Where the hinge sits on the parent as a beam coordinate, if it was given that way.
+    pub hinge_xi: Option<f64>,
+    pub kind: BodyKind,
+    pub initial: InitialState,
+    /// Position of this body's `[[body]]` table in the file (0-based), for messages.
+    pub declared_at: usize,
+}
+
+#[derive(Debug, Clone)]
+pub enum BodyKind {
+    Beam(Beam),
+    Rigid(Rigid),
+}
+
+/// A uniform Euler-Bernoulli beam along its body x axis (Sec. VIII).
+#[derive(Debug, Clone)]
+pub struct Beam {
+    /// Length `l_s` (m).
+    pub length: f64,
+    /// Diameter of a solid circular cross-section (m), if the file gave one.
+    pub diameter: Option<f64>,
+    /// Cross-section area `A_s` (m^2).
+    pub area: f64,
+    /// Second moment of area about the section's y axis, `I_y = int z^2 dA` (m^4): bending in z.
+    pub iy: f64,
+    /// Second moment of area about the section's z axis, `I_z = int y^2 dA` (m^4): bending in y.
+    pub iz: f64,
+    /// Density `rho_s` (kg/m^3).
+    pub density: f64,
+    /// Young's modulus `E` (Pa).
+    pub youngs_modulus: f64,
+    /// Range `[xi_l, xi_r]` of the nondimensional coordinate `xi = x/l` (the body-axes origin is
+    /// `xi = 0` and lies in the range, at an end or inside).
+    pub xi: [f64; 2],
+    /// Bending directions, each carrying `shapes.functions.len()` elastic coordinates, in this order.
+    pub bending: Vec<BendDir>,
+    /// Shape functions (eq. 88), the same set for every bending direction.
+    pub shapes: ShapeSet,
+}
+
+impl Beam {
+    /// Number of elastic coordinates `n_q = bending.len() * shapes.functions.len()`.
+    pub fn n_q(&self) -> usize {
+        self.bending.len() * self.shapes.functions.len()
+    }
+    /// Mass `m_s = rho A l` (kg), eq. (83).
+    pub fn mass(&self) -> f64 {
+        self.density * self.area * self.length
+    }
+}
+
+/// Direction of the bending displacement `u_s`, in body axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BendDir {
+    /// `u_y`: bending in the x-y plane, stiffness `E I_z`, rotation about z is `+du_y/dx`.
+    Y,
+    /// `u_z`: bending in the x-z plane, stiffness `E I_y`, rotation about y is `-du_z/dx`.
+    Z,
+}
+
+/// The admissible functions of a beam.
+#[derive(Debug, Clone)]
+pub struct ShapeSet {
+    /// How the functions of `z in [0, 1]` are laid on the beam (see [`Halves`]).
+    pub halves: Halves,
+    /// The functions, each a linear combination of beam functions.
+    pub functions: Vec<ShapeCombo>,
+}
+
+/// How shape functions of `z in [0, 1]` (clamped at `z = 0`) map onto `[xi_l, xi_r]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Halves {
+    /// The body-axes origin is at an end of the beam (`xi_l = 0` or `xi_r = 0`):
+    /// `z = xi / xi_r` (or `xi / xi_l`), clamped at the origin.
+    OneSided,
+    /// The origin is inside: each half is a function of its half-length, clamped at the origin,
+    /// and `phi(-xi) = -phi(xi)` (the paper's centre beam, Sec. VIII).
+    Antisymmetric,
+    /// The origin is inside, `phi(-xi) = +phi(xi)`.
+    Symmetric,
+}
+
+/// One admissible function: `sum_k coef_k * family_k(index_k)` (quasi-comparison functions).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShapeCombo {
+    /// As written in the model file, e.g. `"CF1"` or `"CF1 + 0.5*CP1"`.
+    pub label: String,
+    pub terms: Vec<ShapeTerm>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeTerm {
+    pub coef: f64,
+    pub family: Family,
+    /// 1-based mode index.
+    pub index: usize,
+}
+
+/// The beam-function families of eq. (88).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Family {
+    /// Clamped-free: `cos(lambda) cosh(lambda) = -1`.
+    ClampedFree,
+    /// Clamped-pinned: `tan(lambda) = tanh(lambda)`.
+    ClampedPinned,
+}
+
+/// A rigid body.
+#[derive(Debug, Clone)]
+pub struct Rigid {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass in body axes (m).
+    pub center_of_mass: Vector3<f64>,
+    /// Inertia tensor about the centre of mass, body axes (kg m^2), symmetric positive definite.
+    pub inertia: Matrix3<f64>,
+}
+
+/// Initial state of one body.
+#[derive(Debug, Clone)]
+pub struct InitialState {
+    /// 1-2-3 angles `theta_s` (rad), eq. (80).
+    pub theta: Vector3<f64>,
+    /// Body-axes angular velocity `omega_s` (rad/s).
+    pub omega: Vector3<f64>,
+    /// Root only: inertial position `R_1` of the body-axes origin (m). Zero for other bodies.
+    pub position: Vector3<f64>,
+    /// Root only: body-axes velocity `V_1` (m/s). Zero for other bodies.
+    pub velocity: Vector3<f64>,
+    /// Initial elastic coordinates `q_s` (m); empty means zero. Length `n_q` when given.
+    pub q: Vec<f64>,
+    /// Initial elastic velocities `p_s` (m/s); empty means zero.
+    pub p: Vec<f64>,
+}
+
+/// A torquer (eq. 26b): a torque `axis * profile(t)` applied at `point` of `body`, body axes.
+#[derive(Debug, Clone)]
+pub struct Torquer {
+    pub name: String,
+    pub body: usize,
+    /// Location in body axes (m). Matters for flexible bodies (`Psi^T m`, eq. 28c).
+    pub point: Vector3<f64>,
+    /// Unit axis in body axes.
+    pub axis: Vector3<f64>,
+    pub profile: Profile,
+}
+
+/// A time profile (N m for torquers).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Profile {
+    /// `+amplitude` for `0 <= t <= switch`, `-amplitude` for `switch < t <= end`, 0 after.
+    BangBang { amplitude: f64, switch: f64, end: f64 },
+    /// Tabulated values; `t` strictly increasing; 0 outside `[t[0], t[last]]`.
+    Table { t: Vec<f64>, value: Vec<f64>, interpolation: Interpolation },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interpolation {
+    /// Piecewise linear between the points.
+    Linear,
+    /// Piecewise constant: `value[i]` on `[t[i], t[i+1])`.
+    Hold,
+}
+
+impl Profile {
+    /// Value at time `t`.
+    pub fn value(&self, t: f64) -> f64 {
+        match self {
+            Profile::BangBang { amplitude, switch, end } => {
+                if t < 0.0 || t > *end {
+                    0.0
+                } else if t <= *switch {
+                    *amplitude
+                } else {
+                    -*amplitude
+                }
+            }
+            Profile::Table { t: ts, value, interpolation } => {
+                let n = ts.len();
+                if n == 0 || t < ts[0] || t > ts[n - 1] {
+                    return 0.0;
+                }
+                // NOTE: tables are short; a linear scan keeps this allocation-free and simple.
+                let mut i = 0;
+                while i + 1 < n && t >= ts[i + 1] {
+                    i += 1;
+                }
+                if i + 1 == n {
+                    return value[n - 1];
+                }
+                match interpolation {
+                    Interpolation::Hold => value[i],
+                    Interpolation::Linear => {
+                        let w = (t - ts[i]) / (ts[i + 1] - ts[i]);
+                        value[i] + w * (value[i + 1] - value[i])
+                    }
+                }
+            }
+        }
+    }
+
+    /// Times at which the profile or its slope jumps; an integrator step must not straddle them.
+    pub fn breakpoints(&self) -> Vec<f64> {
+        match self {
+            Profile::BangBang { switch, end, .. } => vec![0.0, *switch, *end],
+            Profile::Table { t, .. } => t.clone(),
+        }
+    }
+
+    /// `int_0^t value(s) ds`, exact for both kinds (used to check momentum against the impulse).
+    pub fn integral(&self, t: f64) -> f64 {
+        match self {
+            Profile::BangBang { amplitude, switch, end } => {
+                let a = t.clamp(0.0, *switch);
+                let b = t.clamp(*switch, *end) - *switch;
+                amplitude * (a - b)
+            }
+            Profile::Table { t: ts, value, interpolation } => {
+                let mut acc = 0.0;
+                for i in 0..ts.len().saturating_sub(1) {
+                    let (t0, t1) = (ts[i], ts[i + 1]);
+                    if t <= t0 {
+                        break;
+                    }
+                    let te = t.min(t1);
+                    acc += match interpolation {
+                        Interpolation::Hold => value[i] * (te - t0),
+                        Interpolation::Linear => {
+                            let slope = (value[i + 1] - value[i]) / (t1 - t0);
+                            value[i] * (te - t0) + 0.5 * slope * (te - t0).powi(2)
+                        }
+                    };
+                }
+                acc
+            }
+        }
+    }
+}
+
+/// A point force actuator (eq. 26a): force `direction * f(t)` at `point` of `body`, body axes.
+#[derive(Debug, Clone)]
+pub struct Actuator {
+    pub name: String,
+    pub body: usize,
+    /// Location in body axes (m).
+    pub point: Vector3<f64>,
+    /// Location as a beam coordinate, if it was given that way.
+    pub xi: Option<f64>,
+    /// Unit direction in body axes.
+    pub direction: Vector3<f64>,
+    /// Feedback gain of this actuator (N s/m), overriding `Control::gain`.
+    pub gain: Option<f64>,
+}
+
+/// The feedback law of the actuators.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Control {
+    pub law: ControlLaw,
+    /// Default gain for every actuator (N s/m for direct velocity feedback).
+    pub gain: f64,
+    /// Whether the feedback runs (the CLI's `--control on|off` overrides).
+    pub enabled: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlLaw {
+    /// No feedback: actuators apply no force.
+    None,
+    /// Direct velocity feedback, eq. (87): `f = -gain * (elastic velocity at the actuator, along
+    /// its direction)`.
+    DirectVelocityFeedback,
+}
+
+/// Integration settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Simulation {
+    /// End time (s); the run starts at 0.
+    pub t_end: f64,
+    /// Output step (s): one `states.csv` row every `output_step`.
+    pub output_step: f64,
+    pub integrator: IntegratorKind,
+    /// Relative tolerance of adaptive integrators (default 1e-8).
+    pub rtol: f64,
+    /// Absolute tolerance of adaptive integrators (default `rtol * 1e-2`).
+    pub atol: f64,
+    /// Step of fixed-step integrators (s); default `output_step / 10`.
+    pub dt: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntegratorKind {
+    /// Classical fixed-step Runge-Kutta of order 4.
+    Rk4,
+    /// Adaptive Dormand-Prince 5(4).
+    Dp45,
+}
+
+impl IntegratorKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            IntegratorKind::Rk4 => "rk4",
+            IntegratorKind::Dp45 => "dp45",
+        }
+    }
+}
+
+impl Body {
+    /// Number of elastic coordinates (0 for rigid bodies).
+    pub fn n_q(&self) -> usize {
+        match &self.kind {
+            BodyKind::Beam(b) => b.n_q(),
+            BodyKind::Rigid(_) => 0,
+        }
+    }
+}
