@@ -1,1 +1,101 @@
-fn main() {}
+//! `flexmb`: the command line.
+//!
+//! - `flexmb simulate MODEL --solution zero --out DIR`: runs a model, writes `DIR/states.csv`
+//!   and the pictures of the paper's Sec. VIII (PNG and SVG);
+//! - `flexmb check MODEL`: validates a model file and prints what it describes.
+
+mod plots;
+mod simulate;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "flexmb",
+    version,
+    about = "Maneuvering and control of flexible multibody systems"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Which problem of the paper to solve.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Solution {
+    /// The zero-order (rigid-body maneuver) problem, eqs. (30)-(58).
+    Zero,
+    /// Zero plus first order, eqs. (35)-(79) (not yet available).
+    Perturbed,
+    /// The full nonlinear equations (18)-(19) (not yet available).
+    Nonlinear,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum IntegratorArg {
+    /// Classical fixed-step Runge-Kutta 4 (step `--dt`).
+    Rk4,
+    /// Adaptive Dormand-Prince 5(4) (tolerance `--rtol`).
+    Dp45,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a model and write states.csv and plots into the output directory.
+    Simulate(SimulateArgs),
+    /// Validate a model file and print a summary of its bodies.
+    Check {
+        /// Model file (TOML).
+        model: PathBuf,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SimulateArgs {
+    /// Model file (TOML), e.g. models/three_beam.toml.
+    pub model: PathBuf,
+    /// Which solution to compute.
+    #[arg(long, value_enum, default_value_t = Solution::Zero)]
+    pub solution: Solution,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Integrator (default: the model file's, else dp45).
+    #[arg(long, value_enum)]
+    pub integrator: Option<IntegratorArg>,
+    /// Relative tolerance of adaptive integrators (default: the model file's, else 1e-8).
+    #[arg(long)]
+    pub rtol: Option<f64>,
+    /// Absolute tolerance of adaptive integrators (default: the model file's, else rtol * 1e-2).
+    #[arg(long)]
+    pub atol: Option<f64>,
+    /// Step of fixed-step integrators, s (default: the model file's, else output_step / 10).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// End time, s (default: the model file's).
+    #[arg(long)]
+    pub t_end: Option<f64>,
+    /// Skip the pictures (states.csv only).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => simulate::run(&args),
+        Command::Check { model } => simulate::check(&model),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

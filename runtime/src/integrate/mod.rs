@@ -1,1 +1,213 @@
-//! placeholder
+//! Time integration of any [`Dynamics`]: classical RK4 (fixed step) and Dormand-Prince 5(4)
+//! (adaptive, with its 4th-order dense output for the output grid).
+//!
+//! Hand-written rather than taken from an ODE crate because the same steppers must later run on
+//! fixed-size, heap-free generated scenes (`no_std`), step on slices, stop exactly at the
+//! breakpoints of piecewise inputs (a step never straddles a torque switch) and report the
+//! statistics the error reports need. Issue 5 benchmarks them against a crate.
+
+mod dp45;
+mod rk4;
+
+use crate::dynamics::{Dynamics, DynamicsError};
+pub use crate::model::IntegratorKind;
+use std::fmt;
+
+/// Integrator settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    pub method: IntegratorKind,
+    /// Relative tolerance (adaptive methods).
+    pub rtol: f64,
+    /// Absolute tolerance (adaptive methods).
+    pub atol: f64,
+    /// Step (fixed-step methods), s.
+    pub dt: f64,
+    /// Give up after this many steps.
+    pub max_steps: usize,
+}
+
+impl Settings {
+    pub fn new(method: IntegratorKind, rtol: f64, atol: f64, dt: f64) -> Settings {
+        Settings {
+            method,
+            rtol,
+            atol,
+            dt,
+            max_steps: 50_000_000,
+        }
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps (adaptive methods).
+    pub rejected: usize,
+    /// Right-hand-side evaluations.
+    pub rhs_evals: usize,
+    /// Largest normalized local error estimate of an accepted step (`<= 1` by construction;
+    /// adaptive methods only).
+    pub max_error_estimate: Option<f64>,
+    /// Smallest and largest accepted step (s).
+    pub h_min: f64,
+    pub h_max: f64,
+}
+
+impl Stats {
+    fn record_step(&mut self, h: f64) {
+        self.steps += 1;
+        if self.steps == 1 {
+            self.h_min = h;
+            self.h_max = h;
+        } else {
+            self.h_min = self.h_min.min(h);
+            self.h_max = self.h_max.max(h);
+        }
+    }
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, PartialEq)]
+pub enum IntegrateError {
+    /// The right-hand side could not be evaluated (e.g. a singular attitude).
+    Dynamics(DynamicsError),
+    /// A state component became NaN or infinite.
+    NonFinite {
+        t: f64,
+        component: String,
+        value: f64,
+    },
+    /// The adaptive step fell below what double precision can resolve.
+    StepTooSmall { t: f64, h: f64 },
+    /// More than `max_steps` steps.
+    TooManySteps { t: f64, steps: usize },
+    /// The output callback asked to stop.
+    Observer(String),
+    /// Bad settings (non-positive step or tolerance, a bad output grid).
+    Settings(String),
+}
+
+impl fmt::Display for IntegrateError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IntegrateError::Dynamics(e) => write!(f, "{e}"),
+            IntegrateError::NonFinite {
+                t,
+                component,
+                value,
+            } => write!(
+                f,
+                "at t = {t:.6} s: state `{component}` became {value}; the run diverged \
+                 (reduce --dt or --rtol, or check the model's data)"
+            ),
+            IntegrateError::StepTooSmall { t, h } => write!(
+                f,
+                "at t = {t:.6} s: the step size fell to {h:.3e} s, below what double precision \
+                 resolves; the solution is probably blowing up or the problem is too stiff for \
+                 an explicit method"
+            ),
+            IntegrateError::TooManySteps { t, steps } => {
+                write!(f, "at t = {t:.6} s: gave up after {steps} steps")
+            }
+            IntegrateError::Observer(m) => write!(f, "{m}"),
+            IntegrateError::Settings(m) => write!(f, "integrator settings: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for IntegrateError {}
+
+impl From<DynamicsError> for IntegrateError {
+    fn from(e: DynamicsError) -> Self {
+        IntegrateError::Dynamics(e)
+    }
+}
+
+/// Callback at every output time with the state there.
+pub type Observer<'a> = dyn FnMut(f64, &[f64]) -> Result<(), String> + 'a;
+
+/// Integrates `sys` from `t_out[0]` with state `x0`, calling `observer(t, x)` at every time of
+/// the increasing grid `t_out` (the first included). Steps end at every breakpoint of `sys`.
+pub fn integrate<D: Dynamics + ?Sized>(
+    sys: &mut D,
+    x0: &[f64],
+    t_out: &[f64],
+    settings: &Settings,
+    observer: &mut Observer<'_>,
+) -> Result<Stats, IntegrateError> {
+    if t_out.is_empty() {
+        return Err(IntegrateError::Settings("the output grid is empty".into()));
+    }
+    if t_out.windows(2).any(|w| w[1] <= w[0]) || t_out.iter().any(|t| !t.is_finite()) {
+        return Err(IntegrateError::Settings(
+            "output times must increase strictly".into(),
+        ));
+    }
+    if x0.len() != sys.dim() {
+        return Err(IntegrateError::Settings(format!(
+            "initial state has {} components, the system {}",
+            x0.len(),
+            sys.dim()
+        )));
+    }
+    match settings.method {
+        IntegratorKind::Rk4 if !(settings.dt > 0.0 && settings.dt.is_finite()) => {
+            return Err(IntegrateError::Settings(format!(
+                "the step dt must be positive, got {}",
+                settings.dt
+            )))
+        }
+        IntegratorKind::Dp45
+            if !(settings.rtol > 0.0 && settings.atol > 0.0 && settings.rtol.is_finite()) =>
+        {
+            return Err(IntegrateError::Settings(format!(
+                "tolerances must be positive, got rtol = {}, atol = {}",
+                settings.rtol, settings.atol
+            )))
+        }
+        _ => {}
+    }
+    check_finite(sys, t_out[0], x0)?;
+    observer(t_out[0], x0).map_err(IntegrateError::Observer)?;
+    let (t0, t_end) = (t_out[0], t_out[t_out.len() - 1]);
+    // Segment ends: the breakpoints strictly inside the run, then the end.
+    let mut stops: Vec<f64> = sys
+        .breakpoints()
+        .into_iter()
+        .filter(|&b| b > t0 && b < t_end)
+        .collect();
+    stops.sort_by(f64::total_cmp);
+    stops.dedup();
+    stops.push(t_end);
+    match settings.method {
+        IntegratorKind::Rk4 => rk4::run(sys, x0, t_out, &stops, settings, observer),
+        IntegratorKind::Dp45 => dp45::run(sys, x0, t_out, &stops, settings, observer),
+    }
+}
+
+/// Fails with the name of the first non-finite component.
+pub(crate) fn check_finite<D: Dynamics + ?Sized>(
+    sys: &D,
+    t: f64,
+    x: &[f64],
+) -> Result<(), IntegrateError> {
+    match x.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(IntegrateError::NonFinite {
+            t,
+            component: sys.state_name(i),
+            value: x[i],
+        }),
+    }
+}
+
+/// An evenly spaced output grid `0, dt, 2dt, ..., t_end` (the last point is `t_end` exactly).
+pub fn output_grid(t_end: f64, dt: f64) -> Vec<f64> {
+    let n = (t_end / dt - 1e-9).ceil().max(1.0) as usize;
+    let mut v: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
+    v.push(t_end);
+    v
+}

@@ -1,1 +1,344 @@
-//! placeholder
+//! The zero-order problem: the rigid-body maneuver of the whole tree, eqs. (30)-(58), on the
+//! generic path (nalgebra, sizes set at run time).
+//!
+//! [`ZeroOrder`] implements [`Dynamics`] for the state equation (57),
+//! `x_dot = f(t, x)` with `x = [R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a).
+//! The zero-order forces are the torquers' (the actuators of eq. 87 feed back elastic velocities,
+//! which are first order).
+
+pub mod substructure;
+pub mod synthesis;
+
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::integrals::Integrals;
+use crate::kinematics::theta_dot;
+use crate::model::{Model, Profile};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
+pub use substructure::Substructure0;
+pub use synthesis::{dense_t0, Kinematics0, Layout0, Tree};
+
+/// A torquer as the zero-order problem sees it.
+#[derive(Debug, Clone)]
+struct Torque0 {
+    body: usize,
+    axis: Vector3<f64>,
+    profile: Profile,
+}
+
+/// Full state of one body at one instant (body axes for V and omega).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyState {
+    /// Inertial position of the body-axes origin (m).
+    pub r: Vector3<f64>,
+    /// 1-2-3 angles (rad).
+    pub theta: Vector3<f64>,
+    /// Body-axes velocity of the origin (m/s).
+    pub v: Vector3<f64>,
+    /// Body-axes angular velocity (rad/s).
+    pub omega: Vector3<f64>,
+    /// Direction cosines `C_s` (inertial to body).
+    pub c: Matrix3<f64>,
+}
+
+/// The zero-order system of a model: constant data plus working memory sized once.
+#[derive(Debug, Clone)]
+pub struct ZeroOrder {
+    pub names: Vec<String>,
+    pub tree: Tree,
+    pub subs: Vec<Substructure0>,
+    torquers: Vec<Torque0>,
+    layout: Layout0,
+    /// Midpoint of the current integration segment: inputs are evaluated on its piece.
+    segment_mid: Option<f64>,
+    breakpoints: Vec<f64>,
+    // Working memory (sized once in `new`).
+    kin: Kinematics0,
+    blocks: Vec<(usize, Matrix3<f64>)>,
+    a_dyn: DMatrix<f64>,
+    b_dyn: DVector<f64>,
+    moments: Vec<Vector3<f64>>,
+}
+
+impl ZeroOrder {
+    /// Builds the zero-order system of `model` (eqs. 30-34 per body, the tree for 42-58).
+    pub fn new(model: &Model) -> ZeroOrder {
+        let n = model.bodies.len();
+        let tree = Tree::new(
+            model.bodies.iter().map(|b| b.parent).collect(),
+            model.bodies.iter().map(|b| b.hinge).collect(),
+        );
+        let subs = model
+            .bodies
+            .iter()
+            .map(|b| Substructure0::new(&Integrals::of_body(b)))
+            .collect();
+        let torquers: Vec<Torque0> = model
+            .torquers
+            .iter()
+            .map(|t| Torque0 {
+                body: t.body,
+                axis: t.axis,
+                profile: t.profile.clone(),
+            })
+            .collect();
+        let mut breakpoints: Vec<f64> = torquers
+            .iter()
+            .flat_map(|t| t.profile.breakpoints())
+            .collect();
+        breakpoints.sort_by(f64::total_cmp);
+        breakpoints.dedup();
+        let layout = Layout0 { n_bodies: n };
+        ZeroOrder {
+            names: model.bodies.iter().map(|b| b.name.clone()).collect(),
+            tree,
+            subs,
+            torquers,
+            layout,
+            segment_mid: None,
+            breakpoints,
+            kin: Kinematics0::new(n),
+            blocks: Vec::with_capacity(n + 1),
+            a_dyn: DMatrix::zeros(layout.n_pos(), layout.n_pos()),
+            b_dyn: DVector::zeros(layout.n_pos()),
+            moments: vec![Vector3::zeros(); n],
+        }
+    }
+
+    pub fn layout(&self) -> Layout0 {
+        self.layout
+    }
+
+    /// The initial independent state from the model's `initial` tables.
+    pub fn initial_state(model: &Model) -> DVector<f64> {
+        let lay = Layout0 {
+            n_bodies: model.bodies.len(),
+        };
+        let mut x = DVector::zeros(lay.dim());
+        let root = &model.bodies[0].initial;
+        x.fixed_rows_mut::<3>(lay.r1()).copy_from(&root.position);
+        x.fixed_rows_mut::<3>(lay.v1()).copy_from(&root.velocity);
+        for (s, b) in model.bodies.iter().enumerate() {
+            x.fixed_rows_mut::<3>(lay.theta(s))
+                .copy_from(&b.initial.theta);
+            x.fixed_rows_mut::<3>(lay.omega(s))
+                .copy_from(&b.initial.omega);
+        }
+        x
+    }
+
+    fn input_time(&self, t: f64) -> f64 {
+        self.segment_mid.unwrap_or(t)
+    }
+
+    /// Torquer moment on each body at `t` (body axes, N m), into `self.moments`.
+    fn update_moments(&mut self, t: f64) {
+        let t_ref = self.input_time(t);
+        for m in self.moments.iter_mut() {
+            *m = Vector3::zeros();
+        }
+        for tq in &self.torquers {
+            self.moments[tq.body] += tq.axis * tq.profile.value_on_piece(t, t_ref);
+        }
+    }
+
+    /// States of all bodies, `x^u = T_0 x^c + e_0` (eq. 55).
+    pub fn body_states(&self, x: &[f64]) -> Vec<BodyState> {
+        let mut k = Kinematics0::new(self.tree.len());
+        k.update(&self.tree, x);
+        (0..self.tree.len())
+            .map(|s| BodyState {
+                r: k.r[s],
+                theta: k.theta[s],
+                v: k.v[s],
+                omega: k.omega[s],
+                c: k.c[s],
+            })
+            .collect()
+    }
+
+    /// Total mass (kg).
+    pub fn total_mass(&self) -> f64 {
+        self.subs.iter().map(|s| s.mass).sum()
+    }
+
+    /// Inertial position of the system's centre of mass (m).
+    pub fn center_of_mass(&self, x: &[f64]) -> Vector3<f64> {
+        let st = self.body_states(x);
+        let mut acc = Vector3::zeros();
+        for (b, sub) in st.iter().zip(&self.subs) {
+            acc += sub.mass * b.r + b.c.transpose() * sub.s0;
+        }
+        acc / self.total_mass()
+    }
+
+    /// Total linear momentum, inertial components (kg m/s).
+    pub fn linear_momentum(&self, x: &[f64]) -> Vector3<f64> {
+        self.body_states(x)
+            .iter()
+            .zip(&self.subs)
+            .map(|(b, sub)| b.c.transpose() * sub.momenta(&b.v, &b.omega).0)
+            .sum()
+    }
+
+    /// Total angular momentum about the inertial point `about`, inertial components (kg m^2/s).
+    pub fn angular_momentum(&self, x: &[f64], about: &Vector3<f64>) -> Vector3<f64> {
+        self.body_states(x)
+            .iter()
+            .zip(&self.subs)
+            .map(|(b, sub)| {
+                let (p, h) = sub.momenta(&b.v, &b.omega);
+                (b.r - about).cross(&(b.c.transpose() * p)) + b.c.transpose() * h
+            })
+            .sum()
+    }
+
+    /// Total kinetic energy (J).
+    pub fn kinetic_energy(&self, x: &[f64]) -> f64 {
+        self.body_states(x)
+            .iter()
+            .zip(&self.subs)
+            .map(|(b, sub)| sub.kinetic_energy(&b.v, &b.omega))
+            .sum()
+    }
+
+    /// Sum of the torquers' torques at `t`, inertial components (N m).
+    pub fn applied_torque_inertial(&self, t: f64, x: &[f64]) -> Vector3<f64> {
+        let st = self.body_states(x);
+        self.torquers
+            .iter()
+            .map(|tq| st[tq.body].c.transpose() * tq.axis * tq.profile.value(t))
+            .sum()
+    }
+
+    /// Power of the torquers at `t` (W): `sum M . omega`.
+    pub fn torque_power(&self, t: f64, x: &[f64]) -> f64 {
+        let st = self.body_states(x);
+        self.torquers
+            .iter()
+            .map(|tq| (tq.axis * tq.profile.value(t)).dot(&st[tq.body].omega))
+            .sum()
+    }
+
+    fn err(&self, t: f64, message: String) -> DynamicsError {
+        DynamicsError { t, message }
+    }
+}
+
+impl Dynamics for ZeroOrder {
+    fn dim(&self) -> usize {
+        self.layout.dim()
+    }
+
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.segment_mid = Some(0.5 * (t_start + t_end));
+    }
+
+    /// Eq. (57): `x_dot = (T^T M T)^-1 T^T [C x^u + B f - M (T_dot x + e_dot)]`.
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        let n = self.tree.len();
+        let lay = self.layout;
+        self.kin.update(&self.tree, x);
+        self.update_moments(t);
+        self.a_dyn.fill(0.0);
+        self.b_dyn.fill(0.0);
+        let off = lay.v1();
+        let mut r_dot = Vector3::zeros();
+        for s in 0..n {
+            let sub = &self.subs[s];
+            let (v, w) = (self.kin.v[s], self.kin.omega[s]);
+            // Kinematic rows (31): R_dot_s = C_s^T V_s and theta_dot_s = D_s^-1 omega_s. The R
+            // rows of all bodies project onto R_1 through T^T (each adds C_s^T V_s - e_dot_s).
+            r_dot += self.kin.c[s].transpose() * v - self.kin.e_dot[s];
+            let th = theta_dot(&self.kin.theta[s], &w).map_err(|g| {
+                self.err(
+                    t,
+                    format!(
+                        "body `{}`: theta.2 = {:.6} rad reached +-90 deg, where the 1-2-3 angles \
+                         of eq. (81) are singular; start the body with other angles (rotate its \
+                         body axes) so that its motion stays away from theta.2 = +-90 deg",
+                        self.names[s], g.theta_2
+                    ),
+                )
+            })?;
+            dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
+            // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
+            let zero = Vector3::zeros();
+            let mut a = sub.dynamic_rhs(&v, &w, &zero, &self.moments[s]);
+            let mtdx = sub.mass_matrix
+                * Vector6::new(
+                    self.kin.t_dot_x_v[s].x,
+                    self.kin.t_dot_x_v[s].y,
+                    self.kin.t_dot_x_v[s].z,
+                    0.0,
+                    0.0,
+                    0.0,
+                );
+            a -= mtdx;
+            // Dynamic columns of T_s: the V-row blocks and the identity at omega_s.
+            self.kin.v_row_blocks(&self.tree, s, &mut self.blocks);
+            let ws_col = lay.omega(s) - off;
+            let mm = &sub.mass_matrix;
+            let m_vv = mm.fixed_view::<3, 3>(0, 0);
+            let m_vw = mm.fixed_view::<3, 3>(0, 3);
+            let m_wv = mm.fixed_view::<3, 3>(3, 0);
+            let m_ww = mm.fixed_view::<3, 3>(3, 3);
+            let a_v = a.fixed_rows::<3>(0);
+            let a_w = a.fixed_rows::<3>(3);
+            // T_s^T M_s T_s and T_s^T a_s, block by block.
+            for (ci, bi) in &self.blocks {
+                let i = ci - off;
+                let bit = bi.transpose();
+                for (cj, bj) in &self.blocks {
+                    let j = cj - off;
+                    let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(i, j);
+                    blk += bit * m_vv * bj;
+                }
+                let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(i, ws_col);
+                blk += bit * m_vw;
+                let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(ws_col, i);
+                blk += m_wv * bi;
+                let mut bb = self.b_dyn.fixed_rows_mut::<3>(i);
+                bb += bit * a_v;
+            }
+            let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(ws_col, ws_col);
+            blk += m_ww;
+            let mut bb = self.b_dyn.fixed_rows_mut::<3>(ws_col);
+            bb += a_w;
+        }
+        let r_dot = r_dot / n as f64;
+        dx[lay.r1()..lay.r1() + 3].copy_from_slice(r_dot.as_slice());
+        // NOTE: T^T M T is symmetric positive definite for positive masses and inertias; the
+        // Cholesky factorization fails only for a degenerate model, which validation rejects.
+        let chol = self.a_dyn.clone().cholesky().ok_or_else(|| {
+            self.err(
+                t,
+                "the system mass matrix T^T M T is not positive definite".into(),
+            )
+        })?;
+        let sol = chol.solve(&self.b_dyn);
+        dx[off..off + lay.n_pos()].copy_from_slice(sol.as_slice());
+        Ok(())
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.breakpoints.clone()
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        let lay = self.layout;
+        let ax = ["x", "y", "z"];
+        let np = lay.n_pos();
+        let (vel, j) = if i >= np { (true, i - np) } else { (false, i) };
+        if j < 3 {
+            let q = if vel { "V" } else { "R" };
+            return format!("{}.{}.{}", self.names[0], q, ax[j]);
+        }
+        let s = (j - 3) / 3;
+        let k = (j - 3) % 3;
+        if vel {
+            format!("{}.omega.{}", self.names[s], ax[k])
+        } else {
+            format!("{}.theta.{}", self.names[s], k + 1)
+        }
+    }
+}
