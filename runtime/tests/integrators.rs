@@ -1,0 +1,121 @@
+//! Integrators against problems with known solutions: convergence at their orders, breakpoints.
+
+use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
+use flexmb_runtime::integrate::{integrate, output_grid, IntegrateError, IntegratorKind, Settings};
+
+/// `x'' = -w^2 x + F(t)` with a bang-bang force switching at `t_s`; exact solution known.
+struct Oscillator {
+    w: f64,
+    f: f64,
+    t_s: f64,
+    mid: Option<f64>,
+}
+
+impl Oscillator {
+    fn force(&self, t: f64) -> f64 {
+        let t = self.mid.unwrap_or(t);
+        if t <= self.t_s {
+            self.f
+        } else {
+            -self.f
+        }
+    }
+    /// Exact state from rest at 0.
+    fn exact(&self, t: f64) -> [f64; 2] {
+        let w2 = self.w * self.w;
+        let a = self.f / w2;
+        if t <= self.t_s {
+            [a * (1.0 - (self.w * t).cos()), a * self.w * (self.w * t).sin()]
+        } else {
+            // Superpose a step of -2F at t_s.
+            let tau = t - self.t_s;
+            let x = a * (1.0 - (self.w * t).cos()) - 2.0 * a * (1.0 - (self.w * tau).cos());
+            let v = a * self.w * (self.w * t).sin() - 2.0 * a * self.w * (self.w * tau).sin();
+            [x, v]
+        }
+    }
+}
+
+impl Dynamics for Oscillator {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.mid = Some(0.5 * (a + b));
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = x[1];
+        dx[1] = -self.w * self.w * x[0] + self.force(t);
+        Ok(())
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        vec![self.t_s]
+    }
+}
+
+fn run(method: IntegratorKind, rtol: f64, dt: f64) -> (f64, usize) {
+    let mut sys = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
+    let grid = output_grid(3.0, 0.1);
+    let mut max_err: f64 = 0.0;
+    let exact = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
+    let mut obs = |t: f64, x: &[f64]| {
+        let e = exact.exact(t);
+        max_err = max_err.max((x[0] - e[0]).abs()).max((x[1] - e[1]).abs());
+        Ok(())
+    };
+    let st = integrate(&mut sys, &[0.0, 0.0], &grid, &Settings::new(method, rtol, rtol * 1e-2, dt), &mut obs)
+        .unwrap();
+    (max_err, st.steps)
+}
+
+#[test]
+fn rk4_converges_at_order_4_across_a_switch() {
+    let (e1, _) = run(IntegratorKind::Rk4, 1e-6, 0.02);
+    let (e2, _) = run(IntegratorKind::Rk4, 1e-6, 0.01);
+    let order = (e1 / e2).log2();
+    println!("rk4: err(dt=0.02) = {e1:.3e}, err(dt=0.01) = {e2:.3e}, order {order:.3}");
+    assert!((order - 4.0).abs() < 0.3, "order {order}");
+}
+
+#[test]
+fn dp45_converges_at_order_5_with_dense_output() {
+    // Error against work: err ~ steps^-5 for a 5th-order method.
+    let (e1, n1) = run(IntegratorKind::Dp45, 1e-6, 0.0);
+    let (e2, n2) = run(IntegratorKind::Dp45, 1e-9, 0.0);
+    let order = (e1 / e2).ln() / (n2 as f64 / n1 as f64).ln();
+    println!("dp45: err {e1:.3e} ({n1} steps) -> {e2:.3e} ({n2} steps), order {order:.3}");
+    assert!(e2 < 1e-8, "{e2}");
+    assert!(order > 4.0 && order < 6.5, "order {order}");
+}
+
+struct Blowup;
+impl Dynamics for Blowup {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = x[0] * x[0];
+        Ok(())
+    }
+    fn state_name(&self, _i: usize) -> String {
+        "blowup.x".into()
+    }
+}
+
+#[test]
+fn a_solution_that_blows_up_stops_with_a_named_error() {
+    // x' = x^2, x(0) = 1 blows up at t = 1.
+    for method in [IntegratorKind::Rk4, IntegratorKind::Dp45] {
+        let grid = output_grid(2.0, 0.1);
+        let err = integrate(&mut Blowup, &[1.0], &grid, &Settings::new(method, 1e-8, 1e-10, 0.01), &mut |_, _| Ok(()))
+            .unwrap_err();
+        let msg = err.to_string();
+        println!("{method:?}: {msg}");
+        match err {
+            IntegrateError::NonFinite { t, .. } => assert!(t > 0.9 && t < 1.2, "{t}"),
+            IntegrateError::StepTooSmall { t, .. } => assert!(t > 0.9 && t < 1.01, "{t}"),
+            other => panic!("unexpected {other:?}"),
+        }
+        assert!(msg.contains("t = "));
+    }
+}
