@@ -1,1 +1,230 @@
-//! placeholder
+//! The constant substructure matrices: mass integrals of eqs. (5a), (14), (83)-(86a) and the
+//! stiffness matrix of eqs. (16), (86b), computed once per body.
+//!
+//! The kinetic energy (13) of a body is exact for `u = Phi q` once these integrals are known; the
+//! `omega`-dependent ones (`Phi-hat`, `H-tilde`, `H-bar`) are linear or quadratic in `omega` and
+//! are stored as the constant matrices that multiply its components.
+//!
+//! A beam (Sec. VIII) is an Euler-Bernoulli line along body x: `r = l [xi 0 0]^T`,
+//! `dm = rho A l dxi`, and the displacement `u = Phi(xi) q` has no x component. The cross-section
+//! enters only through its rotary inertia in `J_s0` (the `d^2/8`, `d^2/16` terms of (83)): every
+//! other integral is linear in the section coordinates, whose first moments vanish. All integrals
+//! are taken with the composite Gauss-Legendre rule of [`crate::quadrature`], split at the
+//! beam's interior origin, to about 1e-14 relative.
+
+use crate::model::{Beam, BendDir, Body, BodyKind, Rigid};
+use crate::shape::BeamBasis;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+/// The tilde operator: `skew(a) * b = a x b`.
+pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// The constant integrals of one substructure (eqs. 5a, 14, 16). SI units; `q` in m.
+#[derive(Debug, Clone)]
+pub struct Integrals {
+    /// `m_s = int rho dD` (kg), eq. (5a).
+    pub mass: f64,
+    /// `S_s0 = int rho r dD` (kg m), the first moment; `S-tilde_s0` of (14) is `skew(s0)`.
+    pub s0: Vector3<f64>,
+    /// `J_s0 = int rho r~^T r~ dD = int rho (r^T r I - r r^T) dD` (kg m^2), eq. (14), about the
+    /// body-axes origin; for a beam it includes the cross-section rotary inertia
+    /// `rho l diag(I_y + I_z, I_y, I_z)`.
+    pub j0: Matrix3<f64>,
+    /// Number of elastic coordinates `n_q` (0 for a rigid body).
+    pub n_q: usize,
+    /// `Phi-bar = int rho Phi dD` (kg), dim 3 x n_q, eq. (14).
+    pub phi_bar: DMatrix<f64>,
+    /// `Phi-tilde = int rho r~ Phi dD` (kg m), dim 3 x n_q, eq. (14).
+    pub phi_tilde: DMatrix<f64>,
+    /// `Phi-hat_k = int rho r~ e_k~ Phi dD` (kg m), dim 3 x n_q each, so that
+    /// `Phi-hat(omega) = int rho r~ omega~ Phi dD = sum_k omega_k phi_hat[k]`, eq. (14).
+    pub phi_hat: [DMatrix<f64>; 3],
+    /// `N_ab = int rho phi_a phi_b^T dD` (kg), dim n_q x n_q, where `phi_a^T` is row `a` of `Phi`.
+    /// `N_ba = N_ab^T`. `H-bar` is built from these.
+    pub n: [[DMatrix<f64>; 3]; 3],
+    /// `M_s = int rho Phi^T Phi dD = sum_a N_aa` (kg), dim n_q x n_q, eqs. (14), (86a);
+    /// symmetric positive definite for independent functions.
+    pub m_q: DMatrix<f64>,
+    /// `K_s = [Phi, Phi]` (N/m), dim n_q x n_q, eqs. (16), (86b): block-diagonal over the bending
+    /// directions, each block `E I / l^3 int phi'' phi''^T dxi` (`I = I_z` for `Y`, `I_y` for `Z`).
+    pub k_q: DMatrix<f64>,
+    /// `H-tilde_k = int rho Phi^T e_k~ Phi dD` (kg), dim n_q x n_q each, skew-symmetric, so that
+    /// `H-tilde(omega) = sum_k omega_k h_tilde[k]`, eq. (14).
+    pub h_tilde: [DMatrix<f64>; 3],
+    /// Shape functions of a beam (`None` for a rigid body), for `Phi` and `Psi` at points.
+    pub basis: Option<BeamBasis>,
+}
+
+impl Integrals {
+    /// The integrals of a body of any kind.
+    pub fn of_body(body: &Body) -> Integrals {
+        match &body.kind {
+            BodyKind::Beam(b) => Integrals::of_beam(b),
+            BodyKind::Rigid(r) => Integrals::of_rigid(r),
+        }
+    }
+
+    /// A rigid body: `S_0 = m c`, `J_0 = I_c + m (|c|^2 I - c c^T)` (parallel axes); no elastic
+    /// coordinates, every elastic matrix has 0 columns.
+    pub fn of_rigid(rigid: &Rigid) -> Integrals {
+        let (m, c) = (rigid.mass, rigid.center_of_mass);
+        let j0 = rigid.inertia + m * (c.norm_squared() * Matrix3::identity() - c * c.transpose());
+        let e3 = || DMatrix::zeros(3, 0);
+        let e0 = || DMatrix::zeros(0, 0);
+        Integrals {
+            mass: m,
+            s0: m * c,
+            j0,
+            n_q: 0,
+            phi_bar: e3(),
+            phi_tilde: e3(),
+            phi_hat: [e3(), e3(), e3()],
+            n: [[e0(), e0(), e0()], [e0(), e0(), e0()], [e0(), e0(), e0()]],
+            m_q: e0(),
+            k_q: e0(),
+            h_tilde: [e0(), e0(), e0()],
+            basis: None,
+        }
+    }
+
+    /// A uniform beam (Sec. VIII, eqs. 83-86), integrated over `xi in [xi_l, xi_r]`.
+    pub fn of_beam(beam: &Beam) -> Integrals {
+        let basis = BeamBasis::new(beam);
+        let (l, n_q, n_f) = (beam.length, basis.n_q(), basis.n_f());
+        let rho_a_l = beam.density * beam.area * l; // kg per unit xi
+        let rule = basis.rule();
+
+        let mut xi0 = 0.0; // int dxi
+        let mut xi1 = 0.0; // int xi dxi
+        let mut xi2 = 0.0; // int xi^2 dxi
+        let mut phi_bar = DMatrix::zeros(3, n_q);
+        let mut phi_tilde = DMatrix::zeros(3, n_q);
+        let mut phi_hat = [
+            DMatrix::zeros(3, n_q),
+            DMatrix::zeros(3, n_q),
+            DMatrix::zeros(3, n_q),
+        ];
+        let mut n: [[DMatrix<f64>; 3]; 3] =
+            std::array::from_fn(|_| std::array::from_fn(|_| DMatrix::zeros(n_q, n_q)));
+        let mut kpp = DMatrix::zeros(n_f, n_f); // int phi'' phi''^T dxi
+        let e = [Vector3::x(), Vector3::y(), Vector3::z()];
+        let e_skew = [skew(&e[0]), skew(&e[1]), skew(&e[2])];
+
+        let mut values = basis.eval(0.0);
+        let mut phi = DMatrix::zeros(3, n_q);
+        rule.for_each(|xi, w| {
+            xi0 += w;
+            xi1 += w * xi;
+            xi2 += w * xi * xi;
+            basis.phi_inplace(xi, &mut values, &mut phi);
+            let r_skew = skew(&Vector3::new(l * xi, 0.0, 0.0));
+            phi_bar += &phi * w;
+            phi_tilde.gemm(w, &r_skew, &phi, 1.0);
+            for k in 0..3 {
+                phi_hat[k].gemm(w, &(r_skew * e_skew[k]), &phi, 1.0);
+            }
+            for a in 0..3 {
+                for b in 0..3 {
+                    n[a][b].ger(w, &phi.row(a).transpose(), &phi.row(b).transpose(), 1.0);
+                }
+            }
+            let d2 = nalgebra::DVectorView::from_slice(&values.d2, n_f);
+            kpp.ger(w, &d2, &d2, 1.0);
+        });
+
+        let scale = |m: &mut DMatrix<f64>| *m *= rho_a_l;
+        scale(&mut phi_bar);
+        scale(&mut phi_tilde);
+        phi_hat.iter_mut().for_each(scale);
+        n.iter_mut().flatten().for_each(scale);
+        let m_q = &n[0][0] + &n[1][1] + &n[2][2];
+
+        let mut k_q = DMatrix::zeros(n_q, n_q);
+        for (d, dir) in beam.bending.iter().enumerate() {
+            let ei = beam.youngs_modulus
+                * match dir {
+                    BendDir::Y => beam.iz,
+                    BendDir::Z => beam.iy,
+                };
+            k_q.view_mut((d * n_f, d * n_f), (n_f, n_f))
+                .copy_from(&(&kpp * (ei / l.powi(3))));
+        }
+
+        // H-tilde_k = sum_ab (e_k~)_ab N_ab: Phi^T e_k~ Phi = sum_ab phi_a (e_k~)_ab phi_b^T.
+        let h_tilde: [DMatrix<f64>; 3] = std::array::from_fn(|k| {
+            let mut h = DMatrix::zeros(n_q, n_q);
+            for a in 0..3 {
+                for b in 0..3 {
+                    let c = e_skew[k][(a, b)];
+                    if c != 0.0 {
+                        h += &n[a][b] * c;
+                    }
+                }
+            }
+            h
+        });
+
+        let rotary = beam.density
+            * l
+            * Matrix3::from_diagonal(&Vector3::new(beam.iy + beam.iz, beam.iy, beam.iz));
+        let line = rho_a_l * l * l * xi2 * Matrix3::from_diagonal(&Vector3::new(0.0, 1.0, 1.0));
+        Integrals {
+            mass: rho_a_l * xi0,
+            s0: Vector3::new(rho_a_l * l * xi1, 0.0, 0.0),
+            j0: rotary + line,
+            n_q,
+            phi_bar,
+            phi_tilde,
+            phi_hat,
+            n,
+            m_q,
+            k_q,
+            h_tilde,
+            basis: Some(basis),
+        }
+    }
+
+    /// `Phi-hat(omega) = int rho r~ omega~ Phi dD` (kg m / s), dim 3 x n_q, eq. (14).
+    pub fn phi_hat(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
+        &self.phi_hat[0] * omega.x + &self.phi_hat[1] * omega.y + &self.phi_hat[2] * omega.z
+    }
+
+    /// `H-tilde(omega) = int rho Phi^T omega~ Phi dD` (kg / s), dim n_q x n_q, skew-symmetric,
+    /// eq. (14).
+    pub fn h_tilde(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
+        &self.h_tilde[0] * omega.x + &self.h_tilde[1] * omega.y + &self.h_tilde[2] * omega.z
+    }
+
+    /// `H-bar(omega) = int rho Phi^T omega~^2 Phi dD = sum_ab omega_a omega_b N_ab - |omega|^2 M_s`
+    /// (kg / s^2), dim n_q x n_q, symmetric, eq. (14).
+    pub fn h_bar(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
+        let mut h = &self.m_q * (-omega.norm_squared());
+        for a in 0..3 {
+            for b in 0..3 {
+                let c = omega[a] * omega[b];
+                if c != 0.0 {
+                    h += &self.n[a][b] * c;
+                }
+            }
+        }
+        h
+    }
+
+    /// `Phi(xi)` (eq. 12), dim 3 x n_q; 3 x 0 for a rigid body.
+    pub fn phi_at(&self, xi: f64) -> DMatrix<f64> {
+        match &self.basis {
+            Some(b) => b.phi(xi),
+            None => DMatrix::zeros(3, 0),
+        }
+    }
+
+    /// `Psi(xi)` (eq. 22), dim 3 x n_q; 3 x 0 for a rigid body.
+    pub fn psi_at(&self, xi: f64) -> DMatrix<f64> {
+        match &self.basis {
+            Some(b) => b.psi(xi),
+            None => DMatrix::zeros(3, 0),
+        }
+    }
+}
