@@ -125,9 +125,14 @@ impl Integrals {
             for k in 0..3 {
                 phi_hat[k].gemm(w, &(r_skew * e_skew[k]), &phi, 1.0);
             }
-            for a in 0..3 {
-                for b in 0..3 {
-                    n[a][b].ger(w, &phi.row(a).transpose(), &phi.row(b).transpose(), 1.0);
+            let rows = [
+                phi.row(0).transpose(),
+                phi.row(1).transpose(),
+                phi.row(2).transpose(),
+            ];
+            for (n_a, row_a) in n.iter_mut().zip(&rows) {
+                for (n_ab, row_b) in n_a.iter_mut().zip(&rows) {
+                    n_ab.ger(w, row_a, row_b, 1.0);
                 }
             }
             let d2 = nalgebra::DVectorView::from_slice(&values.d2, n_f);
