@@ -3,7 +3,7 @@
 //!
 //! Hand-written on purpose: the integrals are taken once per model, but over products of beam
 //! functions whose second derivative jumps at an interior body-axes origin, so we need a
-//! composite rule split at given breakpoints, with nodes and weights to full double precision
+//! composite rule split at given breakpoints, with nodes and weights to a few ulps
 //! and an evaluation loop that does not allocate. No crate we know of offers all three.
 //!
 //! - [`GaussLegendre`]: the `n`-point rule on `[-1, 1]`, nodes from Newton's method on the
@@ -191,7 +191,7 @@ mod tests {
 
     #[test]
     fn weights_sum_to_two_and_nodes_are_symmetric() {
-        for n in [1, 2, 3, 7, 20, 64, 100] {
+        for n in [1, 2, 3, 7, 20, 64, 100, 300] {
             let g = GaussLegendre::new(n);
             let s: f64 = g.weights.iter().sum();
             assert!((s - 2.0).abs() < 1e-14, "n={n}: sum of weights {s}");

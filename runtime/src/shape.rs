@@ -6,7 +6,7 @@
 //! `psi_i(z) = cosh(lambda_i z) - cos(lambda_i z) - sigma_i (sinh(lambda_i z) - sin(lambda_i z))`,
 //!
 //! laid on a beam's range `[xi_l, xi_r]` as [`Halves`] says, and combined linearly as a
-//! [`ShapeCombo`] says. Both families are normalized so that `int_0^1 psi_i^2 dz = 1` and
+//! [`ShapeCombo`](crate::model::ShapeCombo) says. Both families are normalized so that `int_0^1 psi_i^2 dz = 1` and
 //! `int_0^1 psi_i''^2 dz = lambda_i^4` (checked in `tests/integrals.rs`).
 //!
 //! NOTE: the textbook form of (88) subtracts two numbers of size `e^lambda / 2` (about 1e26 at the
