@@ -1,1 +1,182 @@
-//! placeholder
+//! The raw model file: what serde reads from the TOML text, before any check.
+//!
+//! Every table denies unknown keys, so a typo is an error that lists the keys allowed there.
+//! Nearly every key is optional here, wrapped in [`Spanned`] so that [`super::validate`] can
+//! point at the offending value; required keys, ranges, kinds and references are checked there,
+//! with messages that say which kind of body or profile takes a key. Lists are `Vec`s (not
+//! fixed-size arrays) so that a wrong length is reported by the validator with the expected one.
+//! The format is documented field by field in `docs/model-format.md`.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+/// A value together with its byte range in the file.
+pub type S<T> = Spanned<T>;
+
+/// The whole file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawModel {
+    pub name: Option<S<String>>,
+    pub simulation: Option<S<RawSimulation>>,
+    #[serde(default)]
+    pub body: Vec<S<RawBody>>,
+    #[serde(default)]
+    pub torquer: Vec<S<RawTorquer>>,
+    #[serde(default)]
+    pub actuator: Vec<S<RawActuator>>,
+    pub control: Option<S<RawControl>>,
+}
+
+/// `[simulation]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSimulation {
+    pub t_end: Option<S<f64>>,
+    pub output_step: Option<S<f64>>,
+    pub integrator: Option<S<RawIntegrator>>,
+    pub rtol: Option<S<f64>>,
+    pub atol: Option<S<f64>>,
+    pub dt: Option<S<f64>>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawIntegrator {
+    Rk4,
+    Dp45,
+}
+
+/// One `[[body]]`: the keys of every kind; the validator rejects those of the other kind.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBody {
+    // Every kind.
+    pub name: Option<S<String>>,
+    pub kind: Option<S<RawKind>>,
+    pub parent: Option<S<String>>,
+    pub hinge_xi: Option<S<f64>>,
+    pub hinge: Option<S<Vec<f64>>>,
+    pub initial: Option<S<RawInitial>>,
+    // Beams.
+    pub length: Option<S<f64>>,
+    pub diameter: Option<S<f64>>,
+    pub area: Option<S<f64>>,
+    pub iy: Option<S<f64>>,
+    pub iz: Option<S<f64>>,
+    pub density: Option<S<f64>>,
+    pub youngs_modulus: Option<S<f64>>,
+    pub xi: Option<S<Vec<f64>>>,
+    pub bending: Option<S<Vec<S<RawBend>>>>,
+    pub shape_functions: Option<S<Vec<S<String>>>>,
+    pub halves: Option<S<RawHalves>>,
+    // Rigid bodies.
+    pub mass: Option<S<f64>>,
+    pub center_of_mass: Option<S<Vec<f64>>>,
+    pub inertia: Option<S<Vec<Vec<f64>>>>,
+    pub inertia_diag: Option<S<Vec<f64>>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawKind {
+    Beam,
+    Rigid,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum RawBend {
+    #[serde(rename = "y")]
+    Y,
+    #[serde(rename = "z")]
+    Z,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawHalves {
+    Antisymmetric,
+    Symmetric,
+}
+
+/// `initial = { ... }` of a body.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawInitial {
+    pub theta: Option<S<Vec<f64>>>,
+    pub theta_deg: Option<S<Vec<f64>>>,
+    pub omega: Option<S<Vec<f64>>>,
+    pub position: Option<S<Vec<f64>>>,
+    pub velocity: Option<S<Vec<f64>>>,
+    pub q: Option<S<Vec<f64>>>,
+    pub p: Option<S<Vec<f64>>>,
+}
+
+/// One `[[torquer]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTorquer {
+    pub name: Option<S<String>>,
+    pub body: Option<S<String>>,
+    pub at_xi: Option<S<f64>>,
+    pub at: Option<S<Vec<f64>>>,
+    pub axis: Option<S<Vec<f64>>>,
+    pub profile: Option<S<RawProfile>>,
+}
+
+/// `profile = { kind = ..., ... }`: the keys of every kind; the validator checks them per kind.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawProfile {
+    pub kind: Option<S<RawProfileKind>>,
+    // bang_bang
+    pub amplitude: Option<S<f64>>,
+    pub switch: Option<S<f64>>,
+    pub end: Option<S<f64>>,
+    // table
+    pub t: Option<S<Vec<f64>>>,
+    pub value: Option<S<Vec<f64>>>,
+    pub interpolation: Option<S<RawInterpolation>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawProfileKind {
+    BangBang,
+    Table,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawInterpolation {
+    Linear,
+    Hold,
+}
+
+/// One `[[actuator]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawActuator {
+    pub name: Option<S<String>>,
+    pub body: Option<S<String>>,
+    pub at_xi: Option<S<f64>>,
+    pub at: Option<S<Vec<f64>>>,
+    pub direction: Option<S<Vec<f64>>>,
+    pub gain: Option<S<f64>>,
+}
+
+/// `[control]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawControl {
+    pub law: Option<S<RawLaw>>,
+    pub gain: Option<S<f64>>,
+    pub enabled: Option<S<bool>>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawLaw {
+    None,
+    DirectVelocityFeedback,
+}

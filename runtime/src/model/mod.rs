@@ -219,9 +219,17 @@ pub struct Torquer {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Profile {
     /// `+amplitude` for `0 <= t <= switch`, `-amplitude` for `switch < t <= end`, 0 after.
-    BangBang { amplitude: f64, switch: f64, end: f64 },
+    BangBang {
+        amplitude: f64,
+        switch: f64,
+        end: f64,
+    },
     /// Tabulated values; `t` strictly increasing; 0 outside `[t[0], t[last]]`.
-    Table { t: Vec<f64>, value: Vec<f64>, interpolation: Interpolation },
+    Table {
+        t: Vec<f64>,
+        value: Vec<f64>,
+        interpolation: Interpolation,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -236,7 +244,11 @@ impl Profile {
     /// Value at time `t`.
     pub fn value(&self, t: f64) -> f64 {
         match self {
-            Profile::BangBang { amplitude, switch, end } => {
+            Profile::BangBang {
+                amplitude,
+                switch,
+                end,
+            } => {
                 if t < 0.0 || t > *end {
                     0.0
                 } else if t <= *switch {
@@ -245,7 +257,11 @@ impl Profile {
                     -*amplitude
                 }
             }
-            Profile::Table { t: ts, value, interpolation } => {
+            Profile::Table {
+                t: ts,
+                value,
+                interpolation,
+            } => {
                 let n = ts.len();
                 if n == 0 || t < ts[0] || t > ts[n - 1] {
                     return 0.0;
@@ -280,12 +296,20 @@ impl Profile {
     /// `int_0^t value(s) ds`, exact for both kinds (used to check momentum against the impulse).
     pub fn integral(&self, t: f64) -> f64 {
         match self {
-            Profile::BangBang { amplitude, switch, end } => {
+            Profile::BangBang {
+                amplitude,
+                switch,
+                end,
+            } => {
                 let a = t.clamp(0.0, *switch);
                 let b = t.clamp(*switch, *end) - *switch;
                 amplitude * (a - b)
             }
-            Profile::Table { t: ts, value, interpolation } => {
+            Profile::Table {
+                t: ts,
+                value,
+                interpolation,
+            } => {
                 let mut acc = 0.0;
                 for i in 0..ts.len().saturating_sub(1) {
                     let (t0, t1) = (ts[i], ts[i + 1]);
