@@ -1,0 +1,739 @@
+//! Model files: the canonical example parses to the data of shared/FORMULATION.md, and every
+//! broken file in `tests/broken_models/` fails with the file, the exact `line:column` of the
+//! offending value, a message saying what is wrong and a fix line. No input may panic.
+
+use flexmb_runtime::model::error::ErrorKind;
+use flexmb_runtime::model::*;
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+fn broken_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/broken_models")
+        .join(name)
+}
+
+fn three_beam_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/three_beam.toml")
+}
+
+/// Reads a broken file and checks the error: file, position, message phrase, fix line, kind.
+#[track_caller]
+fn check(name: &str, line: usize, column: usize, phrase: &str, kind: ErrorKind) -> ModelError {
+    let path = broken_path(name);
+    let e = match Model::from_file(&path) {
+        Ok(_) => panic!("{name}: expected an error, the model was accepted"),
+        Err(e) => e,
+    };
+    let shown = e.to_string();
+    assert_eq!(e.file(), path.as_path(), "{shown}");
+    assert_eq!(
+        (e.line(), e.column()),
+        (Some(line), Some(column)),
+        "{name}: wrong position in\n{shown}"
+    );
+    assert!(
+        e.message().contains(phrase),
+        "{name}: message lacks {phrase:?}:\n{shown}"
+    );
+    assert_eq!(e.kind(), Some(kind), "{shown}");
+    let fix = e.fix().expect("a fix");
+    assert!(!fix.trim().is_empty(), "{shown}");
+    // The rendered form: `file:line:column: message` then `  fix: ...`.
+    let head = format!("{}:{line}:{column}: {}", path.display(), e.message());
+    assert!(shown.starts_with(&head), "{shown}");
+    assert!(shown.contains(&format!("\n  fix: {fix}")), "{shown}");
+    e
+}
+
+// ---------------------------------------------------------------------------------------------
+// Positive cases
+
+#[test]
+fn three_beam_parses_to_the_formulation_data() {
+    let m = Model::from_file(three_beam_path()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.name, "three_beam");
+    let names: Vec<&str> = m.bodies.iter().map(|b| b.name.as_str()).collect();
+    assert_eq!(names, ["beam1", "beam2", "beam3"]);
+    assert_eq!(m.bodies[0].parent, None);
+    assert_eq!(m.bodies[1].parent, Some(0));
+    assert_eq!(m.bodies[2].parent, Some(0));
+    assert_eq!(m.bodies[1].hinge, nalgebra::Vector3::new(5.0, 0.0, 0.0));
+    assert_eq!(m.bodies[2].hinge, nalgebra::Vector3::new(-5.0, 0.0, 0.0));
+    assert_eq!(m.bodies[1].hinge_xi, Some(0.5));
+    assert_eq!(m.bodies[2].hinge_xi, Some(-0.5));
+    assert_eq!(
+        m.bodies.iter().map(|b| b.declared_at).collect::<Vec<_>>(),
+        [0, 1, 2]
+    );
+
+    for b in &m.bodies {
+        let BodyKind::Beam(beam) = &b.kind else {
+            panic!("{} is not a beam", b.name)
+        };
+        assert_eq!(beam.length, 10.0);
+        assert_eq!(beam.diameter, Some(0.032));
+        assert!((beam.area - PI * 0.032f64.powi(2) / 4.0).abs() < 1e-18);
+        assert!((beam.iy - PI * 0.032f64.powi(4) / 64.0).abs() < 1e-22);
+        assert_eq!(beam.iy, beam.iz);
+        assert_eq!(beam.density, 2700.0);
+        assert_eq!(beam.youngs_modulus, 70e9);
+        assert_eq!(beam.bending, [BendDir::Y]);
+    }
+    let beam = |i: usize| match &m.bodies[i].kind {
+        BodyKind::Beam(b) => b.clone(),
+        BodyKind::Rigid(_) => unreachable!(),
+    };
+    let b1 = beam(0);
+    assert_eq!(b1.xi, [-0.5, 0.5]);
+    assert_eq!(b1.shapes.halves, Halves::Antisymmetric);
+    let labels: Vec<&str> = b1
+        .shapes
+        .functions
+        .iter()
+        .map(|f| f.label.as_str())
+        .collect();
+    assert_eq!(labels, ["CF1", "CP1", "CF2", "CP2"]);
+    assert_eq!(
+        b1.shapes.functions[1].terms,
+        [ShapeTerm {
+            coef: 1.0,
+            family: Family::ClampedPinned,
+            index: 1
+        }]
+    );
+    assert_eq!(b1.n_q(), 4);
+    for i in [1, 2] {
+        let b = beam(i);
+        assert_eq!(b.xi, [0.0, 1.0]);
+        assert_eq!(b.shapes.halves, Halves::OneSided);
+        assert_eq!(b.shapes.functions.len(), 3);
+        assert!(b
+            .shapes
+            .functions
+            .iter()
+            .all(|f| f.terms[0].family == Family::ClampedFree));
+    }
+    assert_eq!(
+        m.bodies[2].initial.theta,
+        nalgebra::Vector3::new(0.0, 0.0, PI)
+    );
+    assert_eq!(m.bodies[1].initial.theta, nalgebra::Vector3::zeros());
+
+    assert_eq!(m.torquers.len(), 1);
+    let t = &m.torquers[0];
+    assert_eq!((t.name.as_str(), t.body), ("maneuver", 0));
+    assert_eq!(t.point, nalgebra::Vector3::zeros());
+    assert_eq!(t.axis, nalgebra::Vector3::z());
+    assert_eq!(
+        t.profile,
+        Profile::BangBang {
+            amplitude: 100.0,
+            switch: 2.0,
+            end: 4.0
+        }
+    );
+
+    assert_eq!(m.actuators.len(), 6);
+    let where_: Vec<(usize, Option<f64>)> = m.actuators.iter().map(|a| (a.body, a.xi)).collect();
+    assert_eq!(
+        where_,
+        [
+            (0, Some(-0.25)),
+            (0, Some(0.25)),
+            (1, Some(0.5)),
+            (1, Some(1.0)),
+            (2, Some(0.5)),
+            (2, Some(1.0))
+        ]
+    );
+    assert_eq!(m.actuators[3].point, nalgebra::Vector3::new(10.0, 0.0, 0.0));
+    assert!(m
+        .actuators
+        .iter()
+        .all(|a| a.direction == nalgebra::Vector3::y() && a.gain.is_none()));
+
+    assert_eq!(
+        m.control,
+        Control {
+            law: ControlLaw::DirectVelocityFeedback,
+            gain: 0.5,
+            enabled: true
+        }
+    );
+    assert_eq!(m.simulation.t_end, 10.0);
+    assert_eq!(m.simulation.output_step, 0.02);
+    assert_eq!(m.simulation.integrator, IntegratorKind::Dp45);
+    assert_eq!(m.simulation.rtol, 1e-8);
+    assert_eq!(m.simulation.atol, 1e-10);
+    assert!((m.simulation.dt - 0.002).abs() < 1e-15);
+}
+
+/// The three-beam model with its `[[body]]` tables in another order, and a grandchild.
+#[test]
+fn children_declared_before_parents_resolve_to_dfs_order() {
+    let text = std::fs::read_to_string(three_beam_path()).unwrap();
+    let start = text.find("[[body]]").unwrap();
+    let end = text.find("[[torquer]]").unwrap();
+    let tables: Vec<String> = text[start..end]
+        .split("[[body]]")
+        .skip(1)
+        .map(|t| format!("[[body]]{t}"))
+        .collect();
+    assert_eq!(tables.len(), 3);
+    let tip = "[[body]]\nname = \"tip\"\nkind = \"rigid\"\nparent = \"beam2\"\nhinge = [10.0, 0.0, 0.0]\nmass = 1.0\ninertia_diag = [0.1, 0.1, 0.1]\n\n";
+    // tip, beam3, beam2, beam1: every child before its parent.
+    let reordered = format!(
+        "{}{tip}{}{}{}{}",
+        &text[..start],
+        tables[2],
+        tables[1],
+        tables[0],
+        &text[end..]
+    );
+    let m = Model::from_str(&reordered, "reordered.toml").unwrap_or_else(|e| panic!("{e}"));
+    let names: Vec<&str> = m.bodies.iter().map(|b| b.name.as_str()).collect();
+    // DFS pre-order, siblings in declaration order: beam3 was declared before beam2.
+    assert_eq!(names, ["beam1", "beam3", "beam2", "tip"]);
+    assert_eq!(
+        m.bodies.iter().map(|b| b.parent).collect::<Vec<_>>(),
+        [None, Some(0), Some(0), Some(2)]
+    );
+    assert_eq!(
+        m.bodies.iter().map(|b| b.declared_at).collect::<Vec<_>>(),
+        [3, 1, 2, 0]
+    );
+    assert_eq!(m.bodies[1].hinge.x, -5.0);
+    assert_eq!(m.bodies[2].hinge.x, 5.0);
+    // Indices of torquers and actuators follow the tree order.
+    assert_eq!(m.torquers[0].body, 0);
+    assert_eq!(
+        m.actuators.iter().map(|a| a.body).collect::<Vec<_>>(),
+        [0, 0, 2, 2, 1, 1]
+    );
+    assert_eq!(m.name, "three_beam");
+    let original = Model::from_file(three_beam_path()).unwrap();
+    assert_eq!(original.bodies[1].name, "beam2");
+}
+
+#[test]
+fn defaults_and_alternative_forms() {
+    let text = r#"
+[simulation]
+t_end = 2.0
+output_step = 0.5
+integrator = "rk4"
+
+[[body]]
+name = "hub"
+kind = "rigid"
+mass = 4.0
+center_of_mass = [0.0, 0.1, 0.0]
+inertia = [[2.0, 0.1, 0.0], [0.1, 2.0, 0.0], [0.0, 0.0, 3.0]]
+initial = { theta_deg = [0.0, 0.0, 90.0], omega = [0.0, 0.0, 0.1], position = [1.0, 2.0, 3.0], velocity = [0.1, 0.0, 0.0] }
+
+[[body]]
+name = "arm"
+kind = "beam"
+parent = "hub"
+hinge = [0.5, 0.0, 0.0]
+length = 2.0
+area = 1e-4
+iy = 1e-9
+iz = 2e-9
+density = 1000.0
+youngs_modulus = 1e9
+bending = ["z", "y"]
+shape_functions = ["CF1", "0.8*CF2 - CP1", "CF2 + 2e-1 CP3"]
+initial = { q = [0.0, 0.0, 0.0, 0.0, 0.0, 0.001] }
+
+[[torquer]]
+name = "spin"
+body = "hub"
+axis = [0.0, 0.0, 2.0]
+profile = { kind = "table", t = [0.0, 1.0], value = [1.0, 0.0], interpolation = "hold" }
+
+[[actuator]]
+name = "push"
+body = "arm"
+at = [1.0, 0.0, 0.0]
+direction = [0.0, 3.0, 4.0]
+gain = 2.0
+"#;
+    let m = Model::from_str(text, "dir/example.toml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.name, "example");
+    assert_eq!(m.simulation.integrator, IntegratorKind::Rk4);
+    assert_eq!(m.simulation.dt, 0.05);
+    assert_eq!(
+        m.control,
+        Control {
+            law: ControlLaw::None,
+            gain: 0.0,
+            enabled: true
+        }
+    );
+    let hub = &m.bodies[0];
+    assert!((hub.initial.theta.z - PI / 2.0).abs() < 1e-15);
+    assert_eq!(hub.initial.position, nalgebra::Vector3::new(1.0, 2.0, 3.0));
+    let BodyKind::Rigid(r) = &hub.kind else {
+        panic!()
+    };
+    assert_eq!(r.inertia[(0, 1)], 0.1);
+    let arm = &m.bodies[1];
+    assert_eq!(arm.hinge_xi, None);
+    let BodyKind::Beam(b) = &arm.kind else {
+        panic!()
+    };
+    assert_eq!(b.xi, [0.0, 1.0]);
+    assert_eq!(b.diameter, None);
+    assert_eq!((b.area, b.iy, b.iz), (1e-4, 1e-9, 2e-9));
+    assert_eq!(b.bending, [BendDir::Z, BendDir::Y]);
+    assert_eq!(b.n_q(), 6);
+    assert_eq!(b.shapes.functions[1].terms.len(), 2);
+    assert_eq!(b.shapes.functions[1].terms[1].coef, -1.0);
+    assert_eq!(
+        b.shapes.functions[2].terms[1],
+        ShapeTerm {
+            coef: 0.2,
+            family: Family::ClampedPinned,
+            index: 3
+        }
+    );
+    assert_eq!(arm.initial.q.len(), 6);
+    assert_eq!(m.torquers[0].point, nalgebra::Vector3::zeros());
+    assert_eq!(m.torquers[0].axis, nalgebra::Vector3::z());
+    assert!(matches!(
+        m.torquers[0].profile,
+        Profile::Table {
+            interpolation: Interpolation::Hold,
+            ..
+        }
+    ));
+    assert_eq!(
+        m.actuators[0].direction,
+        nalgebra::Vector3::new(0.0, 0.6, 0.8)
+    );
+    assert_eq!(m.actuators[0].xi, None);
+    assert_eq!(m.actuators[0].gain, Some(2.0));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Broken files, one per case
+
+#[test]
+fn missing_required_field() {
+    check(
+        "missing_length.toml",
+        6,
+        1,
+        "missing `length`",
+        ErrorKind::Missing,
+    );
+}
+
+#[test]
+fn unknown_field_lists_allowed_keys() {
+    let e = check(
+        "unknown_field.toml",
+        13,
+        1,
+        "unknown key `lenght`",
+        ErrorKind::Unknown,
+    );
+    assert!(e.message().contains("`length`") && e.message().contains("`youngs_modulus`"));
+    assert!(
+        e.fix().unwrap().contains("`length`"),
+        "suggests the near key"
+    );
+}
+
+#[test]
+fn negative_length() {
+    let e = check(
+        "negative_length.toml",
+        20,
+        10,
+        "`length` must be positive, got -10",
+        ErrorKind::Value,
+    );
+    assert!(e.message().starts_with("body `beam2`"));
+}
+
+#[test]
+fn parent_does_not_exist() {
+    let e = check(
+        "parent_missing.toml",
+        18,
+        10,
+        "parent `beam9` is not a body",
+        ErrorKind::Name,
+    );
+    assert!(e.fix().unwrap().contains("beam1"));
+}
+
+#[test]
+fn cycle_beside_a_root() {
+    check(
+        "cycle.toml",
+        18,
+        10,
+        "cycle `a` -> `b` -> `a`",
+        ErrorKind::Tree,
+    );
+}
+
+#[test]
+fn self_parent() {
+    check(
+        "self_parent.toml",
+        18,
+        10,
+        "is its own parent",
+        ErrorKind::Tree,
+    );
+}
+
+#[test]
+fn actuator_outside_its_body() {
+    check(
+        "actuator_outside_end.toml",
+        18,
+        9,
+        "`at_xi = 1.7` lies outside body `beam1`",
+        ErrorKind::Value,
+    );
+    check(
+        "actuator_outside_centre.toml",
+        18,
+        9,
+        "`at_xi = -0.6` lies outside body `beam1`",
+        ErrorKind::Value,
+    );
+    check(
+        "actuator_at_outside.toml",
+        18,
+        6,
+        "x / length = 0.7",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn hinge_outside_its_parent() {
+    check(
+        "hinge_outside_parent.toml",
+        19,
+        12,
+        "`hinge_xi = 1.5` lies outside body `beam1`",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn root_with_hinge() {
+    check(
+        "root_with_hinge.toml",
+        9,
+        12,
+        "is the root and has no hinge",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn duplicate_name_across_kinds() {
+    check(
+        "duplicate_name.toml",
+        16,
+        8,
+        "duplicate name `beam1`: the body at line 7",
+        ErrorKind::Name,
+    );
+}
+
+#[test]
+fn malformed_name() {
+    check(
+        "bad_name.toml",
+        7,
+        8,
+        "must start with a letter",
+        ErrorKind::Name,
+    );
+}
+
+#[test]
+fn no_root() {
+    check("no_root.toml", 9, 10, "no root body", ErrorKind::Tree);
+}
+
+#[test]
+fn two_roots() {
+    check(
+        "two_roots.toml",
+        15,
+        1,
+        "is already the root",
+        ErrorKind::Tree,
+    );
+}
+
+#[test]
+fn wrong_type() {
+    let e = check(
+        "wrong_type.toml",
+        9,
+        10,
+        "`length` must be a number",
+        ErrorKind::Type,
+    );
+    assert!(e.fix().unwrap().contains("without quotes"));
+}
+
+#[test]
+fn unknown_choice() {
+    let e = check(
+        "unknown_kind.toml",
+        8,
+        8,
+        "`kind` must be one of \"beam\", \"rigid\", got \"beem\"",
+        ErrorKind::Type,
+    );
+    assert!(e.fix().unwrap().contains("\"beam\""));
+}
+
+#[test]
+fn body_as_plain_table() {
+    let e = check(
+        "body_not_array.toml",
+        6,
+        1,
+        "array of tables",
+        ErrorKind::Type,
+    );
+    assert!(e.fix().unwrap().contains("[[body]]"));
+}
+
+#[test]
+fn key_of_the_other_kind() {
+    check(
+        "wrong_kind_field.toml",
+        14,
+        8,
+        "`mass` is a key of rigid bodies",
+        ErrorKind::Unknown,
+    );
+}
+
+#[test]
+fn bad_shape_function_points_into_the_string() {
+    // Line 14 is `shape_functions = ["CF1", "CX1"]`; column 28 is the `C` of `CX1`.
+    check(
+        "bad_shape_function.toml",
+        14,
+        28,
+        "unknown beam function family `CX`",
+        ErrorKind::Value,
+    );
+    // `"CF1 + 0.5*CP0"` starting at column 20: the `0` of `CP0` is at column 20 + 1 + 12.
+    check(
+        "bad_shape_combination.toml",
+        14,
+        33,
+        "mode number `0`",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn halves_missing_for_centre_origin() {
+    check(
+        "halves_missing.toml",
+        6,
+        1,
+        "missing `halves`",
+        ErrorKind::Missing,
+    );
+}
+
+#[test]
+fn halves_given_for_end_origin() {
+    check(
+        "halves_at_end.toml",
+        14,
+        10,
+        "`halves` applies only when",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn xi_range_not_of_length_one() {
+    check(
+        "xi_length.toml",
+        13,
+        6,
+        "must span exactly 1",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn toml_syntax_error() {
+    check(
+        "syntax_error.toml",
+        7,
+        14,
+        "TOML syntax error",
+        ErrorKind::Syntax,
+    );
+}
+
+#[test]
+fn inertia_not_positive_definite() {
+    check(
+        "inertia_not_pd.toml",
+        10,
+        11,
+        "not positive definite",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn inertia_violating_triangle_inequality() {
+    check(
+        "inertia_triangle.toml",
+        10,
+        16,
+        "triangle inequality",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn bang_bang_switch_after_end() {
+    check(
+        "profile_switch_after_end.toml",
+        20,
+        61,
+        "`switch` = 5 s must come before `end` = 4 s",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn table_profile_not_increasing() {
+    check(
+        "profile_table_unsorted.toml",
+        20,
+        33,
+        "strictly increasing",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn missing_simulation_table() {
+    check(
+        "missing_simulation.toml",
+        1,
+        1,
+        "missing the `[simulation]` table",
+        ErrorKind::Missing,
+    );
+}
+
+#[test]
+fn output_step_longer_than_run() {
+    check(
+        "output_step_too_long.toml",
+        4,
+        15,
+        "is longer than `t_end`",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn initial_position_on_a_child() {
+    check(
+        "position_on_child.toml",
+        25,
+        24,
+        "for the root body only",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn unreadable_file_is_an_io_error() {
+    let e = Model::from_file(broken_path("does_not_exist.toml")).unwrap_err();
+    assert!(matches!(e, ModelError::Io { .. }));
+    assert_eq!(e.line(), None);
+}
+
+// ---------------------------------------------------------------------------------------------
+// No panic on any input
+
+/// Every result is `Ok` or a positioned error whose position lies inside the text.
+fn no_panic(text: &str) {
+    match Model::from_str(text, "fuzz.toml") {
+        Ok(_) => {}
+        Err(e) => {
+            let (line, column) = (e.line().unwrap(), e.column().unwrap());
+            assert!(line >= 1 && column >= 1);
+            assert!(
+                line <= text.lines().count().max(1) + 1,
+                "line {line} past the end:\n{e}"
+            );
+            assert!(!e.fix().unwrap().is_empty());
+        }
+    }
+}
+
+#[test]
+fn garbage_does_not_panic() {
+    for text in [
+        "",
+        "\0\0\0",
+        "[[[",
+        "body = 3",
+        "[simulation]\nt_end = nan\noutput_step = inf\n",
+        "[simulation]\nt_end = 1e400\n",
+        "name = \"\"\n",
+        "[[body]]\n[[body]]\n[[body]]\n",
+        "[simulation]\nt_end = 1.0\noutput_step = 0.1\n[[body]]\nname = \"a\"\nkind = \"rigid\"\nmass = 1.0\ninertia = [[1.0], [], [1.0, 2.0, 3.0, 4.0]]\n",
+        "[simulation]\nt_end = 1.0\noutput_step = 0.1\n[[body]]\nname = \"a\"\nkind = \"beam\"\nlength = 1.0\ndiameter = 0.1\ndensity = 1.0\nyoungs_modulus = 1.0\nshape_functions = [\"\", \"+\", \"1e\", \"CF\", \"é\", \"CF1 CF1\", \"CF1\\u0020\"]\n",
+        "[simulation]\nt_end = 1.0\noutput_step = 0.1\n[[body]]\nname = \"é\"\n",
+        "\u{feff}[simulation]\r\nt_end = 1.0\r\n",
+    ] {
+        no_panic(text);
+    }
+}
+
+/// Every prefix of the example, and the example with each line replaced by junk.
+#[test]
+fn mutilated_examples_do_not_panic() {
+    let text = std::fs::read_to_string(three_beam_path()).unwrap();
+    for (i, _) in text.char_indices() {
+        no_panic(&text[..i]);
+    }
+    let lines: Vec<&str> = text.lines().collect();
+    for junk in [
+        "= 1",
+        "x = [",
+        "parent = \"beam2\"",
+        "hinge_xi = 99",
+        "[[body]]",
+        "kind = \"rigid\"",
+        "xi = []",
+        "at_xi = \"0\"",
+    ] {
+        for i in 0..lines.len() {
+            let mut l = lines.clone();
+            l[i] = junk;
+            no_panic(&l.join("\n"));
+        }
+    }
+}
