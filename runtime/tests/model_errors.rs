@@ -737,3 +737,14 @@ fn mutilated_examples_do_not_panic() {
         }
     }
 }
+
+#[test]
+fn duplicate_key_is_a_syntax_error() {
+    check(
+        "duplicate_key.toml",
+        5,
+        1,
+        "duplicate key `t_end`",
+        ErrorKind::Syntax,
+    );
+}

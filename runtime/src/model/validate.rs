@@ -87,6 +87,12 @@ impl<'a> Cx<'a> {
         let span = e.span().unwrap_or(0..0);
         let msg = e.message().trim().replace('\n', "; ");
         if syntax {
+            let msg = match self.text.get(span.clone()) {
+                Some(key) if msg == "duplicate key" && !key.is_empty() => {
+                    format!("duplicate key `{key}`")
+                }
+                _ => msg,
+            };
             let fix = if msg.contains("duplicate key") {
                 "remove or rename one of the two definitions of this key".to_string()
             } else if let Some((_, expected)) = msg.split_once(", expected ") {
@@ -1190,7 +1196,18 @@ impl<'a> Cx<'a> {
     fn profile(&self, who: &str, v: &S<RawProfile>) -> Result<Profile> {
         let r = v.get_ref();
         let who = format!("{who}: `profile`");
-        let kind = *self.required(&who, "kind", &r.kind, v.span())?.get_ref();
+        let kind = *r
+            .kind
+            .as_ref()
+            .ok_or_else(|| {
+                self.at(
+                    ErrorKind::Missing,
+                    v.span(),
+                    format!("{who}: missing `kind`"),
+                    "add `kind = \"bang_bang\"` or `kind = \"table\"`",
+                )
+            })?
+            .get_ref();
         let bang = [
             ("amplitude", r.amplitude.as_ref().map(|x| x.span())),
             ("switch", r.switch.as_ref().map(|x| x.span())),
@@ -1446,7 +1463,7 @@ fn hint(field: &str) -> String {
         "atol" => "give a positive absolute tolerance, e.g. `atol = 1e-10`",
         "dt" => "give the fixed step in seconds, e.g. `dt = 0.002`",
         "name" => "give a name of letters, digits and `_` that starts with a letter, e.g. `name = \"beam1\"`",
-        "kind" => "say what it is, e.g. `kind = \"beam\"` or `kind = \"rigid\"` for a body, `kind = \"bang_bang\"` or `kind = \"table\"` for a profile",
+        "kind" => "say what the body is: `kind = \"beam\"` or `kind = \"rigid\"`",
         "length" => "give the beam's length in metres, e.g. `length = 10.0`",
         "diameter" => "give the diameter of the solid circular section in metres, e.g. `diameter = 0.032`, or `area`, `iy` and `iz`",
         "area" => "give the cross-section area in m^2, e.g. `area = 8.04e-4`",
