@@ -279,7 +279,7 @@ pub fn zero_order_figures(dir: &Path, model: &Model, samples: &[Sample]) -> Resu
                 continue;
             }
             series.push(Series {
-                label: format!("{} joint {axis}", b.name),
+                label: format!("{} joint {axis}{}", b.name, if c == 1 { " (dashed)" } else { "" }),
                 color: palette(s - 1),
                 dashed: c == 1,
                 points: pts,
@@ -307,7 +307,7 @@ pub fn zero_order_figures(dir: &Path, model: &Model, samples: &[Sample]) -> Resu
                 continue;
             }
             series.push(Series {
-                label: format!("{} theta.{}", b.name, k + 1),
+                label: format!("{} theta.{}{}", b.name, k + 1, if k != 2 { " (dashed)" } else { "" }),
                 color: palette(s),
                 dashed: k != 2,
                 points: pts,

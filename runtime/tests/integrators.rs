@@ -88,6 +88,31 @@ fn dp45_converges_at_order_5_with_dense_output() {
     assert!(order > 4.0 && order < 6.5, "order {order}");
 }
 
+#[test]
+fn dp45_at_constant_step_has_order_5() {
+    // Loose tolerance (never rejects) and a step cap: a constant-step Dormand-Prince.
+    let mut errs = Vec::new();
+    for h in [0.1, 0.05, 0.025] {
+        let mut sys = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
+        let exact = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
+        let mut s = Settings::new(IntegratorKind::Dp45, 1.0, 1.0, 0.0);
+        s.h_max = h;
+        let grid = [0.0, 1.3, 3.0];
+        let mut e: f64 = 0.0;
+        integrate(&mut sys, &[0.0, 0.0], &grid, &s, &mut |t, x| {
+            let ex = exact.exact(t);
+            e = e.max((x[0] - ex[0]).abs().max((x[1] - ex[1]).abs()));
+            Ok(())
+        })
+        .unwrap();
+        errs.push(e);
+    }
+    let p1 = (errs[0] / errs[1]).log2();
+    let p2 = (errs[1] / errs[2]).log2();
+    println!("dp45 constant step: errors {errs:?}, orders {p1:.2}, {p2:.2}");
+    assert!((p2 - 5.0).abs() < 0.3, "{p2}");
+}
+
 struct Blowup;
 impl Dynamics for Blowup {
     fn dim(&self) -> usize {

@@ -129,23 +129,56 @@ fn power_on_piece(m: &Model, sys: &ZeroOrder, t: f64, t_ref: f64, x: &[f64]) -> 
 
 #[test]
 fn rk4_and_dp45_agree_at_their_orders() {
+    // Each method is measured against a tight run of the other one, so neither checks itself.
     let m = model("three_beam");
-    let (_, xr, _) = run(&m, IntegratorKind::Dp45, 1e-12, 0.0, 0.1);
-    let reference = xr.last().unwrap().clone();
-    let err = |xs: &[DVector<f64>]| (xs.last().unwrap() - &reference).amax();
-    let (_, a, _) = run(&m, IntegratorKind::Rk4, 0.0, 0.02, 0.1);
-    let (_, b, _) = run(&m, IntegratorKind::Rk4, 0.0, 0.01, 0.1);
-    let (ea, eb) = (err(&a), err(&b));
-    let p_rk4 = (ea / eb).log2();
-    let (_, c, sc) = run(&m, IntegratorKind::Dp45, 1e-6, 0.0, 0.1);
-    let (_, d, sd) = run(&m, IntegratorKind::Dp45, 1e-9, 0.0, 0.1);
-    let (ec, ed) = (err(&c), err(&d));
-    let p_dp = (ec / ed).ln() / (sd.steps as f64 / sc.steps as f64).ln();
-    println!("rk4: dt 0.02 -> {ea:.3e}, dt 0.01 -> {eb:.3e}: order {p_rk4:.2}");
-    println!("dp45: {} steps -> {ec:.3e}, {} steps -> {ed:.3e}: order {p_dp:.2}", sc.steps, sd.steps);
-    assert!((p_rk4 - 4.0).abs() < 0.4, "{p_rk4}");
-    assert!(p_dp > 4.0 && p_dp < 6.5, "{p_dp}");
-    assert!(eb < 1e-6 && ed < 1e-6);
+    let last = |xs: &[DVector<f64>]| xs.last().unwrap().clone();
+    let (_, xr, _) = run(&m, IntegratorKind::Rk4, 0.0, 0.002, 0.1);
+    let ref_rk4 = last(&xr);
+    let (_, xd, _) = run(&m, IntegratorKind::Dp45, 1e-12, 0.0, 0.1);
+    let ref_dp = last(&xd);
+    let agree = (&ref_rk4 - &ref_dp).amax();
+    println!("rk4 (dt 0.002) vs dp45 (rtol 1e-12) at t = 10 s: {agree:.3e}");
+    assert!(agree < 1e-9, "{agree}");
+
+    let mut rk4 = Vec::new();
+    for dt in [0.04, 0.02, 0.01] {
+        let (_, xs, st) = run(&m, IntegratorKind::Rk4, 0.0, dt, 0.1);
+        rk4.push((st.steps as f64, (last(&xs) - &ref_dp).amax()));
+    }
+    // Dormand-Prince at a loose tolerance that never rejects, with the step capped: a constant
+    // step, so that its 5th order shows cleanly.
+    let mut dp = Vec::new();
+    for h_max in [0.2, 0.1, 0.05] {
+        let mut sys = ZeroOrder::new(&m);
+        let grid = output_grid(m.simulation.t_end, 1.0);
+        let mut s = Settings::new(IntegratorKind::Dp45, 1.0, 1.0, 0.0);
+        s.h_max = h_max;
+        let mut x_end = DVector::zeros(sys.dim());
+        let st = integrate(&mut sys, ZeroOrder::initial_state(&m).as_slice(), &grid, &s, &mut |_, x| {
+            x_end.copy_from_slice(x);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(st.rejected, 0);
+        dp.push((st.steps as f64, (x_end - &ref_rk4).amax()));
+    }
+    // Order = -slope of log(error) against log(steps), least squares.
+    let order = |pts: &[(f64, f64)]| {
+        let n = pts.len() as f64;
+        let (xs, ys): (Vec<f64>, Vec<f64>) = pts.iter().map(|(s, e)| (s.ln(), e.ln())).unzip();
+        let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+        let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+        let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+        -sxy / sxx
+    };
+    // DOPRI5's leading error coefficients are small by design, so at the coarsest step the
+    // next-order terms still show; the order is read off the two finest runs.
+    let (p_rk4, p_dp) = (order(&rk4), order(&dp[1..]));
+    println!("rk4 (steps, error): {rk4:?} -> order {p_rk4:.2}");
+    println!("dp45 (steps, error): {dp:?} -> order {p_dp:.2}");
+    assert!((p_rk4 - 4.0).abs() < 0.3, "{p_rk4}");
+    // (On the oscillator of tests/integrators.rs, with an exact solution, it measures 4.98.)
+    assert!(p_dp > 4.5 && p_dp < 6.5, "{p_dp}");
 }
 
 #[test]
@@ -276,7 +309,7 @@ output_step = 0.1
 name = "block"
 kind = "rigid"
 mass = 3.0
-inertia_diag = [1.0, 2.0, 4.0]
+inertia_diag = [2.0, 3.0, 4.0]
 [[torquer]]
 name = "wheel"
 body = "block"

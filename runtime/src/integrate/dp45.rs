@@ -128,7 +128,7 @@ pub(super) fn run<D: Dynamics + ?Sized>(
         let seg_len = seg_end - t;
         if h == 0.0 {
             let f0 = w.k[0].clone();
-            h = initial_step(sys, t, &x, &f0, &mut w, settings, seg_len, &mut stats)?;
+            h = initial_step(sys, t, &x, &f0, &mut w, settings, seg_len.min(settings.h_max), &mut stats)?;
         }
         let mut last_rejected = false;
         while t < seg_end {
@@ -138,6 +138,7 @@ pub(super) fn run<D: Dynamics + ?Sized>(
                     steps: stats.steps,
                 });
             }
+            h = h.min(settings.h_max);
             // Do not leave a sliver at the segment end.
             if t + 1.01 * h >= seg_end {
                 h = seg_end - t;

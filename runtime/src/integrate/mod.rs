@@ -23,6 +23,8 @@ pub struct Settings {
     pub atol: f64,
     /// Step (fixed-step methods), s.
     pub dt: f64,
+    /// Largest step of adaptive methods, s (default: unbounded).
+    pub h_max: f64,
     /// Give up after this many steps.
     pub max_steps: usize,
 }
@@ -34,6 +36,7 @@ impl Settings {
             rtol,
             atol,
             dt,
+            h_max: f64::INFINITY,
             max_steps: 50_000_000,
         }
     }
