@@ -164,7 +164,9 @@ fn draw_time_lapse<DB: DrawingBackend>(
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
     // Inertial X-Y projection of every body at the chosen times.
-    let mut lines: Vec<(usize, (f64, f64), (f64, f64))> = Vec::new();
+    // (snapshot index, one end, the other end)
+    type Line = (usize, (f64, f64), (f64, f64));
+    let mut lines: Vec<Line> = Vec::new();
     for (k, &i) in snapshots.iter().enumerate() {
         for (s, st) in samples[i].bodies.iter().enumerate() {
             let (a, b) = body_segment(model, s);
@@ -279,7 +281,11 @@ pub fn zero_order_figures(dir: &Path, model: &Model, samples: &[Sample]) -> Resu
                 continue;
             }
             series.push(Series {
-                label: format!("{} joint {axis}{}", b.name, if c == 1 { " (dashed)" } else { "" }),
+                label: format!(
+                    "{} joint {axis}{}",
+                    b.name,
+                    if c == 1 { " (dashed)" } else { "" }
+                ),
                 color: palette(s - 1),
                 dashed: c == 1,
                 points: pts,
@@ -307,7 +313,12 @@ pub fn zero_order_figures(dir: &Path, model: &Model, samples: &[Sample]) -> Resu
                 continue;
             }
             series.push(Series {
-                label: format!("{} theta.{}{}", b.name, k + 1, if k != 2 { " (dashed)" } else { "" }),
+                label: format!(
+                    "{} theta.{}{}",
+                    b.name,
+                    k + 1,
+                    if k != 2 { " (dashed)" } else { "" }
+                ),
                 color: palette(s),
                 dashed: k != 2,
                 points: pts,

@@ -15,8 +15,15 @@ fn root() -> PathBuf {
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
-    let rows = lines.map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap()).collect()).collect();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap()).collect())
+        .collect();
     (header, rows)
 }
 
@@ -25,13 +32,27 @@ fn simulate_three_beam_zero_writes_states_and_figures() {
     let out = tempfile::tempdir().unwrap();
     let o = flexmb()
         .current_dir(root())
-        .args(["simulate", "models/three_beam.toml", "--solution", "zero", "--out"])
+        .args([
+            "simulate",
+            "models/three_beam.toml",
+            "--solution",
+            "zero",
+            "--out",
+        ])
         .arg(out.path())
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{}\n{}", stdout, String::from_utf8_lossy(&o.stderr));
-    assert!(stdout.contains("final angles") && stdout.contains("wall time"), "{stdout}");
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        stdout,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("final angles") && stdout.contains("wall time"),
+        "{stdout}"
+    );
     let (header, rows) = read_csv(&out.path().join("states.csv"));
     assert_eq!(header[0], "t");
     for body in ["beam1", "beam2", "beam3"] {
@@ -64,7 +85,16 @@ fn rk4_with_dt_override_runs() {
     let out = tempfile::tempdir().unwrap();
     let o = flexmb()
         .current_dir(root())
-        .args(["simulate", "models/three_beam.toml", "--integrator", "rk4", "--dt", "0.01", "--no-plots", "--out"])
+        .args([
+            "simulate",
+            "models/three_beam.toml",
+            "--integrator",
+            "rk4",
+            "--dt",
+            "0.01",
+            "--no-plots",
+            "--out",
+        ])
         .arg(out.path())
         .output()
         .unwrap();
@@ -77,11 +107,24 @@ fn broken_model_gives_file_line_and_fix_without_panic() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.toml");
     let good = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
-    std::fs::write(&bad, good.replacen("length = 10.0             # m", "length = -10.0", 1)).unwrap();
-    let o = flexmb().args(["simulate"]).arg(&bad).args(["--out"]).arg(dir.path()).output().unwrap();
+    std::fs::write(
+        &bad,
+        good.replacen("length = 10.0             # m", "length = -10.0", 1),
+    )
+    .unwrap();
+    let o = flexmb()
+        .args(["simulate"])
+        .arg(&bad)
+        .args(["--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
-    assert!(err.contains("bad.toml:") && err.contains("length") && err.contains("fix"), "{err}");
+    assert!(
+        err.contains("bad.toml:") && err.contains("length") && err.contains("fix"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
 }
 
@@ -91,11 +134,25 @@ fn bad_arguments_give_clear_errors() {
     for args in [
         vec!["simulate", "models/three_beam.toml", "--rtol", "-1"],
         vec!["simulate", "models/does_not_exist.toml"],
-        vec!["simulate", "models/three_beam.toml", "--solution", "nonlinear"],
+        vec![
+            "simulate",
+            "models/three_beam.toml",
+            "--solution",
+            "nonlinear",
+        ],
     ] {
-        let o = flexmb().current_dir(root()).args(&args).arg("--out").arg(out.path()).output().unwrap();
+        let o = flexmb()
+            .current_dir(root())
+            .args(&args)
+            .arg("--out")
+            .arg(out.path())
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{args:?} should fail");
-        assert!(err.starts_with("error:") && !err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            err.starts_with("error:") && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
     }
 }

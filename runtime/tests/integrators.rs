@@ -25,7 +25,10 @@ impl Oscillator {
         let w2 = self.w * self.w;
         let a = self.f / w2;
         if t <= self.t_s {
-            [a * (1.0 - (self.w * t).cos()), a * self.w * (self.w * t).sin()]
+            [
+                a * (1.0 - (self.w * t).cos()),
+                a * self.w * (self.w * t).sin(),
+            ]
         } else {
             // Superpose a step of -2F at t_s.
             let tau = t - self.t_s;
@@ -54,17 +57,33 @@ impl Dynamics for Oscillator {
 }
 
 fn run(method: IntegratorKind, rtol: f64, dt: f64) -> (f64, usize) {
-    let mut sys = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
+    let mut sys = Oscillator {
+        w: 2.0,
+        f: 1.0,
+        t_s: 1.3,
+        mid: None,
+    };
     let grid = output_grid(3.0, 0.1);
     let mut max_err: f64 = 0.0;
-    let exact = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
+    let exact = Oscillator {
+        w: 2.0,
+        f: 1.0,
+        t_s: 1.3,
+        mid: None,
+    };
     let mut obs = |t: f64, x: &[f64]| {
         let e = exact.exact(t);
         max_err = max_err.max((x[0] - e[0]).abs()).max((x[1] - e[1]).abs());
         Ok(())
     };
-    let st = integrate(&mut sys, &[0.0, 0.0], &grid, &Settings::new(method, rtol, rtol * 1e-2, dt), &mut obs)
-        .unwrap();
+    let st = integrate(
+        &mut sys,
+        &[0.0, 0.0],
+        &grid,
+        &Settings::new(method, rtol, rtol * 1e-2, dt),
+        &mut obs,
+    )
+    .unwrap();
     (max_err, st.steps)
 }
 
@@ -93,8 +112,18 @@ fn dp45_at_constant_step_has_order_5() {
     // Loose tolerance (never rejects) and a step cap: a constant-step Dormand-Prince.
     let mut errs = Vec::new();
     for h in [0.1, 0.05, 0.025] {
-        let mut sys = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
-        let exact = Oscillator { w: 2.0, f: 1.0, t_s: 1.3, mid: None };
+        let mut sys = Oscillator {
+            w: 2.0,
+            f: 1.0,
+            t_s: 1.3,
+            mid: None,
+        };
+        let exact = Oscillator {
+            w: 2.0,
+            f: 1.0,
+            t_s: 1.3,
+            mid: None,
+        };
         let mut s = Settings::new(IntegratorKind::Dp45, 1.0, 1.0, 0.0);
         s.h_max = h;
         let grid = [0.0, 1.3, 3.0];
@@ -132,8 +161,14 @@ fn a_solution_that_blows_up_stops_with_a_named_error() {
     // x' = x^2, x(0) = 1 blows up at t = 1.
     for method in [IntegratorKind::Rk4, IntegratorKind::Dp45] {
         let grid = output_grid(2.0, 0.1);
-        let err = integrate(&mut Blowup, &[1.0], &grid, &Settings::new(method, 1e-8, 1e-10, 0.01), &mut |_, _| Ok(()))
-            .unwrap_err();
+        let err = integrate(
+            &mut Blowup,
+            &[1.0],
+            &grid,
+            &Settings::new(method, 1e-8, 1e-10, 0.01),
+            &mut |_, _| Ok(()),
+        )
+        .unwrap_err();
         let msg = err.to_string();
         println!("{method:?}: {msg}");
         match err {

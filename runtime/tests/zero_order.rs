@@ -21,7 +21,13 @@ fn test_model(name: &str) -> Model {
 }
 
 /// Runs the zero-order problem and returns (grid, states, stats).
-fn run(model: &Model, method: IntegratorKind, rtol: f64, dt: f64, step: f64) -> (Vec<f64>, Vec<DVector<f64>>, Stats) {
+fn run(
+    model: &Model,
+    method: IntegratorKind,
+    rtol: f64,
+    dt: f64,
+    step: f64,
+) -> (Vec<f64>, Vec<DVector<f64>>, Stats) {
     let mut sys = ZeroOrder::new(model);
     let x0 = ZeroOrder::initial_state(model);
     let grid = output_grid(model.simulation.t_end, step);
@@ -67,7 +73,11 @@ fn three_beam_maneuver_is_antisymmetric() {
     let m = model("three_beam");
     let sys = ZeroOrder::new(&m);
     let (_, xs, _) = run(&m, IntegratorKind::Dp45, 1e-10, 0.0, 0.05);
-    let (b1, b2, b3) = (m.body_index("beam1").unwrap(), m.body_index("beam2").unwrap(), m.body_index("beam3").unwrap());
+    let (b1, b2, b3) = (
+        m.body_index("beam1").unwrap(),
+        m.body_index("beam2").unwrap(),
+        m.body_index("beam3").unwrap(),
+    );
     let mut worst: f64 = 0.0;
     let mut moved: f64 = 0.0;
     for x in &xs {
@@ -154,10 +164,16 @@ fn rk4_and_dp45_agree_at_their_orders() {
         let mut s = Settings::new(IntegratorKind::Dp45, 1.0, 1.0, 0.0);
         s.h_max = h_max;
         let mut x_end = DVector::zeros(sys.dim());
-        let st = integrate(&mut sys, ZeroOrder::initial_state(&m).as_slice(), &grid, &s, &mut |_, x| {
-            x_end.copy_from_slice(x);
-            Ok(())
-        })
+        let st = integrate(
+            &mut sys,
+            ZeroOrder::initial_state(&m).as_slice(),
+            &grid,
+            &s,
+            &mut |_, x| {
+                x_end.copy_from_slice(x);
+                Ok(())
+            },
+        )
         .unwrap();
         assert_eq!(st.rejected, 0);
         dp.push((st.steps as f64, (x_end - &ref_rk4).amax()));
@@ -192,7 +208,9 @@ fn blockwise_rhs_equals_the_dense_form_of_eq_58() {
     let mut x = DVector::zeros(lay.dim());
     let mut seed = 12345u64;
     for v in x.iter_mut() {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         *v = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1.5;
     }
     let mut dx = DVector::zeros(lay.dim());
@@ -210,14 +228,18 @@ fn blockwise_rhs_equals_the_dense_form_of_eq_58() {
         for i in 0..6 {
             mm[(o + i, o + i)] = 1.0;
         }
-        mm.view_mut((o + 6, o + 6), (6, 6)).copy_from(&sub.mass_matrix);
+        mm.view_mut((o + 6, o + 6), (6, 6))
+            .copy_from(&sub.mass_matrix);
         let th = Vector3::new(xu[o + 3], xu[o + 4], xu[o + 5]);
         let v = Vector3::new(xu[o + 6], xu[o + 7], xu[o + 8]);
         let w = Vector3::new(xu[o + 9], xu[o + 10], xu[o + 11]);
         let c = direction_cosines(&th);
         // Eq. (34b) applied to x^u, written out independently of the library's helper.
         let rdot = c.transpose() * v;
-        let thd = flexmb_runtime::kinematics::angular_velocity_matrix(&th).try_inverse().unwrap() * w;
+        let thd = flexmb_runtime::kinematics::angular_velocity_matrix(&th)
+            .try_inverse()
+            .unwrap()
+            * w;
         let st = skew(&sub.s0);
         let lin = -sub.mass * skew(&w) * v + skew(&w) * st * w;
         let ang = -st * skew(&w) * v - skew(&w) * sub.j0 * w;
@@ -264,13 +286,20 @@ fn branched_3d_scene_conserves_momentum_and_energy() {
         de = de.max((sys.kinetic_energy(x) - e0).abs());
         // Out of any plane: every body's angles move in all three components.
         let s = sys.body_states(x);
-        spread = spread.max(s.iter().map(|b| b.theta.x.abs().min(b.theta.y.abs())).fold(f64::MAX, f64::min));
+        spread = spread.max(
+            s.iter()
+                .map(|b| b.theta.x.abs().min(b.theta.y.abs()))
+                .fold(f64::MAX, f64::min),
+        );
     }
     println!("{} steps; |dP| {dp:.3e} (|P| {:.3e}), |dH| {dh:.3e} (|H| {:.3e}), |dE| {de:.3e} (E {e0:.3e})", st.steps, p0.norm(), h0.norm());
     assert!(dp < 1e-8 * p0.norm().max(1.0));
     assert!(dh < 1e-7 * h0.norm());
     assert!(de < 1e-7 * e0);
-    assert!(spread > 0.05, "the motion should leave every plane, {spread}");
+    assert!(
+        spread > 0.05,
+        "the motion should leave every plane, {spread}"
+    );
 }
 
 #[test]
@@ -290,7 +319,9 @@ fn branched_3d_scene_does_not_depend_on_declaration_order() {
         let (pa, pb) = (sa.body_states(x.as_slice()), sb.body_states(y.as_slice()));
         for (i, body) in a.bodies.iter().enumerate() {
             let j = b.body_index(&body.name).unwrap();
-            worst = worst.max((pa[i].r - pb[j].r).norm()).max((pa[i].c - pb[j].c).norm());
+            worst = worst
+                .max((pa[i].r - pb[j].r).norm())
+                .max((pa[i].c - pb[j].c).norm());
         }
     }
     println!("max difference between declaration orders: {worst:.3e}");
@@ -321,7 +352,11 @@ profile = { kind = "bang_bang", amplitude = 2.0, switch = 1.0, end = 2.0 }
     let lay = Layout0 { n_bodies: 1 };
     let mut worst: f64 = 0.0;
     for (t, x) in grid.iter().zip(&xs) {
-        let exact = if *t <= 1.0 { 0.25 * t * t } else { 0.25 + 0.5 * (t - 1.0) - 0.25 * (t - 1.0).powi(2) };
+        let exact = if *t <= 1.0 {
+            0.25 * t * t
+        } else {
+            0.25 + 0.5 * (t - 1.0) - 0.25 * (t - 1.0).powi(2)
+        };
         worst = worst.max((x[lay.theta(0) + 2] - exact).abs());
     }
     println!("max |theta_3 - closed form| = {worst:.3e} rad");

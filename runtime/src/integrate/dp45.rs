@@ -59,17 +59,17 @@ fn rms_norm(v: &[f64], y0: &[f64], y1: &[f64], s: &Settings) -> f64 {
     (acc / v.len().max(1) as f64).sqrt()
 }
 
-/// Initial step (Hairer's `hinit`).
+/// Initial step (Hairer's `hinit`), with `w.k[0] = f(t, x)` given.
 fn initial_step<D: Dynamics + ?Sized>(
     sys: &mut D,
     t: f64,
     x: &[f64],
-    f0: &[f64],
     w: &mut Work,
     s: &Settings,
     h_max: f64,
     stats: &mut Stats,
 ) -> Result<f64, IntegrateError> {
+    let f0 = &w.k[0];
     let d0 = rms_norm(x, x, x, s);
     let d1 = rms_norm(f0, x, x, s);
     let mut h0 = if d0 < 1e-5 || d1 < 1e-5 {
@@ -78,13 +78,13 @@ fn initial_step<D: Dynamics + ?Sized>(
         0.01 * d0 / d1
     };
     h0 = h0.min(h_max);
-    for i in 0..x.len() {
-        w.tmp[i] = x[i] + h0 * f0[i];
+    for ((y, &xi), &fi) in w.tmp.iter_mut().zip(x).zip(f0) {
+        *y = xi + h0 * fi;
     }
     sys.rhs(t + h0, &w.tmp, &mut w.y1)?;
     stats.rhs_evals += 1;
-    for i in 0..x.len() {
-        w.y1[i] -= f0[i];
+    for (d, &fi) in w.y1.iter_mut().zip(&w.k[0]) {
+        *d -= fi;
     }
     let d2 = rms_norm(&w.y1, x, x, s) / h0;
     let h1 = if d1.max(d2) <= 1e-15 {
@@ -127,8 +127,15 @@ pub(super) fn run<D: Dynamics + ?Sized>(
         stats.rhs_evals += 1;
         let seg_len = seg_end - t;
         if h == 0.0 {
-            let f0 = w.k[0].clone();
-            h = initial_step(sys, t, &x, &f0, &mut w, settings, seg_len.min(settings.h_max), &mut stats)?;
+            h = initial_step(
+                sys,
+                t,
+                &x,
+                &mut w,
+                settings,
+                seg_len.min(settings.h_max),
+                &mut stats,
+            )?;
         }
         let mut last_rejected = false;
         while t < seg_end {
