@@ -316,6 +316,11 @@ report("D5: Gam(q)^T w == Htilde(w) q ;  Phihat(w)^T w == -sum (w~^2)_ab P_ba^T"
        is_zero(b.Gam(q).T * w - b.Ht(w) * q)
        and is_zero(b.Phihat(w).T * w + sum(((W * W)[a_, c_] * b.P[c_][a_].T for a_ in range(3) for c_ in range(3)), zeros(n, 1))))
 
+Jd2 = Matrix(3, 3, lambda a_, b_: 2 * int(a_ == b_) * (q.T * b.M * p)[0] - (q.T * (b.N[a_][b_] + b.N[b_][a_]) * p)[0])
+report("D6: -2[Phihat(w) + Lam(w,q)] p == -(J1(p) + J2dot) w - w~ (Phitilde + Gam(q)) p,  J2dot = dJ2/dt",
+       is_zero(-2 * (b.Phihat(w) + b.Lam(w, q)) * p + (b.J1(p) + Jd2) * w + W * (b.Pt + b.Gam(q)) * p)
+       and is_zero(Jd2 - sum((sp.diff(b.J2(q), qi) * pi for qi, pi in zip(q, p)), zeros(3, 3))))
+
 print("== 4. zero-order (30) and first-order (35)-(36) ==")
 e = sp.Symbol("e")
 V0, w0, V1, w1 = svec("V0_", 3), svec("w0_", 3), svec("V1_", 3), svec("w1_", 3)
