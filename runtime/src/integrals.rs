@@ -14,7 +14,7 @@
 
 use crate::model::{Beam, BendDir, Body, BodyKind, Rigid};
 use crate::shape::BeamBasis;
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// The tilde operator (defined with the attitude kinematics): `skew(a) * b = a x b`.
 pub use crate::kinematics::skew;
@@ -48,6 +48,9 @@ pub struct Integrals {
     /// `K_s = [Phi, Phi]` (N/m), dim n_q x n_q, eqs. (16), (86b): block-diagonal over the bending
     /// directions, each block `E I / l^3 int phi'' phi''^T dxi` (`I = I_z` for `Y`, `I_y` for `Z`).
     pub k_q: DMatrix<f64>,
+    /// First moments `P_ab = int rho r_a phi_b dD` (kg m), n_q-vectors (`phi_b` = row b of Phi),
+    /// the building blocks of the q-dependent `S_s`, `J_s` of the full nonlinear model (eq. 18).
+    pub first_moments: [[DVector<f64>; 3]; 3],
     /// `H-tilde_k = int rho Phi^T e_k~ Phi dD` (kg), dim n_q x n_q each, skew-symmetric, so that
     /// `H-tilde(omega) = sum_k omega_k h_tilde[k]`, eq. (14).
     pub h_tilde: [DMatrix<f64>; 3],
@@ -82,6 +85,7 @@ impl Integrals {
             n: [[e0(), e0(), e0()], [e0(), e0(), e0()], [e0(), e0(), e0()]],
             m_q: e0(),
             k_q: e0(),
+            first_moments: std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(0))),
             h_tilde: [e0(), e0(), e0()],
             basis: None,
         }
@@ -107,6 +111,9 @@ impl Integrals {
         let mut n: [[DMatrix<f64>; 3]; 3] =
             std::array::from_fn(|_| std::array::from_fn(|_| DMatrix::zeros(n_q, n_q)));
         let mut kpp = DMatrix::zeros(n_f, n_f); // int phi'' phi''^T dxi
+        // r = (l xi, 0, 0): only P_xb is non-zero.
+        let mut first_moments: [[DVector<f64>; 3]; 3] =
+            std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(n_q)));
         let e = [Vector3::x(), Vector3::y(), Vector3::z()];
         let e_skew = [skew(&e[0]), skew(&e[1]), skew(&e[2])];
 
@@ -128,6 +135,9 @@ impl Integrals {
                 phi.row(1).transpose(),
                 phi.row(2).transpose(),
             ];
+            for (p_xb, row_b) in first_moments[0].iter_mut().zip(&rows) {
+                p_xb.axpy(w * l * xi, row_b, 1.0);
+            }
             for (n_a, row_a) in n.iter_mut().zip(&rows) {
                 for (n_ab, row_b) in n_a.iter_mut().zip(&rows) {
                     n_ab.ger(w, row_a, row_b, 1.0);
@@ -142,6 +152,7 @@ impl Integrals {
         scale(&mut phi_tilde);
         phi_hat.iter_mut().for_each(scale);
         n.iter_mut().flatten().for_each(scale);
+        first_moments.iter_mut().flatten().for_each(|v| *v *= rho_a_l);
         let m_q = &n[0][0] + &n[1][1] + &n[2][2];
 
         let mut k_q = DMatrix::zeros(n_q, n_q);
@@ -184,6 +195,7 @@ impl Integrals {
             n,
             m_q,
             k_q,
+            first_moments,
             h_tilde,
             basis: Some(basis),
         }

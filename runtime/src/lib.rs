@@ -7,13 +7,17 @@
 //! - [`zero_order`]: the zero-order (rigid-body maneuver) problem, eqs. (30)-(34), and its
 //!   recursive kinematical synthesis, eqs. (42)-(58), on the generic (run-time sized) path;
 //! - [`dynamics`]: the [`dynamics::Dynamics`] trait every path implements;
+//! - [`nonlinear`]: the full nonlinear model, eqs. (18)-(28) with free hinges, the reference;
+//! - [`control`]: direct velocity feedback, eq. (87);
 //! - [`integrate`]: RK4 and Dormand-Prince 5(4).
 
+pub mod control;
 pub mod dynamics;
 pub mod integrals;
 pub mod integrate;
 pub mod kinematics;
 pub mod model;
+pub mod nonlinear;
 pub mod quadrature;
 pub mod shape;
 pub mod zero_order;

@@ -58,6 +58,7 @@ pub struct RawBody {
     pub hinge_xi: Option<S<f64>>,
     pub hinge: Option<S<Vec<f64>>>,
     pub initial: Option<S<RawInitial>>,
+    pub fixed: Option<S<bool>>,
     // Beams.
     pub length: Option<S<f64>>,
     pub diameter: Option<S<f64>>,

@@ -58,6 +58,44 @@ impl Model {
     pub fn body_index(&self, name: &str) -> Option<usize> {
         self.bodies.iter().position(|b| b.name == name)
     }
+
+    /// Whether the scene's motion stays in the inertial X-Y plane for all time: every body starts
+    /// in the plane (theta.1 = theta.2 = 0, omega.x = omega.y = 0, no Z velocity), beams bend in
+    /// y only, hinges, actuator points, centres of mass lie in the plane, actuator forces act in
+    /// it, torquer axes are along z and rigid bodies have no xz/yz products of inertia. Then the
+    /// out-of-plane coordinates stay exactly zero, and a solver may hold them there.
+    pub fn is_planar(&self) -> bool {
+        const EPS: f64 = 1e-14;
+        let in_plane = |v: &Vector3<f64>| v.z.abs() <= EPS * (1.0 + v.norm());
+        let root = &self.bodies[0].initial;
+        if root.position.z.abs() > EPS || root.velocity.z.abs() > EPS {
+            return false;
+        }
+        for b in &self.bodies {
+            let i = &b.initial;
+            if i.theta.x.abs() > EPS || i.theta.y.abs() > EPS {
+                return false;
+            }
+            if i.omega.x.abs() > EPS || i.omega.y.abs() > EPS || !in_plane(&b.hinge) {
+                return false;
+            }
+            match &b.kind {
+                BodyKind::Beam(bm) => {
+                    if bm.bending.iter().any(|d| *d != BendDir::Y) {
+                        return false;
+                    }
+                }
+                BodyKind::Rigid(r) => {
+                    let j = &r.inertia;
+                    if !in_plane(&r.center_of_mass) || j[(0, 2)].abs() > EPS * j.norm() || j[(1, 2)].abs() > EPS * j.norm() {
+                        return false;
+                    }
+                }
+            }
+        }
+        self.actuators.iter().all(|a| in_plane(&a.point) && a.direction.z.abs() <= EPS)
+            && self.torquers.iter().all(|t| t.axis.x.abs() <= EPS && t.axis.y.abs() <= EPS)
+    }
 }
 
 /// One substructure.
@@ -72,6 +110,9 @@ pub struct Body {
     pub hinge_xi: Option<f64>,
     pub kind: BodyKind,
     pub initial: InitialState,
+    /// Root only: the body is held at its initial position and attitude (a clamped base); its
+    /// rigid-body velocities stay zero.
+    pub fixed: bool,
     /// Position of this body's `[[body]]` table in the file (0-based), for messages.
     pub declared_at: usize,
 }

@@ -509,6 +509,18 @@ impl<'a> Cx<'a> {
                 BodyKind::Rigid(_) => 0,
             };
             let initial = self.initial(&who, rb.initial.as_ref(), parents[d].is_none(), n_q)?;
+            let fixed = match &rb.fixed {
+                Some(f) if *f.get_ref() && parents[d].is_some() => {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        f.span(),
+                        format!("{who}: only the root body can be `fixed` (held at its initial position and attitude); a child moves with its hinge"),
+                        "remove `fixed`, or make this body the root",
+                    ));
+                }
+                Some(f) => *f.get_ref(),
+                None => false,
+            };
             bodies[tree_index[d]] = Some(Body {
                 name: c.name.clone(),
                 parent: parents[d].map(|p| tree_index[p]),
@@ -516,6 +528,7 @@ impl<'a> Cx<'a> {
                 hinge_xi,
                 kind: c.kind.clone(),
                 initial,
+                fixed,
                 declared_at: d,
             });
         }

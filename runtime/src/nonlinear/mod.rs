@@ -1,0 +1,611 @@
+//! The full nonlinear model: the substructure equations (18)-(19) with every term of (13)
+//! ([`substructure`]), generalized forces from torquers and point actuators (eqs. 25-28), and the
+//! recursive kinematical synthesis with free (spherical) hinges and the parent's elastic
+//! displacement at the hinge:
+//!
+//! ```text
+//! R_q = R_p + C_p^T (L_pq + Phi_pq q_p)
+//! V_q = C_qp [V_p - (L_pq + Phi_pq q_p)~ w_p + Phi_pq p_p]          (the exact form of 42c)
+//! ```
+//!
+//! This is the reference the perturbation (zero- plus first-order) solution is measured against.
+//! State: `x = [R_1, theta_1..N, q_1..N, V_1, omega_1..N, p_1..N]` (positions, then velocities
+//! `v`). Every body's `nu_s = [V_s; omega_s; p_s] = T_s(x) v`; the equations are projected with
+//! `T^T`: `(sum T_s^T Mass_s T_s) v_dot = sum T_s^T (rhs_s - Mass_s a_s)`, `a_s = T_dot_s v`.
+
+pub mod substructure;
+
+use crate::control::Feedback;
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::integrals::Integrals;
+use crate::kinematics::{direction_cosines, skew, theta_dot};
+use crate::model::{BodyKind, Model, Profile};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
+pub use substructure::{Inertia, Substructure};
+
+/// Index layout of the nonlinear state.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    pub n_bodies: usize,
+    /// Elastic coordinates per body.
+    pub n_q: Vec<usize>,
+    /// Offset of body s's coordinates within the q (and p) block.
+    pub q_off: Vec<usize>,
+}
+
+impl Layout {
+    pub fn new(n_q: Vec<usize>) -> Layout {
+        let mut q_off = Vec::with_capacity(n_q.len());
+        let mut acc = 0;
+        for &n in &n_q {
+            q_off.push(acc);
+            acc += n;
+        }
+        Layout { n_bodies: n_q.len(), n_q, q_off }
+    }
+    pub fn n_q_total(&self) -> usize {
+        self.n_q.iter().sum()
+    }
+    /// Number of position coordinates (= number of velocities) `3 + 3N + sum n_q`.
+    pub fn n_pos(&self) -> usize {
+        3 + 3 * self.n_bodies + self.n_q_total()
+    }
+    pub fn dim(&self) -> usize {
+        2 * self.n_pos()
+    }
+    pub fn theta(&self, s: usize) -> usize {
+        3 + 3 * s
+    }
+    pub fn q(&self, s: usize) -> usize {
+        3 + 3 * self.n_bodies + self.q_off[s]
+    }
+    /// Velocity-block indices (relative to the start of `v`).
+    pub fn v_omega(&self, s: usize) -> usize {
+        3 + 3 * s
+    }
+    pub fn v_p(&self, s: usize) -> usize {
+        3 + 3 * self.n_bodies + self.q_off[s]
+    }
+}
+
+/// A point load's data, resolved once.
+#[derive(Debug, Clone)]
+struct PointLoad {
+    body: usize,
+    point: Vector3<f64>,
+    /// Unit direction (actuator force) or axis (torquer).
+    dir: Vector3<f64>,
+    /// `Phi(r)` (actuators) or `Psi(r)` (torquers), 3 x n_q of the body.
+    shape: DMatrix<f64>,
+}
+
+/// State of one body at one instant (for output and checks).
+#[derive(Debug, Clone)]
+pub struct BodyStateNl {
+    pub r: Vector3<f64>,
+    pub theta: Vector3<f64>,
+    pub v: Vector3<f64>,
+    pub omega: Vector3<f64>,
+    pub q: Vec<f64>,
+    pub p: Vec<f64>,
+    pub c: Matrix3<f64>,
+    /// Inertial position of the far end (beam: `xi_r` with its elastic displacement; rigid body:
+    /// the centre of mass).
+    pub tip: Vector3<f64>,
+}
+
+/// Per-evaluation kinematics of every body.
+#[derive(Debug, Clone)]
+pub struct KinematicsNl {
+    pub c: Vec<Matrix3<f64>>,
+    pub r: Vec<Vector3<f64>>,
+    pub v: Vec<Vector3<f64>>,
+    pub omega: Vec<Vector3<f64>>,
+    /// V rows of `T_s` (3 x n_vel).
+    pub t_v: Vec<Matrix3xX<f64>>,
+    /// V rows of `T_dot_s v`.
+    pub a_v: Vec<Vector3<f64>>,
+}
+
+/// The full nonlinear system of a model.
+#[derive(Debug, Clone)]
+pub struct Nonlinear {
+    pub names: Vec<String>,
+    pub layout: Layout,
+    pub subs: Vec<Substructure>,
+    pub parent: Vec<Option<usize>>,
+    pub hinge: Vec<Vector3<f64>>,
+    /// `Phi_p(L_pq)` for every child q (3 x n_q of the parent); empty for the root.
+    pub phi_hinge: Vec<DMatrix<f64>>,
+    /// Body-axes point of each body's far end and `Phi` there.
+    tip: Vec<(Vector3<f64>, DMatrix<f64>)>,
+    root_fixed: bool,
+    /// Velocity indices held at zero (a fixed root; the out-of-plane velocities of a planar
+    /// scene, see [`Model::is_planar`]).
+    pub locked: Vec<usize>,
+    torquers: Vec<(PointLoad, Profile)>,
+    actuators: Vec<PointLoad>,
+    pub feedback: Feedback,
+    /// Scale of every torquer profile (1 = as in the model file).
+    pub torque_scale: f64,
+    segment_mid: Option<f64>,
+    breakpoints: Vec<f64>,
+}
+
+fn xi_of(model: &Model, body: usize, point: &Vector3<f64>) -> f64 {
+    match &model.bodies[body].kind {
+        BodyKind::Beam(b) => point.x / b.length,
+        BodyKind::Rigid(_) => 0.0,
+    }
+}
+
+impl Nonlinear {
+    pub fn new(model: &Model) -> Nonlinear {
+        let integrals: Vec<Integrals> = model.bodies.iter().map(Integrals::of_body).collect();
+        let layout = Layout::new(integrals.iter().map(|i| i.n_q).collect());
+        let phi_hinge = model
+            .bodies
+            .iter()
+            .map(|b| match b.parent {
+                Some(p) => integrals[p].phi_at(xi_of(model, p, &b.hinge)),
+                None => DMatrix::zeros(3, 0),
+            })
+            .collect();
+        let tip = model
+            .bodies
+            .iter()
+            .zip(&integrals)
+            .map(|(b, ig)| match &b.kind {
+                BodyKind::Beam(bm) => {
+                    (Vector3::new(bm.xi[1] * bm.length, 0.0, 0.0), ig.phi_at(bm.xi[1]))
+                }
+                BodyKind::Rigid(r) => (r.center_of_mass, DMatrix::zeros(3, 0)),
+            })
+            .collect();
+        let torquers = model
+            .torquers
+            .iter()
+            .map(|t| {
+                let xi = xi_of(model, t.body, &t.point);
+                (
+                    PointLoad {
+                        body: t.body,
+                        point: t.point,
+                        dir: t.axis,
+                        shape: integrals[t.body].psi_at(xi),
+                    },
+                    t.profile.clone(),
+                )
+            })
+            .collect();
+        let actuators = model
+            .actuators
+            .iter()
+            .map(|a| PointLoad {
+                body: a.body,
+                point: a.point,
+                dir: a.direction,
+                shape: integrals[a.body].phi_at(xi_of(model, a.body, &a.point)),
+            })
+            .collect();
+        let mut breakpoints: Vec<f64> =
+            model.torquers.iter().flat_map(|t| t.profile.breakpoints()).collect();
+        breakpoints.sort_by(f64::total_cmp);
+        breakpoints.dedup();
+        let mut locked = Vec::new();
+        if model.bodies[0].fixed {
+            locked.extend([0, 1, 2, layout.v_omega(0), layout.v_omega(0) + 1, layout.v_omega(0) + 2]);
+        }
+        if model.is_planar() {
+            // NOTE: exact, not an approximation: on the plane these accelerations vanish. Holding
+            // them removes the parasitic out-of-plane modes (a beam's spin about its own axis has
+            // the tiny inertia of its cross-section) that would only cost explicit steps.
+            locked.push(2);
+            for s in 0..layout.n_bodies {
+                locked.extend([layout.v_omega(s), layout.v_omega(s) + 1]);
+            }
+        }
+        locked.sort_unstable();
+        locked.dedup();
+        Nonlinear {
+            names: model.bodies.iter().map(|b| b.name.clone()).collect(),
+            layout,
+            subs: integrals.into_iter().map(Substructure::new).collect(),
+            parent: model.bodies.iter().map(|b| b.parent).collect(),
+            hinge: model.bodies.iter().map(|b| b.hinge).collect(),
+            phi_hinge,
+            tip,
+            root_fixed: model.bodies[0].fixed,
+            locked,
+            torquers,
+            actuators,
+            feedback: Feedback::from_model(model),
+            torque_scale: 1.0,
+            segment_mid: None,
+            breakpoints,
+        }
+    }
+
+    /// The initial state from the model's `initial` tables.
+    pub fn initial_state(&self, model: &Model) -> DVector<f64> {
+        let lay = &self.layout;
+        let np = lay.n_pos();
+        let mut x = DVector::zeros(lay.dim());
+        let root = &model.bodies[0].initial;
+        x.fixed_rows_mut::<3>(0).copy_from(&root.position);
+        x.fixed_rows_mut::<3>(np).copy_from(&root.velocity);
+        for (s, b) in model.bodies.iter().enumerate() {
+            x.fixed_rows_mut::<3>(lay.theta(s)).copy_from(&b.initial.theta);
+            x.fixed_rows_mut::<3>(np + lay.v_omega(s)).copy_from(&b.initial.omega);
+            for (k, &v) in b.initial.q.iter().enumerate() {
+                x[lay.q(s) + k] = v;
+            }
+            for (k, &v) in b.initial.p.iter().enumerate() {
+                x[np + lay.v_p(s) + k] = v;
+            }
+        }
+        if self.root_fixed {
+            x.fixed_rows_mut::<3>(np).fill(0.0);
+            x.fixed_rows_mut::<3>(np + lay.v_omega(0)).fill(0.0);
+        }
+        x
+    }
+
+    fn slices<'a>(&self, x: &'a [f64], s: usize) -> (&'a [f64], &'a [f64]) {
+        let lay = &self.layout;
+        let np = lay.n_pos();
+        let (q0, n) = (lay.q(s), lay.n_q[s]);
+        let p0 = np + lay.v_p(s);
+        (&x[q0..q0 + n], &x[p0..p0 + n])
+    }
+
+    /// Positions, velocities, `T_s` and `T_dot_s v` of every body (recursive, parents first).
+    pub fn kinematics(&self, x: &[f64]) -> KinematicsNl {
+        let lay = &self.layout;
+        let n = lay.n_bodies;
+        let np = lay.n_pos();
+        let v3 = |i: usize| Vector3::new(x[i], x[i + 1], x[i + 2]);
+        let mut k = KinematicsNl {
+            c: Vec::with_capacity(n),
+            r: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            t_v: Vec::with_capacity(n),
+            a_v: Vec::with_capacity(n),
+        };
+        for s in 0..n {
+            let c = direction_cosines(&v3(lay.theta(s)));
+            let w = v3(np + lay.v_omega(s));
+            k.c.push(c);
+            k.omega.push(w);
+            match self.parent[s] {
+                None => {
+                    k.r.push(v3(0));
+                    k.v.push(v3(np));
+                    let mut t = Matrix3xX::zeros(np);
+                    t.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+                    k.t_v.push(t);
+                    k.a_v.push(Vector3::zeros());
+                }
+                Some(p) => {
+                    let (qp, pp) = self.slices(x, p);
+                    let phi = &self.phi_hinge[s];
+                    let (dq, dp) = if qp.is_empty() {
+                        (Vector3::zeros(), Vector3::zeros())
+                    } else {
+                        let a = phi * DVector::from_column_slice(qp);
+                        let b = phi * DVector::from_column_slice(pp);
+                        (Vector3::new(a[0], a[1], a[2]), Vector3::new(b[0], b[1], b[2]))
+                    };
+                    let arm = self.hinge[s] + dq;
+                    let cqp = c * k.c[p].transpose();
+                    let wp = k.omega[p];
+                    let h = k.v[p] + wp.cross(&arm) + dp;
+                    let vq = cqp * h;
+                    k.r.push(k.r[p] + k.c[p].transpose() * arm);
+                    let mut t = &cqp * &k.t_v[p];
+                    {
+                        let mut blk = t.fixed_view_mut::<3, 3>(0, lay.v_omega(p));
+                        blk -= cqp * skew(&arm);
+                    }
+                    if lay.n_q[p] > 0 {
+                        let mut blk = t.view_mut((0, lay.v_p(p)), (3, lay.n_q[p]));
+                        blk += &cqp * phi;
+                    }
+                    k.t_v.push(t);
+                    // a_q = C_qp_dot h + C_qp (a_p + w_p x Phi p_p), C_qp_dot = -w_q~ C_qp + C_qp w_p~.
+                    let a = -w.cross(&vq) + cqp * (wp.cross(&h) + k.a_v[p] + wp.cross(&dp));
+                    k.a_v.push(a);
+                    k.v.push(vq);
+                }
+            }
+        }
+        k
+    }
+
+    /// Body states for output: positions, angles, velocities, elastic coordinates, tips.
+    pub fn body_states(&self, x: &[f64]) -> Vec<BodyStateNl> {
+        let k = self.kinematics(x);
+        let lay = &self.layout;
+        (0..lay.n_bodies)
+            .map(|s| {
+                let (q, p) = self.slices(x, s);
+                let (pt, phi) = &self.tip[s];
+                let mut local = *pt;
+                if !q.is_empty() {
+                    let d = phi * DVector::from_column_slice(q);
+                    local += Vector3::new(d[0], d[1], d[2]);
+                }
+                BodyStateNl {
+                    r: k.r[s],
+                    theta: Vector3::new(x[lay.theta(s)], x[lay.theta(s) + 1], x[lay.theta(s) + 2]),
+                    v: k.v[s],
+                    omega: k.omega[s],
+                    q: q.to_vec(),
+                    p: p.to_vec(),
+                    c: k.c[s],
+                    tip: k.r[s] + k.c[s].transpose() * local,
+                }
+            })
+            .collect()
+    }
+
+    fn torque_value(&self, profile: &Profile, t: f64) -> f64 {
+        let t_ref = self.segment_mid.unwrap_or(t);
+        self.torque_scale * profile.value_on_piece(t, t_ref)
+    }
+
+    /// Actuator force amplitudes at state `x` (N), from the feedback law.
+    pub fn actuator_forces(&self, x: &[f64]) -> Vec<f64> {
+        self.actuators
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let (_, p) = self.slices(x, a.body);
+                let vel = if p.is_empty() {
+                    0.0
+                } else {
+                    a.dir.dot(&{
+                        let d = &a.shape * DVector::from_column_slice(p);
+                        Vector3::new(d[0], d[1], d[2])
+                    })
+                };
+                self.feedback.force(i, vel)
+            })
+            .collect()
+    }
+
+    /// Generalized loads (F, M about the origin, Q) on every body, eq. (28).
+    fn loads(&self, t: f64, x: &[f64]) -> Vec<(Vector3<f64>, Vector3<f64>, DVector<f64>)> {
+        let lay = &self.layout;
+        let mut out: Vec<_> = (0..lay.n_bodies)
+            .map(|s| (Vector3::zeros(), Vector3::zeros(), DVector::zeros(lay.n_q[s])))
+            .collect();
+        for (tq, profile) in &self.torquers {
+            let m = tq.dir * self.torque_value(profile, t);
+            let o = &mut out[tq.body];
+            o.1 += m;
+            if lay.n_q[tq.body] > 0 {
+                o.2 += tq.shape.tr_mul(&DVector::from_column_slice(m.as_slice()));
+            }
+        }
+        let forces = self.actuator_forces(x);
+        for (a, u) in self.actuators.iter().zip(forces) {
+            let f = a.dir * u;
+            let (q, _) = self.slices(x, a.body);
+            let mut arm = a.point;
+            if !q.is_empty() {
+                let d = &a.shape * DVector::from_column_slice(q);
+                arm += Vector3::new(d[0], d[1], d[2]);
+            }
+            let o = &mut out[a.body];
+            o.0 += f;
+            o.1 += arm.cross(&f);
+            if lay.n_q[a.body] > 0 {
+                o.2 += a.shape.tr_mul(&DVector::from_column_slice(f.as_slice()));
+            }
+        }
+        out
+    }
+
+    /// Total kinetic and strain energy (J).
+    pub fn energy(&self, x: &[f64]) -> (f64, f64) {
+        let k = self.kinematics(x);
+        let mut acc = (0.0, 0.0);
+        for s in 0..self.layout.n_bodies {
+            let (q, p) = self.slices(x, s);
+            let inr = self.subs[s].inertia(q);
+            let nu = nu_vector(&k.v[s], &k.omega[s], p);
+            let (t, u) = self.subs[s].energies(&inr, &nu, q);
+            acc.0 += t;
+            acc.1 += u;
+        }
+        acc
+    }
+
+    /// Power of the torquers and actuators at `(t, x)` (W): `sum m . (w + Psi p)` and
+    /// `sum f . (velocity of the actuator point)`.
+    pub fn input_power(&self, t: f64, x: &[f64]) -> f64 {
+        let k = self.kinematics(x);
+        let lay = &self.layout;
+        let mut pw = 0.0;
+        for (tq, profile) in &self.torquers {
+            let m = tq.dir * self.torque_value(profile, t);
+            let (_, p) = self.slices(x, tq.body);
+            let mut rate = k.omega[tq.body];
+            if lay.n_q[tq.body] > 0 {
+                let d = &tq.shape * DVector::from_column_slice(p);
+                rate += Vector3::new(d[0], d[1], d[2]);
+            }
+            pw += m.dot(&rate);
+        }
+        for (a, u) in self.actuators.iter().zip(self.actuator_forces(x)) {
+            let (q, p) = self.slices(x, a.body);
+            let mut arm = a.point;
+            let mut rel = Vector3::zeros();
+            if !q.is_empty() {
+                let d = &a.shape * DVector::from_column_slice(q);
+                let e = &a.shape * DVector::from_column_slice(p);
+                arm += Vector3::new(d[0], d[1], d[2]);
+                rel = Vector3::new(e[0], e[1], e[2]);
+            }
+            let vel = k.v[a.body] + k.omega[a.body].cross(&arm) + rel;
+            pw += (a.dir * u).dot(&vel);
+        }
+        pw
+    }
+
+    /// Total linear momentum (inertial) and angular momentum about `about` (inertial).
+    pub fn momenta(&self, x: &[f64], about: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let k = self.kinematics(x);
+        let (mut lin, mut ang) = (Vector3::zeros(), Vector3::zeros());
+        for s in 0..self.layout.n_bodies {
+            let (q, p) = self.slices(x, s);
+            let inr = self.subs[s].inertia(q);
+            let (pl, h) = self.subs[s].momenta(&inr, &k.v[s], &k.omega[s], p);
+            let ct = k.c[s].transpose();
+            lin += ct * pl;
+            ang += (k.r[s] - about).cross(&(ct * pl)) + ct * h;
+        }
+        (lin, ang)
+    }
+
+    /// Inertial centre of mass (m).
+    pub fn center_of_mass(&self, x: &[f64]) -> Vector3<f64> {
+        let k = self.kinematics(x);
+        let (mut acc, mut m) = (Vector3::zeros(), 0.0);
+        for s in 0..self.layout.n_bodies {
+            let (q, _) = self.slices(x, s);
+            let inr = self.subs[s].inertia(q);
+            acc += self.subs[s].ig.mass * k.r[s] + k.c[s].transpose() * inr.s;
+            m += self.subs[s].ig.mass;
+        }
+        acc / m
+    }
+}
+
+/// `[V; omega; p]` of one body.
+pub fn nu_vector(v: &Vector3<f64>, w: &Vector3<f64>, p: &[f64]) -> DVector<f64> {
+    let mut nu = DVector::zeros(6 + p.len());
+    nu.fixed_rows_mut::<3>(0).copy_from(v);
+    nu.fixed_rows_mut::<3>(3).copy_from(w);
+    nu.rows_mut(6, p.len()).copy_from_slice(p);
+    nu
+}
+
+impl Dynamics for Nonlinear {
+    fn dim(&self) -> usize {
+        self.layout.dim()
+    }
+
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.segment_mid = Some(0.5 * (t_start + t_end));
+    }
+
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        let lay = self.layout.clone();
+        let n = lay.n_bodies;
+        let np = lay.n_pos();
+        let k = self.kinematics(x);
+        let loads = self.loads(t, x);
+        // Kinematic rows (19): R_dot_1 = C_1^T V_1, theta_dot = D^-1 omega, q_dot = p.
+        let r1 = k.c[0].transpose() * k.v[0];
+        dx[0..3].copy_from_slice(r1.as_slice());
+        for s in 0..n {
+            let th = Vector3::new(x[lay.theta(s)], x[lay.theta(s) + 1], x[lay.theta(s) + 2]);
+            let td = theta_dot(&th, &k.omega[s]).map_err(|g| DynamicsError {
+                t,
+                message: format!(
+                    "body `{}`: theta.2 = {:.6} rad reached +-90 deg, where the 1-2-3 angles of \
+                     eq. (81) are singular; start the body with other angles so that its motion \
+                     stays away from theta.2 = +-90 deg",
+                    self.names[s], g.theta_2
+                ),
+            })?;
+            dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(td.as_slice());
+            let (q0, nq) = (lay.q(s), lay.n_q[s]);
+            let p0 = np + lay.v_p(s);
+            dx[q0..q0 + nq].copy_from_slice(&x[p0..p0 + nq]);
+        }
+        // Dynamic rows: (sum T^T Mass T) v_dot = sum T^T (rhs + loads - Mass a).
+        let mut a_mat = DMatrix::zeros(np, np);
+        let mut b_vec = DVector::zeros(np);
+        for s in 0..n {
+            let sub = &self.subs[s];
+            let nq = lay.n_q[s];
+            let (q, p) = self.slices(x, s);
+            let inr = sub.inertia(q);
+            let mut mass = DMatrix::zeros(6 + nq, 6 + nq);
+            sub.mass_matrix_inplace(&inr, &mut mass);
+            let mut f = DVector::zeros(6 + nq);
+            sub.rhs_inplace(&inr, &k.v[s], &k.omega[s], q, p, &mut f);
+            let (fl, ml, ql) = &loads[s];
+            {
+                let mut a = f.fixed_rows_mut::<3>(0);
+                a += fl;
+            }
+            {
+                let mut a = f.fixed_rows_mut::<3>(3);
+                a += ml;
+            }
+            if nq > 0 {
+                let mut a = f.rows_mut(6, nq);
+                a += ql;
+            }
+            // f -= Mass [a_s; 0; 0]
+            let bias = mass.columns(0, 3) * k.a_v[s];
+            f -= bias;
+            // T_s: V rows from the recursion, omega and p rows are selections.
+            let mut ts = DMatrix::zeros(6 + nq, np);
+            ts.rows_mut(0, 3).copy_from(&k.t_v[s]);
+            ts.fixed_view_mut::<3, 3>(3, lay.v_omega(s)).copy_from(&Matrix3::identity());
+            for j in 0..nq {
+                ts[(6 + j, lay.v_p(s) + j)] = 1.0;
+            }
+            let mts = &mass * &ts;
+            a_mat.gemm_tr(1.0, &ts, &mts, 1.0);
+            b_vec.gemv_tr(1.0, &ts, &f, 1.0);
+        }
+        {
+            // Held velocities: a clamped root (V_1 = omega_1 = 0), out-of-plane motion.
+            for &i in &self.locked {
+                a_mat.row_mut(i).fill(0.0);
+                a_mat.column_mut(i).fill(0.0);
+                a_mat[(i, i)] = 1.0;
+                b_vec[i] = 0.0;
+            }
+        }
+        let chol = a_mat.cholesky().ok_or_else(|| DynamicsError {
+            t,
+            message: "the system mass matrix T^T M T is not positive definite".into(),
+        })?;
+        let vd = chol.solve(&b_vec);
+        dx[np..2 * np].copy_from_slice(vd.as_slice());
+        Ok(())
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.breakpoints.clone()
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        let lay = &self.layout;
+        let np = lay.n_pos();
+        let (vel, j) = if i >= np { (true, i - np) } else { (false, i) };
+        let ax = ["x", "y", "z"];
+        if j < 3 {
+            return format!("{}.{}.{}", self.names[0], if vel { "V" } else { "R" }, ax[j]);
+        }
+        if j < 3 + 3 * lay.n_bodies {
+            let (s, c) = ((j - 3) / 3, (j - 3) % 3);
+            return if vel {
+                format!("{}.omega.{}", self.names[s], ax[c])
+            } else {
+                format!("{}.theta.{}", self.names[s], c + 1)
+            };
+        }
+        let e = j - 3 - 3 * lay.n_bodies;
+        let s = (0..lay.n_bodies).filter(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e).last().unwrap_or(0);
+        format!("{}.{}.{}", self.names[s], if vel { "p" } else { "q" }, e - lay.q_off[s] + 1)
+    }
+}

@@ -1,0 +1,178 @@
+//! Full nonlinear substructure equations, eqs. (18)-(19), with every term the exact kinetic
+//! energy (13) implies (derivation and sympy check: `docs/derivation.md`).
+//!
+//! With `nu = [V; omega; p]` (dim 6 + n_q) the equations read `Mass(q) nu_dot = rhs`, where
+//!
+//! ```text
+//! Mass(q) = [[m I,     S(q)~^T,         Phibar        ],
+//!            [S(q)~,   J(q),            Phitilde + G(q)],
+//!            [Phibar^T, (Phitilde+G)^T, M              ]]
+//! rhs = [F - m w~V - w~^2 S(q) - 2 w~ Phibar p,
+//!        M - S(q)~ w~ V - w~ J(q) w - 2 (Phihat(w) + L(w, q)) p,
+//!        Q - K q - Phibar^T w~ V + Phihat(w)^T w - 2 Htilde(w) p - Hbar(w) q]
+//! ```
+//!
+//! NOTE: the paper's (18a)-(18b) keep the `omega_dot` and `p_dot` terms that depend on `q` on the
+//! right-hand side and (18b) drops the terms of second order in `q`; here they are all in the
+//! state-dependent mass matrix, as (13) implies.
+
+use crate::integrals::Integrals;
+use crate::kinematics::skew;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// The q-dependent inertia of one substructure at one instant (eq. 5 with `u = Phi q`).
+#[derive(Debug, Clone)]
+pub struct Inertia {
+    /// `S(q) = S0 + Phibar q` (kg m).
+    pub s: Vector3<f64>,
+    /// `J(q)` about the body-axes origin (kg m^2).
+    pub j: Matrix3<f64>,
+    /// `Phitilde + G(q)`, `G(q) = int rho u~ Phi` (kg m), 3 x n_q.
+    pub gamma: DMatrix<f64>,
+}
+
+/// One substructure of the full nonlinear model.
+#[derive(Debug, Clone)]
+pub struct Substructure {
+    pub ig: Integrals,
+}
+
+impl Substructure {
+    pub fn new(ig: Integrals) -> Self {
+        Substructure { ig }
+    }
+
+    pub fn n_q(&self) -> usize {
+        self.ig.n_q
+    }
+
+    /// `S(q)`, `J(q)` and `Phitilde + G(q)` from the constant integrals (no quadrature).
+    pub fn inertia(&self, q: &[f64]) -> Inertia {
+        let ig = &self.ig;
+        let n = ig.n_q;
+        if n == 0 {
+            return Inertia { s: ig.s0, j: ig.j0, gamma: DMatrix::zeros(3, 0) };
+        }
+        let qv = DVector::from_column_slice(q);
+        let s = ig.s0 + &ig.phi_bar * &qv;
+        // G_ab = int rho r_a u_b, W_ab = int rho u_a u_b.
+        let mut g = Matrix3::zeros();
+        let mut w = Matrix3::zeros();
+        let mut nq: [[DVector<f64>; 3]; 3] =
+            std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(n)));
+        for a in 0..3 {
+            for b in 0..3 {
+                g[(a, b)] = ig.first_moments[a][b].dot(&qv);
+                nq[a][b] = ig.n[a][b].tr_mul(&qv); // (q^T N_ab)^T
+                w[(a, b)] = nq[a][b].dot(&qv);
+            }
+        }
+        // int rho (r~^T u~ + u~^T r~) = 2 tr(G) I - G - G^T; int rho u~^T u~ = tr(W) I - W.
+        let j = ig.j0 + Matrix3::identity() * (2.0 * g.trace() + w.trace())
+            - g
+            - g.transpose()
+            - w;
+        let mut gamma = ig.phi_tilde.clone();
+        for (row, (b, c)) in [(1usize, 2usize), (2, 0), (0, 1)].iter().enumerate() {
+            let r = &nq[*b][*c] - &nq[*c][*b];
+            for k in 0..n {
+                gamma[(row, k)] += r[k];
+            }
+        }
+        Inertia { s, j, gamma }
+    }
+
+    /// The mass matrix `Mass(q)` of eq. (18), dim (6 + n_q)^2, into `out`.
+    pub fn mass_matrix_inplace(&self, inr: &Inertia, out: &mut DMatrix<f64>) {
+        let ig = &self.ig;
+        let n = ig.n_q;
+        out.fill(0.0);
+        let st = skew(&inr.s);
+        out.view_mut((0, 0), (3, 3)).copy_from(&(Matrix3::identity() * ig.mass));
+        out.view_mut((0, 3), (3, 3)).copy_from(&st.transpose());
+        out.view_mut((3, 0), (3, 3)).copy_from(&st);
+        out.view_mut((3, 3), (3, 3)).copy_from(&inr.j);
+        if n > 0 {
+            out.view_mut((0, 6), (3, n)).copy_from(&ig.phi_bar);
+            out.view_mut((6, 0), (n, 3)).copy_from(&ig.phi_bar.transpose());
+            out.view_mut((3, 6), (3, n)).copy_from(&inr.gamma);
+            out.view_mut((6, 3), (n, 3)).copy_from(&inr.gamma.transpose());
+            out.view_mut((6, 6), (n, n)).copy_from(&ig.m_q);
+        }
+    }
+
+    /// The right-hand side of eq. (18) without the applied loads (which the caller adds:
+    /// `F`, `M` about the body-axes origin, `Q`, eq. 28), into `out` (dim 6 + n_q).
+    pub fn rhs_inplace(
+        &self,
+        inr: &Inertia,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+        q: &[f64],
+        p: &[f64],
+        out: &mut DVector<f64>,
+    ) {
+        let ig = &self.ig;
+        let n = ig.n_q;
+        let mut lin = -ig.mass * w.cross(v) - w.cross(&w.cross(&inr.s));
+        let mut ang = -inr.s.cross(&w.cross(v)) - w.cross(&(inr.j * w));
+        if n > 0 {
+            let qv = DVector::from_column_slice(q);
+            let pv = DVector::from_column_slice(p);
+            let phibar_p = &ig.phi_bar * &pv;
+            lin -= 2.0 * w.cross(&Vector3::new(phibar_p[0], phibar_p[1], phibar_p[2]));
+            // 2 int rho (r + u) x (w x Phi p) = 2 (Phihat(w) p + w (q^T M p) - c), with
+            // c_b = sum_a w_a q^T N_ab p.
+            let ph = ig.phi_hat(w);
+            let php = &ph * &pv;
+            let qmp = qv.dot(&(&ig.m_q * &pv));
+            let mut c = Vector3::zeros();
+            for a in 0..3 {
+                for b in 0..3 {
+                    c[b] += w[a] * qv.dot(&(&ig.n[a][b] * &pv));
+                }
+            }
+            ang -= 2.0 * (Vector3::new(php[0], php[1], php[2]) + w * qmp - c);
+            let wv = w.cross(v);
+            let el = -(&ig.k_q * &qv)
+                - ig.phi_bar.tr_mul(&DVector::from_column_slice(wv.as_slice()))
+                + ph.tr_mul(&DVector::from_column_slice(w.as_slice()))
+                - 2.0 * (ig.h_tilde(w) * &pv)
+                - ig.h_bar(w) * &qv;
+            out.rows_mut(6, n).copy_from(&el);
+        }
+        out.fixed_rows_mut::<3>(0).copy_from(&lin);
+        out.fixed_rows_mut::<3>(3).copy_from(&ang);
+    }
+
+    /// Kinetic energy `1/2 nu^T Mass(q) nu` (J) and strain energy `1/2 q^T K q` (J).
+    pub fn energies(&self, inr: &Inertia, nu: &DVector<f64>, q: &[f64]) -> (f64, f64) {
+        let n = 6 + self.ig.n_q;
+        let mut m = DMatrix::zeros(n, n);
+        self.mass_matrix_inplace(inr, &mut m);
+        let qv = DVector::from_column_slice(q);
+        let strain = if q.is_empty() { 0.0 } else { 0.5 * qv.dot(&(&self.ig.k_q * &qv)) };
+        (0.5 * nu.dot(&(&m * nu)), strain)
+    }
+
+    /// Linear momentum and angular momentum about the body-axes origin, body axes:
+    /// `m V + w x S(q) + Phibar p` and `S(q) x V + J(q) w + (Phitilde + G(q)) p`.
+    pub fn momenta(
+        &self,
+        inr: &Inertia,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+        p: &[f64],
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let mut lin = self.ig.mass * v + w.cross(&inr.s);
+        let mut ang = inr.s.cross(v) + inr.j * w;
+        if !p.is_empty() {
+            let pv = DVector::from_column_slice(p);
+            let a = &self.ig.phi_bar * &pv;
+            let b = &inr.gamma * &pv;
+            lin += Vector3::new(a[0], a[1], a[2]);
+            ang += Vector3::new(b[0], b[1], b[2]);
+        }
+        (lin, ang)
+    }
+}
