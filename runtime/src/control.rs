@@ -23,7 +23,11 @@ impl Feedback {
         Feedback {
             law: model.control.law,
             enabled: model.control.enabled,
-            gains: model.actuators.iter().map(|a| a.gain.unwrap_or(model.control.gain)).collect(),
+            gains: model
+                .actuators
+                .iter()
+                .map(|a| a.gain.unwrap_or(model.control.gain))
+                .collect(),
         }
     }
 

@@ -111,7 +111,7 @@ impl Integrals {
         let mut n: [[DMatrix<f64>; 3]; 3] =
             std::array::from_fn(|_| std::array::from_fn(|_| DMatrix::zeros(n_q, n_q)));
         let mut kpp = DMatrix::zeros(n_f, n_f); // int phi'' phi''^T dxi
-        // r = (l xi, 0, 0): only P_xb is non-zero.
+                                                // r = (l xi, 0, 0): only P_xb is non-zero.
         let mut first_moments: [[DVector<f64>; 3]; 3] =
             std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(n_q)));
         let e = [Vector3::x(), Vector3::y(), Vector3::z()];
@@ -152,7 +152,10 @@ impl Integrals {
         scale(&mut phi_tilde);
         phi_hat.iter_mut().for_each(scale);
         n.iter_mut().flatten().for_each(scale);
-        first_moments.iter_mut().flatten().for_each(|v| *v *= rho_a_l);
+        first_moments
+            .iter_mut()
+            .flatten()
+            .for_each(|v| *v *= rho_a_l);
         let m_q = &n[0][0] + &n[1][1] + &n[2][2];
 
         let mut k_q = DMatrix::zeros(n_q, n_q);

@@ -20,4 +20,5 @@ pub mod model;
 pub mod nonlinear;
 pub mod quadrature;
 pub mod shape;
+pub mod solution;
 pub mod zero_order;

@@ -20,7 +20,10 @@ fn model(name: &str) -> Model {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     }
     fn vec3(&mut self, s: f64) -> Vector3<f64> {
@@ -31,17 +34,36 @@ impl Lcg {
     }
 }
 
-fn run(sys: &mut Nonlinear, x0: &DVector<f64>, t_end: f64, step: f64, rtol: f64) -> (Vec<f64>, Vec<DVector<f64>>, Stats) {
+fn run(
+    sys: &mut Nonlinear,
+    x0: &DVector<f64>,
+    t_end: f64,
+    step: f64,
+    rtol: f64,
+) -> (Vec<f64>, Vec<DVector<f64>>, Stats) {
     run_tol(sys, x0, t_end, step, rtol, rtol * 1e-2)
 }
 
-fn run_tol(sys: &mut Nonlinear, x0: &DVector<f64>, t_end: f64, step: f64, rtol: f64, atol: f64) -> (Vec<f64>, Vec<DVector<f64>>, Stats) {
+fn run_tol(
+    sys: &mut Nonlinear,
+    x0: &DVector<f64>,
+    t_end: f64,
+    step: f64,
+    rtol: f64,
+    atol: f64,
+) -> (Vec<f64>, Vec<DVector<f64>>, Stats) {
     let grid = output_grid(t_end, step);
     let mut xs = Vec::new();
-    let st = integrate(sys, x0.as_slice(), &grid, &Settings::new(IntegratorKind::Dp45, rtol, atol, 0.0), &mut |_, x| {
-        xs.push(DVector::from_column_slice(x));
-        Ok(())
-    })
+    let st = integrate(
+        sys,
+        x0.as_slice(),
+        &grid,
+        &Settings::new(IntegratorKind::Dp45, rtol, atol, 0.0),
+        &mut |_, x| {
+            xs.push(DVector::from_column_slice(x));
+            Ok(())
+        },
+    )
     .unwrap_or_else(|e| panic!("{e}"));
     (grid, xs, st)
 }
@@ -72,7 +94,9 @@ shape_functions = ["CF1", "CP1 + 0.3*CF2"]
 "#;
     let m = Model::from_str(text, "inline.toml").unwrap_or_else(|e| panic!("{e}"));
     let ig = Integrals::of_body(&m.bodies[0]);
-    let BodyKind::Beam(beam) = &m.bodies[0].kind else { unreachable!() };
+    let BodyKind::Beam(beam) = &m.bodies[0].kind else {
+        unreachable!()
+    };
     let basis = ig.basis.clone().unwrap();
     let n = ig.n_q;
     let sub = Substructure::new(ig.clone());
@@ -93,7 +117,11 @@ shape_functions = ["CF1", "CP1 + 0.3*CF2"]
         let mut vals: ShapeValues = basis.eval(0.0);
         let mut phi = DMatrix::zeros(3, n);
         let dm = beam.density * beam.area * beam.length;
-        let (qv, pv, pdv) = (DVector::from_column_slice(&q), DVector::from_column_slice(&p), DVector::from_column_slice(&pd));
+        let (qv, pv, pdv) = (
+            DVector::from_column_slice(&q),
+            DVector::from_column_slice(&p),
+            DVector::from_column_slice(&pd),
+        );
         rule.for_each(|xi, wq| {
             basis.phi_inplace(xi, &mut vals, &mut phi);
             let to3 = |d: DVector<f64>| Vector3::new(d[0], d[1], d[2]);
@@ -101,7 +129,12 @@ shape_functions = ["CF1", "CP1 + 0.3*CF2"]
             let up = to3(&phi * &pv);
             let upd = to3(&phi * &pdv);
             let rp = Vector3::new(beam.length * xi, 0.0, 0.0) + u;
-            let a = vd + w.cross(&v) + wd.cross(&rp) + w.cross(&w.cross(&rp)) + 2.0 * w.cross(&up) + upd;
+            let a = vd
+                + w.cross(&v)
+                + wd.cross(&rp)
+                + w.cross(&w.cross(&rp))
+                + 2.0 * w.cross(&up)
+                + upd;
             let wt = wq * dm;
             let mut lin = direct.fixed_rows_mut::<3>(0);
             lin += a * wt;
@@ -110,7 +143,8 @@ shape_functions = ["CF1", "CP1 + 0.3*CF2"]
             let mut el = direct.rows_mut(6, n);
             el += phi.tr_mul(&DVector::from_column_slice(a.as_slice())) * wt;
         });
-        let jr = Matrix3::from_diagonal(&Vector3::new(beam.iy + beam.iz, beam.iy, beam.iz)) * (beam.density * beam.length);
+        let jr = Matrix3::from_diagonal(&Vector3::new(beam.iy + beam.iz, beam.iy, beam.iz))
+            * (beam.density * beam.length);
         let mut ang = direct.fixed_rows_mut::<3>(3);
         ang += jr * wd + w.cross(&(jr * w));
         let mut el = direct.rows_mut(6, n);
@@ -144,15 +178,24 @@ fn without_shape_functions_the_nonlinear_model_is_the_zero_order_one() {
         let mut zsys = zo.clone();
         let grid = output_grid(m.simulation.t_end, 0.5);
         let mut zs = Vec::new();
-        integrate(&mut zsys, ZeroOrder::initial_state(&m).as_slice(), &grid, &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0), &mut |_, x| {
-            zs.push(zo.body_states(x));
-            Ok(())
-        })
+        integrate(
+            &mut zsys,
+            ZeroOrder::initial_state(&m).as_slice(),
+            &grid,
+            &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0),
+            &mut |_, x| {
+                zs.push(zo.body_states(x));
+                Ok(())
+            },
+        )
         .unwrap();
         let mut worst: f64 = 0.0;
         for (x, z) in xs.iter().zip(&zs) {
             for (a, b) in nl.body_states(x.as_slice()).iter().zip(z) {
-                worst = worst.max((a.r - b.r).norm()).max((a.c - b.c).norm()).max((a.omega - b.omega).norm());
+                worst = worst
+                    .max((a.r - b.r).norm())
+                    .max((a.c - b.c).norm())
+                    .max((a.omega - b.omega).norm());
             }
         }
         println!("{name}: nonlinear (no shape functions) vs zero order: {worst:.3e}");
@@ -217,7 +260,9 @@ fn with_the_maneuver_torque_angular_momentum_follows_the_impulse() {
     for (t, x) in grid.iter().zip(&xs) {
         let c = nl.center_of_mass(x.as_slice());
         let (p, h) = nl.momenta(x.as_slice(), &c);
-        worst = worst.max((h - Vector3::new(0.0, 0.0, prof.integral(*t))).norm()).max(p.norm());
+        worst = worst
+            .max((h - Vector3::new(0.0, 0.0, prof.integral(*t))).norm())
+            .max(p.norm());
     }
     println!("max |H_cm - impulse|, |P|: {worst:.3e} (peak impulse 200 N m s)");
     assert!(worst < 1e-6, "{worst}");
@@ -243,7 +288,12 @@ impl Dynamics for WithWork {
     fn breakpoints(&self) -> Vec<f64> {
         self.0.breakpoints()
     }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), flexmb_runtime::dynamics::DynamicsError> {
+    fn rhs(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+    ) -> Result<(), flexmb_runtime::dynamics::DynamicsError> {
         let n = self.0.dim();
         self.0.rhs(t, &x[..n], &mut dx[..n])?;
         dx[n] = self.0.input_power(t, &x[..n]);
@@ -266,10 +316,16 @@ fn energy_balance(torque: bool, control: bool) {
     y0.push(0.0);
     let grid = output_grid(10.0, 0.05);
     let mut ys = Vec::new();
-    integrate(&mut sys, &y0, &grid, &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0), &mut |_, y| {
-        ys.push(y.to_vec());
-        Ok(())
-    })
+    integrate(
+        &mut sys,
+        &y0,
+        &grid,
+        &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0),
+        &mut |_, y| {
+            ys.push(y.to_vec());
+            Ok(())
+        },
+    )
     .unwrap_or_else(|e| panic!("{e}"));
     let n = nl.dim();
     let e = |x: &[f64]| {
@@ -326,7 +382,9 @@ enabled = {control}
 #[test]
 fn a_clamped_beam_vibrates_at_its_natural_frequencies() {
     let (m, mut nl, x0) = cantilever(false);
-    let BodyKind::Beam(b) = &m.bodies[0].kind else { unreachable!() };
+    let BodyKind::Beam(b) = &m.bodies[0].kind else {
+        unreachable!()
+    };
     let ei = b.youngs_modulus * b.iz;
     let base = (ei / (b.density * b.area * b.length.powi(4))).sqrt();
     let lambdas = [1.87510406871196, 4.69409113297418, 7.85475743823761];
@@ -339,7 +397,10 @@ fn a_clamped_beam_vibrates_at_its_natural_frequencies() {
             worst = worst.max((x[q0 + k] - exact).abs());
         }
     }
-    println!("cantilever: first frequency {:.6} rad/s; max |q_k - q_k0 cos(w_k t)| = {worst:.3e} m", lambdas[0].powi(2) * base);
+    println!(
+        "cantilever: first frequency {:.6} rad/s; max |q_k - q_k0 cos(w_k t)| = {worst:.3e} m",
+        lambdas[0].powi(2) * base
+    );
     assert!(worst < 1e-8, "{worst}");
 }
 
@@ -347,10 +408,13 @@ fn a_clamped_beam_vibrates_at_its_natural_frequencies() {
 fn velocity_feedback_on_a_clamped_beam_damps_and_never_adds_energy() {
     let (_, mut nl, x0) = cantilever(true);
     let (_, xs, _) = run(&mut nl, &x0, 10.0, 0.01, 1e-11);
-    let e: Vec<f64> = xs.iter().map(|x| {
-        let (t, u) = nl.energy(x.as_slice());
-        t + u
-    }).collect();
+    let e: Vec<f64> = xs
+        .iter()
+        .map(|x| {
+            let (t, u) = nl.energy(x.as_slice());
+            t + u
+        })
+        .collect();
     let rises = e.windows(2).map(|w| w[1] - w[0]).fold(f64::MIN, f64::max);
     println!("DVF on a cantilever: E {:.4e} -> {:.4e} J in 10 s; largest rise between samples {rises:.3e} J", e[0], e[e.len() - 1]);
     assert!(rises <= 1e-12 * e[0], "{rises}");
@@ -369,7 +433,10 @@ fn three_beam_outer_beams_have_the_same_elastic_coordinates() {
         let mut nl = Nonlinear::new(&m);
         let x0 = nl.initial_state(&m);
         let (_, xs, _) = run(&mut nl, &x0, 10.0, 0.05, 1e-10);
-        let (b2, b3) = (m.body_index("beam2").unwrap(), m.body_index("beam3").unwrap());
+        let (b2, b3) = (
+            m.body_index("beam2").unwrap(),
+            m.body_index("beam3").unwrap(),
+        );
         let (mut worst, mut size): (f64, f64) = (0.0, 0.0);
         for x in &xs {
             let s = nl.body_states(x.as_slice());
@@ -378,7 +445,9 @@ fn three_beam_outer_beams_have_the_same_elastic_coordinates() {
                 size = size.max(s[b2].q[k].abs());
             }
         }
-        println!("control {control}: max |q_beam2 - q_beam3| = {worst:.3e} m (max |q| {size:.3e} m)");
+        println!(
+            "control {control}: max |q_beam2 - q_beam3| = {worst:.3e} m (max |q| {size:.3e} m)"
+        );
         assert!(size > 1e-3);
         assert!(worst < 1e-9 * size.max(1.0), "{worst}");
     }

@@ -87,14 +87,22 @@ impl Model {
                 }
                 BodyKind::Rigid(r) => {
                     let j = &r.inertia;
-                    if !in_plane(&r.center_of_mass) || j[(0, 2)].abs() > EPS * j.norm() || j[(1, 2)].abs() > EPS * j.norm() {
+                    if !in_plane(&r.center_of_mass)
+                        || j[(0, 2)].abs() > EPS * j.norm()
+                        || j[(1, 2)].abs() > EPS * j.norm()
+                    {
                         return false;
                     }
                 }
             }
         }
-        self.actuators.iter().all(|a| in_plane(&a.point) && a.direction.z.abs() <= EPS)
-            && self.torquers.iter().all(|t| t.axis.x.abs() <= EPS && t.axis.y.abs() <= EPS)
+        self.actuators
+            .iter()
+            .all(|a| in_plane(&a.point) && a.direction.z.abs() <= EPS)
+            && self
+                .torquers
+                .iter()
+                .all(|t| t.axis.x.abs() <= EPS && t.axis.y.abs() <= EPS)
     }
 }
 
@@ -323,6 +331,30 @@ impl Profile {
                     }
                 }
             }
+        }
+    }
+
+    /// The same profile with every value multiplied by `k`.
+    pub fn scaled(&self, k: f64) -> Profile {
+        match self {
+            Profile::BangBang {
+                amplitude,
+                switch,
+                end,
+            } => Profile::BangBang {
+                amplitude: amplitude * k,
+                switch: *switch,
+                end: *end,
+            },
+            Profile::Table {
+                t,
+                value,
+                interpolation,
+            } => Profile::Table {
+                t: t.clone(),
+                value: value.iter().map(|v| v * k).collect(),
+                interpolation: *interpolation,
+            },
         }
     }
 

@@ -20,6 +20,7 @@ use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
 use crate::model::{BodyKind, Model, Profile};
+use crate::solution::{BodySnapshot, Observe};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 pub use substructure::{Inertia, Substructure};
 
@@ -41,7 +42,11 @@ impl Layout {
             q_off.push(acc);
             acc += n;
         }
-        Layout { n_bodies: n_q.len(), n_q, q_off }
+        Layout {
+            n_bodies: n_q.len(),
+            n_q,
+            q_off,
+        }
     }
     pub fn n_q_total(&self) -> usize {
         self.n_q.iter().sum()
@@ -79,21 +84,6 @@ struct PointLoad {
     shape: DMatrix<f64>,
 }
 
-/// State of one body at one instant (for output and checks).
-#[derive(Debug, Clone)]
-pub struct BodyStateNl {
-    pub r: Vector3<f64>,
-    pub theta: Vector3<f64>,
-    pub v: Vector3<f64>,
-    pub omega: Vector3<f64>,
-    pub q: Vec<f64>,
-    pub p: Vec<f64>,
-    pub c: Matrix3<f64>,
-    /// Inertial position of the far end (beam: `xi_r` with its elastic displacement; rigid body:
-    /// the centre of mass).
-    pub tip: Vector3<f64>,
-}
-
 /// Per-evaluation kinematics of every body.
 #[derive(Debug, Clone)]
 pub struct KinematicsNl {
@@ -126,8 +116,6 @@ pub struct Nonlinear {
     torquers: Vec<(PointLoad, Profile)>,
     actuators: Vec<PointLoad>,
     pub feedback: Feedback,
-    /// Scale of every torquer profile (1 = as in the model file).
-    pub torque_scale: f64,
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
 }
@@ -156,9 +144,10 @@ impl Nonlinear {
             .iter()
             .zip(&integrals)
             .map(|(b, ig)| match &b.kind {
-                BodyKind::Beam(bm) => {
-                    (Vector3::new(bm.xi[1] * bm.length, 0.0, 0.0), ig.phi_at(bm.xi[1]))
-                }
+                BodyKind::Beam(bm) => (
+                    Vector3::new(bm.xi[1] * bm.length, 0.0, 0.0),
+                    ig.phi_at(bm.xi[1]),
+                ),
                 BodyKind::Rigid(r) => (r.center_of_mass, DMatrix::zeros(3, 0)),
             })
             .collect();
@@ -188,13 +177,23 @@ impl Nonlinear {
                 shape: integrals[a.body].phi_at(xi_of(model, a.body, &a.point)),
             })
             .collect();
-        let mut breakpoints: Vec<f64> =
-            model.torquers.iter().flat_map(|t| t.profile.breakpoints()).collect();
+        let mut breakpoints: Vec<f64> = model
+            .torquers
+            .iter()
+            .flat_map(|t| t.profile.breakpoints())
+            .collect();
         breakpoints.sort_by(f64::total_cmp);
         breakpoints.dedup();
         let mut locked = Vec::new();
         if model.bodies[0].fixed {
-            locked.extend([0, 1, 2, layout.v_omega(0), layout.v_omega(0) + 1, layout.v_omega(0) + 2]);
+            locked.extend([
+                0,
+                1,
+                2,
+                layout.v_omega(0),
+                layout.v_omega(0) + 1,
+                layout.v_omega(0) + 2,
+            ]);
         }
         if model.is_planar() {
             // NOTE: exact, not an approximation: on the plane these accelerations vanish. Holding
@@ -220,7 +219,6 @@ impl Nonlinear {
             torquers,
             actuators,
             feedback: Feedback::from_model(model),
-            torque_scale: 1.0,
             segment_mid: None,
             breakpoints,
         }
@@ -235,8 +233,10 @@ impl Nonlinear {
         x.fixed_rows_mut::<3>(0).copy_from(&root.position);
         x.fixed_rows_mut::<3>(np).copy_from(&root.velocity);
         for (s, b) in model.bodies.iter().enumerate() {
-            x.fixed_rows_mut::<3>(lay.theta(s)).copy_from(&b.initial.theta);
-            x.fixed_rows_mut::<3>(np + lay.v_omega(s)).copy_from(&b.initial.omega);
+            x.fixed_rows_mut::<3>(lay.theta(s))
+                .copy_from(&b.initial.theta);
+            x.fixed_rows_mut::<3>(np + lay.v_omega(s))
+                .copy_from(&b.initial.omega);
             for (k, &v) in b.initial.q.iter().enumerate() {
                 x[lay.q(s) + k] = v;
             }
@@ -283,7 +283,8 @@ impl Nonlinear {
                     k.r.push(v3(0));
                     k.v.push(v3(np));
                     let mut t = Matrix3xX::zeros(np);
-                    t.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+                    t.fixed_view_mut::<3, 3>(0, 0)
+                        .copy_from(&Matrix3::identity());
                     k.t_v.push(t);
                     k.a_v.push(Vector3::zeros());
                 }
@@ -295,7 +296,10 @@ impl Nonlinear {
                     } else {
                         let a = phi * DVector::from_column_slice(qp);
                         let b = phi * DVector::from_column_slice(pp);
-                        (Vector3::new(a[0], a[1], a[2]), Vector3::new(b[0], b[1], b[2]))
+                        (
+                            Vector3::new(a[0], a[1], a[2]),
+                            Vector3::new(b[0], b[1], b[2]),
+                        )
                     };
                     let arm = self.hinge[s] + dq;
                     let cqp = c * k.c[p].transpose();
@@ -324,7 +328,7 @@ impl Nonlinear {
     }
 
     /// Body states for output: positions, angles, velocities, elastic coordinates, tips.
-    pub fn body_states(&self, x: &[f64]) -> Vec<BodyStateNl> {
+    pub fn body_states(&self, x: &[f64]) -> Vec<BodySnapshot> {
         let k = self.kinematics(x);
         let lay = &self.layout;
         (0..lay.n_bodies)
@@ -336,7 +340,7 @@ impl Nonlinear {
                     let d = phi * DVector::from_column_slice(q);
                     local += Vector3::new(d[0], d[1], d[2]);
                 }
-                BodyStateNl {
+                BodySnapshot {
                     r: k.r[s],
                     theta: Vector3::new(x[lay.theta(s)], x[lay.theta(s) + 1], x[lay.theta(s) + 2]),
                     v: k.v[s],
@@ -352,7 +356,7 @@ impl Nonlinear {
 
     fn torque_value(&self, profile: &Profile, t: f64) -> f64 {
         let t_ref = self.segment_mid.unwrap_or(t);
-        self.torque_scale * profile.value_on_piece(t, t_ref)
+        profile.value_on_piece(t, t_ref)
     }
 
     /// Actuator force amplitudes at state `x` (N), from the feedback law.
@@ -379,7 +383,13 @@ impl Nonlinear {
     fn loads(&self, t: f64, x: &[f64]) -> Vec<(Vector3<f64>, Vector3<f64>, DVector<f64>)> {
         let lay = &self.layout;
         let mut out: Vec<_> = (0..lay.n_bodies)
-            .map(|s| (Vector3::zeros(), Vector3::zeros(), DVector::zeros(lay.n_q[s])))
+            .map(|s| {
+                (
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    DVector::zeros(lay.n_q[s]),
+                )
+            })
             .collect();
         for (tq, profile) in &self.torquers {
             let m = tq.dir * self.torque_value(profile, t);
@@ -484,6 +494,12 @@ impl Nonlinear {
     }
 }
 
+impl Observe for Nonlinear {
+    fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot> {
+        self.body_states(x)
+    }
+}
+
 /// `[V; omega; p]` of one body.
 pub fn nu_vector(v: &Vector3<f64>, w: &Vector3<f64>, p: &[f64]) -> DVector<f64> {
     let mut nu = DVector::zeros(6 + p.len());
@@ -558,7 +574,8 @@ impl Dynamics for Nonlinear {
             // T_s: V rows from the recursion, omega and p rows are selections.
             let mut ts = DMatrix::zeros(6 + nq, np);
             ts.rows_mut(0, 3).copy_from(&k.t_v[s]);
-            ts.fixed_view_mut::<3, 3>(3, lay.v_omega(s)).copy_from(&Matrix3::identity());
+            ts.fixed_view_mut::<3, 3>(3, lay.v_omega(s))
+                .copy_from(&Matrix3::identity());
             for j in 0..nq {
                 ts[(6 + j, lay.v_p(s) + j)] = 1.0;
             }
@@ -594,7 +611,12 @@ impl Dynamics for Nonlinear {
         let (vel, j) = if i >= np { (true, i - np) } else { (false, i) };
         let ax = ["x", "y", "z"];
         if j < 3 {
-            return format!("{}.{}.{}", self.names[0], if vel { "V" } else { "R" }, ax[j]);
+            return format!(
+                "{}.{}.{}",
+                self.names[0],
+                if vel { "V" } else { "R" },
+                ax[j]
+            );
         }
         if j < 3 + 3 * lay.n_bodies {
             let (s, c) = ((j - 3) / 3, (j - 3) % 3);
@@ -605,7 +627,15 @@ impl Dynamics for Nonlinear {
             };
         }
         let e = j - 3 - 3 * lay.n_bodies;
-        let s = (0..lay.n_bodies).filter(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e).last().unwrap_or(0);
-        format!("{}.{}.{}", self.names[s], if vel { "p" } else { "q" }, e - lay.q_off[s] + 1)
+        let s = (0..lay.n_bodies)
+            .filter(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e)
+            .last()
+            .unwrap_or(0);
+        format!(
+            "{}.{}.{}",
+            self.names[s],
+            if vel { "p" } else { "q" },
+            e - lay.q_off[s] + 1
+        )
     }
 }

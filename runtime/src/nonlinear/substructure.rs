@@ -51,7 +51,11 @@ impl Substructure {
         let ig = &self.ig;
         let n = ig.n_q;
         if n == 0 {
-            return Inertia { s: ig.s0, j: ig.j0, gamma: DMatrix::zeros(3, 0) };
+            return Inertia {
+                s: ig.s0,
+                j: ig.j0,
+                gamma: DMatrix::zeros(3, 0),
+            };
         }
         let qv = DVector::from_column_slice(q);
         let s = ig.s0 + &ig.phi_bar * &qv;
@@ -68,10 +72,7 @@ impl Substructure {
             }
         }
         // int rho (r~^T u~ + u~^T r~) = 2 tr(G) I - G - G^T; int rho u~^T u~ = tr(W) I - W.
-        let j = ig.j0 + Matrix3::identity() * (2.0 * g.trace() + w.trace())
-            - g
-            - g.transpose()
-            - w;
+        let j = ig.j0 + Matrix3::identity() * (2.0 * g.trace() + w.trace()) - g - g.transpose() - w;
         let mut gamma = ig.phi_tilde.clone();
         for (row, (b, c)) in [(1usize, 2usize), (2, 0), (0, 1)].iter().enumerate() {
             let r = &nq[*b][*c] - &nq[*c][*b];
@@ -88,15 +89,18 @@ impl Substructure {
         let n = ig.n_q;
         out.fill(0.0);
         let st = skew(&inr.s);
-        out.view_mut((0, 0), (3, 3)).copy_from(&(Matrix3::identity() * ig.mass));
+        out.view_mut((0, 0), (3, 3))
+            .copy_from(&(Matrix3::identity() * ig.mass));
         out.view_mut((0, 3), (3, 3)).copy_from(&st.transpose());
         out.view_mut((3, 0), (3, 3)).copy_from(&st);
         out.view_mut((3, 3), (3, 3)).copy_from(&inr.j);
         if n > 0 {
             out.view_mut((0, 6), (3, n)).copy_from(&ig.phi_bar);
-            out.view_mut((6, 0), (n, 3)).copy_from(&ig.phi_bar.transpose());
+            out.view_mut((6, 0), (n, 3))
+                .copy_from(&ig.phi_bar.transpose());
             out.view_mut((3, 6), (3, n)).copy_from(&inr.gamma);
-            out.view_mut((6, 3), (n, 3)).copy_from(&inr.gamma.transpose());
+            out.view_mut((6, 3), (n, 3))
+                .copy_from(&inr.gamma.transpose());
             out.view_mut((6, 6), (n, n)).copy_from(&ig.m_q);
         }
     }
@@ -135,7 +139,8 @@ impl Substructure {
             ang -= 2.0 * (Vector3::new(php[0], php[1], php[2]) + w * qmp - c);
             let wv = w.cross(v);
             let el = -(&ig.k_q * &qv)
-                - ig.phi_bar.tr_mul(&DVector::from_column_slice(wv.as_slice()))
+                - ig.phi_bar
+                    .tr_mul(&DVector::from_column_slice(wv.as_slice()))
                 + ph.tr_mul(&DVector::from_column_slice(w.as_slice()))
                 - 2.0 * (ig.h_tilde(w) * &pv)
                 - ig.h_bar(w) * &qv;
@@ -151,7 +156,11 @@ impl Substructure {
         let mut m = DMatrix::zeros(n, n);
         self.mass_matrix_inplace(inr, &mut m);
         let qv = DVector::from_column_slice(q);
-        let strain = if q.is_empty() { 0.0 } else { 0.5 * qv.dot(&(&self.ig.k_q * &qv)) };
+        let strain = if q.is_empty() {
+            0.0
+        } else {
+            0.5 * qv.dot(&(&self.ig.k_q * &qv))
+        };
         (0.5 * nu.dot(&(&m * nu)), strain)
     }
 

@@ -1,0 +1,153 @@
+//! What every solution (zero order, perturbed, full nonlinear) gives its users: a [`Dynamics`]
+//! to integrate and, for any state, a [`BodySnapshot`] of every body in the same physical terms,
+//! so that output, plots and comparisons are written once.
+
+use crate::dynamics::Dynamics;
+use crate::model::{BodyKind, Model};
+use crate::zero_order::ZeroOrder;
+use nalgebra::{DVector, Matrix3, Vector3};
+
+/// State of one body at one instant, in physical terms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodySnapshot {
+    /// Inertial position of the body-axes origin (m).
+    pub r: Vector3<f64>,
+    /// 1-2-3 angles (rad), eq. (80).
+    pub theta: Vector3<f64>,
+    /// Body-axes velocity of the origin (m/s).
+    pub v: Vector3<f64>,
+    /// Body-axes angular velocity (rad/s).
+    pub omega: Vector3<f64>,
+    /// Elastic coordinates `q_s` (m) and velocities `p_s` (m/s); empty for rigid bodies and for
+    /// the zero-order solution.
+    pub q: Vec<f64>,
+    pub p: Vec<f64>,
+    /// Direction cosines `C_s` (inertial to body).
+    pub c: Matrix3<f64>,
+    /// Inertial position of the far end: a beam's `xi = xi_r` with its elastic displacement, a
+    /// rigid body's centre of mass (m).
+    pub tip: Vector3<f64>,
+}
+
+/// Maps a state of a solution to the bodies' snapshots.
+pub trait Observe {
+    fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot>;
+}
+
+/// The undeformed far end of each body in its body axes (see [`BodySnapshot::tip`]).
+pub fn tip_points(model: &Model) -> Vec<Vector3<f64>> {
+    model
+        .bodies
+        .iter()
+        .map(|b| match &b.kind {
+            BodyKind::Beam(bm) => Vector3::new(bm.xi[1] * bm.length, 0.0, 0.0),
+            BodyKind::Rigid(r) => r.center_of_mass,
+        })
+        .collect()
+}
+
+/// The zero-order solution as an observable (no elastic coordinates).
+#[derive(Debug, Clone)]
+pub struct ZeroOrderObserver {
+    pub sys: ZeroOrder,
+    pub tips: Vec<Vector3<f64>>,
+}
+
+impl Observe for ZeroOrderObserver {
+    fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot> {
+        self.sys
+            .body_states(x)
+            .iter()
+            .zip(&self.tips)
+            .map(|(b, tip)| BodySnapshot {
+                r: b.r,
+                theta: b.theta,
+                v: b.v,
+                omega: b.omega,
+                q: Vec::new(),
+                p: Vec::new(),
+                c: b.c,
+                tip: b.r + b.c.transpose() * tip,
+            })
+            .collect()
+    }
+}
+
+/// Which solution of the paper to compute.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolutionKind {
+    /// The zero-order (rigid-body maneuver) problem, eqs. (30)-(58).
+    Zero,
+    /// The full nonlinear model, eqs. (18)-(28).
+    Nonlinear,
+}
+
+/// A ready-to-integrate solution of a model.
+pub struct Solution {
+    pub kind: SolutionKind,
+    pub dynamics: Box<dyn Dynamics>,
+    pub observer: Box<dyn Observe>,
+    pub x0: DVector<f64>,
+    /// Whether the out-of-plane coordinates are held at zero (see [`Model::is_planar`]).
+    pub planar: bool,
+}
+
+/// Options that change a solution without changing the model file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Overrides `[control].enabled`.
+    pub control: Option<bool>,
+    /// Multiplies every torquer profile.
+    pub torque_scale: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            control: None,
+            torque_scale: 1.0,
+        }
+    }
+}
+
+impl Solution {
+    pub fn new(model: &Model, kind: SolutionKind, opts: &Options) -> Solution {
+        let mut model = model.clone();
+        if let Some(on) = opts.control {
+            model.control.enabled = on;
+        }
+        for t in &mut model.torquers {
+            if opts.torque_scale != 1.0 {
+                t.profile = t.profile.scaled(opts.torque_scale);
+            }
+        }
+        let planar = model.is_planar();
+        match kind {
+            SolutionKind::Zero => {
+                let sys = ZeroOrder::new(&model);
+                let x0 = ZeroOrder::initial_state(&model);
+                Solution {
+                    kind,
+                    observer: Box::new(ZeroOrderObserver {
+                        sys: sys.clone(),
+                        tips: tip_points(&model),
+                    }),
+                    dynamics: Box::new(sys),
+                    x0,
+                    planar: false,
+                }
+            }
+            SolutionKind::Nonlinear => {
+                let sys = crate::nonlinear::Nonlinear::new(&model);
+                let x0 = sys.initial_state(&model);
+                Solution {
+                    kind,
+                    observer: Box::new(sys.clone()),
+                    dynamics: Box::new(sys),
+                    x0,
+                    planar,
+                }
+            }
+        }
+    }
+}
