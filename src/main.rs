@@ -1,7 +1,8 @@
 //! `flexmb`: the command line.
 //!
-//! - `flexmb simulate MODEL --solution zero --out DIR`: runs a model, writes `DIR/states.csv`
-//!   and the pictures of the paper's Sec. VIII (PNG and SVG);
+//! - `flexmb simulate MODEL --solution zero|perturbed|nonlinear [--control on|off] --out DIR`:
+//!   runs a model, writes `DIR/states.csv` (and, for a controlled model, the response with the
+//!   other control setting) and the pictures of the paper's Sec. VIII (PNG and SVG);
 //! - `flexmb check MODEL`: validates a model file and prints what it describes.
 
 mod plots;
@@ -29,8 +30,15 @@ pub enum Solution {
     Zero,
     /// Zero plus first order, eqs. (35)-(79) (not yet available).
     Perturbed,
-    /// The full nonlinear equations (18)-(19) (not yet available).
+    /// The full nonlinear equations (18)-(28).
     Nonlinear,
+}
+
+/// `--control on|off`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ControlArg {
+    On,
+    Off,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -59,6 +67,16 @@ pub struct SimulateArgs {
     /// Which solution to compute.
     #[arg(long, value_enum, default_value_t = Solution::Zero)]
     pub solution: Solution,
+    /// Run the actuators' feedback law or not (default: the model file's `[control] enabled`).
+    #[arg(long, value_enum)]
+    pub control: Option<ControlArg>,
+    /// Do not also run the other control setting for comparison (perturbed and nonlinear
+    /// solutions of a model with a feedback law).
+    #[arg(long)]
+    pub no_compare_control: bool,
+    /// Multiplies the maneuver torque of every torquer (> 0).
+    #[arg(long)]
+    pub torque_scale: Option<f64>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,

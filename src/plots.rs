@@ -1,12 +1,15 @@
-//! The pictures of a zero-order run, as the paper shows them (Sec. VIII): the time-lapse
-//! configuration (Fig. 5), the joint translations (Fig. 6) and the rotations (Fig. 8). Each is
-//! written as PNG and SVG. The font is bundled (DejaVu Sans) so that a machine without system
-//! fonts draws the same labels.
+//! The pictures of a run, as the paper shows them for the three-beam example (Sec. VIII), for any
+//! model: the time-lapse configuration (Fig. 5), the joint translations (Fig. 6) and the rotations
+//! (Fig. 8); for the perturbed and nonlinear solutions also each child's translations (Fig. 7),
+//! the rotations and every body's elastic coordinates (Figs. 10-13), uncontrolled against
+//! controlled. Each is written as PNG and SVG. The font is bundled (DejaVu Sans) so that a machine
+//! without system fonts draws the same labels.
 
-use crate::simulate::Sample;
+use crate::simulate::{Run, Sample};
 use anyhow::{anyhow, Result};
+use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::model::{BodyKind, Model};
-use nalgebra::Vector3;
+use nalgebra::{DVector, Vector3};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -28,12 +31,38 @@ fn register_font() {
 
 const SIZE: (u32, u32) = (1000, 650);
 
-/// One curve: label, colour, dashed, points.
+/// Width of the legend panel at the right of every picture (px).
+const LEGEND_W: u32 = 235;
+
+/// One curve: legend label (none: no legend entry), colour, dashed, points. A series with no
+/// points is a legend entry only (e.g. what the dashed style means).
 pub struct Series {
-    pub label: String,
+    pub label: Option<String>,
     pub color: RGBColor,
     pub dashed: bool,
     pub points: Vec<(f64, f64)>,
+}
+
+/// Draws the legend entries of `series` (label, colour, line style) down the panel `side`.
+fn draw_legend<DB: DrawingBackend>(
+    side: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor, bool)],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let font = ("sans-serif", 15).into_font().color(&BLACK);
+    for (i, (label, c, dashed)) in entries.iter().enumerate() {
+        let y = 30 + 24 * i as i32;
+        let st = c.stroke_width(2);
+        let pieces: &[(i32, i32)] = if *dashed {
+            &[(5, 12), (16, 23), (27, 34)]
+        } else {
+            &[(5, 34)]
+        };
+        for &(a, b) in pieces {
+            side.draw(&PathElement::new(vec![(a, y), (b, y)], st))?;
+        }
+        side.draw(&Text::new(label.clone(), (42, y - 8), font.clone()))?;
+    }
+    Ok(())
 }
 
 fn palette(i: usize) -> RGBColor {
@@ -70,6 +99,27 @@ fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
     (pad(x0, x1), pad(y0, y1))
 }
 
+/// Tick labels with as many decimals as the axis range needs, and never `-0.0`.
+fn tick_formatter(lo: f64, hi: f64) -> impl Fn(&f64) -> String {
+    let step = (hi - lo).abs() / 10.0;
+    let decimals = if step > 0.0 {
+        (-step.log10().floor()).clamp(0.0, 9.0) as usize
+    } else {
+        2
+    };
+    move |v: &f64| {
+        let s = format!("{v:.decimals$}");
+        if s.trim_start_matches('-')
+            .chars()
+            .all(|c| c == '0' || c == '.')
+        {
+            s.trim_start_matches('-').to_string()
+        } else {
+            s
+        }
+    }
+}
+
 fn draw_lines<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -78,15 +128,19 @@ fn draw_lines<DB: DrawingBackend>(
     series: &[Series],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
+    let (plot, side) = root.split_horizontally(SIZE.0 - LEGEND_W);
     let ((x0, x1), (y0, y1)) = bounds(series);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
+    let mut chart = ChartBuilder::on(&plot)
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(75)
         .build_cartesian_2d(x0..x1, y0..y1)?;
+    let (fx, fy) = (tick_formatter(x0, x1), tick_formatter(y0, y1));
     chart
         .configure_mesh()
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .x_desc(xlabel)
         .y_desc(ylabel)
         .label_style(("sans-serif", 15))
@@ -95,21 +149,17 @@ fn draw_lines<DB: DrawingBackend>(
         .draw()?;
     for s in series {
         let style = ShapeStyle::from(s.color).stroke_width(2);
-        let anno = if s.dashed {
-            chart.draw_series(DashedLineSeries::new(s.points.iter().copied(), 8, 5, style))?
+        if s.dashed {
+            chart.draw_series(DashedLineSeries::new(s.points.iter().copied(), 8, 5, style))?;
         } else {
-            chart.draw_series(LineSeries::new(s.points.iter().copied(), style))?
-        };
-        let c = s.color;
-        anno.label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            chart.draw_series(LineSeries::new(s.points.iter().copied(), style))?;
+        }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()?;
+    let entries: Vec<(String, RGBColor, bool)> = series
+        .iter()
+        .filter_map(|s| s.label.clone().map(|l| (l, s.color, s.dashed)))
+        .collect();
+    draw_legend(&side, &entries)?;
     root.present()?;
     Ok(())
 }
@@ -144,40 +194,109 @@ pub fn line_chart(
     Ok(vec![png.display().to_string(), svg.display().to_string()])
 }
 
-/// Endpoints of the line that draws a body, in its body axes (beam: its two ends; rigid body:
-/// the origin and the centre of mass).
-fn body_segment(model: &Model, s: usize) -> (Vector3<f64>, Vector3<f64>) {
-    match &model.bodies[s].kind {
-        BodyKind::Beam(b) => (
-            Vector3::new(b.xi[0] * b.length, 0.0, 0.0),
-            Vector3::new(b.xi[1] * b.length, 0.0, 0.0),
-        ),
-        BodyKind::Rigid(r) => (Vector3::zeros(), r.center_of_mass),
-    }
+/// Points at which a body is drawn, in its body axes, with the shape functions there: a beam at
+/// 11 points along it (its elastic displacement `Phi(xi) q` is added, eq. 12); a rigid body as the
+/// line from its origin to its centre of mass.
+fn body_stations(model: &Model) -> Vec<Vec<(Vector3<f64>, nalgebra::DMatrix<f64>)>> {
+    model
+        .bodies
+        .iter()
+        .map(|b| {
+            let ig = Integrals::of_body(b);
+            match &b.kind {
+                BodyKind::Beam(bm) => (0..=10)
+                    .map(|i| {
+                        let xi = bm.xi[0] + (bm.xi[1] - bm.xi[0]) * i as f64 / 10.0;
+                        (Vector3::new(xi * bm.length, 0.0, 0.0), ig.phi_at(xi))
+                    })
+                    .collect(),
+                BodyKind::Rigid(r) => vec![
+                    (Vector3::zeros(), ig.phi_at(0.0)),
+                    (r.center_of_mass, ig.phi_at(0.0)),
+                ],
+            }
+        })
+        .collect()
 }
+
+/// Inertial X-Y polylines of every body at sample `smp`, elastic displacements times `scale`.
+fn body_polylines(
+    stations: &[Vec<(Vector3<f64>, nalgebra::DMatrix<f64>)>],
+    smp: &Sample,
+    scale: f64,
+) -> Vec<Vec<(f64, f64)>> {
+    smp.bodies
+        .iter()
+        .zip(stations)
+        .map(|(st, pts)| {
+            let q = DVector::from_column_slice(&st.q);
+            pts.iter()
+                .map(|(x, phi)| {
+                    let mut local = *x;
+                    if !st.q.is_empty() {
+                        let d = phi * &q;
+                        local += scale * Vector3::new(d[0], d[1], d[2]);
+                    }
+                    let p = st.r + st.c.transpose() * local;
+                    (p.x, p.y)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The largest elastic displacement of any drawn point over the samples (m).
+fn largest_deflection(
+    stations: &[Vec<(Vector3<f64>, nalgebra::DMatrix<f64>)>],
+    samples: &[Sample],
+) -> f64 {
+    let mut m: f64 = 0.0;
+    for smp in samples {
+        for (st, pts) in smp.bodies.iter().zip(stations) {
+            if st.q.is_empty() {
+                continue;
+            }
+            let q = DVector::from_column_slice(&st.q);
+            for (_, phi) in pts {
+                m = m.max((phi * &q).norm());
+            }
+        }
+    }
+    m
+}
+
+/// A round factor (1, 2 or 5 times a power of ten) that makes the largest elastic displacement
+/// about 10% of the largest body, or 1 if it is visible as it is.
+fn exaggeration(deflection: f64, scene: f64) -> f64 {
+    if deflection.is_nan() || deflection <= 0.0 || deflection >= 0.05 * scene {
+        return 1.0;
+    }
+    let want = 0.1 * scene / deflection;
+    let p = 10f64.powf(want.log10().floor());
+    [5.0, 2.0, 1.0]
+        .into_iter()
+        .map(|m| m * p)
+        .find(|&k| k <= want)
+        .unwrap_or(p)
+        .max(1.0)
+}
+
+/// One frame of the time-lapse: the sample index and every body's X-Y polyline.
+type Snapshot = (usize, Vec<Vec<(f64, f64)>>);
 
 fn draw_time_lapse<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
-    model: &Model,
+    title: &str,
     samples: &[Sample],
-    snapshots: &[usize],
+    lines: &[Snapshot],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
-    // Inertial X-Y projection of every body at the chosen times.
-    // (snapshot index, one end, the other end)
-    type Line = (usize, (f64, f64), (f64, f64));
-    let mut lines: Vec<Line> = Vec::new();
-    for (k, &i) in snapshots.iter().enumerate() {
-        for (s, st) in samples[i].bodies.iter().enumerate() {
-            let (a, b) = body_segment(model, s);
-            let pa = st.r + st.c.transpose() * a;
-            let pb = st.r + st.c.transpose() * b;
-            lines.push((k, (pa.x, pa.y), (pb.x, pb.y)));
-        }
-    }
+    let root = root.titled(title, ("sans-serif", 22))?;
+    let (plot, side) = root.split_horizontally(SIZE.0 - LEGEND_W);
+    let (w, h) = plot.dim_in_pixel();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (_, a, b) in &lines {
-        for p in [a, b] {
+    for (_, bodies) in lines {
+        for p in bodies.iter().flatten() {
             x0 = x0.min(p.0);
             x1 = x1.max(p.0);
             y0 = y0.min(p.1);
@@ -186,14 +305,11 @@ fn draw_time_lapse<DB: DrawingBackend>(
     }
     // Equal scales on both axes.
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    let aspect = SIZE.0 as f64 / SIZE.1 as f64;
+    // The plotting area is the panel less the label areas and margins.
+    let aspect = (w as f64 - 90.0) / (h as f64 - 75.0);
     let half_w = (0.55 * (x1 - x0)).max(0.55 * (y1 - y0) * aspect).max(1e-3);
     let half_h = half_w / aspect;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Time-lapse configuration (zero order), inertial X-Y",
-            ("sans-serif", 24),
-        )
+    let mut chart = ChartBuilder::on(&plot)
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -206,73 +322,97 @@ fn draw_time_lapse<DB: DrawingBackend>(
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    let n = snapshots.len().max(2) - 1;
-    for (k, a, b) in &lines {
-        let w = *k as f64 / n as f64;
-        let col = RGBColor(
+    let n = lines.len().max(2) - 1;
+    let colour = |k: usize| {
+        let w = k as f64 / n as f64;
+        RGBColor(
             (30.0 + 200.0 * w) as u8,
             (60.0 * (1.0 - w)) as u8,
             (200.0 * (1.0 - w)) as u8,
-        );
-        chart.draw_series(LineSeries::new(vec![*a, *b], col.stroke_width(2)))?;
-        chart.draw_series(std::iter::once(Circle::new(*a, 3, col.filled())))?;
-    }
-    for (k, &i) in snapshots.iter().enumerate() {
-        if k == 0 || k + 1 == snapshots.len() {
-            let w = k as f64 / n as f64;
-            let col = RGBColor(
-                (30.0 + 200.0 * w) as u8,
-                (60.0 * (1.0 - w)) as u8,
-                (200.0 * (1.0 - w)) as u8,
-            );
-            chart
-                .draw_series(std::iter::once(PathElement::new(vec![(cx, cy)], col)))?
-                .label(format!("t = {:.2} s", samples[i].t))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
-                });
+        )
+    };
+    for (k, (_, bodies)) in lines.iter().enumerate() {
+        let col = colour(k);
+        for pts in bodies {
+            chart.draw_series(LineSeries::new(pts.iter().copied(), col.stroke_width(2)))?;
+            chart.draw_series(std::iter::once(Circle::new(pts[0], 3, col.filled())))?;
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()?;
+    let last = lines.len() - 1;
+    let entries: Vec<(String, RGBColor, bool)> = [0, last]
+        .iter()
+        .map(|&k| {
+            (
+                format!("t = {:.2} s", samples[lines[k].0].t),
+                colour(k),
+                false,
+            )
+        })
+        .chain(std::iter::once((
+            "dot: body-axes origin".to_string(),
+            WHITE,
+            false,
+        )))
+        .collect();
+    draw_legend(&side, &entries)?;
     root.present()?;
     Ok(())
 }
 
-/// Writes Figs. 5, 6 and 8 of the paper for a zero-order run into `dir`.
-pub fn zero_order_figures(dir: &Path, model: &Model, samples: &[Sample]) -> Result<Vec<String>> {
-    register_font();
-    let mut written = Vec::new();
-    // Fig. 5: about 20 snapshots over the run.
-    let every = (samples.len() / 20).max(1);
-    let mut snaps: Vec<usize> = (0..samples.len()).step_by(every).collect();
+/// Fig. 5: about 20 snapshots of the run, every beam drawn through 11 points with its elastic
+/// displacement (exaggerated, and the caption says by how much, when it would not show).
+fn configuration(dir: &Path, model: &Model, solution: &str, run: &Run) -> Result<Vec<String>> {
+    let samples = &run.samples;
+    let rows = &run.rows;
+    let every = (rows.len() / 20).max(1);
+    let mut snaps: Vec<usize> = rows.iter().step_by(every).copied().collect();
     if *snaps.last().unwrap_or(&0) != samples.len() - 1 {
         snaps.push(samples.len() - 1);
+    }
+    let stations = body_stations(model);
+    let scene = model
+        .bodies
+        .iter()
+        .map(|b| match &b.kind {
+            BodyKind::Beam(bm) => bm.length,
+            BodyKind::Rigid(r) => r.center_of_mass.norm(),
+        })
+        .fold(0.0, f64::max);
+    let scale = exaggeration(largest_deflection(&stations, samples), scene);
+    let lines: Vec<Snapshot> = snaps
+        .iter()
+        .map(|&i| (i, body_polylines(&stations, &samples[i], scale)))
+        .collect();
+    let mut title = format!("Time-lapse configuration ({solution}");
+    if solution != "zero" {
+        title.push_str(&format!(", {}", run.label()));
+    }
+    title.push_str("), inertial X-Y");
+    if scale > 1.0 {
+        title.push_str(&format!("; elastic displacement x{scale}"));
     }
     let png = dir.join("configuration.png");
     let svg = dir.join("configuration.svg");
     draw_time_lapse(
         BitMapBackend::new(&png, SIZE).into_drawing_area(),
-        model,
+        &title,
         samples,
-        &snaps,
+        &lines,
     )
     .map_err(|e| anyhow!("cannot draw {}: {e}", png.display()))?;
     draw_time_lapse(
         SVGBackend::new(&svg, SIZE).into_drawing_area(),
-        model,
+        &title,
         samples,
-        &snaps,
+        &lines,
     )
     .map_err(|e| anyhow!("cannot draw {}: {e}", svg.display()))?;
-    written.push(png.display().to_string());
-    written.push(svg.display().to_string());
+    Ok(vec![png.display().to_string(), svg.display().to_string()])
+}
 
-    // Fig. 6: translations of the joints (the origins of the child bodies).
+/// Fig. 6: translations of the joints (the origins of the child bodies) of one run.
+fn joint_translations(dir: &Path, model: &Model, solution: &str, run: &Run) -> Result<Vec<String>> {
+    let samples = &run.samples;
     let mut series = Vec::new();
     for (s, b) in model.bodies.iter().enumerate().skip(1) {
         for (c, axis) in ["X", "Y", "Z"].iter().enumerate() {
@@ -281,26 +421,33 @@ pub fn zero_order_figures(dir: &Path, model: &Model, samples: &[Sample]) -> Resu
                 continue;
             }
             series.push(Series {
-                label: format!(
+                label: Some(format!(
                     "{} joint {axis}{}",
                     b.name,
                     if c == 1 { " (dashed)" } else { "" }
-                ),
+                )),
                 color: palette(s - 1),
                 dashed: c == 1,
                 points: pts,
             });
         }
     }
-    written.extend(line_chart(
+    let which = if solution == "zero" {
+        "zero order".to_string()
+    } else {
+        format!("{solution}, {}", run.label())
+    };
+    line_chart(
         &dir.join("joint_translations"),
-        "Joint translations (zero order)",
+        &format!("Joint translations ({which})"),
         "t (s)",
         "inertial position (m)",
         &series,
-    )?);
+    )
+}
 
-    // Fig. 8: rotations of the bodies (every 1-2-3 angle that moves).
+/// Fig. 8 of a zero-order run: every 1-2-3 angle that moves.
+fn rotations_zero(dir: &Path, model: &Model, samples: &[Sample]) -> Result<Vec<String>> {
     let mut series = Vec::new();
     for (s, b) in model.bodies.iter().enumerate() {
         for k in 0..3 {
@@ -313,24 +460,178 @@ pub fn zero_order_figures(dir: &Path, model: &Model, samples: &[Sample]) -> Resu
                 continue;
             }
             series.push(Series {
-                label: format!(
+                label: Some(format!(
                     "{} theta.{}{}",
                     b.name,
                     k + 1,
                     if k != 2 { " (dashed)" } else { "" }
-                ),
+                )),
                 color: palette(s),
                 dashed: k != 2,
                 points: pts,
             });
         }
     }
-    written.extend(line_chart(
+    line_chart(
         &dir.join("rotations"),
         "Rotations of the bodies, 1-2-3 angles (zero order)",
         "t (s)",
         "angle (deg)",
         &series,
+    )
+}
+
+/// The runs of a comparison, controlled first (solid), then uncontrolled (dashed).
+fn ordered<'a>(main: &'a Run, other: Option<&'a Run>) -> Vec<&'a Run> {
+    let mut runs: Vec<&Run> = std::iter::once(main).chain(other).collect();
+    runs.sort_by_key(|r| !r.controlled);
+    runs
+}
+
+/// What the line styles mean, for a caption: `controlled and uncontrolled` or the one run's.
+fn style_note(runs: &[&Run]) -> String {
+    runs.iter()
+        .map(|r| r.label())
+        .collect::<Vec<_>>()
+        .join(" and ")
+}
+
+/// Legend entries (no points) that say which line style is which run, after a blank line.
+fn style_entries(runs: &[&Run]) -> Vec<Series> {
+    if runs.len() < 2 {
+        return Vec::new();
+    }
+    let mut v = vec![Series {
+        label: Some(String::new()),
+        color: WHITE,
+        dashed: false,
+        points: Vec::new(),
+    }];
+    v.extend(runs.iter().enumerate().map(|(i, r)| Series {
+        label: Some(format!(
+            "{} ({})",
+            r.label(),
+            if i == 0 { "solid" } else { "dashed" }
+        )),
+        color: RGBColor(60, 60, 60),
+        dashed: i > 0,
+        points: Vec::new(),
+    }));
+    v
+}
+
+/// Series of one quantity for every run: the first solid and named in the legend (the colour
+/// stands for the quantity), the others dashed (see [`style_entries`]).
+fn compare(
+    runs: &[&Run],
+    label: &str,
+    color: RGBColor,
+    value: impl Fn(&Sample) -> f64,
+) -> Vec<Series> {
+    runs.iter()
+        .enumerate()
+        .map(|(i, r)| Series {
+            label: (i == 0).then(|| label.to_string()),
+            color,
+            dashed: i > 0,
+            points: r.samples.iter().map(|s| (s.t, value(s))).collect(),
+        })
+        .collect()
+}
+
+/// Writes the pictures of a run (and its counterpart with the other control setting, if any)
+/// into `dir`; returns the files written.
+pub fn figures(
+    dir: &Path,
+    model: &Model,
+    solution: &str,
+    main: &Run,
+    other: Option<&Run>,
+) -> Result<Vec<String>> {
+    register_font();
+    let mut written = configuration(dir, model, solution, main)?;
+    written.extend(joint_translations(dir, model, solution, main)?);
+    if solution == "zero" {
+        written.extend(rotations_zero(dir, model, &main.samples)?);
+        return Ok(written);
+    }
+    let runs = ordered(main, other);
+    let note = style_note(&runs);
+
+    // Fig. 7: the inertial X and Y (and Z, if it moves) of each child's origin.
+    for (s, b) in model.bodies.iter().enumerate().skip(1) {
+        let mut series = Vec::new();
+        for (c, axis) in ["X", "Y", "Z"].iter().enumerate() {
+            let moves = runs
+                .iter()
+                .any(|r| r.samples.iter().any(|p| p.bodies[s].r[c].abs() > 1e-12));
+            if c == 2 && !moves {
+                continue;
+            }
+            series.extend(compare(&runs, axis, palette(c), |p| p.bodies[s].r[c]));
+        }
+        series.extend(style_entries(&runs));
+        written.extend(line_chart(
+            &dir.join(format!("translations_{}", b.name)),
+            &format!("Translations of {} ({solution}, {note})", b.name),
+            "t (s)",
+            "inertial position of the hinge (m)",
+            &series,
+        )?);
+    }
+
+    // Fig. 9: theta.3 of every body, and any other angle that moves.
+    let mut series = Vec::new();
+    let mut colour = 0;
+    for (s, b) in model.bodies.iter().enumerate() {
+        for k in 0..3 {
+            let moves = runs.iter().any(|r| {
+                let first = r.samples[0].bodies[s].theta[k];
+                r.samples
+                    .iter()
+                    .any(|p| (p.bodies[s].theta[k] - first).abs() > 1e-9)
+            });
+            if k < 2 && !moves {
+                continue;
+            }
+            series.extend(compare(
+                &runs,
+                &format!("{} theta.{}", b.name, k + 1),
+                palette(colour),
+                |p| p.bodies[s].theta[k].to_degrees(),
+            ));
+            colour += 1;
+        }
+    }
+    series.extend(style_entries(&runs));
+    written.extend(line_chart(
+        &dir.join("rotations"),
+        &format!("Rotations of the bodies, 1-2-3 angles ({solution}, {note})"),
+        "t (s)",
+        "angle (deg)",
+        &series,
     )?);
+
+    // Figs. 10-13: the elastic coordinates of each body.
+    for (s, b) in model.bodies.iter().enumerate() {
+        let n = main.samples[0].bodies[s].q.len();
+        if n == 0 {
+            continue;
+        }
+        let mut series = Vec::new();
+        for k in 0..n {
+            series.extend(compare(&runs, &format!("q.{}", k + 1), palette(k), |p| {
+                p.bodies[s].q[k]
+            }));
+        }
+        series.extend(style_entries(&runs));
+        written.extend(line_chart(
+            &dir.join(format!("elastic_{}", b.name)),
+            &format!("Elastic coordinates of {} ({solution}, {note})", b.name),
+            "t (s)",
+            "q (m)",
+            &series,
+        )?);
+    }
     Ok(written)
 }

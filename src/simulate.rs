@@ -1,20 +1,56 @@
-//! `flexmb simulate` and `flexmb check`: load a model, run it, write `states.csv`, draw.
+//! `flexmb simulate` and `flexmb check`: load a model, run it (and, for a controlled model, its
+//! counterpart with the other control setting), write the `states*.csv` files, draw, summarize.
+//!
+//! Every solution is built through [`flexmb_runtime::solution::Solution`], so that the output,
+//! pictures and summary are written once for all of them.
 
-use crate::{IntegratorArg, SimulateArgs, Solution};
+use crate::{ControlArg, IntegratorArg, SimulateArgs, Solution};
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::integrals::Integrals;
-use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
-use flexmb_runtime::model::{BodyKind, Model};
-use flexmb_runtime::zero_order::{BodyState, ZeroOrder};
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
+use flexmb_runtime::model::{BodyKind, ControlLaw, Model};
+use flexmb_runtime::nonlinear::Nonlinear;
+use flexmb_runtime::solution::{self, BodySnapshot, Options, SolutionKind};
+use nalgebra::DVector;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
-use std::time::Instant;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 /// One output row: time and the state of every body.
 pub struct Sample {
     pub t: f64,
-    pub bodies: Vec<BodyState>,
+    pub bodies: Vec<BodySnapshot>,
+}
+
+/// One finished run of a solution.
+pub struct Run {
+    /// Whether the feedback law was switched on (`--control`, else the model file's).
+    pub control: bool,
+    /// Whether any actuator could apply a force (control on, a law, at least one actuator).
+    pub controlled: bool,
+    /// Every sample taken: the output grid, refined for elastic solutions (see [`refine`]).
+    pub samples: Vec<Sample>,
+    /// Indices in `samples` of the output grid (the rows of `states.csv`).
+    pub rows: Vec<usize>,
+    /// The solution's state at the end.
+    pub x_end: Vec<f64>,
+    pub stats: Stats,
+    pub wall: Duration,
+    /// Whether the out-of-plane coordinates were held at zero.
+    pub planar: bool,
+}
+
+impl Run {
+    /// `controlled` or `uncontrolled`, for legends and the summary.
+    pub fn label(&self) -> &'static str {
+        if self.controlled {
+            "controlled"
+        } else {
+            "uncontrolled"
+        }
+    }
 }
 
 fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
@@ -24,6 +60,151 @@ fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
         }
         _ => Ok(v),
     }
+}
+
+/// The runtime's solution for the command line's `--solution`.
+fn solution_kind(s: Solution) -> Result<SolutionKind> {
+    Ok(match s {
+        Solution::Zero => SolutionKind::Zero,
+        Solution::Nonlinear => SolutionKind::Nonlinear,
+        // NOTE: when the runtime gains `SolutionKind::Perturbed`, this arm becomes
+        // `Solution::Perturbed => SolutionKind::Perturbed,` and nothing else changes.
+        Solution::Perturbed => bail!(
+            "--solution perturbed is not yet available (the first-order problem, eqs. (35)-(79), \
+             is being written); use --solution zero or --solution nonlinear"
+        ),
+    })
+}
+
+fn solution_name(s: Solution) -> &'static str {
+    match s {
+        Solution::Zero => "zero",
+        Solution::Perturbed => "perturbed",
+        Solution::Nonlinear => "nonlinear",
+    }
+}
+
+/// Progress of the runs going on together, on stderr, once a second after the first second.
+struct Progress {
+    quiet: bool,
+    t_end: f64,
+    labels: Vec<String>,
+    /// Time of the last report, current time of each run, whether anything was printed.
+    state: Mutex<(Instant, Vec<f64>, bool)>,
+}
+
+impl Progress {
+    fn new(quiet: bool, t_end: f64, labels: Vec<String>) -> Progress {
+        let n = labels.len();
+        Progress {
+            quiet,
+            t_end,
+            labels,
+            state: Mutex::new((Instant::now(), vec![0.0; n], false)),
+        }
+    }
+
+    fn report(&self, run: usize, t: f64) {
+        if self.quiet {
+            return;
+        }
+        let Ok(mut st) = self.state.lock() else {
+            return;
+        };
+        st.1[run] = t;
+        if st.0.elapsed().as_secs_f64() > 1.0 {
+            st.0 = Instant::now();
+            st.2 = true;
+            let parts: Vec<String> =
+                st.1.iter()
+                    .zip(&self.labels)
+                    .map(|(t, l)| format!("{l}: t = {t:.3} s ({:.0}%)", 100.0 * t / self.t_end))
+                    .collect();
+            eprint!("\r  {} of {} s   ", parts.join(", "), self.t_end);
+            let _ = std::io::stderr().flush();
+        }
+    }
+
+    fn finish(&self) {
+        if let Ok(st) = self.state.lock() {
+            if st.2 {
+                eprintln!();
+            }
+        }
+    }
+}
+
+/// Finest sampling step of the pictures and the summary of elastic solutions (s).
+// NOTE: the model's output step (0.02 s for the three-beam example) is coarser than the period of
+// the beams' higher modes (up to ~320 rad/s, 20 ms), so curves drawn from it alone alias. 2 ms
+// draws 10 points per period of a 50 Hz vibration; the refinement is capped at 20 000 samples.
+const SAMPLE_STEP: f64 = 2e-3;
+
+/// The output grid with points added between its points so that no step exceeds `step`; returns
+/// the refined grid and the indices of the original points in it (kept exactly).
+pub fn refine(grid: &[f64], step: f64) -> (Vec<f64>, Vec<usize>) {
+    let mut fine = Vec::with_capacity(grid.len());
+    let mut rows = Vec::with_capacity(grid.len());
+    for (i, &t) in grid.iter().enumerate() {
+        if i > 0 {
+            let a = grid[i - 1];
+            let k = ((t - a) / step - 1e-9).ceil().max(1.0) as usize;
+            fine.extend((1..k).map(|j| a + (t - a) * j as f64 / k as f64));
+        }
+        rows.push(fine.len());
+        fine.push(t);
+    }
+    (fine, rows)
+}
+
+/// Builds and integrates one solution over `grid`, recording every body's snapshot.
+#[allow(clippy::too_many_arguments)]
+fn run_one(
+    model: &Model,
+    kind: SolutionKind,
+    opts: &Options,
+    grid: &[f64],
+    rows: &[usize],
+    settings: &Settings,
+    progress: &Progress,
+    index: usize,
+) -> Result<Run, String> {
+    let start = Instant::now();
+    let sol = solution::Solution::new(model, kind, opts);
+    let solution::Solution {
+        mut dynamics,
+        observer,
+        x0,
+        planar,
+        ..
+    } = sol;
+    let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
+    let mut x_end = x0.as_slice().to_vec();
+    let stats = {
+        let mut obs = |t: f64, x: &[f64]| -> Result<(), String> {
+            samples.push(Sample {
+                t,
+                bodies: observer.snapshot(x),
+            });
+            x_end.clear();
+            x_end.extend_from_slice(x);
+            progress.report(index, t);
+            Ok(())
+        };
+        integrate(dynamics.as_mut(), x0.as_slice(), grid, settings, &mut obs)
+    }
+    .map_err(|e| e.to_string())?;
+    let control = opts.control.unwrap_or(model.control.enabled);
+    Ok(Run {
+        control,
+        controlled: control && model.control.law != ControlLaw::None && !model.actuators.is_empty(),
+        samples,
+        rows: rows.to_vec(),
+        x_end,
+        stats,
+        wall: start.elapsed(),
+        planar,
+    })
 }
 
 pub fn run(args: &SimulateArgs) -> Result<()> {
@@ -42,127 +223,318 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     });
     let dt = positive("dt", args.dt)?.unwrap_or(sim.dt);
     let t_end = positive("t-end", args.t_end)?.unwrap_or(sim.t_end);
-    match args.solution {
-        Solution::Zero => {}
-        other => bail!(
-            "--solution {} is not available yet (the first-order and full nonlinear models \
-             come with issue 3); use --solution zero",
-            format!("{other:?}").to_lowercase()
-        ),
-    }
-    let settings = Settings::new(method, rtol, atol, dt);
-    let grid = output_grid(t_end, sim.output_step.min(t_end));
-
-    let mut sys = ZeroOrder::new(&model);
-    let x0 = ZeroOrder::initial_state(&model);
-    let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
-    let start = Instant::now();
-    let mut last_report = start;
-    let quiet = args.quiet;
-    let stats = {
-        let probe = sys.clone();
-        let mut observer = |t: f64, x: &[f64]| -> Result<(), String> {
-            samples.push(Sample {
-                t,
-                bodies: probe.body_states(x),
-            });
-            if !quiet && last_report.elapsed().as_secs_f64() > 1.0 {
-                last_report = Instant::now();
-                eprint!(
-                    "\r  t = {t:.3} s of {t_end} s ({:.0}%)   ",
-                    100.0 * t / t_end
-                );
-                let _ = std::io::stderr().flush();
-            }
-            Ok(())
-        };
-        integrate(&mut sys, x0.as_slice(), &grid, &settings, &mut observer)
+    let torque_scale = positive("torque-scale", args.torque_scale)?.unwrap_or(1.0);
+    let kind = solution_kind(args.solution)?;
+    let control = match args.control {
+        Some(ControlArg::On) => true,
+        Some(ControlArg::Off) => false,
+        None => model.control.enabled,
     };
-    let wall = start.elapsed();
-    if !quiet && wall.as_secs_f64() > 1.0 {
-        eprintln!();
+    // The zero-order problem has no elastic motion, so the actuators' feedback does nothing.
+    let compare = kind != SolutionKind::Zero
+        && model.control.law != ControlLaw::None
+        && !model.actuators.is_empty()
+        && !args.no_compare_control;
+    let settings = Settings::new(method, rtol, atol, dt);
+    let (grid, rows) = {
+        let grid = output_grid(t_end, sim.output_step.min(t_end));
+        if kind == SolutionKind::Zero {
+            let rows = (0..grid.len()).collect();
+            (grid, rows)
+        } else {
+            refine(&grid, SAMPLE_STEP.max(t_end / 20_000.0))
+        }
+    };
+    let name = solution_name(args.solution);
+    if kind == SolutionKind::Zero && model.bodies[0].fixed && !args.quiet {
+        eprintln!(
+            "warning: the root `{}` is `fixed`, but the zero-order solution does not hold it; \
+             use --solution nonlinear",
+            model.bodies[0].name
+        );
     }
-    let stats = stats.with_context(|| {
-        format!(
-            "the {} run of {} stopped",
+
+    let on_off = |c: bool| if c { "control on" } else { "control off" };
+    let mut labels = vec![on_off(control).to_string()];
+    if compare {
+        labels.push(on_off(!control).to_string());
+    }
+    let progress = Progress::new(args.quiet, t_end, labels);
+    let opts = |c: bool| Options {
+        control: Some(c),
+        torque_scale,
+    };
+    // The two control settings are independent runs: one on a second thread.
+    let (main, other) = std::thread::scope(|scope| {
+        let other = compare.then(|| {
+            let (model, grid, rows, settings, progress) =
+                (&model, &grid, &rows, &settings, &progress);
+            let o = opts(!control);
+            scope.spawn(move || run_one(model, kind, &o, grid, rows, settings, progress, 1))
+        });
+        let main = run_one(
+            &model,
+            kind,
+            &opts(control),
+            &grid,
+            &rows,
+            &settings,
+            &progress,
+            0,
+        );
+        let other = other.map(|h| h.join().unwrap_or_else(|_| Err("the run panicked".into())));
+        (main, other)
+    });
+    progress.finish();
+    let stopped = |c: bool, e: String| {
+        anyhow::anyhow!(
+            "the {} run ({name}, {}) of {} stopped: {e}",
             method.name(),
+            on_off(c),
             args.model.display()
         )
-    })?;
+    };
+    let main = main.map_err(|e| stopped(control, e))?;
+    let other = other.transpose().map_err(|e| stopped(!control, e))?;
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    let mut written = Vec::new();
     let csv = args.out.join("states.csv");
-    write_states_csv(&csv, &model, &samples)
+    write_states_csv(&csv, &model, &main)
         .with_context(|| format!("cannot write {}", csv.display()))?;
-    let mut written = vec![csv.display().to_string()];
+    written.push(csv.display().to_string());
+    let other_csv = args.out.join(if control {
+        "states_control_off.csv"
+    } else {
+        "states_control_on.csv"
+    });
+    if let Some(o) = &other {
+        write_states_csv(&other_csv, &model, o)
+            .with_context(|| format!("cannot write {}", other_csv.display()))?;
+        written.push(other_csv.display().to_string());
+    }
     if !args.no_plots {
-        written.extend(crate::plots::zero_order_figures(
-            &args.out, &model, &samples,
+        written.extend(crate::plots::figures(
+            &args.out,
+            &model,
+            name,
+            &main,
+            other.as_ref(),
         )?);
     }
 
-    if !quiet {
-        let last = samples.last().expect("the grid has at least one point");
+    if !args.quiet {
+        let elastic = kind != SolutionKind::Zero;
+        let nl = elastic.then(|| Nonlinear::new(&model));
+        let control_note = if kind == SolutionKind::Zero {
+            "control n/a (no elastic motion at zero order)".to_string()
+        } else {
+            format!(
+                "{} (model file: {})",
+                on_off(control),
+                if model.control.enabled { "on" } else { "off" }
+            )
+        };
         println!(
-            "flexmb: {} ({} bodies), solution zero, {} over [0, {t_end}] s",
+            "flexmb: {} ({} bodies), solution {name}, {} over [0, {t_end}] s, {control_note}, \
+             torque scale {torque_scale}",
             model.name,
             model.bodies.len(),
             method.name()
         );
-        println!("final angles at t = {} s (deg):", last.t);
-        for (b, st) in model.bodies.iter().zip(&last.bodies) {
-            let d = st.theta.map(f64::to_degrees);
-            println!(
-                "  {:<12} theta = [{:>10.4}, {:>10.4}, {:>10.4}]",
-                b.name, d.x, d.y, d.z
-            );
-        }
-        let err = match stats.max_error_estimate {
-            Some(e) => format!("{e:.3} (normalized by rtol = {rtol:.1e}, atol = {atol:.1e})"),
-            None => format!("n/a (fixed step dt = {dt})"),
-        };
         println!(
-            "steps: {} accepted, {} rejected, {} rhs evaluations; step size in [{:.3e}, {:.3e}] s",
-            stats.steps, stats.rejected, stats.rhs_evals, stats.h_min, stats.h_max
+            "planar scene: {}",
+            if main.planar {
+                "yes (out-of-plane coordinates held at zero)"
+            } else {
+                "no (full 3-D)"
+            }
         );
-        println!("largest local error estimate: {err}");
-        println!("wall time: {:.3} s", wall.as_secs_f64());
+        let mut runs = vec![(&main, "states.csv".to_string())];
+        if let Some(o) = &other {
+            runs.push((
+                o,
+                other_csv
+                    .file_name()
+                    .map_or(String::new(), |f| f.to_string_lossy().into_owned()),
+            ));
+        }
+        for (r, file) in runs {
+            let mut s = String::new();
+            print_run(
+                &mut s,
+                &model,
+                kind,
+                nl.as_ref(),
+                r,
+                &file,
+                (rtol, atol, dt),
+            )?;
+            print!("{s}");
+        }
         println!("wrote: {}", written.join(", "));
     }
     Ok(())
 }
 
-/// The `states.csv` header: `t`, then per body `R.x..z`, `theta.1..3`, `V.x..z`, `omega.x..z`.
-pub fn states_header(model: &Model) -> Vec<String> {
+/// The summary of one run (see `flexmb simulate`).
+fn print_run(
+    s: &mut String,
+    model: &Model,
+    kind: SolutionKind,
+    nl: Option<&Nonlinear>,
+    r: &Run,
+    file: &str,
+    (rtol, atol, dt): (f64, f64, f64),
+) -> std::fmt::Result {
+    let last = r.samples.last().expect("the grid has at least one point");
+    if kind == SolutionKind::Zero {
+        writeln!(s, "run ({file}):")?;
+    } else {
+        writeln!(
+            s,
+            "run control {} ({}, {file}):",
+            if r.control { "on" } else { "off" },
+            r.label()
+        )?;
+    }
+    writeln!(s, "  final angles at t = {} s (deg):", last.t)?;
+    for (b, st) in model.bodies.iter().zip(&last.bodies) {
+        let d = st.theta.map(f64::to_degrees);
+        writeln!(
+            s,
+            "    {:<12} theta = [{:>10.4}, {:>10.4}, {:>10.4}]",
+            b.name, d.x, d.y, d.z
+        )?;
+    }
+    if kind != SolutionKind::Zero {
+        let mut parts = Vec::new();
+        for (i, b) in model.bodies.iter().enumerate() {
+            // (|q|, coordinate, time) of the largest elastic coordinate over the run.
+            let mut best: Option<(f64, usize, f64)> = None;
+            for smp in &r.samples {
+                for (k, q) in smp.bodies[i].q.iter().enumerate() {
+                    if best.map_or(true, |(m, _, _)| q.abs() > m) {
+                        best = Some((q.abs(), k + 1, smp.t));
+                    }
+                }
+            }
+            if let Some((m, k, t)) = best {
+                parts.push(format!("{} {m:.4e} (q.{k}, t = {t:.2} s)", b.name));
+            }
+        }
+        if !parts.is_empty() {
+            writeln!(s, "  largest |q| (m): {}", parts.join("; "))?;
+        }
+        if let Some(nl) = nl {
+            let x = if kind == SolutionKind::Nonlinear {
+                DVector::from_column_slice(&r.x_end)
+            } else {
+                nonlinear_state(nl, &last.bodies)
+            };
+            let (t, u) = nl.energy(x.as_slice());
+            writeln!(
+                s,
+                "  energy at t = {} s: kinetic {t:.6e} J + strain {u:.6e} J = {:.6e} J",
+                last.t,
+                t + u
+            )?;
+        }
+    }
+    let st = &r.stats;
+    let err = match st.max_error_estimate {
+        Some(e) => format!("{e:.3} (normalized by rtol = {rtol:.1e}, atol = {atol:.1e})"),
+        None => format!("n/a (fixed step dt = {dt})"),
+    };
+    writeln!(
+        s,
+        "  steps: {} accepted, {} rejected, {} rhs evaluations; step size in [{:.3e}, {:.3e}] s",
+        st.steps, st.rejected, st.rhs_evals, st.h_min, st.h_max
+    )?;
+    writeln!(s, "  largest local error estimate: {err}")?;
+    writeln!(s, "  wall time: {:.3} s", r.wall.as_secs_f64())?;
+    Ok(())
+}
+
+/// The full nonlinear state with the bodies' snapshots (the layout of
+/// [`flexmb_runtime::nonlinear`]), so that any solution's energy is measured by the same
+/// expression, eqs. (6) and (9).
+pub fn nonlinear_state(nl: &Nonlinear, bodies: &[BodySnapshot]) -> DVector<f64> {
+    let lay = &nl.layout;
+    let np = lay.n_pos();
+    let mut x = DVector::zeros(lay.dim());
+    x.fixed_rows_mut::<3>(0).copy_from(&bodies[0].r);
+    x.fixed_rows_mut::<3>(np).copy_from(&bodies[0].v);
+    for (s, b) in bodies.iter().enumerate() {
+        x.fixed_rows_mut::<3>(lay.theta(s)).copy_from(&b.theta);
+        x.fixed_rows_mut::<3>(np + lay.v_omega(s))
+            .copy_from(&b.omega);
+        for (k, (&q, &p)) in b.q.iter().zip(&b.p).enumerate() {
+            x[lay.q(s) + k] = q;
+            x[np + lay.v_p(s) + k] = p;
+        }
+    }
+    x
+}
+
+/// Number of elastic coordinates of each body in a solution's output (zero for every body of a
+/// zero-order run).
+fn elastic_counts(model: &Model, samples: &[Sample]) -> Vec<usize> {
+    match samples.first() {
+        Some(s) => s.bodies.iter().map(|b| b.q.len()).collect(),
+        None => vec![0; model.bodies.len()],
+    }
+}
+
+/// The `states.csv` header: `t`, then per body `R.x..z`, `theta.1..3`, `V.x..z`, `omega.x..z`,
+/// `q.1..n`, `p.1..n` (bodies with elastic coordinates in the solution) and `tip.x..z`.
+pub fn states_header(model: &Model, n_q: &[usize]) -> Vec<String> {
     let mut h = vec!["t".to_string()];
-    for b in &model.bodies {
-        for q in ["R.x", "R.y", "R.z", "theta.1", "theta.2", "theta.3"] {
+    for (b, &n) in model.bodies.iter().zip(n_q) {
+        for q in [
+            "R.x", "R.y", "R.z", "theta.1", "theta.2", "theta.3", "V.x", "V.y", "V.z", "omega.x",
+            "omega.y", "omega.z",
+        ] {
             h.push(format!("{}.{q}", b.name));
         }
-        for q in ["V.x", "V.y", "V.z", "omega.x", "omega.y", "omega.z"] {
+        for c in ["q", "p"] {
+            for k in 1..=n {
+                h.push(format!("{}.{c}.{k}", b.name));
+            }
+        }
+        for q in ["tip.x", "tip.y", "tip.z"] {
             h.push(format!("{}.{q}", b.name));
         }
     }
     h
 }
 
-fn write_states_csv(path: &Path, model: &Model, samples: &[Sample]) -> Result<()> {
+fn write_states_csv(path: &Path, model: &Model, run: &Run) -> Result<()> {
     let mut out = String::new();
-    out.push_str(&states_header(model).join(","));
+    out.push_str(&states_header(model, &elastic_counts(model, &run.samples)).join(","));
     out.push('\n');
-    for s in samples {
-        let mut row = vec![s.t];
+    let mut row = Vec::new();
+    for s in run.rows.iter().map(|&i| &run.samples[i]) {
+        row.clear();
+        row.push(s.t);
         for b in &s.bodies {
             row.extend(
                 b.r.iter()
                     .chain(b.theta.iter())
                     .chain(b.v.iter())
-                    .chain(b.omega.iter()),
+                    .chain(b.omega.iter())
+                    .chain(b.q.iter())
+                    .chain(b.p.iter())
+                    .chain(b.tip.iter()),
             );
         }
-        let cells: Vec<String> = row.iter().map(|v| format!("{v:e}")).collect();
-        out.push_str(&cells.join(","));
+        for (i, v) in row.iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            let _ = write!(out, "{v:e}");
+        }
         out.push('\n');
     }
     std::fs::write(path, out)?;
@@ -181,6 +553,7 @@ pub fn check(path: &Path) -> Result<()> {
                 "hinged to `{}` at [{:.4}, {:.4}, {:.4}] m",
                 model.bodies[p].name, b.hinge.x, b.hinge.y, b.hinge.z
             ),
+            None if b.fixed => "root, fixed".to_string(),
             None => "root".to_string(),
         };
         let kind = match &b.kind {
@@ -208,4 +581,42 @@ pub fn check(path: &Path) -> Result<()> {
     )?;
     print!("{s}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flexmb_runtime::solution::Observe;
+
+    /// The snapshot-to-state map used for the energy of non-nonlinear solutions gives back the
+    /// nonlinear state itself (so both measure energy the same way).
+    #[test]
+    fn nonlinear_state_of_snapshots_round_trips() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/three_beam.toml");
+        let model = Model::from_file(path).unwrap();
+        let nl = Nonlinear::new(&model);
+        let mut x = nl.initial_state(&model);
+        for (i, v) in x.iter_mut().enumerate() {
+            *v += 1e-3 * ((i * 7 % 11) as f64 - 5.0);
+        }
+        let back = nonlinear_state(&nl, &nl.snapshot(x.as_slice()));
+        let (t0, u0) = nl.energy(x.as_slice());
+        let (t1, u1) = nl.energy(back.as_slice());
+        assert!((t0 - t1).abs() <= 1e-12 * t0.abs() && (u0 - u1).abs() <= 1e-12 * u0.abs());
+        // The children's R and V are not in the state; everything that is round-trips.
+        assert_eq!(back, x);
+    }
+
+    #[test]
+    fn refine_keeps_the_output_times_exactly() {
+        let grid = output_grid(1.0, 0.3);
+        let (fine, rows) = refine(&grid, 0.07);
+        assert_eq!(rows.len(), grid.len());
+        for (r, t) in rows.iter().zip(&grid) {
+            assert_eq!(fine[*r], *t);
+        }
+        assert!(fine
+            .windows(2)
+            .all(|w| w[1] > w[0] && w[1] - w[0] <= 0.07 + 1e-12));
+    }
 }

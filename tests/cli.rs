@@ -29,6 +29,7 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 #[test]
 fn simulate_three_beam_zero_writes_states_and_figures() {
+    // (zero order: no elastic columns, but every body's tip)
     let out = tempfile::tempdir().unwrap();
     let o = flexmb()
         .current_dir(root())
@@ -64,7 +65,13 @@ fn simulate_three_beam_zero_writes_states_and_figures() {
             assert!(header.contains(&col), "missing column {col}");
         }
     }
-    assert_eq!(header.len(), 1 + 3 * 12);
+    for body in ["beam1", "beam2", "beam3"] {
+        for q in ["tip.x", "tip.y", "tip.z"] {
+            let col = format!("{body}.{q}");
+            assert!(header.contains(&col), "missing column {col}");
+        }
+    }
+    assert_eq!(header.len(), 1 + 3 * 15);
     // One row per output step of the model file (0.02 s over 10 s), the last at t_end.
     assert_eq!(rows.len(), 501);
     assert!((rows.last().unwrap()[0] - 10.0).abs() < 1e-12);
@@ -138,8 +145,9 @@ fn bad_arguments_give_clear_errors() {
             "simulate",
             "models/three_beam.toml",
             "--solution",
-            "nonlinear",
+            "perturbed",
         ],
+        vec!["simulate", "models/three_beam.toml", "--torque-scale", "-1"],
     ] {
         let o = flexmb()
             .current_dir(root())
@@ -155,4 +163,192 @@ fn bad_arguments_give_clear_errors() {
             "{args:?}: {err}"
         );
     }
+}
+
+fn column(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("missing column {name}"))
+}
+
+fn run_ok(args: &[&str], out: &Path) -> String {
+    let o = flexmb()
+        .current_dir(root())
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{args:?}\n{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
+
+#[test]
+fn simulate_three_beam_nonlinear_writes_elastic_columns_comparison_and_figures() {
+    let out = tempfile::tempdir().unwrap();
+    let stdout = run_ok(
+        &[
+            "simulate",
+            "models/three_beam.toml",
+            "--solution",
+            "nonlinear",
+            "--t-end",
+            "2",
+        ],
+        out.path(),
+    );
+    for s in [
+        "largest |q|",
+        "energy at t = 2 s",
+        "planar scene: yes",
+        "wall time",
+    ] {
+        assert!(stdout.contains(s), "summary lacks `{s}`:\n{stdout}");
+    }
+    // The model file has control on: the main file is controlled, the counterpart is off.
+    for file in ["states.csv", "states_control_off.csv"] {
+        let (header, rows) = read_csv(&out.path().join(file));
+        // Per body: R, theta, V, omega (12), q and p (n each), tip (3); beam1 has 4 elastic
+        // coordinates, beams 2 and 3 have 3.
+        assert_eq!(header.len(), 1 + (12 + 8 + 3) + 2 * (12 + 6 + 3), "{file}");
+        let b1 = column(&header, "beam1.omega.z");
+        assert_eq!(
+            header[b1 + 1..b1 + 12],
+            [
+                "beam1.q.1",
+                "beam1.q.2",
+                "beam1.q.3",
+                "beam1.q.4",
+                "beam1.p.1",
+                "beam1.p.2",
+                "beam1.p.3",
+                "beam1.p.4",
+                "beam1.tip.x",
+                "beam1.tip.y",
+                "beam1.tip.z",
+            ]
+        );
+        for body in ["beam2", "beam3"] {
+            for q in ["q.1", "q.2", "q.3", "p.1", "p.2", "p.3"] {
+                column(&header, &format!("{body}.{q}"));
+            }
+            assert!(!header.contains(&format!("{body}.q.4")));
+        }
+        // One row per output step (0.02 s over 2 s), the last at t_end.
+        assert_eq!(rows.len(), 101, "{file}");
+        assert!((rows.last().unwrap()[0] - 2.0).abs() < 1e-12);
+        // Tips at t = 0: 10 m beams hinged at +-5 m of the centre beam's middle.
+        let at = |name: &str| rows[0][column(&header, name)];
+        for (name, want) in [
+            ("beam2.tip.x", 15.0),
+            ("beam2.tip.y", 0.0),
+            ("beam2.tip.z", 0.0),
+            ("beam3.tip.x", -15.0),
+            ("beam3.tip.y", 0.0),
+            ("beam3.tip.z", 0.0),
+        ] {
+            assert!(
+                (at(name) - want).abs() < 1e-9,
+                "{file}: {name} = {}",
+                at(name)
+            );
+        }
+        // The beams vibrate: beam2's first elastic coordinate leaves zero.
+        let q = column(&header, "beam2.q.1");
+        assert!(rows.iter().any(|r| r[q].abs() > 1e-3), "{file}");
+    }
+    let mut figures = vec![
+        "configuration".to_string(),
+        "joint_translations".to_string(),
+        "rotations".to_string(),
+        "translations_beam2".to_string(),
+        "translations_beam3".to_string(),
+    ];
+    figures.extend(["beam1", "beam2", "beam3"].map(|b| format!("elastic_{b}")));
+    for f in figures {
+        for ext in ["png", "svg"] {
+            let p = out.path().join(format!("{f}.{ext}"));
+            let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 5000, "{} missing or empty", p.display());
+        }
+    }
+    assert!(!out.path().join("translations_beam1.png").exists());
+}
+
+#[test]
+fn control_off_writes_the_controlled_counterpart() {
+    let out = tempfile::tempdir().unwrap();
+    run_ok(
+        &[
+            "simulate",
+            "models/three_beam.toml",
+            "--solution",
+            "nonlinear",
+            "--control",
+            "off",
+            "--t-end",
+            "0.5",
+            "--no-plots",
+            "--quiet",
+        ],
+        out.path(),
+    );
+    assert!(!out.path().join("states_control_off.csv").exists());
+    let (h_off, off) = read_csv(&out.path().join("states.csv"));
+    let (h_on, on) = read_csv(&out.path().join("states_control_on.csv"));
+    assert_eq!(h_off, h_on);
+    // Same start, different responses: the feedback acts on the elastic velocities.
+    let p = column(&h_on, "beam2.p.1");
+    assert_eq!(off[0], on[0]);
+    assert!(off.iter().zip(&on).any(|(a, b)| (a[p] - b[p]).abs() > 1e-6));
+    // --no-compare-control skips the counterpart.
+    let out2 = tempfile::tempdir().unwrap();
+    run_ok(
+        &[
+            "simulate",
+            "models/three_beam.toml",
+            "--solution",
+            "nonlinear",
+            "--t-end",
+            "0.2",
+            "--no-plots",
+            "--quiet",
+            "--no-compare-control",
+        ],
+        out2.path(),
+    );
+    assert!(out2.path().join("states.csv").exists());
+    assert!(!out2.path().join("states_control_off.csv").exists());
+}
+
+#[test]
+fn torque_scale_scales_the_maneuver() {
+    // Zero order: at the start, before the velocity-squared terms count, twice the torque turns
+    // the centre beam twice as far (later the hinged outer beams make it nonlinear).
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let base = [
+        "simulate",
+        "models/three_beam.toml",
+        "--t-end",
+        "1",
+        "--no-plots",
+        "--quiet",
+    ];
+    run_ok(&base, a.path());
+    let mut scaled = base.to_vec();
+    scaled.extend(["--torque-scale", "2"]);
+    run_ok(&scaled, b.path());
+    let (h, r1) = read_csv(&a.path().join("states.csv"));
+    let (_, r2) = read_csv(&b.path().join("states.csv"));
+    let i = column(&h, "beam1.theta.3");
+    let (t1, t2) = (r1[1][i], r2[1][i]);
+    assert!(t1 > 1e-6 && (t2 / t1 - 2.0).abs() < 1e-3, "{t1} {t2}");
+    let (t1, t2) = (r1.last().unwrap()[i], r2.last().unwrap()[i]);
+    assert!(t2 > 1.5 * t1, "{t1} {t2}");
 }
