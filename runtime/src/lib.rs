@@ -13,6 +13,7 @@
 
 pub mod control;
 pub mod dynamics;
+pub mod first_order;
 pub mod integrals;
 pub mod integrate;
 pub mod kinematics;

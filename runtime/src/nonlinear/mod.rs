@@ -75,13 +75,13 @@ impl Layout {
 
 /// A point load's data, resolved once.
 #[derive(Debug, Clone)]
-struct PointLoad {
-    body: usize,
-    point: Vector3<f64>,
+pub struct PointLoad {
+    pub body: usize,
+    pub point: Vector3<f64>,
     /// Unit direction (actuator force) or axis (torquer).
-    dir: Vector3<f64>,
+    pub dir: Vector3<f64>,
     /// `Phi(r)` (actuators) or `Psi(r)` (torquers), 3 x n_q of the body.
-    shape: DMatrix<f64>,
+    pub shape: DMatrix<f64>,
 }
 
 /// Per-evaluation kinematics of every body.
@@ -108,13 +108,13 @@ pub struct Nonlinear {
     /// `Phi_p(L_pq)` for every child q (3 x n_q of the parent); empty for the root.
     pub phi_hinge: Vec<DMatrix<f64>>,
     /// Body-axes point of each body's far end and `Phi` there.
-    tip: Vec<(Vector3<f64>, DMatrix<f64>)>,
+    pub tip: Vec<(Vector3<f64>, DMatrix<f64>)>,
     root_fixed: bool,
     /// Velocity indices held at zero (a fixed root; the out-of-plane velocities of a planar
     /// scene, see [`Model::is_planar`]).
     pub locked: Vec<usize>,
-    torquers: Vec<(PointLoad, Profile)>,
-    actuators: Vec<PointLoad>,
+    pub torquers: Vec<(PointLoad, Profile)>,
+    pub actuators: Vec<PointLoad>,
     pub feedback: Feedback,
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
@@ -251,7 +251,8 @@ impl Nonlinear {
         x
     }
 
-    fn slices<'a>(&self, x: &'a [f64], s: usize) -> (&'a [f64], &'a [f64]) {
+    /// Body `s`'s elastic coordinates and velocities in `x`.
+    pub fn slices<'a>(&self, x: &'a [f64], s: usize) -> (&'a [f64], &'a [f64]) {
         let lay = &self.layout;
         let np = lay.n_pos();
         let (q0, n) = (lay.q(s), lay.n_q[s]);
@@ -354,7 +355,7 @@ impl Nonlinear {
             .collect()
     }
 
-    fn torque_value(&self, profile: &Profile, t: f64) -> f64 {
+    pub fn torque_value(&self, profile: &Profile, t: f64) -> f64 {
         let t_ref = self.segment_mid.unwrap_or(t);
         profile.value_on_piece(t, t_ref)
     }

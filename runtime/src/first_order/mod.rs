@@ -1,0 +1,12 @@
+//! The first-order problem (eqs. 35-79): the elastic motion and the perturbations of the maneuver,
+//! a linear time-varying system driven by the zero-order solution, integrated together with it.
+//!
+//! - [`substructure`]: the per-substructure first-order matrices (35)-(41);
+//! - [`synthesis`]: the first-order kinematical synthesis (59)-(68) and the projected system
+//!   (77)-(79), in the paper's form (joint-angle perturbations held at zero, eq. 59) and the
+//!   free-joint form (every body keeps its own rotation perturbation).
+
+pub mod substructure;
+pub mod synthesis;
+
+pub use synthesis::{FirstOrder, Joints};

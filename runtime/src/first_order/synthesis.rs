@@ -1,0 +1,754 @@
+//! First-order kinematical synthesis, eqs. (59)-(79), and the projected first-order system (78).
+//!
+//! Per body, the perturbation state (39a) is `x_s1 = [U_s1, beta_s1, q_s, V_s1, w_s1, p_s]`; the
+//! independent state (73) of the free-joint form is `[U_11, beta_1..N, q_1..N, V_11, w_1..N,
+//! p_1..N]` (the layout of the nonlinear state), that of the paper's form `[U_11, beta_11, q,
+//! V_11, w_11, p]`. For a child q of p (eq. 59, with the correction of `docs/derivation.md`: the
+//! leading `V~_p0` of (59)/(65a) is `V~_q0`):
+//!
+//! ```text
+//! U_q1 = C_qp (U_p1 - L~ beta_p1 + Phi_pq q_p)
+//! V_q1 = V~_q0 (beta_q1 - C_qp beta_p1) + C_qp (V_p1 - L~ w_p1 + w~_p0 Phi_pq q_p + Phi_pq p_p)
+//! paper's form (59):  beta_q1 = C_qp (beta_p1 + Psi_pq q_p),
+//!                     w_q1 = C_qp (w~_p0 Psi_pq q_p + w_p1 + Psi_pq p_p)
+//! free joint:         beta_q1, w_q1 independent
+//! ```
+//!
+//! Projection. The kinematic rows of the independent coordinates are (38) of their own bodies;
+//! the dynamic rows are projected with the velocity part `T22` of `T_1` (the partial velocities):
+//!
+//! ```text
+//! T22^T M0 (T21 xi_dot + T21_dot xi + T22 eta_dot + T22_dot eta)
+//!     = T22^T (C_nu nu^u + C_q q^u + r0) + G xi
+//! ```
+//!
+//! NOTE (eqs. 77-79): the paper multiplies the whole of (77) by `T_1^T`, which also adds
+//! `T^(21)^T` times the dynamic rows to the position equations; the per-body dynamic rows carry
+//! the hinge reactions, so that mixes reactions into the kinematics. Here they stay apart.
+//! NOTE (eq. 41d): `r0`, the zero-order residual of every body's equations, keeps its rigid rows
+//! (the hinge reactions of the maneuver, which excite the parent's elastic coordinates through
+//! `Phi_pq`), and `G xi = delta(T^T) r0` is the first-order change of the partial velocities
+//! under those reactions (their geometric stiffness). The paper drops both; without them the
+//! first-order system is not the linearization of the nonlinear one.
+//! The paper's form is the free-joint system projected onto the constraint (59) in the same way.
+
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
+use crate::model::Model;
+use crate::nonlinear::{Layout, Nonlinear};
+use crate::solution::{BodySnapshot, Observe};
+use crate::zero_order::{Kinematics0, Layout0, ZeroOrder};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// Which first-order synthesis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Joints {
+    /// Eq. (59) as written: each joint's rotation perturbation is held at zero.
+    Paper,
+    /// Every body keeps its own rotation perturbation (free hinges, as in the nonlinear model).
+    Free,
+}
+
+/// A matrix and its time derivative along the zero-order trajectory.
+#[derive(Debug, Clone)]
+pub struct Td {
+    pub v: DMatrix<f64>,
+    pub d: DMatrix<f64>,
+}
+
+impl Td {
+    fn zeros(r: usize, c: usize) -> Td {
+        Td { v: DMatrix::zeros(r, c), d: DMatrix::zeros(r, c) }
+    }
+    /// `a * self` for a 3x3 `a` with derivative `ad`.
+    fn lmul(&self, a: &Matrix3<f64>, ad: &Matrix3<f64>) -> Td {
+        let a = DMatrix::from_column_slice(3, 3, a.as_slice());
+        let ad = DMatrix::from_column_slice(3, 3, ad.as_slice());
+        Td { v: &a * &self.v, d: &ad * &self.v + &a * &self.d }
+    }
+    fn add(&self, o: &Td) -> Td {
+        Td { v: &self.v + &o.v, d: &self.d + &o.d }
+    }
+    fn sub(&self, o: &Td) -> Td {
+        Td { v: &self.v - &o.v, d: &self.d - &o.d }
+    }
+    /// A constant matrix.
+    fn constant(v: DMatrix<f64>) -> Td {
+        let (r, c) = v.shape();
+        Td { v, d: DMatrix::zeros(r, c) }
+    }
+}
+
+/// Selection of `n` consecutive columns starting at `c0` in a `n x cols` matrix.
+fn sel(n: usize, cols: usize, c0: usize) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(n, cols);
+    for i in 0..n {
+        m[(i, c0 + i)] = 1.0;
+    }
+    m
+}
+
+fn m3(a: &Matrix3<f64>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(3, 3, a.as_slice())
+}
+
+/// Zero-order data of every body at one instant.
+#[derive(Debug, Clone)]
+pub struct ZeroData {
+    pub c: Vec<Matrix3<f64>>,
+    pub theta: Vec<Vector3<f64>>,
+    pub r: Vec<Vector3<f64>>,
+    pub v: Vec<Vector3<f64>>,
+    pub w: Vec<Vector3<f64>>,
+    pub vd: Vec<Vector3<f64>>,
+    pub wd: Vec<Vector3<f64>>,
+}
+
+/// The per-body first-order blocks: `M0 nu1_dot = C_nu nu1 + C_q q + r0` (dynamic rows of 41).
+#[derive(Debug, Clone)]
+pub struct BodyBlocks {
+    pub m0: DMatrix<f64>,
+    pub c_nu: DMatrix<f64>,
+    pub c_q: DMatrix<f64>,
+    pub r0: DVector<f64>,
+}
+
+/// The projected first-order system at one instant: `x1_dot = A x1 + d` (eq. 78, with the
+/// feedback of the actuators closed inside `A`).
+#[derive(Debug, Clone)]
+pub struct System1 {
+    pub a: DMatrix<f64>,
+    pub d: DVector<f64>,
+}
+
+/// Zero- and first-order problems integrated together: state `[x0; x1]`.
+#[derive(Debug, Clone)]
+pub struct FirstOrder {
+    pub zero: ZeroOrder,
+    pub nl: Nonlinear,
+    pub joints: Joints,
+    /// `Psi_p(L_pq)` for every child (3 x n_q of the parent).
+    psi_hinge: Vec<DMatrix<f64>>,
+    n0: usize,
+    segment_mid: Option<f64>,
+}
+
+impl FirstOrder {
+    pub fn new(model: &Model, joints: Joints) -> FirstOrder {
+        let nl = Nonlinear::new(model);
+        let psi_hinge = model
+            .bodies
+            .iter()
+            .map(|b| match b.parent {
+                Some(p) => {
+                    let xi = match &model.bodies[p].kind {
+                        crate::model::BodyKind::Beam(bm) => b.hinge.x / bm.length,
+                        crate::model::BodyKind::Rigid(_) => 0.0,
+                    };
+                    nl.subs[p].ig.psi_at(xi)
+                }
+                None => DMatrix::zeros(3, 0),
+            })
+            .collect();
+        let zero = ZeroOrder::new(model);
+        let n0 = zero.layout().dim();
+        FirstOrder { zero, nl, joints, psi_hinge, n0, segment_mid: None }
+    }
+
+    fn lay(&self) -> &Layout {
+        &self.nl.layout
+    }
+
+    /// Dimension of the independent first-order positions (and velocities).
+    pub fn n_pos1(&self) -> usize {
+        match self.joints {
+            Joints::Free => self.lay().n_pos(),
+            Joints::Paper => 6 + self.lay().n_q_total(),
+        }
+    }
+
+    pub fn n0(&self) -> usize {
+        self.n0
+    }
+
+    /// Initial state `[x0; x1]`: the model's rigid-body initial state, its elastic coordinates
+    /// in `x1`, no other perturbation.
+    pub fn initial_state(&self, model: &Model) -> DVector<f64> {
+        let x0 = ZeroOrder::initial_state(model);
+        let np = self.n_pos1();
+        let mut z = DVector::zeros(self.n0 + 2 * np);
+        z.rows_mut(0, self.n0).copy_from(&x0);
+        let nb = self.lay().n_bodies;
+        let qbase = np - self.lay().n_q_total();
+        for (s, b) in model.bodies.iter().enumerate() {
+            let off = self.lay().q_off[s];
+            for (k, &v) in b.initial.q.iter().enumerate() {
+                z[self.n0 + qbase + off + k] = v;
+            }
+            for (k, &v) in b.initial.p.iter().enumerate() {
+                z[self.n0 + np + qbase + off + k] = v;
+            }
+        }
+        let _ = nb;
+        z
+    }
+
+    /// Zero-order positions, velocities and accelerations of every body at `(t, x0)`.
+    pub fn zero_data(&mut self, t: f64, x0: &[f64]) -> Result<ZeroData, DynamicsError> {
+        let lay0 = Layout0 { n_bodies: self.lay().n_bodies };
+        let mut dx0 = vec![0.0; self.n0];
+        self.zero.rhs(t, x0, &mut dx0)?;
+        let mut k = Kinematics0::new(lay0.n_bodies);
+        k.update(&self.zero.tree, x0);
+        let mut blocks = Vec::new();
+        let n = lay0.n_bodies;
+        let mut vd = Vec::with_capacity(n);
+        let mut wd = Vec::with_capacity(n);
+        for s in 0..n {
+            k.v_row_blocks(&self.zero.tree, s, &mut blocks);
+            let mut a = k.t_dot_x_v[s];
+            for (c, b) in &blocks {
+                a += b * Vector3::new(dx0[*c], dx0[c + 1], dx0[c + 2]);
+            }
+            vd.push(a);
+            let o = lay0.omega(s);
+            wd.push(Vector3::new(dx0[o], dx0[o + 1], dx0[o + 2]));
+        }
+        Ok(ZeroData {
+            c: k.c.clone(),
+            theta: k.theta.clone(),
+            r: k.r.clone(),
+            v: k.v.clone(),
+            w: k.omega.clone(),
+            vd,
+            wd,
+        })
+    }
+
+    /// Per-body blocks of the first-order equations at the zero-order state (eqs. 35-36 with
+    /// the corrections of `docs/derivation.md`), plus the closed-loop actuator feedback.
+    pub fn body_blocks(&self, t: f64, z: &ZeroData) -> Vec<BodyBlocks> {
+        let lay = self.lay();
+        let mut out: Vec<BodyBlocks> = (0..lay.n_bodies)
+            .map(|s| {
+                let mut b = linearize_substructure(
+                    &self.nl.subs[s],
+                    &z.v[s],
+                    &z.w[s],
+                    &z.vd[s],
+                    &z.wd[s],
+                );
+                let n = lay.n_q[s];
+                // Zero-order loads: the torquers (their q-independent moment and Psi^T m).
+                for (tq, profile) in &self.nl.torquers {
+                    if tq.body != s {
+                        continue;
+                    }
+                    let m = tq.dir * self.torque(profile, t);
+                    let mut r = b.r0.fixed_rows_mut::<3>(3);
+                    r += m;
+                    if n > 0 {
+                        let q = tq.shape.tr_mul(&DVector::from_column_slice(m.as_slice()));
+                        let mut r = b.r0.rows_mut(6, n);
+                        r += q;
+                    }
+                }
+                b
+            })
+            .collect();
+        // Direct velocity feedback (87) on the first-order elastic velocity: f = -g d d^T Phi p,
+        // applied at the actuator point (28): [f; r x f; Phi^T f].
+        for (i, a) in self.nl.actuators.iter().enumerate() {
+            let g = self.nl.feedback.force(i, 1.0);
+            let n = lay.n_q[a.body];
+            if g == 0.0 || n == 0 {
+                continue;
+            }
+            let d = a.dir;
+            let rxd = a.point.cross(&d);
+            let mut col = DVector::zeros(6 + n);
+            col.fixed_rows_mut::<3>(0).copy_from(&d);
+            col.fixed_rows_mut::<3>(3).copy_from(&rxd);
+            col.rows_mut(6, n).copy_from(&a.shape.tr_mul(&DVector::from_column_slice(d.as_slice())));
+            let row = a.shape.tr_mul(&DVector::from_column_slice(d.as_slice())).transpose() * g;
+            let mut blk = out[a.body].c_nu.view_mut((0, 6), (6 + n, n));
+            blk += &col * &row;
+        }
+        out
+    }
+
+    fn torque(&self, profile: &crate::model::Profile, t: f64) -> f64 {
+        let t_ref = self.segment_mid.unwrap_or(t);
+        profile.value_on_piece(t, t_ref)
+    }
+
+    /// The free-joint maps of every body: positions `[U; beta; q]_s = T11 xi` (as (U, beta, q)
+    /// blocks), velocities `nu_s = T21 xi + T22 eta`, with time derivatives.
+    #[allow(clippy::type_complexity)]
+    pub fn free_maps(&self, z: &ZeroData) -> (Vec<(Td, Td, Td)>, Vec<(Td, Td)>) {
+        let lay = self.lay();
+        let (n, np) = (lay.n_bodies, lay.n_pos());
+        let mut pos: Vec<(Td, Td, Td)> = Vec::with_capacity(n);
+        let mut vel: Vec<(Td, Td)> = Vec::with_capacity(n);
+        for s in 0..n {
+            let nq = lay.n_q[s];
+            let tb = Td::constant(sel(3, np, lay.theta(s)));
+            let tq = Td::constant(sel(nq, np, lay.q(s)));
+            let tw22 = Td::constant(sel(3, np, lay.v_omega(s)));
+            let tp22 = Td::constant(sel(nq, np, lay.v_p(s)));
+            let (tu, tv21, tv22) = match self.nl.parent[s] {
+                None => (Td::constant(sel(3, np, 0)), Td::zeros(3, np), Td::constant(sel(3, np, 0))),
+                Some(p) => {
+                    let cqp = z.c[s] * z.c[p].transpose();
+                    let cqp_d = -skew(&z.w[s]) * cqp + cqp * skew(&z.w[p]);
+                    let l = skew(&self.nl.hinge[s]);
+                    let phi = &self.nl.phi_hinge[s];
+                    let (pu, pb, pq) = &pos[p];
+                    let (pv21, pv22) = &vel[p];
+                    // U_q = C_qp (U_p - L~ beta_p + Phi q_p)
+                    let inner = pu.sub(&pb.lmul(&l, &Matrix3::zeros())).add(&Td {
+                        v: phi * &pq.v,
+                        d: phi * &pq.d,
+                    });
+                    let tu = inner.lmul(&cqp, &cqp_d);
+                    // V_q1 = V~_q0 (beta_q - C_qp beta_p) + C_qp (V_p - L~ w_p + w~_p0 Phi q_p + Phi p_p)
+                    let vq = skew(&z.v[s]);
+                    let vq_d = skew(&(z.vd[s]));
+                    let rel = tb.sub(&pb.lmul(&cqp, &cqp_d));
+                    let wp = skew(&z.w[p]);
+                    let wp_d = skew(&z.wd[p]);
+                    let pw21 = vel_rows(pv21, 3, 3);
+                    let pvv21 = vel_rows(pv21, 0, 3);
+                    let wphi = Td {
+                        v: m3(&wp) * phi * &pq.v,
+                        d: m3(&wp_d) * phi * &pq.v + m3(&wp) * phi * &pq.d,
+                    };
+                    let t21_inner = pvv21.sub(&pw21.lmul(&l, &Matrix3::zeros())).add(&wphi);
+                    let tv21 = rel.lmul(&vq, &vq_d).add(&t21_inner.lmul(&cqp, &cqp_d));
+                    let pvv22 = vel_rows(pv22, 0, 3);
+                    let pw22 = vel_rows(pv22, 3, 3);
+                    let pp22 = vel_rows(pv22, 6, lay.n_q[p]);
+                    let t22_inner = pvv22.sub(&pw22.lmul(&l, &Matrix3::zeros())).add(&Td {
+                        v: phi * &pp22.v,
+                        d: phi * &pp22.d,
+                    });
+                    (tu, tv21, t22_inner.lmul(&cqp, &cqp_d))
+                }
+            };
+            // Stack nu = [V; w; p]: T21 (w and p rows zero), T22.
+            let mut t21 = Td::zeros(6 + nq, np);
+            t21.v.rows_mut(0, 3).copy_from(&tv21.v);
+            t21.d.rows_mut(0, 3).copy_from(&tv21.d);
+            let mut t22 = Td::zeros(6 + nq, np);
+            t22.v.rows_mut(0, 3).copy_from(&tv22.v);
+            t22.d.rows_mut(0, 3).copy_from(&tv22.d);
+            t22.v.rows_mut(3, 3).copy_from(&tw22.v);
+            t22.v.rows_mut(6, nq).copy_from(&tp22.v);
+            pos.push((tu, tb, tq));
+            vel.push((t21, t22));
+        }
+        (pos, vel)
+    }
+
+    /// `G xi = delta(T22^T) r0`: the change of the partial velocities with the configuration,
+    /// against the zero-order residual (free-joint coordinates), dim n_vel x n_pos.
+    fn reaction_stiffness(&self, z: &ZeroData, vel: &[(Td, Td)], blocks: &[BodyBlocks]) -> DMatrix<f64> {
+        let lay = self.lay();
+        let (n, np) = (lay.n_bodies, lay.n_pos());
+        let mut g = DMatrix::zeros(np, np);
+        let mut dt: Vec<DMatrix<f64>> = vec![DMatrix::zeros(3, np); n];
+        for i in 0..np {
+            for s in 0..n {
+                let d = match self.nl.parent[s] {
+                    None => DMatrix::zeros(3, np),
+                    Some(p) => {
+                        // delta C_qp = -beta_q~ C_qp + C_qp beta_p~ (C_s = (I - beta~) C_s0).
+                        let unit = |b: usize| {
+                            let o = lay.theta(b);
+                            if i >= o && i < o + 3 {
+                                let mut e = Vector3::zeros();
+                                e[i - o] = 1.0;
+                                e
+                            } else {
+                                Vector3::zeros()
+                            }
+                        };
+                        let (bq, bp) = (unit(s), unit(p));
+                        let cqp = z.c[s] * z.c[p].transpose();
+                        let tq = &vel[s].1.v.rows(0, 3).into_owned();
+                        let mut d = m3(&(-skew(&bq))) * tq + m3(&(cqp * skew(&bp) * cqp.transpose())) * tq;
+                        // C_qp (delta T_p^V - (Phi delta q_p)~ at w_p)
+                        let mut inner = dt[p].clone();
+                        let nqp = lay.n_q[p];
+                        if nqp > 0 && i >= lay.q(p) && i < lay.q(p) + nqp {
+                            let dq = self.nl.phi_hinge[s].column(i - lay.q(p)).into_owned();
+                            let arm = Vector3::new(dq[0], dq[1], dq[2]);
+                            let mut blk = inner.view_mut((0, lay.v_omega(p)), (3, 3));
+                            blk -= m3(&skew(&arm));
+                        }
+                        d += m3(&cqp) * inner;
+                        d
+                    }
+                };
+                let r0v = blocks[s].r0.fixed_rows::<3>(0).into_owned();
+                let col = d.tr_mul(&DVector::from_column_slice(r0v.as_slice()));
+                let mut gc = g.column_mut(i);
+                gc += col;
+                dt[s] = d;
+            }
+        }
+        g
+    }
+
+    /// The free-joint system in mass form at `(t, x0)`:
+    /// `xi_dot = kx xi + ke eta`, `mm eta_dot = a21 xi + a22 eta + d`.
+    pub fn free_parts(&mut self, t: f64, x0: &[f64]) -> Result<MassForm, DynamicsError> {
+        let z = self.zero_data(t, x0)?;
+        let blocks = self.body_blocks(t, &z);
+        let (pos, vel) = self.free_maps(&z);
+        let lay = self.lay().clone();
+        let (n, np) = (lay.n_bodies, lay.n_pos());
+        // Kinematics (38) of the independent coordinates: xi_dot = K_xi xi + K_eta eta.
+        let mut kx = DMatrix::zeros(np, np);
+        let mut ke = DMatrix::zeros(np, np);
+        kx.view_mut((0, 0), (3, 3)).copy_from(&m3(&(-skew(&z.w[0]))));
+        kx.view_mut((0, lay.theta(0)), (3, 3)).copy_from(&m3(&(-skew(&z.v[0]))));
+        ke.view_mut((0, 0), (3, 3)).copy_from(&DMatrix::identity(3, 3));
+        for s in 0..n {
+            let o = lay.theta(s);
+            kx.view_mut((o, o), (3, 3)).copy_from(&m3(&(-skew(&z.w[s]))));
+            ke.view_mut((o, lay.v_omega(s)), (3, 3)).copy_from(&DMatrix::identity(3, 3));
+            for k in 0..lay.n_q[s] {
+                ke[(lay.q(s) + k, lay.v_p(s) + k)] = 1.0;
+            }
+        }
+        let mut mm = DMatrix::zeros(np, np);
+        let mut a21 = DMatrix::zeros(np, np);
+        let mut a22 = DMatrix::zeros(np, np);
+        let mut d = DVector::zeros(np);
+        for s in 0..n {
+            let b = &blocks[s];
+            let (t21, t22) = &vel[s];
+            let tq = &pos[s].2.v;
+            let m0t21 = &b.m0 * &t21.v;
+            let proj = t22.v.transpose();
+            mm += &proj * &b.m0 * &t22.v;
+            a21 += &proj * (&b.c_nu * &t21.v + &b.c_q * tq - &b.m0 * &t21.d - &m0t21 * &kx);
+            a22 += &proj * (&b.c_nu * &t22.v - &m0t21 * &ke - &b.m0 * &t22.d);
+            d += &proj * &b.r0;
+        }
+        if std::env::var("NO_G").is_err() { a21 += self.reaction_stiffness(&z, &vel, &blocks); }
+        // Held velocities of the nonlinear model (a fixed root, the out-of-plane motion of a
+        // planar scene) are held in the first-order problem too.
+        for &i in &self.nl.locked {
+            mm.row_mut(i).fill(0.0);
+            mm.column_mut(i).fill(0.0);
+            mm[(i, i)] = 1.0;
+            a21.row_mut(i).fill(0.0);
+            a22.row_mut(i).fill(0.0);
+            d[i] = 0.0;
+        }
+        Ok(MassForm { kx, ke, mm, a21, a22, d, z })
+    }
+
+    /// The free-joint first-order system at `(t, x0)`, in the free layout.
+    pub fn free_system(&mut self, t: f64, x0: &[f64]) -> Result<(System1, ZeroData), DynamicsError> {
+        let f = self.free_parts(t, x0)?;
+        let np = f.kx.nrows();
+        let chol = f.mm.clone().cholesky().ok_or_else(|| DynamicsError {
+            t,
+            message: "the first-order mass matrix T^T M T is not positive definite".into(),
+        })?;
+        let mut a = DMatrix::zeros(2 * np, 2 * np);
+        a.view_mut((0, 0), (np, np)).copy_from(&f.kx);
+        a.view_mut((0, np), (np, np)).copy_from(&f.ke);
+        a.view_mut((np, 0), (np, np)).copy_from(&chol.solve(&f.a21));
+        a.view_mut((np, np), (np, np)).copy_from(&chol.solve(&f.a22));
+        let mut dd = DVector::zeros(2 * np);
+        dd.rows_mut(np, np).copy_from(&chol.solve(&f.d));
+        Ok((System1 { a, d: dd }, f.z))
+    }
+}
+
+/// The free-joint first-order system in mass form (see [`FirstOrder::free_parts`]).
+#[derive(Debug, Clone)]
+pub struct MassForm {
+    pub kx: DMatrix<f64>,
+    pub ke: DMatrix<f64>,
+    pub mm: DMatrix<f64>,
+    pub a21: DMatrix<f64>,
+    pub a22: DMatrix<f64>,
+    pub d: DVector<f64>,
+    pub z: ZeroData,
+}
+
+/// Rows `r0..r0+n` of a `Td`.
+fn vel_rows(t: &Td, r0: usize, n: usize) -> Td {
+    Td { v: t.v.rows(r0, n).into_owned(), d: t.d.rows(r0, n).into_owned() }
+}
+
+impl Dynamics for FirstOrder {
+    fn dim(&self) -> usize {
+        self.n0 + 2 * self.n_pos1()
+    }
+
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.segment_mid = Some(0.5 * (a + b));
+        self.zero.begin_segment(a, b);
+        self.nl.begin_segment(a, b);
+    }
+
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        let n0 = self.n0;
+        self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
+        let (sys, _) = match self.joints {
+            Joints::Free => self.free_system(t, &x[..n0])?,
+            Joints::Paper => self.paper_system(t, &x[..n0])?,
+        };
+        let x1 = DVector::from_column_slice(&x[n0..]);
+        let d1 = &sys.a * x1 + &sys.d;
+        dx[n0..].copy_from_slice(d1.as_slice());
+        Ok(())
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.zero.breakpoints()
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        if i < self.n0 {
+            return format!("zero-order {}", self.zero.state_name(i));
+        }
+        format!("first-order x1[{}]", i - self.n0)
+    }
+}
+
+impl FirstOrder {
+    /// The paper's form: the free-joint system projected onto the constraint (59),
+    /// `x_f = Pi x_t`, by the same `T^T M T` projection.
+    pub fn paper_system(&mut self, t: f64, x0: &[f64]) -> Result<(System1, ZeroData), DynamicsError> {
+        let f = self.free_parts(t, x0)?;
+        let pi = self.tied_map(&f.z);
+        let sys = project_on_constraint(&f.kx, &f.ke, &f.mm, &f.a21, &f.a22, &f.d, &pi, t)?;
+        Ok((sys, f.z))
+    }
+
+    /// The constraint (59) of the paper's form as `x_free = Pi x_tied`, and `Pi_dot`.
+    pub fn tied_map(&self, z: &ZeroData) -> (DMatrix<f64>, DMatrix<f64>) {
+        let lay = self.lay();
+        let (n, npf) = (lay.n_bodies, lay.n_pos());
+        let npt = 6 + lay.n_q_total();
+        let qt = |s: usize| 6 + lay.q_off[s];
+        // beta_s = Bb_s xi_t; w_s = Bw21_s xi_t + Bw22_s eta_t
+        let mut bb: Vec<Td> = Vec::with_capacity(n);
+        let mut bw21: Vec<Td> = Vec::with_capacity(n);
+        let mut bw22: Vec<Td> = Vec::with_capacity(n);
+        for s in 0..n {
+            match self.nl.parent[s] {
+                None => {
+                    bb.push(Td::constant(sel(3, npt, 3)));
+                    bw21.push(Td::zeros(3, npt));
+                    bw22.push(Td::constant(sel(3, npt, 3)));
+                }
+                Some(p) => {
+                    let cqp = z.c[s] * z.c[p].transpose();
+                    let cqp_d = -skew(&z.w[s]) * cqp + cqp * skew(&z.w[p]);
+                    let psi = &self.psi_hinge[s];
+                    let nqp = lay.n_q[p];
+                    let (sq, sp) = if nqp > 0 {
+                        (psi * sel(nqp, npt, qt(p)), psi * sel(nqp, npt, qt(p)))
+                    } else {
+                        (DMatrix::zeros(3, npt), DMatrix::zeros(3, npt))
+                    };
+                    // beta_q = C_qp (beta_p + Psi q_p)
+                    bb.push(bb[p].add(&Td::constant(sq.clone())).lmul(&cqp, &cqp_d));
+                    // w_q = C_qp (w~_p0 Psi q_p + w_p + Psi p_p)
+                    let wpsi = Td { v: m3(&skew(&z.w[p])) * &sq, d: m3(&skew(&z.wd[p])) * &sq };
+                    bw21.push(bw21[p].add(&wpsi).lmul(&cqp, &cqp_d));
+                    bw22.push(bw22[p].add(&Td::constant(sp)).lmul(&cqp, &cqp_d));
+                }
+            }
+        }
+        let mut pi = DMatrix::zeros(2 * npf, 2 * npt);
+        let mut pid = DMatrix::zeros(2 * npf, 2 * npt);
+        for i in 0..3 {
+            pi[(i, i)] = 1.0;
+            pi[(npf + i, npt + i)] = 1.0;
+        }
+        for s in 0..n {
+            let o = lay.theta(s);
+            pi.view_mut((o, 0), (3, npt)).copy_from(&bb[s].v);
+            pid.view_mut((o, 0), (3, npt)).copy_from(&bb[s].d);
+            pi.view_mut((npf + o, 0), (3, npt)).copy_from(&bw21[s].v);
+            pid.view_mut((npf + o, 0), (3, npt)).copy_from(&bw21[s].d);
+            pi.view_mut((npf + o, npt), (3, npt)).copy_from(&bw22[s].v);
+            pid.view_mut((npf + o, npt), (3, npt)).copy_from(&bw22[s].d);
+            for k in 0..lay.n_q[s] {
+                pi[(lay.q(s) + k, qt(s) + k)] = 1.0;
+                pi[(npf + lay.q(s) + k, npt + qt(s) + k)] = 1.0;
+            }
+        }
+        (pi, pid)
+    }
+
+    /// The free-joint first-order state of a state `x1` of this form.
+    pub fn to_free(&mut self, t: f64, x0: &[f64], x1: &[f64]) -> Result<DVector<f64>, DynamicsError> {
+        let x1 = DVector::from_column_slice(x1);
+        Ok(match self.joints {
+            Joints::Free => x1,
+            Joints::Paper => {
+                let z = self.zero_data(t, x0)?;
+                self.tied_map(&z).0 * x1
+            }
+        })
+    }
+
+    /// Totals (zero plus first order) of every body: `R = R_0 + C_0^T U_1`,
+    /// `theta = theta_0 + D_0^-1 beta_1`, `V = V_0 + V_1`, `omega = omega_0 + omega_1`.
+    pub fn totals(&self, z: &[f64]) -> Vec<BodySnapshot> {
+        let mut me = self.clone();
+        let n0 = self.n0;
+        let zd = match me.zero_data(0.0, &z[..n0]) {
+            Ok(v) => v,
+            Err(_) => return Vec::new(),
+        };
+        let xf = match me.to_free(0.0, &z[..n0], &z[n0..]) {
+            Ok(v) => v,
+            Err(_) => return Vec::new(),
+        };
+        let (pos, vel) = me.free_maps(&zd);
+        let lay = self.lay();
+        let np = lay.n_pos();
+        let (xi, eta) = (xf.rows(0, np).into_owned(), xf.rows(np, np).into_owned());
+        (0..lay.n_bodies)
+            .map(|s| {
+                let u = &pos[s].0.v * &xi;
+                let b = &pos[s].1.v * &xi;
+                let q = &pos[s].2.v * &xi;
+                let nu = &vel[s].0.v * &xi + &vel[s].1.v * &eta;
+                let (u, b) = (Vector3::new(u[0], u[1], u[2]), Vector3::new(b[0], b[1], b[2]));
+                let dinv = angular_velocity_matrix(&zd.theta[s]).try_inverse().unwrap_or_else(Matrix3::zeros);
+                let theta = zd.theta[s] + dinv * b;
+                let c = direction_cosines(&theta);
+                let r = zd.r[s] + zd.c[s].transpose() * u;
+                let nq = lay.n_q[s];
+                let qv: Vec<f64> = q.iter().copied().collect();
+                let pv: Vec<f64> = nu.rows(6, nq).iter().copied().collect();
+                let (mut local, phi) = me.nl.tip[s].clone();
+                if nq > 0 {
+                    let dq = phi * &q;
+                    local += Vector3::new(dq[0], dq[1], dq[2]);
+                }
+                BodySnapshot {
+                    r,
+                    theta,
+                    v: zd.v[s] + Vector3::new(nu[0], nu[1], nu[2]),
+                    omega: zd.w[s] + Vector3::new(nu[3], nu[4], nu[5]),
+                    q: qv,
+                    p: pv,
+                    c,
+                    tip: r + c.transpose() * local,
+                }
+            })
+            .collect()
+    }
+}
+
+impl Observe for FirstOrder {
+    fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot> {
+        self.totals(x)
+    }
+}
+
+/// Projects a free-joint system in mass form onto a constraint `x_f = Pi x_t` (`pi = (Pi,
+/// Pi_dot)`): kinematic rows with `Pi11^T`, dynamic rows with `Pi22^T` (eqs. 77-79).
+#[allow(clippy::too_many_arguments)]
+pub fn project_on_constraint(
+    kx: &DMatrix<f64>,
+    ke: &DMatrix<f64>,
+    mm: &DMatrix<f64>,
+    a21: &DMatrix<f64>,
+    a22: &DMatrix<f64>,
+    d: &DVector<f64>,
+    pi: &(DMatrix<f64>, DMatrix<f64>),
+    t: f64,
+) -> Result<System1, DynamicsError> {
+    let (pi, pi_d) = pi;
+    let npf = kx.nrows();
+    let npt = pi.ncols() / 2;
+    let blk = |m: &DMatrix<f64>, r: usize, c: usize| m.view((r, c), (npf, npt)).into_owned();
+    let (p11, p21, p22) = (blk(pi, 0, 0), blk(pi, npf, 0), blk(pi, npf, npt));
+    let (p11d, p21d, p22d) = (blk(pi_d, 0, 0), blk(pi_d, npf, 0), blk(pi_d, npf, npt));
+    // Kinematic rows: (P11^T P11) xi_t_dot = P11^T ((kx P11 + ke P21 - P11_dot) xi_t + ke P22 eta_t).
+    let c11 = (p11.transpose() * &p11).cholesky().ok_or_else(|| DynamicsError {
+        t,
+        message: "the constraint (59) has dependent position coordinates".into(),
+    })?;
+    let kx_t = c11.solve(&(p11.transpose() * (kx * &p11 + ke * &p21 - &p11d)));
+    let ke_t = c11.solve(&(p11.transpose() * (ke * &p22)));
+    // Dynamic rows: P22^T [mm (P21 xi_t_dot + P21_dot xi_t + P22 eta_t_dot + P22_dot eta_t)
+    //                     - a21 P11 xi_t - a22 (P21 xi_t + P22 eta_t) - d] = 0.
+    let pt = p22.transpose();
+    let ct = (&pt * mm * &p22).cholesky().ok_or_else(|| DynamicsError {
+        t,
+        message: "the first-order mass matrix of the paper's form is not positive definite".into(),
+    })?;
+    let ax = &pt * (a21 * &p11 + a22 * &p21 - mm * (&p21d + &p21 * &kx_t));
+    let ae = &pt * (a22 * &p22 - mm * (&p22d + &p21 * &ke_t));
+    let mut a = DMatrix::zeros(2 * npt, 2 * npt);
+    a.view_mut((0, 0), (npt, npt)).copy_from(&kx_t);
+    a.view_mut((0, npt), (npt, npt)).copy_from(&ke_t);
+    a.view_mut((npt, 0), (npt, npt)).copy_from(&ct.solve(&ax));
+    a.view_mut((npt, npt), (npt, npt)).copy_from(&ct.solve(&ae));
+    let mut dd = DVector::zeros(2 * npt);
+    dd.rows_mut(npt, npt).copy_from(&ct.solve(&(&pt * d)));
+    Ok(System1 { a, d: dd })
+}
+
+/// Per-body linearization of `Mass(q) nu_dot = rhs(nu, q)` about `(nu0, q = 0)` with the known
+/// zero-order accelerations: `C_nu = d rhs / d nu`, `C_q = d (rhs - Mass(q) nu0_dot) / dq`,
+/// `r0 = rhs(nu0, 0) - Mass(0) nu0_dot` (the zero-order loads are added by the caller).
+///
+/// NOTE: `rhs` is quadratic in `nu` at fixed `q` and, at `p = 0`, quadratic in `q`; `Mass(q)` is
+/// quadratic in `q`. Central differences are therefore exact up to roundoff for any step.
+pub fn linearize_substructure(
+    sub: &crate::nonlinear::Substructure,
+    v0: &Vector3<f64>,
+    w0: &Vector3<f64>,
+    vd0: &Vector3<f64>,
+    wd0: &Vector3<f64>,
+) -> BodyBlocks {
+    let n = sub.n_q();
+    let dim = 6 + n;
+    let zq = vec![0.0; n];
+    let nu0 = crate::nonlinear::nu_vector(v0, w0, &zq);
+    let nud0 = crate::nonlinear::nu_vector(vd0, wd0, &zq);
+    let f = |nu: &DVector<f64>, q: &[f64]| {
+        let inr = sub.inertia(q);
+        let mut m = DMatrix::zeros(dim, dim);
+        sub.mass_matrix_inplace(&inr, &mut m);
+        let mut r = DVector::zeros(dim);
+        let v = Vector3::new(nu[0], nu[1], nu[2]);
+        let w = Vector3::new(nu[3], nu[4], nu[5]);
+        let p: Vec<f64> = nu.rows(6, n).iter().copied().collect();
+        sub.rhs_inplace(&inr, &v, &w, q, &p, &mut r);
+        (r - &m * &nud0, m)
+    };
+    let (r0, m0) = f(&nu0, &zq);
+    let h = 1e-3;
+    let mut c_nu = DMatrix::zeros(dim, dim);
+    for j in 0..dim {
+        let (mut a, mut b) = (nu0.clone(), nu0.clone());
+        a[j] += h;
+        b[j] -= h;
+        c_nu.set_column(j, &((f(&a, &zq).0 - f(&b, &zq).0) / (2.0 * h)));
+    }
+    let mut c_q = DMatrix::zeros(dim, n);
+    for j in 0..n {
+        let (mut a, mut b) = (zq.clone(), zq.clone());
+        a[j] += h;
+        b[j] -= h;
+        c_q.set_column(j, &((f(&nu0, &a).0 - f(&nu0, &b).0) / (2.0 * h)));
+    }
+    BodyBlocks { m0, c_nu, c_q, r0 }
+}
