@@ -24,12 +24,18 @@ fn zero_states(m: &Model, times: &[f64]) -> Vec<(f64, DVector<f64>)> {
     let mut grid = vec![0.0];
     grid.extend_from_slice(times);
     let mut out = Vec::new();
-    integrate(&mut zero, &z0.as_slice()[..n0], &grid, &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0), &mut |t, x| {
-        if t > 0.0 {
-            out.push((t, DVector::from_column_slice(x)));
-        }
-        Ok(())
-    })
+    integrate(
+        &mut zero,
+        &z0.as_slice()[..n0],
+        &grid,
+        &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0),
+        &mut |t, x| {
+            if t > 0.0 {
+                out.push((t, DVector::from_column_slice(x)));
+            }
+            Ok(())
+        },
+    )
     .unwrap();
     let _ = &mut fo;
     out
@@ -37,7 +43,12 @@ fn zero_states(m: &Model, times: &[f64]) -> Vec<(f64, DVector<f64>)> {
 
 /// The nonlinear model linearized about the zero-order state `x0` at `t`, in the free-joint
 /// first-order coordinates: `x1_dot = A x1 + d`. Richardson-extrapolated central differences.
-fn numerical_linearization(m: &Model, t: f64, t_mid: f64, x0: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>) {
+fn numerical_linearization(
+    m: &Model,
+    t: f64,
+    t_mid: f64,
+    x0: &DVector<f64>,
+) -> (DMatrix<f64>, DVector<f64>) {
     let mut nl = Nonlinear::new(m);
     nl.begin_segment(t_mid - 1e-9, t_mid + 1e-9);
     let mut fo = FirstOrder::new(m, Joints::Free);
@@ -49,14 +60,28 @@ fn numerical_linearization(m: &Model, t: f64, t_mid: f64, x0: &DVector<f64>) -> 
     let embed = |x: &DVector<f64>| {
         let mut y = DVector::zeros(2 * np);
         y.rows_mut(0, 3 + 3 * nb).copy_from(&x.rows(0, 3 + 3 * nb));
-        y.rows_mut(np, 3 + 3 * nb).copy_from(&x.rows(3 + 3 * nb, 3 + 3 * nb));
+        y.rows_mut(np, 3 + 3 * nb)
+            .copy_from(&x.rows(3 + 3 * nb, 3 + 3 * nb));
         y
     };
     let xe = embed(x0);
+    let mut dz = DVector::zeros(n0);
+    fo.zero.rhs(t, x0.as_slice(), dz.as_mut_slice()).unwrap();
+    let vd0 = embed(&dz).rows(np, np).into_owned();
+    // NOTE: the perturbation expansion linearizes the implicit equations A(x) v_dot = b(x) about
+    // the zero-order accelerations, not the explicit v_dot = A^-1 b about x0 (whose Jacobian
+    // also holds dA/dx times the first-order disturbance, a second-order term):
+    // g(y) = [kinematics(y); vd0 + A0^-1 (b(y) - A(y) vd0)].
+    let mut scratch = vec![0.0; 2 * np];
+    let (a0, _) = nl.assemble(t, xe.as_slice(), &mut scratch).unwrap();
+    let a0 = a0.cholesky().unwrap();
     let mut f = |y: &DVector<f64>| {
-        let mut d = DVector::zeros(2 * np);
-        nl.rhs(t, y.as_slice(), d.as_mut_slice()).unwrap();
-        d
+        let mut d = vec![0.0; 2 * np];
+        let (a, b) = nl.assemble(t, y.as_slice(), &mut d).unwrap();
+        let mut out = DVector::from_vec(d);
+        let acc = &vd0 + a0.solve(&(b - a * &vd0));
+        out.rows_mut(np, np).copy_from(&acc);
+        out
     };
     let mut jac = DMatrix::zeros(2 * np, 2 * np);
     for j in 0..2 * np {
@@ -72,16 +97,16 @@ fn numerical_linearization(m: &Model, t: f64, t_mid: f64, x0: &DVector<f64>) -> 
         jac.set_column(j, &((&c2 * 4.0 - c1) / 3.0));
     }
     // Residual: nonlinear rhs at the zero-order state minus the zero-order derivative.
-    let mut dz = DVector::zeros(n0);
-    fo.zero.rhs(t, x0.as_slice(), dz.as_mut_slice()).unwrap();
     let r = f(&xe) - embed(&dz);
     // x1 = S^-1 dx: U_11 = C_10 dR_1, beta_s = D_s0 dtheta_s.
     let sinv = |x: &DVector<f64>| {
         let mut s = DMatrix::identity(2 * np, 2 * np);
         let th = |s: usize| Vector3::new(x[3 + 3 * s], x[4 + 3 * s], x[5 + 3 * s]);
-        s.view_mut((0, 0), (3, 3)).copy_from(&direction_cosines(&th(0)));
+        s.view_mut((0, 0), (3, 3))
+            .copy_from(&direction_cosines(&th(0)));
         for b in 0..nb {
-            s.view_mut((3 + 3 * b, 3 + 3 * b), (3, 3)).copy_from(&angular_velocity_matrix(&th(b)));
+            s.view_mut((3 + 3 * b, 3 + 3 * b), (3, 3))
+                .copy_from(&angular_velocity_matrix(&th(b)));
         }
         s
     };
@@ -98,7 +123,12 @@ fn numerical_linearization(m: &Model, t: f64, t_mid: f64, x0: &DVector<f64>) -> 
 
 fn compare(name: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, np: usize) -> f64 {
     let mut worst: f64 = 0.0;
-    let names = ["positions <- positions", "positions <- velocities", "velocities <- positions", "velocities <- velocities"];
+    let names = [
+        "positions <- positions",
+        "positions <- velocities",
+        "velocities <- positions",
+        "velocities <- velocities",
+    ];
     for (k, (r, c)) in [(0, 0), (0, np), (np, 0), (np, np)].iter().enumerate() {
         let (x, y) = (a.view((*r, *c), (np, np)), b.view((*r, *c), (np, np)));
         let scale = y.amax().max(x.amax()).max(1e-300);
@@ -132,7 +162,13 @@ fn free_joint_first_order_system_is_the_linearization_of_the_nonlinear_model() {
                     for j in 0..2 * np {
                         let df = sys.a[(i, j)] - a_ref[(i, j)];
                         if df.abs() > 1e-6 * a_ref.amax() {
-                            println!("    ({}, {}) ours {:.6e} ref {:.6e}", nl.state_name(i), nl.state_name(j), sys.a[(i, j)], a_ref[(i, j)]);
+                            println!(
+                                "    ({}, {}) ours {:.6e} ref {:.6e}",
+                                nl.state_name(i),
+                                nl.state_name(j),
+                                sys.a[(i, j)],
+                                a_ref[(i, j)]
+                            );
                         }
                     }
                 }
@@ -142,44 +178,6 @@ fn free_joint_first_order_system_is_the_linearization_of_the_nonlinear_model() {
             println!("  d: {ed:.2e} (scale {dscale:.2e})");
             assert!(e < 1e-7, "{name} t={t}: A differs by {e}");
             assert!(ed < 1e-7, "{name} t={t}: d differs by {ed}");
-        }
-    }
-}
-
-#[test]
-fn debug_t21() {
-    let m = model("three_beam");
-    let (t, x0) = zero_states(&m, &[0.7]).remove(0);
-    let mut fo = FirstOrder::new(&m, Joints::Free);
-    fo.begin_segment(t - 1e-9, t + 1e-9);
-    let z = fo.zero_data(t, x0.as_slice()).unwrap();
-    let (_pos, vel) = fo.free_maps(&z);
-    let nl = Nonlinear::new(&m);
-    let lay = nl.layout.clone();
-    let (nb, np) = (lay.n_bodies, lay.n_pos());
-    let mut xe = DVector::zeros(2 * np);
-    xe.rows_mut(0, 3 + 3 * nb).copy_from(&x0.rows(0, 3 + 3 * nb));
-    xe.rows_mut(np, 3 + 3 * nb).copy_from(&x0.rows(3 + 3 * nb, 3 + 3 * nb));
-    // V_s(x) for perturbations of positions xi (beta via D^-1)
-    let vs = |x: &DVector<f64>| nl.kinematics(x.as_slice()).v.clone();
-    for j in 0..np {
-        let h = 1e-6;
-        let mut dxi = DVector::zeros(2 * np);
-        // xi_j -> dtheta
-        if j >= 3 && j < 3 + 3 * nb {
-            let b = (j - 3) / 3;
-            let th = Vector3::new(xe[3 + 3 * b], xe[4 + 3 * b], xe[5 + 3 * b]);
-            let mut e = Vector3::zeros();
-            e[(j - 3) % 3] = 1.0;
-            let dth = angular_velocity_matrix(&th).try_inverse().unwrap() * e;
-            for k in 0..3 { dxi[3 + 3 * b + k] = dth[k]; }
-        } else { dxi[j] = 1.0; }
-        let (a, b) = (vs(&(&xe + &dxi * h)), vs(&(&xe - &dxi * h)));
-        for s in 0..nb {
-            let fd = (a[s] - b[s]) / (2.0 * h);
-            let ours = vel[s].0.v.column(j).rows(0, 3).into_owned();
-            let e = (Vector3::new(ours[0], ours[1], ours[2]) - fd).norm();
-            if e > 1e-6 * (1.0 + fd.norm()) { println!("T21 body {s} col {} ours {:?} fd {:?}", nl.state_name(j), ours.as_slice(), fd.as_slice()); }
         }
     }
 }

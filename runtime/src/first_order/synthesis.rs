@@ -58,24 +58,39 @@ pub struct Td {
 
 impl Td {
     fn zeros(r: usize, c: usize) -> Td {
-        Td { v: DMatrix::zeros(r, c), d: DMatrix::zeros(r, c) }
+        Td {
+            v: DMatrix::zeros(r, c),
+            d: DMatrix::zeros(r, c),
+        }
     }
     /// `a * self` for a 3x3 `a` with derivative `ad`.
     fn lmul(&self, a: &Matrix3<f64>, ad: &Matrix3<f64>) -> Td {
         let a = DMatrix::from_column_slice(3, 3, a.as_slice());
         let ad = DMatrix::from_column_slice(3, 3, ad.as_slice());
-        Td { v: &a * &self.v, d: &ad * &self.v + &a * &self.d }
+        Td {
+            v: &a * &self.v,
+            d: &ad * &self.v + &a * &self.d,
+        }
     }
     fn add(&self, o: &Td) -> Td {
-        Td { v: &self.v + &o.v, d: &self.d + &o.d }
+        Td {
+            v: &self.v + &o.v,
+            d: &self.d + &o.d,
+        }
     }
     fn sub(&self, o: &Td) -> Td {
-        Td { v: &self.v - &o.v, d: &self.d - &o.d }
+        Td {
+            v: &self.v - &o.v,
+            d: &self.d - &o.d,
+        }
     }
     /// A constant matrix.
     fn constant(v: DMatrix<f64>) -> Td {
         let (r, c) = v.shape();
-        Td { v, d: DMatrix::zeros(r, c) }
+        Td {
+            v,
+            d: DMatrix::zeros(r, c),
+        }
     }
 }
 
@@ -152,7 +167,14 @@ impl FirstOrder {
             .collect();
         let zero = ZeroOrder::new(model);
         let n0 = zero.layout().dim();
-        FirstOrder { zero, nl, joints, psi_hinge, n0, segment_mid: None }
+        FirstOrder {
+            zero,
+            nl,
+            joints,
+            psi_hinge,
+            n0,
+            segment_mid: None,
+        }
     }
 
     fn lay(&self) -> &Layout {
@@ -195,7 +217,9 @@ impl FirstOrder {
 
     /// Zero-order positions, velocities and accelerations of every body at `(t, x0)`.
     pub fn zero_data(&mut self, t: f64, x0: &[f64]) -> Result<ZeroData, DynamicsError> {
-        let lay0 = Layout0 { n_bodies: self.lay().n_bodies };
+        let lay0 = Layout0 {
+            n_bodies: self.lay().n_bodies,
+        };
         let mut dx0 = vec![0.0; self.n0];
         self.zero.rhs(t, x0, &mut dx0)?;
         let mut k = Kinematics0::new(lay0.n_bodies);
@@ -231,7 +255,7 @@ impl FirstOrder {
         let lay = self.lay();
         let mut out: Vec<BodyBlocks> = (0..lay.n_bodies)
             .map(|s| {
-                let mut b = linearize_substructure(
+                let mut b = super::substructure::linearize(
                     &self.nl.subs[s],
                     &z.v[s],
                     &z.w[s],
@@ -269,8 +293,13 @@ impl FirstOrder {
             let mut col = DVector::zeros(6 + n);
             col.fixed_rows_mut::<3>(0).copy_from(&d);
             col.fixed_rows_mut::<3>(3).copy_from(&rxd);
-            col.rows_mut(6, n).copy_from(&a.shape.tr_mul(&DVector::from_column_slice(d.as_slice())));
-            let row = a.shape.tr_mul(&DVector::from_column_slice(d.as_slice())).transpose() * g;
+            col.rows_mut(6, n)
+                .copy_from(&a.shape.tr_mul(&DVector::from_column_slice(d.as_slice())));
+            let row = a
+                .shape
+                .tr_mul(&DVector::from_column_slice(d.as_slice()))
+                .transpose()
+                * g;
             let mut blk = out[a.body].c_nu.view_mut((0, 6), (6 + n, n));
             blk += &col * &row;
         }
@@ -297,7 +326,11 @@ impl FirstOrder {
             let tw22 = Td::constant(sel(3, np, lay.v_omega(s)));
             let tp22 = Td::constant(sel(nq, np, lay.v_p(s)));
             let (tu, tv21, tv22) = match self.nl.parent[s] {
-                None => (Td::constant(sel(3, np, 0)), Td::zeros(3, np), Td::constant(sel(3, np, 0))),
+                None => (
+                    Td::constant(sel(3, np, 0)),
+                    Td::zeros(3, np),
+                    Td::constant(sel(3, np, 0)),
+                ),
                 Some(p) => {
                     let cqp = z.c[s] * z.c[p].transpose();
                     let cqp_d = -skew(&z.w[s]) * cqp + cqp * skew(&z.w[p]);
@@ -352,7 +385,12 @@ impl FirstOrder {
 
     /// `G xi = delta(T22^T) r0`: the change of the partial velocities with the configuration,
     /// against the zero-order residual (free-joint coordinates), dim n_vel x n_pos.
-    fn reaction_stiffness(&self, z: &ZeroData, vel: &[(Td, Td)], blocks: &[BodyBlocks]) -> DMatrix<f64> {
+    fn reaction_stiffness(
+        &self,
+        z: &ZeroData,
+        vel: &[(Td, Td)],
+        blocks: &[BodyBlocks],
+    ) -> DMatrix<f64> {
         let lay = self.lay();
         let (n, np) = (lay.n_bodies, lay.n_pos());
         let mut g = DMatrix::zeros(np, np);
@@ -376,7 +414,8 @@ impl FirstOrder {
                         let (bq, bp) = (unit(s), unit(p));
                         let cqp = z.c[s] * z.c[p].transpose();
                         let tq = &vel[s].1.v.rows(0, 3).into_owned();
-                        let mut d = m3(&(-skew(&bq))) * tq + m3(&(cqp * skew(&bp) * cqp.transpose())) * tq;
+                        let mut d =
+                            m3(&(-skew(&bq))) * tq + m3(&(cqp * skew(&bp) * cqp.transpose())) * tq;
                         // C_qp (delta T_p^V - (Phi delta q_p)~ at w_p)
                         let mut inner = dt[p].clone();
                         let nqp = lay.n_q[p];
@@ -411,13 +450,18 @@ impl FirstOrder {
         // Kinematics (38) of the independent coordinates: xi_dot = K_xi xi + K_eta eta.
         let mut kx = DMatrix::zeros(np, np);
         let mut ke = DMatrix::zeros(np, np);
-        kx.view_mut((0, 0), (3, 3)).copy_from(&m3(&(-skew(&z.w[0]))));
-        kx.view_mut((0, lay.theta(0)), (3, 3)).copy_from(&m3(&(-skew(&z.v[0]))));
-        ke.view_mut((0, 0), (3, 3)).copy_from(&DMatrix::identity(3, 3));
+        kx.view_mut((0, 0), (3, 3))
+            .copy_from(&m3(&(-skew(&z.w[0]))));
+        kx.view_mut((0, lay.theta(0)), (3, 3))
+            .copy_from(&m3(&(-skew(&z.v[0]))));
+        ke.view_mut((0, 0), (3, 3))
+            .copy_from(&DMatrix::identity(3, 3));
         for s in 0..n {
             let o = lay.theta(s);
-            kx.view_mut((o, o), (3, 3)).copy_from(&m3(&(-skew(&z.w[s]))));
-            ke.view_mut((o, lay.v_omega(s)), (3, 3)).copy_from(&DMatrix::identity(3, 3));
+            kx.view_mut((o, o), (3, 3))
+                .copy_from(&m3(&(-skew(&z.w[s]))));
+            ke.view_mut((o, lay.v_omega(s)), (3, 3))
+                .copy_from(&DMatrix::identity(3, 3));
             for k in 0..lay.n_q[s] {
                 ke[(lay.q(s) + k, lay.v_p(s) + k)] = 1.0;
             }
@@ -437,7 +481,7 @@ impl FirstOrder {
             a22 += &proj * (&b.c_nu * &t22.v - &m0t21 * &ke - &b.m0 * &t22.d);
             d += &proj * &b.r0;
         }
-        if std::env::var("NO_G").is_err() { a21 += self.reaction_stiffness(&z, &vel, &blocks); }
+        a21 += self.reaction_stiffness(&z, &vel, &blocks);
         // Held velocities of the nonlinear model (a fixed root, the out-of-plane motion of a
         // planar scene) are held in the first-order problem too.
         for &i in &self.nl.locked {
@@ -448,11 +492,23 @@ impl FirstOrder {
             a22.row_mut(i).fill(0.0);
             d[i] = 0.0;
         }
-        Ok(MassForm { kx, ke, mm, a21, a22, d, z })
+        Ok(MassForm {
+            kx,
+            ke,
+            mm,
+            a21,
+            a22,
+            d,
+            z,
+        })
     }
 
     /// The free-joint first-order system at `(t, x0)`, in the free layout.
-    pub fn free_system(&mut self, t: f64, x0: &[f64]) -> Result<(System1, ZeroData), DynamicsError> {
+    pub fn free_system(
+        &mut self,
+        t: f64,
+        x0: &[f64],
+    ) -> Result<(System1, ZeroData), DynamicsError> {
         let f = self.free_parts(t, x0)?;
         let np = f.kx.nrows();
         let chol = f.mm.clone().cholesky().ok_or_else(|| DynamicsError {
@@ -463,7 +519,8 @@ impl FirstOrder {
         a.view_mut((0, 0), (np, np)).copy_from(&f.kx);
         a.view_mut((0, np), (np, np)).copy_from(&f.ke);
         a.view_mut((np, 0), (np, np)).copy_from(&chol.solve(&f.a21));
-        a.view_mut((np, np), (np, np)).copy_from(&chol.solve(&f.a22));
+        a.view_mut((np, np), (np, np))
+            .copy_from(&chol.solve(&f.a22));
         let mut dd = DVector::zeros(2 * np);
         dd.rows_mut(np, np).copy_from(&chol.solve(&f.d));
         Ok((System1 { a, d: dd }, f.z))
@@ -484,7 +541,10 @@ pub struct MassForm {
 
 /// Rows `r0..r0+n` of a `Td`.
 fn vel_rows(t: &Td, r0: usize, n: usize) -> Td {
-    Td { v: t.v.rows(r0, n).into_owned(), d: t.d.rows(r0, n).into_owned() }
+    Td {
+        v: t.v.rows(r0, n).into_owned(),
+        d: t.d.rows(r0, n).into_owned(),
+    }
 }
 
 impl Dynamics for FirstOrder {
@@ -526,7 +586,11 @@ impl Dynamics for FirstOrder {
 impl FirstOrder {
     /// The paper's form: the free-joint system projected onto the constraint (59),
     /// `x_f = Pi x_t`, by the same `T^T M T` projection.
-    pub fn paper_system(&mut self, t: f64, x0: &[f64]) -> Result<(System1, ZeroData), DynamicsError> {
+    pub fn paper_system(
+        &mut self,
+        t: f64,
+        x0: &[f64],
+    ) -> Result<(System1, ZeroData), DynamicsError> {
         let f = self.free_parts(t, x0)?;
         let pi = self.tied_map(&f.z);
         let sys = project_on_constraint(&f.kx, &f.ke, &f.mm, &f.a21, &f.a22, &f.d, &pi, t)?;
@@ -563,7 +627,10 @@ impl FirstOrder {
                     // beta_q = C_qp (beta_p + Psi q_p)
                     bb.push(bb[p].add(&Td::constant(sq.clone())).lmul(&cqp, &cqp_d));
                     // w_q = C_qp (w~_p0 Psi q_p + w_p + Psi p_p)
-                    let wpsi = Td { v: m3(&skew(&z.w[p])) * &sq, d: m3(&skew(&z.wd[p])) * &sq };
+                    let wpsi = Td {
+                        v: m3(&skew(&z.w[p])) * &sq,
+                        d: m3(&skew(&z.wd[p])) * &sq,
+                    };
                     bw21.push(bw21[p].add(&wpsi).lmul(&cqp, &cqp_d));
                     bw22.push(bw22[p].add(&Td::constant(sp)).lmul(&cqp, &cqp_d));
                 }
@@ -592,7 +659,12 @@ impl FirstOrder {
     }
 
     /// The free-joint first-order state of a state `x1` of this form.
-    pub fn to_free(&mut self, t: f64, x0: &[f64], x1: &[f64]) -> Result<DVector<f64>, DynamicsError> {
+    pub fn to_free(
+        &mut self,
+        t: f64,
+        x0: &[f64],
+        x1: &[f64],
+    ) -> Result<DVector<f64>, DynamicsError> {
         let x1 = DVector::from_column_slice(x1);
         Ok(match self.joints {
             Joints::Free => x1,
@@ -626,8 +698,13 @@ impl FirstOrder {
                 let b = &pos[s].1.v * &xi;
                 let q = &pos[s].2.v * &xi;
                 let nu = &vel[s].0.v * &xi + &vel[s].1.v * &eta;
-                let (u, b) = (Vector3::new(u[0], u[1], u[2]), Vector3::new(b[0], b[1], b[2]));
-                let dinv = angular_velocity_matrix(&zd.theta[s]).try_inverse().unwrap_or_else(Matrix3::zeros);
+                let (u, b) = (
+                    Vector3::new(u[0], u[1], u[2]),
+                    Vector3::new(b[0], b[1], b[2]),
+                );
+                let dinv = angular_velocity_matrix(&zd.theta[s])
+                    .try_inverse()
+                    .unwrap_or_else(Matrix3::zeros);
                 let theta = zd.theta[s] + dinv * b;
                 let c = direction_cosines(&theta);
                 let r = zd.r[s] + zd.c[s].transpose() * u;
@@ -680,10 +757,12 @@ pub fn project_on_constraint(
     let (p11, p21, p22) = (blk(pi, 0, 0), blk(pi, npf, 0), blk(pi, npf, npt));
     let (p11d, p21d, p22d) = (blk(pi_d, 0, 0), blk(pi_d, npf, 0), blk(pi_d, npf, npt));
     // Kinematic rows: (P11^T P11) xi_t_dot = P11^T ((kx P11 + ke P21 - P11_dot) xi_t + ke P22 eta_t).
-    let c11 = (p11.transpose() * &p11).cholesky().ok_or_else(|| DynamicsError {
-        t,
-        message: "the constraint (59) has dependent position coordinates".into(),
-    })?;
+    let c11 = (p11.transpose() * &p11)
+        .cholesky()
+        .ok_or_else(|| DynamicsError {
+            t,
+            message: "the constraint (59) has dependent position coordinates".into(),
+        })?;
     let kx_t = c11.solve(&(p11.transpose() * (kx * &p11 + ke * &p21 - &p11d)));
     let ke_t = c11.solve(&(p11.transpose() * (ke * &p22)));
     // Dynamic rows: P22^T [mm (P21 xi_t_dot + P21_dot xi_t + P22 eta_t_dot + P22_dot eta_t)
@@ -703,52 +782,4 @@ pub fn project_on_constraint(
     let mut dd = DVector::zeros(2 * npt);
     dd.rows_mut(npt, npt).copy_from(&ct.solve(&(&pt * d)));
     Ok(System1 { a, d: dd })
-}
-
-/// Per-body linearization of `Mass(q) nu_dot = rhs(nu, q)` about `(nu0, q = 0)` with the known
-/// zero-order accelerations: `C_nu = d rhs / d nu`, `C_q = d (rhs - Mass(q) nu0_dot) / dq`,
-/// `r0 = rhs(nu0, 0) - Mass(0) nu0_dot` (the zero-order loads are added by the caller).
-///
-/// NOTE: `rhs` is quadratic in `nu` at fixed `q` and, at `p = 0`, quadratic in `q`; `Mass(q)` is
-/// quadratic in `q`. Central differences are therefore exact up to roundoff for any step.
-pub fn linearize_substructure(
-    sub: &crate::nonlinear::Substructure,
-    v0: &Vector3<f64>,
-    w0: &Vector3<f64>,
-    vd0: &Vector3<f64>,
-    wd0: &Vector3<f64>,
-) -> BodyBlocks {
-    let n = sub.n_q();
-    let dim = 6 + n;
-    let zq = vec![0.0; n];
-    let nu0 = crate::nonlinear::nu_vector(v0, w0, &zq);
-    let nud0 = crate::nonlinear::nu_vector(vd0, wd0, &zq);
-    let f = |nu: &DVector<f64>, q: &[f64]| {
-        let inr = sub.inertia(q);
-        let mut m = DMatrix::zeros(dim, dim);
-        sub.mass_matrix_inplace(&inr, &mut m);
-        let mut r = DVector::zeros(dim);
-        let v = Vector3::new(nu[0], nu[1], nu[2]);
-        let w = Vector3::new(nu[3], nu[4], nu[5]);
-        let p: Vec<f64> = nu.rows(6, n).iter().copied().collect();
-        sub.rhs_inplace(&inr, &v, &w, q, &p, &mut r);
-        (r - &m * &nud0, m)
-    };
-    let (r0, m0) = f(&nu0, &zq);
-    let h = 1e-3;
-    let mut c_nu = DMatrix::zeros(dim, dim);
-    for j in 0..dim {
-        let (mut a, mut b) = (nu0.clone(), nu0.clone());
-        a[j] += h;
-        b[j] -= h;
-        c_nu.set_column(j, &((f(&a, &zq).0 - f(&b, &zq).0) / (2.0 * h)));
-    }
-    let mut c_q = DMatrix::zeros(dim, n);
-    for j in 0..n {
-        let (mut a, mut b) = (zq.clone(), zq.clone());
-        a[j] += h;
-        b[j] -= h;
-        c_q.set_column(j, &((f(&nu0, &a).0 - f(&nu0, &b).0) / (2.0 * h)));
-    }
-    BodyBlocks { m0, c_nu, c_q, r0 }
 }

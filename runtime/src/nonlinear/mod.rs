@@ -520,6 +520,35 @@ impl Dynamics for Nonlinear {
     }
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        let np = self.layout.n_pos();
+        let (a_mat, b_vec) = self.assemble(t, x, dx)?;
+        let chol = a_mat.cholesky().ok_or_else(|| DynamicsError {
+            t,
+            message: "the system mass matrix T^T M T is not positive definite".into(),
+        })?;
+        let vd = chol.solve(&b_vec);
+        dx[np..2 * np].copy_from_slice(vd.as_slice());
+        Ok(())
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.breakpoints.clone()
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        self.state_name_of(i)
+    }
+}
+
+impl Nonlinear {
+    /// The kinematic rows (19) into `dx[..n_pos]` and the projected dynamic equations
+    /// `(sum T^T Mass T) v_dot = sum T^T (rhs + loads - Mass a)` as `(matrix, right-hand side)`.
+    pub fn assemble(
+        &self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+    ) -> Result<(DMatrix<f64>, DVector<f64>), DynamicsError> {
         let lay = self.layout.clone();
         let n = lay.n_bodies;
         let np = lay.n_pos();
@@ -593,20 +622,11 @@ impl Dynamics for Nonlinear {
                 b_vec[i] = 0.0;
             }
         }
-        let chol = a_mat.cholesky().ok_or_else(|| DynamicsError {
-            t,
-            message: "the system mass matrix T^T M T is not positive definite".into(),
-        })?;
-        let vd = chol.solve(&b_vec);
-        dx[np..2 * np].copy_from_slice(vd.as_slice());
-        Ok(())
+        Ok((a_mat, b_vec))
     }
 
-    fn breakpoints(&self) -> Vec<f64> {
-        self.breakpoints.clone()
-    }
-
-    fn state_name(&self, i: usize) -> String {
+    /// A human name for state component `i`.
+    pub fn state_name_of(&self, i: usize) -> String {
         let lay = &self.layout;
         let np = lay.n_pos();
         let (vel, j) = if i >= np { (true, i - np) } else { (false, i) };
