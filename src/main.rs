@@ -49,6 +49,20 @@ pub enum IntegratorArg {
     Dp45,
 }
 
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FirstOrderArg {
+    /// Eq. (59) as written.
+    Paper,
+    /// Every body keeps its own rotation perturbation.
+    FreeJoint,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum CompareArg {
+    /// The full nonlinear model, eqs. (18)-(28).
+    Nonlinear,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a model and write states.csv and plots into the output directory.
@@ -74,6 +88,14 @@ pub struct SimulateArgs {
     /// solutions of a model with a feedback law).
     #[arg(long)]
     pub no_compare_control: bool,
+    /// First-order synthesis of `--solution perturbed`: `paper` (eq. 59, joint-angle
+    /// perturbations held at zero) or `free-joint` (default: the model file's, else `paper`).
+    #[arg(long, value_enum)]
+    pub first_order: Option<FirstOrderArg>,
+    /// With `--solution perturbed`: also run the full nonlinear model and report the largest
+    /// difference per body (angles, tip position, elastic coordinates).
+    #[arg(long, value_enum)]
+    pub compare: Option<CompareArg>,
     /// Multiplies the maneuver torque of every torquer (> 0).
     #[arg(long)]
     pub torque_scale: Option<f64>,

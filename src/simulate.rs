@@ -4,11 +4,11 @@
 //! Every solution is built through [`flexmb_runtime::solution::Solution`], so that the output,
 //! pictures and summary are written once for all of them.
 
-use crate::{ControlArg, IntegratorArg, SimulateArgs, Solution};
+use crate::{CompareArg, ControlArg, FirstOrderArg, IntegratorArg, SimulateArgs, Solution};
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
-use flexmb_runtime::model::{BodyKind, ControlLaw, Model};
+use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{self, BodySnapshot, Options, SolutionKind};
 use nalgebra::DVector;
@@ -67,12 +67,7 @@ fn solution_kind(s: Solution) -> Result<SolutionKind> {
     Ok(match s {
         Solution::Zero => SolutionKind::Zero,
         Solution::Nonlinear => SolutionKind::Nonlinear,
-        // NOTE: when the runtime gains `SolutionKind::Perturbed`, this arm becomes
-        // `Solution::Perturbed => SolutionKind::Perturbed,` and nothing else changes.
-        Solution::Perturbed => bail!(
-            "--solution perturbed is not yet available (the first-order problem, eqs. (35)-(79), \
-             is being written); use --solution zero or --solution nonlinear"
-        ),
+        Solution::Perturbed => SolutionKind::Perturbed,
     })
 }
 
@@ -260,9 +255,17 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         labels.push(on_off(!control).to_string());
     }
     let progress = Progress::new(args.quiet, t_end, labels);
+    let first_order = args.first_order.map(|f| match f {
+        FirstOrderArg::Paper => FirstOrderForm::Paper,
+        FirstOrderArg::FreeJoint => FirstOrderForm::FreeJoint,
+    });
+    if args.compare.is_some() && kind != SolutionKind::Perturbed {
+        bail!("--compare nonlinear compares a perturbed run with the nonlinear one; add --solution perturbed");
+    }
     let opts = |c: bool| Options {
         control: Some(c),
         torque_scale,
+        first_order,
     };
     // The two control settings are independent runs: one on a second thread.
     let (main, other) = std::thread::scope(|scope| {
@@ -295,6 +298,17 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         )
     };
     let main = main.map_err(|e| stopped(control, e))?;
+    // --compare nonlinear: the reference run, same control setting, same grid.
+    let reference = match args.compare {
+        Some(CompareArg::Nonlinear) => {
+            let progress = Progress::new(args.quiet, t_end, vec!["nonlinear reference".into()]);
+            let r = run_one(&model, SolutionKind::Nonlinear, &opts(control), &grid, &rows, &settings, &progress, 0)
+                .map_err(|e| anyhow::anyhow!("the nonlinear reference run of {} stopped: {e}", args.model.display()))?;
+            progress.finish();
+            Some(r)
+        }
+        None => None,
+    };
     let other = other.transpose().map_err(|e| stopped(!control, e))?;
 
     std::fs::create_dir_all(&args.out)
@@ -313,6 +327,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         write_states_csv(&other_csv, &model, o)
             .with_context(|| format!("cannot write {}", other_csv.display()))?;
         written.push(other_csv.display().to_string());
+    }
+    if let (Some(r), false) = (&reference, args.no_plots) {
+        written.extend(crate::plots::perturbed_vs_nonlinear(&args.out, &model, &main, r)?);
     }
     if !args.no_plots {
         written.extend(crate::plots::figures(
@@ -373,9 +390,46 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             )?;
             print!("{s}");
         }
+        if let Some(r) = &reference {
+            print!("{}", difference_report(&model, &main, r));
+        }
         println!("wrote: {}", written.join(", "));
     }
     Ok(())
+}
+
+/// The largest difference between a perturbed run and the nonlinear reference, per body.
+pub fn difference_report(model: &Model, pert: &Run, nl: &Run) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "perturbed vs nonlinear (largest difference over the run, {}):",
+        pert.label()
+    );
+    for (i, b) in model.bodies.iter().enumerate() {
+        let (mut da, mut dt, mut dq, mut qmax): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+        for (a, c) in pert.samples.iter().zip(&nl.samples) {
+            let (x, y) = (&a.bodies[i], &c.bodies[i]);
+            da = da.max((x.theta - y.theta).amax());
+            dt = dt.max((x.tip - y.tip).norm());
+            for (p, q) in x.q.iter().zip(&y.q) {
+                dq = dq.max((p - q).abs());
+                qmax = qmax.max(q.abs());
+            }
+        }
+        let elastic = if qmax > 0.0 {
+            format!(", q {dq:.3e} m (largest |q| {qmax:.3e} m)")
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            s,
+            "  {:<12} angles {:.3e} deg, tip {dt:.3e} m{elastic}",
+            b.name,
+            da.to_degrees()
+        );
+    }
+    s
 }
 
 /// The summary of one run (see `flexmb simulate`).

@@ -78,6 +78,8 @@ impl Observe for ZeroOrderObserver {
 pub enum SolutionKind {
     /// The zero-order (rigid-body maneuver) problem, eqs. (30)-(58).
     Zero,
+    /// Zero- plus first-order (eqs. 30-79), integrated together; totals are reported.
+    Perturbed,
     /// The full nonlinear model, eqs. (18)-(28).
     Nonlinear,
 }
@@ -99,14 +101,13 @@ pub struct Options {
     pub control: Option<bool>,
     /// Multiplies every torquer profile.
     pub torque_scale: f64,
+    /// Overrides `[simulation] first_order` (the first-order synthesis of a perturbed run).
+    pub first_order: Option<crate::model::FirstOrderForm>,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options {
-            control: None,
-            torque_scale: 1.0,
-        }
+        Options { control: None, torque_scale: 1.0, first_order: None }
     }
 }
 
@@ -136,6 +137,12 @@ impl Solution {
                     x0,
                     planar: false,
                 }
+            }
+            SolutionKind::Perturbed => {
+                let form = opts.first_order.unwrap_or(model.simulation.first_order);
+                let sys = crate::first_order::FirstOrder::new(&model, form);
+                let x0 = sys.initial_state(&model);
+                Solution { kind, observer: Box::new(sys.clone()), dynamics: Box::new(sys), x0, planar }
             }
             SolutionKind::Nonlinear => {
                 let sys = crate::nonlinear::Nonlinear::new(&model);

@@ -3,7 +3,7 @@
 
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::synthesis::project_on_constraint;
-use flexmb_runtime::first_order::{FirstOrder, Joints};
+use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
 use flexmb_runtime::kinematics::{angular_velocity_matrix, direction_cosines};
 use flexmb_runtime::model::Model;
@@ -17,7 +17,7 @@ fn model(name: &str) -> Model {
 
 /// Zero-order states at a few instants of the run.
 fn zero_states(m: &Model, times: &[f64]) -> Vec<(f64, DVector<f64>)> {
-    let mut fo = FirstOrder::new(m, Joints::Free);
+    let mut fo = FirstOrder::new(m, FirstOrderForm::FreeJoint);
     let z0 = fo.initial_state(m);
     let n0 = fo.n0();
     let mut zero = fo.zero.clone();
@@ -51,7 +51,7 @@ fn numerical_linearization(
 ) -> (DMatrix<f64>, DVector<f64>) {
     let mut nl = Nonlinear::new(m);
     nl.begin_segment(t_mid - 1e-9, t_mid + 1e-9);
-    let mut fo = FirstOrder::new(m, Joints::Free);
+    let mut fo = FirstOrder::new(m, FirstOrderForm::FreeJoint);
     fo.begin_segment(t_mid - 1e-9, t_mid + 1e-9);
     let lay = nl.layout.clone();
     let (nb, np) = (lay.n_bodies, lay.n_pos());
@@ -149,7 +149,7 @@ fn free_joint_first_order_system_is_the_linearization_of_the_nonlinear_model() {
         let m = model(name);
         for (t, x0) in zero_states(&m, &[0.7, 2.6, 5.0]) {
             let t_mid = t;
-            let mut fo = FirstOrder::new(&m, Joints::Free);
+            let mut fo = FirstOrder::new(&m, FirstOrderForm::FreeJoint);
             fo.begin_segment(t_mid - 1e-9, t_mid + 1e-9);
             let (sys, _) = fo.free_system(t, x0.as_slice()).unwrap();
             let (a_ref, d_ref) = numerical_linearization(&m, t, t_mid, &x0);
@@ -178,6 +178,50 @@ fn free_joint_first_order_system_is_the_linearization_of_the_nonlinear_model() {
             println!("  d: {ed:.2e} (scale {dscale:.2e})");
             assert!(e < 1e-7, "{name} t={t}: A differs by {e}");
             assert!(ed < 1e-7, "{name} t={t}: d differs by {ed}");
+        }
+    }
+}
+
+#[test]
+fn paper_form_is_the_linearization_projected_on_its_constraint() {
+    // The numerical linearization in mass form (metric: the free system's T^T M T), projected
+    // onto (59) by the same projection, against the paper's form flexmb integrates.
+    for name in ["three_beam", "hub_arm_3d"] {
+        let m = model(name);
+        for (t, x0) in zero_states(&m, &[0.7, 2.6]) {
+            let mut fo = FirstOrder::new(&m, FirstOrderForm::Paper);
+            fo.begin_segment(t - 1e-9, t + 1e-9);
+            let (sys, z) = fo.paper_system(t, x0.as_slice()).unwrap();
+            let parts = fo.free_parts(t, x0.as_slice()).unwrap();
+            let (a_ref, d_ref) = numerical_linearization(&m, t, t, &x0);
+            let np = parts.kx.nrows();
+            let kx = a_ref.view((0, 0), (np, np)).into_owned();
+            let ke = a_ref.view((0, np), (np, np)).into_owned();
+            let a21 = &parts.mm * a_ref.view((np, 0), (np, np));
+            let a22 = &parts.mm * a_ref.view((np, np), (np, np));
+            let d = &parts.mm * d_ref.rows(np, np);
+            let pi = fo.tied_map(&z);
+            let reference = project_on_constraint(&kx, &ke, &parts.mm, &a21, &a22, &d, &pi, t).unwrap();
+            let npt = sys.a.nrows() / 2;
+            println!("{name} at t = {t} (paper's form, {npt} positions):");
+            let e = compare("A", &sys.a, &reference.a, npt);
+            let ed = (&sys.d - &reference.d).amax() / reference.d.amax().max(1e-300);
+            println!("  d: {ed:.2e}");
+            assert!(e < 1e-7 && ed < 1e-7, "{name} t={t}: {e} {ed}");
+            // (59) is consistent with (38): the w line of (59) is the time derivative of its
+            // beta line, so the tied kinematics hold exactly (no least-squares residual).
+            let (p, pd) = &pi;
+            let npf = np;
+            let p11 = p.view((0, 0), (npf, npt)).into_owned();
+            let p21 = p.view((npf, 0), (npf, npt)).into_owned();
+            let p22 = p.view((npf, npt), (npf, npt)).into_owned();
+            let p11d = pd.view((0, 0), (npf, npt)).into_owned();
+            let kxt = sys.a.view((0, 0), (npt, npt)).into_owned();
+            let ket = sys.a.view((0, npt), (npt, npt)).into_owned();
+            let r1 = (&p11 * &kxt + &p11d - (&parts.kx * &p11 + &parts.ke * &p21)).amax();
+            let r2 = (&p11 * &ket - &parts.ke * &p22).amax();
+            println!("  (59) against (38): residuals {r1:.2e}, {r2:.2e}");
+            assert!(r1 < 1e-10 && r2 < 1e-10, "{r1} {r2}");
         }
     }
 }

@@ -9,4 +9,4 @@
 pub mod substructure;
 pub mod synthesis;
 
-pub use synthesis::{FirstOrder, Joints};
+pub use synthesis::{FirstOrder, FirstOrderForm};

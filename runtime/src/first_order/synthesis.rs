@@ -34,20 +34,12 @@
 
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
+pub use crate::model::FirstOrderForm;
 use crate::model::Model;
 use crate::nonlinear::{Layout, Nonlinear};
 use crate::solution::{BodySnapshot, Observe};
 use crate::zero_order::{Kinematics0, Layout0, ZeroOrder};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-
-/// Which first-order synthesis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Joints {
-    /// Eq. (59) as written: each joint's rotation perturbation is held at zero.
-    Paper,
-    /// Every body keeps its own rotation perturbation (free hinges, as in the nonlinear model).
-    Free,
-}
 
 /// A matrix and its time derivative along the zero-order trajectory.
 #[derive(Debug, Clone)]
@@ -141,7 +133,7 @@ pub struct System1 {
 pub struct FirstOrder {
     pub zero: ZeroOrder,
     pub nl: Nonlinear,
-    pub joints: Joints,
+    pub joints: FirstOrderForm,
     /// `Psi_p(L_pq)` for every child (3 x n_q of the parent).
     psi_hinge: Vec<DMatrix<f64>>,
     n0: usize,
@@ -149,7 +141,7 @@ pub struct FirstOrder {
 }
 
 impl FirstOrder {
-    pub fn new(model: &Model, joints: Joints) -> FirstOrder {
+    pub fn new(model: &Model, joints: FirstOrderForm) -> FirstOrder {
         let nl = Nonlinear::new(model);
         let psi_hinge = model
             .bodies
@@ -184,8 +176,8 @@ impl FirstOrder {
     /// Dimension of the independent first-order positions (and velocities).
     pub fn n_pos1(&self) -> usize {
         match self.joints {
-            Joints::Free => self.lay().n_pos(),
-            Joints::Paper => 6 + self.lay().n_q_total(),
+            FirstOrderForm::FreeJoint => self.lay().n_pos(),
+            FirstOrderForm::Paper => 6 + self.lay().n_q_total(),
         }
     }
 
@@ -562,8 +554,8 @@ impl Dynamics for FirstOrder {
         let n0 = self.n0;
         self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
         let (sys, _) = match self.joints {
-            Joints::Free => self.free_system(t, &x[..n0])?,
-            Joints::Paper => self.paper_system(t, &x[..n0])?,
+            FirstOrderForm::FreeJoint => self.free_system(t, &x[..n0])?,
+            FirstOrderForm::Paper => self.paper_system(t, &x[..n0])?,
         };
         let x1 = DVector::from_column_slice(&x[n0..]);
         let d1 = &sys.a * x1 + &sys.d;
@@ -667,8 +659,8 @@ impl FirstOrder {
     ) -> Result<DVector<f64>, DynamicsError> {
         let x1 = DVector::from_column_slice(x1);
         Ok(match self.joints {
-            Joints::Free => x1,
-            Joints::Paper => {
+            FirstOrderForm::FreeJoint => x1,
+            FirstOrderForm::Paper => {
                 let z = self.zero_data(t, x0)?;
                 self.tied_map(&z).0 * x1
             }

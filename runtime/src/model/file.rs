@@ -38,6 +38,14 @@ pub struct RawSimulation {
     pub rtol: Option<S<f64>>,
     pub atol: Option<S<f64>>,
     pub dt: Option<S<f64>>,
+    pub first_order: Option<S<RawFirstOrder>>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawFirstOrder {
+    Paper,
+    FreeJoint,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

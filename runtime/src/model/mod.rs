@@ -452,6 +452,17 @@ pub struct Simulation {
     pub atol: f64,
     /// Step of fixed-step integrators (s); default `output_step / 10`.
     pub dt: f64,
+    /// The first-order synthesis of `--solution perturbed` (default: the paper's).
+    pub first_order: FirstOrderForm,
+}
+
+/// Which first-order kinematical synthesis a perturbed run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FirstOrderForm {
+    /// Eq. (59) as written: the joints' rotation perturbations are held at zero.
+    Paper,
+    /// Every body keeps its own rotation perturbation (free hinges, as the nonlinear model).
+    FreeJoint,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

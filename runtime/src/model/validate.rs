@@ -689,6 +689,10 @@ impl<'a> Cx<'a> {
                 .map(|v| self.positive(who, "dt", v))
                 .transpose()?
                 .unwrap_or(output_step / 10.0);
+        let first_order = match r.first_order.as_ref().map(|i| *i.get_ref()) {
+            None | Some(super::file::RawFirstOrder::Paper) => FirstOrderForm::Paper,
+            Some(super::file::RawFirstOrder::FreeJoint) => FirstOrderForm::FreeJoint,
+        };
         Ok(Simulation {
             t_end,
             output_step,
@@ -696,6 +700,7 @@ impl<'a> Cx<'a> {
             rtol,
             atol,
             dt,
+            first_order,
         })
     }
 
