@@ -638,20 +638,50 @@ pub fn figures(
 
 /// Perturbed (solid) against nonlinear (dashed): the elastic coordinates of each body and the
 /// rotations, `perturbed_vs_nonlinear_<body>` and `perturbed_vs_nonlinear_rotations`.
-pub fn perturbed_vs_nonlinear(dir: &Path, model: &Model, pert: &Run, nl: &Run) -> Result<Vec<String>> {
+pub fn perturbed_vs_nonlinear(
+    dir: &Path,
+    model: &Model,
+    pert: &Run,
+    nl: &Run,
+) -> Result<Vec<String>> {
     register_font();
     let mut written = Vec::new();
     let legend = || {
         vec![
-            Series { label: Some(String::new()), color: WHITE, dashed: false, points: Vec::new() },
-            Series { label: Some("perturbed (solid)".into()), color: RGBColor(60, 60, 60), dashed: false, points: Vec::new() },
-            Series { label: Some("nonlinear (dashed)".into()), color: RGBColor(60, 60, 60), dashed: true, points: Vec::new() },
+            Series {
+                label: Some(String::new()),
+                color: WHITE,
+                dashed: false,
+                points: Vec::new(),
+            },
+            Series {
+                label: Some("perturbed (solid)".into()),
+                color: RGBColor(60, 60, 60),
+                dashed: false,
+                points: Vec::new(),
+            },
+            Series {
+                label: Some("nonlinear (dashed)".into()),
+                color: RGBColor(60, 60, 60),
+                dashed: true,
+                points: Vec::new(),
+            },
         ]
     };
     let pair = |label: String, color: RGBColor, f: &dyn Fn(&Sample) -> f64| {
         vec![
-            Series { label: Some(label), color, dashed: false, points: pert.samples.iter().map(|s| (s.t, f(s))).collect() },
-            Series { label: None, color, dashed: true, points: nl.samples.iter().map(|s| (s.t, f(s))).collect() },
+            Series {
+                label: Some(label),
+                color,
+                dashed: false,
+                points: pert.samples.iter().map(|s| (s.t, f(s))).collect(),
+            },
+            Series {
+                label: None,
+                color,
+                dashed: true,
+                points: nl.samples.iter().map(|s| (s.t, f(s))).collect(),
+            },
         ]
     };
     for (s, b) in model.bodies.iter().enumerate() {
@@ -661,12 +691,18 @@ pub fn perturbed_vs_nonlinear(dir: &Path, model: &Model, pert: &Run, nl: &Run) -
         }
         let mut series = Vec::new();
         for k in 0..n {
-            series.extend(pair(format!("q.{}", k + 1), palette(k), &|p: &Sample| p.bodies[s].q[k]));
+            series.extend(pair(format!("q.{}", k + 1), palette(k), &|p: &Sample| {
+                p.bodies[s].q[k]
+            }));
         }
         series.extend(legend());
         written.extend(line_chart(
             &dir.join(format!("perturbed_vs_nonlinear_{}", b.name)),
-            &format!("Generalized displacements of {}, perturbed vs nonlinear ({})", b.name, pert.label()),
+            &format!(
+                "Generalized displacements of {}, perturbed vs nonlinear ({})",
+                b.name,
+                pert.label()
+            ),
             "t (s)",
             "q (m)",
             &series,
@@ -674,7 +710,11 @@ pub fn perturbed_vs_nonlinear(dir: &Path, model: &Model, pert: &Run, nl: &Run) -
     }
     let mut series = Vec::new();
     for (s, b) in model.bodies.iter().enumerate() {
-        series.extend(pair(format!("{} theta.3", b.name), palette(s), &|p: &Sample| p.bodies[s].theta[2].to_degrees()));
+        series.extend(pair(
+            format!("{} theta.3", b.name),
+            palette(s),
+            &|p: &Sample| p.bodies[s].theta[2].to_degrees(),
+        ));
     }
     series.extend(legend());
     written.extend(line_chart(

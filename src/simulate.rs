@@ -302,8 +302,22 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let reference = match args.compare {
         Some(CompareArg::Nonlinear) => {
             let progress = Progress::new(args.quiet, t_end, vec!["nonlinear reference".into()]);
-            let r = run_one(&model, SolutionKind::Nonlinear, &opts(control), &grid, &rows, &settings, &progress, 0)
-                .map_err(|e| anyhow::anyhow!("the nonlinear reference run of {} stopped: {e}", args.model.display()))?;
+            let r = run_one(
+                &model,
+                SolutionKind::Nonlinear,
+                &opts(control),
+                &grid,
+                &rows,
+                &settings,
+                &progress,
+                0,
+            )
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "the nonlinear reference run of {} stopped: {e}",
+                    args.model.display()
+                )
+            })?;
             progress.finish();
             Some(r)
         }
@@ -329,7 +343,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         written.push(other_csv.display().to_string());
     }
     if let (Some(r), false) = (&reference, args.no_plots) {
-        written.extend(crate::plots::perturbed_vs_nonlinear(&args.out, &model, &main, r)?);
+        written.extend(crate::plots::perturbed_vs_nonlinear(
+            &args.out, &model, &main, r,
+        )?);
     }
     if !args.no_plots {
         written.extend(crate::plots::figures(

@@ -107,7 +107,11 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Options { control: None, torque_scale: 1.0, first_order: None }
+        Options {
+            control: None,
+            torque_scale: 1.0,
+            first_order: None,
+        }
     }
 }
 
@@ -142,7 +146,13 @@ impl Solution {
                 let form = opts.first_order.unwrap_or(model.simulation.first_order);
                 let sys = crate::first_order::FirstOrder::new(&model, form);
                 let x0 = sys.initial_state(&model);
-                Solution { kind, observer: Box::new(sys.clone()), dynamics: Box::new(sys), x0, planar }
+                Solution {
+                    kind,
+                    observer: Box::new(sys.clone()),
+                    dynamics: Box::new(sys),
+                    x0,
+                    planar,
+                }
             }
             SolutionKind::Nonlinear => {
                 let sys = crate::nonlinear::Nonlinear::new(&model);

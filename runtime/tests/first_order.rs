@@ -201,7 +201,8 @@ fn paper_form_is_the_linearization_projected_on_its_constraint() {
             let a22 = &parts.mm * a_ref.view((np, np), (np, np));
             let d = &parts.mm * d_ref.rows(np, np);
             let pi = fo.tied_map(&z);
-            let reference = project_on_constraint(&kx, &ke, &parts.mm, &a21, &a22, &d, &pi, t).unwrap();
+            let reference =
+                project_on_constraint(&kx, &ke, &parts.mm, &a21, &a22, &d, &pi, t).unwrap();
             let npt = sys.a.nrows() / 2;
             println!("{name} at t = {t} (paper's form, {npt} positions):");
             let e = compare("A", &sys.a, &reference.a, npt);
@@ -223,5 +224,98 @@ fn paper_form_is_the_linearization_projected_on_its_constraint() {
             println!("  (59) against (38): residuals {r1:.2e}, {r2:.2e}");
             assert!(r1 < 1e-10 && r2 < 1e-10, "{r1} {r2}");
         }
+    }
+}
+
+/// Largest |q_perturbed - q_nonlinear| over [0, t_end] (all bodies), and the largest |q|.
+fn elastic_difference(m: &Model, form: FirstOrderForm, scale: f64, t_end: f64) -> (f64, f64) {
+    use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+    let opts = Options {
+        control: Some(true),
+        torque_scale: scale,
+        first_order: Some(form),
+    };
+    let grid = output_grid(t_end, 0.005);
+    let settings = Settings::new(IntegratorKind::Dp45, 1e-7, 1e-11, 0.0);
+    let mut runs = Vec::new();
+    for kind in [SolutionKind::Perturbed, SolutionKind::Nonlinear] {
+        let mut sol = Solution::new(m, kind, &opts);
+        let mut qs: Vec<Vec<f64>> = Vec::new();
+        let obs = &sol.observer;
+        integrate(
+            sol.dynamics.as_mut(),
+            sol.x0.as_slice(),
+            &grid,
+            &settings,
+            &mut |_, x| {
+                qs.push(obs.snapshot(x).iter().flat_map(|b| b.q.clone()).collect());
+                Ok(())
+            },
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        runs.push(qs);
+    }
+    let (mut diff, mut size): (f64, f64) = (0.0, 0.0);
+    for (a, b) in runs[0].iter().zip(&runs[1]) {
+        for (x, y) in a.iter().zip(b) {
+            diff = diff.max((x - y).abs());
+            size = size.max(y.abs());
+        }
+    }
+    (diff, size)
+}
+
+#[test]
+fn the_perturbation_error_is_second_order_in_the_torque() {
+    // Torque scaled by 0.1 and 0.01 (over the first 2.5 s, across the switch at 2 s): the
+    // free-joint first-order system is the linearization, so its error shrinks like the square
+    // of the torque; the paper's form holds the joint angles and errs at first order.
+    let m = model("three_beam");
+    for form in [FirstOrderForm::FreeJoint, FirstOrderForm::Paper] {
+        let (d1, s1) = elastic_difference(&m, form, 0.1, 2.5);
+        let (d2, s2) = elastic_difference(&m, form, 0.01, 2.5);
+        let ratio = d1 / d2;
+        println!("{form:?}: torque x0.1: max |q_pert - q_nl| = {d1:.3e} m (|q| up to {s1:.3e}); x0.01: {d2:.3e} m (|q| up to {s2:.3e}); ratio {ratio:.1}");
+        match form {
+            FirstOrderForm::FreeJoint => assert!(ratio > 50.0, "free joint: ratio {ratio}"),
+            FirstOrderForm::Paper => assert!(ratio > 5.0, "paper: ratio {ratio}"),
+        }
+    }
+}
+
+#[test]
+fn perturbed_three_beam_outer_beams_have_the_same_elastic_coordinates() {
+    use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+    let m = model("three_beam");
+    let (b2, b3) = (
+        m.body_index("beam2").unwrap(),
+        m.body_index("beam3").unwrap(),
+    );
+    for form in [FirstOrderForm::Paper, FirstOrderForm::FreeJoint] {
+        let opts = Options {
+            first_order: Some(form),
+            ..Default::default()
+        };
+        let mut sol = Solution::new(&m, SolutionKind::Perturbed, &opts);
+        let obs = &sol.observer;
+        let (mut worst, mut size): (f64, f64) = (0.0, 0.0);
+        let grid = output_grid(3.0, 0.05);
+        integrate(
+            sol.dynamics.as_mut(),
+            sol.x0.as_slice(),
+            &grid,
+            &Settings::new(IntegratorKind::Dp45, 1e-7, 1e-10, 0.0),
+            &mut |_, x| {
+                let s = obs.snapshot(x);
+                for k in 0..3 {
+                    worst = worst.max((s[b2].q[k] - s[b3].q[k]).abs());
+                    size = size.max(s[b2].q[k].abs());
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+        println!("{form:?}: max |q_beam2 - q_beam3| = {worst:.3e} m (|q| up to {size:.3e} m)");
+        assert!(size > 1e-2 && worst < 1e-9 * size.max(1.0), "{worst}");
     }
 }
