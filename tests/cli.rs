@@ -141,12 +141,7 @@ fn bad_arguments_give_clear_errors() {
     for args in [
         vec!["simulate", "models/three_beam.toml", "--rtol", "-1"],
         vec!["simulate", "models/does_not_exist.toml"],
-        vec![
-            "simulate",
-            "models/three_beam.toml",
-            "--solution",
-            "perturbed",
-        ],
+        vec!["simulate", "models/three_beam.toml", "--compare", "nonlinear"],
         vec!["simulate", "models/three_beam.toml", "--torque-scale", "-1"],
     ] {
         let o = flexmb()
@@ -351,4 +346,30 @@ fn torque_scale_scales_the_maneuver() {
     assert!(t1 > 1e-6 && (t2 / t1 - 2.0).abs() < 1e-3, "{t1} {t2}");
     let (t1, t2) = (r1.last().unwrap()[i], r2.last().unwrap()[i]);
     assert!(t2 > 1.5 * t1, "{t1} {t2}");
+}
+
+#[test]
+fn perturbed_with_compare_nonlinear_reports_the_difference() {
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args(["simulate", "models/three_beam.toml", "--solution", "perturbed", "--first-order", "free-joint"])
+        .args(["--compare", "nonlinear", "--t-end", "0.3", "--no-compare-control", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("perturbed vs nonlinear"), "{stdout}");
+    for b in ["beam1", "beam2", "beam3"] {
+        assert!(stdout.lines().any(|l| l.trim_start().starts_with(b) && l.contains("angles") && l.contains("tip")), "{stdout}");
+    }
+    let (header, rows) = read_csv(&out.path().join("states.csv"));
+    for c in ["beam1.q.4", "beam2.p.3", "beam3.tip.y"] {
+        assert!(header.iter().any(|h| h == c), "missing {c}");
+    }
+    // At t = 0 the totals are the zero-order initial state: beam2's tip at (15, 0, 0).
+    let i = header.iter().position(|h| h == "beam2.tip.x").unwrap();
+    assert!((rows[0][i] - 15.0).abs() < 1e-12);
+    assert!(out.path().join("perturbed_vs_nonlinear_beam1.png").exists());
 }
