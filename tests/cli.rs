@@ -141,7 +141,12 @@ fn bad_arguments_give_clear_errors() {
     for args in [
         vec!["simulate", "models/three_beam.toml", "--rtol", "-1"],
         vec!["simulate", "models/does_not_exist.toml"],
-        vec!["simulate", "models/three_beam.toml", "--compare", "nonlinear"],
+        vec![
+            "simulate",
+            "models/three_beam.toml",
+            "--compare",
+            "nonlinear",
+        ],
         vec!["simulate", "models/three_beam.toml", "--torque-scale", "-1"],
     ] {
         let o = flexmb()
@@ -353,16 +358,39 @@ fn perturbed_with_compare_nonlinear_reports_the_difference() {
     let out = tempfile::tempdir().unwrap();
     let o = flexmb()
         .current_dir(root())
-        .args(["simulate", "models/three_beam.toml", "--solution", "perturbed", "--first-order", "free-joint"])
-        .args(["--compare", "nonlinear", "--t-end", "0.3", "--no-compare-control", "--out"])
+        .args([
+            "simulate",
+            "models/three_beam.toml",
+            "--solution",
+            "perturbed",
+            "--first-order",
+            "free-joint",
+        ])
+        .args([
+            "--compare",
+            "nonlinear",
+            "--t-end",
+            "0.3",
+            "--no-compare-control",
+            "--out",
+        ])
         .arg(out.path())
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(stdout.contains("perturbed vs nonlinear"), "{stdout}");
     for b in ["beam1", "beam2", "beam3"] {
-        assert!(stdout.lines().any(|l| l.trim_start().starts_with(b) && l.contains("angles") && l.contains("tip")), "{stdout}");
+        assert!(
+            stdout.lines().any(|l| l.trim_start().starts_with(b)
+                && l.contains("angles")
+                && l.contains("tip")),
+            "{stdout}"
+        );
     }
     let (header, rows) = read_csv(&out.path().join("states.csv"));
     for c in ["beam1.q.4", "beam2.p.3", "beam3.tip.y"] {

@@ -319,3 +319,61 @@ fn perturbed_three_beam_outer_beams_have_the_same_elastic_coordinates() {
         assert!(size > 1e-2 && worst < 1e-9 * size.max(1.0), "{worst}");
     }
 }
+
+#[test]
+fn eq_59_position_and_velocity_maps_are_the_derivatives_of_the_hinge_kinematics() {
+    // U_q1 and V_q1 of (59) (with V~_q0 for the printed V~_p0), free-joint coordinates, against
+    // central differences of the nonlinear R_q(x) and V_q(x) in every position direction.
+    for name in ["three_beam", "hub_arm_3d"] {
+        let m = model(name);
+        let (t, x0) = zero_states(&m, &[1.3]).remove(0);
+        let mut fo = FirstOrder::new(&m, FirstOrderForm::FreeJoint);
+        fo.begin_segment(t - 1e-9, t + 1e-9);
+        let z = fo.zero_data(t, x0.as_slice()).unwrap();
+        let (pos, vel) = fo.free_maps(&z);
+        let nl = Nonlinear::new(&m);
+        let lay = nl.layout.clone();
+        let (nb, np) = (lay.n_bodies, lay.n_pos());
+        let mut xe = DVector::zeros(2 * np);
+        xe.rows_mut(0, 3 + 3 * nb)
+            .copy_from(&x0.rows(0, 3 + 3 * nb));
+        xe.rows_mut(np, 3 + 3 * nb)
+            .copy_from(&x0.rows(3 + 3 * nb, 3 + 3 * nb));
+        let (mut eu, mut ev): (f64, f64) = (0.0, 0.0);
+        for j in 0..np {
+            // The direction in x of the first-order coordinate j (beta via D^-1, U via C^T).
+            let mut dx = DVector::zeros(2 * np);
+            let th = |b: usize| Vector3::new(xe[3 + 3 * b], xe[4 + 3 * b], xe[5 + 3 * b]);
+            if (3..3 + 3 * nb).contains(&j) {
+                let b = (j - 3) / 3;
+                let mut e = Vector3::zeros();
+                e[(j - 3) % 3] = 1.0;
+                let d = angular_velocity_matrix(&th(b)).try_inverse().unwrap() * e;
+                dx.rows_mut(3 + 3 * b, 3).copy_from(&d);
+            } else if j < 3 {
+                let mut e = Vector3::zeros();
+                e[j] = 1.0;
+                dx.rows_mut(0, 3)
+                    .copy_from(&(direction_cosines(&th(0)).transpose() * e));
+            } else {
+                dx[j] = 1.0;
+            }
+            let h = 1e-6;
+            let (kp, km) = (
+                nl.kinematics((&xe + &dx * h).as_slice()),
+                nl.kinematics((&xe - &dx * h).as_slice()),
+            );
+            for s in 0..nb {
+                let c0 = direction_cosines(&th(s));
+                let du = c0 * (kp.r[s] - km.r[s]) / (2.0 * h);
+                let dv = (kp.v[s] - km.v[s]) / (2.0 * h);
+                let u = pos[s].0.v.column(j);
+                let v = vel[s].0.v.column(j);
+                eu = eu.max((Vector3::new(u[0], u[1], u[2]) - du).norm());
+                ev = ev.max((Vector3::new(v[0], v[1], v[2]) - dv).norm());
+            }
+        }
+        println!("{name}: U_q1 map vs finite differences {eu:.2e}; V_q1 map {ev:.2e}");
+        assert!(eu < 1e-8 && ev < 1e-8, "{eu} {ev}");
+    }
+}
