@@ -47,6 +47,8 @@ pub enum IntegratorArg {
     Rk4,
     /// Adaptive Dormand-Prince 5(4) (tolerance `--rtol`).
     Dp45,
+    /// Adaptive Dormand-Prince 8(5,3), DOP853 (tolerance `--rtol`).
+    Dop853,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

@@ -208,6 +208,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let method = match args.integrator {
         Some(IntegratorArg::Rk4) => IntegratorKind::Rk4,
         Some(IntegratorArg::Dp45) => IntegratorKind::Dp45,
+        Some(IntegratorArg::Dop853) => IntegratorKind::Dop853,
         None => sim.integrator,
     };
     let rtol = positive("rtol", args.rtol)?.unwrap_or(sim.rtol);

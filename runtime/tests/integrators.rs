@@ -179,3 +179,57 @@ fn a_solution_that_blows_up_stops_with_a_named_error() {
         assert!(msg.contains("t = "));
     }
 }
+
+#[test]
+fn dop853_at_constant_step_has_order_8_and_its_dense_output_order_7() {
+    // Outputs at the step ends measure the 8th-order solution; outputs inside the steps the
+    // 7th-order continuous extension.
+    let mut end_errs = Vec::new();
+    let mut mid_errs = Vec::new();
+    for h in [0.2, 0.1, 0.05] {
+        for (grid, errs) in [
+            (vec![0.0, 1.3, 3.0], &mut end_errs),
+            (output_grid(3.0, 0.0371), &mut mid_errs),
+        ] {
+            let mut sys = Oscillator {
+                w: 2.0,
+                f: 1.0,
+                t_s: 1.3,
+                mid: None,
+            };
+            let exact = Oscillator {
+                w: 2.0,
+                f: 1.0,
+                t_s: 1.3,
+                mid: None,
+            };
+            let mut s = Settings::new(IntegratorKind::Dop853, 1.0, 1.0, 0.0);
+            s.h_max = h;
+            let mut e: f64 = 0.0;
+            let st = integrate(&mut sys, &[0.0, 0.0], &grid, &s, &mut |t, x| {
+                let ex = exact.exact(t);
+                e = e.max((x[0] - ex[0]).abs().max((x[1] - ex[1]).abs()));
+                Ok(())
+            })
+            .unwrap();
+            assert_eq!(st.rejected, 0);
+            errs.push(e);
+        }
+    }
+    let p_end = (end_errs[1] / end_errs[2]).log2();
+    let p_mid = (mid_errs[1] / mid_errs[2]).log2();
+    println!("dop853 constant step: step-end errors {end_errs:?} (order {p_end:.2}); dense {mid_errs:?} (order {p_mid:.2})");
+    assert!((p_end - 8.0).abs() < 0.6, "{p_end}");
+    assert!(p_mid > 6.4, "{p_mid}");
+}
+
+#[test]
+fn dop853_meets_its_tolerance_in_fewer_steps_than_dp45() {
+    let (e45, n45) = run(IntegratorKind::Dp45, 1e-10, 0.0);
+    let (e853, n853) = run(IntegratorKind::Dop853, 1e-10, 0.0);
+    println!(
+        "rtol 1e-10: dp45 {n45} steps, error {e45:.2e}; dop853 {n853} steps, error {e853:.2e}"
+    );
+    assert!(e853 < 1e-8, "{e853}");
+    assert!(n853 * 2 < n45, "{n853} vs {n45}");
+}

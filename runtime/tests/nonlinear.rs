@@ -222,9 +222,21 @@ fn free_three_beam() -> (Model, Nonlinear, DVector<f64>) {
 fn free_motion_conserves_energy_and_momentum_over_100_s() {
     let (_, mut nl, x0) = free_three_beam();
     // NOTE: the highest mode of the discretized scene is about 320 rad/s, 5000 periods in 100 s:
-    // Dormand-Prince at rtol 1e-9 takes about 5e5 steps (some 40 s of this suite).
-    let rtol = 1e-9;
-    let (_, xs, st) = run_tol(&mut nl, &x0, 100.0, 0.5, rtol, rtol * 1e-2);
+    // DOP853 (8th order) at rtol 1e-10 does it in far fewer steps than Dormand-Prince 5(4).
+    let rtol = 1e-10;
+    let grid = output_grid(100.0, 0.5);
+    let mut xs = Vec::new();
+    let st = integrate(
+        &mut nl,
+        x0.as_slice(),
+        &grid,
+        &Settings::new(IntegratorKind::Dop853, rtol, rtol * 1e-2, 0.0),
+        &mut |_, x| {
+            xs.push(DVector::from_column_slice(x));
+            Ok(())
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let e = |x: &DVector<f64>| {
         let (t, u) = nl.energy(x.as_slice());
         t + u

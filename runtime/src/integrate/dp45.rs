@@ -147,7 +147,11 @@ pub(super) fn run<D: Dynamics + ?Sized>(
             }
             h = h.min(settings.h_max);
             // Do not leave a sliver at the segment end.
+            // The step that lands on the segment end is cut short; the next segment starts
+            // from the step size the controller wanted, not from the remnant.
+            let mut h_wanted = None;
             if t + 1.01 * h >= seg_end {
+                h_wanted = Some(h);
                 h = seg_end - t;
             }
             if h <= 1e-14 * t.abs().max(1.0) {
@@ -217,6 +221,11 @@ pub(super) fn run<D: Dynamics + ?Sized>(
                     fac = fac.min(1.0);
                 }
                 h *= fac;
+                if t >= seg_end {
+                    if let Some(hw) = h_wanted {
+                        h = h.max(hw);
+                    }
+                }
                 last_rejected = false;
             } else {
                 stats.rejected += 1;

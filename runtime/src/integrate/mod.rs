@@ -1,11 +1,12 @@
-//! Time integration of any [`Dynamics`]: classical RK4 (fixed step) and Dormand-Prince 5(4)
-//! (adaptive, with its 4th-order dense output for the output grid).
+//! Time integration of any [`Dynamics`]: classical RK4 (fixed step), Dormand-Prince 5(4) (adaptive,
+//! with its 4th-order dense output) and DOP853 (adaptive 8th order, 7th-order dense output).
 //!
 //! Hand-written rather than taken from an ODE crate because the same steppers must later run on
 //! fixed-size, heap-free generated scenes (`no_std`), step on slices, stop exactly at the
 //! breakpoints of piecewise inputs (a step never straddles a torque switch) and report the
 //! statistics the error reports need. Issue 5 benchmarks them against a crate.
 
+mod dop853;
 mod dp45;
 mod rk4;
 
@@ -163,7 +164,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
                 settings.dt
             )))
         }
-        IntegratorKind::Dp45
+        IntegratorKind::Dp45 | IntegratorKind::Dop853
             if !(settings.rtol > 0.0 && settings.atol > 0.0 && settings.rtol.is_finite()) =>
         {
             return Err(IntegrateError::Settings(format!(
@@ -188,6 +189,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
     match settings.method {
         IntegratorKind::Rk4 => rk4::run(sys, x0, t_out, &stops, settings, observer),
         IntegratorKind::Dp45 => dp45::run(sys, x0, t_out, &stops, settings, observer),
+        IntegratorKind::Dop853 => dop853::run(sys, x0, t_out, &stops, settings, observer),
     }
 }
 

@@ -53,6 +53,7 @@ pub enum RawFirstOrder {
 pub enum RawIntegrator {
     Rk4,
     Dp45,
+    Dop853,
 }
 
 /// One `[[body]]`: the keys of every kind; the validator rejects those of the other kind.

@@ -471,6 +471,8 @@ pub enum IntegratorKind {
     Rk4,
     /// Adaptive Dormand-Prince 5(4).
     Dp45,
+    /// Adaptive Dormand-Prince 8(5,3), DOP853.
+    Dop853,
 }
 
 impl IntegratorKind {
@@ -478,6 +480,7 @@ impl IntegratorKind {
         match self {
             IntegratorKind::Rk4 => "rk4",
             IntegratorKind::Dp45 => "dp45",
+            IntegratorKind::Dop853 => "dop853",
         }
     }
 }

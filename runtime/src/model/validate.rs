@@ -671,6 +671,7 @@ impl<'a> Cx<'a> {
         let integrator = match r.integrator.as_ref().map(|i| *i.get_ref()) {
             Some(RawIntegrator::Rk4) => IntegratorKind::Rk4,
             None | Some(RawIntegrator::Dp45) => IntegratorKind::Dp45,
+            Some(RawIntegrator::Dop853) => IntegratorKind::Dop853,
         };
         let rtol = r
             .rtol
