@@ -377,3 +377,34 @@ fn eq_59_position_and_velocity_maps_are_the_derivatives_of_the_hinge_kinematics(
         assert!(eu < 1e-8 && ev < 1e-8, "{eu} {ev}");
     }
 }
+
+#[test]
+fn a_perturbed_run_that_outgrows_small_deflections_stops_with_a_clear_message() {
+    // Twenty times the paper's torque: the first-order beams deflect by more than their length
+    // within the first 2 s; the run must stop and say so, not return garbage.
+    use flexmb_runtime::integrate::IntegrateError;
+    use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+    let m = model("three_beam");
+    let opts = Options {
+        torque_scale: 20.0,
+        ..Default::default()
+    };
+    let mut sol = Solution::new(&m, SolutionKind::Perturbed, &opts);
+    let err = integrate(
+        sol.dynamics.as_mut(),
+        sol.x0.as_slice(),
+        &output_grid(2.0, 0.1),
+        &Settings::new(IntegratorKind::Dp45, 1e-6, 1e-8, 0.0),
+        &mut |_, _| Ok(()),
+    )
+    .unwrap_err();
+    let msg = err.to_string();
+    println!("{msg}");
+    assert!(matches!(err, IntegrateError::Dynamics(_)), "{err:?}");
+    assert!(
+        msg.contains("larger than the beam")
+            && msg.contains("--torque-scale")
+            && msg.contains("t = "),
+        "{msg}"
+    );
+}

@@ -58,7 +58,7 @@ fn run_tol(
         sys,
         x0.as_slice(),
         &grid,
-        &Settings::new(IntegratorKind::Dp45, rtol, atol, 0.0),
+        &Settings::new(IntegratorKind::Dop853, rtol, atol, 0.0),
         &mut |_, x| {
             xs.push(DVector::from_column_slice(x));
             Ok(())
@@ -182,7 +182,7 @@ fn without_shape_functions_the_nonlinear_model_is_the_zero_order_one() {
             &mut zsys,
             ZeroOrder::initial_state(&m).as_slice(),
             &grid,
-            &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0),
+            &Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.0),
             &mut |_, x| {
                 zs.push(zo.body_states(x));
                 Ok(())
@@ -332,7 +332,7 @@ fn energy_balance(torque: bool, control: bool) {
         &mut sys,
         &y0,
         &grid,
-        &Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.0),
+        &Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.0),
         &mut |_, y| {
             ys.push(y.to_vec());
             Ok(())

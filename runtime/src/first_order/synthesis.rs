@@ -552,6 +552,14 @@ impl Dynamics for FirstOrder {
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
         let n0 = self.n0;
+        let nqt = self.lay().n_q_total();
+        let q0 = n0 + self.n_pos1() - nqt;
+        self.nl.check_deflections(
+            t,
+            &x[q0..q0 + nqt],
+            "the perturbed (first-order) solution has lost validity: reduce the torque \
+             (--torque-scale) or use --solution nonlinear",
+        )?;
         self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
         let (sys, _) = match self.joints {
             FirstOrderForm::FreeJoint => self.free_system(t, &x[..n0])?,

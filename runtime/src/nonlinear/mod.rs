@@ -109,6 +109,9 @@ pub struct Nonlinear {
     pub phi_hinge: Vec<DMatrix<f64>>,
     /// Body-axes point of each body's far end and `Phi` there.
     pub tip: Vec<(Vector3<f64>, DMatrix<f64>)>,
+    /// Each beam's length (m), `None` for rigid bodies: an elastic coordinate larger than its
+    /// beam stops the run (see [`Nonlinear::check_deflections`]).
+    pub lengths: Vec<Option<f64>>,
     root_fixed: bool,
     /// Velocity indices held at zero (a fixed root; the out-of-plane velocities of a planar
     /// scene, see [`Model::is_planar`]).
@@ -215,6 +218,14 @@ impl Nonlinear {
             phi_hinge,
             tip,
             root_fixed: model.bodies[0].fixed,
+            lengths: model
+                .bodies
+                .iter()
+                .map(|b| match &b.kind {
+                    BodyKind::Beam(bm) => Some(bm.length),
+                    BodyKind::Rigid(_) => None,
+                })
+                .collect(),
             locked,
             torquers,
             actuators,
@@ -521,6 +532,12 @@ impl Dynamics for Nonlinear {
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
         let np = self.layout.n_pos();
+        let q0 = self.layout.q(0);
+        self.check_deflections(
+            t,
+            &x[q0..q0 + self.layout.n_q_total()],
+            "the maneuver is too violent for this discretization",
+        )?;
         let (a_mat, b_vec) = self.assemble(t, x, dx)?;
         let chol = a_mat.cholesky().ok_or_else(|| DynamicsError {
             t,
@@ -623,6 +640,32 @@ impl Nonlinear {
             }
         }
         Ok((a_mat, b_vec))
+    }
+
+    /// Stops a run whose elastic coordinates outgrow their beams: `q` holds every body's
+    /// coordinates in layout order. The model is one of small elastic deflections (`u = Phi q`,
+    /// eq. 12, no foreshortening); a coordinate larger than the beam means it no longer applies.
+    pub fn check_deflections(&self, t: f64, q: &[f64], what: &str) -> Result<(), DynamicsError> {
+        for (s, len) in self.lengths.iter().enumerate() {
+            let Some(len) = len else { continue };
+            let o = self.layout.q_off[s];
+            for k in 0..self.layout.n_q[s] {
+                let v = q[o + k];
+                if !(v.abs() <= *len) {
+                    return Err(DynamicsError {
+                        t,
+                        message: format!(
+                            "body `{}`: elastic coordinate q.{} = {v:.4e} m is larger than the beam \
+                             ({len} m long); the small-deflection model (eq. 12) no longer \
+                             describes this motion; {what}",
+                            self.names[s],
+                            k + 1
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// A human name for state component `i`.
