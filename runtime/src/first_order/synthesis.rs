@@ -579,7 +579,44 @@ impl Dynamics for FirstOrder {
         if i < self.n0 {
             return format!("zero-order {}", self.zero.state_name(i));
         }
-        format!("first-order x1[{}]", i - self.n0)
+        let j = i - self.n0;
+        let np = self.n_pos1();
+        let (vel, j) = if j >= np { (true, j - np) } else { (false, j) };
+        let lay = self.lay();
+        let ax = ["x", "y", "z"];
+        let n_rot = match self.joints {
+            FirstOrderForm::FreeJoint => lay.n_bodies,
+            FirstOrderForm::Paper => 1,
+        };
+        let name = if j < 3 {
+            format!(
+                "{}.{}1.{}",
+                self.nl.names[0],
+                if vel { "V" } else { "U" },
+                ax[j]
+            )
+        } else if j < 3 + 3 * n_rot {
+            let (s, c) = ((j - 3) / 3, (j - 3) % 3);
+            format!(
+                "{}.{}1.{}",
+                self.nl.names[s],
+                if vel { "omega" } else { "beta" },
+                ax[c]
+            )
+        } else {
+            let e = j - 3 - 3 * n_rot;
+            let s = (0..lay.n_bodies)
+                .filter(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e)
+                .last()
+                .unwrap_or(0);
+            format!(
+                "{}.{}.{}",
+                self.nl.names[s],
+                if vel { "p" } else { "q" },
+                e - lay.q_off[s] + 1
+            )
+        };
+        format!("{name} (first order)")
     }
 }
 
