@@ -2,8 +2,10 @@
 //! continuous extension (Hairer, Norsett & Wanner, *Solving ODEs I*, Sec. II.10; the published
 //! coefficients of `DOP853`). Error control by the combined 5th/3rd-order estimate of that code,
 //! FSAL within a segment, three extra stages per step only when an output time lies in the step.
+//! The step-size control and the segments are the shared driver's (`adaptive.rs`).
 
-use super::{check_finite, IntegrateError, Observer, Settings, Stats};
+use super::adaptive::Pair;
+use super::{IntegrateError, Settings};
 use crate::dynamics::Dynamics;
 
 const N_STAGES: usize = 12;
@@ -205,224 +207,150 @@ const D: [[(usize, f64); 12]; 4] = [
     ],
 ];
 
-struct Work {
+/// The 16 stages, the new state and the dense-output coefficients of one step.
+pub(super) struct Dop853 {
     k: Vec<Vec<f64>>,
     y1: Vec<f64>,
     tmp: Vec<f64>,
     dense: Vec<Vec<f64>>,
-    out: Vec<f64>,
 }
 
-/// Stage `s`: `k[s] = f(t + c_s h, x + h sum_j a_sj k[j])`.
-fn stage<D: Dynamics + ?Sized>(
-    sys: &mut D,
-    t: f64,
-    h: f64,
-    x: &[f64],
-    w: &mut Work,
-    s: usize,
-) -> Result<(), IntegrateError> {
-    w.tmp.copy_from_slice(x);
-    for &(i, j, a) in A.iter().filter(|(i, _, _)| *i == s) {
-        debug_assert_eq!(i, s);
-        for (t, kj) in w.tmp.iter_mut().zip(&w.k[j]) {
-            *t += h * a * kj;
+impl Dop853 {
+    /// Stage `s`: `k[s] = f(t + c_s h, x + h sum_j a_sj k[j])`.
+    fn stage<D: Dynamics + ?Sized>(
+        &mut self,
+        sys: &mut D,
+        t: f64,
+        h: f64,
+        x: &[f64],
+        s: usize,
+    ) -> Result<(), IntegrateError> {
+        self.tmp.copy_from_slice(x);
+        for &(_, j, a) in A.iter().filter(|(i, _, _)| *i == s) {
+            for (t, kj) in self.tmp.iter_mut().zip(&self.k[j]) {
+                *t += h * a * kj;
+            }
         }
+        let (_, rest) = self.k.split_at_mut(s);
+        sys.rhs(t + C[s] * h, &self.tmp, &mut rest[0])?;
+        Ok(())
     }
-    let (_, rest) = w.k.split_at_mut(s);
-    sys.rhs(t + C[s] * h, &w.tmp, &mut rest[0])?;
-    Ok(())
 }
 
-pub(super) fn run<D: Dynamics + ?Sized>(
-    sys: &mut D,
-    x0: &[f64],
-    t_out: &[f64],
-    stops: &[f64],
-    settings: &Settings,
-    observer: &mut Observer<'_>,
-) -> Result<Stats, IntegrateError> {
-    let n = x0.len();
-    let mut w = Work {
-        k: vec![vec![0.0; n]; 16],
-        y1: vec![0.0; n],
-        tmp: vec![0.0; n],
-        dense: vec![vec![0.0; n]; 7],
-        out: vec![0.0; n],
-    };
-    let mut x = x0.to_vec();
-    let mut stats = Stats {
-        max_error_estimate: Some(0.0),
-        ..Default::default()
-    };
-    let mut t = t_out[0];
-    let mut next_out = 1;
-    let mut h: f64 = 0.0;
-    let scale = |a: f64, b: f64| settings.atol + settings.rtol * a.abs().max(b.abs());
-    for &seg_end in stops {
-        sys.begin_segment(t, seg_end);
-        sys.rhs(t, &x, &mut w.k[0])?;
-        stats.rhs_evals += 1;
-        if h == 0.0 {
-            // A first guess from the scale of the solution and its derivative (as in hinit).
-            let (mut d0, mut d1) = (0.0, 0.0);
-            for i in 0..n {
-                let sk = scale(x[i], x[i]);
-                d0 += (x[i] / sk).powi(2);
-                d1 += (w.k[0][i] / sk).powi(2);
-            }
-            let (d0, d1) = ((d0 / n as f64).sqrt(), (d1 / n as f64).sqrt());
-            h = if d0 < 1e-5 || d1 < 1e-5 {
-                1e-6
-            } else {
-                0.01 * d0 / d1
-            };
-        }
-        let mut last_rejected = false;
-        while t < seg_end {
-            if stats.steps + stats.rejected > settings.max_steps {
-                return Err(IntegrateError::TooManySteps {
-                    t,
-                    steps: stats.steps,
-                });
-            }
-            h = h.min(settings.h_max);
-            // The step that lands on the segment end is cut short; the next segment starts
-            // from the step size the controller wanted, not from the remnant.
-            let mut h_wanted = None;
-            if t + 1.01 * h >= seg_end {
-                h_wanted = Some(h);
-                h = seg_end - t;
-            }
-            if h <= 1e-14 * t.abs().max(1.0) {
-                return Err(IntegrateError::StepTooSmall { t, h });
-            }
-            for s in 1..N_STAGES {
-                stage(sys, t, h, &x, &mut w, s)?;
-            }
-            for i in 0..n {
-                let mut acc = 0.0;
-                for &(j, b) in &B {
-                    acc += b * w.k[j][i];
-                }
-                w.y1[i] = x[i] + h * acc;
-            }
-            {
-                let (_, rest) = w.k.split_at_mut(N_STAGES);
-                sys.rhs(t + h, &w.y1, &mut rest[0])?;
-            }
-            stats.rhs_evals += N_STAGES;
-            // Combined error estimate of DOP853 (err5 weighted by the err3 ratio).
-            let (mut e5, mut e3) = (0.0, 0.0);
-            for i in 0..n {
-                let sk = scale(x[i], w.y1[i]);
-                let mut a5 = 0.0;
-                for &(j, e) in &E5 {
-                    a5 += e * w.k[j][i];
-                }
-                // E3 = B - b3: the 8th-order weights minus the corrections, and -k[12] * 0.
-                let mut a3 = 0.0;
-                for &(j, b) in &B {
-                    a3 += b * w.k[j][i];
-                }
-                for &(j, c) in &E3_CORR {
-                    a3 -= c * w.k[j][i];
-                }
-                e5 += (a5 / sk).powi(2);
-                e3 += (a3 / sk).powi(2);
-            }
-            let err = if e5 == 0.0 && e3 == 0.0 {
-                0.0
-            } else {
-                h.abs() * e5 / ((e5 + 0.01 * e3) * n as f64).sqrt()
-            };
-            if err <= 1.0 && w.y1.iter().all(|v| v.is_finite()) {
-                let t_new = if h == seg_end - t { seg_end } else { t + h };
-                if next_out < t_out.len() && t_out[next_out] <= t_new {
-                    dense_output(sys, t, h, &x, &mut w)?;
-                    stats.rhs_evals += 3;
-                    while next_out < t_out.len() && t_out[next_out] <= t_new {
-                        let th = (t_out[next_out] - t) / h;
-                        if t_out[next_out] == t_new {
-                            w.out.copy_from_slice(&w.y1);
-                        } else {
-                            for i in 0..n {
-                                let mut y = 0.0;
-                                for (r, f) in w.dense.iter().rev().enumerate() {
-                                    y += f[i];
-                                    y *= if r % 2 == 0 { th } else { 1.0 - th };
-                                }
-                                w.out[i] = x[i] + y;
-                            }
-                        }
-                        observer(t_out[next_out], &w.out).map_err(IntegrateError::Observer)?;
-                        next_out += 1;
-                    }
-                }
-                x.copy_from_slice(&w.y1);
-                let (k0, rest) = w.k.split_at_mut(1);
-                k0[0].copy_from_slice(&rest[N_STAGES - 1]); // FSAL: k[12]
-                stats.record_step(h);
-                let m = stats.max_error_estimate.unwrap_or(0.0);
-                stats.max_error_estimate = Some(m.max(err));
-                t = t_new;
-                check_finite(sys, t, &x)?;
-                let mut fac = if err == 0.0 {
-                    6.0
-                } else {
-                    (0.9 * err.powf(-1.0 / 8.0)).clamp(0.333, 6.0)
-                };
-                if last_rejected {
-                    fac = fac.min(1.0);
-                }
-                h *= fac;
-                if t >= seg_end {
-                    if let Some(hw) = h_wanted {
-                        h = h.max(hw);
-                    }
-                }
-                last_rejected = false;
-            } else {
-                stats.rejected += 1;
-                let fac = if err.is_finite() {
-                    (0.9 * err.powf(-1.0 / 8.0)).clamp(0.1, 0.9)
-                } else {
-                    0.1
-                };
-                h *= fac;
-                last_rejected = true;
-            }
-        }
-    }
-    Ok(stats)
-}
+impl Pair for Dop853 {
+    const ORDER: i32 = 8;
+    const EXPONENT: f64 = 1.0 / 8.0;
+    const MAX_GROWTH: f64 = 6.0;
+    const MIN_SHRINK: f64 = 0.333;
 
-/// The 7th-order continuous extension over the step `[t, t + h]` from `x` (to `w.y1`), with
-/// `k[0..=12]` of the step: three more stages, then the seven coefficient vectors.
-fn dense_output<D: Dynamics + ?Sized>(
-    sys: &mut D,
-    t: f64,
-    h: f64,
-    x: &[f64],
-    w: &mut Work,
-) -> Result<(), IntegrateError> {
-    for s in 13..16 {
-        stage(sys, t, h, x, w, s)?;
+    fn new(n: usize) -> Self {
+        Dop853 {
+            k: vec![vec![0.0; n]; 16],
+            y1: vec![0.0; n],
+            tmp: vec![0.0; n],
+            dense: vec![vec![0.0; n]; 7],
+        }
     }
-    let n = x.len();
-    for i in 0..n {
-        let dy = w.y1[i] - x[i];
-        let (f_old, f_new) = (w.k[0][i], w.k[12][i]);
-        w.dense[0][i] = dy;
-        w.dense[1][i] = h * f_old - dy;
-        w.dense[2][i] = 2.0 * dy - h * (f_new + f_old);
-        for (r, row) in D.iter().enumerate() {
+
+    fn k0(&mut self) -> &mut [f64] {
+        &mut self.k[0]
+    }
+
+    fn step<D: Dynamics + ?Sized>(
+        &mut self,
+        sys: &mut D,
+        t: f64,
+        h: f64,
+        x: &[f64],
+    ) -> Result<usize, IntegrateError> {
+        for s in 1..N_STAGES {
+            self.stage(sys, t, h, x, s)?;
+        }
+        for i in 0..x.len() {
             let mut acc = 0.0;
-            for &(j, d) in row {
-                acc += d * w.k[j][i];
+            for &(j, b) in &B {
+                acc += b * self.k[j][i];
             }
-            w.dense[3 + r][i] = h * acc;
+            self.y1[i] = x[i] + h * acc;
+        }
+        let (_, rest) = self.k.split_at_mut(N_STAGES);
+        sys.rhs(t + h, &self.y1, &mut rest[0])?;
+        Ok(N_STAGES)
+    }
+
+    fn y1(&self) -> &[f64] {
+        &self.y1
+    }
+
+    /// The combined estimate of DOP853: the 5th-order error weighted by the 3rd-order one.
+    fn error(&self, h: f64, x: &[f64], s: &Settings) -> f64 {
+        let n = x.len();
+        let (mut e5, mut e3) = (0.0, 0.0);
+        for i in 0..n {
+            let sk = s.scale(x[i], self.y1[i]);
+            let mut a5 = 0.0;
+            for &(j, e) in &E5 {
+                a5 += e * self.k[j][i];
+            }
+            // E3 = b - b_hat_3: the 8th-order weights minus the corrections.
+            let mut a3 = 0.0;
+            for &(j, b) in &B {
+                a3 += b * self.k[j][i];
+            }
+            for &(j, c) in &E3_CORR {
+                a3 -= c * self.k[j][i];
+            }
+            e5 += (a5 / sk).powi(2);
+            e3 += (a3 / sk).powi(2);
+        }
+        if e5 == 0.0 && e3 == 0.0 {
+            0.0
+        } else {
+            h.abs() * e5 / ((e5 + 0.01 * e3) * n as f64).sqrt()
         }
     }
-    Ok(())
+
+    /// The 7th-order continuous extension: three more stages, then seven coefficient vectors.
+    fn prepare_dense<D: Dynamics + ?Sized>(
+        &mut self,
+        sys: &mut D,
+        t: f64,
+        h: f64,
+        x: &[f64],
+    ) -> Result<usize, IntegrateError> {
+        for s in 13..16 {
+            self.stage(sys, t, h, x, s)?;
+        }
+        for i in 0..x.len() {
+            let dy = self.y1[i] - x[i];
+            let (f_old, f_new) = (self.k[0][i], self.k[12][i]);
+            self.dense[0][i] = dy;
+            self.dense[1][i] = h * f_old - dy;
+            self.dense[2][i] = 2.0 * dy - h * (f_new + f_old);
+            for (r, row) in D.iter().enumerate() {
+                let mut acc = 0.0;
+                for &(j, d) in row {
+                    acc += d * self.k[j][i];
+                }
+                self.dense[3 + r][i] = h * acc;
+            }
+        }
+        Ok(3)
+    }
+
+    fn dense(&self, th: f64, x: &[f64], out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut y = 0.0;
+            for (r, f) in self.dense.iter().rev().enumerate() {
+                y += f[i];
+                y *= if r % 2 == 0 { th } else { 1.0 - th };
+            }
+            *o = x[i] + y;
+        }
+    }
+
+    fn accept(&mut self) {
+        let (k0, rest) = self.k.split_at_mut(1);
+        k0[0].copy_from_slice(&rest[N_STAGES - 1]);
+    }
 }

@@ -6,6 +6,7 @@
 //! breakpoints of piecewise inputs (a step never straddles a torque switch) and report the
 //! statistics the error reports need. Issue 5 benchmarks them against a crate.
 
+mod adaptive;
 mod dop853;
 mod dp45;
 mod rk4;
@@ -31,6 +32,12 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// The error scale of one component: `atol + rtol * max(|a|, |b|)`.
+    #[inline]
+    pub fn scale(&self, a: f64, b: f64) -> f64 {
+        self.atol + self.rtol * a.abs().max(b.abs())
+    }
+
     pub fn new(method: IntegratorKind, rtol: f64, atol: f64, dt: f64) -> Settings {
         Settings {
             method,
@@ -188,8 +195,12 @@ pub fn integrate<D: Dynamics + ?Sized>(
     stops.push(t_end);
     match settings.method {
         IntegratorKind::Rk4 => rk4::run(sys, x0, t_out, &stops, settings, observer),
-        IntegratorKind::Dp45 => dp45::run(sys, x0, t_out, &stops, settings, observer),
-        IntegratorKind::Dop853 => dop853::run(sys, x0, t_out, &stops, settings, observer),
+        IntegratorKind::Dp45 => {
+            adaptive::run::<dp45::Dp45, D>(sys, x0, t_out, &stops, settings, observer)
+        }
+        IntegratorKind::Dop853 => {
+            adaptive::run::<dop853::Dop853, D>(sys, x0, t_out, &stops, settings, observer)
+        }
     }
 }
 

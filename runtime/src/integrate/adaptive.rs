@@ -1,0 +1,192 @@
+//! The adaptive driver shared by the explicit embedded Runge-Kutta pairs (DP45, DOP853): step-size
+//! control, segments between breakpoints (a step never straddles an input switch), dense output
+//! on the output grid, statistics and the stop conditions.
+
+use super::{check_finite, IntegrateError, Observer, Settings, Stats};
+use crate::dynamics::Dynamics;
+
+/// One explicit embedded pair with a continuous extension, as the driver uses it.
+pub(super) trait Pair {
+    /// Order of the propagated solution (for the initial step guess).
+    const ORDER: i32;
+    /// Exponent of the controller, `1 / (q + 1)` with `q` the order of the error estimate.
+    const EXPONENT: f64;
+    /// Largest growth of the step after an accepted step.
+    const MAX_GROWTH: f64;
+    /// Smallest shrink factor after an accepted step.
+    const MIN_SHRINK: f64;
+
+    fn new(n: usize) -> Self;
+    /// The slot of the first stage `f(t, x)` (first same as last).
+    fn k0(&mut self) -> &mut [f64];
+    /// A step of size `h` from `(t, x)` with the first stage given: the new state into
+    /// [`Pair::y1`] and `f(t + h, y1)` into the last stage. Returns the right-hand sides used.
+    fn step<D: Dynamics + ?Sized>(
+        &mut self,
+        sys: &mut D,
+        t: f64,
+        h: f64,
+        x: &[f64],
+    ) -> Result<usize, IntegrateError>;
+    fn y1(&self) -> &[f64];
+    /// The normalized error estimate of the last step (accept when `<= 1`).
+    fn error(&self, h: f64, x: &[f64], s: &Settings) -> f64;
+    /// Builds the continuous extension of the last step; returns the extra right-hand sides.
+    fn prepare_dense<D: Dynamics + ?Sized>(
+        &mut self,
+        sys: &mut D,
+        t: f64,
+        h: f64,
+        x: &[f64],
+    ) -> Result<usize, IntegrateError>;
+    /// The continuous extension at `theta = (t_out - t) / h`, into `out`.
+    fn dense(&self, theta: f64, x: &[f64], out: &mut [f64]);
+    /// After an accepted step: the last stage becomes the first.
+    fn accept(&mut self);
+}
+
+/// `sqrt(mean((v_i / (atol + rtol max(|y0_i|, |y1_i|)))^2))`.
+pub(super) fn rms_norm(v: &[f64], y0: &[f64], y1: &[f64], s: &Settings) -> f64 {
+    let mut acc = 0.0;
+    for i in 0..v.len() {
+        acc += (v[i] / s.scale(y0[i], y1[i])).powi(2);
+    }
+    (acc / v.len().max(1) as f64).sqrt()
+}
+
+/// Initial step (Hairer's `hinit`) from `f0 = f(t, x)`.
+#[allow(clippy::too_many_arguments)]
+fn initial_step<D: Dynamics + ?Sized>(
+    sys: &mut D,
+    t: f64,
+    x: &[f64],
+    f0: &[f64],
+    order: i32,
+    s: &Settings,
+    h_max: f64,
+    stats: &mut Stats,
+) -> Result<f64, IntegrateError> {
+    let d0 = rms_norm(x, x, x, s);
+    let d1 = rms_norm(f0, x, x, s);
+    let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6
+    } else {
+        0.01 * d0 / d1
+    }
+    .min(h_max);
+    let x1: Vec<f64> = x.iter().zip(f0).map(|(xi, fi)| xi + h0 * fi).collect();
+    let mut f1 = vec![0.0; x.len()];
+    sys.rhs(t + h0, &x1, &mut f1)?;
+    stats.rhs_evals += 1;
+    for (a, b) in f1.iter_mut().zip(f0) {
+        *a -= b;
+    }
+    let d2 = rms_norm(&f1, x, x, s) / h0;
+    let h1 = if d1.max(d2) <= 1e-15 {
+        (h0 * 1e-3).max(1e-6)
+    } else {
+        (0.01 / d1.max(d2)).powf(1.0 / (order as f64 + 1.0))
+    };
+    Ok((100.0 * h0).min(h1).min(h_max))
+}
+
+pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
+    sys: &mut D,
+    x0: &[f64],
+    t_out: &[f64],
+    stops: &[f64],
+    settings: &Settings,
+    observer: &mut Observer<'_>,
+) -> Result<Stats, IntegrateError> {
+    let n = x0.len();
+    let mut m = P::new(n);
+    let mut out = vec![0.0; n];
+    let mut x = x0.to_vec();
+    let mut stats = Stats {
+        max_error_estimate: Some(0.0),
+        ..Default::default()
+    };
+    let mut t = t_out[0];
+    let mut next_out = 1;
+    let mut h: f64 = 0.0;
+    for &seg_end in stops {
+        sys.begin_segment(t, seg_end);
+        // The input may jump at the segment start: evaluate the first stage there again.
+        sys.rhs(t, &x, m.k0())?;
+        stats.rhs_evals += 1;
+        if h == 0.0 {
+            let f0 = m.k0().to_vec();
+            let h_max = (seg_end - t).min(settings.h_max);
+            h = initial_step(sys, t, &x, &f0, P::ORDER, settings, h_max, &mut stats)?;
+        }
+        let mut last_rejected = false;
+        while t < seg_end {
+            if stats.steps + stats.rejected > settings.max_steps {
+                return Err(IntegrateError::TooManySteps {
+                    t,
+                    steps: stats.steps,
+                });
+            }
+            h = h.min(settings.h_max);
+            // The step that lands on the segment end is cut short (no sliver is left); the next
+            // segment starts from the step size the controller wanted, not from the remnant.
+            let mut h_wanted = None;
+            if t + 1.01 * h >= seg_end {
+                h_wanted = Some(h);
+                h = seg_end - t;
+            }
+            if h <= 1e-14 * t.abs().max(1.0) {
+                return Err(IntegrateError::StepTooSmall { t, h });
+            }
+            stats.rhs_evals += m.step(sys, t, h, &x)?;
+            let err = m.error(h, &x, settings);
+            if err <= 1.0 && m.y1().iter().all(|v| v.is_finite()) {
+                let t_new = if h == seg_end - t { seg_end } else { t + h };
+                if next_out < t_out.len() && t_out[next_out] <= t_new {
+                    stats.rhs_evals += m.prepare_dense(sys, t, h, &x)?;
+                    while next_out < t_out.len() && t_out[next_out] <= t_new {
+                        if t_out[next_out] == t_new {
+                            out.copy_from_slice(m.y1());
+                        } else {
+                            m.dense((t_out[next_out] - t) / h, &x, &mut out);
+                        }
+                        observer(t_out[next_out], &out).map_err(IntegrateError::Observer)?;
+                        next_out += 1;
+                    }
+                }
+                x.copy_from_slice(m.y1());
+                m.accept();
+                stats.record_step(h);
+                let worst = stats.max_error_estimate.unwrap_or(0.0);
+                stats.max_error_estimate = Some(worst.max(err));
+                t = t_new;
+                check_finite(sys, t, &x)?;
+                let mut fac = if err == 0.0 {
+                    P::MAX_GROWTH
+                } else {
+                    (0.9 * err.powf(-P::EXPONENT)).clamp(P::MIN_SHRINK, P::MAX_GROWTH)
+                };
+                if last_rejected {
+                    fac = fac.min(1.0);
+                }
+                h *= fac;
+                if t >= seg_end {
+                    if let Some(hw) = h_wanted {
+                        h = h.max(hw);
+                    }
+                }
+                last_rejected = false;
+            } else {
+                stats.rejected += 1;
+                let fac = if err.is_finite() {
+                    (0.9 * err.powf(-P::EXPONENT)).clamp(0.1, 0.9)
+                } else {
+                    0.1
+                };
+                h *= fac;
+                last_rejected = true;
+            }
+        }
+    }
+    Ok(stats)
+}
