@@ -7,7 +7,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 /// `|cos(theta_2)|` below which the 1-2-3 angles are treated as singular (eq. 81).
-pub const GIMBAL_LOCK_COS: f64 = 1e-6;
+pub const GIMBAL_LOCK_COS: f64 = 1e-4;
 
 /// The skew-symmetric (tilde) matrix of a vector: `skew(a) * b = a x b`.
 #[inline]
