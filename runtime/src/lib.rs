@@ -9,11 +9,13 @@
 //! - [`dynamics`]: the [`dynamics::Dynamics`] trait every path implements;
 //! - [`nonlinear`]: the full nonlinear model, eqs. (18)-(28) with free hinges, the reference;
 //! - [`control`]: direct velocity feedback, eq. (87);
-//! - [`integrate`]: RK4 and Dormand-Prince 5(4).
+//! - [`integrate`]: RK4 and Dormand-Prince 5(4);
+//! - [`generated`]: what the build-time generated scenes use (fixed-size Cholesky, their `Dynamics`).
 
 pub mod control;
 pub mod dynamics;
 pub mod first_order;
+pub mod generated;
 pub mod integrals;
 pub mod integrate;
 pub mod kinematics;

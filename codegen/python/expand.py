@@ -1,0 +1,301 @@
+"""flexmb-codegen: symbolic expansion of one scene's nonlinear equations with CasADi SX.
+
+Reads the scene description JSON written by the `flexmb-codegen` crate (sizes, tree, hinge
+points, the constant substructure integrals, Phi/Psi at hinges, actuators and torquers, locked
+velocities) on stdin; writes on stdout, as JSON, the instruction lists of the CasADi Functions
+
+    eqs18_19_nonlinear(x, tau, gain) -> (kin, mass, rhs)
+
+where `kin` are the kinematic rows (19) (`R_dot_1, theta_dot, q_dot`, dim n_pos), `mass` the
+lower triangle, packed by rows, of the projected mass matrix `sum T_s^T Mass_s T_s` of
+eq. (18) restricted to the free (not locked) velocities, and `rhs` the projected right-hand side
+`sum T_s^T (rhs_s + loads_s - Mass_s a_s)` on the same velocities (eqs. 18, 25-28).
+
+It mirrors `runtime/src/nonlinear/{mod,substructure}.rs` line by line (the generic reference).
+CasADi's SX simplification removes the structural zeros; `casadi.cse` merges common terms.
+"""
+import json
+import sys
+
+import casadi as ca
+
+OPS = {
+    ca.OP_ASSIGN: "assign", ca.OP_ADD: "add", ca.OP_SUB: "sub", ca.OP_MUL: "mul",
+    ca.OP_DIV: "div", ca.OP_NEG: "neg", ca.OP_SQ: "sq", ca.OP_TWICE: "twice",
+    ca.OP_SQRT: "sqrt", ca.OP_SIN: "sin", ca.OP_COS: "cos", ca.OP_TAN: "tan",
+    ca.OP_EXP: "exp", ca.OP_LOG: "log", ca.OP_POW: "pow", ca.OP_CONSTPOW: "pow",
+    ca.OP_FABS: "abs", ca.OP_INV: "inv", ca.OP_FMIN: "min", ca.OP_FMAX: "max",
+    ca.OP_CONST: "const", ca.OP_INPUT: "input", ca.OP_OUTPUT: "output",
+}
+
+
+def mat(rows, n_rows, n_cols):
+    m = ca.SX.zeros(n_rows, n_cols)
+    for i in range(n_rows):
+        for j in range(n_cols):
+            if rows[i][j] != 0.0:
+                m[i, j] = rows[i][j]
+    return m
+
+
+def vec(v):
+    return mat([[a] for a in v], len(v), 1)
+
+
+def skew(a):
+    m = ca.SX.zeros(3, 3)
+    m[0, 1], m[0, 2] = -a[2], a[1]
+    m[1, 0], m[1, 2] = a[2], -a[0]
+    m[2, 0], m[2, 1] = -a[1], a[0]
+    return m
+
+
+def cross(a, b):
+    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def direction_cosines(th):
+    s1, c1 = ca.sin(th[0]), ca.cos(th[0])
+    s2, c2 = ca.sin(th[1]), ca.cos(th[1])
+    s3, c3 = ca.sin(th[2]), ca.cos(th[2])
+    return ca.vertcat(
+        ca.horzcat(c2 * c3, c1 * s3 + s1 * s2 * c3, s1 * s3 - c1 * s2 * c3),
+        ca.horzcat(-c2 * s3, c1 * c3 - s1 * s2 * s3, s1 * c3 + c1 * s2 * s3),
+        ca.horzcat(s2, -s1 * c2, c1 * c2),
+    ), (s2, c2, s3, c3)
+
+
+class Body:
+    """The constant integrals of one substructure (runtime/src/integrals.rs)."""
+
+    def __init__(self, d):
+        n = self.n = d["n_q"]
+        self.mass = d["mass"]
+        self.s0 = vec(d["s0"])
+        self.j0 = mat(d["j0"], 3, 3)
+        self.phi_bar = mat(d["phi_bar"], 3, n)
+        self.phi_tilde = mat(d["phi_tilde"], 3, n)
+        self.phi_hat = [mat(m, 3, n) for m in d["phi_hat"]]
+        self.nn = [[mat(m, n, n) for m in row] for row in d["n"]]
+        self.m_q = mat(d["m_q"], n, n)
+        self.k_q = mat(d["k_q"], n, n)
+        self.fm = [[vec(v) for v in row] for row in d["first_moments"]]
+        self.h_tilde = [mat(m, n, n) for m in d["h_tilde"]]
+
+    def inertia(self, q):
+        """S(q), J(q), Phitilde + G(q) (Substructure::inertia)."""
+        n = self.n
+        if n == 0:
+            return self.s0, self.j0, ca.SX.zeros(3, 0)
+        s = self.s0 + ca.mtimes(self.phi_bar, q)
+        g = ca.SX.zeros(3, 3)
+        w = ca.SX.zeros(3, 3)
+        nq = [[None] * 3 for _ in range(3)]
+        for a in range(3):
+            for b in range(3):
+                g[a, b] = ca.dot(self.fm[a][b], q)
+                nq[a][b] = ca.mtimes(self.nn[a][b].T, q)
+                w[a, b] = ca.dot(nq[a][b], q)
+        j = self.j0 + ca.SX.eye(3) * (2.0 * ca.trace(g) + ca.trace(w)) - g - g.T - w
+        gamma = ca.SX(self.phi_tilde)
+        for row, (b, c) in enumerate([(1, 2), (2, 0), (0, 1)]):
+            gamma[row, :] = gamma[row, :] + (nq[b][c] - nq[c][b]).T
+        return s, j, gamma
+
+    def mass_matrix(self, s, j, gamma):
+        n = self.n
+        m = ca.SX.zeros(6 + n, 6 + n)
+        st = skew(s)
+        m[0:3, 0:3] = ca.SX.eye(3) * self.mass
+        m[0:3, 3:6] = st.T
+        m[3:6, 0:3] = st
+        m[3:6, 3:6] = j
+        if n > 0:
+            m[0:3, 6:] = self.phi_bar
+            m[6:, 0:3] = self.phi_bar.T
+            m[3:6, 6:] = gamma
+            m[6:, 3:6] = gamma.T
+            m[6:, 6:] = self.m_q
+        return m
+
+    def rhs(self, s, j, v, w, q, p):
+        n = self.n
+        lin = -self.mass * cross(w, v) - cross(w, cross(w, s))
+        ang = -cross(s, cross(w, v)) - cross(w, ca.mtimes(j, w))
+        if n == 0:
+            return ca.vertcat(lin, ang)
+        lin = lin - 2.0 * cross(w, ca.mtimes(self.phi_bar, p))
+        ph = self.phi_hat[0] * w[0] + self.phi_hat[1] * w[1] + self.phi_hat[2] * w[2]
+        php = ca.mtimes(ph, p)
+        qmp = ca.dot(q, ca.mtimes(self.m_q, p))
+        c = ca.SX.zeros(3, 1)
+        for a in range(3):
+            for b in range(3):
+                c[b] = c[b] + w[a] * ca.dot(q, ca.mtimes(self.nn[a][b], p))
+        ang = ang - 2.0 * (php + w * qmp - c)
+        wv = cross(w, v)
+        h_tilde = self.h_tilde[0] * w[0] + self.h_tilde[1] * w[1] + self.h_tilde[2] * w[2]
+        h_bar = self.m_q * (-ca.dot(w, w))
+        for a in range(3):
+            for b in range(3):
+                h_bar = h_bar + self.nn[a][b] * (w[a] * w[b])
+        el = (-ca.mtimes(self.k_q, q) - ca.mtimes(self.phi_bar.T, wv) + ca.mtimes(ph.T, w)
+              - 2.0 * ca.mtimes(h_tilde, p) - ca.mtimes(h_bar, q))
+        return ca.vertcat(lin, ang, el)
+
+
+def expand(scene):
+    n_b = scene["n_bodies"]
+    n_q = scene["n_q"]
+    q_off = [sum(n_q[:s]) for s in range(n_b)]
+    np_ = 3 + 3 * n_b + sum(n_q)
+    bodies = [Body(b) for b in scene["bodies"]]
+    x = ca.SX.sym("x", 2 * np_)
+    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    gain = ca.SX.sym("gain", len(scene["actuators"]))
+    theta = lambda s: 3 + 3 * s
+    v_omega = lambda s: 3 + 3 * s
+    v_p = lambda s: 3 + 3 * n_b + q_off[s]
+    qs = lambda s: x[3 + 3 * n_b + q_off[s]: 3 + 3 * n_b + q_off[s] + n_q[s]]
+    ps = lambda s: x[np_ + v_p(s): np_ + v_p(s) + n_q[s]]
+
+    # Kinematics (Nonlinear::kinematics), parents first.
+    c, r, v, om, t_v, a_v, trig = [], [], [], [], [], [], []
+    for s in range(n_b):
+        cs, tr = direction_cosines(x[theta(s): theta(s) + 3])
+        w = x[np_ + v_omega(s): np_ + v_omega(s) + 3]
+        c.append(cs)
+        trig.append(tr)
+        om.append(w)
+        par = scene["parent"][s]
+        if par is None:
+            v.append(x[np_: np_ + 3])
+            t = ca.SX.zeros(3, np_)
+            t[0:3, 0:3] = ca.SX.eye(3)
+            t_v.append(t)
+            a_v.append(ca.SX.zeros(3, 1))
+            continue
+        phi = mat(scene["phi_hinge"][s], 3, n_q[par])
+        if n_q[par] == 0:
+            dq, dp = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
+        else:
+            dq, dp = ca.mtimes(phi, qs(par)), ca.mtimes(phi, ps(par))
+        arm = vec(scene["hinge"][s]) + dq
+        cqp = ca.mtimes(cs, c[par].T)
+        wp = om[par]
+        h = v[par] + cross(wp, arm) + dp
+        vq = ca.mtimes(cqp, h)
+        t = ca.mtimes(cqp, t_v[par])
+        t[:, v_omega(par): v_omega(par) + 3] = t[:, v_omega(par): v_omega(par) + 3] - ca.mtimes(cqp, skew(arm))
+        if n_q[par] > 0:
+            t[:, v_p(par): v_p(par) + n_q[par]] = t[:, v_p(par): v_p(par) + n_q[par]] + ca.mtimes(cqp, phi)
+        t_v.append(t)
+        a_v.append(-cross(w, vq) + ca.mtimes(cqp, cross(wp, h) + a_v[par] + cross(wp, dp)))
+        v.append(vq)
+
+    # Loads (Nonlinear::loads), eq. (28).
+    loads = [[ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), ca.SX.zeros(n_q[s], 1)] for s in range(n_b)]
+    for i, tq in enumerate(scene["torquers"]):
+        b = tq["body"]
+        m = vec(tq["axis"]) * tau[i]
+        loads[b][1] = loads[b][1] + m
+        if n_q[b] > 0:
+            loads[b][2] = loads[b][2] + ca.mtimes(mat(tq["psi"], 3, n_q[b]).T, m)
+    for i, ac in enumerate(scene["actuators"]):
+        b = ac["body"]
+        d = vec(ac["dir"])
+        arm = vec(ac["point"])
+        if n_q[b] > 0:
+            phi = mat(ac["phi"], 3, n_q[b])
+            u = -gain[i] * ca.dot(d, ca.mtimes(phi, ps(b)))  # direct velocity feedback, eq. (87)
+            arm = arm + ca.mtimes(phi, qs(b))
+        else:
+            u = ca.SX(0.0)
+        f = d * u
+        loads[b][0] = loads[b][0] + f
+        loads[b][1] = loads[b][1] + cross(arm, f)
+        if n_q[b] > 0:
+            loads[b][2] = loads[b][2] + ca.mtimes(phi.T, f)
+
+    # Kinematic rows (19).
+    kin = [None] * np_
+    r1 = ca.mtimes(c[0].T, v[0])
+    for i in range(3):
+        kin[i] = r1[i]
+    for s in range(n_b):
+        s2, c2, s3, c3 = trig[s]
+        w = om[s]
+        t1 = (c3 * w[0] - s3 * w[1]) / c2
+        kin[theta(s)] = t1
+        kin[theta(s) + 1] = s3 * w[0] + c3 * w[1]
+        kin[theta(s) + 2] = w[2] - s2 * t1
+        for k in range(n_q[s]):
+            kin[3 + 3 * n_b + q_off[s] + k] = x[np_ + v_p(s) + k]
+
+    # Projected dynamic rows (Nonlinear::assemble).
+    a_mat = ca.SX.zeros(np_, np_)
+    b_vec = ca.SX.zeros(np_, 1)
+    for s in range(n_b):
+        bd = bodies[s]
+        nq = n_q[s]
+        q, p = qs(s), ps(s)
+        sq, j, gamma = bd.inertia(q)
+        mass = bd.mass_matrix(sq, j, gamma)
+        f = bd.rhs(sq, j, v[s], om[s], q, p)
+        fl, ml, ql = loads[s]
+        f[0:3] = f[0:3] + fl
+        f[3:6] = f[3:6] + ml
+        if nq > 0:
+            f[6:] = f[6:] + ql
+        f = f - ca.mtimes(mass[:, 0:3], a_v[s])
+        ts = ca.SX.zeros(6 + nq, np_)
+        ts[0:3, :] = t_v[s]
+        ts[3:6, v_omega(s): v_omega(s) + 3] = ca.SX.eye(3)
+        for k in range(nq):
+            ts[6 + k, v_p(s) + k] = 1.0
+        a_mat = a_mat + ca.mtimes(ts.T, ca.mtimes(mass, ts))
+        b_vec = b_vec + ca.mtimes(ts.T, f)
+    free = [i for i in range(np_) if i not in set(scene["locked"])]
+    tri = [a_mat[free[i], free[j]] for i in range(len(free)) for j in range(i + 1)]
+    rhs = [b_vec[i] for i in free]
+    outs = [ca.vertcat(*kin), ca.vertcat(*tri), ca.vertcat(*rhs)]
+    outs = ca.cse([ca.sparsify(o) for o in outs])
+    fun = ca.Function("eqs18_19_nonlinear", [x, tau, gain], outs,
+                      ["x", "tau", "gain"], ["kin", "mass", "rhs"])
+    return fun, free
+
+
+def instructions(f):
+    ops = []
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        if op not in OPS:
+            raise SystemExit(f"expand.py: CasADi operation {op} is not supported by flexmb-codegen")
+        name = OPS[op]
+        ins, outs = list(f.instruction_input(k)), list(f.instruction_output(k))
+        if name == "const":
+            ops.append([name, outs[0], f.instruction_constant(k)])
+        elif name == "input":
+            ops.append([name, outs[0], ins[0], ins[1]])
+        elif name == "output":
+            ops.append([name, ins[0], outs[0], outs[1]])
+        else:
+            ops.append([name, outs[0]] + ins)
+    return {
+        "name": f.name(),
+        "inputs": [{"name": f.name_in(i), "size": f.size1_in(i)} for i in range(f.n_in())],
+        "outputs": [{"name": f.name_out(i), "size": f.size1_out(i),
+                     "rows": list(f.sparsity_out(i).row())} for i in range(f.n_out())],
+        "n_instructions": f.n_instructions(),
+        "ops": ops,
+    }
+
+
+def main():
+    scene = json.load(sys.stdin)
+    fun, free = expand(scene)
+    json.dump({"casadi": ca.__version__, "free": free, "functions": [instructions(fun)]}, sys.stdout)
+
+
+if __name__ == "__main__":
+    main()

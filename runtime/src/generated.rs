@@ -1,0 +1,337 @@
+//! What the generated (build-time specialized) scenes need from the runtime: the fixed-size
+//! Cholesky that solves their projected mass matrices, the [`NonlinearScene`] that turns a
+//! generated function into a [`Dynamics`] (written once here, over const-generic sizes), the
+//! [`SceneFactory`] registry entry, and the content hash that ties a module to its model file.
+//!
+//! The generated function of a scene (see `flexmb-codegen`) evaluates, for eqs. (18)-(28), the
+//! kinematic rows (19), the packed lower triangle of `sum T_s^T Mass_s T_s` on the free
+//! velocities and the projected right-hand side. Torque profiles and the control switch stay
+//! here, in Rust, so that a model's time inputs can change without regenerating.
+
+use crate::control::Feedback;
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::kinematics::GIMBAL_LOCK_COS;
+use crate::model::{ControlLaw, Model, Profile};
+use crate::nonlinear::Nonlinear;
+use crate::solution::Options;
+
+/// 64-bit FNV-1a of a text: ties a generated module to the model text it came from, and keys the
+/// generator's cache. Not cryptographic; stable across platforms and Rust versions.
+pub fn source_hash(text: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.as_bytes() {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Solves `A x = b` in place for a symmetric positive definite `A` of dim `N`, given as its lower
+/// triangle packed by rows (`a[i (i + 1) / 2 + j]`, `j <= i`, `T = N (N + 1) / 2`). `a` is
+/// overwritten by the Cholesky factor `L`, `b` by `x`. `Err(i)`: the leading minor of order
+/// `i + 1` is not positive.
+///
+/// NOTE: hand-written rather than nalgebra's because it must be allocation-free on fixed arrays
+/// whose sizes are the generated scene's constants, and work on the packed triangle the generated
+/// code writes (half the stores of a dense matrix); the sizes are small (tens), where this plain
+/// loop is as fast as a blocked one. `T` cannot be computed from `N` in stable const generics, so
+/// it is checked at compile time instead.
+pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
+    a: &mut [f64; T],
+    b: &mut [f64; N],
+) -> Result<(), usize> {
+    const { assert!(T == N * (N + 1) / 2) };
+    let row = |i: usize| i * (i + 1) / 2;
+    for i in 0..N {
+        let ri = row(i);
+        for j in 0..=i {
+            let rj = row(j);
+            let mut s = a[ri + j];
+            for k in 0..j {
+                s -= a[ri + k] * a[rj + k];
+            }
+            if i == j {
+                if s <= 0.0 || !s.is_finite() {
+                    return Err(i);
+                }
+                a[ri + i] = s.sqrt();
+            } else {
+                a[ri + j] = s / a[rj + j];
+            }
+        }
+    }
+    for i in 0..N {
+        let ri = row(i);
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[ri + k] * b[k];
+        }
+        b[i] = s / a[ri + i];
+    }
+    for i in (0..N).rev() {
+        let mut s = b[i];
+        for k in i + 1..N {
+            s -= a[row(k) + i] * b[k];
+        }
+        b[i] = s / a[row(i) + i];
+    }
+    Ok(())
+}
+
+/// The generated function of a scene's nonlinear solution: `(x, tau, gain) -> (kin, mass, rhs)`.
+pub type SystemFn<
+    const NX: usize,
+    const NP: usize,
+    const NF: usize,
+    const NT: usize,
+    const NU: usize,
+    const NA: usize,
+> = fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
+
+/// The constants a generated module gives about its nonlinear solution.
+/// `NX` state, `NP` positions, `NF` free velocities, `NT` packed triangle, `NU` torquers,
+/// `NA` actuators.
+pub struct NonlinearSpec<
+    const NX: usize,
+    const NP: usize,
+    const NF: usize,
+    const NT: usize,
+    const NU: usize,
+    const NA: usize,
+> {
+    pub name: &'static str,
+    /// `models/<file>.toml`.
+    pub source: &'static str,
+    pub model_text: &'static str,
+    /// [`source_hash`] of `model_text`.
+    pub source_hash: u64,
+    /// Velocity indices (within the velocity block) of the projected system's unknowns; the
+    /// others are locked (`v_dot = 0`), as in [`Nonlinear::locked`].
+    pub free: [usize; NF],
+    /// State indices of every body's `theta_2` (gimbal-lock check of eq. 81).
+    pub theta_2: &'static [usize],
+    pub system: SystemFn<NX, NP, NF, NT, NU, NA>,
+    /// Arithmetic operations of the generated code.
+    pub operations: usize,
+}
+
+/// A registry entry of a generated scene, type-erased over its sizes.
+pub trait SceneFactory {
+    fn name(&self) -> &'static str;
+    fn source(&self) -> &'static str;
+    fn model_text(&self) -> &'static str;
+    fn source_hash(&self) -> u64;
+    fn operations(&self) -> usize;
+    /// The nonlinear solution of `model` (which must be the scene's model) on the generated path.
+    fn nonlinear(&'static self, model: &Model, opts: &Options)
+        -> Result<Box<dyn Dynamics>, String>;
+    /// One evaluation of the generated function (allocating; for tests): `(kin, mass, rhs)`.
+    fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>);
+    /// See [`NonlinearSpec::free`].
+    fn free(&self) -> Vec<usize>;
+}
+
+impl<
+        const NX: usize,
+        const NP: usize,
+        const NF: usize,
+        const NT: usize,
+        const NU: usize,
+        const NA: usize,
+    > SceneFactory for NonlinearSpec<NX, NP, NF, NT, NU, NA>
+{
+    fn name(&self) -> &'static str {
+        self.name
+    }
+    fn source(&self) -> &'static str {
+        self.source
+    }
+    fn model_text(&self) -> &'static str {
+        self.model_text
+    }
+    fn source_hash(&self) -> u64 {
+        self.source_hash
+    }
+    fn operations(&self) -> usize {
+        self.operations
+    }
+    fn nonlinear(
+        &'static self,
+        model: &Model,
+        opts: &Options,
+    ) -> Result<Box<dyn Dynamics>, String> {
+        Ok(Box::new(NonlinearScene::new(self, model, opts)?))
+    }
+    fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (mut kin, mut mass, mut rhs) = ([0.0; NP], [0.0; NT], [0.0; NF]);
+        let x: [f64; NX] = x.try_into().expect("state of the scene's dimension");
+        let tau: [f64; NU] = tau.try_into().expect("one torque per torquer");
+        let gain: [f64; NA] = gain.try_into().expect("one gain per actuator");
+        (self.system)(&x, &tau, &gain, &mut kin, &mut mass, &mut rhs);
+        (kin.to_vec(), mass.to_vec(), rhs.to_vec())
+    }
+    fn free(&self) -> Vec<usize> {
+        self.free.to_vec()
+    }
+}
+
+/// A generated scene's nonlinear solution as a [`Dynamics`]: allocation-free `rhs` on fixed-size
+/// working memory (the generated function, then [`cholesky_solve_packed_inplace`]).
+pub struct NonlinearScene<
+    const NX: usize,
+    const NP: usize,
+    const NF: usize,
+    const NT: usize,
+    const NU: usize,
+    const NA: usize,
+> {
+    spec: &'static NonlinearSpec<NX, NP, NF, NT, NU, NA>,
+    profiles: [Profile; NU],
+    /// Feedback gains of eq. (87), zero when the control is off.
+    gain: [f64; NA],
+    segment_mid: Option<f64>,
+    breakpoints: Vec<f64>,
+    /// The generic model, for names in messages only (never on the hot path).
+    reference: Nonlinear,
+    kin: [f64; NP],
+    mass: [f64; NT],
+    rhs: [f64; NF],
+}
+
+impl<
+        const NX: usize,
+        const NP: usize,
+        const NF: usize,
+        const NT: usize,
+        const NU: usize,
+        const NA: usize,
+    > NonlinearScene<NX, NP, NF, NT, NU, NA>
+{
+    /// The scene with the time profiles, gains and options of `model`; `Err` if `model` does not
+    /// have the scene's sizes.
+    pub fn new(
+        spec: &'static NonlinearSpec<NX, NP, NF, NT, NU, NA>,
+        model: &Model,
+        opts: &Options,
+    ) -> Result<Self, String> {
+        let mut model = model.clone();
+        if let Some(on) = opts.control {
+            model.control.enabled = on;
+        }
+        if opts.torque_scale != 1.0 {
+            for t in &mut model.torquers {
+                t.profile = t.profile.scaled(opts.torque_scale);
+            }
+        }
+        let reference = Nonlinear::new(&model);
+        if reference.layout.dim() != NX || model.torquers.len() != NU || model.actuators.len() != NA
+        {
+            return Err(format!(
+                "model `{}` does not match the code generated from {} (state {} vs {NX}, \
+                 torquers {} vs {NU}, actuators {} vs {NA}); rebuild",
+                model.name,
+                spec.source,
+                reference.layout.dim(),
+                model.torquers.len(),
+                model.actuators.len()
+            ));
+        }
+        let fb = Feedback::from_model(&model);
+        let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+        let gain = std::array::from_fn(|i| if on { fb.gains[i] } else { 0.0 });
+        let profiles = std::array::from_fn(|i| model.torquers[i].profile.clone());
+        let breakpoints = reference.breakpoints();
+        Ok(NonlinearScene {
+            spec,
+            profiles,
+            gain,
+            segment_mid: None,
+            breakpoints,
+            reference,
+            kin: [0.0; NP],
+            mass: [0.0; NT],
+            rhs: [0.0; NF],
+        })
+    }
+
+    /// `dx = f(t, x)` on fixed-size arrays, without allocating.
+    pub fn rhs_inplace(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        dx: &mut [f64; NX],
+    ) -> Result<(), DynamicsError> {
+        for (s, &i) in self.spec.theta_2.iter().enumerate() {
+            if x[i].cos().abs() < GIMBAL_LOCK_COS {
+                return Err(DynamicsError {
+                    t,
+                    message: format!(
+                        "body `{}`: theta.2 = {:.6} rad reached +-90 deg, where the 1-2-3 angles of \
+                         eq. (81) are singular; start the body with other angles so that its motion \
+                         stays away from theta.2 = +-90 deg",
+                        self.reference.names[s], x[i]
+                    ),
+                });
+            }
+        }
+        let t_ref = self.segment_mid.unwrap_or(t);
+        let tau: [f64; NU] = std::array::from_fn(|i| self.profiles[i].value_on_piece(t, t_ref));
+        (self.spec.system)(
+            x,
+            &tau,
+            &self.gain,
+            &mut self.kin,
+            &mut self.mass,
+            &mut self.rhs,
+        );
+        cholesky_solve_packed_inplace(&mut self.mass, &mut self.rhs).map_err(|_| {
+            DynamicsError {
+                t,
+                message: "the system mass matrix T^T M T is not positive definite".into(),
+            }
+        })?;
+        dx[..NP].copy_from_slice(&self.kin);
+        dx[NP..].fill(0.0);
+        for (k, &i) in self.spec.free.iter().enumerate() {
+            dx[NP + i] = self.rhs[k];
+        }
+        Ok(())
+    }
+}
+
+impl<
+        const NX: usize,
+        const NP: usize,
+        const NF: usize,
+        const NT: usize,
+        const NU: usize,
+        const NA: usize,
+    > Dynamics for NonlinearScene<NX, NP, NF, NT, NU, NA>
+{
+    fn dim(&self) -> usize {
+        NX
+    }
+
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        let size = |what: &str, n: usize| DynamicsError {
+            t,
+            message: format!("{what} has {n} components, the generated scene {NX}"),
+        };
+        let x: &[f64; NX] = x.try_into().map_err(|_| size("the state", x.len()))?;
+        let n = dx.len();
+        let dx: &mut [f64; NX] = dx.try_into().map_err(|_| size("the derivative", n))?;
+        self.rhs_inplace(t, x, dx)
+    }
+
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.segment_mid = Some(0.5 * (t_start + t_end));
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.breakpoints.clone()
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        self.reference.state_name_of(i)
+    }
+}
