@@ -3,6 +3,7 @@
 //! - `flexmb simulate MODEL --solution zero|perturbed|nonlinear [--control on|off] --out DIR`:
 //!   runs a model, writes `DIR/states.csv` (and, for a controlled model, the response with the
 //!   other control setting) and the pictures of the paper's Sec. VIII (PNG and SVG);
+//!   `--path generated` steps the code generated at build time for a model in models/;
 //! - `flexmb check MODEL`: validates a model file and prints what it describes.
 
 mod plots;
@@ -63,6 +64,15 @@ pub enum CompareArg {
     Nonlinear,
 }
 
+/// `--path generated|generic`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PathArg {
+    /// The run-time sized reference implementation in flexmb-runtime.
+    Generic,
+    /// The code generated at build time for the model (models/*.toml).
+    Generated,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a model and write states.csv and plots into the output directory.
@@ -81,6 +91,10 @@ pub struct SimulateArgs {
     /// Which solution to compute.
     #[arg(long, value_enum, default_value_t = Solution::Zero)]
     pub solution: Solution,
+    /// Which implementation steps it: `generic` (run-time sized, the reference) or `generated`
+    /// (specialized at build time for a model in models/; nonlinear solution).
+    #[arg(long, value_enum, default_value_t = PathArg::Generic)]
+    pub path: PathArg,
     /// Run the actuators' feedback law or not (default: the model file's `[control] enabled`).
     #[arg(long, value_enum)]
     pub control: Option<ControlArg>,

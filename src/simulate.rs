@@ -4,7 +4,9 @@
 //! Every solution is built through [`flexmb_runtime::solution::Solution`], so that the output,
 //! pictures and summary are written once for all of them.
 
-use crate::{CompareArg, ControlArg, FirstOrderArg, IntegratorArg, SimulateArgs, Solution};
+use crate::{
+    CompareArg, ControlArg, FirstOrderArg, IntegratorArg, PathArg, SimulateArgs, Solution,
+};
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -163,6 +165,7 @@ fn run_one(
     settings: &Settings,
     progress: &Progress,
     index: usize,
+    generated: Option<&str>,
 ) -> Result<Run, String> {
     let start = Instant::now();
     let sol = solution::Solution::new(model, kind, opts);
@@ -173,6 +176,10 @@ fn run_one(
         planar,
         ..
     } = sol;
+    // --path generated: the same solution, stepped by the scene's generated code.
+    if let Some(text) = generated {
+        dynamics = flexmb::generated::nonlinear_for(model, text, opts)?;
+    }
     let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
     let mut x_end = x0.as_slice().to_vec();
     let stats = {
@@ -262,6 +269,23 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if args.compare.is_some() && kind != SolutionKind::Perturbed {
         bail!("--compare nonlinear compares a perturbed run with the nonlinear one; add --solution perturbed");
     }
+    // The generated path: check up front that this model has generated code.
+    let generated = match args.path {
+        PathArg::Generic => None,
+        PathArg::Generated => {
+            if kind != SolutionKind::Nonlinear {
+                bail!(
+                    "--path generated has the nonlinear solution only so far; add --solution \
+                     nonlinear or use --path generic"
+                );
+            }
+            let text = std::fs::read_to_string(&args.model)
+                .with_context(|| format!("cannot read {}", args.model.display()))?;
+            flexmb::generated::nonlinear_for(&model, &text, &Options::default())
+                .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?;
+            Some(text)
+        }
+    };
     let opts = |c: bool| Options {
         control: Some(c),
         torque_scale,
@@ -273,7 +297,12 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             let (model, grid, rows, settings, progress) =
                 (&model, &grid, &rows, &settings, &progress);
             let o = opts(!control);
-            scope.spawn(move || run_one(model, kind, &o, grid, rows, settings, progress, 1))
+            let generated = generated.as_deref();
+            scope.spawn(move || {
+                run_one(
+                    model, kind, &o, grid, rows, settings, progress, 1, generated,
+                )
+            })
         });
         let main = run_one(
             &model,
@@ -284,6 +313,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             &settings,
             &progress,
             0,
+            generated.as_deref(),
         );
         let other = other.map(|h| h.join().unwrap_or_else(|_| Err("the run panicked".into())));
         (main, other)
@@ -311,6 +341,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 &settings,
                 &progress,
                 0,
+                None,
             )
             .map_err(|e| {
                 anyhow::anyhow!(
