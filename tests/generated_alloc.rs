@@ -1,0 +1,93 @@
+//! Stepping a generated scene allocates nothing: a counting global allocator (per thread, so that
+//! the test harness's own threads do not count) around its `rhs` in a loop and around an RK4
+//! loop on preallocated fixed-size arrays.
+
+use flexmb::generated::three_beam;
+use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::generated::NonlinearScene;
+use flexmb_runtime::model::Model;
+use flexmb_runtime::solution::Options;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        System.realloc(ptr, layout, new_size)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+#[test]
+fn stepping_a_generated_scene_does_not_allocate() {
+    let model = Model::from_str(three_beam::MODEL_TEXT, three_beam::SOURCE).unwrap();
+    let mut scene =
+        NonlinearScene::new(&three_beam::NONLINEAR, &model, &Options::default()).unwrap();
+    let nl = flexmb_runtime::nonlinear::Nonlinear::new(&model);
+    let x0 = nl.initial_state(&model);
+    let mut x = [0.0; three_beam::N_X];
+    x.copy_from_slice(x0.as_slice());
+    let mut dx = [0.0; three_beam::N_X];
+    scene.begin_segment(0.0, 2.0);
+
+    let before = allocations();
+    for i in 0..1000 {
+        scene.rhs(1e-3 * i as f64, &x, &mut dx).unwrap();
+    }
+    assert_eq!(allocations() - before, 0, "rhs allocated");
+
+    // RK4 on preallocated arrays: 1000 steps of 1 ms.
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
+        [0.0; three_beam::N_X],
+        [0.0; three_beam::N_X],
+        [0.0; three_beam::N_X],
+        [0.0; three_beam::N_X],
+        [0.0; three_beam::N_X],
+    );
+    let h = 1e-3;
+    let before = allocations();
+    for i in 0..1000 {
+        let t = i as f64 * h;
+        scene.rhs_inplace(t, &x, &mut k1).unwrap();
+        for j in 0..x.len() {
+            tmp[j] = x[j] + 0.5 * h * k1[j];
+        }
+        scene.rhs_inplace(t + 0.5 * h, &tmp, &mut k2).unwrap();
+        for j in 0..x.len() {
+            tmp[j] = x[j] + 0.5 * h * k2[j];
+        }
+        scene.rhs_inplace(t + 0.5 * h, &tmp, &mut k3).unwrap();
+        for j in 0..x.len() {
+            tmp[j] = x[j] + h * k3[j];
+        }
+        scene.rhs_inplace(t + h, &tmp, &mut k4).unwrap();
+        for j in 0..x.len() {
+            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        }
+    }
+    assert_eq!(allocations() - before, 0, "the RK4 loop allocated");
+    assert!(x.iter().all(|v| v.is_finite()));
+    // The counter does count: one heap allocation is seen.
+    let before = allocations();
+    let v = vec![1.0f64; 8];
+    assert!(allocations() > before && v.len() == 8);
+}
