@@ -401,3 +401,61 @@ fn perturbed_with_compare_nonlinear_reports_the_difference() {
     assert!((rows[0][i] - 15.0).abs() < 1e-12);
     assert!(out.path().join("perturbed_vs_nonlinear_beam1.png").exists());
 }
+
+#[test]
+fn path_generated_without_generated_code_names_the_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("nowhere.toml");
+    std::fs::write(
+        &model,
+        "name = \"nowhere\"\n[simulation]\nt_end = 1.0\noutput_step = 0.1\n\
+         [[body]]\nname = \"b\"\nkind = \"rigid\"\nmass = 1.0\n\
+         center_of_mass = [0.0, 0.0, 0.0]\ninertia_diag = [1.0, 1.0, 1.0]\n",
+    )
+    .unwrap();
+    let o = flexmb()
+        .args([
+            "simulate",
+            model.to_str().unwrap(),
+            "--solution",
+            "nonlinear",
+        ])
+        .args(["--path", "generated", "--no-plots", "--quiet", "--out"])
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no generated code for model `nowhere`") && err.contains("models/"),
+        "{err}"
+    );
+}
+
+#[test]
+fn path_generated_runs_the_three_beam_model() {
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "simulate",
+            "models/three_beam.toml",
+            "--solution",
+            "nonlinear",
+        ])
+        .args([
+            "--path",
+            "generated",
+            "--t-end",
+            "0.5",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (header, rows) = read_csv(&out.path().join("states.csv"));
+    assert!(header.len() > 10 && rows.len() > 10);
+}
