@@ -4,8 +4,10 @@
 //!   runs a model, writes `DIR/states.csv` (and, for a controlled model, the response with the
 //!   other control setting) and the pictures of the paper's Sec. VIII (PNG and SVG);
 //!   `--path generated` steps the code generated at build time for a model in models/;
+//! - `flexmb bench MODEL [--json]`: ns per right-hand side, generated vs generic path;
 //! - `flexmb check MODEL`: validates a model file and prints what it describes.
 
+mod bench;
 mod plots;
 mod simulate;
 
@@ -77,6 +79,17 @@ pub enum PathArg {
 enum Command {
     /// Simulate a model and write states.csv and plots into the output directory.
     Simulate(SimulateArgs),
+    /// Nanoseconds per right-hand side on the generated and the generic path, and their ratio.
+    Bench {
+        /// Model file (TOML) with generated code (one in models/).
+        model: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Right-hand-side calls per timed batch on the generated path (generic: 1/20 of it).
+        #[arg(long, default_value_t = 20000)]
+        reps: usize,
+    },
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -144,6 +157,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Check { model } => simulate::check(&model),
+        Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,66 @@
+//! `flexmb bench MODEL [--json]`: nanoseconds per right-hand-side evaluation on the generic and
+//! the generated path, for every solution that has generated code (so far: nonlinear), at the
+//! same state (the model's initial state, at t = 0.5 s, so that the torquers act), median of
+//! batches. A measurement for people, not a timed test.
+
+use anyhow::{anyhow, Context, Result};
+use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::model::Model;
+use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+/// Median ns per `rhs` call over `batches` batches of `reps` calls.
+fn ns_per_rhs(d: &mut dyn Dynamics, x: &[f64], reps: usize, batches: usize) -> Result<f64> {
+    let mut dx = vec![0.0; x.len()];
+    d.begin_segment(0.0, 1.0);
+    for _ in 0..reps.min(100) {
+        d.rhs(0.5, x, &mut dx).map_err(|e| anyhow!("{e}"))?;
+    }
+    let mut times = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        let start = Instant::now();
+        for _ in 0..reps {
+            d.rhs(black_box(0.5), black_box(x), black_box(&mut dx))
+                .map_err(|e| anyhow!("{e}"))?;
+        }
+        times.push(start.elapsed().as_nanos() as f64 / reps as f64);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
+    let model = Model::from_file(path)?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let opts = Options::default();
+    let sol = Solution::new(&model, SolutionKind::Nonlinear, &opts);
+    let mut generic = sol.dynamics;
+    let mut generated = flexmb::generated::nonlinear_for(&model, &text, &opts)
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let x = sol.x0.as_slice();
+    // Fewer generic repetitions: it is the slow one.
+    let gen_ns = ns_per_rhs(generated.as_mut(), x, reps, 31)?;
+    let gen_reps = (reps / 20).max(10);
+    let generic_ns = ns_per_rhs(generic.as_mut(), x, gen_reps, 31)?;
+    let ratio = generic_ns / gen_ns;
+    if json {
+        println!(
+            "{{\"model\": \"{}\", \"solutions\": {{\"nonlinear\": {{\"generated_rhs_ns\": {gen_ns:.1}, \
+             \"generic_rhs_ns\": {generic_ns:.1}, \"ratio\": {ratio:.2}}}}}}}",
+            model.name
+        );
+    } else {
+        println!(
+            "{} ({} states), median ns per right-hand side, same state:",
+            model.name,
+            x.len()
+        );
+        println!("  solution   generated     generic    ratio");
+        println!("  nonlinear  {gen_ns:9.1}  {generic_ns:10.1}  {ratio:7.1}x");
+        println!("  (zero, perturbed: no generated code yet)");
+    }
+    Ok(())
+}
