@@ -22,6 +22,11 @@ fn num(v: f64) -> TokenStream {
     }
 }
 
+/// An index literal without the `usize` suffix quote would give it.
+pub fn index(i: usize) -> Literal {
+    Literal::usize_unsuffixed(i)
+}
+
 fn bad(what: impl Into<String>) -> CodegenError {
     CodegenError::Script(what.into())
 }
@@ -74,6 +79,7 @@ pub fn function(
             written[r] = true;
         }
         for (r, _) in written.iter().enumerate().filter(|(_, w)| !**w) {
+            let r = index(r);
             body.push(quote!(#out[#r] = 0.0;));
         }
     }
@@ -93,7 +99,7 @@ pub fn function(
         if code == "output" {
             let src = get(&slot, 1)?;
             let out = &out_names[us(2)];
-            let row = rows[us(2)][us(3)];
+            let row = index(rows[us(2)][us(3)]);
             body.push(quote!(#out[#row] = #src;));
             continue;
         }
@@ -103,7 +109,7 @@ pub fn function(
             "const" => num(a[2].as_f64().unwrap_or(0.0)),
             "input" => {
                 let inp = &inputs[us(2)];
-                let nz = us(3);
+                let nz = index(us(3));
                 quote!(#inp[#nz])
             }
             _ => {

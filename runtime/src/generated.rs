@@ -46,10 +46,7 @@ pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
         let ri = row(i);
         for j in 0..=i {
             let rj = row(j);
-            let mut s = a[ri + j];
-            for k in 0..j {
-                s -= a[ri + k] * a[rj + k];
-            }
+            let s = a[ri + j] - dot(&a[ri..ri + j], &a[rj..rj + j]);
             if i == j {
                 if s <= 0.0 || !s.is_finite() {
                     return Err(i);
@@ -62,20 +59,44 @@ pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
     }
     for i in 0..N {
         let ri = row(i);
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[ri + k] * b[k];
-        }
+        let s = b[i] - dot(&a[ri..ri + i], &b[..i]);
         b[i] = s / a[ri + i];
     }
+    // L^T x = y by rows of L (contiguous in the packed layout): once x_i is known, subtract its
+    // multiple from every earlier entry; those updates are independent of each other.
     for i in (0..N).rev() {
-        let mut s = b[i];
-        for k in i + 1..N {
-            s -= a[row(k) + i] * b[k];
+        let ri = row(i);
+        let xi = b[i] / a[ri + i];
+        b[i] = xi;
+        for (bk, lik) in b[..i].iter_mut().zip(&a[ri..ri + i]) {
+            *bk -= lik * xi;
         }
-        b[i] = s / a[row(i) + i];
     }
     Ok(())
+}
+
+/// `a . b` with four partial sums.
+///
+/// NOTE: a single running sum is one serial chain of dependent additions (latency-bound, about
+/// 4 cycles each); four independent chains let the CPU overlap them, which is most of the
+/// Cholesky's speed at these sizes.
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// The generated function of a scene's nonlinear solution: `(x, tau, gain) -> (kin, mass, rhs)`.
@@ -333,5 +354,43 @@ impl<
 
     fn state_name(&self, i: usize) -> String {
         self.reference.state_name_of(i)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    #[test]
+    fn packed_cholesky_solves_like_nalgebra() {
+        const N: usize = 11;
+        let g = DMatrix::from_fn(N, N, |i, j| {
+            ((i * 7 + j * 3) % 5) as f64 - 2.0 + (i == j) as u8 as f64
+        });
+        let a = &g * g.transpose() + DMatrix::identity(N, N);
+        let b = DVector::from_fn(N, |i, _| (i as f64).sin());
+        let mut packed = [0.0; N * (N + 1) / 2];
+        for i in 0..N {
+            for j in 0..=i {
+                packed[i * (i + 1) / 2 + j] = a[(i, j)];
+            }
+        }
+        let mut x: [f64; N] = std::array::from_fn(|i| b[i]);
+        cholesky_solve_packed_inplace(&mut packed, &mut x).unwrap();
+        let r = a.cholesky().unwrap().solve(&b);
+        for i in 0..N {
+            assert!(
+                (x[i] - r[i]).abs() < 1e-12 * (1.0 + r[i].abs()),
+                "{i}: {} vs {}",
+                x[i],
+                r[i]
+            );
+        }
+        let mut neg = [1.0, 2.0, 1.0];
+        assert_eq!(
+            cholesky_solve_packed_inplace::<2, 3>(&mut neg, &mut [1.0, 1.0]),
+            Err(1)
+        );
     }
 }
