@@ -284,6 +284,7 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
     let python_dir = target.join("flexmb-python");
     let cache_dir = out_dir.join("cache");
     let mut index = Vec::new();
+    let mut times = String::new();
     let mut seen = std::collections::BTreeMap::new();
     for f in &files {
         println!("cargo:rerun-if-changed={}", f.display());
@@ -293,7 +294,18 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
                 .map(|n| n.to_string_lossy())
                 .unwrap_or_default()
         );
+        let start = std::time::Instant::now();
         let g = generate_model(f, &rel, &cache_dir, &python_dir)?;
+        times.push_str(&format!(
+            "{rel}: {:.2} s{}, operations {:?}\n",
+            start.elapsed().as_secs_f64(),
+            if g.cached {
+                " (cached)"
+            } else {
+                " (expanded with CasADi)"
+            },
+            g.operations
+        ));
         if let Some(other) = seen.insert(g.module.clone(), rel.clone()) {
             return Err(CodegenError::Script(format!(
                 "{rel} and {other} both generate the module `{}`; give the models different names",
@@ -320,6 +332,8 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
         /// Every generated scene (nonlinear solution), in the order of the model files.
         pub static NONLINEAR: &[&(dyn flexmb_runtime::generated::SceneFactory + Sync)] = &[#(#entries),*];
     };
+    // NOTE: a record for people (README's build-cost figures), not an input of anything.
+    write_if_changed(&out_dir.join("codegen-times.txt"), &times)?;
     let file = syn::parse2::<syn::File>(tokens)
         .map_err(|e| CodegenError::Script(format!("emitted index does not parse: {e}")))?;
     let src = format!(

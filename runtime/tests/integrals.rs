@@ -679,6 +679,7 @@ fn rigid_body_parallel_axes() {
             q: vec![],
             p: vec![],
         },
+        fixed: false,
         declared_at: 0,
     };
     let int = Integrals::of_body(&body);
