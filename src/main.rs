@@ -3,8 +3,11 @@
 //! - `flexmb simulate MODEL --solution zero|perturbed|nonlinear [--control on|off] --out DIR`:
 //!   runs a model, writes `DIR/states.csv` (and, for a controlled model, the response with the
 //!   other control setting) and the pictures of the paper's Sec. VIII (PNG and SVG);
+//!   `--path generated` steps the code generated at build time for a model in models/;
+//! - `flexmb bench MODEL [--json]`: ns per right-hand side, generated vs generic path;
 //! - `flexmb check MODEL`: validates a model file and prints what it describes.
 
+mod bench;
 mod plots;
 mod simulate;
 
@@ -65,10 +68,30 @@ pub enum CompareArg {
     Nonlinear,
 }
 
+/// `--path generated|generic`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PathArg {
+    /// The run-time sized reference implementation in flexmb-runtime.
+    Generic,
+    /// The code generated at build time for the model (models/*.toml).
+    Generated,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a model and write states.csv and plots into the output directory.
     Simulate(SimulateArgs),
+    /// Nanoseconds per right-hand side on the generated and the generic path, and their ratio.
+    Bench {
+        /// Model file (TOML) with generated code (one in models/).
+        model: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Right-hand-side calls per timed batch on the generated path (generic: 1/20 of it).
+        #[arg(long, default_value_t = 20000)]
+        reps: usize,
+    },
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -83,6 +106,10 @@ pub struct SimulateArgs {
     /// Which solution to compute.
     #[arg(long, value_enum, default_value_t = Solution::Zero)]
     pub solution: Solution,
+    /// Which implementation steps it: `generic` (run-time sized, the reference) or `generated`
+    /// (specialized at build time for a model in models/; nonlinear solution).
+    #[arg(long, value_enum, default_value_t = PathArg::Generic)]
+    pub path: PathArg,
     /// Run the actuators' feedback law or not (default: the model file's `[control] enabled`).
     #[arg(long, value_enum)]
     pub control: Option<ControlArg>,
@@ -132,6 +159,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Check { model } => simulate::check(&model),
+        Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
