@@ -17,7 +17,7 @@ fn model(name: &str) -> Model {
 
 /// Zero-order states at a few instants of the run.
 fn zero_states(m: &Model, times: &[f64]) -> Vec<(f64, DVector<f64>)> {
-    let mut fo = FirstOrder::new(m, FirstOrderForm::FreeJoint);
+    let fo = FirstOrder::new(m, FirstOrderForm::FreeJoint);
     let z0 = fo.initial_state(m);
     let n0 = fo.n0();
     let mut zero = fo.zero.clone();
@@ -37,7 +37,6 @@ fn zero_states(m: &Model, times: &[f64]) -> Vec<(f64, DVector<f64>)> {
         },
     )
     .unwrap();
-    let _ = &mut fo;
     out
 }
 

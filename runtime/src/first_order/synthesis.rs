@@ -38,7 +38,7 @@ pub use crate::model::FirstOrderForm;
 use crate::model::Model;
 use crate::nonlinear::{Layout, Nonlinear};
 use crate::solution::{BodySnapshot, Observe};
-use crate::zero_order::{Kinematics0, Layout0, ZeroOrder};
+use crate::zero_order::{Kinematics0, ZeroOrder};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// A matrix and its time derivative along the zero-order trajectory.
@@ -192,7 +192,6 @@ impl FirstOrder {
         let np = self.n_pos1();
         let mut z = DVector::zeros(self.n0 + 2 * np);
         z.rows_mut(0, self.n0).copy_from(&x0);
-        let nb = self.lay().n_bodies;
         let qbase = np - self.lay().n_q_total();
         for (s, b) in model.bodies.iter().enumerate() {
             let off = self.lay().q_off[s];
@@ -203,25 +202,29 @@ impl FirstOrder {
                 z[self.n0 + np + qbase + off + k] = v;
             }
         }
-        let _ = nb;
         z
     }
 
     /// Zero-order positions, velocities and accelerations of every body at `(t, x0)`.
     pub fn zero_data(&mut self, t: f64, x0: &[f64]) -> Result<ZeroData, DynamicsError> {
-        let lay0 = Layout0 {
-            n_bodies: self.lay().n_bodies,
-        };
-        let mut dx0 = vec![0.0; self.n0];
-        self.zero.rhs(t, x0, &mut dx0)?;
+        zero_data_of(&mut self.zero, t, x0)
+    }
+}
+
+/// Zero-order positions, velocities and accelerations of every body at `(t, x0)`.
+fn zero_data_of(zero: &mut ZeroOrder, t: f64, x0: &[f64]) -> Result<ZeroData, DynamicsError> {
+    {
+        let lay0 = zero.layout();
+        let mut dx0 = vec![0.0; lay0.dim()];
+        zero.rhs(t, x0, &mut dx0)?;
         let mut k = Kinematics0::new(lay0.n_bodies);
-        k.update(&self.zero.tree, x0);
+        k.update(&zero.tree, x0);
         let mut blocks = Vec::new();
         let n = lay0.n_bodies;
         let mut vd = Vec::with_capacity(n);
         let mut wd = Vec::with_capacity(n);
         for s in 0..n {
-            k.v_row_blocks(&self.zero.tree, s, &mut blocks);
+            k.v_row_blocks(&zero.tree, s, &mut blocks);
             let mut a = k.t_dot_x_v[s];
             for (c, b) in &blocks {
                 a += b * Vector3::new(dx0[*c], dx0[c + 1], dx0[c + 2]);
@@ -240,7 +243,9 @@ impl FirstOrder {
             wd,
         })
     }
+}
 
+impl FirstOrder {
     /// Per-body blocks of the first-order equations at the zero-order state (eqs. 35-36 with
     /// the corrections of `docs/derivation.md`), plus the closed-loop actuator feedback.
     pub fn body_blocks(&self, t: f64, z: &ZeroData) -> Vec<BodyBlocks> {
@@ -715,16 +720,18 @@ impl FirstOrder {
     /// Totals (zero plus first order) of every body: `R = R_0 + C_0^T U_1`,
     /// `theta = theta_0 + D_0^-1 beta_1`, `V = V_0 + V_1`, `omega = omega_0 + omega_1`.
     pub fn totals(&self, z: &[f64]) -> Vec<BodySnapshot> {
-        let mut me = self.clone();
         let n0 = self.n0;
-        let zd = match me.zero_data(0.0, &z[..n0]) {
-            Ok(v) => v,
-            Err(_) => return Vec::new(),
+        // NOTE: the maps use zero-order positions and velocities only; the time (which would
+        // only change the torque in the accelerations) does not matter here.
+        let Ok(zd) = zero_data_of(&mut self.zero.clone(), 0.0, &z[..n0]) else {
+            return Vec::new();
         };
-        let xf = match me.to_free(0.0, &z[..n0], &z[n0..]) {
-            Ok(v) => v,
-            Err(_) => return Vec::new(),
+        let x1 = DVector::from_column_slice(&z[n0..]);
+        let xf = match self.joints {
+            FirstOrderForm::FreeJoint => x1,
+            FirstOrderForm::Paper => self.tied_map(&zd).0 * x1,
         };
+        let me = self;
         let (pos, vel) = me.free_maps(&zd);
         let lay = self.lay();
         let np = lay.n_pos();
