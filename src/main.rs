@@ -52,6 +52,9 @@ pub enum IntegratorArg {
     Dp45,
     /// Adaptive Dormand-Prince 8(5,3), DOP853 (tolerance `--rtol`).
     Dop853,
+    /// Implicit, L-stable TR-BDF2 for stiff scenes (tolerance `--rtol`; Newton iterations).
+    #[value(name = "trbdf2")]
+    TrBdf2,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

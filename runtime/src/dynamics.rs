@@ -40,6 +40,13 @@ pub trait Dynamics {
         Vec::new()
     }
 
+    /// The Jacobian `df/dx` at `(t, x)` into `jac` (row-major, `jac[i * n + j] = df_i / dx_j`,
+    /// `n = dim()`). Returns `Ok(false)` when the system does not provide one (the default): the
+    /// implicit integrators then form it by finite differences of [`Dynamics::rhs`].
+    fn jacobian(&mut self, _t: f64, _x: &[f64], _jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        Ok(false)
+    }
+
     /// A human name for state component `i` (e.g. `beam2.omega.z`), for error messages.
     fn state_name(&self, i: usize) -> String {
         format!("x[{i}]")

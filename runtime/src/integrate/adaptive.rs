@@ -1,11 +1,11 @@
-//! The adaptive driver shared by the explicit embedded Runge-Kutta pairs (DP45, DOP853): step-size
+//! The adaptive driver shared by the embedded Runge-Kutta pairs (DP45, DOP853, TR-BDF2): step-size
 //! control, segments between breakpoints (a step never straddles an input switch), dense output
 //! on the output grid, statistics and the stop conditions.
 
 use super::{check_finite, IntegrateError, Observer, Settings, Stats};
 use crate::dynamics::Dynamics;
 
-/// One explicit embedded pair with a continuous extension, as the driver uses it.
+/// One embedded pair with a continuous extension, as the driver uses it.
 pub(super) trait Pair {
     /// Order of the propagated solution (for the initial step guess).
     const ORDER: i32;
@@ -16,7 +16,7 @@ pub(super) trait Pair {
     /// Smallest shrink factor after an accepted step.
     const MIN_SHRINK: f64;
 
-    fn new(n: usize) -> Self;
+    fn new(n: usize, s: &Settings) -> Self;
     /// The slot of the first stage `f(t, x)` (first same as last).
     fn k0(&mut self) -> &mut [f64];
     /// A step of size `h` from `(t, x)` with the first stage given: the new state into
@@ -43,6 +43,10 @@ pub(super) trait Pair {
     fn dense(&self, theta: f64, x: &[f64], out: &mut [f64]);
     /// After an accepted step: the last stage becomes the first.
     fn accept(&mut self);
+    /// Jacobians formed so far (implicit methods).
+    fn jacobian_evals(&self) -> usize {
+        0
+    }
 }
 
 /// `sqrt(mean((v_i / (atol + rtol max(|y0_i|, |y1_i|)))^2))`.
@@ -99,7 +103,7 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     observer: &mut Observer<'_>,
 ) -> Result<Stats, IntegrateError> {
     let n = x0.len();
-    let mut m = P::new(n);
+    let mut m = P::new(n, settings);
     let mut out = vec![0.0; n];
     let mut x = x0.to_vec();
     let mut stats = Stats {
@@ -188,5 +192,6 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
             }
         }
     }
+    stats.jacobian_evals = m.jacobian_evals();
     Ok(stats)
 }

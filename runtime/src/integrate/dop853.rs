@@ -243,7 +243,7 @@ impl Pair for Dop853 {
     const MAX_GROWTH: f64 = 6.0;
     const MIN_SHRINK: f64 = 0.333;
 
-    fn new(n: usize) -> Self {
+    fn new(n: usize, _s: &Settings) -> Self {
         Dop853 {
             k: vec![vec![0.0; n]; 16],
             y1: vec![0.0; n],

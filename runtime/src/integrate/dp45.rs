@@ -57,7 +57,7 @@ impl Pair for Dp45 {
     const MAX_GROWTH: f64 = 5.0;
     const MIN_SHRINK: f64 = 0.2;
 
-    fn new(n: usize) -> Self {
+    fn new(n: usize, _s: &Settings) -> Self {
         let z = || vec![0.0; n];
         Dp45 {
             k: [z(), z(), z(), z(), z(), z(), z()],

@@ -1,5 +1,6 @@
 //! Time integration of any [`Dynamics`]: classical RK4 (fixed step), Dormand-Prince 5(4) (adaptive,
-//! with its 4th-order dense output) and DOP853 (adaptive 8th order, 7th-order dense output).
+//! with its 4th-order dense output), DOP853 (adaptive 8th order, 7th-order dense output) and, for
+//! stiff scenes, TR-BDF2 (implicit, L-stable, adaptive 2nd order with Newton iterations).
 //!
 //! Hand-written rather than taken from an ODE crate because the same steppers must later run on
 //! fixed-size, heap-free generated scenes (`no_std`), step on slices, stop exactly at the
@@ -10,6 +11,7 @@ mod adaptive;
 mod dop853;
 mod dp45;
 mod rk4;
+mod trbdf2;
 
 use crate::dynamics::{Dynamics, DynamicsError};
 pub use crate::model::IntegratorKind;
@@ -57,8 +59,10 @@ pub struct Stats {
     pub steps: usize,
     /// Rejected steps (adaptive methods).
     pub rejected: usize,
-    /// Right-hand-side evaluations.
+    /// Right-hand-side evaluations (including those of finite-difference Jacobians).
     pub rhs_evals: usize,
+    /// Jacobians formed (implicit methods; by the system or by finite differences).
+    pub jacobian_evals: usize,
     /// Largest normalized local error estimate of an accepted step (`<= 1` by construction;
     /// adaptive methods only).
     pub max_error_estimate: Option<f64>,
@@ -171,7 +175,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
                 settings.dt
             )))
         }
-        IntegratorKind::Dp45 | IntegratorKind::Dop853
+        IntegratorKind::Dp45 | IntegratorKind::Dop853 | IntegratorKind::TrBdf2
             if !(settings.rtol > 0.0 && settings.atol > 0.0 && settings.rtol.is_finite()) =>
         {
             return Err(IntegrateError::Settings(format!(
@@ -200,6 +204,9 @@ pub fn integrate<D: Dynamics + ?Sized>(
         }
         IntegratorKind::Dop853 => {
             adaptive::run::<dop853::Dop853, D>(sys, x0, t_out, &stops, settings, observer)
+        }
+        IntegratorKind::TrBdf2 => {
+            adaptive::run::<trbdf2::TrBdf2, D>(sys, x0, t_out, &stops, settings, observer)
         }
     }
 }

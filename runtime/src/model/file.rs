@@ -54,6 +54,8 @@ pub enum RawIntegrator {
     Rk4,
     Dp45,
     Dop853,
+    #[serde(rename = "trbdf2")]
+    TrBdf2,
 }
 
 /// One `[[body]]`: the keys of every kind; the validator rejects those of the other kind.

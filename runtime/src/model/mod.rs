@@ -473,6 +473,8 @@ pub enum IntegratorKind {
     Dp45,
     /// Adaptive Dormand-Prince 8(5,3), DOP853.
     Dop853,
+    /// Implicit, L-stable TR-BDF2 (Hosea & Shampine), adaptive, for stiff scenes.
+    TrBdf2,
 }
 
 impl IntegratorKind {
@@ -481,6 +483,7 @@ impl IntegratorKind {
             IntegratorKind::Rk4 => "rk4",
             IntegratorKind::Dp45 => "dp45",
             IntegratorKind::Dop853 => "dop853",
+            IntegratorKind::TrBdf2 => "trbdf2",
         }
     }
 }

@@ -672,6 +672,7 @@ impl<'a> Cx<'a> {
             Some(RawIntegrator::Rk4) => IntegratorKind::Rk4,
             None | Some(RawIntegrator::Dp45) => IntegratorKind::Dp45,
             Some(RawIntegrator::Dop853) => IntegratorKind::Dop853,
+            Some(RawIntegrator::TrBdf2) => IntegratorKind::TrBdf2,
         };
         let rtol = r
             .rtol
