@@ -23,7 +23,9 @@
 //! does not provide one, from forward differences of the right-hand side; it is reused over
 //! steps while Newton converges fast (`theta <= 0.2`) and re-formed when an iteration fails or
 //! converges slowly. Dense output is the cubic Hermite interpolant of the step (third order,
-//! more than the method's second).
+//! more than the method's second); a step is accepted only if that interpolant also matches the
+//! stage value `z_gamma` to the tolerance, so the continuous solution is controlled, not only
+//! the step ends (on a stiff component these can be exact over steps no interpolant spans).
 //!
 //! Why this method: it is L-stable (the stiff, unresolved high modes of a beam are damped, not
 //! carried along at amplitude 1 as by the trapezoidal rule), needs one factorization per
@@ -244,6 +246,17 @@ impl TrBdf2 {
             acc += (self.delta[i] / self.scale(x[i], self.y1[i])).powi(2);
         }
         self.err = (acc / n.max(1) as f64).sqrt();
+        // The continuous solution: the Hermite interpolant at t + gamma h against z_gamma. On a
+        // stiff component the step-end values can be right to the tolerance over steps far too
+        // long for any interpolant (x' = -1e6 (x - cos t) - sin t: steps of 5 s); this bounds them.
+        let [h00, h10, h01, h11] = hermite(GAMMA);
+        let mut acc = 0.0;
+        for i in 0..n {
+            let p = h00 * x[i] + h10 * h * self.k0[i] + h01 * self.y1[i] + h11 * h * self.k1[i];
+            acc += ((p - self.zg[i]) / self.scale(self.zg[i], self.zg[i])).powi(2);
+        }
+        // That defect is O(h^4): the power 3/4 makes the driver's `err^(-1/3)` its own law.
+        self.err = self.err.max((acc / n.max(1) as f64).sqrt().powf(0.75));
         if !self.err.is_finite() {
             self.err = NEWTON_FAILED;
         }
@@ -351,12 +364,7 @@ impl Pair for TrBdf2 {
 
     /// Cubic Hermite through `(x, f0)` and `(y1, f1)`.
     fn dense(&self, th: f64, x: &[f64], out: &mut [f64]) {
-        let th2 = th * th;
-        let th3 = th2 * th;
-        let h00 = 2.0 * th3 - 3.0 * th2 + 1.0;
-        let h10 = th3 - 2.0 * th2 + th;
-        let h01 = -2.0 * th3 + 3.0 * th2;
-        let h11 = th3 - th2;
+        let [h00, h10, h01, h11] = hermite(th);
         let h = self.h;
         for (i, o) in out.iter_mut().enumerate() {
             *o = h00 * x[i] + h10 * h * self.k0[i] + h01 * self.y1[i] + h11 * h * self.k1[i];
@@ -374,6 +382,18 @@ impl Pair for TrBdf2 {
     fn jacobian_evals(&self) -> usize {
         self.jac_evals
     }
+}
+
+/// The cubic Hermite basis at `theta`: weights of `x0`, `h f0`, `x1`, `h f1`.
+fn hermite(th: f64) -> [f64; 4] {
+    let th2 = th * th;
+    let th3 = th2 * th;
+    [
+        2.0 * th3 - 3.0 * th2 + 1.0,
+        th3 - 2.0 * th2 + th,
+        -2.0 * th3 + 3.0 * th2,
+        th3 - th2,
+    ]
 }
 
 /// In-place LU factorization with partial pivoting of the row-major `n x n` matrix `a`

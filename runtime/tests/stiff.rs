@@ -1,0 +1,241 @@
+//! The implicit integrator (TR-BDF2) on problems with known solutions and on stiff scenes:
+//! convergence at its order, far fewer steps than the explicit methods where the problem is
+//! stiff, agreement where both finish.
+
+use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
+use flexmb_runtime::model::Model;
+use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+
+/// `x'' = -w^2 x + F(t)` with a bang-bang force switching at `t_s`; exact solution known.
+struct Oscillator {
+    w: f64,
+    f: f64,
+    t_s: f64,
+    mid: Option<f64>,
+}
+
+impl Oscillator {
+    fn new() -> Oscillator {
+        Oscillator {
+            w: 2.0,
+            f: 1.0,
+            t_s: 1.3,
+            mid: None,
+        }
+    }
+    fn force(&self, t: f64) -> f64 {
+        if self.mid.unwrap_or(t) <= self.t_s {
+            self.f
+        } else {
+            -self.f
+        }
+    }
+    fn exact(&self, t: f64) -> [f64; 2] {
+        let a = self.f / (self.w * self.w);
+        let w = self.w;
+        let mut x = a * (1.0 - (w * t).cos());
+        let mut v = a * w * (w * t).sin();
+        if t > self.t_s {
+            let tau = t - self.t_s;
+            x -= 2.0 * a * (1.0 - (w * tau).cos());
+            v -= 2.0 * a * w * (w * tau).sin();
+        }
+        [x, v]
+    }
+}
+
+impl Dynamics for Oscillator {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.mid = Some(0.5 * (a + b));
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = x[1];
+        dx[1] = -self.w * self.w * x[0] + self.force(t);
+        Ok(())
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        vec![self.t_s]
+    }
+}
+
+/// A nonlinear problem with a known solution: the logistic `x' = x (1 - x)` (exact
+/// `x = 1 / (1 + 3 e^-t)` from 1/4) coupled to a stiff relaxation `y' = -1e3 (y - x^2)`; only `x`
+/// is checked (it does not depend on `y`, but the Newton iterations solve for both).
+struct Logistic {
+    jac: bool,
+}
+
+impl Dynamics for Logistic {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = x[0] * (1.0 - x[0]);
+        dx[1] = -1e3 * (x[1] - x[0] * x[0]);
+        Ok(())
+    }
+    fn jacobian(&mut self, _t: f64, x: &[f64], j: &mut [f64]) -> Result<bool, DynamicsError> {
+        if !self.jac {
+            return Ok(false);
+        }
+        j.copy_from_slice(&[1.0 - 2.0 * x[0], 0.0, 2e3 * x[0], -1e3]);
+        Ok(true)
+    }
+}
+
+fn sci(v: &[f64]) -> String {
+    let s: Vec<String> = v.iter().map(|e| format!("{e:.3e}")).collect();
+    s.join(", ")
+}
+
+fn logistic_exact(t: f64) -> f64 {
+    1.0 / (1.0 + 3.0 * (-t).exp())
+}
+
+#[test]
+fn trbdf2_converges_at_order_2_across_a_switch() {
+    // Constant step (a loose tolerance never rejects, the step is capped): order 2 at the step
+    // ends.
+    let mut errs = Vec::new();
+    for h in [0.1, 0.05, 0.025] {
+        let mut sys = Oscillator::new();
+        let exact = Oscillator::new();
+        let mut s = Settings::new(IntegratorKind::TrBdf2, 1.0, 1.0, 0.0);
+        s.h_max = h;
+        let mut e: f64 = 0.0;
+        integrate(&mut sys, &[0.0, 0.0], &[0.0, 1.3, 3.0], &s, &mut |t, x| {
+            let ex = exact.exact(t);
+            e = e.max((x[0] - ex[0]).abs().max((x[1] - ex[1]).abs()));
+            Ok(())
+        })
+        .unwrap();
+        errs.push(e);
+    }
+    let p1 = (errs[0] / errs[1]).log2();
+    let p2 = (errs[1] / errs[2]).log2();
+    println!(
+        "trbdf2 constant step, oscillator: errors {}, orders {p1:.3}, {p2:.3}",
+        sci(&errs)
+    );
+    assert!((p2 - 2.0).abs() < 0.15, "{p2}");
+}
+
+#[test]
+fn trbdf2_converges_at_order_2_on_a_nonlinear_stiff_problem() {
+    for jac in [true, false] {
+        let mut errs = Vec::new();
+        let mut stats = Vec::new();
+        for h in [0.1, 0.05, 0.025] {
+            let mut s = Settings::new(IntegratorKind::TrBdf2, 1.0, 1.0, 0.0);
+            s.h_max = h;
+            let mut e: f64 = 0.0;
+            let st = integrate(
+                &mut Logistic { jac },
+                &[0.25, 0.0625],
+                &output_grid(4.0, 0.5),
+                &s,
+                &mut |t, x| {
+                    e = e.max((x[0] - logistic_exact(t)).abs());
+                    Ok(())
+                },
+            )
+            .unwrap();
+            errs.push(e);
+            stats.push((st.steps, st.rhs_evals, st.jacobian_evals));
+        }
+        let p = (errs[1] / errs[2]).log2();
+        println!(
+            "trbdf2 constant step, logistic + stiff relaxation (exact Jacobian: {jac}): errors \
+             {}, order {p:.3}; (steps, rhs, Jacobians) {stats:?}",
+            sci(&errs)
+        );
+        assert!((p - 2.0).abs() < 0.3, "{p}");
+    }
+}
+
+#[test]
+fn trbdf2_meets_its_tolerance_adaptively() {
+    let grid = output_grid(3.0, 0.1);
+    let mut prev = None;
+    for rtol in [1e-5, 1e-7, 1e-9] {
+        let mut sys = Oscillator::new();
+        let exact = Oscillator::new();
+        let mut e: f64 = 0.0;
+        let st = integrate(
+            &mut sys,
+            &[0.0, 0.0],
+            &grid,
+            &Settings::new(IntegratorKind::TrBdf2, rtol, rtol * 1e-2, 0.0),
+            &mut |t, x| {
+                let ex = exact.exact(t);
+                e = e.max((x[0] - ex[0]).abs().max((x[1] - ex[1]).abs()));
+                Ok(())
+            },
+        )
+        .unwrap();
+        println!(
+            "trbdf2 rtol {rtol:.0e}: max error {e:.3e} (dense output included), {} steps, {} \
+             rejected, {} rhs, {} Jacobians",
+            st.steps, st.rejected, st.rhs_evals, st.jacobian_evals
+        );
+        // Error per step control of an order-2 method: global error ~ rtol^(2/3).
+        assert!(e < 2.0 * rtol.powf(2.0 / 3.0), "{e}");
+        if let Some((n0, _)) = prev {
+            // Order 2 (error estimate of order 3): steps grow like rtol^(-1/3).
+            let growth = st.steps as f64 / n0 as f64;
+            assert!(growth > 2.5 && growth < 8.0, "{growth}");
+        }
+        prev = Some((st.steps, e));
+    }
+}
+
+/// `x' = -lambda (x - cos t) - sin t`, exact `cos t` from `x(0) = 1`.
+struct StiffLinear {
+    lambda: f64,
+}
+
+impl Dynamics for StiffLinear {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = -self.lambda * (x[0] - t.cos()) - t.sin();
+        Ok(())
+    }
+}
+
+fn run_stiff_linear(method: IntegratorKind, rtol: f64) -> (f64, Stats) {
+    let mut e: f64 = 0.0;
+    let st = integrate(
+        &mut StiffLinear { lambda: 1e6 },
+        &[1.0],
+        &output_grid(10.0, 0.1),
+        &Settings::new(method, rtol, rtol, 0.0),
+        &mut |t, x| {
+            e = e.max((x[0] - t.cos()).abs());
+            Ok(())
+        },
+    )
+    .unwrap();
+    (e, st)
+}
+
+#[test]
+fn a_stiff_linear_problem_takes_far_fewer_steps_implicitly() {
+    let rtol = 1e-6;
+    let (ei, si) = run_stiff_linear(IntegratorKind::TrBdf2, rtol);
+    let (ee, se) = run_stiff_linear(IntegratorKind::Dp45, rtol);
+    println!(
+        "x' = -1e6 (x - cos t) - sin t on [0, 10], rtol = atol = {rtol:.0e}:\n  trbdf2: {} steps, \
+         {} rejected, {} rhs, {} Jacobians, max error {ei:.3e}\n  dp45:   {} steps, {} \
+         rejected, {} rhs, max error {ee:.3e}",
+        si.steps, si.rejected, si.rhs_evals, si.jacobian_evals, se.steps, se.rejected, se.rhs_evals
+    );
+    assert!(ei < 1e-5 && ee < 1e-5, "{ei} {ee}");
+    assert!(si.steps * 100 < se.steps, "{} vs {}", si.steps, se.steps);
+    assert!(si.jacobian_evals < si.steps / 5, "the Jacobian is reused");
+}
