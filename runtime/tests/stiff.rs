@@ -239,3 +239,69 @@ fn a_stiff_linear_problem_takes_far_fewer_steps_implicitly() {
     assert!(si.steps * 100 < se.steps, "{} vs {}", si.steps, se.steps);
     assert!(si.jacobian_evals < si.steps / 5, "the Jacobian is reused");
 }
+
+/// The shipped stiff scene, nonlinear solution, with its own tolerances; returns the end state,
+/// the statistics and the wall time.
+fn run_stiff_beam(method: IntegratorKind) -> (Vec<f64>, Stats, f64, f64, usize) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/stiff_beam.toml");
+    let m = Model::from_file(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
+    let mut sol = Solution::new(&m, SolutionKind::Nonlinear, &Options::default());
+    let sim = &m.simulation;
+    let mut end = Vec::new();
+    let mut q_peak: f64 = 0.0;
+    let q0 = flexmb_runtime::nonlinear::Nonlinear::new(&m).layout.q(0);
+    let start = std::time::Instant::now();
+    let st = integrate(
+        sol.dynamics.as_mut(),
+        sol.x0.as_slice(),
+        &output_grid(sim.t_end, sim.output_step),
+        &Settings::new(method, sim.rtol, sim.atol, sim.dt),
+        &mut |_, x| {
+            q_peak = q_peak.max(x[q0..q0 + 20].iter().fold(0.0, |a, v| a.max(v.abs())));
+            end = x.to_vec();
+            Ok(())
+        },
+    )
+    .unwrap_or_else(|e| panic!("{method:?}: {e}"));
+    (end, st, start.elapsed().as_secs_f64(), q_peak, q0)
+}
+
+#[test]
+fn the_stiff_beam_takes_far_fewer_steps_with_trbdf2_and_both_agree() {
+    use flexmb_runtime::model::Family;
+    use flexmb_runtime::shape::eigenvalue;
+    let ratio = (eigenvalue(Family::ClampedFree, 20) / eigenvalue(Family::ClampedFree, 1)).powi(2);
+    println!("stiff_beam: 20 clamped-free functions, omega_20 / omega_1 = {ratio:.1}");
+    assert!(ratio > 1000.0);
+    let (xi, si, wi, qi, q0) = run_stiff_beam(IntegratorKind::TrBdf2);
+    let (xe, se, we, _, _) = run_stiff_beam(IntegratorKind::Dp45);
+    let max_diff =
+        |r: std::ops::Range<usize>| r.map(|i| (xi[i] - xe[i]).abs()).fold(0.0_f64, f64::max);
+    // Elastic coordinates, then their rates (the velocity block starts at n / 2).
+    let diff = max_diff(q0..q0 + 20);
+    let h = xi.len() / 2;
+    let diff_p = max_diff(h + q0..h + q0 + 20);
+    let p_end = (h + q0..h + q0 + 20)
+        .map(|i| xe[i].abs())
+        .fold(0.0_f64, f64::max);
+    println!(
+        "  trbdf2: {} steps, {} rejected, {} rhs, {} Jacobians, {wi:.3} s\n  dp45:   {} steps, \
+         {} rejected, {} rhs, {we:.3} s",
+        si.steps, si.rejected, si.rhs_evals, si.jacobian_evals, se.steps, se.rejected, se.rhs_evals
+    );
+    println!(
+        "  end q_1..q_3: trbdf2 {:.6e} {:.6e} {:.6e}, dp45 {:.6e} {:.6e} {:.6e}",
+        xi[q0],
+        xi[q0 + 1],
+        xi[q0 + 2],
+        xe[q0],
+        xe[q0 + 1],
+        xe[q0 + 2]
+    );
+    println!(
+        "  largest end difference: q {diff:.3e} m (largest |q| over the run {qi:.3e} m), p \
+         {diff_p:.3e} m/s (largest |p| at the end {p_end:.3e} m/s)"
+    );
+    assert!(si.steps * 5 < se.steps, "{} vs {}", si.steps, se.steps);
+    assert!(diff < 1e-3 * qi, "{diff}");
+}
