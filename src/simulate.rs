@@ -178,7 +178,7 @@ fn run_one(
     } = sol;
     // --path generated: the same solution, stepped by the scene's generated code.
     if let Some(text) = generated {
-        dynamics = flexmb::generated::nonlinear_for(model, text, opts)?;
+        dynamics = flexmb::generated::dynamics_for(model, text, kind, opts)?;
     }
     let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
     let mut x_end = x0.as_slice().to_vec();
@@ -274,15 +274,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let generated = match args.path {
         PathArg::Generic => None,
         PathArg::Generated => {
-            if kind != SolutionKind::Nonlinear {
-                bail!(
-                    "--path generated has the nonlinear solution only so far; add --solution \
-                     nonlinear or use --path generic"
-                );
-            }
             let text = std::fs::read_to_string(&args.model)
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
-            flexmb::generated::nonlinear_for(&model, &text, &Options::default())
+            flexmb::generated::dynamics_for(&model, &text, kind, &Options::default())
                 .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?;
             Some(text)
         }

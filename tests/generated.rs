@@ -1,8 +1,9 @@
 //! The generated path against the generic reference, on every shipped model: the projected
-//! system (18)-(28) and the kinematic rows (19) at random states, the solved right-hand sides,
-//! and a three-beam trajectory.
+//! system (18)-(28) and the kinematic rows (19) at random states, the solved right-hand sides of
+//! the nonlinear and the zero-order (eq. 57) solutions, and a three-beam trajectory; and what the
+//! generator pruned for each scene (operation counts, inputs, held states).
 
-use flexmb::generated::NONLINEAR;
+use flexmb::generated::{NONLINEAR, ZERO};
 use flexmb_runtime::control::Feedback;
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
@@ -10,9 +11,10 @@ use flexmb_runtime::model::{ControlLaw, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::Options;
 
-/// A deterministic pseudo-random state: angles with |theta_2| < 1 rad (away from the
-/// singularity of eq. 81), elastic coordinates of a few cm, rates of order 1.
-fn random_state(nl: &Nonlinear, seed: u64) -> Vec<f64> {
+/// A deterministic pseudo-random state of `n_pos` positions (the first `3 + 3 n_bodies` rigid)
+/// and as many velocities: angles with |theta_2| < 1 rad (away from the singularity of eq. 81),
+/// elastic coordinates of a few cm, rates of order 1.
+fn random_state_of(np: usize, n_bodies: usize, seed: u64) -> Vec<f64> {
     let mut s = seed
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
@@ -22,15 +24,13 @@ fn random_state(nl: &Nonlinear, seed: u64) -> Vec<f64> {
             .wrapping_add(1442695040888963407);
         ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     };
-    let lay = &nl.layout;
-    let np = lay.n_pos();
-    (0..lay.dim())
+    (0..2 * np)
         .map(|i| {
             let j = i % np;
             let r = rnd();
             if j < 3 {
                 r * 5.0
-            } else if j < 3 + 3 * lay.n_bodies {
+            } else if j < 3 + 3 * n_bodies {
                 if i < np {
                     r * 1.0
                 } else {
@@ -41,6 +41,30 @@ fn random_state(nl: &Nonlinear, seed: u64) -> Vec<f64> {
             }
         })
         .collect()
+}
+
+/// The state entries a scene holds at zero (the generated code does not read them): the locked
+/// velocities and, for a planar scene, every body's out-of-plane positions `R_1z`, `theta_1`,
+/// `theta_2`.
+fn held(model: &Model, np: usize, locked: &[usize]) -> Vec<usize> {
+    let mut h: Vec<usize> = locked.iter().map(|&i| np + i).collect();
+    if model.is_planar() {
+        h.push(2);
+        for s in 0..model.bodies.len() {
+            h.extend([3 + 3 * s, 4 + 3 * s]);
+        }
+    }
+    h.sort_unstable();
+    h
+}
+
+/// A random state on the scene's manifold: the held entries at zero.
+fn random_scene_state(model: &Model, np: usize, locked: &[usize], seed: u64) -> Vec<f64> {
+    let mut x = random_state_of(np, model.bodies.len(), seed);
+    for i in held(model, np, locked) {
+        x[i] = 0.0;
+    }
+    x
 }
 
 fn rel_inf(a: &[f64], b: &[f64]) -> f64 {
@@ -84,7 +108,7 @@ fn projected_system_matches_generic_at_random_states() {
         let np = nl.layout.n_pos();
         for seed in 0..20 {
             let t = 0.37 * seed as f64;
-            let x = random_state(&nl, seed);
+            let x = random_scene_state(&model, np, &nl.locked, seed);
             let tau: Vec<f64> = nl
                 .torquers
                 .iter()
@@ -131,12 +155,12 @@ fn solved_rhs_matches_generic_at_random_states() {
                 &opts,
             );
             let mut generic = sol.dynamics;
-            let mut gen = f.nonlinear(&model, &opts).unwrap();
+            let mut gen = f.dynamics(&model, &opts).unwrap();
             assert_eq!(gen.dim(), generic.dim());
             let nl = Nonlinear::new(&model);
             for seed in 100..110 {
                 let t = 0.29 * (seed - 100) as f64;
-                let x = random_state(&nl, seed);
+                let x = random_scene_state(&model, nl.layout.n_pos(), &nl.locked, seed);
                 let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
                 generic.rhs(t, &x, &mut d1).unwrap();
                 gen.rhs(t, &x, &mut d2).unwrap();
@@ -163,7 +187,7 @@ fn three_beam_trajectory_matches_generic_to_the_tolerance() {
         &opts,
     );
     let mut generic = sol.dynamics;
-    let mut gen = f.nonlinear(&model, &opts).unwrap();
+    let mut gen = f.dynamics(&model, &opts).unwrap();
     let settings = Settings::new(IntegratorKind::Dp45, 1e-9, 1e-11, 0.01);
     let grid: Vec<f64> = (0..=50).map(|i| i as f64 * 0.02).collect();
     let run = |d: &mut dyn Dynamics| {
@@ -195,4 +219,146 @@ fn three_beam_trajectory_matches_generic_to_the_tolerance() {
         .iter()
         .zip(&a[0])
         .any(|(u, v)| (u - v).abs() > 1e-3));
+}
+
+/// The generic zero-order locks nothing; the generated one holds a planar scene's out-of-plane
+/// velocities (exact on the plane, as for the nonlinear solution).
+fn zero_order_locked(model: &Model) -> Vec<usize> {
+    if !model.is_planar() {
+        return Vec::new();
+    }
+    let mut v = vec![2];
+    for s in 0..model.bodies.len() {
+        v.extend([3 + 3 * s, 4 + 3 * s]);
+    }
+    v
+}
+
+#[test]
+fn zero_order_rhs_matches_generic_at_random_states() {
+    assert_eq!(ZERO.len(), NONLINEAR.len());
+    for f in ZERO {
+        let model = model_of(*f);
+        let np = 3 + 3 * model.bodies.len();
+        let locked = zero_order_locked(&model);
+        let free: Vec<usize> = (0..np).filter(|i| !locked.contains(i)).collect();
+        assert_eq!(f.free(), free, "{}", f.name());
+        for scale in [1.0, 1.5] {
+            let opts = Options {
+                torque_scale: scale,
+                ..Options::default()
+            };
+            let sol = flexmb_runtime::solution::Solution::new(
+                &model,
+                flexmb_runtime::solution::SolutionKind::Zero,
+                &opts,
+            );
+            let mut generic = sol.dynamics;
+            let mut gen = f.dynamics(&model, &opts).unwrap();
+            assert_eq!(gen.dim(), generic.dim());
+            let mut worst = 0.0f64;
+            for seed in 200..220 {
+                let t = 0.31 * (seed - 200) as f64;
+                let x = random_scene_state(&model, np, &locked, seed);
+                let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+                generic.rhs(t, &x, &mut d1).unwrap();
+                gen.rhs(t, &x, &mut d2).unwrap();
+                let e = rel_inf(&d2, &d1);
+                worst = worst.max(e);
+                assert!(e < 1e-12, "{} seed {seed}: {e:.2e}", f.name());
+            }
+            println!(
+                "{} zero order: worst relative difference {worst:.2e}",
+                f.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn operation_counts_and_scene_pruning() {
+    println!("model        function             ops  state  tau  gain  free  reads");
+    for f in NONLINEAR.iter().chain(ZERO) {
+        let model = model_of(*f);
+        let (n_x, n_tau, n_gain, n_free) = f.sizes();
+        println!(
+            "{:12} {:19} {:5}  {:5}  {:3}  {:4}  {:4}  {:5}",
+            f.name(),
+            f.function(),
+            f.operations(),
+            n_x,
+            n_tau,
+            n_gain,
+            n_free,
+            f.reads().len()
+        );
+        assert!(f.operations() > 0);
+        // One torque input per torquer (none without a torquer); one gain input per actuator for
+        // the nonlinear solution, none for the zero-order one.
+        assert_eq!(n_tau, model.torquers.len(), "{}", f.name());
+        let n_act = match f.solution() {
+            flexmb_runtime::solution::SolutionKind::Zero => 0,
+            _ => model.actuators.len(),
+        };
+        assert_eq!(n_gain, n_act, "{}", f.name());
+        // The held entries are neither solved for nor read.
+        let np = n_x / 2;
+        let locked: Vec<usize> = (0..np).filter(|i| !f.free().contains(i)).collect();
+        let held = held(&model, np, &locked);
+        for i in &held {
+            assert!(
+                !f.reads().contains(i),
+                "{} {}: reads the held state entry {i}",
+                f.name(),
+                f.function()
+            );
+        }
+    }
+    // The planar three-beam scene: no out-of-plane velocity is solved for or read, no
+    // out-of-plane position is read.
+    for f in [
+        flexmb::generated::find("three_beam").unwrap(),
+        flexmb::generated::find_solution(
+            "three_beam",
+            flexmb_runtime::solution::SolutionKind::Zero,
+        )
+        .unwrap(),
+    ] {
+        let model = model_of(f);
+        assert!(model.is_planar());
+        let np = f.sizes().0 / 2;
+        let mut out_of_plane_v = vec![2];
+        let mut out_of_plane_x = vec![2];
+        for s in 0..model.bodies.len() {
+            out_of_plane_v.extend([3 + 3 * s, 4 + 3 * s]);
+            out_of_plane_x.extend([3 + 3 * s, 4 + 3 * s]);
+        }
+        for i in &out_of_plane_v {
+            assert!(
+                !f.free().contains(i),
+                "{}: velocity {i} is free",
+                f.function()
+            );
+            assert!(
+                !f.reads().contains(&(np + i)),
+                "{}: reads velocity {i}",
+                f.function()
+            );
+        }
+        for i in &out_of_plane_x {
+            assert!(
+                !f.reads().contains(i),
+                "{}: reads position {i}",
+                f.function()
+            );
+        }
+        assert_eq!(f.free().len(), np - out_of_plane_v.len());
+    }
+    // The torque-free, actuator-free 3-D scene has neither input, and keeps all its velocities.
+    let hub = flexmb::generated::find("hub_arm_3d").unwrap();
+    assert_eq!(hub.sizes().1, 0, "hub_arm_3d has no torquer: N_TAU = 0");
+    assert_eq!(hub.sizes().2, 0, "hub_arm_3d has no actuator: N_ACT = 0");
+    assert_eq!(flexmb::generated::hub_arm_3d::N_TAU, 0);
+    assert_eq!(flexmb::generated::hub_arm_3d::N_ACT, 0);
+    assert_eq!(hub.free().len(), hub.sizes().0 / 2);
 }

@@ -5,14 +5,22 @@ points, the constant substructure integrals, Phi/Psi at hinges, actuators and to
 velocities) on stdin; writes on stdout, as JSON, the instruction lists of the CasADi Functions
 
     eqs18_19_nonlinear(x, tau, gain) -> (kin, mass, rhs)
+    eq57_zero_order(x, tau, gain) -> (kin, mass, rhs)
 
 where `kin` are the kinematic rows (19) (`R_dot_1, theta_dot, q_dot`, dim n_pos), `mass` the
 lower triangle, packed by rows, of the projected mass matrix `sum T_s^T Mass_s T_s` of
 eq. (18) restricted to the free (not locked) velocities, and `rhs` the projected right-hand side
 `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` on the same velocities (eqs. 18, 25-28).
 
-It mirrors `runtime/src/nonlinear/{mod,substructure}.rs` line by line (the generic reference).
-CasADi's SX simplification removes the structural zeros; `casadi.cse` merges common terms.
+The zero-order function is the same triple for the rigid-body maneuver, eq. (57), on the state
+`[R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a) with the undeformed integrals.
+
+It mirrors `runtime/src/nonlinear/{mod,substructure}.rs` and `runtime/src/zero_order/` line by
+line (the generic references). Scene-specific pruning: the state entries the scene holds at zero
+(locked velocities; for a planar scene also the out-of-plane positions `R_z`, `theta_1`,
+`theta_2`) are replaced by the constant 0 before the expansion, so the generated code neither
+reads them nor computes with them; CasADi's SX simplification removes the structural zeros that
+follow, and `casadi.cse` merges common terms.
 """
 import json
 import sys
@@ -144,13 +152,101 @@ class Body:
         return ca.vertcat(lin, ang, el)
 
 
+def held_at_zero(x_in, zeroed):
+    """`x_in` with the entries `zeroed` replaced by the constant 0 (the scene holds them there)."""
+    zeroed = set(zeroed)
+    return ca.vertcat(*[ca.SX(0.0) if i in zeroed else x_in[i] for i in range(x_in.shape[0])])
+
+
+def expand_zero(scene):
+    """Eq. (57) of the scene: kinematic rows (31), `T^T M T` and `T^T [C x^u + B f - M T_dot x]`
+    on the free velocities (Kinematics0::update, ZeroOrder::rhs)."""
+    n_b = scene["n_bodies"]
+    np_ = 3 + 3 * n_b
+    x_in = ca.SX.sym("x", 2 * np_)
+    x = held_at_zero(x_in, scene["zeroed"]["zero"])
+    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    gain = ca.SX.sym("gain", 0)
+    theta = lambda s: 3 + 3 * s
+    omega = lambda s: np_ + 3 + 3 * s
+    parent = scene["parent"]
+    path = []
+    for s in range(n_b):
+        path.append([] if parent[s] is None else path[parent[s]] + [(parent[s], s)])
+    c, trig, w = [], [], []
+    for s in range(n_b):
+        cs, tr = direction_cosines(x[theta(s): theta(s) + 3])
+        c.append(cs)
+        trig.append(tr)
+        w.append(x[omega(s): omega(s) + 3])
+    v1 = x[np_: np_ + 3]
+    moments = [ca.SX.zeros(3, 1) for _ in range(n_b)]
+    for i, tq in enumerate(scene["torquers"]):
+        moments[tq["body"]] = moments[tq["body"]] + vec(tq["axis"]) * tau[i]
+    a_mat = ca.SX.zeros(np_, np_)
+    b_vec = ca.SX.zeros(np_, 1)
+    for s in range(n_b):
+        bd = scene["bodies"][s]
+        cs, ws = c[s], w[s]
+        cs1 = ca.mtimes(cs, c[0].T)
+        cs1_dot = -ca.mtimes(skew(ws), cs1) + ca.mtimes(cs1, skew(w[0]))
+        v = ca.mtimes(cs1, v1)
+        tdx = ca.mtimes(cs1_dot, v1)
+        ts = ca.SX.zeros(6, np_)
+        ts[0:3, 0:3] = cs1
+        for (j, k) in path[s]:
+            l = vec(scene["hinge"][k])
+            csj = ca.mtimes(cs, c[j].T)
+            csj_dot = -ca.mtimes(skew(ws), csj) + ca.mtimes(csj, skew(w[j]))
+            wl = cross(w[j], l)
+            v = v + ca.mtimes(csj, wl)
+            tdx = tdx + ca.mtimes(csj_dot, wl)
+            col = 3 + 3 * j
+            ts[0:3, col: col + 3] = ts[0:3, col: col + 3] - ca.mtimes(csj, skew(l))
+        ts[3:6, 3 + 3 * s: 6 + 3 * s] = ca.SX.eye(3)
+        m, s0, j0 = bd["mass"], vec(bd["s0"]), mat(bd["j0"], 3, 3)
+        st = skew(s0)
+        mm = ca.SX.zeros(6, 6)
+        mm[0:3, 0:3] = ca.SX.eye(3) * m
+        mm[0:3, 3:6] = st.T
+        mm[3:6, 0:3] = st
+        mm[3:6, 3:6] = j0
+        lin = -m * cross(ws, v) + cross(ws, cross(s0, ws))
+        ang = -cross(s0, cross(ws, v)) - cross(ws, ca.mtimes(j0, ws)) + moments[s]
+        a = ca.vertcat(lin, ang) - ca.mtimes(mm[:, 0:3], tdx)
+        a_mat = a_mat + ca.mtimes(ts.T, ca.mtimes(mm, ts))
+        b_vec = b_vec + ca.mtimes(ts.T, a)
+    kin = [None] * np_
+    # NOTE: every body's R rows project to C_s^T V_s - e_dot_s = C_1^T V_1 (eqs. 43b, 45b).
+    r1 = ca.mtimes(c[0].T, v1)
+    for i in range(3):
+        kin[i] = r1[i]
+    for s in range(n_b):
+        s2, c2, s3, c3 = trig[s]
+        ws = w[s]
+        t1 = (c3 * ws[0] - s3 * ws[1]) / c2
+        kin[theta(s)] = t1
+        kin[theta(s) + 1] = s3 * ws[0] + c3 * ws[1]
+        kin[theta(s) + 2] = ws[2] - s2 * t1
+    locked = set(scene["locked_zero"])
+    free = [i for i in range(np_) if i not in locked]
+    tri = [a_mat[free[i], free[j]] for i in range(len(free)) for j in range(i + 1)]
+    rhs = [b_vec[i] for i in free]
+    outs = [ca.vertcat(*kin), ca.vertcat(*tri), ca.vertcat(*rhs)]
+    outs = ca.cse([ca.sparsify(o) for o in outs])
+    fun = ca.Function("eq57_zero_order", [x_in, tau, gain], outs,
+                      ["x", "tau", "gain"], ["kin", "mass", "rhs"])
+    return fun, free
+
+
 def expand(scene):
     n_b = scene["n_bodies"]
     n_q = scene["n_q"]
     q_off = [sum(n_q[:s]) for s in range(n_b)]
     np_ = 3 + 3 * n_b + sum(n_q)
     bodies = [Body(b) for b in scene["bodies"]]
-    x = ca.SX.sym("x", 2 * np_)
+    x_in = ca.SX.sym("x", 2 * np_)
+    x = held_at_zero(x_in, scene["zeroed"]["nonlinear"])
     tau = ca.SX.sym("tau", len(scene["torquers"]))
     gain = ca.SX.sym("gain", len(scene["actuators"]))
     theta = lambda s: 3 + 3 * s
@@ -260,7 +356,7 @@ def expand(scene):
     rhs = [b_vec[i] for i in free]
     outs = [ca.vertcat(*kin), ca.vertcat(*tri), ca.vertcat(*rhs)]
     outs = ca.cse([ca.sparsify(o) for o in outs])
-    fun = ca.Function("eqs18_19_nonlinear", [x, tau, gain], outs,
+    fun = ca.Function("eqs18_19_nonlinear", [x_in, tau, gain], outs,
                       ["x", "tau", "gain"], ["kin", "mass", "rhs"])
     return fun, free
 
@@ -294,7 +390,9 @@ def instructions(f):
 def main():
     scene = json.load(sys.stdin)
     fun, free = expand(scene)
-    json.dump({"casadi": ca.__version__, "free": free, "functions": [instructions(fun)]}, sys.stdout)
+    zero, free_zero = expand_zero(scene)
+    json.dump({"casadi": ca.__version__, "free": {"nonlinear": free, "zero": free_zero},
+               "functions": [instructions(fun), instructions(zero)]}, sys.stdout)
 
 
 if __name__ == "__main__":

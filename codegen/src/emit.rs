@@ -198,3 +198,20 @@ pub fn operation_count(f: &Value) -> usize {
             .count()
     })
 }
+
+/// The entries of input `input` that the function reads (sorted): a held-at-zero state entry is
+/// absent.
+pub fn input_reads(f: &Value, input: u64) -> Vec<usize> {
+    let mut v: Vec<usize> = f["ops"].as_array().map_or(Vec::new(), |ops| {
+        ops.iter()
+            .filter_map(Value::as_array)
+            .filter(|o| o.first().and_then(Value::as_str) == Some("input"))
+            .filter(|o| o.get(2).and_then(Value::as_u64) == Some(input))
+            .filter_map(|o| o.get(3).and_then(Value::as_u64))
+            .map(|i| i as usize)
+            .collect()
+    });
+    v.sort_unstable();
+    v.dedup();
+    v
+}

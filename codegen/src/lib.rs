@@ -154,7 +154,21 @@ pub fn generate_model(
     })
 }
 
-/// The Rust module of one model from the script's output.
+fn indices(v: &serde_json::Value) -> Vec<usize> {
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_u64())
+                .map(|v| v as usize)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The Rust module of one model from the script's output: its size constants, one function per
+/// equation set (`eqs18_19_nonlinear`, `eq57_zero_order`) and a [`SceneSpec`] for each.
+///
+/// [`SceneSpec`]: flexmb_runtime::generated::SceneSpec
 pub fn module_source(
     model: &Model,
     rel: &str,
@@ -163,26 +177,13 @@ pub fn module_source(
 ) -> Result<(String, Vec<(String, usize)>), CodegenError> {
     let nl = flexmb_runtime::nonlinear::Nonlinear::new(model);
     let lay = &nl.layout;
-    let (n_x, n_pos) = (lay.dim(), lay.n_pos());
-    let free: Vec<usize> = json["free"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_u64())
-                .map(|v| v as usize)
-                .collect()
-        })
-        .unwrap_or_default();
-    let n_free = free.len();
-    let n_tri = n_free * (n_free + 1) / 2;
+    let n_bodies = lay.n_bodies;
     let (n_tau, n_act) = (nl.torquers.len(), nl.actuators.len());
-    let theta_2: Vec<usize> = (0..lay.n_bodies).map(|s| lay.theta(s) + 1).collect();
+    let theta_2: Vec<_> = (0..n_bodies)
+        .map(|s| emit::index(lay.theta(s) + 1))
+        .collect();
     let name = &model.name;
     let hash = proc_macro2::Literal::u64_unsuffixed(source_hash(text));
-    let free: Vec<_> = free.iter().map(|&i| emit::index(i)).collect();
-    let theta_2: Vec<_> = theta_2.iter().map(|&i| emit::index(i)).collect();
-    let [n_x, n_pos, n_free, n_tri, n_tau, n_act, n_bodies] =
-        [n_x, n_pos, n_free, n_tri, n_tau, n_act, lay.n_bodies].map(emit::index);
     let funcs = json["functions"]
         .as_array()
         .ok_or_else(|| CodegenError::Script("no functions".into()))?;
@@ -190,33 +191,102 @@ pub fn module_source(
     let mut operations = Vec::new();
     for f in funcs {
         let fname = f["name"].as_str().unwrap_or("");
-        let doc = match fname {
-            "eqs18_19_nonlinear" => {
+        // (prefix of the size constants, solution, key of `free`, state dim, positions, doc)
+        let (p, kind, key, n_x, n_pos, doc) = match fname {
+            "eqs18_19_nonlinear" => (
+                "N",
+                quote!(Nonlinear),
+                "nonlinear",
+                lay.dim(),
+                lay.n_pos(),
                 "The full nonlinear equations of this scene: `kin` = the kinematic rows (19) \
                  (`R_dot_1`, `theta_dot`, `q_dot`; dim N_POS), `mass` = the lower triangle, \
                  packed by rows, of the projected mass matrix `sum T_s^T Mass_s(q) T_s` of eq. (18) \
-                 on the free velocities `FREE` (dim N_TRI), `rhs` = the projected right-hand side \
-                 `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eqs. (18), (25)-(28) on the same \
-                 velocities (dim N_FREE). `tau`: torquer torques (N m), `gain`: feedback gains \
-                 of eq. (87) (N s/m, 0 when the control is off)."
+                 on the free velocities `NONLINEAR.free` (dim N_TRI), `rhs` = the projected \
+                 right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eqs. (18), (25)-(28) \
+                 on the same velocities (dim N_FREE). `tau`: torquer torques (N m), `gain`: \
+                 feedback gains of eq. (87) (N s/m, 0 when the control is off).",
+            ),
+            "eq57_zero_order" => (
+                "N0",
+                quote!(Zero),
+                "zero",
+                6 * (n_bodies + 1),
+                3 + 3 * n_bodies,
+                "The zero-order (rigid-body maneuver) equations of this scene, eq. (57), on the \
+                 state `[R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a): `kin` = the \
+                 kinematic rows (31) (`R_dot_1 = C_1^T V_1`, `theta_dot`; dim N0_POS), `mass` = \
+                 the packed lower triangle of `T_0^T M_0 T_0` on the free velocities `ZERO.free` \
+                 (dim N0_TRI), `rhs` = `T_0^T [C_0 x^u + B_0 f - M_0 T_0-dot x]` on the same \
+                 velocities (dim N0_FREE). `tau`: torquer torques (N m); `gain` is empty (the \
+                 actuators feed back elastic velocities, which are first order).",
+            ),
+            other => {
+                return Err(CodegenError::Script(format!(
+                    "unknown generated function `{other}`"
+                )))
             }
-            _ => "A generated function.",
         };
-        let t = emit::function(
+        let free = indices(&json["free"][key]);
+        let (n_free, n_tri) = (free.len(), free.len() * (free.len() + 1) / 2);
+        let c = |s: &str| format_ident!("{p}_{s}");
+        let (cx, cp, cf, ct) = (c("X"), c("POS"), c("FREE"), c("TRI"));
+        let na = if key == "zero" {
+            quote!(0)
+        } else {
+            quote!(N_ACT)
+        };
+        items.push(emit::function(
             f,
             doc,
-            &[quote!(N_X), quote!(N_TAU), quote!(N_ACT)],
-            &[quote!(N_POS), quote!(N_TRI), quote!(N_FREE)],
-        )?;
-        items.push(t);
-        operations.push((fname.to_string(), emit::operation_count(f)));
+            &[quote!(#cx), quote!(N_TAU), na.clone()],
+            &[quote!(#cp), quote!(#ct), quote!(#cf)],
+        )?);
+        let ops = emit::operation_count(f);
+        operations.push((fname.to_string(), ops));
+        let reads: Vec<_> = emit::input_reads(f, 0)
+            .into_iter()
+            .map(emit::index)
+            .collect();
+        let free: Vec<_> = free.into_iter().map(emit::index).collect();
+        let [n_x, n_pos, n_free, n_tri, ops] = [n_x, n_pos, n_free, n_tri, ops].map(emit::index);
+        let spec = format_ident!("{}", key.to_uppercase());
+        let fid = format_ident!("{}", fname);
+        let what = format!("the `{key}` solution");
+        let spec_doc =
+            format!("The generated {what} of this scene, for `flexmb_runtime::generated::Scene`.");
+        items.push(quote! {
+            #[doc = concat!("State dimension of ", #what, ".")]
+            pub const #cx: usize = #n_x;
+            #[doc = concat!("Positions (= velocities) of ", #what, ".")]
+            pub const #cp: usize = #n_pos;
+            #[doc = concat!("Free (not locked) velocities of ", #what, ": the size of its projected system.")]
+            pub const #cf: usize = #n_free;
+            #[doc = concat!("Packed lower triangle of the projected mass matrix of ", #what, ".")]
+            pub const #ct: usize = #n_tri;
+            #[doc = #spec_doc]
+            pub static #spec: SceneSpec<#cx, #cp, #cf, #ct, N_TAU, #na> = SceneSpec {
+                name: NAME,
+                source: SOURCE,
+                model_text: MODEL_TEXT,
+                source_hash: SOURCE_HASH,
+                solution: SolutionKind::#kind,
+                function: #fname,
+                free: [#(#free),*],
+                theta_2: &[#(#theta_2),*],
+                reads: &[#(#reads),*],
+                system: #fid,
+                operations: #ops,
+            };
+        });
     }
     let ops_sum: usize = operations.iter().map(|o| o.1).sum();
     let ops_total = emit::index(ops_sum);
     let model_path = format!("/{rel}");
-    let sys = format_ident!("eqs18_19_nonlinear");
+    let [n_tau, n_act, n_bodies] = [n_tau, n_act, n_bodies].map(emit::index);
     let tokens = quote! {
-        use flexmb_runtime::generated::NonlinearSpec;
+        use flexmb_runtime::generated::SceneSpec;
+        use flexmb_runtime::solution::SolutionKind;
         /// Model name.
         pub const NAME: &str = #name;
         /// The model file this module was generated from.
@@ -225,14 +295,6 @@ pub fn module_source(
         pub const MODEL_TEXT: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), #model_path));
         /// `flexmb_runtime::generated::source_hash` of the model text.
         pub const SOURCE_HASH: u64 = #hash;
-        /// State dimension `2 (3 + 3 N + sum n_q)`.
-        pub const N_X: usize = #n_x;
-        /// Positions (= velocities) `3 + 3 N + sum n_q`.
-        pub const N_POS: usize = #n_pos;
-        /// Free (not locked) velocities: the size of the projected system.
-        pub const N_FREE: usize = #n_free;
-        /// Packed lower triangle of the projected mass matrix, `N_FREE (N_FREE + 1) / 2`.
-        pub const N_TRI: usize = #n_tri;
         /// Torquers (one torque value each).
         pub const N_TAU: usize = #n_tau;
         /// Actuators (one feedback gain each).
@@ -241,17 +303,6 @@ pub fn module_source(
         pub const N_BODIES: usize = #n_bodies;
         /// Arithmetic operations of all generated functions.
         pub const OPERATIONS: usize = #ops_total;
-        /// The nonlinear solution of this scene (eqs. 18-28), for [`flexmb_runtime::generated::NonlinearScene`].
-        pub static NONLINEAR: NonlinearSpec<N_X, N_POS, N_FREE, N_TRI, N_TAU, N_ACT> = NonlinearSpec {
-            name: NAME,
-            source: SOURCE,
-            model_text: MODEL_TEXT,
-            source_hash: SOURCE_HASH,
-            free: [#(#free),*],
-            theta_2: &[#(#theta_2),*],
-            system: #sys,
-            operations: OPERATIONS,
-        };
         #(#items)*
     };
     let file = syn::parse2::<syn::File>(tokens)
@@ -323,14 +374,23 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
             pub mod #id { include!(concat!(env!("OUT_DIR"), #file)); }
         }
     });
-    let entries = index.iter().map(|m| {
-        let id = format_ident!("{}", m);
-        quote!(&#id::NONLINEAR)
-    });
+    let entries = |spec: &str| {
+        let spec = format_ident!("{}", spec);
+        index
+            .iter()
+            .map(|m| {
+                let id = format_ident!("{}", m);
+                quote!(&#id::#spec)
+            })
+            .collect::<Vec<_>>()
+    };
+    let (nonlinear, zero) = (entries("NONLINEAR"), entries("ZERO"));
     let tokens = quote! {
         #(#mods)*
-        /// Every generated scene (nonlinear solution), in the order of the model files.
-        pub static NONLINEAR: &[&(dyn flexmb_runtime::generated::SceneFactory + Sync)] = &[#(#entries),*];
+        /// Every generated scene's nonlinear solution (eqs. 18-28), in the order of the model files.
+        pub static NONLINEAR: &[&(dyn flexmb_runtime::generated::SceneFactory + Sync)] = &[#(#nonlinear),*];
+        /// Every generated scene's zero-order solution (eq. 57), in the order of the model files.
+        pub static ZERO: &[&(dyn flexmb_runtime::generated::SceneFactory + Sync)] = &[#(#zero),*];
     };
     // NOTE: a record for people (README's build-cost figures), not an input of anything.
     write_if_changed(&out_dir.join("codegen-times.txt"), &times)?;

@@ -32,10 +32,42 @@ fn dv(a: &DVector<f64>) -> Value {
     Value::from(a.as_slice().to_vec())
 }
 
-/// The JSON description of a model's nonlinear scene.
+/// Velocities the generated zero-order solution holds at zero (indices within the velocity
+/// block): for a planar scene `V_1z`, `omega_x`, `omega_y` of every body, as the nonlinear
+/// solution does ([`Nonlinear::locked`]); none otherwise.
+pub fn zero_order_locked(model: &Model) -> Vec<usize> {
+    if !model.is_planar() {
+        return Vec::new();
+    }
+    let mut v = vec![2];
+    for s in 0..model.bodies.len() {
+        v.extend([3 + 3 * s, 4 + 3 * s]);
+    }
+    v
+}
+
+/// State entries a solution's generated code replaces by the constant 0: its locked velocities
+/// and, for a planar scene, the out-of-plane positions `R_1z`, `theta_1`, `theta_2` of every
+/// body (zero at the start by [`Model::is_planar`], and held there since their rates are).
+fn zeroed(model: &Model, n_pos: usize, locked: &[usize]) -> Vec<usize> {
+    let mut z: Vec<usize> = locked.iter().map(|&i| n_pos + i).collect();
+    if model.is_planar() {
+        z.push(2);
+        for s in 0..model.bodies.len() {
+            z.extend([3 + 3 * s, 4 + 3 * s]);
+        }
+    }
+    z.sort_unstable();
+    z
+}
+
+/// The JSON description of a model's scene (both solutions).
 pub fn describe(model: &Model) -> Value {
     let nl = Nonlinear::new(model);
     let lay = &nl.layout;
+    let locked_zero = zero_order_locked(model);
+    let zeroed_nonlinear = zeroed(model, lay.n_pos(), &nl.locked);
+    let zeroed_zero = zeroed(model, 3 + 3 * lay.n_bodies, &locked_zero);
     let bodies: Vec<Value> = nl
         .subs
         .iter()
@@ -73,5 +105,7 @@ pub fn describe(model: &Model) -> Value {
             "body": a.body, "point": v3(&a.point), "dir": v3(&a.dir), "phi": m(&a.shape),
         })).collect::<Vec<_>>(),
         "locked": nl.locked,
+        "locked_zero": locked_zero,
+        "zeroed": { "nonlinear": zeroed_nonlinear, "zero": zeroed_zero },
     })
 }

@@ -1,19 +1,19 @@
 //! What the generated (build-time specialized) scenes need from the runtime: the fixed-size
-//! Cholesky that solves their projected mass matrices, the [`NonlinearScene`] that turns a
-//! generated function into a [`Dynamics`] (written once here, over const-generic sizes), the
+//! Cholesky that solves their projected mass matrices, the [`Scene`] that turns a generated
+//! function into a [`Dynamics`] (written once here, over const-generic sizes), the
 //! [`SceneFactory`] registry entry, and the content hash that ties a module to its model file.
 //!
-//! The generated function of a scene (see `flexmb-codegen`) evaluates, for eqs. (18)-(28), the
-//! kinematic rows (19), the packed lower triangle of `sum T_s^T Mass_s T_s` on the free
-//! velocities and the projected right-hand side. Torque profiles and the control switch stay
+//! Each generated function of a scene (see `flexmb-codegen`) evaluates, for one solution, the
+//! kinematic rows, the packed lower triangle of the projected mass matrix on the free
+//! velocities and the projected right-hand side: `eqs18_19_nonlinear` for the nonlinear
+//! solution (eqs. 18-28), `eq57_zero_order` for the zero-order one (eq. 57, no actuators). Torque profiles and the control switch stay
 //! here, in Rust, so that a model's time inputs can change without regenerating.
 
 use crate::control::Feedback;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::GIMBAL_LOCK_COS;
 use crate::model::{ControlLaw, Model, Profile};
-use crate::nonlinear::Nonlinear;
-use crate::solution::Options;
+use crate::solution::{Options, Solution, SolutionKind};
 
 /// 64-bit FNV-1a of a text: ties a generated module to the model text it came from, and keys the
 /// generator's cache. Not cryptographic; stable across platforms and Rust versions.
@@ -82,7 +82,7 @@ pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
     Ok(())
 }
 
-/// The generated function of a scene's nonlinear solution: `(x, tau, gain) -> (kin, mass, rhs)`.
+/// The generated function of a scene's solution: `(x, tau, gain) -> (kin, mass, rhs)`.
 pub type SystemFn<
     const NX: usize,
     const NP: usize,
@@ -92,10 +92,10 @@ pub type SystemFn<
     const NA: usize,
 > = fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
 
-/// The constants a generated module gives about its nonlinear solution.
+/// The constants a generated module gives about one of its solutions.
 /// `NX` state, `NP` positions, `NF` free velocities, `NT` packed triangle, `NU` torquers,
-/// `NA` actuators.
-pub struct NonlinearSpec<
+/// `NA` actuators (0 for the zero-order solution).
+pub struct SceneSpec<
     const NX: usize,
     const NP: usize,
     const NF: usize,
@@ -109,15 +109,42 @@ pub struct NonlinearSpec<
     pub model_text: &'static str,
     /// [`source_hash`] of `model_text`.
     pub source_hash: u64,
+    /// Which solution `system` computes.
+    pub solution: SolutionKind,
+    /// Name of the generated function (after the paper's equations).
+    pub function: &'static str,
     /// Velocity indices (within the velocity block) of the projected system's unknowns; the
-    /// others are locked (`v_dot = 0`), as in [`Nonlinear::locked`].
+    /// others are locked (`v_dot = 0`), as in `Nonlinear::locked`.
     pub free: [usize; NF],
     /// State indices of every body's `theta_2` (gimbal-lock check of eq. 81).
     pub theta_2: &'static [usize],
+    /// The state entries the generated function reads; the others (locked velocities, a planar
+    /// scene's out-of-plane positions) are held at zero and do not enter it.
+    pub reads: &'static [usize],
     pub system: SystemFn<NX, NP, NF, NT, NU, NA>,
     /// Arithmetic operations of the generated code.
     pub operations: usize,
 }
+
+/// The nonlinear solution's spec (the name the first generated modules used).
+pub type NonlinearSpec<
+    const NX: usize,
+    const NP: usize,
+    const NF: usize,
+    const NT: usize,
+    const NU: usize,
+    const NA: usize,
+> = SceneSpec<NX, NP, NF, NT, NU, NA>;
+
+/// See [`Scene`].
+pub type NonlinearScene<
+    const NX: usize,
+    const NP: usize,
+    const NF: usize,
+    const NT: usize,
+    const NU: usize,
+    const NA: usize,
+> = Scene<NX, NP, NF, NT, NU, NA>;
 
 /// A registry entry of a generated scene, type-erased over its sizes.
 pub trait SceneFactory {
@@ -126,9 +153,16 @@ pub trait SceneFactory {
     fn model_text(&self) -> &'static str;
     fn source_hash(&self) -> u64;
     fn operations(&self) -> usize;
-    /// The nonlinear solution of `model` (which must be the scene's model) on the generated path.
-    fn nonlinear(&'static self, model: &Model, opts: &Options)
-        -> Result<Box<dyn Dynamics>, String>;
+    /// Which solution this entry computes.
+    fn solution(&self) -> SolutionKind;
+    /// Name of the generated function.
+    fn function(&self) -> &'static str;
+    /// Sizes `(state, torque inputs, gain inputs, free velocities)`.
+    fn sizes(&self) -> (usize, usize, usize, usize);
+    /// See [`SceneSpec::reads`].
+    fn reads(&self) -> &'static [usize];
+    /// This solution of `model` (which must be the scene's model) on the generated path.
+    fn dynamics(&'static self, model: &Model, opts: &Options) -> Result<Box<dyn Dynamics>, String>;
     /// One evaluation of the generated function (allocating; for tests): `(kin, mass, rhs)`.
     fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>);
     /// See [`NonlinearSpec::free`].
@@ -142,7 +176,7 @@ impl<
         const NT: usize,
         const NU: usize,
         const NA: usize,
-    > SceneFactory for NonlinearSpec<NX, NP, NF, NT, NU, NA>
+    > SceneFactory for SceneSpec<NX, NP, NF, NT, NU, NA>
 {
     fn name(&self) -> &'static str {
         self.name
@@ -159,12 +193,20 @@ impl<
     fn operations(&self) -> usize {
         self.operations
     }
-    fn nonlinear(
-        &'static self,
-        model: &Model,
-        opts: &Options,
-    ) -> Result<Box<dyn Dynamics>, String> {
-        Ok(Box::new(NonlinearScene::new(self, model, opts)?))
+    fn solution(&self) -> SolutionKind {
+        self.solution
+    }
+    fn function(&self) -> &'static str {
+        self.function
+    }
+    fn sizes(&self) -> (usize, usize, usize, usize) {
+        (NX, NU, NA, NF)
+    }
+    fn reads(&self) -> &'static [usize] {
+        self.reads
+    }
+    fn dynamics(&'static self, model: &Model, opts: &Options) -> Result<Box<dyn Dynamics>, String> {
+        Ok(Box::new(Scene::new(self, model, opts)?))
     }
     fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let (mut kin, mut mass, mut rhs) = ([0.0; NP], [0.0; NT], [0.0; NF]);
@@ -179,9 +221,9 @@ impl<
     }
 }
 
-/// A generated scene's nonlinear solution as a [`Dynamics`]: allocation-free `rhs` on fixed-size
-/// working memory (the generated function, then [`cholesky_solve_packed_inplace`]).
-pub struct NonlinearScene<
+/// A generated scene's solution as a [`Dynamics`]: allocation-free `rhs` on fixed-size working
+/// memory (the generated function, then [`cholesky_solve_packed_inplace`]).
+pub struct Scene<
     const NX: usize,
     const NP: usize,
     const NF: usize,
@@ -189,14 +231,15 @@ pub struct NonlinearScene<
     const NU: usize,
     const NA: usize,
 > {
-    spec: &'static NonlinearSpec<NX, NP, NF, NT, NU, NA>,
+    spec: &'static SceneSpec<NX, NP, NF, NT, NU, NA>,
     profiles: [Profile; NU],
     /// Feedback gains of eq. (87), zero when the control is off.
     gain: [f64; NA],
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
-    /// The generic model, for names in messages only (never on the hot path).
-    reference: Nonlinear,
+    /// The generic solution, for state names only (never on the hot path).
+    reference: Box<dyn Dynamics>,
+    names: Vec<String>,
     kin: [f64; NP],
     mass: [f64; NT],
     rhs: [f64; NF],
@@ -209,12 +252,12 @@ impl<
         const NT: usize,
         const NU: usize,
         const NA: usize,
-    > NonlinearScene<NX, NP, NF, NT, NU, NA>
+    > Scene<NX, NP, NF, NT, NU, NA>
 {
     /// The scene with the time profiles, gains and options of `model`; `Err` if `model` does not
     /// have the scene's sizes.
     pub fn new(
-        spec: &'static NonlinearSpec<NX, NP, NF, NT, NU, NA>,
+        spec: &'static SceneSpec<NX, NP, NF, NT, NU, NA>,
         model: &Model,
         opts: &Options,
     ) -> Result<Self, String> {
@@ -227,31 +270,38 @@ impl<
                 t.profile = t.profile.scaled(opts.torque_scale);
             }
         }
-        let reference = Nonlinear::new(&model);
-        if reference.layout.dim() != NX || model.torquers.len() != NU || model.actuators.len() != NA
-        {
+        // The generic solution of the same model (options applied above, so none here).
+        let reference = Solution::new(&model, spec.solution, &Options::default()).dynamics;
+        let n_act = match spec.solution {
+            SolutionKind::Zero => 0,
+            _ => model.actuators.len(),
+        };
+        if reference.dim() != NX || model.torquers.len() != NU || n_act != NA {
             return Err(format!(
                 "model `{}` does not match the code generated from {} (state {} vs {NX}, \
                  torquers {} vs {NU}, actuators {} vs {NA}); rebuild",
                 model.name,
                 spec.source,
-                reference.layout.dim(),
+                reference.dim(),
                 model.torquers.len(),
-                model.actuators.len()
+                n_act
             ));
         }
         let fb = Feedback::from_model(&model);
-        let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+        let on = fb.enabled
+            && fb.law == ControlLaw::DirectVelocityFeedback
+            && spec.solution != SolutionKind::Zero;
         let gain = std::array::from_fn(|i| if on { fb.gains[i] } else { 0.0 });
         let profiles = std::array::from_fn(|i| model.torquers[i].profile.clone());
         let breakpoints = reference.breakpoints();
-        Ok(NonlinearScene {
+        Ok(Scene {
             spec,
             profiles,
             gain,
             segment_mid: None,
             breakpoints,
             reference,
+            names: model.bodies.iter().map(|b| b.name.clone()).collect(),
             kin: [0.0; NP],
             mass: [0.0; NT],
             rhs: [0.0; NF],
@@ -273,7 +323,7 @@ impl<
                         "body `{}`: theta.2 = {:.6} rad reached +-90 deg, where the 1-2-3 angles of \
                          eq. (81) are singular; start the body with other angles so that its motion \
                          stays away from theta.2 = +-90 deg",
-                        self.reference.names[s], x[i]
+                        self.names[s], x[i]
                     ),
                 });
             }
@@ -310,7 +360,7 @@ impl<
         const NT: usize,
         const NU: usize,
         const NA: usize,
-    > Dynamics for NonlinearScene<NX, NP, NF, NT, NU, NA>
+    > Dynamics for Scene<NX, NP, NF, NT, NU, NA>
 {
     fn dim(&self) -> usize {
         NX
@@ -336,7 +386,7 @@ impl<
     }
 
     fn state_name(&self, i: usize) -> String {
-        self.reference.state_name_of(i)
+        self.reference.state_name(i)
     }
 }
 
