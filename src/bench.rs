@@ -1,5 +1,5 @@
 //! `flexmb bench MODEL [--json]`: nanoseconds per right-hand-side evaluation on the generic and
-//! the generated path, for every solution that has generated code (so far: nonlinear), at the
+//! the generated path, for every solution that has generated code (so far: zero order and nonlinear), at the
 //! same state (the model's initial state, at t = 0.5 s, so that the torquers act), median of
 //! batches. A measurement for people, not a timed test.
 
@@ -36,31 +36,52 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let opts = Options::default();
-    let sol = Solution::new(&model, SolutionKind::Nonlinear, &opts);
-    let mut generic = sol.dynamics;
-    let mut generated = flexmb::generated::nonlinear_for(&model, &text, &opts)
-        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    let x = sol.x0.as_slice();
-    // Fewer generic repetitions: it is the slow one.
-    let gen_ns = ns_per_rhs(generated.as_mut(), x, reps, 31)?;
-    let gen_reps = (reps / 20).max(10);
-    let generic_ns = ns_per_rhs(generic.as_mut(), x, gen_reps, 31)?;
-    let ratio = generic_ns / gen_ns;
+    let mut rows = Vec::new();
+    let mut n_x = Vec::new();
+    for kind in flexmb::generated::SOLUTIONS {
+        let sol = Solution::new(&model, kind, &opts);
+        let mut generic = sol.dynamics;
+        let mut generated = flexmb::generated::dynamics_for(&model, &text, kind, &opts)
+            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        let x = sol.x0.as_slice();
+        let gen_ns = ns_per_rhs(generated.as_mut(), x, reps, 31)?;
+        // Fewer generic repetitions: it is the slow one.
+        let gen_reps = (reps / 20).max(10);
+        let generic_ns = ns_per_rhs(generic.as_mut(), x, gen_reps, 31)?;
+        let name = match kind {
+            SolutionKind::Zero => "zero",
+            SolutionKind::Perturbed => "perturbed",
+            SolutionKind::Nonlinear => "nonlinear",
+        };
+        n_x.push(format!("{name} {}", x.len()));
+        rows.push((name, gen_ns, generic_ns, generic_ns / gen_ns));
+    }
     if json {
+        let sols: Vec<String> = rows
+            .iter()
+            .map(|(name, g, c, r)| {
+                format!(
+                    "\"{name}\": {{\"generated_rhs_ns\": {g:.1}, \"generic_rhs_ns\": {c:.1}, \
+                     \"ratio\": {r:.2}}}"
+                )
+            })
+            .collect();
         println!(
-            "{{\"model\": \"{}\", \"solutions\": {{\"nonlinear\": {{\"generated_rhs_ns\": {gen_ns:.1}, \
-             \"generic_rhs_ns\": {generic_ns:.1}, \"ratio\": {ratio:.2}}}}}}}",
-            model.name
+            "{{\"model\": \"{}\", \"solutions\": {{{}}}}}",
+            model.name,
+            sols.join(", ")
         );
     } else {
         println!(
-            "{} ({} states), median ns per right-hand side, same state:",
+            "{} (states: {}), median ns per right-hand side, same state:",
             model.name,
-            x.len()
+            n_x.join(", ")
         );
         println!("  solution   generated     generic    ratio");
-        println!("  nonlinear  {gen_ns:9.1}  {generic_ns:10.1}  {ratio:7.1}x");
-        println!("  (zero, perturbed: no generated code yet)");
+        for (name, g, c, r) in &rows {
+            println!("  {name:9}  {g:9.1}  {c:10.1}  {r:7.1}x");
+        }
+        println!("  (perturbed: no generated code yet)");
     }
     Ok(())
 }
