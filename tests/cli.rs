@@ -459,3 +459,26 @@ fn path_generated_runs_the_three_beam_model() {
     let (header, rows) = read_csv(&out.path().join("states.csv"));
     assert!(header.len() > 10 && rows.len() > 10);
 }
+
+#[test]
+fn path_generated_runs_the_zero_order_solution() {
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args(["simulate", "models/three_beam.toml", "--solution", "zero"])
+        .args([
+            "--path",
+            "generated",
+            "--t-end",
+            "1",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (header, rows) = read_csv(&out.path().join("states.csv"));
+    assert!(header.len() > 10 && rows.len() > 10);
+}
