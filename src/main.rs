@@ -5,10 +5,12 @@
 //!   other control setting) and the pictures of the paper's Sec. VIII (PNG and SVG);
 //!   `--path generated` steps the code generated at build time for a model in models/;
 //! - `flexmb bench MODEL [--json]`: ns per right-hand side, generated vs generic path;
-//! - `flexmb check MODEL`: validates a model file and prints what it describes.
+//! - `flexmb check MODEL`: validates a model file and prints what it describes;
+//! - `flexmb report MODEL --out DIR`: work-precision diagram of every integrator (CSV, PNG, SVG).
 
 mod bench;
 mod plots;
+mod report;
 mod simulate;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -95,6 +97,9 @@ enum Command {
         #[arg(long, default_value_t = 20000)]
         reps: usize,
     },
+    /// Work-precision report: every integrator over a sweep of tolerances (RK4: steps) against
+    /// a tight DOP853 reference; writes work_precision.csv, .png and .svg.
+    Report(ReportArgs),
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -157,10 +162,41 @@ pub struct SimulateArgs {
     pub quiet: bool,
 }
 
+/// `flexmb report --path generic|generated|both`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ReportPath {
+    Generic,
+    Generated,
+    /// Both paths in one report (one series per integrator and path).
+    Both,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// Model file (TOML), e.g. models/three_beam.toml.
+    pub model: PathBuf,
+    /// Which solution to integrate (zero or nonlinear).
+    #[arg(long, value_enum, default_value_t = Solution::Nonlinear)]
+    pub solution: Solution,
+    /// Which implementation steps the sweep (the reference runs on the first one).
+    #[arg(long, value_enum, default_value_t = ReportPath::Generic)]
+    pub path: ReportPath,
+    /// End time, s (default: the model file's).
+    #[arg(long)]
+    pub t_end: Option<f64>,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// No progress lines on stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
+        Command::Report(args) => report::run(&args),
         Command::Check { model } => simulate::check(&model),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };

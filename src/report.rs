@@ -1,0 +1,366 @@
+//! `flexmb report`: work-precision diagrams. A reference run (DOP853 at rtol 1e-12, checked
+//! against rtol 1e-11), then every integrator over a sweep of tolerances (RK4: steps), each run's
+//! error at the end and largest error over the output grid against the reference, against wall
+//! time per simulated second. Written as `work_precision.csv` and drawn (log-log) as
+//! `work_precision.png` and `.svg`.
+
+use crate::plots::{line_chart, Series};
+use crate::{ReportArgs, ReportPath, Solution};
+use anyhow::{bail, Context, Result};
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
+use flexmb_runtime::model::Model;
+use flexmb_runtime::solution::{self, Options, SolutionKind};
+use plotters::style::RGBColor;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// The CSV header (a `note` column follows it on every row: empty, or why a run stopped or was
+/// capped).
+pub const HEADER: &str = "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,\
+                          jacobian_evals,wall_s,wall_s_per_sim_s,err_end,err_max";
+
+/// The adaptive sweep: rtol 1e-4 .. 1e-10 by decades (atol = rtol * 1e-2).
+const RTOLS: [f64; 7] = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10];
+/// Reference and convergence-check tolerances (DOP853).
+const REF_RTOL: f64 = 1e-12;
+const CHECK_RTOL: f64 = 1e-11;
+/// RK4 steps: the model's output step halved this many times (including the step itself).
+const RK4_STEPS: usize = 5;
+/// Step cap of every sweep run, per simulated second (a run that needs more is recorded as
+/// capped, not waited for).
+const MAX_STEPS_PER_SIM_S: f64 = 200_000.0;
+
+/// One integration: the states on the output grid and the statistics.
+struct Trajectory {
+    states: Vec<Vec<f64>>,
+    stats: Stats,
+    wall: f64,
+}
+
+/// Which implementation steps a run.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Impl {
+    Generic,
+    Generated,
+}
+
+impl Impl {
+    fn name(self) -> &'static str {
+        match self {
+            Impl::Generic => "generic",
+            Impl::Generated => "generated",
+        }
+    }
+}
+
+/// One row of the report.
+struct Row {
+    method: IntegratorKind,
+    path: Impl,
+    tol: f64,
+    stats: Stats,
+    wall: f64,
+    err_end: f64,
+    err_max: f64,
+    note: String,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_one(
+    model: &Model,
+    kind: SolutionKind,
+    path: Impl,
+    text: &str,
+    grid: &[f64],
+    settings: &Settings,
+) -> Result<Trajectory, (String, Stats)> {
+    let opts = Options::default();
+    let sol = solution::Solution::new(model, kind, &opts);
+    let mut dynamics = sol.dynamics;
+    if path == Impl::Generated {
+        dynamics = flexmb::generated::dynamics_for(model, text, kind, &opts)
+            .map_err(|e| (e, Stats::default()))?;
+    }
+    let mut states: Vec<Vec<f64>> = Vec::with_capacity(grid.len());
+    let start = Instant::now();
+    let res = {
+        let mut obs = |_t: f64, x: &[f64]| -> Result<(), String> {
+            states.push(x.to_vec());
+            Ok(())
+        };
+        integrate(
+            dynamics.as_mut(),
+            sol.x0.as_slice(),
+            grid,
+            settings,
+            &mut obs,
+        )
+    };
+    let wall = start.elapsed().as_secs_f64();
+    match res {
+        Ok(stats) => Ok(Trajectory {
+            states,
+            stats,
+            wall,
+        }),
+        Err(e) => Err((e.to_string(), Stats::default())),
+    }
+}
+
+/// (error at the end, largest error over the grid), max-norms of the state difference.
+fn errors(a: &[Vec<f64>], reference: &[Vec<f64>]) -> (f64, f64) {
+    let norm = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+    };
+    let mut err_max: f64 = 0.0;
+    for (x, y) in a.iter().zip(reference) {
+        err_max = err_max.max(norm(x, y));
+    }
+    let err_end = match (a.last(), reference.last()) {
+        (Some(x), Some(y)) => norm(x, y),
+        _ => f64::NAN,
+    };
+    (err_end, err_max)
+}
+
+fn adaptive(method: IntegratorKind, rtol: f64) -> Settings {
+    Settings::new(method, rtol, rtol * 1e-2, 0.0)
+}
+
+pub fn run(args: &ReportArgs) -> Result<()> {
+    let model = Model::from_file(&args.model)?;
+    let sim = &model.simulation;
+    let t_end = match args.t_end {
+        Some(x) if !(x > 0.0 && x.is_finite()) => {
+            bail!("--t-end must be a positive number, got {x}")
+        }
+        Some(x) => x,
+        None => sim.t_end,
+    };
+    let kind = match args.solution {
+        Solution::Zero => SolutionKind::Zero,
+        Solution::Nonlinear => SolutionKind::Nonlinear,
+        Solution::Perturbed => bail!(
+            "flexmb report compares integrators on the zero or nonlinear solution; use \
+             --solution zero|nonlinear"
+        ),
+    };
+    let paths: Vec<Impl> = match args.path {
+        ReportPath::Generic => vec![Impl::Generic],
+        ReportPath::Generated => vec![Impl::Generated],
+        ReportPath::Both => vec![Impl::Generic, Impl::Generated],
+    };
+    let text = std::fs::read_to_string(&args.model)
+        .with_context(|| format!("cannot read {}", args.model.display()))?;
+    if paths.contains(&Impl::Generated) {
+        flexmb::generated::dynamics_for(&model, &text, kind, &Options::default())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?;
+    }
+    let output_step = sim.output_step.min(t_end);
+    let grid = output_grid(t_end, output_step);
+    let max_steps = ((MAX_STEPS_PER_SIM_S * t_end).ceil() as usize).max(10_000);
+    let say = |s: String| {
+        if !args.quiet {
+            eprintln!("{s}");
+        }
+    };
+    say(format!(
+        "flexmb report: {} ({:?}), t_end = {t_end} s, {} output points, paths: {}",
+        model.name,
+        kind,
+        grid.len(),
+        paths
+            .iter()
+            .map(|p| p.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+
+    // The reference (generic path), and its convergence check.
+    let ref_path = paths[0];
+    let reference = run_one(
+        &model,
+        kind,
+        ref_path,
+        &text,
+        &grid,
+        &Settings::new(IntegratorKind::Dop853, REF_RTOL, REF_RTOL * 1e-2, 0.0),
+    )
+    .map_err(|(e, _)| {
+        anyhow::anyhow!("the reference run (dop853, rtol {REF_RTOL:e}) stopped: {e}")
+    })?;
+    let check = run_one(
+        &model,
+        kind,
+        ref_path,
+        &text,
+        &grid,
+        &adaptive(IntegratorKind::Dop853, CHECK_RTOL),
+    )
+    .map_err(|(e, _)| {
+        anyhow::anyhow!("the convergence check (dop853, rtol {CHECK_RTOL:e}) stopped: {e}")
+    })?;
+    let (_, conv) = errors(&check.states, &reference.states);
+    let tightest = RTOLS[RTOLS.len() - 1];
+    println!(
+        "reference: dop853 rtol {REF_RTOL:e} ({} steps, {:.3} s); against rtol {CHECK_RTOL:e}: \
+         largest difference {conv:.3e}",
+        reference.stats.steps, reference.wall
+    );
+    if !(conv < 0.1 * tightest) {
+        println!(
+            "warning: the reference is not converged far below the tightest sweep tolerance \
+             ({tightest:e}): the rtol 1e-11 and 1e-12 runs differ by {conv:.3e}; errors near \
+             it are not resolved"
+        );
+    }
+
+    let mut rows: Vec<Row> = Vec::new();
+    for &path in &paths {
+        let mut sweep: Vec<(IntegratorKind, f64, Settings)> = Vec::new();
+        for method in [
+            IntegratorKind::Dp45,
+            IntegratorKind::Dop853,
+            IntegratorKind::TrBdf2,
+        ] {
+            for &r in &RTOLS {
+                sweep.push((method, r, adaptive(method, r)));
+            }
+        }
+        for i in 0..RK4_STEPS {
+            let dt = output_step / f64::powi(2.0, i as i32);
+            sweep.push((
+                IntegratorKind::Rk4,
+                dt,
+                Settings::new(IntegratorKind::Rk4, 0.0, 0.0, dt),
+            ));
+        }
+        for (method, tol, mut settings) in sweep {
+            settings.max_steps = max_steps;
+            let row = match run_one(&model, kind, path, &text, &grid, &settings) {
+                Ok(tr) => {
+                    let (err_end, err_max) = errors(&tr.states, &reference.states);
+                    Row {
+                        method,
+                        path,
+                        tol,
+                        stats: tr.stats,
+                        wall: tr.wall,
+                        err_end,
+                        err_max,
+                        note: String::new(),
+                    }
+                }
+                Err((e, stats)) => Row {
+                    method,
+                    path,
+                    tol,
+                    stats,
+                    wall: f64::NAN,
+                    err_end: f64::NAN,
+                    err_max: f64::NAN,
+                    note: if e.contains("gave up after") {
+                        format!("capped at max_steps = {max_steps}: {e}")
+                    } else {
+                        e
+                    },
+                },
+            };
+            say(format!(
+                "  {:<7} {:<9} {:<8.1e} steps {:>8}  wall {:>9.4} s  err_max {:.3e}{}",
+                row.method.name(),
+                row.path.name(),
+                row.tol,
+                row.stats.steps,
+                row.wall,
+                row.err_max,
+                if row.note.is_empty() {
+                    String::new()
+                } else {
+                    format!("  ({})", row.note)
+                }
+            ));
+            rows.push(row);
+        }
+    }
+
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    let csv = args.out.join("work_precision.csv");
+    let mut s = String::new();
+    writeln!(s, "{HEADER},note")?;
+    for r in &rows {
+        let note = r.note.replace(['"', '\n', '\r'], " ");
+        writeln!(
+            s,
+            "{},{},{:e},{},{},{},{},{:e},{:e},{:e},{:e},\"{note}\"",
+            r.method.name(),
+            r.path.name(),
+            r.tol,
+            r.stats.steps,
+            r.stats.rejected,
+            r.stats.rhs_evals,
+            r.stats.jacobian_evals,
+            r.wall,
+            r.wall / t_end,
+            r.err_end,
+            r.err_max
+        )?;
+    }
+    std::fs::write(&csv, s).with_context(|| format!("cannot write {}", csv.display()))?;
+
+    // One series per integrator (and path): log10 wall s per simulated s against log10 err_max.
+    let mut series = Vec::new();
+    let methods = [
+        IntegratorKind::Rk4,
+        IntegratorKind::Dp45,
+        IntegratorKind::Dop853,
+        IntegratorKind::TrBdf2,
+    ];
+    for (pi, &path) in paths.iter().enumerate() {
+        for (mi, &m) in methods.iter().enumerate() {
+            let mut points: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.method == m && r.path == path)
+                .filter(|r| r.wall > 0.0 && r.err_max > 0.0 && r.err_max.is_finite())
+                .map(|r| ((r.wall / t_end).log10(), r.err_max.log10()))
+                .collect();
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            if points.is_empty() {
+                continue;
+            }
+            series.push(Series {
+                label: Some(if paths.len() > 1 {
+                    format!("{} ({})", m.name(), path.name())
+                } else {
+                    m.name().to_string()
+                }),
+                color: COLORS[mi],
+                dashed: pi > 0,
+                points,
+            });
+        }
+    }
+    let written = line_chart(
+        &args.out.join("work_precision"),
+        &format!(
+            "Work-precision: {} ({:?}, t_end = {t_end} s)",
+            model.name, kind
+        ),
+        "log10(wall s per simulated s)",
+        "log10(largest error over the run)",
+        &series,
+    )?;
+    println!("wrote: {}, {}", csv.display(), written.join(", "));
+    Ok(())
+}
+
+const COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+];
