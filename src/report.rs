@@ -28,7 +28,7 @@ const CHECK_RTOL: f64 = 1e-11;
 const RK4_STEPS: usize = 5;
 /// Step cap of every sweep run, per simulated second (a run that needs more is recorded as
 /// capped, not waited for).
-const MAX_STEPS_PER_SIM_S: f64 = 200_000.0;
+const MAX_STEPS_PER_SIM_S: f64 = 25_000.0;
 
 /// One integration: the states on the output grid and the statistics.
 struct Trajectory {
@@ -238,10 +238,38 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 Settings::new(IntegratorKind::Rk4, 0.0, 0.0, dt),
             ));
         }
+        // Accepted steps of the last two finished runs of the method, and whether it was capped.
+        let mut history: Vec<(IntegratorKind, usize)> = Vec::new();
+        let mut capped: Vec<IntegratorKind> = Vec::new();
         for (method, tol, mut settings) in sweep {
             settings.max_steps = max_steps;
-            let row = match run_one(&model, kind, path, &text, &grid, &settings) {
+            // A tighter tolerance than one that hit the cap, or one whose step count (from the
+            // growth of the last two) is predicted past the cap, is skipped, not waited for.
+            let prev: Vec<usize> = history
+                .iter()
+                .filter(|(m, _)| *m == method)
+                .map(|&(_, n)| n)
+                .collect();
+            let predicted = match prev.as_slice() {
+                [.., a, b] if *a > 0 => Some(*b as f64 * (*b as f64 / *a as f64)),
+                _ => None,
+            };
+            let skip = if capped.contains(&method) {
+                Some(format!(
+                    "skipped: a looser setting already hit the cap max_steps = {max_steps}"
+                ))
+            } else {
+                predicted.filter(|&p| p > max_steps as f64).map(|p| {
+                    format!("skipped: predicted {p:.0} steps, over the cap max_steps = {max_steps}")
+                })
+            };
+            let result = match skip {
+                Some(note) => Err((note, Stats::default())),
+                None => run_one(&model, kind, path, &text, &grid, &settings),
+            };
+            let row = match result {
                 Ok(tr) => {
+                    history.push((method, tr.stats.steps));
                     let (err_end, err_max) = errors(&tr.states, &reference.states);
                     Row {
                         method,
@@ -263,6 +291,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                     err_end: f64::NAN,
                     err_max: f64::NAN,
                     note: if e.contains("gave up after") {
+                        capped.push(method);
                         format!("capped at max_steps = {max_steps}: {e}")
                     } else {
                         e
