@@ -482,3 +482,59 @@ fn path_generated_runs_the_zero_order_solution() {
     let (header, rows) = read_csv(&out.path().join("states.csv"));
     assert!(header.len() > 10 && rows.len() > 10);
 }
+
+#[test]
+fn report_writes_the_work_precision_csv_and_diagram() {
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "report",
+            "models/three_beam.toml",
+            "--t-end",
+            "0.2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("reference: dop853"), "{stdout}");
+    let text = std::fs::read_to_string(out.path().join("work_precision.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,jacobian_evals,wall_s,\
+         wall_s_per_sim_s,err_end,err_max,note"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(12, ',').collect()).collect();
+    // 3 adaptive methods x 7 tolerances + 5 RK4 steps.
+    assert_eq!(rows.len(), 26);
+    let err_max = |m: &str, tol: f64| -> f64 {
+        let r = rows
+            .iter()
+            .find(|r| r[0] == m && (r[2].parse::<f64>().unwrap() / tol - 1.0).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no row {m} {tol}"));
+        r[10].parse().unwrap()
+    };
+    let (loose, tight) = (err_max("dop853", 1e-6), err_max("dop853", 1e-10));
+    assert!(
+        tight < loose,
+        "dop853 err_max: 1e-10 {tight} vs 1e-6 {loose}"
+    );
+    assert!(
+        tight < 1e-2 * loose,
+        "dop853 err_max: 1e-10 {tight} vs 1e-6 {loose}"
+    );
+    for ext in ["png", "svg"] {
+        let p = out.path().join(format!("work_precision.{ext}"));
+        let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 5000, "{} missing or empty", p.display());
+    }
+}
