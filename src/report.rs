@@ -204,10 +204,27 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         anyhow::anyhow!("the convergence check (dop853, rtol {CHECK_RTOL:e}) stopped: {e}")
     })?;
     let (_, conv) = errors(&check.states, &reference.states);
+    // Where the convergence check differs most (state component, time).
+    let worst = {
+        let names = solution::Solution::new(&model, kind, &Options::default()).dynamics;
+        let mut best = (0.0, 0, 0);
+        for (k, (x, y)) in check.states.iter().zip(&reference.states).enumerate() {
+            for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                if (p - q).abs() > best.0 {
+                    best = ((p - q).abs(), i, k);
+                }
+            }
+        }
+        format!(
+            "`{}` at t = {:.3} s",
+            names.state_name(best.1),
+            grid.get(best.2).copied().unwrap_or(0.0)
+        )
+    };
     let tightest = RTOLS[RTOLS.len() - 1];
     println!(
         "reference: dop853 rtol {REF_RTOL:e} ({} steps, {:.3} s); against rtol {CHECK_RTOL:e}: \
-         largest difference {conv:.3e}",
+         largest difference {conv:.3e} ({worst})",
         reference.stats.steps, reference.wall
     );
     if !(conv < 0.1 * tightest) {
