@@ -3,58 +3,8 @@
 use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegrateError, IntegratorKind, Settings};
 
-/// `x'' = -w^2 x + F(t)` with a bang-bang force switching at `t_s`; exact solution known.
-struct Oscillator {
-    w: f64,
-    f: f64,
-    t_s: f64,
-    mid: Option<f64>,
-}
-
-impl Oscillator {
-    fn force(&self, t: f64) -> f64 {
-        let t = self.mid.unwrap_or(t);
-        if t <= self.t_s {
-            self.f
-        } else {
-            -self.f
-        }
-    }
-    /// Exact state from rest at 0.
-    fn exact(&self, t: f64) -> [f64; 2] {
-        let w2 = self.w * self.w;
-        let a = self.f / w2;
-        if t <= self.t_s {
-            [
-                a * (1.0 - (self.w * t).cos()),
-                a * self.w * (self.w * t).sin(),
-            ]
-        } else {
-            // Superpose a step of -2F at t_s.
-            let tau = t - self.t_s;
-            let x = a * (1.0 - (self.w * t).cos()) - 2.0 * a * (1.0 - (self.w * tau).cos());
-            let v = a * self.w * (self.w * t).sin() - 2.0 * a * self.w * (self.w * tau).sin();
-            [x, v]
-        }
-    }
-}
-
-impl Dynamics for Oscillator {
-    fn dim(&self) -> usize {
-        2
-    }
-    fn begin_segment(&mut self, a: f64, b: f64) {
-        self.mid = Some(0.5 * (a + b));
-    }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        dx[0] = x[1];
-        dx[1] = -self.w * self.w * x[0] + self.force(t);
-        Ok(())
-    }
-    fn breakpoints(&self) -> Vec<f64> {
-        vec![self.t_s]
-    }
-}
+mod common;
+use common::Oscillator;
 
 fn run(method: IntegratorKind, rtol: f64, dt: f64) -> (f64, usize) {
     let mut sys = Oscillator {

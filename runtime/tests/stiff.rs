@@ -7,60 +7,8 @@ use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 
-/// `x'' = -w^2 x + F(t)` with a bang-bang force switching at `t_s`; exact solution known.
-struct Oscillator {
-    w: f64,
-    f: f64,
-    t_s: f64,
-    mid: Option<f64>,
-}
-
-impl Oscillator {
-    fn new() -> Oscillator {
-        Oscillator {
-            w: 2.0,
-            f: 1.0,
-            t_s: 1.3,
-            mid: None,
-        }
-    }
-    fn force(&self, t: f64) -> f64 {
-        if self.mid.unwrap_or(t) <= self.t_s {
-            self.f
-        } else {
-            -self.f
-        }
-    }
-    fn exact(&self, t: f64) -> [f64; 2] {
-        let a = self.f / (self.w * self.w);
-        let w = self.w;
-        let mut x = a * (1.0 - (w * t).cos());
-        let mut v = a * w * (w * t).sin();
-        if t > self.t_s {
-            let tau = t - self.t_s;
-            x -= 2.0 * a * (1.0 - (w * tau).cos());
-            v -= 2.0 * a * w * (w * tau).sin();
-        }
-        [x, v]
-    }
-}
-
-impl Dynamics for Oscillator {
-    fn dim(&self) -> usize {
-        2
-    }
-    fn begin_segment(&mut self, a: f64, b: f64) {
-        self.mid = Some(0.5 * (a + b));
-    }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        dx[0] = x[1];
-        dx[1] = -self.w * self.w * x[0] + self.force(t);
-        Ok(())
-    }
-    fn breakpoints(&self) -> Vec<f64> {
-        vec![self.t_s]
-    }
-}
+mod common;
+use common::Oscillator;
 
 /// A nonlinear problem with a known solution: the logistic `x' = x (1 - x)` (exact
 /// `x = 1 / (1 + 3 e^-t)` from 1/4) coupled to a stiff relaxation `y' = -1e3 (y - x^2)`; only `x`

@@ -1,0 +1,67 @@
+//! Test problems shared by the integrator tests (STYLE.md: shared test models): an oscillator
+//! with a bang-bang force and a known solution.
+
+use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
+
+/// `x'' = -w^2 x + F(t)` with a bang-bang force switching at `t_s`; exact solution known.
+pub struct Oscillator {
+    pub w: f64,
+    pub f: f64,
+    pub t_s: f64,
+    pub mid: Option<f64>,
+}
+
+impl Oscillator {
+    /// w = 2 rad/s, F = 1, switching at 1.3 s.
+    pub fn new() -> Oscillator {
+        Oscillator {
+            w: 2.0,
+            f: 1.0,
+            t_s: 1.3,
+            mid: None,
+        }
+    }
+    pub fn force(&self, t: f64) -> f64 {
+        if self.mid.unwrap_or(t) <= self.t_s {
+            self.f
+        } else {
+            -self.f
+        }
+    }
+    /// The exact state from rest at t = 0.
+    pub fn exact(&self, t: f64) -> [f64; 2] {
+        let a = self.f / (self.w * self.w);
+        let w = self.w;
+        let mut x = a * (1.0 - (w * t).cos());
+        let mut v = a * w * (w * t).sin();
+        if t > self.t_s {
+            let tau = t - self.t_s;
+            x -= 2.0 * a * (1.0 - (w * tau).cos());
+            v -= 2.0 * a * w * (w * tau).sin();
+        }
+        [x, v]
+    }
+}
+
+impl Dynamics for Oscillator {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.mid = Some(0.5 * (a + b));
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = x[1];
+        dx[1] = -self.w * self.w * x[0] + self.force(t);
+        Ok(())
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        vec![self.t_s]
+    }
+}
+
+impl Default for Oscillator {
+    fn default() -> Self {
+        Self::new()
+    }
+}
