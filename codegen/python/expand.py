@@ -228,15 +228,8 @@ def expand_zero(scene):
         kin[theta(s)] = t1
         kin[theta(s) + 1] = s3 * ws[0] + c3 * ws[1]
         kin[theta(s) + 2] = ws[2] - s2 * t1
-    locked = set(scene["locked_zero"])
-    free = [i for i in range(np_) if i not in locked]
-    tri = [a_mat[free[i], free[j]] for i in range(len(free)) for j in range(i + 1)]
-    rhs = [b_vec[i] for i in free]
-    outs = [ca.vertcat(*kin), ca.vertcat(*tri), ca.vertcat(*rhs)]
-    outs = ca.cse([ca.sparsify(o) for o in outs])
-    fun = ca.Function("eq57_zero_order", [x_in, tau, gain], outs,
-                      ["x", "tau", "gain"], ["kin", "mass", "rhs"])
-    return fun, free
+    return packed_function("eq57_zero_order", x_in, tau, gain, kin, a_mat, b_vec,
+                           scene["locked_zero"])
 
 
 def expand(scene):
@@ -351,12 +344,21 @@ def expand(scene):
             ts[6 + k, v_p(s) + k] = 1.0
         a_mat = a_mat + ca.mtimes(ts.T, ca.mtimes(mass, ts))
         b_vec = b_vec + ca.mtimes(ts.T, f)
-    free = [i for i in range(np_) if i not in set(scene["locked"])]
+    return packed_function("eqs18_19_nonlinear", x_in, tau, gain, kin, a_mat, b_vec,
+                           scene["locked"])
+
+
+def packed_function(name, x_in, tau, gain, kin, a_mat, b_vec, locked):
+    """The kinematic rows, the packed lower triangle of the projected mass matrix and the
+    projected right-hand side over the velocities that are not held, as one CasADi Function
+    (one function so that both share the trigonometry and kinematics), after CSE."""
+    held = set(locked)
+    free = [i for i in range(a_mat.shape[0]) if i not in held]
     tri = [a_mat[free[i], free[j]] for i in range(len(free)) for j in range(i + 1)]
     rhs = [b_vec[i] for i in free]
     outs = [ca.vertcat(*kin), ca.vertcat(*tri), ca.vertcat(*rhs)]
     outs = ca.cse([ca.sparsify(o) for o in outs])
-    fun = ca.Function("eqs18_19_nonlinear", [x_in, tau, gain], outs,
+    fun = ca.Function(name, [x_in, tau, gain], outs,
                       ["x", "tau", "gain"], ["kin", "mass", "rhs"])
     return fun, free
 
