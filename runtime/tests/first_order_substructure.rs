@@ -15,24 +15,8 @@ use flexmb_runtime::model::Model;
 use flexmb_runtime::nonlinear::Substructure;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 
-const BEAM_YZ: &str = r#"
-[simulation]
-t_end = 1.0
-output_step = 0.1
-[[body]]
-name = "b"
-kind = "beam"
-length = 3.0
-area = 2e-3
-iy = 4e-7
-iz = 9e-7
-density = 2000.0
-youngs_modulus = 5e10
-xi = [-0.4, 0.6]
-halves = "symmetric"
-bending = ["y", "z"]
-shape_functions = ["CF1", "CP1 + 0.3*CF2"]
-"#;
+mod common;
+use common::BEAM_YZ;
 
 const RIGID: &str = r#"
 [simulation]

@@ -3,6 +3,8 @@
 //! functions), conservation of energy and momentum, the energy balance with inputs, the
 //! cantilever's natural frequencies and the symmetry of the three-beam example.
 
+mod common;
+
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -74,24 +76,7 @@ fn substructure_equations_equal_a_pointwise_quadrature_of_dalembert() {
     // every integral is non-trivial), at a random state and random accelerations:
     // Mass(q) nu_dot - rhs must equal  [int a dm ; int (r+u) x a dm ; int Phi^T a dm + K q]
     // with a = V_dot + w x V + w_dot x (r+u) + w x (w x (r+u)) + 2 w x Phi p + Phi p_dot.
-    let text = r#"
-[simulation]
-t_end = 1.0
-output_step = 0.1
-[[body]]
-name = "b"
-kind = "beam"
-length = 3.0
-area = 2e-3
-iy = 4e-7
-iz = 9e-7
-density = 2000.0
-youngs_modulus = 5e10
-xi = [-0.4, 0.6]
-halves = "symmetric"
-bending = ["y", "z"]
-shape_functions = ["CF1", "CP1 + 0.3*CF2"]
-"#;
+    let text = common::BEAM_YZ;
     let m = Model::from_str(text, "inline.toml").unwrap_or_else(|e| panic!("{e}"));
     let ig = Integrals::of_body(&m.bodies[0]);
     let BodyKind::Beam(beam) = &m.bodies[0].kind else {

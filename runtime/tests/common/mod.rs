@@ -1,5 +1,8 @@
-//! Test problems shared by the integrator tests (STYLE.md: shared test models): an oscillator
-//! with a bang-bang force and a known solution.
+//! Test problems shared by the test files (STYLE.md: shared test models): an oscillator with a
+//! bang-bang force and a known solution, and a beam whose integrals are all non-trivial.
+
+// Each test file uses only some of these.
+#![allow(dead_code)]
 
 use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
 
@@ -65,3 +68,24 @@ impl Default for Oscillator {
         Self::new()
     }
 }
+
+/// A beam bending in y and z, two functions each (one a combination), with its body-axes origin
+/// inside and a symmetric layout, so that every substructure integral is non-trivial.
+pub const BEAM_YZ: &str = r#"
+[simulation]
+t_end = 1.0
+output_step = 0.1
+[[body]]
+name = "b"
+kind = "beam"
+length = 3.0
+area = 2e-3
+iy = 4e-7
+iz = 9e-7
+density = 2000.0
+youngs_modulus = 5e10
+xi = [-0.4, 0.6]
+halves = "symmetric"
+bending = ["y", "z"]
+shape_functions = ["CF1", "CP1 + 0.3*CF2"]
+"#;
