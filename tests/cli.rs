@@ -432,22 +432,17 @@ fn path_generated_without_generated_code_names_the_model() {
     );
 }
 
-#[test]
-fn path_generated_runs_the_three_beam_model() {
+/// Runs the three-beam model on the generated path and checks that it wrote its states.
+fn run_generated(solution: &str, t_end: &str) {
     let out = tempfile::tempdir().unwrap();
     let o = flexmb()
         .current_dir(root())
-        .args([
-            "simulate",
-            "models/three_beam.toml",
-            "--solution",
-            "nonlinear",
-        ])
+        .args(["simulate", "models/three_beam.toml", "--solution", solution])
         .args([
             "--path",
             "generated",
             "--t-end",
-            "0.5",
+            t_end,
             "--no-plots",
             "--quiet",
             "--out",
@@ -461,26 +456,13 @@ fn path_generated_runs_the_three_beam_model() {
 }
 
 #[test]
+fn path_generated_runs_the_three_beam_model() {
+    run_generated("nonlinear", "0.5");
+}
+
+#[test]
 fn path_generated_runs_the_zero_order_solution() {
-    let out = tempfile::tempdir().unwrap();
-    let o = flexmb()
-        .current_dir(root())
-        .args(["simulate", "models/three_beam.toml", "--solution", "zero"])
-        .args([
-            "--path",
-            "generated",
-            "--t-end",
-            "1",
-            "--no-plots",
-            "--quiet",
-            "--out",
-        ])
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (header, rows) = read_csv(&out.path().join("states.csv"));
-    assert!(header.len() > 10 && rows.len() > 10);
+    run_generated("zero", "1");
 }
 
 #[test]
