@@ -3,7 +3,7 @@
 
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::generated::{source_hash, SceneFactory};
-use flexmb_runtime::model::Model;
+use flexmb_runtime::model::{FirstOrderForm, Model};
 use flexmb_runtime::solution::{Options, SolutionKind};
 
 mod modules {
@@ -12,14 +12,18 @@ mod modules {
 pub use modules::*;
 
 /// The solutions that have generated code.
-pub const SOLUTIONS: [SolutionKind; 2] = [SolutionKind::Zero, SolutionKind::Nonlinear];
+pub const SOLUTIONS: [SolutionKind; 3] = [
+    SolutionKind::Zero,
+    SolutionKind::Perturbed,
+    SolutionKind::Nonlinear,
+];
 
 /// Every generated entry of solution `kind` (empty if it has no generated code).
 pub fn registry(kind: SolutionKind) -> &'static [&'static (dyn SceneFactory + Sync)] {
     match kind {
         SolutionKind::Nonlinear => NONLINEAR,
         SolutionKind::Zero => ZERO,
-        SolutionKind::Perturbed => &[],
+        SolutionKind::Perturbed => PERTURBED,
     }
 }
 
@@ -28,9 +32,21 @@ pub fn find(name: &str) -> Option<&'static (dyn SceneFactory + Sync)> {
     find_solution(name, SolutionKind::Nonlinear)
 }
 
-/// The generated solution `kind` of the model named `name`.
+/// The generated solution `kind` of the model named `name` (for the perturbed solution, its
+/// first entry: the free-joint form; see [`find_perturbed`]).
 pub fn find_solution(name: &str, kind: SolutionKind) -> Option<&'static (dyn SceneFactory + Sync)> {
     registry(kind).iter().copied().find(|f| f.name() == name)
+}
+
+/// The generated perturbed solution of the model named `name` in the first-order form `form`.
+pub fn find_perturbed(
+    name: &str,
+    form: FirstOrderForm,
+) -> Option<&'static (dyn SceneFactory + Sync)> {
+    PERTURBED
+        .iter()
+        .copied()
+        .find(|f| f.name() == name && f.form() == Some(form))
 }
 
 /// The generated nonlinear solution of the model named `name`, with the model file it was
@@ -57,13 +73,14 @@ pub fn dynamics_for(
     kind: SolutionKind,
     opts: &Options,
 ) -> Result<Box<dyn Dynamics>, String> {
-    if registry(kind).is_empty() {
-        return Err(format!(
-            "--path generated has the zero-order and nonlinear solutions only so far, not \
-             {kind:?}; use --solution zero|nonlinear or --path generic"
-        ));
-    }
-    let f = find_solution(&model.name, kind).ok_or_else(|| {
+    let found = match kind {
+        SolutionKind::Perturbed => find_perturbed(
+            &model.name,
+            opts.first_order.unwrap_or(model.simulation.first_order),
+        ),
+        _ => find_solution(&model.name, kind),
+    };
+    let f = found.ok_or_else(|| {
         format!(
             "there is no generated code for model `{}`; put its file in models/ and rebuild \
              (`cargo build --release`), or use --path generic",

@@ -234,14 +234,25 @@ def expand_zero(scene):
 
 def expand(scene):
     n_b = scene["n_bodies"]
-    n_q = scene["n_q"]
-    q_off = [sum(n_q[:s]) for s in range(n_b)]
-    np_ = 3 + 3 * n_b + sum(n_q)
-    bodies = [Body(b) for b in scene["bodies"]]
+    np_ = 3 + 3 * n_b + sum(scene["n_q"])
     x_in = ca.SX.sym("x", 2 * np_)
     x = held_at_zero(x_in, scene["zeroed"]["nonlinear"])
     tau = ca.SX.sym("tau", len(scene["torquers"]))
     gain = ca.SX.sym("gain", len(scene["actuators"]))
+    kin, a_mat, b_vec = nonlinear_parts(scene, x, tau, gain)
+    return packed_function("eqs18_19_nonlinear", x_in, tau, gain, kin, a_mat, b_vec,
+                           scene["locked"])
+
+
+def nonlinear_parts(scene, x, tau, gain):
+    """The kinematic rows (19) (a list), the projected mass matrix `sum T_s^T Mass_s T_s` and
+    the projected right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eq. (18) at the
+    nonlinear state `x` (an expression, its held entries already 0)."""
+    n_b = scene["n_bodies"]
+    n_q = scene["n_q"]
+    q_off = [sum(n_q[:s]) for s in range(n_b)]
+    np_ = 3 + 3 * n_b + sum(n_q)
+    bodies = [Body(b) for b in scene["bodies"]]
     theta = lambda s: 3 + 3 * s
     v_omega = lambda s: 3 + 3 * s
     v_p = lambda s: 3 + 3 * n_b + q_off[s]
@@ -344,23 +355,196 @@ def expand(scene):
             ts[6 + k, v_p(s) + k] = 1.0
         a_mat = a_mat + ca.mtimes(ts.T, ca.mtimes(mass, ts))
         b_vec = b_vec + ca.mtimes(ts.T, f)
-    return packed_function("eqs18_19_nonlinear", x_in, tau, gain, kin, a_mat, b_vec,
-                           scene["locked"])
+    return kin, a_mat, b_vec
 
 
-def packed_function(name, x_in, tau, gain, kin, a_mat, b_vec, locked):
+def packed_function(name, x_in, tau, gain, kin, a_mat, b_vec, locked, extra=()):
     """The kinematic rows, the packed lower triangle of the projected mass matrix and the
     projected right-hand side over the velocities that are not held, as one CasADi Function
-    (one function so that both share the trigonometry and kinematics), after CSE."""
+    (one function so that both share the trigonometry and kinematics), after CSE. `extra`:
+    (name, symbol) inputs between `x` and `tau` (the first-order functions' `a0`, `x1`)."""
     held = set(locked)
     free = [i for i in range(a_mat.shape[0]) if i not in held]
     tri = [a_mat[free[i], free[j]] for i in range(len(free)) for j in range(i + 1)]
     rhs = [b_vec[i] for i in free]
     outs = [ca.vertcat(*kin), ca.vertcat(*tri), ca.vertcat(*rhs)]
     outs = ca.cse([ca.sparsify(o) for o in outs])
-    fun = ca.Function(name, [x_in, tau, gain], outs,
-                      ["x", "tau", "gain"], ["kin", "mass", "rhs"])
+    ins = [x_in] + [e[1] for e in extra] + [tau, gain]
+    names = ["x"] + [e[0] for e in extra] + ["tau", "gain"]
+    fun = ca.Function(name, ins, outs, names, ["kin", "mass", "rhs"])
     return fun, free
+
+
+def dinv(th, b):
+    """`D(theta)^-1 b` for the 1-2-3 angles (the kinematic rows (19): theta_dot = D^-1 omega)."""
+    s2, c2 = ca.sin(th[1]), ca.cos(th[1])
+    s3, c3 = ca.sin(th[2]), ca.cos(th[2])
+    t1 = (c3 * b[0] - s3 * b[1]) / c2
+    return ca.vertcat(t1, s3 * b[0] + c3 * b[1], b[2] - s2 * t1)
+
+
+def dmat(th, v):
+    """`D(theta) v` (`omega = D theta_dot`, kinematics::angular_velocity_matrix)."""
+    s2, c2 = ca.sin(th[1]), ca.cos(th[1])
+    s3, c3 = ca.sin(th[2]), ca.cos(th[2])
+    return ca.vertcat(c2 * c3 * v[0] + s3 * v[1], -c2 * s3 * v[0] + c3 * v[1], s2 * v[0] + v[2])
+
+
+def linearized_residual(scene, tau, gain):
+    """The nonlinear residual `R(y, a) = M(y) a - F(y)` of eq. (18) (the projected system on all
+    velocities), its kinematic rows `k(y)` (19) and their forward directional derivatives
+    along `dy`, as one Function `(y, a, dy, tau, gain) -> (k, M, R + dR, dk)`."""
+    n_b = scene["n_bodies"]
+    np_ = 3 + 3 * n_b + sum(scene["n_q"])
+    np0 = 3 + 3 * n_b
+    y = ca.SX.sym("y", 2 * np_)
+    acc = ca.SX.sym("a", np_)
+    dy = ca.SX.sym("dy", 2 * np_)
+    # NOTE: held where the zero-order state is held (a planar scene's out-of-plane entries),
+    # not at the nonlinear model's locked velocities: a fixed root moves in the zero-order
+    # solution, and the first order is linearized about that motion (as on the generic path);
+    # the locked rows and first-order velocities are dropped by the caller.
+    held = [i if i < np0 else np_ + i - np0 for i in scene["zeroed"]["zero"]]
+    kin, m, b = nonlinear_parts(scene, held_at_zero(y, held), tau, gain)
+    kin = ca.vertcat(*kin)
+    res = ca.mtimes(m, acc) - b
+    return ca.Function("lin", [y, acc, dy, tau, gain],
+                       [kin, m, res + ca.jtimes(res, y, dy), ca.jtimes(kin, y, dy)])
+
+
+def first_order_free(scene, x0, x0_in, a0, x1, tau, gain):
+    """The free-joint first-order system at the zero-order state `x0` (accelerations `a0`) for
+    the perturbation `x1 = [U_11, beta_s, q, V_11, w_s, p]` (the nonlinear layout): the
+    linearization of the nonlinear model about the zero-order trajectory (see
+    first_order/synthesis.rs), `(kin1, M0, -(R0 + dR))` with `M0 eta_dot = -(R0 + dR)`."""
+    n_b = scene["n_bodies"]
+    nqt = sum(scene["n_q"])
+    np0 = 3 + 3 * n_b
+    np_ = np0 + nqt
+    z = ca.SX.zeros(nqt, 1)
+    y0 = ca.vertcat(x0[0:np0], z, x0[np0:], z)
+    acc0 = ca.vertcat(a0, z)
+    c1 = direction_cosines(x0[3:6])[0]
+    th = lambda s: x0[3 + 3 * s: 6 + 3 * s]
+    # dy = S x1: dR_1 = C_10^T U_11, dtheta_s = D_s0^-1 beta_s, dq = q, velocities unchanged.
+    xi = x1[0:np_]
+    dpos = [ca.mtimes(c1.T, xi[0:3])]
+    dpos += [dinv(th(s), xi[3 + 3 * s: 6 + 3 * s]) for s in range(n_b)]
+    dpos = ca.vertcat(*dpos)
+    dy = ca.vertcat(dpos, xi[np0:], x1[np_:])
+    kin0, m0, res, dkin = linearized_residual(scene, tau, gain)(y0, acc0, dy, tau, gain)
+    # xi_dot = S^-1 (dy_pos_dot - S_dot xi), S_dot along the zero-order motion x0_dot.
+    x0_dot = ca.vertcat(kin0[0:np0], a0)
+    rate = dkin[0:np0] - ca.jtimes(dpos, x0_in, x0_dot)
+    kin1 = [ca.mtimes(c1, rate[0:3])]
+    kin1 += [dmat(th(s), rate[3 + 3 * s: 6 + 3 * s]) for s in range(n_b)]
+    kin1 = ca.vertcat(*kin1, dkin[np0:np_])
+    return kin1, m0, -res
+
+
+def expand_first_order(scene, form):
+    """The first-order system (eq. 78) of the perturbed solution, in the free-joint form or the
+    paper's (59): inputs the zero-order state `x0`, its velocity rates `a0` (from eq. 57), the
+    first-order state `x1`, the torques and gains; outputs as the other functions."""
+    n_b = scene["n_bodies"]
+    nqt = sum(scene["n_q"])
+    np0 = 3 + 3 * n_b
+    np_ = np0 + nqt
+    x0_in = ca.SX.sym("x0", 2 * np0)
+    x0 = held_at_zero(x0_in, scene["zeroed"]["zero"])
+    a0_in = ca.SX.sym("a0", np0)
+    a0 = held_at_zero(a0_in, scene["locked_zero"])
+    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    gain = ca.SX.sym("gain", len(scene["actuators"]))
+    if form == "free_joint":
+        x1_in = ca.SX.sym("x1", 2 * np_)
+        x1 = held_at_zero(x1_in, scene["zeroed"]["nonlinear"])
+        kin1, m0, rhs = first_order_free(scene, x0, x0_in, a0, x1, tau, gain)
+        return packed_function("eq78_first_order_free_joint", x0_in, tau, gain,
+                               ca.vertsplit(kin1), m0, rhs,
+                               scene["locked"], [("a0", a0_in), ("x1", x1_in)])
+    # The paper's form: x_free = Pi(x0) x_tied by the constraint (59), eqs. (59)-(68).
+    npt = 6 + nqt
+    held_t = []
+    if scene["planar"]:
+        held_t = [2, 3, 4] + [npt + i for i in scene["locked"] if i < 6]
+    xt_in = ca.SX.sym("x1", 2 * npt)
+    xt = held_at_zero(xt_in, held_t)
+    n_q = scene["n_q"]
+    q_off = [sum(n_q[:s]) for s in range(n_b)]
+    qt = lambda s, v: v[6 + q_off[s]: 6 + q_off[s] + n_q[s]]
+    c = [direction_cosines(x0[3 + 3 * s: 6 + 3 * s])[0] for s in range(n_b)]
+    w0 = [x0[np0 + 3 + 3 * s: np0 + 6 + 3 * s] for s in range(n_b)]
+    xi_t, eta_t = xt[0:npt], xt[npt:]
+    beta, w = [xi_t[3:6]], [eta_t[3:6]]
+    for s in range(1, n_b):
+        p = scene["parent"][s]
+        csp = ca.mtimes(c[s], c[p].T)
+        if n_q[p] > 0:
+            psi = mat(scene["psi_hinge"][s], 3, n_q[p])
+            pq, pp = ca.mtimes(psi, qt(p, xi_t)), ca.mtimes(psi, qt(p, eta_t))
+        else:
+            pq, pp = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
+        beta.append(ca.mtimes(csp, beta[p] + pq))           # beta_q1 = C_qp (beta_p1 + Psi q_p)
+        w.append(ca.mtimes(csp, cross(w0[p], pq) + w[p] + pp))  # w_q1 = C_qp (w~_p0 Psi q_p + w_p1 + Psi p_p)
+    xi_f = ca.vertcat(xi_t[0:3], *beta, xi_t[6:])
+    eta_f = ca.vertcat(eta_t[0:3], *w, eta_t[6:])
+    kin_f, m0, rhs_f = first_order_free(scene, x0, x0_in, a0, ca.vertcat(xi_f, eta_f), tau, gain)
+    # (59) is consistent with (38), so the tied coordinates' own kinematic rows are exact.
+    rows = list(range(6)) + list(range(np0, np_))
+    xi_t_dot = ca.vertcat(*[kin_f[i] for i in rows])
+    # eta_f_dot = P22 eta_t_dot + (P21 xi_t_dot + P21_dot xi_t + P22_dot eta_t), the latter known.
+    known = ca.jtimes(eta_f, ca.vertcat(x0_in, xt_in),
+                      ca.vertcat(x0_in_dot(scene, x0, a0), xi_t_dot, ca.SX.zeros(npt, 1)))
+    p22 = ca.jacobian(eta_f, xt_in)[:, npt:]
+    rhs_f = rhs_f - ca.mtimes(m0, known)
+    # Dynamic rows projected with P22 (eqs. 77-79) on the free velocities of both forms.
+    locked = set(scene["locked"])
+    free_f = [i for i in range(np_) if i not in locked]
+    p22f = p22[free_f, :]
+    m_t = ca.mtimes(p22f.T, ca.mtimes(m0[free_f, free_f], p22f))
+    rhs_t = ca.mtimes(p22f.T, rhs_f[free_f])
+    held_v = [i - npt for i in held_t if i >= npt]
+    return packed_function("eqs59_78_first_order_paper", x0_in, tau, gain,
+                           ca.vertsplit(xi_t_dot), m_t, rhs_t,
+                           held_v, [("a0", a0_in), ("x1", xt_in)])
+
+
+def x0_in_dot(scene, x0, a0):
+    """The zero-order state's rate `[R_dot_1, theta_dot_s, a0]` (eqs. 31, 57)."""
+    n_b = scene["n_bodies"]
+    np0 = 3 + 3 * n_b
+    c1 = direction_cosines(x0[3:6])[0]
+    rows = [ca.mtimes(c1.T, x0[np0: np0 + 3])]
+    rows += [dinv(x0[3 + 3 * s: 6 + 3 * s], x0[np0 + 3 + 3 * s: np0 + 6 + 3 * s])
+             for s in range(n_b)]
+    return ca.vertcat(*rows, a0)
+
+
+def expand_jacobian(scene):
+    """The Jacobian of the nonlinear state equation from the residual: `dk/dx` of the kinematic
+    rows (19), row-major (N_POS x N_X), and `dR/dx` of `R = M a - F` at the accelerations `a`
+    on the free velocities, column-major (N_FREE x N_X), so that the dynamic rows are
+    `-M^-1 dR/dx` at `a = M^-1 F` (the caller solves with the factor it already has)."""
+    n_b = scene["n_bodies"]
+    np_ = 3 + 3 * n_b + sum(scene["n_q"])
+    x_in = ca.SX.sym("x", 2 * np_)
+    x = held_at_zero(x_in, scene["zeroed"]["nonlinear"])
+    acc_in = ca.SX.sym("a", np_)
+    acc = held_at_zero(acc_in, scene["locked"])
+    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    gain = ca.SX.sym("gain", len(scene["actuators"]))
+    kin, m, b = nonlinear_parts(scene, x, tau, gain)
+    held = set(scene["locked"])
+    free = [i for i in range(np_) if i not in held]
+    res = (ca.mtimes(m, acc) - b)[free]
+    dk = ca.jacobian(ca.vertcat(*kin), x_in)
+    dr = ca.jacobian(res, x_in)
+    dk = ca.vertcat(*[dk[i, j] for i in range(np_) for j in range(2 * np_)])
+    dr = ca.vertcat(*[dr[i, j] for j in range(2 * np_) for i in range(len(free))])
+    outs = ca.cse([ca.sparsify(dk), ca.sparsify(dr)])
+    return ca.Function("eqs18_19_jacobian", [x_in, acc_in, tau, gain], outs,
+                       ["x", "a", "tau", "gain"], ["dkin", "dres"])
 
 
 def instructions(f):
@@ -393,8 +577,14 @@ def main():
     scene = json.load(sys.stdin)
     fun, free = expand(scene)
     zero, free_zero = expand_zero(scene)
-    json.dump({"casadi": ca.__version__, "free": {"nonlinear": free, "zero": free_zero},
-               "functions": [instructions(fun), instructions(zero)]}, sys.stdout)
+    fo_free, free_fo = expand_first_order(scene, "free_joint")
+    fo_paper, free_paper = expand_first_order(scene, "paper")
+    jac = expand_jacobian(scene)
+    json.dump({"casadi": ca.__version__,
+               "free": {"nonlinear": free, "zero": free_zero, "first_order_free_joint": free_fo,
+                        "first_order_paper": free_paper},
+               "functions": [instructions(f) for f in [fun, zero, fo_free, fo_paper, jac]]},
+              sys.stdout)
 
 
 if __name__ == "__main__":

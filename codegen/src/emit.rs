@@ -32,7 +32,8 @@ fn bad(what: impl Into<String>) -> CodegenError {
 }
 
 /// Emits one function `name(inputs.., outputs..)` from the JSON of `expand.py::instructions`.
-/// Inputs are `&[f64; N]`, outputs `&mut [f64; N]` with the given size constants.
+/// Inputs are `&[f64; N]`, outputs `&mut [f64; N]` with the given size constants (`&mut [f64]`
+/// for an empty size).
 pub fn function(
     f: &Value,
     doc: &str,
@@ -171,10 +172,14 @@ pub fn function(
         .iter()
         .zip(input_sizes)
         .map(|(i, n)| quote!(#i: &[f64; #n]));
-    let params_out = out_names
-        .iter()
-        .zip(output_sizes)
-        .map(|(o, n)| quote!(#o: &mut [f64; #n]));
+    // An empty size: a slice (outputs whose length is a product of the size constants).
+    let params_out = out_names.iter().zip(output_sizes).map(|(o, n)| {
+        if n.is_empty() {
+            quote!(#o: &mut [f64])
+        } else {
+            quote!(#o: &mut [f64; #n])
+        }
+    });
     let doc = format!("{doc} Straight-line code, {count} arithmetic operations.");
     Ok(quote! {
         #[doc = #doc]

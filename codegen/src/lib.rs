@@ -166,7 +166,8 @@ fn indices(v: &serde_json::Value) -> Vec<usize> {
 }
 
 /// The Rust module of one model from the script's output: its size constants, one function per
-/// equation set (`eqs18_19_nonlinear`, `eq57_zero_order`) and a [`SceneSpec`] for each.
+/// equation set (`eqs18_19_nonlinear`, `eq57_zero_order`, the first-order `eq78_first_order_free_joint`
+/// and `eqs59_78_first_order_paper`, the Jacobian `eqs18_19_jacobian`) and a spec for each solution.
 ///
 /// [`SceneSpec`]: flexmb_runtime::generated::SceneSpec
 pub fn module_source(
@@ -191,6 +192,116 @@ pub fn module_source(
     let mut operations = Vec::new();
     for f in funcs {
         let fname = f["name"].as_str().unwrap_or("");
+        if fname == "eqs18_19_jacobian" {
+            items.push(emit::function(
+                f,
+                "The Jacobian of the nonlinear state equation from the residual `R = M a - F` of \
+                 eq. (18): `dkin` = d(kinematic rows (19))/dx, row-major (N_POS x N_X), `dres` = \
+                 dR/dx on the free velocities at the accelerations `a` (dim N_POS, locked entries \
+                 0), column-major (N_FREE x N_X). At `a = M^-1 F` the dynamic rows of the \
+                 Jacobian are `-M^-1 dres` (`flexmb_runtime::generated::Scene::jacobian`).",
+                &[quote!(N_X), quote!(N_POS), quote!(N_TAU), quote!(N_ACT)],
+                &[quote!(), quote!()],
+            )?);
+            operations.push((fname.to_string(), emit::operation_count(f)));
+            continue;
+        }
+        if let Some(form) = fname
+            .strip_prefix("eq78_first_order_")
+            .or(fname.strip_prefix("eqs59_78_first_order_"))
+        {
+            let (p, key, spec, variant) = match form {
+                "free_joint" => (
+                    "N1F",
+                    "first_order_free_joint",
+                    "FIRST_ORDER_FREE_JOINT",
+                    quote!(FreeJoint),
+                ),
+                _ => (
+                    "N1P",
+                    "first_order_paper",
+                    "FIRST_ORDER_PAPER",
+                    quote!(Paper),
+                ),
+            };
+            let n_pos1 = if form == "free_joint" {
+                lay.n_pos()
+            } else {
+                6 + lay.n_q_total()
+            };
+            let doc = if form == "free_joint" {
+                "The first-order system (78) of the perturbed solution, free-joint form: the \
+                 linearization of eqs. (18)-(19) about the zero-order motion, at the zero-order \
+                 state `x0` with its velocity rates `a0` (from `eq57_zero_order`), for the \
+                 first-order state `x1 = [U_11, beta_1..N, q, V_11, w_1..N, p]` (the nonlinear \
+                 layout; R = R_0 + C_0^T U_11, theta = theta_0 + D_0^-1 beta): `kin` = the \
+                 kinematic rows (38), `mass` = the packed `T^T M T` at the zero-order state on \
+                 `FIRST_ORDER_FREE_JOINT.free`, `rhs` = `-(R0 + dR)`: the nonlinear residual at \
+                 the zero-order motion (the disturbance, with the hinge reactions) and its \
+                 directional derivative along `x1`."
+            } else {
+                "The first-order system (78) of the perturbed solution in the paper's form: the \
+                 free-joint system on the constraint (59) (`beta_q1 = C_qp (beta_p1 + Psi q_p)`, \
+                 `w_q1 = C_qp (w~_p0 Psi q_p + w_p1 + Psi p_p)`), first-order state `x1 = [U_11, \
+                 beta_11, q, V_11, w_11, p]`: `kin` = the tied coordinates' kinematic rows (38), \
+                 exact since (59) is consistent with them, `mass` = `P22^T (T^T M T) P22` \
+                 packed on `FIRST_ORDER_PAPER.free`, `rhs` = `P22^T` times the free-joint \
+                 right-hand side less the known part of the free-joint accelerations."
+            };
+            let free = indices(&json["free"][key]);
+            let (n_free, n_tri) = (free.len(), free.len() * (free.len() + 1) / 2);
+            let c = |s: &str| format_ident!("{p}_{s}");
+            let (cx, cp, cf, ct) = (c("X"), c("POS"), c("FREE"), c("TRI"));
+            items.push(emit::function(
+                f,
+                doc,
+                &[
+                    quote!(N0_X),
+                    quote!(N0_POS),
+                    quote!(#cx),
+                    quote!(N_TAU),
+                    quote!(N_ACT),
+                ],
+                &[quote!(#cp), quote!(#ct), quote!(#cf)],
+            )?);
+            let ops = emit::operation_count(f);
+            operations.push((fname.to_string(), ops));
+            let reads: Vec<_> = emit::input_reads(f, 2)
+                .into_iter()
+                .map(emit::index)
+                .collect();
+            let free: Vec<_> = free.into_iter().map(emit::index).collect();
+            let [n_x, n_pos, n_free, n_tri, ops] =
+                [2 * n_pos1, n_pos1, n_free, n_tri, ops].map(emit::index);
+            let spec = format_ident!("{spec}");
+            let fid = format_ident!("{}", fname);
+            let what = format!("the first-order system ({form})");
+            let spec_doc = format!(
+                "The generated perturbed solution (eq. 57 and {what}) of this scene, for \
+                 `flexmb_runtime::generated::perturbed::PerturbedScene`."
+            );
+            items.push(quote! {
+                #[doc = concat!("State dimension of ", #what, ".")]
+                pub const #cx: usize = #n_x;
+                #[doc = concat!("Positions (= velocities) of ", #what, ".")]
+                pub const #cp: usize = #n_pos;
+                #[doc = concat!("Free (not held) velocities of ", #what, ": the size of its projected system.")]
+                pub const #cf: usize = #n_free;
+                #[doc = concat!("Packed lower triangle of the mass matrix of ", #what, ".")]
+                pub const #ct: usize = #n_tri;
+                #[doc = #spec_doc]
+                pub static #spec: PerturbedSpec<N0_X, N0_POS, N0_FREE, N0_TRI, #cx, #cp, #cf, #ct, N_TAU, N_ACT> = PerturbedSpec {
+                    zero: &ZERO,
+                    form: FirstOrderForm::#variant,
+                    function: #fname,
+                    free: [#(#free),*],
+                    reads: &[#(#reads),*],
+                    system: #fid,
+                    operations: #ops,
+                };
+            });
+            continue;
+        }
         // (prefix of the size constants, solution, key of `free`, state dim, positions, doc)
         let (p, kind, key, n_x, n_pos, doc) = match fname {
             "eqs18_19_nonlinear" => (
@@ -251,6 +362,11 @@ pub fn module_source(
         let free: Vec<_> = free.into_iter().map(emit::index).collect();
         let [n_x, n_pos, n_free, n_tri, ops] = [n_x, n_pos, n_free, n_tri, ops].map(emit::index);
         let spec = format_ident!("{}", key.to_uppercase());
+        let jac = if key == "nonlinear" {
+            quote!(Some(eqs18_19_jacobian))
+        } else {
+            quote!(None)
+        };
         let fid = format_ident!("{}", fname);
         let what = format!("the `{key}` solution");
         let spec_doc =
@@ -276,6 +392,7 @@ pub fn module_source(
                 theta_2: &[#(#theta_2),*],
                 reads: &[#(#reads),*],
                 system: #fid,
+                jacobian: #jac,
                 operations: #ops,
             };
         });
@@ -285,7 +402,9 @@ pub fn module_source(
     let model_path = format!("/{rel}");
     let [n_tau, n_act, n_bodies] = [n_tau, n_act, n_bodies].map(emit::index);
     let tokens = quote! {
+        use flexmb_runtime::generated::perturbed::PerturbedSpec;
         use flexmb_runtime::generated::SceneSpec;
+        use flexmb_runtime::model::FirstOrderForm;
         use flexmb_runtime::solution::SolutionKind;
         /// Model name.
         pub const NAME: &str = #name;
@@ -385,12 +504,19 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
             .collect::<Vec<_>>()
     };
     let (nonlinear, zero) = (entries("NONLINEAR"), entries("ZERO"));
+    let (free_joint, paper) = (
+        entries("FIRST_ORDER_FREE_JOINT"),
+        entries("FIRST_ORDER_PAPER"),
+    );
     let tokens = quote! {
         #(#mods)*
         /// Every generated scene's nonlinear solution (eqs. 18-28), in the order of the model files.
         pub static NONLINEAR: &[&(dyn flexmb_runtime::generated::SceneFactory + Sync)] = &[#(#nonlinear),*];
         /// Every generated scene's zero-order solution (eq. 57), in the order of the model files.
         pub static ZERO: &[&(dyn flexmb_runtime::generated::SceneFactory + Sync)] = &[#(#zero),*];
+        /// Every generated scene's perturbed solution (eqs. 57 and 78), both first-order forms
+        /// (free joint, then the paper's), in the order of the model files.
+        pub static PERTURBED: &[&(dyn flexmb_runtime::generated::SceneFactory + Sync)] = &[#(#free_joint,)* #(#paper),*];
     };
     // NOTE: a record for people (README's build-cost figures), not an input of anything.
     write_if_changed(&out_dir.join("codegen-times.txt"), &times)?;

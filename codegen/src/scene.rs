@@ -1,8 +1,10 @@
 //! The scene description handed to `python/expand.py`: sizes, tree, hinge points, the numeric
-//! substructure integrals (eqs. 5a, 14, 16), `Phi`/`Psi` at hinges, actuators and torquers, and
+//! substructure integrals (eqs. 5a, 14, 16), `Phi`/`Psi` at hinges (for the joints and for
+//! the paper's constraint (59)), whether the scene is planar, actuators and torquers, and
 //! the locked velocities, all taken from the runtime's [`Nonlinear`] so that both paths start from
 //! the same numbers.
 
+use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::nonlinear::Nonlinear;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -64,6 +66,8 @@ fn zeroed(model: &Model, n_pos: usize, locked: &[usize]) -> Vec<usize> {
 /// The JSON description of a model's scene (both solutions).
 pub fn describe(model: &Model) -> Value {
     let nl = Nonlinear::new(model);
+    let fo = FirstOrder::new(model, FirstOrderForm::Paper);
+    let psi_hinge = fo.psi_hinge();
     let lay = &nl.layout;
     let locked_zero = zero_order_locked(model);
     let zeroed_nonlinear = zeroed(model, lay.n_pos(), &nl.locked);
@@ -97,6 +101,8 @@ pub fn describe(model: &Model) -> Value {
         "parent": nl.parent,
         "hinge": nl.hinge.iter().map(v3).collect::<Vec<_>>(),
         "phi_hinge": nl.phi_hinge.iter().map(m).collect::<Vec<_>>(),
+        "psi_hinge": psi_hinge.iter().map(m).collect::<Vec<_>>(),
+        "planar": model.is_planar(),
         "bodies": bodies,
         "torquers": nl.torquers.iter().map(|(t, _)| json!({
             "body": t.body, "axis": v3(&t.dir), "psi": m(&t.shape),

@@ -6,14 +6,18 @@
 //! Each generated function of a scene (see `flexmb-codegen`) evaluates, for one solution, the
 //! kinematic rows, the packed lower triangle of the projected mass matrix on the free
 //! velocities and the projected right-hand side: `eqs18_19_nonlinear` for the nonlinear
-//! solution (eqs. 18-28), `eq57_zero_order` for the zero-order one (eq. 57, no actuators). Torque profiles and the control switch stay
+//! solution (eqs. 18-28), `eq57_zero_order` for the zero-order one (eq. 57, no actuators); the
+//! perturbed solution adds a first-order function on top of the zero-order one ([`perturbed`]),
+//! and the nonlinear one has a generated Jacobian (`eqs18_19_jacobian`). Torque profiles and the control switch stay
 //! here, in Rust, so that a model's time inputs can change without regenerating.
 
 use crate::control::Feedback;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::GIMBAL_LOCK_COS;
-use crate::model::{ControlLaw, Model, Profile};
+use crate::model::{ControlLaw, FirstOrderForm, Model, Profile};
 use crate::solution::{Options, Solution, SolutionKind};
+
+pub mod perturbed;
 
 /// 64-bit FNV-1a of a text: ties a generated module to the model text it came from, and keys the
 /// generator's cache. Not cryptographic; stable across platforms and Rust versions.
@@ -60,6 +64,15 @@ pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
             }
         }
     }
+    solve_factored_packed(a, b);
+    Ok(())
+}
+
+/// Solves `L L^T x = b` in place, `a` holding the factor `L` that
+/// [`cholesky_solve_packed_inplace`] left in it (packed by rows as there).
+pub fn solve_factored_packed<const N: usize, const T: usize>(a: &[f64; T], b: &mut [f64; N]) {
+    const { assert!(T == N * (N + 1) / 2) };
+    let row = |i: usize| i * (i + 1) / 2;
     for i in 0..N {
         let ri = row(i);
         let mut s = b[i];
@@ -79,7 +92,6 @@ pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
             *bk -= lik * xi;
         }
     }
-    Ok(())
 }
 
 /// The generated function of a scene's solution: `(x, tau, gain) -> (kin, mass, rhs)`.
@@ -91,6 +103,12 @@ pub type SystemFn<
     const NU: usize,
     const NA: usize,
 > = fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
+
+/// The generated Jacobian of a scene's nonlinear solution: `(x, a, tau, gain) -> (dkin, dres)`,
+/// `dkin` = d(kinematic rows)/dx row-major (`NP x NX`), `dres` = dR/dx of the residual
+/// `R = M a - F` on the free velocities, column-major (`NF x NX`).
+pub type JacobianFn<const NX: usize, const NP: usize, const NU: usize, const NA: usize> =
+    fn(&[f64; NX], &[f64; NP], &[f64; NU], &[f64; NA], &mut [f64], &mut [f64]);
 
 /// The constants a generated module gives about one of its solutions.
 /// `NX` state, `NP` positions, `NF` free velocities, `NT` packed triangle, `NU` torquers,
@@ -122,6 +140,8 @@ pub struct SceneSpec<
     /// scene's out-of-plane positions) are held at zero and do not enter it.
     pub reads: &'static [usize],
     pub system: SystemFn<NX, NP, NF, NT, NU, NA>,
+    /// The Jacobian of the state equation (the nonlinear solution; `None` for the others).
+    pub jacobian: Option<JacobianFn<NX, NP, NU, NA>>,
     /// Arithmetic operations of the generated code.
     pub operations: usize,
 }
@@ -167,6 +187,10 @@ pub trait SceneFactory {
     fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>);
     /// See [`NonlinearSpec::free`].
     fn free(&self) -> Vec<usize>;
+    /// The first-order form of a perturbed solution's entry (`None` for the others).
+    fn form(&self) -> Option<FirstOrderForm> {
+        None
+    }
 }
 
 impl<
@@ -243,6 +267,9 @@ pub struct Scene<
     kin: [f64; NP],
     mass: [f64; NT],
     rhs: [f64; NF],
+    /// Working memory of the generated Jacobian (empty without one): `NP x NX`, `NF x NX`.
+    dkin: Vec<f64>,
+    dres: Vec<f64>,
 }
 
 impl<
@@ -305,7 +332,15 @@ impl<
             kin: [0.0; NP],
             mass: [0.0; NT],
             rhs: [0.0; NF],
+            dkin: vec![0.0; if spec.jacobian.is_some() { NP * NX } else { 0 }],
+            dres: vec![0.0; if spec.jacobian.is_some() { NF * NX } else { 0 }],
         })
+    }
+
+    /// The torquers' torques at `t` (on the integrator's current piece).
+    fn torques(&self, t: f64) -> [f64; NU] {
+        let t_ref = self.segment_mid.unwrap_or(t);
+        std::array::from_fn(|i| self.profiles[i].value_on_piece(t, t_ref))
     }
 
     /// `dx = f(t, x)` on fixed-size arrays, without allocating.
@@ -328,8 +363,7 @@ impl<
                 });
             }
         }
-        let t_ref = self.segment_mid.unwrap_or(t);
-        let tau: [f64; NU] = std::array::from_fn(|i| self.profiles[i].value_on_piece(t, t_ref));
+        let tau = self.torques(t);
         (self.spec.system)(
             x,
             &tau,
@@ -383,6 +417,43 @@ impl<
 
     fn breakpoints(&self) -> Vec<f64> {
         self.breakpoints.clone()
+    }
+
+    /// The generated Jacobian (the nonlinear solution): kinematic rows `d(kin)/dx`, dynamic
+    /// rows `-M^-1 dR/dx` at `a = M^-1 F`, solved with the factor of `M` that the right-hand
+    /// side at the same `(t, x)` leaves; locked velocities have zero rows.
+    fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        let Some(jf) = self.spec.jacobian else {
+            return Ok(false);
+        };
+        let mut dx = [0.0; NX];
+        self.rhs(t, x, &mut dx)?;
+        let x: &[f64; NX] = x.try_into().map_err(|_| DynamicsError {
+            t,
+            message: format!(
+                "the state has {} components, the generated scene {NX}",
+                x.len()
+            ),
+        })?;
+        if jac.len() != NX * NX {
+            return Err(DynamicsError {
+                t,
+                message: format!("the Jacobian has {} entries, not {NX} x {NX}", jac.len()),
+            });
+        }
+        let a: [f64; NP] = std::array::from_fn(|i| dx[NP + i]);
+        let tau = self.torques(t);
+        jf(x, &a, &tau, &self.gain, &mut self.dkin, &mut self.dres);
+        jac[..NP * NX].copy_from_slice(&self.dkin);
+        jac[NP * NX..].fill(0.0);
+        for j in 0..NX {
+            let mut col: [f64; NF] = std::array::from_fn(|k| -self.dres[j * NF + k]);
+            solve_factored_packed(&self.mass, &mut col);
+            for (k, &i) in self.spec.free.iter().enumerate() {
+                jac[(NP + i) * NX + j] = col[k];
+            }
+        }
+        Ok(true)
     }
 
     fn state_name(&self, i: usize) -> String {

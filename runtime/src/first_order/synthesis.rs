@@ -173,6 +173,12 @@ impl FirstOrder {
         &self.nl.layout
     }
 
+    /// `Psi_p(L_pq)` of every body's hinge on its parent (3 x n_q of the parent; empty for the
+    /// root), the rotation the paper's constraint (59) carries over a joint.
+    pub fn psi_hinge(&self) -> &[DMatrix<f64>] {
+        &self.psi_hinge
+    }
+
     /// Dimension of the independent first-order positions (and velocities).
     pub fn n_pos1(&self) -> usize {
         match self.joints {

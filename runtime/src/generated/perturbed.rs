@@ -1,0 +1,342 @@
+//! The generated perturbed solution (zero plus first order, eqs. 30-79): the generated zero-order
+//! function (eq. 57) gives `x0_dot`; its velocity rates `a0` and the state feed the generated
+//! first-order function (`eq78_first_order_free_joint` or `eqs59_78_first_order_paper`), whose
+//! mass matrix is factored by the same packed Cholesky. State `[x0; x1]` as on the generic path
+//! ([`FirstOrder`]), so the generic observer (totals) reads it.
+
+use super::{cholesky_solve_packed_inplace, Scene, SceneFactory, SceneSpec};
+use crate::control::Feedback;
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::first_order::FirstOrder;
+use crate::model::{ControlLaw, FirstOrderForm, Model, Profile};
+use crate::solution::{Options, SolutionKind};
+
+/// The generated first-order function: `(x0, a0, x1, tau, gain) -> (kin, mass, rhs)`.
+pub type FirstOrderFn<
+    const NX0: usize,
+    const NP0: usize,
+    const NX1: usize,
+    const NP1: usize,
+    const NF1: usize,
+    const NT1: usize,
+    const NU: usize,
+    const NA: usize,
+> = fn(
+    &[f64; NX0],
+    &[f64; NP0],
+    &[f64; NX1],
+    &[f64; NU],
+    &[f64; NA],
+    &mut [f64; NP1],
+    &mut [f64; NT1],
+    &mut [f64; NF1],
+);
+
+/// What a generated module gives about its perturbed solution in one first-order form:
+/// the zero-order spec it builds on (sizes `NX0` .. `NT0`), and the first-order function with
+/// its sizes `NX1` (first-order state), `NP1` (positions), `NF1` (free velocities), `NT1`
+/// (packed triangle); `NU` torquers, `NA` actuators.
+pub struct PerturbedSpec<
+    const NX0: usize,
+    const NP0: usize,
+    const NF0: usize,
+    const NT0: usize,
+    const NX1: usize,
+    const NP1: usize,
+    const NF1: usize,
+    const NT1: usize,
+    const NU: usize,
+    const NA: usize,
+> {
+    pub zero: &'static SceneSpec<NX0, NP0, NF0, NT0, NU, 0>,
+    pub form: FirstOrderForm,
+    /// Name of the generated first-order function (after the paper's equations).
+    pub function: &'static str,
+    /// Velocity indices (within the first-order velocity block) of the projected system's
+    /// unknowns; the others are held (`eta_dot = 0`).
+    pub free: [usize; NF1],
+    /// The entries of `x1` the first-order function reads.
+    pub reads: &'static [usize],
+    pub system: FirstOrderFn<NX0, NP0, NX1, NP1, NF1, NT1, NU, NA>,
+    /// Arithmetic operations of the first-order function.
+    pub operations: usize,
+}
+
+/// A generated scene's perturbed solution as a [`Dynamics`], allocation-free in `rhs`.
+pub struct PerturbedScene<
+    const NX0: usize,
+    const NP0: usize,
+    const NF0: usize,
+    const NT0: usize,
+    const NX1: usize,
+    const NP1: usize,
+    const NF1: usize,
+    const NT1: usize,
+    const NU: usize,
+    const NA: usize,
+> {
+    spec: &'static PerturbedSpec<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>,
+    zero: Scene<NX0, NP0, NF0, NT0, NU, 0>,
+    profiles: [Profile; NU],
+    gain: [f64; NA],
+    segment_mid: Option<f64>,
+    /// The generic solution: state names, breakpoints and the small-deflection check.
+    reference: FirstOrder,
+    /// The elastic coordinates `q` within `x1`.
+    q_start: usize,
+    kin: [f64; NP1],
+    mass: [f64; NT1],
+    rhs: [f64; NF1],
+}
+
+impl<
+        const NX0: usize,
+        const NP0: usize,
+        const NF0: usize,
+        const NT0: usize,
+        const NX1: usize,
+        const NP1: usize,
+        const NF1: usize,
+        const NT1: usize,
+        const NU: usize,
+        const NA: usize,
+    > PerturbedScene<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>
+{
+    /// The scene with the profiles, gains and options of `model`; `Err` if `model` does not have
+    /// the scene's sizes or asks for the other first-order form.
+    pub fn new(
+        spec: &'static PerturbedSpec<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>,
+        model: &Model,
+        opts: &Options,
+    ) -> Result<Self, String> {
+        let zero = Scene::new(spec.zero, model, opts)?;
+        let mut model = model.clone();
+        if let Some(on) = opts.control {
+            model.control.enabled = on;
+        }
+        if opts.torque_scale != 1.0 {
+            for t in &mut model.torquers {
+                t.profile = t.profile.scaled(opts.torque_scale);
+            }
+        }
+        let form = opts.first_order.unwrap_or(model.simulation.first_order);
+        if form != spec.form {
+            return Err(format!(
+                "the generated function `{}` is the {:?} first-order form, the run asks for {form:?}",
+                spec.function, spec.form
+            ));
+        }
+        let reference = FirstOrder::new(&model, form);
+        if reference.dim() != NX0 + NX1 || model.actuators.len() != NA {
+            return Err(format!(
+                "model `{}` does not match the code generated from {} (perturbed state {} vs {}, \
+                 actuators {} vs {NA}); rebuild",
+                model.name,
+                spec.zero.source,
+                reference.dim(),
+                NX0 + NX1,
+                model.actuators.len()
+            ));
+        }
+        let fb = Feedback::from_model(&model);
+        let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+        let q_start = NP1 - reference.nl.layout.n_q_total();
+        Ok(PerturbedScene {
+            spec,
+            zero,
+            profiles: std::array::from_fn(|i| model.torquers[i].profile.clone()),
+            gain: std::array::from_fn(|i| if on { fb.gains[i] } else { 0.0 }),
+            segment_mid: None,
+            reference,
+            q_start,
+            kin: [0.0; NP1],
+            mass: [0.0; NT1],
+            rhs: [0.0; NF1],
+        })
+    }
+
+    /// `[x0; x1]_dot` without allocating.
+    pub fn rhs_split(
+        &mut self,
+        t: f64,
+        x0: &[f64; NX0],
+        x1: &[f64; NX1],
+        dx0: &mut [f64; NX0],
+        dx1: &mut [f64; NX1],
+    ) -> Result<(), DynamicsError> {
+        self.reference.nl.check_deflections(
+            t,
+            &x1[self.q_start..NP1],
+            "the perturbed (first-order) solution has lost validity: reduce the torque \
+             (--torque-scale) or use --solution nonlinear",
+        )?;
+        self.zero.rhs_inplace(t, x0, dx0)?;
+        let a0: [f64; NP0] = std::array::from_fn(|i| dx0[NP0 + i]);
+        let t_ref = self.segment_mid.unwrap_or(t);
+        let tau: [f64; NU] = std::array::from_fn(|i| self.profiles[i].value_on_piece(t, t_ref));
+        (self.spec.system)(
+            x0,
+            &a0,
+            x1,
+            &tau,
+            &self.gain,
+            &mut self.kin,
+            &mut self.mass,
+            &mut self.rhs,
+        );
+        cholesky_solve_packed_inplace(&mut self.mass, &mut self.rhs).map_err(|_| {
+            DynamicsError {
+                t,
+                message: "the first-order mass matrix T^T M T is not positive definite".into(),
+            }
+        })?;
+        dx1[..NP1].copy_from_slice(&self.kin);
+        dx1[NP1..].fill(0.0);
+        for (k, &i) in self.spec.free.iter().enumerate() {
+            dx1[NP1 + i] = self.rhs[k];
+        }
+        Ok(())
+    }
+}
+
+fn split<'a, const A: usize, const B: usize>(
+    t: f64,
+    x: &'a [f64],
+    what: &str,
+) -> Result<(&'a [f64; A], &'a [f64; B]), DynamicsError> {
+    let bad = || DynamicsError {
+        t,
+        message: format!(
+            "{what} has {} components, the generated perturbed scene {}",
+            x.len(),
+            A + B
+        ),
+    };
+    if x.len() != A + B {
+        return Err(bad());
+    }
+    let (a, b) = x.split_at(A);
+    Ok((
+        a.try_into().map_err(|_| bad())?,
+        b.try_into().map_err(|_| bad())?,
+    ))
+}
+
+impl<
+        const NX0: usize,
+        const NP0: usize,
+        const NF0: usize,
+        const NT0: usize,
+        const NX1: usize,
+        const NP1: usize,
+        const NF1: usize,
+        const NT1: usize,
+        const NU: usize,
+        const NA: usize,
+    > Dynamics for PerturbedScene<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>
+{
+    fn dim(&self) -> usize {
+        NX0 + NX1
+    }
+
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        let (x0, x1) = split::<NX0, NX1>(t, x, "the state")?;
+        if dx.len() != NX0 + NX1 {
+            return Err(DynamicsError {
+                t,
+                message: format!(
+                    "the derivative has {} components, the generated perturbed scene {}",
+                    dx.len(),
+                    NX0 + NX1
+                ),
+            });
+        }
+        let (d0, d1) = dx.split_at_mut(NX0);
+        let (Ok(d0), Ok(d1)) = (d0.try_into(), d1.try_into()) else {
+            unreachable!("lengths checked above")
+        };
+        self.rhs_split(t, x0, x1, d0, d1)
+    }
+
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.segment_mid = Some(0.5 * (t_start + t_end));
+        self.zero.begin_segment(t_start, t_end);
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        self.reference.breakpoints()
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        self.reference.state_name(i)
+    }
+}
+
+impl<
+        const NX0: usize,
+        const NP0: usize,
+        const NF0: usize,
+        const NT0: usize,
+        const NX1: usize,
+        const NP1: usize,
+        const NF1: usize,
+        const NT1: usize,
+        const NU: usize,
+        const NA: usize,
+    > SceneFactory for PerturbedSpec<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>
+{
+    fn name(&self) -> &'static str {
+        self.zero.name
+    }
+    fn source(&self) -> &'static str {
+        self.zero.source
+    }
+    fn model_text(&self) -> &'static str {
+        self.zero.model_text
+    }
+    fn source_hash(&self) -> u64 {
+        self.zero.source_hash
+    }
+    fn operations(&self) -> usize {
+        self.operations
+    }
+    fn solution(&self) -> SolutionKind {
+        SolutionKind::Perturbed
+    }
+    fn function(&self) -> &'static str {
+        self.function
+    }
+    fn sizes(&self) -> (usize, usize, usize, usize) {
+        (NX0 + NX1, NU, NA, NF1)
+    }
+    /// The entries of `x1` the first-order function reads (indices within `x1`).
+    fn reads(&self) -> &'static [usize] {
+        self.reads
+    }
+    fn dynamics(&'static self, model: &Model, opts: &Options) -> Result<Box<dyn Dynamics>, String> {
+        Ok(Box::new(PerturbedScene::new(self, model, opts)?))
+    }
+    /// `x` is the whole perturbed state `[x0; x1]`; `a0` comes from the zero-order function.
+    fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (x0, x1) = split::<NX0, NX1>(0.0, x, "the state").expect("perturbed state");
+        let (_, m0, r0) = self.zero.evaluate(x0, tau, &[]);
+        let mut m0: [f64; NT0] = m0.try_into().expect("zero-order triangle");
+        let mut r0: [f64; NF0] = r0.try_into().expect("zero-order free velocities");
+        cholesky_solve_packed_inplace(&mut m0, &mut r0).expect("zero-order mass matrix");
+        let mut a0 = [0.0; NP0];
+        for (k, &i) in self.zero.free.iter().enumerate() {
+            a0[i] = r0[k];
+        }
+        let tau: [f64; NU] = tau.try_into().expect("one torque per torquer");
+        let gain: [f64; NA] = gain.try_into().expect("one gain per actuator");
+        let (mut kin, mut mass, mut rhs) = ([0.0; NP1], [0.0; NT1], [0.0; NF1]);
+        (self.system)(x0, &a0, x1, &tau, &gain, &mut kin, &mut mass, &mut rhs);
+        (kin.to_vec(), mass.to_vec(), rhs.to_vec())
+    }
+    fn free(&self) -> Vec<usize> {
+        self.free.to_vec()
+    }
+    fn form(&self) -> Option<FirstOrderForm> {
+        Some(self.form)
+    }
+}

@@ -1,0 +1,564 @@
+//! The generated perturbed solution (eq. 57 plus the first-order functions of eq. 78, both
+//! forms) and the generated Jacobian of the nonlinear solution, against the generic path on
+//! every shipped model: right-hand sides at random states (control on and off), a three-beam
+//! trajectory, the Jacobian against finite differences of the generic right-hand side, and
+//! TR-BDF2 on the stiff beam with the generated and the finite-difference Jacobian.
+
+use flexmb::generated::{NONLINEAR, PERTURBED};
+use flexmb_runtime::control::Feedback;
+use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
+use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
+use flexmb_runtime::generated::SceneFactory;
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
+use flexmb_runtime::model::{ControlLaw, Model};
+use flexmb_runtime::nonlinear::Nonlinear;
+use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+use nalgebra::{DMatrix, DVector};
+
+/// A deterministic pseudo-random number stream in [-1, 1).
+fn stream(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+fn rel_inf(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+fn model_of(f: &(dyn SceneFactory + Sync)) -> Model {
+    Model::from_str(f.model_text(), f.source()).expect("shipped model is valid")
+}
+
+/// The out-of-plane entries of a planar scene's 3 + 3 n_rot rigid positions (`R_z`, and
+/// `theta_1`, `theta_2` or `beta_x`, `beta_y` of each of `n_rot` rotations).
+fn out_of_plane(n_rot: usize) -> Vec<usize> {
+    let mut v = vec![2];
+    for s in 0..n_rot {
+        v.extend([3 + 3 * s, 4 + 3 * s]);
+    }
+    v
+}
+
+/// A random perturbed state `[x0; x1]` with the entries the scene holds at zero set to zero:
+/// the zero-order state (angles below 1 rad, rates of order 1) and a first-order state (small
+/// rotations, elastic coordinates of a few cm) with `n_rot` rotation perturbations.
+fn random_perturbed_state(model: &Model, form: FirstOrderForm, seed: u64) -> Vec<f64> {
+    let nl = Nonlinear::new(model);
+    let nb = model.bodies.len();
+    let nqt = nl.layout.n_q_total();
+    let n_rot = match form {
+        FirstOrderForm::FreeJoint => nb,
+        FirstOrderForm::Paper => 1,
+    };
+    let np0 = 3 + 3 * nb;
+    let np1 = 3 + 3 * n_rot + nqt;
+    let mut r = stream(seed);
+    let mut x: Vec<f64> = (0..2 * np0)
+        .map(|i| if i % np0 < 3 { 3.0 } else { 0.8 } * r())
+        .collect();
+    x.extend((0..2 * np1).map(|i| if i % np1 < 3 + 3 * n_rot { 0.1 } else { 0.02 } * r()));
+    let planar = model.is_planar();
+    for i in out_of_plane(nb) {
+        if planar {
+            x[i] = 0.0;
+            x[np0 + i] = 0.0;
+        }
+    }
+    // First order: the nonlinear model's locked velocities (a fixed root, a planar scene's
+    // out-of-plane rates) of the bodies that have their own rotation in this form.
+    for &i in &nl.locked {
+        if i < 3 + 3 * n_rot {
+            x[2 * np0 + np1 + i] = 0.0;
+        }
+    }
+    if planar {
+        for i in out_of_plane(n_rot) {
+            x[2 * np0 + i] = 0.0;
+        }
+    }
+    x
+}
+
+#[test]
+fn every_shipped_model_has_both_generated_first_order_forms() {
+    for f in NONLINEAR {
+        for form in [FirstOrderForm::FreeJoint, FirstOrderForm::Paper] {
+            let p = flexmb::generated::find_perturbed(f.name(), form)
+                .unwrap_or_else(|| panic!("{} has no generated {form:?} form", f.name()));
+            assert_eq!(p.solution(), SolutionKind::Perturbed);
+            println!(
+                "{}: {} {} arithmetic operations (state {})",
+                f.name(),
+                p.function(),
+                p.operations(),
+                p.sizes().0
+            );
+        }
+    }
+}
+
+#[test]
+fn generated_perturbed_rhs_matches_generic_at_random_states() {
+    for f in PERTURBED {
+        let model = model_of(*f);
+        let form = f.form().unwrap();
+        for control in [true, false] {
+            let opts = Options {
+                control: Some(control),
+                torque_scale: 1.5,
+                first_order: Some(form),
+            };
+            let mut generic = Solution::new(&model, SolutionKind::Perturbed, &opts).dynamics;
+            let mut gen = f.dynamics(&model, &opts).unwrap();
+            assert_eq!(gen.dim(), generic.dim());
+            let n0 = 6 * (model.bodies.len() + 1);
+            let (mut w0, mut w1) = (0.0f64, 0.0f64);
+            for seed in 0..12 {
+                let t = 0.33 * seed as f64;
+                let x = random_perturbed_state(&model, form, seed);
+                let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+                generic.begin_segment(t, t + 0.01);
+                gen.begin_segment(t, t + 0.01);
+                generic.rhs(t, &x, &mut d1).unwrap();
+                gen.rhs(t, &x, &mut d2).unwrap();
+                let (e0, e1) = (rel_inf(&d2[..n0], &d1[..n0]), rel_inf(&d2[n0..], &d1[n0..]));
+                w0 = w0.max(e0);
+                w1 = w1.max(e1);
+                // The first order adds the conditioning of its mass matrix (the projected
+                // system itself agrees to 1e-12, see below).
+                assert!(
+                    e0 < 1e-11 && e1 < 1e-9,
+                    "{} {form:?} control {control} seed {seed}: zero order {e0:.2e}, first \
+                     order {e1:.2e}",
+                    f.name()
+                );
+            }
+            println!(
+                "{} {form:?} control {}: worst relative difference zero order {w0:.2e}, first \
+                 order {w1:.2e}",
+                f.name(),
+                if control { "on" } else { "off" },
+            );
+        }
+    }
+}
+
+#[test]
+fn generated_free_joint_system_matches_the_generic_mass_form() {
+    // Before the solve: kinematic rows `kx xi + ke eta`, the packed `T^T M T` and the right-hand
+    // side `a21 xi + a22 eta + d` of `FirstOrder::free_parts` on the free velocities.
+    for f in PERTURBED
+        .iter()
+        .filter(|f| f.form() == Some(FirstOrderForm::FreeJoint))
+    {
+        let mut model = model_of(*f);
+        for control in [true, false] {
+            model.control.enabled = control;
+            let mut fo = FirstOrder::new(&model, FirstOrderForm::FreeJoint);
+            let fb = Feedback::from_model(&model);
+            let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+            let gain: Vec<f64> = fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect();
+            let n0 = fo.n0();
+            let free = f.free();
+            let mut worst = [0.0f64; 3];
+            for seed in 40..52 {
+                let t = 0.41 * (seed - 40) as f64;
+                let x = random_perturbed_state(&model, FirstOrderForm::FreeJoint, seed);
+                fo.begin_segment(t, t + 0.01);
+                let tau: Vec<f64> = model
+                    .torquers
+                    .iter()
+                    .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
+                    .collect();
+                let mf = fo.free_parts(t, &x[..n0]).unwrap();
+                let np = mf.kx.nrows();
+                let xi = DVector::from_column_slice(&x[n0..n0 + np]);
+                let eta = DVector::from_column_slice(&x[n0 + np..]);
+                let kin = &mf.kx * &xi + &mf.ke * &eta;
+                let rhs = &mf.a21 * &xi + &mf.a22 * &eta + &mf.d;
+                let tri: Vec<f64> = (0..free.len())
+                    .flat_map(|i| (0..=i).map(move |j| (i, j)))
+                    .map(|(i, j)| mf.mm[(free[i], free[j])])
+                    .collect();
+                let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
+                let (k, m, r) = f.evaluate(&x, &tau, &gain);
+                let e = [
+                    rel_inf(&k, kin.as_slice()),
+                    rel_inf(&m, &tri),
+                    rel_inf(&r, &rf),
+                ];
+                for (w, e) in worst.iter_mut().zip(e) {
+                    *w = w.max(e);
+                }
+                assert!(
+                    e.iter().all(|e| *e < 1e-12),
+                    "{} control {control} seed {seed}: kinematic rows {:.2e}, mass {:.2e}, rhs \
+                     {:.2e}",
+                    f.name(),
+                    e[0],
+                    e[1],
+                    e[2]
+                );
+            }
+            println!(
+                "{} free joint, control {control}: kinematic rows {:.2e}, mass {:.2e}, rhs {:.2e} \
+                 (worst relative differences)",
+                f.name(),
+                worst[0],
+                worst[1],
+                worst[2]
+            );
+        }
+    }
+}
+
+#[test]
+fn generated_paper_system_matches_the_generic_projection() {
+    // Before the solve, the paper's form: the generic projection onto (59) of
+    // `project_on_constraint`, `P22^T mm P22` and `P22^T (a21 P11 xi + a22 (P21 xi + P22 eta)
+    // + d - mm (P21_dot xi + P21 xi_dot + P22_dot eta))` with the least-squares kinematic rows,
+    // on the free velocities of the tied coordinates.
+    for f in PERTURBED
+        .iter()
+        .filter(|f| f.form() == Some(FirstOrderForm::Paper))
+    {
+        let model = model_of(*f);
+        let mut fo = FirstOrder::new(&model, FirstOrderForm::Paper);
+        let fb = Feedback::from_model(&model);
+        let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+        let gain: Vec<f64> = fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect();
+        let n0 = fo.n0();
+        let free = f.free();
+        let mut worst = [0.0f64; 3];
+        for seed in 60..70 {
+            let t = 0.37 * (seed - 60) as f64;
+            let x = random_perturbed_state(&model, FirstOrderForm::Paper, seed);
+            fo.begin_segment(t, t + 0.01);
+            let tau: Vec<f64> = model
+                .torquers
+                .iter()
+                .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
+                .collect();
+            let mf = fo.free_parts(t, &x[..n0]).unwrap();
+            let (pi, pid) = fo.tied_map(&mf.z);
+            let (npf, npt) = (mf.kx.nrows(), pi.ncols() / 2);
+            let blk =
+                |m: &DMatrix<f64>, r: usize, c: usize| m.view((r, c), (npf, npt)).into_owned();
+            let (p11, p21, p22) = (blk(&pi, 0, 0), blk(&pi, npf, 0), blk(&pi, npf, npt));
+            let (p11d, p21d, p22d) = (blk(&pid, 0, 0), blk(&pid, npf, 0), blk(&pid, npf, npt));
+            let xi = DVector::from_column_slice(&x[n0..n0 + npt]);
+            let eta = DVector::from_column_slice(&x[n0 + npt..]);
+            let c11 = (p11.transpose() * &p11).cholesky().unwrap();
+            let xi_dot = c11.solve(
+                &(p11.transpose()
+                    * ((&mf.kx * &p11 + &mf.ke * &p21 - &p11d) * &xi + &mf.ke * &p22 * &eta)),
+            );
+            let pt = p22.transpose();
+            let mass = &pt * &mf.mm * &p22;
+            let rhs = &pt
+                * (&mf.a21 * &p11 * &xi + &mf.a22 * (&p21 * &xi + &p22 * &eta) + &mf.d
+                    - &mf.mm * (&p21d * &xi + &p21 * &xi_dot + &p22d * &eta));
+            let tri: Vec<f64> = (0..free.len())
+                .flat_map(|i| (0..=i).map(move |j| (i, j)))
+                .map(|(i, j)| mass[(free[i], free[j])])
+                .collect();
+            let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
+            let (k, m, r) = f.evaluate(&x, &tau, &gain);
+            let e = [
+                rel_inf(&k, xi_dot.as_slice()),
+                rel_inf(&m, &tri),
+                rel_inf(&r, &rf),
+            ];
+            for (w, e) in worst.iter_mut().zip(e) {
+                *w = w.max(e);
+            }
+            assert!(
+                e.iter().all(|e| *e < 1e-12),
+                "{} seed {seed}: kinematic rows {:.2e}, mass {:.2e}, rhs {:.2e}",
+                f.name(),
+                e[0],
+                e[1],
+                e[2]
+            );
+        }
+        println!(
+            "{} paper's form: kinematic rows {:.2e}, mass {:.2e}, rhs {:.2e} (worst relative \
+             differences)",
+            f.name(),
+            worst[0],
+            worst[1],
+            worst[2]
+        );
+    }
+}
+
+#[test]
+fn the_feedback_changes_the_first_order_rhs_alike_on_both_paths() {
+    // The actuators' share of the first-order accelerations (control on minus off) on the
+    // generated path against the generic one: not zero, and the same.
+    for form in [FirstOrderForm::FreeJoint, FirstOrderForm::Paper] {
+        let f = flexmb::generated::find_perturbed("three_beam", form).unwrap();
+        let model = model_of(f);
+        let x = random_perturbed_state(&model, form, 7);
+        let share = |generated: bool| {
+            let mut d = [vec![0.0; x.len()], vec![0.0; x.len()]];
+            for (k, on) in [true, false].into_iter().enumerate() {
+                let opts = Options {
+                    control: Some(on),
+                    first_order: Some(form),
+                    ..Options::default()
+                };
+                let mut sys = if generated {
+                    f.dynamics(&model, &opts).unwrap()
+                } else {
+                    Solution::new(&model, SolutionKind::Perturbed, &opts).dynamics
+                };
+                sys.rhs(1.0, &x, &mut d[k]).unwrap();
+            }
+            d[0].iter()
+                .zip(&d[1])
+                .map(|(a, b)| a - b)
+                .collect::<Vec<_>>()
+        };
+        let (gen, generic) = (share(true), share(false));
+        let size = generic.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let e = rel_inf(&gen, &generic);
+        println!(
+            "three_beam {form:?}: the feedback's share of the rhs, largest {size:.2e}; generated \
+             vs generic {e:.2e} relative"
+        );
+        assert!(size > 1e-6 && e < 1e-9, "{form:?}: {size:.2e} {e:.2e}");
+    }
+}
+
+#[test]
+fn generated_perturbed_trajectory_matches_generic_to_the_tolerance() {
+    let model = model_of(flexmb::generated::find("three_beam").unwrap());
+    for form in [FirstOrderForm::FreeJoint, FirstOrderForm::Paper] {
+        let opts = Options {
+            control: Some(true),
+            first_order: Some(form),
+            ..Options::default()
+        };
+        let sol = Solution::new(&model, SolutionKind::Perturbed, &opts);
+        let mut generic = sol.dynamics;
+        let mut gen = flexmb::generated::find_perturbed("three_beam", form)
+            .unwrap()
+            .dynamics(&model, &opts)
+            .unwrap();
+        let settings = Settings::new(IntegratorKind::Dp45, 1e-9, 1e-11, 0.01);
+        let grid = output_grid(1.5, 0.05);
+        let run = |d: &mut dyn Dynamics| {
+            let mut out = Vec::new();
+            let stats = integrate(d, sol.x0.as_slice(), &grid, &settings, &mut |_, x| {
+                out.push(x.to_vec());
+                Ok(())
+            })
+            .unwrap();
+            (out, stats)
+        };
+        let (a, sa) = run(generic.as_mut());
+        let (b, sb) = run(gen.as_mut());
+        let mut worst = 0.0f64;
+        for (xa, xb) in a.iter().zip(&b) {
+            for (u, v) in xa.iter().zip(xb) {
+                worst = worst.max((u - v).abs() / (1.0 + u.abs()));
+            }
+        }
+        let moved = a.last().unwrap()[sol.x0.len() / 2..]
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        println!(
+            "three_beam perturbed {form:?}, 1.5 s, dp45 rtol 1e-9: max difference {worst:.2e}; \
+             steps {} (generic) vs {} (generated); largest |x1| entry at the end {moved:.2e}",
+            sa.steps, sb.steps
+        );
+        assert!(worst < 1e-7, "{form:?}: trajectories differ by {worst:.2e}");
+        assert!(moved > 1e-3);
+    }
+}
+
+/// A random nonlinear state with the held entries at zero.
+fn random_nonlinear_state(model: &Model, nl: &Nonlinear, seed: u64) -> Vec<f64> {
+    let np = nl.layout.n_pos();
+    let nb = model.bodies.len();
+    let mut r = stream(seed);
+    let mut x: Vec<f64> = (0..2 * np)
+        .map(|i| {
+            let j = i % np;
+            r() * if j < 3 {
+                3.0
+            } else if j < 3 + 3 * nb {
+                0.8
+            } else {
+                0.03
+            }
+        })
+        .collect();
+    for &i in &nl.locked {
+        x[np + i] = 0.0;
+    }
+    if model.is_planar() {
+        for i in out_of_plane(nb) {
+            x[i] = 0.0;
+        }
+    }
+    x
+}
+
+/// The Jacobian by Richardson-extrapolated central differences of `d`'s rhs.
+fn fd_jacobian(d: &mut dyn Dynamics, t: f64, x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    let mut jac = vec![0.0; n * n];
+    let mut col = |j: usize, h: f64| {
+        let (mut a, mut b) = (x.to_vec(), x.to_vec());
+        a[j] += h;
+        b[j] -= h;
+        let (mut fa, mut fb) = (vec![0.0; n], vec![0.0; n]);
+        d.rhs(t, &a, &mut fa).unwrap();
+        d.rhs(t, &b, &mut fb).unwrap();
+        fa.iter()
+            .zip(&fb)
+            .map(|(u, v)| (u - v) / (2.0 * h))
+            .collect::<Vec<_>>()
+    };
+    for j in 0..n {
+        let h = 1e-4 * (1.0 + x[j].abs());
+        let (c1, c2) = (col(j, h), col(j, h / 2.0));
+        for i in 0..n {
+            jac[i * n + j] = (4.0 * c2[i] - c1[i]) / 3.0;
+        }
+    }
+    jac
+}
+
+#[test]
+fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
+    for f in NONLINEAR {
+        let model = model_of(*f);
+        let nl = Nonlinear::new(&model);
+        let np = nl.layout.n_pos();
+        let n = 2 * np;
+        // The held entries (not read by the generated code, rows and columns zero there).
+        let mut held: Vec<usize> = nl.locked.iter().map(|&i| np + i).collect();
+        if model.is_planar() {
+            held.extend(out_of_plane(model.bodies.len()));
+        }
+        for control in [true, false] {
+            let opts = Options {
+                control: Some(control),
+                ..Options::default()
+            };
+            let mut generic = Solution::new(&model, SolutionKind::Nonlinear, &opts).dynamics;
+            let mut gen = f.dynamics(&model, &opts).unwrap();
+            let mut worst = 0.0f64;
+            for seed in 300..304 {
+                let t = 0.7 * (seed - 300) as f64;
+                let x = random_nonlinear_state(&model, &nl, seed);
+                generic.begin_segment(t, t + 0.01);
+                gen.begin_segment(t, t + 0.01);
+                let mut jac = vec![0.0; n * n];
+                assert!(gen.jacobian(t, &x, &mut jac).unwrap());
+                let fd = fd_jacobian(generic.as_mut(), t, &x);
+                let keep = |i: usize| !held.contains(&i);
+                let scale = (0..n * n)
+                    .filter(|&k| keep(k / n) && keep(k % n))
+                    .fold(0.0f64, |m, k| m.max(fd[k].abs()));
+                let mut e = 0.0f64;
+                for i in (0..n).filter(|&i| keep(i)) {
+                    for j in (0..n).filter(|&j| keep(j)) {
+                        e = e.max((jac[i * n + j] - fd[i * n + j]).abs() / scale);
+                    }
+                }
+                // Held rows of the generated Jacobian are zero.
+                for &i in held.iter().filter(|&&i| i >= np) {
+                    assert!(jac[i * n..(i + 1) * n].iter().all(|v| *v == 0.0));
+                }
+                worst = worst.max(e);
+                assert!(
+                    e < 1e-6,
+                    "{} seed {seed}: the Jacobian differs by {e:.2e}",
+                    f.name()
+                );
+            }
+            println!(
+                "{} control {control}: generated Jacobian vs finite differences of the generic \
+                 rhs: {worst:.2e} relative (of the largest entry)",
+                f.name()
+            );
+        }
+    }
+}
+
+/// The generated scene without its Jacobian: TR-BDF2 forms it by finite differences.
+struct NoJacobian(Box<dyn Dynamics>);
+
+impl Dynamics for NoJacobian {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        self.0.rhs(t, x, dx)
+    }
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.0.begin_segment(a, b)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.0.breakpoints()
+    }
+}
+
+#[test]
+fn trbdf2_on_the_stiff_beam_with_the_generated_jacobian_agrees_with_finite_differences() {
+    let f = flexmb::generated::find("stiff_beam").unwrap();
+    let model = model_of(f);
+    let sim = &model.simulation;
+    let settings = Settings::new(IntegratorKind::TrBdf2, sim.rtol, sim.atol, sim.dt);
+    let grid = output_grid(sim.t_end, sim.output_step);
+    let x0 = Solution::new(&model, SolutionKind::Nonlinear, &Options::default()).x0;
+    let run = |d: &mut dyn Dynamics| -> (Vec<f64>, Stats) {
+        let mut end = Vec::new();
+        let st = integrate(d, x0.as_slice(), &grid, &settings, &mut |_, x| {
+            end = x.to_vec();
+            Ok(())
+        })
+        .unwrap();
+        (end, st)
+    };
+    let (a, sa) = run(f.dynamics(&model, &Options::default()).unwrap().as_mut());
+    let (b, sb) = run(&mut NoJacobian(
+        f.dynamics(&model, &Options::default()).unwrap(),
+    ));
+    let q0 = Nonlinear::new(&model).layout.q(0);
+    let diff = (q0..q0 + 20).fold(0.0f64, |m, i| m.max((a[i] - b[i]).abs()));
+    let q_end = (q0..q0 + 20).fold(0.0f64, |m, i| m.max(b[i].abs()));
+    println!(
+        "stiff_beam trbdf2 (rtol {}, atol {}), generated Jacobian: {} steps, {} rejected, {} rhs, \
+         {} Jacobians; finite-difference Jacobian: {} steps, {} rejected, {} rhs, {} Jacobians; \
+         end q differ by {diff:.2e} m (largest |q| at the end {q_end:.2e} m)",
+        sim.rtol,
+        sim.atol,
+        sa.steps,
+        sa.rejected,
+        sa.rhs_evals,
+        sa.jacobian_evals,
+        sb.steps,
+        sb.rejected,
+        sb.rhs_evals,
+        sb.jacobian_evals
+    );
+    assert!(sa.jacobian_evals >= 1 && sb.jacobian_evals >= 1);
+    // The same answer to well within the tolerance.
+    assert!(diff < 0.1 * sim.rtol * q_end + sim.atol, "{diff}");
+}
