@@ -1,5 +1,6 @@
 //! `flexmb bench MODEL [--json]`: nanoseconds per right-hand-side evaluation on the generic and
-//! the generated path, for every solution that has generated code (so far: zero order and nonlinear), at the
+//! the generated path, for every solution that has generated code (zero order, perturbed in the
+//! model's first-order form, nonlinear), at the
 //! same state (the model's initial state, at t = 0.5 s, so that the torquers act), median of
 //! batches. A measurement for people, not a timed test.
 
@@ -81,7 +82,10 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         for (name, g, c, r) in &rows {
             println!("  {name:9}  {g:9.1}  {c:10.1}  {r:7.1}x");
         }
-        println!("  (perturbed: no generated code yet)");
+        println!(
+            "  (perturbed: the model's first-order form, {:?})",
+            model.simulation.first_order
+        );
     }
     Ok(())
 }

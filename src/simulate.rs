@@ -277,7 +277,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         PathArg::Generated => {
             let text = std::fs::read_to_string(&args.model)
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
-            flexmb::generated::dynamics_for(&model, &text, kind, &Options::default())
+            let o = Options {
+                first_order,
+                ..Options::default()
+            };
+            flexmb::generated::dynamics_for(&model, &text, kind, &o)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?;
             Some(text)
         }
@@ -337,7 +341,8 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 &settings,
                 &progress,
                 0,
-                None,
+                // On --path generated the reference is the generated nonlinear solution too.
+                generated.as_deref(),
             )
             .map_err(|e| {
                 anyhow::anyhow!(

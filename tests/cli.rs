@@ -520,3 +520,50 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         assert!(len > 5000, "{} missing or empty", p.display());
     }
 }
+
+#[test]
+fn perturbed_on_the_generated_path_writes_the_generic_columns_and_values() {
+    // Both first-order forms, with the nonlinear comparison and the uncontrolled run beside the
+    // controlled one, on both paths: the same files, the same columns, the same numbers to the
+    // integrator's tolerance.
+    for form in ["paper", "free-joint"] {
+        let run = |path: &str| {
+            let out = tempfile::tempdir().unwrap();
+            let o = flexmb()
+                .current_dir(root())
+                .args([
+                    "simulate",
+                    "models/three_beam.toml",
+                    "--solution",
+                    "perturbed",
+                ])
+                .args([
+                    "--first-order",
+                    form,
+                    "--compare",
+                    "nonlinear",
+                    "--path",
+                    path,
+                ])
+                .args(["--t-end", "0.3", "--no-plots", "--quiet", "--out"])
+                .arg(out.path())
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            ["states.csv", "states_control_off.csv"].map(|f| read_csv(&out.path().join(f)))
+        };
+        let (generic, generated) = (run("generic"), run("generated"));
+        for ((hg, rg), (hd, rd)) in generic.iter().zip(&generated) {
+            assert_eq!(hg, hd, "{form}: the generated path writes other columns");
+            assert_eq!(rg.len(), rd.len());
+            let mut worst = 0.0f64;
+            for (a, b) in rg.iter().zip(rd) {
+                for (u, v) in a.iter().zip(b) {
+                    worst = worst.max((u - v).abs() / (1.0 + u.abs()));
+                }
+            }
+            println!("{form}: generated vs generic states, largest difference {worst:.2e}");
+            assert!(worst < 1e-6, "{form}: {worst:.2e}");
+        }
+    }
+}

@@ -1,9 +1,12 @@
 //! Stepping a generated scene allocates nothing: a counting global allocator (per thread, so that
 //! the test harness's own threads do not count) around its `rhs` in a loop and around an RK4
-//! loop on preallocated fixed-size arrays.
+//! loop on preallocated fixed-size arrays; the same for the perturbed solution's rhs (both
+//! first-order forms).
 
 use flexmb::generated::three_beam;
 use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::first_order::FirstOrderForm;
+use flexmb_runtime::generated::perturbed::PerturbedScene;
 use flexmb_runtime::generated::NonlinearScene;
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::Options;
@@ -86,6 +89,73 @@ fn stepping_a_generated_scene_does_not_allocate() {
     }
     assert_eq!(allocations() - before, 0, "the RK4 loop allocated");
     assert!(x.iter().all(|v| v.is_finite()));
+    // The perturbed solution (zero order, then the first-order function and its solve), both
+    // first-order forms, control on.
+    let opts = Options {
+        control: Some(true),
+        ..Options::default()
+    };
+    let mut free_joint = PerturbedScene::new(
+        &three_beam::FIRST_ORDER_FREE_JOINT,
+        &model,
+        &Options {
+            first_order: Some(FirstOrderForm::FreeJoint),
+            ..opts.clone()
+        },
+    )
+    .unwrap();
+    let mut paper = PerturbedScene::new(
+        &three_beam::FIRST_ORDER_PAPER,
+        &model,
+        &Options {
+            first_order: Some(FirstOrderForm::Paper),
+            ..opts
+        },
+    )
+    .unwrap();
+    let mut x0 = [0.0; three_beam::N0_X];
+    x0[three_beam::N0_POS + 5] = 0.3;
+    let (mut d0, mut x1f, mut d1f) = (
+        [0.0; three_beam::N0_X],
+        [0.01; three_beam::N1F_X],
+        [0.0; three_beam::N1F_X],
+    );
+    let (mut x1p, mut d1p) = ([0.01; three_beam::N1P_X], [0.0; three_beam::N1P_X]);
+    free_joint.begin_segment(0.0, 2.0);
+    paper.begin_segment(0.0, 2.0);
+    let before = allocations();
+    for i in 0..1000 {
+        let t = 1e-3 * i as f64;
+        free_joint
+            .rhs_split(t, &x0, &x1f, &mut d0, &mut d1f)
+            .unwrap();
+        paper.rhs_split(t, &x0, &x1p, &mut d0, &mut d1p).unwrap();
+        // Euler steps so that the states change.
+        for (x, d) in x1f.iter_mut().zip(&d1f) {
+            *x += 1e-6 * d;
+        }
+        for (x, d) in x1p.iter_mut().zip(&d1p) {
+            *x += 1e-6 * d;
+        }
+        for (x, d) in x0.iter_mut().zip(&d0) {
+            *x += 1e-6 * d;
+        }
+    }
+    assert_eq!(allocations() - before, 0, "the perturbed rhs allocated");
+    assert!(x1f.iter().chain(&x1p).all(|v| v.is_finite()));
+    // The same through the Dynamics interface, on the whole state [x0; x1].
+    let mut z = vec![0.0; three_beam::N0_X + three_beam::N1F_X];
+    z[three_beam::N0_X..].copy_from_slice(&x1f);
+    let mut dz = vec![0.0; z.len()];
+    let before = allocations();
+    for i in 0..1000 {
+        free_joint.rhs(1e-3 * i as f64, &z, &mut dz).unwrap();
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "the perturbed Dynamics::rhs allocated"
+    );
     // The counter does count: one heap allocation is seen.
     let before = allocations();
     let v = vec![1.0f64; 8];
