@@ -80,6 +80,14 @@ pub fn dynamics_for(
         ),
         _ => find_solution(&model.name, kind),
     };
+    if found.is_none() && kind == SolutionKind::Perturbed && find(&model.name).is_some() {
+        return Err(format!(
+            "the generated code of model `{}` has no perturbed solution (its first-order system \
+             is too large to generate: flexmb-codegen leaves out functions over 40 000 \
+             operations); use --path generic for --solution perturbed",
+            model.name
+        ));
+    }
     let f = found.ok_or_else(|| {
         format!(
             "there is no generated code for model `{}`; put its file in models/ and rebuild \

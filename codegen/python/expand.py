@@ -573,6 +573,10 @@ def instructions(f):
     }
 
 
+JACOBIAN_LIMIT = 60000
+FIRST_ORDER_LIMIT = 40000
+
+
 def main():
     scene = json.load(sys.stdin)
     fun, free = expand(scene)
@@ -580,10 +584,20 @@ def main():
     fo_free, free_fo = expand_first_order(scene, "free_joint")
     fo_paper, free_paper = expand_first_order(scene, "paper")
     jac = expand_jacobian(scene)
+    # NOTE: a large scene's Jacobian grows with the square of its size (a chain of 10 beams with
+    # 5 functions each: 577 583 instructions); past JACOBIAN_LIMIT it is left out (the implicit
+    # integrators then form it by finite differences) so that the build stays short.
+    # The same for the first-order functions (the same chain: 51 228 and 70 945 operations, whose
+    # compilation took most of an 8.7 min build): such a scene has no generated perturbed solution.
+    funs = [fun, zero]
+    if max(fo_free.n_instructions(), fo_paper.n_instructions()) <= FIRST_ORDER_LIMIT:
+        funs += [fo_free, fo_paper]
+    if jac.n_instructions() <= JACOBIAN_LIMIT:
+        funs.append(jac)
     json.dump({"casadi": ca.__version__,
                "free": {"nonlinear": free, "zero": free_zero, "first_order_free_joint": free_fo,
                         "first_order_paper": free_paper},
-               "functions": [instructions(f) for f in [fun, zero, fo_free, fo_paper, jac]]},
+               "functions": [instructions(f) for f in funs]},
               sys.stdout)
 
 

@@ -362,7 +362,10 @@ pub fn module_source(
         let free: Vec<_> = free.into_iter().map(emit::index).collect();
         let [n_x, n_pos, n_free, n_tri, ops] = [n_x, n_pos, n_free, n_tri, ops].map(emit::index);
         let spec = format_ident!("{}", key.to_uppercase());
-        let jac = if key == "nonlinear" {
+        let has_jacobian = funcs
+            .iter()
+            .any(|g| g["name"].as_str() == Some("eqs18_19_jacobian"));
+        let jac = if key == "nonlinear" && has_jacobian {
             quote!(Some(eqs18_19_jacobian))
         } else {
             quote!(None)
@@ -456,6 +459,8 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
     let mut index = Vec::new();
     let mut times = String::new();
     let mut seen = std::collections::BTreeMap::new();
+    // The modules with a generated perturbed solution (a very large scene has none).
+    let mut perturbed = Vec::new();
     for f in &files {
         println!("cargo:rerun-if-changed={}", f.display());
         let rel = format!(
@@ -483,6 +488,12 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
             )));
         }
         write_if_changed(&out_dir.join(format!("{}.rs", g.module)), &g.source)?;
+        if g.operations
+            .iter()
+            .any(|(n, _)| n == "eq78_first_order_free_joint")
+        {
+            perturbed.push(g.module.clone());
+        }
         index.push(g.module);
     }
     let mods = index.iter().map(|m| {
@@ -493,9 +504,9 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
             pub mod #id { include!(concat!(env!("OUT_DIR"), #file)); }
         }
     });
-    let entries = |spec: &str| {
+    let entries_of = |modules: &[String], spec: &str| {
         let spec = format_ident!("{}", spec);
-        index
+        modules
             .iter()
             .map(|m| {
                 let id = format_ident!("{}", m);
@@ -503,10 +514,10 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
             })
             .collect::<Vec<_>>()
     };
-    let (nonlinear, zero) = (entries("NONLINEAR"), entries("ZERO"));
+    let (nonlinear, zero) = (entries_of(&index, "NONLINEAR"), entries_of(&index, "ZERO"));
     let (free_joint, paper) = (
-        entries("FIRST_ORDER_FREE_JOINT"),
-        entries("FIRST_ORDER_PAPER"),
+        entries_of(&perturbed, "FIRST_ORDER_FREE_JOINT"),
+        entries_of(&perturbed, "FIRST_ORDER_PAPER"),
     );
     let tokens = quote! {
         #(#mods)*
