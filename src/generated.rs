@@ -63,6 +63,9 @@ pub fn dynamics_for(
              {kind:?}; use --solution zero|nonlinear or --path generic"
         ));
     }
+    if let Some(why) = flexmb_runtime::generated::declined(model) {
+        return Err(why);
+    }
     let f = find_solution(&model.name, kind).ok_or_else(|| {
         format!(
             "there is no generated code for model `{}`; put its file in models/ and rebuild \

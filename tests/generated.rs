@@ -85,7 +85,9 @@ fn every_shipped_model_has_generated_code() {
         .unwrap()
         .filter_map(|e| e.ok())
         .filter(|e| e.path().extension().is_some_and(|x| x == "toml"))
-        .map(|e| Model::from_file(e.path()).unwrap().name)
+        .map(|e| Model::from_file(e.path()).unwrap())
+        .filter(|m| flexmb_runtime::generated::declined(m).is_none())
+        .map(|m| m.name)
         .collect();
     names.sort();
     let mut generated: Vec<String> = NONLINEAR.iter().map(|f| f.name().to_string()).collect();

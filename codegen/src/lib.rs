@@ -346,6 +346,16 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
                 .unwrap_or_default()
         );
         let start = std::time::Instant::now();
+        // A scene the generated code cannot represent is skipped (a broken file still fails
+        // below, with the CLI's message); `--path generated` gives the reason.
+        if let Some(why) = flexmb_runtime::model::Model::from_file(f)
+            .ok()
+            .as_ref()
+            .and_then(flexmb_runtime::generated::declined)
+        {
+            times.push_str(&format!("{rel}: skipped: {why}\n"));
+            continue;
+        }
         let g = generate_model(f, &rel, &cache_dir, &python_dir)?;
         times.push_str(&format!(
             "{rel}: {:.2} s{}, operations {:?}\n",

@@ -15,6 +15,24 @@ use crate::kinematics::GIMBAL_LOCK_COS;
 use crate::model::{ControlLaw, Model, Profile};
 use crate::solution::{Options, Solution, SolutionKind};
 
+/// Why the generator does not expand this model, if it does not: the generated code has no
+/// prescribed motion and no geometric stiffening (issue 5). The build skips such a model and
+/// `--path generated` says why; `--path generic` runs it.
+pub fn declined(model: &Model) -> Option<String> {
+    let what = if model.prescribed.is_some() {
+        "a prescribed rotation (`[[prescribed]]`)"
+    } else if model.simulation.geometric_stiffening {
+        "geometric stiffening (`[simulation] geometric_stiffening = true`)"
+    } else {
+        return None;
+    };
+    Some(format!(
+        "model `{}` has {what}, which the generated code does not implement yet; run it with \
+         --path generic",
+        model.name
+    ))
+}
+
 /// 64-bit FNV-1a of a text: ties a generated module to the model text it came from, and keys the
 /// generator's cache. Not cryptographic; stable across platforms and Rust versions.
 pub fn source_hash(text: &str) -> u64 {

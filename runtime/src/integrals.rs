@@ -56,6 +56,13 @@ pub struct Integrals {
     pub h_tilde: [DMatrix<f64>; 3],
     /// Shape functions of a beam (`None` for a rigid body), for `Phi` and `Psi` at points.
     pub basis: Option<BeamBasis>,
+    /// Geometric (centrifugal) stiffness per unit `omega_y^2 + omega_z^2` (kg), dim n_q x n_q
+    /// (issue 5, docs/derivation.md "Centrifugal stiffening"): the beam spinning at `omega`
+    /// carries the axial force `P(x) = (omega_y^2 + omega_z^2) rho A (x_e^2 - x^2) / 2` (`x_e` the
+    /// end on the side of `x`), whose foreshortening energy `1/2 int P (u_y'^2 + u_z'^2) dx` is
+    /// `1/2 (omega_y^2 + omega_z^2) q^T k_g q` with
+    /// `k_g = rho A l / 2 int (xi_e^2 - xi^2) dphi/dxi dphi/dxi^T dxi` in every bending block.
+    pub k_g: DMatrix<f64>,
 }
 
 impl Integrals {
@@ -88,6 +95,7 @@ impl Integrals {
             first_moments: std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(0))),
             h_tilde: [e0(), e0(), e0()],
             basis: None,
+            k_g: e0(),
         }
     }
 
@@ -111,6 +119,7 @@ impl Integrals {
         let mut n: [[DMatrix<f64>; 3]; 3] =
             std::array::from_fn(|_| std::array::from_fn(|_| DMatrix::zeros(n_q, n_q)));
         let mut kpp = DMatrix::zeros(n_f, n_f); // int phi'' phi''^T dxi
+        let mut kg1 = DMatrix::zeros(n_f, n_f); // int (xi_e^2 - xi^2) phi' phi'^T dxi
                                                 // r = (l xi, 0, 0): only P_xb is non-zero.
         let mut first_moments: [[DVector<f64>; 3]; 3] =
             std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(n_q)));
@@ -145,6 +154,9 @@ impl Integrals {
             }
             let d2 = nalgebra::DVectorView::from_slice(&values.d2, n_f);
             kpp.ger(w, &d2, &d2, 1.0);
+            let xe = if xi >= 0.0 { beam.xi[1] } else { beam.xi[0] };
+            let d1 = nalgebra::DVectorView::from_slice(&values.d1, n_f);
+            kg1.ger(w * (xe * xe - xi * xi), &d1, &d1, 1.0);
         });
 
         let scale = |m: &mut DMatrix<f64>| *m *= rho_a_l;
@@ -159,6 +171,11 @@ impl Integrals {
         let m_q = &n[0][0] + &n[1][1] + &n[2][2];
 
         let mut k_q = DMatrix::zeros(n_q, n_q);
+        let mut k_g = DMatrix::zeros(n_q, n_q);
+        for d in 0..beam.bending.len() {
+            k_g.view_mut((d * n_f, d * n_f), (n_f, n_f))
+                .copy_from(&(&kg1 * (0.5 * rho_a_l)));
+        }
         for (d, dir) in beam.bending.iter().enumerate() {
             let ei = beam.youngs_modulus
                 * match dir {
@@ -201,6 +218,7 @@ impl Integrals {
             first_moments,
             h_tilde,
             basis: Some(basis),
+            k_g,
         }
     }
 
@@ -228,6 +246,23 @@ impl Integrals {
             }
         }
         h
+    }
+
+    /// The geometric stiffness `K_g(omega) = (omega_y^2 + omega_z^2) k_g` (N/m), see [`Self::k_g`].
+    pub fn k_geometric(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
+        &self.k_g * (omega.y * omega.y + omega.z * omega.z)
+    }
+
+    /// The frozen-rate effective stiffness of the elastic equations at body rate `omega`:
+    /// `K_s + H-bar(omega)` (the centrifugal softening of eq. 18), plus `K_g(omega)` when the
+    /// geometric stiffening is on. The elastic motion about a steady spin is unstable when it is
+    /// not positive definite.
+    pub fn k_effective(&self, omega: &Vector3<f64>, stiffening: bool) -> DMatrix<f64> {
+        let mut k = &self.k_q + self.h_bar(omega);
+        if stiffening {
+            k += self.k_geometric(omega);
+        }
+        k
     }
 
     /// `Phi(xi)` (eq. 12), dim 3 x n_q; 3 x 0 for a rigid body.

@@ -260,6 +260,13 @@ impl FirstOrder {
                     &z.wd[s],
                 );
                 let n = lay.n_q[s];
+                if self.nl.stiffening && n > 0 {
+                    // Centrifugal (geometric) stiffening about the zero-order rate: -K_g(omega_0)
+                    // q_1 (its omega_1 part multiplies q_0 = 0), docs/derivation.md.
+                    let kg = self.nl.subs[s].ig.k_geometric(&z.w[s]);
+                    let mut blk = b.c_q.rows_mut(6, n);
+                    blk -= kg;
+                }
                 // Zero-order loads: the torquers (their q-independent moment and Psi^T m).
                 for (tq, profile) in &self.nl.torquers {
                     if tq.body != s {
@@ -564,6 +571,15 @@ impl Dynamics for FirstOrder {
             &x[q0..q0 + nqt],
             "the perturbed (first-order) solution has lost validity: reduce the torque \
              (--torque-scale) or use --solution nonlinear",
+        )?;
+        let lay0 = self.zero.layout();
+        self.nl.check_spin_stiffness(
+            t,
+            |s| {
+                let o = lay0.omega(s);
+                Vector3::new(x[o], x[o + 1], x[o + 2])
+            },
+            "first-order (perturbed)",
         )?;
         self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
         let (sys, _) = match self.joints {

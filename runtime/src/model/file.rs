@@ -26,6 +26,9 @@ pub struct RawModel {
     #[serde(default)]
     pub actuator: Vec<S<RawActuator>>,
     pub control: Option<S<RawControl>>,
+    /// `[[prescribed]]`: prescribed motion (issue 5, see [`RawPrescribed`]).
+    #[serde(default)]
+    pub prescribed: Vec<S<RawPrescribed>>,
 }
 
 /// `[simulation]`.
@@ -39,6 +42,8 @@ pub struct RawSimulation {
     pub atol: Option<S<f64>>,
     pub dt: Option<S<f64>>,
     pub first_order: Option<S<RawFirstOrder>>,
+    /// Centrifugal (geometric) stiffening of the beams (issue 5).
+    pub geometric_stiffening: Option<S<bool>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -191,4 +196,37 @@ pub struct RawControl {
 pub enum RawLaw {
     None,
     DirectVelocityFeedback,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Prescribed motion (issue 5)
+
+/// One `[[prescribed]]`: the body (the root) and its rotation about body z.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPrescribed {
+    pub body: Option<S<String>>,
+    pub rotation: Option<S<RawSpin>>,
+}
+
+/// `rotation = { kind = ..., ... }`: the keys of every kind; the validator checks them per kind.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpin {
+    pub kind: Option<S<RawSpinKind>>,
+    // spin_up, constant_rate
+    pub rate: Option<S<f64>>,
+    // spin_up
+    pub duration: Option<S<f64>>,
+    // rate_table
+    pub t: Option<S<Vec<f64>>>,
+    pub value: Option<S<Vec<f64>>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawSpinKind {
+    SpinUp,
+    ConstantRate,
+    RateTable,
 }

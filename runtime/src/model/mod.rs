@@ -14,12 +14,14 @@
 
 pub mod error;
 pub mod file;
+pub mod prescribed;
 pub mod validate;
 
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
 
 pub use error::ModelError;
+pub use prescribed::{Prescribed, SpinProfile};
 
 /// A validated model. Build one with [`Model::from_file`] or [`Model::from_str`].
 #[derive(Debug, Clone)]
@@ -35,6 +37,9 @@ pub struct Model {
     pub actuators: Vec<Actuator>,
     pub control: Control,
     pub simulation: Simulation,
+    /// A body whose rotation is a given function of time (`[[prescribed]]`, see
+    /// [`prescribed`]); `None` when every body moves freely.
+    pub prescribed: Option<Prescribed>,
 }
 
 impl Model {
@@ -454,6 +459,9 @@ pub struct Simulation {
     pub dt: f64,
     /// The first-order synthesis of `--solution perturbed` (default: the paper's).
     pub first_order: FirstOrderForm,
+    /// Adds the centrifugal (geometric) stiffening of every beam, `K_g(omega)` (see
+    /// `Integrals::k_g` and docs/derivation.md), to the nonlinear and first-order solutions.
+    pub geometric_stiffening: bool,
 }
 
 /// Which first-order kinematical synthesis a perturbed run uses.

@@ -11,6 +11,7 @@
 //!
 //! Every error is a [`ModelError::Invalid`] pointing at the offending value.
 
+mod prescribed;
 mod shape_expr;
 
 use super::error::{line_column, ErrorKind};
@@ -532,7 +533,7 @@ impl<'a> Cx<'a> {
                 declared_at: d,
             });
         }
-        let bodies: Vec<Body> = bodies.into_iter().flatten().collect();
+        let mut bodies: Vec<Body> = bodies.into_iter().flatten().collect();
 
         let find_body = |who: &str, v: &Option<S<String>>, table: Range<usize>| -> Result<usize> {
             let v = self.required(who, "body", v, table)?;
@@ -637,9 +638,12 @@ impl<'a> Cx<'a> {
             }
         };
 
+        let prescribed = self.prescribed(raw, &mut bodies)?;
+
         Ok(Model {
             name,
             source: self.path.to_path_buf(),
+            prescribed,
             bodies,
             torquers,
             actuators,
@@ -695,6 +699,10 @@ impl<'a> Cx<'a> {
             None | Some(super::file::RawFirstOrder::Paper) => FirstOrderForm::Paper,
             Some(super::file::RawFirstOrder::FreeJoint) => FirstOrderForm::FreeJoint,
         };
+        let geometric_stiffening = r
+            .geometric_stiffening
+            .as_ref()
+            .is_some_and(|g| *g.get_ref());
         Ok(Simulation {
             t_end,
             output_step,
@@ -703,6 +711,7 @@ impl<'a> Cx<'a> {
             atol,
             dt,
             first_order,
+            geometric_stiffening,
         })
     }
 

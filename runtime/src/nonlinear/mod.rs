@@ -13,13 +13,14 @@
 //! `v`). Every body's `nu_s = [V_s; omega_s; p_s] = T_s(x) v`; the equations are projected with
 //! `T^T`: `(sum T_s^T Mass_s T_s) v_dot = sum T_s^T (rhs_s - Mass_s a_s)`, `a_s = T_dot_s v`.
 
+pub mod spin;
 pub mod substructure;
 
 use crate::control::Feedback;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
-use crate::model::{BodyKind, Model, Profile};
+use crate::model::{BodyKind, Model, Profile, SpinProfile};
 use crate::solution::{BodySnapshot, Observe};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 pub use substructure::{Inertia, Substructure};
@@ -119,6 +120,18 @@ pub struct Nonlinear {
     pub torquers: Vec<(PointLoad, Profile)>,
     pub actuators: Vec<PointLoad>,
     pub feedback: Feedback,
+    /// A prescribed root rotation (`[[prescribed]]`): the velocity index of the root's
+    /// `omega.z` and its profile; the root's `V_1` and `omega_1` are in [`Self::locked`], and
+    /// `omega_1.z` is driven by the profile's acceleration (see [`Self::held_accelerations`]).
+    pub prescribed: Option<(usize, SpinProfile)>,
+    /// `[simulation] geometric_stiffening`: the beams' centrifugal stiffness `K_g(omega)`
+    /// ([`Integrals::k_geometric`]) is added to their elastic equations.
+    pub stiffening: bool,
+    /// Stop a run whose frozen-rate effective stiffness goes indefinite (default on; see
+    /// [`Self::check_spin_stiffness`]). Off only to watch the unbounded response.
+    pub stiffness_check: bool,
+    /// First clamped bending frequency of each beam (rad/s), for messages.
+    pub first_frequency: Vec<Option<f64>>,
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
 }
@@ -185,10 +198,13 @@ impl Nonlinear {
             .iter()
             .flat_map(|t| t.profile.breakpoints())
             .collect();
+        if let Some(pr) = &model.prescribed {
+            breakpoints.extend(pr.rotation.breakpoints());
+        }
         breakpoints.sort_by(f64::total_cmp);
         breakpoints.dedup();
         let mut locked = Vec::new();
-        if model.bodies[0].fixed {
+        if model.bodies[0].fixed || model.prescribed.is_some() {
             locked.extend([
                 0,
                 1,
@@ -209,6 +225,11 @@ impl Nonlinear {
         }
         locked.sort_unstable();
         locked.dedup();
+        let first_frequency = integrals.iter().map(spin::first_frequency).collect();
+        let prescribed = model
+            .prescribed
+            .as_ref()
+            .map(|p| (layout.v_omega(0) + 2, p.rotation.clone()));
         Nonlinear {
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
             layout,
@@ -230,6 +251,10 @@ impl Nonlinear {
             torquers,
             actuators,
             feedback: Feedback::from_model(model),
+            prescribed,
+            stiffening: model.simulation.geometric_stiffening,
+            stiffness_check: true,
+            first_frequency,
             segment_mid: None,
             breakpoints,
         }
@@ -258,6 +283,9 @@ impl Nonlinear {
         if self.root_fixed {
             x.fixed_rows_mut::<3>(np).fill(0.0);
             x.fixed_rows_mut::<3>(np + lay.v_omega(0)).fill(0.0);
+        }
+        if let Some((i, profile)) = &self.prescribed {
+            x[np + i] = profile.rate(0.0);
         }
         x
     }
@@ -538,6 +566,11 @@ impl Dynamics for Nonlinear {
             &x[q0..q0 + self.layout.n_q_total()],
             "the maneuver is too violent for this discretization",
         )?;
+        self.check_spin_stiffness(
+            t,
+            |s| Vector3::new(x[np + 3 + 3 * s], x[np + 4 + 3 * s], x[np + 5 + 3 * s]),
+            "nonlinear",
+        )?;
         let (a_mat, b_vec) = self.assemble(t, x, dx)?;
         let chol = a_mat.cholesky().ok_or_else(|| DynamicsError {
             t,
@@ -602,6 +635,12 @@ impl Nonlinear {
             sub.mass_matrix_inplace(&inr, &mut mass);
             let mut f = DVector::zeros(6 + nq);
             sub.rhs_inplace(&inr, &k.v[s], &k.omega[s], q, p, &mut f);
+            if self.stiffening && nq > 0 {
+                // Centrifugal (geometric) stiffening, docs/derivation.md: -K_g(omega) q.
+                let kg = sub.ig.k_geometric(&k.omega[s]) * DVector::from_column_slice(q);
+                let mut a = f.rows_mut(6, nq);
+                a -= kg;
+            }
             let (fl, ml, ql) = &loads[s];
             {
                 let mut a = f.fixed_rows_mut::<3>(0);
@@ -630,16 +669,24 @@ impl Nonlinear {
             a_mat.gemm_tr(1.0, &ts, &mts, 1.0);
             b_vec.gemv_tr(1.0, &ts, &f, 1.0);
         }
-        {
-            // Held velocities: a clamped root (V_1 = omega_1 = 0), out-of-plane motion.
-            for &i in &self.locked {
-                a_mat.row_mut(i).fill(0.0);
-                a_mat.column_mut(i).fill(0.0);
-                a_mat[(i, i)] = 1.0;
-                b_vec[i] = 0.0;
-            }
-        }
+        // Held velocities: a clamped root (V_1 = omega_1 = 0), out-of-plane motion, and a
+        // prescribed root spin, whose acceleration enters the free equations as a known input.
+        spin::hold(
+            &mut a_mat,
+            &mut b_vec,
+            &self.locked,
+            &self.held_accelerations(t),
+        );
         Ok((a_mat, b_vec))
+    }
+
+    /// The held velocities with a nonzero known acceleration `(index, v_dot)`: the prescribed
+    /// root spin's `theta_ddot(t)`, on the piece of the current integrator segment.
+    pub fn held_accelerations(&self, t: f64) -> Vec<(usize, f64)> {
+        self.prescribed
+            .iter()
+            .map(|(i, p)| (*i, p.acceleration(t, self.segment_mid.unwrap_or(t))))
+            .collect()
     }
 
     /// Stops a run whose elastic coordinates outgrow their beams: `q` holds every body's

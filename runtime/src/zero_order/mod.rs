@@ -12,7 +12,7 @@ pub mod synthesis;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrals::Integrals;
 use crate::kinematics::theta_dot;
-use crate::model::{Model, Profile};
+use crate::model::{Model, Profile, SpinProfile};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
 pub use substructure::Substructure0;
 pub use synthesis::{dense_t0, Kinematics0, Layout0, Tree};
@@ -57,6 +57,10 @@ pub struct ZeroOrder {
     a_dyn: DMatrix<f64>,
     b_dyn: DVector<f64>,
     moments: Vec<Vector3<f64>>,
+    /// A prescribed root rotation (`[[prescribed]]`): the root's `V_1` and `omega_1` are held
+    /// (indices in the dynamic block), `omega_1.z` with the profile's acceleration.
+    held: Vec<usize>,
+    prescribed: Option<(usize, SpinProfile)>,
 }
 
 impl ZeroOrder {
@@ -85,9 +89,20 @@ impl ZeroOrder {
             .iter()
             .flat_map(|t| t.profile.breakpoints())
             .collect();
+        if let Some(pr) = &model.prescribed {
+            breakpoints.extend(pr.rotation.breakpoints());
+        }
         breakpoints.sort_by(f64::total_cmp);
         breakpoints.dedup();
         let layout = Layout0 { n_bodies: n };
+        let w0 = layout.omega(0) - layout.v1();
+        let (held, prescribed) = match &model.prescribed {
+            Some(pr) => (
+                vec![0, 1, 2, w0, w0 + 1, w0 + 2],
+                Some((w0 + 2, pr.rotation.clone())),
+            ),
+            None => (Vec::new(), None),
+        };
         ZeroOrder {
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
             tree,
@@ -101,6 +116,8 @@ impl ZeroOrder {
             a_dyn: DMatrix::zeros(layout.n_pos(), layout.n_pos()),
             b_dyn: DVector::zeros(layout.n_pos()),
             moments: vec![Vector3::zeros(); n],
+            held,
+            prescribed,
         }
     }
 
@@ -304,6 +321,15 @@ impl Dynamics for ZeroOrder {
             blk += m_ww;
             let mut bb = self.b_dyn.fixed_rows_mut::<3>(ws_col);
             bb += a_w;
+        }
+        if let Some((i, profile)) = &self.prescribed {
+            let acc = profile.acceleration(t, self.input_time(t));
+            crate::nonlinear::spin::hold(
+                &mut self.a_dyn,
+                &mut self.b_dyn,
+                &self.held,
+                &[(*i, acc)],
+            );
         }
         let r_dot = r_dot / n as f64;
         dx[lay.r1()..lay.r1() + 3].copy_from_slice(r_dot.as_slice());
