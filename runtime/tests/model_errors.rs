@@ -748,3 +748,96 @@ fn duplicate_key_is_a_syntax_error() {
         ErrorKind::Syntax,
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Prescribed motion (`[[prescribed]]`, issue 5)
+
+#[test]
+fn prescribed_body_must_be_the_root() {
+    check(
+        "prescribed_not_root.toml",
+        21,
+        8,
+        "is not the root",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn prescribed_body_must_exist() {
+    let e = check(
+        "prescribed_unknown_body.toml",
+        13,
+        8,
+        "there is no body named `hb`",
+        ErrorKind::Name,
+    );
+    assert!(e.fix().unwrap().contains("hub"));
+}
+
+#[test]
+fn prescribed_spin_up_takes_no_table() {
+    check(
+        "prescribed_wrong_key.toml",
+        14,
+        65,
+        "a spin_up rotation does not take `t`",
+        ErrorKind::Unknown,
+    );
+}
+
+#[test]
+fn prescribed_spin_up_needs_its_duration() {
+    check(
+        "prescribed_missing_duration.toml",
+        14,
+        12,
+        "missing `duration`",
+        ErrorKind::Missing,
+    );
+}
+
+#[test]
+fn prescribed_rotation_sets_the_initial_rate() {
+    check(
+        "prescribed_initial_omega.toml",
+        11,
+        21,
+        "has an initial `omega`",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn prescribed_rate_table_starts_at_zero() {
+    check(
+        "prescribed_table_start.toml",
+        14,
+        39,
+        "a rate table starts at 0 s",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn prescribed_rate_table_integrates_exactly() {
+    // Rate 0 -> 1 rad/s linearly over [0, 2] s, held to 4 s and after: by hand, the angle is
+    // t^2/4 on [0, 2], then 1 + (t - 2).
+    let p = SpinProfile::RateTable {
+        t: vec![0.0, 2.0, 4.0],
+        rate: vec![0.0, 1.0, 1.0],
+    };
+    for (t, th, rate, acc) in [
+        (1.0, 0.25, 0.5, 0.5),
+        (3.0, 2.0, 1.0, 0.0),
+        (5.0, 4.0, 1.0, 0.0),
+    ] {
+        let got = p.at(t, t);
+        assert!((got.0 - th).abs() < 1e-15, "{t}: {got:?}");
+        assert!((got.1 - rate).abs() < 1e-15, "{t}: {got:?}");
+        assert!((got.2 - acc).abs() < 1e-15, "{t}: {got:?}");
+    }
+    // At the corner t = 2 the step's piece decides the acceleration.
+    assert_eq!(p.at(2.0, 1.9).2, 0.5);
+    assert_eq!(p.at(2.0, 2.1).2, 0.0);
+}

@@ -296,3 +296,73 @@ fn the_rotating_cantilever_has_the_southwell_coefficient() {
         }
     }
 }
+
+#[test]
+fn a_free_link_on_a_prescribed_hub_moves_alike_in_the_zero_order_and_nonlinear_solutions() {
+    // Two independent implementations of the held, driven root velocity: the zero-order
+    // block-sparse projection and the nonlinear model's dense one (a rigid scene, where the two
+    // solve the same equations). The link hangs on a free hinge off the hub's axis.
+    let text = r#"
+[simulation]
+t_end = 8.0
+output_step = 0.05
+
+[[body]]
+name = "hub"
+kind = "rigid"
+mass = 50.0
+inertia_diag = [5.0, 5.0, 5.0]
+
+[[body]]
+name = "link"
+kind = "rigid"
+parent = "hub"
+hinge = [1.0, 0.0, 0.0]
+mass = 2.0
+center_of_mass = [0.5, 0.0, 0.0]
+inertia_diag = [0.01, 0.2, 0.2]
+initial = { theta = [0.0, 0.0, 0.3] }
+
+[[prescribed]]
+body = "hub"
+rotation = { kind = "spin_up", rate = 2.0, duration = 5.0 }
+"#;
+    let m = Model::from_str(text, "hub_link.toml").unwrap_or_else(|e| panic!("{e}"));
+    let mut ends = Vec::new();
+    for kind in [SolutionKind::Zero, SolutionKind::Nonlinear] {
+        let mut sol = Solution::new(&m, kind, &Options::default());
+        let observer = sol.observer;
+        let mut rows = Vec::new();
+        integrate(
+            sol.dynamics.as_mut(),
+            sol.x0.as_slice(),
+            &output_grid(8.0, 0.05),
+            &Settings::new(IntegratorKind::Dop853, 1e-11, 1e-13, 0.0),
+            &mut |_, x| {
+                let b = observer.snapshot(x);
+                rows.push([b[0].theta.z, b[1].theta.z, b[1].omega.z, b[0].r.norm()]);
+                Ok(())
+            },
+        )
+        .unwrap_or_else(|e| panic!("{kind:?}: {e}"));
+        ends.push(rows);
+    }
+    let diff = ends[0]
+        .iter()
+        .zip(&ends[1])
+        .map(|(a, b)| (0..3).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    let swing = ends[1]
+        .iter()
+        .map(|r| (r[1] - r[0]).abs())
+        .fold(0.0, f64::max);
+    let hub_moved = ends.iter().flatten().map(|r| r[3]).fold(0.0, f64::max);
+    println!(
+        "hub + free link, prescribed spin-up: zero order vs nonlinear, largest angle/rate \
+         difference {diff:.2e} (the link swings up to {swing:.3} rad relative to the hub); hub \
+         origin moves {hub_moved:.1e} m"
+    );
+    assert!(diff < 1e-8, "{diff}");
+    assert!(swing > 0.1, "{swing}");
+    assert!(hub_moved < 1e-12, "{hub_moved}");
+}

@@ -53,26 +53,51 @@ impl Cx<'_> {
         let rv = self.required(who, "rotation", &r.rotation, first.span())?;
         let rotation = self.spin_profile(who, rv)?;
         let init = &bodies[0].initial;
+        // Point at the offending key of the body's `initial` table when there is one.
+        let raw_init = raw
+            .body
+            .iter()
+            .find(|b| b.get_ref().name.as_ref().map(|n| n.get_ref()) == Some(&bodies[0].name))
+            .and_then(|b| b.get_ref().initial.as_ref());
+        let span_of = |key: &str| -> Range<usize> {
+            let Some(i) = raw_init else {
+                return bv.span();
+            };
+            let r = i.get_ref();
+            let s = match key {
+                "theta" => r.theta.as_ref().or(r.theta_deg.as_ref()).map(|v| v.span()),
+                "omega" => r.omega.as_ref().map(|v| v.span()),
+                _ => r.velocity.as_ref().map(|v| v.span()),
+            };
+            s.unwrap_or_else(|| i.span())
+        };
         let bad = if init.theta.x != 0.0 || init.theta.y != 0.0 {
-            Some(format!(
+            Some((
+                "theta",
+                format!(
                 "starts with theta.1 = {}, theta.2 = {}; the prescribed rotation is about body z \
                  with theta.1 = theta.2 = 0",
                 init.theta.x, init.theta.y
+            ),
             ))
         } else if init.omega != Vector3::zeros() {
-            Some("has an initial `omega`; the prescribed rotation sets it".to_string())
+            Some((
+                "omega",
+                "has an initial `omega`; the prescribed rotation sets it".to_string(),
+            ))
         } else if init.velocity != Vector3::zeros() {
-            Some(
+            Some((
+                "velocity",
                 "has an initial `velocity`; a body with prescribed rotation is held in translation"
                     .to_string(),
-            )
+            ))
         } else {
             None
         };
-        if let Some(what) = bad {
+        if let Some((key, what)) = bad {
             return Err(self.at(
                 ErrorKind::Value,
-                bv.span(),
+                span_of(key),
                 format!("{who}: body `{}` {what}", bodies[0].name),
                 "remove `theta.1`/`theta.2`, `omega` and `velocity` from the body's `initial` \
                  (theta.3 and position may stay)",
@@ -80,6 +105,30 @@ impl Cx<'_> {
         }
         bodies[0].initial.omega = Vector3::new(0.0, 0.0, rotation.rate(0.0));
         Ok(Some(Prescribed { body: 0, rotation }))
+    }
+
+    /// A required key of a rotation profile, with an example in the fix.
+    fn spin_key<'r, T>(
+        &self,
+        who: &str,
+        key: &str,
+        v: &'r Option<S<T>>,
+        table: &S<RawSpin>,
+    ) -> Result<&'r S<T>> {
+        v.as_ref().ok_or_else(|| {
+            let example = match key {
+                "rate" => "`rate = 6.0` (rad/s)",
+                "duration" => "`duration = 15.0` (s, the spin-up time T_s)",
+                "t" => "`t = [0.0, 10.0]` (s)",
+                _ => "`value = [0.0, 1.0]` (rad/s, one rate per time)",
+            };
+            self.at(
+                ErrorKind::Missing,
+                table.span(),
+                format!("{who}: missing `{key}`"),
+                format!("add {example}"),
+            )
+        })
     }
 
     fn spin_profile(&self, who: &str, v: &S<RawSpin>) -> Result<SpinProfile> {
@@ -124,28 +173,20 @@ impl Cx<'_> {
         }
         match kind {
             RawSpinKind::SpinUp => {
-                let rate = self.finite(
-                    &who,
-                    "rate",
-                    self.required(&who, "rate", &r.rate, v.span())?,
-                )?;
+                let rate = self.finite(&who, "rate", self.spin_key(&who, "rate", &r.rate, v)?)?;
                 let duration = self.positive(
                     &who,
                     "duration",
-                    self.required(&who, "duration", &r.duration, v.span())?,
+                    self.spin_key(&who, "duration", &r.duration, v)?,
                 )?;
                 Ok(SpinProfile::SpinUp { rate, duration })
             }
             RawSpinKind::ConstantRate => {
-                let rate = self.finite(
-                    &who,
-                    "rate",
-                    self.required(&who, "rate", &r.rate, v.span())?,
-                )?;
+                let rate = self.finite(&who, "rate", self.spin_key(&who, "rate", &r.rate, v)?)?;
                 Ok(SpinProfile::ConstantRate { rate })
             }
             RawSpinKind::RateTable => {
-                let tv = self.required(&who, "t", &r.t, v.span())?;
+                let tv = self.spin_key(&who, "t", &r.t, v)?;
                 let n = tv.get_ref().len();
                 if n < 2 {
                     return Err(self.at(
@@ -180,7 +221,7 @@ impl Cx<'_> {
                         "sort the times and remove repeated ones",
                     ));
                 }
-                let vv = self.required(&who, "value", &r.value, v.span())?;
+                let vv = self.spin_key(&who, "value", &r.value, v)?;
                 if vv.get_ref().len() != n {
                     return Err(self.at(
                         ErrorKind::Value,
