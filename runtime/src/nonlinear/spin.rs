@@ -46,8 +46,9 @@ pub fn first_frequency(ig: &Integrals) -> Option<f64> {
 
 impl Nonlinear {
     /// Stops a run when some beam's frozen-rate effective stiffness
-    /// [`Integrals::k_effective`] at its current body rate (`omega(s)`) is not positive
-    /// definite: the elastic equations then have an exponentially growing solution. `solution`
+    /// [`Integrals::k_effective`] at its current spin across the beam (the y, z components of
+    /// `omega(s)`) is not positive definite: the elastic equations then have an exponentially
+    /// growing solution. `solution`
     /// names the solution in the message.
     pub fn check_spin_stiffness(
         &self,
@@ -62,10 +63,16 @@ impl Nonlinear {
             let Some(w1) = self.first_frequency[s] else {
                 continue;
             };
+            // Only the spin across the beam (about body y and z) counts: a spin about the beam's
+            // own axis x also softens K + H-bar, but it couples the two bending directions
+            // through the gyroscopic H-tilde(omega_x) (a whirling shaft), so an indefinite
+            // stiffness does not mean divergence there. Across the beam H-tilde vanishes on the
+            // elastic coordinates and the frozen-rate criterion is exact.
             let w = omega(s);
-            let spin = (w.y * w.y + w.z * w.z).sqrt();
-            // Cheap exit: the softening H-bar is at most |omega|^2 M_s.
-            if w.norm() < 0.5 * w1 {
+            let w = Vector3::new(0.0, w.y, w.z);
+            let spin = w.norm();
+            // Cheap exit: the softening -H-bar is at most |omega|^2 M_s <= |omega|^2 / w1^2 K_s.
+            if spin < 0.5 * w1 {
                 continue;
             }
             if sub.ig.k_effective(&w, self.stiffening).cholesky().is_some() {
