@@ -1,21 +1,57 @@
-//! Control laws of the actuators. For now: direct velocity feedback, eq. (87),
-//! `f_i = -g_i * (elastic velocity at actuator i along its direction)`, with a gain per actuator
-//! or one for all, switched on or off as a whole (`--control on|off`).
+//! Control laws of the actuators: one trait, [`ActuatorLaw`], that maps what is measured at an
+//! instant to the actuator force amplitudes, written into a caller-provided slice without
+//! allocation. The solutions apply the forces through the actuators' input matrix (eqs. 26-28;
+//! in the first-order system (78) as `x1' = A x1 + B u + d`, see `first_order::synthesis`).
 //!
-//! NOTE (shared/FORMULATION.md): the loop measures the velocity relative to the body axes but
-//! its force acts on the body's absolute motion; where a body rotates freely at its hinge the loop
-//! is not collocated and is not guaranteed to remove energy. The energy balance
+//! Implementations: direct velocity feedback, eq. (87) ([`Feedback`]), and the time-varying LQR
+//! with its feedforward ([`Lqr`], designed by `crate::lqr`). Both saturate at the actuators'
+//! force limit (`[control] force_limit`).
+//!
+//! NOTE (shared/FORMULATION.md): the loop of (87) measures the velocity relative to the body axes
+//! but its force acts on the body's absolute motion; where a body rotates freely at its hinge the
+//! loop is not collocated and is not guaranteed to remove energy. The energy balance
 //! `dE/dt = power of the inputs` is what checks it.
 
 use crate::model::{ControlLaw, Model};
+use std::fmt::Debug;
 
-/// The feedback of all actuators.
+/// What a law may read at one instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Measured<'a> {
+    pub t: f64,
+    /// Collocated velocity sensors: the elastic velocity at each actuator along its direction
+    /// (m/s), `d_i^T Phi_i p`.
+    pub velocity: &'a [f64],
+    /// The state the law was designed on (the first-order state `x1` of (78) for the perturbed
+    /// solution, the nonlinear state for the nonlinear one), when the solution provides it.
+    pub state: &'a [f64],
+}
+
+/// A control law: forces of all actuators (N) into `out` (one entry per actuator).
+/// Evaluation must not allocate: gains are precomputed.
+pub trait ActuatorLaw: Debug + Send + Sync {
+    fn forces(&self, m: &Measured, out: &mut [f64]);
+    /// Whether any actuator can apply a force.
+    fn active(&self) -> bool;
+}
+
+/// Clamps `f` to `+-limit` (no limit: unchanged).
+pub fn saturate(f: f64, limit: Option<f64>) -> f64 {
+    match limit {
+        Some(l) => f.clamp(-l, l),
+        None => f,
+    }
+}
+
+/// Direct velocity feedback of all actuators, eq. (87).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Feedback {
     pub law: ControlLaw,
     pub enabled: bool,
     /// Gain of each actuator (N s/m).
     pub gains: Vec<f64>,
+    /// Force limit of every actuator (N), `[control] force_limit`.
+    pub limit: Option<f64>,
 }
 
 impl Feedback {
@@ -28,10 +64,12 @@ impl Feedback {
                 .iter()
                 .map(|a| a.gain.unwrap_or(model.control.gain))
                 .collect(),
+            limit: model.control.force_limit,
         }
     }
 
-    /// Force of actuator `i` (N) given the measured elastic velocity along its direction (m/s).
+    /// Force of actuator `i` (N) given the measured elastic velocity along its direction (m/s),
+    /// before saturation.
     pub fn force(&self, i: usize, elastic_velocity: f64) -> f64 {
         match (self.enabled, self.law) {
             (true, ControlLaw::DirectVelocityFeedback) => -self.gains[i] * elastic_velocity,
@@ -41,6 +79,92 @@ impl Feedback {
 
     /// Whether any actuator can apply a force.
     pub fn active(&self) -> bool {
-        self.enabled && self.law != ControlLaw::None && self.gains.iter().any(|&g| g != 0.0)
+        self.enabled
+            && self.law == ControlLaw::DirectVelocityFeedback
+            && self.gains.iter().any(|&g| g != 0.0)
+    }
+}
+
+impl ActuatorLaw for Feedback {
+    fn forces(&self, m: &Measured, out: &mut [f64]) {
+        for (i, (o, &v)) in out.iter_mut().zip(m.velocity).enumerate() {
+            *o = saturate(self.force(i, v), self.limit);
+        }
+    }
+    fn active(&self) -> bool {
+        Feedback::active(self)
+    }
+}
+
+/// A time-varying state feedback with feedforward, `u = sat(u_ff(t) - K(t) (x - x_ref(t)))`,
+/// tabulated at `times` and interpolated linearly. `K` is stored row-major per instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lqr {
+    pub times: Vec<f64>,
+    pub n_x: usize,
+    pub n_u: usize,
+    /// `K(t_k)`, `n_u x n_x` row-major, one after the other.
+    pub gains: Vec<f64>,
+    /// `u_ff(t_k)`, `n_u` each.
+    pub feedforward: Vec<f64>,
+    /// `x_ref(t_k)`, `n_x` each, or empty (reference zero: the first-order state).
+    pub reference: Vec<f64>,
+    pub limit: Option<f64>,
+    pub enabled: bool,
+}
+
+impl Lqr {
+    /// Interval index and weight of `t` (clamped to the table).
+    fn locate(&self, t: f64) -> (usize, f64) {
+        let n = self.times.len();
+        if n < 2 || t <= self.times[0] {
+            return (0, 0.0);
+        }
+        if t >= self.times[n - 1] {
+            return (n - 2, 1.0);
+        }
+        let k = self
+            .times
+            .partition_point(|&s| s <= t)
+            .saturating_sub(1)
+            .min(n - 2);
+        let w = (t - self.times[k]) / (self.times[k + 1] - self.times[k]);
+        (k, w)
+    }
+
+    /// The gain `K(t)` entry `(i, j)`, interpolated.
+    pub fn gain(&self, t: f64, i: usize, j: usize) -> f64 {
+        let (k, w) = self.locate(t);
+        let at = |k: usize| self.gains[(k * self.n_u + i) * self.n_x + j];
+        (1.0 - w) * at(k) + w * at((k + 1).min(self.times.len() - 1))
+    }
+}
+
+impl ActuatorLaw for Lqr {
+    fn forces(&self, m: &Measured, out: &mut [f64]) {
+        if !self.enabled || self.times.is_empty() || m.state.len() != self.n_x {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            return;
+        }
+        let (k, w) = self.locate(m.t);
+        let k1 = (k + 1).min(self.times.len() - 1);
+        let (nx, nu) = (self.n_x, self.n_u);
+        for (i, o) in out.iter_mut().enumerate().take(nu) {
+            let mut u =
+                (1.0 - w) * self.feedforward[k * nu + i] + w * self.feedforward[k1 * nu + i];
+            let g0 = &self.gains[(k * nu + i) * nx..(k * nu + i + 1) * nx];
+            let g1 = &self.gains[(k1 * nu + i) * nx..(k1 * nu + i + 1) * nx];
+            for j in 0..nx {
+                let mut x = m.state[j];
+                if !self.reference.is_empty() {
+                    x -= (1.0 - w) * self.reference[k * nx + j] + w * self.reference[k1 * nx + j];
+                }
+                u -= ((1.0 - w) * g0[j] + w * g1[j]) * x;
+            }
+            *o = saturate(u, self.limit);
+        }
+    }
+    fn active(&self) -> bool {
+        self.enabled
     }
 }

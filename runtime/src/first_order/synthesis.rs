@@ -32,6 +32,7 @@
 //! first-order system is not the linearization of the nonlinear one.
 //! The paper's form is the free-joint system projected onto the constraint (59) in the same way.
 
+use crate::control::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
 pub use crate::model::FirstOrderForm;
@@ -40,6 +41,7 @@ use crate::nonlinear::{Layout, Nonlinear};
 use crate::solution::{BodySnapshot, Observe};
 use crate::zero_order::{Kinematics0, ZeroOrder};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use std::sync::Arc;
 
 /// A matrix and its time derivative along the zero-order trajectory.
 #[derive(Debug, Clone)]
@@ -121,10 +123,19 @@ pub struct BodyBlocks {
 }
 
 /// The projected first-order system at one instant: `x1_dot = A x1 + d` (eq. 78, with the
-/// feedback of the actuators closed inside `A`).
+/// direct velocity feedback of the actuators closed inside `A`).
 #[derive(Debug, Clone)]
 pub struct System1 {
     pub a: DMatrix<f64>,
+    pub d: DVector<f64>,
+}
+
+/// The open-loop first-order system (78) at one instant: `x1_dot = A x1 + B u + d`, `u` the
+/// actuator force amplitudes (N), `B` from the actuator rows (eqs. 28, 39).
+#[derive(Debug, Clone)]
+pub struct OpenLoop {
+    pub a: DMatrix<f64>,
+    pub b: DMatrix<f64>,
     pub d: DVector<f64>,
 }
 
@@ -138,6 +149,9 @@ pub struct FirstOrder {
     psi_hinge: Vec<DMatrix<f64>>,
     n0: usize,
     segment_mid: Option<f64>,
+    /// The actuators' control law (default: the model's direct velocity feedback); it reads
+    /// the first-order state `x1` of this form.
+    pub law: Arc<dyn ActuatorLaw>,
 }
 
 impl FirstOrder {
@@ -159,6 +173,7 @@ impl FirstOrder {
             .collect();
         let zero = ZeroOrder::new(model);
         let n0 = zero.layout().dim();
+        let nl_feedback = nl.feedback.clone();
         FirstOrder {
             zero,
             nl,
@@ -166,6 +181,7 @@ impl FirstOrder {
             psi_hinge,
             n0,
             segment_mid: None,
+            law: Arc::new(nl_feedback),
         }
     }
 
@@ -247,10 +263,10 @@ fn zero_data_of(zero: &mut ZeroOrder, t: f64, x0: &[f64]) -> Result<ZeroData, Dy
 
 impl FirstOrder {
     /// Per-body blocks of the first-order equations at the zero-order state (eqs. 35-36 with
-    /// the corrections of `docs/derivation.md`), plus the closed-loop actuator feedback.
+    /// the corrections of `docs/derivation.md`). The actuators are inputs, see [`Self::input_columns`].
     pub fn body_blocks(&self, t: f64, z: &ZeroData) -> Vec<BodyBlocks> {
         let lay = self.lay();
-        let mut out: Vec<BodyBlocks> = (0..lay.n_bodies)
+        let out: Vec<BodyBlocks> = (0..lay.n_bodies)
             .map(|s| {
                 let mut b = super::substructure::linearize(
                     &self.nl.subs[s],
@@ -277,30 +293,66 @@ impl FirstOrder {
                 b
             })
             .collect();
-        // Direct velocity feedback (87) on the first-order elastic velocity: f = -g d d^T Phi p,
-        // applied at the actuator point (28): [f; r x f; Phi^T f].
+        out
+    }
+
+    /// Per actuator: its body and the generalized load of a unit force at its point (eq. 28),
+    /// `[d; r x d; Phi^T d]` (rows of that body's `nu`); `None` for a body without elastic
+    /// coordinates (its feedback measures nothing, eq. 87).
+    pub fn input_columns(&self) -> Vec<Option<(usize, DVector<f64>)>> {
+        let lay = self.lay();
+        self.nl
+            .actuators
+            .iter()
+            .map(|a| {
+                let n = lay.n_q[a.body];
+                if n == 0 {
+                    return None;
+                }
+                let d = a.dir;
+                let mut col = DVector::zeros(6 + n);
+                col.fixed_rows_mut::<3>(0).copy_from(&d);
+                col.fixed_rows_mut::<3>(3).copy_from(&a.point.cross(&d));
+                col.rows_mut(6, n)
+                    .copy_from(&a.shape.tr_mul(&DVector::from_column_slice(d.as_slice())));
+                Some((a.body, col))
+            })
+            .collect()
+    }
+
+    /// The collocated velocity sensors of (87) as rows over `x1` (this form's layout):
+    /// `y_i = d_i^T Phi_i p` of the actuator's body.
+    pub fn velocity_sensors(&self) -> DMatrix<f64> {
+        let lay = self.lay();
+        let np = self.n_pos1();
+        let qbase = np - lay.n_q_total();
+        let mut c = DMatrix::zeros(self.nl.actuators.len(), 2 * np);
         for (i, a) in self.nl.actuators.iter().enumerate() {
-            let g = self.nl.feedback.force(i, 1.0);
-            let n = lay.n_q[a.body];
-            if g == 0.0 || n == 0 {
-                continue;
-            }
-            let d = a.dir;
-            let rxd = a.point.cross(&d);
-            let mut col = DVector::zeros(6 + n);
-            col.fixed_rows_mut::<3>(0).copy_from(&d);
-            col.fixed_rows_mut::<3>(3).copy_from(&rxd);
-            col.rows_mut(6, n)
-                .copy_from(&a.shape.tr_mul(&DVector::from_column_slice(d.as_slice())));
+            let off = np + qbase + lay.q_off[a.body];
             let row = a
                 .shape
-                .tr_mul(&DVector::from_column_slice(d.as_slice()))
-                .transpose()
-                * g;
-            let mut blk = out[a.body].c_nu.view_mut((0, 6), (6 + n, n));
-            blk += &col * &row;
+                .tr_mul(&DVector::from_column_slice(a.dir.as_slice()));
+            for k in 0..lay.n_q[a.body] {
+                c[(i, off + k)] = row[k];
+            }
         }
-        out
+        c
+    }
+
+    /// The direct velocity feedback (87) as `u = -G y`: `-G` diagonal, zero when off.
+    fn dvf_matrix(&self) -> Option<DMatrix<f64>> {
+        let fb = &self.nl.feedback;
+        if !fb.active() {
+            return None;
+        }
+        let n = self.nl.actuators.len();
+        Some(DMatrix::from_fn(n, n, |i, j| {
+            if i == j {
+                fb.force(i, 1.0)
+            } else {
+                0.0
+            }
+        }))
     }
 
     fn torque(&self, profile: &crate::model::Profile, t: f64) -> f64 {
@@ -467,6 +519,14 @@ impl FirstOrder {
         let mut a21 = DMatrix::zeros(np, np);
         let mut a22 = DMatrix::zeros(np, np);
         let mut d = DVector::zeros(np);
+        // Input matrix of the actuators in mass form (eqs. 28, 39): T22^T [d; r x d; Phi^T d].
+        let mut bm = DMatrix::zeros(np, self.nl.actuators.len());
+        for (i, col) in self.input_columns().into_iter().enumerate() {
+            if let Some((s, col)) = col {
+                let mut c = bm.column_mut(i);
+                c += vel[s].1.v.tr_mul(&col);
+            }
+        }
         for s in 0..n {
             let b = &blocks[s];
             let (t21, t22) = &vel[s];
@@ -487,6 +547,7 @@ impl FirstOrder {
             mm[(i, i)] = 1.0;
             a21.row_mut(i).fill(0.0);
             a22.row_mut(i).fill(0.0);
+            bm.row_mut(i).fill(0.0);
             d[i] = 0.0;
         }
         Ok(MassForm {
@@ -496,16 +557,45 @@ impl FirstOrder {
             a21,
             a22,
             d,
+            b: bm,
             z,
         })
     }
 
-    /// The free-joint first-order system at `(t, x0)`, in the free layout.
+    /// The free-joint first-order system at `(t, x0)`, in the free layout, with the direct
+    /// velocity feedback (87) closed inside `A` when it is on.
     pub fn free_system(
         &mut self,
         t: f64,
         x0: &[f64],
     ) -> Result<(System1, ZeroData), DynamicsError> {
+        let (o, z) = self.free_open(t, x0)?;
+        Ok((self.close_dvf(o), z))
+    }
+
+    /// The open-loop system (78) of this form at `(t, x0)`: `x1' = A x1 + B u + d`.
+    pub fn open_system(
+        &mut self,
+        t: f64,
+        x0: &[f64],
+    ) -> Result<(OpenLoop, ZeroData), DynamicsError> {
+        match self.joints {
+            FirstOrderForm::FreeJoint => self.free_open(t, x0),
+            FirstOrderForm::Paper => self.paper_open(t, x0),
+        }
+    }
+
+    /// `A + B (-G) C_v` for the direct velocity feedback.
+    fn close_dvf(&self, o: OpenLoop) -> System1 {
+        let mut a = o.a;
+        if let Some(g) = self.dvf_matrix() {
+            a += &o.b * g * self.velocity_sensors();
+        }
+        System1 { a, d: o.d }
+    }
+
+    /// The open-loop free-joint system at `(t, x0)`.
+    pub fn free_open(&mut self, t: f64, x0: &[f64]) -> Result<(OpenLoop, ZeroData), DynamicsError> {
         let f = self.free_parts(t, x0)?;
         let np = f.kx.nrows();
         let chol = f.mm.clone().cholesky().ok_or_else(|| DynamicsError {
@@ -520,7 +610,9 @@ impl FirstOrder {
             .copy_from(&chol.solve(&f.a22));
         let mut dd = DVector::zeros(2 * np);
         dd.rows_mut(np, np).copy_from(&chol.solve(&f.d));
-        Ok((System1 { a, d: dd }, f.z))
+        let mut b = DMatrix::zeros(2 * np, f.b.ncols());
+        b.rows_mut(np, np).copy_from(&chol.solve(&f.b));
+        Ok((OpenLoop { a, b, d: dd }, f.z))
     }
 }
 
@@ -533,6 +625,8 @@ pub struct MassForm {
     pub a21: DMatrix<f64>,
     pub a22: DMatrix<f64>,
     pub d: DVector<f64>,
+    /// Input matrix of the actuators (dynamic rows, mass form), `n_pos x n_actuators`.
+    pub b: DMatrix<f64>,
     pub z: ZeroData,
 }
 
@@ -566,12 +660,13 @@ impl Dynamics for FirstOrder {
              (--torque-scale) or use --solution nonlinear",
         )?;
         self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
-        let (sys, _) = match self.joints {
-            FirstOrderForm::FreeJoint => self.free_system(t, &x[..n0])?,
-            FirstOrderForm::Paper => self.paper_system(t, &x[..n0])?,
-        };
+        let (sys, _) = self.open_system(t, &x[..n0])?;
         let x1 = DVector::from_column_slice(&x[n0..]);
-        let d1 = &sys.a * x1 + &sys.d;
+        let mut d1 = &sys.a * &x1 + &sys.d;
+        let u = self.actuator_forces(t, &x[n0..]);
+        if u.iter().any(|&f| f != 0.0) {
+            d1 += &sys.b * DVector::from_column_slice(&u);
+        }
         dx[n0..].copy_from_slice(d1.as_slice());
         Ok(())
     }
@@ -627,16 +722,53 @@ impl Dynamics for FirstOrder {
 
 impl FirstOrder {
     /// The paper's form: the free-joint system projected onto the constraint (59),
-    /// `x_f = Pi x_t`, by the same `T^T M T` projection.
+    /// `x_f = Pi x_t`, by the same `T^T M T` projection, with the direct velocity feedback (87)
+    /// closed inside `A` when it is on.
     pub fn paper_system(
         &mut self,
         t: f64,
         x0: &[f64],
     ) -> Result<(System1, ZeroData), DynamicsError> {
+        let (o, z) = self.paper_open(t, x0)?;
+        Ok((self.close_dvf(o), z))
+    }
+
+    /// The open-loop paper's form.
+    pub fn paper_open(
+        &mut self,
+        t: f64,
+        x0: &[f64],
+    ) -> Result<(OpenLoop, ZeroData), DynamicsError> {
         let f = self.free_parts(t, x0)?;
         let pi = self.tied_map(&f.z);
-        let sys = project_on_constraint(&f.kx, &f.ke, &f.mm, &f.a21, &f.a22, &f.d, &pi, t)?;
-        Ok((sys, f.z))
+        let (sys, b) = project_with_input(&f.kx, &f.ke, &f.mm, &f.a21, &f.a22, &f.d, &f.b, &pi, t)?;
+        Ok((
+            OpenLoop {
+                a: sys.a,
+                b,
+                d: sys.d,
+            },
+            f.z,
+        ))
+    }
+
+    /// Actuator forces (N) of the law at `(t, x1)`: velocity sensors `C_v x1` and the state.
+    pub fn actuator_forces(&self, t: f64, x1: &[f64]) -> Vec<f64> {
+        let n = self.nl.actuators.len();
+        let mut u = vec![0.0; n];
+        if n == 0 || !self.law.active() {
+            return u;
+        }
+        let y = self.velocity_sensors() * DVector::from_column_slice(x1);
+        self.law.forces(
+            &Measured {
+                t,
+                velocity: y.as_slice(),
+                state: x1,
+            },
+            &mut u,
+        );
+        u
     }
 
     /// The constraint (59) of the paper's form as `x_free = Pi x_tied`, and `Pi_dot`.
@@ -794,6 +926,24 @@ pub fn project_on_constraint(
     pi: &(DMatrix<f64>, DMatrix<f64>),
     t: f64,
 ) -> Result<System1, DynamicsError> {
+    let none = DMatrix::zeros(kx.nrows(), 0);
+    Ok(project_with_input(kx, ke, mm, a21, a22, d, &none, pi, t)?.0)
+}
+
+/// [`project_on_constraint`] with an input matrix `b` (mass form, dynamic rows): also returns
+/// the projected input matrix `[0; (P22^T mm P22)^-1 P22^T b]`.
+#[allow(clippy::too_many_arguments)]
+pub fn project_with_input(
+    kx: &DMatrix<f64>,
+    ke: &DMatrix<f64>,
+    mm: &DMatrix<f64>,
+    a21: &DMatrix<f64>,
+    a22: &DMatrix<f64>,
+    d: &DVector<f64>,
+    b: &DMatrix<f64>,
+    pi: &(DMatrix<f64>, DMatrix<f64>),
+    t: f64,
+) -> Result<(System1, DMatrix<f64>), DynamicsError> {
     let (pi, pi_d) = pi;
     let npf = kx.nrows();
     let npt = pi.ncols() / 2;
@@ -825,5 +975,7 @@ pub fn project_on_constraint(
     a.view_mut((npt, npt), (npt, npt)).copy_from(&ct.solve(&ae));
     let mut dd = DVector::zeros(2 * npt);
     dd.rows_mut(npt, npt).copy_from(&ct.solve(&(&pt * d)));
-    Ok(System1 { a, d: dd })
+    let mut bt = DMatrix::zeros(2 * npt, b.ncols());
+    bt.rows_mut(npt, npt).copy_from(&ct.solve(&(&pt * b)));
+    Ok((System1 { a, d: dd }, bt))
 }

@@ -184,6 +184,20 @@ pub struct RawControl {
     pub law: Option<S<RawLaw>>,
     pub gain: Option<S<f64>>,
     pub enabled: Option<S<bool>>,
+    pub force_limit: Option<S<f64>>,
+    pub lqr: Option<S<RawLqr>>,
+}
+
+/// `[control.lqr]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawLqr {
+    pub q_elastic: Option<S<f64>>,
+    pub q_rate: Option<S<f64>>,
+    pub r: Option<S<f64>>,
+    pub horizon: Option<S<f64>>,
+    pub feedforward: Option<S<bool>>,
+    pub step: Option<S<f64>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -191,4 +205,5 @@ pub struct RawControl {
 pub enum RawLaw {
     None,
     DirectVelocityFeedback,
+    Lqr,
 }

@@ -427,6 +427,29 @@ pub struct Control {
     pub gain: f64,
     /// Whether the feedback runs (the CLI's `--control on|off` overrides).
     pub enabled: bool,
+    /// Largest force of every actuator (N), both laws; `None`: unlimited.
+    pub force_limit: Option<f64>,
+    /// Weights of the LQR (`[control.lqr]`), present when `law = "lqr"`.
+    pub lqr: Option<LqrWeights>,
+}
+
+/// `[control.lqr]`: the weights of the time-varying LQR on the first-order system (78),
+/// `J = x1(T)^T Q x1(T) + int (x1^T Q x1 + u^T R u) dt`, `Q` diagonal on the elastic coordinates
+/// only (the rigid-body perturbations are not all controllable by internal forces).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqrWeights {
+    /// Weight of every elastic displacement `q` (1/m^2 in units of the cost, N^2 s... : J per m^2).
+    pub q_elastic: f64,
+    /// Weight of every elastic rate `p` (per (m/s)^2).
+    pub q_rate: f64,
+    /// Weight of every actuator force (per N^2).
+    pub r: f64,
+    /// End of the horizon (s); default the simulation's `t_end`.
+    pub horizon: Option<f64>,
+    /// Whether the feedforward that rejects the disturbance `d_1` of (78) is applied.
+    pub feedforward: bool,
+    /// Step of the gain table (s).
+    pub step: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -436,6 +459,9 @@ pub enum ControlLaw {
     /// Direct velocity feedback, eq. (87): `f = -gain * (elastic velocity at the actuator, along
     /// its direction)`.
     DirectVelocityFeedback,
+    /// Time-varying LQR on the first-order system (78) with disturbance feedforward
+    /// (`crate::lqr`).
+    Lqr,
 }
 
 /// Integration settings.

@@ -617,15 +617,20 @@ impl<'a> Cx<'a> {
                 law: ControlLaw::None,
                 gain: 0.0,
                 enabled: true,
+                force_limit: None,
+                lqr: None,
             },
-            Some(c) => {
-                let c = c.get_ref();
+            Some(cs) => {
+                let c = cs.get_ref();
                 let who = "`[control]`";
+                let law = match c.law.as_ref().map(|l| *l.get_ref()) {
+                    None | Some(RawLaw::None) => ControlLaw::None,
+                    Some(RawLaw::DirectVelocityFeedback) => ControlLaw::DirectVelocityFeedback,
+                    Some(RawLaw::Lqr) => ControlLaw::Lqr,
+                };
+                let lqr = self.lqr_weights(law, c, cs.span(), simulation.t_end)?;
                 Control {
-                    law: match c.law.as_ref().map(|l| *l.get_ref()) {
-                        None | Some(RawLaw::None) => ControlLaw::None,
-                        Some(RawLaw::DirectVelocityFeedback) => ControlLaw::DirectVelocityFeedback,
-                    },
+                    law,
                     gain: c
                         .gain
                         .as_ref()
@@ -633,6 +638,12 @@ impl<'a> Cx<'a> {
                         .transpose()?
                         .unwrap_or(0.0),
                     enabled: c.enabled.as_ref().map_or(true, |e| *e.get_ref()),
+                    force_limit: c
+                        .force_limit
+                        .as_ref()
+                        .map(|g| self.positive(who, "force_limit", g))
+                        .transpose()?,
+                    lqr,
                 }
             }
         };
@@ -646,6 +657,85 @@ impl<'a> Cx<'a> {
             control,
             simulation,
         })
+    }
+
+    /// `[control.lqr]`: required with `law = "lqr"`, refused with another law.
+    fn lqr_weights(
+        &self,
+        law: ControlLaw,
+        c: &RawControl,
+        control: Range<usize>,
+        t_end: f64,
+    ) -> Result<Option<LqrWeights>> {
+        let who = "`[control.lqr]`";
+        let Some(l) = &c.lqr else {
+            if law == ControlLaw::Lqr {
+                return Err(self.at(
+                    ErrorKind::Missing,
+                    control,
+                    "`[control]`: `law = \"lqr\"` needs its weights in a `[control.lqr]` table",
+                    hint("lqr"),
+                ));
+            }
+            return Ok(None);
+        };
+        if law != ControlLaw::Lqr {
+            return Err(self.at(
+                ErrorKind::Value,
+                l.span(),
+                "`[control.lqr]` is given but `[control] law` is not \"lqr\"",
+                "set `law = \"lqr\"` in `[control]`, or remove the `[control.lqr]` table",
+            ));
+        }
+        let r = l.get_ref();
+        let horizon = r
+            .horizon
+            .as_ref()
+            .map(|h| self.positive(who, "horizon", h))
+            .transpose()?;
+        if let (Some(h), Some(hs)) = (horizon, &r.horizon) {
+            if h > t_end {
+                return Err(self.at(
+                    ErrorKind::Value,
+                    hs.span(),
+                    format!("{who}: `horizon` {h} s is after the simulation's `t_end` {t_end} s"),
+                    hint("horizon"),
+                ));
+            }
+        }
+        let step = r
+            .step
+            .as_ref()
+            .map(|h| self.positive(who, "step", h))
+            .transpose()?
+            .unwrap_or(0.01);
+        if let Some(ss) = &r.step {
+            if step > 0.1 * horizon.unwrap_or(t_end) {
+                return Err(self.at(
+                    ErrorKind::Value,
+                    ss.span(),
+                    format!("{who}: `step` {step} s leaves fewer than 10 gains over the horizon"),
+                    hint("lqr_step"),
+                ));
+            }
+        }
+        Ok(Some(LqrWeights {
+            q_elastic: self.non_negative(
+                who,
+                "q_elastic",
+                self.required(who, "q_elastic", &r.q_elastic, l.span())?,
+            )?,
+            q_rate: r
+                .q_rate
+                .as_ref()
+                .map(|g| self.non_negative(who, "q_rate", g))
+                .transpose()?
+                .unwrap_or(0.0),
+            r: self.positive(who, "r", self.required(who, "r", &r.r, l.span())?)?,
+            horizon,
+            feedforward: r.feedforward.as_ref().map_or(true, |e| *e.get_ref()),
+            step,
+        }))
     }
 
     fn simulation(&self, s: &S<RawSimulation>) -> Result<Simulation> {
@@ -1513,6 +1603,13 @@ fn hint(field: &str) -> String {
         "t" => "give at least two times in seconds, increasing, e.g. `t = [0.0, 1.0, 2.0]`",
         "value" => "give one value per time, e.g. `value = [0.0, 10.0, 0.0]`",
         "gain" => "give a gain in N s/m, zero or more, e.g. `gain = 0.5`",
+        "force_limit" => "give the largest actuator force in N, positive, e.g. `force_limit = 2.0`",
+        "lqr" => "add a `[control.lqr]` table, e.g. `q_elastic = 1e4` and `r = 1.0`",
+        "q_elastic" => "give the weight of the elastic displacements, zero or more, e.g. `q_elastic = 1e4`",
+        "q_rate" => "give the weight of the elastic rates, zero or more, e.g. `q_rate = 1e2`",
+        "r" => "give the weight of the actuator forces, positive, e.g. `r = 1.0`",
+        "horizon" => "give the end of the LQR horizon in seconds, at most `t_end`, e.g. `horizon = 10.0`",
+        "lqr_step" => "give a step of the gain table of at most a tenth of the horizon, e.g. `step = 0.01`",
         _ => return format!("give `{field}` a valid value (see docs/model-format.md)"),
     };
     h.to_string()

@@ -15,13 +15,14 @@
 
 pub mod substructure;
 
-use crate::control::Feedback;
+use crate::control::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
 use crate::model::{BodyKind, Model, Profile};
 use crate::solution::{BodySnapshot, Observe};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
+use std::sync::Arc;
 pub use substructure::{Inertia, Substructure};
 
 /// Index layout of the nonlinear state.
@@ -119,6 +120,8 @@ pub struct Nonlinear {
     pub torquers: Vec<(PointLoad, Profile)>,
     pub actuators: Vec<PointLoad>,
     pub feedback: Feedback,
+    /// The actuators' control law (default: `feedback`); it reads the nonlinear state.
+    pub law: Arc<dyn ActuatorLaw>,
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
 }
@@ -230,6 +233,7 @@ impl Nonlinear {
             torquers,
             actuators,
             feedback: Feedback::from_model(model),
+            law: Arc::new(Feedback::from_model(model)),
             segment_mid: None,
             breakpoints,
         }
@@ -371,12 +375,29 @@ impl Nonlinear {
         profile.value_on_piece(t, t_ref)
     }
 
-    /// Actuator force amplitudes at state `x` (N), from the feedback law.
-    pub fn actuator_forces(&self, x: &[f64]) -> Vec<f64> {
+    /// Actuator force amplitudes at `(t, x)` (N), from the control law.
+    pub fn actuator_forces(&self, t: f64, x: &[f64]) -> Vec<f64> {
+        let mut u = vec![0.0; self.actuators.len()];
+        if u.is_empty() || !self.law.active() {
+            return u;
+        }
+        let y = self.velocity_sensors(x);
+        self.law.forces(
+            &Measured {
+                t,
+                velocity: &y,
+                state: x,
+            },
+            &mut u,
+        );
+        u
+    }
+
+    /// The collocated velocity sensors of (87): `d_i^T Phi_i p` of each actuator (m/s).
+    pub fn velocity_sensors(&self, x: &[f64]) -> Vec<f64> {
         self.actuators
             .iter()
-            .enumerate()
-            .map(|(i, a)| {
+            .map(|a| {
                 let (_, p) = self.slices(x, a.body);
                 let vel = if p.is_empty() {
                     0.0
@@ -386,7 +407,7 @@ impl Nonlinear {
                         Vector3::new(d[0], d[1], d[2])
                     })
                 };
-                self.feedback.force(i, vel)
+                vel
             })
             .collect()
     }
@@ -411,7 +432,7 @@ impl Nonlinear {
                 o.2 += tq.shape.tr_mul(&DVector::from_column_slice(m.as_slice()));
             }
         }
-        let forces = self.actuator_forces(x);
+        let forces = self.actuator_forces(t, x);
         for (a, u) in self.actuators.iter().zip(forces) {
             let f = a.dir * u;
             let (q, _) = self.slices(x, a.body);
@@ -461,7 +482,7 @@ impl Nonlinear {
             }
             pw += m.dot(&rate);
         }
-        for (a, u) in self.actuators.iter().zip(self.actuator_forces(x)) {
+        for (a, u) in self.actuators.iter().zip(self.actuator_forces(t, x)) {
             let (q, p) = self.slices(x, a.body);
             let mut arm = a.point;
             let mut rel = Vector3::zeros();
