@@ -6,9 +6,12 @@
 //!   `--path generated` steps the code generated at build time for a model in models/;
 //! - `flexmb bench MODEL [--json]`: ns per right-hand side, generated vs generic path;
 //! - `flexmb check MODEL`: validates a model file and prints what it describes;
-//! - `flexmb report MODEL --out DIR`: work-precision diagram of every integrator (CSV, PNG, SVG).
+//! - `flexmb report MODEL --out DIR`: work-precision diagram of every integrator (CSV, PNG, SVG);
+//! - `flexmb control MODEL --out DIR [--nonlinear]`: LQR with feedforward against direct velocity
+//!   feedback at the same force limit (elastic energy, eigenvalues of the design).
 
 mod bench;
+mod control;
 mod plots;
 mod report;
 mod simulate;
@@ -100,6 +103,10 @@ enum Command {
     /// Work-precision report: every integrator over a sweep of tolerances (RK4: steps) against
     /// a tight DOP853 reference; writes work_precision.csv, .png and .svg.
     Report(ReportArgs),
+    /// Feedback comparison on a model with `[control.lqr]`: actuators off, direct velocity
+    /// feedback, LQR, LQR with disturbance feedforward, at the same force limit; elastic energy
+    /// (control_energy.csv, elastic_energy.png/.svg) and the design's closed-loop eigenvalues.
+    Control(control::ControlArgs),
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -197,6 +204,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Report(args) => report::run(&args),
+        Command::Control(args) => control::run(&args),
         Command::Check { model } => simulate::check(&model),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };

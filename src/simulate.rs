@@ -168,7 +168,7 @@ fn run_one(
     generated: Option<&str>,
 ) -> Result<Run, String> {
     let start = Instant::now();
-    let sol = solution::Solution::new(model, kind, opts);
+    let sol = solution::Solution::try_new(model, kind, opts).map_err(|e| e.to_string())?;
     let solution::Solution {
         mut dynamics,
         observer,

@@ -64,7 +64,7 @@ impl Feedback {
                 .iter()
                 .map(|a| a.gain.unwrap_or(model.control.gain))
                 .collect(),
-            limit: model.control.force_limit,
+            limit: model.force_limit,
         }
     }
 

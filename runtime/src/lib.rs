@@ -8,7 +8,8 @@
 //!   recursive kinematical synthesis, eqs. (42)-(58), on the generic (run-time sized) path;
 //! - [`dynamics`]: the [`dynamics::Dynamics`] trait every path implements;
 //! - [`nonlinear`]: the full nonlinear model, eqs. (18)-(28) with free hinges, the reference;
-//! - [`control`]: direct velocity feedback, eq. (87);
+//! - [`control`]: the actuators' control laws (trait `ActuatorLaw`): direct velocity feedback, eq. (87), and LQR;
+//! - [`lqr`]: the time-varying LQR design on the first-order system (78) with disturbance feedforward;
 //! - [`integrate`]: RK4 and Dormand-Prince 5(4);
 //! - [`generated`]: what the build-time generated scenes use (fixed-size Cholesky, their `Dynamics`).
 
@@ -19,6 +20,7 @@ pub mod generated;
 pub mod integrals;
 pub mod integrate;
 pub mod kinematics;
+pub mod lqr;
 pub mod model;
 pub mod nonlinear;
 pub mod quadrature;

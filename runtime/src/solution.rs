@@ -116,7 +116,58 @@ impl Default for Options {
 }
 
 impl Solution {
+    /// [`Solution::try_new`]; a model whose LQR cannot be designed runs with its actuators off,
+    /// and says so on stderr.
     pub fn new(model: &Model, kind: SolutionKind, opts: &Options) -> Solution {
+        match Solution::try_new(model, kind, opts) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("warning: {e}; the actuators are off");
+                let mut m = model.clone();
+                m.control.enabled = false;
+                m.control.law = crate::model::ControlLaw::None;
+                Solution::build(&m, kind, opts)
+            }
+        }
+    }
+
+    /// The solution of `kind`; with `[control] law = "lqr"` (and the control on) the LQR is
+    /// designed first (`crate::lqr`), which fails with the time and the reason.
+    pub fn try_new(
+        model: &Model,
+        kind: SolutionKind,
+        opts: &Options,
+    ) -> Result<Solution, crate::dynamics::DynamicsError> {
+        let mut sol = Solution::build(model, kind, opts);
+        let on = opts.control.unwrap_or(model.control.enabled);
+        if model.control.law != crate::model::ControlLaw::Lqr || !on {
+            return Ok(sol);
+        }
+        let m = Solution::prepared(model, opts);
+        let form = opts.first_order.unwrap_or(model.simulation.first_order);
+        let mut fo = crate::first_order::FirstOrder::new(&m, form);
+        let design = crate::lqr::design(&mut fo, &m)?;
+        match kind {
+            SolutionKind::Zero => {}
+            SolutionKind::Perturbed => {
+                fo.law = std::sync::Arc::new(design.law.clone());
+                sol.x0 = fo.initial_state(&m);
+                sol.observer = Box::new(fo.clone());
+                sol.dynamics = Box::new(fo);
+            }
+            SolutionKind::Nonlinear => {
+                let mut nl = crate::nonlinear::Nonlinear::new(&m);
+                nl.law = std::sync::Arc::new(design.nonlinear_law(&mut fo)?);
+                sol.x0 = nl.initial_state(&m);
+                sol.observer = Box::new(nl.clone());
+                sol.dynamics = Box::new(nl);
+            }
+        }
+        Ok(sol)
+    }
+
+    /// The model with the options applied (control switch, torque scale).
+    fn prepared(model: &Model, opts: &Options) -> Model {
         let mut model = model.clone();
         if let Some(on) = opts.control {
             model.control.enabled = on;
@@ -126,6 +177,11 @@ impl Solution {
                 t.profile = t.profile.scaled(opts.torque_scale);
             }
         }
+        model
+    }
+
+    fn build(model: &Model, kind: SolutionKind, opts: &Options) -> Solution {
+        let model = Solution::prepared(model, opts);
         let planar = model.is_planar();
         match kind {
             SolutionKind::Zero => {

@@ -33,6 +33,11 @@ pub struct Model {
     pub bodies: Vec<Body>,
     pub torquers: Vec<Torquer>,
     pub actuators: Vec<Actuator>,
+    /// `[control] force_limit`: the largest force of every actuator (N), whatever the law;
+    /// `None`: unlimited.
+    pub force_limit: Option<f64>,
+    /// `[control.lqr]`: the LQR weights, present when `[control] law = "lqr"`.
+    pub lqr: Option<LqrWeights>,
     pub control: Control,
     pub simulation: Simulation,
 }
@@ -427,10 +432,6 @@ pub struct Control {
     pub gain: f64,
     /// Whether the feedback runs (the CLI's `--control on|off` overrides).
     pub enabled: bool,
-    /// Largest force of every actuator (N), both laws; `None`: unlimited.
-    pub force_limit: Option<f64>,
-    /// Weights of the LQR (`[control.lqr]`), present when `law = "lqr"`.
-    pub lqr: Option<LqrWeights>,
 }
 
 /// `[control.lqr]`: the weights of the time-varying LQR on the first-order system (78),

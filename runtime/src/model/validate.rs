@@ -612,14 +612,16 @@ impl<'a> Cx<'a> {
             });
         }
 
-        let control = match &raw.control {
-            None => Control {
-                law: ControlLaw::None,
-                gain: 0.0,
-                enabled: true,
-                force_limit: None,
-                lqr: None,
-            },
+        let (control, force_limit, lqr) = match &raw.control {
+            None => (
+                Control {
+                    law: ControlLaw::None,
+                    gain: 0.0,
+                    enabled: true,
+                },
+                None,
+                None,
+            ),
             Some(cs) => {
                 let c = cs.get_ref();
                 let who = "`[control]`";
@@ -629,7 +631,12 @@ impl<'a> Cx<'a> {
                     Some(RawLaw::Lqr) => ControlLaw::Lqr,
                 };
                 let lqr = self.lqr_weights(law, c, cs.span(), simulation.t_end)?;
-                Control {
+                let force_limit = c
+                    .force_limit
+                    .as_ref()
+                    .map(|g| self.positive(who, "force_limit", g))
+                    .transpose()?;
+                let control = Control {
                     law,
                     gain: c
                         .gain
@@ -638,13 +645,8 @@ impl<'a> Cx<'a> {
                         .transpose()?
                         .unwrap_or(0.0),
                     enabled: c.enabled.as_ref().map_or(true, |e| *e.get_ref()),
-                    force_limit: c
-                        .force_limit
-                        .as_ref()
-                        .map(|g| self.positive(who, "force_limit", g))
-                        .transpose()?,
-                    lqr,
-                }
+                };
+                (control, force_limit, lqr)
             }
         };
 
@@ -654,6 +656,8 @@ impl<'a> Cx<'a> {
             bodies,
             torquers,
             actuators,
+            force_limit,
+            lqr,
             control,
             simulation,
         })

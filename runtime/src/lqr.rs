@@ -1,0 +1,426 @@
+//! Time-varying LQR on the first-order system (78) with disturbance accommodation.
+//!
+//! Along the zero-order trajectory the open-loop first-order system is
+//! `x1' = A(t) x1 + B(t) u + d(t)` (`first_order::synthesis::OpenLoop`; `B` from the actuator
+//! rows, eqs. 28 and 39; `d` the persistent disturbance of the maneuver). The law minimizes
+//!
+//! ```text
+//! J = x1(T)^T Q x1(T) + int_0^T (x1^T Q x1 + u^T R u) dt
+//! ```
+//!
+//! with `Q` diagonal on the elastic coordinates only (`q_elastic` on every `q`, `q_rate` on
+//! every `p`) and `R = r I`. Its solution is `u = -R^-1 B^T (P x1 + s)`, `K = R^-1 B^T P`, with
+//! the Riccati equation and the adjoint (feedforward) equation integrated backward from `T`:
+//!
+//! ```text
+//! -P' = A^T P + P A - P B R^-1 B^T P + Q,      P(T) = Q
+//! -s' = (A - B K)^T s + P d,                   s(T) = 0,     u_ff = -R^-1 B^T s
+//! ```
+//!
+//! Why not a steady CARE on the whole state: internal actuator forces conserve the linear and
+//! angular momentum, so the rigid-body perturbations (`U_11`, `V_11` and the combination of
+//! `beta_11` and `q` that the angular momentum integrates) are not controllable and a stabilizing
+//! CARE solution does not exist. With the weights on the elastic part only and a finite
+//! horizon the Riccati solution exists; after the maneuver (constant coefficients) it tends to a
+//! solution of the algebraic equation whose closed loop has every controllable mode in the left
+//! half plane ([`frozen_report`] prints the eigenvalues; the tests check the residual).
+//!
+//! The matrices `A, B, d` are tabulated on a grid of `[control.lqr] step` and interpolated
+//! linearly in time; the backward integration is the runtime's DOP853 on the matrix state.
+//! A torque switch is smeared over one grid step.
+
+use crate::control::Lqr;
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::first_order::synthesis::{FirstOrder, OpenLoop};
+use crate::integrate::{integrate, output_grid, IntegratorKind, Settings};
+use crate::model::{LqrWeights, Model};
+use nalgebra::{Complex, DMatrix, DVector};
+
+/// A designed LQR with the data it was designed on.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// The law on the first-order state of the design's form.
+    pub law: Lqr,
+    /// Grid times and the open-loop system there.
+    pub times: Vec<f64>,
+    pub systems: Vec<OpenLoop>,
+    /// The zero-order states on the grid.
+    pub zero_states: Vec<DVector<f64>>,
+    /// Riccati solution `P(t_k)` and adjoint `s(t_k)`.
+    pub p: Vec<DMatrix<f64>>,
+    pub s: Vec<DVector<f64>>,
+    /// The state weight (diagonal) and the force weight.
+    pub q: DVector<f64>,
+    pub r: f64,
+}
+
+/// The diagonal of `Q`: `q_elastic` on the elastic coordinates, `q_rate` on their rates.
+pub fn state_weights(fo: &FirstOrder, w: &LqrWeights) -> DVector<f64> {
+    let np = fo.n_pos1();
+    let nq = fo.nl.layout.n_q_total();
+    let mut q = DVector::zeros(2 * np);
+    for k in 0..nq {
+        q[np - nq + k] = w.q_elastic;
+        q[2 * np - nq + k] = w.q_rate;
+    }
+    q
+}
+
+/// The open-loop system of `fo` on `times` along the zero-order trajectory of `model`.
+fn tabulate(
+    fo: &mut FirstOrder,
+    model: &Model,
+    times: &[f64],
+) -> Result<(Vec<OpenLoop>, Vec<DVector<f64>>), DynamicsError> {
+    let mut zero = fo.zero.clone();
+    let x0 = crate::zero_order::ZeroOrder::initial_state(model);
+    let mut states: Vec<DVector<f64>> = Vec::with_capacity(times.len());
+    let settings = Settings::new(IntegratorKind::Dop853, 1e-11, 1e-13, 0.0);
+    integrate(&mut zero, x0.as_slice(), times, &settings, &mut |_, x| {
+        states.push(DVector::from_column_slice(x));
+        Ok(())
+    })
+    .map_err(|e| DynamicsError {
+        t: times[states.len().min(times.len() - 1)],
+        message: format!("the zero-order trajectory of the LQR design failed: {e}"),
+    })?;
+    let mut systems = Vec::with_capacity(times.len());
+    for (&t, x) in times.iter().zip(&states) {
+        // Evaluate the torque on the piece after a switch that falls on a grid point.
+        fo.begin_segment(t, t + 1e-9);
+        systems.push(fo.open_system(t, x.as_slice())?.0);
+    }
+    Ok((systems, states))
+}
+
+/// Backward Riccati and adjoint equations in reversed time `tau = T - t`, state `[vec P; s]`.
+struct Backward<'a> {
+    t_end: f64,
+    times: &'a [f64],
+    sys: &'a [OpenLoop],
+    q: &'a DVector<f64>,
+    r: f64,
+    feedforward: bool,
+    n: usize,
+}
+
+impl Backward<'_> {
+    /// `A, B, d` at `t`, linear in time between grid points.
+    fn at(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+        let n = self.times.len();
+        let k = self
+            .times
+            .partition_point(|&s| s <= t)
+            .saturating_sub(1)
+            .min(n.saturating_sub(2));
+        if n < 2 {
+            let s = &self.sys[0];
+            return (s.a.clone(), s.b.clone(), s.d.clone());
+        }
+        let w = ((t - self.times[k]) / (self.times[k + 1] - self.times[k])).clamp(0.0, 1.0);
+        let (s0, s1) = (&self.sys[k], &self.sys[k + 1]);
+        (
+            &s0.a * (1.0 - w) + &s1.a * w,
+            &s0.b * (1.0 - w) + &s1.b * w,
+            &s0.d * (1.0 - w) + &s1.d * w,
+        )
+    }
+}
+
+impl Dynamics for Backward<'_> {
+    fn dim(&self) -> usize {
+        self.n * self.n + self.n
+    }
+    fn rhs(&mut self, tau: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
+        let n = self.n;
+        let t = self.t_end - tau;
+        let (a, b, d) = self.at(t);
+        let p = DMatrix::from_column_slice(n, n, &y[..n * n]);
+        let p = (&p + p.transpose()) * 0.5;
+        let s = DVector::from_column_slice(&y[n * n..]);
+        let bt_p = b.transpose() * &p;
+        let k = &bt_p / self.r;
+        let mut dp = a.transpose() * &p + &p * &a - bt_p.transpose() * &k;
+        for i in 0..n {
+            dp[(i, i)] += self.q[i];
+        }
+        dy[..n * n].copy_from_slice(dp.as_slice());
+        if self.feedforward {
+            let acl = &a - &b * &k;
+            let ds = acl.transpose() * &s + &p * &d;
+            dy[n * n..].copy_from_slice(ds.as_slice());
+        } else {
+            dy[n * n..].iter_mut().for_each(|v| *v = 0.0);
+        }
+        Ok(())
+    }
+    fn state_name(&self, i: usize) -> String {
+        let n = self.n;
+        if i < n * n {
+            format!("Riccati P[{}, {}]", i % n, i / n)
+        } else {
+            format!("adjoint s[{}]", i - n * n)
+        }
+    }
+}
+
+/// Designs the LQR of `model`'s `[control.lqr]` on the first-order form of `fo`.
+pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsError> {
+    let w = model.lqr.clone().ok_or_else(|| DynamicsError {
+        t: 0.0,
+        message: "the model has no `[control.lqr]` weights".into(),
+    })?;
+    let t_end = w.horizon.unwrap_or(model.simulation.t_end);
+    let times = output_grid(t_end, w.step);
+    let (systems, zero_states) = tabulate(fo, model, &times)?;
+    let q = state_weights(fo, &w);
+    let n = q.len();
+    let mut back = Backward {
+        t_end,
+        times: &times,
+        sys: &systems,
+        q: &q,
+        r: w.r,
+        feedforward: w.feedforward,
+        n,
+    };
+    let mut y0 = vec![0.0; n * n + n];
+    for i in 0..n {
+        y0[i * n + i] = q[i];
+    }
+    let taus: Vec<f64> = times.iter().rev().map(|&t| t_end - t).collect();
+    let mut out: Vec<Vec<f64>> = Vec::with_capacity(times.len());
+    let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-9, 0.0);
+    integrate(&mut back, &y0, &taus, &settings, &mut |_, y| {
+        out.push(y.to_vec());
+        Ok(())
+    })
+    .map_err(|e| DynamicsError {
+        t: t_end - taus[out.len().min(taus.len() - 1)],
+        message: format!("the backward Riccati integration failed: {e}"),
+    })?;
+    out.reverse();
+    let nu = model.actuators.len();
+    let mut law = Lqr {
+        times: times.clone(),
+        n_x: n,
+        n_u: nu,
+        gains: Vec::with_capacity(times.len() * nu * n),
+        feedforward: Vec::with_capacity(times.len() * nu),
+        reference: Vec::new(),
+        limit: model.force_limit,
+        enabled: model.control.enabled,
+    };
+    let mut ps = Vec::with_capacity(times.len());
+    let mut ss = Vec::with_capacity(times.len());
+    for (y, sys) in out.iter().zip(&systems) {
+        let p = DMatrix::from_column_slice(n, n, &y[..n * n]);
+        let p = (&p + p.transpose()) * 0.5;
+        let s = DVector::from_column_slice(&y[n * n..]);
+        let k = sys.b.transpose() * &p / w.r;
+        let uff = -(sys.b.transpose() * &s) / w.r;
+        for i in 0..nu {
+            for j in 0..n {
+                law.gains.push(k[(i, j)]);
+            }
+        }
+        law.feedforward.extend(uff.iter());
+        ps.push(p);
+        ss.push(s);
+    }
+    Ok(Design {
+        law,
+        times,
+        systems,
+        zero_states,
+        p: ps,
+        s: ss,
+        q,
+        r: w.r,
+    })
+}
+
+impl Design {
+    /// Index of the grid point nearest `t`.
+    pub fn index(&self, t: f64) -> usize {
+        let k = self.times.partition_point(|&s| s < t);
+        if k == 0 {
+            0
+        } else if k >= self.times.len() {
+            self.times.len() - 1
+        } else if (self.times[k] - t).abs() < (t - self.times[k - 1]).abs() {
+            k
+        } else {
+            k - 1
+        }
+    }
+
+    /// `K(t_k)` as a matrix.
+    pub fn gain(&self, k: usize) -> DMatrix<f64> {
+        let (nu, nx) = (self.law.n_u, self.law.n_x);
+        DMatrix::from_row_slice(nu, nx, &self.law.gains[k * nu * nx..(k + 1) * nu * nx])
+    }
+
+    /// Relative residual of the algebraic Riccati equation at the frozen coefficients of grid
+    /// point `k`: `|A^T P + P A - P B R^-1 B^T P + Q|_max / |Q|_max`.
+    pub fn are_residual(&self, k: usize) -> f64 {
+        let (sys, p) = (&self.systems[k], &self.p[k]);
+        let mut res =
+            sys.a.transpose() * p + p * &sys.a - p * &sys.b * sys.b.transpose() * p / self.r;
+        for i in 0..self.q.len() {
+            res[(i, i)] += self.q[i];
+        }
+        res.amax() / self.q.amax().max(1e-300)
+    }
+
+    /// Eigenvalues of the frozen closed loop `A - B K` at grid point `k`, sorted by real part.
+    pub fn closed_loop_eigenvalues(&self, k: usize) -> Vec<Complex<f64>> {
+        let sys = &self.systems[k];
+        let acl = &sys.a - &sys.b * self.gain(k);
+        sorted(acl.complex_eigenvalues().iter().copied().collect())
+    }
+
+    /// Eigenvalues of the frozen open loop `A` at grid point `k`.
+    pub fn open_loop_eigenvalues(&self, k: usize) -> Vec<Complex<f64>> {
+        sorted(
+            self.systems[k]
+                .a
+                .complex_eigenvalues()
+                .iter()
+                .copied()
+                .collect(),
+        )
+    }
+
+    /// Number of independent left null vectors `w` with `w^T [A B] = 0` at grid point `k` (the
+    /// PBH test at `lambda = 0`): the uncontrollable modes at zero, counted by their geometric
+    /// multiplicity.
+    pub fn uncontrollable_at_zero(&self, k: usize) -> usize {
+        let sys = &self.systems[k];
+        let n = sys.a.nrows();
+        let mut ab = DMatrix::zeros(n, n + sys.b.ncols());
+        ab.view_mut((0, 0), (n, n)).copy_from(&sys.a);
+        ab.view_mut((0, n), (n, sys.b.ncols())).copy_from(&sys.b);
+        let sv = ab.singular_values();
+        let top = sv.max();
+        n - sv.iter().filter(|&&s| s > 1e-9 * top).count()
+    }
+}
+
+fn sorted(mut v: Vec<Complex<f64>>) -> Vec<Complex<f64>> {
+    v.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+    v
+}
+
+/// The frozen-coefficient report: at each of `at` (s), the largest real part of the closed-loop
+/// eigenvalues apart from those within `zero_tol` of zero, and how many sit at zero.
+pub fn frozen_report(d: &Design, at: &[f64], zero_tol: f64) -> String {
+    let mut s = String::new();
+    for &t in at {
+        let k = d.index(t);
+        let ev = d.closed_loop_eigenvalues(k);
+        let (zero, rest): (Vec<&Complex<f64>>, Vec<&Complex<f64>>) =
+            ev.iter().partition(|c| c.norm() < zero_tol);
+        let worst = rest.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);
+        let slowest = rest
+            .iter()
+            .max_by(|a, b| a.re.total_cmp(&b.re))
+            .map(|c| **c)
+            .unwrap_or_default();
+        s += &format!(
+            "t = {:.2} s: {} closed-loop eigenvalues, {} at zero (|lambda| < {zero_tol:.0e}; \
+             uncontrollable rigid-body modes: rank deficiency of [A B] = {}), the others in \
+             Re < {:.4} (slowest {:.4} {:+.4}i); ARE residual {:.1e}\n",
+            d.times[k],
+            ev.len(),
+            zero.len(),
+            d.uncontrollable_at_zero(k),
+            worst,
+            slowest.re,
+            slowest.im,
+            d.are_residual(k)
+        );
+    }
+    s
+}
+
+impl Design {
+    /// The same law on the nonlinear state: `u = u_ff - K E (x - x_ref)`, `x_ref` the zero-order
+    /// state in the nonlinear layout (no elastic motion) and `E` the map of a nonlinear deviation
+    /// to the first-order state (`U_11 = C_10 dR_1`, `beta_s = D_s0 dtheta_s`, velocities and
+    /// elastic coordinates as they are; for the paper's form the least-squares tied state
+    /// `(Pi^T Pi)^-1 Pi^T x_free`).
+    pub fn nonlinear_law(&self, fo: &mut FirstOrder) -> Result<Lqr, DynamicsError> {
+        use crate::kinematics::{angular_velocity_matrix, direction_cosines};
+        use crate::model::FirstOrderForm;
+        use nalgebra::Vector3;
+        let lay = fo.nl.layout.clone();
+        let (nb, np) = (lay.n_bodies, lay.n_pos());
+        let n0p = 3 + 3 * nb;
+        let nu = self.law.n_u;
+        let mut law = self.law.clone();
+        law.n_x = 2 * np;
+        law.gains = Vec::with_capacity(self.times.len() * nu * 2 * np);
+        law.reference = Vec::with_capacity(self.times.len() * 2 * np);
+        for (k, (&t, x0)) in self.times.iter().zip(&self.zero_states).enumerate() {
+            let mut xr = DVector::zeros(2 * np);
+            xr.rows_mut(0, n0p).copy_from(&x0.rows(0, n0p));
+            xr.rows_mut(np, n0p).copy_from(&x0.rows(n0p, n0p));
+            let th = |s: usize| Vector3::new(xr[3 + 3 * s], xr[4 + 3 * s], xr[5 + 3 * s]);
+            let mut e = DMatrix::<f64>::identity(2 * np, 2 * np);
+            e.view_mut((0, 0), (3, 3))
+                .copy_from(&DMatrix::from_column_slice(
+                    3,
+                    3,
+                    direction_cosines(&th(0)).as_slice(),
+                ));
+            for s in 0..nb {
+                e.view_mut((3 + 3 * s, 3 + 3 * s), (3, 3))
+                    .copy_from(&DMatrix::from_column_slice(
+                        3,
+                        3,
+                        angular_velocity_matrix(&th(s)).as_slice(),
+                    ));
+            }
+            if fo.joints == FirstOrderForm::Paper {
+                fo.begin_segment(t, t + 1e-9);
+                let z = fo.zero_data(t, x0.as_slice())?;
+                let (pi, _) = fo.tied_map(&z);
+                let pinv = (pi.transpose() * &pi)
+                    .cholesky()
+                    .ok_or_else(|| DynamicsError {
+                        t,
+                        message: "the constraint (59) has dependent coordinates".into(),
+                    })?
+                    .solve(&pi.transpose());
+                e = pinv * e;
+            }
+            let g = self.gain(k) * e;
+            for i in 0..nu {
+                for j in 0..2 * np {
+                    law.gains.push(g[(i, j)]);
+                }
+            }
+            law.reference.extend(xr.iter());
+        }
+        Ok(law)
+    }
+}
+
+/// Elastic energy of a snapshot (J): `sum_s 1/2 p_s^T M_qq p_s + 1/2 q_s^T K_qq q_s`, the
+/// vibration energy of the beams relative to their body axes.
+pub fn elastic_energy(
+    nl: &crate::nonlinear::Nonlinear,
+    bodies: &[crate::solution::BodySnapshot],
+) -> f64 {
+    let mut e = 0.0;
+    for (sub, b) in nl.subs.iter().zip(bodies) {
+        if b.q.is_empty() {
+            continue;
+        }
+        let q = DVector::from_column_slice(&b.q);
+        let p = DVector::from_column_slice(&b.p);
+        e += 0.5 * p.dot(&(&sub.ig.m_q * &p)) + 0.5 * q.dot(&(&sub.ig.k_q * &q));
+    }
+    e
+}
