@@ -219,7 +219,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         .into_iter()
         .filter(|&t| t > 0.0 && t < t_end)
         .collect();
-    print!("{}", lqr::frozen_report(&design, &at, 1e-6));
+    print!("{}", lqr::frozen_report(&design, &at, 0.1));
 
     let csv = args.out.join("control_energy.csv");
     let mut f =

@@ -312,32 +312,35 @@ fn sorted(mut v: Vec<Complex<f64>>) -> Vec<Complex<f64>> {
     v
 }
 
-/// The frozen-coefficient report: at each of `at` (s), the largest real part of the closed-loop
-/// eigenvalues apart from those within `zero_tol` of zero, and how many sit at zero.
-pub fn frozen_report(d: &Design, at: &[f64], zero_tol: f64) -> String {
+/// The frozen-coefficient report: at each of `at` (s), the closed-loop eigenvalues of `A - B K`
+/// split into the slow rigid-body modes (`|lambda| < slow` rad/s: the perturbations of the
+/// momenta and the overall attitude, which `Q` does not weight and internal forces cannot move)
+/// and the elastic ones, with the largest real part of each group, open and closed loop.
+pub fn frozen_report(d: &Design, at: &[f64], slow: f64) -> String {
     let mut s = String::new();
+    let worst = |v: &[Complex<f64>], fast: bool| {
+        v.iter()
+            .filter(|c| (c.norm() >= slow) == fast)
+            .map(|c| c.re)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
     for &t in at {
         let k = d.index(t);
         let ev = d.closed_loop_eigenvalues(k);
-        let (zero, rest): (Vec<&Complex<f64>>, Vec<&Complex<f64>>) =
-            ev.iter().partition(|c| c.norm() < zero_tol);
-        let worst = rest.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);
-        let slowest = rest
-            .iter()
-            .max_by(|a, b| a.re.total_cmp(&b.re))
-            .map(|c| **c)
-            .unwrap_or_default();
+        let ol = d.open_loop_eigenvalues(k);
+        let n_slow = ev.iter().filter(|c| c.norm() < slow).count();
         s += &format!(
-            "t = {:.2} s: {} closed-loop eigenvalues, {} at zero (|lambda| < {zero_tol:.0e}; \
-             uncontrollable rigid-body modes: rank deficiency of [A B] = {}), the others in \
-             Re < {:.4} (slowest {:.4} {:+.4}i); ARE residual {:.1e}\n",
+            "t = {:.2} s: {} closed-loop eigenvalues; {} elastic with Re <= {:.4e} (open loop \
+             {:.4e}); {n_slow} slow rigid-body (|lambda| < {slow}) with Re <= {:.4e} (open loop \
+             {:.4e}); rank deficiency of [A B] {}; ARE residual {:.1e}\n",
             d.times[k],
             ev.len(),
-            zero.len(),
+            ev.len() - n_slow,
+            worst(&ev, true),
+            worst(&ol, true),
+            worst(&ev, false),
+            worst(&ol, false),
             d.uncontrollable_at_zero(k),
-            worst,
-            slowest.re,
-            slowest.im,
             d.are_residual(k)
         );
     }

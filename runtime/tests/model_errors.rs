@@ -748,3 +748,72 @@ fn duplicate_key_is_a_syntax_error() {
         ErrorKind::Syntax,
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// `[control]` additions of issue 6: force limit and LQR weights
+
+#[test]
+fn lqr_without_its_weights() {
+    check(
+        "lqr_missing_weights.toml",
+        16,
+        1,
+        "needs its weights in a `[control.lqr]` table",
+        ErrorKind::Missing,
+    );
+}
+
+#[test]
+fn lqr_force_weight_not_positive() {
+    check(
+        "lqr_negative_r.toml",
+        21,
+        5,
+        "`r` must be positive, got -1",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn lqr_horizon_after_the_run() {
+    check(
+        "lqr_horizon_after_end.toml",
+        22,
+        11,
+        "`horizon` 5 s is after the simulation's `t_end` 1 s",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn lqr_table_with_another_law() {
+    check(
+        "lqr_table_with_other_law.toml",
+        20,
+        1,
+        "`[control.lqr]` is given but `[control] law` is not \"lqr\"",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn force_limit_not_positive() {
+    check(
+        "force_limit_zero.toml",
+        19,
+        15,
+        "`force_limit` must be positive, got 0",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn lqr_model_parses() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/three_beam_lqr.toml");
+    let m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.control.law, ControlLaw::Lqr);
+    assert_eq!(m.force_limit, Some(1.0));
+    let w = m.lqr.expect("weights");
+    assert_eq!((w.q_elastic, w.q_rate, w.r), (100.0, 10.0, 1.0));
+    assert!(w.feedforward && w.horizon.is_none() && w.step == 0.01);
+}
