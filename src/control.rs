@@ -21,7 +21,7 @@ use std::time::Instant;
 
 #[derive(clap::Args, Debug)]
 pub struct ControlArgs {
-    /// Model file with `[control] law = "lqr"` and `[control.lqr]`, e.g. models/three_beam_lqr.toml.
+    /// Model file with `[control] law = "lqr"` and `[control.lqr]`, e.g. models/control/three_beam_lqr.toml.
     pub model: PathBuf,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out")]

@@ -287,6 +287,18 @@ impl<
                 n_act
             ));
         }
+        if model.control.law == ControlLaw::Lqr
+            && model.control.enabled
+            && spec.solution != SolutionKind::Zero
+        {
+            // NOTE: the generated functions take the DVF gains of eq. (87) as inputs; the LQR
+            // needs the actuator forces as inputs (the seam of `control::ActuatorLaw`).
+            return Err(format!(
+                "model `{}` uses `[control] law = \"lqr\"`, which the generated path does not run \
+                 yet; use --path generic (or --control off)",
+                model.name
+            ));
+        }
         let fb = Feedback::from_model(&model);
         let on = fb.enabled
             && fb.law == ControlLaw::DirectVelocityFeedback

@@ -89,7 +89,7 @@ fn single_clamped_mode_riccati_solution_is_the_closed_form() {
 
 #[test]
 fn three_beam_frozen_closed_loop_is_stable_apart_from_the_rigid_modes() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/three_beam_lqr.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
     let m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
     let mut fo = FirstOrder::new(&m, FirstOrderForm::Paper);
     let d = lqr::design(&mut fo, &m).unwrap_or_else(|e| panic!("{e}"));

@@ -809,7 +809,7 @@ fn force_limit_not_positive() {
 
 #[test]
 fn lqr_model_parses() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/three_beam_lqr.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
     let m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(m.control.law, ControlLaw::Lqr);
     assert_eq!(m.force_limit, Some(1.0));

@@ -399,15 +399,12 @@ impl Nonlinear {
             .iter()
             .map(|a| {
                 let (_, p) = self.slices(x, a.body);
-                let vel = if p.is_empty() {
+                if p.is_empty() {
                     0.0
                 } else {
-                    a.dir.dot(&{
-                        let d = &a.shape * DVector::from_column_slice(p);
-                        Vector3::new(d[0], d[1], d[2])
-                    })
-                };
-                vel
+                    let d = &a.shape * DVector::from_column_slice(p);
+                    a.dir.dot(&Vector3::new(d[0], d[1], d[2]))
+                }
             })
             .collect()
     }
