@@ -520,3 +520,65 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         assert!(len > 5000, "{} missing or empty", p.display());
     }
 }
+
+#[test]
+fn control_compares_the_laws_on_a_clamped_beam() {
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "control",
+            "runtime/tests/models/cantilever_lqr.toml",
+            "-q",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    println!("{stdout}");
+    let (header, rows) = read_csv(&out.path().join("control_energy.csv"));
+    assert_eq!(header, ["t", "off", "dvf", "lqr", "lqr_ff"]);
+    let (first, last) = (&rows[0], &rows[rows.len() - 1]);
+    // Without control the clamped beam conserves its energy; both laws remove some at the same
+    // force limit; without a maneuver there is no disturbance, so the feedforward is zero.
+    assert!(
+        (last[1] - first[1]).abs() < 1e-6 * first[1],
+        "{} {}",
+        last[1],
+        first[1]
+    );
+    assert!(
+        last[2] < 0.9 * first[1] && last[3] < 0.9 * first[1],
+        "{last:?}"
+    );
+    assert_eq!(last[3], last[4]);
+    for f in ["elastic_energy.png", "elastic_energy.svg"] {
+        assert!(out.path().join(f).exists(), "{f}");
+    }
+    assert!(stdout.contains("closed-loop eigenvalues"), "{stdout}");
+    // The LQR model runs through `simulate` like any other law.
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "simulate",
+            "runtime/tests/models/cantilever_lqr.toml",
+            "--solution",
+            "perturbed",
+            "--t-end",
+            "0.2",
+            "--no-plots",
+            "-q",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.path().join("states.csv").exists());
+}

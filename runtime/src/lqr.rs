@@ -292,6 +292,17 @@ impl Design {
         )
     }
 
+    /// How far the actuators can cancel the disturbance at grid point `k`: `(|d|, |d - B u_ls|)`
+    /// (2-norms), `u_ls = -B^+ d` the least-squares force through the input matrix.
+    pub fn disturbance_reach(&self, k: usize) -> (f64, f64) {
+        let sys = &self.systems[k];
+        let svd = sys.b.clone().svd(true, true);
+        let u = svd
+            .solve(&(-&sys.d), 1e-12 * svd.singular_values.max())
+            .unwrap_or_else(|_| DVector::zeros(sys.b.ncols()));
+        (sys.d.norm(), (&sys.d + &sys.b * u).norm())
+    }
+
     /// Number of independent left null vectors `w` with `w^T [A B] = 0` at grid point `k` (the
     /// PBH test at `lambda = 0`): the uncontrollable modes at zero, counted by their geometric
     /// multiplicity.
@@ -329,10 +340,12 @@ pub fn frozen_report(d: &Design, at: &[f64], slow: f64) -> String {
         let ev = d.closed_loop_eigenvalues(k);
         let ol = d.open_loop_eigenvalues(k);
         let n_slow = ev.iter().filter(|c| c.norm() < slow).count();
+        let reach = d.disturbance_reach(k);
         s += &format!(
             "t = {:.2} s: {} closed-loop eigenvalues; {} elastic with Re <= {:.4e} (open loop \
              {:.4e}); {n_slow} slow rigid-body (|lambda| < {slow}) with Re <= {:.4e} (open loop \
-             {:.4e}); rank deficiency of [A B] {}; ARE residual {:.1e}\n",
+             {:.4e}); rank deficiency of [A B] {}; ARE residual {:.1e}; disturbance |d| {:.3e}, \
+             left after the least-squares force through B {:.3e}\n",
             d.times[k],
             ev.len(),
             ev.len() - n_slow,
@@ -341,7 +354,9 @@ pub fn frozen_report(d: &Design, at: &[f64], slow: f64) -> String {
             worst(&ev, false),
             worst(&ol, false),
             d.uncontrollable_at_zero(k),
-            d.are_residual(k)
+            d.are_residual(k),
+            reach.0,
+            reach.1
         );
     }
     s
