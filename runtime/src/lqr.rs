@@ -21,9 +21,11 @@
 //! angular momentum, so the rigid-body perturbations (`U_11`, `V_11` and the combination of
 //! `beta_11` and `q` that the angular momentum integrates) are not controllable and a stabilizing
 //! CARE solution does not exist. With the weights on the elastic part only and a finite
-//! horizon the Riccati solution exists; after the maneuver (constant coefficients) it tends to a
-//! solution of the algebraic equation whose closed loop has every controllable mode in the left
-//! half plane ([`frozen_report`] prints the eigenvalues; the tests check the residual).
+//! horizon the Riccati solution exists. Where the coefficients are constant (a clamped beam) it
+//! tends to the solution of the algebraic equation (the tests check it against the closed form);
+//! on the three-beam example the zero-order scene keeps turning after the maneuver (free hinges),
+//! the coefficients keep changing and `P` is not the algebraic solution there, but the frozen
+//! closed loop has every elastic mode in the left half plane ([`frozen_report`] prints it).
 //!
 //! The matrices `A, B, d` are tabulated on a grid of `[control.lqr] step` and interpolated
 //! linearly in time; the backward integration is the runtime's DOP853 on the matrix state.

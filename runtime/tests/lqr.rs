@@ -93,6 +93,9 @@ fn three_beam_frozen_closed_loop_is_stable_apart_from_the_rigid_modes() {
     let m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
     let mut fo = FirstOrder::new(&m, FirstOrderForm::Paper);
     let d = lqr::design(&mut fo, &m).unwrap_or_else(|e| panic!("{e}"));
+    // During the maneuver (printed only: frozen coefficients of a time-varying system need
+    // not be stable there), then after it (checked).
+    print!("{}", lqr::frozen_report(&d, &[1.0, 3.0], 0.1));
     let at = [5.0, 7.0];
     print!("{}", lqr::frozen_report(&d, &at, 0.1));
     for t in at {
