@@ -106,26 +106,168 @@ struct Backward<'a> {
     n: usize,
 }
 
+/// `A, B, d` at `t` from the table, linear in time between grid points.
+fn interpolate(
+    times: &[f64],
+    sys: &[OpenLoop],
+    t: f64,
+) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+    let n = times.len();
+    if n < 2 {
+        let s = &sys[0];
+        return (s.a.clone(), s.b.clone(), s.d.clone());
+    }
+    let k = times
+        .partition_point(|&s| s <= t)
+        .saturating_sub(1)
+        .min(n - 2);
+    let w = ((t - times[k]) / (times[k + 1] - times[k])).clamp(0.0, 1.0);
+    let (s0, s1) = (&sys[k], &sys[k + 1]);
+    (
+        &s0.a * (1.0 - w) + &s1.a * w,
+        &s0.b * (1.0 - w) + &s1.b * w,
+        &s0.d * (1.0 - w) + &s1.d * w,
+    )
+}
+
 impl Backward<'_> {
-    /// `A, B, d` at `t`, linear in time between grid points.
     fn at(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+        interpolate(self.times, self.sys, t)
+    }
+}
+
+/// The Kalman-Bucy observer of the measured outputs `y = C x1` along the design's trajectory:
+/// the dual Riccati equation `S' = A S + S A^T + W - S C^T V^-1 C S`, `S(0) = W`, integrated
+/// forward; `W = w I` on the velocity rows (where the forces enter), `V = v I`. Gains
+/// `L = S C^T V^-1` on the grid. The estimation error obeys `e' = (A - L C) e`.
+struct Dual<'a> {
+    times: &'a [f64],
+    sys: &'a [OpenLoop],
+    c: &'a DMatrix<f64>,
+    w: f64,
+    v: f64,
+    n: usize,
+}
+
+impl Dynamics for Dual<'_> {
+    fn dim(&self) -> usize {
+        self.n * self.n
+    }
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
+        let n = self.n;
+        let (a, _, _) = interpolate(self.times, self.sys, t);
+        let s = DMatrix::from_column_slice(n, n, y);
+        let s = (&s + s.transpose()) * 0.5;
+        let cs = self.c * &s;
+        let mut ds = &a * &s + &s * a.transpose() - cs.transpose() * &cs / self.v;
+        for i in n / 2..n {
+            ds[(i, i)] += self.w;
+        }
+        dy.copy_from_slice(ds.as_slice());
+        Ok(())
+    }
+}
+
+/// Estimation error `e' = (A - L C) e` with gains interpolated on the grid.
+struct ErrorDynamics<'a> {
+    times: &'a [f64],
+    sys: &'a [OpenLoop],
+    c: &'a DMatrix<f64>,
+    gains: &'a [DMatrix<f64>],
+}
+
+impl Dynamics for ErrorDynamics<'_> {
+    fn dim(&self) -> usize {
+        self.c.ncols()
+    }
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
+        let (a, _, _) = interpolate(self.times, self.sys, t);
         let n = self.times.len();
         let k = self
             .times
             .partition_point(|&s| s <= t)
             .saturating_sub(1)
-            .min(n.saturating_sub(2));
-        if n < 2 {
-            let s = &self.sys[0];
-            return (s.a.clone(), s.b.clone(), s.d.clone());
+            .min(n - 1);
+        let k1 = (k + 1).min(n - 1);
+        let w = if k1 > k {
+            ((t - self.times[k]) / (self.times[k1] - self.times[k])).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let l = &self.gains[k] * (1.0 - w) + &self.gains[k1] * w;
+        let e = DVector::from_column_slice(y);
+        let de = (&a - l * self.c) * e;
+        dy.copy_from_slice(de.as_slice());
+        Ok(())
+    }
+}
+
+impl Design {
+    /// Kalman-Bucy gains `L(t_k)` for the outputs `C` (see [`Dual`]).
+    pub fn observer_gains(
+        &self,
+        c: &DMatrix<f64>,
+        w: f64,
+        v: f64,
+    ) -> Result<Vec<DMatrix<f64>>, DynamicsError> {
+        let n = c.ncols();
+        let mut dual = Dual {
+            times: &self.times,
+            sys: &self.systems,
+            c,
+            w,
+            v,
+            n,
+        };
+        let mut y0 = vec![0.0; n * n];
+        for i in n / 2..n {
+            y0[i * n + i] = w;
         }
-        let w = ((t - self.times[k]) / (self.times[k + 1] - self.times[k])).clamp(0.0, 1.0);
-        let (s0, s1) = (&self.sys[k], &self.sys[k + 1]);
-        (
-            &s0.a * (1.0 - w) + &s1.a * w,
-            &s0.b * (1.0 - w) + &s1.b * w,
-            &s0.d * (1.0 - w) + &s1.d * w,
+        let mut gains = Vec::with_capacity(self.times.len());
+        let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-12, 0.0);
+        integrate(&mut dual, &y0, &self.times, &settings, &mut |_, y| {
+            let s = DMatrix::from_column_slice(n, n, y);
+            gains.push(&s * c.transpose() / v);
+            Ok(())
+        })
+        .map_err(|e| DynamicsError {
+            t: self.times[gains.len().min(self.times.len() - 1)],
+            message: format!("the observer's Riccati integration failed: {e}"),
+        })?;
+        Ok(gains)
+    }
+
+    /// The estimation error from `e0` on the grid, with the observer `gains` (zero gains: the
+    /// open-loop error).
+    pub fn estimation_error(
+        &self,
+        c: &DMatrix<f64>,
+        gains: &[DMatrix<f64>],
+        e0: &DVector<f64>,
+    ) -> Result<Vec<DVector<f64>>, DynamicsError> {
+        let mut sys = ErrorDynamics {
+            times: &self.times,
+            sys: &self.systems,
+            c,
+            gains,
+        };
+        let mut out = Vec::with_capacity(self.times.len());
+        let settings = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-14, 0.0);
+        integrate(
+            &mut sys,
+            e0.as_slice(),
+            &self.times,
+            &settings,
+            &mut |_, y| {
+                out.push(DVector::from_column_slice(y));
+                Ok(())
+            },
         )
+        .map_err(|e| DynamicsError {
+            t: self.times[out.len().min(self.times.len() - 1)],
+            message: format!("the estimation error integration failed: {e}"),
+        })?;
+        Ok(out)
     }
 }
 

@@ -194,3 +194,56 @@ fn laws_saturate_and_interpolate() {
     // K(0.25) = [1.5, 0.5], u_ff = 0.25.
     assert!((u[0] - (0.25 - 2.0)).abs() < 1e-15, "{}", u[0]);
 }
+
+#[test]
+fn kalman_bucy_observer_of_the_collocated_sensors_bounds_the_estimation_error() {
+    // Output feedback needs the state from what the model's sensors measure: the collocated
+    // velocity sensors of the six actuators and beam 1's attitude (the joint angles of the
+    // paper's form are held). The estimation error e' = (A - L C) e on the elastic coordinates,
+    // with the Kalman-Bucy gain and without.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
+    let m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut fo = FirstOrder::new(&m, FirstOrderForm::Paper);
+    let d = lqr::design(&mut fo, &m).unwrap_or_else(|e| panic!("{e}"));
+    let cv = fo.velocity_sensors();
+    let n = cv.ncols();
+    let mut c = nalgebra::DMatrix::zeros(cv.nrows() + 1, n);
+    c.rows_mut(0, cv.nrows()).copy_from(&cv);
+    c[(cv.nrows(), 5)] = 1.0; // beta_11.z
+    let gains = d
+        .observer_gains(&c, 1.0, 1e-4)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let np = n / 2;
+    let nq = fo.nl.layout.n_q_total();
+    let mut e0 = nalgebra::DVector::zeros(n);
+    for k in 0..nq {
+        e0[np - nq + k] = 0.01;
+    }
+    let elastic = |e: &nalgebra::DVector<f64>| {
+        (0..nq)
+            .map(|k| e[np - nq + k].powi(2) + e[n - nq + k].powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let with = d
+        .estimation_error(&c, &gains, &e0)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let zero: Vec<_> = gains.iter().map(|g| g * 0.0).collect();
+    let without = d
+        .estimation_error(&c, &zero, &e0)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let k6 = d.index(6.0);
+    let (e_in, e_obs, e_open) = (elastic(&e0), elastic(&with[k6]), elastic(&without[k6]));
+    let k2 = d.index(2.0);
+    println!(
+        "observer: elastic estimation error {e_in:.3e} at t = 0, {:.3e} at 2 s and {e_obs:.3e} \
+         at 6 s with the Kalman-Bucy gain, {e_open:.3e} at 6 s without",
+        elastic(&with[k2])
+    );
+    // NOTE: measured, the observer holds the error (a thousandth of the open loop's, which the
+    // maneuver's frozen-unstable modes make grow) but does not bring it below its initial size by
+    // 6 s, with these sensors and weights (also with the hub position and attitude measured).
+    // Output-feedback LQR on this estimate is not done.
+    assert!(e_obs < 1e-2 * e_open, "{e_obs} vs open loop {e_open}");
+    assert!(e_obs < 2.0 * e_in, "{e_obs} vs {e_in}");
+}
