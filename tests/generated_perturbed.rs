@@ -154,6 +154,13 @@ fn generated_perturbed_rhs_matches_generic_at_random_states() {
     }
 }
 
+/// The direct velocity feedback forces (87) of the generic first-order solution at `x1` (its
+/// form's layout): `-g_i y_i` with the collocated velocity sensors `y = C_v x1`.
+fn dvf_forces(fo: &FirstOrder, fb: &Feedback, on: bool, x1: &[f64]) -> DVector<f64> {
+    let y = fo.velocity_sensors() * DVector::from_column_slice(x1);
+    DVector::from_fn(y.len(), |i, _| if on { fb.force(i, y[i]) } else { 0.0 })
+}
+
 #[test]
 fn generated_free_joint_system_matches_the_generic_mass_form() {
     // Before the solve: kinematic rows `kx xi + ke eta`, the packed `T^T M T` and the right-hand
@@ -186,7 +193,10 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
                 let xi = DVector::from_column_slice(&x[n0..n0 + np]);
                 let eta = DVector::from_column_slice(&x[n0 + np..]);
                 let kin = &mf.kx * &xi + &mf.ke * &eta;
-                let rhs = &mf.a21 * &xi + &mf.a22 * &eta + &mf.d;
+                // The actuators are inputs of the generic mass form (`b`); the generated
+                // function closes the direct velocity feedback (87) with its gain inputs.
+                let u = dvf_forces(&fo, &fb, on, &x[n0..]);
+                let rhs = &mf.a21 * &xi + &mf.a22 * &eta + &mf.d + &mf.b * &u;
                 let tri: Vec<f64> = (0..free.len())
                     .flat_map(|i| (0..=i).map(move |j| (i, j)))
                     .map(|(i, j)| mf.mm[(free[i], free[j])])
@@ -266,8 +276,9 @@ fn generated_paper_system_matches_the_generic_projection() {
             );
             let pt = p22.transpose();
             let mass = &pt * &mf.mm * &p22;
+            let u = dvf_forces(&fo, &fb, on, &x[n0..]);
             let rhs = &pt
-                * (&mf.a21 * &p11 * &xi + &mf.a22 * (&p21 * &xi + &p22 * &eta) + &mf.d
+                * (&mf.a21 * &p11 * &xi + &mf.a22 * (&p21 * &xi + &p22 * &eta) + &mf.d + &mf.b * &u
                     - &mf.mm * (&p21d * &xi + &p21 * &xi_dot + &p22d * &eta));
             let tri: Vec<f64> = (0..free.len())
                 .flat_map(|i| (0..=i).map(move |j| (i, j)))
