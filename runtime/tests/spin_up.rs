@@ -171,6 +171,12 @@ fn without_stiffening_the_response_grows_without_bound_and_with_it_stays_bounded
         stop.contains("larger than the beam") && t_last < 12.0,
         "{stop}"
     );
+    // ... and its message names the missing stiffening as the likely cause.
+    assert!(
+        stop.contains("note: body `beam` spins across its axis")
+            && stop.contains("geometric_stiffening = true"),
+        "{stop}"
+    );
     // Bounded, and of the size of the quasi-static deflection of a cantilever under the
     // inertial load rho A alpha x of the angular acceleration, 11 w_0 L^4 / (120 E I) with
     // w_0 = rho A alpha L (a handbook formula), softened and stiffened by the spin as

@@ -566,21 +566,21 @@ impl Dynamics for FirstOrder {
         let n0 = self.n0;
         let nqt = self.lay().n_q_total();
         let q0 = n0 + self.n_pos1() - nqt;
-        self.nl.check_deflections(
-            t,
-            &x[q0..q0 + nqt],
-            "the perturbed (first-order) solution has lost validity: reduce the torque \
-             (--torque-scale) or use --solution nonlinear",
-        )?;
         let lay0 = self.zero.layout();
-        self.nl.check_spin_stiffness(
-            t,
-            |s| {
-                let o = lay0.omega(s);
-                Vector3::new(x[o], x[o + 1], x[o + 2])
-            },
-            "first-order (perturbed)",
-        )?;
+        let omega = |s: usize| {
+            let o = lay0.omega(s);
+            Vector3::new(x[o], x[o + 1], x[o + 2])
+        };
+        self.nl
+            .check_deflections(
+                t,
+                &x[q0..q0 + nqt],
+                "the perturbed (first-order) solution has lost validity: reduce the torque \
+                 (--torque-scale) or use --solution nonlinear",
+            )
+            .map_err(|e| self.nl.spin_hint(e, omega))?;
+        self.nl
+            .check_spin_stiffness(t, omega, "first-order (perturbed)")?;
         self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
         let (sys, _) = match self.joints {
             FirstOrderForm::FreeJoint => self.free_system(t, &x[..n0])?,

@@ -561,16 +561,15 @@ impl Dynamics for Nonlinear {
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
         let np = self.layout.n_pos();
         let q0 = self.layout.q(0);
+        let omega =
+            |s: usize| Vector3::new(x[np + 3 + 3 * s], x[np + 4 + 3 * s], x[np + 5 + 3 * s]);
         self.check_deflections(
             t,
             &x[q0..q0 + self.layout.n_q_total()],
             "the maneuver is too violent for this discretization",
-        )?;
-        self.check_spin_stiffness(
-            t,
-            |s| Vector3::new(x[np + 3 + 3 * s], x[np + 4 + 3 * s], x[np + 5 + 3 * s]),
-            "nonlinear",
-        )?;
+        )
+        .map_err(|e| self.spin_hint(e, omega))?;
+        self.check_spin_stiffness(t, omega, "nonlinear")?;
         let (a_mat, b_vec) = self.assemble(t, x, dx)?;
         let chol = a_mat.cholesky().ok_or_else(|| DynamicsError {
             t,

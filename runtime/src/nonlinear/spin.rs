@@ -59,25 +59,11 @@ impl Nonlinear {
         if !self.stiffness_check {
             return Ok(());
         }
-        for (s, sub) in self.subs.iter().enumerate() {
-            let Some(w1) = self.first_frequency[s] else {
+        for s in self.spin_checked() {
+            let Some(spin) = self.softened(s, &omega(s)) else {
                 continue;
             };
-            // Only the spin across the beam (about body y and z) counts: a spin about the beam's
-            // own axis x also softens K + H-bar, but it couples the two bending directions
-            // through the gyroscopic H-tilde(omega_x) (a whirling shaft), so an indefinite
-            // stiffness does not mean divergence there. Across the beam H-tilde vanishes on the
-            // elastic coordinates and the frozen-rate criterion is exact.
-            let w = omega(s);
-            let w = Vector3::new(0.0, w.y, w.z);
-            let spin = w.norm();
-            // Cheap exit: the softening -H-bar is at most |omega|^2 M_s <= |omega|^2 / w1^2 K_s.
-            if spin < 0.5 * w1 {
-                continue;
-            }
-            if sub.ig.k_effective(&w, self.stiffening).cholesky().is_some() {
-                continue;
-            }
+            let w1 = self.first_frequency[s].unwrap_or(0.0);
             let message = if self.stiffening {
                 format!(
                     "body `{}`: the frozen-rate effective stiffness K + H-bar(omega) + K_g(omega) \
@@ -101,5 +87,58 @@ impl Nonlinear {
             return Err(DynamicsError { t, message });
         }
         Ok(())
+    }
+
+    /// The bodies the hard check covers: the one whose rotation is prescribed. There the
+    /// frozen-rate criterion is exact (the spin is given, nothing couples back); on a free hinge
+    /// the body's own rotation couples with its elastic motion and the criterion is only a hint
+    /// (see [`Self::spin_hint`]).
+    fn spin_checked(&self) -> impl Iterator<Item = usize> + '_ {
+        self.prescribed.iter().map(|_| 0)
+    }
+
+    /// `Some(spin across the beam)` when body `s`'s frozen-rate effective stiffness at body rate
+    /// `w` is not positive definite.
+    fn softened(&self, s: usize, w: &Vector3<f64>) -> Option<f64> {
+        // Only the spin across the beam (about body y and z) counts: a spin about the beam's
+        // own axis x also softens K + H-bar, but it couples the two bending directions through
+        // the gyroscopic H-tilde(omega_x) (a whirling shaft), so an indefinite stiffness does not
+        // mean divergence there. Across the beam H-tilde vanishes on the elastic coordinates.
+        let w1 = self.first_frequency[s]?;
+        let w = Vector3::new(0.0, w.y, w.z);
+        let spin = w.norm();
+        // Cheap exit: the softening -H-bar is at most |omega|^2 M_s <= |omega|^2 / w1^2 K_s.
+        if spin < 0.5 * w1 {
+            return None;
+        }
+        let k = self.subs[s].ig.k_effective(&w, self.stiffening);
+        k.cholesky().is_none().then_some(spin)
+    }
+
+    /// Adds to a stopped run's message which beams, if any, spin across their axis faster than
+    /// their effective stiffness allows (`omega(s)` the body rates), with the fix.
+    pub fn spin_hint(
+        &self,
+        mut e: DynamicsError,
+        omega: impl Fn(usize) -> Vector3<f64>,
+    ) -> DynamicsError {
+        for s in 0..self.subs.len() {
+            if let Some(spin) = self.softened(s, &omega(s)) {
+                e.message.push_str(&format!(
+                    "; note: body `{}` spins across its axis at {spin:.4} rad/s, where its \
+                     frozen-rate effective stiffness is not positive definite (first clamped \
+                     bending frequency {:.4} rad/s){}",
+                    self.names[s],
+                    self.first_frequency[s].unwrap_or(0.0),
+                    if self.stiffening {
+                        ""
+                    } else {
+                        ": the model lacks the centrifugal stiffening of a spinning beam; \
+                         `geometric_stiffening = true` in `[simulation]` adds it"
+                    }
+                ));
+            }
+        }
+        e
     }
 }
