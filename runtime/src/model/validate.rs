@@ -1222,6 +1222,52 @@ impl<'a> Cx<'a> {
         Ok(parents)
     }
 
+    /// The times `t` of a table (torque profiles, prescribed rates): at least 2, finite,
+    /// strictly increasing; `fix_few` is the fix for too few.
+    fn table_times(&self, who: &str, tv: &S<Vec<f64>>, fix_few: &str) -> Result<Vec<f64>> {
+        let n = tv.get_ref().len();
+        if n < 2 {
+            return Err(self.at(
+                ErrorKind::Value,
+                tv.span(),
+                format!("{who}: `t` needs at least 2 points, got {n}"),
+                fix_few,
+            ));
+        }
+        let t = self.list(who, "t", tv, n)?;
+        if let Some(i) = (1..n).find(|&i| t[i] <= t[i - 1]) {
+            return Err(self.at(
+                ErrorKind::Value,
+                tv.span(),
+                format!(
+                    "{who}: `t` must be strictly increasing, but t[{}] = {} follows t[{}] = {}",
+                    i,
+                    t[i],
+                    i - 1,
+                    t[i - 1]
+                ),
+                "sort the times and remove repeated ones",
+            ));
+        }
+        Ok(t)
+    }
+
+    /// The `value` list of a table with `n` times: one finite value per time.
+    fn table_values(&self, who: &str, vv: &S<Vec<f64>>, n: usize, fix: &str) -> Result<Vec<f64>> {
+        if vv.get_ref().len() != n {
+            return Err(self.at(
+                ErrorKind::Value,
+                vv.span(),
+                format!(
+                    "{who}: `value` has {} elements but `t` has {n}",
+                    vv.get_ref().len()
+                ),
+                fix,
+            ));
+        }
+        self.list(who, "value", vv, n)
+    }
+
     fn profile(&self, who: &str, v: &S<RawProfile>) -> Result<Profile> {
         let r = v.get_ref();
         let who = format!("{who}: `profile`");
@@ -1288,16 +1334,8 @@ impl<'a> Cx<'a> {
             }
             RawProfileKind::Table => {
                 let tv = self.required(&who, "t", &r.t, v.span())?;
-                let n = tv.get_ref().len();
-                if n < 2 {
-                    return Err(self.at(
-                        ErrorKind::Value,
-                        tv.span(),
-                        format!("{who}: `t` needs at least 2 points, got {n}"),
-                        hint("t"),
-                    ));
-                }
-                let t = self.list(&who, "t", tv, n)?;
+                let t = self.table_times(&who, tv, &hint("t"))?;
+                let n = t.len();
                 if t[0] < 0.0 {
                     return Err(self.at(
                         ErrorKind::Value,
@@ -1309,22 +1347,8 @@ impl<'a> Cx<'a> {
                         "make t[0] >= 0",
                     ));
                 }
-                if let Some(i) = (1..n).find(|&i| t[i] <= t[i - 1]) {
-                    return Err(self.at(ErrorKind::Value, tv.span(), format!("{who}: `t` must be strictly increasing, but t[{}] = {} follows t[{}] = {}", i, t[i], i - 1, t[i - 1]), "sort the times and remove repeated ones"));
-                }
                 let vv = self.required(&who, "value", &r.value, v.span())?;
-                if vv.get_ref().len() != n {
-                    return Err(self.at(
-                        ErrorKind::Value,
-                        vv.span(),
-                        format!(
-                            "{who}: `value` has {} elements but `t` has {n}",
-                            vv.get_ref().len()
-                        ),
-                        "give one value per time",
-                    ));
-                }
-                let value = self.list(&who, "value", vv, n)?;
+                let value = self.table_values(&who, vv, n, "give one value per time")?;
                 let interpolation = match r.interpolation.as_ref().map(|i| *i.get_ref()) {
                     None | Some(RawInterpolation::Linear) => Interpolation::Linear,
                     Some(RawInterpolation::Hold) => Interpolation::Hold,

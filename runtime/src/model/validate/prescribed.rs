@@ -187,16 +187,7 @@ impl Cx<'_> {
             }
             RawSpinKind::RateTable => {
                 let tv = self.spin_key(&who, "t", &r.t, v)?;
-                let n = tv.get_ref().len();
-                if n < 2 {
-                    return Err(self.at(
-                        ErrorKind::Value,
-                        tv.span(),
-                        format!("{who}: `t` needs at least 2 points, got {n}"),
-                        "give times from 0, e.g. `t = [0.0, 10.0]`",
-                    ));
-                }
-                let t = self.list(&who, "t", tv, n)?;
+                let t = self.table_times(&who, tv, "give times from 0, e.g. `t = [0.0, 10.0]`")?;
                 if t[0] != 0.0 {
                     return Err(self.at(
                         ErrorKind::Value,
@@ -208,32 +199,9 @@ impl Cx<'_> {
                         "make t[0] = 0 (the rate there is the initial rate)",
                     ));
                 }
-                if let Some(i) = (1..n).find(|&i| t[i] <= t[i - 1]) {
-                    return Err(self.at(
-                        ErrorKind::Value,
-                        tv.span(),
-                        format!(
-                            "{who}: `t` must be strictly increasing, but t[{i}] = {} follows t[{}] = {}",
-                            t[i],
-                            i - 1,
-                            t[i - 1]
-                        ),
-                        "sort the times and remove repeated ones",
-                    ));
-                }
                 let vv = self.spin_key(&who, "value", &r.value, v)?;
-                if vv.get_ref().len() != n {
-                    return Err(self.at(
-                        ErrorKind::Value,
-                        vv.span(),
-                        format!(
-                            "{who}: `value` has {} rates but `t` has {n} times",
-                            vv.get_ref().len()
-                        ),
-                        "give one rate (rad/s) per time",
-                    ));
-                }
-                let rate = self.list(&who, "value", vv, n)?;
+                let rate =
+                    self.table_values(&who, vv, t.len(), "give one rate (rad/s) per time")?;
                 Ok(SpinProfile::RateTable { t, rate })
             }
         }
