@@ -677,6 +677,16 @@ pub fn check(path: &Path) -> Result<()> {
         model.simulation.output_step,
         model.simulation.integrator.name()
     )?;
+    if let Some(p) = &model.prescribed {
+        writeln!(
+            s,
+            "  prescribed: `{}` rotates about its body z axis as {:?} (translation held)",
+            model.bodies[p.body].name, p.rotation
+        )?;
+    }
+    if model.simulation.geometric_stiffening {
+        writeln!(s, "  geometric (centrifugal) stiffening of the beams: on")?;
+    }
     print!("{s}");
     Ok(())
 }

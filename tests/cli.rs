@@ -520,3 +520,73 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         assert!(len > 5000, "{} missing or empty", p.display());
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Prescribed motion (issue 5)
+
+#[test]
+fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
+    let model = root().join("models/spin_up.toml");
+    let out = flexmb().arg("check").arg(&model).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("prescribed: `beam`") && text.contains("stiffening of the beams: on"),
+        "{text}"
+    );
+    let dir = std::env::temp_dir().join(format!("flexmb_spin_up_{}", std::process::id()));
+    let out = flexmb()
+        .args(["simulate"])
+        .arg(&model)
+        .args([
+            "--solution",
+            "nonlinear",
+            "--no-plots",
+            "--quiet",
+            "--t-end",
+            "2",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The angle column follows the spin-up profile: theta(2) = (6/15)(2 + (15/2pi)^2 (cos(2pi 2/15) - 1)).
+    let (head, rows) = read_csv(&dir.join("states.csv"));
+    let col = head.iter().position(|h| h == "beam.theta.3").unwrap();
+    let last = rows.last().unwrap();
+    let ts = 15.0_f64;
+    let a = 2.0 * std::f64::consts::PI / ts;
+    let th = 6.0 / ts * (2.0 + ((a * 2.0).cos() - 1.0) / (a * a));
+    assert!(
+        (last[0] - 2.0).abs() < 1e-12 && (last[col] - th).abs() < 1e-8,
+        "{} vs {th}",
+        last[col]
+    );
+    let out = flexmb()
+        .args(["simulate"])
+        .arg(&model)
+        .args([
+            "--solution",
+            "nonlinear",
+            "--path",
+            "generated",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("prescribed rotation") && err.contains("--path generic"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
