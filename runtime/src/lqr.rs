@@ -68,6 +68,28 @@ pub fn state_weights(fo: &FirstOrder, w: &LqrWeights) -> DVector<f64> {
     q
 }
 
+/// Integrates `sys` from `y0` with DOP853 and returns its state at every one of `times`; a
+/// failure names `what` and the time.
+fn sample<D: Dynamics>(
+    sys: &mut D,
+    y0: &[f64],
+    times: &[f64],
+    tol: (f64, f64),
+    what: &str,
+) -> Result<Vec<Vec<f64>>, DynamicsError> {
+    let mut out: Vec<Vec<f64>> = Vec::with_capacity(times.len());
+    let settings = Settings::new(IntegratorKind::Dop853, tol.0, tol.1, 0.0);
+    integrate(sys, y0, times, &settings, &mut |_, y| {
+        out.push(y.to_vec());
+        Ok(())
+    })
+    .map_err(|e| DynamicsError {
+        t: times[out.len().min(times.len() - 1)],
+        message: format!("{what} failed: {e}"),
+    })?;
+    Ok(out)
+}
+
 /// The open-loop system of `fo` on `times` along the zero-order trajectory of `model`.
 fn tabulate(
     fo: &mut FirstOrder,
@@ -76,16 +98,16 @@ fn tabulate(
 ) -> Result<(Vec<OpenLoop>, Vec<DVector<f64>>), DynamicsError> {
     let mut zero = fo.zero.clone();
     let x0 = crate::zero_order::ZeroOrder::initial_state(model);
-    let mut states: Vec<DVector<f64>> = Vec::with_capacity(times.len());
-    let settings = Settings::new(IntegratorKind::Dop853, 1e-11, 1e-13, 0.0);
-    integrate(&mut zero, x0.as_slice(), times, &settings, &mut |_, x| {
-        states.push(DVector::from_column_slice(x));
-        Ok(())
-    })
-    .map_err(|e| DynamicsError {
-        t: times[states.len().min(times.len() - 1)],
-        message: format!("the zero-order trajectory of the LQR design failed: {e}"),
-    })?;
+    let states: Vec<DVector<f64>> = sample(
+        &mut zero,
+        x0.as_slice(),
+        times,
+        (1e-11, 1e-13),
+        "the zero-order trajectory of the LQR design",
+    )?
+    .into_iter()
+    .map(DVector::from_vec)
+    .collect();
     let mut systems = Vec::with_capacity(times.len());
     for (&t, x) in times.iter().zip(&states) {
         // Evaluate the torque on the piece after a switch that falls on a grid point.
@@ -223,17 +245,16 @@ impl Design {
         for i in n / 2..n {
             y0[i * n + i] = w;
         }
-        let mut gains = Vec::with_capacity(self.times.len());
-        let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-12, 0.0);
-        integrate(&mut dual, &y0, &self.times, &settings, &mut |_, y| {
-            let s = DMatrix::from_column_slice(n, n, y);
-            gains.push(&s * c.transpose() / v);
-            Ok(())
-        })
-        .map_err(|e| DynamicsError {
-            t: self.times[gains.len().min(self.times.len() - 1)],
-            message: format!("the observer's Riccati integration failed: {e}"),
-        })?;
+        let gains = sample(
+            &mut dual,
+            &y0,
+            &self.times,
+            (1e-9, 1e-12),
+            "the observer's Riccati integration",
+        )?
+        .into_iter()
+        .map(|y| DMatrix::from_column_slice(n, n, &y) * c.transpose() / v)
+        .collect();
         Ok(gains)
     }
 
@@ -251,22 +272,16 @@ impl Design {
             c,
             gains,
         };
-        let mut out = Vec::with_capacity(self.times.len());
-        let settings = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-14, 0.0);
-        integrate(
+        let out = sample(
             &mut sys,
             e0.as_slice(),
             &self.times,
-            &settings,
-            &mut |_, y| {
-                out.push(DVector::from_column_slice(y));
-                Ok(())
-            },
-        )
-        .map_err(|e| DynamicsError {
-            t: self.times[out.len().min(self.times.len() - 1)],
-            message: format!("the estimation error integration failed: {e}"),
-        })?;
+            (1e-10, 1e-14),
+            "the estimation error integration",
+        )?
+        .into_iter()
+        .map(DVector::from_vec)
+        .collect();
         Ok(out)
     }
 }
@@ -333,16 +348,13 @@ pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsErro
         y0[i * n + i] = q[i];
     }
     let taus: Vec<f64> = times.iter().rev().map(|&t| t_end - t).collect();
-    let mut out: Vec<Vec<f64>> = Vec::with_capacity(times.len());
-    let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-9, 0.0);
-    integrate(&mut back, &y0, &taus, &settings, &mut |_, y| {
-        out.push(y.to_vec());
-        Ok(())
-    })
-    .map_err(|e| DynamicsError {
-        t: t_end - taus[out.len().min(taus.len() - 1)],
-        message: format!("the backward Riccati integration failed: {e}"),
-    })?;
+    let mut out = sample(
+        &mut back,
+        &y0,
+        &taus,
+        (1e-9, 1e-9),
+        "the backward Riccati integration",
+    )?;
     out.reverse();
     let nu = model.actuators.len();
     let mut law = Lqr {
