@@ -57,6 +57,10 @@ pub enum IntegratorArg {
     /// Implicit, L-stable TR-BDF2 for stiff scenes (tolerance `--rtol`; Newton iterations).
     #[value(name = "trbdf2")]
     TrBdf2,
+    /// Implicit, L-stable ESDIRK4(3)6L[2]SA of order 4 for stiff scenes at tighter tolerances
+    /// (tolerance `--rtol`; Newton iterations).
+    #[value(name = "esdirk4")]
+    Esdirk4,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

@@ -217,6 +217,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         Some(IntegratorArg::Dp45) => IntegratorKind::Dp45,
         Some(IntegratorArg::Dop853) => IntegratorKind::Dop853,
         Some(IntegratorArg::TrBdf2) => IntegratorKind::TrBdf2,
+        Some(IntegratorArg::Esdirk4) => IntegratorKind::Esdirk4,
         None => sim.integrator,
     };
     let rtol = positive("rtol", args.rtol)?.unwrap_or(sim.rtol);
@@ -546,9 +547,15 @@ fn print_run(
     };
     writeln!(
         s,
-        "  steps: {} accepted, {} rejected, {} rhs evaluations, {} Jacobians; step size in \
-         [{:.3e}, {:.3e}] s",
-        st.steps, st.rejected, st.rhs_evals, st.jacobian_evals, st.h_min, st.h_max
+        "  steps: {} accepted, {} rejected, {} rhs evaluations, {} Jacobians, {} LU \
+         factorizations; step size in [{:.3e}, {:.3e}] s",
+        st.steps,
+        st.rejected,
+        st.rhs_evals,
+        st.jacobian_evals,
+        st.lu_factorizations,
+        st.h_min,
+        st.h_max
     )?;
     writeln!(s, "  largest local error estimate: {err}")?;
     writeln!(s, "  wall time: {:.3} s", r.wall.as_secs_f64())?;

@@ -1,4 +1,4 @@
-//! The adaptive driver shared by the embedded Runge-Kutta pairs (DP45, DOP853, TR-BDF2): step-size
+//! The adaptive driver shared by the embedded Runge-Kutta pairs (DP45, DOP853, TR-BDF2, ESDIRK4): step-size
 //! control, segments between breakpoints (a step never straddles an input switch), dense output
 //! on the output grid, statistics and the stop conditions.
 
@@ -31,6 +31,11 @@ pub(super) trait Pair {
     fn y1(&self) -> &[f64];
     /// The normalized error estimate of the last step (accept when `<= 1`).
     fn error(&self, h: f64, x: &[f64], s: &Settings) -> f64;
+    /// The normalized error estimate of the last step's continuous extension, for a step with an
+    /// output time inside it (0 for the methods whose [`Pair::error`] already covers it).
+    fn dense_error(&self) -> f64 {
+        0.0
+    }
     /// Builds the continuous extension of the last step; returns the extra right-hand sides.
     fn prepare_dense<D: Dynamics + ?Sized>(
         &mut self,
@@ -43,8 +48,17 @@ pub(super) trait Pair {
     fn dense(&self, theta: f64, x: &[f64], out: &mut [f64]);
     /// After an accepted step: the last stage becomes the first.
     fn accept(&mut self);
+    /// The step to attempt when the controller asks for `h` (implicit methods may keep the step
+    /// their iteration matrix was factored for).
+    fn propose(&self, h: f64) -> f64 {
+        h
+    }
     /// Jacobians formed so far (implicit methods).
     fn jacobian_evals(&self) -> usize {
+        0
+    }
+    /// LU factorizations so far (implicit methods).
+    fn lu_factorizations(&self) -> usize {
         0
     }
 }
@@ -131,7 +145,7 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                     steps: stats.steps,
                 });
             }
-            h = h.min(settings.h_max);
+            h = m.propose(h).min(settings.h_max);
             // The step that lands on the segment end is cut short (no sliver is left); the next
             // segment starts from the step size the controller wanted, not from the remnant.
             let mut h_wanted = None;
@@ -143,9 +157,12 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                 return Err(IntegrateError::StepTooSmall { t, h });
             }
             stats.rhs_evals += m.step(sys, t, h, &x)?;
-            let err = m.error(h, &x, settings);
+            let t_new = if h == seg_end - t { seg_end } else { t + h };
+            let mut err = m.error(h, &x, settings);
+            if next_out < t_out.len() && t_out[next_out] < t_new {
+                err = err.max(m.dense_error());
+            }
             if err <= 1.0 && m.y1().iter().all(|v| v.is_finite()) {
-                let t_new = if h == seg_end - t { seg_end } else { t + h };
                 if next_out < t_out.len() && t_out[next_out] <= t_new {
                     stats.rhs_evals += m.prepare_dense(sys, t, h, &x)?;
                     while next_out < t_out.len() && t_out[next_out] <= t_new {
@@ -193,5 +210,6 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
         }
     }
     stats.jacobian_evals = m.jacobian_evals();
+    stats.lu_factorizations = m.lu_factorizations();
     Ok(stats)
 }

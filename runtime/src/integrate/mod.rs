@@ -1,6 +1,7 @@
 //! Time integration of any [`Dynamics`]: classical RK4 (fixed step), Dormand-Prince 5(4) (adaptive,
 //! with its 4th-order dense output), DOP853 (adaptive 8th order, 7th-order dense output) and, for
-//! stiff scenes, TR-BDF2 (implicit, L-stable, adaptive 2nd order with Newton iterations).
+//! stiff scenes, TR-BDF2 (implicit, L-stable, adaptive 2nd order with Newton iterations) and
+//! ESDIRK4 (Kennedy & Carpenter's ESDIRK4(3)6L[2]SA: implicit, L-stable, adaptive 4th order).
 //!
 //! Hand-written rather than taken from an ODE crate because the same steppers must later run on
 //! fixed-size, heap-free generated scenes (`no_std`), step on slices, stop exactly at the
@@ -10,6 +11,8 @@
 mod adaptive;
 mod dop853;
 mod dp45;
+mod esdirk4;
+mod newton;
 mod rk4;
 mod trbdf2;
 
@@ -63,6 +66,8 @@ pub struct Stats {
     pub rhs_evals: usize,
     /// Jacobians formed (implicit methods; by the system or by finite differences).
     pub jacobian_evals: usize,
+    /// LU factorizations of the Newton iteration matrix (implicit methods).
+    pub lu_factorizations: usize,
     /// Largest normalized local error estimate of an accepted step (`<= 1` by construction;
     /// adaptive methods only).
     pub max_error_estimate: Option<f64>,
@@ -175,7 +180,10 @@ pub fn integrate<D: Dynamics + ?Sized>(
                 settings.dt
             )))
         }
-        IntegratorKind::Dp45 | IntegratorKind::Dop853 | IntegratorKind::TrBdf2
+        IntegratorKind::Dp45
+        | IntegratorKind::Dop853
+        | IntegratorKind::TrBdf2
+        | IntegratorKind::Esdirk4
             if !(settings.rtol > 0.0 && settings.atol > 0.0 && settings.rtol.is_finite()) =>
         {
             return Err(IntegrateError::Settings(format!(
@@ -207,6 +215,9 @@ pub fn integrate<D: Dynamics + ?Sized>(
         }
         IntegratorKind::TrBdf2 => {
             adaptive::run::<trbdf2::TrBdf2, D>(sys, x0, t_out, &stops, settings, observer)
+        }
+        IntegratorKind::Esdirk4 => {
+            adaptive::run::<esdirk4::Esdirk4, D>(sys, x0, t_out, &stops, settings, observer)
         }
     }
 }

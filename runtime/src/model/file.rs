@@ -56,6 +56,8 @@ pub enum RawIntegrator {
     Dop853,
     #[serde(rename = "trbdf2")]
     TrBdf2,
+    #[serde(rename = "esdirk4")]
+    Esdirk4,
 }
 
 /// One `[[body]]`: the keys of every kind; the validator rejects those of the other kind.

@@ -475,6 +475,9 @@ pub enum IntegratorKind {
     Dop853,
     /// Implicit, L-stable TR-BDF2 (Hosea & Shampine), adaptive, for stiff scenes.
     TrBdf2,
+    /// Implicit, L-stable ESDIRK4(3)6L[2]SA (Kennedy & Carpenter), adaptive order 4, for stiff
+    /// scenes at tighter tolerances.
+    Esdirk4,
 }
 
 impl IntegratorKind {
@@ -484,6 +487,7 @@ impl IntegratorKind {
             IntegratorKind::Dp45 => "dp45",
             IntegratorKind::Dop853 => "dop853",
             IntegratorKind::TrBdf2 => "trbdf2",
+            IntegratorKind::Esdirk4 => "esdirk4",
         }
     }
 }

@@ -673,6 +673,7 @@ impl<'a> Cx<'a> {
             None | Some(RawIntegrator::Dp45) => IntegratorKind::Dp45,
             Some(RawIntegrator::Dop853) => IntegratorKind::Dop853,
             Some(RawIntegrator::TrBdf2) => IntegratorKind::TrBdf2,
+            Some(RawIntegrator::Esdirk4) => IntegratorKind::Esdirk4,
         };
         let rtol = r
             .rtol
