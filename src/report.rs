@@ -2,7 +2,8 @@
 //! against rtol 1e-11), then every integrator over a sweep of tolerances (RK4: steps), each run's
 //! error at the end and largest error over the output grid against the reference, against wall
 //! time per simulated second. Written as `work_precision.csv` and drawn (log-log) as
-//! `work_precision.png` and `.svg`.
+//! `work_precision.png` and `.svg` (the diagram uses the absolute `err_max`; the CSV also has
+//! the errors relative to each state component's range over the run).
 
 use crate::plots::{line_chart, Series};
 use crate::{ReportArgs, ReportPath, Solution};
@@ -15,9 +16,11 @@ use std::fmt::Write as _;
 use std::time::Instant;
 
 /// The CSV header (a `note` column follows it on every row: empty, or why a run stopped or was
-/// capped).
+/// capped). `err_end`/`err_max` are absolute max-norms (the diagram's); `err_end_rel`/`err_max_rel`
+/// scale each component by its range over the reference run first (see [`Ranges`]).
 pub const HEADER: &str = "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,\
-                          jacobian_evals,wall_s,wall_s_per_sim_s,err_end,err_max";
+                          jacobian_evals,wall_s,wall_s_per_sim_s,err_end,err_max,\
+                          lu_factorizations,err_end_rel,err_max_rel";
 
 /// The adaptive sweep: rtol 1e-4 .. 1e-10 by decades (atol = rtol * 1e-2).
 const RTOLS: [f64; 7] = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10];
@@ -62,7 +65,84 @@ struct Row {
     wall: f64,
     err_end: f64,
     err_max: f64,
+    err_end_rel: f64,
+    err_max_rel: f64,
     note: String,
+}
+
+/// Below this range over the reference run (m, rad, m/s, rad/s) a state component counts as
+/// held and is left out of the relative errors: a locked or out-of-plane coordinate (exactly
+/// zero), or one that stays put up to rounding (the root's velocity in a scene with no net force:
+/// 1e-13 m/s in the three-beam example, where a relative error would be rounding over rounding).
+const HELD_RANGE: f64 = 1e-9;
+/// A component that moves less than this fraction of the most-moving component of its kind
+/// (`R`, `theta`, `V`, `omega`, `q`, `p` over all bodies) is scaled by that fraction instead of its
+/// own range: a body at rest along one axis would otherwise make rounding look like a 100 %
+/// error.
+const RANGE_FLOOR: f64 = 1e-3;
+
+/// Each state component's scale for the relative error measure: its range `max - min` over the
+/// reference run's output grid (a component's error divided by how far it moves), at least
+/// [`RANGE_FLOOR`] times the largest range of its kind.
+struct Ranges(Vec<f64>);
+
+impl Ranges {
+    /// `kind(i)`: the kind of component `i` (its state name without the body).
+    fn of(reference: &[Vec<f64>], kind: impl Fn(usize) -> String) -> Ranges {
+        let n = reference.first().map_or(0, |x| x.len());
+        let mut lo = vec![f64::INFINITY; n];
+        let mut hi = vec![f64::NEG_INFINITY; n];
+        for x in reference {
+            for i in 0..n {
+                lo[i] = lo[i].min(x[i]);
+                hi[i] = hi[i].max(x[i]);
+            }
+        }
+        let range: Vec<f64> = hi.iter().zip(&lo).map(|(h, l)| h - l).collect();
+        let kinds: Vec<String> = (0..n).map(kind).collect();
+        let scale: Vec<f64> = (0..n)
+            .map(|i| {
+                if range[i] <= HELD_RANGE {
+                    return 0.0;
+                }
+                let widest = (0..n)
+                    .filter(|&j| kinds[j] == kinds[i])
+                    .map(|j| range[j])
+                    .fold(0.0, f64::max);
+                range[i].max(RANGE_FLOOR * widest)
+            })
+            .collect();
+        Ranges(scale)
+    }
+
+    /// The largest `|x_i - y_i| / range_i` over the moving components, and where (index).
+    fn worst(&self, x: &[f64], y: &[f64]) -> (f64, usize) {
+        let mut best = (0.0, 0);
+        for (i, (p, q)) in x.iter().zip(y).enumerate() {
+            let r = self.0[i];
+            if r > HELD_RANGE {
+                let e = (p - q).abs() / r;
+                if e > best.0 {
+                    best = (e, i);
+                }
+            }
+        }
+        best
+    }
+
+    /// (relative error at the end, largest relative error over the grid).
+    fn errors(&self, a: &[Vec<f64>], reference: &[Vec<f64>]) -> (f64, f64) {
+        let err_max = a
+            .iter()
+            .zip(reference)
+            .map(|(x, y)| self.worst(x, y).0)
+            .fold(0.0, f64::max);
+        let err_end = match (a.last(), reference.last()) {
+            (Some(x), Some(y)) => self.worst(x, y).0,
+            _ => f64::NAN,
+        };
+        (err_end, err_max)
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -204,27 +284,46 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         anyhow::anyhow!("the convergence check (dop853, rtol {CHECK_RTOL:e}) stopped: {e}")
     })?;
     let (_, conv) = errors(&check.states, &reference.states);
-    // Where the convergence check differs most (state component, time).
-    let worst = {
-        let names = solution::Solution::new(&model, kind, &Options::default()).dynamics;
+    let names = solution::Solution::new(&model, kind, &Options::default()).dynamics;
+    // `beam1.V.y` -> `V`; `beam2.tip.x` would be `tip` (the state has none).
+    let ranges = Ranges::of(&reference.states, |i| {
+        names
+            .state_name(i)
+            .split('.')
+            .nth(1)
+            .unwrap_or("")
+            .to_string()
+    });
+    // Where the convergence check differs most (state component, time), absolutely and relative
+    // to each component's range.
+    let (worst, worst_rel, conv_rel) = {
         let mut best = (0.0, 0, 0);
+        let mut best_rel = (0.0, 0, 0);
         for (k, (x, y)) in check.states.iter().zip(&reference.states).enumerate() {
             for (i, (p, q)) in x.iter().zip(y).enumerate() {
                 if (p - q).abs() > best.0 {
                     best = ((p - q).abs(), i, k);
                 }
             }
+            let (e, i) = ranges.worst(x, y);
+            if e > best_rel.0 {
+                best_rel = (e, i, k);
+            }
         }
-        format!(
-            "`{}` at t = {:.3} s",
-            names.state_name(best.1),
-            grid.get(best.2).copied().unwrap_or(0.0)
-        )
+        let at = |(_, i, k): (f64, usize, usize)| {
+            format!(
+                "`{}` at t = {:.3} s",
+                names.state_name(i),
+                grid.get(k).copied().unwrap_or(0.0)
+            )
+        };
+        (at(best), at(best_rel), best_rel.0)
     };
     let tightest = RTOLS[RTOLS.len() - 1];
     println!(
         "reference: dop853 rtol {REF_RTOL:e} ({} steps, {:.3} s); against rtol {CHECK_RTOL:e}: \
-         largest difference {conv:.3e} ({worst})",
+         largest difference {conv:.3e} ({worst}); relative to each component's range over \
+         the run {conv_rel:.3e} ({worst_rel})",
         reference.stats.steps, reference.wall
     );
     if !(conv < 0.1 * tightest) {
@@ -242,6 +341,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             IntegratorKind::Dp45,
             IntegratorKind::Dop853,
             IntegratorKind::TrBdf2,
+            IntegratorKind::Esdirk4,
         ] {
             for &r in &RTOLS {
                 sweep.push((method, r, adaptive(method, r)));
@@ -288,6 +388,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 Ok(tr) => {
                     history.push((method, tr.stats.steps));
                     let (err_end, err_max) = errors(&tr.states, &reference.states);
+                    let (err_end_rel, err_max_rel) = ranges.errors(&tr.states, &reference.states);
                     Row {
                         method,
                         path,
@@ -296,6 +397,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                         wall: tr.wall,
                         err_end,
                         err_max,
+                        err_end_rel,
+                        err_max_rel,
                         note: String::new(),
                     }
                 }
@@ -307,6 +410,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                     wall: f64::NAN,
                     err_end: f64::NAN,
                     err_max: f64::NAN,
+                    err_end_rel: f64::NAN,
+                    err_max_rel: f64::NAN,
                     note: if e.contains("gave up after") {
                         capped.push(method);
                         format!("capped at max_steps = {max_steps}: {e}")
@@ -342,7 +447,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         let note = r.note.replace(['"', '\n', '\r'], " ");
         writeln!(
             s,
-            "{},{},{:e},{},{},{},{},{:e},{:e},{:e},{:e},\"{note}\"",
+            "{},{},{:e},{},{},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e},\"{note}\"",
             r.method.name(),
             r.path.name(),
             r.tol,
@@ -353,7 +458,10 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             r.wall,
             r.wall / t_end,
             r.err_end,
-            r.err_max
+            r.err_max,
+            r.stats.lu_factorizations,
+            r.err_end_rel,
+            r.err_max_rel
         )?;
     }
     std::fs::write(&csv, s).with_context(|| format!("cannot write {}", csv.display()))?;
@@ -365,6 +473,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         IntegratorKind::Dp45,
         IntegratorKind::Dop853,
         IntegratorKind::TrBdf2,
+        IntegratorKind::Esdirk4,
     ];
     for (pi, &path) in paths.iter().enumerate() {
         for (mi, &m) in methods.iter().enumerate() {
@@ -404,9 +513,10 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     Ok(())
 }
 
-const COLORS: [RGBColor; 4] = [
+const COLORS: [RGBColor; 5] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
 ];

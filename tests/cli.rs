@@ -493,11 +493,11 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     assert_eq!(
         lines.next().unwrap(),
         "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,jacobian_evals,wall_s,\
-         wall_s_per_sim_s,err_end,err_max,note"
+         wall_s_per_sim_s,err_end,err_max,lu_factorizations,err_end_rel,err_max_rel,note"
     );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(12, ',').collect()).collect();
-    // 3 adaptive methods x 7 tolerances + 5 RK4 steps.
-    assert_eq!(rows.len(), 26);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(15, ',').collect()).collect();
+    // 4 adaptive methods x 7 tolerances + 5 RK4 steps.
+    assert_eq!(rows.len(), 33);
     let err_max = |m: &str, tol: f64| -> f64 {
         let r = rows
             .iter()
@@ -514,6 +514,16 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         tight < 1e-2 * loose,
         "dop853 err_max: 1e-10 {tight} vs 1e-6 {loose}"
     );
+    // The relative measure falls with the tolerance too, and ESDIRK4 has its rows with LU counts.
+    let col = |m: &str, tol: f64, c: usize| -> String {
+        rows.iter()
+            .find(|r| r[0] == m && (r[2].parse::<f64>().unwrap() / tol - 1.0).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no row {m} {tol}"))[c]
+            .to_string()
+    };
+    let rel = |m: &str, tol: f64| -> f64 { col(m, tol, 13).parse().unwrap() };
+    assert!(rel("dop853", 1e-10) < 1e-2 * rel("dop853", 1e-6));
+    assert!(col("esdirk4", 1e-6, 11).parse::<usize>().unwrap() > 0);
     for ext in ["png", "svg"] {
         let p = out.path().join(format!("work_precision.{ext}"));
         let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);

@@ -451,3 +451,60 @@ fn the_stiff_beam_takes_far_fewer_steps_implicitly_and_all_agree() {
         }
     }
 }
+
+#[test]
+fn esdirk4_converges_at_order_4_on_the_three_beam_maneuver() {
+    // The zero-order three-beam maneuver (nonlinear, with the torque switches at 2 and 4 s),
+    // against DOP853 at rtol 1e-13: error at t = 10 s against steps, adaptively (see the
+    // logistic test for why not at a constant step).
+    use flexmb_runtime::zero_order::ZeroOrder;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/three_beam.toml");
+    let m = Model::from_file(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
+    let x0 = ZeroOrder::initial_state(&m);
+    let grid = output_grid(m.simulation.t_end, 1.0);
+    let end = |method: IntegratorKind, rtol: f64| {
+        let mut x_end = vec![0.0; x0.len()];
+        let st = integrate(
+            &mut ZeroOrder::new(&m),
+            x0.as_slice(),
+            &grid,
+            &Settings::new(method, rtol, rtol * 1e-2, 0.0),
+            &mut |_, x| {
+                x_end.copy_from_slice(x);
+                Ok(())
+            },
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        (x_end, st)
+    };
+    let (reference, _) = end(IntegratorKind::Dop853, 1e-13);
+    let mut pts = Vec::new();
+    for rtol in [1e-5, 1e-7, 1e-9, 1e-11] {
+        let (x, st) = end(IntegratorKind::Esdirk4, rtol);
+        let e = x
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        pts.push((
+            rtol,
+            e,
+            st.steps,
+            st.rhs_evals,
+            st.jacobian_evals,
+            st.lu_factorizations,
+        ));
+    }
+    // Order = -slope of log(error) against log(steps), least squares.
+    let n = pts.len() as f64;
+    let (xs, ys): (Vec<f64>, Vec<f64>) = pts.iter().map(|p| ((p.2 as f64).ln(), p.1.ln())).unzip();
+    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+    let order = -sxy / sxx;
+    println!(
+        "esdirk4 on the three-beam maneuver (zero order, 10 s): (rtol, error at t = 10, steps, \
+         rhs, Jacobians, LUs) {pts:?}; order (error against steps, least squares) {order:.2}"
+    );
+    assert!((order - 4.0).abs() < 0.8, "{order}");
+}
