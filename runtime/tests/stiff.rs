@@ -66,6 +66,9 @@ fn oscillator_constant_step(method: IntegratorKind, hs: &[f64]) -> Vec<f64> {
     errs
 }
 
+/// (steps, rhs, Jacobians, LU factorizations).
+type Counts = (usize, usize, usize, usize);
+
 /// Constant-step runs on the logistic with its stiff relaxation: the largest error of `x` on the
 /// output grid (at step ends) and (steps, rhs, Jacobians, LU factorizations) for each step.
 fn logistic_constant_step(
@@ -73,7 +76,7 @@ fn logistic_constant_step(
     jac: bool,
     tol: f64,
     hs: &[f64],
-) -> (Vec<f64>, Vec<(usize, usize, usize, usize)>) {
+) -> (Vec<f64>, Vec<Counts>) {
     let mut errs = Vec::new();
     let mut stats = Vec::new();
     for &h in hs {

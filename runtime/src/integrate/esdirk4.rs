@@ -30,6 +30,9 @@
 //! reasons TR-BDF2 is (`trbdf2.rs`): the shared adaptive driver (breakpoints, dense output on the
 //! output grid, the stop messages, the statistics) and no allocation in a step.
 
+// The stage loops index several arrays by component at once; iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
 use super::adaptive::Pair;
 use super::newton::{self, hermite, Implicit, Newton};
 use super::{IntegrateError, Settings};

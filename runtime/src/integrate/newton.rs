@@ -15,6 +15,9 @@
 //! matrix by value and allocates its permutation on every decomposition (the Jacobian must be kept
 //! for the next factorization), and the scenes are small (n up to a few hundred).
 
+// The stage loops index several arrays by component at once; iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
 use super::{IntegrateError, Settings};
 use crate::dynamics::Dynamics;
 

@@ -34,6 +34,9 @@
 //! the output grid, the stop conditions and messages) and reports the same statistics as the
 //! explicit methods, plus the Jacobian evaluations.
 
+// The stage loops index several arrays by component at once; iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
 use super::adaptive::Pair;
 use super::newton::{self, hermite, Implicit, Newton};
 use super::{IntegrateError, Settings};
