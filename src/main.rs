@@ -11,6 +11,7 @@
 mod bench;
 mod plots;
 mod report;
+mod report_perturbation;
 mod simulate;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -194,12 +195,21 @@ pub struct ReportArgs {
     /// No progress lines on stderr.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Instead of the work-precision sweep: the perturbation solution (both first-order forms)
+    /// against the nonlinear one as the maneuver torque grows, `DIR/perturbation_vs_torque.csv`
+    /// and its diagrams (default `--t-end` 2.5 s).
+    #[arg(long)]
+    pub perturbation: bool,
+    /// The torque scales of `--perturbation`, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 20.0])]
+    pub torque_scales: Vec<f64>,
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
+        Command::Report(args) if args.perturbation => report_perturbation::run(&args),
         Command::Report(args) => report::run(&args),
         Command::Check { model } => simulate::check(&model),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),

@@ -82,7 +82,7 @@ fn solution_name(s: Solution) -> &'static str {
 }
 
 /// Progress of the runs going on together, on stderr, once a second after the first second.
-struct Progress {
+pub(crate) struct Progress {
     quiet: bool,
     t_end: f64,
     labels: Vec<String>,
@@ -91,7 +91,7 @@ struct Progress {
 }
 
 impl Progress {
-    fn new(quiet: bool, t_end: f64, labels: Vec<String>) -> Progress {
+    pub(crate) fn new(quiet: bool, t_end: f64, labels: Vec<String>) -> Progress {
         let n = labels.len();
         Progress {
             quiet,
@@ -122,7 +122,7 @@ impl Progress {
         }
     }
 
-    fn finish(&self) {
+    pub(crate) fn finish(&self) {
         if let Ok(st) = self.state.lock() {
             if st.2 {
                 eprintln!();
@@ -135,7 +135,7 @@ impl Progress {
 // NOTE: the model's output step (0.02 s for the three-beam example) is coarser than the period of
 // the beams' higher modes (up to ~320 rad/s, 20 ms), so curves drawn from it alone alias. 2 ms
 // draws 10 points per period of a 50 Hz vibration; the refinement is capped at 20 000 samples.
-const SAMPLE_STEP: f64 = 2e-3;
+pub(crate) const SAMPLE_STEP: f64 = 2e-3;
 
 /// The output grid with points added between its points so that no step exceeds `step`; returns
 /// the refined grid and the indices of the original points in it (kept exactly).
@@ -156,7 +156,7 @@ pub fn refine(grid: &[f64], step: f64) -> (Vec<f64>, Vec<usize>) {
 
 /// Builds and integrates one solution over `grid`, recording every body's snapshot.
 #[allow(clippy::too_many_arguments)]
-fn run_one(
+pub(crate) fn run_one(
     model: &Model,
     kind: SolutionKind,
     opts: &Options,
@@ -442,6 +442,59 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+/// How far a perturbed run is from the nonlinear reference, for one body: the largest
+/// difference over the run of its angles (rad, max-norm), its tip position (m, Euclidean) and its
+/// elastic coordinates (m, max-norm), and the reference's own range of each over the run (the
+/// largest `max - min` of a component) for relative measures.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BodyDifference {
+    pub angle: f64,
+    pub tip: f64,
+    pub q: f64,
+    /// Largest |q| of the reference.
+    pub q_max: f64,
+    pub angle_range: f64,
+    pub tip_range: f64,
+    pub q_range: f64,
+}
+
+/// [`BodyDifference`] of every body, over the samples both runs have.
+pub fn differences(model: &Model, pert: &Run, nl: &Run) -> Vec<BodyDifference> {
+    (0..model.bodies.len())
+        .map(|i| {
+            let mut d = BodyDifference::default();
+            let n_q = nl.samples.first().map_or(0, |s| s.bodies[i].q.len());
+            let (mut lo, mut hi) = (
+                vec![f64::INFINITY; 6 + n_q],
+                vec![f64::NEG_INFINITY; 6 + n_q],
+            );
+            for (a, c) in pert.samples.iter().zip(&nl.samples) {
+                let (x, y) = (&a.bodies[i], &c.bodies[i]);
+                d.angle = d.angle.max((x.theta - y.theta).amax());
+                d.tip = d.tip.max((x.tip - y.tip).norm());
+                for (p, q) in x.q.iter().zip(&y.q) {
+                    d.q = d.q.max((p - q).abs());
+                    d.q_max = d.q_max.max(q.abs());
+                }
+                let vals = y.theta.iter().chain(y.tip.iter()).chain(y.q.iter());
+                for (k, v) in vals.enumerate() {
+                    lo[k] = lo[k].min(*v);
+                    hi[k] = hi[k].max(*v);
+                }
+            }
+            let range = |r: std::ops::Range<usize>| {
+                r.map(|k| hi[k] - lo[k])
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max)
+            };
+            d.angle_range = range(0..3);
+            d.tip_range = range(3..6);
+            d.q_range = range(6..6 + n_q);
+            d
+        })
+        .collect()
+}
+
 /// The largest difference between a perturbed run and the nonlinear reference, per body.
 pub fn difference_report(model: &Model, pert: &Run, nl: &Run) -> String {
     let mut s = String::new();
@@ -450,27 +503,18 @@ pub fn difference_report(model: &Model, pert: &Run, nl: &Run) -> String {
         "perturbed vs nonlinear (largest difference over the run, {}):",
         pert.label()
     );
-    for (i, b) in model.bodies.iter().enumerate() {
-        let (mut da, mut dt, mut dq, mut qmax): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
-        for (a, c) in pert.samples.iter().zip(&nl.samples) {
-            let (x, y) = (&a.bodies[i], &c.bodies[i]);
-            da = da.max((x.theta - y.theta).amax());
-            dt = dt.max((x.tip - y.tip).norm());
-            for (p, q) in x.q.iter().zip(&y.q) {
-                dq = dq.max((p - q).abs());
-                qmax = qmax.max(q.abs());
-            }
-        }
-        let elastic = if qmax > 0.0 {
-            format!(", q {dq:.3e} m (largest |q| {qmax:.3e} m)")
+    for (b, d) in model.bodies.iter().zip(differences(model, pert, nl)) {
+        let elastic = if d.q_max > 0.0 {
+            format!(", q {:.3e} m (largest |q| {:.3e} m)", d.q, d.q_max)
         } else {
             String::new()
         };
         let _ = writeln!(
             s,
-            "  {:<12} angles {:.3e} deg, tip {dt:.3e} m{elastic}",
+            "  {:<12} angles {:.3e} deg, tip {:.3e} m{elastic}",
             b.name,
-            da.to_degrees()
+            d.angle.to_degrees(),
+            d.tip
         );
     }
     s

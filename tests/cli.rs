@@ -530,3 +530,81 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         assert!(len > 5000, "{} missing or empty", p.display());
     }
 }
+
+#[test]
+fn report_perturbation_errs_at_second_order_free_joint_and_first_order_paper() {
+    // The sweep's own measures at torque x0.01 and x0.1 over 1 s: the free-joint first order is
+    // the linearization of the nonlinear model (its error ~ torque^2, a factor ~100 here), the
+    // paper's form holds the joint angles (~ torque, a factor ~10). Relative to the nonlinear
+    // run's range (~ torque) that is ~ torque and ~ constant. The same law as
+    // runtime/tests/first_order.rs `the_perturbation_error_is_second_order_in_the_torque`, here
+    // read from the CSV that the diagram draws.
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "report",
+            "models/three_beam.toml",
+            "--perturbation",
+            "--torque-scales",
+            "0.01,0.1",
+            "--t-end",
+            "1",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.path().join("perturbation_vs_torque.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "torque_scale,first_order,path_perturbed,path_nonlinear,t_end,angle_err_deg,tip_err_m,\
+         q_err_m,angle_err_rel,tip_err_rel,q_err_rel,wall_perturbed_s,wall_nonlinear_s,\
+         steps_perturbed,steps_nonlinear,note"
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.splitn(16, ',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 4);
+    let get = |scale: f64, form: &str, col: usize| -> f64 {
+        rows.iter()
+            .find(|r| r[1] == form && (r[0].parse::<f64>().unwrap() / scale - 1.0).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no row {scale} {form}"))[col]
+            .parse()
+            .unwrap()
+    };
+    for (col, name) in [(5, "angle"), (6, "tip")] {
+        let free = get(0.1, "free-joint", col) / get(0.01, "free-joint", col);
+        let paper = get(0.1, "paper", col) / get(0.01, "paper", col);
+        let free_rel = get(0.1, "free-joint", col + 3) / get(0.01, "free-joint", col + 3);
+        let paper_rel = get(0.1, "paper", col + 3) / get(0.01, "paper", col + 3);
+        println!(
+            "{name} error, torque x0.1 / x0.01: free joint {free:.1} (relative {free_rel:.1}), \
+             paper {paper:.1} (relative {paper_rel:.2})"
+        );
+        assert!(
+            free > 50.0 && free < 200.0 * 2.0,
+            "{name}: free joint {free}"
+        );
+        assert!(paper > 5.0 && paper < 20.0, "{name}: paper {paper}");
+        assert!(
+            free_rel > 5.0 && paper_rel < 2.0,
+            "{name}: {free_rel} {paper_rel}"
+        );
+    }
+    for ext in ["png", "svg"] {
+        for stem in ["perturbation_vs_torque", "perturbation_vs_torque_time"] {
+            let p = out.path().join(format!("{stem}.{ext}"));
+            let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 5000, "{} missing or empty", p.display());
+        }
+    }
+}

@@ -1,0 +1,321 @@
+//! `flexmb report --perturbation`: the perturbation solution (zero plus first order, eqs. 30-79,
+//! in both first-order forms of eq. 59: `paper` and `free-joint`) against the full nonlinear one
+//! (eqs. 18-28) as the maneuver torque grows, and the run time of each, so that a user sees where
+//! the perturbation approach pays and where it fails. Written as `perturbation_vs_torque.csv` and
+//! drawn (log-log) as `perturbation_vs_torque.png`/`.svg` (errors) and
+//! `perturbation_vs_torque_time.png`/`.svg` (wall time).
+//!
+//! The error measures are those `flexmb simulate --compare nonlinear` prints
+//! ([`crate::simulate::differences`]): per body the largest difference over the run of its angles,
+//! tip position and elastic coordinates; each also relative to the nonlinear run's own range of
+//! it; a row has the largest over the bodies.
+
+use crate::plots::{line_chart, Series};
+use crate::simulate::{differences, refine, run_one, Progress, Run, SAMPLE_STEP};
+use crate::{ReportArgs, ReportPath};
+use anyhow::{bail, Context, Result};
+use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
+use flexmb_runtime::model::{FirstOrderForm, Model};
+use flexmb_runtime::solution::{Options, SolutionKind};
+use plotters::style::RGBColor;
+use std::fmt::Write as _;
+
+/// The CSV header (a `note` column follows: empty, or why a run stopped).
+pub const HEADER: &str = "torque_scale,first_order,path_perturbed,path_nonlinear,t_end,\
+                          angle_err_deg,tip_err_m,q_err_m,angle_err_rel,tip_err_rel,q_err_rel,\
+                          wall_perturbed_s,wall_nonlinear_s,steps_perturbed,steps_nonlinear";
+
+/// The sweep's end time when `--t-end` is not given: past the first torque switch of the
+/// three-beam maneuver (2 s), short because the generic perturbed path costs ~0.1 ms per rhs.
+const DEFAULT_T_END: f64 = 2.5;
+
+const FORMS: [(FirstOrderForm, &str); 2] = [
+    (FirstOrderForm::Paper, "paper"),
+    (FirstOrderForm::FreeJoint, "free-joint"),
+];
+
+/// A named column of [`Row`], for the diagram.
+type Measure = (&'static str, fn(&Row) -> f64);
+
+/// One row: a torque scale and a first-order form.
+struct Row {
+    scale: f64,
+    form: &'static str,
+    path_pert: &'static str,
+    path_nl: &'static str,
+    /// (angle rad, tip m, q m) absolute and relative; NaN when a run stopped.
+    abs: [f64; 3],
+    rel: [f64; 3],
+    wall_pert: f64,
+    wall_nl: f64,
+    steps_pert: usize,
+    steps_nl: usize,
+    note: String,
+}
+
+/// The largest over the bodies of each measure, absolute and relative to the reference's range.
+fn measures(model: &Model, pert: &Run, nl: &Run) -> ([f64; 3], [f64; 3]) {
+    let mut abs = [0.0_f64; 3];
+    let mut rel = [0.0_f64; 3];
+    for d in differences(model, pert, nl) {
+        for (k, (e, r)) in [
+            (d.angle, d.angle_range),
+            (d.tip, d.tip_range),
+            (d.q, d.q_range),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            abs[k] = abs[k].max(e);
+            if r > 0.0 {
+                rel[k] = rel[k].max(e / r);
+            }
+        }
+    }
+    (abs, rel)
+}
+
+pub fn run(args: &ReportArgs) -> Result<()> {
+    let model = Model::from_file(&args.model)?;
+    let sim = &model.simulation;
+    let t_end = match args.t_end {
+        Some(x) if !(x > 0.0 && x.is_finite()) => {
+            bail!("--t-end must be a positive number, got {x}")
+        }
+        Some(x) => x,
+        None => DEFAULT_T_END.min(sim.t_end),
+    };
+    if args.torque_scales.is_empty()
+        || args
+            .torque_scales
+            .iter()
+            .any(|s| !(*s > 0.0 && s.is_finite()))
+    {
+        bail!(
+            "--torque-scales must be positive numbers, comma-separated (e.g. 0.01,0.1,1), got \
+             {:?}",
+            args.torque_scales
+        );
+    }
+    if model.torquers.is_empty() {
+        bail!(
+            "{}: the model has no [[torquer]], so there is no maneuver torque to scale",
+            args.model.display()
+        );
+    }
+    // --path: the nonlinear reference on the requested path; the perturbed solution too once it
+    // has generated code (until then on the generic path, and the CSV says so).
+    let text = std::fs::read_to_string(&args.model)
+        .with_context(|| format!("cannot read {}", args.model.display()))?;
+    let generated_for = |kind: SolutionKind| -> Option<&str> {
+        let want = matches!(args.path, ReportPath::Generated | ReportPath::Both);
+        (want && flexmb::generated::dynamics_for(&model, &text, kind, &Options::default()).is_ok())
+            .then_some(text.as_str())
+    };
+    if matches!(args.path, ReportPath::Generated | ReportPath::Both)
+        && generated_for(SolutionKind::Nonlinear).is_none()
+    {
+        bail!(
+            "{}: no generated code for this model (put it in models/ and rebuild), or use \
+             --path generic",
+            args.model.display()
+        );
+    }
+    let gen_pert = generated_for(SolutionKind::Perturbed);
+    let gen_nl = generated_for(SolutionKind::Nonlinear);
+    let path_name = |g: Option<&str>| if g.is_some() { "generated" } else { "generic" };
+    // DOP853 at the model's tolerance: the elastic solutions are 3-5x cheaper with it than with
+    // DP45, and the errors measured here are far above the integration error.
+    let settings = Settings::new(IntegratorKind::Dop853, sim.rtol, sim.atol, sim.dt);
+    let (grid, rows_idx) = refine(
+        &output_grid(t_end, sim.output_step.min(t_end)),
+        SAMPLE_STEP.max(t_end / 20_000.0),
+    );
+    let quiet = args.quiet;
+    let mut rows = Vec::new();
+    for &scale in &args.torque_scales {
+        let opts = |form: Option<FirstOrderForm>| Options {
+            control: None,
+            torque_scale: scale,
+            first_order: form,
+        };
+        let progress = Progress::new(quiet, t_end, vec![format!("nonlinear x{scale}")]);
+        let nl = run_one(
+            &model,
+            SolutionKind::Nonlinear,
+            &opts(None),
+            &grid,
+            &rows_idx,
+            &settings,
+            &progress,
+            0,
+            gen_nl,
+        );
+        progress.finish();
+        for (form, form_name) in FORMS {
+            let progress = Progress::new(
+                quiet,
+                t_end,
+                vec![format!("perturbed ({form_name}) x{scale}")],
+            );
+            let pert = run_one(
+                &model,
+                SolutionKind::Perturbed,
+                &opts(Some(form)),
+                &grid,
+                &rows_idx,
+                &settings,
+                &progress,
+                0,
+                gen_pert,
+            );
+            progress.finish();
+            let mut row = Row {
+                scale,
+                form: form_name,
+                path_pert: path_name(gen_pert),
+                path_nl: path_name(gen_nl),
+                abs: [f64::NAN; 3],
+                rel: [f64::NAN; 3],
+                wall_pert: f64::NAN,
+                wall_nl: f64::NAN,
+                steps_pert: 0,
+                steps_nl: 0,
+                note: String::new(),
+            };
+            if let Ok(n) = &nl {
+                row.wall_nl = n.wall.as_secs_f64();
+                row.steps_nl = n.stats.steps;
+            }
+            if let Ok(p) = &pert {
+                row.wall_pert = p.wall.as_secs_f64();
+                row.steps_pert = p.stats.steps;
+            }
+            match (&pert, &nl) {
+                (Ok(p), Ok(n)) => (row.abs, row.rel) = measures(&model, p, n),
+                (Err(e), _) => row.note = format!("perturbed run stopped: {e}"),
+                (_, Err(e)) => row.note = format!("nonlinear run stopped: {e}"),
+            }
+            if !quiet {
+                eprintln!(
+                    "torque x{scale} {form_name}: angle {:.3e} deg, tip {:.3e} m ({:.2e} of its \
+                     range), wall {:.2} s perturbed, {:.2} s nonlinear{}",
+                    row.abs[0].to_degrees(),
+                    row.abs[1],
+                    row.rel[1],
+                    row.wall_pert,
+                    row.wall_nl,
+                    if row.note.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", row.note)
+                    }
+                );
+            }
+            rows.push(row);
+        }
+    }
+
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
+    let csv = args.out.join("perturbation_vs_torque.csv");
+    let mut s = String::new();
+    writeln!(s, "{HEADER},note")?;
+    for r in &rows {
+        let note = r.note.replace(['"', '\n', '\r'], " ");
+        writeln!(
+            s,
+            "{:e},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},\"{note}\"",
+            r.scale,
+            r.form,
+            r.path_pert,
+            r.path_nl,
+            t_end,
+            r.abs[0].to_degrees(),
+            r.abs[1],
+            r.abs[2],
+            r.rel[0],
+            r.rel[1],
+            r.rel[2],
+            r.wall_pert,
+            r.wall_nl,
+            r.steps_pert,
+            r.steps_nl
+        )?;
+    }
+    std::fs::write(&csv, s).with_context(|| format!("cannot write {}", csv.display()))?;
+
+    // Errors: colour for the measure, solid for the paper's form, dashed for the free joint.
+    let log_points = |f: &dyn Fn(&Row) -> f64, form: &str| -> Vec<(f64, f64)> {
+        rows.iter()
+            .filter(|r| r.form == form)
+            .map(|r| (r.scale, f(r)))
+            .filter(|(_, v)| *v > 0.0 && v.is_finite())
+            .map(|(x, v)| (x.log10(), v.log10()))
+            .collect()
+    };
+    let mut series = Vec::new();
+    let measures: [Measure; 3] = [
+        ("angle", |r| r.rel[0]),
+        ("tip", |r| r.rel[1]),
+        ("q", |r| r.rel[2]),
+    ];
+    for (fi, (_, form)) in FORMS.iter().enumerate() {
+        for (mi, (name, f)) in measures.iter().enumerate() {
+            let points = log_points(f, form);
+            if !points.is_empty() {
+                series.push(Series {
+                    label: Some(format!("{name}, {form}")),
+                    color: COLORS[mi],
+                    dashed: fi > 0,
+                    points,
+                });
+            }
+        }
+    }
+    let mut written = line_chart(
+        &args.out.join("perturbation_vs_torque"),
+        &format!(
+            "Perturbed vs nonlinear: {} (t_end = {t_end} s; solid: paper (59), dashed: free joint)",
+            model.name
+        ),
+        "log10(torque scale)",
+        "log10(largest difference / nonlinear range)",
+        &series,
+    )?;
+    // Run time: the perturbed runs of each form and the nonlinear one.
+    let mut series = Vec::new();
+    for (fi, (_, form)) in FORMS.iter().enumerate() {
+        series.push(Series {
+            label: Some(format!("perturbed, {form}")),
+            color: COLORS[fi],
+            dashed: false,
+            points: log_points(&|r| r.wall_pert, form),
+        });
+    }
+    series.push(Series {
+        label: Some("nonlinear".into()),
+        color: COLORS[2],
+        dashed: true,
+        points: log_points(&|r| r.wall_nl, FORMS[0].1),
+    });
+    series.retain(|s| !s.points.is_empty());
+    written.extend(line_chart(
+        &args.out.join("perturbation_vs_torque_time"),
+        &format!(
+            "Run time: {} (t_end = {t_end} s, dop853 rtol {:e})",
+            model.name, sim.rtol
+        ),
+        "log10(torque scale)",
+        "log10(wall s)",
+        &series,
+    )?);
+    println!("wrote: {}, {}", csv.display(), written.join(", "));
+    Ok(())
+}
+
+const COLORS: [RGBColor; 3] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+];
