@@ -13,6 +13,7 @@ use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{self, Options, SolutionKind};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The CSV header (a `note` column follows it on every row: empty, or why a run stopped or was
@@ -204,6 +205,26 @@ fn errors(a: &[Vec<f64>], reference: &[Vec<f64>]) -> (f64, f64) {
         _ => f64::NAN,
     };
     (err_end, err_max)
+}
+
+/// Writes `dir/name` (creating `dir`): `header,note`, then each row's fields and its note, quoted.
+pub(crate) fn write_csv(
+    dir: &Path,
+    name: &str,
+    header: &str,
+    rows: &[(String, &str)],
+) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
+    let csv = dir.join(name);
+    let mut s = String::new();
+    writeln!(s, "{header},note")?;
+    for (fields, note) in rows {
+        let note = note.replace(['"', '\n', '\r'], " ");
+        writeln!(s, "{fields},\"{note}\"")?;
+    }
+    std::fs::write(&csv, s).with_context(|| format!("cannot write {}", csv.display()))?;
+    Ok(csv)
 }
 
 fn adaptive(method: IntegratorKind, rtol: f64) -> Settings {
@@ -438,33 +459,30 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         }
     }
 
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
-    let csv = args.out.join("work_precision.csv");
-    let mut s = String::new();
-    writeln!(s, "{HEADER},note")?;
+    let mut lines = Vec::new();
     for r in &rows {
-        let note = r.note.replace(['"', '\n', '\r'], " ");
-        writeln!(
-            s,
-            "{},{},{:e},{},{},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e},\"{note}\"",
-            r.method.name(),
-            r.path.name(),
-            r.tol,
-            r.stats.steps,
-            r.stats.rejected,
-            r.stats.rhs_evals,
-            r.stats.jacobian_evals,
-            r.wall,
-            r.wall / t_end,
-            r.err_end,
-            r.err_max,
-            r.stats.lu_factorizations,
-            r.err_end_rel,
-            r.err_max_rel
-        )?;
+        lines.push((
+            format!(
+                "{},{},{:e},{},{},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e}",
+                r.method.name(),
+                r.path.name(),
+                r.tol,
+                r.stats.steps,
+                r.stats.rejected,
+                r.stats.rhs_evals,
+                r.stats.jacobian_evals,
+                r.wall,
+                r.wall / t_end,
+                r.err_end,
+                r.err_max,
+                r.stats.lu_factorizations,
+                r.err_end_rel,
+                r.err_max_rel
+            ),
+            r.note.as_str(),
+        ));
     }
-    std::fs::write(&csv, s).with_context(|| format!("cannot write {}", csv.display()))?;
+    let csv = write_csv(&args.out, "work_precision.csv", HEADER, &lines)?;
 
     // One series per integrator (and path): log10 wall s per simulated s against log10 err_max.
     let mut series = Vec::new();

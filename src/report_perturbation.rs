@@ -11,6 +11,7 @@
 //! it; a row has the largest over the bodies.
 
 use crate::plots::{line_chart, Series};
+use crate::report::write_csv;
 use crate::simulate::{differences, refine, run_one, Progress, Run, SAMPLE_STEP};
 use crate::{ReportArgs, ReportPath};
 use anyhow::{bail, Context, Result};
@@ -18,7 +19,6 @@ use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
 use flexmb_runtime::model::{FirstOrderForm, Model};
 use flexmb_runtime::solution::{Options, SolutionKind};
 use plotters::style::RGBColor;
-use std::fmt::Write as _;
 
 /// The CSV header (a `note` column follows: empty, or why a run stopped).
 pub const HEADER: &str = "torque_scale,first_order,path_perturbed,path_nonlinear,t_end,\
@@ -216,34 +216,33 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         }
     }
 
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output directory {}", args.out.display()))?;
-    let csv = args.out.join("perturbation_vs_torque.csv");
-    let mut s = String::new();
-    writeln!(s, "{HEADER},note")?;
-    for r in &rows {
-        let note = r.note.replace(['"', '\n', '\r'], " ");
-        writeln!(
-            s,
-            "{:e},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},\"{note}\"",
-            r.scale,
-            r.form,
-            r.path_pert,
-            r.path_nl,
-            t_end,
-            r.abs[0].to_degrees(),
-            r.abs[1],
-            r.abs[2],
-            r.rel[0],
-            r.rel[1],
-            r.rel[2],
-            r.wall_pert,
-            r.wall_nl,
-            r.steps_pert,
-            r.steps_nl
-        )?;
-    }
-    std::fs::write(&csv, s).with_context(|| format!("cannot write {}", csv.display()))?;
+    let lines: Vec<(String, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                format!(
+                    "{:e},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{}",
+                    r.scale,
+                    r.form,
+                    r.path_pert,
+                    r.path_nl,
+                    t_end,
+                    r.abs[0].to_degrees(),
+                    r.abs[1],
+                    r.abs[2],
+                    r.rel[0],
+                    r.rel[1],
+                    r.rel[2],
+                    r.wall_pert,
+                    r.wall_nl,
+                    r.steps_pert,
+                    r.steps_nl
+                ),
+                r.note.as_str(),
+            )
+        })
+        .collect();
+    let csv = write_csv(&args.out, "perturbation_vs_torque.csv", HEADER, &lines)?;
 
     // Errors: colour for the measure, solid for the paper's form, dashed for the free joint.
     let log_points = |f: &dyn Fn(&Row) -> f64, form: &str| -> Vec<(f64, f64)> {

@@ -590,10 +590,9 @@ fn report_perturbation_errs_at_second_order_free_joint_and_first_order_paper() {
             "{name} error, torque x0.1 / x0.01: free joint {free:.1} (relative {free_rel:.1}), \
              paper {paper:.1} (relative {paper_rel:.2})"
         );
-        assert!(
-            free > 50.0 && free < 200.0 * 2.0,
-            "{name}: free joint {free}"
-        );
+        // (~100 for torque^2; the next-order terms show on top: 200-450 over 1-2.5 s.)
+        assert!(free > 50.0 && free < 1000.0, "{name}: free joint {free}");
+        assert!(free > 5.0 * paper, "{name}: {free} vs {paper}");
         assert!(paper > 5.0 && paper < 20.0, "{name}: paper {paper}");
         assert!(
             free_rel > 5.0 && paper_rel < 2.0,

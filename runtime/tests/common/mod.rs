@@ -89,3 +89,27 @@ halves = "symmetric"
 bending = ["y", "z"]
 shape_functions = ["CF1", "CP1 + 0.3*CF2"]
 "#;
+
+/// A planar chain of `n` aluminium beams, 1 m long, each with two clamped-free functions,
+/// hinged tip to root, free in space, with alternating initial spin rates and a first bending
+/// deflection of the first beam: a long-chain scene (issue 5) whose motion must conserve linear
+/// and angular momentum and energy (no torquer, no actuator).
+pub fn chain_model(n: usize) -> String {
+    let mut s = format!(
+        "name = \"chain{n}\"\n[simulation]\nt_end = 1.0\noutput_step = 0.05\nintegrator = \"dop853\"\n"
+    );
+    for k in 0..n {
+        s.push_str(&format!(
+            "[[body]]\nname = \"b{k}\"\nkind = \"beam\"\nlength = 1.0\ndiameter = 0.02\n\
+             density = 2700.0\nyoungs_modulus = 70e9\nxi = [0.0, 1.0]\nbending = [\"y\"]\n\
+             shape_functions = [\"CF1\", \"CF2\"]\n"
+        ));
+        if k > 0 {
+            s.push_str(&format!("parent = \"b{}\"\nhinge_xi = 1.0\n", k - 1));
+        }
+        let w = if k % 2 == 0 { 0.3 } else { -0.2 };
+        let q = if k == 0 { ", q = [0.01, 0.0]" } else { "" };
+        s.push_str(&format!("initial = {{ omega = [0.0, 0.0, {w}]{q} }}\n"));
+    }
+    s
+}
