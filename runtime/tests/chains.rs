@@ -57,8 +57,9 @@ fn long_chains_conserve_momentum_at_zero_order() {
 
 #[test]
 fn long_chains_conserve_momentum_and_energy_nonlinear() {
-    // 0.5 s: the generic nonlinear path factors a dense mass matrix of 8 N free velocities per
-    // right-hand side, so the 50-body chain is left to the bench.
+    // 0.2 s: the generic nonlinear path factors a dense mass matrix of 8 N free velocities per
+    // right-hand side (the 20-beam chain over 0.5 s took 2.5 min here), so the 50-body chain is
+    // left to the bench.
     for n in [10, 20] {
         let m = chain(n);
         let mut nl = Nonlinear::new(&m);
@@ -71,7 +72,7 @@ fn long_chains_conserve_momentum_and_energy_nonlinear() {
         let st = integrate(
             &mut nl,
             x0.as_slice(),
-            &output_grid(0.5, 0.05),
+            &output_grid(0.2, 0.05),
             &Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.0),
             &mut |_, x| {
                 let c = probe.center_of_mass(x);
@@ -85,7 +86,7 @@ fn long_chains_conserve_momentum_and_energy_nonlinear() {
         )
         .unwrap_or_else(|e| panic!("chain {n}: {e}"));
         println!(
-            "chain of {n} beams, nonlinear, 0.5 s: {} steps; |dP| {dp:.2e} kg m/s (P0 {:.2e}), \
+            "chain of {n} beams, nonlinear, 0.2 s: {} steps; |dP| {dp:.2e} kg m/s (P0 {:.2e}), \
              |dH|/|H| {dh:.2e}, |dE|/E {de:.2e}",
             st.steps,
             p0.norm()
