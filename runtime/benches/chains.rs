@@ -5,7 +5,6 @@
 //! bench names carry N.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
