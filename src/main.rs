@@ -14,6 +14,7 @@ mod bench;
 mod control;
 mod plots;
 mod report;
+mod report_perturbation;
 mod simulate;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -60,6 +61,10 @@ pub enum IntegratorArg {
     /// Implicit, L-stable TR-BDF2 for stiff scenes (tolerance `--rtol`; Newton iterations).
     #[value(name = "trbdf2")]
     TrBdf2,
+    /// Implicit, L-stable ESDIRK4(3)6L[2]SA of order 4 for stiff scenes at tighter tolerances
+    /// (tolerance `--rtol`; Newton iterations).
+    #[value(name = "esdirk4")]
+    Esdirk4,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -197,12 +202,21 @@ pub struct ReportArgs {
     /// No progress lines on stderr.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Instead of the work-precision sweep: the perturbation solution (both first-order forms)
+    /// against the nonlinear one as the maneuver torque grows, `DIR/perturbation_vs_torque.csv`
+    /// and its diagrams (default `--t-end` 2.5 s).
+    #[arg(long)]
+    pub perturbation: bool,
+    /// The torque scales of `--perturbation`, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 20.0])]
+    pub torque_scales: Vec<f64>,
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
+        Command::Report(args) if args.perturbation => report_perturbation::run(&args),
         Command::Report(args) => report::run(&args),
         Command::Control(args) => control::run(&args),
         Command::Check { model } => simulate::check(&model),

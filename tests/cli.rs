@@ -493,11 +493,11 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     assert_eq!(
         lines.next().unwrap(),
         "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,jacobian_evals,wall_s,\
-         wall_s_per_sim_s,err_end,err_max,note"
+         wall_s_per_sim_s,err_end,err_max,lu_factorizations,err_end_rel,err_max_rel,note"
     );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(12, ',').collect()).collect();
-    // 3 adaptive methods x 7 tolerances + 5 RK4 steps.
-    assert_eq!(rows.len(), 26);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(15, ',').collect()).collect();
+    // 4 adaptive methods x 7 tolerances + 5 RK4 steps.
+    assert_eq!(rows.len(), 33);
     let err_max = |m: &str, tol: f64| -> f64 {
         let r = rows
             .iter()
@@ -514,6 +514,16 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         tight < 1e-2 * loose,
         "dop853 err_max: 1e-10 {tight} vs 1e-6 {loose}"
     );
+    // The relative measure falls with the tolerance too, and ESDIRK4 has its rows with LU counts.
+    let col = |m: &str, tol: f64, c: usize| -> String {
+        rows.iter()
+            .find(|r| r[0] == m && (r[2].parse::<f64>().unwrap() / tol - 1.0).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no row {m} {tol}"))[c]
+            .to_string()
+    };
+    let rel = |m: &str, tol: f64| -> f64 { col(m, tol, 13).parse().unwrap() };
+    assert!(rel("dop853", 1e-10) < 1e-2 * rel("dop853", 1e-6));
+    assert!(col("esdirk4", 1e-6, 11).parse::<usize>().unwrap() > 0);
     for ext in ["png", "svg"] {
         let p = out.path().join(format!("work_precision.{ext}"));
         let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
@@ -698,4 +708,81 @@ fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn report_perturbation_errs_at_second_order_free_joint_and_first_order_paper() {
+    // The sweep's own measures at torque x0.01 and x0.1 over 1 s: the free-joint first order is
+    // the linearization of the nonlinear model (its error ~ torque^2, a factor ~100 here), the
+    // paper's form holds the joint angles (~ torque, a factor ~10). Relative to the nonlinear
+    // run's range (~ torque) that is ~ torque and ~ constant. The same law as
+    // runtime/tests/first_order.rs `the_perturbation_error_is_second_order_in_the_torque`, here
+    // read from the CSV that the diagram draws.
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "report",
+            "models/three_beam.toml",
+            "--perturbation",
+            "--torque-scales",
+            "0.01,0.1",
+            "--t-end",
+            "1",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.path().join("perturbation_vs_torque.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "torque_scale,first_order,path_perturbed,path_nonlinear,t_end,angle_err_deg,tip_err_m,\
+         q_err_m,angle_err_rel,tip_err_rel,q_err_rel,wall_perturbed_s,wall_nonlinear_s,\
+         steps_perturbed,steps_nonlinear,note"
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.splitn(16, ',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 4);
+    let get = |scale: f64, form: &str, col: usize| -> f64 {
+        rows.iter()
+            .find(|r| r[1] == form && (r[0].parse::<f64>().unwrap() / scale - 1.0).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no row {scale} {form}"))[col]
+            .parse()
+            .unwrap()
+    };
+    for (col, name) in [(5, "angle"), (6, "tip")] {
+        let free = get(0.1, "free-joint", col) / get(0.01, "free-joint", col);
+        let paper = get(0.1, "paper", col) / get(0.01, "paper", col);
+        let free_rel = get(0.1, "free-joint", col + 3) / get(0.01, "free-joint", col + 3);
+        let paper_rel = get(0.1, "paper", col + 3) / get(0.01, "paper", col + 3);
+        println!(
+            "{name} error, torque x0.1 / x0.01: free joint {free:.1} (relative {free_rel:.1}), \
+             paper {paper:.1} (relative {paper_rel:.2})"
+        );
+        // (~100 for torque^2; the next-order terms show on top: 200-450 over 1-2.5 s.)
+        assert!(free > 50.0 && free < 1000.0, "{name}: free joint {free}");
+        assert!(free > 5.0 * paper, "{name}: {free} vs {paper}");
+        assert!(paper > 5.0 && paper < 20.0, "{name}: paper {paper}");
+        assert!(
+            free_rel > 5.0 && paper_rel < 2.0,
+            "{name}: {free_rel} {paper_rel}"
+        );
+    }
+    for ext in ["png", "svg"] {
+        for stem in ["perturbation_vs_torque", "perturbation_vs_torque_time"] {
+            let p = out.path().join(format!("{stem}.{ext}"));
+            let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 5000, "{} missing or empty", p.display());
+        }
+    }
 }
