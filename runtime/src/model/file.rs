@@ -26,6 +26,7 @@ pub struct RawModel {
     #[serde(default)]
     pub actuator: Vec<S<RawActuator>>,
     pub control: Option<S<RawControl>>,
+    pub maneuver: Option<S<RawManeuver>>,
 }
 
 /// `[simulation]`.
@@ -134,6 +135,8 @@ pub struct RawTorquer {
     pub at: Option<S<Vec<f64>>>,
     pub axis: Option<S<Vec<f64>>>,
     pub profile: Option<S<RawProfile>>,
+    /// The torque limit `flexmb design` designs to (N m).
+    pub max_torque: Option<S<f64>>,
 }
 
 /// `profile = { kind = ..., ... }`: the keys of every kind; the validator checks them per kind.
@@ -149,6 +152,10 @@ pub struct RawProfile {
     pub t: Option<S<Vec<f64>>>,
     pub value: Option<S<Vec<f64>>>,
     pub interpolation: Option<S<RawInterpolation>>,
+    // switched, versine_switched
+    pub switches: Option<S<Vec<f64>>>,
+    // versine_switched
+    pub ramp: Option<S<f64>>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -156,6 +163,8 @@ pub struct RawProfile {
 pub enum RawProfileKind {
     BangBang,
     Table,
+    Switched,
+    VersineSwitched,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -191,4 +200,26 @@ pub struct RawControl {
 pub enum RawLaw {
     None,
     DirectVelocityFeedback,
+}
+
+/// `[maneuver]`: the target of `flexmb design`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawManeuver {
+    pub torquer: Option<S<String>>,
+    pub at_rest: Option<S<bool>>,
+    pub switches: Option<S<i64>>,
+    pub max_switches: Option<S<i64>>,
+    #[serde(default)]
+    pub target: Vec<S<RawTarget>>,
+}
+
+/// One `[[maneuver.target]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTarget {
+    pub body: Option<S<String>>,
+    pub theta: Option<S<Vec<f64>>>,
+    pub theta_deg: Option<S<Vec<f64>>>,
+    pub omega: Option<S<Vec<f64>>>,
 }

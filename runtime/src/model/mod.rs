@@ -35,6 +35,8 @@ pub struct Model {
     pub actuators: Vec<Actuator>,
     pub control: Control,
     pub simulation: Simulation,
+    /// The `[maneuver]` target of `flexmb design`, if the file has one.
+    pub maneuver: Option<Maneuver>,
 }
 
 impl Model {
@@ -262,6 +264,33 @@ pub struct Torquer {
     /// Unit axis in body axes.
     pub axis: Vector3<f64>,
     pub profile: Profile,
+    /// Largest |torque| (N m) that `flexmb design` may command; `None` if the file gives none.
+    pub max_torque: Option<f64>,
+}
+
+/// The target of a minimum-time maneuver (`[maneuver]`, designed by `flexmb design`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Maneuver {
+    /// The torquer whose profile is designed (index into `Model::torquers`).
+    pub torquer: usize,
+    /// Targets per body; components not named are free.
+    pub targets: Vec<ManeuverTarget>,
+    /// Every body's angular velocity zero at the end (the default).
+    pub at_rest: bool,
+    /// Number of switches to design with; `None`: the fewest of `1..=max_switches` that reach
+    /// the target.
+    pub switches: Option<usize>,
+    pub max_switches: usize,
+}
+
+/// The end state asked of one body (tree index).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManeuverTarget {
+    pub body: usize,
+    /// 1-2-3 angles at the end (rad).
+    pub theta: Option<Vector3<f64>>,
+    /// Body-axes angular velocity at the end (rad/s); overrides `at_rest` for this body.
+    pub omega: Option<Vector3<f64>>,
 }
 
 /// A time profile (N m for torquers).
@@ -279,6 +308,60 @@ pub enum Profile {
         value: Vec<f64>,
         interpolation: Interpolation,
     },
+    /// Bang-bang with any number of switches (the minimum-time form designed by `flexmb
+    /// design`): `+amplitude` on `[0, switches[0]]`, `-amplitude` up to `switches[1]`, and so on,
+    /// alternating; 0 before 0 and after `end`. `switches` strictly increasing inside `(0, end)`.
+    Switched {
+        amplitude: f64,
+        switches: Vec<f64>,
+        end: f64,
+    },
+    /// The smoothed form of [`Profile::Switched`]: on each of its pieces a pulse of the piece's
+    /// sign that rises from 0 over `ramp` seconds as a versine `(1 - cos(pi s / ramp)) / 2`, holds
+    /// `amplitude`, and falls back to 0 the same way at the piece's end; torque and its rate are
+    /// continuous. `ramp` is at most half the shortest piece.
+    VersineSwitched {
+        amplitude: f64,
+        switches: Vec<f64>,
+        end: f64,
+        ramp: f64,
+    },
+}
+
+/// The sign of piece `k` of a switched profile (`+1` on the first) and the ends of the pieces
+/// `[0, s_1, .., s_n, end]`; shared by [`Profile::Switched`] and [`Profile::VersineSwitched`].
+fn switched_pieces(switches: &[f64], end: f64) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+    let n = switches.len();
+    (0..=n).map(move |k| {
+        let a = if k == 0 { 0.0 } else { switches[k - 1] };
+        let b = if k == n { end } else { switches[k] };
+        (if k % 2 == 0 { 1.0 } else { -1.0 }, a, b)
+    })
+}
+
+/// Index of the piece of a switched profile containing `t` in `[0, end]`: piece `k` is
+/// `(s_k, s_{k+1}]` (the first also contains 0), as [`Profile::BangBang`] does at its switch.
+fn switched_piece(switches: &[f64], t: f64) -> usize {
+    switches.iter().take_while(|&&s| t > s).count()
+}
+
+/// The versine pulse of unit height on `[0, len]` with shoulders `w`: its value at `s` and its
+/// integral over `[0, s]`.
+fn versine_pulse(len: f64, w: f64, s: f64) -> (f64, f64) {
+    use std::f64::consts::PI;
+    let rise = |u: f64| 0.5 * (u - w / PI * (PI * u / w).sin());
+    if s <= 0.0 {
+        (0.0, 0.0)
+    } else if s >= len {
+        (0.0, len - w)
+    } else if s < w {
+        (0.5 * (1.0 - (PI * s / w).cos()), rise(s))
+    } else if s > len - w {
+        let u = len - s;
+        (0.5 * (1.0 - (PI * u / w).cos()), len - w - rise(u))
+    } else {
+        (1.0, 0.5 * w + (s - w))
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -331,6 +414,29 @@ impl Profile {
                     }
                 }
             }
+            Profile::Switched {
+                amplitude,
+                switches,
+                end,
+            } => {
+                if t < 0.0 || t > *end {
+                    0.0
+                } else if switched_piece(switches, t) % 2 == 0 {
+                    *amplitude
+                } else {
+                    -*amplitude
+                }
+            }
+            Profile::VersineSwitched {
+                amplitude,
+                switches,
+                end,
+                ramp,
+            } => switched_pieces(switches, *end)
+                .find(|&(_, a, b)| t >= a && t <= b)
+                .map_or(0.0, |(sign, a, b)| {
+                    sign * amplitude * versine_pulse(b - a, *ramp, t - a).0
+                }),
         }
     }
 
@@ -355,6 +461,26 @@ impl Profile {
                 value: value.iter().map(|v| v * k).collect(),
                 interpolation: *interpolation,
             },
+            Profile::Switched {
+                amplitude,
+                switches,
+                end,
+            } => Profile::Switched {
+                amplitude: amplitude * k,
+                switches: switches.clone(),
+                end: *end,
+            },
+            Profile::VersineSwitched {
+                amplitude,
+                switches,
+                end,
+                ramp,
+            } => Profile::VersineSwitched {
+                amplitude: amplitude * k,
+                switches: switches.clone(),
+                end: *end,
+                ramp: *ramp,
+            },
         }
     }
 
@@ -363,6 +489,20 @@ impl Profile {
         match self {
             Profile::BangBang { switch, end, .. } => vec![0.0, *switch, *end],
             Profile::Table { t, .. } => t.clone(),
+            Profile::Switched { switches, end, .. } => std::iter::once(0.0)
+                .chain(switches.iter().copied())
+                .chain(std::iter::once(*end))
+                .collect(),
+            // The pulses' ends and their shoulders' ends (where the torque's second derivative
+            // jumps).
+            Profile::VersineSwitched {
+                switches,
+                end,
+                ramp,
+                ..
+            } => switched_pieces(switches, *end)
+                .flat_map(|(_, a, b)| [a, a + ramp, b - ramp, b])
+                .collect(),
         }
     }
 
@@ -400,6 +540,21 @@ impl Profile {
                 }
                 acc
             }
+            Profile::Switched {
+                amplitude,
+                switches,
+                end,
+            } => switched_pieces(switches, *end)
+                .map(|(sign, a, b)| sign * amplitude * (t.clamp(a, b) - a))
+                .sum(),
+            Profile::VersineSwitched {
+                amplitude,
+                switches,
+                end,
+                ramp,
+            } => switched_pieces(switches, *end)
+                .map(|(sign, a, b)| sign * amplitude * versine_pulse(b - a, *ramp, t - a).1)
+                .sum(),
         }
     }
 }
@@ -506,7 +661,9 @@ impl Profile {
     /// at a torque switch sees the new torque, not the old one.
     pub fn value_on_piece(&self, t: f64, t_ref: f64) -> f64 {
         match self {
-            Profile::BangBang { .. } => self.value(t_ref),
+            Profile::BangBang { .. } | Profile::Switched { .. } => self.value(t_ref),
+            // Continuous: the value at `t` itself.
+            Profile::VersineSwitched { .. } => self.value(t),
             Profile::Table {
                 t: ts,
                 value,

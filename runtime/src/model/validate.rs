@@ -569,12 +569,18 @@ impl<'a> Cx<'a> {
             )?;
             let profile =
                 self.profile(&who, self.required(&who, "profile", &rt.profile, t.span())?)?;
+            let max_torque = rt
+                .max_torque
+                .as_ref()
+                .map(|m| self.positive(&who, "max_torque", m))
+                .transpose()?;
             torquers.push(Torquer {
                 name,
                 body: tree_index[d],
                 point,
                 axis,
                 profile,
+                max_torque,
             });
         }
 
@@ -637,6 +643,14 @@ impl<'a> Cx<'a> {
             }
         };
 
+        let maneuver = raw
+            .maneuver
+            .as_ref()
+            .map(|m| self.maneuver(m, &torquers, &|who, v, table| {
+                find_body(who, v, table).map(|d| tree_index[d])
+            }))
+            .transpose()?;
+
         Ok(Model {
             name,
             source: self.path.to_path_buf(),
@@ -645,6 +659,120 @@ impl<'a> Cx<'a> {
             actuators,
             control,
             simulation,
+            maneuver,
+        })
+    }
+
+    /// `[maneuver]`: the torquer to design (one with `max_torque`) and the target.
+    fn maneuver(
+        &self,
+        m: &S<RawManeuver>,
+        torquers: &[Torquer],
+        find_body: &dyn Fn(&str, &Option<S<String>>, Range<usize>) -> Result<usize>,
+    ) -> Result<Maneuver> {
+        let who = "`[maneuver]`";
+        let r = m.get_ref();
+        let limited: Vec<usize> = (0..torquers.len())
+            .filter(|&i| torquers[i].max_torque.is_some())
+            .collect();
+        let torquer = match &r.torquer {
+            Some(n) => {
+                let Some(i) = torquers.iter().position(|t| &t.name == n.get_ref()) else {
+                    let names: Vec<String> =
+                        torquers.iter().map(|t| format!("`{}`", t.name)).collect();
+                    return Err(self.at(
+                        ErrorKind::Name,
+                        n.span(),
+                        format!("{who}: there is no torquer named `{}`", n.get_ref()),
+                        format!("name one of the torquers: {}", names.join(", ")),
+                    ));
+                };
+                if torquers[i].max_torque.is_none() {
+                    return Err(self.at(
+                        ErrorKind::Missing,
+                        n.span(),
+                        format!("{who}: torquer `{}` has no `max_torque`, the limit the design needs", torquers[i].name),
+                        format!("add `max_torque = 100.0` (N m) to the `[[torquer]]` named `{}`", torquers[i].name),
+                    ));
+                }
+                i
+            }
+            None => match limited.as_slice() {
+                [i] => *i,
+                [] => {
+                    return Err(self.at(
+                        ErrorKind::Missing,
+                        m.span(),
+                        format!("{who}: no torquer has a `max_torque`, the limit the design needs"),
+                        "add `max_torque = 100.0` (N m) to the `[[torquer]]` to design",
+                    ))
+                }
+                _ => {
+                    return Err(self.at(
+                        ErrorKind::Missing,
+                        m.span(),
+                        format!("{who}: {} torquers have a `max_torque`; the design shapes one", limited.len()),
+                        format!("name it, e.g. `torquer = \"{}\"`", torquers[limited[0]].name),
+                    ))
+                }
+            },
+        };
+        let count = |field: &str, v: &S<i64>| -> Result<usize> {
+            let x = *v.get_ref();
+            if (1..=8).contains(&x) {
+                Ok(x as usize)
+            } else {
+                Err(self.at(
+                    ErrorKind::Value,
+                    v.span(),
+                    format!("{who}: `{field}` must be a whole number from 1 to 8, got {x}"),
+                    format!("e.g. `{field} = 2`"),
+                ))
+            }
+        };
+        let switches = r.switches.as_ref().map(|v| count("switches", v)).transpose()?;
+        let max_switches = r
+            .max_switches
+            .as_ref()
+            .map(|v| count("max_switches", v))
+            .transpose()?
+            .unwrap_or(4);
+        if r.target.is_empty() {
+            return Err(self.at(ErrorKind::Missing, m.span(), format!("{who}: no `[[maneuver.target]]`"), hint("target")));
+        }
+        let mut targets: Vec<ManeuverTarget> = Vec::new();
+        for t in &r.target {
+            let rt = t.get_ref();
+            let who = "`[[maneuver.target]]`";
+            let body = find_body(who, &rt.body, t.span())?;
+            if targets.iter().any(|x| x.body == body) {
+                return Err(self.at(ErrorKind::Name, rt.body.as_ref().map_or(t.span(), |b| b.span()), format!("{who}: a second target for the same body"), "merge the two targets into one"));
+            }
+            let theta = match (&rt.theta, &rt.theta_deg) {
+                (Some(_), Some(d)) => {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        d.span(),
+                        format!("{who}: give either `theta` (rad) or `theta_deg` (deg), not both"),
+                        "remove one of them",
+                    ));
+                }
+                (Some(v), None) => Some(self.vec3(who, "theta", v)?),
+                (None, Some(d)) => Some(self.vec3(who, "theta_deg", d)? * (PI / 180.0)),
+                (None, None) => None,
+            };
+            let omega = rt.omega.as_ref().map(|w| self.vec3(who, "omega", w)).transpose()?;
+            if theta.is_none() && omega.is_none() {
+                return Err(self.at(ErrorKind::Missing, t.span(), format!("{who}: the target of this body gives neither `theta_deg` (or `theta`) nor `omega`"), "add `theta_deg = [0.0, 0.0, 41.0]` or `omega = [0.0, 0.0, 0.0]`"));
+            }
+            targets.push(ManeuverTarget { body, theta, omega });
+        }
+        Ok(Maneuver {
+            torquer,
+            targets,
+            at_rest: r.at_rest.as_ref().map_or(true, |a| *a.get_ref()),
+            switches,
+            max_switches,
         })
     }
 
@@ -1224,32 +1352,50 @@ impl<'a> Cx<'a> {
                     ErrorKind::Missing,
                     v.span(),
                     format!("{who}: missing `kind`"),
-                    "add `kind = \"bang_bang\"` or `kind = \"table\"`",
+                    "add `kind = \"bang_bang\"`, `\"table\"`, `\"switched\"` or `\"versine_switched\"`",
                 )
             })?
             .get_ref();
-        let bang = [
+        // The keys of each kind; a key of another kind is reported at its value.
+        let keys = [
             ("amplitude", r.amplitude.as_ref().map(|x| x.span())),
             ("switch", r.switch.as_ref().map(|x| x.span())),
             ("end", r.end.as_ref().map(|x| x.span())),
-        ];
-        let table = [
             ("t", r.t.as_ref().map(|x| x.span())),
             ("value", r.value.as_ref().map(|x| x.span())),
             ("interpolation", r.interpolation.as_ref().map(|x| x.span())),
+            ("switches", r.switches.as_ref().map(|x| x.span())),
+            ("ramp", r.ramp.as_ref().map(|x| x.span())),
         ];
-        let (other, this, other_name) = match kind {
-            RawProfileKind::BangBang => (&table, "bang_bang", "table"),
-            RawProfileKind::Table => (&bang, "table", "bang_bang"),
-        };
-        if let Some((key, Some(s))) = other.iter().find(|(_, s)| s.is_some()) {
+        let kinds: [(RawProfileKind, &str, &[&str]); 4] = [
+            (RawProfileKind::BangBang, "bang_bang", &["amplitude", "switch", "end"]),
+            (RawProfileKind::Table, "table", &["t", "value", "interpolation"]),
+            (RawProfileKind::Switched, "switched", &["amplitude", "switches", "end"]),
+            (
+                RawProfileKind::VersineSwitched,
+                "versine_switched",
+                &["amplitude", "switches", "end", "ramp"],
+            ),
+        ];
+        let this = kinds.iter().find(|k| k.0 == kind).map_or("", |k| k.1);
+        let allowed = kinds.iter().find(|k| k.0 == kind).map_or(&[][..], |k| k.2);
+        if let Some((key, Some(sp))) = keys
+            .iter()
+            .find(|(k, sp)| sp.is_some() && !allowed.contains(k))
+        {
+            let owners: Vec<&str> = kinds
+                .iter()
+                .filter(|k| k.2.contains(key))
+                .map(|k| k.1)
+                .collect();
             return Err(self.at(
                 ErrorKind::Unknown,
-                s.clone(),
+                sp.clone(),
                 format!(
-                    "{who}: `{key}` is a key of {other_name} profiles, but this profile is {this}"
+                    "{who}: `{key}` is a key of {} profiles, but this profile is {this}",
+                    owners.join(" and ")
                 ),
-                format!("remove `{key}`, or set `kind = \"{other_name}\"`"),
+                format!("remove `{key}`, or set `kind = \"{}\"`", owners[0]),
             ));
         }
         match kind {
@@ -1324,6 +1470,66 @@ impl<'a> Cx<'a> {
                     t,
                     value,
                     interpolation,
+                })
+            }
+            RawProfileKind::Switched | RawProfileKind::VersineSwitched => {
+                let amplitude = self.finite(
+                    &who,
+                    "amplitude",
+                    self.required(&who, "amplitude", &r.amplitude, v.span())?,
+                )?;
+                let en = self.required(&who, "end", &r.end, v.span())?;
+                let end = self.positive(&who, "end", en)?;
+                let sv = self.required(&who, "switches", &r.switches, v.span())?;
+                let switches = self.list(&who, "switches", sv, sv.get_ref().len())?;
+                let n = switches.len();
+                if let Some(i) = (0..n).find(|&i| {
+                    let before = if i == 0 { 0.0 } else { switches[i - 1] };
+                    switches[i] <= before || switches[i] >= end
+                }) {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        sv.span(),
+                        format!(
+                            "{who}: `switches` must increase strictly inside (0, end = {end} s), \
+                             but switches[{i}] = {} s",
+                            switches[i]
+                        ),
+                        hint("switches"),
+                    ));
+                }
+                if kind == RawProfileKind::Switched {
+                    return Ok(Profile::Switched {
+                        amplitude,
+                        switches,
+                        end,
+                    });
+                }
+                let rv = self.required(&who, "ramp", &r.ramp, v.span())?;
+                let ramp = self.positive(&who, "ramp", rv)?;
+                let shortest = std::iter::once(0.0)
+                    .chain(switches.iter().copied())
+                    .chain(std::iter::once(end))
+                    .collect::<Vec<_>>()
+                    .windows(2)
+                    .map(|w| w[1] - w[0])
+                    .fold(f64::INFINITY, f64::min);
+                if ramp > 0.5 * shortest {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        rv.span(),
+                        format!(
+                            "{who}: `ramp` = {ramp} s is longer than half the shortest piece \
+                             ({shortest} s), so the rise and fall of a pulse would overlap"
+                        ),
+                        format!("make `ramp` at most {}", 0.5 * shortest),
+                    ));
+                }
+                Ok(Profile::VersineSwitched {
+                    amplitude,
+                    switches,
+                    end,
+                    ramp,
                 })
             }
         }
@@ -1513,6 +1719,10 @@ fn hint(field: &str) -> String {
         "t" => "give at least two times in seconds, increasing, e.g. `t = [0.0, 1.0, 2.0]`",
         "value" => "give one value per time, e.g. `value = [0.0, 10.0, 0.0]`",
         "gain" => "give a gain in N s/m, zero or more, e.g. `gain = 0.5`",
+        "switches" => "give the switch times in seconds, increasing, after 0 and before `end`, e.g. `switches = [1.9, 3.8]`",
+        "ramp" => "give the rise time of each pulse in seconds, e.g. `ramp = 0.5`",
+        "max_torque" => "give the torquer's limit in N m, e.g. `max_torque = 100.0`",
+        "target" => "add a target, e.g. `[[maneuver.target]]` with `body = \"beam1\"` and `theta_deg = [0.0, 0.0, 41.0]`",
         _ => return format!("give `{field}` a valid value (see docs/model-format.md)"),
     };
     h.to_string()
