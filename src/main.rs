@@ -6,9 +6,12 @@
 //!   `--path generated` steps the code generated at build time for a model in models/;
 //! - `flexmb bench MODEL [--json]`: ns per right-hand side, generated vs generic path;
 //! - `flexmb check MODEL`: validates a model file and prints what it describes;
-//! - `flexmb report MODEL --out DIR`: work-precision diagram of every integrator (CSV, PNG, SVG).
+//! - `flexmb report MODEL --out DIR`: work-precision diagram of every integrator (CSV, PNG, SVG);
+//! - `flexmb design MODEL --out DIR`: minimum-time bang-bang maneuver of the model's `[maneuver]`
+//!   (zero order), its Pontryagin check, a smoothed profile and their residual vibration.
 
 mod bench;
+mod design;
 mod plots;
 mod report;
 mod simulate;
@@ -100,6 +103,10 @@ enum Command {
     /// Work-precision report: every integrator over a sweep of tolerances (RK4: steps) against
     /// a tight DOP853 reference; writes work_precision.csv, .png and .svg.
     Report(ReportArgs),
+    /// Minimum-time bang-bang maneuver of the model's `[maneuver]` (zero-order problem), checked
+    /// by Pontryagin's conditions; a smoothed profile of the same duration; the residual
+    /// vibration of both in the nonlinear model. Writes DIR/maneuver.toml and a summary.
+    Design(design::DesignArgs),
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -197,6 +204,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),
         Command::Report(args) => report::run(&args),
+        Command::Design(args) => design::run(&args),
         Command::Check { model } => simulate::check(&model),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };

@@ -6,6 +6,8 @@
 //! - [`kinematics`]: direction cosines and the angular-velocity transformation (eqs. 80-81);
 //! - [`zero_order`]: the zero-order (rigid-body maneuver) problem, eqs. (30)-(34), and its
 //!   recursive kinematical synthesis, eqs. (42)-(58), on the generic (run-time sized) path;
+//! - [`maneuver`]: minimum-time bang-bang design of the zero-order maneuver, its Pontryagin
+//!   check and a smoothed profile of the same duration;
 //! - [`dynamics`]: the [`dynamics::Dynamics`] trait every path implements;
 //! - [`nonlinear`]: the full nonlinear model, eqs. (18)-(28) with free hinges, the reference;
 //! - [`control`]: direct velocity feedback, eq. (87);
@@ -19,6 +21,7 @@ pub mod generated;
 pub mod integrals;
 pub mod integrate;
 pub mod kinematics;
+pub mod maneuver;
 pub mod model;
 pub mod nonlinear;
 pub mod quadrature;

@@ -646,9 +646,11 @@ impl<'a> Cx<'a> {
         let maneuver = raw
             .maneuver
             .as_ref()
-            .map(|m| self.maneuver(m, &torquers, &|who, v, table| {
-                find_body(who, v, table).map(|d| tree_index[d])
-            }))
+            .map(|m| {
+                self.maneuver(m, &torquers, &|who, v, table| {
+                    find_body(who, v, table).map(|d| tree_index[d])
+                })
+            })
             .transpose()?;
 
         Ok(Model {
@@ -691,8 +693,14 @@ impl<'a> Cx<'a> {
                     return Err(self.at(
                         ErrorKind::Missing,
                         n.span(),
-                        format!("{who}: torquer `{}` has no `max_torque`, the limit the design needs", torquers[i].name),
-                        format!("add `max_torque = 100.0` (N m) to the `[[torquer]]` named `{}`", torquers[i].name),
+                        format!(
+                            "{who}: torquer `{}` has no `max_torque`, the limit the design needs",
+                            torquers[i].name
+                        ),
+                        format!(
+                            "add `max_torque = 100.0` (N m) to the `[[torquer]]` named `{}`",
+                            torquers[i].name
+                        ),
                     ));
                 }
                 i
@@ -711,8 +719,14 @@ impl<'a> Cx<'a> {
                     return Err(self.at(
                         ErrorKind::Missing,
                         m.span(),
-                        format!("{who}: {} torquers have a `max_torque`; the design shapes one", limited.len()),
-                        format!("name it, e.g. `torquer = \"{}\"`", torquers[limited[0]].name),
+                        format!(
+                            "{who}: {} torquers have a `max_torque`; the design shapes one",
+                            limited.len()
+                        ),
+                        format!(
+                            "name it, e.g. `torquer = \"{}\"`",
+                            torquers[limited[0]].name
+                        ),
                     ))
                 }
             },
@@ -730,7 +744,11 @@ impl<'a> Cx<'a> {
                 ))
             }
         };
-        let switches = r.switches.as_ref().map(|v| count("switches", v)).transpose()?;
+        let switches = r
+            .switches
+            .as_ref()
+            .map(|v| count("switches", v))
+            .transpose()?;
         let max_switches = r
             .max_switches
             .as_ref()
@@ -738,7 +756,12 @@ impl<'a> Cx<'a> {
             .transpose()?
             .unwrap_or(4);
         if r.target.is_empty() {
-            return Err(self.at(ErrorKind::Missing, m.span(), format!("{who}: no `[[maneuver.target]]`"), hint("target")));
+            return Err(self.at(
+                ErrorKind::Missing,
+                m.span(),
+                format!("{who}: no `[[maneuver.target]]`"),
+                hint("target"),
+            ));
         }
         let mut targets: Vec<ManeuverTarget> = Vec::new();
         for t in &r.target {
@@ -746,7 +769,12 @@ impl<'a> Cx<'a> {
             let who = "`[[maneuver.target]]`";
             let body = find_body(who, &rt.body, t.span())?;
             if targets.iter().any(|x| x.body == body) {
-                return Err(self.at(ErrorKind::Name, rt.body.as_ref().map_or(t.span(), |b| b.span()), format!("{who}: a second target for the same body"), "merge the two targets into one"));
+                return Err(self.at(
+                    ErrorKind::Name,
+                    rt.body.as_ref().map_or(t.span(), |b| b.span()),
+                    format!("{who}: a second target for the same body"),
+                    "merge the two targets into one",
+                ));
             }
             let theta = match (&rt.theta, &rt.theta_deg) {
                 (Some(_), Some(d)) => {
@@ -761,7 +789,11 @@ impl<'a> Cx<'a> {
                 (None, Some(d)) => Some(self.vec3(who, "theta_deg", d)? * (PI / 180.0)),
                 (None, None) => None,
             };
-            let omega = rt.omega.as_ref().map(|w| self.vec3(who, "omega", w)).transpose()?;
+            let omega = rt
+                .omega
+                .as_ref()
+                .map(|w| self.vec3(who, "omega", w))
+                .transpose()?;
             if theta.is_none() && omega.is_none() {
                 return Err(self.at(ErrorKind::Missing, t.span(), format!("{who}: the target of this body gives neither `theta_deg` (or `theta`) nor `omega`"), "add `theta_deg = [0.0, 0.0, 41.0]` or `omega = [0.0, 0.0, 0.0]`"));
             }
@@ -1368,9 +1400,21 @@ impl<'a> Cx<'a> {
             ("ramp", r.ramp.as_ref().map(|x| x.span())),
         ];
         let kinds: [(RawProfileKind, &str, &[&str]); 4] = [
-            (RawProfileKind::BangBang, "bang_bang", &["amplitude", "switch", "end"]),
-            (RawProfileKind::Table, "table", &["t", "value", "interpolation"]),
-            (RawProfileKind::Switched, "switched", &["amplitude", "switches", "end"]),
+            (
+                RawProfileKind::BangBang,
+                "bang_bang",
+                &["amplitude", "switch", "end"],
+            ),
+            (
+                RawProfileKind::Table,
+                "table",
+                &["t", "value", "interpolation"],
+            ),
+            (
+                RawProfileKind::Switched,
+                "switched",
+                &["amplitude", "switches", "end"],
+            ),
             (
                 RawProfileKind::VersineSwitched,
                 "versine_switched",

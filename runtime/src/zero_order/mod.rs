@@ -108,6 +108,25 @@ impl ZeroOrder {
         self.layout
     }
 
+    /// Unit axis (body axes) of torquer `i`.
+    pub fn torquer_axis(&self, i: usize) -> Vector3<f64> {
+        self.torquers[i].axis
+    }
+
+    /// Replaces the profile of torquer `i` (index into `Model::torquers`), with its breakpoints;
+    /// the maneuver design shoots with one system this way.
+    pub fn set_profile(&mut self, i: usize, profile: Profile) {
+        self.torquers[i].profile = profile;
+        let mut breakpoints: Vec<f64> = self
+            .torquers
+            .iter()
+            .flat_map(|t| t.profile.breakpoints())
+            .collect();
+        breakpoints.sort_by(f64::total_cmp);
+        breakpoints.dedup();
+        self.breakpoints = breakpoints;
+    }
+
     /// The initial independent state from the model's `initial` tables.
     pub fn initial_state(model: &Model) -> DVector<f64> {
         let lay = Layout0 {

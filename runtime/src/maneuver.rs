@@ -1,0 +1,870 @@
+//! Minimum-time maneuver design for the zero-order problem (eqs. 30-58).
+//!
+//! The zero-order system `x_dot = f(x) + b(x) u` (eq. 57; the torque `u` of one torquer enters
+//! linearly through the projected mass matrix) is steered from the model's initial state to the
+//! `[maneuver]` target with `|u| <= max_torque` in the least time. By Pontryagin's principle the
+//! control is bang-bang, `u = -M sign(lambda^T b)`, so the two-point boundary-value problem is a
+//! shooting problem in the lengths of the pieces of a [`Profile::Switched`]:
+//!
+//! 1. [`Shooter`] integrates the zero-order system (DOP853, rtol 1e-12) and returns the miss
+//!    `x_i(T) - target_i` of every targeted state component;
+//! 2. [`design`] solves `miss = 0` for the `k + 1` piece lengths by Levenberg-Marquardt with
+//!    central finite-difference sensitivities, from several starts, for `k = 1, 2, ..` switches,
+//!    and keeps the shortest `T` that reaches the target;
+//! 3. [`pmp_check`] verifies the result: it integrates the costates backward (the adjoint
+//!    `lambda_dot = -(df/dx)^T lambda` of the zero-order equations, Jacobian by central
+//!    differences) from `lambda(T) = sum nu_i grad g_i`, fixes the multipliers `nu` by
+//!    `S(t_j) = 0` at the switches, and reports where the switching function `S = lambda^T b`
+//!    changes sign, whether `u = -M sign S` everywhere, and how constant `H = lambda^T (f + b u)`
+//!    is (normalised to -1, i.e. `lambda_0 = 1`);
+//! 4. [`min_miss_at`] shows that a shorter `T` cannot reach the target: the least miss over all
+//!    switch times at that `T` is positive;
+//! 5. [`smooth`] redesigns a [`Profile::VersineSwitched`] of the same duration that reaches the
+//!    same target (its amplitude and switch times solved for, its ramp fixed).
+//!
+//! Levenberg-Marquardt is written here (a dozen lines on nalgebra) rather than taken from a crate
+//! because the residual is an ODE solution that can fail (a singular attitude); a failed
+//! evaluation is an infinitely bad trial step, which a generic least-squares crate cannot express.
+
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::integrate::{integrate, IntegratorKind, Settings};
+use crate::model::{Interpolation, Maneuver, Model, Profile};
+use crate::zero_order::ZeroOrder;
+use nalgebra::{DMatrix, DVector};
+
+/// Convergence tolerance of the shooting: the largest |miss| (rad, rad/s).
+pub const MISS_TOL: f64 = 1e-9;
+
+/// The zero-order shooting map of a model's `[maneuver]`.
+#[derive(Clone)]
+pub struct Shooter {
+    sys: ZeroOrder,
+    /// Index of the designed torquer.
+    pub torquer: usize,
+    /// Its limit (N m).
+    pub max_torque: f64,
+    x0: DVector<f64>,
+    /// `(state index, target value)` of every condition at the end.
+    pub conditions: Vec<(usize, f64)>,
+    /// Names of the conditions (`beam1.theta.3`, ...).
+    pub names: Vec<String>,
+    pub settings: Settings,
+    /// Zero-order simulations run so far.
+    pub runs: usize,
+}
+
+impl Shooter {
+    /// The shooting map of `model`'s `[maneuver]`, or why there is none.
+    pub fn new(model: &Model) -> Result<Shooter, String> {
+        let m: &Maneuver = model.maneuver.as_ref().ok_or_else(|| {
+            format!(
+                "{}: the model has no `[maneuver]` section; add one with the target, e.g. \
+                 `[maneuver]` and `[[maneuver.target]]` with `body = \"{}\"` and \
+                 `theta_deg = [0.0, 0.0, 41.0]` (docs/model-format.md)",
+                model.source.display(),
+                model.bodies[0].name
+            )
+        })?;
+        let max_torque = model.torquers[m.torquer]
+            .max_torque
+            .ok_or("the designed torquer has no max_torque")?;
+        let sys = ZeroOrder::new(model);
+        let lay = sys.layout();
+        let mut conditions = Vec::new();
+        for t in &m.targets {
+            if let Some(th) = t.theta {
+                for k in 0..3 {
+                    conditions.push((lay.theta(t.body) + k, th[k]));
+                }
+            }
+        }
+        for s in 0..model.bodies.len() {
+            let target = m.targets.iter().find(|t| t.body == s);
+            let omega = match (target.and_then(|t| t.omega), m.at_rest) {
+                (Some(w), _) => Some(w),
+                (None, true) => Some(nalgebra::Vector3::zeros()),
+                (None, false) => None,
+            };
+            if let Some(w) = omega {
+                for k in 0..3 {
+                    conditions.push((lay.omega(s) + k, w[k]));
+                }
+            }
+        }
+        let names = conditions.iter().map(|c| sys.state_name(c.0)).collect();
+        Ok(Shooter {
+            x0: ZeroOrder::initial_state(model),
+            sys,
+            torquer: m.torquer,
+            max_torque,
+            conditions,
+            names,
+            settings: Settings {
+                // A trial far from the answer (a huge T) fails fast instead of running long.
+                max_steps: 20_000,
+                ..Settings::new(IntegratorKind::Dop853, 1e-12, 1e-14, 1e-3)
+            },
+            runs: 0,
+        })
+    }
+
+    /// The zero-order system with `profile` on the designed torquer.
+    pub fn system(&self, profile: &Profile) -> ZeroOrder {
+        let mut sys = self.sys.clone();
+        sys.set_profile(self.torquer, profile.clone());
+        sys
+    }
+
+    /// The initial state.
+    pub fn x0(&self) -> &DVector<f64> {
+        &self.x0
+    }
+
+    /// The zero-order state at `t_end` under `profile`.
+    pub fn end_state(&mut self, profile: &Profile, t_end: f64) -> Result<DVector<f64>, String> {
+        self.runs += 1;
+        self.sys.set_profile(self.torquer, profile.clone());
+        let mut last = self.x0.clone();
+        integrate(
+            &mut self.sys,
+            self.x0.as_slice(),
+            &[0.0, t_end],
+            &self.settings,
+            &mut |_, x| {
+                last.copy_from_slice(x);
+                Ok(())
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        Ok(last)
+    }
+
+    /// `x_i(T) - target_i` for every condition.
+    pub fn miss(&mut self, profile: &Profile, t_end: f64) -> Result<DVector<f64>, String> {
+        let x = self.end_state(profile, t_end)?;
+        Ok(DVector::from_iterator(
+            self.conditions.len(),
+            self.conditions.iter().map(|&(i, v)| x[i] - v),
+        ))
+    }
+
+    /// The response of the designed body to a short push at the limit: `M dt / omega`, the
+    /// inertia it feels at the start (kg m^2), for first guesses of `T`.
+    fn felt_inertia(&mut self) -> Result<f64, String> {
+        let dt = 1e-3;
+        let p = Profile::Switched {
+            amplitude: self.max_torque,
+            switches: vec![],
+            end: dt,
+        };
+        let x = self.end_state(&p, dt)?;
+        let tq = self.sys.torquer_axis(self.torquer);
+        let lay = self.sys.layout();
+        let mut best = 0.0f64;
+        for s in 0..lay.n_bodies {
+            let w =
+                nalgebra::Vector3::new(x[lay.omega(s)], x[lay.omega(s) + 1], x[lay.omega(s) + 2]);
+            best = best.max(w.dot(&tq).abs());
+        }
+        if best > 0.0 {
+            Ok(self.max_torque * dt / best)
+        } else {
+            Err("the designed torquer does not turn any body".into())
+        }
+    }
+
+    /// The largest angle the targets ask of any body (rad), for first guesses of `T`.
+    fn target_angle(&self) -> f64 {
+        let lay = self.sys.layout();
+        self.conditions
+            .iter()
+            .filter(|(i, _)| *i < lay.n_pos())
+            .map(|&(i, v)| (v - self.x0[i]).abs())
+            .fold(0.0, f64::max)
+    }
+}
+
+/// A bang-bang profile of amplitude `amplitude` (its sign is that of the first piece) with the
+/// given piece lengths.
+pub fn switched_from_lengths(amplitude: f64, lengths: &[f64]) -> Profile {
+    Profile::Switched {
+        amplitude,
+        switches: switch_times(lengths),
+        end: lengths.iter().sum(),
+    }
+}
+
+/// The switch times (the ends of all pieces but the last) of the given piece lengths.
+pub fn switch_times(lengths: &[f64]) -> Vec<f64> {
+    let mut acc = 0.0;
+    lengths[..lengths.len().saturating_sub(1)]
+        .iter()
+        .map(|d| {
+            acc += d;
+            acc
+        })
+        .collect()
+}
+
+/// What Levenberg-Marquardt reached.
+#[derive(Debug, Clone)]
+pub struct LmResult {
+    pub p: Vec<f64>,
+    /// Largest |residual| at `p`.
+    pub miss: f64,
+    pub iterations: usize,
+}
+
+/// Levenberg-Marquardt on `f(p) = 0` (least squares), central-difference Jacobian with steps
+/// `h`, `project` keeping `p` feasible. A failed evaluation counts as an infinite residual.
+pub fn levenberg_marquardt(
+    f: &mut dyn FnMut(&[f64]) -> Result<DVector<f64>, String>,
+    p0: &[f64],
+    h: f64,
+    project: &dyn Fn(&mut [f64]),
+    max_iter: usize,
+) -> Option<LmResult> {
+    let n = p0.len();
+    let mut p = p0.to_vec();
+    project(&mut p);
+    let mut r = f(&p).ok()?;
+    let mut cost = r.norm_squared();
+    let mut lambda = 1e-3;
+    let mut it = 0;
+    while it < max_iter && r.amax() > MISS_TOL * 1e-2 {
+        it += 1;
+        let mut jac = DMatrix::zeros(r.len(), n);
+        for j in 0..n {
+            let (mut a, mut b) = (p.clone(), p.clone());
+            a[j] += h;
+            b[j] -= h;
+            let (ra, rb) = (f(&a).ok()?, f(&b).ok()?);
+            jac.set_column(j, &((ra - rb) / (2.0 * h)));
+        }
+        let jtj = jac.transpose() * &jac;
+        let g = jac.transpose() * &r;
+        let dmax = jtj.diagonal().amax().max(1e-300);
+        let mut accepted = false;
+        for _ in 0..12 {
+            let mut a = jtj.clone();
+            for i in 0..n {
+                a[(i, i)] += lambda * jtj[(i, i)].max(1e-9 * dmax);
+            }
+            let Some(dp) = a.lu().solve(&(-&g)) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut trial: Vec<f64> = p.iter().zip(dp.iter()).map(|(a, b)| a + b).collect();
+            project(&mut trial);
+            if let Ok(rt) = f(&trial) {
+                let c = rt.norm_squared();
+                if c < cost {
+                    let step: f64 = p
+                        .iter()
+                        .zip(&trial)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
+                    p = trial;
+                    r = rt;
+                    cost = c;
+                    lambda = (lambda / 3.0).max(1e-12);
+                    accepted = true;
+                    if step < 1e-15 * (1.0 + p.iter().map(|x| x.abs()).fold(0.0, f64::max)) {
+                        return Some(LmResult {
+                            p,
+                            miss: r.amax(),
+                            iterations: it,
+                        });
+                    }
+                    break;
+                }
+            }
+            lambda *= 4.0;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    Some(LmResult {
+        p,
+        miss: r.amax(),
+        iterations: it,
+    })
+}
+
+/// The best attempt with a given number of switches.
+#[derive(Debug, Clone)]
+pub struct Attempt {
+    pub switches: usize,
+    /// Sign of the first piece.
+    pub sign: f64,
+    pub lengths: Vec<f64>,
+    pub t_final: f64,
+    pub miss: f64,
+}
+
+/// A designed minimum-time maneuver.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// Signed amplitude (the sign of the first piece times the limit).
+    pub amplitude: f64,
+    pub switches: Vec<f64>,
+    pub t_final: f64,
+    /// Largest |x_i(T) - target_i| of the zero-order run with the designed profile.
+    pub miss: f64,
+    /// The best attempt at every number of switches tried (reached or not).
+    pub attempts: Vec<Attempt>,
+}
+
+impl Design {
+    pub fn profile(&self) -> Profile {
+        Profile::Switched {
+            amplitude: self.amplitude,
+            switches: self.switches.clone(),
+            end: self.t_final,
+        }
+    }
+}
+
+/// Point `i` of the Halton sequence in `dim` dimensions (bases 2, 3, 5, ..), in `[0, 1)^dim`:
+/// well-spread deterministic starts for the shooting.
+fn halton(i: usize, dim: usize) -> Vec<f64> {
+    const PRIMES: [usize; 9] = [2, 3, 5, 7, 11, 13, 17, 19, 23];
+    PRIMES[..dim]
+        .iter()
+        .map(|&b| {
+            let (mut f, mut r, mut n) = (1.0, 0.0, i);
+            while n > 0 {
+                f /= b as f64;
+                r += f * (n % b) as f64;
+                n /= b;
+            }
+            r
+        })
+        .collect()
+}
+
+/// Number of samples of the start search.
+const SAMPLES: usize = 1500;
+/// Starts refined by Levenberg-Marquardt.
+const REFINED: usize = 6;
+
+/// The `REFINED` best of `SAMPLES` quasi-random parameter vectors by `|miss|`.
+fn best_starts(
+    f: &mut dyn FnMut(&[f64]) -> Result<DVector<f64>, String>,
+    dim: usize,
+    map: &dyn Fn(&[f64]) -> Vec<f64>,
+) -> Vec<Vec<f64>> {
+    let mut scored: Vec<(f64, Vec<f64>)> = (1..=SAMPLES)
+        .filter_map(|i| {
+            let p = map(&halton(i, dim));
+            f(&p).ok().map(|r| (r.norm(), p))
+        })
+        .collect();
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+    scored.into_iter().take(REFINED).map(|s| s.1).collect()
+}
+
+/// The best solution with `k` switches: piece lengths sampled quasi-randomly in
+/// `[0.02, 2.5] t_guess` (both first signs), the best refined by Levenberg-Marquardt; the
+/// shortest `T` among those that reach the target, else the smallest miss.
+pub fn solve_switches(shooter: &mut Shooter, k: usize, t_guess: f64) -> Result<Attempt, String> {
+    let mut best: Option<Attempt> = None;
+    for &sign in &[1.0, -1.0] {
+        let amp = sign * shooter.max_torque;
+        let floor = 1e-9 * t_guess;
+        let cap = 10.0 * t_guess;
+        let mut f = |p: &[f64]| shooter.miss(&switched_from_lengths(amp, p), p.iter().sum());
+        let map = |u: &[f64]| u.iter().map(|x| t_guess * (0.02 + 2.48 * x)).collect();
+        let starts = best_starts(&mut f, k + 1, &map);
+        let project = |p: &mut [f64]| {
+            for x in p.iter_mut() {
+                *x = x.clamp(floor, cap);
+            }
+        };
+        for p0 in starts {
+            let Some(r) = levenberg_marquardt(&mut f, &p0, 1e-6 * t_guess, &project, 60) else {
+                continue;
+            };
+            let a = Attempt {
+                switches: k,
+                sign,
+                t_final: r.p.iter().sum(),
+                lengths: r.p,
+                miss: r.miss,
+            };
+            // A piece of (nearly) zero length is a solution with fewer switches.
+            let degenerate = a.lengths.iter().any(|&d| d < 1e-6 * a.t_final);
+            let better = match &best {
+                None => true,
+                Some(b) => {
+                    let (ra, rb) = (a.miss < MISS_TOL && !degenerate, b.miss < MISS_TOL);
+                    (ra && !rb)
+                        || (ra && rb && a.t_final < b.t_final)
+                        || (!ra && !rb && a.miss < b.miss)
+                }
+            };
+            if better {
+                best = Some(a);
+            }
+        }
+    }
+    best.ok_or_else(|| format!("no start with {k} switches could be integrated"))
+}
+
+/// A first guess of the maneuver time: the rigid-body answer `2 sqrt(theta J / M)` with the
+/// inertia the designed body feels at the start.
+pub fn time_guess(shooter: &mut Shooter) -> Result<f64, String> {
+    let j = shooter.felt_inertia()?;
+    let th = shooter.target_angle();
+    Ok(if th > 0.0 {
+        2.0 * (th * j / shooter.max_torque).sqrt()
+    } else {
+        1.0
+    })
+}
+
+/// Designs the minimum-time bang-bang maneuver of `model`'s `[maneuver]`.
+pub fn design(model: &Model) -> Result<(Design, Shooter), String> {
+    let mut shooter = Shooter::new(model)?;
+    let m = model.maneuver.as_ref().expect("checked by Shooter::new");
+    let t_guess = time_guess(&mut shooter)?;
+    let counts: Vec<usize> = match m.switches {
+        Some(k) => vec![k],
+        None => (1..=m.max_switches).collect(),
+    };
+    let mut attempts = Vec::new();
+    let mut chosen: Option<Attempt> = None;
+    for &k in &counts {
+        let a = solve_switches(&mut shooter, k, t_guess)?;
+        attempts.push(a.clone());
+        if a.miss < MISS_TOL {
+            let better = chosen.as_ref().map_or(true, |c| a.t_final < c.t_final);
+            let stop = chosen.is_some();
+            if better {
+                chosen = Some(a);
+            }
+            // The fewest switches that reach the target, and one more to see that it is not
+            // faster.
+            if stop {
+                break;
+            }
+        }
+    }
+    let Some(c) = chosen else {
+        let best = attempts
+            .iter()
+            .map(|a| format!("{} switches: miss {:.3e}", a.switches, a.miss))
+            .collect::<Vec<_>>()
+            .join("; ");
+        return Err(format!(
+            "no bang-bang profile with {counts:?} switches reaches the target of `[maneuver]` \
+             (best: {best}); the target may not be reachable with this torquer (one torquer \
+             cannot place every body), or allow more switches with `max_switches`"
+        ));
+    };
+    let d = Design {
+        amplitude: c.sign * shooter.max_torque,
+        switches: switch_times(&c.lengths),
+        t_final: c.t_final,
+        miss: 0.0,
+        attempts,
+    };
+    let miss = shooter.miss(&d.profile(), d.t_final)?.amax();
+    Ok((Design { miss, ..d }, shooter))
+}
+
+/// The least miss over the switch times of `k`-switch profiles (both first signs) of duration
+/// `t_final` at the limit: `starts` and quasi-random switch times, the best refined by
+/// Levenberg-Marquardt.
+pub fn min_miss_at(shooter: &mut Shooter, t_final: f64, k: usize, starts: &[Vec<f64>]) -> f64 {
+    let mut best = f64::INFINITY;
+    let eps = 1e-9 * t_final;
+    let project = |s: &mut [f64]| {
+        s.sort_by(f64::total_cmp);
+        let mut lo = eps;
+        for x in s.iter_mut() {
+            *x = x.clamp(lo, t_final - eps);
+            lo = *x + eps;
+        }
+    };
+    for &sign in &[1.0, -1.0] {
+        let amp = sign * shooter.max_torque;
+        let mut f = |s: &[f64]| {
+            shooter.miss(
+                &Profile::Switched {
+                    amplitude: amp,
+                    switches: s.to_vec(),
+                    end: t_final,
+                },
+                t_final,
+            )
+        };
+        let map = |u: &[f64]| {
+            let mut s: Vec<f64> = u.iter().map(|x| x * t_final).collect();
+            project(&mut s);
+            s
+        };
+        let mut all = best_starts(&mut f, k, &map);
+        all.extend(starts.iter().filter(|s| s.len() == k).cloned());
+        for s0 in all {
+            if let Some(r) = levenberg_marquardt(&mut f, &s0, 1e-6 * t_final, &project, 60) {
+                best = best.min(r.miss);
+            }
+        }
+    }
+    best
+}
+
+/// The adjoint of the zero-order system run backward: state `[x, Lambda]` in `tau = T - t`,
+/// `dx/dtau = -f`, `dLambda/dtau = (df/dx)^T Lambda` (Jacobian by central differences).
+struct Adjoint {
+    sys: ZeroOrder,
+    t_final: f64,
+    n: usize,
+    m: usize,
+    f: Vec<f64>,
+    fp: Vec<f64>,
+    fm: Vec<f64>,
+    xp: Vec<f64>,
+    jac: DMatrix<f64>,
+}
+
+impl Adjoint {
+    fn jacobian(&mut self, t: f64, x: &[f64]) -> Result<(), DynamicsError> {
+        for j in 0..self.n {
+            let h = 1e-7 * (1.0 + x[j].abs());
+            self.xp.copy_from_slice(x);
+            self.xp[j] = x[j] + h;
+            self.sys.rhs(t, &self.xp, &mut self.fp)?;
+            self.xp[j] = x[j] - h;
+            self.sys.rhs(t, &self.xp, &mut self.fm)?;
+            for i in 0..self.n {
+                self.jac[(i, j)] = (self.fp[i] - self.fm[i]) / (2.0 * h);
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Dynamics for Adjoint {
+    fn dim(&self) -> usize {
+        self.n * (1 + self.m)
+    }
+    fn rhs(&mut self, tau: f64, z: &[f64], dz: &mut [f64]) -> Result<(), DynamicsError> {
+        let t = self.t_final - tau;
+        let n = self.n;
+        let x = &z[..n];
+        self.sys.rhs(t, x, &mut self.f)?;
+        self.jacobian(t, x)?;
+        for i in 0..n {
+            dz[i] = -self.f[i];
+        }
+        for c in 0..self.m {
+            let lam = &z[n * (1 + c)..n * (2 + c)];
+            for j in 0..n {
+                let mut acc = 0.0;
+                for i in 0..n {
+                    acc += self.jac[(i, j)] * lam[i];
+                }
+                dz[n * (1 + c) + j] = acc;
+            }
+        }
+        Ok(())
+    }
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.sys
+            .begin_segment(self.t_final - t_end, self.t_final - t_start);
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.sys
+            .breakpoints()
+            .into_iter()
+            .map(|b| self.t_final - b)
+            .collect()
+    }
+}
+
+/// Pontryagin's conditions along a designed maneuver.
+#[derive(Debug, Clone)]
+pub struct PmpCheck {
+    /// Grid times (s), increasing, the switch times among them.
+    pub t: Vec<f64>,
+    /// Switching function `S = lambda^T b` on the grid, `lambda` normalised so that `H = -1`.
+    pub s: Vec<f64>,
+    /// Hamiltonian part `lambda^T (f + b u)` on the grid.
+    pub h: Vec<f64>,
+    /// Singular values of the switching functions of the end conditions (how many independent
+    /// conditions the torque sees).
+    pub singular_values: Vec<f64>,
+    pub rank: usize,
+    /// Where `S` changes sign (linear interpolation on the grid).
+    pub sign_changes: Vec<f64>,
+    /// Largest distance of a designed switch from the nearest sign change (s); infinite if a
+    /// switch has none.
+    pub switch_offset: f64,
+    /// Sign changes farther than 1 % of `T` from every switch.
+    pub extra_sign_changes: usize,
+    /// Grid points (off the switches) where `u S > 0`, against `u = -M sign S`.
+    pub wrong_sign: usize,
+    /// Largest `|H - mean H| / |mean H|` over the grid.
+    pub h_spread: f64,
+    /// Mean of `lambda^T (f + b u)` before normalisation, relative to its size (abnormal if ~0).
+    pub h_raw: f64,
+    /// Smallest `|S| / max |S|` on the grid farther than 2 % of `T` from every switch.
+    pub margin: f64,
+}
+
+impl PmpCheck {
+    /// Whether the conditions hold: sign changes at the switches only (within `tol` s), the sign
+    /// of `u` right everywhere, `H` constant to `h_tol`.
+    pub fn holds(&self, tol: f64, h_tol: f64) -> bool {
+        self.switch_offset <= tol
+            && self.extra_sign_changes == 0
+            && self.wrong_sign == 0
+            && self.h_spread <= h_tol
+    }
+}
+
+/// Integrates the costates along `design` and checks Pontryagin's conditions on `n_grid` points.
+pub fn pmp_check(shooter: &Shooter, design: &Design, n_grid: usize) -> Result<PmpCheck, String> {
+    let t_f = design.t_final;
+    let profile = design.profile();
+    let sys = shooter.system(&profile);
+    let n = sys.dim();
+    let m = shooter.conditions.len();
+    // The state at T, then [x(T), e_{c_1}, .., e_{c_m}].
+    let mut sh = shooter.clone();
+    let x_t = sh.end_state(&profile, t_f)?;
+    let mut z0 = vec![0.0; n * (1 + m)];
+    z0[..n].copy_from_slice(x_t.as_slice());
+    for (c, &(i, _)) in shooter.conditions.iter().enumerate() {
+        z0[n * (1 + c) + i] = 1.0;
+    }
+    let mut grid: Vec<f64> = (0..n_grid)
+        .map(|i| t_f * i as f64 / (n_grid - 1) as f64)
+        .chain(design.switches.iter().copied())
+        .collect();
+    grid.sort_by(f64::total_cmp);
+    grid.dedup_by(|a, b| (*a - *b).abs() < 1e-12 * t_f);
+    let taus: Vec<f64> = grid.iter().rev().map(|t| t_f - t).collect();
+    let mut adj = Adjoint {
+        sys,
+        t_final: t_f,
+        n,
+        m,
+        f: vec![0.0; n],
+        fp: vec![0.0; n],
+        fm: vec![0.0; n],
+        xp: vec![0.0; n],
+        jac: DMatrix::zeros(n, n),
+    };
+    let mut out: Vec<Vec<f64>> = Vec::with_capacity(taus.len());
+    // NOTE: fixed-step RK4, not an adaptive method: the finite-difference Jacobian carries
+    // rounding noise (~1e-9 relative) that an error controller would chase with ever smaller
+    // steps. 8 steps per output interval of T / (n_grid - 1).
+    let settings = Settings::new(
+        IntegratorKind::Rk4,
+        1e-9,
+        1e-11,
+        t_f / (8 * (n_grid - 1)) as f64,
+    );
+    integrate(&mut adj, &z0, &taus, &settings, &mut |_, z| {
+        out.push(z.to_vec());
+        Ok(())
+    })
+    .map_err(|e| format!("costate integration: {e}"))?;
+    out.reverse();
+    // b(x) = f(x, u = 1) - f(x, u = 0) (u enters linearly), and f(x, u(t)).
+    let constant = |u: f64| Profile::Table {
+        t: vec![0.0, 2.0 * t_f + 1.0],
+        value: vec![u, u],
+        interpolation: Interpolation::Hold,
+    };
+    let mut one = shooter.system(&constant(1.0));
+    let mut zero = shooter.system(&constant(0.0));
+    let mut actual = shooter.system(&profile);
+    let (mut f1, mut f0, mut fu) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let ng = grid.len();
+    let mut smat = DMatrix::zeros(ng, m);
+    let mut hmat = DMatrix::zeros(ng, m);
+    let mut u = vec![0.0; ng];
+    for (g, (&t, z)) in grid.iter().zip(&out).enumerate() {
+        let x = &z[..n];
+        for sys in [&mut one, &mut zero, &mut actual] {
+            sys.begin_segment(t, t);
+        }
+        let e = |e: DynamicsError| e.to_string();
+        one.rhs(t, x, &mut f1).map_err(e)?;
+        zero.rhs(t, x, &mut f0).map_err(e)?;
+        actual.rhs(t, x, &mut fu).map_err(e)?;
+        u[g] = profile.value(t);
+        for c in 0..m {
+            let lam = &z[n * (1 + c)..n * (2 + c)];
+            smat[(g, c)] = (0..n).map(|i| lam[i] * (f1[i] - f0[i])).sum::<f64>();
+            hmat[(g, c)] = (0..n).map(|i| lam[i] * fu[i]).sum::<f64>();
+        }
+    }
+    // The independent switching functions: the end conditions the torque can move.
+    let svd = smat.clone().svd(false, true);
+    let sv: Vec<f64> = svd.singular_values.iter().copied().collect();
+    let vt = svd.v_t.ok_or("SVD failed")?;
+    let smax = sv.iter().copied().fold(0.0, f64::max);
+    let mut order: Vec<usize> = (0..sv.len()).collect();
+    order.sort_by(|&a, &b| sv[b].total_cmp(&sv[a]));
+    let basis: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&i| sv[i] > 1e-6 * smax)
+        .collect();
+    let rank = basis.len();
+    let vr = DMatrix::from_fn(m, rank, |i, j| vt[(basis[j], i)]);
+    // Multipliers: S(t_j) = 0 at every switch, the least-squares null vector.
+    let at: Vec<usize> = design
+        .switches
+        .iter()
+        .map(|s| {
+            grid.iter()
+                .position(|t| (t - s).abs() < 1e-12 * t_f)
+                .unwrap_or(0)
+        })
+        .collect();
+    let psi = &smat * &vr;
+    let gm = DMatrix::from_fn(at.len(), rank, |i, j| psi[(at[i], j)] / smax);
+    let eig = (gm.transpose() * &gm).symmetric_eigen();
+    let kmin = (0..rank)
+        .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+        .ok_or("no switching function")?;
+    let nu = &vr * eig.eigenvectors.column(kmin);
+    let mut s: Vec<f64> = (&smat * &nu).iter().copied().collect();
+    let mut h: Vec<f64> = (&hmat * &nu).iter().copied().collect();
+    let hmean = h.iter().sum::<f64>() / ng as f64;
+    let hscale = h.iter().map(|x| x.abs()).fold(0.0, f64::max).max(1e-300);
+    let k = -1.0 / hmean;
+    for v in s.iter_mut().chain(h.iter_mut()) {
+        *v *= k;
+    }
+    let h_spread = h.iter().map(|x| (x + 1.0).abs()).fold(0.0, f64::max);
+    let is_switch = |g: usize| at.contains(&g);
+    let keep: Vec<usize> = (0..ng).filter(|&g| !is_switch(g)).collect();
+    let mut sign_changes = Vec::new();
+    for w in keep.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if s[a] == 0.0 || s[a] * s[b] < 0.0 {
+            let r = grid[a] + (grid[b] - grid[a]) * s[a] / (s[a] - s[b]);
+            sign_changes.push(r);
+        }
+    }
+    let switch_offset = design
+        .switches
+        .iter()
+        .map(|sw| {
+            sign_changes
+                .iter()
+                .map(|r| (r - sw).abs())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    let extra = sign_changes
+        .iter()
+        .filter(|r| {
+            design
+                .switches
+                .iter()
+                .all(|sw| (*r - sw).abs() > 0.01 * t_f)
+        })
+        .count();
+    let wrong_sign = keep.iter().filter(|&&g| u[g] * s[g] > 0.0).count();
+    let smax_n = s.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let margin = (0..ng)
+        .filter(|&g| {
+            design
+                .switches
+                .iter()
+                .all(|sw| (grid[g] - sw).abs() > 0.02 * t_f)
+        })
+        .map(|g| s[g].abs() / smax_n)
+        .fold(f64::INFINITY, f64::min);
+    Ok(PmpCheck {
+        t: grid,
+        s,
+        h,
+        singular_values: order.iter().map(|&i| sv[i]).collect(),
+        rank,
+        sign_changes,
+        switch_offset,
+        extra_sign_changes: extra,
+        wrong_sign,
+        h_spread,
+        h_raw: hmean.abs() / hscale,
+        margin,
+    })
+}
+
+/// A smoothed maneuver of the same duration.
+#[derive(Debug, Clone)]
+pub struct Smooth {
+    pub profile: Profile,
+    /// Largest |torque| of the smooth profile over the limit (> 1: the same time needs more).
+    pub peak_over_limit: f64,
+    pub miss: f64,
+}
+
+/// A [`Profile::VersineSwitched`] of the same duration and number of switches as `design`
+/// that reaches the same target: its ramp is fixed at `ramp_fraction` of the shortest bang-bang
+/// piece (at most 1/2), its amplitude and switch times are solved for (Levenberg-Marquardt, as
+/// the design). The smallest fraction tried is 1/8; `Err` if none reaches the target.
+pub fn smooth(
+    shooter: &mut Shooter,
+    design: &Design,
+    ramp_fraction: f64,
+) -> Result<Smooth, String> {
+    let t_f = design.t_final;
+    let ends: Vec<f64> = std::iter::once(0.0)
+        .chain(design.switches.iter().copied())
+        .chain(std::iter::once(t_f))
+        .collect();
+    let shortest = ends
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    let mut frac = ramp_fraction.min(0.5);
+    let k = design.switches.len();
+    while frac >= 0.125 {
+        let ramp = frac * shortest;
+        let mut p0 = vec![design.amplitude * 1.3];
+        p0.extend(design.switches.iter().copied());
+        let make = |p: &[f64]| Profile::VersineSwitched {
+            amplitude: p[0],
+            switches: p[1..].to_vec(),
+            end: t_f,
+            ramp,
+        };
+        let mut f = |p: &[f64]| shooter.miss(&make(p), t_f);
+        let project = |p: &mut [f64]| {
+            let s = &mut p[1..];
+            s.sort_by(f64::total_cmp);
+            let mut lo = 2.0 * ramp;
+            for (i, x) in s.iter_mut().enumerate() {
+                let hi = t_f - 2.0 * ramp * (k - i) as f64;
+                *x = x.clamp(lo, hi);
+                lo = *x + 2.0 * ramp;
+            }
+        };
+        if let Some(r) = levenberg_marquardt(&mut f, &p0, 1e-6 * t_f, &project, 80) {
+            if r.miss < MISS_TOL {
+                let profile = make(&r.p);
+                let miss = shooter.miss(&profile, t_f)?.amax();
+                return Ok(Smooth {
+                    peak_over_limit: r.p[0].abs() / shooter.max_torque,
+                    profile,
+                    miss,
+                });
+            }
+        }
+        frac *= 0.5;
+    }
+    Err(format!(
+        "no versine profile of {t_f} s with {k} switches reaches the target"
+    ))
+}

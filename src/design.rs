@@ -1,0 +1,460 @@
+//! `flexmb design MODEL --out DIR`: the minimum-time bang-bang maneuver of the model's
+//! `[maneuver]` (zero-order problem, `flexmb_runtime::maneuver`), checked by Pontryagin's
+//! conditions and by shorter times, a smoothed profile of the same duration, and the residual
+//! vibration each leaves in the full nonlinear model.
+//!
+//! Writes into DIR: `maneuver.toml` and `maneuver_smooth.toml` (the model file with the designed
+//! profile in place of the torquer's), `summary.txt`, `switching_function.csv` (+ PNG/SVG) and
+//! `residual_vibration.csv` (+ PNG/SVG).
+
+use crate::plots::{line_chart, Series};
+use crate::PathArg;
+use anyhow::{anyhow, bail, Context, Result};
+use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::generated::source_hash;
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
+use flexmb_runtime::maneuver::{self, Design, PmpCheck, Shooter, MISS_TOL};
+use flexmb_runtime::model::file::RawModel;
+use flexmb_runtime::model::{Model, Profile};
+use flexmb_runtime::nonlinear::{nu_vector, Nonlinear};
+use flexmb_runtime::solution::{Options, SolutionKind};
+use nalgebra::Vector3;
+use plotters::style::RGBColor;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args, Debug)]
+pub struct DesignArgs {
+    /// Model file (TOML) with a `[maneuver]` section and a `max_torque` on the torquer.
+    pub model: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Which implementation runs the nonlinear residual-vibration comparison.
+    #[arg(long, value_enum, default_value_t = PathArg::Generated)]
+    pub path: PathArg,
+    /// Seconds simulated after the maneuver ends, for the residual vibration.
+    #[arg(long, default_value_t = 6.0)]
+    pub after: f64,
+    /// Ramp of the smoothed profile as a fraction of the shortest bang-bang piece (at most 0.5).
+    #[arg(long, default_value_t = 0.5)]
+    pub ramp_fraction: f64,
+    /// Skip the nonlinear residual-vibration runs.
+    #[arg(long)]
+    pub no_vibration: bool,
+}
+
+/// The TOML inline table of a profile, full precision.
+pub fn profile_toml(p: &Profile) -> String {
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match p {
+        Profile::Switched {
+            amplitude,
+            switches,
+            end,
+        } => format!(
+            "{{ kind = \"switched\", amplitude = {amplitude:?}, switches = [{}], end = {end:?} }}",
+            list(switches)
+        ),
+        Profile::VersineSwitched {
+            amplitude,
+            switches,
+            end,
+            ramp,
+        } => format!(
+            "{{ kind = \"versine_switched\", amplitude = {amplitude:?}, switches = [{}], end = \
+             {end:?}, ramp = {ramp:?} }}",
+            list(switches)
+        ),
+        other => format!("{other:?}"),
+    }
+}
+
+/// `text` with the profile of torquer `i` (declaration order) replaced by `profile`.
+pub fn with_profile(text: &str, path: &Path, i: usize, profile: &Profile) -> Result<String> {
+    let raw: RawModel = toml::from_str(text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let span = raw
+        .torquer
+        .get(i)
+        .and_then(|t| t.get_ref().profile.as_ref())
+        .map(|p| p.span())
+        .ok_or_else(|| anyhow!("{}: torquer {i} has no profile", path.display()))?;
+    Ok(format!(
+        "{}{}{}",
+        &text[..span.start],
+        profile_toml(profile),
+        &text[span.end..]
+    ))
+}
+
+/// Residual vibration of one run of the nonlinear model.
+struct Vibration {
+    t: Vec<f64>,
+    /// Strain plus elastic kinetic energy `1/2 q^T K q + 1/2 p^T M_pp p`, all bodies (J).
+    elastic: Vec<f64>,
+    /// Largest |q_k| of any body at each output time (m).
+    max_q: Vec<f64>,
+    wall: f64,
+    steps: usize,
+}
+
+fn vibration(model: &Model, text: &str, path: PathArg, t_end: f64) -> Result<Vibration> {
+    let nl = Nonlinear::new(model);
+    let opts = Options {
+        control: Some(false),
+        ..Options::default()
+    };
+    let mut dynamics: Box<dyn Dynamics> = match path {
+        PathArg::Generic => {
+            flexmb_runtime::solution::Solution::new(model, SolutionKind::Nonlinear, &opts).dynamics
+        }
+        PathArg::Generated => {
+            // The generated scene of the model file this design started from (the same scene;
+            // only the torque profile, which stays in Rust, differs).
+            let f = flexmb::generated::find(&model.name).ok_or_else(|| {
+                anyhow!(
+                    "there is no generated code for model `{}`; use --path generic",
+                    model.name
+                )
+            })?;
+            if source_hash(text) != f.source_hash() {
+                bail!(
+                    "the generated code for `{}` was built from {}, which differs from {}; \
+                     rebuild or use --path generic",
+                    model.name,
+                    f.source(),
+                    model.source.display()
+                );
+            }
+            f.dynamics(model, &opts).map_err(|e| anyhow!(e))?
+        }
+    };
+    let x0 = nl.initial_state(model);
+    let grid = output_grid(t_end, 0.01);
+    let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-11, 1e-3);
+    let zero = Vector3::zeros();
+    let mut out = Vibration {
+        t: Vec::new(),
+        elastic: Vec::new(),
+        max_q: Vec::new(),
+        wall: 0.0,
+        steps: 0,
+    };
+    let start = Instant::now();
+    let stats = integrate(
+        dynamics.as_mut(),
+        x0.as_slice(),
+        &grid,
+        &settings,
+        &mut |t, x| {
+            let mut e = 0.0;
+            let mut qmax = 0.0f64;
+            for s in 0..nl.layout.n_bodies {
+                let (q, p) = nl.slices(x, s);
+                if q.is_empty() {
+                    continue;
+                }
+                let inr = nl.subs[s].inertia(q);
+                let (kin, strain) = nl.subs[s].energies(&inr, &nu_vector(&zero, &zero, p), q);
+                e += kin + strain;
+                qmax = q.iter().fold(qmax, |a, b| a.max(b.abs()));
+            }
+            out.t.push(t);
+            out.elastic.push(e);
+            out.max_q.push(qmax);
+            Ok(())
+        },
+    )
+    .map_err(|e| anyhow!("nonlinear run: {e}"))?;
+    out.wall = start.elapsed().as_secs_f64();
+    out.steps = stats.steps;
+    Ok(out)
+}
+
+/// `(largest elastic energy, mean elastic energy, largest |q|)` at `t >= t0`.
+fn after(v: &Vibration, t0: f64) -> (f64, f64, f64) {
+    let idx: Vec<usize> = (0..v.t.len()).filter(|&i| v.t[i] >= t0 - 1e-12).collect();
+    let n = idx.len().max(1) as f64;
+    (
+        idx.iter().map(|&i| v.elastic[i]).fold(0.0, f64::max),
+        idx.iter().map(|&i| v.elastic[i]).sum::<f64>() / n,
+        idx.iter().map(|&i| v.max_q[i]).fold(0.0, f64::max),
+    )
+}
+
+fn pmp_lines(p: &PmpCheck, d: &Design) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Pontryagin: {} independent end conditions seen by the torque (singular values {:?})",
+        p.rank,
+        p.singular_values
+            .iter()
+            .take(p.rank + 1)
+            .map(|x| format!("{x:.3e}"))
+            .collect::<Vec<_>>()
+    );
+    let _ = writeln!(
+        s,
+        "  switching function S = lambda^T b changes sign at {:?} s (designed switches {:?}); \
+         largest offset {:.2e} s, {} other sign changes",
+        p.sign_changes
+            .iter()
+            .map(|x| format!("{x:.6}"))
+            .collect::<Vec<_>>(),
+        d.switches
+            .iter()
+            .map(|x| format!("{x:.6}"))
+            .collect::<Vec<_>>(),
+        p.switch_offset,
+        p.extra_sign_changes
+    );
+    let _ = writeln!(
+        s,
+        "  u = -M sign(S) at {} of {} grid points off the switches; smallest |S|/max|S| away \
+         (> 2 % of T) from the switches {:.3}",
+        p.t.len() - d.switches.len() - p.wrong_sign,
+        p.t.len() - d.switches.len(),
+        p.margin
+    );
+    let _ = writeln!(
+        s,
+        "  Hamiltonian lambda^T (f + b u) = -1 (lambda_0 = 1) to {:.2e} over [0, T]",
+        p.h_spread
+    );
+    s
+}
+
+pub fn run(args: &DesignArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&args.model)
+        .with_context(|| format!("cannot read {}", args.model.display()))?;
+    let model = Model::from_str(&text, &args.model).map_err(|e| anyhow!("{e}"))?;
+    if !(args.after >= 0.0 && args.after.is_finite()) {
+        bail!("--after must be zero or more seconds, got {}", args.after);
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let start = Instant::now();
+    let (d, mut shooter) = maneuver::design(&model).map_err(|e| anyhow!(e))?;
+    let design_wall = start.elapsed().as_secs_f64();
+    let mut summary = String::new();
+    let w = &mut summary;
+    let tq = &model.torquers[shooter.torquer];
+    let _ = writeln!(
+        w,
+        "model {}: minimum-time maneuver of torquer `{}` (limit {} N m), zero-order problem",
+        model.name, tq.name, shooter.max_torque
+    );
+    let _ = writeln!(w, "end conditions: {}", shooter.names.join(", "));
+    for a in &d.attempts {
+        let _ = writeln!(
+            w,
+            "  {} switches: {} (T = {:.6} s, largest miss {:.2e})",
+            a.switches,
+            if a.miss < MISS_TOL {
+                "reaches the target"
+            } else {
+                "does not reach the target"
+            },
+            a.t_final,
+            a.miss
+        );
+    }
+    let _ = writeln!(
+        w,
+        "designed: T = {:.9} s, amplitude {} N m first, switches at {:?} s",
+        d.t_final,
+        d.amplitude,
+        d.switches
+            .iter()
+            .map(|x| format!("{x:.9}"))
+            .collect::<Vec<_>>()
+    );
+    let _ = writeln!(
+        w,
+        "design: {} zero-order runs, {:.1} s",
+        shooter.runs, design_wall
+    );
+
+    // The model file with the designed profile, read back and run: its own miss.
+    let bang_text = with_profile(&text, &args.model, shooter.torquer, &d.profile())?;
+    let bang_path = args.out.join("maneuver.toml");
+    std::fs::write(&bang_path, &bang_text)?;
+    let bang_model = Model::from_file(&bang_path).map_err(|e| anyhow!("{e}"))?;
+    let written = bang_model.torquers[shooter.torquer].profile.clone();
+    let miss = shooter.miss(&written, d.t_final).map_err(|e| anyhow!(e))?;
+    let _ = writeln!(
+        w,
+        "zero-order run of {}: target missed by {:.2e} at most (tolerance {MISS_TOL:.0e}; DOP853 \
+         rtol 1e-12)",
+        bang_path.display(),
+        miss.amax()
+    );
+    for (name, m) in shooter.names.iter().zip(miss.iter()) {
+        let _ = writeln!(w, "    {name}: {m:+.2e}");
+    }
+
+    let pmp = maneuver::pmp_check(&shooter, &d, 2001).map_err(|e| anyhow!(e))?;
+    summary.push_str(&pmp_lines(&pmp, &d));
+    let w = &mut summary;
+    let k = d.switches.len();
+    for f in [0.99, 0.95] {
+        let t = f * d.t_final;
+        let starts = vec![d.switches.iter().map(|s| s * f).collect::<Vec<_>>()];
+        let same = maneuver::min_miss_at(&mut shooter, t, k, &starts);
+        let more = maneuver::min_miss_at(&mut shooter, t, k + 1, &[]);
+        let _ = writeln!(
+            w,
+            "shorter: T = {f} T* = {t:.6} s: least miss {same:.3e} with {k} switches, {more:.3e} \
+             with {}",
+            k + 1
+        );
+    }
+    write_switching(&args.out, &pmp, &d)?;
+
+    let sm = maneuver::smooth(&mut shooter, &d, args.ramp_fraction).map_err(|e| anyhow!(e))?;
+    let smooth_text = with_profile(&text, &args.model, shooter.torquer, &sm.profile)?;
+    let smooth_path = args.out.join("maneuver_smooth.toml");
+    std::fs::write(&smooth_path, &smooth_text)?;
+    let smooth_model = Model::from_file(&smooth_path).map_err(|e| anyhow!("{e}"))?;
+    let _ = writeln!(
+        w,
+        "smoothed: {} , peak |torque| {:.4} x the limit, zero-order miss {:.2e}",
+        profile_toml(&sm.profile),
+        sm.peak_over_limit,
+        sm.miss
+    );
+
+    if !args.no_vibration {
+        let t_end = d.t_final + args.after;
+        let vb = vibration(&bang_model, &text, args.path, t_end)?;
+        let vs = vibration(&smooth_model, &text, args.path, t_end)?;
+        let (bmax, bmean, bq) = after(&vb, d.t_final);
+        let (smax, smean, sq) = after(&vs, d.t_final);
+        let _ = writeln!(
+            w,
+            "residual vibration, nonlinear model ({:?} path, control off, DOP853 rtol 1e-9), \
+             t in [T, T + {}] s:",
+            args.path, args.after
+        );
+        let _ = writeln!(
+            w,
+            "  bang-bang: elastic energy max {bmax:.4e} J, mean {bmean:.4e} J; max |q| {bq:.4e} \
+             m ({} steps, {:.2} s)",
+            vb.steps, vb.wall
+        );
+        let _ = writeln!(
+            w,
+            "  smoothed:  elastic energy max {smax:.4e} J, mean {smean:.4e} J; max |q| {sq:.4e} \
+             m ({} steps, {:.2} s)",
+            vs.steps, vs.wall
+        );
+        let _ = writeln!(
+            w,
+            "  smoothed / bang-bang: energy max {:.3}, mean {:.3}, max |q| {:.3}",
+            smax / bmax,
+            smean / bmean,
+            sq / bq
+        );
+        write_vibration(&args.out, &vb, &vs, d.t_final)?;
+    }
+    std::fs::write(args.out.join("summary.txt"), &summary)?;
+    print!("{summary}");
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn write_switching(dir: &Path, p: &PmpCheck, d: &Design) -> Result<()> {
+    let prof = d.profile();
+    let mut csv = String::from("t,switching_function,hamiltonian,torque\n");
+    for i in 0..p.t.len() {
+        let _ = writeln!(
+            csv,
+            "{},{:e},{:e},{}",
+            p.t[i],
+            p.s[i],
+            p.h[i],
+            prof.value(p.t[i])
+        );
+    }
+    std::fs::write(dir.join("switching_function.csv"), csv)?;
+    let smax = p.s.iter().map(|x| x.abs()).fold(0.0, f64::max).max(1e-300);
+    let series = vec![
+        Series {
+            label: Some("S(t) / max |S|".into()),
+            color: RGBColor(31, 119, 180),
+            dashed: false,
+            points: p.t.iter().zip(&p.s).map(|(t, s)| (*t, s / smax)).collect(),
+        },
+        Series {
+            label: Some("-u(t) / M".into()),
+            color: RGBColor(214, 39, 40),
+            dashed: true,
+            points: p
+                .t
+                .iter()
+                .map(|&t| (t, -prof.value(t) / d.amplitude.abs()))
+                .collect(),
+        },
+    ];
+    line_chart(
+        &dir.join("switching_function"),
+        "Switching function of the designed maneuver (PMP: u = -M sign S)",
+        "t (s)",
+        "normalised",
+        &series,
+    )?;
+    Ok(())
+}
+
+fn write_vibration(dir: &Path, b: &Vibration, s: &Vibration, t_f: f64) -> Result<()> {
+    let mut csv = String::from(
+        "t,bang_bang.elastic_energy,smoothed.elastic_energy,bang_bang.max_abs_q,smoothed.max_abs_q\n",
+    );
+    for i in 0..b.t.len().min(s.t.len()) {
+        let _ = writeln!(
+            csv,
+            "{},{:e},{:e},{:e},{:e}",
+            b.t[i], b.elastic[i], s.elastic[i], b.max_q[i], s.max_q[i]
+        );
+    }
+    std::fs::write(dir.join("residual_vibration.csv"), csv)?;
+    let pts = |v: &Vibration| v.t.iter().copied().zip(v.elastic.iter().copied()).collect();
+    let series = vec![
+        Series {
+            label: Some("bang-bang (minimum time)".into()),
+            color: RGBColor(214, 39, 40),
+            dashed: false,
+            points: pts(b),
+        },
+        Series {
+            label: Some("versine, same duration".into()),
+            color: RGBColor(31, 119, 180),
+            dashed: false,
+            points: pts(s),
+        },
+        Series {
+            label: Some(format!("maneuver ends, T = {t_f:.3} s")),
+            color: RGBColor(120, 120, 120),
+            dashed: true,
+            points: vec![
+                (t_f, 0.0),
+                (t_f, b.elastic.iter().copied().fold(0.0, f64::max)),
+            ],
+        },
+    ];
+    line_chart(
+        &dir.join("residual_vibration"),
+        "Elastic energy (strain + elastic kinetic), nonlinear model, control off",
+        "t (s)",
+        "J",
+        &series,
+    )?;
+    Ok(())
+}
