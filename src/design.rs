@@ -13,12 +13,11 @@ use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::generated::source_hash;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
-use flexmb_runtime::maneuver::{self, Design, PmpCheck, Shooter, MISS_TOL};
+use flexmb_runtime::maneuver::{self, Design, PmpCheck, MISS_TOL};
 use flexmb_runtime::model::file::RawModel;
 use flexmb_runtime::model::{Model, Profile};
-use flexmb_runtime::nonlinear::{nu_vector, Nonlinear};
+use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, SolutionKind};
-use nalgebra::Vector3;
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -96,8 +95,11 @@ pub fn with_profile(text: &str, path: &Path, i: usize, profile: &Profile) -> Res
 /// Residual vibration of one run of the nonlinear model.
 struct Vibration {
     t: Vec<f64>,
-    /// Strain plus elastic kinetic energy `1/2 q^T K q + 1/2 p^T M_pp p`, all bodies (J).
-    elastic: Vec<f64>,
+    /// Total energy, kinetic + strain (J): after the maneuver (no input, control off) it is
+    /// constant, and all of it is residual motion since the target is rest.
+    total: Vec<f64>,
+    /// Strain energy `1/2 q^T K q`, all bodies (J).
+    strain: Vec<f64>,
     /// Largest |q_k| of any body at each output time (m).
     max_q: Vec<f64>,
     wall: f64,
@@ -138,10 +140,10 @@ fn vibration(model: &Model, text: &str, path: PathArg, t_end: f64) -> Result<Vib
     let x0 = nl.initial_state(model);
     let grid = output_grid(t_end, 0.01);
     let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-11, 1e-3);
-    let zero = Vector3::zeros();
     let mut out = Vibration {
         t: Vec::new(),
-        elastic: Vec::new(),
+        total: Vec::new(),
+        strain: Vec::new(),
         max_q: Vec::new(),
         wall: 0.0,
         steps: 0,
@@ -153,20 +155,13 @@ fn vibration(model: &Model, text: &str, path: PathArg, t_end: f64) -> Result<Vib
         &grid,
         &settings,
         &mut |t, x| {
-            let mut e = 0.0;
-            let mut qmax = 0.0f64;
-            for s in 0..nl.layout.n_bodies {
-                let (q, p) = nl.slices(x, s);
-                if q.is_empty() {
-                    continue;
-                }
-                let inr = nl.subs[s].inertia(q);
-                let (kin, strain) = nl.subs[s].energies(&inr, &nu_vector(&zero, &zero, p), q);
-                e += kin + strain;
-                qmax = q.iter().fold(qmax, |a, b| a.max(b.abs()));
-            }
+            let qmax = (0..nl.layout.n_bodies)
+                .flat_map(|s| nl.slices(x, s).0.iter())
+                .fold(0.0f64, |a, b| a.max(b.abs()));
+            let (kinetic, strain) = nl.energy(x);
             out.t.push(t);
-            out.elastic.push(e);
+            out.total.push(kinetic + strain);
+            out.strain.push(strain);
             out.max_q.push(qmax);
             Ok(())
         },
@@ -177,13 +172,18 @@ fn vibration(model: &Model, text: &str, path: PathArg, t_end: f64) -> Result<Vib
     Ok(out)
 }
 
-/// `(largest elastic energy, mean elastic energy, largest |q|)` at `t >= t0`.
-fn after(v: &Vibration, t0: f64) -> (f64, f64, f64) {
+/// At `t >= t0`: `(mean total energy, its largest relative drift, largest strain energy,
+/// largest |q|)`.
+fn after(v: &Vibration, t0: f64) -> (f64, f64, f64, f64) {
     let idx: Vec<usize> = (0..v.t.len()).filter(|&i| v.t[i] >= t0 - 1e-12).collect();
     let n = idx.len().max(1) as f64;
+    let mean = idx.iter().map(|&i| v.total[i]).sum::<f64>() / n;
     (
-        idx.iter().map(|&i| v.elastic[i]).fold(0.0, f64::max),
-        idx.iter().map(|&i| v.elastic[i]).sum::<f64>() / n,
+        mean,
+        idx.iter()
+            .map(|&i| (v.total[i] - mean).abs() / mean.abs().max(1e-300))
+            .fold(0.0, f64::max),
+        idx.iter().map(|&i| v.strain[i]).fold(0.0, f64::max),
         idx.iter().map(|&i| v.max_q[i]).fold(0.0, f64::max),
     )
 }
@@ -325,7 +325,7 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     let smooth_model = Model::from_file(&smooth_path).map_err(|e| anyhow!("{e}"))?;
     let _ = writeln!(
         w,
-        "smoothed: {} , peak |torque| {:.4} x the limit, zero-order miss {:.2e}",
+        "smoothed: {}, peak |torque| {:.4} x the limit, zero-order miss {:.2e}",
         profile_toml(&sm.profile),
         sm.peak_over_limit,
         sm.miss
@@ -335,32 +335,33 @@ pub fn run(args: &DesignArgs) -> Result<()> {
         let t_end = d.t_final + args.after;
         let vb = vibration(&bang_model, &text, args.path, t_end)?;
         let vs = vibration(&smooth_model, &text, args.path, t_end)?;
-        let (bmax, bmean, bq) = after(&vb, d.t_final);
-        let (smax, smean, sq) = after(&vs, d.t_final);
+        let rows = [
+            ("bang-bang", after(&vb, d.t_final), &vb),
+            ("smoothed ", after(&vs, d.t_final), &vs),
+        ];
         let _ = writeln!(
             w,
             "residual vibration, nonlinear model ({:?} path, control off, DOP853 rtol 1e-9), \
-             t in [T, T + {}] s:",
+             t in [T, T + {}] s (the target is rest, so the energy left is residual motion; with \
+             no input it is constant, its drift is a check of the run):",
             args.path, args.after
         );
+        for (name, (e, drift, strain, q), v) in &rows {
+            let _ = writeln!(
+                w,
+                "  {name}: energy left {e:.4e} J (drift {drift:.1e}), largest strain energy \
+                 {strain:.4e} J, largest |q| {q:.4e} m ({} steps, {:.2} s)",
+                v.steps, v.wall
+            );
+        }
+        let (b, s) = (rows[0].1, rows[1].1);
         let _ = writeln!(
             w,
-            "  bang-bang: elastic energy max {bmax:.4e} J, mean {bmean:.4e} J; max |q| {bq:.4e} \
-             m ({} steps, {:.2} s)",
-            vb.steps, vb.wall
-        );
-        let _ = writeln!(
-            w,
-            "  smoothed:  elastic energy max {smax:.4e} J, mean {smean:.4e} J; max |q| {sq:.4e} \
-             m ({} steps, {:.2} s)",
-            vs.steps, vs.wall
-        );
-        let _ = writeln!(
-            w,
-            "  smoothed / bang-bang: energy max {:.3}, mean {:.3}, max |q| {:.3}",
-            smax / bmax,
-            smean / bmean,
-            sq / bq
+            "  smoothed / bang-bang: energy left {:.3}, largest strain energy {:.3}, largest |q| \
+             {:.3}",
+            s.0 / b.0,
+            s.2 / b.2,
+            s.3 / b.3
         );
         write_vibration(&args.out, &vb, &vs, d.t_final)?;
     }
@@ -415,17 +416,18 @@ fn write_switching(dir: &Path, p: &PmpCheck, d: &Design) -> Result<()> {
 
 fn write_vibration(dir: &Path, b: &Vibration, s: &Vibration, t_f: f64) -> Result<()> {
     let mut csv = String::from(
-        "t,bang_bang.elastic_energy,smoothed.elastic_energy,bang_bang.max_abs_q,smoothed.max_abs_q\n",
+        "t,bang_bang.energy,smoothed.energy,bang_bang.strain_energy,smoothed.strain_energy,\
+         bang_bang.max_abs_q,smoothed.max_abs_q\n",
     );
     for i in 0..b.t.len().min(s.t.len()) {
         let _ = writeln!(
             csv,
-            "{},{:e},{:e},{:e},{:e}",
-            b.t[i], b.elastic[i], s.elastic[i], b.max_q[i], s.max_q[i]
+            "{},{:e},{:e},{:e},{:e},{:e},{:e}",
+            b.t[i], b.total[i], s.total[i], b.strain[i], s.strain[i], b.max_q[i], s.max_q[i]
         );
     }
     std::fs::write(dir.join("residual_vibration.csv"), csv)?;
-    let pts = |v: &Vibration| v.t.iter().copied().zip(v.elastic.iter().copied()).collect();
+    let pts = |v: &Vibration| v.t.iter().copied().zip(v.strain.iter().copied()).collect();
     let series = vec![
         Series {
             label: Some("bang-bang (minimum time)".into()),
@@ -445,13 +447,13 @@ fn write_vibration(dir: &Path, b: &Vibration, s: &Vibration, t_f: f64) -> Result
             dashed: true,
             points: vec![
                 (t_f, 0.0),
-                (t_f, b.elastic.iter().copied().fold(0.0, f64::max)),
+                (t_f, b.strain.iter().copied().fold(0.0, f64::max)),
             ],
         },
     ];
     line_chart(
         &dir.join("residual_vibration"),
-        "Elastic energy (strain + elastic kinetic), nonlinear model, control off",
+        "Strain energy, nonlinear model, control off",
         "t (s)",
         "J",
         &series,

@@ -520,3 +520,77 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         assert!(len > 5000, "{} missing or empty", p.display());
     }
 }
+
+#[test]
+fn design_writes_a_model_with_the_textbook_profile_of_a_rigid_body() {
+    // One rigid body, J = 4 kg m^2 about z, limit 2.5 N m, turn 30 deg rest to rest:
+    // T = 2 sqrt(theta J / M), one switch at T / 2.
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("block.toml");
+    std::fs::write(
+        &model,
+        r#"
+[simulation]
+t_end = 3.0
+output_step = 0.1
+[[body]]
+name = "block"
+kind = "rigid"
+mass = 3.0
+inertia_diag = [2.0, 3.0, 4.0]
+[[torquer]]
+name = "wheel"
+body = "block"
+axis = [0.0, 0.0, 1.0]
+max_torque = 2.5
+profile = { kind = "bang_bang", amplitude = 1.0, switch = 1.0, end = 2.0 }
+[maneuver]
+[[maneuver.target]]
+body = "block"
+theta_deg = [0.0, 0.0, 30.0]
+"#,
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = flexmb()
+        .args(["design", model.to_str().unwrap(), "--no-vibration", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let written = flexmb_runtime::model::Model::from_file(out.join("maneuver.toml")).unwrap();
+    let t = 2.0 * (30f64.to_radians() * 4.0 / 2.5).sqrt();
+    match &written.torquers[0].profile {
+        flexmb_runtime::model::Profile::Switched {
+            amplitude,
+            switches,
+            end,
+        } => {
+            assert_eq!(*amplitude, 2.5);
+            assert!((end - t).abs() < 1e-8, "T = {end}, closed form {t}");
+            assert_eq!(switches.len(), 1);
+            assert!((switches[0] - t / 2.0).abs() < 1e-8);
+        }
+        p => panic!("not a switched profile: {p:?}"),
+    }
+    let summary = std::fs::read_to_string(out.join("summary.txt")).unwrap();
+    assert!(summary.contains("target missed by"), "{summary}");
+    assert!(out.join("switching_function.csv").exists());
+    assert!(out.join("maneuver_smooth.toml").exists());
+    // A model without [maneuver] is refused with the file named.
+    let o = flexmb()
+        .args([
+            "design",
+            root().join("models/stiff_beam.toml").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(dir.path().join("none"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("stiff_beam.toml") && err.contains("[maneuver]"),
+        "{err}"
+    );
+}

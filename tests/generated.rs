@@ -7,7 +7,7 @@ use flexmb::generated::{NONLINEAR, ZERO};
 use flexmb_runtime::control::Feedback;
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
-use flexmb_runtime::model::{ControlLaw, Model};
+use flexmb_runtime::model::{ControlLaw, Model, Profile};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::Options;
 
@@ -176,18 +176,18 @@ fn solved_rhs_matches_generic_at_random_states() {
     }
 }
 
-#[test]
-fn three_beam_trajectory_matches_generic_to_the_tolerance() {
+/// The three-beam nonlinear trajectory over 1 s on both paths (dp45, rtol 1e-9), with the
+/// torque profile of `model`: the largest relative difference; asserts that the state moved.
+fn three_beam_difference(model: &Model) -> f64 {
     let f = flexmb::generated::find("three_beam").expect("three_beam is shipped");
-    let model = model_of(f);
     let opts = Options::default();
     let sol = flexmb_runtime::solution::Solution::new(
-        &model,
+        model,
         flexmb_runtime::solution::SolutionKind::Nonlinear,
         &opts,
     );
     let mut generic = sol.dynamics;
-    let mut gen = f.dynamics(&model, &opts).unwrap();
+    let mut gen = f.dynamics(model, &opts).unwrap();
     let settings = Settings::new(IntegratorKind::Dp45, 1e-9, 1e-11, 0.01);
     let grid: Vec<f64> = (0..=50).map(|i| i as f64 * 0.02).collect();
     let run = |d: &mut dyn Dynamics| {
@@ -208,10 +208,9 @@ fn three_beam_trajectory_matches_generic_to_the_tolerance() {
         }
     }
     println!(
-        "three_beam 1 s: max difference {worst:.2e}; steps {} vs {}",
-        sa.steps, sb.steps
+        "three_beam 1 s, {:?}: max difference {worst:.2e}; steps {} vs {}",
+        model.torquers[0].profile, sa.steps, sb.steps
     );
-    assert!(worst < 1e-7, "trajectories differ by {worst:.2e}");
     // The state moved (the maneuver torque acts from t = 0).
     assert!(a
         .last()
@@ -219,6 +218,39 @@ fn three_beam_trajectory_matches_generic_to_the_tolerance() {
         .iter()
         .zip(&a[0])
         .any(|(u, v)| (u - v).abs() > 1e-3));
+    worst
+}
+
+#[test]
+fn three_beam_trajectory_matches_generic_to_the_tolerance() {
+    let f = flexmb::generated::find("three_beam").expect("three_beam is shipped");
+    let worst = three_beam_difference(&model_of(f));
+    assert!(worst < 1e-7, "trajectories differ by {worst:.2e}");
+}
+
+/// The profile kinds of `flexmb design` (switched, versine_switched) drive the generated scene
+/// as they drive the generic one (profiles are evaluated in Rust, outside the generated code).
+#[test]
+fn designed_profile_kinds_run_on_the_generated_path() {
+    let f = flexmb::generated::find("three_beam").expect("three_beam is shipped");
+    let mut model = model_of(f);
+    for p in [
+        Profile::Switched {
+            amplitude: -100.0,
+            switches: vec![0.3, 0.7],
+            end: 0.9,
+        },
+        Profile::VersineSwitched {
+            amplitude: 120.0,
+            switches: vec![0.4, 0.8],
+            end: 0.95,
+            ramp: 0.1,
+        },
+    ] {
+        model.torquers[0].profile = p;
+        let worst = three_beam_difference(&model);
+        assert!(worst < 1e-7, "trajectories differ by {worst:.2e}");
+    }
 }
 
 /// The generic zero-order locks nothing; the generated one holds a planar scene's out-of-plane

@@ -125,6 +125,12 @@ fn three_beam_parses_to_the_formulation_data() {
     assert_eq!((t.name.as_str(), t.body), ("maneuver", 0));
     assert_eq!(t.point, nalgebra::Vector3::zeros());
     assert_eq!(t.axis, nalgebra::Vector3::z());
+    assert_eq!(t.max_torque, Some(100.0));
+    let man = m.maneuver.as_ref().expect("[maneuver]");
+    assert_eq!((man.torquer, man.at_rest, man.switches), (0, true, None));
+    assert_eq!(man.targets.len(), 1);
+    assert_eq!(man.targets[0].body, 0);
+    assert!((man.targets[0].theta.unwrap().z - 41f64.to_radians()).abs() < 1e-15);
     assert_eq!(
         t.profile,
         Profile::BangBang {
@@ -631,6 +637,90 @@ fn table_profile_not_increasing() {
         "strictly increasing",
         ErrorKind::Value,
     );
+}
+
+#[test]
+fn switched_profile_not_increasing() {
+    check(
+        "profile_switches_unsorted.toml",
+        20,
+        62,
+        "`switches` must increase strictly inside (0, end = 4 s), but switches[1] = 1 s",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn versine_ramp_longer_than_half_a_piece() {
+    check(
+        "profile_ramp_too_long.toml",
+        20,
+        100,
+        "`ramp` = 0.8 s is longer than half the shortest piece (1 s)",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn maneuver_without_a_torque_limit() {
+    check(
+        "maneuver_no_max_torque.toml",
+        22,
+        1,
+        "no torquer has a `max_torque`",
+        ErrorKind::Missing,
+    );
+}
+
+#[test]
+fn maneuver_target_unknown_body() {
+    check(
+        "maneuver_unknown_body.toml",
+        25,
+        8,
+        "there is no body named `beam9`",
+        ErrorKind::Name,
+    );
+}
+
+#[test]
+fn switched_and_versine_profiles_integrate_to_their_quadrature() {
+    // Profile::integral (closed form) against a fine midpoint sum of Profile::value; the versine
+    // form is continuous and reaches the amplitude between its ramps.
+    let profiles = [
+        Profile::Switched {
+            amplitude: 3.0,
+            switches: vec![1.0, 2.5],
+            end: 4.0,
+        },
+        Profile::VersineSwitched {
+            amplitude: -2.0,
+            switches: vec![1.0, 2.5],
+            end: 4.0,
+            ramp: 0.4,
+        },
+    ];
+    for p in &profiles {
+        for t in [0.3, 1.0, 1.7, 2.5, 3.9, 4.0, 5.0] {
+            let n = 200_000;
+            let h = t / n as f64;
+            let sum: f64 = (0..n).map(|i| p.value((i as f64 + 0.5) * h) * h).sum();
+            assert!(
+                (p.integral(t) - sum).abs() < 1e-8,
+                "{p:?} at {t}: {} vs {sum}",
+                p.integral(t)
+            );
+        }
+    }
+    let v = &profiles[1];
+    assert_eq!(v.value(1.75), -2.0);
+    assert_eq!(v.value(1.0), 0.0);
+    assert!((v.value(0.2) + 1.0).abs() < 1e-12); // half-way up the first ramp
+    assert!((v.value(1.0 + 1e-9)).abs() < 1e-12 && v.value(1.0 + 1e-9) > 0.0);
+    assert_eq!(profiles[0].value(1.0), 3.0);
+    assert_eq!(profiles[0].value(1.0 + 1e-12), -3.0);
+    assert_eq!(profiles[0].value(3.0), 3.0);
+    assert_eq!(profiles[0].value(4.1), 0.0);
 }
 
 #[test]
