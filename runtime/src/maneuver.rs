@@ -206,6 +206,9 @@ pub fn switch_times(lengths: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// A residual map `p -> r(p)` that may fail (an integration that stops).
+pub type Residual<'a> = dyn FnMut(&[f64]) -> Result<DVector<f64>, String> + 'a;
+
 /// What Levenberg-Marquardt reached.
 #[derive(Debug, Clone)]
 pub struct LmResult {
@@ -218,7 +221,7 @@ pub struct LmResult {
 /// Levenberg-Marquardt on `f(p) = 0` (least squares), central-difference Jacobian with steps
 /// `h`, `project` keeping `p` feasible. A failed evaluation counts as an infinite residual.
 pub fn levenberg_marquardt(
-    f: &mut dyn FnMut(&[f64]) -> Result<DVector<f64>, String>,
+    f: &mut Residual<'_>,
     p0: &[f64],
     h: f64,
     project: &dyn Fn(&mut [f64]),
@@ -351,7 +354,7 @@ const REFINED: usize = 6;
 
 /// The `REFINED` best of `SAMPLES` quasi-random parameter vectors by `|miss|`.
 fn best_starts(
-    f: &mut dyn FnMut(&[f64]) -> Result<DVector<f64>, String>,
+    f: &mut Residual<'_>,
     dim: usize,
     map: &dyn Fn(&[f64]) -> Vec<f64>,
 ) -> Vec<Vec<f64>> {
@@ -399,9 +402,13 @@ pub fn solve_switches(shooter: &mut Shooter, k: usize, t_guess: f64) -> Result<A
                 None => true,
                 Some(b) => {
                     let (ra, rb) = (a.miss < MISS_TOL && !degenerate, b.miss < MISS_TOL);
-                    (ra && !rb)
-                        || (ra && rb && a.t_final < b.t_final)
-                        || (!ra && !rb && a.miss < b.miss)
+                    if ra != rb {
+                        ra
+                    } else if ra {
+                        a.t_final < b.t_final
+                    } else {
+                        a.miss < b.miss
+                    }
                 }
             };
             if better {
@@ -557,17 +564,13 @@ impl Dynamics for Adjoint {
         let x = &z[..n];
         self.sys.rhs(t, x, &mut self.f)?;
         self.jacobian(t, x)?;
-        for i in 0..n {
-            dz[i] = -self.f[i];
+        for (d, f) in dz[..n].iter_mut().zip(&self.f) {
+            *d = -f;
         }
         for c in 0..self.m {
             let lam = &z[n * (1 + c)..n * (2 + c)];
             for j in 0..n {
-                let mut acc = 0.0;
-                for i in 0..n {
-                    acc += self.jac[(i, j)] * lam[i];
-                }
-                dz[n * (1 + c) + j] = acc;
+                dz[n * (1 + c) + j] = self.jac.column(j).dot(&nalgebra::DVectorView::from(lam));
             }
         }
         Ok(())

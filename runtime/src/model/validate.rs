@@ -24,6 +24,9 @@ use std::path::Path;
 
 type Result<T> = std::result::Result<T, ModelError>;
 
+/// Resolves a `body = "..."` key (who is asking, the key, the table's span) to a tree index.
+type FindBody<'a> = dyn Fn(&str, &Option<S<String>>, Range<usize>) -> Result<usize> + 'a;
+
 /// Tolerance on a point lying inside a beam's xi range.
 const XI_TOL: f64 = 1e-12;
 /// Tolerance on `xi_r - xi_l = 1`.
@@ -670,7 +673,7 @@ impl<'a> Cx<'a> {
         &self,
         m: &S<RawManeuver>,
         torquers: &[Torquer],
-        find_body: &dyn Fn(&str, &Option<S<String>>, Range<usize>) -> Result<usize>,
+        find_body: &FindBody<'_>,
     ) -> Result<Maneuver> {
         let who = "`[maneuver]`";
         let r = m.get_ref();
