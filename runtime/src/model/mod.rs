@@ -328,6 +328,14 @@ pub enum Profile {
     },
 }
 
+/// The breakpoints of all `profiles`, sorted, without repeats: where an integrator step must end.
+pub fn profile_breakpoints<'a>(profiles: impl Iterator<Item = &'a Profile>) -> Vec<f64> {
+    let mut b: Vec<f64> = profiles.flat_map(|p| p.breakpoints()).collect();
+    b.sort_by(f64::total_cmp);
+    b.dedup();
+    b
+}
+
 /// The sign of piece `k` of a switched profile (`+1` on the first) and the ends of the pieces
 /// `[0, s_1, .., s_n, end]`; shared by [`Profile::Switched`] and [`Profile::VersineSwitched`].
 fn switched_pieces(switches: &[f64], end: f64) -> impl Iterator<Item = (f64, f64, f64)> + '_ {

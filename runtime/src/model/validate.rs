@@ -1445,17 +1445,21 @@ impl<'a> Cx<'a> {
                 format!("remove `{key}`, or set `kind = \"{}\"`", owners[0]),
             ));
         }
+        // `amplitude` and `end`, which every kind but `table` has.
+        let amplitude_end = || -> Result<(f64, f64)> {
+            let amplitude = self.finite(
+                &who,
+                "amplitude",
+                self.required(&who, "amplitude", &r.amplitude, v.span())?,
+            )?;
+            let en = self.required(&who, "end", &r.end, v.span())?;
+            Ok((amplitude, self.positive(&who, "end", en)?))
+        };
         match kind {
             RawProfileKind::BangBang => {
-                let amplitude = self.finite(
-                    &who,
-                    "amplitude",
-                    self.required(&who, "amplitude", &r.amplitude, v.span())?,
-                )?;
+                let (amplitude, end) = amplitude_end()?;
                 let sw = self.required(&who, "switch", &r.switch, v.span())?;
                 let switch = self.positive(&who, "switch", sw)?;
-                let en = self.required(&who, "end", &r.end, v.span())?;
-                let end = self.positive(&who, "end", en)?;
                 if switch >= end {
                     return Err(self.at(
                         ErrorKind::Value,
@@ -1520,13 +1524,7 @@ impl<'a> Cx<'a> {
                 })
             }
             RawProfileKind::Switched | RawProfileKind::VersineSwitched => {
-                let amplitude = self.finite(
-                    &who,
-                    "amplitude",
-                    self.required(&who, "amplitude", &r.amplitude, v.span())?,
-                )?;
-                let en = self.required(&who, "end", &r.end, v.span())?;
-                let end = self.positive(&who, "end", en)?;
+                let (amplitude, end) = amplitude_end()?;
                 let sv = self.required(&who, "switches", &r.switches, v.span())?;
                 let switches = self.list(&who, "switches", sv, sv.get_ref().len())?;
                 let n = switches.len();

@@ -180,13 +180,8 @@ impl Nonlinear {
                 shape: integrals[a.body].phi_at(xi_of(model, a.body, &a.point)),
             })
             .collect();
-        let mut breakpoints: Vec<f64> = model
-            .torquers
-            .iter()
-            .flat_map(|t| t.profile.breakpoints())
-            .collect();
-        breakpoints.sort_by(f64::total_cmp);
-        breakpoints.dedup();
+        let breakpoints =
+            crate::model::profile_breakpoints(model.torquers.iter().map(|t| &t.profile));
         let mut locked = Vec::new();
         if model.bodies[0].fixed {
             locked.extend([

@@ -12,7 +12,7 @@ pub mod synthesis;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrals::Integrals;
 use crate::kinematics::theta_dot;
-use crate::model::{Model, Profile};
+use crate::model::{profile_breakpoints, Model, Profile};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
 pub use substructure::Substructure0;
 pub use synthesis::{dense_t0, Kinematics0, Layout0, Tree};
@@ -81,12 +81,7 @@ impl ZeroOrder {
                 profile: t.profile.clone(),
             })
             .collect();
-        let mut breakpoints: Vec<f64> = torquers
-            .iter()
-            .flat_map(|t| t.profile.breakpoints())
-            .collect();
-        breakpoints.sort_by(f64::total_cmp);
-        breakpoints.dedup();
+        let breakpoints = profile_breakpoints(torquers.iter().map(|t| &t.profile));
         let layout = Layout0 { n_bodies: n };
         ZeroOrder {
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
@@ -117,14 +112,7 @@ impl ZeroOrder {
     /// the maneuver design shoots with one system this way.
     pub fn set_profile(&mut self, i: usize, profile: Profile) {
         self.torquers[i].profile = profile;
-        let mut breakpoints: Vec<f64> = self
-            .torquers
-            .iter()
-            .flat_map(|t| t.profile.breakpoints())
-            .collect();
-        breakpoints.sort_by(f64::total_cmp);
-        breakpoints.dedup();
-        self.breakpoints = breakpoints;
+        self.breakpoints = profile_breakpoints(self.torquers.iter().map(|t| &t.profile));
     }
 
     /// The initial independent state from the model's `initial` tables.
