@@ -685,8 +685,9 @@ fn maneuver_target_unknown_body() {
 
 #[test]
 fn switched_and_versine_profiles_integrate_to_their_quadrature() {
-    // Profile::integral (closed form) against a fine midpoint sum of Profile::value; the versine
-    // form is continuous and reaches the amplitude between its ramps.
+    // Profile::integral (closed form) against a midpoint sum of Profile::value on every interval
+    // between breakpoints (so that no jump falls inside a cell); the versine form is continuous
+    // and reaches the amplitude between its ramps.
     let profiles = [
         Profile::Switched {
             amplitude: 3.0,
@@ -702,9 +703,18 @@ fn switched_and_versine_profiles_integrate_to_their_quadrature() {
     ];
     for p in &profiles {
         for t in [0.3, 1.0, 1.7, 2.5, 3.9, 4.0, 5.0] {
-            let n = 200_000;
-            let h = t / n as f64;
-            let sum: f64 = (0..n).map(|i| p.value((i as f64 + 0.5) * h) * h).sum();
+            let mut cuts: Vec<f64> = p.breakpoints().into_iter().filter(|&b| b < t).collect();
+            cuts.push(t);
+            let sum: f64 = cuts
+                .windows(2)
+                .map(|w| {
+                    let n = 20_000;
+                    let h = (w[1] - w[0]) / n as f64;
+                    (0..n)
+                        .map(|i| p.value(w[0] + (i as f64 + 0.5) * h) * h)
+                        .sum::<f64>()
+                })
+                .sum();
             assert!(
                 (p.integral(t) - sum).abs() < 1e-8,
                 "{p:?} at {t}: {} vs {sum}",
@@ -713,10 +723,11 @@ fn switched_and_versine_profiles_integrate_to_their_quadrature() {
         }
     }
     let v = &profiles[1];
-    assert_eq!(v.value(1.75), -2.0);
+    assert_eq!(v.value(1.75), 2.0); // second piece: sign -1 times amplitude -2
     assert_eq!(v.value(1.0), 0.0);
-    assert!((v.value(0.2) + 1.0).abs() < 1e-12); // half-way up the first ramp
-    assert!((v.value(1.0 + 1e-9)).abs() < 1e-12 && v.value(1.0 + 1e-9) > 0.0);
+    assert!((v.value(0.2) + 1.0).abs() < 1e-12); // half-way down the first ramp (to -2)
+    let just_after = v.value(1.0 + 1e-3); // continuous: starts from 0 after the switch
+    assert!(just_after > 0.0 && just_after < 1e-4, "{just_after}");
     assert_eq!(profiles[0].value(1.0), 3.0);
     assert_eq!(profiles[0].value(1.0 + 1e-12), -3.0);
     assert_eq!(profiles[0].value(3.0), 3.0);
