@@ -334,6 +334,26 @@ impl<'a> Cx<'a> {
         Ok(Vector3::new(xs[0], xs[1], xs[2]))
     }
 
+    /// 1-2-3 angles given as `theta` (rad) or `theta_deg` (deg), at most one of them.
+    fn angles(
+        &self,
+        who: &str,
+        theta: &Option<S<Vec<f64>>>,
+        theta_deg: &Option<S<Vec<f64>>>,
+    ) -> Result<Option<Vector3<f64>>> {
+        match (theta, theta_deg) {
+            (Some(_), Some(d)) => Err(self.at(
+                ErrorKind::Value,
+                d.span(),
+                format!("{who}: give either `theta` (rad) or `theta_deg` (deg), not both"),
+                "remove one of them",
+            )),
+            (Some(t), None) => Ok(Some(self.vec3(who, "theta", t)?)),
+            (None, Some(d)) => Ok(Some(self.vec3(who, "theta_deg", d)? * (PI / 180.0))),
+            (None, None) => Ok(None),
+        }
+    }
+
     fn unit(&self, who: &str, field: &str, v: &S<Vec<f64>>) -> Result<Vector3<f64>> {
         let x = self.vec3(who, field, v)?;
         let n = x.norm();
@@ -779,19 +799,7 @@ impl<'a> Cx<'a> {
                     "merge the two targets into one",
                 ));
             }
-            let theta = match (&rt.theta, &rt.theta_deg) {
-                (Some(_), Some(d)) => {
-                    return Err(self.at(
-                        ErrorKind::Value,
-                        d.span(),
-                        format!("{who}: give either `theta` (rad) or `theta_deg` (deg), not both"),
-                        "remove one of them",
-                    ));
-                }
-                (Some(v), None) => Some(self.vec3(who, "theta", v)?),
-                (None, Some(d)) => Some(self.vec3(who, "theta_deg", d)? * (PI / 180.0)),
-                (None, None) => None,
-            };
+            let theta = self.angles(who, &rt.theta, &rt.theta_deg)?;
             let omega = rt
                 .omega
                 .as_ref()
@@ -1211,18 +1219,8 @@ impl<'a> Cx<'a> {
         let Some(v) = v else { return Ok(s) };
         let r = v.get_ref();
         let who = format!("{who}: `initial`");
-        match (&r.theta, &r.theta_deg) {
-            (Some(_), Some(d)) => {
-                return Err(self.at(
-                    ErrorKind::Value,
-                    d.span(),
-                    format!("{who}: give either `theta` (rad) or `theta_deg` (deg), not both"),
-                    "remove one of them",
-                ));
-            }
-            (Some(t), None) => s.theta = self.vec3(&who, "theta", t)?,
-            (None, Some(d)) => s.theta = self.vec3(&who, "theta_deg", d)? * (PI / 180.0),
-            (None, None) => {}
+        if let Some(theta) = self.angles(&who, &r.theta, &r.theta_deg)? {
+            s.theta = theta;
         }
         if let Some(w) = &r.omega {
             s.omega = self.vec3(&who, "omega", w)?;
