@@ -238,6 +238,12 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     if !(args.after >= 0.0 && args.after.is_finite()) {
         bail!("--after must be zero or more seconds, got {}", args.after);
     }
+    if !(args.ramp_fraction >= 0.125 && args.ramp_fraction <= 0.5) {
+        bail!(
+            "--ramp-fraction must lie in [0.125, 0.5] (of the shortest bang-bang piece), got {}",
+            args.ramp_fraction
+        );
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let start = Instant::now();

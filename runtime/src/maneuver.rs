@@ -816,7 +816,8 @@ pub struct Smooth {
 /// A [`Profile::VersineSwitched`] of the same duration and number of switches as `design`
 /// that reaches the same target: its ramp is fixed at `ramp_fraction` of the shortest bang-bang
 /// piece (at most 1/2), its amplitude and switch times are solved for (Levenberg-Marquardt, as
-/// the design). The smallest fraction tried is 1/8; `Err` if none reaches the target.
+/// the design); if that fails the fraction is halved, down to 1/8; `Err` if none reaches the
+/// target.
 pub fn smooth(
     shooter: &mut Shooter,
     design: &Design,
