@@ -9,9 +9,12 @@
 //! - `flexmb report MODEL --out DIR`: work-precision diagram of every integrator (CSV, PNG, SVG);
 //! - `flexmb control MODEL --out DIR [--nonlinear]`: LQR with feedforward against direct velocity
 //!   feedback at the same force limit (elastic energy, eigenvalues of the design).
+//! - `flexmb design MODEL --out DIR`: minimum-time bang-bang maneuver of the model's `[maneuver]`
+//!   (zero order), its Pontryagin check, a smoothed profile and their residual vibration.
 
 mod bench;
 mod control;
+mod design;
 mod plots;
 mod report;
 mod report_perturbation;
@@ -112,6 +115,10 @@ enum Command {
     /// feedback, LQR, LQR with disturbance feedforward, at the same force limit; elastic energy
     /// (control_energy.csv, elastic_energy.png/.svg) and the design's closed-loop eigenvalues.
     Control(control::ControlArgs),
+    /// Minimum-time bang-bang maneuver of the model's `[maneuver]` (zero-order problem), checked
+    /// by Pontryagin's conditions; a smoothed profile of the same duration; the residual
+    /// vibration of both in the nonlinear model. Writes DIR/maneuver.toml and a summary.
+    Design(design::DesignArgs),
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -219,6 +226,7 @@ fn main() -> ExitCode {
         Command::Report(args) if args.perturbation => report_perturbation::run(&args),
         Command::Report(args) => report::run(&args),
         Command::Control(args) => control::run(&args),
+        Command::Design(args) => design::run(&args),
         Command::Check { model } => simulate::check(&model),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };

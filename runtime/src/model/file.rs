@@ -29,6 +29,7 @@ pub struct RawModel {
     /// `[[prescribed]]`: prescribed motion (issue 5, see [`RawPrescribed`]).
     #[serde(default)]
     pub prescribed: Vec<S<RawPrescribed>>,
+    pub maneuver: Option<S<RawManeuver>>,
 }
 
 /// `[simulation]`.
@@ -141,6 +142,8 @@ pub struct RawTorquer {
     pub at: Option<S<Vec<f64>>>,
     pub axis: Option<S<Vec<f64>>>,
     pub profile: Option<S<RawProfile>>,
+    /// The torque limit `flexmb design` designs to (N m).
+    pub max_torque: Option<S<f64>>,
 }
 
 /// `profile = { kind = ..., ... }`: the keys of every kind; the validator checks them per kind.
@@ -156,6 +159,10 @@ pub struct RawProfile {
     pub t: Option<S<Vec<f64>>>,
     pub value: Option<S<Vec<f64>>>,
     pub interpolation: Option<S<RawInterpolation>>,
+    // switched, versine_switched
+    pub switches: Option<S<Vec<f64>>>,
+    // versine_switched
+    pub ramp: Option<S<f64>>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -163,6 +170,8 @@ pub struct RawProfile {
 pub enum RawProfileKind {
     BangBang,
     Table,
+    Switched,
+    VersineSwitched,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -246,4 +255,26 @@ pub enum RawSpinKind {
     SpinUp,
     ConstantRate,
     RateTable,
+}
+
+/// `[maneuver]`: the target of `flexmb design`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawManeuver {
+    pub torquer: Option<S<String>>,
+    pub at_rest: Option<S<bool>>,
+    pub switches: Option<S<i64>>,
+    pub max_switches: Option<S<i64>>,
+    #[serde(default)]
+    pub target: Vec<S<RawTarget>>,
+}
+
+/// One `[[maneuver.target]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTarget {
+    pub body: Option<S<String>>,
+    pub theta: Option<S<Vec<f64>>>,
+    pub theta_deg: Option<S<Vec<f64>>>,
+    pub omega: Option<S<Vec<f64>>>,
 }

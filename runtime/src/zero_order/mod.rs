@@ -12,7 +12,7 @@ pub mod synthesis;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrals::Integrals;
 use crate::kinematics::theta_dot;
-use crate::model::{Model, Profile, SpinProfile};
+use crate::model::{profile_breakpoints, Model, Profile, SpinProfile};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
 pub use substructure::Substructure0;
 pub use synthesis::{dense_t0, Kinematics0, Layout0, Tree};
@@ -85,15 +85,12 @@ impl ZeroOrder {
                 profile: t.profile.clone(),
             })
             .collect();
-        let mut breakpoints: Vec<f64> = torquers
-            .iter()
-            .flat_map(|t| t.profile.breakpoints())
-            .collect();
+        let mut breakpoints = profile_breakpoints(torquers.iter().map(|t| &t.profile));
         if let Some(pr) = &model.prescribed {
             breakpoints.extend(pr.rotation.breakpoints());
+            breakpoints.sort_by(f64::total_cmp);
+            breakpoints.dedup();
         }
-        breakpoints.sort_by(f64::total_cmp);
-        breakpoints.dedup();
         let layout = Layout0 { n_bodies: n };
         let w0 = layout.omega(0) - layout.v1();
         let (held, prescribed) = match &model.prescribed {
@@ -123,6 +120,18 @@ impl ZeroOrder {
 
     pub fn layout(&self) -> Layout0 {
         self.layout
+    }
+
+    /// Unit axis (body axes) of torquer `i`.
+    pub fn torquer_axis(&self, i: usize) -> Vector3<f64> {
+        self.torquers[i].axis
+    }
+
+    /// Replaces the profile of torquer `i` (index into `Model::torquers`), with its breakpoints;
+    /// the maneuver design shoots with one system this way.
+    pub fn set_profile(&mut self, i: usize, profile: Profile) {
+        self.torquers[i].profile = profile;
+        self.breakpoints = profile_breakpoints(self.torquers.iter().map(|t| &t.profile));
     }
 
     /// The initial independent state from the model's `initial` tables.
