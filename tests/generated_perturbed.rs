@@ -50,6 +50,45 @@ fn out_of_plane(n_rot: usize) -> Vec<usize> {
     v
 }
 
+/// The feedback gains of the model's actuators (0 when its control is off).
+fn gains(model: &Model) -> Vec<f64> {
+    let fb = Feedback::from_model(model);
+    let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+    fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect()
+}
+
+/// The torquers' torques at `t` on the piece `[t, t + 0.01]`.
+fn torques(model: &Model, t: f64) -> Vec<f64> {
+    model
+        .torquers
+        .iter()
+        .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
+        .collect()
+}
+
+/// The relative differences of the generated function's `(kin, mass, rhs)` from `reference`.
+fn differences(
+    f: &(dyn SceneFactory + Sync),
+    x: &[f64],
+    tau: &[f64],
+    gain: &[f64],
+    reference: [&[f64]; 3],
+) -> [f64; 3] {
+    let (k, m, r) = f.evaluate(x, tau, gain);
+    [
+        rel_inf(&k, reference[0]),
+        rel_inf(&m, reference[1]),
+        rel_inf(&r, reference[2]),
+    ]
+}
+
+/// The lower triangle of `m` on the indices `free`, packed by rows.
+fn packed_on(m: &DMatrix<f64>, free: &[usize]) -> Vec<f64> {
+    (0..free.len())
+        .flat_map(|i| (0..=i).map(move |j| m[(free[i], free[j])]))
+        .collect()
+}
+
 /// A random perturbed state `[x0; x1]` with the entries the scene holds at zero set to zero:
 /// the zero-order state (angles below 1 rad, rates of order 1) and a first-order state (small
 /// rotations, elastic coordinates of a few cm) with `n_rot` rotation perturbations.
@@ -166,9 +205,7 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
         for control in [true, false] {
             model.control.enabled = control;
             let mut fo = FirstOrder::new(&model, FirstOrderForm::FreeJoint);
-            let fb = Feedback::from_model(&model);
-            let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
-            let gain: Vec<f64> = fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect();
+            let gain = gains(&model);
             let n0 = fo.n0();
             let free = f.free();
             let mut worst = [0.0f64; 3];
@@ -176,28 +213,16 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
                 let t = 0.41 * (seed - 40) as f64;
                 let x = random_perturbed_state(&model, FirstOrderForm::FreeJoint, seed);
                 fo.begin_segment(t, t + 0.01);
-                let tau: Vec<f64> = model
-                    .torquers
-                    .iter()
-                    .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
-                    .collect();
+                let tau = torques(&model, t);
                 let mf = fo.free_parts(t, &x[..n0]).unwrap();
                 let np = mf.kx.nrows();
                 let xi = DVector::from_column_slice(&x[n0..n0 + np]);
                 let eta = DVector::from_column_slice(&x[n0 + np..]);
                 let kin = &mf.kx * &xi + &mf.ke * &eta;
                 let rhs = &mf.a21 * &xi + &mf.a22 * &eta + &mf.d;
-                let tri: Vec<f64> = (0..free.len())
-                    .flat_map(|i| (0..=i).map(move |j| (i, j)))
-                    .map(|(i, j)| mf.mm[(free[i], free[j])])
-                    .collect();
+                let tri = packed_on(&mf.mm, &free);
                 let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
-                let (k, m, r) = f.evaluate(&x, &tau, &gain);
-                let e = [
-                    rel_inf(&k, kin.as_slice()),
-                    rel_inf(&m, &tri),
-                    rel_inf(&r, &rf),
-                ];
+                let e = differences(*f, &x, &tau, &gain, [kin.as_slice(), &tri, &rf]);
                 for (w, e) in worst.iter_mut().zip(e) {
                     *w = w.max(e);
                 }
@@ -235,9 +260,7 @@ fn generated_paper_system_matches_the_generic_projection() {
     {
         let model = model_of(*f);
         let mut fo = FirstOrder::new(&model, FirstOrderForm::Paper);
-        let fb = Feedback::from_model(&model);
-        let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
-        let gain: Vec<f64> = fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect();
+        let gain = gains(&model);
         let n0 = fo.n0();
         let free = f.free();
         let mut worst = [0.0f64; 3];
@@ -245,11 +268,7 @@ fn generated_paper_system_matches_the_generic_projection() {
             let t = 0.37 * (seed - 60) as f64;
             let x = random_perturbed_state(&model, FirstOrderForm::Paper, seed);
             fo.begin_segment(t, t + 0.01);
-            let tau: Vec<f64> = model
-                .torquers
-                .iter()
-                .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
-                .collect();
+            let tau = torques(&model, t);
             let mf = fo.free_parts(t, &x[..n0]).unwrap();
             let (pi, pid) = fo.tied_map(&mf.z);
             let (npf, npt) = (mf.kx.nrows(), pi.ncols() / 2);
@@ -269,17 +288,9 @@ fn generated_paper_system_matches_the_generic_projection() {
             let rhs = &pt
                 * (&mf.a21 * &p11 * &xi + &mf.a22 * (&p21 * &xi + &p22 * &eta) + &mf.d
                     - &mf.mm * (&p21d * &xi + &p21 * &xi_dot + &p22d * &eta));
-            let tri: Vec<f64> = (0..free.len())
-                .flat_map(|i| (0..=i).map(move |j| (i, j)))
-                .map(|(i, j)| mass[(free[i], free[j])])
-                .collect();
+            let tri = packed_on(&mass, &free);
             let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
-            let (k, m, r) = f.evaluate(&x, &tau, &gain);
-            let e = [
-                rel_inf(&k, xi_dot.as_slice()),
-                rel_inf(&m, &tri),
-                rel_inf(&r, &rf),
-            ];
+            let e = differences(*f, &x, &tau, &gain, [xi_dot.as_slice(), &tri, &rf]);
             for (w, e) in worst.iter_mut().zip(e) {
                 *w = w.max(e);
             }
