@@ -372,19 +372,40 @@ impl<
             &mut self.mass,
             &mut self.rhs,
         );
-        cholesky_solve_packed_inplace(&mut self.mass, &mut self.rhs).map_err(|_| {
-            DynamicsError {
-                t,
-                message: "the system mass matrix T^T M T is not positive definite".into(),
-            }
-        })?;
-        dx[..NP].copy_from_slice(&self.kin);
-        dx[NP..].fill(0.0);
-        for (k, &i) in self.spec.free.iter().enumerate() {
-            dx[NP + i] = self.rhs[k];
-        }
-        Ok(())
+        assemble_state_rate(
+            t,
+            "the system mass matrix T^T M T",
+            &self.kin,
+            &mut self.mass,
+            &mut self.rhs,
+            &self.spec.free,
+            dx,
+        )
     }
+}
+
+/// The state's rate from a generated function's outputs: `dx = [kin; v_dot]`, `v_dot` solved from
+/// the packed `mass` and `rhs` (overwritten by the factor and the solution) on the velocities
+/// `free`, 0 on the others. `what` names the mass matrix in the error.
+pub fn assemble_state_rate<const NX: usize, const NP: usize, const NF: usize, const NT: usize>(
+    t: f64,
+    what: &str,
+    kin: &[f64; NP],
+    mass: &mut [f64; NT],
+    rhs: &mut [f64; NF],
+    free: &[usize; NF],
+    dx: &mut [f64; NX],
+) -> Result<(), DynamicsError> {
+    cholesky_solve_packed_inplace(mass, rhs).map_err(|_| DynamicsError {
+        t,
+        message: format!("{what} is not positive definite"),
+    })?;
+    dx[..NP].copy_from_slice(kin);
+    dx[NP..].fill(0.0);
+    for (k, &i) in free.iter().enumerate() {
+        dx[NP + i] = rhs[k];
+    }
+    Ok(())
 }
 
 impl<

@@ -4,11 +4,11 @@
 //! mass matrix is factored by the same packed Cholesky. State `[x0; x1]` as on the generic path
 //! ([`FirstOrder`]), so the generic observer (totals) reads it.
 
-use super::{cholesky_solve_packed_inplace, Scene, SceneFactory, SceneSpec};
+use super::{assemble_state_rate, cholesky_solve_packed_inplace, Scene, SceneFactory, SceneSpec};
 use crate::control::Feedback;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::FirstOrder;
-use crate::model::{ControlLaw, FirstOrderForm, Model, Profile};
+use crate::model::{ControlLaw, FirstOrderForm, Model};
 use crate::solution::{Options, SolutionKind};
 
 /// The generated first-order function: `(x0, a0, x1, tau, gain) -> (kin, mass, rhs)`.
@@ -76,10 +76,9 @@ pub struct PerturbedScene<
     const NA: usize,
 > {
     spec: &'static PerturbedSpec<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>,
+    /// The zero-order scene (also the torque profiles, on the integrator's piece).
     zero: Scene<NX0, NP0, NF0, NT0, NU, 0>,
-    profiles: [Profile; NU],
     gain: [f64; NA],
-    segment_mid: Option<f64>,
     /// The generic solution: state names, breakpoints and the small-deflection check.
     reference: FirstOrder,
     /// The elastic coordinates `q` within `x1`.
@@ -144,9 +143,7 @@ impl<
         Ok(PerturbedScene {
             spec,
             zero,
-            profiles: std::array::from_fn(|i| model.torquers[i].profile.clone()),
             gain: std::array::from_fn(|i| if on { fb.gains[i] } else { 0.0 }),
-            segment_mid: None,
             reference,
             q_start,
             kin: [0.0; NP1],
@@ -172,8 +169,7 @@ impl<
         )?;
         self.zero.rhs_inplace(t, x0, dx0)?;
         let a0: [f64; NP0] = std::array::from_fn(|i| dx0[NP0 + i]);
-        let t_ref = self.segment_mid.unwrap_or(t);
-        let tau: [f64; NU] = std::array::from_fn(|i| self.profiles[i].value_on_piece(t, t_ref));
+        let tau = self.zero.torques(t);
         (self.spec.system)(
             x0,
             &a0,
@@ -184,18 +180,15 @@ impl<
             &mut self.mass,
             &mut self.rhs,
         );
-        cholesky_solve_packed_inplace(&mut self.mass, &mut self.rhs).map_err(|_| {
-            DynamicsError {
-                t,
-                message: "the first-order mass matrix T^T M T is not positive definite".into(),
-            }
-        })?;
-        dx1[..NP1].copy_from_slice(&self.kin);
-        dx1[NP1..].fill(0.0);
-        for (k, &i) in self.spec.free.iter().enumerate() {
-            dx1[NP1 + i] = self.rhs[k];
-        }
-        Ok(())
+        assemble_state_rate(
+            t,
+            "the first-order mass matrix T^T M T",
+            &self.kin,
+            &mut self.mass,
+            &mut self.rhs,
+            &self.spec.free,
+            dx1,
+        )
     }
 }
 
@@ -259,7 +252,6 @@ impl<
     }
 
     fn begin_segment(&mut self, t_start: f64, t_end: f64) {
-        self.segment_mid = Some(0.5 * (t_start + t_end));
         self.zero.begin_segment(t_start, t_end);
     }
 
