@@ -166,6 +166,20 @@ pub type NonlinearScene<
     const NA: usize,
 > = Scene<NX, NP, NF, NT, NU, NA>;
 
+/// `model` with the control switch and the torque scale of `opts` applied.
+fn with_options(model: &Model, opts: &Options) -> Model {
+    let mut model = model.clone();
+    if let Some(on) = opts.control {
+        model.control.enabled = on;
+    }
+    if opts.torque_scale != 1.0 {
+        for t in &mut model.torquers {
+            t.profile = t.profile.scaled(opts.torque_scale);
+        }
+    }
+    model
+}
+
 /// A registry entry of a generated scene, type-erased over its sizes.
 pub trait SceneFactory {
     fn name(&self) -> &'static str;
@@ -288,15 +302,7 @@ impl<
         model: &Model,
         opts: &Options,
     ) -> Result<Self, String> {
-        let mut model = model.clone();
-        if let Some(on) = opts.control {
-            model.control.enabled = on;
-        }
-        if opts.torque_scale != 1.0 {
-            for t in &mut model.torquers {
-                t.profile = t.profile.scaled(opts.torque_scale);
-            }
-        }
+        let model = with_options(model, opts);
         // The generic solution of the same model (options applied above, so none here).
         let reference = Solution::new(&model, spec.solution, &Options::default()).dynamics;
         let n_act = match spec.solution {

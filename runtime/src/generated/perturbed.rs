@@ -109,15 +109,7 @@ impl<
         opts: &Options,
     ) -> Result<Self, String> {
         let zero = Scene::new(spec.zero, model, opts)?;
-        let mut model = model.clone();
-        if let Some(on) = opts.control {
-            model.control.enabled = on;
-        }
-        if opts.torque_scale != 1.0 {
-            for t in &mut model.torquers {
-                t.profile = t.profile.scaled(opts.torque_scale);
-            }
-        }
+        let model = super::with_options(model, opts);
         let form = opts.first_order.unwrap_or(model.simulation.first_order);
         if form != spec.form {
             return Err(format!(
