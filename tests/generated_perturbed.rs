@@ -50,6 +50,54 @@ fn out_of_plane(n_rot: usize) -> Vec<usize> {
     v
 }
 
+/// The feedback gains of the model's actuators (0 when its control is off).
+/// The direct velocity feedback forces (87) of the generic first-order solution at `x1` (its
+/// form's layout), with the gains the generated function gets: `-g_i y_i` with the collocated
+/// velocity sensors `y = C_v x1`.
+fn dvf_forces(fo: &FirstOrder, model: &Model, x1: &[f64]) -> DVector<f64> {
+    let y = fo.velocity_sensors() * DVector::from_column_slice(x1);
+    let g = gains(model);
+    DVector::from_fn(y.len(), |i, _| -g[i] * y[i])
+}
+
+fn gains(model: &Model) -> Vec<f64> {
+    let fb = Feedback::from_model(model);
+    let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+    fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect()
+}
+
+/// The torquers' torques at `t` on the piece `[t, t + 0.01]`.
+fn torques(model: &Model, t: f64) -> Vec<f64> {
+    model
+        .torquers
+        .iter()
+        .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
+        .collect()
+}
+
+/// The relative differences of the generated function's `(kin, mass, rhs)` from `reference`.
+fn differences(
+    f: &(dyn SceneFactory + Sync),
+    x: &[f64],
+    tau: &[f64],
+    gain: &[f64],
+    reference: [&[f64]; 3],
+) -> [f64; 3] {
+    let (k, m, r) = f.evaluate(x, tau, gain);
+    [
+        rel_inf(&k, reference[0]),
+        rel_inf(&m, reference[1]),
+        rel_inf(&r, reference[2]),
+    ]
+}
+
+/// The lower triangle of `m` on the indices `free`, packed by rows.
+fn packed_on(m: &DMatrix<f64>, free: &[usize]) -> Vec<f64> {
+    (0..free.len())
+        .flat_map(|i| (0..=i).map(move |j| m[(free[i], free[j])]))
+        .collect()
+}
+
 /// A random perturbed state `[x0; x1]` with the entries the scene holds at zero set to zero:
 /// the zero-order state (angles below 1 rad, rates of order 1) and a first-order state (small
 /// rotations, elastic coordinates of a few cm) with `n_rot` rotation perturbations.
@@ -154,13 +202,6 @@ fn generated_perturbed_rhs_matches_generic_at_random_states() {
     }
 }
 
-/// The direct velocity feedback forces (87) of the generic first-order solution at `x1` (its
-/// form's layout): `-g_i y_i` with the collocated velocity sensors `y = C_v x1`.
-fn dvf_forces(fo: &FirstOrder, fb: &Feedback, on: bool, x1: &[f64]) -> DVector<f64> {
-    let y = fo.velocity_sensors() * DVector::from_column_slice(x1);
-    DVector::from_fn(y.len(), |i, _| if on { fb.force(i, y[i]) } else { 0.0 })
-}
-
 #[test]
 fn generated_free_joint_system_matches_the_generic_mass_form() {
     // Before the solve: kinematic rows `kx xi + ke eta`, the packed `T^T M T` and the right-hand
@@ -173,9 +214,7 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
         for control in [true, false] {
             model.control.enabled = control;
             let mut fo = FirstOrder::new(&model, FirstOrderForm::FreeJoint);
-            let fb = Feedback::from_model(&model);
-            let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
-            let gain: Vec<f64> = fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect();
+            let gain = gains(&model);
             let n0 = fo.n0();
             let free = f.free();
             let mut worst = [0.0f64; 3];
@@ -183,11 +222,7 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
                 let t = 0.41 * (seed - 40) as f64;
                 let x = random_perturbed_state(&model, FirstOrderForm::FreeJoint, seed);
                 fo.begin_segment(t, t + 0.01);
-                let tau: Vec<f64> = model
-                    .torquers
-                    .iter()
-                    .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
-                    .collect();
+                let tau = torques(&model, t);
                 let mf = fo.free_parts(t, &x[..n0]).unwrap();
                 let np = mf.kx.nrows();
                 let xi = DVector::from_column_slice(&x[n0..n0 + np]);
@@ -195,19 +230,11 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
                 let kin = &mf.kx * &xi + &mf.ke * &eta;
                 // The actuators are inputs of the generic mass form (`b`); the generated
                 // function closes the direct velocity feedback (87) with its gain inputs.
-                let u = dvf_forces(&fo, &fb, on, &x[n0..]);
+                let u = dvf_forces(&fo, &model, &x[n0..]);
                 let rhs = &mf.a21 * &xi + &mf.a22 * &eta + &mf.d + &mf.b * &u;
-                let tri: Vec<f64> = (0..free.len())
-                    .flat_map(|i| (0..=i).map(move |j| (i, j)))
-                    .map(|(i, j)| mf.mm[(free[i], free[j])])
-                    .collect();
+                let tri = packed_on(&mf.mm, &free);
                 let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
-                let (k, m, r) = f.evaluate(&x, &tau, &gain);
-                let e = [
-                    rel_inf(&k, kin.as_slice()),
-                    rel_inf(&m, &tri),
-                    rel_inf(&r, &rf),
-                ];
+                let e = differences(*f, &x, &tau, &gain, [kin.as_slice(), &tri, &rf]);
                 for (w, e) in worst.iter_mut().zip(e) {
                     *w = w.max(e);
                 }
@@ -245,9 +272,7 @@ fn generated_paper_system_matches_the_generic_projection() {
     {
         let model = model_of(*f);
         let mut fo = FirstOrder::new(&model, FirstOrderForm::Paper);
-        let fb = Feedback::from_model(&model);
-        let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
-        let gain: Vec<f64> = fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect();
+        let gain = gains(&model);
         let n0 = fo.n0();
         let free = f.free();
         let mut worst = [0.0f64; 3];
@@ -255,11 +280,7 @@ fn generated_paper_system_matches_the_generic_projection() {
             let t = 0.37 * (seed - 60) as f64;
             let x = random_perturbed_state(&model, FirstOrderForm::Paper, seed);
             fo.begin_segment(t, t + 0.01);
-            let tau: Vec<f64> = model
-                .torquers
-                .iter()
-                .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
-                .collect();
+            let tau = torques(&model, t);
             let mf = fo.free_parts(t, &x[..n0]).unwrap();
             let (pi, pid) = fo.tied_map(&mf.z);
             let (npf, npt) = (mf.kx.nrows(), pi.ncols() / 2);
@@ -276,21 +297,13 @@ fn generated_paper_system_matches_the_generic_projection() {
             );
             let pt = p22.transpose();
             let mass = &pt * &mf.mm * &p22;
-            let u = dvf_forces(&fo, &fb, on, &x[n0..]);
+            let u = dvf_forces(&fo, &model, &x[n0..]);
             let rhs = &pt
                 * (&mf.a21 * &p11 * &xi + &mf.a22 * (&p21 * &xi + &p22 * &eta) + &mf.d + &mf.b * &u
                     - &mf.mm * (&p21d * &xi + &p21 * &xi_dot + &p22d * &eta));
-            let tri: Vec<f64> = (0..free.len())
-                .flat_map(|i| (0..=i).map(move |j| (i, j)))
-                .map(|(i, j)| mass[(free[i], free[j])])
-                .collect();
+            let tri = packed_on(&mass, &free);
             let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
-            let (k, m, r) = f.evaluate(&x, &tau, &gain);
-            let e = [
-                rel_inf(&k, xi_dot.as_slice()),
-                rel_inf(&m, &tri),
-                rel_inf(&r, &rf),
-            ];
+            let e = differences(*f, &x, &tau, &gain, [xi_dot.as_slice(), &tri, &rf]);
             for (w, e) in worst.iter_mut().zip(e) {
                 *w = w.max(e);
             }
