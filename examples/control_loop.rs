@@ -16,7 +16,6 @@
 
 use flexmb::generated::three_beam as scene;
 use flexmb_runtime::control::Feedback;
-use flexmb_runtime::generated::cholesky_solve_packed_inplace;
 use flexmb_runtime::model::Model;
 use flexmb_runtime::nonlinear::Nonlinear;
 use scene::{N_ACT, N_FREE, N_POS, N_TAU, N_TRI, N_X};
@@ -28,7 +27,7 @@ struct Work {
     rhs: [f64; N_FREE],
 }
 
-/// `dx = f(x, tau, gain)`: the generated eqs. (18)-(28), then the fixed-size Cholesky.
+/// `dx = f(x, tau, gain)`: the generated eqs. (18)-(28), then their generated LDL^T solve.
 fn rhs(
     w: &mut Work,
     x: &[f64; N_X],
@@ -37,7 +36,7 @@ fn rhs(
     dx: &mut [f64; N_X],
 ) -> Result<(), usize> {
     scene::eqs18_19_nonlinear(x, tau, gain, &mut w.kin, &mut w.mass, &mut w.rhs);
-    cholesky_solve_packed_inplace(&mut w.mass, &mut w.rhs)?;
+    scene::ldlt_solve_nonlinear(&mut w.mass, &mut w.rhs)?;
     dx[..N_POS].copy_from_slice(&w.kin);
     dx[N_POS..].fill(0.0);
     for (k, &i) in scene::NONLINEAR.free.iter().enumerate() {

@@ -1,6 +1,10 @@
 //! Rust source from CasADi instruction lists: one straight-line function per CasADi `Function`,
 //! in static single assignment form (CasADi reuses its work slots; every instruction here gets a
-//! fresh `let`, which is what LLVM optimizes best), plus the module's size constants.
+//! fresh `let`, which is what LLVM optimizes best), plus the module's size constants, and the
+//! straight-line LDL^T solve of a projected mass matrix for its sparsity pattern ([`ldlt_solve`]).
+//!
+//! The emitted code uses `core` and `flexmb_core` only (elementary functions through the shim
+//! `flexmb_core::math`, imported as `m`), so it compiles in a `#![no_std]` crate.
 
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::quote;
@@ -136,7 +140,7 @@ pub fn function(
                     }
                     "pow" => {
                         let y = y()?;
-                        quote!(#x.powf(#y))
+                        quote!(m::powf(#x, #y))
                     }
                     "min" => {
                         let y = y()?;
@@ -150,13 +154,13 @@ pub fn function(
                     "sq" => quote!(#x * #x),
                     "twice" => quote!(2.0 * #x),
                     "inv" => quote!(1.0 / #x),
-                    "sqrt" => quote!(#x.sqrt()),
-                    "sin" => quote!(#x.sin()),
-                    "cos" => quote!(#x.cos()),
-                    "tan" => quote!(#x.tan()),
-                    "exp" => quote!(#x.exp()),
-                    "log" => quote!(#x.ln()),
-                    "abs" => quote!(#x.abs()),
+                    "sqrt" => quote!(m::sqrt(#x)),
+                    "sin" => quote!(m::sin(#x)),
+                    "cos" => quote!(m::cos(#x)),
+                    "tan" => quote!(m::tan(#x)),
+                    "exp" => quote!(m::exp(#x)),
+                    "log" => quote!(m::ln(#x)),
+                    "abs" => quote!(m::abs(#x)),
                     other => return Err(bad(format!("unsupported operation `{other}`"))),
                 }
             }
@@ -176,10 +180,22 @@ pub fn function(
         .zip(output_sizes)
         .map(|(o, n)| quote!(#o: &mut [f64; #n]));
     let doc = format!("{doc} Straight-line code, {count} arithmetic operations.");
+    let math = ops.iter().any(|o| {
+        matches!(
+            o.get(0).and_then(Value::as_str),
+            Some("pow" | "sqrt" | "sin" | "cos" | "tan" | "exp" | "log" | "abs")
+        )
+    });
+    let import = math.then(|| {
+        quote!(
+            use flexmb_core::math as m;
+        )
+    });
     Ok(quote! {
         #[doc = #doc]
         #[inline(never)]
         pub fn #name(#(#params_in,)* #(#params_out,)*) {
+            #import
             #(#body)*
         }
     })
@@ -214,4 +230,179 @@ pub fn input_reads(f: &Value, input: u64) -> Vec<usize> {
     v.sort_unstable();
     v.dedup();
     v
+}
+
+/// Largest projected system solved by straight-line code; a larger one calls the packed
+/// Cholesky loop of `flexmb_core` (the straight-line factor grows like `n^3 / 6` statements).
+pub const STRAIGHT_LINE_SOLVE_MAX: usize = 32;
+
+/// Sum of `terms` as a balanced tree (short dependency chains: the terms are independent).
+fn tree_sum(terms: &[TokenStream]) -> TokenStream {
+    match terms {
+        [] => quote!(0.0),
+        [t] => t.clone(),
+        _ => {
+            let (a, b) = terms.split_at(terms.len() / 2);
+            let (a, b) = (tree_sum(a), tree_sum(b));
+            quote!((#a + #b))
+        }
+    }
+}
+
+/// The solve `name(mass, rhs)` of an `n`-dimensional projected system whose packed lower
+/// triangle has the (row-packed) nonzero entries `nonzeros`: for `n <= STRAIGHT_LINE_SOLVE_MAX`
+/// a straight-line LDL^T (`A = L D L^T`, `L` unit lower triangular) on the scene's pattern and
+/// its fill, without square roots and with one division per row; otherwise the packed Cholesky
+/// loop. `Err(i)`: the pivot `d_i` is not positive (`A` is not positive definite).
+pub fn ldlt_solve(
+    name: &str,
+    n: usize,
+    nonzeros: &[usize],
+    tri: &TokenStream,
+    free: &TokenStream,
+) -> TokenStream {
+    let fname = ident(name);
+    if n > STRAIGHT_LINE_SOLVE_MAX {
+        let doc = format!(
+            "Solves the projected system (dim {n}, above the straight-line limit \
+             {STRAIGHT_LINE_SOLVE_MAX}) by the packed Cholesky loop of `flexmb_core`."
+        );
+        return quote! {
+            #[doc = #doc]
+            pub fn #fname(mass: &mut [f64; #tri], rhs: &mut [f64; #free]) -> Result<(), usize> {
+                flexmb_core::linalg::cholesky_solve_packed_inplace(mass, rhs)
+            }
+        };
+    }
+    let packed = |i: usize, j: usize| i * (i + 1) / 2 + j;
+    // Pattern of L with its fill: L_ij != 0 if A_ij != 0 or L_ik L_jk != 0 for some k < j.
+    let mut nz = vec![vec![false; n]; n];
+    for &k in nonzeros {
+        let i = (0..n).find(|&i| packed(i + 1, 0) > k).unwrap_or(n - 1);
+        nz[i][k - packed(i, 0)] = true;
+    }
+    for i in 0..n {
+        for j in 0..i {
+            if !nz[i][j] {
+                nz[i][j] = (0..j).any(|k| nz[i][k] && nz[j][k]);
+            }
+        }
+    }
+    let (l, w) = (
+        |i: usize, j: usize| ident(&format!("l{i}_{j}")),
+        |i: usize, j: usize| ident(&format!("w{i}_{j}")),
+    );
+    let (inv, y) = (
+        |i: usize| ident(&format!("inv_d{i}")),
+        |i: usize| ident(&format!("y{i}")),
+    );
+    let a = |i: usize, j: usize| {
+        if nz[i][j] && nonzeros.binary_search(&packed(i, j)).is_ok() {
+            let k = index(packed(i, j));
+            quote!(mass[#k])
+        } else {
+            quote!(0.0)
+        }
+    };
+    let mut body = Vec::new();
+    let mut divisions = 0;
+    for i in 0..n {
+        // w_ij = a_ij - sum_k w_ik l_jk (= l_ij d_j), l_ij = w_ij / d_j
+        for j in (0..i).filter(|&j| nz[i][j]) {
+            let terms: Vec<_> = (0..j)
+                .filter(|&k| nz[i][k] && nz[j][k])
+                .map(|k| {
+                    let (wik, ljk) = (w(i, k), l(j, k));
+                    quote!(#wik * #ljk)
+                })
+                .collect();
+            let (aij, wij, lij, invj) = (a(i, j), w(i, j), l(i, j), inv(j));
+            let e = if terms.is_empty() {
+                aij
+            } else {
+                let s = tree_sum(&terms);
+                quote!(#aij - #s)
+            };
+            body.push(quote!(let #wij = #e;));
+            body.push(quote!(let #lij = #wij * #invj;));
+        }
+        // d_i = a_ii - sum_k w_ik l_ik
+        let terms: Vec<_> = (0..i)
+            .filter(|&k| nz[i][k])
+            .map(|k| {
+                let (wik, lik) = (w(i, k), l(i, k));
+                quote!(#wik * #lik)
+            })
+            .collect();
+        let (aii, d, invi, row) = (a(i, i), ident(&format!("d{i}")), inv(i), index(i));
+        let e = if terms.is_empty() {
+            aii
+        } else {
+            let s = tree_sum(&terms);
+            quote!(#aii - #s)
+        };
+        body.push(quote! {
+            let #d = #e;
+            if !(#d > 0.0 && #d.is_finite()) {
+                return Err(#row);
+            }
+            let #invi = 1.0 / #d;
+        });
+        divisions += 1;
+    }
+    // L z = b (forward), y = D^-1 z, L^T x = y (backward).
+    for i in 0..n {
+        let row = index(i);
+        let terms: Vec<_> = (0..i)
+            .filter(|&k| nz[i][k])
+            .map(|k| {
+                let (lik, zk) = (l(i, k), ident(&format!("z{k}")));
+                quote!(#lik * #zk)
+            })
+            .collect();
+        let zi = ident(&format!("z{i}"));
+        let e = if terms.is_empty() {
+            quote!(rhs[#row])
+        } else {
+            let s = tree_sum(&terms);
+            quote!(rhs[#row] - #s)
+        };
+        let (yi, invi) = (y(i), inv(i));
+        body.push(quote!(let #zi = #e; let #yi = #zi * #invi;));
+    }
+    for i in (0..n).rev() {
+        let row = index(i);
+        let terms: Vec<_> = (i + 1..n)
+            .filter(|&k| nz[k][i])
+            .map(|k| {
+                let (lki, xk) = (l(k, i), ident(&format!("x{k}")));
+                quote!(#lki * #xk)
+            })
+            .collect();
+        let (xi, yi) = (ident(&format!("x{i}")), y(i));
+        let e = if terms.is_empty() {
+            quote!(#yi)
+        } else {
+            let s = tree_sum(&terms);
+            quote!(#yi - #s)
+        };
+        body.push(quote!(let #xi = #e; rhs[#row] = #xi;));
+    }
+    let fill = (0..n)
+        .map(|i| (0..i).filter(|&j| nz[i][j]).count())
+        .sum::<usize>();
+    let doc = format!(
+        "Solves the projected system (dim {n}) in place: `rhs` <- `A^-1 rhs` for the packed \
+         lower triangle `A` in `mass` (left unchanged), by a straight-line LDL^T on this scene's \
+         pattern ({fill} off-diagonal entries of L with fill, {divisions} divisions, no square \
+         root). `Err(i)`: the pivot `d_i` is not positive."
+    );
+    quote! {
+        #[doc = #doc]
+        #[inline(never)]
+        pub fn #fname(mass: &mut [f64; #tri], rhs: &mut [f64; #free]) -> Result<(), usize> {
+            #(#body)*
+            Ok(())
+        }
+    }
 }

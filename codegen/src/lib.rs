@@ -78,6 +78,8 @@ pub struct Generated {
     pub module: String,
     /// The formatted Rust source of the module (with its header).
     pub source: String,
+    /// The part of `source` that compiles without std (see [`ModuleSource::equations`]).
+    pub equations: String,
     /// Arithmetic operations per generated function.
     pub operations: Vec<(String, usize)>,
     /// Whether the cache answered (no Python run).
@@ -116,9 +118,11 @@ pub fn generate_model(
     let key = source_hash(&key_text);
     let cached_file = cache_dir.join(format!("{module}-{key:016x}.rs"));
     let ops_file = cache_dir.join(format!("{module}-{key:016x}.ops"));
-    if let (Ok(source), Ok(ops)) = (
+    let eqs_file = cache_dir.join(format!("{module}-{key:016x}.eqs.rs"));
+    if let (Ok(source), Ok(ops), Ok(equations)) = (
         std::fs::read_to_string(&cached_file),
         std::fs::read_to_string(&ops_file),
+        std::fs::read_to_string(&eqs_file),
     ) {
         let operations = ops
             .lines()
@@ -129,6 +133,7 @@ pub fn generate_model(
             name: model.name,
             module,
             source,
+            equations,
             operations,
             cached: true,
         });
@@ -137,9 +142,14 @@ pub fn generate_model(
     let out = python::run_script(&py, SCRIPT, &scene)?;
     let json: serde_json::Value =
         serde_json::from_str(&out).map_err(|e| CodegenError::Script(format!("bad JSON: {e}")))?;
-    let (source, operations) = module_source(&model, rel, &text, &json)?;
+    let ModuleSource {
+        source,
+        equations,
+        operations,
+    } = module_source(&model, rel, &text, &json)?;
     std::fs::create_dir_all(cache_dir).map_err(io(cache_dir))?;
     write_if_changed(&cached_file, &source)?;
+    write_if_changed(&eqs_file, &equations)?;
     let ops: String = operations
         .iter()
         .map(|(n, c)| format!("{n} {c}\n"))
@@ -149,6 +159,7 @@ pub fn generate_model(
         name: model.name,
         module,
         source,
+        equations,
         operations,
         cached: false,
     })
@@ -165,8 +176,21 @@ fn indices(v: &serde_json::Value) -> Vec<usize> {
         .unwrap_or_default()
 }
 
+/// The Rust of one model, see [`module_source`].
+pub struct ModuleSource {
+    /// The whole module (with its header): [`ModuleSource::equations`] and a `SceneSpec` for
+    /// each solution.
+    pub source: String,
+    /// The part that compiles without std (with its header): the size constants, the generated
+    /// functions and their solves; it uses `core` and `flexmb_core` only.
+    pub equations: String,
+    /// Arithmetic operations per generated function.
+    pub operations: Vec<(String, usize)>,
+}
+
 /// The Rust module of one model from the script's output: its size constants, one function per
-/// equation set (`eqs18_19_nonlinear`, `eq57_zero_order`) and a [`SceneSpec`] for each.
+/// equation set (`eqs18_19_nonlinear`, `eq57_zero_order`), the solve of each one's projected
+/// system (`ldlt_solve_<solution>`) and a [`SceneSpec`] for each.
 ///
 /// [`SceneSpec`]: flexmb_runtime::generated::SceneSpec
 pub fn module_source(
@@ -174,7 +198,7 @@ pub fn module_source(
     rel: &str,
     text: &str,
     json: &serde_json::Value,
-) -> Result<(String, Vec<(String, usize)>), CodegenError> {
+) -> Result<ModuleSource, CodegenError> {
     let nl = flexmb_runtime::nonlinear::Nonlinear::new(model);
     let lay = &nl.layout;
     let n_bodies = lay.n_bodies;
@@ -187,7 +211,9 @@ pub fn module_source(
     let funcs = json["functions"]
         .as_array()
         .ok_or_else(|| CodegenError::Script("no functions".into()))?;
-    let mut items = Vec::new();
+    // `eqs`: what compiles without std (constants, the equations, their solves); `specs`: the
+    // runtime's `SceneSpec` of each solution.
+    let (mut eqs, mut specs) = (Vec::new(), Vec::new());
     let mut operations = Vec::new();
     for f in funcs {
         let fname = f["name"].as_str().unwrap_or("");
@@ -236,12 +262,32 @@ pub fn module_source(
         } else {
             quote!(N_ACT)
         };
-        items.push(emit::function(
+        eqs.push(emit::function(
             f,
             doc,
             &[quote!(#cx), quote!(N_TAU), na.clone()],
             &[quote!(#cp), quote!(#ct), quote!(#cf)],
         )?);
+        let solve_name = format!("ldlt_solve_{key}");
+        let mut nonzeros = f["outputs"][1]["rows"]
+            .as_array()
+            .map(|r| {
+                r.iter()
+                    .filter_map(|v| v.as_u64())
+                    .map(|v| v as usize)
+                    .collect::<Vec<_>>()
+            })
+            .unwrap_or_default();
+        nonzeros.sort_unstable();
+        nonzeros.dedup();
+        eqs.push(emit::ldlt_solve(
+            &solve_name,
+            n_free,
+            &nonzeros,
+            &quote!(#ct),
+            &quote!(#cf),
+        ));
+        let solve = format_ident!("{}", solve_name);
         let ops = emit::operation_count(f);
         operations.push((fname.to_string(), ops));
         let reads: Vec<_> = emit::input_reads(f, 0)
@@ -255,7 +301,7 @@ pub fn module_source(
         let what = format!("the `{key}` solution");
         let spec_doc =
             format!("The generated {what} of this scene, for `flexmb_runtime::generated::Scene`.");
-        items.push(quote! {
+        eqs.push(quote! {
             #[doc = concat!("State dimension of ", #what, ".")]
             pub const #cx: usize = #n_x;
             #[doc = concat!("Positions (= velocities) of ", #what, ".")]
@@ -264,6 +310,8 @@ pub fn module_source(
             pub const #cf: usize = #n_free;
             #[doc = concat!("Packed lower triangle of the projected mass matrix of ", #what, ".")]
             pub const #ct: usize = #n_tri;
+        });
+        specs.push(quote! {
             #[doc = #spec_doc]
             pub static #spec: SceneSpec<#cx, #cp, #cf, #ct, N_TAU, #na> = SceneSpec {
                 name: NAME,
@@ -276,6 +324,7 @@ pub fn module_source(
                 theta_2: &[#(#theta_2),*],
                 reads: &[#(#reads),*],
                 system: #fid,
+                solve: #solve,
                 operations: #ops,
             };
         });
@@ -284,37 +333,49 @@ pub fn module_source(
     let ops_total = emit::index(ops_sum);
     let model_path = format!("/{rel}");
     let [n_tau, n_act, n_bodies] = [n_tau, n_act, n_bodies].map(emit::index);
-    let tokens = quote! {
-        use flexmb_runtime::generated::SceneSpec;
-        use flexmb_runtime::solution::SolutionKind;
+    let eq_tokens = quote! {
         /// Model name.
         pub const NAME: &str = #name;
-        /// The model file this module was generated from.
-        pub const SOURCE: &str = #rel;
-        /// Its text, for building the scene without the file.
-        pub const MODEL_TEXT: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), #model_path));
-        /// `flexmb_runtime::generated::source_hash` of the model text.
-        pub const SOURCE_HASH: u64 = #hash;
         /// Torquers (one torque value each).
         pub const N_TAU: usize = #n_tau;
         /// Actuators (one feedback gain each).
         pub const N_ACT: usize = #n_act;
         /// Bodies.
         pub const N_BODIES: usize = #n_bodies;
+        #(#eqs)*
+    };
+    let tokens = quote! {
+        use flexmb_runtime::generated::SceneSpec;
+        use flexmb_runtime::solution::SolutionKind;
+        /// The model file this module was generated from.
+        pub const SOURCE: &str = #rel;
+        /// Its text, for building the scene without the file.
+        pub const MODEL_TEXT: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), #model_path));
+        /// `flexmb_runtime::generated::source_hash` of the model text.
+        pub const SOURCE_HASH: u64 = #hash;
         /// Arithmetic operations of all generated functions.
         pub const OPERATIONS: usize = #ops_total;
-        #(#items)*
+        #eq_tokens
+        #(#specs)*
     };
-    let file = syn::parse2::<syn::File>(tokens)
-        .map_err(|e| CodegenError::Script(format!("emitted Rust does not parse: {e}")))?;
-    let body = prettyplease::unparse(&file);
+    let unparse = |tokens: proc_macro2::TokenStream| {
+        syn::parse2::<syn::File>(tokens)
+            .map(|file| prettyplease::unparse(&file))
+            .map_err(|e| CodegenError::Script(format!("emitted Rust does not parse: {e}")))
+    };
     let header = format!(
         "// @generated by flexmb-codegen from {rel}; do not edit.\n\
          // CasADi {}, {} arithmetic operations.\n\n",
         json["casadi"].as_str().unwrap_or("?"),
         ops_sum
     );
-    Ok((header + &body, operations))
+    let source = header.clone() + &unparse(tokens)?;
+    let equations = header + &unparse(eq_tokens)?;
+    Ok(ModuleSource {
+        source,
+        equations,
+        operations,
+    })
 }
 
 /// Called from the root package's `build.rs`: generates every `models/*.toml` into `OUT_DIR`.
@@ -370,7 +431,7 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
         let id = format_ident!("{}", m);
         let file = format!("/{m}.rs");
         quote! {
-            #[allow(clippy::all, clippy::pedantic, unused_variables, non_snake_case)]
+            #[allow(clippy::all, clippy::pedantic, unused_variables, unused_mut, non_snake_case)]
             pub mod #id { include!(concat!(env!("OUT_DIR"), #file)); }
         }
     });

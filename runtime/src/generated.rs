@@ -26,61 +26,9 @@ pub fn source_hash(text: &str) -> u64 {
     h
 }
 
-/// Solves `A x = b` in place for a symmetric positive definite `A` of dim `N`, given as its lower
-/// triangle packed by rows (`a[i (i + 1) / 2 + j]`, `j <= i`, `T = N (N + 1) / 2`). `a` is
-/// overwritten by the Cholesky factor `L`, `b` by `x`. `Err(i)`: the leading minor of order
-/// `i + 1` is not positive.
-///
-/// NOTE: hand-written rather than nalgebra's because it must be allocation-free on fixed arrays
-/// whose sizes are the generated scene's constants, and work on the packed triangle the generated
-/// code writes (half the stores of a dense matrix); the sizes are small (tens), where this plain
-/// loop is as fast as a blocked one. `T` cannot be computed from `N` in stable const generics, so
-/// it is checked at compile time instead.
-pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
-    a: &mut [f64; T],
-    b: &mut [f64; N],
-) -> Result<(), usize> {
-    const { assert!(T == N * (N + 1) / 2) };
-    let row = |i: usize| i * (i + 1) / 2;
-    for i in 0..N {
-        let ri = row(i);
-        for j in 0..=i {
-            let rj = row(j);
-            let mut s = a[ri + j];
-            for k in 0..j {
-                s -= a[ri + k] * a[rj + k];
-            }
-            if i == j {
-                if s <= 0.0 || !s.is_finite() {
-                    return Err(i);
-                }
-                a[ri + i] = s.sqrt();
-            } else {
-                a[ri + j] = s / a[rj + j];
-            }
-        }
-    }
-    for i in 0..N {
-        let ri = row(i);
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[ri + k] * b[k];
-        }
-        b[i] = s / a[ri + i];
-    }
-    // L^T x = y by rows of L (contiguous in the packed layout): once x_i is known, subtract its
-    // multiple from every earlier entry. (Four partial sums in the dot products were measured
-    // slower at these sizes: 1240 vs 1030 ns per three-beam rhs.)
-    for i in (0..N).rev() {
-        let ri = row(i);
-        let xi = b[i] / a[ri + i];
-        b[i] = xi;
-        for (bk, lik) in b[..i].iter_mut().zip(&a[ri..ri + i]) {
-            *bk -= lik * xi;
-        }
-    }
-    Ok(())
-}
+/// The packed Cholesky solve (the loop form), from the `no_std` core: see
+/// [`flexmb_core::linalg::cholesky_solve_packed_inplace`].
+pub use flexmb_core::linalg::cholesky_solve_packed_inplace;
 
 /// The generated function of a scene's solution: `(x, tau, gain) -> (kin, mass, rhs)`.
 pub type SystemFn<
@@ -91,6 +39,12 @@ pub type SystemFn<
     const NU: usize,
     const NA: usize,
 > = fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
+
+/// The generated solve of a scene's projected system: `mass` (the packed triangle the system
+/// function wrote; consumed) and `rhs` -> the free accelerations in `rhs`. `Err(i)`: the pivot
+/// of row `i` is not positive (the matrix is not positive definite).
+pub type SolveFn<const NF: usize, const NT: usize> =
+    fn(&mut [f64; NT], &mut [f64; NF]) -> Result<(), usize>;
 
 /// The constants a generated module gives about one of its solutions.
 /// `NX` state, `NP` positions, `NF` free velocities, `NT` packed triangle, `NU` torquers,
@@ -122,6 +76,9 @@ pub struct SceneSpec<
     /// scene's out-of-plane positions) are held at zero and do not enter it.
     pub reads: &'static [usize],
     pub system: SystemFn<NX, NP, NF, NT, NU, NA>,
+    /// Solves the projected system `system` wrote: a straight-line LDL^T for the scene's
+    /// sparsity pattern, or the packed Cholesky loop for a large system (`flexmb-codegen`).
+    pub solve: SolveFn<NF, NT>,
     /// Arithmetic operations of the generated code.
     pub operations: usize,
 }
@@ -222,7 +179,7 @@ impl<
 }
 
 /// A generated scene's solution as a [`Dynamics`]: allocation-free `rhs` on fixed-size working
-/// memory (the generated function, then [`cholesky_solve_packed_inplace`]).
+/// memory (the generated function, then its generated solve).
 pub struct Scene<
     const NX: usize,
     const NP: usize,
@@ -240,6 +197,9 @@ pub struct Scene<
     /// The generic solution, for state names only (never on the hot path).
     reference: Box<dyn Dynamics>,
     names: Vec<String>,
+    /// `(body, state index)` of every `theta_2` the generated function reads (a planar scene
+    /// holds them at zero and reads none: its equations cannot reach the singularity).
+    gimbal_checks: Vec<(usize, usize)>,
     kin: [f64; NP],
     mass: [f64; NT],
     rhs: [f64; NF],
@@ -302,6 +262,9 @@ impl<
             breakpoints,
             reference,
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
+            gimbal_checks: (spec.theta_2.iter().copied().enumerate())
+                .filter(|(_, i)| spec.reads.contains(i))
+                .collect(),
             kin: [0.0; NP],
             mass: [0.0; NT],
             rhs: [0.0; NF],
@@ -315,7 +278,7 @@ impl<
         x: &[f64; NX],
         dx: &mut [f64; NX],
     ) -> Result<(), DynamicsError> {
-        for (s, &i) in self.spec.theta_2.iter().enumerate() {
+        for &(s, i) in &self.gimbal_checks {
             if x[i].cos().abs() < GIMBAL_LOCK_COS {
                 return Err(DynamicsError {
                     t,
@@ -338,11 +301,9 @@ impl<
             &mut self.mass,
             &mut self.rhs,
         );
-        cholesky_solve_packed_inplace(&mut self.mass, &mut self.rhs).map_err(|_| {
-            DynamicsError {
-                t,
-                message: "the system mass matrix T^T M T is not positive definite".into(),
-            }
+        (self.spec.solve)(&mut self.mass, &mut self.rhs).map_err(|_| DynamicsError {
+            t,
+            message: "the system mass matrix T^T M T is not positive definite".into(),
         })?;
         dx[..NP].copy_from_slice(&self.kin);
         dx[NP..].fill(0.0);
