@@ -295,6 +295,7 @@ pub fn module_source(
             .map(emit::index)
             .collect();
         let free: Vec<_> = free.into_iter().map(emit::index).collect();
+        let free_const = format_ident!("FREE_{}", key.to_uppercase());
         let [n_x, n_pos, n_free, n_tri, ops] = [n_x, n_pos, n_free, n_tri, ops].map(emit::index);
         let spec = format_ident!("{}", key.to_uppercase());
         let fid = format_ident!("{}", fname);
@@ -310,6 +311,8 @@ pub fn module_source(
             pub const #cf: usize = #n_free;
             #[doc = concat!("Packed lower triangle of the projected mass matrix of ", #what, ".")]
             pub const #ct: usize = #n_tri;
+            #[doc = concat!("Velocity indices (within the velocity block) of the unknowns of ", #what, "'s projected system; the others are locked.")]
+            pub const #free_const: [usize; #cf] = [#(#free),*];
         });
         specs.push(quote! {
             #[doc = #spec_doc]
@@ -320,7 +323,7 @@ pub fn module_source(
                 source_hash: SOURCE_HASH,
                 solution: SolutionKind::#kind,
                 function: #fname,
-                free: [#(#free),*],
+                free: #free_const,
                 theta_2: &[#(#theta_2),*],
                 reads: &[#(#reads),*],
                 system: #fid,

@@ -56,7 +56,8 @@ pub const SDIRK2_GAMMA: f64 = 1.0 - core::f64::consts::FRAC_1_SQRT_2;
 /// start (`N + 1` right-hand sides), factored once per stage on fixed arrays.
 #[derive(Debug, Clone, Copy)]
 pub struct Sdirk2 {
-    /// Newton stops when the max-norm of the update is below `tol * (1 + |Z|_max)`.
+    /// Newton stops when the max-norm of the update is below `tol * (1 + |Z|_max)` (the default
+    /// 1e-10 sits above the round-off floor of a finite-difference Jacobian's iteration).
     pub tol: f64,
     /// Newton iterations per stage before [`StepError::NoConvergence`].
     pub max_iter: usize,
@@ -65,8 +66,8 @@ pub struct Sdirk2 {
 impl Default for Sdirk2 {
     fn default() -> Self {
         Sdirk2 {
-            tol: 1e-12,
-            max_iter: 12,
+            tol: 1e-10,
+            max_iter: 20,
         }
     }
 }
@@ -116,7 +117,11 @@ impl Sdirk2 {
         for i in 0..N {
             s[i] = x[i] + (1.0 - g) / g * (z1[i] - x[i]);
         }
-        let mut z2 = z1;
+        // Start from the explicit Euler guess x + h K1.
+        let mut z2 = [0.0; N];
+        for i in 0..N {
+            z2[i] = x[i] + (z1[i] - x[i]) / g;
+        }
         evals += self.solve_stage(f, t + h, &s, hg, &newton, &mut z2, 1)?;
         *x = z2;
         Ok(evals)

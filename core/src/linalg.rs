@@ -84,8 +84,9 @@ pub fn lu_solve_inplace<const N: usize>(
         for i in k + 1..N {
             let f = a[i][k] * inv;
             if f != 0.0 {
-                for j in k + 1..N {
-                    a[i][j] -= f * a[k][j];
+                let (top, bottom) = a.split_at_mut(i);
+                for (aij, akj) in bottom[0][k + 1..].iter_mut().zip(&top[k][k + 1..]) {
+                    *aij -= f * akj;
                 }
                 b[i] -= f * b[k];
             }
