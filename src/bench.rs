@@ -1,34 +1,60 @@
-//! `flexmb bench MODEL [--json]`: nanoseconds per right-hand-side evaluation on the generic and
-//! the generated path, for every solution that has generated code (so far: zero order and nonlinear), at the
-//! same state (the model's initial state, at t = 0.5 s, so that the torquers act), median of
-//! batches. A measurement for people, not a timed test.
+//! `flexmb bench MODEL [--json]`: nanoseconds per right-hand-side evaluation and per integrator
+//! step (RK4 at 1 ms, DOP853 at rtol 1e-8) on the generic and the generated path, for every
+//! solution that has generated code (`flexmb::generated::SOLUTIONS`), at the same state (the
+//! model's initial state, at t = 0.5 s, so that the torquers act), median of batches; the timing
+//! itself is `flexmb::measure`. A measurement for people, not a timed test.
 
 use anyhow::{anyhow, Context, Result};
+use flexmb::measure::{step_setup, time_rhs, time_steps, STEP_METHODS};
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
-use std::hint::black_box;
 use std::path::Path;
-use std::time::Instant;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
 
 /// Median ns per `rhs` call over `batches` batches of `reps` calls.
 fn ns_per_rhs(d: &mut dyn Dynamics, x: &[f64], reps: usize, batches: usize) -> Result<f64> {
-    let mut dx = vec![0.0; x.len()];
-    d.begin_segment(0.0, 1.0);
-    for _ in 0..reps.min(100) {
-        d.rhs(0.5, x, &mut dx).map_err(|e| anyhow!("{e}"))?;
-    }
-    let mut times = Vec::with_capacity(batches);
-    for _ in 0..batches {
-        let start = Instant::now();
-        for _ in 0..reps {
-            d.rhs(black_box(0.5), black_box(x), black_box(&mut dx))
-                .map_err(|e| anyhow!("{e}"))?;
+    let times = (0..batches)
+        .map(|_| time_rhs(d, x, reps).map(|t| t.as_nanos() as f64 / reps as f64))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(median(times))
+}
+
+/// Median ns per accepted step of each of `STEP_METHODS` over `batches` runs of a window of at
+/// least 20 steps (settings and window found on `generic`, the same for both paths), with the
+/// RK4 step used.
+fn ns_per_step(
+    generated: &mut dyn Dynamics,
+    generic: &mut dyn Dynamics,
+    x: &[f64],
+    batches: usize,
+) -> Result<(Vec<(f64, f64)>, f64)> {
+    let (mut out, mut dt) = (Vec::new(), 0.0);
+    for (method, _) in STEP_METHODS {
+        let (settings, window) = step_setup(generic, x, method, 20).map_err(|e| anyhow!("{e}"))?;
+        if method == flexmb_runtime::integrate::IntegratorKind::Rk4 {
+            dt = settings.dt;
         }
-        times.push(start.elapsed().as_nanos() as f64 / reps as f64);
+        let per_step = |d: &mut dyn Dynamics, batches: usize| -> Result<f64> {
+            let times = (0..batches)
+                .map(|_| {
+                    time_steps(d, x, window, &settings)
+                        .map(|(t, steps)| t.as_nanos() as f64 / steps as f64)
+                })
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| anyhow!("{e}"))?;
+            Ok(median(times))
+        };
+        let g = per_step(generated, 4 * batches)?;
+        let c = per_step(generic, batches)?;
+        out.push((g, c));
     }
-    times.sort_by(f64::total_cmp);
-    Ok(times[times.len() / 2])
+    Ok((out, dt))
 }
 
 pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
@@ -48,21 +74,33 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         // Fewer generic repetitions: it is the slow one.
         let gen_reps = (reps / 20).max(10);
         let generic_ns = ns_per_rhs(generic.as_mut(), x, gen_reps, 31)?;
+        let (steps, dt) = ns_per_step(generated.as_mut(), generic.as_mut(), x, 5)?;
         let name = match kind {
             SolutionKind::Zero => "zero",
             SolutionKind::Perturbed => "perturbed",
             SolutionKind::Nonlinear => "nonlinear",
         };
         n_x.push(format!("{name} {}", x.len()));
-        rows.push((name, gen_ns, generic_ns, generic_ns / gen_ns));
+        rows.push((name, gen_ns, generic_ns, generic_ns / gen_ns, steps, dt));
     }
     if json {
         let sols: Vec<String> = rows
             .iter()
-            .map(|(name, g, c, r)| {
+            .map(|(name, g, c, r, steps, dt)| {
+                let step_fields: String = STEP_METHODS
+                    .iter()
+                    .zip(steps)
+                    .map(|((_, m), (sg, sc))| {
+                        format!(
+                            ", \"generated_{m}_step_ns\": {sg:.1}, \"generic_{m}_step_ns\": \
+                             {sc:.1}, \"{m}_step_ratio\": {:.2}",
+                            sc / sg
+                        )
+                    })
+                    .collect();
                 format!(
                     "\"{name}\": {{\"generated_rhs_ns\": {g:.1}, \"generic_rhs_ns\": {c:.1}, \
-                     \"ratio\": {r:.2}}}"
+                     \"ratio\": {r:.2}{step_fields}, \"rk4_step_s\": {dt:e}}}"
                 )
             })
             .collect();
@@ -73,15 +111,39 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         );
     } else {
         println!(
-            "{} (states: {}), median ns per right-hand side, same state:",
+            "{} (states: {}), median ns, same state (t = 0.5 s); steps: RK4 (step in brackets), \
+             DOP853 at rtol 1e-8:",
             model.name,
             n_x.join(", ")
         );
-        println!("  solution   generated     generic    ratio");
-        for (name, g, c, r) in &rows {
-            println!("  {name:9}  {g:9.1}  {c:10.1}  {r:7.1}x");
+        println!("  solution   per            generated       generic    ratio");
+        for (name, g, c, r, steps, dt) in &rows {
+            println!("  {name:9}  {:11}  {g:10.1}  {c:12.1}  {r:7.1}x", "rhs");
+            for ((method, m), (sg, sc)) in STEP_METHODS.iter().zip(steps) {
+                let what = if *method == flexmb_runtime::integrate::IntegratorKind::Rk4 {
+                    format!("{m} ({dt:.0e})")
+                } else {
+                    format!("{m} step")
+                };
+                println!(
+                    "  {:9}  {what:11}  {sg:10.1}  {sc:12.1}  {:7.1}x",
+                    "",
+                    sc / sg
+                );
+            }
         }
-        println!("  (perturbed: no generated code yet)");
+        let missing: Vec<_> = [
+            SolutionKind::Zero,
+            SolutionKind::Perturbed,
+            SolutionKind::Nonlinear,
+        ]
+        .into_iter()
+        .filter(|k| !flexmb::generated::SOLUTIONS.contains(k))
+        .map(|k| format!("{k:?}").to_lowercase())
+        .collect();
+        if !missing.is_empty() {
+            println!("  (no generated code yet: {})", missing.join(", "));
+        }
     }
     Ok(())
 }
