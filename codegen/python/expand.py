@@ -152,6 +152,26 @@ class Body:
         return ca.vertcat(lin, ang, el)
 
 
+def project_body(a_mat, b_vec, m, c, u, coupling, inner, sel, f):
+    """Adds one body's `T_s^T Mass_s T_s` and `T_s^T f_s` to the projected system, block by
+    block, for `T_s = [c u; sel]` (translational rows `c u` with `c` a rotation, None for the
+    identity; `sel` selects the body's own angular and elastic velocities) and
+    `Mass_s = [m I, coupling; coupling^T, inner]`:
+
+        T^T Mass T = m u^T u + u^T y + y^T u + sel^T inner sel,  y = c^T coupling sel,
+        T^T f      = u^T (c^T f_lin) + sel^T f_rest,
+
+    using `c^T c = I` exactly: the dense symbolic product would expand the rotation's
+    orthogonality into sums of squares of sines and cosines that CasADi cannot simplify."""
+    ct = (lambda a: a) if c is None else (lambda a: ca.mtimes(c.T, a))
+    y = ct(ca.mtimes(coupling, sel))
+    cross_uy = ca.mtimes(u.T, y)
+    a_mat = (a_mat + m * ca.mtimes(u.T, u) + cross_uy + cross_uy.T
+             + ca.mtimes(sel.T, ca.mtimes(inner, sel)))
+    b_vec = b_vec + ca.mtimes(u.T, ct(f[0:3])) + ca.mtimes(sel.T, f[3:])
+    return a_mat, b_vec
+
+
 def held_at_zero(x_in, zeroed):
     """`x_in` with the entries `zeroed` replaced by the constant 0 (the scene holds them there)."""
     zeroed = set(zeroed)
@@ -192,8 +212,10 @@ def expand_zero(scene):
         cs1_dot = -ca.mtimes(skew(ws), cs1) + ca.mtimes(cs1, skew(w[0]))
         v = ca.mtimes(cs1, v1)
         tdx = ca.mtimes(cs1_dot, v1)
-        ts = ca.SX.zeros(6, np_)
-        ts[0:3, 0:3] = cs1
+        # The translational rows of T_s as C_s1 U_s, U_s in the root's axes (C_1j = C_1 C_j^T,
+        # the identity for j = root), so that T_s^T M_s T_s needs C_s1 only in its coupling.
+        u = ca.SX.zeros(3, np_)
+        u[0:3, 0:3] = ca.SX.eye(3)
         for (j, k) in path[s]:
             l = vec(scene["hinge"][k])
             csj = ca.mtimes(cs, c[j].T)
@@ -202,8 +224,10 @@ def expand_zero(scene):
             v = v + ca.mtimes(csj, wl)
             tdx = tdx + ca.mtimes(csj_dot, wl)
             col = 3 + 3 * j
-            ts[0:3, col: col + 3] = ts[0:3, col: col + 3] - ca.mtimes(csj, skew(l))
-        ts[3:6, 3 + 3 * s: 6 + 3 * s] = ca.SX.eye(3)
+            c1j = ca.SX.eye(3) if j == 0 else ca.mtimes(c[0], c[j].T)
+            u[0:3, col: col + 3] = u[0:3, col: col + 3] - ca.mtimes(c1j, skew(l))
+        sel = ca.SX.zeros(3, np_)
+        sel[0:3, 3 + 3 * s: 6 + 3 * s] = ca.SX.eye(3)
         m, s0, j0 = bd["mass"], vec(bd["s0"]), mat(bd["j0"], 3, 3)
         st = skew(s0)
         mm = ca.SX.zeros(6, 6)
@@ -214,8 +238,7 @@ def expand_zero(scene):
         lin = -m * cross(ws, v) + cross(ws, cross(s0, ws))
         ang = -cross(s0, cross(ws, v)) - cross(ws, ca.mtimes(j0, ws)) + moments[s]
         a = ca.vertcat(lin, ang) - ca.mtimes(mm[:, 0:3], tdx)
-        a_mat = a_mat + ca.mtimes(ts.T, ca.mtimes(mm, ts))
-        b_vec = b_vec + ca.mtimes(ts.T, a)
+        a_mat, b_vec = project_body(a_mat, b_vec, m, cs1, u, mm[0:3, 3:6], mm[3:6, 3:6], sel, a)
     kin = [None] * np_
     # NOTE: every body's R rows project to C_s^T V_s - e_dot_s = C_1^T V_1 (eqs. 43b, 45b).
     r1 = ca.mtimes(c[0].T, v1)
@@ -249,7 +272,9 @@ def expand(scene):
     ps = lambda s: x[np_ + v_p(s): np_ + v_p(s) + n_q[s]]
 
     # Kinematics (Nonlinear::kinematics), parents first.
-    c, r, v, om, t_v, a_v, trig = [], [], [], [], [], [], []
+    # t_v[s] = c_rel[s] u_v[s]: the hinge-velocity rows, c_rel the rotation from the parent's
+    # axes (None for the root), u_v in the parent's axes (see project_body).
+    c, r, v, om, t_v, a_v, trig, c_rel, u_v = [], [], [], [], [], [], [], [], []
     for s in range(n_b):
         cs, tr = direction_cosines(x[theta(s): theta(s) + 3])
         w = x[np_ + v_omega(s): np_ + v_omega(s) + 3]
@@ -262,6 +287,8 @@ def expand(scene):
             t = ca.SX.zeros(3, np_)
             t[0:3, 0:3] = ca.SX.eye(3)
             t_v.append(t)
+            c_rel.append(None)
+            u_v.append(t)
             a_v.append(ca.SX.zeros(3, 1))
             continue
         phi = mat(scene["phi_hinge"][s], 3, n_q[par])
@@ -274,11 +301,13 @@ def expand(scene):
         wp = om[par]
         h = v[par] + cross(wp, arm) + dp
         vq = ca.mtimes(cqp, h)
-        t = ca.mtimes(cqp, t_v[par])
-        t[:, v_omega(par): v_omega(par) + 3] = t[:, v_omega(par): v_omega(par) + 3] - ca.mtimes(cqp, skew(arm))
+        u = ca.SX(t_v[par])
+        u[:, v_omega(par): v_omega(par) + 3] = u[:, v_omega(par): v_omega(par) + 3] - skew(arm)
         if n_q[par] > 0:
-            t[:, v_p(par): v_p(par) + n_q[par]] = t[:, v_p(par): v_p(par) + n_q[par]] + ca.mtimes(cqp, phi)
-        t_v.append(t)
+            u[:, v_p(par): v_p(par) + n_q[par]] = u[:, v_p(par): v_p(par) + n_q[par]] + phi
+        t_v.append(ca.mtimes(cqp, u))
+        c_rel.append(cqp)
+        u_v.append(u)
         a_v.append(-cross(w, vq) + ca.mtimes(cqp, cross(wp, h) + a_v[par] + cross(wp, dp)))
         v.append(vq)
 
@@ -337,13 +366,12 @@ def expand(scene):
         if nq > 0:
             f[6:] = f[6:] + ql
         f = f - ca.mtimes(mass[:, 0:3], a_v[s])
-        ts = ca.SX.zeros(6 + nq, np_)
-        ts[0:3, :] = t_v[s]
-        ts[3:6, v_omega(s): v_omega(s) + 3] = ca.SX.eye(3)
+        sel = ca.SX.zeros(3 + nq, np_)
+        sel[0:3, v_omega(s): v_omega(s) + 3] = ca.SX.eye(3)
         for k in range(nq):
-            ts[6 + k, v_p(s) + k] = 1.0
-        a_mat = a_mat + ca.mtimes(ts.T, ca.mtimes(mass, ts))
-        b_vec = b_vec + ca.mtimes(ts.T, f)
+            sel[3 + k, v_p(s) + k] = 1.0
+        a_mat, b_vec = project_body(a_mat, b_vec, bd.mass, c_rel[s], u_v[s], mass[0:3, 3:],
+                                    mass[3:, 3:], sel, f)
     return packed_function("eqs18_19_nonlinear", x_in, tau, gain, kin, a_mat, b_vec,
                            scene["locked"])
 
