@@ -15,6 +15,7 @@
 //! ```
 
 use flexmb::generated::three_beam as scene;
+use flexmb_core::fixed_step::rk4_step;
 use flexmb_runtime::control::Feedback;
 use flexmb_runtime::model::Model;
 use flexmb_runtime::nonlinear::Nonlinear;
@@ -39,37 +40,8 @@ fn rhs(
     scene::ldlt_solve_nonlinear(&mut w.mass, &mut w.rhs)?;
     dx[..N_POS].copy_from_slice(&w.kin);
     dx[N_POS..].fill(0.0);
-    for (k, &i) in scene::NONLINEAR.free.iter().enumerate() {
+    for (k, &i) in scene::FREE_NONLINEAR.iter().enumerate() {
         dx[N_POS + i] = w.rhs[k];
-    }
-    Ok(())
-}
-
-/// One classical Runge-Kutta step of length `h` with the inputs held.
-fn rk4(
-    w: &mut Work,
-    x: &mut [f64; N_X],
-    tau: &[f64; N_TAU],
-    gain: &[f64; N_ACT],
-    h: f64,
-) -> Result<(), usize> {
-    let (mut k1, mut k2, mut k3, mut k4, mut y) =
-        ([0.0; N_X], [0.0; N_X], [0.0; N_X], [0.0; N_X], [0.0; N_X]);
-    rhs(w, x, tau, gain, &mut k1)?;
-    for i in 0..N_X {
-        y[i] = x[i] + 0.5 * h * k1[i];
-    }
-    rhs(w, &y, tau, gain, &mut k2)?;
-    for i in 0..N_X {
-        y[i] = x[i] + 0.5 * h * k2[i];
-    }
-    rhs(w, &y, tau, gain, &mut k3)?;
-    for i in 0..N_X {
-        y[i] = x[i] + h * k3[i];
-    }
-    rhs(w, &y, tau, gain, &mut k4)?;
-    for i in 0..N_X {
-        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
     Ok(())
 }
@@ -116,8 +88,10 @@ fn main() {
         if k == steps {
             break;
         }
-        if let Err(i) = rk4(&mut w, &mut x, &tau, &gain, h) {
-            eprintln!("t = {t}: the mass matrix is not positive definite (minor {i})");
+        // One classical Runge-Kutta step (flexmb-core, no heap) with the inputs held.
+        let mut f = |_t: f64, x: &[f64; N_X], dx: &mut [f64; N_X]| rhs(&mut w, x, &tau, &gain, dx);
+        if let Err(e) = rk4_step(&mut f, t, &mut x, h) {
+            eprintln!("t = {t}: the mass matrix is not positive definite ({e:?})");
             std::process::exit(1);
         }
         if !x.iter().all(|v| v.is_finite()) {

@@ -351,6 +351,7 @@ pub fn ldlt_solve(
         divisions += 1;
     }
     // L z = b (forward), y = D^-1 z, L^T x = y (backward).
+    #[allow(clippy::needless_range_loop)] // i is the row's index in names and in rhs too
     for i in 0..n {
         let row = index(i);
         let terms: Vec<_> = (0..i)

@@ -109,12 +109,11 @@ mod tests {
     /// A fixed SPD matrix `G G^T + I` and a right-hand side, with `A x` to check against.
     fn spd<const N: usize>() -> ([[f64; N]; N], [f64; N]) {
         let g = |i: usize, j: usize| ((i * 7 + j * 3) % 5) as f64 - 2.0 + (i == j) as u8 as f64;
-        let mut a = [[0.0; N]; N];
-        for i in 0..N {
-            for j in 0..N {
-                a[i][j] = (0..N).map(|k| g(i, k) * g(j, k)).sum::<f64>() + (i == j) as u8 as f64;
-            }
-        }
+        let a = core::array::from_fn(|i| {
+            core::array::from_fn(|j| {
+                (0..N).map(|k| g(i, k) * g(j, k)).sum::<f64>() + (i == j) as u8 as f64
+            })
+        });
         (a, core::array::from_fn(|i| libm::sin(i as f64)))
     }
 

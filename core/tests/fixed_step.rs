@@ -62,7 +62,11 @@ fn sdirk2_is_stable_on_a_stiff_problem_where_rk4_blows_up() {
         "after {n} steps of {h}: RK4 {:.3e}, SDIRK2 largest error {worst:.3e}",
         y_rk4[0]
     );
-    assert!(!(y_rk4[0].abs() < 1e6), "RK4 stayed bounded: {}", y_rk4[0]);
+    assert!(
+        !y_rk4[0].is_finite() || y_rk4[0].abs() > 1e6,
+        "RK4 stayed bounded: {}",
+        y_rk4[0]
+    );
     assert!(worst < 1e-5, "SDIRK2 error {worst}");
 }
 
