@@ -362,3 +362,89 @@ fn operation_counts_and_scene_pruning() {
     assert_eq!(flexmb::generated::hub_arm_3d::N_ACT, 0);
     assert_eq!(hub.free().len(), hub.sizes().0 / 2);
 }
+
+/// The generated straight-line LDL^T solve of each shipped scene against the packed Cholesky loop
+/// of flexmb-core (another algorithm) on the scene's own mass matrix at random states, and its
+/// pivot check: a matrix made indefinite at row `k` fails at row `k`.
+macro_rules! check_solve {
+    ($m:ident, $system:ident, $solve:ident, $x:ident, $pos:ident, $tri:ident, $free:ident, $act:expr) => {{
+        use flexmb::generated::$m as scene;
+        let (n_bodies, n_pos) = (scene::N_BODIES, scene::$pos);
+        let mut worst = 0.0f64;
+        for seed in 0..20 {
+            let x: [f64; scene::$x] = random_state_of(n_pos, n_bodies, seed).try_into().unwrap();
+            let (mut kin, mut mass, mut rhs) =
+                ([0.0; scene::$pos], [0.0; scene::$tri], [0.0; scene::$free]);
+            let tau = [1.0; scene::N_TAU];
+            let gain = [0.5; $act];
+            scene::$system(&x, &tau, &gain, &mut kin, &mut mass, &mut rhs);
+            let (mut m2, mut r2) = (mass, rhs);
+            flexmb_core::linalg::cholesky_solve_packed_inplace(&mut m2, &mut r2).unwrap();
+            let m0 = mass;
+            scene::$solve(&mut mass, &mut rhs).unwrap();
+            assert_eq!(
+                mass, m0,
+                "the straight-line solve leaves the matrix as it was"
+            );
+            let scale = r2.iter().fold(1e-300f64, |a, v| a.max(v.abs()));
+            for (a, b) in rhs.iter().zip(&r2) {
+                worst = worst.max((a - b).abs() / scale);
+            }
+            // Indefinite at the last row: every earlier pivot is untouched.
+            let k = scene::$free - 1;
+            mass[k * (k + 1) / 2 + k] = -1e3 * mass[k * (k + 1) / 2 + k].abs() - 1.0;
+            assert_eq!(scene::$solve(&mut mass, &mut rhs), Err(k));
+        }
+        println!(
+            "{} {}: LDL^T vs Cholesky, largest difference {worst:.2e}",
+            stringify!($m),
+            stringify!($solve)
+        );
+        assert!(worst < 1e-10, "{worst}");
+    }};
+}
+
+#[test]
+fn generated_ldlt_solves_like_the_cholesky_loop() {
+    use flexmb::generated::{hub_arm_3d, three_beam};
+    check_solve!(
+        three_beam,
+        eqs18_19_nonlinear,
+        ldlt_solve_nonlinear,
+        N_X,
+        N_POS,
+        N_TRI,
+        N_FREE,
+        three_beam::N_ACT
+    );
+    check_solve!(
+        three_beam,
+        eq57_zero_order,
+        ldlt_solve_zero,
+        N0_X,
+        N0_POS,
+        N0_TRI,
+        N0_FREE,
+        0
+    );
+    check_solve!(
+        hub_arm_3d,
+        eqs18_19_nonlinear,
+        ldlt_solve_nonlinear,
+        N_X,
+        N_POS,
+        N_TRI,
+        N_FREE,
+        hub_arm_3d::N_ACT
+    );
+    check_solve!(
+        hub_arm_3d,
+        eq57_zero_order,
+        ldlt_solve_zero,
+        N0_X,
+        N0_POS,
+        N0_TRI,
+        N0_FREE,
+        0
+    );
+}
