@@ -404,47 +404,35 @@ macro_rules! check_solve {
     }};
 }
 
+/// [`check_solve!`] for both generated solutions of a scene.
+macro_rules! check_both_solves {
+    ($m:ident) => {
+        check_solve!(
+            $m,
+            eqs18_19_nonlinear,
+            ldlt_solve_nonlinear,
+            N_X,
+            N_POS,
+            N_TRI,
+            N_FREE,
+            flexmb::generated::$m::N_ACT
+        );
+        check_solve!(
+            $m,
+            eq57_zero_order,
+            ldlt_solve_zero,
+            N0_X,
+            N0_POS,
+            N0_TRI,
+            N0_FREE,
+            0
+        );
+    };
+}
+
 #[test]
 fn generated_ldlt_solves_like_the_cholesky_loop() {
-    use flexmb::generated::{hub_arm_3d, three_beam};
-    check_solve!(
-        three_beam,
-        eqs18_19_nonlinear,
-        ldlt_solve_nonlinear,
-        N_X,
-        N_POS,
-        N_TRI,
-        N_FREE,
-        three_beam::N_ACT
-    );
-    check_solve!(
-        three_beam,
-        eq57_zero_order,
-        ldlt_solve_zero,
-        N0_X,
-        N0_POS,
-        N0_TRI,
-        N0_FREE,
-        0
-    );
-    check_solve!(
-        hub_arm_3d,
-        eqs18_19_nonlinear,
-        ldlt_solve_nonlinear,
-        N_X,
-        N_POS,
-        N_TRI,
-        N_FREE,
-        hub_arm_3d::N_ACT
-    );
-    check_solve!(
-        hub_arm_3d,
-        eq57_zero_order,
-        ldlt_solve_zero,
-        N0_X,
-        N0_POS,
-        N0_TRI,
-        N0_FREE,
-        0
-    );
+    check_both_solves!(three_beam);
+    check_both_solves!(hub_arm_3d);
+    check_both_solves!(stiff_beam);
 }
