@@ -299,7 +299,10 @@ fn generated_paper_system_matches_the_generic_projection() {
             let mass = &pt * &mf.mm * &p22;
             let u = dvf_forces(&fo, &model, &x[n0..]);
             let rhs = &pt
-                * (&mf.a21 * &p11 * &xi + &mf.a22 * (&p21 * &xi + &p22 * &eta) + &mf.d + &mf.b * &u
+                * (&mf.a21 * &p11 * &xi
+                    + &mf.a22 * (&p21 * &xi + &p22 * &eta)
+                    + &mf.d
+                    + &mf.b * &u
                     - &mf.mm * (&p21d * &xi + &p21 * &xi_dot + &p22d * &eta));
             let tri = packed_on(&mass, &free);
             let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();

@@ -78,6 +78,8 @@ pub struct Generated {
     pub module: String,
     /// The formatted Rust source of the module (with its header).
     pub source: String,
+    /// The part of `source` that compiles without std (see [`ModuleSource::equations`]).
+    pub equations: String,
     /// Arithmetic operations per generated function.
     pub operations: Vec<(String, usize)>,
     /// Whether the cache answered (no Python run).
@@ -116,9 +118,11 @@ pub fn generate_model(
     let key = source_hash(&key_text);
     let cached_file = cache_dir.join(format!("{module}-{key:016x}.rs"));
     let ops_file = cache_dir.join(format!("{module}-{key:016x}.ops"));
-    if let (Ok(source), Ok(ops)) = (
+    let eqs_file = cache_dir.join(format!("{module}-{key:016x}.eqs.rs"));
+    if let (Ok(source), Ok(ops), Ok(equations)) = (
         std::fs::read_to_string(&cached_file),
         std::fs::read_to_string(&ops_file),
+        std::fs::read_to_string(&eqs_file),
     ) {
         let operations = ops
             .lines()
@@ -129,6 +133,7 @@ pub fn generate_model(
             name: model.name,
             module,
             source,
+            equations,
             operations,
             cached: true,
         });
@@ -137,9 +142,14 @@ pub fn generate_model(
     let out = python::run_script(&py, SCRIPT, &scene)?;
     let json: serde_json::Value =
         serde_json::from_str(&out).map_err(|e| CodegenError::Script(format!("bad JSON: {e}")))?;
-    let (source, operations) = module_source(&model, rel, &text, &json)?;
+    let ModuleSource {
+        source,
+        equations,
+        operations,
+    } = module_source(&model, rel, &text, &json)?;
     std::fs::create_dir_all(cache_dir).map_err(io(cache_dir))?;
     write_if_changed(&cached_file, &source)?;
+    write_if_changed(&eqs_file, &equations)?;
     let ops: String = operations
         .iter()
         .map(|(n, c)| format!("{n} {c}\n"))
@@ -149,6 +159,7 @@ pub fn generate_model(
         name: model.name,
         module,
         source,
+        equations,
         operations,
         cached: false,
     })
@@ -165,9 +176,22 @@ fn indices(v: &serde_json::Value) -> Vec<usize> {
         .unwrap_or_default()
 }
 
+/// The Rust of one model, see [`module_source`].
+pub struct ModuleSource {
+    /// The whole module (with its header): [`ModuleSource::equations`] and a `SceneSpec` for
+    /// each solution.
+    pub source: String,
+    /// The part that compiles without std (with its header): the size constants, the generated
+    /// functions and their solves; it uses `core` and `flexmb_core` only.
+    pub equations: String,
+    /// Arithmetic operations per generated function.
+    pub operations: Vec<(String, usize)>,
+}
+
 /// The Rust module of one model from the script's output: its size constants, one function per
 /// equation set (`eqs18_19_nonlinear`, `eq57_zero_order`, the first-order `eq78_first_order_free_joint`
-/// and `eqs59_78_first_order_paper`, the Jacobian `eqs18_19_jacobian`) and a spec for each solution.
+/// and `eqs59_78_first_order_paper`, the Jacobian `eqs18_19_jacobian`), the solve of the zero-order
+/// and nonlinear projected systems (`ldlt_solve_<solution>`) and a spec for each solution.
 ///
 /// [`SceneSpec`]: flexmb_runtime::generated::SceneSpec
 pub fn module_source(
@@ -175,7 +199,7 @@ pub fn module_source(
     rel: &str,
     text: &str,
     json: &serde_json::Value,
-) -> Result<(String, Vec<(String, usize)>), CodegenError> {
+) -> Result<ModuleSource, CodegenError> {
     let nl = flexmb_runtime::nonlinear::Nonlinear::new(model);
     let lay = &nl.layout;
     let n_bodies = lay.n_bodies;
@@ -188,12 +212,14 @@ pub fn module_source(
     let funcs = json["functions"]
         .as_array()
         .ok_or_else(|| CodegenError::Script("no functions".into()))?;
-    let mut items = Vec::new();
+    // `eqs`: what compiles without std (constants, the equations, their solves); `specs`: the
+    // runtime's `SceneSpec` of each solution.
+    let (mut eqs, mut specs) = (Vec::new(), Vec::new());
     let mut operations = Vec::new();
     for f in funcs {
         let fname = f["name"].as_str().unwrap_or("");
         if fname == "eqs18_19_jacobian" {
-            items.push(emit::function(
+            eqs.push(emit::function(
                 f,
                 "The Jacobian of the nonlinear state equation from the residual `R = M a - F` of \
                  eq. (18): `dkin` = d(kinematic rows (19))/dx, row-major (N_POS x N_X), `dres` = \
@@ -252,7 +278,7 @@ pub fn module_source(
             let (n_free, n_tri) = (free.len(), free.len() * (free.len() + 1) / 2);
             let c = |s: &str| format_ident!("{p}_{s}");
             let (cx, cp, cf, ct) = (c("X"), c("POS"), c("FREE"), c("TRI"));
-            items.push(emit::function(
+            eqs.push(emit::function(
                 f,
                 doc,
                 &[
@@ -280,7 +306,7 @@ pub fn module_source(
                 "The generated perturbed solution (eq. 57 and {what}) of this scene, for \
                  `flexmb_runtime::generated::perturbed::PerturbedScene`."
             );
-            items.push(quote! {
+            eqs.push(quote! {
                 #[doc = concat!("State dimension of ", #what, ".")]
                 pub const #cx: usize = #n_x;
                 #[doc = concat!("Positions (= velocities) of ", #what, ".")]
@@ -289,6 +315,8 @@ pub fn module_source(
                 pub const #cf: usize = #n_free;
                 #[doc = concat!("Packed lower triangle of the mass matrix of ", #what, ".")]
                 pub const #ct: usize = #n_tri;
+            });
+            specs.push(quote! {
                 #[doc = #spec_doc]
                 pub static #spec: PerturbedSpec<N0_X, N0_POS, N0_FREE, N0_TRI, #cx, #cp, #cf, #ct, N_TAU, N_ACT> = PerturbedSpec {
                     zero: &ZERO,
@@ -347,12 +375,32 @@ pub fn module_source(
         } else {
             quote!(N_ACT)
         };
-        items.push(emit::function(
+        eqs.push(emit::function(
             f,
             doc,
             &[quote!(#cx), quote!(N_TAU), na.clone()],
             &[quote!(#cp), quote!(#ct), quote!(#cf)],
         )?);
+        let solve_name = format!("ldlt_solve_{key}");
+        let mut nonzeros = f["outputs"][1]["rows"]
+            .as_array()
+            .map(|r| {
+                r.iter()
+                    .filter_map(|v| v.as_u64())
+                    .map(|v| v as usize)
+                    .collect::<Vec<_>>()
+            })
+            .unwrap_or_default();
+        nonzeros.sort_unstable();
+        nonzeros.dedup();
+        eqs.push(emit::ldlt_solve(
+            &solve_name,
+            n_free,
+            &nonzeros,
+            &quote!(#ct),
+            &quote!(#cf),
+        ));
+        let solve = format_ident!("{}", solve_name);
         let ops = emit::operation_count(f);
         operations.push((fname.to_string(), ops));
         let reads: Vec<_> = emit::input_reads(f, 0)
@@ -360,6 +408,7 @@ pub fn module_source(
             .map(emit::index)
             .collect();
         let free: Vec<_> = free.into_iter().map(emit::index).collect();
+        let free_const = format_ident!("FREE_{}", key.to_uppercase());
         let [n_x, n_pos, n_free, n_tri, ops] = [n_x, n_pos, n_free, n_tri, ops].map(emit::index);
         let spec = format_ident!("{}", key.to_uppercase());
         let has_jacobian = funcs
@@ -374,7 +423,7 @@ pub fn module_source(
         let what = format!("the `{key}` solution");
         let spec_doc =
             format!("The generated {what} of this scene, for `flexmb_runtime::generated::Scene`.");
-        items.push(quote! {
+        eqs.push(quote! {
             #[doc = concat!("State dimension of ", #what, ".")]
             pub const #cx: usize = #n_x;
             #[doc = concat!("Positions (= velocities) of ", #what, ".")]
@@ -383,6 +432,10 @@ pub fn module_source(
             pub const #cf: usize = #n_free;
             #[doc = concat!("Packed lower triangle of the projected mass matrix of ", #what, ".")]
             pub const #ct: usize = #n_tri;
+            #[doc = concat!("Velocity indices (within the velocity block) of the unknowns of ", #what, "'s projected system; the others are locked.")]
+            pub const #free_const: [usize; #cf] = [#(#free),*];
+        });
+        specs.push(quote! {
             #[doc = #spec_doc]
             pub static #spec: SceneSpec<#cx, #cp, #cf, #ct, N_TAU, #na> = SceneSpec {
                 name: NAME,
@@ -391,11 +444,12 @@ pub fn module_source(
                 source_hash: SOURCE_HASH,
                 solution: SolutionKind::#kind,
                 function: #fname,
-                free: [#(#free),*],
+                free: #free_const,
                 theta_2: &[#(#theta_2),*],
                 reads: &[#(#reads),*],
                 system: #fid,
                 jacobian: #jac,
+                solve: #solve,
                 operations: #ops,
             };
         });
@@ -404,39 +458,51 @@ pub fn module_source(
     let ops_total = emit::index(ops_sum);
     let model_path = format!("/{rel}");
     let [n_tau, n_act, n_bodies] = [n_tau, n_act, n_bodies].map(emit::index);
-    let tokens = quote! {
-        use flexmb_runtime::generated::perturbed::PerturbedSpec;
-        use flexmb_runtime::generated::SceneSpec;
-        use flexmb_runtime::model::FirstOrderForm;
-        use flexmb_runtime::solution::SolutionKind;
+    let eq_tokens = quote! {
         /// Model name.
         pub const NAME: &str = #name;
-        /// The model file this module was generated from.
-        pub const SOURCE: &str = #rel;
-        /// Its text, for building the scene without the file.
-        pub const MODEL_TEXT: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), #model_path));
-        /// `flexmb_runtime::generated::source_hash` of the model text.
-        pub const SOURCE_HASH: u64 = #hash;
         /// Torquers (one torque value each).
         pub const N_TAU: usize = #n_tau;
         /// Actuators (one feedback gain each).
         pub const N_ACT: usize = #n_act;
         /// Bodies.
         pub const N_BODIES: usize = #n_bodies;
+        #(#eqs)*
+    };
+    let tokens = quote! {
+        use flexmb_runtime::generated::perturbed::PerturbedSpec;
+        use flexmb_runtime::generated::SceneSpec;
+        use flexmb_runtime::model::FirstOrderForm;
+        use flexmb_runtime::solution::SolutionKind;
+        /// The model file this module was generated from.
+        pub const SOURCE: &str = #rel;
+        /// Its text, for building the scene without the file.
+        pub const MODEL_TEXT: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), #model_path));
+        /// `flexmb_runtime::generated::source_hash` of the model text.
+        pub const SOURCE_HASH: u64 = #hash;
         /// Arithmetic operations of all generated functions.
         pub const OPERATIONS: usize = #ops_total;
-        #(#items)*
+        #eq_tokens
+        #(#specs)*
     };
-    let file = syn::parse2::<syn::File>(tokens)
-        .map_err(|e| CodegenError::Script(format!("emitted Rust does not parse: {e}")))?;
-    let body = prettyplease::unparse(&file);
+    let unparse = |tokens: proc_macro2::TokenStream| {
+        syn::parse2::<syn::File>(tokens)
+            .map(|file| prettyplease::unparse(&file))
+            .map_err(|e| CodegenError::Script(format!("emitted Rust does not parse: {e}")))
+    };
     let header = format!(
         "// @generated by flexmb-codegen from {rel}; do not edit.\n\
          // CasADi {}, {} arithmetic operations.\n\n",
         json["casadi"].as_str().unwrap_or("?"),
         ops_sum
     );
-    Ok((header + &body, operations))
+    let source = header.clone() + &unparse(tokens)?;
+    let equations = header + &unparse(eq_tokens)?;
+    Ok(ModuleSource {
+        source,
+        equations,
+        operations,
+    })
 }
 
 /// Called from the root package's `build.rs`: generates every `models/*.toml` into `OUT_DIR`.
@@ -510,7 +576,7 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
         let id = format_ident!("{}", m);
         let file = format!("/{m}.rs");
         quote! {
-            #[allow(clippy::all, clippy::pedantic, unused_variables, non_snake_case)]
+            #[allow(clippy::all, clippy::pedantic, unused_variables, unused_mut, non_snake_case)]
             pub mod #id { include!(concat!(env!("OUT_DIR"), #file)); }
         }
     });

@@ -180,6 +180,9 @@ impl<
             &mut self.rhs,
             &self.spec.free,
             dx1,
+            // NOTE: the first-order mass matrix is solved by the packed Cholesky loop; only
+            // the zero-order and nonlinear systems have a generated straight-line LDL^T.
+            cholesky_solve_packed_inplace::<NF1, NT1>,
         )
     }
 }

@@ -196,7 +196,8 @@ impl Nonlinear {
                 shape: integrals[a.body].phi_at(xi_of(model, a.body, &a.point)),
             })
             .collect();
-        let mut breakpoints = crate::model::profile_breakpoints(model.torquers.iter().map(|t| &t.profile));
+        let mut breakpoints =
+            crate::model::profile_breakpoints(model.torquers.iter().map(|t| &t.profile));
         if let Some(pr) = &model.prescribed {
             breakpoints.extend(pr.rotation.breakpoints());
             breakpoints.sort_by(f64::total_cmp);
