@@ -589,3 +589,40 @@ fn trbdf2_on_the_stiff_beam_with_the_generated_jacobian_agrees_with_finite_diffe
     // The same answer to well within the tolerance.
     assert!(diff < 0.1 * sim.rtol * q_end + sim.atol, "{diff}");
 }
+
+#[test]
+fn generated_elastic_solutions_refuse_control_they_do_not_implement() {
+    // The generated functions apply the unsaturated direct velocity feedback of eq. (87): an LQR
+    // law or a force limit must be refused with a message, never silently dropped; with the
+    // control off, or on the zero-order solution (no actuators), the model runs.
+    use flexmb_runtime::model::ControlLaw;
+    let factories: Vec<&(dyn SceneFactory + Sync)> = NONLINEAR
+        .iter()
+        .chain(PERTURBED.iter())
+        .copied()
+        .filter(|f| f.name() == "three_beam")
+        .collect();
+    assert_eq!(factories.len(), 3, "nonlinear and both first-order forms");
+    for f in factories {
+        let base = model_of(f);
+        let opts = Options {
+            first_order: f.form(),
+            ..Default::default()
+        };
+        assert!(f.dynamics(&base, &opts).is_ok());
+        let mut limited = base.clone();
+        limited.force_limit = Some(1.0);
+        let mut lqr = base.clone();
+        lqr.control.law = ControlLaw::Lqr;
+        for (m, what) in [(&limited, "force_limit"), (&lqr, "lqr")] {
+            let err = f.dynamics(m, &opts).err().expect("refused");
+            assert!(
+                err.contains(what) && err.contains("--path generic"),
+                "{err}"
+            );
+            let mut off = m.clone();
+            off.control.enabled = false;
+            assert!(f.dynamics(&off, &opts).is_ok(), "{}", f.function());
+        }
+    }
+}

@@ -37,6 +37,28 @@ pub fn declined(model: &Model) -> Option<String> {
     ))
 }
 
+/// Why the generated elastic solutions cannot run this model's actuator control, if they cannot:
+/// the generated functions take the direct velocity feedback gains of eq. (87) as inputs and
+/// apply `-g v` unsaturated, so an LQR (`[control] law = "lqr"`) and a `[control] force_limit`
+/// would be silently ignored. The seam is `control::ActuatorLaw`: the actuator forces as inputs.
+pub fn unsupported_control(model: &Model) -> Option<String> {
+    if !model.control.enabled || model.actuators.is_empty() {
+        return None;
+    }
+    let what = if model.control.law == ControlLaw::Lqr {
+        "`[control] law = \"lqr\"`"
+    } else if model.force_limit.is_some() {
+        "`[control] force_limit` (saturated actuators)"
+    } else {
+        return None;
+    };
+    Some(format!(
+        "model `{}` uses {what}, which the generated path does not run yet; use --path generic \
+         (or --control off)",
+        model.name
+    ))
+}
+
 /// 64-bit FNV-1a of a text: ties a generated module to the model text it came from, and keys the
 /// generator's cache. Not cryptographic; stable across platforms and Rust versions.
 pub fn source_hash(text: &str) -> u64 {
@@ -290,17 +312,10 @@ impl<
                 n_act
             ));
         }
-        if model.control.law == ControlLaw::Lqr
-            && model.control.enabled
-            && spec.solution != SolutionKind::Zero
-        {
-            // NOTE: the generated functions take the DVF gains of eq. (87) as inputs; the LQR
-            // needs the actuator forces as inputs (the seam of `control::ActuatorLaw`).
-            return Err(format!(
-                "model `{}` uses `[control] law = \"lqr\"`, which the generated path does not run \
-                 yet; use --path generic (or --control off)",
-                model.name
-            ));
+        if spec.solution != SolutionKind::Zero {
+            if let Some(why) = unsupported_control(&model) {
+                return Err(why);
+            }
         }
         let fb = Feedback::from_model(&model);
         let on = fb.enabled

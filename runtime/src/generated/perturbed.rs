@@ -129,6 +129,9 @@ impl<
                 model.actuators.len()
             ));
         }
+        if let Some(why) = super::unsupported_control(&model) {
+            return Err(why);
+        }
         let fb = Feedback::from_model(&model);
         let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
         let q_start = NP1 - reference.nl.layout.n_q_total();
