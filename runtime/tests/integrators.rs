@@ -183,3 +183,77 @@ fn dop853_meets_its_tolerance_in_fewer_steps_than_dp45() {
     assert!(e853 < 1e-8, "{e853}");
     assert!(n853 * 2 < n45, "{n853} vs {n45}");
 }
+
+/// `x' = cos t` from 0 (`x = sin t`) with a right-hand side that refuses states above `limit`,
+/// as a deflection or attitude check does.
+struct Bounded {
+    limit: f64,
+}
+
+impl Dynamics for Bounded {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        if x[0] > self.limit {
+            return Err(DynamicsError {
+                t,
+                message: format!("x = {} is above the limit {}", x[0], self.limit),
+            });
+        }
+        dx[0] = t.cos();
+        Ok(())
+    }
+}
+
+#[test]
+fn a_refusal_at_a_trial_stage_rejects_the_step_and_a_real_crossing_stops_the_run() {
+    // The solution peaks at 1 (t = pi/2). Limit 1 + 1e-3: the solution never passes it, but the
+    // stages of a large trial step do; every adaptive method must shrink the step and finish.
+    // Limit 0.9: the solution passes it at t = asin(0.9); the run must stop with the right-hand
+    // side's own message near that time, not with "step too small".
+    for method in [
+        IntegratorKind::Dp45,
+        IntegratorKind::Dop853,
+        IntegratorKind::TrBdf2,
+        IntegratorKind::Esdirk4,
+    ] {
+        let settings = Settings::new(method, 1e-6, 1e-8, 0.0);
+        let grid = output_grid(3.0, 1.5);
+        let mut peak: f64 = 0.0;
+        let st = integrate(
+            &mut Bounded { limit: 1.0 + 1e-3 },
+            &[0.0],
+            &grid,
+            &settings,
+            &mut |_, x| {
+                peak = peak.max(x[0]);
+                Ok(())
+            },
+        )
+        .unwrap_or_else(|e| panic!("{method:?}: {e}"));
+        println!(
+            "{method:?}: finished with {} steps, {} rejected",
+            st.steps, st.rejected
+        );
+        let err = integrate(
+            &mut Bounded { limit: 0.9 },
+            &[0.0],
+            &grid,
+            &settings,
+            &mut |_, _| Ok(()),
+        )
+        .unwrap_err();
+        let IntegrateError::Dynamics(e) = &err else {
+            panic!("{method:?}: {err}");
+        };
+        println!("{method:?}: stopped: {e}");
+        assert!(e.message.contains("above the limit 0.9"), "{e}");
+        assert!(
+            (e.t - 0.9f64.asin()).abs() < 0.05,
+            "{method:?}: stopped at {} s, crossing at {} s",
+            e.t,
+            0.9f64.asin()
+        );
+    }
+}

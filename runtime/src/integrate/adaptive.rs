@@ -138,6 +138,13 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
             h = initial_step(sys, t, &x, &f0, P::ORDER, settings, h_max, &mut stats)?;
         }
         let mut last_rejected = false;
+        // The right-hand side's refusal at a trial step's stage (a deflection or attitude limit
+        // passed inside the step): the step is rejected and shrunk, and the refusal is the
+        // run's error only if the step can shrink no further before it.
+        let mut refused: Option<crate::dynamics::DynamicsError> = None;
+        // Refusals since the last 20 accepted steps in a row without one: a solution that
+        // creeps up to the limit (Zeno-like, ever smaller accepted steps) is stopped too.
+        let (mut refusals, mut clean_steps) = (0usize, 0usize);
         while t < seg_end {
             if stats.steps + stats.rejected > settings.max_steps {
                 return Err(IntegrateError::TooManySteps {
@@ -154,9 +161,27 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                 h = seg_end - t;
             }
             if h <= 1e-14 * t.abs().max(1.0) {
-                return Err(IntegrateError::StepTooSmall { t, h });
+                return Err(match refused {
+                    Some(e) => IntegrateError::Dynamics(e),
+                    None => IntegrateError::StepTooSmall { t, h },
+                });
             }
-            stats.rhs_evals += m.step(sys, t, h, &x)?;
+            match m.step(sys, t, h, &x) {
+                Ok(n) => stats.rhs_evals += n,
+                Err(IntegrateError::Dynamics(e)) => {
+                    refusals += 1;
+                    clean_steps = 0;
+                    if refusals > 60 {
+                        return Err(IntegrateError::Dynamics(e));
+                    }
+                    stats.rejected += 1;
+                    h *= 0.25;
+                    last_rejected = true;
+                    refused = Some(e);
+                    continue;
+                }
+                Err(e) => return Err(e),
+            }
             let t_new = if h == seg_end - t { seg_end } else { t + h };
             let mut err = m.error(h, &x, settings);
             if next_out < t_out.len() && t_out[next_out] < t_new {
@@ -177,6 +202,10 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                 }
                 x.copy_from_slice(m.y1());
                 m.accept();
+                clean_steps += 1;
+                if clean_steps >= 20 {
+                    refusals = 0;
+                }
                 stats.record_step(h);
                 let worst = stats.max_error_estimate.unwrap_or(0.0);
                 stats.max_error_estimate = Some(worst.max(err));
