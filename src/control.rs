@@ -4,8 +4,10 @@
 //! off, with direct velocity feedback (eq. 87), with the LQR alone and with the LQR and its
 //! disturbance feedforward, every controlled run at the model's `[control] force_limit`; prints
 //! the elastic energy at the end of the maneuver (the last torque switch) and at the end, the
-//! frozen-coefficient closed-loop eigenvalues of the design, and writes
-//! `DIR/control_energy.csv` and `DIR/elastic_energy.{png,svg}`.
+//! mean and largest strain energy after the maneuver (the frame-independent measure, see
+//! `lqr::strain_energy`), the frozen-coefficient closed-loop eigenvalues of the design, and
+//! writes `DIR/control_energy.csv`, `DIR/control_strain_energy.csv` and
+//! `DIR/elastic_energy.{png,svg}`.
 
 use crate::plots::{line_chart, Series};
 use anyhow::{anyhow, bail, Context, Result};
@@ -47,6 +49,8 @@ struct Case {
 /// Elastic energy on the sampling grid, and the wall time.
 struct Outcome {
     energy: Vec<f64>,
+    /// Strain energy `1/2 q^T K q` on the same grid (the frame-independent measure).
+    strain: Vec<f64>,
     wall: f64,
 }
 
@@ -64,19 +68,23 @@ fn run_case(case: &Case, grid: &[f64]) -> Result<Outcome> {
     let s = &case.model.simulation;
     let settings = Settings::new(s.integrator, s.rtol, s.atol, s.dt);
     let mut energy = Vec::with_capacity(grid.len());
+    let mut strain = Vec::with_capacity(grid.len());
     integrate(
         dynamics.as_mut(),
         x0.as_slice(),
         grid,
         &settings,
         &mut |_, x| {
-            energy.push(lqr::elastic_energy(&nl, &observer.snapshot(x)));
+            let snap = observer.snapshot(x);
+            energy.push(lqr::elastic_energy(&nl, &snap));
+            strain.push(lqr::strain_energy(&nl, &snap));
             Ok(())
         },
     )
     .map_err(|e| anyhow!("{} ({:?}): {e}", case.label, case.kind))?;
     Ok(Outcome {
         energy,
+        strain,
         wall: start.elapsed().as_secs_f64(),
     })
 }
@@ -195,15 +203,23 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         model.name, grid[i_end]
     );
     println!(
-        "{:<18} {:>14} {:>14} {:>10}",
-        "case", "E_el(maneuver)", "E_el(t_end)", "wall s"
+        "{:<18} {:>14} {:>14} {:>16} {:>16} {:>10}",
+        "case", "E_el(maneuver)", "E_el(t_end)", "mean U_strain", "max U_strain", "wall s"
     );
+    // NOTE: `E_el` counts the elastic rates' kinetic energy in the body axes, which a nearly
+    // dependent basis inflates (see `lqr::strain_energy`); the strain energy after the maneuver
+    // (mean and largest over [end of maneuver, t_end]) is the measure to compare laws by.
     for (c, o) in cases.iter().zip(&outcomes) {
+        let after = &o.strain[i_end..];
+        let mean = after.iter().sum::<f64>() / after.len() as f64;
+        let max = after.iter().fold(0.0f64, |m, v| m.max(*v));
         println!(
-            "{:<18} {:>14.4e} {:>14.4e} {:>10.1}",
+            "{:<18} {:>14.4e} {:>14.4e} {:>16.4e} {:>16.4e} {:>10.1}",
             c.label,
             o.energy[i_end],
             o.energy[o.energy.len() - 1],
+            mean,
+            max,
             o.wall
         );
     }
@@ -230,6 +246,17 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         let row: Vec<String> = outcomes
             .iter()
             .map(|o| format!("{:.9e}", o.energy[i]))
+            .collect();
+        writeln!(f, "{t},{}", row.join(","))?;
+    }
+    let strain_csv = args.out.join("control_strain_energy.csv");
+    let mut f = std::fs::File::create(&strain_csv)
+        .with_context(|| format!("cannot write {}", strain_csv.display()))?;
+    writeln!(f, "t,{}", head.join(","))?;
+    for (i, t) in grid.iter().enumerate() {
+        let row: Vec<String> = outcomes
+            .iter()
+            .map(|o| format!("{:.9e}", o.strain[i]))
             .collect();
         writeln!(f, "{t},{}", row.join(","))?;
     }
@@ -268,6 +295,11 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         "elastic energy (J)",
         &series,
     )?;
-    println!("wrote {} and {}", csv.display(), files.join(", "));
+    println!(
+        "wrote {}, {} and {}",
+        csv.display(),
+        strain_csv.display(),
+        files.join(", ")
+    );
     Ok(())
 }

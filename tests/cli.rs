@@ -615,6 +615,19 @@ fn control_compares_the_laws_on_a_clamped_beam() {
         "{last:?}"
     );
     assert_eq!(last[3], last[4]);
+    // The strain energy is the potential part of the clamped beam's elastic energy: never more,
+    // and, without control, it swings between zero and nearly all of it (a standing vibration).
+    let (sh, srows) = read_csv(&out.path().join("control_strain_energy.csv"));
+    assert_eq!(sh, header);
+    assert_eq!(srows.len(), rows.len());
+    for (e, u) in rows.iter().zip(&srows) {
+        for c in 1..e.len() {
+            assert!(u[c] >= 0.0 && u[c] <= e[c] * (1.0 + 1e-9) + 1e-12, "{u:?} {e:?}");
+        }
+    }
+    let off_max = srows.iter().fold(0.0f64, |m, r| m.max(r[1]));
+    assert!(off_max > 0.9 * first[1], "{off_max} of {}", first[1]);
+    assert!(stdout.contains("mean U_strain"), "{stdout}");
     for f in ["elastic_energy.png", "elastic_energy.svg"] {
         assert!(out.path().join(f).exists(), "{f}");
     }

@@ -581,6 +581,26 @@ impl Design {
     }
 }
 
+/// Strain energy of a snapshot (J): `sum_s 1/2 q_s^T K_qq q_s`. Unlike [`elastic_energy`] it
+/// does not depend on how the motion is split between the body axes and the elastic
+/// coordinates (a nearly dependent basis, like beam 1's four half-beam functions in the
+/// three-beam example, lets `p` carry near-rigid rotations whose `1/2 p^T M_qq p` the rigid rates
+/// cancel in the total): the measure of residual vibration `flexmb control` reports.
+pub fn strain_energy(
+    nl: &crate::nonlinear::Nonlinear,
+    bodies: &[crate::solution::BodySnapshot],
+) -> f64 {
+    nl.subs
+        .iter()
+        .zip(bodies)
+        .filter(|(_, b)| !b.q.is_empty())
+        .map(|(sub, b)| {
+            let q = DVector::from_column_slice(&b.q);
+            0.5 * q.dot(&(&sub.ig.k_q * &q))
+        })
+        .sum()
+}
+
 /// Elastic energy of a snapshot (J): `sum_s 1/2 p_s^T M_qq p_s + 1/2 q_s^T K_qq q_s`, the
 /// vibration energy of the beams relative to their body axes.
 pub fn elastic_energy(
