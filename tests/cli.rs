@@ -622,7 +622,10 @@ fn control_compares_the_laws_on_a_clamped_beam() {
     assert_eq!(srows.len(), rows.len());
     for (e, u) in rows.iter().zip(&srows) {
         for c in 1..e.len() {
-            assert!(u[c] >= 0.0 && u[c] <= e[c] * (1.0 + 1e-9) + 1e-12, "{u:?} {e:?}");
+            assert!(
+                u[c] >= 0.0 && u[c] <= e[c] * (1.0 + 1e-9) + 1e-12,
+                "{u:?} {e:?}"
+            );
         }
     }
     let off_max = srows.iter().fold(0.0f64, |m, r| m.max(r[1]));
