@@ -197,20 +197,20 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 (_, Err(e)) => row.note = format!("nonlinear run stopped: {e}"),
             }
             if !quiet {
-                eprintln!(
-                    "torque x{scale} {form_name}: angle {:.3e} deg, tip {:.3e} m ({:.2e} of its \
-                     range), wall {:.2} s perturbed, {:.2} s nonlinear{}",
-                    row.abs[0].to_degrees(),
-                    row.abs[1],
-                    row.rel[1],
-                    row.wall_pert,
-                    row.wall_nl,
-                    if row.note.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" ({})", row.note)
-                    }
-                );
+                if row.note.is_empty() {
+                    eprintln!(
+                        "torque x{scale} {form_name}: angle {:.3e} deg, tip {:.3e} m ({:.2e} of its \
+                         range), wall {:.2} s perturbed, {:.2} s nonlinear",
+                        row.abs[0].to_degrees(),
+                        row.abs[1],
+                        row.rel[1],
+                        row.wall_pert,
+                        row.wall_nl,
+                    );
+                } else {
+                    // A stopped run has no error to show: say why instead of printing NaN.
+                    eprintln!("torque x{scale} {form_name}: no comparison: {}", row.note);
+                }
             }
             rows.push(row);
         }

@@ -804,6 +804,43 @@ fn report_perturbation_errs_at_second_order_free_joint_and_first_order_paper() {
 }
 
 #[test]
+fn report_perturbation_says_why_a_run_stopped_instead_of_printing_nan() {
+    // At torque x20 beam 1 of the first-order solution deflects past its own length within 1.5 s
+    // (the small-deflection limit of eq. 12): the summary must give that reason, not NaN errors.
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "report",
+            "models/three_beam.toml",
+            "--perturbation",
+            "--torque-scales",
+            "20",
+            "--t-end",
+            "4",
+            "--path",
+            "generated",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    for form in ["paper", "free-joint"] {
+        assert!(
+            err.contains(&format!(
+                "torque x20 {form}: no comparison: perturbed run stopped: at t ="
+            )),
+            "{err}"
+        );
+    }
+    assert!(!err.contains("NaN"), "{err}");
+    let csv = std::fs::read_to_string(out.path().join("perturbation_vs_torque.csv")).unwrap();
+    assert_eq!(csv.matches("perturbed run stopped").count(), 2, "{csv}");
+}
+
+#[test]
 fn design_writes_a_model_with_the_textbook_profile_of_a_rigid_body() {
     // One rigid body, J = 4 kg m^2 about z, limit 2.5 N m, turn 30 deg rest to rest:
     // T = 2 sqrt(theta J / M), one switch at T / 2.
