@@ -40,7 +40,7 @@ struct Cli {
 pub enum Solution {
     /// The zero-order (rigid-body maneuver) problem, eqs. (30)-(58).
     Zero,
-    /// Zero plus first order, eqs. (35)-(79) (not yet available).
+    /// Zero plus first order, eqs. (35)-(79).
     Perturbed,
     /// The full nonlinear equations (18)-(28).
     Nonlinear,
@@ -134,7 +134,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value_t = Solution::Zero)]
     pub solution: Solution,
     /// Which implementation steps it: `generic` (run-time sized, the reference) or `generated`
-    /// (specialized at build time for a model in models/; nonlinear solution).
+    /// (specialized at build time for each model in models/; every solution).
     #[arg(long, value_enum, default_value_t = PathArg::Generic)]
     pub path: PathArg,
     /// Run the actuators' feedback law or not (default: the model file's `[control] enabled`).
