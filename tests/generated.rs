@@ -5,11 +5,13 @@
 
 use flexmb::generated::{NONLINEAR, ZERO};
 use flexmb_runtime::control::Feedback;
-use flexmb_runtime::dynamics::Dynamics;
-use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
+use flexmb_runtime::integrate::{IntegratorKind, Settings};
 use flexmb_runtime::model::{ControlLaw, Model, Profile};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::Options;
+
+mod common;
+use common::{model_of, rel_inf, trajectory_difference};
 
 /// A deterministic pseudo-random state of `n_pos` positions (the first `3 + 3 n_bodies` rigid)
 /// and as many velocities: angles with |theta_2| < 1 rad (away from the singularity of eq. 81),
@@ -67,25 +69,39 @@ fn random_scene_state(model: &Model, np: usize, locked: &[usize], seed: u64) -> 
     x
 }
 
-fn rel_inf(a: &[f64], b: &[f64]) -> f64 {
-    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-    a.iter()
-        .zip(b)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-        / scale
-}
-
-fn model_of(f: &(dyn flexmb_runtime::generated::SceneFactory + Sync)) -> Model {
-    Model::from_str(f.model_text(), f.source()).expect("shipped model is valid")
+/// `models/*.toml` and `models/*/*.toml` (the generator reads one level of folders).
+fn shipped_model_files() -> Vec<std::path::PathBuf> {
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
+    let entries = |d: &std::path::Path| -> Vec<std::path::PathBuf> {
+        std::fs::read_dir(d)
+            .unwrap()
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect()
+    };
+    let mut files = Vec::new();
+    for p in entries(dir) {
+        if p.is_dir() {
+            files.extend(entries(&p));
+        } else {
+            files.push(p);
+        }
+    }
+    files.retain(|p| p.extension().is_some_and(|x| x == "toml"));
+    files
 }
 
 #[test]
 fn every_shipped_model_has_generated_code() {
-    let mut names: Vec<String> = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.path().extension().is_some_and(|x| x == "toml"))
-        .map(|e| Model::from_file(e.path()).unwrap())
+    let files = shipped_model_files();
+    assert!(
+        files
+            .iter()
+            .any(|p| p.ends_with("control/three_beam_lqr.toml")),
+        "models/control/ is expanded too"
+    );
+    let mut names: Vec<String> = files
+        .into_iter()
+        .map(|p| Model::from_file(p).unwrap())
         .filter(|m| flexmb_runtime::generated::declined(m).is_none())
         .map(|m| m.name)
         .collect();
@@ -105,7 +121,6 @@ fn projected_system_matches_generic_at_random_states() {
         let nl = Nonlinear::new(&model);
         let fb = Feedback::from_model(&model);
         let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
-        let gain: Vec<f64> = fb.gains.iter().map(|&g| if on { g } else { 0.0 }).collect();
         let free = f.free();
         let np = nl.layout.n_pos();
         for seed in 0..20 {
@@ -118,7 +133,17 @@ fn projected_system_matches_generic_at_random_states() {
                 .collect();
             let mut dx = vec![0.0; x.len()];
             let (a, b) = nl.assemble(t, &x, &mut dx).unwrap();
-            let (kin, mass, rhs) = f.evaluate(&x, &tau, &gain);
+            // The generated sensors against the generic ones; the generic law's forces (the
+            // model's DVF, saturated at its force limit, if any) as the generated inputs.
+            let sensors = f.sensors(&x);
+            let ey = rel_inf(&sensors, &nl.velocity_sensors(&x));
+            assert!(ey < 1e-12, "{} seed {seed}: sensors {ey:.2e}", f.name());
+            assert_eq!(sensors.len(), model.actuators.len());
+            let force = nl.actuator_forces(t, &x);
+            if on && seed == 0 && !force.is_empty() {
+                assert!(force.iter().any(|&u| u != 0.0), "{}: forces act", f.name());
+            }
+            let (kin, mass, rhs) = f.evaluate(&x, &tau, &force);
             let tri: Vec<f64> = (0..free.len())
                 .flat_map(|i| (0..=i).map(move |j| (i, j)))
                 .map(|(i, j)| a[(free[i], free[j])])
@@ -192,23 +217,13 @@ fn three_beam_difference(model: &Model) -> f64 {
     let mut gen = f.dynamics(model, &opts).unwrap();
     let settings = Settings::new(IntegratorKind::Dp45, 1e-9, 1e-11, 0.01);
     let grid: Vec<f64> = (0..=50).map(|i| i as f64 * 0.02).collect();
-    let run = |d: &mut dyn Dynamics| {
-        let mut out = Vec::new();
-        let stats = integrate(d, sol.x0.as_slice(), &grid, &settings, &mut |_, x| {
-            out.push(x.to_vec());
-            Ok(())
-        })
-        .unwrap();
-        (out, stats)
-    };
-    let (a, sa) = run(generic.as_mut());
-    let (b, sb) = run(gen.as_mut());
-    let mut worst = 0.0f64;
-    for (xa, xb) in a.iter().zip(&b) {
-        for (u, v) in xa.iter().zip(xb) {
-            worst = worst.max((u - v).abs() / (1.0 + u.abs()));
-        }
-    }
+    let (worst, a, sa, sb) = trajectory_difference(
+        generic.as_mut(),
+        gen.as_mut(),
+        sol.x0.as_slice(),
+        &grid,
+        &settings,
+    );
     println!(
         "three_beam 1 s, {:?}: max difference {worst:.2e}; steps {} vs {}",
         model.torquers[0].profile, sa.steps, sb.steps
@@ -311,12 +326,12 @@ fn zero_order_rhs_matches_generic_at_random_states() {
 
 #[test]
 fn operation_counts_and_scene_pruning() {
-    println!("model        function             ops  state  tau  gain  free  reads");
+    println!("model          function             ops  state  tau  force  free  reads");
     for f in NONLINEAR.iter().chain(ZERO) {
         let model = model_of(*f);
         let (n_x, n_tau, n_gain, n_free) = f.sizes();
         println!(
-            "{:12} {:19} {:5}  {:5}  {:3}  {:4}  {:4}  {:5}",
+            "{:14} {:19} {:5}  {:5}  {:3}  {:5}  {:4}  {:5}",
             f.name(),
             f.function(),
             f.operations(),
@@ -327,8 +342,8 @@ fn operation_counts_and_scene_pruning() {
             f.reads().len()
         );
         assert!(f.operations() > 0);
-        // One torque input per torquer (none without a torquer); one gain input per actuator for
-        // the nonlinear solution, none for the zero-order one.
+        // One torque input per torquer (none without a torquer); one force input per actuator
+        // for the nonlinear solution, none for the zero-order one.
         assert_eq!(n_tau, model.torquers.len(), "{}", f.name());
         let n_act = match f.solution() {
             flexmb_runtime::solution::SolutionKind::Zero => 0,

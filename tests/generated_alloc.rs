@@ -161,3 +161,130 @@ fn stepping_a_generated_scene_does_not_allocate() {
     let v = vec![1.0f64; 8];
     assert!(allocations() > before && v.len() == 8);
 }
+
+/// `steps` RK4 steps of `h` from `x` through `Dynamics::rhs` on preallocated buffers, starting at
+/// `t0`: the heap allocations they made.
+fn rk4_allocations(d: &mut dyn Dynamics, x: &mut [f64], t0: f64, h: f64, steps: usize) -> usize {
+    let n = x.len();
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+    );
+    let before = allocations();
+    for i in 0..steps {
+        let t = t0 + i as f64 * h;
+        d.rhs(t, x, &mut k1).unwrap();
+        for j in 0..n {
+            tmp[j] = x[j] + 0.5 * h * k1[j];
+        }
+        d.rhs(t + 0.5 * h, &tmp, &mut k2).unwrap();
+        for j in 0..n {
+            tmp[j] = x[j] + 0.5 * h * k2[j];
+        }
+        d.rhs(t + 0.5 * h, &tmp, &mut k3).unwrap();
+        for j in 0..n {
+            tmp[j] = x[j] + h * k3[j];
+        }
+        d.rhs(t + h, &tmp, &mut k4).unwrap();
+        for j in 0..n {
+            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        }
+    }
+    let n_alloc = allocations() - before;
+    assert!(x.iter().all(|v| v.is_finite()));
+    n_alloc
+}
+
+#[test]
+fn the_lqr_and_a_force_limit_do_not_allocate_on_the_generated_path() {
+    // models/control/three_beam_lqr.toml: the time-varying LQR with feedforward (its gain table
+    // interpolated into the scene's fixed buffers) saturated at 1 N, on the perturbed solution
+    // (both forms) and the nonlinear one; then the three-beam direct velocity feedback with a
+    // force limit. Building a scene designs the law (allocating); stepping it must not.
+    use flexmb::generated::three_beam_lqr as lqr;
+    let model = Model::from_str(lqr::MODEL_TEXT, lqr::SOURCE).unwrap();
+    assert!(model.force_limit.is_some());
+    let mut dvf = Model::from_str(three_beam::MODEL_TEXT, three_beam::SOURCE).unwrap();
+    dvf.force_limit = Some(0.01);
+    let nl = flexmb_runtime::nonlinear::Nonlinear::new(&model);
+    let mut xn = nl.initial_state(&model).as_slice().to_vec();
+    // Elastic rates, so that the sensors read something and the limit is reached.
+    let n = xn.len();
+    for (k, v) in xn[n - nl.layout.n_q_total()..].iter_mut().enumerate() {
+        *v = 0.05 * (k as f64 + 1.0);
+    }
+    let form = |f: FirstOrderForm| Options {
+        first_order: Some(f),
+        ..Options::default()
+    };
+    let mut x1 = vec![0.01; lqr::N0_X + lqr::N1F_X];
+    x1[..lqr::N0_X].fill(0.0);
+    let mut x1p = vec![0.01; lqr::N0_X + lqr::N1P_X];
+    x1p[..lqr::N0_X].fill(0.0);
+    let mut scenes: Vec<(&str, Box<dyn Dynamics>, Vec<f64>)> = vec![
+        (
+            "perturbed LQR, free joint",
+            Box::new(
+                PerturbedScene::new(
+                    &lqr::FIRST_ORDER_FREE_JOINT,
+                    &model,
+                    &form(FirstOrderForm::FreeJoint),
+                )
+                .unwrap(),
+            ),
+            x1,
+        ),
+        (
+            "perturbed LQR, paper",
+            Box::new(
+                PerturbedScene::new(
+                    &lqr::FIRST_ORDER_PAPER,
+                    &model,
+                    &form(FirstOrderForm::Paper),
+                )
+                .unwrap(),
+            ),
+            x1p,
+        ),
+    ];
+    scenes.push((
+        "nonlinear LQR",
+        Box::new(NonlinearScene::new(&lqr::NONLINEAR, &model, &Options::default()).unwrap()),
+        xn.clone(),
+    ));
+    scenes.push((
+        "nonlinear DVF, force limit",
+        Box::new(NonlinearScene::new(&three_beam::NONLINEAR, &dvf, &Options::default()).unwrap()),
+        xn.clone(),
+    ));
+    scenes.push((
+        "perturbed DVF, force limit",
+        Box::new(
+            PerturbedScene::new(
+                &three_beam::FIRST_ORDER_PAPER,
+                &dvf,
+                &form(FirstOrderForm::Paper),
+            )
+            .unwrap(),
+        ),
+        vec![0.01; three_beam::N0_X + three_beam::N1P_X],
+    ));
+    for (what, mut scene, mut x) in scenes {
+        scene.begin_segment(0.0, 2.0);
+        let mut dx = vec![0.0; x.len()];
+        let before = allocations();
+        for i in 0..1000 {
+            // Across the gain table (0 .. 10 s, 0.01 s apart).
+            scene.rhs(0.01 * i as f64, &x, &mut dx).unwrap();
+        }
+        assert_eq!(allocations() - before, 0, "{what}: rhs allocated");
+        assert_eq!(
+            rk4_allocations(scene.as_mut(), &mut x, 0.5, 1e-4, 1000),
+            0,
+            "{what}: the RK4 steps allocated"
+        );
+    }
+}

@@ -15,51 +15,21 @@ use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use nalgebra::{DMatrix, DVector};
 
-/// A deterministic pseudo-random number stream in [-1, 1).
-fn stream(seed: u64) -> impl FnMut() -> f64 {
-    let mut s = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    move || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
+mod common;
+use common::{
+    model_of, out_of_plane, random_nonlinear_state, random_perturbed_state, rel_inf,
+    trajectory_difference,
+};
 
-fn rel_inf(a: &[f64], b: &[f64]) -> f64 {
-    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-    a.iter()
-        .zip(b)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-        / scale
-}
-
-fn model_of(f: &(dyn SceneFactory + Sync)) -> Model {
-    Model::from_str(f.model_text(), f.source()).expect("shipped model is valid")
-}
-
-/// The out-of-plane entries of a planar scene's 3 + 3 n_rot rigid positions (`R_z`, and
-/// `theta_1`, `theta_2` or `beta_x`, `beta_y` of each of `n_rot` rotations).
-fn out_of_plane(n_rot: usize) -> Vec<usize> {
-    let mut v = vec![2];
-    for s in 0..n_rot {
-        v.extend([3 + 3 * s, 4 + 3 * s]);
-    }
-    v
-}
-
-/// The feedback gains of the model's actuators (0 when its control is off).
 /// The direct velocity feedback forces (87) of the generic first-order solution at `x1` (its
-/// form's layout), with the gains the generated function gets: `-g_i y_i` with the collocated
-/// velocity sensors `y = C_v x1`.
+/// form's layout): `-g_i y_i` with the collocated velocity sensors `y = C_v x1`.
 fn dvf_forces(fo: &FirstOrder, model: &Model, x1: &[f64]) -> DVector<f64> {
     let y = fo.velocity_sensors() * DVector::from_column_slice(x1);
     let g = gains(model);
     DVector::from_fn(y.len(), |i, _| -g[i] * y[i])
 }
 
+/// The feedback gains of the model's actuators (0 when its control is off).
 fn gains(model: &Model) -> Vec<f64> {
     let fb = Feedback::from_model(model);
     let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
@@ -80,10 +50,10 @@ fn differences(
     f: &(dyn SceneFactory + Sync),
     x: &[f64],
     tau: &[f64],
-    gain: &[f64],
+    force: &[f64],
     reference: [&[f64]; 3],
 ) -> [f64; 3] {
-    let (k, m, r) = f.evaluate(x, tau, gain);
+    let (k, m, r) = f.evaluate(x, tau, force);
     [
         rel_inf(&k, reference[0]),
         rel_inf(&m, reference[1]),
@@ -96,46 +66,6 @@ fn packed_on(m: &DMatrix<f64>, free: &[usize]) -> Vec<f64> {
     (0..free.len())
         .flat_map(|i| (0..=i).map(move |j| m[(free[i], free[j])]))
         .collect()
-}
-
-/// A random perturbed state `[x0; x1]` with the entries the scene holds at zero set to zero:
-/// the zero-order state (angles below 1 rad, rates of order 1) and a first-order state (small
-/// rotations, elastic coordinates of a few cm) with `n_rot` rotation perturbations.
-fn random_perturbed_state(model: &Model, form: FirstOrderForm, seed: u64) -> Vec<f64> {
-    let nl = Nonlinear::new(model);
-    let nb = model.bodies.len();
-    let nqt = nl.layout.n_q_total();
-    let n_rot = match form {
-        FirstOrderForm::FreeJoint => nb,
-        FirstOrderForm::Paper => 1,
-    };
-    let np0 = 3 + 3 * nb;
-    let np1 = 3 + 3 * n_rot + nqt;
-    let mut r = stream(seed);
-    let mut x: Vec<f64> = (0..2 * np0)
-        .map(|i| if i % np0 < 3 { 3.0 } else { 0.8 } * r())
-        .collect();
-    x.extend((0..2 * np1).map(|i| if i % np1 < 3 + 3 * n_rot { 0.1 } else { 0.02 } * r()));
-    let planar = model.is_planar();
-    for i in out_of_plane(nb) {
-        if planar {
-            x[i] = 0.0;
-            x[np0 + i] = 0.0;
-        }
-    }
-    // First order: the nonlinear model's locked velocities (a fixed root, a planar scene's
-    // out-of-plane rates) of the bodies that have their own rotation in this form.
-    for &i in &nl.locked {
-        if i < 3 + 3 * n_rot {
-            x[2 * np0 + np1 + i] = 0.0;
-        }
-    }
-    if planar {
-        for i in out_of_plane(n_rot) {
-            x[2 * np0 + i] = 0.0;
-        }
-    }
-    x
 }
 
 #[test]
@@ -214,7 +144,6 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
         for control in [true, false] {
             model.control.enabled = control;
             let mut fo = FirstOrder::new(&model, FirstOrderForm::FreeJoint);
-            let gain = gains(&model);
             let n0 = fo.n0();
             let free = f.free();
             let mut worst = [0.0f64; 3];
@@ -228,13 +157,13 @@ fn generated_free_joint_system_matches_the_generic_mass_form() {
                 let xi = DVector::from_column_slice(&x[n0..n0 + np]);
                 let eta = DVector::from_column_slice(&x[n0 + np..]);
                 let kin = &mf.kx * &xi + &mf.ke * &eta;
-                // The actuators are inputs of the generic mass form (`b`); the generated
-                // function closes the direct velocity feedback (87) with its gain inputs.
+                // The actuators are inputs of the generic mass form (`b`) and of the generated
+                // function: the direct velocity feedback (87) forces of the generic sensors.
                 let u = dvf_forces(&fo, &model, &x[n0..]);
                 let rhs = &mf.a21 * &xi + &mf.a22 * &eta + &mf.d + &mf.b * &u;
                 let tri = packed_on(&mf.mm, &free);
                 let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
-                let e = differences(*f, &x, &tau, &gain, [kin.as_slice(), &tri, &rf]);
+                let e = differences(*f, &x, &tau, u.as_slice(), [kin.as_slice(), &tri, &rf]);
                 for (w, e) in worst.iter_mut().zip(e) {
                     *w = w.max(e);
                 }
@@ -272,7 +201,6 @@ fn generated_paper_system_matches_the_generic_projection() {
     {
         let model = model_of(*f);
         let mut fo = FirstOrder::new(&model, FirstOrderForm::Paper);
-        let gain = gains(&model);
         let n0 = fo.n0();
         let free = f.free();
         let mut worst = [0.0f64; 3];
@@ -306,7 +234,7 @@ fn generated_paper_system_matches_the_generic_projection() {
                     - &mf.mm * (&p21d * &xi + &p21 * &xi_dot + &p22d * &eta));
             let tri = packed_on(&mass, &free);
             let rf: Vec<f64> = free.iter().map(|&i| rhs[i]).collect();
-            let e = differences(*f, &x, &tau, &gain, [xi_dot.as_slice(), &tri, &rf]);
+            let e = differences(*f, &x, &tau, u.as_slice(), [xi_dot.as_slice(), &tri, &rf]);
             for (w, e) in worst.iter_mut().zip(e) {
                 *w = w.max(e);
             }
@@ -386,23 +314,13 @@ fn generated_perturbed_trajectory_matches_generic_to_the_tolerance() {
             .unwrap();
         let settings = Settings::new(IntegratorKind::Dp45, 1e-9, 1e-11, 0.01);
         let grid = output_grid(1.5, 0.05);
-        let run = |d: &mut dyn Dynamics| {
-            let mut out = Vec::new();
-            let stats = integrate(d, sol.x0.as_slice(), &grid, &settings, &mut |_, x| {
-                out.push(x.to_vec());
-                Ok(())
-            })
-            .unwrap();
-            (out, stats)
-        };
-        let (a, sa) = run(generic.as_mut());
-        let (b, sb) = run(gen.as_mut());
-        let mut worst = 0.0f64;
-        for (xa, xb) in a.iter().zip(&b) {
-            for (u, v) in xa.iter().zip(xb) {
-                worst = worst.max((u - v).abs() / (1.0 + u.abs()));
-            }
-        }
+        let (worst, a, sa, sb) = trajectory_difference(
+            generic.as_mut(),
+            gen.as_mut(),
+            sol.x0.as_slice(),
+            &grid,
+            &settings,
+        );
         let moved = a.last().unwrap()[sol.x0.len() / 2..]
             .iter()
             .fold(0.0f64, |m, v| m.max(v.abs()));
@@ -414,34 +332,6 @@ fn generated_perturbed_trajectory_matches_generic_to_the_tolerance() {
         assert!(worst < 1e-7, "{form:?}: trajectories differ by {worst:.2e}");
         assert!(moved > 1e-3);
     }
-}
-
-/// A random nonlinear state with the held entries at zero.
-fn random_nonlinear_state(model: &Model, nl: &Nonlinear, seed: u64) -> Vec<f64> {
-    let np = nl.layout.n_pos();
-    let nb = model.bodies.len();
-    let mut r = stream(seed);
-    let mut x: Vec<f64> = (0..2 * np)
-        .map(|i| {
-            let j = i % np;
-            r() * if j < 3 {
-                3.0
-            } else if j < 3 + 3 * nb {
-                0.8
-            } else {
-                0.03
-            }
-        })
-        .collect();
-    for &i in &nl.locked {
-        x[np + i] = 0.0;
-    }
-    if model.is_planar() {
-        for i in out_of_plane(nb) {
-            x[i] = 0.0;
-        }
-    }
-    x
 }
 
 /// The Jacobian by Richardson-extrapolated central differences of `d`'s rhs.
@@ -473,7 +363,14 @@ fn fd_jacobian(d: &mut dyn Dynamics, t: f64, x: &[f64]) -> Vec<f64> {
 #[test]
 fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
     for f in NONLINEAR {
-        let model = model_of(*f);
+        let mut model = model_of(*f);
+        // The generated Jacobian closes the unsaturated direct velocity feedback (87); with
+        // another law the scene has none (generated_law.rs), so check it with that loop.
+        if model.control.law == ControlLaw::Lqr || model.force_limit.is_some() {
+            model.control.law = ControlLaw::DirectVelocityFeedback;
+            model.lqr = None;
+            model.force_limit = None;
+        }
         let nl = Nonlinear::new(&model);
         let np = nl.layout.n_pos();
         let n = 2 * np;
@@ -588,41 +485,4 @@ fn trbdf2_on_the_stiff_beam_with_the_generated_jacobian_agrees_with_finite_diffe
     assert!(sa.jacobian_evals >= 1 && sb.jacobian_evals >= 1);
     // The same answer to well within the tolerance.
     assert!(diff < 0.1 * sim.rtol * q_end + sim.atol, "{diff}");
-}
-
-#[test]
-fn generated_elastic_solutions_refuse_control_they_do_not_implement() {
-    // The generated functions apply the unsaturated direct velocity feedback of eq. (87): an LQR
-    // law or a force limit must be refused with a message, never silently dropped; with the
-    // control off, or on the zero-order solution (no actuators), the model runs.
-    use flexmb_runtime::model::ControlLaw;
-    let factories: Vec<&(dyn SceneFactory + Sync)> = NONLINEAR
-        .iter()
-        .chain(PERTURBED.iter())
-        .copied()
-        .filter(|f| f.name() == "three_beam")
-        .collect();
-    assert_eq!(factories.len(), 3, "nonlinear and both first-order forms");
-    for f in factories {
-        let base = model_of(f);
-        let opts = Options {
-            first_order: f.form(),
-            ..Default::default()
-        };
-        assert!(f.dynamics(&base, &opts).is_ok());
-        let mut limited = base.clone();
-        limited.force_limit = Some(1.0);
-        let mut lqr = base.clone();
-        lqr.control.law = ControlLaw::Lqr;
-        for (m, what) in [(&limited, "force_limit"), (&lqr, "lqr")] {
-            let err = f.dynamics(m, &opts).err().expect("refused");
-            assert!(
-                err.contains(what) && err.contains("--path generic"),
-                "{err}"
-            );
-            let mut off = m.clone();
-            off.control.enabled = false;
-            assert!(f.dynamics(&off, &opts).is_ok(), "{}", f.function());
-        }
-    }
 }

@@ -4,13 +4,18 @@ Reads the scene description JSON written by the `flexmb-codegen` crate (sizes, t
 points, the constant substructure integrals, Phi/Psi at hinges, actuators and torquers, locked
 velocities) on stdin; writes on stdout, as JSON, the instruction lists of the CasADi Functions
 
-    eqs18_19_nonlinear(x, tau, gain) -> (kin, mass, rhs)
-    eq57_zero_order(x, tau, gain) -> (kin, mass, rhs)
+    eqs18_19_nonlinear(x, tau, force) -> (kin, mass, rhs)
+    eq57_zero_order(x, tau, force) -> (kin, mass, rhs)
+    eq87_velocity_sensors(p) -> (velocity)
+
 
 where `kin` are the kinematic rows (19) (`R_dot_1, theta_dot, q_dot`, dim n_pos), `mass` the
 lower triangle, packed by rows, of the projected mass matrix `sum T_s^T Mass_s T_s` of
 eq. (18) restricted to the free (not locked) velocities, and `rhs` the projected right-hand side
-`sum T_s^T (rhs_s + loads_s - Mass_s a_s)` on the same velocities (eqs. 18, 25-28).
+`sum T_s^T (rhs_s + loads_s - Mass_s a_s)` on the same velocities (eqs. 18, 25-28). `force` are
+the actuator force amplitudes (N, one per actuator): the control law runs in the runtime
+(`control::ActuatorLaw`) on what `eq87_velocity_sensors` measures, the collocated elastic velocity
+`d_i^T Phi_i p` of each actuator from the elastic rates `p` (the tail of every state layout).
 
 The zero-order function is the same triple for the rigid-body maneuver, eq. (57), on the state
 `[R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a) with the undeformed integrals.
@@ -186,7 +191,7 @@ def expand_zero(scene):
     x_in = ca.SX.sym("x", 2 * np_)
     x = held_at_zero(x_in, scene["zeroed"]["zero"])
     tau = ca.SX.sym("tau", len(scene["torquers"]))
-    gain = ca.SX.sym("gain", 0)
+    force = ca.SX.sym("force", 0)
     theta = lambda s: 3 + 3 * s
     omega = lambda s: np_ + 3 + 3 * s
     parent = scene["parent"]
@@ -251,7 +256,7 @@ def expand_zero(scene):
         kin[theta(s)] = t1
         kin[theta(s) + 1] = s3 * ws[0] + c3 * ws[1]
         kin[theta(s) + 2] = ws[2] - s2 * t1
-    return packed_function("eq57_zero_order", x_in, tau, gain, kin, a_mat, b_vec,
+    return packed_function("eq57_zero_order", x_in, tau, force, kin, a_mat, b_vec,
                            scene["locked_zero"])
 
 
@@ -261,16 +266,37 @@ def expand(scene):
     x_in = ca.SX.sym("x", 2 * np_)
     x = held_at_zero(x_in, scene["zeroed"]["nonlinear"])
     tau = ca.SX.sym("tau", len(scene["torquers"]))
-    gain = ca.SX.sym("gain", len(scene["actuators"]))
-    kin, a_mat, b_vec = nonlinear_parts(scene, x, tau, gain)
-    return packed_function("eqs18_19_nonlinear", x_in, tau, gain, kin, a_mat, b_vec,
+    force = ca.SX.sym("force", len(scene["actuators"]))
+    kin, a_mat, b_vec = nonlinear_parts(scene, x, tau, force=force)
+    return packed_function("eqs18_19_nonlinear", x_in, tau, force, kin, a_mat, b_vec,
                            scene["locked"])
 
 
-def nonlinear_parts(scene, x, tau, gain):
+def expand_sensors(scene):
+    """The collocated velocity sensors of eq. (87), `y_i = d_i^T Phi_i p_b` of each actuator (0 on
+    a rigid body), from the elastic rates `p` of all bodies (Nonlinear::velocity_sensors; `p` is
+    the tail of the nonlinear state and of both first-order states)."""
+    n_q = scene["n_q"]
+    q_off = [sum(n_q[:s]) for s in range(len(n_q))]
+    p = ca.SX.sym("p", sum(n_q))
+    y = []
+    for ac in scene["actuators"]:
+        b = ac["body"]
+        if n_q[b] > 0:
+            phi = mat(ac["phi"], 3, n_q[b])
+            y.append(ca.dot(vec(ac["dir"]), ca.mtimes(phi, p[q_off[b]: q_off[b] + n_q[b]])))
+        else:
+            y.append(ca.SX(0.0))
+    out = ca.cse(ca.sparsify(ca.vertcat(*y)))
+    return ca.Function("eq87_velocity_sensors", [p], [out], ["p"], ["velocity"])
+
+
+def nonlinear_parts(scene, x, tau, force=None, gain=None):
     """The kinematic rows (19) (a list), the projected mass matrix `sum T_s^T Mass_s T_s` and
     the projected right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eq. (18) at the
-    nonlinear state `x` (an expression, its held entries already 0)."""
+    nonlinear state `x` (an expression, its held entries already 0). The actuators apply
+    `force` (their amplitudes, N), or, given `gain` instead, the direct velocity feedback (87)
+    `-gain_i d_i^T Phi_i p` closed inside (the Jacobian of that closed loop)."""
     n_b = scene["n_bodies"]
     n_q = scene["n_q"]
     q_off = [sum(n_q[:s]) for s in range(n_b)]
@@ -336,8 +362,11 @@ def nonlinear_parts(scene, x, tau, gain):
         arm = vec(ac["point"])
         if n_q[b] > 0:
             phi = mat(ac["phi"], 3, n_q[b])
-            u = -gain[i] * ca.dot(d, ca.mtimes(phi, ps(b)))  # direct velocity feedback, eq. (87)
             arm = arm + ca.mtimes(phi, qs(b))
+        if force is not None:
+            u = force[i]
+        elif n_q[b] > 0:
+            u = -gain[i] * ca.dot(d, ca.mtimes(phi, ps(b)))  # direct velocity feedback, eq. (87)
         else:
             u = ca.SX(0.0)
         f = d * u
@@ -386,7 +415,7 @@ def nonlinear_parts(scene, x, tau, gain):
     return kin, a_mat, b_vec
 
 
-def packed_function(name, x_in, tau, gain, kin, a_mat, b_vec, locked, extra=()):
+def packed_function(name, x_in, tau, force, kin, a_mat, b_vec, locked, extra=()):
     """The kinematic rows, the packed lower triangle of the projected mass matrix and the
     projected right-hand side over the velocities that are not held, as one CasADi Function
     (one function so that both share the trigonometry and kinematics), after CSE. `extra`:
@@ -397,8 +426,8 @@ def packed_function(name, x_in, tau, gain, kin, a_mat, b_vec, locked, extra=()):
     rhs = [b_vec[i] for i in free]
     outs = [ca.vertcat(*kin), ca.vertcat(*tri), ca.vertcat(*rhs)]
     outs = ca.cse([ca.sparsify(o) for o in outs])
-    ins = [x_in] + [e[1] for e in extra] + [tau, gain]
-    names = ["x"] + [e[0] for e in extra] + ["tau", "gain"]
+    ins = [x_in] + [e[1] for e in extra] + [tau, force]
+    names = ["x"] + [e[0] for e in extra] + ["tau", "force"]
     fun = ca.Function(name, ins, outs, names, ["kin", "mass", "rhs"])
     return fun, free
 
@@ -418,10 +447,12 @@ def dmat(th, v):
     return ca.vertcat(c2 * c3 * v[0] + s3 * v[1], -c2 * s3 * v[0] + c3 * v[1], s2 * v[0] + v[2])
 
 
-def linearized_residual(scene, tau, gain):
-    """The nonlinear residual `R(y, a) = M(y) a - F(y)` of eq. (18) (the projected system on all
-    velocities), its kinematic rows `k(y)` (19) and their forward directional derivatives
-    along `dy`, as one Function `(y, a, dy, tau, gain) -> (k, M, R + dR, dk)`."""
+def linearized_residual(scene, tau, n_act):
+    """The nonlinear residual `R(y, a, u) = M(y) a - F(y, u)` of eq. (18) (the projected system on
+    all velocities) with the actuator forces `u`, its kinematic rows `k(y)` (19) and their forward
+    directional derivatives along `dy`, as one Function
+    `(y, a, dy, tau, u, du) -> (k, M, R + dR, dk, B du)`, `B = dR/du`: at the zero-order motion
+    the caller sets `u = 0` (the forces are first order) and `du` = the first-order forces."""
     n_b = scene["n_bodies"]
     np_ = 3 + 3 * n_b + sum(scene["n_q"])
     np0 = 3 + 3 * n_b
@@ -433,18 +464,22 @@ def linearized_residual(scene, tau, gain):
     # solution, and the first order is linearized about that motion (as on the generic path);
     # the locked rows and first-order velocities are dropped by the caller.
     held = [i if i < np0 else np_ + i - np0 for i in scene["zeroed"]["zero"]]
-    kin, m, b = nonlinear_parts(scene, held_at_zero(y, held), tau, gain)
+    u = ca.SX.sym("u", n_act)
+    du = ca.SX.sym("du", n_act)
+    kin, m, b = nonlinear_parts(scene, held_at_zero(y, held), tau, force=u)
     kin = ca.vertcat(*kin)
     res = ca.mtimes(m, acc) - b
-    return ca.Function("lin", [y, acc, dy, tau, gain],
-                       [kin, m, res + ca.jtimes(res, y, dy), ca.jtimes(kin, y, dy)])
+    b_du = ca.jtimes(res, u, du) if n_act > 0 else ca.SX.zeros(res.shape[0], 1)
+    return ca.Function("lin", [y, acc, dy, tau, u, du],
+                       [kin, m, res + ca.jtimes(res, y, dy), ca.jtimes(kin, y, dy), b_du])
 
 
-def first_order_free(scene, x0, x0_in, a0, x1, tau, gain):
+def first_order_free(scene, x0, x0_in, a0, x1, tau, force):
     """The free-joint first-order system at the zero-order state `x0` (accelerations `a0`) for
-    the perturbation `x1 = [U_11, beta_s, q, V_11, w_s, p]` (the nonlinear layout): the
-    linearization of the nonlinear model about the zero-order trajectory (see
-    first_order/synthesis.rs), `(kin1, M0, -(R0 + dR))` with `M0 eta_dot = -(R0 + dR)`."""
+    the perturbation `x1 = [U_11, beta_s, q, V_11, w_s, p]` (the nonlinear layout) and the
+    actuator forces `force` (first order: `x1' = A x1 + B u + d`): the linearization of the
+    nonlinear model about the zero-order trajectory (see first_order/synthesis.rs),
+    `(kin1, M0, -(R0 + dR + B u))` with `M0 eta_dot = -(R0 + dR + B u)`."""
     n_b = scene["n_bodies"]
     nqt = sum(scene["n_q"])
     np0 = 3 + 3 * n_b
@@ -460,7 +495,10 @@ def first_order_free(scene, x0, x0_in, a0, x1, tau, gain):
     dpos += [dinv(th(s), xi[3 + 3 * s: 6 + 3 * s]) for s in range(n_b)]
     dpos = ca.vertcat(*dpos)
     dy = ca.vertcat(dpos, xi[np0:], x1[np_:])
-    kin0, m0, res, dkin = linearized_residual(scene, tau, gain)(y0, acc0, dy, tau, gain)
+    n_act = len(scene["actuators"])
+    kin0, m0, res, dkin, b_u = linearized_residual(scene, tau, n_act)(
+        y0, acc0, dy, tau, ca.SX.zeros(n_act, 1), force)
+    res = res + b_u
     # xi_dot = S^-1 (dy_pos_dot - S_dot xi), S_dot along the zero-order motion x0_dot.
     x0_dot = ca.vertcat(kin0[0:np0], a0)
     rate = dkin[0:np0] - ca.jtimes(dpos, x0_in, x0_dot)
@@ -473,7 +511,7 @@ def first_order_free(scene, x0, x0_in, a0, x1, tau, gain):
 def expand_first_order(scene, form):
     """The first-order system (eq. 78) of the perturbed solution, in the free-joint form or the
     paper's (59): inputs the zero-order state `x0`, its velocity rates `a0` (from eq. 57), the
-    first-order state `x1`, the torques and gains; outputs as the other functions."""
+    first-order state `x1`, the torques and the actuator forces; outputs as the other functions."""
     n_b = scene["n_bodies"]
     nqt = sum(scene["n_q"])
     np0 = 3 + 3 * n_b
@@ -483,12 +521,12 @@ def expand_first_order(scene, form):
     a0_in = ca.SX.sym("a0", np0)
     a0 = held_at_zero(a0_in, scene["locked_zero"])
     tau = ca.SX.sym("tau", len(scene["torquers"]))
-    gain = ca.SX.sym("gain", len(scene["actuators"]))
+    force = ca.SX.sym("force", len(scene["actuators"]))
     if form == "free_joint":
         x1_in = ca.SX.sym("x1", 2 * np_)
         x1 = held_at_zero(x1_in, scene["zeroed"]["nonlinear"])
-        kin1, m0, rhs = first_order_free(scene, x0, x0_in, a0, x1, tau, gain)
-        return packed_function("eq78_first_order_free_joint", x0_in, tau, gain,
+        kin1, m0, rhs = first_order_free(scene, x0, x0_in, a0, x1, tau, force)
+        return packed_function("eq78_first_order_free_joint", x0_in, tau, force,
                                ca.vertsplit(kin1), m0, rhs,
                                scene["locked"], [("a0", a0_in), ("x1", x1_in)])
     # The paper's form: x_free = Pi(x0) x_tied by the constraint (59), eqs. (59)-(68).
@@ -517,7 +555,8 @@ def expand_first_order(scene, form):
         w.append(ca.mtimes(csp, cross(w0[p], pq) + w[p] + pp))  # w_q1 = C_qp (w~_p0 Psi q_p + w_p1 + Psi p_p)
     xi_f = ca.vertcat(xi_t[0:3], *beta, xi_t[6:])
     eta_f = ca.vertcat(eta_t[0:3], *w, eta_t[6:])
-    kin_f, m0, rhs_f = first_order_free(scene, x0, x0_in, a0, ca.vertcat(xi_f, eta_f), tau, gain)
+    kin_f, m0, rhs_f = first_order_free(scene, x0, x0_in, a0, ca.vertcat(xi_f, eta_f), tau,
+                                        force)
     # (59) is consistent with (38), so the tied coordinates' own kinematic rows are exact.
     rows = list(range(6)) + list(range(np0, np_))
     xi_t_dot = ca.vertcat(*[kin_f[i] for i in rows])
@@ -533,7 +572,7 @@ def expand_first_order(scene, form):
     m_t = ca.mtimes(p22f.T, ca.mtimes(m0[free_f, free_f], p22f))
     rhs_t = ca.mtimes(p22f.T, rhs_f[free_f])
     held_v = [i - npt for i in held_t if i >= npt]
-    return packed_function("eqs59_78_first_order_paper", x0_in, tau, gain,
+    return packed_function("eqs59_78_first_order_paper", x0_in, tau, force,
                            ca.vertsplit(xi_t_dot), m_t, rhs_t,
                            held_v, [("a0", a0_in), ("x1", xt_in)])
 
@@ -553,7 +592,10 @@ def expand_jacobian(scene):
     """The Jacobian of the nonlinear state equation from the residual: `dk/dx` of the kinematic
     rows (19), row-major (N_POS x N_X), and `dR/dx` of `R = M a - F` at the accelerations `a`
     on the free velocities, column-major (N_FREE x N_X), so that the dynamic rows are
-    `-M^-1 dR/dx` at `a = M^-1 F` (the caller solves with the factor it already has)."""
+    `-M^-1 dR/dx` at `a = M^-1 F` (the caller solves with the factor it already has). The actuators
+    close the direct velocity feedback (87) with the `gain` inputs: the Jacobian of that closed
+    loop (the runtime uses it for an unsaturated DVF law or the control off, and finite
+    differences for any other law)."""
     n_b = scene["n_bodies"]
     np_ = 3 + 3 * n_b + sum(scene["n_q"])
     x_in = ca.SX.sym("x", 2 * np_)
@@ -562,7 +604,7 @@ def expand_jacobian(scene):
     acc = held_at_zero(acc_in, scene["locked"])
     tau = ca.SX.sym("tau", len(scene["torquers"]))
     gain = ca.SX.sym("gain", len(scene["actuators"]))
-    kin, m, b = nonlinear_parts(scene, x, tau, gain)
+    kin, m, b = nonlinear_parts(scene, x, tau, gain=gain)
     held = set(scene["locked"])
     free = [i for i in range(np_) if i not in held]
     res = (ca.mtimes(m, acc) - b)[free]
@@ -618,6 +660,8 @@ def main():
     # The same for the first-order functions (the same chain: 51 228 and 70 945 operations, whose
     # compilation took most of an 8.7 min build): such a scene has no generated perturbed solution.
     funs = [fun, zero]
+    if scene["actuators"]:
+        funs.append(expand_sensors(scene))
     if max(fo_free.n_instructions(), fo_paper.n_instructions()) <= FIRST_ORDER_LIMIT:
         funs += [fo_free, fo_paper]
     if jac.n_instructions() <= JACOBIAN_LIMIT:

@@ -36,8 +36,8 @@ fn bad(what: impl Into<String>) -> CodegenError {
 }
 
 /// Emits one function `name(inputs.., outputs..)` from the JSON of `expand.py::instructions`.
-/// Inputs are `&[f64; N]`, outputs `&mut [f64; N]` with the given size constants (`&mut [f64]`
-/// for an empty size).
+/// Inputs are `&[f64; N]`, outputs `&mut [f64; N]` with the given size constants (`&[f64]`,
+/// `&mut [f64]` for an empty size).
 pub fn function(
     f: &Value,
     doc: &str,
@@ -172,10 +172,14 @@ pub fn function(
         }
         slot[dst] = Some(w);
     }
-    let params_in = inputs
-        .iter()
-        .zip(input_sizes)
-        .map(|(i, n)| quote!(#i: &[f64; #n]));
+    // An empty size: a slice (an input whose length is not one of the size constants).
+    let params_in = inputs.iter().zip(input_sizes).map(|(i, n)| {
+        if n.is_empty() {
+            quote!(#i: &[f64])
+        } else {
+            quote!(#i: &[f64; #n])
+        }
+    });
     // An empty size: a slice (outputs whose length is a product of the size constants).
     let params_out = out_names.iter().zip(output_sizes).map(|(o, n)| {
         if n.is_empty() {

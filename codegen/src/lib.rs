@@ -216,8 +216,32 @@ pub fn module_source(
     // runtime's `SceneSpec` of each solution.
     let (mut eqs, mut specs) = (Vec::new(), Vec::new());
     let mut operations = Vec::new();
+    let n_q = emit::index(lay.n_q_total());
+    // The sensors of the actuators' control law (absent without actuators).
+    let sensors = if funcs
+        .iter()
+        .any(|g| g["name"].as_str() == Some("eq87_velocity_sensors"))
+    {
+        quote!(Some(eq87_velocity_sensors))
+    } else {
+        quote!(None)
+    };
     for f in funcs {
         let fname = f["name"].as_str().unwrap_or("");
+        if fname == "eq87_velocity_sensors" {
+            eqs.push(emit::function(
+                f,
+                "The collocated velocity sensors of eq. (87): `velocity[i] = d_i^T Phi_i p` of \
+                 actuator `i` (m/s; 0 on a rigid body) from the elastic rates `p` of all bodies \
+                 (the last entries of the nonlinear state and of both first-order states; one \
+                 per elastic coordinate), `velocity` one per actuator. What \
+                 `flexmb_runtime::control::Measured` carries besides the state.",
+                &[quote!()],
+                &[quote!()],
+            )?);
+            operations.push((fname.to_string(), emit::operation_count(f)));
+            continue;
+        }
         if fname == "eqs18_19_jacobian" {
             eqs.push(emit::function(
                 f,
@@ -225,7 +249,9 @@ pub fn module_source(
                  eq. (18): `dkin` = d(kinematic rows (19))/dx, row-major (N_POS x N_X), `dres` = \
                  dR/dx on the free velocities at the accelerations `a` (dim N_POS, locked entries \
                  0), column-major (N_FREE x N_X). At `a = M^-1 F` the dynamic rows of the \
-                 Jacobian are `-M^-1 dres` (`flexmb_runtime::generated::Scene::jacobian`).",
+                 Jacobian are `-M^-1 dres` (`flexmb_runtime::generated::Scene::jacobian`). The \
+                 actuators close the direct velocity feedback (87) with the gains `gain` \
+                 (N s/m): the Jacobian of that closed loop.",
                 &[quote!(N_X), quote!(N_POS), quote!(N_TAU), quote!(N_ACT)],
                 &[quote!(), quote!()],
             )?);
@@ -325,6 +351,8 @@ pub fn module_source(
                     free: [#(#free),*],
                     reads: &[#(#reads),*],
                     system: #fid,
+                    sensors: #sensors,
+                    n_q: #n_q,
                     operations: #ops,
                 };
             });
@@ -343,8 +371,9 @@ pub fn module_source(
                  packed by rows, of the projected mass matrix `sum T_s^T Mass_s(q) T_s` of eq. (18) \
                  on the free velocities `NONLINEAR.free` (dim N_TRI), `rhs` = the projected \
                  right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eqs. (18), (25)-(28) \
-                 on the same velocities (dim N_FREE). `tau`: torquer torques (N m), `gain`: \
-                 feedback gains of eq. (87) (N s/m, 0 when the control is off).",
+                 on the same velocities (dim N_FREE). `tau`: torquer torques (N m), `force`: \
+                 actuator force amplitudes (N; the runtime's control law computes them from \
+                 `eq87_velocity_sensors`).",
             ),
             "eq57_zero_order" => (
                 "N0",
@@ -357,8 +386,8 @@ pub fn module_source(
                  kinematic rows (31) (`R_dot_1 = C_1^T V_1`, `theta_dot`; dim N0_POS), `mass` = \
                  the packed lower triangle of `T_0^T M_0 T_0` on the free velocities `ZERO.free` \
                  (dim N0_TRI), `rhs` = `T_0^T [C_0 x^u + B_0 f - M_0 T_0-dot x]` on the same \
-                 velocities (dim N0_FREE). `tau`: torquer torques (N m); `gain` is empty (the \
-                 actuators feed back elastic velocities, which are first order).",
+                 velocities (dim N0_FREE). `tau`: torquer torques (N m); `force` is empty (the \
+                 actuators feed back elastic motion, which is first order).",
             ),
             other => {
                 return Err(CodegenError::Script(format!(
@@ -419,6 +448,11 @@ pub fn module_source(
         } else {
             quote!(None)
         };
+        let (spec_sensors, spec_n_q) = if key == "zero" {
+            (quote!(None), emit::index(0))
+        } else {
+            (sensors.clone(), n_q.clone())
+        };
         let fid = format_ident!("{}", fname);
         let what = format!("the `{key}` solution");
         let spec_doc =
@@ -448,6 +482,8 @@ pub fn module_source(
                 theta_2: &[#(#theta_2),*],
                 reads: &[#(#reads),*],
                 system: #fid,
+                sensors: #spec_sensors,
+                n_q: #spec_n_q,
                 jacobian: #jac,
                 solve: #solve,
                 operations: #ops,
@@ -463,10 +499,12 @@ pub fn module_source(
         pub const NAME: &str = #name;
         /// Torquers (one torque value each).
         pub const N_TAU: usize = #n_tau;
-        /// Actuators (one feedback gain each).
+        /// Actuators (one force input each).
         pub const N_ACT: usize = #n_act;
         /// Bodies.
         pub const N_BODIES: usize = #n_bodies;
+        /// Elastic coordinates (the length of the sensors' input `p`, the state's tail).
+        pub const N_Q: usize = #n_q;
         #(#eqs)*
     };
     let tokens = quote! {
@@ -512,11 +550,25 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
     let out_dir = PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| {
         CodegenError::Python("OUT_DIR is not set; build_all runs from a build script".into())
     })?);
-    let mut files: Vec<PathBuf> = std::fs::read_dir(models_dir)
+    // `models/*.toml` and one level of folders (`models/control/*.toml`).
+    let toml_files = |dir: &Path| -> Result<Vec<PathBuf>, CodegenError> {
+        Ok(std::fs::read_dir(dir)
+            .map_err(io(dir))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect())
+    };
+    let mut files = toml_files(models_dir)?;
+    let mut folders: Vec<PathBuf> = std::fs::read_dir(models_dir)
         .map_err(io(models_dir))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .filter(|p| p.is_dir())
         .collect();
+    folders.sort();
+    for d in &folders {
+        println!("cargo:rerun-if-changed={}", d.display());
+        files.extend(toml_files(d)?);
+    }
     files.sort();
     // target/<profile>/build/<pkg>/out -> target/flexmb-python
     let target = out_dir.ancestors().nth(4).unwrap_or(&out_dir).to_path_buf();
@@ -531,9 +583,12 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
         println!("cargo:rerun-if-changed={}", f.display());
         let rel = format!(
             "models/{}",
-            f.file_name()
-                .map(|n| n.to_string_lossy())
-                .unwrap_or_default()
+            f.strip_prefix(models_dir)
+                .unwrap_or(f)
+                .components()
+                .map(|c| c.as_os_str().to_string_lossy())
+                .collect::<Vec<_>>()
+                .join("/")
         );
         let start = std::time::Instant::now();
         // A scene the generated code cannot represent is skipped (a broken file still fails

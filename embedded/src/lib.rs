@@ -6,7 +6,8 @@
 //! `flexmb-core`); a controller on a microcontroller would use it the same way.
 //!
 //! Inputs are held over a step: `tau` (torquer torques, N m) and `gain` (the feedback gains of
-//! eq. 87, N s/m).
+//! eq. 87, N s/m). The generated function takes the actuator forces; [`rhs`] closes the direct
+//! velocity feedback `u_i = -gain_i y_i` on the generated sensors `eq87_velocity_sensors`.
 
 #![no_std]
 
@@ -24,7 +25,7 @@ pub mod three_beam {
     include!(concat!(env!("OUT_DIR"), "/three_beam_eqs.rs"));
 }
 
-use three_beam::{N_ACT, N_FREE, N_POS, N_TAU, N_TRI, N_X};
+use three_beam::{N_ACT, N_FREE, N_POS, N_Q, N_TAU, N_TRI, N_X};
 
 /// `dx = f(x)` of the nonlinear three-beam scene: the generated eqs. (18)-(28), their
 /// generated LDL^T solve, and the locked velocities' zero accelerations. `Err(i)`: the mass
@@ -36,7 +37,12 @@ pub fn rhs(
     dx: &mut [f64; N_X],
 ) -> Result<(), usize> {
     let (mut kin, mut mass, mut acc) = ([0.0; N_POS], [0.0; N_TRI], [0.0; N_FREE]);
-    three_beam::eqs18_19_nonlinear(x, tau, gain, &mut kin, &mut mass, &mut acc);
+    let mut force = [0.0; N_ACT];
+    three_beam::eq87_velocity_sensors(&x[N_X - N_Q..], &mut force);
+    for (u, g) in force.iter_mut().zip(gain) {
+        *u *= -g;
+    }
+    three_beam::eqs18_19_nonlinear(x, tau, &force, &mut kin, &mut mass, &mut acc);
     three_beam::ldlt_solve_nonlinear(&mut mass, &mut acc)?;
     dx[..N_POS].copy_from_slice(&kin);
     dx[N_POS..].fill(0.0);

@@ -8,14 +8,19 @@
 //! velocities and the projected right-hand side: `eqs18_19_nonlinear` for the nonlinear
 //! solution (eqs. 18-28), `eq57_zero_order` for the zero-order one (eq. 57, no actuators); the
 //! perturbed solution adds a first-order function on top of the zero-order one ([`perturbed`]),
-//! and the nonlinear one has a generated Jacobian (`eqs18_19_jacobian`). Torque profiles and the control switch stay
-//! here, in Rust, so that a model's time inputs can change without regenerating.
+//! and the nonlinear one has a generated Jacobian (`eqs18_19_jacobian`). Torque profiles and the
+//! control law stay here, in Rust, so that a model's time inputs can change without regenerating:
+//! the generated functions take the actuator FORCES as inputs, a small generated function
+//! (`eq87_velocity_sensors`) measures the collocated velocities, and [`Actuation`] runs the
+//! model's [`ActuatorLaw`] (direct velocity feedback, LQR, with the force limit) between the two,
+//! the same law object the generic path runs.
 
-use crate::control::Feedback;
+use crate::control::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::GIMBAL_LOCK_COS;
 use crate::model::{ControlLaw, FirstOrderForm, Model, Profile};
-use crate::solution::{Options, Solution, SolutionKind};
+use crate::solution::{actuator_law, Options, Solution, SolutionKind};
+use std::sync::Arc;
 
 pub mod perturbed;
 
@@ -37,28 +42,6 @@ pub fn declined(model: &Model) -> Option<String> {
     ))
 }
 
-/// Why the generated elastic solutions cannot run this model's actuator control, if they cannot:
-/// the generated functions take the direct velocity feedback gains of eq. (87) as inputs and
-/// apply `-g v` unsaturated, so an LQR (`[control] law = "lqr"`) and a `[control] force_limit`
-/// would be silently ignored. The seam is `control::ActuatorLaw`: the actuator forces as inputs.
-pub fn unsupported_control(model: &Model) -> Option<String> {
-    if !model.control.enabled || model.actuators.is_empty() {
-        return None;
-    }
-    let what = if model.control.law == ControlLaw::Lqr {
-        "`[control] law = \"lqr\"`"
-    } else if model.force_limit.is_some() {
-        "`[control] force_limit` (saturated actuators)"
-    } else {
-        return None;
-    };
-    Some(format!(
-        "model `{}` uses {what}, which the generated path does not run yet; use --path generic \
-         (or --control off)",
-        model.name
-    ))
-}
-
 /// 64-bit FNV-1a of a text: ties a generated module to the model text it came from, and keys the
 /// generator's cache. Not cryptographic; stable across platforms and Rust versions.
 pub fn source_hash(text: &str) -> u64 {
@@ -74,7 +57,8 @@ pub fn source_hash(text: &str) -> u64 {
 /// [`flexmb_core::linalg::cholesky_solve_packed_inplace`].
 pub use flexmb_core::linalg::cholesky_solve_packed_inplace;
 
-/// The generated function of a scene's solution: `(x, tau, gain) -> (kin, mass, rhs)`.
+/// The generated function of a scene's solution: `(x, tau, force) -> (kin, mass, rhs)`, `force`
+/// the actuator force amplitudes (N).
 pub type SystemFn<
     const NX: usize,
     const NP: usize,
@@ -86,9 +70,105 @@ pub type SystemFn<
 
 /// The generated Jacobian of a scene's nonlinear solution: `(x, a, tau, gain) -> (dkin, dres)`,
 /// `dkin` = d(kinematic rows)/dx row-major (`NP x NX`), `dres` = dR/dx of the residual
-/// `R = M a - F` on the free velocities, column-major (`NF x NX`).
+/// `R = M a - F` on the free velocities, column-major (`NF x NX`), with the actuators closing
+/// the direct velocity feedback (87) with `gain` (N s/m).
 pub type JacobianFn<const NX: usize, const NP: usize, const NU: usize, const NA: usize> =
     fn(&[f64; NX], &[f64; NP], &[f64; NU], &[f64; NA], &mut [f64], &mut [f64]);
+
+/// The generated collocated velocity sensors of eq. (87): `(p, velocity)`, `p` the elastic rates
+/// of all bodies (the tail of every state layout), `velocity` one entry per actuator.
+pub type SensorFn = fn(&[f64], &mut [f64]);
+
+/// [`SceneFactory::sensors`]: the generated sensors at `x` (allocating; for tests).
+pub fn sensor_values(sensors: Option<SensorFn>, n_act: usize, n_q: usize, x: &[f64]) -> Vec<f64> {
+    let mut v = vec![0.0; n_act];
+    if let Some(s) = sensors {
+        s(&x[x.len() - n_q..], &mut v);
+    }
+    v
+}
+
+/// The actuators of a generated scene: the control law, called through [`ActuatorLaw`] on what
+/// the generated sensors measure, into fixed-size buffers (no allocation per call; the law's
+/// gain tables are built with the scene).
+pub struct Actuation<const NA: usize> {
+    law: Arc<dyn ActuatorLaw>,
+    active: bool,
+    sensors: Option<SensorFn>,
+    /// Elastic coordinates of the scene: `p` is the last `n_q` entries of the state.
+    n_q: usize,
+    velocity: [f64; NA],
+    force: [f64; NA],
+    /// The gains with which the generated Jacobian's closed loop (DVF, eq. 87) is the law's:
+    /// an unsaturated direct velocity feedback, or zeros when no actuator acts; `None` for any
+    /// other law (the integrators then form the Jacobian by finite differences).
+    jacobian_gain: Option<[f64; NA]>,
+}
+
+impl<const NA: usize> Actuation<NA> {
+    /// The law of solution `kind` of `model` (options applied), with the scene's sensors.
+    pub fn new(
+        model: &Model,
+        kind: SolutionKind,
+        form: FirstOrderForm,
+        sensors: Option<SensorFn>,
+        n_q: usize,
+    ) -> Self {
+        let fb = Feedback::from_model(model);
+        let law = match actuator_law(model, kind, form) {
+            Ok((law, _)) => law,
+            // As `Solution::new` does on the generic path, so that both paths run the same.
+            Err(e) => {
+                eprintln!("warning: {e}; the actuators are off");
+                let mut off = fb.clone();
+                off.enabled = false;
+                Arc::new(off)
+            }
+        };
+        let active = NA > 0 && law.active();
+        let jacobian_gain = if !active {
+            Some([0.0; NA])
+        } else if model.control.law == ControlLaw::DirectVelocityFeedback && fb.limit.is_none() {
+            Some(std::array::from_fn(|i| fb.gains[i]))
+        } else {
+            None
+        };
+        Actuation {
+            law,
+            active,
+            sensors,
+            n_q,
+            velocity: [0.0; NA],
+            force: [0.0; NA],
+            jacobian_gain,
+        }
+    }
+
+    /// The actuator forces (N) of the law at `t` for `state` (the state the law reads: the
+    /// nonlinear state, or the first-order state `x1` of the perturbed solution): sensors, then
+    /// `law.forces` into the fixed buffer. Zero when no actuator acts.
+    pub fn forces(&mut self, t: f64, state: &[f64]) -> &[f64; NA] {
+        if self.active {
+            if let Some(sensors) = self.sensors {
+                sensors(&state[state.len() - self.n_q..], &mut self.velocity);
+            }
+            self.law.forces(
+                &Measured {
+                    t,
+                    velocity: &self.velocity,
+                    state,
+                },
+                &mut self.force,
+            );
+        }
+        &self.force
+    }
+
+    /// See [`Actuation::jacobian_gain`](Self).
+    pub fn jacobian_gain(&self) -> Option<&[f64; NA]> {
+        self.jacobian_gain.as_ref()
+    }
+}
 
 /// The generated solve of a scene's projected system: `mass` (the packed triangle the system
 /// function wrote; consumed) and `rhs` -> the free accelerations in `rhs`. `Err(i)`: the pivot
@@ -126,6 +206,11 @@ pub struct SceneSpec<
     /// scene's out-of-plane positions) are held at zero and do not enter it.
     pub reads: &'static [usize],
     pub system: SystemFn<NX, NP, NF, NT, NU, NA>,
+    /// The collocated velocity sensors the actuators' law reads (`None` without actuators and
+    /// for the zero-order solution).
+    pub sensors: Option<SensorFn>,
+    /// Elastic coordinates of the scene (`p`, the input of `sensors`, is the state's tail).
+    pub n_q: usize,
     /// The Jacobian of the state equation (the nonlinear solution; `None` for the others).
     pub jacobian: Option<JacobianFn<NX, NP, NU, NA>>,
     /// Solves the projected system `system` wrote: a straight-line LDL^T for the scene's
@@ -186,8 +271,12 @@ pub trait SceneFactory {
     fn reads(&self) -> &'static [usize];
     /// This solution of `model` (which must be the scene's model) on the generated path.
     fn dynamics(&'static self, model: &Model, opts: &Options) -> Result<Box<dyn Dynamics>, String>;
-    /// One evaluation of the generated function (allocating; for tests): `(kin, mass, rhs)`.
-    fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>);
+    /// One evaluation of the generated function at the actuator forces `force` (allocating; for
+    /// tests): `(kin, mass, rhs)`.
+    fn evaluate(&self, x: &[f64], tau: &[f64], force: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>);
+    /// The generated collocated velocity sensors at the state `x` (allocating; for tests): one
+    /// per actuator, empty without actuators.
+    fn sensors(&self, x: &[f64]) -> Vec<f64>;
     /// See [`NonlinearSpec::free`].
     fn free(&self) -> Vec<usize>;
     /// The first-order form of a perturbed solution's entry (`None` for the others).
@@ -235,13 +324,16 @@ impl<
     fn dynamics(&'static self, model: &Model, opts: &Options) -> Result<Box<dyn Dynamics>, String> {
         Ok(Box::new(Scene::new(self, model, opts)?))
     }
-    fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    fn evaluate(&self, x: &[f64], tau: &[f64], force: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let (mut kin, mut mass, mut rhs) = ([0.0; NP], [0.0; NT], [0.0; NF]);
         let x: [f64; NX] = x.try_into().expect("state of the scene's dimension");
         let tau: [f64; NU] = tau.try_into().expect("one torque per torquer");
-        let gain: [f64; NA] = gain.try_into().expect("one gain per actuator");
-        (self.system)(&x, &tau, &gain, &mut kin, &mut mass, &mut rhs);
+        let force: [f64; NA] = force.try_into().expect("one force per actuator");
+        (self.system)(&x, &tau, &force, &mut kin, &mut mass, &mut rhs);
         (kin.to_vec(), mass.to_vec(), rhs.to_vec())
+    }
+    fn sensors(&self, x: &[f64]) -> Vec<f64> {
+        sensor_values(self.sensors, NA, self.n_q, x)
     }
     fn free(&self) -> Vec<usize> {
         self.free.to_vec()
@@ -260,8 +352,8 @@ pub struct Scene<
 > {
     spec: &'static SceneSpec<NX, NP, NF, NT, NU, NA>,
     profiles: [Profile; NU],
-    /// Feedback gains of eq. (87), zero when the control is off.
-    gain: [f64; NA],
+    /// The actuators' control law and its buffers.
+    actuation: Actuation<NA>,
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
     /// The generic solution, for state names only (never on the hot path).
@@ -295,8 +387,13 @@ impl<
         opts: &Options,
     ) -> Result<Self, String> {
         let model = with_options(model, opts);
-        // The generic solution of the same model (options applied above, so none here).
-        let reference = Solution::new(&model, spec.solution, &Options::default()).dynamics;
+        // The generic solution of the same model (options applied above, so none here), for
+        // names and breakpoints: without an LQR to design (the law is built once, below).
+        let mut plain = model.clone();
+        if plain.control.law == ControlLaw::Lqr {
+            plain.control.law = ControlLaw::None;
+        }
+        let reference = Solution::new(&plain, spec.solution, &Options::default()).dynamics;
         let n_act = match spec.solution {
             SolutionKind::Zero => 0,
             _ => model.actuators.len(),
@@ -312,22 +409,14 @@ impl<
                 n_act
             ));
         }
-        if spec.solution != SolutionKind::Zero {
-            if let Some(why) = unsupported_control(&model) {
-                return Err(why);
-            }
-        }
-        let fb = Feedback::from_model(&model);
-        let on = fb.enabled
-            && fb.law == ControlLaw::DirectVelocityFeedback
-            && spec.solution != SolutionKind::Zero;
-        let gain = std::array::from_fn(|i| if on { fb.gains[i] } else { 0.0 });
+        let form = opts.first_order.unwrap_or(model.simulation.first_order);
+        let actuation = Actuation::new(&model, spec.solution, form, spec.sensors, spec.n_q);
         let profiles = std::array::from_fn(|i| model.torquers[i].profile.clone());
         let breakpoints = reference.breakpoints();
         Ok(Scene {
             spec,
             profiles,
-            gain,
+            actuation,
             segment_mid: None,
             breakpoints,
             reference,
@@ -370,14 +459,8 @@ impl<
             }
         }
         let tau = self.torques(t);
-        (self.spec.system)(
-            x,
-            &tau,
-            &self.gain,
-            &mut self.kin,
-            &mut self.mass,
-            &mut self.rhs,
-        );
+        let force = self.actuation.forces(t, x);
+        (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
         assemble_state_rate(
             t,
             "the system mass matrix T^T M T",
@@ -450,9 +533,11 @@ impl<
 
     /// The generated Jacobian (the nonlinear solution): kinematic rows `d(kin)/dx`, dynamic
     /// rows `-M^-1 dR/dx` at `a = M^-1 F`, solved with the factor of `M` that the right-hand
-    /// side at the same `(t, x)` leaves; locked velocities have zero rows.
+    /// side at the same `(t, x)` leaves; locked velocities have zero rows. The generated
+    /// Jacobian closes the direct velocity feedback (87) itself: with another law (LQR, a force
+    /// limit) `Ok(false)`, and the integrators form the Jacobian by finite differences.
     fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
-        let Some(jf) = self.spec.jacobian else {
+        let (Some(jf), Some(&gain)) = (self.spec.jacobian, self.actuation.jacobian_gain()) else {
             return Ok(false);
         };
         let mut dx = [0.0; NX];
@@ -472,11 +557,12 @@ impl<
         }
         let a: [f64; NP] = std::array::from_fn(|i| dx[NP + i]);
         let tau = self.torques(t);
-        jf(x, &a, &tau, &self.gain, &mut self.dkin, &mut self.dres);
+        jf(x, &a, &tau, &gain, &mut self.dkin, &mut self.dres);
         // The solve consumed the mass matrix: evaluate it again and solve every column with a
         // copy (the generated solve factors and solves in one pass; a Jacobian is rare).
         let (mut kin, mut mass, mut rhs) = ([0.0; NP], [0.0; NT], [0.0; NF]);
-        (self.spec.system)(x, &tau, &self.gain, &mut kin, &mut mass, &mut rhs);
+        let force = *self.actuation.forces(t, x);
+        (self.spec.system)(x, &tau, &force, &mut kin, &mut mass, &mut rhs);
         jac[..NP * NX].copy_from_slice(&self.dkin);
         jac[NP * NX..].fill(0.0);
         for j in 0..NX {

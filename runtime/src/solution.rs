@@ -145,19 +145,20 @@ impl Solution {
         }
         let m = Solution::prepared(model, opts);
         let form = opts.first_order.unwrap_or(model.simulation.first_order);
-        let mut fo = crate::first_order::FirstOrder::new(&m, form);
-        let design = crate::lqr::design(&mut fo, &m)?;
+        let (law, designed_on) = actuator_law(&m, kind, form)?;
         match kind {
             SolutionKind::Zero => {}
             SolutionKind::Perturbed => {
-                fo.law = std::sync::Arc::new(design.law.clone());
+                let mut fo =
+                    designed_on.unwrap_or_else(|| crate::first_order::FirstOrder::new(&m, form));
+                fo.law = law;
                 sol.x0 = fo.initial_state(&m);
                 sol.observer = Box::new(fo.clone());
                 sol.dynamics = Box::new(fo);
             }
             SolutionKind::Nonlinear => {
                 let mut nl = crate::nonlinear::Nonlinear::new(&m);
-                nl.law = std::sync::Arc::new(design.nonlinear_law(&mut fo)?);
+                nl.law = law;
                 sol.x0 = nl.initial_state(&m);
                 sol.observer = Box::new(nl.clone());
                 sol.dynamics = Box::new(nl);
@@ -167,7 +168,7 @@ impl Solution {
     }
 
     /// The model with the options applied (control switch, torque scale).
-    fn prepared(model: &Model, opts: &Options) -> Model {
+    pub fn prepared(model: &Model, opts: &Options) -> Model {
         let mut model = model.clone();
         if let Some(on) = opts.control {
             model.control.enabled = on;
@@ -223,4 +224,41 @@ impl Solution {
             }
         }
     }
+}
+
+/// The actuators' control law of solution `kind` of `model` (options already applied, see
+/// [`Solution::prepared`]), shared by the generic and the generated paths: the direct velocity
+/// feedback of eq. (87) ([`Feedback`], inactive when the control is off or the law is none);
+/// with `[control] law = "lqr"` and the control on, the time-varying LQR designed on the
+/// first-order form `form` (`crate::lqr::design`; on the first-order state for the perturbed
+/// solution, on the nonlinear state for the nonlinear one), returned with the [`FirstOrder`] it
+/// was designed on. The zero-order solution has no actuators: its law is the inactive feedback.
+///
+/// [`Feedback`]: crate::control::Feedback
+/// [`FirstOrder`]: crate::first_order::FirstOrder
+pub fn actuator_law(
+    model: &Model,
+    kind: SolutionKind,
+    form: crate::model::FirstOrderForm,
+) -> Result<
+    (
+        std::sync::Arc<dyn crate::control::ActuatorLaw>,
+        Option<crate::first_order::FirstOrder>,
+    ),
+    crate::dynamics::DynamicsError,
+> {
+    let feedback = || std::sync::Arc::new(crate::control::Feedback::from_model(model));
+    if model.control.law != crate::model::ControlLaw::Lqr
+        || !model.control.enabled
+        || kind == SolutionKind::Zero
+    {
+        return Ok((feedback(), None));
+    }
+    let mut fo = crate::first_order::FirstOrder::new(model, form);
+    let design = crate::lqr::design(&mut fo, model)?;
+    let law: std::sync::Arc<dyn crate::control::ActuatorLaw> = match kind {
+        SolutionKind::Nonlinear => std::sync::Arc::new(design.nonlinear_law(&mut fo)?),
+        _ => std::sync::Arc::new(design.law),
+    };
+    Ok((law, Some(fo)))
 }

@@ -4,14 +4,17 @@
 //! mass matrix is factored by the same packed Cholesky. State `[x0; x1]` as on the generic path
 //! ([`FirstOrder`]), so the generic observer (totals) reads it.
 
-use super::{assemble_state_rate, cholesky_solve_packed_inplace, Scene, SceneFactory, SceneSpec};
-use crate::control::Feedback;
+use super::{
+    assemble_state_rate, cholesky_solve_packed_inplace, sensor_values, Actuation, Scene,
+    SceneFactory, SceneSpec, SensorFn,
+};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::FirstOrder;
 use crate::model::{ControlLaw, FirstOrderForm, Model};
 use crate::solution::{Options, SolutionKind};
 
-/// The generated first-order function: `(x0, a0, x1, tau, gain) -> (kin, mass, rhs)`.
+/// The generated first-order function: `(x0, a0, x1, tau, force) -> (kin, mass, rhs)`, `force`
+/// the (first-order) actuator forces (N).
 pub type FirstOrderFn<
     const NX0: usize,
     const NP0: usize,
@@ -58,6 +61,11 @@ pub struct PerturbedSpec<
     /// The entries of `x1` the first-order function reads.
     pub reads: &'static [usize],
     pub system: FirstOrderFn<NX0, NP0, NX1, NP1, NF1, NT1, NU, NA>,
+    /// The collocated velocity sensors the actuators' law reads (on `x1`; `None` without
+    /// actuators).
+    pub sensors: Option<SensorFn>,
+    /// Elastic coordinates of the scene (`p`, the input of `sensors`, is the tail of `x1`).
+    pub n_q: usize,
     /// Arithmetic operations of the first-order function.
     pub operations: usize,
 }
@@ -78,7 +86,8 @@ pub struct PerturbedScene<
     spec: &'static PerturbedSpec<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>,
     /// The zero-order scene (also the torque profiles, on the integrator's piece).
     zero: Scene<NX0, NP0, NF0, NT0, NU, 0>,
-    gain: [f64; NA],
+    /// The actuators' law on the first-order state (DVF, LQR), with its buffers.
+    actuation: Actuation<NA>,
     /// The generic solution: state names, breakpoints and the small-deflection check.
     reference: FirstOrder,
     /// The elastic coordinates `q` within `x1`.
@@ -117,7 +126,13 @@ impl<
                 spec.function, spec.form
             ));
         }
-        let reference = FirstOrder::new(&model, form);
+        // The generic first-order solution without an LQR to design (names, breakpoints, the
+        // deflection check); the law is designed once, in `Actuation::new`.
+        let mut plain = model.clone();
+        if plain.control.law == ControlLaw::Lqr {
+            plain.control.law = ControlLaw::None;
+        }
+        let reference = FirstOrder::new(&plain, form);
         if reference.dim() != NX0 + NX1 || model.actuators.len() != NA {
             return Err(format!(
                 "model `{}` does not match the code generated from {} (perturbed state {} vs {}, \
@@ -129,16 +144,18 @@ impl<
                 model.actuators.len()
             ));
         }
-        if let Some(why) = super::unsupported_control(&model) {
-            return Err(why);
-        }
-        let fb = Feedback::from_model(&model);
-        let on = fb.enabled && fb.law == ControlLaw::DirectVelocityFeedback;
+        let actuation = Actuation::new(
+            &model,
+            SolutionKind::Perturbed,
+            form,
+            spec.sensors,
+            spec.n_q,
+        );
         let q_start = NP1 - reference.nl.layout.n_q_total();
         Ok(PerturbedScene {
             spec,
             zero,
-            gain: std::array::from_fn(|i| if on { fb.gains[i] } else { 0.0 }),
+            actuation,
             reference,
             q_start,
             kin: [0.0; NP1],
@@ -165,12 +182,13 @@ impl<
         self.zero.rhs_inplace(t, x0, dx0)?;
         let a0: [f64; NP0] = std::array::from_fn(|i| dx0[NP0 + i]);
         let tau = self.zero.torques(t);
+        let force = self.actuation.forces(t, x1);
         (self.spec.system)(
             x0,
             &a0,
             x1,
             &tau,
-            &self.gain,
+            force,
             &mut self.kin,
             &mut self.mass,
             &mut self.rhs,
@@ -307,7 +325,7 @@ impl<
         Ok(Box::new(PerturbedScene::new(self, model, opts)?))
     }
     /// `x` is the whole perturbed state `[x0; x1]`; `a0` comes from the zero-order function.
-    fn evaluate(&self, x: &[f64], tau: &[f64], gain: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    fn evaluate(&self, x: &[f64], tau: &[f64], force: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let (x0, x1) = split::<NX0, NX1>(0.0, x, "the state").expect("perturbed state");
         let (_, m0, r0) = self.zero.evaluate(x0, tau, &[]);
         let mut m0: [f64; NT0] = m0.try_into().expect("zero-order triangle");
@@ -318,10 +336,14 @@ impl<
             a0[i] = r0[k];
         }
         let tau: [f64; NU] = tau.try_into().expect("one torque per torquer");
-        let gain: [f64; NA] = gain.try_into().expect("one gain per actuator");
+        let force: [f64; NA] = force.try_into().expect("one force per actuator");
         let (mut kin, mut mass, mut rhs) = ([0.0; NP1], [0.0; NT1], [0.0; NF1]);
-        (self.system)(x0, &a0, x1, &tau, &gain, &mut kin, &mut mass, &mut rhs);
+        (self.system)(x0, &a0, x1, &tau, &force, &mut kin, &mut mass, &mut rhs);
         (kin.to_vec(), mass.to_vec(), rhs.to_vec())
+    }
+    /// `x` is the whole perturbed state (`p` of `x1` is its tail).
+    fn sensors(&self, x: &[f64]) -> Vec<f64> {
+        sensor_values(self.sensors, NA, self.n_q, x)
     }
     fn free(&self) -> Vec<usize> {
         self.free.to_vec()

@@ -1,0 +1,142 @@
+//! Helpers shared by the root tests of the generated path: deterministic random states on a
+//! scene's manifold, relative differences, and the generic-vs-generated trajectory comparison.
+#![allow(dead_code)] // each test binary uses a part
+
+use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::first_order::FirstOrderForm;
+use flexmb_runtime::generated::SceneFactory;
+use flexmb_runtime::integrate::{integrate, Settings, Stats};
+use flexmb_runtime::model::Model;
+use flexmb_runtime::nonlinear::Nonlinear;
+
+/// A deterministic pseudo-random number stream in [-1, 1).
+pub fn stream(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+pub fn rel_inf(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+pub fn model_of(f: &(dyn SceneFactory + Sync)) -> Model {
+    Model::from_str(f.model_text(), f.source()).expect("shipped model is valid")
+}
+
+/// The out-of-plane entries of a planar scene's 3 + 3 n_rot rigid positions (`R_z`, and
+/// `theta_1`, `theta_2` or `beta_x`, `beta_y` of each of `n_rot` rotations).
+pub fn out_of_plane(n_rot: usize) -> Vec<usize> {
+    let mut v = vec![2];
+    for s in 0..n_rot {
+        v.extend([3 + 3 * s, 4 + 3 * s]);
+    }
+    v
+}
+
+/// A random perturbed state `[x0; x1]` with the entries the scene holds at zero set to zero:
+/// the zero-order state (angles below 1 rad, rates of order 1) and a first-order state (small
+/// rotations, elastic coordinates of a few cm) with `n_rot` rotation perturbations.
+pub fn random_perturbed_state(model: &Model, form: FirstOrderForm, seed: u64) -> Vec<f64> {
+    let nl = Nonlinear::new(model);
+    let nb = model.bodies.len();
+    let nqt = nl.layout.n_q_total();
+    let n_rot = match form {
+        FirstOrderForm::FreeJoint => nb,
+        FirstOrderForm::Paper => 1,
+    };
+    let np0 = 3 + 3 * nb;
+    let np1 = 3 + 3 * n_rot + nqt;
+    let mut r = stream(seed);
+    let mut x: Vec<f64> = (0..2 * np0)
+        .map(|i| if i % np0 < 3 { 3.0 } else { 0.8 } * r())
+        .collect();
+    x.extend((0..2 * np1).map(|i| if i % np1 < 3 + 3 * n_rot { 0.1 } else { 0.02 } * r()));
+    let planar = model.is_planar();
+    for i in out_of_plane(nb) {
+        if planar {
+            x[i] = 0.0;
+            x[np0 + i] = 0.0;
+        }
+    }
+    // First order: the nonlinear model's locked velocities (a fixed root, a planar scene's
+    // out-of-plane rates) of the bodies that have their own rotation in this form.
+    for &i in &nl.locked {
+        if i < 3 + 3 * n_rot {
+            x[2 * np0 + np1 + i] = 0.0;
+        }
+    }
+    if planar {
+        for i in out_of_plane(n_rot) {
+            x[2 * np0 + i] = 0.0;
+        }
+    }
+    x
+}
+
+/// A random nonlinear state with the held entries at zero.
+pub fn random_nonlinear_state(model: &Model, nl: &Nonlinear, seed: u64) -> Vec<f64> {
+    let np = nl.layout.n_pos();
+    let nb = model.bodies.len();
+    let mut r = stream(seed);
+    let mut x: Vec<f64> = (0..2 * np)
+        .map(|i| {
+            let j = i % np;
+            r() * if j < 3 {
+                3.0
+            } else if j < 3 + 3 * nb {
+                0.8
+            } else {
+                0.03
+            }
+        })
+        .collect();
+    for &i in &nl.locked {
+        x[np + i] = 0.0;
+    }
+    if model.is_planar() {
+        for i in out_of_plane(nb) {
+            x[i] = 0.0;
+        }
+    }
+    x
+}
+
+/// Both dynamics from `x0` over `grid` with `settings`: the largest difference of the sampled
+/// states, `|a - b| / (1 + |a|)`, and each run's statistics (`a`: the first, the reference).
+pub fn trajectory_difference(
+    a: &mut dyn Dynamics,
+    b: &mut dyn Dynamics,
+    x0: &[f64],
+    grid: &[f64],
+    settings: &Settings,
+) -> (f64, Vec<Vec<f64>>, Stats, Stats) {
+    let run = |d: &mut dyn Dynamics| {
+        let mut out = Vec::new();
+        let stats = integrate(d, x0, grid, settings, &mut |_, x| {
+            out.push(x.to_vec());
+            Ok(())
+        })
+        .unwrap();
+        (out, stats)
+    };
+    let (ra, sa) = run(a);
+    let (rb, sb) = run(b);
+    let mut worst = 0.0f64;
+    for (xa, xb) in ra.iter().zip(&rb) {
+        for (u, v) in xa.iter().zip(xb) {
+            worst = worst.max((u - v).abs() / (1.0 + u.abs()));
+        }
+    }
+    (worst, ra, sa, sb)
+}

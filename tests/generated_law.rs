@@ -1,0 +1,210 @@
+//! The actuators' control law on the generated path: the generated functions take the actuator
+//! forces, `eq87_velocity_sensors` measures the collocated velocities, and
+//! `flexmb_runtime::generated::Actuation` calls the model's `ActuatorLaw` in between, the same law
+//! the generic path runs. On `models/control/three_beam_lqr.toml` (time-varying LQR with
+//! feedforward, force limit 1 N) and on variants of it (LQR without the limit; direct velocity
+//! feedback with a limit that saturates), generated against generic: the solved right-hand sides
+//! at random states, and trajectories of the perturbed (both first-order forms) and nonlinear
+//! solutions to the integrator's tolerance.
+
+use flexmb_runtime::first_order::FirstOrderForm;
+use flexmb_runtime::generated::SceneFactory;
+use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
+use flexmb_runtime::model::{ControlLaw, Model};
+use flexmb_runtime::nonlinear::Nonlinear;
+use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+
+mod common;
+use common::{
+    model_of, random_nonlinear_state, random_perturbed_state, rel_inf, trajectory_difference,
+};
+
+/// The shipped LQR model and its generated entries: nonlinear, perturbed free joint, paper.
+fn factories() -> [&'static (dyn SceneFactory + Sync); 3] {
+    let name = "three_beam_lqr";
+    [
+        flexmb::generated::find(name).expect("models/control/ is generated"),
+        flexmb::generated::find_perturbed(name, FirstOrderForm::FreeJoint).unwrap(),
+        flexmb::generated::find_perturbed(name, FirstOrderForm::Paper).unwrap(),
+    ]
+}
+
+/// The laws to check: the model as shipped (LQR + feedforward, saturated at 1 N), the LQR
+/// unsaturated, and direct velocity feedback (87) saturated at `dvf_limit` (N).
+fn variants(base: &Model, dvf_limit: f64) -> Vec<(&'static str, Model)> {
+    let mut free = base.clone();
+    free.force_limit = None;
+    let mut dvf = base.clone();
+    dvf.control.law = ControlLaw::DirectVelocityFeedback;
+    dvf.lqr = None;
+    dvf.force_limit = Some(dvf_limit);
+    vec![
+        ("lqr, force_limit 1 N", base.clone()),
+        ("lqr, no force limit", free),
+        ("dvf, force_limit", dvf),
+    ]
+}
+
+fn options(f: &(dyn SceneFactory + Sync)) -> Options {
+    Options {
+        first_order: f.form(),
+        ..Options::default()
+    }
+}
+
+fn kind(f: &(dyn SceneFactory + Sync)) -> SolutionKind {
+    f.solution()
+}
+
+/// A random state of `f`'s solution on the scene's manifold.
+fn random_state(f: &(dyn SceneFactory + Sync), model: &Model, seed: u64) -> Vec<f64> {
+    match f.form() {
+        Some(form) => random_perturbed_state(model, form, seed),
+        None => random_nonlinear_state(model, &Nonlinear::new(model), seed),
+    }
+}
+
+#[test]
+fn the_law_runs_alike_on_both_paths_at_random_states() {
+    for f in factories() {
+        let base = model_of(f);
+        assert_eq!(base.control.law, ControlLaw::Lqr);
+        assert!(base.force_limit.is_some());
+        for (what, model) in variants(&base, 0.005) {
+            let opts = options(f);
+            let mut generic = Solution::new(&model, kind(f), &opts).dynamics;
+            let mut gen = f.dynamics(&model, &opts).unwrap();
+            let mut off = f
+                .dynamics(
+                    &model,
+                    &Options {
+                        control: Some(false),
+                        ..opts.clone()
+                    },
+                )
+                .unwrap();
+            let (mut worst, mut share) = (0.0f64, 0.0f64);
+            for seed in 500..510 {
+                let t = 0.53 * (seed - 500) as f64;
+                let x = random_state(f, &model, seed);
+                let n = x.len();
+                let (mut d1, mut d2, mut d3) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+                generic.begin_segment(t, t + 0.01);
+                gen.begin_segment(t, t + 0.01);
+                off.begin_segment(t, t + 0.01);
+                generic.rhs(t, &x, &mut d1).unwrap();
+                gen.rhs(t, &x, &mut d2).unwrap();
+                off.rhs(t, &x, &mut d3).unwrap();
+                // The solve adds the mass matrix's conditioning to the 1e-12 of the system (see
+                // generated_perturbed.rs).
+                let e = rel_inf(&d2, &d1);
+                worst = worst.max(e);
+                assert!(
+                    e < 1e-9,
+                    "{} {} {what} seed {seed}: {e:.2e}",
+                    f.name(),
+                    f.function()
+                );
+                let act: Vec<f64> = d2.iter().zip(&d3).map(|(a, b)| a - b).collect();
+                share = share.max(act.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+            }
+            println!(
+                "{} {:28} {what:22}: generated vs generic rhs {worst:.2e} relative; the law's \
+                 share of the rhs up to {share:.2e}",
+                f.name(),
+                f.function()
+            );
+            assert!(share > 1e-6, "{what}: the law acts");
+        }
+    }
+}
+
+#[test]
+fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
+    // 0.3 s of the maneuver (the torque acts from t = 0, the LQR's feedforward and feedback with
+    // it), DOP853 at rtol 1e-9. A saturating law makes the right-hand side only continuous: the
+    // step size falls where a force reaches its limit and the error estimate does not bound the
+    // error across the kink, so the yardstick there is the integrator's own error, the
+    // difference of the generic path from itself at rtol 1e-10; the generated path must be as
+    // close to the generic one as that (x 10), and within 1e-7 where the law is smooth.
+    let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-11, 0.01);
+    let tighter = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.01);
+    let grid = output_grid(0.3, 0.02);
+    for f in factories() {
+        let base = model_of(f);
+        for (what, model) in variants(&base, 0.02) {
+            let opts = options(f);
+            let sol = Solution::new(&model, kind(f), &opts);
+            let mut generic = sol.dynamics;
+            let mut gen = f.dynamics(&model, &opts).unwrap();
+            let x0 = sol.x0.as_slice();
+            let (worst, a, sa, sb) =
+                trajectory_difference(generic.as_mut(), gen.as_mut(), x0, &grid, &settings);
+            let saturated = model.force_limit.is_some();
+            let own = if saturated {
+                let mut again = Solution::new(&model, kind(f), &opts).dynamics;
+                // The generic path at rtol 1e-9 (a) against itself at 1e-10.
+                let mut tight = Vec::new();
+                flexmb_runtime::integrate::integrate(
+                    again.as_mut(),
+                    x0,
+                    &grid,
+                    &tighter,
+                    &mut |_, x| {
+                        tight.push(x.to_vec());
+                        Ok(())
+                    },
+                )
+                .unwrap();
+                a.iter().zip(&tight).fold(0.0f64, |m, (xa, xc)| {
+                    xa.iter()
+                        .zip(xc)
+                        .fold(m, |m, (u, v)| m.max((u - v).abs() / (1.0 + u.abs())))
+                })
+            } else {
+                0.0
+            };
+            let moved = a.last().unwrap()[sol.x0.len() / 2..]
+                .iter()
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+            println!(
+                "{} {:28} {what:22}: 0.3 s, dop853 rtol 1e-9: generated vs generic {worst:.2e} \
+                 (generic rtol 1e-9 vs 1e-10: {own:.2e}); steps {} vs {}, rejected {} vs {}",
+                f.name(),
+                f.function(),
+                sa.steps,
+                sb.steps,
+                sa.rejected,
+                sb.rejected
+            );
+            assert!(moved > 1e-3);
+            let bound = (10.0 * own).max(1e-7);
+            assert!(
+                worst < bound,
+                "{} {what}: trajectories differ by {worst:.2e} (bound {bound:.2e})",
+                f.function()
+            );
+        }
+    }
+}
+
+#[test]
+fn the_generated_jacobian_is_used_only_where_it_is_the_law_s() {
+    // The generated Jacobian closes the unsaturated direct velocity feedback itself: with the
+    // LQR or a force limit the scene answers `false` (finite differences), with DVF it answers.
+    let f = factories()[0];
+    let base = model_of(f);
+    let x = random_state(f, &base, 9);
+    let n = x.len();
+    let mut jac = vec![0.0; n * n];
+    for (what, model) in variants(&base, 0.02) {
+        let mut gen = f.dynamics(&model, &Options::default()).unwrap();
+        assert!(!gen.jacobian(0.3, &x, &mut jac).unwrap(), "{what}");
+    }
+    let mut dvf = base.clone();
+    dvf.control.law = ControlLaw::DirectVelocityFeedback;
+    dvf.lqr = None;
+    dvf.force_limit = None;
+    let mut gen = f.dynamics(&dvf, &Options::default()).unwrap();
+    assert!(gen.jacobian(0.3, &x, &mut jac).unwrap());
+}
