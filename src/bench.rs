@@ -3,7 +3,10 @@
 //! solution that has generated code (`flexmb::generated::SOLUTIONS`; perturbed in the model's
 //! first-order form), at the same state (the
 //! model's initial state, at t = 0.5 s, so that the torquers act), median of batches; the timing
-//! itself is `flexmb::measure`. A measurement for people, not a timed test.
+//! itself is `flexmb::measure`. A measurement for people, not a timed test. For an elastic
+//! solution of a model whose actuators act, the generated rhs is also timed with the control off
+//! (no sensors, no law call): the difference is what the actuators' law costs through
+//! `ActuatorLaw` on the generated path.
 
 use anyhow::{anyhow, Context, Result};
 use flexmb::measure::{step_setup, time_rhs, time_steps, STEP_METHODS};
@@ -76,18 +79,40 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         let gen_reps = (reps / 20).max(10);
         let generic_ns = ns_per_rhs(generic.as_mut(), x, gen_reps, 31)?;
         let (steps, dt) = ns_per_step(generated.as_mut(), generic.as_mut(), x, 5)?;
+        let law_acts = kind != SolutionKind::Zero
+            && !model.actuators.is_empty()
+            && Solution::prepared(&model, &opts).control.enabled;
+        let off_ns = if law_acts {
+            let off = Options {
+                control: Some(false),
+                ..opts.clone()
+            };
+            let mut d = flexmb::generated::dynamics_for(&model, &text, kind, &off)
+                .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+            Some(ns_per_rhs(d.as_mut(), x, reps, 31)?)
+        } else {
+            None
+        };
         let name = match kind {
             SolutionKind::Zero => "zero",
             SolutionKind::Perturbed => "perturbed",
             SolutionKind::Nonlinear => "nonlinear",
         };
         n_x.push(format!("{name} {}", x.len()));
-        rows.push((name, gen_ns, generic_ns, generic_ns / gen_ns, steps, dt));
+        rows.push((
+            name,
+            gen_ns,
+            generic_ns,
+            generic_ns / gen_ns,
+            steps,
+            dt,
+            off_ns,
+        ));
     }
     if json {
         let sols: Vec<String> = rows
             .iter()
-            .map(|(name, g, c, r, steps, dt)| {
+            .map(|(name, g, c, r, steps, dt, off)| {
                 let step_fields: String = STEP_METHODS
                     .iter()
                     .zip(steps)
@@ -99,9 +124,12 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                         )
                     })
                     .collect();
+                let off_field = off
+                    .map(|o| format!(", \"generated_rhs_control_off_ns\": {o:.1}"))
+                    .unwrap_or_default();
                 format!(
                     "\"{name}\": {{\"generated_rhs_ns\": {g:.1}, \"generic_rhs_ns\": {c:.1}, \
-                     \"ratio\": {r:.2}{step_fields}, \"rk4_step_s\": {dt:e}}}"
+                     \"ratio\": {r:.2}{step_fields}, \"rk4_step_s\": {dt:e}{off_field}}}"
                 )
             })
             .collect();
@@ -118,8 +146,16 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             n_x.join(", ")
         );
         println!("  solution   per            generated       generic    ratio");
-        for (name, g, c, r, steps, dt) in &rows {
+        for (name, g, c, r, steps, dt, off) in &rows {
             println!("  {name:9}  {:11}  {g:10.1}  {c:12.1}  {r:7.1}x", "rhs");
+            if let Some(o) = off {
+                println!(
+                    "  {:9}  {:11}  {o:10.1}  (generated, control off: the law costs {:.1} ns)",
+                    "",
+                    "rhs law off",
+                    g - o
+                );
+            }
             for ((method, m), (sg, sc)) in STEP_METHODS.iter().zip(steps) {
                 let what = if *method == flexmb_runtime::integrate::IntegratorKind::Rk4 {
                     format!("{m} ({dt:.0e})")

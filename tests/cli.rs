@@ -531,6 +531,64 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     }
 }
 
+/// The largest difference `|a - b| / (1 + |a|)` of two `states.csv` tables, which must have the
+/// same columns and rows.
+fn largest_difference(a: &(Vec<String>, Vec<Vec<f64>>), b: &(Vec<String>, Vec<Vec<f64>>)) -> f64 {
+    assert_eq!(a.0, b.0, "the two runs write other columns");
+    assert_eq!(a.1.len(), b.1.len());
+    let mut worst = 0.0f64;
+    for (ra, rb) in a.1.iter().zip(&b.1) {
+        for (u, v) in ra.iter().zip(rb) {
+            worst = worst.max((u - v).abs() / (1.0 + u.abs()));
+        }
+    }
+    worst
+}
+
+#[test]
+fn the_lqr_model_runs_alike_on_both_paths() {
+    // models/control/three_beam_lqr.toml (time-varying LQR with feedforward, force limit 1 N):
+    // `--path generated` against `--path generic`, perturbed (the model's form, the paper's) and
+    // nonlinear, 0.2 s, DOP853 at rtol 1e-9. The law's saturation and its gain table (linear in
+    // time) make the right-hand side only continuous, so the yardstick is the generic path
+    // against itself at rtol 1e-10 (see tests/generated_law.rs).
+    for solution in ["perturbed", "nonlinear"] {
+        let run = |path: &str, rtol: &str| {
+            let out = tempfile::tempdir().unwrap();
+            let o = flexmb()
+                .current_dir(root())
+                .args(["simulate", "models/control/three_beam_lqr.toml"])
+                .args(["--solution", solution, "--path", path])
+                .args(["--integrator", "dop853", "--rtol", rtol, "--atol", "1e-11"])
+                .args([
+                    "--t-end",
+                    "0.2",
+                    "--no-compare-control",
+                    "--no-plots",
+                    "--quiet",
+                ])
+                .arg("--out")
+                .arg(out.path())
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            read_csv(&out.path().join("states.csv"))
+        };
+        let generic = run("generic", "1e-9");
+        let worst = largest_difference(&generic, &run("generated", "1e-9"));
+        let own = largest_difference(&generic, &run("generic", "1e-10"));
+        println!(
+            "three_beam_lqr {solution}: generated vs generic states {worst:.2e}; generic rtol \
+             1e-9 vs 1e-10 {own:.2e}"
+        );
+        assert!(generic.1.len() == 11, "0.2 s at the output step 0.02 s");
+        assert!(
+            worst < (10.0 * own).max(1e-7),
+            "{solution}: {worst:.2e} (own {own:.2e})"
+        );
+    }
+}
+
 #[test]
 fn perturbed_on_the_generated_path_writes_the_generic_columns_and_values() {
     // Both first-order forms, with the nonlinear comparison and the uncontrolled run beside the
@@ -563,15 +621,8 @@ fn perturbed_on_the_generated_path_writes_the_generic_columns_and_values() {
             ["states.csv", "states_control_off.csv"].map(|f| read_csv(&out.path().join(f)))
         };
         let (generic, generated) = (run("generic"), run("generated"));
-        for ((hg, rg), (hd, rd)) in generic.iter().zip(&generated) {
-            assert_eq!(hg, hd, "{form}: the generated path writes other columns");
-            assert_eq!(rg.len(), rd.len());
-            let mut worst = 0.0f64;
-            for (a, b) in rg.iter().zip(rd) {
-                for (u, v) in a.iter().zip(b) {
-                    worst = worst.max((u - v).abs() / (1.0 + u.abs()));
-                }
-            }
+        for (g, d) in generic.iter().zip(&generated) {
+            let worst = largest_difference(g, d);
             println!("{form}: generated vs generic states, largest difference {worst:.2e}");
             assert!(worst < 1e-6, "{form}: {worst:.2e}");
         }

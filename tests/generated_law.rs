@@ -122,11 +122,12 @@ fn the_law_runs_alike_on_both_paths_at_random_states() {
 #[test]
 fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
     // 0.3 s of the maneuver (the torque acts from t = 0, the LQR's feedforward and feedback with
-    // it), DOP853 at rtol 1e-9. A saturating law makes the right-hand side only continuous: the
-    // step size falls where a force reaches its limit and the error estimate does not bound the
-    // error across the kink, so the yardstick there is the integrator's own error, the
-    // difference of the generic path from itself at rtol 1e-10; the generated path must be as
-    // close to the generic one as that (x 10), and within 1e-7 where the law is smooth.
+    // it), DOP853 at rtol 1e-9. Both laws make the right-hand side only continuous: a saturated
+    // force has a kink where it reaches its limit, and the LQR's gain table is interpolated
+    // linearly in time (a kink every `[control.lqr] step`); the step size falls there and the
+    // error estimate does not bound the error across a kink. The yardstick is therefore the
+    // integrator's own error, the difference of the generic path from itself at rtol 1e-10: the
+    // generated path must be as close to the generic one as that (x 10), or within 1e-7.
     let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-11, 0.01);
     let tighter = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.01);
     let grid = output_grid(0.3, 0.02);
@@ -140,8 +141,7 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
             let x0 = sol.x0.as_slice();
             let (worst, a, sa, sb) =
                 trajectory_difference(generic.as_mut(), gen.as_mut(), x0, &grid, &settings);
-            let saturated = model.force_limit.is_some();
-            let own = if saturated {
+            let own = {
                 let mut again = Solution::new(&model, kind(f), &opts).dynamics;
                 // The generic path at rtol 1e-9 (a) against itself at 1e-10.
                 let mut tight = Vec::new();
@@ -161,8 +161,6 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
                         .zip(xc)
                         .fold(m, |m, (u, v)| m.max((u - v).abs() / (1.0 + u.abs())))
                 })
-            } else {
-                0.0
             };
             let moved = a.last().unwrap()[sol.x0.len() / 2..]
                 .iter()
