@@ -4,6 +4,7 @@
 //! first-order forms).
 
 use flexmb::generated::three_beam;
+use flexmb_core::fixed_step::rk4_step;
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::FirstOrderForm;
 use flexmb_runtime::generated::perturbed::PerturbedScene;
@@ -162,40 +163,23 @@ fn stepping_a_generated_scene_does_not_allocate() {
     assert!(allocations() > before && v.len() == 8);
 }
 
-/// `steps` RK4 steps of `h` from `x` through `Dynamics::rhs` on preallocated buffers, starting at
-/// `t0`: the heap allocations they made.
-fn rk4_allocations(d: &mut dyn Dynamics, x: &mut [f64], t0: f64, h: f64, steps: usize) -> usize {
-    let n = x.len();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-    );
+/// No heap allocation in 1000 `rhs` calls of `scene` at `x` across the LQR's gain table
+/// (0 .. 10 s) nor in 1000 RK4 steps of 0.1 ms from it (`flexmb_core`'s fixed-array RK4).
+fn assert_no_allocation<const N: usize>(what: &str, scene: &mut dyn Dynamics, mut x: [f64; N]) {
+    scene.begin_segment(0.0, 2.0);
+    let mut dx = [0.0; N];
     let before = allocations();
-    for i in 0..steps {
-        let t = t0 + i as f64 * h;
-        d.rhs(t, x, &mut k1).unwrap();
-        for j in 0..n {
-            tmp[j] = x[j] + 0.5 * h * k1[j];
-        }
-        d.rhs(t + 0.5 * h, &tmp, &mut k2).unwrap();
-        for j in 0..n {
-            tmp[j] = x[j] + 0.5 * h * k2[j];
-        }
-        d.rhs(t + 0.5 * h, &tmp, &mut k3).unwrap();
-        for j in 0..n {
-            tmp[j] = x[j] + h * k3[j];
-        }
-        d.rhs(t + h, &tmp, &mut k4).unwrap();
-        for j in 0..n {
-            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-        }
+    for i in 0..1000 {
+        scene.rhs(0.01 * i as f64, &x, &mut dx).unwrap();
     }
-    let n_alloc = allocations() - before;
+    assert_eq!(allocations() - before, 0, "{what}: rhs allocated");
+    let mut f = |t: f64, x: &[f64; N], dx: &mut [f64; N]| scene.rhs(t, x, dx);
+    let before = allocations();
+    for i in 0..1000 {
+        rk4_step(&mut f, 0.5 + 1e-4 * i as f64, &mut x, 1e-4).unwrap();
+    }
+    assert_eq!(allocations() - before, 0, "{what}: the RK4 steps allocated");
     assert!(x.iter().all(|v| v.is_finite()));
-    n_alloc
 }
 
 #[test]
@@ -210,81 +194,56 @@ fn the_lqr_and_a_force_limit_do_not_allocate_on_the_generated_path() {
     let mut dvf = Model::from_str(three_beam::MODEL_TEXT, three_beam::SOURCE).unwrap();
     dvf.force_limit = Some(0.01);
     let nl = flexmb_runtime::nonlinear::Nonlinear::new(&model);
-    let mut xn = nl.initial_state(&model).as_slice().to_vec();
+    let mut xn = [0.0; lqr::N_X];
+    xn.copy_from_slice(nl.initial_state(&model).as_slice());
     // Elastic rates, so that the sensors read something and the limit is reached.
-    let n = xn.len();
-    for (k, v) in xn[n - nl.layout.n_q_total()..].iter_mut().enumerate() {
+    for (k, v) in xn[lqr::N_X - lqr::N_Q..].iter_mut().enumerate() {
         *v = 0.05 * (k as f64 + 1.0);
     }
     let form = |f: FirstOrderForm| Options {
         first_order: Some(f),
         ..Options::default()
     };
-    let mut x1 = vec![0.01; lqr::N0_X + lqr::N1F_X];
-    x1[..lqr::N0_X].fill(0.0);
-    let mut x1p = vec![0.01; lqr::N0_X + lqr::N1P_X];
-    x1p[..lqr::N0_X].fill(0.0);
-    let mut scenes: Vec<(&str, Box<dyn Dynamics>, Vec<f64>)> = vec![
-        (
-            "perturbed LQR, free joint",
-            Box::new(
-                PerturbedScene::new(
-                    &lqr::FIRST_ORDER_FREE_JOINT,
-                    &model,
-                    &form(FirstOrderForm::FreeJoint),
-                )
-                .unwrap(),
-            ),
-            x1,
-        ),
-        (
-            "perturbed LQR, paper",
-            Box::new(
-                PerturbedScene::new(
-                    &lqr::FIRST_ORDER_PAPER,
-                    &model,
-                    &form(FirstOrderForm::Paper),
-                )
-                .unwrap(),
-            ),
-            x1p,
-        ),
-    ];
-    scenes.push((
+    // Perturbed states: the zero-order part at rest, every first-order entry 0.01.
+    let perturbed = |n0: usize| move |i: usize| if i < n0 { 0.0 } else { 0.01 };
+    assert_no_allocation::<{ lqr::N0_X + lqr::N1F_X }>(
+        "perturbed LQR, free joint",
+        &mut PerturbedScene::new(
+            &lqr::FIRST_ORDER_FREE_JOINT,
+            &model,
+            &form(FirstOrderForm::FreeJoint),
+        )
+        .unwrap(),
+        std::array::from_fn(perturbed(lqr::N0_X)),
+    );
+    assert_no_allocation::<{ lqr::N0_X + lqr::N1P_X }>(
+        "perturbed LQR, paper",
+        &mut PerturbedScene::new(
+            &lqr::FIRST_ORDER_PAPER,
+            &model,
+            &form(FirstOrderForm::Paper),
+        )
+        .unwrap(),
+        std::array::from_fn(perturbed(lqr::N0_X)),
+    );
+    assert_no_allocation(
         "nonlinear LQR",
-        Box::new(NonlinearScene::new(&lqr::NONLINEAR, &model, &Options::default()).unwrap()),
-        xn.clone(),
-    ));
-    scenes.push((
+        &mut NonlinearScene::new(&lqr::NONLINEAR, &model, &Options::default()).unwrap(),
+        xn,
+    );
+    assert_no_allocation(
         "nonlinear DVF, force limit",
-        Box::new(NonlinearScene::new(&three_beam::NONLINEAR, &dvf, &Options::default()).unwrap()),
-        xn.clone(),
-    ));
-    scenes.push((
+        &mut NonlinearScene::new(&three_beam::NONLINEAR, &dvf, &Options::default()).unwrap(),
+        xn,
+    );
+    assert_no_allocation::<{ three_beam::N0_X + three_beam::N1P_X }>(
         "perturbed DVF, force limit",
-        Box::new(
-            PerturbedScene::new(
-                &three_beam::FIRST_ORDER_PAPER,
-                &dvf,
-                &form(FirstOrderForm::Paper),
-            )
-            .unwrap(),
-        ),
-        vec![0.01; three_beam::N0_X + three_beam::N1P_X],
-    ));
-    for (what, mut scene, mut x) in scenes {
-        scene.begin_segment(0.0, 2.0);
-        let mut dx = vec![0.0; x.len()];
-        let before = allocations();
-        for i in 0..1000 {
-            // Across the gain table (0 .. 10 s, 0.01 s apart).
-            scene.rhs(0.01 * i as f64, &x, &mut dx).unwrap();
-        }
-        assert_eq!(allocations() - before, 0, "{what}: rhs allocated");
-        assert_eq!(
-            rk4_allocations(scene.as_mut(), &mut x, 0.5, 1e-4, 1000),
-            0,
-            "{what}: the RK4 steps allocated"
-        );
-    }
+        &mut PerturbedScene::new(
+            &three_beam::FIRST_ORDER_PAPER,
+            &dvf,
+            &form(FirstOrderForm::Paper),
+        )
+        .unwrap(),
+        std::array::from_fn(perturbed(three_beam::N0_X)),
+    );
 }
