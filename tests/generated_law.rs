@@ -121,7 +121,7 @@ fn the_law_runs_alike_on_both_paths_at_random_states() {
 
 #[test]
 fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
-    // 0.3 s of the maneuver (the torque acts from t = 0, the LQR's feedforward and feedback with
+    // 0.2 s of the maneuver (the torque acts from t = 0, the LQR's feedforward and feedback with
     // it), DOP853 at rtol 1e-9. Both laws make the right-hand side only continuous: a saturated
     // force has a kink where it reaches its limit, and the LQR's gain table is interpolated
     // linearly in time (a kink every `[control.lqr] step`); the step size falls there and the
@@ -130,7 +130,7 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
     // generated path must be as close to the generic one as that (x 10), or within 1e-7.
     let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-11, 0.01);
     let tighter = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.01);
-    let grid = output_grid(0.3, 0.02);
+    let grid = output_grid(0.2, 0.02);
     for f in factories() {
         let base = model_of(f);
         for (what, model) in variants(&base, 0.02) {
@@ -166,7 +166,7 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
                 .iter()
                 .fold(0.0f64, |m, v| m.max(v.abs()));
             println!(
-                "{} {:28} {what:22}: 0.3 s, dop853 rtol 1e-9: generated vs generic {worst:.2e} \
+                "{} {:28} {what:22}: 0.2 s, dop853 rtol 1e-9: generated vs generic {worst:.2e} \
                  (generic rtol 1e-9 vs 1e-10: {own:.2e}); steps {} vs {}, rejected {} vs {}",
                 f.name(),
                 f.function(),

@@ -1,6 +1,6 @@
 //! flexmb-codegen: the build-time generator (issue 4). Model file in, specialized Rust out.
 //!
-//! For every `models/*.toml`, [`build_all`]:
+//! For every `models/*.toml` and `models/*/*.toml` (`models/control/`), [`build_all`]:
 //! 1. reads the model with the runtime's own types (a broken file fails the build with the
 //!    runtime's `file:line:col: ... fix: ...` message) and writes its scene description
 //!    ([`scene::describe`]: sizes, tree, the numeric integrals of eqs. 5a, 14, 16, `Phi`/`Psi`
@@ -543,7 +543,8 @@ pub fn module_source(
     })
 }
 
-/// Called from the root package's `build.rs`: generates every `models/*.toml` into `OUT_DIR`.
+/// Called from the root package's `build.rs`: generates every `models/*.toml` and
+/// `models/*/*.toml` into `OUT_DIR`.
 pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
     println!("cargo:rerun-if-changed={}", models_dir.display());
     println!("cargo:rerun-if-env-changed=FLEXMB_PYTHON");

@@ -164,7 +164,7 @@ impl<const NA: usize> Actuation<NA> {
         &self.force
     }
 
-    /// See [`Actuation::jacobian_gain`](Self).
+    /// The gains with which the generated Jacobian is the closed loop's (`None`: another law).
     pub fn jacobian_gain(&self) -> Option<&[f64; NA]> {
         self.jacobian_gain.as_ref()
     }
