@@ -4,6 +4,7 @@
 //! first-order forms).
 
 use flexmb::generated::three_beam;
+use flexmb_core::fixed_step::rk4_step;
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::FirstOrderForm;
 use flexmb_runtime::generated::perturbed::PerturbedScene;
@@ -160,4 +161,89 @@ fn stepping_a_generated_scene_does_not_allocate() {
     let before = allocations();
     let v = vec![1.0f64; 8];
     assert!(allocations() > before && v.len() == 8);
+}
+
+/// No heap allocation in 1000 `rhs` calls of `scene` at `x` across the LQR's gain table
+/// (0 .. 10 s) nor in 1000 RK4 steps of 0.1 ms from it (`flexmb_core`'s fixed-array RK4).
+fn assert_no_allocation<const N: usize>(what: &str, scene: &mut dyn Dynamics, mut x: [f64; N]) {
+    scene.begin_segment(0.0, 2.0);
+    let mut dx = [0.0; N];
+    let before = allocations();
+    for i in 0..1000 {
+        scene.rhs(0.01 * i as f64, &x, &mut dx).unwrap();
+    }
+    assert_eq!(allocations() - before, 0, "{what}: rhs allocated");
+    let mut f = |t: f64, x: &[f64; N], dx: &mut [f64; N]| scene.rhs(t, x, dx);
+    let before = allocations();
+    for i in 0..1000 {
+        rk4_step(&mut f, 0.5 + 1e-4 * i as f64, &mut x, 1e-4).unwrap();
+    }
+    assert_eq!(allocations() - before, 0, "{what}: the RK4 steps allocated");
+    assert!(x.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn the_lqr_and_a_force_limit_do_not_allocate_on_the_generated_path() {
+    // models/control/three_beam_lqr.toml: the time-varying LQR with feedforward (its gain table
+    // interpolated into the scene's fixed buffers) saturated at 1 N, on the perturbed solution
+    // (both forms) and the nonlinear one; then the three-beam direct velocity feedback with a
+    // force limit. Building a scene designs the law (allocating); stepping it must not.
+    use flexmb::generated::three_beam_lqr as lqr;
+    let model = Model::from_str(lqr::MODEL_TEXT, lqr::SOURCE).unwrap();
+    assert!(model.force_limit.is_some());
+    let mut dvf = Model::from_str(three_beam::MODEL_TEXT, three_beam::SOURCE).unwrap();
+    dvf.force_limit = Some(0.01);
+    let nl = flexmb_runtime::nonlinear::Nonlinear::new(&model);
+    let mut xn = [0.0; lqr::N_X];
+    xn.copy_from_slice(nl.initial_state(&model).as_slice());
+    // Elastic rates, so that the sensors read something and the limit is reached.
+    for (k, v) in xn[lqr::N_X - lqr::N_Q..].iter_mut().enumerate() {
+        *v = 0.05 * (k as f64 + 1.0);
+    }
+    let form = |f: FirstOrderForm| Options {
+        first_order: Some(f),
+        ..Options::default()
+    };
+    // Perturbed states: the zero-order part at rest, every first-order entry 0.01.
+    let perturbed = |n0: usize| move |i: usize| if i < n0 { 0.0 } else { 0.01 };
+    assert_no_allocation::<{ lqr::N0_X + lqr::N1F_X }>(
+        "perturbed LQR, free joint",
+        &mut PerturbedScene::new(
+            &lqr::FIRST_ORDER_FREE_JOINT,
+            &model,
+            &form(FirstOrderForm::FreeJoint),
+        )
+        .unwrap(),
+        std::array::from_fn(perturbed(lqr::N0_X)),
+    );
+    assert_no_allocation::<{ lqr::N0_X + lqr::N1P_X }>(
+        "perturbed LQR, paper",
+        &mut PerturbedScene::new(
+            &lqr::FIRST_ORDER_PAPER,
+            &model,
+            &form(FirstOrderForm::Paper),
+        )
+        .unwrap(),
+        std::array::from_fn(perturbed(lqr::N0_X)),
+    );
+    assert_no_allocation(
+        "nonlinear LQR",
+        &mut NonlinearScene::new(&lqr::NONLINEAR, &model, &Options::default()).unwrap(),
+        xn,
+    );
+    assert_no_allocation(
+        "nonlinear DVF, force limit",
+        &mut NonlinearScene::new(&three_beam::NONLINEAR, &dvf, &Options::default()).unwrap(),
+        xn,
+    );
+    assert_no_allocation::<{ three_beam::N0_X + three_beam::N1P_X }>(
+        "perturbed DVF, force limit",
+        &mut PerturbedScene::new(
+            &three_beam::FIRST_ORDER_PAPER,
+            &dvf,
+            &form(FirstOrderForm::Paper),
+        )
+        .unwrap(),
+        std::array::from_fn(perturbed(three_beam::N0_X)),
+    );
 }
