@@ -33,6 +33,21 @@ pub trait ActuatorLaw: Debug + Send + Sync {
     fn forces(&self, m: &Measured, out: &mut [f64]);
     /// Whether any actuator can apply a force.
     fn active(&self) -> bool;
+    /// The derivatives of the forces at `m` (for the exact Jacobian of a solution):
+    /// `du_dy[i * n_y + j] = du_i / dy_j` (the sensors, `n_y = m.velocity.len()`) and
+    /// `du_dstate[i * n_x + k] = du_i / dx_k` (`n_x = m.state.len()`), both zeroed by the
+    /// caller; a saturated force has none (the derivative of the active branch). Returns `false`
+    /// when the law does not provide them: the solution's Jacobian then falls back to finite
+    /// differences.
+    fn sensitivities(&self, _m: &Measured, _du_dy: &mut [f64], _du_dstate: &mut [f64]) -> bool {
+        false
+    }
+}
+
+/// Whether `f` is inside the force limit, where `saturate` passes it through (on the limit
+/// itself the unsaturated branch counts).
+fn unsaturated(f: f64, limit: Option<f64>) -> bool {
+    limit.is_none_or(|l| f.abs() <= l)
 }
 
 /// Clamps `f` to `+-limit` (no limit: unchanged).
@@ -94,6 +109,15 @@ impl ActuatorLaw for Feedback {
     fn active(&self) -> bool {
         Feedback::active(self)
     }
+    fn sensitivities(&self, m: &Measured, du_dy: &mut [f64], _du_dstate: &mut [f64]) -> bool {
+        let n_y = m.velocity.len();
+        for (i, &v) in m.velocity.iter().enumerate() {
+            if unsaturated(self.force(i, v), self.limit) {
+                du_dy[i * n_y + i] = self.force(i, 1.0);
+            }
+        }
+        true
+    }
 }
 
 /// A time-varying state feedback with feedforward, `u = sat(u_ff(t) - K(t) (x - x_ref(t)))`,
@@ -140,11 +164,12 @@ impl Lqr {
     }
 }
 
-impl ActuatorLaw for Lqr {
-    fn forces(&self, m: &Measured, out: &mut [f64]) {
+impl Lqr {
+    /// The forces before saturation; `false` (and zeros) when the law does not apply.
+    fn unsaturated_forces(&self, m: &Measured, out: &mut [f64]) -> bool {
         if !self.enabled || self.times.is_empty() || m.state.len() != self.n_x {
             out.iter_mut().for_each(|o| *o = 0.0);
-            return;
+            return false;
         }
         let (k, w) = self.locate(m.t);
         let k1 = (k + 1).min(self.times.len() - 1);
@@ -161,10 +186,36 @@ impl ActuatorLaw for Lqr {
                 }
                 u -= ((1.0 - w) * g0[j] + w * g1[j]) * x;
             }
-            *o = saturate(u, self.limit);
+            *o = u;
+        }
+        true
+    }
+}
+
+impl ActuatorLaw for Lqr {
+    fn forces(&self, m: &Measured, out: &mut [f64]) {
+        self.unsaturated_forces(m, out);
+        for o in out.iter_mut() {
+            *o = saturate(*o, self.limit);
         }
     }
     fn active(&self) -> bool {
         self.enabled
+    }
+    /// `du/dx = -K(t)` where the force is inside its limit; the law reads the time and the
+    /// state only (the tabulated feedforward and reference depend on time).
+    fn sensitivities(&self, m: &Measured, _du_dy: &mut [f64], du_dstate: &mut [f64]) -> bool {
+        let mut u = vec![0.0; self.n_u];
+        if !self.unsaturated_forces(m, &mut u) {
+            return true;
+        }
+        for (i, &ui) in u.iter().enumerate() {
+            if unsaturated(ui, self.limit) {
+                for j in 0..self.n_x {
+                    du_dstate[i * self.n_x + j] = -self.gain(m.t, i, j);
+                }
+            }
+        }
+        true
     }
 }

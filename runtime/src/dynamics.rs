@@ -21,6 +21,48 @@ impl fmt::Display for DynamicsError {
 
 impl std::error::Error for DynamicsError {}
 
+/// How a Jacobian `df/dx` was formed (what [`Dynamics::jacobian_kind`] reports and the run
+/// statistics print).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JacobianKind {
+    /// The generated scene's own (CasADi's `eqs18_19_jacobian`, issue 4).
+    Generated,
+    /// The generic path's, by forward-mode automatic differentiation on dual numbers.
+    DualNumbers,
+    /// The perturbed solution's: its first-order block exactly (the state matrix `A(t)` of
+    /// eq. 78 with the actuator law's derivative), the first `fd_columns` (the zero-order
+    /// state's) by central differences of the right-hand side (`2 fd_columns` evaluations,
+    /// counted in the statistics).
+    FirstOrderExact { fd_columns: usize },
+    /// Forward differences of [`Dynamics::rhs`], formed by the integrator.
+    FiniteDifferences,
+}
+
+impl fmt::Display for JacobianKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            JacobianKind::Generated => write!(f, "exact (generated)"),
+            JacobianKind::DualNumbers => write!(f, "exact (dual numbers)"),
+            JacobianKind::FirstOrderExact { fd_columns } => write!(
+                f,
+                "exact in the first order (A(t)), {fd_columns} zero-order columns by differences"
+            ),
+            JacobianKind::FiniteDifferences => write!(f, "finite differences"),
+        }
+    }
+}
+
+impl JacobianKind {
+    /// Right-hand-side evaluations that one Jacobian of this kind costs inside
+    /// [`Dynamics::jacobian`] (the integrator's own differences are counted where they happen).
+    pub fn rhs_evals(&self) -> usize {
+        match self {
+            JacobianKind::FirstOrderExact { fd_columns } => 2 * fd_columns,
+            _ => 0,
+        }
+    }
+}
+
 /// A first-order ODE system. Hot methods take `&mut self` so that an implementor can keep its
 /// working memory (sized once from the model) inside and evaluate without allocating.
 pub trait Dynamics {
@@ -45,6 +87,13 @@ pub trait Dynamics {
     /// implicit integrators then form it by finite differences of [`Dynamics::rhs`].
     fn jacobian(&mut self, _t: f64, _x: &[f64], _jac: &mut [f64]) -> Result<bool, DynamicsError> {
         Ok(false)
+    }
+
+    /// How [`Dynamics::jacobian`] forms the Jacobian when it returns `Ok(true)`. The default
+    /// is [`JacobianKind::Generated`]: the generated scenes are the systems that provide one
+    /// without saying how; the generic solutions override it.
+    fn jacobian_kind(&self) -> JacobianKind {
+        JacobianKind::Generated
     }
 
     /// A human name for state component `i` (e.g. `beam2.omega.z`), for error messages.

@@ -13,6 +13,7 @@
 //! beam's interior origin, to about 1e-14 relative.
 
 use crate::model::{Beam, BendDir, Body, BodyKind, Rigid};
+use crate::scalar::Scalar;
 use crate::shape::BeamBasis;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
@@ -223,25 +224,30 @@ impl Integrals {
     }
 
     /// `Phi-hat(omega) = int rho r~ omega~ Phi dD` (kg m / s), dim 3 x n_q, eq. (14).
-    pub fn phi_hat(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
-        &self.phi_hat[0] * omega.x + &self.phi_hat[1] * omega.y + &self.phi_hat[2] * omega.z
+    pub fn phi_hat<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        T::scaled(&self.phi_hat[0], omega.x)
+            + T::scaled(&self.phi_hat[1], omega.y)
+            + T::scaled(&self.phi_hat[2], omega.z)
     }
 
     /// `H-tilde(omega) = int rho Phi^T omega~ Phi dD` (kg / s), dim n_q x n_q, skew-symmetric,
     /// eq. (14).
-    pub fn h_tilde(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
-        &self.h_tilde[0] * omega.x + &self.h_tilde[1] * omega.y + &self.h_tilde[2] * omega.z
+    pub fn h_tilde<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        T::scaled(&self.h_tilde[0], omega.x)
+            + T::scaled(&self.h_tilde[1], omega.y)
+            + T::scaled(&self.h_tilde[2], omega.z)
     }
 
     /// `H-bar(omega) = int rho Phi^T omega~^2 Phi dD = sum_ab omega_a omega_b N_ab - |omega|^2 M_s`
     /// (kg / s^2), dim n_q x n_q, symmetric, eq. (14).
-    pub fn h_bar(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
-        let mut h = &self.m_q * (-omega.norm_squared());
+    pub fn h_bar<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        let mut h = T::scaled(&self.m_q, -omega.norm_squared());
         for a in 0..3 {
             for b in 0..3 {
                 let c = omega[a] * omega[b];
-                if c != 0.0 {
-                    h += &self.n[a][b] * c;
+                // NOTE: a dual number compares by its value; its derivative may be nonzero.
+                if T::DUAL || c != T::zero() {
+                    h += T::scaled(&self.n[a][b], c);
                 }
             }
         }
@@ -249,8 +255,8 @@ impl Integrals {
     }
 
     /// The geometric stiffness `K_g(omega) = (omega_y^2 + omega_z^2) k_g` (N/m), see [`Self::k_g`].
-    pub fn k_geometric(&self, omega: &Vector3<f64>) -> DMatrix<f64> {
-        &self.k_g * (omega.y * omega.y + omega.z * omega.z)
+    pub fn k_geometric<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        T::scaled(&self.k_g, omega.y * omega.y + omega.z * omega.z)
     }
 
     /// The frozen-rate effective stiffness of the elastic equations at body rate `omega`:

@@ -4,6 +4,7 @@
 //! `C_s` maps inertial components to body components (`V_s = C_s R_dot_s`, eq. 3a). `D_s` is
 //! singular where `cos(theta_2) = 0`; [`theta_dot`] reports that instead of dividing by zero.
 
+use crate::scalar::Scalar;
 use nalgebra::{Matrix3, Vector3};
 
 /// `|cos(theta_2)|` below which the 1-2-3 angles are treated as singular (eq. 81).
@@ -11,12 +12,13 @@ pub const GIMBAL_LOCK_COS: f64 = 1e-4;
 
 /// The skew-symmetric (tilde) matrix of a vector: `skew(a) * b = a x b`.
 #[inline]
-pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+pub fn skew<T: Scalar>(a: &Vector3<T>) -> Matrix3<T> {
+    let o = T::zero();
+    Matrix3::new(o, -a.z, a.y, a.z, o, -a.x, -a.y, a.x, o)
 }
 
 /// Direction cosines `C_s(theta)` of eq. (80): body components = `C_s` * inertial components.
-pub fn direction_cosines(theta: &Vector3<f64>) -> Matrix3<f64> {
+pub fn direction_cosines<T: Scalar>(theta: &Vector3<T>) -> Matrix3<T> {
     let (s1, c1) = theta.x.sin_cos();
     let (s2, c2) = theta.y.sin_cos();
     let (s3, c3) = theta.z.sin_cos();
@@ -47,11 +49,16 @@ pub struct GimbalLock {
 }
 
 /// `theta_dot = D_s^-1 omega_s` (eq. 19), in closed form; `Err` at `cos(theta_2) ~ 0`.
-pub fn theta_dot(theta: &Vector3<f64>, omega: &Vector3<f64>) -> Result<Vector3<f64>, GimbalLock> {
+pub fn theta_dot<T: Scalar>(
+    theta: &Vector3<T>,
+    omega: &Vector3<T>,
+) -> Result<Vector3<T>, GimbalLock> {
     let (s2, c2) = theta.y.sin_cos();
     let (s3, c3) = theta.z.sin_cos();
-    if c2.abs() < GIMBAL_LOCK_COS {
-        return Err(GimbalLock { theta_2: theta.y });
+    if c2.re().abs() < GIMBAL_LOCK_COS {
+        return Err(GimbalLock {
+            theta_2: theta.y.re(),
+        });
     }
     let t1 = (c3 * omega.x - s3 * omega.y) / c2;
     let t2 = s3 * omega.x + c3 * omega.y;

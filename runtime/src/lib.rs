@@ -27,6 +27,7 @@ pub mod maneuver;
 pub mod model;
 pub mod nonlinear;
 pub mod quadrature;
+pub mod scalar;
 pub mod shape;
 pub mod solution;
 pub mod zero_order;

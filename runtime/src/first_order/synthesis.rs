@@ -33,7 +33,7 @@
 //! The paper's form is the free-joint system projected onto the constraint (59) in the same way.
 
 use crate::control::{ActuatorLaw, Measured};
-use crate::dynamics::{Dynamics, DynamicsError};
+use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
 pub use crate::model::FirstOrderForm;
 use crate::model::Model;
@@ -695,6 +695,70 @@ impl Dynamics for FirstOrder {
 
     fn breakpoints(&self) -> Vec<f64> {
         self.zero.breakpoints()
+    }
+
+    /// `d[x0_dot; x1_dot]/d[x0; x1]` with `x1_dot = A(t, x0) x1 + d(t, x0) + B(t, x0) u(t, x1)`
+    /// (eq. 78): the first-order columns exactly, `A + B du/dx1` (the law's sensitivities,
+    /// `du/dx1 = du/dy C_v + du/dx1|_y`; `x0_dot` does not depend on `x1`); the `n0` zero-order
+    /// columns by central differences of [`Dynamics::rhs`].
+    ///
+    /// NOTE: the zero-order and first-order assembly (`zero_order/`, `first_order/`) are `f64`
+    /// only; making them generic over the scalar, as the nonlinear assembly is, would make
+    /// those `n0` columns exact too. They are few (`n0 = 6 (N + 1)` against `2 n_pos1`).
+    fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        let n0 = self.n0;
+        let n = self.dim();
+        let n1 = n - n0;
+        let x1 = &x[n0..];
+        let n_u = self.nl.actuators.len();
+        let mut du = DMatrix::zeros(n_u, n1);
+        if n_u > 0 && self.law.active() {
+            let cv = self.velocity_sensors();
+            let y = &cv * DVector::from_column_slice(x1);
+            let m = Measured {
+                t,
+                velocity: y.as_slice(),
+                state: x1,
+            };
+            let (mut du_dy, mut du_dx) = (vec![0.0; n_u * n_u], vec![0.0; n_u * n1]);
+            if !self.law.sensitivities(&m, &mut du_dy, &mut du_dx) {
+                return Ok(false);
+            }
+            du = DMatrix::from_row_slice(n_u, n_u, &du_dy) * cv
+                + DMatrix::from_row_slice(n_u, n1, &du_dx);
+        }
+        let (sys, _) = self.open_system(t, &x[..n0])?;
+        let a = sys.a + &sys.b * du;
+        jac.fill(0.0);
+        for i in 0..n1 {
+            for j in 0..n1 {
+                jac[(n0 + i) * n + n0 + j] = a[(i, j)];
+            }
+        }
+        let (mut xp, mut fp, mut fm) = (x.to_vec(), vec![0.0; n], vec![0.0; n]);
+        for j in 0..n0 {
+            // Central differences. NOTE: the step is larger than the eps^(1/3) of a clean
+            // function: the paper's form's rhs carries rounding near 1e-10 of its size (the
+            // conditioning of its mass matrix), which a step of 6e-6 turns into 1e-3 errors of
+            // the three-beam entries; at 1e-4 the truncation (second order, these columns are
+            // trigonometric in the angles) stays below 1e-9 of the largest entry.
+            let h = 1e-4 * (1.0 + x[j].abs());
+            xp[j] = x[j] + h;
+            self.rhs(t, &xp, &mut fp)?;
+            xp[j] = x[j] - h;
+            self.rhs(t, &xp, &mut fm)?;
+            xp[j] = x[j];
+            for i in 0..n {
+                jac[i * n + j] = (fp[i] - fm[i]) / (2.0 * h);
+            }
+        }
+        Ok(true)
+    }
+
+    fn jacobian_kind(&self) -> JacobianKind {
+        JacobianKind::FirstOrderExact {
+            fd_columns: self.n0,
+        }
     }
 
     fn state_name(&self, i: usize) -> String {

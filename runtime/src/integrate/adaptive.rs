@@ -61,6 +61,10 @@ pub(super) trait Pair {
     fn lu_factorizations(&self) -> usize {
         0
     }
+    /// How the last Jacobian was formed (implicit methods).
+    fn jacobian_kind(&self) -> Option<crate::dynamics::JacobianKind> {
+        None
+    }
 }
 
 /// `sqrt(mean((v_i / (atol + rtol max(|y0_i|, |y1_i|)))^2))`.
@@ -240,5 +244,6 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     }
     stats.jacobian_evals = m.jacobian_evals();
     stats.lu_factorizations = m.lu_factorizations();
+    stats.jacobian = m.jacobian_kind();
     Ok(stats)
 }

@@ -321,6 +321,9 @@ impl Pair for Esdirk4 {
     fn jacobian_evals(&self) -> usize {
         self.nw.jac_evals
     }
+    fn jacobian_kind(&self) -> Option<crate::dynamics::JacobianKind> {
+        self.nw.jac_kind
+    }
 
     fn lu_factorizations(&self) -> usize {
         self.nw.lu_factorizations

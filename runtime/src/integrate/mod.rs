@@ -68,6 +68,8 @@ pub struct Stats {
     pub jacobian_evals: usize,
     /// LU factorizations of the Newton iteration matrix (implicit methods).
     pub lu_factorizations: usize,
+    /// How the last Jacobian was formed (implicit methods; `None` when none was).
+    pub jacobian: Option<crate::dynamics::JacobianKind>,
     /// Largest normalized local error estimate of an accepted step (`<= 1` by construction;
     /// adaptive methods only).
     pub max_error_estimate: Option<f64>,

@@ -19,7 +19,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{IntegrateError, Settings};
-use crate::dynamics::Dynamics;
+use crate::dynamics::{Dynamics, JacobianKind};
 
 /// Newton iterations per stage before giving up.
 const MAX_NEWTON: usize = 10;
@@ -55,6 +55,8 @@ pub(super) struct Newton {
     pub failed: bool,
     pub jac_evals: usize,
     pub lu_factorizations: usize,
+    /// How the last Jacobian was formed.
+    pub jac_kind: Option<JacobianKind>,
 }
 
 /// A method built on [`Newton`]: its diagonal coefficient and its stages.
@@ -149,6 +151,7 @@ impl Newton {
             failed: false,
             jac_evals: 0,
             lu_factorizations: 0,
+            jac_kind: None,
         }
     }
 
@@ -180,8 +183,12 @@ impl Newton {
         self.jac_current = true;
         self.h_lu = 0.0;
         if sys.jacobian(t, x, &mut self.jac)? {
+            let kind = sys.jacobian_kind();
+            *evals += kind.rhs_evals();
+            self.jac_kind = Some(kind);
             return Ok(());
         }
+        self.jac_kind = Some(JacobianKind::FiniteDifferences);
         // f(t, x) is evaluated afresh: the method's first stage comes from the last stage
         // equation of the previous step and differs from it by the Newton error.
         sys.rhs(t, x, &mut self.f0)?;

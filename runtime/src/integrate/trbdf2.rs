@@ -214,6 +214,9 @@ impl Pair for TrBdf2 {
     fn jacobian_evals(&self) -> usize {
         self.nw.jac_evals
     }
+    fn jacobian_kind(&self) -> Option<crate::dynamics::JacobianKind> {
+        self.nw.jac_kind
+    }
 
     fn lu_factorizations(&self) -> usize {
         self.nw.lu_factorizations

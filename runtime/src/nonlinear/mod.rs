@@ -17,10 +17,11 @@ pub mod spin;
 pub mod substructure;
 
 use crate::control::{ActuatorLaw, Feedback, Measured};
-use crate::dynamics::{Dynamics, DynamicsError};
+use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
 use crate::model::{BodyKind, Model, Profile, SpinProfile};
+use crate::scalar::{eps, lift3, seeded, v3, Dual, Scalar, DUAL_WIDTH};
 use crate::solution::{BodySnapshot, Observe};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 use std::sync::Arc;
@@ -86,17 +87,18 @@ pub struct PointLoad {
     pub shape: DMatrix<f64>,
 }
 
-/// Per-evaluation kinematics of every body.
+/// Per-evaluation kinematics of every body, in scalar `T` (`f64`, or dual numbers for the
+/// Jacobian).
 #[derive(Debug, Clone)]
-pub struct KinematicsNl {
-    pub c: Vec<Matrix3<f64>>,
-    pub r: Vec<Vector3<f64>>,
-    pub v: Vec<Vector3<f64>>,
-    pub omega: Vec<Vector3<f64>>,
+pub struct KinematicsNl<T: Scalar = f64> {
+    pub c: Vec<Matrix3<T>>,
+    pub r: Vec<Vector3<T>>,
+    pub v: Vec<Vector3<T>>,
+    pub omega: Vec<Vector3<T>>,
     /// V rows of `T_s` (3 x n_vel).
-    pub t_v: Vec<Matrix3xX<f64>>,
+    pub t_v: Vec<Matrix3xX<T>>,
     /// V rows of `T_dot_s v`.
-    pub a_v: Vec<Vector3<f64>>,
+    pub a_v: Vec<Vector3<T>>,
 }
 
 /// The full nonlinear system of a model.
@@ -292,7 +294,7 @@ impl Nonlinear {
     }
 
     /// Body `s`'s elastic coordinates and velocities in `x`.
-    pub fn slices<'a>(&self, x: &'a [f64], s: usize) -> (&'a [f64], &'a [f64]) {
+    pub fn slices<'a, T>(&self, x: &'a [T], s: usize) -> (&'a [T], &'a [T]) {
         let lay = &self.layout;
         let np = lay.n_pos();
         let (q0, n) = (lay.q(s), lay.n_q[s]);
@@ -301,11 +303,11 @@ impl Nonlinear {
     }
 
     /// Positions, velocities, `T_s` and `T_dot_s v` of every body (recursive, parents first).
-    pub fn kinematics(&self, x: &[f64]) -> KinematicsNl {
+    pub fn kinematics<T: Scalar>(&self, x: &[T]) -> KinematicsNl<T> {
         let lay = &self.layout;
         let n = lay.n_bodies;
         let np = lay.n_pos();
-        let v3 = |i: usize| Vector3::new(x[i], x[i + 1], x[i + 2]);
+        let at = |i: usize| v3(&x[i..i + 3]);
         let mut k = KinematicsNl {
             c: Vec::with_capacity(n),
             r: Vec::with_capacity(n),
@@ -315,17 +317,17 @@ impl Nonlinear {
             a_v: Vec::with_capacity(n),
         };
         for s in 0..n {
-            let c = direction_cosines(&v3(lay.theta(s)));
-            let w = v3(np + lay.v_omega(s));
+            let c = direction_cosines(&at(lay.theta(s)));
+            let w = at(np + lay.v_omega(s));
             k.c.push(c);
             k.omega.push(w);
             match self.parent[s] {
                 None => {
-                    k.r.push(v3(0));
-                    k.v.push(v3(np));
+                    k.r.push(at(0));
+                    k.v.push(at(np));
                     let mut t = Matrix3xX::zeros(np);
                     t.fixed_view_mut::<3, 3>(0, 0)
-                        .copy_from(&Matrix3::identity());
+                        .copy_from(&Matrix3::<T>::identity());
                     k.t_v.push(t);
                     k.a_v.push(Vector3::zeros());
                 }
@@ -335,14 +337,11 @@ impl Nonlinear {
                     let (dq, dp) = if qp.is_empty() {
                         (Vector3::zeros(), Vector3::zeros())
                     } else {
-                        let a = phi * DVector::from_column_slice(qp);
-                        let b = phi * DVector::from_column_slice(pp);
-                        (
-                            Vector3::new(a[0], a[1], a[2]),
-                            Vector3::new(b[0], b[1], b[2]),
-                        )
+                        let a = T::mat_vec(phi, qp);
+                        let b = T::mat_vec(phi, pp);
+                        (v3(a.as_slice()), v3(b.as_slice()))
                     };
-                    let arm = self.hinge[s] + dq;
+                    let arm = lift3::<T>(&self.hinge[s]) + dq;
                     let cqp = c * k.c[p].transpose();
                     let wp = k.omega[p];
                     let h = k.v[p] + wp.cross(&arm) + dp;
@@ -355,7 +354,7 @@ impl Nonlinear {
                     }
                     if lay.n_q[p] > 0 {
                         let mut blk = t.view_mut((0, lay.v_p(p)), (3, lay.n_q[p]));
-                        blk += &cqp * phi;
+                        blk += &cqp * T::lift(phi);
                     }
                     k.t_v.push(t);
                     // a_q = C_qp_dot h + C_qp (a_p + w_p x Phi p_p), C_qp_dot = -w_q~ C_qp + C_qp w_p~.
@@ -402,40 +401,73 @@ impl Nonlinear {
 
     /// Actuator force amplitudes at `(t, x)` (N), from the control law.
     pub fn actuator_forces(&self, t: f64, x: &[f64]) -> Vec<f64> {
-        let mut u = vec![0.0; self.actuators.len()];
-        if u.is_empty() || !self.law.active() {
-            return u;
+        self.actuator_forces_of(t, x)
+    }
+
+    /// [`Self::actuator_forces`] in scalar `T`. The law is evaluated on the values; for dual
+    /// numbers its derivative comes from [`ActuatorLaw::sensitivities`] by the chain rule,
+    /// `du = du/dy dy + du/dx dx` (a saturated force has none). The caller of a dual
+    /// evaluation checks first that the law provides them ([`Self::exact_jacobian_available`]).
+    fn actuator_forces_of<T: Scalar>(&self, t: f64, x: &[T]) -> Vec<T> {
+        let n_u = self.actuators.len();
+        if n_u == 0 || !self.law.active() {
+            return vec![T::zero(); n_u];
         }
-        let y = self.velocity_sensors(x);
-        self.law.forces(
-            &Measured {
-                t,
-                velocity: &y,
-                state: x,
-            },
-            &mut u,
-        );
-        u
+        let y = self.velocity_sensors_of(x);
+        let yr: Vec<f64> = y.iter().map(T::re).collect();
+        let xr: Vec<f64> = x.iter().map(T::re).collect();
+        let m = Measured {
+            t,
+            velocity: &yr,
+            state: &xr,
+        };
+        let mut u = vec![0.0; n_u];
+        self.law.forces(&m, &mut u);
+        let mut ut: Vec<T> = u.iter().map(|&v| T::c(v)).collect();
+        if T::DUAL {
+            let mut du_dy = vec![0.0; n_u * n_u];
+            let mut du_dx = vec![0.0; n_u * x.len()];
+            self.law.sensitivities(&m, &mut du_dy, &mut du_dx);
+            for (i, ui) in ut.iter_mut().enumerate() {
+                for (j, (yj, yrj)) in y.iter().zip(&yr).enumerate() {
+                    let g = du_dy[i * n_u + j];
+                    if g != 0.0 {
+                        *ui += (*yj - T::c(*yrj)) * T::c(g);
+                    }
+                }
+                for (k, (xk, xrk)) in x.iter().zip(&xr).enumerate() {
+                    let g = du_dx[i * x.len() + k];
+                    if g != 0.0 {
+                        *ui += (*xk - T::c(*xrk)) * T::c(g);
+                    }
+                }
+            }
+        }
+        ut
     }
 
     /// The collocated velocity sensors of (87): `d_i^T Phi_i p` of each actuator (m/s).
     pub fn velocity_sensors(&self, x: &[f64]) -> Vec<f64> {
+        self.velocity_sensors_of(x)
+    }
+
+    fn velocity_sensors_of<T: Scalar>(&self, x: &[T]) -> Vec<T> {
         self.actuators
             .iter()
             .map(|a| {
                 let (_, p) = self.slices(x, a.body);
                 if p.is_empty() {
-                    0.0
+                    T::zero()
                 } else {
-                    let d = &a.shape * DVector::from_column_slice(p);
-                    a.dir.dot(&Vector3::new(d[0], d[1], d[2]))
+                    lift3::<T>(&a.dir).dot(&v3(T::mat_vec(&a.shape, p).as_slice()))
                 }
             })
             .collect()
     }
 
     /// Generalized loads (F, M about the origin, Q) on every body, eq. (28).
-    fn loads(&self, t: f64, x: &[f64]) -> Vec<(Vector3<f64>, Vector3<f64>, DVector<f64>)> {
+    #[allow(clippy::type_complexity)]
+    fn loads<T: Scalar>(&self, t: f64, x: &[T]) -> Vec<(Vector3<T>, Vector3<T>, DVector<T>)> {
         let lay = &self.layout;
         let mut out: Vec<_> = (0..lay.n_bodies)
             .map(|s| {
@@ -447,27 +479,27 @@ impl Nonlinear {
             })
             .collect();
         for (tq, profile) in &self.torquers {
-            let m = tq.dir * self.torque_value(profile, t);
+            // The torquers' profiles depend on time only: no derivative in x.
+            let m = lift3::<T>(&tq.dir) * T::c(self.torque_value(profile, t));
             let o = &mut out[tq.body];
             o.1 += m;
             if lay.n_q[tq.body] > 0 {
-                o.2 += tq.shape.tr_mul(&DVector::from_column_slice(m.as_slice()));
+                o.2 += T::tr_mat_vec(&tq.shape, m.as_slice());
             }
         }
-        let forces = self.actuator_forces(t, x);
+        let forces = self.actuator_forces_of(t, x);
         for (a, u) in self.actuators.iter().zip(forces) {
-            let f = a.dir * u;
+            let f = lift3::<T>(&a.dir) * u;
             let (q, _) = self.slices(x, a.body);
-            let mut arm = a.point;
+            let mut arm = lift3::<T>(&a.point);
             if !q.is_empty() {
-                let d = &a.shape * DVector::from_column_slice(q);
-                arm += Vector3::new(d[0], d[1], d[2]);
+                arm += v3(T::mat_vec(&a.shape, q).as_slice());
             }
             let o = &mut out[a.body];
             o.0 += f;
             o.1 += arm.cross(&f);
             if lay.n_q[a.body] > 0 {
-                o.2 += a.shape.tr_mul(&DVector::from_column_slice(f.as_slice()));
+                o.2 += T::tr_mat_vec(&a.shape, f.as_slice());
             }
         }
         out
@@ -602,17 +634,92 @@ impl Dynamics for Nonlinear {
     fn state_name(&self, i: usize) -> String {
         self.state_name_of(i)
     }
+
+    /// The exact Jacobian by forward-mode automatic differentiation of [`Self::assemble`]:
+    /// `x_dot = [kinematic rows (19); A(x)^-1 b(t, x)]`, so the dynamic rows are
+    /// `A^-1 (db/dx - (dA/dx) v_dot)` (one Cholesky factor of the `f64` `A`, one solve per
+    /// column); `dA/dx` and `db/dx` come from the assembly on dual numbers, [`DUAL_WIDTH`]
+    /// columns per pass. Every term is covered: elastic terms, hinges, geometric stiffening,
+    /// the held and prescribed velocities, torquer profiles (time only), and the actuators
+    /// through the law's sensitivities; `Ok(false)` (finite differences) when the law provides
+    /// none.
+    fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        if !self.exact_jacobian_available(t, x) {
+            return Ok(false);
+        }
+        let n = self.layout.dim();
+        let np = self.layout.n_pos();
+        let mut dx = vec![0.0; n];
+        let (a, b) = self.assemble(t, x, &mut dx)?;
+        let chol = a.cholesky().ok_or_else(|| DynamicsError {
+            t,
+            message: "the system mass matrix T^T M T is not positive definite".into(),
+        })?;
+        let vd = chol.solve(&b);
+        let mut dxd = vec![Dual::from_re(0.0); n];
+        let mut r = DVector::zeros(np);
+        for j0 in (0..n).step_by(DUAL_WIDTH) {
+            let xd = seeded(x, j0);
+            let (ad, bd) = self.assemble(t, &xd, &mut dxd)?;
+            for k in 0..DUAL_WIDTH.min(n - j0) {
+                let j = j0 + k;
+                for i in 0..np {
+                    jac[i * n + j] = eps(&dxd[i], k);
+                    r[i] = eps(&bd[i], k);
+                }
+                for (c, &vc) in vd.iter().enumerate() {
+                    if vc != 0.0 {
+                        for i in 0..np {
+                            r[i] -= eps(&ad[(i, c)], k) * vc;
+                        }
+                    }
+                }
+                let col = chol.solve(&r);
+                for i in 0..np {
+                    jac[(np + i) * n + j] = col[i];
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    fn jacobian_kind(&self) -> JacobianKind {
+        JacobianKind::DualNumbers
+    }
+}
+
+impl Nonlinear {
+    /// Whether [`Dynamics::jacobian`] is exact at `(t, x)`: everything in the right-hand side
+    /// has a derivative except an actuator law that provides no sensitivities
+    /// ([`ActuatorLaw::sensitivities`]).
+    pub fn exact_jacobian_available(&self, t: f64, x: &[f64]) -> bool {
+        let n_u = self.actuators.len();
+        if n_u == 0 || !self.law.active() {
+            return true;
+        }
+        let y = self.velocity_sensors(x);
+        let m = Measured {
+            t,
+            velocity: &y,
+            state: x,
+        };
+        self.law
+            .sensitivities(&m, &mut vec![0.0; n_u * n_u], &mut vec![0.0; n_u * x.len()])
+    }
 }
 
 impl Nonlinear {
     /// The kinematic rows (19) into `dx[..n_pos]` and the projected dynamic equations
     /// `(sum T^T Mass T) v_dot = sum T^T (rhs + loads - Mass a)` as `(matrix, right-hand side)`.
-    pub fn assemble(
+    ///
+    /// Generic over the scalar: `f64` for the right-hand side, dual numbers for the exact
+    /// Jacobian ([`Dynamics::jacobian`]).
+    pub fn assemble<T: Scalar>(
         &self,
         t: f64,
-        x: &[f64],
-        dx: &mut [f64],
-    ) -> Result<(DMatrix<f64>, DVector<f64>), DynamicsError> {
+        x: &[T],
+        dx: &mut [T],
+    ) -> Result<(DMatrix<T>, DVector<T>), DynamicsError> {
         let lay = self.layout.clone();
         let n = lay.n_bodies;
         let np = lay.n_pos();
@@ -622,7 +729,7 @@ impl Nonlinear {
         let r1 = k.c[0].transpose() * k.v[0];
         dx[0..3].copy_from_slice(r1.as_slice());
         for s in 0..n {
-            let th = Vector3::new(x[lay.theta(s)], x[lay.theta(s) + 1], x[lay.theta(s) + 2]);
+            let th = v3(&x[lay.theta(s)..]);
             let td = theta_dot(&th, &k.omega[s]).map_err(|g| DynamicsError {
                 t,
                 message: format!(
@@ -675,13 +782,13 @@ impl Nonlinear {
             let mut ts = DMatrix::zeros(6 + nq, np);
             ts.rows_mut(0, 3).copy_from(&k.t_v[s]);
             ts.fixed_view_mut::<3, 3>(3, lay.v_omega(s))
-                .copy_from(&Matrix3::identity());
+                .copy_from(&Matrix3::<T>::identity());
             for j in 0..nq {
-                ts[(6 + j, lay.v_p(s) + j)] = 1.0;
+                ts[(6 + j, lay.v_p(s) + j)] = T::one();
             }
             let mts = &mass * &ts;
-            a_mat.gemm_tr(1.0, &ts, &mts, 1.0);
-            b_vec.gemv_tr(1.0, &ts, &f, 1.0);
+            a_mat.gemm_tr(T::one(), &ts, &mts, T::one());
+            b_vec.gemv_tr(T::one(), &ts, &f, T::one());
         }
         // Held velocities: a clamped root (V_1 = omega_1 = 0), out-of-plane motion, and a
         // prescribed root spin, whose acceleration enters the free equations as a known input.

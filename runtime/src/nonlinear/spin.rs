@@ -7,26 +7,32 @@
 use super::Nonlinear;
 use crate::dynamics::DynamicsError;
 use crate::integrals::Integrals;
+use crate::scalar::Scalar;
 use nalgebra::{DMatrix, DVector, Vector3};
 
 /// Holds velocities of the projected system `a v_dot = b`: every index in `locked` gets
 /// `v_dot_i = 0`, except those in `known`, which get the given acceleration; the columns of
 /// the known accelerations move to the right-hand side first, so that the free equations see
 /// them as inputs.
-pub fn hold(a: &mut DMatrix<f64>, b: &mut DVector<f64>, locked: &[usize], known: &[(usize, f64)]) {
+pub fn hold<T: Scalar>(
+    a: &mut DMatrix<T>,
+    b: &mut DVector<T>,
+    locked: &[usize],
+    known: &[(usize, f64)],
+) {
     for &(i, acc) in known {
         if acc != 0.0 {
-            b.axpy(-acc, &a.column(i), 1.0);
+            b.axpy(T::c(-acc), &a.column(i), T::one());
         }
     }
     for &i in locked {
-        a.row_mut(i).fill(0.0);
-        a.column_mut(i).fill(0.0);
-        a[(i, i)] = 1.0;
-        b[i] = 0.0;
+        a.row_mut(i).fill(T::zero());
+        a.column_mut(i).fill(T::zero());
+        a[(i, i)] = T::one();
+        b[i] = T::zero();
     }
     for &(i, acc) in known {
-        b[i] = acc;
+        b[i] = T::c(acc);
     }
 }
 

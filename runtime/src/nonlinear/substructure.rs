@@ -18,17 +18,19 @@
 
 use crate::integrals::Integrals;
 use crate::kinematics::skew;
+use crate::scalar::{lift3, lift33, v3, Scalar};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-/// The q-dependent inertia of one substructure at one instant (eq. 5 with `u = Phi q`).
+/// The q-dependent inertia of one substructure at one instant (eq. 5 with `u = Phi q`), in
+/// scalar `T` (`f64`, or dual numbers for the Jacobian).
 #[derive(Debug, Clone)]
-pub struct Inertia {
+pub struct Inertia<T: Scalar = f64> {
     /// `S(q) = S0 + Phibar q` (kg m).
-    pub s: Vector3<f64>,
+    pub s: Vector3<T>,
     /// `J(q)` about the body-axes origin (kg m^2).
-    pub j: Matrix3<f64>,
+    pub j: Matrix3<T>,
     /// `Phitilde + G(q)`, `G(q) = int rho u~ Phi` (kg m), 3 x n_q.
-    pub gamma: DMatrix<f64>,
+    pub gamma: DMatrix<T>,
 }
 
 /// One substructure of the full nonlinear model.
@@ -47,33 +49,37 @@ impl Substructure {
     }
 
     /// `S(q)`, `J(q)` and `Phitilde + G(q)` from the constant integrals (no quadrature).
-    pub fn inertia(&self, q: &[f64]) -> Inertia {
+    pub fn inertia<T: Scalar>(&self, q: &[T]) -> Inertia<T> {
         let ig = &self.ig;
         let n = ig.n_q;
         if n == 0 {
             return Inertia {
-                s: ig.s0,
-                j: ig.j0,
+                s: lift3(&ig.s0),
+                j: lift33(&ig.j0),
                 gamma: DMatrix::zeros(3, 0),
             };
         }
         let qv = DVector::from_column_slice(q);
-        let s = ig.s0 + &ig.phi_bar * &qv;
+        let s = lift3::<T>(&ig.s0) + v3(T::mat_vec(&ig.phi_bar, q).as_slice());
         // G_ab = int rho r_a u_b, W_ab = int rho u_a u_b.
         let mut g = Matrix3::zeros();
         let mut w = Matrix3::zeros();
-        let mut nq: [[DVector<f64>; 3]; 3] =
+        let mut nq: [[DVector<T>; 3]; 3] =
             std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(n)));
         for a in 0..3 {
             for b in 0..3 {
-                g[(a, b)] = ig.first_moments[a][b].dot(&qv);
-                nq[a][b] = ig.n[a][b].tr_mul(&qv); // (q^T N_ab)^T
+                g[(a, b)] = T::dot(ig.first_moments[a][b].as_slice(), q);
+                nq[a][b] = T::tr_mat_vec(&ig.n[a][b], q); // (q^T N_ab)^T
                 w[(a, b)] = nq[a][b].dot(&qv);
             }
         }
         // int rho (r~^T u~ + u~^T r~) = 2 tr(G) I - G - G^T; int rho u~^T u~ = tr(W) I - W.
-        let j = ig.j0 + Matrix3::identity() * (2.0 * g.trace() + w.trace()) - g - g.transpose() - w;
-        let mut gamma = ig.phi_tilde.clone();
+        let two = T::c(2.0);
+        let j = lift33::<T>(&ig.j0) + Matrix3::identity() * (two * g.trace() + w.trace())
+            - g
+            - g.transpose()
+            - w;
+        let mut gamma = T::lift(&ig.phi_tilde);
         for (row, (b, c)) in [(1usize, 2usize), (2, 0), (0, 1)].iter().enumerate() {
             let r = &nq[*b][*c] - &nq[*c][*b];
             for k in 0..n {
@@ -84,65 +90,73 @@ impl Substructure {
     }
 
     /// The mass matrix `Mass(q)` of eq. (18), dim (6 + n_q)^2, into `out`.
-    pub fn mass_matrix_inplace(&self, inr: &Inertia, out: &mut DMatrix<f64>) {
+    pub fn mass_matrix_inplace<T: Scalar>(&self, inr: &Inertia<T>, out: &mut DMatrix<T>) {
         let ig = &self.ig;
         let n = ig.n_q;
-        out.fill(0.0);
+        out.fill(T::zero());
         let st = skew(&inr.s);
-        out.view_mut((0, 0), (3, 3))
-            .copy_from(&(Matrix3::identity() * ig.mass));
+        let m = T::c(ig.mass);
+        for i in 0..3 {
+            out[(i, i)] = m;
+        }
         out.view_mut((0, 3), (3, 3)).copy_from(&st.transpose());
         out.view_mut((3, 0), (3, 3)).copy_from(&st);
         out.view_mut((3, 3), (3, 3)).copy_from(&inr.j);
         if n > 0 {
-            out.view_mut((0, 6), (3, n)).copy_from(&ig.phi_bar);
-            out.view_mut((6, 0), (n, 3))
-                .copy_from(&ig.phi_bar.transpose());
-            out.view_mut((3, 6), (3, n)).copy_from(&inr.gamma);
-            out.view_mut((6, 3), (n, 3))
-                .copy_from(&inr.gamma.transpose());
-            out.view_mut((6, 6), (n, n)).copy_from(&ig.m_q);
+            for a in 0..3 {
+                for k in 0..n {
+                    let v = T::c(ig.phi_bar[(a, k)]);
+                    out[(a, 6 + k)] = v;
+                    out[(6 + k, a)] = v;
+                    out[(3 + a, 6 + k)] = inr.gamma[(a, k)];
+                    out[(6 + k, 3 + a)] = inr.gamma[(a, k)];
+                }
+            }
+            for k in 0..n {
+                for l in 0..n {
+                    out[(6 + k, 6 + l)] = T::c(ig.m_q[(k, l)]);
+                }
+            }
         }
     }
 
     /// The right-hand side of eq. (18) without the applied loads (which the caller adds:
     /// `F`, `M` about the body-axes origin, `Q`, eq. 28), into `out` (dim 6 + n_q).
-    pub fn rhs_inplace(
+    pub fn rhs_inplace<T: Scalar>(
         &self,
-        inr: &Inertia,
-        v: &Vector3<f64>,
-        w: &Vector3<f64>,
-        q: &[f64],
-        p: &[f64],
-        out: &mut DVector<f64>,
+        inr: &Inertia<T>,
+        v: &Vector3<T>,
+        w: &Vector3<T>,
+        q: &[T],
+        p: &[T],
+        out: &mut DVector<T>,
     ) {
         let ig = &self.ig;
         let n = ig.n_q;
-        let mut lin = -ig.mass * w.cross(v) - w.cross(&w.cross(&inr.s));
+        let two = T::c(2.0);
+        let mut lin = -w.cross(v) * T::c(ig.mass) - w.cross(&w.cross(&inr.s));
         let mut ang = -inr.s.cross(&w.cross(v)) - w.cross(&(inr.j * w));
         if n > 0 {
             let qv = DVector::from_column_slice(q);
             let pv = DVector::from_column_slice(p);
-            let phibar_p = &ig.phi_bar * &pv;
-            lin -= 2.0 * w.cross(&Vector3::new(phibar_p[0], phibar_p[1], phibar_p[2]));
+            let phibar_p = T::mat_vec(&ig.phi_bar, p);
+            lin -= w.cross(&v3(phibar_p.as_slice())) * two;
             // 2 int rho (r + u) x (w x Phi p) = 2 (Phihat(w) p + w (q^T M p) - c), with
             // c_b = sum_a w_a q^T N_ab p.
             let ph = ig.phi_hat(w);
             let php = &ph * &pv;
-            let qmp = qv.dot(&(&ig.m_q * &pv));
+            let qmp = qv.dot(&T::mat_vec(&ig.m_q, p));
             let mut c = Vector3::zeros();
             for a in 0..3 {
                 for b in 0..3 {
-                    c[b] += w[a] * qv.dot(&(&ig.n[a][b] * &pv));
+                    c[b] += w[a] * qv.dot(&T::mat_vec(&ig.n[a][b], p));
                 }
             }
-            ang -= 2.0 * (Vector3::new(php[0], php[1], php[2]) + w * qmp - c);
+            ang -= (v3(php.as_slice()) + w * qmp - c) * two;
             let wv = w.cross(v);
-            let el = -(&ig.k_q * &qv)
-                - ig.phi_bar
-                    .tr_mul(&DVector::from_column_slice(wv.as_slice()))
+            let el = -T::mat_vec(&ig.k_q, q) - T::tr_mat_vec(&ig.phi_bar, wv.as_slice())
                 + ph.tr_mul(&DVector::from_column_slice(w.as_slice()))
-                - 2.0 * (ig.h_tilde(w) * &pv)
+                - (ig.h_tilde(w) * &pv) * two
                 - ig.h_bar(w) * &qv;
             out.rows_mut(6, n).copy_from(&el);
         }

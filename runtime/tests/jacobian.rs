@@ -1,0 +1,323 @@
+//! The exact Jacobians of the generic path (issue 5): the nonlinear solution's by dual numbers
+//! and the perturbed solution's (its first-order block the state matrix `A(t)`), against
+//! Richardson-extrapolated central differences of the right-hand side at random states of every
+//! shipped model and of the test models with control laws, saturation, prescribed spin and
+//! stiffening; a closed form on a clamped beam; and the implicit integrators on the stiff beam
+//! with the exact Jacobian against finite differences.
+
+use flexmb_runtime::dynamics::{Dynamics, DynamicsError, JacobianKind};
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
+use flexmb_runtime::model::Model;
+use flexmb_runtime::nonlinear::Nonlinear;
+use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+
+fn model(rel: &str) -> Model {
+    let path = format!("{}/../{rel}", env!("CARGO_MANIFEST_DIR"));
+    Model::from_file(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every shipped model and the test models with control laws (LQR, force limits).
+const MODELS: &[&str] = &[
+    "models/three_beam.toml",
+    "models/hub_arm_3d.toml",
+    "models/stiff_beam.toml",
+    "models/stiff_appendage.toml",
+    "models/high_gain.toml",
+    "models/spin_up.toml",
+    "models/control/three_beam_lqr.toml",
+    "runtime/tests/models/cantilever_lqr.toml",
+];
+
+/// A small pseudo-random number in [-1, 1) (xorshift; deterministic).
+fn rng(seed: &mut u64) -> f64 {
+    *seed ^= *seed << 13;
+    *seed ^= *seed >> 7;
+    *seed ^= *seed << 17;
+    (*seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+/// A random nonlinear state near `x0`: angles and rates of order 1 (0.3 rad/s), elastic
+/// coordinates of a few mm (well inside the deflection limit), positions and velocities of
+/// order 1; slow enough for the spin-stiffness check of a prescribed spin.
+fn random_state(nl: &Nonlinear, x0: &[f64], seed: u64) -> Vec<f64> {
+    let lay = &nl.layout;
+    let np = lay.n_pos();
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut x = x0.to_vec();
+    for (i, xi) in x.iter_mut().enumerate() {
+        let j = i % np;
+        let elastic = j >= 3 + 3 * lay.n_bodies;
+        let amp = if elastic {
+            if i < np {
+                3e-3
+            } else {
+                3e-2
+            }
+        } else if i < np {
+            0.8
+        } else {
+            0.3
+        };
+        *xi += amp * rng(&mut s);
+    }
+    x
+}
+
+/// The Jacobian by Richardson-extrapolated central differences of `d`'s rhs, steps
+/// `h0 (1 + |x_j|)` and half that.
+fn fd_jacobian(d: &mut dyn Dynamics, t: f64, x: &[f64], h0: f64) -> Vec<f64> {
+    let n = x.len();
+    let mut jac = vec![0.0; n * n];
+    let mut col = |j: usize, h: f64| {
+        let (mut a, mut b) = (x.to_vec(), x.to_vec());
+        a[j] += h;
+        b[j] -= h;
+        let (mut fa, mut fb) = (vec![0.0; n], vec![0.0; n]);
+        d.rhs(t, &a, &mut fa).unwrap();
+        d.rhs(t, &b, &mut fb).unwrap();
+        fa.iter()
+            .zip(&fb)
+            .map(|(u, v)| (u - v) / (2.0 * h))
+            .collect::<Vec<_>>()
+    };
+    for j in 0..n {
+        let h = h0 * (1.0 + x[j].abs());
+        let (c1, c2) = (col(j, h), col(j, h / 2.0));
+        for i in 0..n {
+            jac[i * n + j] = (4.0 * c2[i] - c1[i]) / 3.0;
+        }
+    }
+    jac
+}
+
+/// Largest difference relative to the largest entry of `b`, and that entry.
+fn rel_diff(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let e = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()));
+    (e / scale, scale)
+}
+
+/// Checks `kind`'s exact Jacobian on every model, control on and off, at three random states,
+/// against Richardson differences of base step `h0`.
+fn check_against_fd(kind: SolutionKind, tol: f64, h0: f64) {
+    for rel in MODELS {
+        let m = model(rel);
+        let nl = Nonlinear::new(&m);
+        for control in [true, false] {
+            let opts = Options {
+                control: Some(control),
+                ..Options::default()
+            };
+            let mut sol = Solution::try_new(&m, kind, &opts).unwrap_or_else(|e| panic!("{e}"));
+            let n = sol.dynamics.dim();
+            let mut worst = 0.0f64;
+            for seed in 1..4u64 {
+                let t = 0.37 * seed as f64;
+                let x = match kind {
+                    SolutionKind::Nonlinear => random_state(&nl, sol.x0.as_slice(), seed),
+                    _ => {
+                        // Zero-order part and first-order part both perturbed a little.
+                        let mut s = seed | 1;
+                        sol.x0
+                            .iter()
+                            .map(|v| v + 0.05 * rng(&mut s))
+                            .collect::<Vec<_>>()
+                    }
+                };
+                sol.dynamics.begin_segment(t, t + 0.01);
+                let mut jac = vec![0.0; n * n];
+                assert!(
+                    sol.dynamics.jacobian(t, &x, &mut jac).unwrap(),
+                    "{rel}: no exact Jacobian"
+                );
+                let fd = fd_jacobian(sol.dynamics.as_mut(), t, &x, h0);
+                let (e, _) = rel_diff(&jac, &fd);
+                if e > tol {
+                    let k = (0..n * n)
+                        .max_by(|&a, &b| (jac[a] - fd[a]).abs().total_cmp(&(jac[b] - fd[b]).abs()))
+                        .unwrap();
+                    println!(
+                        "worst entry ({}, {}) = {:.6e} exact, {:.6e} FD; {} / {}",
+                        k / n,
+                        k % n,
+                        jac[k],
+                        fd[k],
+                        sol.dynamics.state_name(k / n),
+                        sol.dynamics.state_name(k % n)
+                    );
+                }
+                worst = worst.max(e);
+                assert!(
+                    e < tol,
+                    "{rel} control {control} seed {seed}: the exact Jacobian differs from \
+                     Richardson differences by {e:.2e} of the largest entry"
+                );
+            }
+            println!(
+                "{rel} ({kind:?}, control {control}, dim {n}, {}): exact vs Richardson FD \
+                 {worst:.2e} of the largest entry",
+                sol.dynamics.jacobian_kind()
+            );
+        }
+    }
+}
+
+#[test]
+fn the_nonlinear_exact_jacobian_matches_richardson_differences_on_every_model() {
+    check_against_fd(SolutionKind::Nonlinear, 1e-7, 1e-4);
+}
+
+#[test]
+fn the_perturbed_jacobian_matches_richardson_differences_on_every_model() {
+    // NOTE: a larger base step than for the nonlinear solution: the perturbed rhs of the
+    // paper's form carries rounding near 2e-10 of its size (its mass matrix's conditioning),
+    // which steps of 1e-4 amplify to 4e-7 of the three-beam Jacobian's largest entry.
+    check_against_fd(SolutionKind::Perturbed, 1e-7, 1e-3);
+}
+
+#[test]
+fn a_saturated_feedback_has_the_derivative_of_its_active_branch() {
+    // The three-beam scene with a force limit that some actuators pass and some do not at
+    // the random states: the exact Jacobian still matches the differences (away from the
+    // kink, which the random states miss), and a limit passed by every actuator removes the
+    // feedback from the Jacobian altogether.
+    let mut m = model("models/high_gain.toml");
+    let nl0 = Nonlinear::new(&m);
+    let x = random_state(&nl0, Nonlinear::new(&m).initial_state(&m).as_slice(), 7);
+    let y = nl0.velocity_sensors(&x);
+    let g = m.control.gain;
+    let forces: Vec<f64> = y.iter().map(|v| (g * v).abs()).collect();
+    println!("high_gain: unsaturated forces at the state {forces:?} N");
+    for limit in [None, Some(0.5 * forces.iter().cloned().fold(0.0, f64::max))] {
+        m.force_limit = limit;
+        let mut sol = Solution::try_new(&m, SolutionKind::Nonlinear, &Options::default()).unwrap();
+        let n = sol.dynamics.dim();
+        let mut jac = vec![0.0; n * n];
+        assert!(sol.dynamics.jacobian(0.3, &x, &mut jac).unwrap());
+        let fd = fd_jacobian(sol.dynamics.as_mut(), 0.3, &x, 1e-4);
+        let (e, _) = rel_diff(&jac, &fd);
+        println!("high_gain, force limit {limit:?}: exact vs Richardson FD {e:.2e}");
+        assert!(e < 1e-7, "{e:.2e}");
+    }
+}
+
+#[test]
+fn a_clamped_beam_has_the_closed_form_jacobian() {
+    // One clamped beam, no rotation, no load: x_dot = [p; -M^-1 K q] exactly linear, so the
+    // Jacobian is [[0, I], [-M^-1 K, 0]] on the elastic coordinates, at any state with zero
+    // rates (the rigid coordinates are held).
+    let m = model("models/stiff_beam.toml");
+    let mut nl = Nonlinear::new(&m);
+    let lay = nl.layout.clone();
+    let (np, n) = (lay.n_pos(), lay.dim());
+    let nq = lay.n_q[0];
+    let q0 = lay.q(0);
+    let mut x = nl.initial_state(&m).as_slice().to_vec();
+    x.iter_mut().for_each(|v| *v = 0.0);
+    for k in 0..nq {
+        x[q0 + k] = 1e-3 * (k as f64 + 1.0).recip();
+    }
+    nl.torquers.clear();
+    let mut jac = vec![0.0; n * n];
+    assert!(nl.jacobian(0.0, &x, &mut jac).unwrap());
+    let ig = &nl.subs[0].ig;
+    let mk = ig.m_q.clone().cholesky().unwrap().solve(&ig.k_q);
+    let mut e = 0.0f64;
+    let scale = mk.amax();
+    for i in 0..nq {
+        for j in 0..nq {
+            let dqdp = if i == j { 1.0 } else { 0.0 };
+            e = e.max((jac[(q0 + i) * n + np + lay.v_p(0) + j] - dqdp).abs());
+            e = e.max((jac[(q0 + i) * n + q0 + j]).abs());
+            e = e.max((jac[(np + lay.v_p(0) + i) * n + q0 + j] + mk[(i, j)]).abs() / scale);
+            e = e.max((jac[(np + lay.v_p(0) + i) * n + np + lay.v_p(0) + j]).abs() / scale);
+        }
+    }
+    println!(
+        "stiff_beam clamped, {nq} functions: exact Jacobian vs [[0, I], [-M^-1 K, 0]]: {e:.2e} \
+         (of max |M^-1 K| = {scale:.3e})"
+    );
+    assert!(e < 1e-12, "{e:.2e}");
+}
+
+/// A system without its Jacobian: the integrators form it by finite differences.
+struct NoJacobian(Box<dyn Dynamics>);
+
+impl Dynamics for NoJacobian {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        self.0.rhs(t, x, dx)
+    }
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.0.begin_segment(a, b)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.0.breakpoints()
+    }
+}
+
+#[test]
+fn the_implicit_methods_on_the_stiff_beam_with_the_exact_jacobian_and_with_differences() {
+    let m = model("models/stiff_beam.toml");
+    let sim = &m.simulation;
+    let grid = output_grid(sim.t_end, sim.output_step);
+    for kind in [SolutionKind::Nonlinear, SolutionKind::Perturbed] {
+        let sol = Solution::new(&m, kind, &Options::default());
+        let x0 = sol.x0.clone();
+        let run = |d: &mut dyn Dynamics, method| -> (Vec<f64>, Stats, f64) {
+            let settings = Settings::new(method, sim.rtol, sim.atol, sim.dt);
+            let mut end = Vec::new();
+            let start = std::time::Instant::now();
+            let st = integrate(d, x0.as_slice(), &grid, &settings, &mut |_, x| {
+                end = x.to_vec();
+                Ok(())
+            })
+            .unwrap_or_else(|e| panic!("{e}"));
+            (end, st, start.elapsed().as_secs_f64())
+        };
+        println!(
+            "stiff_beam {kind:?}, rtol {} atol {}: {:8} {:>28} {:>6} {:>7} {:>5} {:>5} {:>7}",
+            sim.rtol, sim.atol, "method", "Jacobian", "steps", "rhs", "jac", "LU", "wall s"
+        );
+        for method in [IntegratorKind::TrBdf2, IntegratorKind::Esdirk4] {
+            let mut exact = Solution::new(&m, kind, &Options::default()).dynamics;
+            let (xe, se, we) = run(exact.as_mut(), method);
+            let mut fd = NoJacobian(Solution::new(&m, kind, &Options::default()).dynamics);
+            let (xf, sf, wf) = run(&mut fd, method);
+            for (st, w) in [(&se, we), (&sf, wf)] {
+                println!(
+                    "  {:8} {:>28} {:>6} {:>7} {:>5} {:>5} {:>7.3}",
+                    method.name(),
+                    st.jacobian
+                        .map_or("-".to_string(), |k: JacobianKind| k.to_string()),
+                    st.steps,
+                    st.rhs_evals,
+                    st.jacobian_evals,
+                    st.lu_factorizations,
+                    w
+                );
+            }
+            assert_ne!(se.jacobian, Some(JacobianKind::FiniteDifferences));
+            assert_eq!(sf.jacobian, Some(JacobianKind::FiniteDifferences));
+            let scale = xf.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let diff = xe
+                .iter()
+                .zip(&xf)
+                .fold(0.0f64, |a, (u, v)| a.max((u - v).abs()));
+            println!("  end states differ by {diff:.2e} (largest |x| {scale:.2e})");
+            assert!(diff < 100.0 * sim.rtol * scale, "{diff:.2e}");
+            assert!(
+                se.rhs_evals < sf.rhs_evals,
+                "{}: {} rhs with the exact Jacobian, {} with differences",
+                method.name(),
+                se.rhs_evals,
+                sf.rhs_evals
+            );
+        }
+    }
+}
