@@ -21,7 +21,7 @@ use std::time::Instant;
 /// scale each component by its range over the reference run first (see [`Ranges`]).
 pub const HEADER: &str = "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,\
                           jacobian_evals,wall_s,wall_s_per_sim_s,err_end,err_max,\
-                          lu_factorizations,err_end_rel,err_max_rel";
+                          lu_factorizations,err_end_rel,err_max_rel,jacobian";
 
 /// The adaptive sweep: rtol 1e-4 .. 1e-10 by decades (atol = rtol * 1e-2).
 const RTOLS: [f64; 7] = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10];
@@ -463,7 +463,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     for r in &rows {
         lines.push((
             format!(
-                "{},{},{:e},{},{},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e}",
+                "{},{},{:e},{},{},{},{},{:e},{:e},{:e},{:e},{},{:e},{:e},{}",
                 r.method.name(),
                 r.path.name(),
                 r.tol,
@@ -477,7 +477,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 r.err_max,
                 r.stats.lu_factorizations,
                 r.err_end_rel,
-                r.err_max_rel
+                r.err_max_rel,
+                r.stats.jacobian.map_or(String::new(), |k| k.to_string())
             ),
             r.note.as_str(),
         ));

@@ -606,6 +606,9 @@ fn print_run(
         st.h_min,
         st.h_max
     )?;
+    if let Some(k) = st.jacobian {
+        writeln!(s, "  jacobian: {k}")?;
+    }
     writeln!(s, "  largest local error estimate: {err}")?;
     writeln!(s, "  wall time: {:.3} s", r.wall.as_secs_f64())?;
     Ok(())

@@ -493,9 +493,9 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     assert_eq!(
         lines.next().unwrap(),
         "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,jacobian_evals,wall_s,\
-         wall_s_per_sim_s,err_end,err_max,lu_factorizations,err_end_rel,err_max_rel,note"
+         wall_s_per_sim_s,err_end,err_max,lu_factorizations,err_end_rel,err_max_rel,jacobian,note"
     );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(15, ',').collect()).collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(16, ',').collect()).collect();
     // 4 adaptive methods x 7 tolerances + 5 RK4 steps.
     assert_eq!(rows.len(), 33);
     let err_max = |m: &str, tol: f64| -> f64 {
@@ -524,6 +524,9 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     let rel = |m: &str, tol: f64| -> f64 { col(m, tol, 13).parse().unwrap() };
     assert!(rel("dop853", 1e-10) < 1e-2 * rel("dop853", 1e-6));
     assert!(col("esdirk4", 1e-6, 11).parse::<usize>().unwrap() > 0);
+    // Which Jacobian the implicit runs used (exact on either path), none for explicit ones.
+    assert!(col("esdirk4", 1e-6, 14).starts_with("exact ("), "{text}");
+    assert_eq!(col("dop853", 1e-6, 14), "");
     for ext in ["png", "svg"] {
         let p = out.path().join(format!("work_precision.{ext}"));
         let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);

@@ -626,3 +626,49 @@ fn generated_elastic_solutions_refuse_control_they_do_not_implement() {
         }
     }
 }
+
+#[test]
+fn the_generic_exact_jacobian_equals_the_generated_one() {
+    // Two independent paths to the same derivative: CasADi's symbolic `eqs18_19_jacobian`
+    // and the generic assembly on dual numbers (issue 5).
+    for f in NONLINEAR {
+        let model = model_of(*f);
+        let nl = Nonlinear::new(&model);
+        let np = nl.layout.n_pos();
+        let n = 2 * np;
+        let mut held: Vec<usize> = nl.locked.iter().map(|&i| np + i).collect();
+        if model.is_planar() {
+            held.extend(out_of_plane(model.bodies.len()));
+        }
+        let keep = |i: usize| !held.contains(&i);
+        for control in [true, false] {
+            let opts = Options {
+                control: Some(control),
+                ..Options::default()
+            };
+            let mut generic = Solution::new(&model, SolutionKind::Nonlinear, &opts).dynamics;
+            let mut gen = f.dynamics(&model, &opts).unwrap();
+            let mut worst = 0.0f64;
+            for seed in 500..504 {
+                let t = 0.7 * (seed - 500) as f64;
+                let x = random_nonlinear_state(&model, &nl, seed);
+                generic.begin_segment(t, t + 0.01);
+                gen.begin_segment(t, t + 0.01);
+                let (mut jg, mut je) = (vec![0.0; n * n], vec![0.0; n * n]);
+                assert!(gen.jacobian(t, &x, &mut jg).unwrap());
+                assert!(generic.jacobian(t, &x, &mut je).unwrap());
+                let kept = || (0..n * n).filter(|&k| keep(k / n) && keep(k % n));
+                let scale = kept().fold(0.0f64, |m, k| m.max(jg[k].abs()));
+                let e = kept().fold(0.0f64, |m, k| m.max((jg[k] - je[k]).abs())) / scale;
+                worst = worst.max(e);
+                assert!(e < 1e-10, "{} seed {seed}: {e:.2e}", f.name());
+            }
+            println!(
+                "{} control {control}: generic Jacobian, {}, vs generated: {worst:.2e} of the \
+                 largest entry",
+                f.name(),
+                generic.jacobian_kind()
+            );
+        }
+    }
+}

@@ -45,7 +45,8 @@ impl fmt::Display for JacobianKind {
             JacobianKind::DualNumbers => write!(f, "exact (dual numbers)"),
             JacobianKind::FirstOrderExact { fd_columns } => write!(
                 f,
-                "exact in the first order (A(t)), {fd_columns} zero-order columns by differences"
+                "exact in the first order (A(t)) with {fd_columns} zero-order columns by \
+                 differences"
             ),
             JacobianKind::FiniteDifferences => write!(f, "finite differences"),
         }

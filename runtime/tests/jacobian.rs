@@ -191,6 +191,7 @@ fn a_saturated_feedback_has_the_derivative_of_its_active_branch() {
     let g = m.control.gain;
     let forces: Vec<f64> = y.iter().map(|v| (g * v).abs()).collect();
     println!("high_gain: unsaturated forces at the state {forces:?} N");
+    let mut jacs = Vec::new();
     for limit in [None, Some(0.5 * forces.iter().cloned().fold(0.0, f64::max))] {
         m.force_limit = limit;
         let mut sol = Solution::try_new(&m, SolutionKind::Nonlinear, &Options::default()).unwrap();
@@ -201,7 +202,13 @@ fn a_saturated_feedback_has_the_derivative_of_its_active_branch() {
         let (e, _) = rel_diff(&jac, &fd);
         println!("high_gain, force limit {limit:?}: exact vs Richardson FD {e:.2e}");
         assert!(e < 1e-7, "{e:.2e}");
+        jacs.push(jac);
     }
+    // The feedback's share (the saturated force has none) is visible in the Jacobian: the check
+    // above would see a missing or wrong law derivative.
+    let (share, _) = rel_diff(&jacs[0], &jacs[1]);
+    println!("high_gain: the feedback's share of the Jacobian, {share:.2e} of its largest entry");
+    assert!(share > 1e-3, "{share:.2e}");
 }
 
 #[test]
@@ -319,5 +326,31 @@ fn the_implicit_methods_on_the_stiff_beam_with_the_exact_jacobian_and_with_diffe
                 sf.rhs_evals
             );
         }
+    }
+}
+
+#[test]
+fn the_lqr_law_is_in_the_jacobian() {
+    // The LQR's share of the Jacobian (control on minus off) is there, in both solutions: the
+    // Richardson check on cantilever_lqr.toml would see it missing.
+    let m = model("runtime/tests/models/cantilever_lqr.toml");
+    for kind in [SolutionKind::Nonlinear, SolutionKind::Perturbed] {
+        let jac = |control: bool| {
+            let opts = Options {
+                control: Some(control),
+                ..Options::default()
+            };
+            let mut sol = Solution::try_new(&m, kind, &opts).unwrap();
+            let n = sol.dynamics.dim();
+            let mut s = 11u64;
+            let x: Vec<f64> = sol.x0.iter().map(|v| v + 1e-3 * rng(&mut s)).collect();
+            sol.dynamics.begin_segment(0.5, 0.51);
+            let mut j = vec![0.0; n * n];
+            assert!(sol.dynamics.jacobian(0.5, &x, &mut j).unwrap());
+            j
+        };
+        let (share, _) = rel_diff(&jac(true), &jac(false));
+        println!("cantilever_lqr {kind:?}: the LQR's share of the Jacobian {share:.2e}");
+        assert!(share > 1e-6, "{share:.2e}");
     }
 }
