@@ -347,14 +347,14 @@ impl Nonlinear {
                     let h = k.v[p] + wp.cross(&arm) + dp;
                     let vq = cqp * h;
                     k.r.push(k.r[p] + k.c[p].transpose() * arm);
-                    let mut t = &cqp * &k.t_v[p];
+                    let mut t = cqp * &k.t_v[p];
                     {
                         let mut blk = t.fixed_view_mut::<3, 3>(0, lay.v_omega(p));
                         blk -= cqp * skew(&arm);
                     }
                     if lay.n_q[p] > 0 {
                         let mut blk = t.view_mut((0, lay.v_p(p)), (3, lay.n_q[p]));
-                        blk += &cqp * T::lift(phi);
+                        blk += cqp * T::lift(phi);
                     }
                     k.t_v.push(t);
                     // a_q = C_qp_dot h + C_qp (a_p + w_p x Phi p_p), C_qp_dot = -w_q~ C_qp + C_qp w_p~.
