@@ -6,7 +6,7 @@
 
 use flexmb::generated::{NONLINEAR, PERTURBED};
 use flexmb_runtime::control::Feedback;
-use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
+use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::generated::SceneFactory;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -528,23 +528,8 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
     }
 }
 
-/// The generated scene without its Jacobian: TR-BDF2 forms it by finite differences.
-struct NoJacobian(Box<dyn Dynamics>);
-
-impl Dynamics for NoJacobian {
-    fn dim(&self) -> usize {
-        self.0.dim()
-    }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        self.0.rhs(t, x, dx)
-    }
-    fn begin_segment(&mut self, a: f64, b: f64) {
-        self.0.begin_segment(a, b)
-    }
-    fn breakpoints(&self) -> Vec<f64> {
-        self.0.breakpoints()
-    }
-}
+// The generated scene without its Jacobian: TR-BDF2 forms it by finite differences.
+use flexmb_runtime::dynamics::WithoutJacobian as NoJacobian;
 
 #[test]
 fn trbdf2_on_the_stiff_beam_with_the_generated_jacobian_agrees_with_finite_differences() {

@@ -64,6 +64,28 @@ impl JacobianKind {
     }
 }
 
+/// A system with its Jacobian hidden: the implicit integrators form it by finite differences
+/// (to compare an exact Jacobian's effect against them).
+pub struct WithoutJacobian(pub Box<dyn Dynamics>);
+
+impl Dynamics for WithoutJacobian {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        self.0.rhs(t, x, dx)
+    }
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.0.begin_segment(t_start, t_end)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.0.breakpoints()
+    }
+    fn state_name(&self, i: usize) -> String {
+        self.0.state_name(i)
+    }
+}
+
 /// A first-order ODE system. Hot methods take `&mut self` so that an implementor can keep its
 /// working memory (sized once from the model) inside and evaluate without allocating.
 pub trait Dynamics {

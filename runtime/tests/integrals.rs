@@ -690,9 +690,9 @@ fn rigid_body_parallel_axes() {
     assert_eq!(int.mass, 2.0);
     assert_eq!(int.n_q, 0);
     assert_eq!(int.phi_bar.shape(), (3, 0));
-    assert_eq!(int.phi_hat(&Vector3::x()).shape(), (3, 0));
+    assert_eq!(int.phi_hat(&Vector3::<f64>::x()).shape(), (3, 0));
     assert_eq!(int.m_q.shape(), (0, 0));
-    assert_eq!(int.h_bar(&Vector3::z()).shape(), (0, 0));
+    assert_eq!(int.h_bar(&Vector3::<f64>::z()).shape(), (0, 0));
     assert_eq!(int.phi_at(0.3).shape(), (3, 0));
 }
 

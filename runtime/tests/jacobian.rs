@@ -5,7 +5,7 @@
 //! stiffening; a closed form on a clamped beam; and the implicit integrators on the stiff beam
 //! with the exact Jacobian against finite differences.
 
-use flexmb_runtime::dynamics::{Dynamics, DynamicsError, JacobianKind};
+use flexmb_runtime::dynamics::{Dynamics, JacobianKind, WithoutJacobian as NoJacobian};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::nonlinear::Nonlinear;
@@ -248,24 +248,6 @@ fn a_clamped_beam_has_the_closed_form_jacobian() {
          (of max |M^-1 K| = {scale:.3e})"
     );
     assert!(e < 1e-12, "{e:.2e}");
-}
-
-/// A system without its Jacobian: the integrators form it by finite differences.
-struct NoJacobian(Box<dyn Dynamics>);
-
-impl Dynamics for NoJacobian {
-    fn dim(&self) -> usize {
-        self.0.dim()
-    }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        self.0.rhs(t, x, dx)
-    }
-    fn begin_segment(&mut self, a: f64, b: f64) {
-        self.0.begin_segment(a, b)
-    }
-    fn breakpoints(&self) -> Vec<f64> {
-        self.0.breakpoints()
-    }
 }
 
 #[test]
