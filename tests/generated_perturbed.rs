@@ -6,7 +6,7 @@
 
 use flexmb::generated::{NONLINEAR, PERTURBED};
 use flexmb_runtime::control::Feedback;
-use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::dynamics::{richardson_jacobian, Dynamics};
 use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::generated::SceneFactory;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -444,32 +444,6 @@ fn random_nonlinear_state(model: &Model, nl: &Nonlinear, seed: u64) -> Vec<f64> 
     x
 }
 
-/// The Jacobian by Richardson-extrapolated central differences of `d`'s rhs.
-fn fd_jacobian(d: &mut dyn Dynamics, t: f64, x: &[f64]) -> Vec<f64> {
-    let n = x.len();
-    let mut jac = vec![0.0; n * n];
-    let mut col = |j: usize, h: f64| {
-        let (mut a, mut b) = (x.to_vec(), x.to_vec());
-        a[j] += h;
-        b[j] -= h;
-        let (mut fa, mut fb) = (vec![0.0; n], vec![0.0; n]);
-        d.rhs(t, &a, &mut fa).unwrap();
-        d.rhs(t, &b, &mut fb).unwrap();
-        fa.iter()
-            .zip(&fb)
-            .map(|(u, v)| (u - v) / (2.0 * h))
-            .collect::<Vec<_>>()
-    };
-    for j in 0..n {
-        let h = 1e-4 * (1.0 + x[j].abs());
-        let (c1, c2) = (col(j, h), col(j, h / 2.0));
-        for i in 0..n {
-            jac[i * n + j] = (4.0 * c2[i] - c1[i]) / 3.0;
-        }
-    }
-    jac
-}
-
 #[test]
 fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
     for f in NONLINEAR {
@@ -489,7 +463,7 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
             };
             let mut generic = Solution::new(&model, SolutionKind::Nonlinear, &opts).dynamics;
             let mut gen = f.dynamics(&model, &opts).unwrap();
-            let mut worst = 0.0f64;
+            let (mut worst, mut worst_exact) = (0.0f64, 0.0f64);
             for seed in 300..304 {
                 let t = 0.7 * (seed - 300) as f64;
                 let x = random_nonlinear_state(&model, &nl, seed);
@@ -497,7 +471,12 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
                 gen.begin_segment(t, t + 0.01);
                 let mut jac = vec![0.0; n * n];
                 assert!(gen.jacobian(t, &x, &mut jac).unwrap());
-                let fd = fd_jacobian(generic.as_mut(), t, &x);
+                let fd = richardson_jacobian(generic.as_mut(), t, &x, 1e-4).unwrap();
+                // Two independent paths to the same derivative (issue 5): CasADi's symbolic
+                // Jacobian and the generic assembly on dual numbers.
+                let mut exact = vec![0.0; n * n];
+                assert!(generic.jacobian(t, &x, &mut exact).unwrap());
+                let mut e_exact = 0.0f64;
                 let keep = |i: usize| !held.contains(&i);
                 let scale = (0..n * n)
                     .filter(|&k| keep(k / n) && keep(k % n))
@@ -506,6 +485,7 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
                 for i in (0..n).filter(|&i| keep(i)) {
                     for j in (0..n).filter(|&j| keep(j)) {
                         e = e.max((jac[i * n + j] - fd[i * n + j]).abs() / scale);
+                        e_exact = e_exact.max((jac[i * n + j] - exact[i * n + j]).abs() / scale);
                     }
                 }
                 // Held rows of the generated Jacobian are zero.
@@ -513,16 +493,26 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
                     assert!(jac[i * n..(i + 1) * n].iter().all(|v| *v == 0.0));
                 }
                 worst = worst.max(e);
+                worst_exact = worst_exact.max(e_exact);
                 assert!(
                     e < 1e-6,
                     "{} seed {seed}: the Jacobian differs by {e:.2e}",
                     f.name()
                 );
+                assert!(
+                    e_exact < 1e-10,
+                    "{} seed {seed}: the generic Jacobian ({}) differs from the generated one by \
+                     {e_exact:.2e}",
+                    f.name(),
+                    generic.jacobian_kind()
+                );
             }
             println!(
                 "{} control {control}: generated Jacobian vs finite differences of the generic \
-                 rhs: {worst:.2e} relative (of the largest entry)",
-                f.name()
+                 rhs: {worst:.2e} relative (of the largest entry); vs the generic exact one \
+                 ({}): {worst_exact:.2e}",
+                f.name(),
+                generic.jacobian_kind()
             );
         }
     }
@@ -608,52 +598,6 @@ fn generated_elastic_solutions_refuse_control_they_do_not_implement() {
             let mut off = m.clone();
             off.control.enabled = false;
             assert!(f.dynamics(&off, &opts).is_ok(), "{}", f.function());
-        }
-    }
-}
-
-#[test]
-fn the_generic_exact_jacobian_equals_the_generated_one() {
-    // Two independent paths to the same derivative: CasADi's symbolic `eqs18_19_jacobian`
-    // and the generic assembly on dual numbers (issue 5).
-    for f in NONLINEAR {
-        let model = model_of(*f);
-        let nl = Nonlinear::new(&model);
-        let np = nl.layout.n_pos();
-        let n = 2 * np;
-        let mut held: Vec<usize> = nl.locked.iter().map(|&i| np + i).collect();
-        if model.is_planar() {
-            held.extend(out_of_plane(model.bodies.len()));
-        }
-        let keep = |i: usize| !held.contains(&i);
-        for control in [true, false] {
-            let opts = Options {
-                control: Some(control),
-                ..Options::default()
-            };
-            let mut generic = Solution::new(&model, SolutionKind::Nonlinear, &opts).dynamics;
-            let mut gen = f.dynamics(&model, &opts).unwrap();
-            let mut worst = 0.0f64;
-            for seed in 500..504 {
-                let t = 0.7 * (seed - 500) as f64;
-                let x = random_nonlinear_state(&model, &nl, seed);
-                generic.begin_segment(t, t + 0.01);
-                gen.begin_segment(t, t + 0.01);
-                let (mut jg, mut je) = (vec![0.0; n * n], vec![0.0; n * n]);
-                assert!(gen.jacobian(t, &x, &mut jg).unwrap());
-                assert!(generic.jacobian(t, &x, &mut je).unwrap());
-                let kept = || (0..n * n).filter(|&k| keep(k / n) && keep(k % n));
-                let scale = kept().fold(0.0f64, |m, k| m.max(jg[k].abs()));
-                let e = kept().fold(0.0f64, |m, k| m.max((jg[k] - je[k]).abs())) / scale;
-                worst = worst.max(e);
-                assert!(e < 1e-10, "{} seed {seed}: {e:.2e}", f.name());
-            }
-            println!(
-                "{} control {control}: generic Jacobian, {}, vs generated: {worst:.2e} of the \
-                 largest entry",
-                f.name(),
-                generic.jacobian_kind()
-            );
         }
     }
 }

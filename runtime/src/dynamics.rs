@@ -86,6 +86,40 @@ impl Dynamics for WithoutJacobian {
     }
 }
 
+/// The Jacobian of `d` at `(t, x)` by Richardson-extrapolated central differences (steps
+/// `h0 (1 + |x_j|)` and half that; error of order `h^4` plus rounding over `h`), row-major: the
+/// independent reference the exact Jacobians are checked against (`runtime/tests/jacobian.rs`).
+pub fn richardson_jacobian(
+    d: &mut dyn Dynamics,
+    t: f64,
+    x: &[f64],
+    h0: f64,
+) -> Result<Vec<f64>, DynamicsError> {
+    let n = x.len();
+    let mut jac = vec![0.0; n * n];
+    let (mut xp, mut fa, mut fb) = (x.to_vec(), vec![0.0; n], vec![0.0; n]);
+    let mut col = |j: usize, h: f64| -> Result<Vec<f64>, DynamicsError> {
+        xp[j] = x[j] + h;
+        d.rhs(t, &xp, &mut fa)?;
+        xp[j] = x[j] - h;
+        d.rhs(t, &xp, &mut fb)?;
+        xp[j] = x[j];
+        Ok(fa
+            .iter()
+            .zip(&fb)
+            .map(|(u, v)| (u - v) / (2.0 * h))
+            .collect())
+    };
+    for j in 0..n {
+        let h = h0 * (1.0 + x[j].abs());
+        let (c1, c2) = (col(j, h)?, col(j, h / 2.0)?);
+        for i in 0..n {
+            jac[i * n + j] = (4.0 * c2[i] - c1[i]) / 3.0;
+        }
+    }
+    Ok(jac)
+}
+
 /// A first-order ODE system. Hot methods take `&mut self` so that an implementor can keep its
 /// working memory (sized once from the model) inside and evaluate without allocating.
 pub trait Dynamics {

@@ -5,7 +5,9 @@
 //! stiffening; a closed form on a clamped beam; and the implicit integrators on the stiff beam
 //! with the exact Jacobian against finite differences.
 
-use flexmb_runtime::dynamics::{Dynamics, JacobianKind, WithoutJacobian as NoJacobian};
+use flexmb_runtime::dynamics::{
+    richardson_jacobian, Dynamics, JacobianKind, WithoutJacobian as NoJacobian,
+};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::nonlinear::Nonlinear;
@@ -63,33 +65,6 @@ fn random_state(nl: &Nonlinear, x0: &[f64], seed: u64) -> Vec<f64> {
     x
 }
 
-/// The Jacobian by Richardson-extrapolated central differences of `d`'s rhs, steps
-/// `h0 (1 + |x_j|)` and half that.
-fn fd_jacobian(d: &mut dyn Dynamics, t: f64, x: &[f64], h0: f64) -> Vec<f64> {
-    let n = x.len();
-    let mut jac = vec![0.0; n * n];
-    let mut col = |j: usize, h: f64| {
-        let (mut a, mut b) = (x.to_vec(), x.to_vec());
-        a[j] += h;
-        b[j] -= h;
-        let (mut fa, mut fb) = (vec![0.0; n], vec![0.0; n]);
-        d.rhs(t, &a, &mut fa).unwrap();
-        d.rhs(t, &b, &mut fb).unwrap();
-        fa.iter()
-            .zip(&fb)
-            .map(|(u, v)| (u - v) / (2.0 * h))
-            .collect::<Vec<_>>()
-    };
-    for j in 0..n {
-        let h = h0 * (1.0 + x[j].abs());
-        let (c1, c2) = (col(j, h), col(j, h / 2.0));
-        for i in 0..n {
-            jac[i * n + j] = (4.0 * c2[i] - c1[i]) / 3.0;
-        }
-    }
-    jac
-}
-
 /// Largest difference relative to the largest entry of `b`, and that entry.
 fn rel_diff(a: &[f64], b: &[f64]) -> (f64, f64) {
     let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -133,7 +108,7 @@ fn check_against_fd(kind: SolutionKind, tol: f64, h0: f64) {
                     sol.dynamics.jacobian(t, &x, &mut jac).unwrap(),
                     "{rel}: no exact Jacobian"
                 );
-                let fd = fd_jacobian(sol.dynamics.as_mut(), t, &x, h0);
+                let fd = richardson_jacobian(sol.dynamics.as_mut(), t, &x, h0).unwrap();
                 let (e, _) = rel_diff(&jac, &fd);
                 if e > tol {
                     let k = (0..n * n)
@@ -198,7 +173,7 @@ fn a_saturated_feedback_has_the_derivative_of_its_active_branch() {
         let n = sol.dynamics.dim();
         let mut jac = vec![0.0; n * n];
         assert!(sol.dynamics.jacobian(0.3, &x, &mut jac).unwrap());
-        let fd = fd_jacobian(sol.dynamics.as_mut(), 0.3, &x, 1e-4);
+        let fd = richardson_jacobian(sol.dynamics.as_mut(), 0.3, &x, 1e-4).unwrap();
         let (e, _) = rel_diff(&jac, &fd);
         println!("high_gain, force limit {limit:?}: exact vs Richardson FD {e:.2e}");
         assert!(e < 1e-7, "{e:.2e}");
