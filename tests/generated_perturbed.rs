@@ -6,7 +6,7 @@
 
 use flexmb::generated::{NONLINEAR, PERTURBED};
 use flexmb_runtime::control::Feedback;
-use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
+use flexmb_runtime::dynamics::{richardson_jacobian, Dynamics};
 use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::generated::SceneFactory;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -334,32 +334,6 @@ fn generated_perturbed_trajectory_matches_generic_to_the_tolerance() {
     }
 }
 
-/// The Jacobian by Richardson-extrapolated central differences of `d`'s rhs.
-fn fd_jacobian(d: &mut dyn Dynamics, t: f64, x: &[f64]) -> Vec<f64> {
-    let n = x.len();
-    let mut jac = vec![0.0; n * n];
-    let mut col = |j: usize, h: f64| {
-        let (mut a, mut b) = (x.to_vec(), x.to_vec());
-        a[j] += h;
-        b[j] -= h;
-        let (mut fa, mut fb) = (vec![0.0; n], vec![0.0; n]);
-        d.rhs(t, &a, &mut fa).unwrap();
-        d.rhs(t, &b, &mut fb).unwrap();
-        fa.iter()
-            .zip(&fb)
-            .map(|(u, v)| (u - v) / (2.0 * h))
-            .collect::<Vec<_>>()
-    };
-    for j in 0..n {
-        let h = 1e-4 * (1.0 + x[j].abs());
-        let (c1, c2) = (col(j, h), col(j, h / 2.0));
-        for i in 0..n {
-            jac[i * n + j] = (4.0 * c2[i] - c1[i]) / 3.0;
-        }
-    }
-    jac
-}
-
 #[test]
 fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
     for f in NONLINEAR {
@@ -386,7 +360,7 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
             };
             let mut generic = Solution::new(&model, SolutionKind::Nonlinear, &opts).dynamics;
             let mut gen = f.dynamics(&model, &opts).unwrap();
-            let mut worst = 0.0f64;
+            let (mut worst, mut worst_exact) = (0.0f64, 0.0f64);
             for seed in 300..304 {
                 let t = 0.7 * (seed - 300) as f64;
                 let x = random_nonlinear_state(&model, &nl, seed);
@@ -394,7 +368,12 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
                 gen.begin_segment(t, t + 0.01);
                 let mut jac = vec![0.0; n * n];
                 assert!(gen.jacobian(t, &x, &mut jac).unwrap());
-                let fd = fd_jacobian(generic.as_mut(), t, &x);
+                let fd = richardson_jacobian(generic.as_mut(), t, &x, 1e-4).unwrap();
+                // Two independent paths to the same derivative (issue 5): CasADi's symbolic
+                // Jacobian and the generic assembly on dual numbers.
+                let mut exact = vec![0.0; n * n];
+                assert!(generic.jacobian(t, &x, &mut exact).unwrap());
+                let mut e_exact = 0.0f64;
                 let keep = |i: usize| !held.contains(&i);
                 let scale = (0..n * n)
                     .filter(|&k| keep(k / n) && keep(k % n))
@@ -403,6 +382,7 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
                 for i in (0..n).filter(|&i| keep(i)) {
                     for j in (0..n).filter(|&j| keep(j)) {
                         e = e.max((jac[i * n + j] - fd[i * n + j]).abs() / scale);
+                        e_exact = e_exact.max((jac[i * n + j] - exact[i * n + j]).abs() / scale);
                     }
                 }
                 // Held rows of the generated Jacobian are zero.
@@ -410,38 +390,33 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
                     assert!(jac[i * n..(i + 1) * n].iter().all(|v| *v == 0.0));
                 }
                 worst = worst.max(e);
+                worst_exact = worst_exact.max(e_exact);
                 assert!(
                     e < 1e-6,
                     "{} seed {seed}: the Jacobian differs by {e:.2e}",
                     f.name()
                 );
+                assert!(
+                    e_exact < 1e-10,
+                    "{} seed {seed}: the generic Jacobian ({}) differs from the generated one by \
+                     {e_exact:.2e}",
+                    f.name(),
+                    generic.jacobian_kind()
+                );
             }
             println!(
                 "{} control {control}: generated Jacobian vs finite differences of the generic \
-                 rhs: {worst:.2e} relative (of the largest entry)",
-                f.name()
+                 rhs: {worst:.2e} relative (of the largest entry); vs the generic exact one \
+                 ({}): {worst_exact:.2e}",
+                f.name(),
+                generic.jacobian_kind()
             );
         }
     }
 }
 
-/// The generated scene without its Jacobian: TR-BDF2 forms it by finite differences.
-struct NoJacobian(Box<dyn Dynamics>);
-
-impl Dynamics for NoJacobian {
-    fn dim(&self) -> usize {
-        self.0.dim()
-    }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        self.0.rhs(t, x, dx)
-    }
-    fn begin_segment(&mut self, a: f64, b: f64) {
-        self.0.begin_segment(a, b)
-    }
-    fn breakpoints(&self) -> Vec<f64> {
-        self.0.breakpoints()
-    }
-}
+// The generated scene without its Jacobian: TR-BDF2 forms it by finite differences.
+use flexmb_runtime::dynamics::WithoutJacobian as NoJacobian;
 
 #[test]
 fn trbdf2_on_the_stiff_beam_with_the_generated_jacobian_agrees_with_finite_differences() {

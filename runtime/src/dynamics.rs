@@ -21,6 +21,105 @@ impl fmt::Display for DynamicsError {
 
 impl std::error::Error for DynamicsError {}
 
+/// How a Jacobian `df/dx` was formed (what [`Dynamics::jacobian_kind`] reports and the run
+/// statistics print).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JacobianKind {
+    /// The generated scene's own (CasADi's `eqs18_19_jacobian`, issue 4).
+    Generated,
+    /// The generic path's, by forward-mode automatic differentiation on dual numbers.
+    DualNumbers,
+    /// The perturbed solution's: its first-order block exactly (the state matrix `A(t)` of
+    /// eq. 78 with the actuator law's derivative), the first `fd_columns` (the zero-order
+    /// state's) by central differences of the right-hand side (`2 fd_columns` evaluations,
+    /// counted in the statistics).
+    FirstOrderExact { fd_columns: usize },
+    /// Forward differences of [`Dynamics::rhs`], formed by the integrator.
+    FiniteDifferences,
+}
+
+impl fmt::Display for JacobianKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            JacobianKind::Generated => write!(f, "exact (generated)"),
+            JacobianKind::DualNumbers => write!(f, "exact (dual numbers)"),
+            JacobianKind::FirstOrderExact { fd_columns } => write!(
+                f,
+                "exact in the first order (A(t)) with {fd_columns} zero-order columns by \
+                 differences"
+            ),
+            JacobianKind::FiniteDifferences => write!(f, "finite differences"),
+        }
+    }
+}
+
+impl JacobianKind {
+    /// Right-hand-side evaluations that one Jacobian of this kind costs inside
+    /// [`Dynamics::jacobian`] (the integrator's own differences are counted where they happen).
+    pub fn rhs_evals(&self) -> usize {
+        match self {
+            JacobianKind::FirstOrderExact { fd_columns } => 2 * fd_columns,
+            _ => 0,
+        }
+    }
+}
+
+/// A system with its Jacobian hidden: the implicit integrators form it by finite differences
+/// (to compare an exact Jacobian's effect against them).
+pub struct WithoutJacobian(pub Box<dyn Dynamics>);
+
+impl Dynamics for WithoutJacobian {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        self.0.rhs(t, x, dx)
+    }
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.0.begin_segment(t_start, t_end)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.0.breakpoints()
+    }
+    fn state_name(&self, i: usize) -> String {
+        self.0.state_name(i)
+    }
+}
+
+/// The Jacobian of `d` at `(t, x)` by Richardson-extrapolated central differences (steps
+/// `h0 (1 + |x_j|)` and half that; error of order `h^4` plus rounding over `h`), row-major: the
+/// independent reference the exact Jacobians are checked against (`runtime/tests/jacobian.rs`).
+pub fn richardson_jacobian(
+    d: &mut dyn Dynamics,
+    t: f64,
+    x: &[f64],
+    h0: f64,
+) -> Result<Vec<f64>, DynamicsError> {
+    let n = x.len();
+    let mut jac = vec![0.0; n * n];
+    let (mut xp, mut fa, mut fb) = (x.to_vec(), vec![0.0; n], vec![0.0; n]);
+    let mut col = |j: usize, h: f64| -> Result<Vec<f64>, DynamicsError> {
+        xp[j] = x[j] + h;
+        d.rhs(t, &xp, &mut fa)?;
+        xp[j] = x[j] - h;
+        d.rhs(t, &xp, &mut fb)?;
+        xp[j] = x[j];
+        Ok(fa
+            .iter()
+            .zip(&fb)
+            .map(|(u, v)| (u - v) / (2.0 * h))
+            .collect())
+    };
+    for j in 0..n {
+        let h = h0 * (1.0 + x[j].abs());
+        let (c1, c2) = (col(j, h)?, col(j, h / 2.0)?);
+        for i in 0..n {
+            jac[i * n + j] = (4.0 * c2[i] - c1[i]) / 3.0;
+        }
+    }
+    Ok(jac)
+}
+
 /// A first-order ODE system. Hot methods take `&mut self` so that an implementor can keep its
 /// working memory (sized once from the model) inside and evaluate without allocating.
 pub trait Dynamics {
@@ -45,6 +144,13 @@ pub trait Dynamics {
     /// implicit integrators then form it by finite differences of [`Dynamics::rhs`].
     fn jacobian(&mut self, _t: f64, _x: &[f64], _jac: &mut [f64]) -> Result<bool, DynamicsError> {
         Ok(false)
+    }
+
+    /// How [`Dynamics::jacobian`] forms the Jacobian when it returns `Ok(true)`. The default
+    /// is [`JacobianKind::Generated`]: the generated scenes are the systems that provide one
+    /// without saying how; the generic solutions override it.
+    fn jacobian_kind(&self) -> JacobianKind {
+        JacobianKind::Generated
     }
 
     /// A human name for state component `i` (e.g. `beam2.omega.z`), for error messages.
