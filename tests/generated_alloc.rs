@@ -1,7 +1,7 @@
 //! Stepping a generated scene allocates nothing: a counting global allocator (per thread, so that
 //! the test harness's own threads do not count) around its `rhs` in a loop and around an RK4
 //! loop on preallocated fixed-size arrays; the same for the perturbed solution's rhs (both
-//! first-order forms).
+//! first-order forms) and for its output (the totals written into one row).
 
 use flexmb::generated::three_beam;
 use flexmb_runtime::dynamics::Dynamics;
@@ -156,6 +156,20 @@ fn stepping_a_generated_scene_does_not_allocate() {
         0,
         "the perturbed Dynamics::rhs allocated"
     );
+    // The output of the generated perturbed path: the totals of every body into one row.
+    let fo = flexmb_runtime::first_order::FirstOrder::new(&model, FirstOrderForm::Paper);
+    let mut totals = flexmb_runtime::first_order::Totals::new(&fo);
+    let mut zp = vec![0.0; three_beam::N0_X + three_beam::N1P_X];
+    zp[..three_beam::N0_X].copy_from_slice(&x0);
+    zp[three_beam::N0_X..].copy_from_slice(&x1p);
+    let mut row = vec![0.0; totals.width()];
+    let before = allocations();
+    for i in 0..1000 {
+        zp[three_beam::N0_X] = 1e-3 * i as f64;
+        totals.write(&zp, &mut row);
+    }
+    assert_eq!(allocations() - before, 0, "the output totals allocated");
+    assert!(row.iter().all(|v| v.is_finite()));
     // The counter does count: one heap allocation is seen.
     let before = allocations();
     let v = vec![1.0f64; 8];

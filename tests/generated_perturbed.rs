@@ -626,3 +626,54 @@ fn generated_elastic_solutions_refuse_control_they_do_not_implement() {
         }
     }
 }
+
+/// The generic totals of `x` flattened in the `states.csv` column order (without `t`).
+fn generic_row(fo: &FirstOrder, x: &[f64]) -> Vec<f64> {
+    fo.totals(x)
+        .iter()
+        .flat_map(|b| {
+            b.r.iter()
+                .chain(b.theta.iter())
+                .chain(b.v.iter())
+                .chain(b.omega.iter())
+                .chain(b.q.iter())
+                .chain(b.p.iter())
+                .chain(b.tip.iter())
+                .copied()
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The allocation-free totals (`first_order::Totals`, the output of `--path generated`) equal
+/// the generic `FirstOrder::totals` column by column at random perturbed states, on every
+/// shipped model and in both first-order forms.
+#[test]
+fn allocation_free_totals_equal_the_generic_totals() {
+    use flexmb_runtime::first_order::Totals;
+    let mut worst = 0.0f64;
+    for f in PERTURBED {
+        let model = model_of(*f);
+        let form = f.form().expect("a perturbed entry has a form");
+        let fo = FirstOrder::new(&model, form);
+        let mut fast = Totals::new(&fo);
+        for seed in 0..20 {
+            let x = random_perturbed_state(&model, form, 100 + seed);
+            let reference = generic_row(&fo, &x);
+            let mut row = vec![f64::NAN; fast.width()];
+            fast.write(&x, &mut row);
+            assert_eq!(row.len(), reference.len(), "{}: columns", f.name());
+            // Each column against its own magnitude (positions of metres, rates of order 1).
+            for (i, (a, b)) in row.iter().zip(&reference).enumerate() {
+                let d = (a - b).abs() / b.abs().max(1.0);
+                worst = worst.max(d);
+                assert!(
+                    d <= 1e-12,
+                    "{} {form:?} seed {seed}: column {i}: {a} vs generic {b}",
+                    f.name()
+                );
+            }
+        }
+    }
+    println!("allocation-free totals vs FirstOrder::totals: largest difference {worst:.1e}");
+}

@@ -4,9 +4,12 @@
 //! - [`substructure`]: the per-substructure first-order matrices (35)-(41);
 //! - [`synthesis`]: the first-order kinematical synthesis (59)-(68) and the projected system
 //!   (77)-(79), in the paper's form (joint-angle perturbations held at zero, eq. 59) and the
-//!   free-joint form (every body keeps its own rotation perturbation).
+//!   free-joint form (every body keeps its own rotation perturbation);
+//! - [`totals`]: the output quantities (totals) of a perturbed state without allocating.
 
 pub mod substructure;
 pub mod synthesis;
+pub mod totals;
 
 pub use synthesis::{FirstOrder, FirstOrderForm};
+pub use totals::Totals;
