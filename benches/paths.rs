@@ -1,18 +1,21 @@
 //! Criterion benches of both paths for every shipped model and every solution with generated
 //! code: one right-hand side at the model's initial state (t = 0.5 s), one RK4 step (1 ms, halved
 //! while it diverges) and one DOP853 step (rtol 1e-8), generated and generic (`flexmb::measure`, the same timing as
-//! `flexmb bench`).
+//! `flexmb bench`); and the whole perturbed maneuver (`<model>/maneuver`, see [`maneuver`]).
 //!
 //! ```sh
 //! cargo bench --bench paths               # all
 //! cargo bench --bench paths -- three_beam # one model
+//! cargo bench --bench paths -- maneuver   # the 10 s perturbed maneuvers only
 //! ```
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use flexmb::measure::{step_setup, time_rhs, time_steps, STEP_METHODS};
+use flexmb::measure::{step_setup, time_maneuver, time_rhs, time_steps, STEP_METHODS};
 use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::first_order::{FirstOrder, Totals};
+use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
 use flexmb_runtime::model::Model;
-use flexmb_runtime::solution::{Options, Solution};
+use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use std::time::Duration;
 
 fn paths(c: &mut Criterion) {
@@ -56,5 +59,57 @@ fn paths(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, paths);
+/// The 10 s maneuver of issue 4 on the generated perturbed path (control on, the model's
+/// first-order form), each shipped model with a perturbed solution: the whole run over the
+/// `states.csv` grid at the model's integrator and with DOP853 at the model's tolerances, with
+/// the output rows (`first_order::Totals`) and without (`flexmb bench` prints the error of each
+/// against a tight reference).
+fn maneuver(c: &mut Criterion) {
+    for f in flexmb::generated::registry(SolutionKind::Perturbed) {
+        let model = Model::from_str(f.model_text(), f.source()).expect("a shipped model");
+        if f.form() != Some(model.simulation.first_order) {
+            continue;
+        }
+        let opts = Options {
+            control: Some(true),
+            ..Options::default()
+        };
+        let sol = Solution::new(&model, SolutionKind::Perturbed, &opts);
+        let x0 = sol.x0.as_slice().to_vec();
+        let mut d = f.dynamics(&model, &opts).expect("its generated code");
+        let mut totals = Totals::new(&FirstOrder::new(&model, model.simulation.first_order));
+        let sim = &model.simulation;
+        let grid = output_grid(sim.t_end, sim.output_step.min(sim.t_end));
+        let mut group = c.benchmark_group(format!("{}/maneuver", f.name()));
+        group.warm_up_time(Duration::from_millis(500));
+        group.measurement_time(Duration::from_secs(3));
+        group.sample_size(10);
+        let mut rows = Vec::new();
+        for method in [sim.integrator, IntegratorKind::Dop853] {
+            let settings = Settings::new(method, sim.rtol, sim.atol, sim.dt);
+            for output in [true, false] {
+                let name = format!(
+                    "{}_{}",
+                    method.name(),
+                    if output { "output" } else { "no_output" }
+                );
+                group.bench_function(name, |b| {
+                    b.iter_custom(|n| {
+                        (0..n)
+                            .map(|_| {
+                                let t = output.then_some(&mut totals);
+                                time_maneuver(d.as_mut(), &x0, &grid, &settings, t, &mut rows)
+                                    .unwrap()
+                                    .0
+                            })
+                            .sum()
+                    })
+                });
+            }
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(benches, paths, maneuver);
 criterion_main!(benches);

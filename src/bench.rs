@@ -6,8 +6,10 @@
 //! itself is `flexmb::measure`. A measurement for people, not a timed test.
 
 use anyhow::{anyhow, Context, Result};
-use flexmb::measure::{step_setup, time_rhs, time_steps, STEP_METHODS};
+use flexmb::measure::{row_error, step_setup, time_maneuver, time_rhs, time_steps, STEP_METHODS};
 use flexmb_runtime::dynamics::Dynamics;
+use flexmb_runtime::first_order::{FirstOrder, Totals};
+use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use std::path::Path;
@@ -58,6 +60,105 @@ fn ns_per_step(
     Ok((out, dt))
 }
 
+/// The 10 s maneuver of issue 4 (the model's `t_end`): the generated perturbed solution, control
+/// on, over the `states.csv` grid with its output rows (`first_order::Totals`), timed (median of
+/// three runs) at the model's integrator and tolerances and with DOP853 at the same tolerances,
+/// each also without output; the error of the rows against a reference run (DOP853 at rtol
+/// 1e-12, atol 1e-14, same path): see [`flexmb::measure::row_error`].
+struct Maneuver {
+    t_end: f64,
+    controlled: bool,
+    /// `(integrator, wall ms with output, wall ms without, steps, rhs, abs error, its column,
+    /// relative error, its column)`.
+    runs: Vec<(String, f64, f64, usize, usize, f64, String, f64, String)>,
+}
+
+fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
+    let opts = Options {
+        control: Some(true),
+        ..Options::default()
+    };
+    let sol = Solution::new(model, SolutionKind::Perturbed, &opts);
+    let mut d = flexmb::generated::dynamics_for(model, text, SolutionKind::Perturbed, &opts)
+        .map_err(|e| anyhow!("{e}"))?;
+    let form = model.simulation.first_order;
+    let mut totals = Totals::new(&FirstOrder::new(model, form));
+    let width = totals.width();
+    let names: Vec<String> = {
+        let n_q: Vec<usize> = model.bodies.iter().map(|b| b.n_q()).collect();
+        crate::simulate::states_header(model, &n_q)
+            .into_iter()
+            .skip(1)
+            .collect()
+    };
+    let sim = &model.simulation;
+    let grid = output_grid(sim.t_end, sim.output_step.min(sim.t_end));
+    let x0 = sol.x0.as_slice();
+    let mut reference = Vec::new();
+    let tight = Settings::new(IntegratorKind::Dop853, 1e-12, 1e-14, sim.dt);
+    time_maneuver(
+        d.as_mut(),
+        x0,
+        &grid,
+        &tight,
+        Some(&mut totals),
+        &mut reference,
+    )
+    .map_err(|e| anyhow!("the reference run: {e}"))?;
+    let mut runs = Vec::new();
+    let mut rows = Vec::new();
+    for method in [sim.integrator, IntegratorKind::Dop853] {
+        let settings = Settings::new(method, sim.rtol, sim.atol, sim.dt);
+        let mut with = Vec::new();
+        let mut without = Vec::new();
+        let mut stats = None;
+        for _ in 0..3 {
+            let (t, st) = time_maneuver(
+                d.as_mut(),
+                x0,
+                &grid,
+                &settings,
+                Some(&mut totals),
+                &mut rows,
+            )
+            .map_err(|e| anyhow!("{e}"))?;
+            with.push(t.as_secs_f64() * 1e3);
+            stats = Some(st);
+            let (t, _) = time_maneuver(d.as_mut(), x0, &grid, &settings, None, &mut Vec::new())
+                .map_err(|e| anyhow!("{e}"))?;
+            without.push(t.as_secs_f64() * 1e3);
+        }
+        let st = stats.expect("three runs");
+        let ((ea, ca), (er, cr)) = row_error(&rows, &reference, width);
+        let label = match method {
+            IntegratorKind::Rk4 => format!("rk4 dt {:e}", sim.dt),
+            m => format!("{} rtol {:e} atol {:e}", m.name(), sim.rtol, sim.atol),
+        };
+        runs.push((
+            label,
+            median(with),
+            median(without),
+            st.steps,
+            st.rhs_evals,
+            ea,
+            names[ca].clone(),
+            er,
+            names[cr].clone(),
+        ));
+        if method == IntegratorKind::Dop853 {
+            break;
+        }
+    }
+    let controlled = model.control.enabled || opts.control == Some(true);
+    Ok(Maneuver {
+        t_end: sim.t_end,
+        controlled: controlled
+            && model.control.law != flexmb_runtime::model::ControlLaw::None
+            && !model.actuators.is_empty(),
+        runs,
+    })
+}
+
 pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
     let model = Model::from_file(path)?;
     let text =
@@ -84,6 +185,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         n_x.push(format!("{name} {}", x.len()));
         rows.push((name, gen_ns, generic_ns, generic_ns / gen_ns, steps, dt));
     }
+    let man = maneuver(&model, &text);
     if json {
         let sols: Vec<String> = rows
             .iter()
@@ -105,8 +207,28 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                 )
             })
             .collect();
+        let man = match &man {
+            Ok(m) => {
+                let runs: Vec<String> = m
+                    .runs
+                    .iter()
+                    .map(|(label, w, wo, steps, rhs, ea, ca, er, cr)| {
+                        format!(
+                            "{{\"integrator\": \"{label}\", \"wall_ms\": {w:.3},                              \"wall_no_output_ms\": {wo:.3}, \"steps\": {steps},                              \"rhs_evals\": {rhs}, \"err_abs\": {ea:e}, \"err_abs_column\":                              \"{ca}\", \"err_rel\": {er:e}, \"err_rel_column\": \"{cr}\"}}"
+                        )
+                    })
+                    .collect();
+                format!(
+                    ", \"maneuver\": {{\"t_end_s\": {}, \"controlled\": {}, \"path\":                      \"generated\", \"reference\": \"dop853 rtol 1e-12 atol 1e-14\",                      \"runs\": [{}]}}",
+                    m.t_end,
+                    m.controlled,
+                    runs.join(", ")
+                )
+            }
+            Err(e) => format!(", \"maneuver\": {{\"error\": {:?}}}", e.to_string()),
+        };
         println!(
-            "{{\"model\": \"{}\", \"solutions\": {{{}}}}}",
+            "{{\"model\": \"{}\", \"solutions\": {{{}}}{man}}}",
             model.name,
             sols.join(", ")
         );
@@ -149,6 +271,24 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             "  (perturbed: the model's first-order form, {:?})",
             model.simulation.first_order
         );
+        match &man {
+            Ok(m) => {
+                let what = if m.controlled {
+                    "controlled"
+                } else {
+                    "uncontrolled"
+                };
+                for (label, w, wo, steps, rhs, ea, ca, er, cr) in &m.runs {
+                    println!(
+                        "maneuver {} s (perturbed, {what}, generated, {label}): {w:.2} ms \
+                         ({wo:.2} ms without output; {steps} steps, {rhs} rhs), error {ea:.2e} \
+                         ({ca}), {er:.2e} of its range ({cr}) vs reference (dop853 rtol 1e-12)",
+                        m.t_end
+                    );
+                }
+            }
+            Err(e) => println!("maneuver: not measured ({e})"),
+        }
     }
     Ok(())
 }

@@ -89,3 +89,68 @@ pub fn step_setup(
         }
     }
 }
+
+/// One run of a perturbed maneuver over the output `grid` with `settings`: with `totals`, the
+/// `states.csv` row of every output time is written into `rows` (reserved up front, so that no
+/// output sample allocates); without, the output only sees the state (the integration alone).
+/// The wall time covers the integration and the output.
+pub fn time_maneuver(
+    d: &mut dyn Dynamics,
+    x0: &[f64],
+    grid: &[f64],
+    settings: &Settings,
+    mut totals: Option<&mut flexmb_runtime::first_order::Totals>,
+    rows: &mut Vec<f64>,
+) -> Result<(Duration, flexmb_runtime::integrate::Stats), String> {
+    rows.clear();
+    if let Some(t) = &totals {
+        rows.reserve(grid.len() * t.width());
+    }
+    let start = Instant::now();
+    let stats = integrate(d, x0, grid, settings, &mut |_, x| {
+        match totals.as_deref_mut() {
+            Some(t) => {
+                let n = rows.len();
+                rows.resize(n + t.width(), 0.0);
+                t.write(x, &mut rows[n..]);
+            }
+            None => {
+                black_box(x);
+            }
+        }
+        Ok(())
+    })
+    .map_err(|e| e.to_string())?;
+    Ok((start.elapsed(), stats))
+}
+
+/// How far the output `rows` are from `reference` (same grid and columns, `width` per row): the
+/// largest absolute difference, and the largest difference of a column divided by that
+/// column's range over the reference (columns that move less than 1e-9 left out), each with
+/// its column index.
+pub fn row_error(rows: &[f64], reference: &[f64], width: usize) -> ((f64, usize), (f64, usize)) {
+    let (mut abs, mut rel) = ((0.0f64, 0), (0.0f64, 0));
+    for c in 0..width {
+        let col = |r: &[f64]| r.iter().skip(c).step_by(width).copied().collect::<Vec<_>>();
+        let (a, b) = (col(rows), col(reference));
+        let (lo, hi) = b
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(*v), h.max(*v))
+            });
+        let d = a
+            .iter()
+            .zip(&b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        if !(d <= abs.0) {
+            abs = (d, c);
+        }
+        if hi - lo > 1e-9 && !(d / (hi - lo) <= rel.0) {
+            rel = (d / (hi - lo), c);
+        }
+    }
+    if rows.len() != reference.len() {
+        return ((f64::INFINITY, 0), (f64::INFINITY, 0));
+    }
+    (abs, rel)
+}

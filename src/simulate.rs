@@ -8,12 +8,14 @@ use crate::{
     CompareArg, ControlArg, FirstOrderArg, IntegratorArg, PathArg, SimulateArgs, Solution,
 };
 use anyhow::{bail, Context, Result};
+use flexmb_runtime::first_order::{FirstOrder, Totals};
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
+use flexmb_runtime::kinematics::direction_cosines;
 use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{self, BodySnapshot, Options, SolutionKind};
-use nalgebra::DVector;
+use nalgebra::{DVector, Vector3};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
@@ -182,12 +184,27 @@ pub(crate) fn run_one(
     }
     let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
     let mut x_end = x0.as_slice().to_vec();
+    // The generated perturbed path writes its output rows without allocating
+    // (`first_order::Totals`); the generic path keeps the generic totals, its reference.
+    let mut fast = (generated.is_some() && kind == SolutionKind::Perturbed).then(|| {
+        let form = opts.first_order.unwrap_or(model.simulation.first_order);
+        Totals::new(&FirstOrder::new(model, form))
+    });
+    let width = fast.as_ref().map_or(0, Totals::width);
+    let mut out_rows: Vec<f64> = Vec::with_capacity(grid.len() * width);
     let stats = {
         let mut obs = |t: f64, x: &[f64]| -> Result<(), String> {
-            samples.push(Sample {
-                t,
-                bodies: observer.snapshot(x),
-            });
+            match fast.as_mut() {
+                Some(totals) => {
+                    let n = out_rows.len();
+                    out_rows.resize(n + width, 0.0);
+                    totals.write(x, &mut out_rows[n..]);
+                }
+                None => samples.push(Sample {
+                    t,
+                    bodies: observer.snapshot(x),
+                }),
+            }
             x_end.clear();
             x_end.extend_from_slice(x);
             progress.report(index, t);
@@ -196,6 +213,18 @@ pub(crate) fn run_one(
         integrate(dynamics.as_mut(), x0.as_slice(), grid, settings, &mut obs)
     }
     .map_err(|e| e.to_string())?;
+    if width > 0 {
+        // The rows back into snapshots for the pictures and the summary (after the run).
+        let n_q: Vec<usize> = model.bodies.iter().map(|b| b.n_q()).collect();
+        samples.extend(
+            grid.iter()
+                .zip(out_rows.chunks_exact(width))
+                .map(|(&t, row)| Sample {
+                    t,
+                    bodies: snapshots_of_row(row, &n_q),
+                }),
+        );
+    }
     let control = opts.control.unwrap_or(model.control.enabled);
     Ok(Run {
         control,
@@ -207,6 +236,30 @@ pub(crate) fn run_one(
         wall: start.elapsed(),
         planar,
     })
+}
+
+/// Every body's snapshot from one output row (the `states.csv` columns after `t`, `n_q[s]`
+/// elastic coordinates for body `s`).
+pub fn snapshots_of_row(row: &[f64], n_q: &[usize]) -> Vec<BodySnapshot> {
+    let mut col = 0;
+    n_q.iter()
+        .map(|&n| {
+            let b = &row[col..col + 15 + 2 * n];
+            col += 15 + 2 * n;
+            let v3 = |i: usize| Vector3::new(b[i], b[i + 1], b[i + 2]);
+            let theta = v3(3);
+            BodySnapshot {
+                r: v3(0),
+                theta,
+                v: v3(6),
+                omega: v3(9),
+                q: b[12..12 + n].to_vec(),
+                p: b[12 + n..12 + 2 * n].to_vec(),
+                c: direction_cosines(&theta),
+                tip: v3(12 + 2 * n),
+            }
+        })
+        .collect()
 }
 
 pub fn run(args: &SimulateArgs) -> Result<()> {
