@@ -214,12 +214,17 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                     .iter()
                     .map(|(label, w, wo, steps, rhs, ea, ca, er, cr)| {
                         format!(
-                            "{{\"integrator\": \"{label}\", \"wall_ms\": {w:.3},                              \"wall_no_output_ms\": {wo:.3}, \"steps\": {steps},                              \"rhs_evals\": {rhs}, \"err_abs\": {ea:e}, \"err_abs_column\":                              \"{ca}\", \"err_rel\": {er:e}, \"err_rel_column\": \"{cr}\"}}"
+                            "{{\"integrator\": \"{label}\", \"wall_ms\": {w:.3}, \
+                             \"wall_no_output_ms\": {wo:.3}, \"steps\": {steps}, \
+                             \"rhs_evals\": {rhs}, \"err_abs\": {ea:e}, \"err_abs_column\": \
+                             \"{ca}\", \"err_rel\": {er:e}, \"err_rel_column\": \"{cr}\"}}"
                         )
                     })
                     .collect();
                 format!(
-                    ", \"maneuver\": {{\"t_end_s\": {}, \"controlled\": {}, \"path\":                      \"generated\", \"reference\": \"dop853 rtol 1e-12 atol 1e-14\",                      \"runs\": [{}]}}",
+                    ", \"maneuver\": {{\"t_end_s\": {}, \"controlled\": {}, \"path\": \
+                             \"generated\", \"reference\": \"dop853 rtol 1e-12 atol 1e-14\", \
+                             \"runs\": [{}]}}",
                     m.t_end,
                     m.controlled,
                     runs.join(", ")
