@@ -290,6 +290,17 @@ pub fn module_source(
                 ],
                 &[quote!(#cp), quote!(#ct), quote!(#cf)],
             )?);
+            // The first-order mass matrix gets its own straight-line LDL^T too (the packed
+            // Cholesky loop was 45 % of a three-beam perturbed run's profile).
+            let solve_name = format!("ldlt_solve_{key}");
+            eqs.push(emit::ldlt_solve(
+                &solve_name,
+                n_free,
+                &mass_nonzeros(f),
+                &quote!(#ct),
+                &quote!(#cf),
+            ));
+            let solve = format_ident!("{}", solve_name);
             let ops = emit::operation_count(f);
             operations.push((fname.to_string(), ops));
             let reads: Vec<_> = emit::input_reads(f, 2)
@@ -325,6 +336,7 @@ pub fn module_source(
                     free: [#(#free),*],
                     reads: &[#(#reads),*],
                     system: #fid,
+                    solve: #solve,
                     operations: #ops,
                 };
             });
@@ -382,21 +394,10 @@ pub fn module_source(
             &[quote!(#cp), quote!(#ct), quote!(#cf)],
         )?);
         let solve_name = format!("ldlt_solve_{key}");
-        let mut nonzeros = f["outputs"][1]["rows"]
-            .as_array()
-            .map(|r| {
-                r.iter()
-                    .filter_map(|v| v.as_u64())
-                    .map(|v| v as usize)
-                    .collect::<Vec<_>>()
-            })
-            .unwrap_or_default();
-        nonzeros.sort_unstable();
-        nonzeros.dedup();
         eqs.push(emit::ldlt_solve(
             &solve_name,
             n_free,
-            &nonzeros,
+            &mass_nonzeros(f),
             &quote!(#ct),
             &quote!(#cf),
         ));
@@ -614,4 +615,21 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
         prettyplease::unparse(&file)
     );
     write_if_changed(&out_dir.join("generated.rs"), &src)
+}
+
+/// The row-packed nonzero entries of a generated function's mass matrix (its second output),
+/// sorted: the pattern `emit::ldlt_solve` follows.
+fn mass_nonzeros(f: &serde_json::Value) -> Vec<usize> {
+    let mut nonzeros = f["outputs"][1]["rows"]
+        .as_array()
+        .map(|r| {
+            r.iter()
+                .filter_map(|v| v.as_u64())
+                .map(|v| v as usize)
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    nonzeros.sort_unstable();
+    nonzeros.dedup();
+    nonzeros
 }

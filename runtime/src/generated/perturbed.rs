@@ -1,10 +1,12 @@
 //! The generated perturbed solution (zero plus first order, eqs. 30-79): the generated zero-order
 //! function (eq. 57) gives `x0_dot`; its velocity rates `a0` and the state feed the generated
 //! first-order function (`eq78_first_order_free_joint` or `eqs59_78_first_order_paper`), whose
-//! mass matrix is factored by the same packed Cholesky. State `[x0; x1]` as on the generic path
+//! mass matrix is factored by its own generated solve (`ldlt_solve_first_order_<form>`). State `[x0; x1]` as on the generic path
 //! ([`FirstOrder`]), so the generic observer (totals) reads it.
 
-use super::{assemble_state_rate, cholesky_solve_packed_inplace, Scene, SceneFactory, SceneSpec};
+use super::{
+    assemble_state_rate, cholesky_solve_packed_inplace, Scene, SceneFactory, SceneSpec, SolveFn,
+};
 use crate::control::Feedback;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::FirstOrder;
@@ -58,6 +60,9 @@ pub struct PerturbedSpec<
     /// The entries of `x1` the first-order function reads.
     pub reads: &'static [usize],
     pub system: FirstOrderFn<NX0, NP0, NX1, NP1, NF1, NT1, NU, NA>,
+    /// Solves the first-order system `system` wrote: a straight-line LDL^T for its sparsity
+    /// pattern, or the packed Cholesky loop for a large system (`flexmb-codegen`).
+    pub solve: SolveFn<NF1, NT1>,
     /// Arithmetic operations of the first-order function.
     pub operations: usize,
 }
@@ -183,9 +188,7 @@ impl<
             &mut self.rhs,
             &self.spec.free,
             dx1,
-            // NOTE: the first-order mass matrix is solved by the packed Cholesky loop; only
-            // the zero-order and nonlinear systems have a generated straight-line LDL^T.
-            cholesky_solve_packed_inplace::<NF1, NT1>,
+            self.spec.solve,
         )
     }
 }
