@@ -131,8 +131,8 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
         let st = stats.expect("three runs");
         let ((ea, ca), (er, cr)) = row_error(&rows, &reference, width);
         let label = match method {
-            IntegratorKind::Rk4 => format!("rk4 dt {:e}", sim.dt),
-            m => format!("{} rtol {:e} atol {:e}", m.name(), sim.rtol, sim.atol),
+            IntegratorKind::Rk4 => format!("rk4 dt {:.3e}", sim.dt),
+            m => format!("{} rtol {:.1e} atol {:.1e}", m.name(), sim.rtol, sim.atol),
         };
         runs.push((
             label,

@@ -726,15 +726,7 @@ fn write_states_csv(path: &Path, model: &Model, run: &Run) -> Result<()> {
         row.clear();
         row.push(s.t);
         for b in &s.bodies {
-            row.extend(
-                b.r.iter()
-                    .chain(b.theta.iter())
-                    .chain(b.v.iter())
-                    .chain(b.omega.iter())
-                    .chain(b.q.iter())
-                    .chain(b.p.iter())
-                    .chain(b.tip.iter()),
-            );
+            row.extend(b.columns());
         }
         for (i, v) in row.iter().enumerate() {
             if i > 0 {

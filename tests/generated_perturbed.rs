@@ -629,20 +629,7 @@ fn generated_elastic_solutions_refuse_control_they_do_not_implement() {
 
 /// The generic totals of `x` flattened in the `states.csv` column order (without `t`).
 fn generic_row(fo: &FirstOrder, x: &[f64]) -> Vec<f64> {
-    fo.totals(x)
-        .iter()
-        .flat_map(|b| {
-            b.r.iter()
-                .chain(b.theta.iter())
-                .chain(b.v.iter())
-                .chain(b.omega.iter())
-                .chain(b.q.iter())
-                .chain(b.p.iter())
-                .chain(b.tip.iter())
-                .copied()
-                .collect::<Vec<_>>()
-        })
-        .collect()
+    fo.totals(x).iter().flat_map(|b| b.columns()).collect()
 }
 
 /// The allocation-free totals (`first_order::Totals`, the output of `--path generated`) equal

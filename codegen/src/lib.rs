@@ -292,15 +292,7 @@ pub fn module_source(
             )?);
             // The first-order mass matrix gets its own straight-line LDL^T too (the packed
             // Cholesky loop was 45 % of a three-beam perturbed run's profile).
-            let solve_name = format!("ldlt_solve_{key}");
-            eqs.push(emit::ldlt_solve(
-                &solve_name,
-                n_free,
-                &mass_nonzeros(f),
-                &quote!(#ct),
-                &quote!(#cf),
-            ));
-            let solve = format_ident!("{}", solve_name);
+            let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf));
             let ops = emit::operation_count(f);
             operations.push((fname.to_string(), ops));
             let reads: Vec<_> = emit::input_reads(f, 2)
@@ -393,15 +385,7 @@ pub fn module_source(
             &[quote!(#cx), quote!(N_TAU), na.clone()],
             &[quote!(#cp), quote!(#ct), quote!(#cf)],
         )?);
-        let solve_name = format!("ldlt_solve_{key}");
-        eqs.push(emit::ldlt_solve(
-            &solve_name,
-            n_free,
-            &mass_nonzeros(f),
-            &quote!(#ct),
-            &quote!(#cf),
-        ));
-        let solve = format_ident!("{}", solve_name);
+        let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf));
         let ops = emit::operation_count(f);
         operations.push((fname.to_string(), ops));
         let reads: Vec<_> = emit::input_reads(f, 0)
@@ -615,6 +599,27 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
         prettyplease::unparse(&file)
     );
     write_if_changed(&out_dir.join("generated.rs"), &src)
+}
+
+/// Emits `ldlt_solve_<key>`, the solve of the `n_free` x `n_free` mass matrix (packed size
+/// `tri`) of the generated function `f` on its sparsity pattern, into `eqs`; returns its name.
+fn push_solve(
+    eqs: &mut Vec<proc_macro2::TokenStream>,
+    key: &str,
+    n_free: usize,
+    f: &serde_json::Value,
+    tri: &proc_macro2::TokenStream,
+    free: &proc_macro2::TokenStream,
+) -> proc_macro2::Ident {
+    let name = format!("ldlt_solve_{key}");
+    eqs.push(emit::ldlt_solve(
+        &name,
+        n_free,
+        &mass_nonzeros(f),
+        tri,
+        free,
+    ));
+    format_ident!("{}", name)
 }
 
 /// The row-packed nonzero entries of a generated function's mass matrix (its second output),

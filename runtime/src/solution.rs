@@ -29,6 +29,21 @@ pub struct BodySnapshot {
     pub tip: Vector3<f64>,
 }
 
+impl BodySnapshot {
+    /// The body's `states.csv` columns in order: `R`, `theta`, `V`, `omega`, `q`, `p`, `tip`.
+    pub fn columns(&self) -> impl Iterator<Item = f64> + '_ {
+        self.r
+            .iter()
+            .chain(self.theta.iter())
+            .chain(self.v.iter())
+            .chain(self.omega.iter())
+            .chain(self.q.iter())
+            .chain(self.p.iter())
+            .chain(self.tip.iter())
+            .copied()
+    }
+}
+
 /// Maps a state of a solution to the bodies' snapshots.
 pub trait Observe {
     fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot>;
