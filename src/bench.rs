@@ -68,10 +68,12 @@ fn ns_per_step(
 struct Maneuver {
     t_end: f64,
     controlled: bool,
-    /// `(integrator, wall ms with output, wall ms without, steps, rhs, abs error, its column,
-    /// relative error, its column)`.
-    runs: Vec<(String, f64, f64, usize, usize, f64, String, f64, String)>,
+    runs: Vec<ManeuverRun>,
 }
+
+/// `(integrator, wall ms with output, wall ms without, steps, rhs, abs error, its column,
+/// relative error, its column)`.
+type ManeuverRun = (String, f64, f64, usize, usize, f64, String, f64, String);
 
 fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     let opts = Options {

@@ -142,11 +142,13 @@ pub fn row_error(rows: &[f64], reference: &[f64], width: usize) -> ((f64, usize)
             .iter()
             .zip(&b)
             .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        if !(d <= abs.0) {
+        // A NaN difference wins: it must not hide behind a finite one.
+        if d > abs.0 || d.is_nan() {
             abs = (d, c);
         }
-        if hi - lo > 1e-9 && !(d / (hi - lo) <= rel.0) {
-            rel = (d / (hi - lo), c);
+        let r = d / (hi - lo);
+        if hi - lo > 1e-9 && (r > rel.0 || r.is_nan()) {
+            rel = (r, c);
         }
     }
     if rows.len() != reference.len() {
