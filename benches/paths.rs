@@ -22,12 +22,19 @@ fn paths(c: &mut Criterion) {
     for kind in flexmb::generated::SOLUTIONS {
         for f in flexmb::generated::registry(kind) {
             let model = Model::from_str(f.model_text(), f.source()).expect("a shipped model");
-            let opts = Options::default();
+            // A perturbed entry is one first-order form; both paths run that form.
+            let opts = Options {
+                first_order: f.form(),
+                ..Options::default()
+            };
             let sol = Solution::new(&model, kind, &opts);
             let x0 = sol.x0.as_slice().to_vec();
             let mut generic = sol.dynamics;
             let mut generated = f.dynamics(&model, &opts).expect("its generated code");
-            let solution = format!("{kind:?}").to_lowercase();
+            let solution = match f.form() {
+                Some(form) => format!("{kind:?}_{form:?}").to_lowercase(),
+                None => format!("{kind:?}").to_lowercase(),
+            };
             let mut group = c.benchmark_group(format!("{}/{solution}", f.name()));
             group.warm_up_time(Duration::from_millis(500));
             group.measurement_time(Duration::from_secs(2));
