@@ -316,6 +316,9 @@ pub fn module_source(
                 ],
                 &[quote!(#cp), quote!(#ct), quote!(#cf)],
             )?);
+            // The first-order mass matrix gets its own straight-line LDL^T too (the packed
+            // Cholesky loop was 45 % of a three-beam perturbed run's profile).
+            let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf));
             let ops = emit::operation_count(f);
             operations.push((fname.to_string(), ops));
             let reads: Vec<_> = emit::input_reads(f, 2)
@@ -353,6 +356,7 @@ pub fn module_source(
                     system: #fid,
                     sensors: #sensors,
                     n_q: #n_q,
+                    solve: #solve,
                     operations: #ops,
                 };
             });
@@ -410,26 +414,7 @@ pub fn module_source(
             &[quote!(#cx), quote!(N_TAU), na.clone()],
             &[quote!(#cp), quote!(#ct), quote!(#cf)],
         )?);
-        let solve_name = format!("ldlt_solve_{key}");
-        let mut nonzeros = f["outputs"][1]["rows"]
-            .as_array()
-            .map(|r| {
-                r.iter()
-                    .filter_map(|v| v.as_u64())
-                    .map(|v| v as usize)
-                    .collect::<Vec<_>>()
-            })
-            .unwrap_or_default();
-        nonzeros.sort_unstable();
-        nonzeros.dedup();
-        eqs.push(emit::ldlt_solve(
-            &solve_name,
-            n_free,
-            &nonzeros,
-            &quote!(#ct),
-            &quote!(#cf),
-        ));
-        let solve = format_ident!("{}", solve_name);
+        let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf));
         let ops = emit::operation_count(f);
         operations.push((fname.to_string(), ops));
         let reads: Vec<_> = emit::input_reads(f, 0)
@@ -670,4 +655,42 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
         prettyplease::unparse(&file)
     );
     write_if_changed(&out_dir.join("generated.rs"), &src)
+}
+
+/// Emits `ldlt_solve_<key>`, the solve of the `n_free` x `n_free` mass matrix (packed size
+/// `tri`) of the generated function `f` on its sparsity pattern, into `eqs`; returns its name.
+fn push_solve(
+    eqs: &mut Vec<proc_macro2::TokenStream>,
+    key: &str,
+    n_free: usize,
+    f: &serde_json::Value,
+    tri: &proc_macro2::TokenStream,
+    free: &proc_macro2::TokenStream,
+) -> proc_macro2::Ident {
+    let name = format!("ldlt_solve_{key}");
+    eqs.push(emit::ldlt_solve(
+        &name,
+        n_free,
+        &mass_nonzeros(f),
+        tri,
+        free,
+    ));
+    format_ident!("{}", name)
+}
+
+/// The row-packed nonzero entries of a generated function's mass matrix (its second output),
+/// sorted: the pattern `emit::ldlt_solve` follows.
+fn mass_nonzeros(f: &serde_json::Value) -> Vec<usize> {
+    let mut nonzeros = f["outputs"][1]["rows"]
+        .as_array()
+        .map(|r| {
+            r.iter()
+                .filter_map(|v| v.as_u64())
+                .map(|v| v as usize)
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    nonzeros.sort_unstable();
+    nonzeros.dedup();
+    nonzeros
 }

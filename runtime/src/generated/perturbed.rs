@@ -1,12 +1,12 @@
 //! The generated perturbed solution (zero plus first order, eqs. 30-79): the generated zero-order
 //! function (eq. 57) gives `x0_dot`; its velocity rates `a0` and the state feed the generated
 //! first-order function (`eq78_first_order_free_joint` or `eqs59_78_first_order_paper`), whose
-//! mass matrix is factored by the same packed Cholesky. State `[x0; x1]` as on the generic path
+//! mass matrix is factored by its own generated solve (`ldlt_solve_first_order_<form>`). State `[x0; x1]` as on the generic path
 //! ([`FirstOrder`]), so the generic observer (totals) reads it.
 
 use super::{
     assemble_state_rate, cholesky_solve_packed_inplace, sensor_values, Actuation, Scene,
-    SceneFactory, SceneSpec, SensorFn,
+    SceneFactory, SceneSpec, SensorFn, SolveFn,
 };
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::FirstOrder;
@@ -66,6 +66,9 @@ pub struct PerturbedSpec<
     pub sensors: Option<SensorFn>,
     /// Elastic coordinates of the scene (`p`, the input of `sensors`, is the tail of `x1`).
     pub n_q: usize,
+    /// Solves the first-order system `system` wrote: a straight-line LDL^T for its sparsity
+    /// pattern, or the packed Cholesky loop for a large system (`flexmb-codegen`).
+    pub solve: SolveFn<NF1, NT1>,
     /// Arithmetic operations of the first-order function.
     pub operations: usize,
 }
@@ -201,9 +204,7 @@ impl<
             &mut self.rhs,
             &self.spec.free,
             dx1,
-            // NOTE: the first-order mass matrix is solved by the packed Cholesky loop; only
-            // the zero-order and nonlinear systems have a generated straight-line LDL^T.
-            cholesky_solve_packed_inplace::<NF1, NT1>,
+            self.spec.solve,
         )
     }
 }
