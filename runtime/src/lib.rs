@@ -26,6 +26,7 @@ pub mod lqr;
 pub mod maneuver;
 pub mod model;
 pub mod nonlinear;
+pub mod observer;
 pub mod quadrature;
 pub mod shape;
 pub mod solution;

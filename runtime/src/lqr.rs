@@ -35,7 +35,7 @@ use crate::control::Lqr;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
 use crate::integrate::{integrate, output_grid, IntegratorKind, Settings};
-use crate::model::{LqrWeights, Model};
+use crate::model::{LqrWeighting, LqrWeights, Model};
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// A designed LQR with the data it was designed on.
@@ -51,12 +51,23 @@ pub struct Design {
     /// Riccati solution `P(t_k)` and adjoint `s(t_k)`.
     pub p: Vec<DMatrix<f64>>,
     pub s: Vec<DVector<f64>>,
-    /// The state weight (diagonal) and the force weight.
-    pub q: DVector<f64>,
+    /// The state weight `Q(t_k)` and the force weight.
+    pub q: Vec<DMatrix<f64>>,
     pub r: f64,
+    /// The strain energy as a quadratic form of the first-order state: `U = 1/2 x1^T S x1`
+    /// (the stiffness `K_qq` of every body on its elastic coordinates).
+    pub strain: DMatrix<f64>,
+    /// The kinetic energy of the first-order velocities `1/2 x1^T M_T(t_k) x1` on the grid
+    /// ([`kinetic_matrix`]).
+    pub kinetic: Vec<DMatrix<f64>>,
+    /// The torque switches (s): the table holds each twice, before and after.
+    pub switches: Vec<f64>,
+    /// The collocated velocity sensors of (87) as rows over `x1`.
+    pub sensors: DMatrix<f64>,
 }
 
-/// The diagonal of `Q`: `q_elastic` on the elastic coordinates, `q_rate` on their rates.
+/// The diagonal of `Q` of `weights = "diagonal"`: `q_elastic` on the elastic coordinates,
+/// `q_rate` on their rates.
 pub fn state_weights(fo: &FirstOrder, w: &LqrWeights) -> DVector<f64> {
     let np = fo.n_pos1();
     let nq = fo.nl.layout.n_q_total();
@@ -68,9 +79,54 @@ pub fn state_weights(fo: &FirstOrder, w: &LqrWeights) -> DVector<f64> {
     q
 }
 
+/// The strain energy `sum_s 1/2 q_s^T K_qq,s q_s` as `1/2 x1^T S x1` on the first-order state of
+/// `fo`'s form.
+pub fn strain_matrix(fo: &FirstOrder) -> DMatrix<f64> {
+    let np = fo.n_pos1();
+    let lay = &fo.nl.layout;
+    let qbase = np - lay.n_q_total();
+    let mut k = DMatrix::zeros(2 * np, 2 * np);
+    for (s, sub) in fo.nl.subs.iter().enumerate() {
+        let o = qbase + lay.q_off[s];
+        k.view_mut((o, o), (lay.n_q[s], lay.n_q[s]))
+            .copy_from(&sub.ig.k_q);
+    }
+    k
+}
+
+/// The kinetic energy of the first-order velocities at `(t, x0)` as `1/2 x1^T M_T x1`: the
+/// free-joint mass matrix `M` (the `T^T M T` of every body, eqs. 58 and 78) on the free-joint
+/// velocities `nu1`, which the paper's form gives as `nu1 = [Pi_21 Pi_22] x1` (59). Unlike
+/// `1/2 p^T M_qq p` of the elastic rates alone it does not depend on how a body's motion is split
+/// between its axes and its elastic coordinates. Held velocities (planar, fixed root) weigh
+/// nothing.
+pub fn kinetic_matrix(
+    fo: &mut FirstOrder,
+    t: f64,
+    x0: &[f64],
+) -> Result<DMatrix<f64>, DynamicsError> {
+    use crate::model::FirstOrderForm;
+    let f = fo.free_parts(t, x0)?;
+    let mut mm = f.mm;
+    for &i in &fo.nl.locked {
+        mm[(i, i)] = 0.0;
+    }
+    let npf = mm.nrows();
+    let np = fo.n_pos1();
+    let vel = match fo.joints {
+        FirstOrderForm::Paper => fo.tied_map(&f.z).0.rows(npf, npf).into_owned(),
+        FirstOrderForm::FreeJoint => {
+            let mut v = DMatrix::zeros(npf, 2 * np);
+            v.view_mut((0, np), (npf, np)).fill_with_identity();
+            v
+        }
+    };
+    Ok(vel.transpose() * mm * vel)
+}
+
 /// Integrates `sys` from `y0` with DOP853 and returns its state at every one of `times`; a
 /// failure names `what` and the time.
-fn sample<D: Dynamics>(
+pub(crate) fn sample<D: Dynamics>(
     sys: &mut D,
     y0: &[f64],
     times: &[f64],
@@ -90,6 +146,51 @@ fn sample<D: Dynamics>(
     Ok(out)
 }
 
+/// Evaluates `fo`'s inputs at `times[i]` on the piece before a switch when the table holds that
+/// time twice and `i` is the first of the pair, else on the piece after.
+fn on_piece(fo: &mut FirstOrder, times: &[f64], i: usize) {
+    let t = times[i];
+    if times.get(i + 1) == Some(&t) {
+        fo.begin_segment(t - 1e-9, t);
+    } else {
+        fo.begin_segment(t, t + 1e-9);
+    }
+}
+
+/// The table's times: a grid of `step` up to `t_end` with every torque switch (`switches`)
+/// held twice, the value before and the value after, so that the linear interpolation of the
+/// table jumps where the torque does instead of smearing the jump over a step.
+pub fn table_times(t_end: f64, step: f64, switches: &[f64]) -> Vec<f64> {
+    let inside: Vec<f64> = switches
+        .iter()
+        .copied()
+        .filter(|&b| b > 0.0 && b < t_end - 1e-9)
+        .collect();
+    let mut times: Vec<f64> = output_grid(t_end, step)
+        .into_iter()
+        .filter(|t| inside.iter().all(|b| (t - b).abs() > 1e-9))
+        .collect();
+    for b in inside {
+        times.push(b);
+        times.push(b);
+    }
+    times.sort_by(f64::total_cmp);
+    times
+}
+
+/// `times` without repeats, and for every entry of `times` its index there.
+pub(crate) fn unique(times: &[f64]) -> (Vec<f64>, Vec<usize>) {
+    let mut u: Vec<f64> = Vec::with_capacity(times.len());
+    let mut idx = Vec::with_capacity(times.len());
+    for &t in times {
+        if u.last() != Some(&t) {
+            u.push(t);
+        }
+        idx.push(u.len() - 1);
+    }
+    (u, idx)
+}
+
 /// The open-loop system of `fo` on `times` along the zero-order trajectory of `model`.
 fn tabulate(
     fo: &mut FirstOrder,
@@ -98,20 +199,22 @@ fn tabulate(
 ) -> Result<(Vec<OpenLoop>, Vec<DVector<f64>>), DynamicsError> {
     let mut zero = fo.zero.clone();
     let x0 = crate::zero_order::ZeroOrder::initial_state(model);
-    let states: Vec<DVector<f64>> = sample(
+    let (ut, idx) = unique(times);
+    let at: Vec<Vec<f64>> = sample(
         &mut zero,
         x0.as_slice(),
-        times,
+        &ut,
         (1e-11, 1e-13),
         "the zero-order trajectory of the LQR design",
-    )?
-    .into_iter()
-    .map(DVector::from_vec)
-    .collect();
+    )?;
+    let states: Vec<DVector<f64>> = idx
+        .iter()
+        .map(|&i| DVector::from_column_slice(&at[i]))
+        .collect();
     let mut systems = Vec::with_capacity(times.len());
-    for (&t, x) in times.iter().zip(&states) {
-        // Evaluate the torque on the piece after a switch that falls on a grid point.
-        fo.begin_segment(t, t + 1e-9);
+    for (i, (&t, x)) in times.iter().zip(&states).enumerate() {
+        // A torque switch is in the table twice: the piece before it, then the piece after.
+        on_piece(fo, times, i);
         systems.push(fo.open_system(t, x.as_slice())?.0);
     }
     Ok((systems, states))
@@ -119,17 +222,18 @@ fn tabulate(
 
 /// Backward Riccati and adjoint equations in reversed time `tau = T - t`, state `[vec P; s]`.
 struct Backward<'a> {
+    switches: &'a [f64],
     t_end: f64,
     times: &'a [f64],
     sys: &'a [OpenLoop],
-    q: &'a DVector<f64>,
+    q: &'a [DMatrix<f64>],
     r: f64,
     feedforward: bool,
     n: usize,
 }
 
 /// `A, B, d` at `t` from the table, linear in time between grid points.
-fn interpolate(
+pub(crate) fn interpolate(
     times: &[f64],
     sys: &[OpenLoop],
     t: f64,
@@ -156,134 +260,25 @@ impl Backward<'_> {
     fn at(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
         interpolate(self.times, self.sys, t)
     }
-}
-
-/// The Kalman-Bucy observer of the measured outputs `y = C x1` along the design's trajectory:
-/// the dual Riccati equation `S' = A S + S A^T + W - S C^T V^-1 C S`, `S(0) = W`, integrated
-/// forward; `W = w I` on the velocity rows (where the forces enter), `V = v I`. Gains
-/// `L = S C^T V^-1` on the grid. The estimation error obeys `e' = (A - L C) e`.
-struct Dual<'a> {
-    times: &'a [f64],
-    sys: &'a [OpenLoop],
-    c: &'a DMatrix<f64>,
-    w: f64,
-    v: f64,
-    n: usize,
-}
-
-impl Dynamics for Dual<'_> {
-    fn dim(&self) -> usize {
-        self.n * self.n
-    }
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
-        let n = self.n;
-        let (a, _, _) = interpolate(self.times, self.sys, t);
-        let s = DMatrix::from_column_slice(n, n, y);
-        let s = (&s + s.transpose()) * 0.5;
-        let cs = self.c * &s;
-        let mut ds = &a * &s + &s * a.transpose() - cs.transpose() * &cs / self.v;
-        for i in n / 2..n {
-            ds[(i, i)] += self.w;
-        }
-        dy.copy_from_slice(ds.as_slice());
-        Ok(())
+    /// `Q(t)`, linear between grid points.
+    fn weight(&self, t: f64) -> DMatrix<f64> {
+        let (k, k1, w) = bracket(self.times, t);
+        &self.q[k] * (1.0 - w) + &self.q[k1] * w
     }
 }
 
-/// Estimation error `e' = (A - L C) e` with gains interpolated on the grid.
-struct ErrorDynamics<'a> {
-    times: &'a [f64],
-    sys: &'a [OpenLoop],
-    c: &'a DMatrix<f64>,
-    gains: &'a [DMatrix<f64>],
-}
-
-impl Dynamics for ErrorDynamics<'_> {
-    fn dim(&self) -> usize {
-        self.c.ncols()
+/// Grid interval `(k, k + 1)` holding `t` (clamped to the table) and the weight of `k + 1`.
+pub(crate) fn bracket(times: &[f64], t: f64) -> (usize, usize, f64) {
+    let n = times.len();
+    if n < 2 {
+        return (0, 0, 0.0);
     }
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
-        let (a, _, _) = interpolate(self.times, self.sys, t);
-        let n = self.times.len();
-        let k = self
-            .times
-            .partition_point(|&s| s <= t)
-            .saturating_sub(1)
-            .min(n - 1);
-        let k1 = (k + 1).min(n - 1);
-        let w = if k1 > k {
-            ((t - self.times[k]) / (self.times[k1] - self.times[k])).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let l = &self.gains[k] * (1.0 - w) + &self.gains[k1] * w;
-        let e = DVector::from_column_slice(y);
-        let de = (&a - l * self.c) * e;
-        dy.copy_from_slice(de.as_slice());
-        Ok(())
-    }
-}
-
-impl Design {
-    /// Kalman-Bucy gains `L(t_k)` for the outputs `C` (see [`Dual`]).
-    pub fn observer_gains(
-        &self,
-        c: &DMatrix<f64>,
-        w: f64,
-        v: f64,
-    ) -> Result<Vec<DMatrix<f64>>, DynamicsError> {
-        let n = c.ncols();
-        let mut dual = Dual {
-            times: &self.times,
-            sys: &self.systems,
-            c,
-            w,
-            v,
-            n,
-        };
-        let mut y0 = vec![0.0; n * n];
-        for i in n / 2..n {
-            y0[i * n + i] = w;
-        }
-        let gains = sample(
-            &mut dual,
-            &y0,
-            &self.times,
-            (1e-9, 1e-12),
-            "the observer's Riccati integration",
-        )?
-        .into_iter()
-        .map(|y| DMatrix::from_column_slice(n, n, &y) * c.transpose() / v)
-        .collect();
-        Ok(gains)
-    }
-
-    /// The estimation error from `e0` on the grid, with the observer `gains` (zero gains: the
-    /// open-loop error).
-    pub fn estimation_error(
-        &self,
-        c: &DMatrix<f64>,
-        gains: &[DMatrix<f64>],
-        e0: &DVector<f64>,
-    ) -> Result<Vec<DVector<f64>>, DynamicsError> {
-        let mut sys = ErrorDynamics {
-            times: &self.times,
-            sys: &self.systems,
-            c,
-            gains,
-        };
-        let out = sample(
-            &mut sys,
-            e0.as_slice(),
-            &self.times,
-            (1e-10, 1e-14),
-            "the estimation error integration",
-        )?
-        .into_iter()
-        .map(DVector::from_vec)
-        .collect();
-        Ok(out)
-    }
+    let k = times
+        .partition_point(|&s| s <= t)
+        .saturating_sub(1)
+        .min(n - 2);
+    let w = ((t - times[k]) / (times[k + 1] - times[k])).clamp(0.0, 1.0);
+    (k, k + 1, w)
 }
 
 impl Dynamics for Backward<'_> {
@@ -299,10 +294,7 @@ impl Dynamics for Backward<'_> {
         let s = DVector::from_column_slice(&y[n * n..]);
         let bt_p = b.transpose() * &p;
         let k = &bt_p / self.r;
-        let mut dp = a.transpose() * &p + &p * &a - bt_p.transpose() * &k;
-        for i in 0..n {
-            dp[(i, i)] += self.q[i];
-        }
+        let dp = a.transpose() * &p + &p * &a - bt_p.transpose() * &k + self.weight(t);
         dy[..n * n].copy_from_slice(dp.as_slice());
         if self.feedforward {
             let acl = &a - &b * &k;
@@ -312,6 +304,9 @@ impl Dynamics for Backward<'_> {
             dy[n * n..].iter_mut().for_each(|v| *v = 0.0);
         }
         Ok(())
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.switches.iter().map(|&b| self.t_end - b).collect()
     }
     fn state_name(&self, i: usize) -> String {
         let n = self.n;
@@ -329,12 +324,34 @@ pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsErro
         t: 0.0,
         message: "the model has no `[control.lqr]` weights".into(),
     })?;
-    let t_end = w.horizon.unwrap_or(model.simulation.t_end);
-    let times = output_grid(t_end, w.step);
+    // The Riccati equation starts `tail` past the horizon: over the run the gains are then
+    // those of a horizon that does not close (the terminal weight's effect decays backward).
+    let t_end = w.horizon.unwrap_or(model.simulation.t_end) + w.tail;
+    let switches: Vec<f64> = fo.zero.breakpoints();
+    let times = table_times(t_end, w.step, &switches);
     let (systems, zero_states) = tabulate(fo, model, &times)?;
-    let q = state_weights(fo, &w);
-    let n = q.len();
+    let strain = strain_matrix(fo);
+    let kinetic: Vec<DMatrix<f64>> = times
+        .iter()
+        .zip(&zero_states)
+        .enumerate()
+        .map(|(i, (&t, x0))| {
+            on_piece(fo, &times, i);
+            kinetic_matrix(fo, t, x0.as_slice())
+        })
+        .collect::<Result<_, DynamicsError>>()?;
+    let q: Vec<DMatrix<f64>> = match w.weighting {
+        LqrWeighting::Diagonal => {
+            vec![DMatrix::from_diagonal(&state_weights(fo, &w)); times.len()]
+        }
+        LqrWeighting::Energy => kinetic
+            .iter()
+            .map(|m| &strain * w.q_elastic + m * w.q_rate)
+            .collect(),
+    };
+    let n = strain.nrows();
     let mut back = Backward {
+        switches: &switches,
         t_end,
         times: &times,
         sys: &systems,
@@ -344,18 +361,18 @@ pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsErro
         n,
     };
     let mut y0 = vec![0.0; n * n + n];
-    for i in 0..n {
-        y0[i * n + i] = q[i];
-    }
-    let taus: Vec<f64> = times.iter().rev().map(|&t| t_end - t).collect();
-    let mut out = sample(
+    y0[..n * n].copy_from_slice(q[q.len() - 1].as_slice());
+    let (ut, idx) = unique(&times);
+    let taus: Vec<f64> = ut.iter().rev().map(|&t| t_end - t).collect();
+    let mut back_out = sample(
         &mut back,
         &y0,
         &taus,
         (1e-9, 1e-9),
         "the backward Riccati integration",
     )?;
-    out.reverse();
+    back_out.reverse();
+    let out: Vec<&Vec<f64>> = idx.iter().map(|&i| &back_out[i]).collect();
     let nu = model.actuators.len();
     let mut law = Lqr {
         times: times.clone(),
@@ -393,6 +410,10 @@ pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsErro
         s: ss,
         q,
         r: w.r,
+        strain,
+        kinetic,
+        switches,
+        sensors: fo.velocity_sensors(),
     })
 }
 
@@ -421,12 +442,9 @@ impl Design {
     /// point `k`: `|A^T P + P A - P B R^-1 B^T P + Q|_max / |Q|_max`.
     pub fn are_residual(&self, k: usize) -> f64 {
         let (sys, p) = (&self.systems[k], &self.p[k]);
-        let mut res =
-            sys.a.transpose() * p + p * &sys.a - p * &sys.b * sys.b.transpose() * p / self.r;
-        for i in 0..self.q.len() {
-            res[(i, i)] += self.q[i];
-        }
-        res.amax() / self.q.amax().max(1e-300)
+        let res = sys.a.transpose() * p + p * &sys.a - p * &sys.b * sys.b.transpose() * p / self.r
+            + &self.q[k];
+        res.amax() / self.q[k].amax().max(1e-300)
     }
 
     /// Eigenvalues of the frozen closed loop `A - B K` at grid point `k`, sorted by real part.
@@ -474,7 +492,7 @@ impl Design {
     }
 }
 
-fn sorted(mut v: Vec<Complex<f64>>) -> Vec<Complex<f64>> {
+pub(crate) fn sorted(mut v: Vec<Complex<f64>>) -> Vec<Complex<f64>> {
     v.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
     v
 }

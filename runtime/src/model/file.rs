@@ -214,6 +214,16 @@ pub struct RawLqr {
     pub horizon: Option<S<f64>>,
     pub feedforward: Option<S<bool>>,
     pub step: Option<S<f64>>,
+    pub weights: Option<S<RawLqrWeighting>>,
+    pub tail: Option<S<f64>>,
+}
+
+/// `[control.lqr] weights`.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawLqrWeighting {
+    Diagonal,
+    Energy,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

@@ -619,6 +619,22 @@ pub struct LqrWeights {
     pub feedforward: bool,
     /// Step of the gain table (s).
     pub step: f64,
+    /// What `q_elastic` and `q_rate` weigh: every coordinate alike, or the energies.
+    pub weighting: LqrWeighting,
+    /// Time past the horizon (s) from which the Riccati and adjoint equations are integrated
+    /// backward, so that the gains over the run are not those of a closing horizon.
+    pub tail: f64,
+}
+
+/// What the LQR's state weight `Q` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LqrWeighting {
+    /// `Q` diagonal: `q_elastic` on every elastic coordinate, `q_rate` on every elastic rate.
+    Diagonal,
+    /// `x^T Q x = 2 q_elastic U + 2 q_rate T`: `U = sum 1/2 q^T K_qq q` the strain energy and `T`
+    /// the kinetic energy of the first-order velocities, `1/2 nu^T M nu` with the free-joint mass
+    /// matrix (frame-independent: the body axes' rates and the elastic rates together).
+    Energy,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -913,6 +913,16 @@ impl<'a> Cx<'a> {
             horizon,
             feedforward: r.feedforward.as_ref().map_or(true, |e| *e.get_ref()),
             step,
+            weighting: match r.weights.as_ref().map(|w| *w.get_ref()) {
+                None | Some(RawLqrWeighting::Diagonal) => LqrWeighting::Diagonal,
+                Some(RawLqrWeighting::Energy) => LqrWeighting::Energy,
+            },
+            tail: r
+                .tail
+                .as_ref()
+                .map(|g| self.non_negative(who, "tail", g))
+                .transpose()?
+                .unwrap_or(0.0),
         }))
     }
 

@@ -1,0 +1,396 @@
+//! Output feedback for the first-order system (78): a Kalman-Bucy observer of what the model's
+//! sensors measure, and the LQR of `crate::lqr` run on its estimate.
+//!
+//! Sensors ([`outputs`]): the collocated velocity sensors of (87) at the actuators
+//! (`d_i^T Phi_i p`), the root's attitude perturbation `beta_11` and, for every hinge, the
+//! rotation of the child relative to its parent's axes, which the paper's constraint (59) ties to
+//! the parent's slope at the hinge (`Psi_p(L_pq) q_p`). Rows that are identically zero (out of
+//! the plane of a planar scene) are left out.
+//!
+//! The observer `x^' = A x^ + B u + d + L (y - C x^)` knows the inputs and the maneuver's
+//! disturbance `d`. Its gain `L = S C^T V^-1` comes from the dual (filter) Riccati equation
+//! integrated forward along the zero-order trajectory,
+//!
+//! ```text
+//! S' = A S + S A^T + W - S C^T V^-1 C S,      S(0) = S_0,
+//! ```
+//!
+//! `W = w I` on the velocity rows (where the forces enter), `V` diagonal (sensor noise),
+//! `S_0 = s_0 I` (the initial estimate's uncertainty). The estimation error obeys
+//! `e' = (A - L C) e`.
+//!
+//! The root's position perturbation `U_11` is not observed by any of these sensors, and nothing
+//! depends on it (translation invariance: its columns of `A` vanish outside its own rows, which
+//! [`Design::u11_coupling`] measures); `Q` does not weigh it, so `K` has no entry on it. The
+//! estimation error and the frozen eigenvalues are therefore judged on the rest of the state
+//! (`U_11` rows and columns removed: exact, as the system is block triangular).
+
+use crate::dynamics::{Dynamics, DynamicsError};
+use crate::first_order::synthesis::{FirstOrder, OpenLoop};
+use crate::lqr::{bracket, interpolate, sample, sorted, unique, Design};
+use crate::control::{ActuatorLaw, Measured};
+use nalgebra::{Complex, DMatrix, DVector};
+
+/// The weights of the Kalman-Bucy observer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObserverWeights {
+    /// Process noise intensity `w` on every velocity row (`W = w I` there).
+    pub process: f64,
+    /// Noise variance of a velocity sensor ((m/s)^2 s).
+    pub velocity_noise: f64,
+    /// Noise variance of an angle sensor (rad^2 s).
+    pub angle_noise: f64,
+    /// Initial covariance `s_0` of every state (`S(0) = s_0 I`).
+    pub initial: f64,
+}
+
+impl Default for ObserverWeights {
+    fn default() -> Self {
+        ObserverWeights {
+            process: 1.0,
+            velocity_noise: 1e-6,
+            angle_noise: 1e-8,
+            initial: 1e-2,
+        }
+    }
+}
+
+/// The measured outputs `y = C x1` of `fo`'s form and the noise variance of each row.
+pub fn outputs(fo: &FirstOrder, w: &ObserverWeights) -> (DMatrix<f64>, DVector<f64>) {
+    let cv = fo.velocity_sensors();
+    let n = cv.ncols();
+    let np = n / 2;
+    let lay = &fo.nl.layout;
+    let qbase = np - lay.n_q_total();
+    let mut rows: Vec<(DVector<f64>, f64)> = Vec::new();
+    for i in 0..cv.nrows() {
+        rows.push((cv.row(i).transpose(), w.velocity_noise));
+    }
+    // The root's attitude perturbation: beta_11 (both forms put it after U_11).
+    for i in 0..3 {
+        let mut r = DVector::zeros(n);
+        r[3 + i] = 1.0;
+        rows.push((r, w.angle_noise));
+    }
+    // Joint angles: the child's rotation relative to its parent's axes, Psi_p(L_pq) q_p.
+    for (s, psi) in fo.psi_hinge().iter().enumerate() {
+        let Some(p) = fo.nl.parent[s] else { continue };
+        for i in 0..3 {
+            let mut r = DVector::zeros(n);
+            for k in 0..lay.n_q[p] {
+                r[qbase + lay.q_off[p] + k] = psi[(i, k)];
+            }
+            rows.push((r, w.angle_noise));
+        }
+    }
+    // Planar scenes: out-of-plane rows read held coordinates only; drop the rows that read
+    // nothing, and the held coordinates.
+    let held: Vec<usize> = held_coordinates(fo);
+    rows.retain(|(r, _)| {
+        r.iter()
+            .enumerate()
+            .any(|(j, v)| *v != 0.0 && !held.contains(&j))
+    });
+    let mut c = DMatrix::zeros(rows.len(), n);
+    let mut v = DVector::zeros(rows.len());
+    for (i, (r, var)) in rows.into_iter().enumerate() {
+        c.row_mut(i).copy_from(&r.transpose());
+        v[i] = var;
+    }
+    (c, v)
+}
+
+/// Indices of `x1` the first order holds at zero (out-of-plane motion of a planar scene, a fixed
+/// root) in the paper's form: the rigid rows of the root that the nonlinear model locks.
+fn held_coordinates(fo: &FirstOrder) -> Vec<usize> {
+    use crate::model::FirstOrderForm;
+    let np = fo.n_pos1();
+    let lay = &fo.nl.layout;
+    let npf = lay.n_pos();
+    let mut h = Vec::new();
+    for &i in &fo.nl.locked {
+        // `locked` indexes the free-joint velocities; the root's six map one to one to both forms.
+        let j = match fo.joints {
+            FirstOrderForm::FreeJoint => Some(i),
+            FirstOrderForm::Paper if i < 6 => Some(i),
+            FirstOrderForm::Paper => None,
+        };
+        if let Some(j) = j {
+            if j < npf {
+                h.push(j);
+                h.push(np + j);
+            }
+        }
+    }
+    h
+}
+
+/// The dual Riccati equation of the observer, state `vec S`.
+struct Dual<'a> {
+    switches: &'a [f64],
+    times: &'a [f64],
+    sys: &'a [OpenLoop],
+    c: &'a DMatrix<f64>,
+    v_inv: DVector<f64>,
+    w: f64,
+    n: usize,
+}
+
+impl Dynamics for Dual<'_> {
+    fn dim(&self) -> usize {
+        self.n * self.n
+    }
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
+        let n = self.n;
+        let (a, _, _) = interpolate(self.times, self.sys, t);
+        let s = DMatrix::from_column_slice(n, n, y);
+        let s = (&s + s.transpose()) * 0.5;
+        let cs = self.c * &s;
+        let mut vcs = cs.clone();
+        for (i, mut r) in vcs.row_iter_mut().enumerate() {
+            r *= self.v_inv[i];
+        }
+        let mut ds = &a * &s + &s * a.transpose() - cs.transpose() * vcs;
+        for i in n / 2..n {
+            ds[(i, i)] += self.w;
+        }
+        dy.copy_from_slice(ds.as_slice());
+        Ok(())
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.switches.to_vec()
+    }
+    fn state_name(&self, i: usize) -> String {
+        format!("observer Riccati S[{}, {}]", i % self.n, i / self.n)
+    }
+}
+
+/// The first-order system (78) on the design's table run with a law, optionally on the estimate
+/// of an observer: state `[x1]` or `[x1; x^]`.
+struct LinearRun<'a> {
+    d: &'a Design,
+    law: &'a dyn ActuatorLaw,
+    observer: Option<(&'a DMatrix<f64>, &'a [DMatrix<f64>])>,
+    n: usize,
+    u: Vec<f64>,
+}
+
+impl Dynamics for LinearRun<'_> {
+    fn dim(&self) -> usize {
+        self.n * if self.observer.is_some() { 2 } else { 1 }
+    }
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
+        let n = self.n;
+        let (a, b, d) = interpolate(&self.d.times, &self.d.systems, t);
+        let x = DVector::from_column_slice(&y[..n]);
+        let vel = &self.d.sensors * &x;
+        let est = if self.observer.is_some() {
+            &y[n..]
+        } else {
+            &y[..n]
+        };
+        self.law.forces(
+            &Measured {
+                t,
+                velocity: vel.as_slice(),
+                state: est,
+            },
+            &mut self.u,
+        );
+        let u = DVector::from_column_slice(&self.u);
+        let bu = &b * u;
+        let dx = &a * &x + &bu + &d;
+        dy[..n].copy_from_slice(dx.as_slice());
+        if let Some((c, gains)) = self.observer {
+            let xh = DVector::from_column_slice(est);
+            let (k, k1, w) = bracket(&self.d.times, t);
+            let l = &gains[k] * (1.0 - w) + &gains[k1] * w;
+            let dxh = &a * &xh + &bu + &d + l * (c * (&x - &xh));
+            dy[n..].copy_from_slice(dxh.as_slice());
+        }
+        Ok(())
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.d.switches.clone()
+    }
+    fn state_name(&self, i: usize) -> String {
+        if i < self.n {
+            format!("x1[{i}]")
+        } else {
+            format!("estimate x^[{}]", i - self.n)
+        }
+    }
+}
+
+/// Removes the root's position perturbation `U_11` (rows and columns 0..3 of each `n`-block).
+fn without_u11(m: &DMatrix<f64>, n: usize) -> DMatrix<f64> {
+    let keep: Vec<usize> = (0..m.nrows()).filter(|i| i % n >= 3).collect();
+    DMatrix::from_fn(keep.len(), keep.len(), |i, j| m[(keep[i], keep[j])])
+}
+
+impl Design {
+    /// Kalman-Bucy gains `L(t_k)` for the outputs `C` with noise variances `v` (see the module).
+    pub fn observer_gains(
+        &self,
+        c: &DMatrix<f64>,
+        v: &DVector<f64>,
+        w: &ObserverWeights,
+    ) -> Result<Vec<DMatrix<f64>>, DynamicsError> {
+        let n = c.ncols();
+        let v_inv = v.map(|x| 1.0 / x);
+        let mut dual = Dual {
+            switches: &self.switches,
+            times: &self.times,
+            sys: &self.systems,
+            c,
+            v_inv: v_inv.clone(),
+            w: w.process,
+            n,
+        };
+        let y0 = DMatrix::<f64>::identity(n, n) * w.initial;
+        let (ut, idx) = unique(&self.times);
+        let at = sample(
+            &mut dual,
+            y0.as_slice(),
+            &ut,
+            (1e-8, 1e-12 * w.initial),
+            "the observer's Riccati integration",
+        )?;
+        let gains = idx
+            .iter()
+            .map(|&i| {
+            let mut g = DMatrix::from_column_slice(n, n, &at[i]) * c.transpose();
+            for (j, mut col) in g.column_iter_mut().enumerate() {
+                col *= v_inv[j];
+            }
+            g
+        })
+        .collect();
+        Ok(gains)
+    }
+
+    /// The estimation error `e' = (A - L C) e` from `e0` on the grid.
+    pub fn estimation_error(
+        &self,
+        c: &DMatrix<f64>,
+        gains: &[DMatrix<f64>],
+        e0: &DVector<f64>,
+    ) -> Result<Vec<DVector<f64>>, DynamicsError> {
+        // The error of an observer run with the law off: x1 from 0, the estimate from -e0.
+        let off = crate::control::Lqr {
+            enabled: false,
+            ..self.law.clone()
+        };
+        let n = e0.len();
+        let mut y0 = vec![0.0; 2 * n];
+        for i in 0..n {
+            y0[n + i] = -e0[i];
+        }
+        let (ut, idx) = unique(&self.times);
+        let at = self.run_from(&off, Some((c, gains)), &y0, &ut)?;
+        let out: Vec<&Vec<f64>> = idx.iter().map(|&i| &at[i]).collect();
+        Ok(out
+            .into_iter()
+            .map(|y| DVector::from_fn(n, |i, _| y[i] - y[n + i]))
+            .collect())
+    }
+
+    /// The first-order system (78) on the design's table from `x0`, the actuators driven by `law`
+    /// (which reads the collocated velocities of `x1` and, as its state, `x1` itself or, with an
+    /// observer `(C, L)`, the estimate started at `x_hat0`): the state `x1` (and the estimate)
+    /// at `times`. The table's `A, B, d` are linear between grid points; the perturbed solution
+    /// evaluates them exactly (the CLI compares the two).
+    pub fn run_linear(
+        &self,
+        law: &dyn ActuatorLaw,
+        observer: Option<(&DMatrix<f64>, &[DMatrix<f64>])>,
+        x0: &DVector<f64>,
+        x_hat0: &DVector<f64>,
+        times: &[f64],
+    ) -> Result<Vec<Vec<f64>>, DynamicsError> {
+        let mut y0 = x0.as_slice().to_vec();
+        if observer.is_some() {
+            y0.extend(x_hat0.iter());
+        }
+        self.run_from(law, observer, &y0, times)
+    }
+
+    fn run_from(
+        &self,
+        law: &dyn ActuatorLaw,
+        observer: Option<(&DMatrix<f64>, &[DMatrix<f64>])>,
+        y0: &[f64],
+        times: &[f64],
+    ) -> Result<Vec<Vec<f64>>, DynamicsError> {
+        let mut sys = LinearRun {
+            d: self,
+            law,
+            observer,
+            n: self.law.n_x,
+            u: vec![0.0; self.law.n_u],
+        };
+        sample(&mut sys, y0, times, (1e-9, 1e-12), "the first-order run on the design's table")
+    }
+
+    /// Strain plus kinetic energy of a first-order state (or error) at grid point `k`:
+    /// `1/2 e^T (S + M_T(t_k)) e` (J).
+    pub fn energy(&self, k: usize, e: &[f64]) -> f64 {
+        let e = DVector::from_column_slice(e);
+        0.5 * e.dot(&((&self.strain + &self.kinetic[k]) * &e))
+    }
+
+    /// Strain energy `1/2 x1^T S x1` (J).
+    pub fn strain_energy(&self, x: &[f64]) -> f64 {
+        let x = DVector::from_column_slice(&x[..self.strain.nrows()]);
+        0.5 * x.dot(&(&self.strain * &x))
+    }
+
+    /// Largest entry of the columns of `U_11` in the rows of every other state at grid point `k`,
+    /// relative to the largest entry of `A` (zero: the restriction to the rest is exact).
+    pub fn u11_coupling(&self, k: usize) -> f64 {
+        let a = &self.systems[k].a;
+        let n = a.nrows();
+        let mut m: f64 = 0.0;
+        for i in 0..n {
+            if i >= 3 {
+                for j in 0..3 {
+                    m = m.max(a[(i, j)].abs());
+                }
+            }
+        }
+        m / a.amax()
+    }
+
+    /// Eigenvalues of the frozen estimation error `A - L C` at grid point `k`, without `U_11`.
+    pub fn observer_eigenvalues(
+        &self,
+        k: usize,
+        c: &DMatrix<f64>,
+        l: &DMatrix<f64>,
+    ) -> Vec<Complex<f64>> {
+        let m = &self.systems[k].a - l * c;
+        let n = m.nrows();
+        sorted(without_u11(&m, n).complex_eigenvalues().iter().copied().collect())
+    }
+
+    /// Eigenvalues of the frozen output-feedback loop at grid point `k`, state `[x1; x^]`:
+    /// `[[A, -B K], [L C, A - L C - B K]]`, without `U_11` (of both).
+    pub fn output_feedback_eigenvalues(
+        &self,
+        k: usize,
+        c: &DMatrix<f64>,
+        l: &DMatrix<f64>,
+    ) -> Vec<Complex<f64>> {
+        let sys = &self.systems[k];
+        let n = sys.a.nrows();
+        let bk = &sys.b * self.gain(k);
+        let lc = l * c;
+        let mut m = DMatrix::zeros(2 * n, 2 * n);
+        m.view_mut((0, 0), (n, n)).copy_from(&sys.a);
+        m.view_mut((0, n), (n, n)).copy_from(&(-&bk));
+        m.view_mut((n, 0), (n, n)).copy_from(&lc);
+        m.view_mut((n, n), (n, n))
+            .copy_from(&(&sys.a - &lc - &bk));
+        sorted(without_u11(&m, n).complex_eigenvalues().iter().copied().collect())
+    }
+}
