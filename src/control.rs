@@ -11,11 +11,14 @@
 
 use crate::plots::{line_chart, Series};
 use anyhow::{anyhow, bail, Context, Result};
+use flexmb_runtime::control::{ActuatorLaw, Feedback};
 use flexmb_runtime::integrate::{integrate, output_grid, Settings};
 use flexmb_runtime::lqr;
 use flexmb_runtime::model::{ControlLaw, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
+use flexmb_runtime::observer::{self, ObserverWeights};
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+use nalgebra::DVector;
 use plotters::style::RGBColor;
 use std::io::Write;
 use std::path::PathBuf;
@@ -51,8 +54,32 @@ struct Outcome {
     energy: Vec<f64>,
     /// Strain energy `1/2 q^T K q` on the same grid (the frame-independent measure).
     strain: Vec<f64>,
+    /// The state at the end of the run.
+    last: Vec<f64>,
     wall: f64,
 }
+
+/// Mean and largest of `v` over `[i, end]`.
+fn mean_max(v: &[f64], i: usize) -> (f64, f64) {
+    let after = &v[i..];
+    (
+        after.iter().sum::<f64>() / after.len() as f64,
+        after.iter().fold(0.0f64, |m, x| m.max(*x)),
+    )
+}
+
+/// Direct velocity feedback of every actuator at `gain`, saturated at `limit`.
+fn dvf(n: usize, gain: f64, limit: Option<f64>) -> Feedback {
+    Feedback {
+        law: ControlLaw::DirectVelocityFeedback,
+        enabled: true,
+        gains: vec![gain; n],
+        limit,
+    }
+}
+
+/// The gains of the DVF sweep (N s/m).
+const DVF_SWEEP: [f64; 9] = [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0];
 
 fn run_case(case: &Case, grid: &[f64]) -> Result<Outcome> {
     let start = Instant::now();
@@ -69,6 +96,7 @@ fn run_case(case: &Case, grid: &[f64]) -> Result<Outcome> {
     let settings = Settings::new(s.integrator, s.rtol, s.atol, s.dt);
     let mut energy = Vec::with_capacity(grid.len());
     let mut strain = Vec::with_capacity(grid.len());
+    let mut last = Vec::new();
     integrate(
         dynamics.as_mut(),
         x0.as_slice(),
@@ -78,6 +106,7 @@ fn run_case(case: &Case, grid: &[f64]) -> Result<Outcome> {
             let snap = observer.snapshot(x);
             energy.push(lqr::elastic_energy(&nl, &snap));
             strain.push(lqr::strain_energy(&nl, &snap));
+            last = x.to_vec();
             Ok(())
         },
     )
@@ -85,6 +114,7 @@ fn run_case(case: &Case, grid: &[f64]) -> Result<Outcome> {
     Ok(Outcome {
         energy,
         strain,
+        last,
         wall: start.elapsed().as_secs_f64(),
     })
 }
@@ -135,6 +165,46 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         }
         m
     };
+    // The design (with feedforward, the model's setting), then the runs on its table of the
+    // first-order system (78): the DVF gain sweep at the same force limit, and the output
+    // feedback (LQR on a Kalman-Bucy estimate, `flexmb_runtime::observer`).
+    let design_model = with(ControlLaw::Lqr, true, true);
+    let mut fo = flexmb_runtime::first_order::FirstOrder::new(
+        &design_model,
+        design_model.simulation.first_order,
+    );
+    let design = lqr::design(&mut fo, &design_model).map_err(|e| anyhow!("LQR design: {e}"))?;
+    let n_x = design.law.n_x;
+    let n_u = design.law.n_u;
+    let zero = DVector::zeros(n_x);
+    let table = |law: &dyn ActuatorLaw| -> Result<Vec<f64>> {
+        let out = design
+            .run_linear(law, None, &zero, &zero, &grid)
+            .map_err(|e| anyhow!("first-order run on the design's table: {e}"))?;
+        Ok(out.iter().map(|x| design.strain_energy(x)).collect())
+    };
+    let limit = model.force_limit;
+    let mut best = (f64::INFINITY, model.control.gain);
+    println!(
+        "direct velocity feedback sweep at force limit {} (first-order system on the design's \
+         table): gain N s/m, mean / largest strain energy after the maneuver (J)",
+        limit.map_or("none".to_string(), |l| format!("{l} N"))
+    );
+    for g in DVF_SWEEP {
+        let (mean, max) = mean_max(&table(&dvf(n_u, g, limit))?, i_end);
+        println!("  dvf gain {g:>5}: {mean:.4} / {max:.4}");
+        if mean < best.0 {
+            best = (mean, g);
+        }
+    }
+    let best_gain = best.1;
+    println!("  best: gain {best_gain} N s/m");
+    let with_gain = |g: f64| {
+        let mut m = with(ControlLaw::DirectVelocityFeedback, false, true);
+        m.control.gain = g;
+        m.actuators.iter_mut().for_each(|a| a.gain = None);
+        m
+    };
     let p = SolutionKind::Perturbed;
     let mut cases = vec![
         Case {
@@ -146,6 +216,11 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             label: "dvf",
             kind: p,
             model: with(ControlLaw::DirectVelocityFeedback, false, true),
+        },
+        Case {
+            label: "dvf_best",
+            kind: p,
+            model: with_gain(best_gain),
         },
         Case {
             label: "lqr",
@@ -164,6 +239,11 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             label: "nonlinear_dvf",
             kind: n,
             model: with(ControlLaw::DirectVelocityFeedback, false, true),
+        });
+        cases.push(Case {
+            label: "nonlinear_dvf_best",
+            kind: n,
+            model: with_gain(best_gain),
         });
         cases.push(Case {
             label: "nonlinear_lqr_ff",
@@ -198,44 +278,121 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     let limit = model
         .force_limit
         .map_or("none".to_string(), |l| format!("{l} N"));
+    let k_end = design.index(t_end);
     println!(
-        "{}: elastic energy (J), force limit {limit}, end of maneuver t = {:.2} s",
-        model.name, grid[i_end]
+        "{}: force limit {limit}, end of maneuver t = {:.2} s; strain energy U = 1/2 q^T K q (J) \
+         after the maneuver, mean and largest over [{:.2}, {t_end}] s, at the end, and U + T \
+         (T the kinetic energy of the first-order velocities) at the end; E_el the body-axes \
+         elastic energy",
+        model.name, grid[i_end], grid[i_end]
     );
     println!(
-        "{:<18} {:>14} {:>14} {:>16} {:>16} {:>10}",
-        "case", "E_el(maneuver)", "E_el(t_end)", "mean U_strain", "max U_strain", "wall s"
+        "{:<20} {:>14} {:>14} {:>12} {:>12} {:>12} {:>12} {:>8}",
+        "case",
+        "E_el(maneuver)",
+        "E_el(t_end)",
+        "mean U",
+        "max U",
+        "U(t_end)",
+        "U+T(t_end)",
+        "wall s"
     );
     // NOTE: `E_el` counts the elastic rates' kinetic energy in the body axes, which a nearly
     // dependent basis inflates (see `lqr::strain_energy`); the strain energy after the maneuver
-    // (mean and largest over [end of maneuver, t_end]) is the measure to compare laws by.
+    // is the measure to compare laws by.
     for (c, o) in cases.iter().zip(&outcomes) {
-        let after = &o.strain[i_end..];
-        let mean = after.iter().sum::<f64>() / after.len() as f64;
-        let max = after.iter().fold(0.0f64, |m, v| m.max(*v));
+        let (mean, max) = mean_max(&o.strain, i_end);
+        let total = if c.kind == SolutionKind::Perturbed && o.last.len() >= n_x {
+            format!("{:.4}", design.energy(k_end, &o.last[o.last.len() - n_x..]))
+        } else {
+            "-".to_string()
+        };
         println!(
-            "{:<18} {:>14.4e} {:>14.4e} {:>16.4e} {:>16.4e} {:>10.1}",
+            "{:<20} {:>14.4e} {:>14.4e} {:>12.4} {:>12.4} {:>12.4} {:>12} {:>8.1}",
             c.label,
             o.energy[i_end],
             o.energy[o.energy.len() - 1],
             mean,
             max,
+            o.strain[o.strain.len() - 1],
+            total,
             o.wall
         );
     }
 
-    // Frozen-coefficient eigenvalues of the design (with feedforward, the model's setting).
-    let design_model = with(ControlLaw::Lqr, true, true);
-    let mut fo = flexmb_runtime::first_order::FirstOrder::new(
-        &design_model,
-        design_model.simulation.first_order,
+    // The same laws on the design's table, and the output feedback.
+    let w = ObserverWeights::default();
+    let (c_out, v_out) = observer::outputs(&fo, &w);
+    let gains = design
+        .observer_gains(&c_out, &v_out, &w)
+        .map_err(|e| anyhow!("observer design: {e}"))?;
+    // A wrong initial estimate: every elastic coordinate off by 1 cm.
+    let nq = fo.nl.layout.n_q_total();
+    let mut e0 = DVector::zeros(n_x);
+    for k in 0..nq {
+        e0[n_x / 2 - nq + k] = 0.01;
+    }
+    let mut ff_off = design.law.clone();
+    ff_off.feedforward.iter_mut().for_each(|v| *v = 0.0);
+    let output_run = design
+        .run_linear(&design.law, Some((&c_out, &gains)), &zero, &e0, &grid)
+        .map_err(|e| anyhow!("output-feedback run: {e}"))?;
+    let output_strain: Vec<f64> = output_run.iter().map(|x| design.strain_energy(x)).collect();
+    let off_law = Feedback {
+        enabled: false,
+        ..dvf(n_u, 0.0, model.force_limit)
+    };
+    let table_runs: Vec<(&str, Vec<f64>)> = vec![
+        ("off", table(&off_law)?),
+        (
+            "dvf",
+            table(&dvf(n_u, model.control.gain, model.force_limit))?,
+        ),
+        ("dvf_best", table(&dvf(n_u, best_gain, model.force_limit))?),
+        ("lqr", table(&ff_off)?),
+        ("lqr_ff", table(&design.law)?),
+        ("lqr_ff_output", output_strain),
+    ];
+    println!(
+        "on the design's table ({} outputs: collocated velocities, root attitude, joint angles; \
+         output feedback from an estimate 1 cm off in every elastic coordinate):",
+        c_out.nrows()
     );
-    let design = lqr::design(&mut fo, &design_model).map_err(|e| anyhow!("LQR design: {e}"))?;
+    for (label, u) in &table_runs {
+        let (mean, max) = mean_max(u, i_end);
+        let agree = cases
+            .iter()
+            .zip(&outcomes)
+            .find(|(c, _)| c.label == *label && c.kind == SolutionKind::Perturbed)
+            .map(|(_, o)| {
+                let (pm, _) = mean_max(&o.strain, i_end);
+                format!(
+                    " (perturbed solution {pm:.4}, relative difference {:.1e})",
+                    (mean - pm).abs() / pm
+                )
+            })
+            .unwrap_or_default();
+        println!("  {label:<14} mean U {mean:.4}, max U {max:.4}{agree}");
+    }
+    let err = design
+        .estimation_error(&c_out, &gains, &e0)
+        .map_err(|e| anyhow!("estimation error: {e}"))?;
     let at: Vec<f64> = [0.5 * maneuver_end, maneuver_end + 0.5, t_end - 0.5]
         .into_iter()
         .filter(|&t| t > 0.0 && t < t_end)
         .collect();
     print!("{}", lqr::frozen_report(&design, &at, 0.1));
+    print!(
+        "{}",
+        observer::report(
+            &design,
+            &c_out,
+            &gains,
+            &err,
+            &[0.0, maneuver_end, t_end],
+            &at
+        )
+    );
 
     let csv = args.out.join("control_energy.csv");
     let mut f =
@@ -260,8 +417,24 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             .collect();
         writeln!(f, "{t},{}", row.join(","))?;
     }
+    let table_csv = args.out.join("control_table_strain_energy.csv");
+    let mut f = std::fs::File::create(&table_csv)
+        .with_context(|| format!("cannot write {}", table_csv.display()))?;
+    let th: Vec<&str> = table_runs.iter().map(|(l, _)| *l).collect();
+    writeln!(f, "t,{}", th.join(","))?;
+    for (i, t) in grid.iter().enumerate() {
+        let row: Vec<String> = table_runs
+            .iter()
+            .map(|(_, u)| format!("{:.9e}", u[i]))
+            .collect();
+        writeln!(f, "{t},{}", row.join(","))?;
+    }
     let color = |label: &str| {
-        if label.ends_with("lqr_ff") {
+        if label.ends_with("output") {
+            RGBColor(148, 103, 189)
+        } else if label.ends_with("dvf_best") {
+            RGBColor(255, 127, 14)
+        } else if label.ends_with("lqr_ff") {
             RGBColor(44, 160, 44)
         } else if label.ends_with("lqr") {
             RGBColor(31, 119, 180)
@@ -295,11 +468,40 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         "elastic energy (J)",
         &series,
     )?;
+    let strain_series: Vec<Series> = cases
+        .iter()
+        .zip(&outcomes)
+        .map(|(c, o)| (c.label, c.kind == SolutionKind::Nonlinear, &o.strain))
+        .chain(
+            table_runs
+                .iter()
+                .filter(|(l, _)| *l == "lqr_ff_output")
+                .map(|(l, u)| (*l, false, u)),
+        )
+        .map(|(label, dashed, u)| Series {
+            label: Some(label.replace('_', " ")),
+            color: color(label),
+            dashed,
+            points: grid.iter().copied().zip(u.iter().copied()).collect(),
+        })
+        .collect();
+    let strain_files = line_chart(
+        &args.out.join("strain_energy"),
+        &format!(
+            "{}: strain energy, actuator force limit {limit} (dashed: nonlinear)",
+            model.name
+        ),
+        "t (s)",
+        "strain energy 1/2 q^T K q (J)",
+        &strain_series,
+    )?;
     println!(
-        "wrote {}, {} and {}",
+        "wrote {}, {}, {} and {}, {}",
         csv.display(),
         strain_csv.display(),
-        files.join(", ")
+        table_csv.display(),
+        files.join(", "),
+        strain_files.join(", ")
     );
     Ok(())
 }

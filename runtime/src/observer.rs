@@ -25,10 +25,10 @@
 //! estimation error and the frozen eigenvalues are therefore judged on the rest of the state
 //! (`U_11` rows and columns removed: exact, as the system is block triangular).
 
+use crate::control::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
 use crate::lqr::{bracket, interpolate, sample, sorted, unique, Design};
-use crate::control::{ActuatorLaw, Measured};
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// The weights of the Kalman-Bucy observer.
@@ -47,7 +47,7 @@ pub struct ObserverWeights {
 impl Default for ObserverWeights {
     fn default() -> Self {
         ObserverWeights {
-            process: 1.0,
+            process: 100.0,
             velocity_noise: 1e-6,
             angle_noise: 1e-8,
             initial: 1e-2,
@@ -259,13 +259,13 @@ impl Design {
         let gains = idx
             .iter()
             .map(|&i| {
-            let mut g = DMatrix::from_column_slice(n, n, &at[i]) * c.transpose();
-            for (j, mut col) in g.column_iter_mut().enumerate() {
-                col *= v_inv[j];
-            }
-            g
-        })
-        .collect();
+                let mut g = DMatrix::from_column_slice(n, n, &at[i]) * c.transpose();
+                for (j, mut col) in g.column_iter_mut().enumerate() {
+                    col *= v_inv[j];
+                }
+                g
+            })
+            .collect();
         Ok(gains)
     }
 
@@ -329,7 +329,13 @@ impl Design {
             n: self.law.n_x,
             u: vec![0.0; self.law.n_u],
         };
-        sample(&mut sys, y0, times, (1e-9, 1e-12), "the first-order run on the design's table")
+        sample(
+            &mut sys,
+            y0,
+            times,
+            (1e-9, 1e-12),
+            "the first-order run on the design's table",
+        )
     }
 
     /// Strain plus kinetic energy of a first-order state (or error) at grid point `k`:
@@ -370,7 +376,13 @@ impl Design {
     ) -> Vec<Complex<f64>> {
         let m = &self.systems[k].a - l * c;
         let n = m.nrows();
-        sorted(without_u11(&m, n).complex_eigenvalues().iter().copied().collect())
+        sorted(
+            without_u11(&m, n)
+                .complex_eigenvalues()
+                .iter()
+                .copied()
+                .collect(),
+        )
     }
 
     /// Eigenvalues of the frozen output-feedback loop at grid point `k`, state `[x1; x^]`:
@@ -389,8 +401,88 @@ impl Design {
         m.view_mut((0, 0), (n, n)).copy_from(&sys.a);
         m.view_mut((0, n), (n, n)).copy_from(&(-&bk));
         m.view_mut((n, 0), (n, n)).copy_from(&lc);
-        m.view_mut((n, n), (n, n))
-            .copy_from(&(&sys.a - &lc - &bk));
-        sorted(without_u11(&m, n).complex_eigenvalues().iter().copied().collect())
+        m.view_mut((n, n), (n, n)).copy_from(&(&sys.a - &lc - &bk));
+        sorted(
+            without_u11(&m, n)
+                .complex_eigenvalues()
+                .iter()
+                .copied()
+                .collect(),
+        )
     }
+}
+
+/// Splits the eigenvalues `ev` of a frozen loop into those it shares with the open loop `open`
+/// on the imaginary axis (modes neither the gain nor the feedback moves: the unobservable or
+/// uncontrollable motions of the whole system, `|Re| < 1e-8` and within `1e-6` relative of an
+/// open-loop eigenvalue) and the rest; returns `(count unmoved, largest Re of the rest)`.
+pub fn split_unmoved(ev: &[Complex<f64>], open: &[Complex<f64>]) -> (usize, f64) {
+    let unmoved = |c: &Complex<f64>| {
+        c.re.abs() < 1e-8
+            && open
+                .iter()
+                .any(|o| (o - c).norm() <= 1e-6 * (1.0 + c.norm()))
+    };
+    let n = ev.iter().filter(|c| unmoved(c)).count();
+    let worst = ev
+        .iter()
+        .filter(|c| !unmoved(c))
+        .map(|c| c.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (n, worst)
+}
+
+/// The observer report of `flexmb control`: the estimation error `err` (on the design's grid)
+/// at `times` as its strain energy and its force error `|K e|`, the decay rate between them,
+/// and at the frozen times `frozen` the eigenvalues of `A - L C` and of the output-feedback loop.
+pub fn report(
+    d: &Design,
+    c: &DMatrix<f64>,
+    gains: &[DMatrix<f64>],
+    err: &[DVector<f64>],
+    times: &[f64],
+    frozen: &[f64],
+) -> String {
+    let mut s = String::new();
+    let mut prev: Option<(f64, f64)> = None;
+    for &t in times {
+        let k = d.index(t);
+        let u = d.strain_energy(err[k].as_slice());
+        let f = (d.gain(k) * &err[k]).norm();
+        let rate = prev
+            .map(|(t0, u0)| {
+                format!(
+                    ", decay rate of its strain energy since {t0:.2} s {:.3} 1/s",
+                    (u0 / u).ln() / (d.times[k] - t0)
+                )
+            })
+            .unwrap_or_default();
+        s += &format!(
+            "observer, t = {:.2} s: estimation error strain energy {u:.4e} J, force error |K e| {f:.4e} N{rate}\n",
+            d.times[k]
+        );
+        prev = Some((d.times[k], u));
+    }
+    for &t in frozen {
+        let k = d.index(t);
+        let n = d.systems[k].a.nrows();
+        let open = sorted(
+            without_u11(&d.systems[k].a, n)
+                .complex_eigenvalues()
+                .iter()
+                .copied()
+                .collect(),
+        );
+        let (n_obs, worst_obs) = split_unmoved(&d.observer_eigenvalues(k, c, &gains[k]), &open);
+        let (n_of, worst_of) =
+            split_unmoved(&d.output_feedback_eigenvalues(k, c, &gains[k]), &open);
+        s += &format!(
+            "frozen t = {:.2} s: A - L C (U_11 removed, exact: coupling {:.1e}): {n_obs} on the \
+             imaginary axis where the open loop has them (unobservable), the rest Re <= {worst_obs:.4e}; \
+             output-feedback loop: {n_of} unmoved, the rest Re <= {worst_of:.4e}\n",
+            d.times[k],
+            d.u11_coupling(k)
+        );
+    }
+    s
 }

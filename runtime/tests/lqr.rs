@@ -196,54 +196,165 @@ fn laws_saturate_and_interpolate() {
 }
 
 #[test]
-fn kalman_bucy_observer_of_the_collocated_sensors_bounds_the_estimation_error() {
-    // Output feedback needs the state from what the model's sensors measure: the collocated
-    // velocity sensors of the six actuators and beam 1's attitude (the joint angles of the
-    // paper's form are held). The estimation error e' = (A - L C) e on the elastic coordinates,
-    // with the Kalman-Bucy gain and without.
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
-    let m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+fn energy_weights_are_the_beam_energies_and_give_the_closed_form() {
+    // `weights = "energy"`: x^T Q x = 2 q_e U + 2 q_r T. For one clamped mode U = 1/2 k q^2 with
+    // k = EI lambda^4 / L^3 and T = 1/2 m p^2 with m = rho A L (unit mass integral), from the
+    // beam data alone; the Riccati solution is then the closed form with weights q_e k, q_r m.
+    let (q_e, q_r, r) = (2.0, 3.0, 1e-3);
+    let mut m = one_mode_cantilever(q_e, q_r, r);
+    m.lqr.as_mut().unwrap().weighting = flexmb_runtime::model::LqrWeighting::Energy;
+    let BodyKind::Beam(b) = &m.bodies[0].kind else {
+        unreachable!()
+    };
+    let lambda = 1.875_104_068_711_96_f64;
+    let mass = b.density * b.area * b.length;
+    let k = b.youngs_modulus * b.iz * lambda.powi(4) / b.length.powi(3);
     let mut fo = FirstOrder::new(&m, FirstOrderForm::Paper);
     let d = lqr::design(&mut fo, &m).unwrap_or_else(|e| panic!("{e}"));
-    let cv = fo.velocity_sensors();
-    let n = cv.ncols();
-    let mut c = nalgebra::DMatrix::zeros(cv.nrows() + 1, n);
-    c.rows_mut(0, cv.nrows()).copy_from(&cv);
-    c[(cv.nrows(), 5)] = 1.0; // beta_11.z
+    let n = d.law.n_x;
+    let (iq, ip) = (n / 2 - 1, n - 1);
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    let e_strain = rel(d.strain[(iq, iq)], k);
+    let e_kin = rel(d.kinetic[0][(ip, ip)], mass);
+    // Nothing else is weighted (the root is fixed: its rigid velocities are held).
+    let mut others = d.q[0].clone();
+    others[(iq, iq)] = 0.0;
+    others[(ip, ip)] = 0.0;
+    // The strain energy of a state through `Design::strain_energy` is 1/2 k q^2.
+    let mut x = vec![0.0; n];
+    x[iq] = 0.03;
+    let e_u = rel(d.strain_energy(&x), 0.5 * k * 0.03 * 0.03);
+    let (qe, qr) = (q_e * k, q_r * mass);
+    let w2 = k / mass;
+    let gain = 2.0 / mass;
+    let beta = gain * gain / r;
+    let p2 = (-w2 + (w2 * w2 + beta * qe).sqrt()) / beta;
+    let p3 = ((2.0 * p2 + qr) / beta).sqrt();
+    let p1 = p3 * (w2 + beta * p2);
+    let p = &d.p[0];
+    let e = [
+        rel(p[(iq, iq)], p1),
+        rel(p[(iq, ip)], p2),
+        rel(p[(ip, ip)], p3),
+    ];
+    println!(
+        "energy weights, one clamped mode: K_qq {:.6e} vs EI lambda^4/L^3 {k:.6e} ({e_strain:.1e}), \
+         M {:.6e} vs rho A L {mass:.6e} ({e_kin:.1e}), 1/2 k q^2 {e_u:.1e}, other weights {:.1e}; \
+         P(0) vs closed form {e:?}; ARE residual {:.2e}",
+        d.strain[(iq, iq)],
+        d.kinetic[0][(ip, ip)],
+        others.amax(),
+        d.are_residual(0)
+    );
+    assert!(
+        e_strain < 1e-10 && e_kin < 1e-10 && e_u < 1e-12,
+        "{e_strain} {e_kin} {e_u}"
+    );
+    assert!(others.amax() < 1e-12 * qe);
+    assert!(e.iter().all(|&x| x < 1e-6), "{e:?}");
+    assert!(d.are_residual(0) < 1e-6);
+}
+
+#[test]
+fn kalman_bucy_estimate_converges_and_output_feedback_is_stable() {
+    use flexmb_runtime::observer::{outputs, split_unmoved, ObserverWeights};
+    // The model's sensors: the six collocated velocity sensors, the root attitude and the two
+    // joint angles. From an estimate 1 cm off in every elastic coordinate.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
+    let mut m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    m.simulation.t_end = 6.0;
+    let mut fo = FirstOrder::new(&m, FirstOrderForm::Paper);
+    let d = lqr::design(&mut fo, &m).unwrap_or_else(|e| panic!("{e}"));
+    let w = ObserverWeights::default();
+    let (c, v) = outputs(&fo, &w);
     let gains = d
-        .observer_gains(&c, 1.0, 1e-4)
+        .observer_gains(&c, &v, &w)
         .unwrap_or_else(|e| panic!("{e}"));
-    let np = n / 2;
+    let n = d.law.n_x;
     let nq = fo.nl.layout.n_q_total();
     let mut e0 = nalgebra::DVector::zeros(n);
     for k in 0..nq {
-        e0[np - nq + k] = 0.01;
+        e0[n / 2 - nq + k] = 0.01;
     }
-    let elastic = |e: &nalgebra::DVector<f64>| {
-        (0..nq)
-            .map(|k| e[np - nq + k].powi(2) + e[n - nq + k].powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
-    let with = d
+    let u0 = d.strain_energy(e0.as_slice());
+    // Along the maneuver.
+    let err = d
         .estimation_error(&c, &gains, &e0)
         .unwrap_or_else(|e| panic!("{e}"));
+    let at = |t: f64| d.strain_energy(err[d.index(t)].as_slice());
     let zero: Vec<_> = gains.iter().map(|g| g * 0.0).collect();
-    let without = d
+    let open = d
         .estimation_error(&c, &zero, &e0)
         .unwrap_or_else(|e| panic!("{e}"));
-    let k6 = d.index(6.0);
-    let (e_in, e_obs, e_open) = (elastic(&e0), elastic(&with[k6]), elastic(&without[k6]));
-    let k2 = d.index(2.0);
+    let u_open = d.strain_energy(open[d.index(6.0)].as_slice());
     println!(
-        "observer: elastic estimation error {e_in:.3e} at t = 0, {:.3e} at 2 s and {e_obs:.3e} \
-         at 6 s with the Kalman-Bucy gain, {e_open:.3e} at 6 s without",
-        elastic(&with[k2])
+        "{} outputs; along the maneuver the estimation error's strain energy is {u0:.3e} J at \
+         t = 0, {:.3e} at 2 s, {:.3e} at 4 s, {:.3e} at 6 s (mean decay rate {:.3} 1/s; \
+         {u_open:.3e} at 6 s without the observer)",
+        c.nrows(),
+        at(2.0),
+        at(4.0),
+        at(6.0),
+        (u0 / at(6.0)).ln() / 6.0
     );
-    // NOTE: measured, the observer holds the error (a thousandth of the open loop's, which the
-    // maneuver's frozen-unstable modes make grow) but does not bring it below its initial size by
-    // 6 s, with these sensors and weights (also with the hub position and attitude measured).
-    // Output-feedback LQR on this estimate is not done.
-    assert!(e_obs < 1e-2 * e_open, "{e_obs} vs open loop {e_open}");
-    assert!(e_obs < 2.0 * e_in, "{e_obs} vs {e_in}");
+    assert!(at(6.0) < 0.2 * u0 && at(6.0) < at(4.0) && at(4.0) < at(2.0));
+    // Frozen coefficients after the maneuver: the error decays, and the output-feedback loop
+    // has its elastic modes in the left half plane.
+    for t in [4.5, 5.5] {
+        let k = d.index(t);
+        let mut frozen = d.clone();
+        frozen.systems = vec![d.systems[k].clone(); d.times.len()];
+        let fixed = vec![gains[k].clone(); d.times.len()];
+        let fe = frozen
+            .estimation_error(&c, &fixed, &e0)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let (u1, u2) = (
+            d.strain_energy(fe[d.index(1.0)].as_slice()),
+            d.strain_energy(fe[d.index(3.0)].as_slice()),
+        );
+        let rate = (u1 / u2).ln() / 2.0;
+        let a_open = d.open_loop_eigenvalues(k);
+        let obs = d.observer_eigenvalues(k, &c, &gains[k]);
+        let (n_obs, worst_obs) = split_unmoved(&obs, &a_open);
+        let of = d.output_feedback_eigenvalues(k, &c, &gains[k]);
+        let (n_of, _) = split_unmoved(&of, &a_open);
+        let elastic_worst = of
+            .iter()
+            .filter(|z| z.norm() >= 0.1)
+            .filter(|z| z.re.abs() >= 1e-8)
+            .map(|z| z.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        // Separation: the loop's eigenvalues are those of A - B K and A - L C together.
+        let mut union = d.closed_loop_eigenvalues(k);
+        union.retain(|z| z.re.abs() > 1e-12 || z.norm() > 1e-12);
+        let far = union
+            .iter()
+            .filter(|z| z.norm() >= 0.1)
+            .map(|z| {
+                of.iter()
+                    .map(|o| (o - z).norm())
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0f64, f64::max);
+        println!(
+            "frozen t = {t}: error strain energy decays at {rate:.3} 1/s (1 to 3 s); A - L C: \
+             {n_obs} unobservable on the imaginary axis, the rest Re <= {worst_obs:.4e}; \
+             output-feedback loop: {} eigenvalues, {n_of} unmoved, elastic (|lambda| >= 0.1) \
+             Re <= {elastic_worst:.4e}; A - B K's eigenvalues found in it to {far:.1e}; U_11 \
+             coupling {:.1e}",
+            of.len(),
+            d.u11_coupling(k)
+        );
+        assert!(rate > 0.0, "frozen error grows at t = {t}");
+        assert!(
+            worst_obs < 0.0,
+            "observer eigenvalue {worst_obs} at t = {t}"
+        );
+        assert!(
+            elastic_worst < 0.0,
+            "output-feedback eigenvalue {elastic_worst} at t = {t}"
+        );
+        assert!(far < 1e-6 * 100.0, "separation {far}");
+        assert_eq!(d.u11_coupling(k), 0.0);
+    }
 }
