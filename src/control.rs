@@ -37,6 +37,11 @@ pub struct ControlArgs {
     /// Also run the nonlinear model with direct velocity feedback and with LQR + feedforward.
     #[arg(long)]
     pub nonlinear: bool,
+    /// Also design the LQR at each of these force weights `r` (comma-separated, e.g.
+    /// 0.01,0.1,0.3,1,10) and print the strain energy each leaves on the design's table, at the
+    /// model's force limit (the counterpart of the DVF gain sweep).
+    #[arg(long, value_delimiter = ',')]
+    pub r_sweep: Vec<f64>,
     /// Print nothing but errors and the results.
     #[arg(long, short)]
     pub quiet: bool,
@@ -199,6 +204,48 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     }
     let best_gain = best.1;
     println!("  best: gain {best_gain} N s/m");
+    if !args.r_sweep.is_empty() {
+        println!(
+            "LQR + feedforward force-weight sweep at the same limit (design's table): r 1/N^2, \
+             mean / largest strain energy after the maneuver (J), largest unsaturated force (N)"
+        );
+    }
+    for &r in &args.r_sweep {
+        if !(r > 0.0 && r.is_finite()) {
+            bail!("--r-sweep: every weight must be positive, got {r}");
+        }
+        let mut m = design_model.clone();
+        if let Some(w) = m.lqr.as_mut() {
+            w.r = r;
+        }
+        let mut f = flexmb_runtime::first_order::FirstOrder::new(&m, m.simulation.first_order);
+        let d = lqr::design(&mut f, &m).map_err(|e| anyhow!("LQR design at r = {r}: {e}"))?;
+        let out = d
+            .run_linear(&d.law, None, &zero, &zero, &grid)
+            .map_err(|e| anyhow!("first-order run at r = {r}: {e}"))?;
+        let u: Vec<f64> = out.iter().map(|x| d.strain_energy(x)).collect();
+        let (mean, max) = mean_max(&u, i_end);
+        // The force the law asks for before the limit clamps it.
+        let free = flexmb_runtime::control::Lqr {
+            limit: None,
+            ..d.law.clone()
+        };
+        let mut f_max: f64 = 0.0;
+        let mut uu = vec![0.0; n_u];
+        for (t, x) in grid.iter().zip(&out) {
+            let vel = &d.sensors * DVector::from_column_slice(x);
+            free.forces(
+                &flexmb_runtime::control::Measured {
+                    t: *t,
+                    velocity: vel.as_slice(),
+                    state: x,
+                },
+                &mut uu,
+            );
+            f_max = uu.iter().fold(f_max, |m, v| m.max(v.abs()));
+        }
+        println!("  lqr_ff r {r:>7}: {mean:.4} / {max:.4}, asks up to {f_max:.3} N");
+    }
     let with_gain = |g: f64| {
         let mut m = with(ControlLaw::DirectVelocityFeedback, false, true);
         m.control.gain = g;
@@ -216,11 +263,6 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             label: "dvf",
             kind: p,
             model: with(ControlLaw::DirectVelocityFeedback, false, true),
-        },
-        Case {
-            label: "dvf_best",
-            kind: p,
-            model: with_gain(best_gain),
         },
         Case {
             label: "lqr",
@@ -241,14 +283,22 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             model: with(ControlLaw::DirectVelocityFeedback, false, true),
         });
         cases.push(Case {
-            label: "nonlinear_dvf_best",
-            kind: n,
-            model: with_gain(best_gain),
-        });
-        cases.push(Case {
             label: "nonlinear_lqr_ff",
             kind: n,
             model: with(ControlLaw::Lqr, true, true),
+        });
+    }
+    // Added after the model's cases, so the CSV columns of those keep their places.
+    cases.push(Case {
+        label: "dvf_best",
+        kind: p,
+        model: with_gain(best_gain),
+    });
+    if args.nonlinear {
+        cases.push(Case {
+            label: "nonlinear_dvf_best",
+            kind: SolutionKind::Nonlinear,
+            model: with_gain(best_gain),
         });
     }
     if !args.quiet {
@@ -291,8 +341,8 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         "case",
         "E_el(maneuver)",
         "E_el(t_end)",
-        "mean U",
-        "max U",
+        "mean U_strain",
+        "max U_strain",
         "U(t_end)",
         "U+T(t_end)",
         "wall s"
