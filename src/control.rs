@@ -181,10 +181,14 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     let design = lqr::design(&mut fo, &design_model).map_err(|e| anyhow!("LQR design: {e}"))?;
     let n_x = design.law.n_x;
     let n_u = design.law.n_u;
-    let zero = DVector::zeros(n_x);
+    // The model's initial first-order state (its initial elastic coordinates).
+    let x_init: DVector<f64> = {
+        let z = fo.initial_state(&design_model);
+        z.rows(z.len() - n_x, n_x).into_owned()
+    };
     let table = |law: &dyn ActuatorLaw| -> Result<Vec<f64>> {
         let out = design
-            .run_linear(law, None, &zero, &zero, &grid)
+            .run_linear(law, None, &x_init, &x_init, &grid)
             .map_err(|e| anyhow!("first-order run on the design's table: {e}"))?;
         Ok(out.iter().map(|x| design.strain_energy(x)).collect())
     };
@@ -221,7 +225,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         let mut f = flexmb_runtime::first_order::FirstOrder::new(&m, m.simulation.first_order);
         let d = lqr::design(&mut f, &m).map_err(|e| anyhow!("LQR design at r = {r}: {e}"))?;
         let out = d
-            .run_linear(&d.law, None, &zero, &zero, &grid)
+            .run_linear(&d.law, None, &x_init, &x_init, &grid)
             .map_err(|e| anyhow!("first-order run at r = {r}: {e}"))?;
         let u: Vec<f64> = out.iter().map(|x| d.strain_energy(x)).collect();
         let (mean, max) = mean_max(&u, i_end);
@@ -385,7 +389,13 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     let mut ff_off = design.law.clone();
     ff_off.feedforward.iter_mut().for_each(|v| *v = 0.0);
     let output_run = design
-        .run_linear(&design.law, Some((&c_out, &gains)), &zero, &e0, &grid)
+        .run_linear(
+            &design.law,
+            Some((&c_out, &gains)),
+            &x_init,
+            &(&x_init + &e0),
+            &grid,
+        )
         .map_err(|e| anyhow!("output-feedback run: {e}"))?;
     let output_strain: Vec<f64> = output_run.iter().map(|x| design.strain_energy(x)).collect();
     let off_law = Feedback {

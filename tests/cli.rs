@@ -600,7 +600,7 @@ fn control_compares_the_laws_on_a_clamped_beam() {
     );
     println!("{stdout}");
     let (header, rows) = read_csv(&out.path().join("control_energy.csv"));
-    assert_eq!(header, ["t", "off", "dvf", "lqr", "lqr_ff"]);
+    assert_eq!(header, ["t", "off", "dvf", "lqr", "lqr_ff", "dvf_best"]);
     let (first, last) = (&rows[0], &rows[rows.len() - 1]);
     // Without control the clamped beam conserves its energy; both laws remove some at the same
     // force limit; without a maneuver there is no disturbance, so the feedforward is zero.
@@ -635,6 +635,45 @@ fn control_compares_the_laws_on_a_clamped_beam() {
         assert!(out.path().join(f).exists(), "{f}");
     }
     assert!(stdout.contains("closed-loop eigenvalues"), "{stdout}");
+    // The runs on the design's table agree with the perturbed solution (the same law, A, B, d
+    // interpolated in time instead of evaluated), and the observer report is printed.
+    let (th, trows) = read_csv(&out.path().join("control_table_strain_energy.csv"));
+    assert_eq!(
+        th,
+        [
+            "t",
+            "off",
+            "dvf",
+            "dvf_best",
+            "lqr",
+            "lqr_ff",
+            "lqr_ff_output"
+        ]
+    );
+    for (c, tc) in [(1, 1), (2, 2), (3, 4), (4, 5), (5, 3)] {
+        let worst = srows
+            .iter()
+            .zip(&trows)
+            .map(|(u, v)| (u[c] - v[tc]).abs())
+            .fold(0.0f64, f64::max);
+        println!(
+            "strain energy, table vs perturbed solution, {}: {worst:.2e} J",
+            sh[c]
+        );
+        assert!(worst < 1e-5 * off_max, "column {c}: {worst} of {off_max}");
+    }
+    assert!(
+        stdout.contains("dvf gain") && stdout.contains("best: gain"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("estimation error strain energy"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("output-feedback loop"), "{stdout}");
+    for f in ["strain_energy.png", "strain_energy.svg"] {
+        assert!(out.path().join(f).exists(), "{f}");
+    }
     // The LQR model runs through `simulate` like any other law.
     let o = flexmb()
         .current_dir(root())

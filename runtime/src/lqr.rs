@@ -8,8 +8,10 @@
 //! J = x1(T)^T Q x1(T) + int_0^T (x1^T Q x1 + u^T R u) dt
 //! ```
 //!
-//! with `Q` diagonal on the elastic coordinates only (`q_elastic` on every `q`, `q_rate` on
-//! every `p`) and `R = r I`. Its solution is `u = -R^-1 B^T (P x1 + s)`, `K = R^-1 B^T P`, with
+//! with `R = r I` and `Q` either diagonal on the elastic coordinates only (`q_elastic` on every
+//! `q`, `q_rate` on every `p`) or, with `weights = "energy"`, on the frame-independent energies:
+//! `x1^T Q x1 = 2 q_elastic U + 2 q_rate T` ([`strain_matrix`], [`kinetic_matrix`]). With `tail`
+//! the backward integration starts that long after the horizon. Its solution is `u = -R^-1 B^T (P x1 + s)`, `K = R^-1 B^T P`, with
 //! the Riccati equation and the adjoint (feedforward) equation integrated backward from `T`:
 //!
 //! ```text
@@ -29,7 +31,8 @@
 //!
 //! The matrices `A, B, d` are tabulated on a grid of `[control.lqr] step` and interpolated
 //! linearly in time; the backward integration is the runtime's DOP853 on the matrix state.
-//! A torque switch is smeared over one grid step.
+//! A torque switch is in the table twice, the value before it and the value after
+//! ([`table_times`]), so the interpolated table jumps there as the torque does.
 
 use crate::control::Lqr;
 use crate::dynamics::{Dynamics, DynamicsError};
