@@ -241,17 +241,8 @@ pub(crate) fn interpolate(
     sys: &[OpenLoop],
     t: f64,
 ) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
-    let n = times.len();
-    if n < 2 {
-        let s = &sys[0];
-        return (s.a.clone(), s.b.clone(), s.d.clone());
-    }
-    let k = times
-        .partition_point(|&s| s <= t)
-        .saturating_sub(1)
-        .min(n - 2);
-    let w = ((t - times[k]) / (times[k + 1] - times[k])).clamp(0.0, 1.0);
-    let (s0, s1) = (&sys[k], &sys[k + 1]);
+    let (k, k1, w) = bracket(times, t);
+    let (s0, s1) = (&sys[k], &sys[k1]);
     (
         &s0.a * (1.0 - w) + &s1.a * w,
         &s0.b * (1.0 - w) + &s1.b * w,

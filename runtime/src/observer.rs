@@ -222,10 +222,12 @@ impl Dynamics for LinearRun<'_> {
     }
 }
 
-/// Removes the root's position perturbation `U_11` (rows and columns 0..3 of each `n`-block).
-fn without_u11(m: &DMatrix<f64>, n: usize) -> DMatrix<f64> {
+/// Eigenvalues of `m` without the root's position perturbation `U_11` (rows and columns 0..3 of
+/// each `n`-block), sorted by real part.
+fn eigenvalues_without_u11(m: &DMatrix<f64>, n: usize) -> Vec<Complex<f64>> {
     let keep: Vec<usize> = (0..m.nrows()).filter(|i| i % n >= 3).collect();
-    DMatrix::from_fn(keep.len(), keep.len(), |i, j| m[(keep[i], keep[j])])
+    let r = DMatrix::from_fn(keep.len(), keep.len(), |i, j| m[(keep[i], keep[j])]);
+    sorted(r.complex_eigenvalues().iter().copied().collect())
 }
 
 impl Design {
@@ -375,14 +377,7 @@ impl Design {
         l: &DMatrix<f64>,
     ) -> Vec<Complex<f64>> {
         let m = &self.systems[k].a - l * c;
-        let n = m.nrows();
-        sorted(
-            without_u11(&m, n)
-                .complex_eigenvalues()
-                .iter()
-                .copied()
-                .collect(),
-        )
+        eigenvalues_without_u11(&m, m.nrows())
     }
 
     /// Eigenvalues of the frozen output-feedback loop at grid point `k`, state `[x1; x^]`:
@@ -402,13 +397,7 @@ impl Design {
         m.view_mut((0, n), (n, n)).copy_from(&(-&bk));
         m.view_mut((n, 0), (n, n)).copy_from(&lc);
         m.view_mut((n, n), (n, n)).copy_from(&(&sys.a - &lc - &bk));
-        sorted(
-            without_u11(&m, n)
-                .complex_eigenvalues()
-                .iter()
-                .copied()
-                .collect(),
-        )
+        eigenvalues_without_u11(&m, n)
     }
 }
 
@@ -466,13 +455,7 @@ pub fn report(
     for &t in frozen {
         let k = d.index(t);
         let n = d.systems[k].a.nrows();
-        let open = sorted(
-            without_u11(&d.systems[k].a, n)
-                .complex_eigenvalues()
-                .iter()
-                .copied()
-                .collect(),
-        );
+        let open = eigenvalues_without_u11(&d.systems[k].a, n);
         let (n_obs, worst_obs) = split_unmoved(&d.observer_eigenvalues(k, c, &gains[k]), &open);
         let (n_of, worst_of) =
             split_unmoved(&d.output_feedback_eigenvalues(k, c, &gains[k]), &open);

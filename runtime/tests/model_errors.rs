@@ -1008,6 +1008,8 @@ fn lqr_model_parses() {
     assert_eq!(m.control.law, ControlLaw::Lqr);
     assert_eq!(m.force_limit, Some(1.0));
     let w = m.lqr.expect("weights");
-    assert_eq!((w.q_elastic, w.q_rate, w.r), (100.0, 10.0, 1.0));
+    assert_eq!((w.q_elastic, w.q_rate, w.r), (1.0, 1.0, 0.3));
     assert!(w.feedforward && w.horizon.is_none() && w.step == 0.01);
+    assert_eq!(w.weighting, flexmb_runtime::model::LqrWeighting::Energy);
+    assert_eq!(w.tail, 4.0);
 }
