@@ -188,8 +188,65 @@ fn after(v: &Vibration, t0: f64) -> (f64, f64, f64, f64) {
     )
 }
 
-fn pmp_lines(p: &PmpCheck, d: &Design) -> String {
+/// Tolerances of the verdict: sign changes within 0.1 % of `T` of the switches, `H` constant
+/// to 1e-5 (relative).
+const PMP_SWITCH_TOL: f64 = 1e-3;
+const PMP_H_TOL: f64 = 1e-5;
+
+fn pmp_lines(p: &PmpCheck, d: &Design, names: &[String]) -> String {
     let mut s = String::new();
+    let passed = p.holds(PMP_SWITCH_TOL * d.t_final, PMP_H_TOL);
+    let _ = writeln!(
+        s,
+        "Pontryagin check: {}",
+        if passed {
+            "PASSED (S changes sign at the switches only, u = -M sign S everywhere, H constant)"
+                .to_string()
+        } else {
+            let mut why = Vec::new();
+            if p.sign_changes.len() != d.switches.len() || p.extra_sign_changes > 0 {
+                why.push(format!(
+                    "S changes sign {} times for {} switches",
+                    p.sign_changes.len(),
+                    d.switches.len()
+                ));
+            }
+            if p.switch_offset > PMP_SWITCH_TOL * d.t_final {
+                why.push(format!("a switch is {:.2e} s from S = 0", p.switch_offset));
+            }
+            if let Some((a, b)) = p.wrong_window {
+                why.push(format!(
+                    "u S > 0 (wrong sign) at {} grid points in [{a:.4}, {b:.4}] s, where |S| is \
+                     at most {:.2e} of its peak{}",
+                    p.wrong_sign,
+                    p.wrong_peak,
+                    if p.wrong_peak < 1e-2 {
+                        ": S hovers about zero there, the signature of a singular arc (the \
+                         minimum-time torque is not at the limit on it); no bang-bang profile \
+                         meets the conditions, more switches only approach it"
+                    } else {
+                        ": a faster profile with more switches may exist"
+                    }
+                ));
+            }
+            if p.h_spread > PMP_H_TOL {
+                why.push(format!("H varies by {:.2e}", p.h_spread));
+            }
+            format!("FAILED ({})", why.join("; "))
+        }
+    );
+    let _ = writeln!(
+        s,
+        "  transversality: lambda(T) = sum nu_i grad g_i (coordinates without a target have \
+         lambda(T) = 0), nu = {}",
+        names
+            .iter()
+            .zip(&p.nu)
+            .filter(|(_, v)| v.abs() > 1e-9)
+            .map(|(n, v)| format!("{n}: {v:.6}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let _ = writeln!(
         s,
         "Pontryagin: {} independent end conditions seen by the torque (singular values {:?})",
@@ -307,7 +364,7 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     }
 
     let pmp = maneuver::pmp_check(&shooter, &d, 2001).map_err(|e| anyhow!(e))?;
-    summary.push_str(&pmp_lines(&pmp, &d));
+    summary.push_str(&pmp_lines(&pmp, &d, &shooter.names));
     let w = &mut summary;
     let k = d.switches.len();
     for f in [0.99, 0.95] {

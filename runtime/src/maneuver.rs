@@ -236,14 +236,7 @@ pub fn levenberg_marquardt(
     let mut it = 0;
     while it < max_iter && r.amax() > MISS_TOL * 1e-2 {
         it += 1;
-        let mut jac = DMatrix::zeros(r.len(), n);
-        for j in 0..n {
-            let (mut a, mut b) = (p.clone(), p.clone());
-            a[j] += h;
-            b[j] -= h;
-            let (ra, rb) = (f(&a).ok()?, f(&b).ok()?);
-            jac.set_column(j, &((ra - rb) / (2.0 * h)));
-        }
+        let jac = fd_jacobian(f, &p, h)?;
         let jtj = jac.transpose() * &jac;
         let g = jac.transpose() * &r;
         let dmax = jtj.diagonal().amax().max(1e-300);
@@ -291,6 +284,110 @@ pub fn levenberg_marquardt(
     Some(LmResult {
         p,
         miss: r.amax(),
+        iterations: it,
+    })
+}
+
+/// Central-difference Jacobian of `f` at `p` (steps `h`); `None` if an evaluation fails.
+fn fd_jacobian(f: &mut Residual<'_>, p: &[f64], h: f64) -> Option<DMatrix<f64>> {
+    let mut jac: Option<DMatrix<f64>> = None;
+    for j in 0..p.len() {
+        let (mut a, mut b) = (p.to_vec(), p.to_vec());
+        a[j] += h;
+        b[j] -= h;
+        let (ra, rb) = (f(&a).ok()?, f(&b).ok()?);
+        let jac = jac.get_or_insert_with(|| DMatrix::zeros(ra.len(), p.len()));
+        jac.set_column(j, &((ra - rb) / (2.0 * h)));
+    }
+    jac
+}
+
+/// What [`shortest_reaching`] reached: piece lengths on the target, their sum, and the
+/// reduced gradient `|Z^T 1|` of `T` along the solutions (zero at a local minimum).
+#[derive(Debug, Clone)]
+pub struct Shortest {
+    pub p: Vec<f64>,
+    pub t_final: f64,
+    pub miss: f64,
+    /// Dimension of the set of solutions through `p` (parameters minus independent conditions).
+    pub freedom: usize,
+    pub reduced_gradient: f64,
+    pub iterations: usize,
+}
+
+/// The least `T = sum p` over the piece lengths `p` that reach the target (`f(p) = 0`), from
+/// `p0`: Levenberg-Marquardt restores `f = 0`; where there are more pieces than independent
+/// conditions (the null space `Z` of the Jacobian, from its singular values), the
+/// reduced-gradient method steps along `-Z Z^T 1` and restores, with the step length adapted,
+/// until the reduced gradient vanishes (the first-order condition `1 = J^T nu`: in switch-time
+/// form, Pontryagin's). `None` if `f = 0` cannot be restored from `p0`.
+pub fn shortest_reaching(
+    f: &mut Residual<'_>,
+    p0: &[f64],
+    h: f64,
+    project: &dyn Fn(&mut [f64]),
+    max_iter: usize,
+) -> Option<Shortest> {
+    let restore = |f: &mut Residual<'_>, p: &[f64]| {
+        levenberg_marquardt(f, p, h, project, 40).filter(|r| r.miss < MISS_TOL)
+    };
+    let mut cur = restore(f, p0)?;
+    let n = cur.p.len();
+    let mut t = cur.p.iter().sum::<f64>();
+    let mut step = 0.02 * t;
+    let (mut freedom, mut grad, mut it) = (0, 0.0, 0);
+    while it < max_iter {
+        it += 1;
+        let jac = fd_jacobian(f, &cur.p, h)?;
+        let eig = (jac.transpose() * &jac).symmetric_eigen();
+        let top = eig.eigenvalues.amax();
+        let null: Vec<usize> = (0..n)
+            .filter(|&i| eig.eigenvalues[i] <= 1e-10 * top)
+            .collect();
+        freedom = null.len();
+        // d = -Z Z^T 1, the steepest descent of T among the directions that keep f = 0.
+        let mut d = DVector::zeros(n);
+        for &i in &null {
+            let z = eig.eigenvectors.column(i);
+            d -= z * z.sum();
+        }
+        grad = d.norm();
+        if grad < 1e-9 {
+            break;
+        }
+        let mut moved = false;
+        while step > 1e-10 * t {
+            let scale = step / d.amax();
+            let mut trial: Vec<f64> = cur
+                .p
+                .iter()
+                .zip(d.iter())
+                .map(|(a, b)| a + scale * b)
+                .collect();
+            project(&mut trial);
+            if let Some(r) = restore(f, &trial) {
+                let tr = r.p.iter().sum::<f64>();
+                if tr < t {
+                    let gain = t - tr;
+                    cur = r;
+                    t = tr;
+                    step *= 2.0;
+                    moved = gain > 1e-13 * t;
+                    break;
+                }
+            }
+            step *= 0.25;
+        }
+        if !moved {
+            break;
+        }
+    }
+    Some(Shortest {
+        t_final: t,
+        miss: cur.miss,
+        p: cur.p,
+        freedom,
+        reduced_gradient: grad,
         iterations: it,
     })
 }
@@ -385,38 +482,55 @@ pub fn solve_switches(shooter: &mut Shooter, k: usize, t_guess: f64) -> Result<A
                 *x = x.clamp(floor, cap);
             }
         };
+        let mut found: Vec<Attempt> = Vec::new();
         for p0 in starts {
             let Some(r) = levenberg_marquardt(&mut f, &p0, 1e-6 * t_guess, &project, 60) else {
                 continue;
             };
-            let a = Attempt {
+            found.push(Attempt {
                 switches: k,
                 sign,
                 t_final: r.p.iter().sum(),
                 lengths: r.p,
                 miss: r.miss,
-            };
-            // A piece of (nearly) zero length is a solution with fewer switches.
-            let degenerate = a.lengths.iter().any(|&d| d < 1e-6 * a.t_final);
-            let better = match &best {
-                None => true,
-                Some(b) => {
-                    let (ra, rb) = (a.miss < MISS_TOL && !degenerate, b.miss < MISS_TOL);
-                    if ra != rb {
-                        ra
-                    } else if ra {
-                        a.t_final < b.t_final
-                    } else {
-                        a.miss < b.miss
-                    }
-                }
-            };
-            if better {
+            });
+        }
+        // With more pieces than independent end conditions the solutions form a family: the
+        // shortest one that reaches the target is descended to the least T along it.
+        if let Some(a) = found
+            .iter_mut()
+            .filter(|a| a.miss < MISS_TOL)
+            .min_by(|a, b| a.t_final.total_cmp(&b.t_final))
+        {
+            if let Some(r) = shortest_reaching(&mut f, &a.lengths, 1e-6 * t_guess, &project, 60) {
+                a.t_final = r.t_final;
+                a.lengths = r.p;
+                a.miss = r.miss;
+            }
+        }
+        for a in found {
+            if better_attempt(&a, best.as_ref()) {
                 best = Some(a);
             }
         }
     }
     best.ok_or_else(|| format!("no start with {k} switches could be integrated"))
+}
+
+/// Whether `a` beats `b`: reaching the target (with no piece of nearly zero length, which is a
+/// solution with fewer switches) beats not reaching it; then the shorter `T`, else the smaller
+/// miss.
+fn better_attempt(a: &Attempt, b: Option<&Attempt>) -> bool {
+    let Some(b) = b else { return true };
+    let degenerate = a.lengths.iter().any(|&d| d < 1e-6 * a.t_final);
+    let (ra, rb) = (a.miss < MISS_TOL && !degenerate, b.miss < MISS_TOL);
+    if ra != rb {
+        ra
+    } else if ra {
+        a.t_final < b.t_final
+    } else {
+        a.miss < b.miss
+    }
 }
 
 /// A first guess of the maneuver time: the rigid-body answer `2 sqrt(theta J / M)` with the
@@ -470,15 +584,82 @@ pub fn design(model: &Model) -> Result<(Design, Shooter), String> {
              cannot place every body), or allow more switches with `max_switches`"
         ));
     };
-    let d = Design {
-        amplitude: c.sign * shooter.max_torque,
+    let max_torque = shooter.max_torque;
+    let of = |c: &Attempt, attempts: Vec<Attempt>| Design {
+        amplitude: c.sign * max_torque,
         switches: switch_times(&c.lengths),
         t_final: c.t_final,
         miss: 0.0,
         attempts,
     };
+    let mut c = c;
+    // Where the switching function of the best profile has the wrong sign, a short pulse of
+    // the other sign shortens the maneuver (to first order in its width): insert it where
+    // `u S` is largest and descend again, while switches are allowed and `T` falls.
+    if m.switches.is_none() {
+        while c.switches + 2 <= m.max_switches {
+            let pmp = pmp_check(&shooter, &of(&c, Vec::new()), 1001)?;
+            let Some(p) = with_needle(&c, &pmp) else {
+                break;
+            };
+            let amp = c.sign * shooter.max_torque;
+            let (floor, cap) = (1e-9 * t_guess, 10.0 * t_guess);
+            let project = |p: &mut [f64]| {
+                for x in p.iter_mut() {
+                    *x = x.clamp(floor, cap);
+                }
+            };
+            let mut f = |p: &[f64]| shooter.miss(&switched_from_lengths(amp, p), p.iter().sum());
+            let Some(r) = shortest_reaching(&mut f, &p, 1e-6 * t_guess, &project, 60) else {
+                break;
+            };
+            let a = Attempt {
+                switches: c.switches + 2,
+                sign: c.sign,
+                t_final: r.t_final,
+                lengths: r.p,
+                miss: r.miss,
+            };
+            attempts.push(a.clone());
+            if !(better_attempt(&a, Some(&c)) && a.t_final < c.t_final) {
+                break;
+            }
+            c = a;
+        }
+    }
+    let d = of(&c, attempts);
     let miss = shooter.miss(&d.profile(), d.t_final)?.amax();
     Ok((Design { miss, ..d }, shooter))
+}
+
+/// The piece lengths of `c` with a pulse of the other sign (1 % of `T`, at most a third of its
+/// piece) centred where `pmp` finds `u S` largest (the wrong sign for `u = -M sign S`), or
+/// `None` if the sign is right everywhere.
+fn with_needle(c: &Attempt, pmp: &PmpCheck) -> Option<Vec<f64>> {
+    let smax = pmp.s.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let profile = switched_from_lengths(c.sign, &c.lengths);
+    let (at, worst) = pmp
+        .t
+        .iter()
+        .zip(&pmp.s)
+        .map(|(&t, &s)| (t, profile.value(t) * s / smax))
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    if worst <= 0.0 {
+        return None;
+    }
+    let mut start = 0.0;
+    let mut out = Vec::with_capacity(c.lengths.len() + 2);
+    for (i, &d) in c.lengths.iter().enumerate() {
+        if at > start && at < start + d && out.len() == i {
+            let w = (0.01 * c.t_final).min(d / 3.0);
+            let a = (at - start - 0.5 * w).clamp(0.25 * w, d - 1.25 * w);
+            out.extend([a, w, d - a - w]);
+        } else {
+            out.push(d);
+        }
+        start += d;
+    }
+    (out.len() == c.lengths.len() + 2).then_some(out)
 }
 
 /// The least miss over the switch times of `k`-switch profiles (both first signs) of duration
@@ -593,6 +774,8 @@ impl Dynamics for Adjoint {
 pub struct PmpCheck {
     /// Grid times (s), increasing, the switch times among them.
     pub t: Vec<f64>,
+    /// Number of switches of the checked profile.
+    pub switches_checked: usize,
     /// Switching function `S = lambda^T b` on the grid, `lambda` normalised so that `H = -1`.
     pub s: Vec<f64>,
     /// Hamiltonian part `lambda^T (f + b u)` on the grid.
@@ -616,14 +799,25 @@ pub struct PmpCheck {
     pub h_raw: f64,
     /// Smallest `|S| / max |S|` on the grid farther than 2 % of `T` from every switch.
     pub margin: f64,
+    /// The multipliers `nu` of the end conditions (in `Shooter::conditions` order, scaled as
+    /// `S`): transversality, `lambda(T) = sum nu_i grad g_i`, the coordinates without a target
+    /// (the outer beams' angles, `R_1`, `V_1`) with `lambda = 0` at `T`.
+    pub nu: Vec<f64>,
+    /// The first and last grid times where `u S > 0` (the wrong sign), if any.
+    pub wrong_window: Option<(f64, f64)>,
+    /// Largest `|S| / max |S|` where the sign is wrong: small when `S` only hovers about zero
+    /// there, as it does where the optimum has a singular arc.
+    pub wrong_peak: f64,
 }
 
 impl PmpCheck {
-    /// Whether the conditions hold: sign changes at the switches only (within `tol` s), the sign
-    /// of `u` right everywhere, `H` constant to `h_tol`.
+    /// Whether the conditions hold: sign changes at the switches only (as many as there are
+    /// switches, each within `tol` s of one), the sign of `u` right everywhere, `H` constant to
+    /// `h_tol`.
     pub fn holds(&self, tol: f64, h_tol: f64) -> bool {
         self.switch_offset <= tol
             && self.extra_sign_changes == 0
+            && self.sign_changes.len() == self.switches_checked
             && self.wrong_sign == 0
             && self.h_spread <= h_tol
     }
@@ -777,8 +971,20 @@ pub fn pmp_check(shooter: &Shooter, design: &Design, n_grid: usize) -> Result<Pm
                 .all(|sw| (*r - sw).abs() > 0.01 * t_f)
         })
         .count();
-    let wrong_sign = keep.iter().filter(|&&g| u[g] * s[g] > 0.0).count();
+    let wrong: Vec<usize> = keep
+        .iter()
+        .copied()
+        .filter(|&g| u[g] * s[g] > 0.0)
+        .collect();
+    let wrong_sign = wrong.len();
     let smax_n = s.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let wrong_window = wrong
+        .first()
+        .map(|&a| (grid[a], grid[*wrong.last().unwrap_or(&a)]));
+    let wrong_peak = wrong
+        .iter()
+        .map(|&g| s[g].abs() / smax_n)
+        .fold(0.0, f64::max);
     let margin = (0..ng)
         .filter(|&g| {
             design
@@ -790,6 +996,7 @@ pub fn pmp_check(shooter: &Shooter, design: &Design, n_grid: usize) -> Result<Pm
         .fold(f64::INFINITY, f64::min);
     Ok(PmpCheck {
         t: grid,
+        switches_checked: design.switches.len(),
         s,
         h,
         singular_values: order.iter().map(|&i| sv[i]).collect(),
@@ -801,6 +1008,9 @@ pub fn pmp_check(shooter: &Shooter, design: &Design, n_grid: usize) -> Result<Pm
         h_spread,
         h_raw: hmean.abs() / hscale,
         margin,
+        nu: nu.iter().map(|v| v * k).collect(),
+        wrong_window,
+        wrong_peak,
     })
 }
 
