@@ -857,6 +857,8 @@ theta_deg = [0.0, 0.0, 30.0]
     }
     let summary = std::fs::read_to_string(out.join("summary.txt")).unwrap();
     assert!(summary.contains("target missed by"), "{summary}");
+    // The textbook profile is a Pontryagin extremal, and the summary says so.
+    assert!(summary.contains("Pontryagin check: PASSED"), "{summary}");
     assert!(out.join("switching_function.csv").exists());
     assert!(out.join("maneuver_smooth.toml").exists());
     // A model without [maneuver] is refused with the file named.
