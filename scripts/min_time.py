@@ -179,29 +179,17 @@ def arc_integrator(f):
                          {"abstol": 1e-14, "reltol": 1e-12, "max_num_steps": 100000})
 
 
-def arc_solve(f, z0, umax, target, sign, durations0, free=None):
+def arc_solve(f, z0, umax, target, sign, durations0):
     """Stage 2: arcs of u = sign * umax, alternating, with free durations (>= 0), min sum of
-    durations, each arc integrated by CVODES. `free = (arc index, m)`: that arc instead carries
-    m free piecewise-constant torques in [-umax, umax] over equal sub-intervals (a candidate
-    singular arc)."""
+    durations, each arc integrated by CVODES."""
     arc = arc_integrator(f)
     opti = ca.Opti()
     d = opti.variable(len(durations0))
     opti.minimize(ca.sum1(d))
     opti.subject_to(d >= 0)
     z = ca.DM(z0)
-    v = None
     for a in range(len(durations0)):
-        ua = sign * umax * (-1.0) ** a
-        if free is not None and a == free[0]:
-            m = free[1]
-            v = opti.variable(m)
-            opti.subject_to(opti.bounded(-umax, v, umax))
-            opti.set_initial(v, [ua] * m)
-            for j in range(m):
-                z = arc(x0=z, p=ca.vertcat(d[a] / m, v[j]))["xf"]
-        else:
-            z = arc(x0=z, p=ca.vertcat(d[a], ua))["xf"]
+        z = arc(x0=z, p=ca.vertcat(d[a], sign * umax * (-1.0) ** a))["xf"]
     opti.subject_to(terminal(z, z0[2], target) == 0)
     opti.set_initial(d, durations0)
     opti.solver("ipopt", dict(IPOPT, **{"expand": False,
@@ -218,19 +206,14 @@ def arc_solve(f, z0, umax, target, sign, durations0, free=None):
     for x in dv[:-1]:
         acc += x
         sw.append(acc)
-    out = {"t_final": sum(dv), "switches": sw, "durations": dv,
-           "end": [float(x) for x in sol.value(z)]}
-    if v is not None:
-        out["free_torque"] = [float(x) for x in sol.value(v)]
-    return out
+    return {"t_final": sum(dv), "switches": sw, "durations": dv,
+            "end": [float(x) for x in sol.value(z)]}
 
 
 def report(label, r):
     print(f"{label}: T = {r['t_final']:.9f} s, switches {[round(x, 9) for x in r['switches']]}")
     end = r["end"]
     print(f"    end: phi1 = {math.degrees(end[2]):.9f} deg, rates {[float('%.1e' % x) for x in end[5:]]}")
-    if "free_torque" in r:
-        print(f"    free torque (N m): {[round(x, 2) for x in r['free_torque']]}")
 
 
 def main():
@@ -263,13 +246,6 @@ def main():
         result["bang_bang"] = r
         # one line for scripts and tests: T, then the switch times (s), full precision
         print("BANG_BANG " + " ".join(repr(x) for x in [r["t_final"]] + r["switches"]))
-        if "--singular" in opts:
-            # the arc `--singular` carries a free torque (m sub-intervals)
-            a, m = (int(x) for x in opts["--singular"].split(","))
-            r3 = arc_solve(f, z0, umax, target, sign, r["durations"], free=(a, m))
-            if r3 is not None:
-                report(f"arc {a} with {m} free torques", r3)
-                result["singular"] = r3
     else:
         n = int(opts.get("--grid", "100"))
         grid_mode(f, z0, umax, target, t_rigid, n, int(opts.get("--starts", "7")), result)

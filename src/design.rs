@@ -316,9 +316,17 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     );
     let _ = writeln!(w, "end conditions: {}", shooter.names.join(", "));
     for a in &d.attempts {
+        // A piece that shrank to (nearly) nothing means the attempt is in effect a profile with
+        // fewer switches: say so, or "3 switches reaches the target" misleads.
+        let kept: Vec<usize> = (0..a.lengths.len())
+            .filter(|&i| a.lengths[i] >= 1e-6 * a.t_final)
+            .collect();
+        let degenerate = a.lengths.len() - kept.len();
+        // Pieces alternate in sign: a switch remains between kept neighbours of unlike parity.
+        let effective = kept.windows(2).filter(|w| (w[1] - w[0]) % 2 == 1).count();
         let _ = writeln!(
             w,
-            "  {} switches: {} (T = {:.6} s, largest miss {:.2e})",
+            "  {} switches: {} (T = {:.6} s, largest miss {:.2e}){}",
             a.switches,
             if a.miss < MISS_TOL {
                 "reaches the target"
@@ -326,7 +334,15 @@ pub fn run(args: &DesignArgs) -> Result<()> {
                 "does not reach the target"
             },
             a.t_final,
-            a.miss
+            a.miss,
+            if degenerate > 0 {
+                format!(
+                    "; {degenerate} of its pieces shorter than 1e-6 T: in effect {effective} \
+                     switches"
+                )
+            } else {
+                String::new()
+            }
         );
     }
     let _ = writeln!(

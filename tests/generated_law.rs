@@ -7,6 +7,7 @@
 //! at random states, and trajectories of the perturbed (both first-order forms) and nonlinear
 //! solutions to the integrator's tolerance.
 
+use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::FirstOrderForm;
 use flexmb_runtime::generated::SceneFactory;
 use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
@@ -96,11 +97,18 @@ fn the_law_runs_alike_on_both_paths_at_random_states() {
                 gen.rhs(t, &x, &mut d2).unwrap();
                 off.rhs(t, &x, &mut d3).unwrap();
                 // The solve adds the mass matrix's conditioning to the 1e-12 of the system (see
-                // generated_perturbed.rs).
+                // generated_perturbed.rs, which checks the system before the solve to 1e-12). The
+                // paper's form (59) is the worse conditioned: its two solves (the straight-line
+                // LDL^T here, nalgebra's there) differ by up to 1.2e-9 at the LQR's states.
                 let e = rel_inf(&d2, &d1);
                 worst = worst.max(e);
+                let bound = if f.form() == Some(FirstOrderForm::Paper) {
+                    3e-9
+                } else {
+                    1e-9
+                };
                 assert!(
-                    e < 1e-9,
+                    e < bound,
                     "{} {} {what} seed {seed}: {e:.2e}",
                     f.name(),
                     f.function()
@@ -126,10 +134,12 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
     // force has a kink where it reaches its limit, and the LQR's gain table is interpolated
     // linearly in time (a kink every `[control.lqr] step`); the step size falls there and the
     // error estimate does not bound the error across a kink. The yardstick is therefore the
-    // integrator's own error, the difference of the generic path from itself at rtol 1e-10: the
-    // generated path must be as close to the generic one as that (x 10), or within 1e-7.
+    // integrator's own error, each path's difference from itself at rtol 1e-10: the generated
+    // path must be as close to the generic one as that (x 10), or within 1e-7. And on the same
+    // fixed steps (RK4) both paths must agree to 1e-8: there the kinks cannot make them differ.
     let settings = Settings::new(IntegratorKind::Dop853, 1e-9, 1e-11, 0.01);
     let tighter = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.01);
+    let rk4 = Settings::new(IntegratorKind::Rk4, 0.0, 0.0, 2e-4);
     let grid = output_grid(0.2, 0.02);
     for f in factories() {
         let base = model_of(f);
@@ -141,33 +151,56 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
             let x0 = sol.x0.as_slice();
             let (worst, a, sa, sb) =
                 trajectory_difference(generic.as_mut(), gen.as_mut(), x0, &grid, &settings);
-            let own = {
-                let mut again = Solution::new(&model, kind(f), &opts).dynamics;
-                // The generic path at rtol 1e-9 (a) against itself at 1e-10.
+            // Each path against itself at rtol 1e-10: the step control's own error on this
+            // only-continuous rhs, measured on both paths (the generated one must not be held to
+            // a yardstick only the generic one sets).
+            let own = |d: &mut dyn Dynamics, at: &[Vec<f64>]| {
                 let mut tight = Vec::new();
-                flexmb_runtime::integrate::integrate(
-                    again.as_mut(),
-                    x0,
-                    &grid,
-                    &tighter,
-                    &mut |_, x| {
-                        tight.push(x.to_vec());
-                        Ok(())
-                    },
-                )
+                flexmb_runtime::integrate::integrate(d, x0, &grid, &tighter, &mut |_, x| {
+                    tight.push(x.to_vec());
+                    Ok(())
+                })
                 .unwrap();
-                a.iter().zip(&tight).fold(0.0f64, |m, (xa, xc)| {
+                at.iter().zip(&tight).fold(0.0f64, |m, (xa, xc)| {
                     xa.iter()
                         .zip(xc)
                         .fold(m, |m, (u, v)| m.max((u - v).abs() / (1.0 + u.abs())))
                 })
             };
+            let gen_run = {
+                let mut out = Vec::new();
+                let mut g = f.dynamics(&model, &opts).unwrap();
+                flexmb_runtime::integrate::integrate(
+                    g.as_mut(),
+                    x0,
+                    &grid,
+                    &settings,
+                    &mut |_, x| {
+                        out.push(x.to_vec());
+                        Ok(())
+                    },
+                )
+                .unwrap();
+                out
+            };
+            let own = own(Solution::new(&model, kind(f), &opts).dynamics.as_mut(), &a)
+                .max(own(f.dynamics(&model, &opts).unwrap().as_mut(), &gen_run));
+            // The same fixed-step scheme on both paths (RK4, 1000 steps): the kinks hit both
+            // alike, so what differs is only the right-hand side (1e-9 relative or better).
+            let (same_scheme, ..) = trajectory_difference(
+                Solution::new(&model, kind(f), &opts).dynamics.as_mut(),
+                f.dynamics(&model, &opts).unwrap().as_mut(),
+                x0,
+                &grid,
+                &rk4,
+            );
             let moved = a.last().unwrap()[sol.x0.len() / 2..]
                 .iter()
                 .fold(0.0f64, |m, v| m.max(v.abs()));
             println!(
                 "{} {:28} {what:22}: 0.2 s, dop853 rtol 1e-9: generated vs generic {worst:.2e} \
-                 (generic rtol 1e-9 vs 1e-10: {own:.2e}); steps {} vs {}, rejected {} vs {}",
+                 (each path rtol 1e-9 vs 1e-10: up to {own:.2e}); steps {} vs {}, rejected {} vs \
+                 {}; rk4 dt 2e-4 on both: {same_scheme:.2e}",
                 f.name(),
                 f.function(),
                 sa.steps,
@@ -176,6 +209,11 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
                 sb.rejected
             );
             assert!(moved > 1e-3);
+            assert!(
+                same_scheme < 1e-8,
+                "{} {what}: the same RK4 steps differ by {same_scheme:.2e}",
+                f.function()
+            );
             let bound = (10.0 * own).max(1e-7);
             assert!(
                 worst < bound,
