@@ -617,6 +617,60 @@ def expand_jacobian(scene):
                        ["x", "a", "tau", "gain"], ["dkin", "dres"])
 
 
+def unpacked(tri, n):
+    """The symmetric `n x n` matrix of a lower triangle packed by rows."""
+    m = ca.SX.zeros(n, n)
+    k = 0
+    for i in range(n):
+        for j in range(i + 1):
+            m[i, j] = tri[k]
+            m[j, i] = tri[k]
+            k += 1
+    return m
+
+
+def row_major(j):
+    return ca.vertcat(*[j[r, c] for r in range(j.shape[0]) for c in range(j.shape[1])])
+
+
+def expand_perturbed_jacobian(zero, free_zero, fo, form):
+    """The Jacobian of the generated perturbed rhs (eqs. 57 and 78, `form`) in the structured
+    form of `eqs18_19_jacobian`: from the residuals `R0 = M0(x0) a0 - b0(x0)` of eq. (57) and
+    `R1 = M1(x0) e1 - r1(x0, a0, x1, u)` of eq. (78) on their free velocities, at the rates
+    `a0`, `e1` the right-hand side found, the partial derivatives the runtime chains
+    (`da0/dx0 = -M0^-1 dR0/dx0`, then `de1/dx = -M1^-1 (dR1/dx + dR1/da0 da0/dx +
+    dR1/du du/dx1)`, `flexmb_runtime::generated::perturbed`), all row-major:
+    `dkin0` (N0_POS x N0_X), `dres0` (N0_FREE x N0_X), `dkin1` (N1_POS x (N0_X + N1_X)),
+    `dkin1_a0` (N1_POS x N0_POS), `dres1` (N1_FREE x (N0_X + N1_X)), `dres1_a0`
+    (N1_FREE x N0_POS), `dres1_force` (N1_FREE x N_ACT). `zero`, `fo`: the generated
+    Functions, called on symbols (their expressions are inlined); `free_zero`: the zero-order
+    free velocities."""
+    x0 = ca.SX.sym("x0", zero.size1_in(0))
+    tau = ca.SX.sym("tau", zero.size1_in(1))
+    a0 = ca.SX.sym("a0", fo.size1_in(1))
+    x1 = ca.SX.sym("x1", fo.size1_in(2))
+    force = ca.SX.sym("force", fo.size1_in(4))
+    nf0 = zero.size1_out(2)
+    nf1 = fo.size1_out(2)
+    e1 = ca.SX.sym("e1", nf1)
+    kin0, m0, b0 = zero(x0, tau, ca.SX.zeros(0, 1))
+    kin1, m1, b1 = fo(x0, a0, x1, tau, force)
+    # The free zero-order velocities `free_zero`: the entries of a0 the zero-order solve returns.
+    a0f = ca.vertcat(*[a0[i] for i in free_zero]) if nf0 else ca.SX.zeros(0, 1)
+    r0 = ca.mtimes(unpacked(m0, nf0), a0f) - b0
+    r1 = ca.mtimes(unpacked(m1, nf1), e1) - b1
+    xx = ca.vertcat(x0, x1)
+    outs = [row_major(ca.jacobian(kin0, x0)), row_major(ca.jacobian(r0, x0)),
+            row_major(ca.jacobian(kin1, xx)), row_major(ca.jacobian(kin1, a0)),
+            row_major(ca.jacobian(r1, xx)), row_major(ca.jacobian(r1, a0)),
+            row_major(ca.jacobian(r1, force))]
+    outs = ca.cse([ca.sparsify(o) for o in outs])
+    return ca.Function(f"eqs57_78_jacobian_{form}", [x0, a0, x1, e1, tau, force], outs,
+                       ["x0", "a0", "x1", "e1", "tau", "force"],
+                       ["dkin0", "dres0", "dkin1", "dkin1_a0", "dres1", "dres1_a0",
+                        "dres1_force"])
+
+
 def instructions(f):
     ops = []
     for k in range(f.n_instructions()):
@@ -645,6 +699,7 @@ def instructions(f):
 
 JACOBIAN_LIMIT = 60000
 FIRST_ORDER_LIMIT = 40000
+PERTURBED_JACOBIAN_LIMIT = 40000
 
 
 def main():
@@ -664,6 +719,16 @@ def main():
         funs.append(expand_sensors(scene))
     if max(fo_free.n_instructions(), fo_paper.n_instructions()) <= FIRST_ORDER_LIMIT:
         funs += [fo_free, fo_paper]
+        # The perturbed solution's Jacobian (each form), left out past its limit like the
+        # first-order functions (the runtime then forms it by finite differences).
+        for fo, form in [(fo_free, "free_joint"), (fo_paper, "paper")]:
+            pj = expand_perturbed_jacobian(zero, free_zero, fo, form)
+            if pj.n_instructions() <= PERTURBED_JACOBIAN_LIMIT:
+                funs.append(pj)
+            else:
+                print(f"flexmb-codegen: {pj.name()} has {pj.n_instructions()} operations (over "
+                      f"{PERTURBED_JACOBIAN_LIMIT}), left out: the perturbed {form} solution's "
+                      "Jacobian is formed by finite differences", file=sys.stderr)
     if jac.n_instructions() <= JACOBIAN_LIMIT:
         funs.append(jac)
     json.dump({"casadi": ca.__version__,

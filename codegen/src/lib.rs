@@ -258,6 +258,42 @@ pub fn module_source(
             operations.push((fname.to_string(), emit::operation_count(f)));
             continue;
         }
+        if let Some(form) = fname.strip_prefix("eqs57_78_jacobian_") {
+            let p = if form == "free_joint" { "N1F" } else { "N1P" };
+            let c = |s: &str| format_ident!("{p}_{s}");
+            let (cx, cf) = (c("X"), c("FREE"));
+            eqs.push(emit::function(
+                f,
+                "The Jacobian of the perturbed solution (eq. 57 and the first-order system (78) \
+                 of the same form) from its two residuals, `R0 = M0 a0 - b0` (57) on \
+                 `ZERO.free` and `R1 = M1 e1 - r1` (78) on the form's free velocities, at the \
+                 rates `a0`, `e1` the right-hand side found: the partial derivatives, row-major, \
+                 `dkin0` = d(kin0)/dx0, `dres0` = dR0/dx0, `dkin1` = d(kin1)/d[x0; x1], \
+                 `dkin1_a0` = d(kin1)/da0, `dres1` = dR1/d[x0; x1], `dres1_a0` = dR1/da0, \
+                 `dres1_force` = dR1/d(force). `flexmb_runtime::generated::perturbed` chains \
+                 them (`da0/dx0 = -M0^-1 dres0`, `de1/dx = -M1^-1 (dres1 + dres1_a0 da0/dx + \
+                 dres1_force du/dx1)`, `du/dx1` the control law's).",
+                &[
+                    quote!(N0_X),
+                    quote!(N0_POS),
+                    quote!(#cx),
+                    quote!(#cf),
+                    quote!(N_TAU),
+                    quote!(N_ACT),
+                ],
+                &[
+                    quote!(),
+                    quote!(),
+                    quote!(),
+                    quote!(),
+                    quote!(),
+                    quote!(),
+                    quote!(),
+                ],
+            )?);
+            operations.push((fname.to_string(), emit::operation_count(f)));
+            continue;
+        }
         if let Some(form) = fname
             .strip_prefix("eq78_first_order_")
             .or(fname.strip_prefix("eqs59_78_first_order_"))
@@ -330,6 +366,16 @@ pub fn module_source(
                 [2 * n_pos1, n_pos1, n_free, n_tri, ops].map(emit::index);
             let spec = format_ident!("{spec}");
             let fid = format_ident!("{}", fname);
+            let jac_name = format!("eqs57_78_jacobian_{form}");
+            let jac = if funcs
+                .iter()
+                .any(|g| g["name"].as_str() == Some(jac_name.as_str()))
+            {
+                let j = format_ident!("{jac_name}");
+                quote!(Some(#j))
+            } else {
+                quote!(None)
+            };
             let what = format!("the first-order system ({form})");
             let spec_doc = format!(
                 "The generated perturbed solution (eq. 57 and {what}) of this scene, for \
@@ -354,6 +400,7 @@ pub fn module_source(
                     free: [#(#free),*],
                     reads: &[#(#reads),*],
                     system: #fid,
+                    jacobian: #jac,
                     sensors: #sensors,
                     n_q: #n_q,
                     solve: #solve,

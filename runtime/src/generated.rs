@@ -164,6 +164,48 @@ impl<const NA: usize> Actuation<NA> {
         &self.force
     }
 
+    /// The derivative of the forces with respect to the state the law reads,
+    /// `du[i * n + k] = du_i / dstate_k` (`n = state.len()`): the law's sensitivities through
+    /// the (linear) generated sensors; zero when no actuator acts; `false` when the law gives
+    /// none (the caller then leaves the Jacobian to finite differences). Allocates (a Jacobian
+    /// is rare).
+    pub fn force_jacobian(&mut self, t: f64, state: &[f64], du: &mut [f64]) -> bool {
+        du.fill(0.0);
+        if !self.active {
+            return true;
+        }
+        let n = state.len();
+        let mut du_dy = vec![0.0; NA * NA];
+        let mut du_dstate = vec![0.0; NA * n];
+        if let Some(sensors) = self.sensors {
+            sensors(&state[n - self.n_q..], &mut self.velocity);
+        }
+        let m = Measured {
+            t,
+            velocity: &self.velocity,
+            state,
+        };
+        if !self.law.sensitivities(&m, &mut du_dy, &mut du_dstate) {
+            return false;
+        }
+        du.copy_from_slice(&du_dstate);
+        // dy/dp column by column (the sensors are linear in the elastic rates `p`, the tail).
+        if let Some(sensors) = self.sensors {
+            let mut unit = vec![0.0; self.n_q];
+            let mut y = [0.0; NA];
+            for c in 0..self.n_q {
+                unit[c] = 1.0;
+                sensors(&unit, &mut y);
+                unit[c] = 0.0;
+                for i in 0..NA {
+                    let s: f64 = (0..NA).map(|j| du_dy[i * NA + j] * y[j]).sum();
+                    du[i * n + n - self.n_q + c] += s;
+                }
+            }
+        }
+        true
+    }
+
     /// The gains with which the generated Jacobian is the closed loop's (`None`: another law).
     pub fn jacobian_gain(&self) -> Option<&[f64; NA]> {
         self.jacobian_gain.as_ref()

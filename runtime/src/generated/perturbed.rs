@@ -35,6 +35,34 @@ pub type FirstOrderFn<
     &mut [f64; NF1],
 );
 
+/// The generated Jacobian of the perturbed solution (`eqs57_78_jacobian_<form>`):
+/// `(x0, a0, x1, e1, tau, force) -> (dkin0, dres0, dkin1, dkin1_a0, dres1, dres1_a0,
+/// dres1_force)`, the partial derivatives of the kinematic rows and of the residuals
+/// `R0 = M0 a0 - b0` (57), `R1 = M1 e1 - r1` (78) on their free velocities, row-major
+/// (sizes in `flexmb-codegen`'s doc of the function).
+pub type PerturbedJacobianFn<
+    const NX0: usize,
+    const NP0: usize,
+    const NX1: usize,
+    const NF1: usize,
+    const NU: usize,
+    const NA: usize,
+> = fn(
+    &[f64; NX0],
+    &[f64; NP0],
+    &[f64; NX1],
+    &[f64; NF1],
+    &[f64; NU],
+    &[f64; NA],
+    &mut [f64],
+    &mut [f64],
+    &mut [f64],
+    &mut [f64],
+    &mut [f64],
+    &mut [f64],
+    &mut [f64],
+);
+
 /// What a generated module gives about its perturbed solution in one first-order form:
 /// the zero-order spec it builds on (sizes `NX0` .. `NT0`), and the first-order function with
 /// its sizes `NX1` (first-order state), `NP1` (positions), `NF1` (free velocities), `NT1`
@@ -61,6 +89,9 @@ pub struct PerturbedSpec<
     /// The entries of `x1` the first-order function reads.
     pub reads: &'static [usize],
     pub system: FirstOrderFn<NX0, NP0, NX1, NP1, NF1, NT1, NU, NA>,
+    /// The Jacobian of the perturbed rhs (`None` when it was over the generator's size limit:
+    /// the integrators then form it by finite differences).
+    pub jacobian: Option<PerturbedJacobianFn<NX0, NP0, NX1, NF1, NU, NA>>,
     /// The collocated velocity sensors the actuators' law reads (on `x1`; `None` without
     /// actuators).
     pub sensors: Option<SensorFn>,
@@ -274,6 +305,128 @@ impl<
 
     fn breakpoints(&self) -> Vec<f64> {
         self.reference.breakpoints()
+    }
+
+    /// The generated Jacobian (`eqs57_78_jacobian_<form>`) chained with the two generated
+    /// solves: `da0/dx0 = -M0^-1 dR0/dx0`, then the first-order rates
+    /// `de1/dx = -M1^-1 (dR1/dx + dR1/da0 da0/dx + dR1/du du/dx1)`, `du/dx1` the control law's
+    /// ([`Actuation::force_jacobian`]); `Ok(false)` (finite differences) for a law without
+    /// derivatives or a scene whose Jacobian was too large to generate. Allocates its work
+    /// memory (a Jacobian is rare; `rhs` stays allocation-free).
+    fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        let Some(jf) = self.spec.jacobian else {
+            return Ok(false);
+        };
+        let n = NX0 + NX1;
+        let (x0, x1) = split::<NX0, NX1>(t, x, "the state")?;
+        if jac.len() != n * n {
+            return Err(DynamicsError {
+                t,
+                message: format!("the Jacobian has {} entries, not {n} x {n}", jac.len()),
+            });
+        }
+        let mut du = vec![0.0; NA * NX1];
+        if !self.actuation.force_jacobian(t, x1, &mut du) {
+            return Ok(false);
+        }
+        let (mut dx0, mut dx1) = ([0.0; NX0], [0.0; NX1]);
+        self.rhs_split(t, x0, x1, &mut dx0, &mut dx1)?;
+        let a0: [f64; NP0] = std::array::from_fn(|i| dx0[NP0 + i]);
+        let e1: [f64; NF1] = std::array::from_fn(|k| dx1[NP1 + self.spec.free[k]]);
+        let tau = self.zero.torques(t);
+        let force = *self.actuation.forces(t, x1);
+        let nf0 = self.spec.zero.free.len();
+        let mut dkin0 = vec![0.0; NP0 * NX0];
+        let mut dres0 = vec![0.0; nf0 * NX0];
+        let mut dkin1 = vec![0.0; NP1 * n];
+        let mut dkin1_a0 = vec![0.0; NP1 * NP0];
+        let mut dres1 = vec![0.0; NF1 * n];
+        let mut dres1_a0 = vec![0.0; NF1 * NP0];
+        let mut dres1_u = vec![0.0; NF1 * NA];
+        jf(
+            x0,
+            &a0,
+            x1,
+            &e1,
+            &tau,
+            &force,
+            &mut dkin0,
+            &mut dres0,
+            &mut dkin1,
+            &mut dkin1_a0,
+            &mut dres1,
+            &mut dres1_a0,
+            &mut dres1_u,
+        );
+        let singular = |what: &str| DynamicsError {
+            t,
+            message: format!("{what} is not positive definite"),
+        };
+        // The mass matrices again (the solves of `rhs_split` consumed them).
+        let (mut kin0, mut m0, mut r0) = ([0.0; NP0], [0.0; NT0], [0.0; NF0]);
+        (self.spec.zero.system)(x0, &tau, &[], &mut kin0, &mut m0, &mut r0);
+        (self.spec.system)(
+            x0,
+            &a0,
+            x1,
+            &tau,
+            &force,
+            &mut self.kin,
+            &mut self.mass,
+            &mut self.rhs,
+        );
+        // da0/dx0 (NP0 x NX0, row-major; locked rows zero).
+        let mut da0 = vec![0.0; NP0 * NX0];
+        for j in 0..NX0 {
+            let mut col: [f64; NF0] = std::array::from_fn(|k| -dres0[k * NX0 + j]);
+            let mut m = m0;
+            (self.spec.zero.solve)(&mut m, &mut col)
+                .map_err(|_| singular("the zero-order mass matrix T_0^T M_0 T_0"))?;
+            for (k, &i) in self.spec.zero.free.iter().enumerate() {
+                da0[i * NX0 + j] = col[k];
+            }
+        }
+        jac.fill(0.0);
+        for i in 0..NP0 {
+            jac[i * n..i * n + NX0].copy_from_slice(&dkin0[i * NX0..(i + 1) * NX0]);
+            jac[(NP0 + i) * n..(NP0 + i) * n + NX0].copy_from_slice(&da0[i * NX0..(i + 1) * NX0]);
+        }
+        // The first-order kinematic rows: partials plus the chain through a0.
+        for i in 0..NP1 {
+            let row = &mut jac[(NX0 + i) * n..(NX0 + i + 1) * n];
+            row.copy_from_slice(&dkin1[i * n..(i + 1) * n]);
+            for k in 0..NP0 {
+                let c = dkin1_a0[i * NP0 + k];
+                if c != 0.0 {
+                    for j in 0..NX0 {
+                        row[j] += c * da0[k * NX0 + j];
+                    }
+                }
+            }
+        }
+        // The first-order dynamic rows, one column at a time through the solve of M1.
+        for j in 0..n {
+            let mut col: [f64; NF1] = std::array::from_fn(|r| {
+                let mut v = dres1[r * n + j];
+                if j < NX0 {
+                    for k in 0..NP0 {
+                        v += dres1_a0[r * NP0 + k] * da0[k * NX0 + j];
+                    }
+                } else {
+                    for a in 0..NA {
+                        v += dres1_u[r * NA + a] * du[a * NX1 + (j - NX0)];
+                    }
+                }
+                -v
+            });
+            let mut m = self.mass;
+            (self.spec.solve)(&mut m, &mut col)
+                .map_err(|_| singular("the first-order mass matrix T^T M T"))?;
+            for (k, &i) in self.spec.free.iter().enumerate() {
+                jac[(NX0 + NP1 + i) * n + j] = col[k];
+            }
+        }
+        Ok(true)
     }
 
     fn state_name(&self, i: usize) -> String {
