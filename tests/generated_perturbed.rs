@@ -499,3 +499,169 @@ fn allocation_free_totals_equal_the_generic_totals() {
     }
     println!("allocation-free totals vs FirstOrder::totals: largest difference {worst:.1e}");
 }
+
+/// The largest `|a - b|` over the block `rows x cols` of two row-major `n x n` Jacobians,
+/// relative to the largest `|b|` of the block.
+/// Rows and columns in `held` are left out.
+fn block_difference(
+    a: &[f64],
+    b: &[f64],
+    n: usize,
+    rows: std::ops::Range<usize>,
+    cols: std::ops::Range<usize>,
+    held: &[usize],
+) -> (f64, f64) {
+    let (mut e, mut scale) = (0.0f64, 0.0f64);
+    for i in rows.filter(|i| !held.contains(i)) {
+        for j in cols.clone().filter(|j| !held.contains(j)) {
+            e = e.max((a[i * n + j] - b[i * n + j]).abs());
+            scale = scale.max(b[i * n + j].abs());
+        }
+    }
+    (e / scale.max(f64::MIN_POSITIVE), scale)
+}
+
+#[test]
+fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_block() {
+    for f in PERTURBED {
+        let model = model_of(*f);
+        let form = f.form().unwrap();
+        let n0 = 6 * (model.bodies.len() + 1);
+        for control in [true, false] {
+            let opts = Options {
+                control: Some(control),
+                torque_scale: 1.5,
+                first_order: Some(form),
+            };
+            let mut gen = f.dynamics(&model, &opts).unwrap();
+            let mut generic = Solution::new(&model, SolutionKind::Perturbed, &opts).dynamics;
+            let n = gen.dim();
+            let (mut w_fd, mut w_exact, mut w_zero) = (0.0f64, 0.0f64, 0.0f64);
+            let mut shipped = true;
+            for seed in 500..503 {
+                let t = 0.9 * (seed - 500) as f64;
+                let x = random_perturbed_state(&model, form, seed);
+                gen.begin_segment(t, t + 0.01);
+                generic.begin_segment(t, t + 0.01);
+                // The held entries (a planar scene's out-of-plane coordinates, locked
+                // velocities): exactly 0 in the random state and not read by the generated
+                // code, whose rows and columns are 0 there; the generic solution's derivatives
+                // through them are not, and do not enter the run.
+                let held: Vec<usize> = (0..n).filter(|&i| x[i] == 0.0).collect();
+                let mut jac = vec![0.0; n * n];
+                if !gen.jacobian(t, &x, &mut jac).unwrap() {
+                    // Over the generator's limit (hub_arm_3d): finite differences.
+                    shipped = false;
+                    break;
+                }
+                // Independent reference 1: Richardson-extrapolated central differences of the
+                // generated right-hand side.
+                let fd = richardson_jacobian(gen.as_mut(), t, &x, 1e-4).unwrap();
+                let (e_fd, _) = block_difference(&jac, &fd, n, 0..n, 0..n, &held);
+                // Independent reference 2: the generic solution's exact first-order block
+                // `A(t) + B du/dx1` (eq. 78), and its zero-order columns by central
+                // differences.
+                let mut exact = vec![0.0; n * n];
+                assert!(generic.jacobian(t, &x, &mut exact).unwrap());
+                let (e_exact, _) = block_difference(&jac, &exact, n, n0..n, n0..n, &held);
+                let (e_zero, _) = block_difference(&jac, &exact, n, 0..n, 0..n0, &held);
+                w_fd = w_fd.max(e_fd);
+                w_exact = w_exact.max(e_exact);
+                w_zero = w_zero.max(e_zero);
+                // The paper's form solves a poorly conditioned projected system (its rhs
+                // agrees with the generic one to 1e-9, above); the free-joint form is clean.
+                // The generic zero-order columns are central differences at h = 1e-4.
+                let exact_bound = match form {
+                    FirstOrderForm::FreeJoint => 1e-10,
+                    FirstOrderForm::Paper => 5e-9,
+                };
+                assert!(
+                    e_fd < 1e-6 && e_exact < exact_bound && e_zero < 1e-3,
+                    "{} {form:?} control {control} seed {seed}: vs Richardson {e_fd:.2e}, vs \
+                     the generic first-order block {e_exact:.2e}, zero-order columns \
+                     {e_zero:.2e}",
+                    f.name()
+                );
+            }
+            let on = if control { "on" } else { "off" };
+            if !shipped {
+                println!(
+                    "{} {form:?} control {on}: no generated perturbed Jacobian (over the \
+                     generator's limit); finite differences",
+                    f.name()
+                );
+                continue;
+            }
+            println!(
+                "{} {form:?} control {on} ({:?}): generated perturbed Jacobian vs Richardson FD \
+                 {w_fd:.2e}; vs the generic exact first-order block {w_exact:.2e}; zero-order \
+                 columns vs the generic's central differences {w_zero:.2e} (relative to the \
+                 largest entry of each block)",
+                f.name(),
+                model.control.law
+            );
+        }
+    }
+}
+
+#[test]
+fn implicit_methods_on_the_stiff_beam_perturbed_with_the_generated_jacobian() {
+    let model = model_of(flexmb::generated::find("stiff_beam").unwrap());
+    let form = model.simulation.first_order;
+    let f = flexmb::generated::find_perturbed("stiff_beam", form).unwrap();
+    let sim = &model.simulation;
+    let grid = output_grid(sim.t_end, sim.output_step);
+    let opts = Options::default();
+    let x0 = Solution::new(&model, SolutionKind::Perturbed, &opts).x0;
+    for method in [IntegratorKind::TrBdf2, IntegratorKind::Esdirk4] {
+        let settings = Settings::new(method, sim.rtol, sim.atol, sim.dt);
+        let run = |d: &mut dyn Dynamics| -> (Vec<f64>, Stats) {
+            let mut end = Vec::new();
+            let st = integrate(d, x0.as_slice(), &grid, &settings, &mut |_, x| {
+                end = x.to_vec();
+                Ok(())
+            })
+            .unwrap();
+            (end, st)
+        };
+        let (a, sa) = run(f.dynamics(&model, &opts).unwrap().as_mut());
+        let (b, sb) = run(&mut NoJacobian(f.dynamics(&model, &opts).unwrap()));
+        let diff = a
+            .iter()
+            .zip(&b)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+        let size = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        println!(
+            "stiff_beam perturbed {form:?} {method:?} (rtol {}, atol {}): generated Jacobian \
+             ({}): {} steps, {} rejected, {} rhs, {} Jacobians, {} LU; finite differences: {} \
+             steps, {} rejected, {} rhs, {} Jacobians, {} LU; end states differ by {diff:.2e} \
+             (largest |x| {size:.2e})",
+            sim.rtol,
+            sim.atol,
+            sa.jacobian.map(|k| k.to_string()).unwrap_or_default(),
+            sa.steps,
+            sa.rejected,
+            sa.rhs_evals,
+            sa.jacobian_evals,
+            sa.lu_factorizations,
+            sb.steps,
+            sb.rejected,
+            sb.rhs_evals,
+            sb.jacobian_evals,
+            sb.lu_factorizations,
+        );
+        assert_eq!(
+            sa.jacobian,
+            Some(flexmb_runtime::dynamics::JacobianKind::Generated)
+        );
+        assert_eq!(
+            sb.jacobian,
+            Some(flexmb_runtime::dynamics::JacobianKind::FiniteDifferences)
+        );
+        assert!(sa.jacobian_evals >= 1);
+        assert!(
+            diff < 10.0 * (sim.rtol * size + sim.atol),
+            "{method:?}: {diff:.2e}"
+        );
+    }
+}
