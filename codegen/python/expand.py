@@ -715,6 +715,8 @@ def main():
     # The same for the first-order functions (the same chain: 51 228 and 70 945 operations, whose
     # compilation took most of an 8.7 min build): such a scene has no generated perturbed solution.
     funs = [fun, zero]
+    # Functions over their limit: (name, operations), named in the module's header.
+    left_out = []
     if scene["actuators"]:
         funs.append(expand_sensors(scene))
     if max(fo_free.n_instructions(), fo_paper.n_instructions()) <= FIRST_ORDER_LIMIT:
@@ -726,15 +728,18 @@ def main():
             if pj.n_instructions() <= PERTURBED_JACOBIAN_LIMIT:
                 funs.append(pj)
             else:
-                print(f"flexmb-codegen: {pj.name()} has {pj.n_instructions()} operations (over "
-                      f"{PERTURBED_JACOBIAN_LIMIT}), left out: the perturbed {form} solution's "
-                      "Jacobian is formed by finite differences", file=sys.stderr)
+                left_out.append([pj.name(), pj.n_instructions()])
+    else:
+        left_out += [[f.name(), f.n_instructions()] for f in (fo_free, fo_paper)]
     if jac.n_instructions() <= JACOBIAN_LIMIT:
         funs.append(jac)
+    else:
+        left_out.append([jac.name(), jac.n_instructions()])
     json.dump({"casadi": ca.__version__,
                "free": {"nonlinear": free, "zero": free_zero, "first_order_free_joint": free_fo,
                         "first_order_paper": free_paper},
-               "functions": [instructions(f) for f in funs]},
+               "functions": [instructions(f) for f in funs],
+               "left_out": left_out},
               sys.stdout)
 
 
