@@ -415,6 +415,22 @@ fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
     }
 }
 
+/// Integrates `d` from `x0` over `grid`: the end state and the statistics.
+fn run_to_end(
+    d: &mut dyn Dynamics,
+    x0: &[f64],
+    grid: &[f64],
+    settings: &Settings,
+) -> (Vec<f64>, Stats) {
+    let mut end = Vec::new();
+    let st = integrate(d, x0, grid, settings, &mut |_, x| {
+        end = x.to_vec();
+        Ok(())
+    })
+    .unwrap();
+    (end, st)
+}
+
 // The generated scene without its Jacobian: TR-BDF2 forms it by finite differences.
 use flexmb_runtime::dynamics::WithoutJacobian as NoJacobian;
 
@@ -426,15 +442,7 @@ fn trbdf2_on_the_stiff_beam_with_the_generated_jacobian_agrees_with_finite_diffe
     let settings = Settings::new(IntegratorKind::TrBdf2, sim.rtol, sim.atol, sim.dt);
     let grid = output_grid(sim.t_end, sim.output_step);
     let x0 = Solution::new(&model, SolutionKind::Nonlinear, &Options::default()).x0;
-    let run = |d: &mut dyn Dynamics| -> (Vec<f64>, Stats) {
-        let mut end = Vec::new();
-        let st = integrate(d, x0.as_slice(), &grid, &settings, &mut |_, x| {
-            end = x.to_vec();
-            Ok(())
-        })
-        .unwrap();
-        (end, st)
-    };
+    let run = |d: &mut dyn Dynamics| run_to_end(d, x0.as_slice(), &grid, &settings);
     let (a, sa) = run(f.dynamics(&model, &Options::default()).unwrap().as_mut());
     let (b, sb) = run(&mut NoJacobian(
         f.dynamics(&model, &Options::default()).unwrap(),
@@ -593,7 +601,7 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_b
                 continue;
             }
             println!(
-                "{} {form:?} control {on} ({:?}): generated perturbed Jacobian vs Richardson FD \
+                "{} {form:?} control {on} (model law {:?}): generated perturbed Jacobian vs Richardson FD \
                  {w_fd:.2e}; vs the generic exact first-order block {w_exact:.2e}; zero-order \
                  columns vs the generic's central differences {w_zero:.2e} (relative to the \
                  largest entry of each block)",
@@ -615,15 +623,7 @@ fn implicit_methods_on_the_stiff_beam_perturbed_with_the_generated_jacobian() {
     let x0 = Solution::new(&model, SolutionKind::Perturbed, &opts).x0;
     for method in [IntegratorKind::TrBdf2, IntegratorKind::Esdirk4] {
         let settings = Settings::new(method, sim.rtol, sim.atol, sim.dt);
-        let run = |d: &mut dyn Dynamics| -> (Vec<f64>, Stats) {
-            let mut end = Vec::new();
-            let st = integrate(d, x0.as_slice(), &grid, &settings, &mut |_, x| {
-                end = x.to_vec();
-                Ok(())
-            })
-            .unwrap();
-            (end, st)
-        };
+        let run = |d: &mut dyn Dynamics| run_to_end(d, x0.as_slice(), &grid, &settings);
         let (a, sa) = run(f.dynamics(&model, &opts).unwrap().as_mut());
         let (b, sb) = run(&mut NoJacobian(f.dynamics(&model, &opts).unwrap()));
         let diff = a
