@@ -42,6 +42,24 @@ pub trait ActuatorLaw: Debug + Send + Sync {
     fn sensitivities(&self, _m: &Measured, _du_dy: &mut [f64], _du_dstate: &mut [f64]) -> bool {
         false
     }
+    /// Times at which the law's forces are not smooth (the nodes of a tabulated law): the
+    /// solutions add them to their [`Dynamics::breakpoints`], so that an integrator step never
+    /// straddles a kink and its error estimate holds on every step. None by default.
+    ///
+    /// [`Dynamics::breakpoints`]: crate::dynamics::Dynamics::breakpoints
+    fn breakpoints(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
+/// `a` and `b` merged, sorted, without repeats: a solution's own breakpoints (torque switches)
+/// with its law's ([`ActuatorLaw::breakpoints`]).
+pub fn merged_breakpoints(a: Vec<f64>, b: Vec<f64>) -> Vec<f64> {
+    let mut v = a;
+    v.extend(b);
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
 }
 
 /// Whether `f` is inside the force limit, where `saturate` passes it through (on the limit
@@ -201,6 +219,23 @@ impl ActuatorLaw for Lqr {
     }
     fn active(&self) -> bool {
         self.enabled
+    }
+    /// The table's nodes strictly between its first and last time: `K`, `u_ff` and `x_ref`
+    /// are linear in time between them (and jump at a torque switch, held twice), so the
+    /// right-hand side is smooth on each interval and kinked at the nodes.
+    fn breakpoints(&self) -> Vec<f64> {
+        if !self.enabled || self.times.len() < 3 {
+            return Vec::new();
+        }
+        let (first, last) = (self.times[0], self.times[self.times.len() - 1]);
+        let mut v: Vec<f64> = self
+            .times
+            .iter()
+            .copied()
+            .filter(|&t| t > first && t < last)
+            .collect();
+        v.dedup();
+        v
     }
     /// `du/dx = -K(t)` where the force is inside its limit; the law reads the time and the
     /// state only (the tabulated feedforward and reference depend on time).

@@ -164,6 +164,12 @@ impl<const NA: usize> Actuation<NA> {
         &self.force
     }
 
+    /// Where the law's forces are not smooth (an LQR's table nodes, [`ActuatorLaw::breakpoints`]):
+    /// breakpoints of the scene.
+    pub fn breakpoints(&self) -> Vec<f64> {
+        self.law.breakpoints()
+    }
+
     /// The gains with which the generated Jacobian is the closed loop's (`None`: another law).
     pub fn jacobian_gain(&self) -> Option<&[f64; NA]> {
         self.jacobian_gain.as_ref()
@@ -412,7 +418,9 @@ impl<
         let form = opts.first_order.unwrap_or(model.simulation.first_order);
         let actuation = Actuation::new(&model, spec.solution, form, spec.sensors, spec.n_q);
         let profiles = std::array::from_fn(|i| model.torquers[i].profile.clone());
-        let breakpoints = reference.breakpoints();
+        // The reference has no LQR: the law's nodes are added here.
+        let breakpoints =
+            crate::control::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
         Ok(Scene {
             spec,
             profiles,

@@ -358,3 +358,77 @@ fn kalman_bucy_estimate_converges_and_output_feedback_is_stable() {
         assert_eq!(d.u11_coupling(k), 0.0);
     }
 }
+
+/// Issue 6 and 5: the LQR's gain table is linear in time between its nodes, so the closed
+/// loop's right-hand side is kinked at every node. The nodes are breakpoints of the solution
+/// (`ActuatorLaw::breakpoints`): DP45 restarts there, its steps see a smooth right-hand side and
+/// its error estimate holds. Checked on the three-beam LQR model over 0.1 s against classical
+/// RK4 at dt = 2e-5 s (its steps end on the output grid of 0.01 s, the table's nodes: exact for
+/// the piecewise-linear law; RK4 at dt = 4e-5 s shows its own error is far below the
+/// tolerance): the perturbed and the nonlinear solution, the difference normalized by
+/// `atol + rtol |x|` within 10, and few rejected steps.
+#[test]
+fn lqr_table_nodes_are_breakpoints_and_dp45_meets_its_tolerance() {
+    use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
+    use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
+    let mut m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let t_end = 0.1;
+    m.simulation.t_end = t_end;
+    let (rtol, atol) = (1e-8, 1e-10);
+    let grid = output_grid(t_end, 0.01);
+    for kind in [SolutionKind::Perturbed, SolutionKind::Nonlinear] {
+        let mut sol = Solution::try_new(&m, kind, &Options::default()).unwrap();
+        let bp = sol.dynamics.breakpoints();
+        for k in 1..10 {
+            let node = 0.01 * k as f64;
+            assert!(
+                bp.iter().any(|&b| (b - node).abs() < 1e-12),
+                "{kind:?}: table node {node} s is not a breakpoint ({} breakpoints)",
+                bp.len()
+            );
+        }
+        let mut run = |method, dt: f64| {
+            let mut last = Vec::new();
+            let st = integrate(
+                sol.dynamics.as_mut(),
+                sol.x0.as_slice(),
+                &grid,
+                &Settings::new(method, rtol, atol, dt),
+                &mut |_, y| {
+                    last = y.to_vec();
+                    Ok(())
+                },
+            )
+            .unwrap_or_else(|e| panic!("{kind:?} {method:?}: {e}"));
+            (last, st)
+        };
+        let (ad, st) = run(IntegratorKind::Dp45, 0.0);
+        let (r1, _) = run(IntegratorKind::Rk4, 2e-5);
+        let (r2, _) = run(IntegratorKind::Rk4, 4e-5);
+        let norm = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs() / (atol + rtol * y.abs()))
+                .fold(0.0, f64::max)
+        };
+        let (err, rk4_own) = (norm(&ad, &r1), norm(&r2, &r1));
+        let frac = st.rejected as f64 / st.steps as f64;
+        println!(
+            "{kind:?}: dp45 rtol {rtol:e} over {t_end} s: {} steps, {} rejected, {} rhs; \
+             |dp45 - rk4(2e-5)| = {err:.2} (atol + rtol |x|); rk4 4e-5 vs 2e-5: {rk4_own:.3}",
+            st.steps, st.rejected, st.rhs_evals
+        );
+        assert!(
+            rk4_own < 1.0,
+            "{kind:?}: the RK4 reference is not converged ({rk4_own})"
+        );
+        assert!(err < 10.0, "{kind:?}: dp45 misses its tolerance: {err}");
+        assert!(
+            frac < 0.1,
+            "{kind:?}: {} of {} steps rejected",
+            st.rejected,
+            st.steps
+        );
+    }
+}

@@ -693,8 +693,9 @@ impl Dynamics for FirstOrder {
         Ok(())
     }
 
+    /// The torque switches and the law's nodes (an LQR's table, [`ActuatorLaw::breakpoints`]).
     fn breakpoints(&self) -> Vec<f64> {
-        self.zero.breakpoints()
+        crate::control::merged_breakpoints(self.zero.breakpoints(), self.law.breakpoints())
     }
 
     /// `d[x0_dot; x1_dot]/d[x0; x1]` with `x1_dot = A(t, x0) x1 + d(t, x0) + B(t, x0) u(t, x1)`

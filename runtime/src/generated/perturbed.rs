@@ -272,8 +272,12 @@ impl<
         self.zero.begin_segment(t_start, t_end);
     }
 
+    /// The torque switches (the reference has no LQR) and the law's nodes.
     fn breakpoints(&self) -> Vec<f64> {
-        self.reference.breakpoints()
+        crate::control::merged_breakpoints(
+            self.reference.breakpoints(),
+            self.actuation.breakpoints(),
+        )
     }
 
     fn state_name(&self, i: usize) -> String {

@@ -627,8 +627,10 @@ impl Dynamics for Nonlinear {
         Ok(())
     }
 
+    /// The torque and prescribed-motion switches and the law's nodes (an LQR's table,
+    /// [`ActuatorLaw::breakpoints`]).
     fn breakpoints(&self) -> Vec<f64> {
-        self.breakpoints.clone()
+        crate::control::merged_breakpoints(self.breakpoints.clone(), self.law.breakpoints())
     }
 
     fn state_name(&self, i: usize) -> String {
