@@ -359,16 +359,40 @@ fn kalman_bucy_estimate_converges_and_output_feedback_is_stable() {
     }
 }
 
+/// A solution with its breakpoints replaced (to run it as it was before the law's nodes were
+/// breakpoints).
+struct Breakpoints<'a>(&'a mut dyn flexmb_runtime::dynamics::Dynamics, Vec<f64>);
+
+impl flexmb_runtime::dynamics::Dynamics for Breakpoints<'_> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+    ) -> Result<(), flexmb_runtime::dynamics::DynamicsError> {
+        self.0.rhs(t, x, dx)
+    }
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.0.begin_segment(a, b)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.1.clone()
+    }
+}
+
 /// Issue 6 and 5: the LQR's gain table is linear in time between its nodes, so the closed
 /// loop's right-hand side is kinked at every node. The nodes are breakpoints of the solution
 /// (`ActuatorLaw::breakpoints`): DP45 restarts there, its steps see a smooth right-hand side and
-/// its error estimate holds. Checked on the three-beam LQR model over 0.1 s against classical
-/// RK4 at dt = 2e-5 s (its steps end on the output grid of 0.01 s, the table's nodes: exact for
-/// the piecewise-linear law; RK4 at dt = 4e-5 s shows its own error is far below the
-/// tolerance): the perturbed and the nonlinear solution, the difference normalized by
-/// `atol + rtol |x|` within 10, and few rejected steps.
+/// its error estimate holds. Checked on the three-beam LQR model over 0.1 s (no torque switch
+/// inside) against classical RK4 at dt = 1e-5 s (its steps end on the output grid of 0.01 s,
+/// the table's nodes: exact for the piecewise-linear law; RK4 at 2e-5 s bounds its own error),
+/// the perturbed and the nonlinear solution, with and without the nodes as breakpoints.
 #[test]
 fn lqr_table_nodes_are_breakpoints_and_dp45_meets_its_tolerance() {
+    use flexmb_runtime::dynamics::Dynamics;
     use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
     use flexmb_runtime::solution::{Options, Solution, SolutionKind};
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
@@ -377,7 +401,14 @@ fn lqr_table_nodes_are_breakpoints_and_dp45_meets_its_tolerance() {
     m.simulation.t_end = t_end;
     let (rtol, atol) = (1e-8, 1e-10);
     let grid = output_grid(t_end, 0.01);
-    for kind in [SolutionKind::Perturbed, SolutionKind::Nonlinear] {
+    let limit = m.force_limit;
+    for (kind, limit) in [
+        (SolutionKind::Perturbed, None),
+        (SolutionKind::Nonlinear, None),
+        (SolutionKind::Perturbed, limit),
+        (SolutionKind::Nonlinear, limit),
+    ] {
+        m.force_limit = limit;
         let mut sol = Solution::try_new(&m, kind, &Options::default()).unwrap();
         let bp = sol.dynamics.breakpoints();
         for k in 1..10 {
@@ -388,42 +419,72 @@ fn lqr_table_nodes_are_breakpoints_and_dp45_meets_its_tolerance() {
                 bp.len()
             );
         }
-        let mut run = |method, dt: f64| {
-            let mut last = Vec::new();
+        let x0 = sol.x0.clone();
+        let mut run = |sys: &mut dyn Dynamics, method, dt: f64| {
+            let mut all = Vec::new();
             let st = integrate(
-                sol.dynamics.as_mut(),
-                sol.x0.as_slice(),
+                sys,
+                x0.as_slice(),
                 &grid,
                 &Settings::new(method, rtol, atol, dt),
                 &mut |_, y| {
-                    last = y.to_vec();
+                    all.extend_from_slice(y);
                     Ok(())
                 },
             )
             .unwrap_or_else(|e| panic!("{kind:?} {method:?}: {e}"));
-            (last, st)
+            (all, st)
         };
-        let (ad, st) = run(IntegratorKind::Dp45, 0.0);
-        let (r1, _) = run(IntegratorKind::Rk4, 2e-5);
-        let (r2, _) = run(IntegratorKind::Rk4, 4e-5);
+        let sys = sol.dynamics.as_mut();
+        let (ad, st) = run(sys, IntegratorKind::Dp45, 0.0);
+        let (r1, _) = run(sys, IntegratorKind::Rk4, 1e-5);
+        let (r2, _) = run(sys, IntegratorKind::Rk4, 2e-5);
+        let (ad0, st0) = run(&mut Breakpoints(sys, Vec::new()), IntegratorKind::Dp45, 0.0);
+        let n = sys.dim();
+        // Largest difference over the output grid, normalized by `atol + rtol X_i` (`X_i` the
+        // largest |x_i| of the reference over the run: a coordinate passing through zero is
+        // not held to `atol`), and where.
+        let mut scale = vec![0.0f64; n];
+        for (i, y) in r1.iter().enumerate() {
+            scale[i % n] = scale[i % n].max(y.abs());
+        }
         let norm = |a: &[f64], b: &[f64]| {
             a.iter()
                 .zip(b)
-                .map(|(x, y)| (x - y).abs() / (atol + rtol * y.abs()))
-                .fold(0.0, f64::max)
+                .enumerate()
+                .map(|(i, (x, y))| ((x - y).abs() / (atol + rtol * scale[i % n]), i))
+                .fold((0.0, 0), |w, v| if v.0 > w.0 { v } else { w })
         };
-        let (err, rk4_own) = (norm(&ad, &r1), norm(&r2, &r1));
-        let frac = st.rejected as f64 / st.steps as f64;
+        let (err, at) = norm(&ad, &r1);
+        let (err0, at0) = norm(&ad0, &r1);
+        // RK4's own error at 1e-5 s: (its 2e-5 s difference) / (2^4 - 1).
+        let rk4_own = norm(&r2, &r1).0 / 15.0;
         println!(
-            "{kind:?}: dp45 rtol {rtol:e} over {t_end} s: {} steps, {} rejected, {} rhs; \
-             |dp45 - rk4(2e-5)| = {err:.2} (atol + rtol |x|); rk4 4e-5 vs 2e-5: {rk4_own:.3}",
-            st.steps, st.rejected, st.rhs_evals
+            "{kind:?}, force limit {limit:?}, dp45 rtol {rtol:e} atol {atol:e} over {t_end} s, against rk4 dt 1e-5 s \
+             (its own error {rk4_own:.3}), in units of atol + rtol max|x|:\n  \
+             table nodes as breakpoints: {} steps, {} rejected, {} rhs, error {err:.2} ({} at \
+             t = {:.2} s)\n  without:                    {} steps, {} rejected, {} rhs, error \
+             {err0:.2} ({} at t = {:.2} s)",
+            st.steps,
+            st.rejected,
+            st.rhs_evals,
+            sys.state_name(at % n),
+            grid[at / n],
+            st0.steps,
+            st0.rejected,
+            st0.rhs_evals,
+            sys.state_name(at0 % n),
+            grid[at0 / n],
         );
         assert!(
             rk4_own < 1.0,
             "{kind:?}: the RK4 reference is not converged ({rk4_own})"
         );
+        if limit.is_some() {
+            continue;
+        }
         assert!(err < 10.0, "{kind:?}: dp45 misses its tolerance: {err}");
+        let frac = st.rejected as f64 / st.steps as f64;
         assert!(
             frac < 0.1,
             "{kind:?}: {} of {} steps rejected",
