@@ -3,6 +3,7 @@
 //! of the three-beam example, the control-law trait's saturation and interpolation.
 
 use flexmb_runtime::control::{ActuatorLaw, Feedback, Lqr, Measured};
+use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
 use flexmb_runtime::first_order::synthesis::FirstOrder;
 use flexmb_runtime::lqr;
 use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
@@ -361,18 +362,13 @@ fn kalman_bucy_estimate_converges_and_output_feedback_is_stable() {
 
 /// A solution with its breakpoints replaced (to run it as it was before the law's nodes were
 /// breakpoints).
-struct Breakpoints<'a>(&'a mut dyn flexmb_runtime::dynamics::Dynamics, Vec<f64>);
+struct Breakpoints<'a>(&'a mut dyn Dynamics, Vec<f64>);
 
-impl flexmb_runtime::dynamics::Dynamics for Breakpoints<'_> {
+impl Dynamics for Breakpoints<'_> {
     fn dim(&self) -> usize {
         self.0.dim()
     }
-    fn rhs(
-        &mut self,
-        t: f64,
-        x: &[f64],
-        dx: &mut [f64],
-    ) -> Result<(), flexmb_runtime::dynamics::DynamicsError> {
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
         self.0.rhs(t, x, dx)
     }
     fn begin_segment(&mut self, a: f64, b: f64) {
@@ -392,7 +388,6 @@ impl flexmb_runtime::dynamics::Dynamics for Breakpoints<'_> {
 /// the perturbed and the nonlinear solution, with and without the nodes as breakpoints.
 #[test]
 fn lqr_table_nodes_are_breakpoints_and_dp45_meets_its_tolerance() {
-    use flexmb_runtime::dynamics::Dynamics;
     use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
     use flexmb_runtime::solution::{Options, Solution, SolutionKind};
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");
@@ -420,7 +415,7 @@ fn lqr_table_nodes_are_breakpoints_and_dp45_meets_its_tolerance() {
             );
         }
         let x0 = sol.x0.clone();
-        let mut run = |sys: &mut dyn Dynamics, method, dt: f64| {
+        let run = |sys: &mut dyn Dynamics, method, dt: f64| {
             let mut all = Vec::new();
             let st = integrate(
                 sys,
