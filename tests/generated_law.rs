@@ -225,22 +225,24 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
 }
 
 #[test]
-fn the_generated_jacobian_is_used_only_where_it_is_the_law_s() {
-    // The generated Jacobian closes the unsaturated direct velocity feedback itself: with the
-    // LQR or a force limit the scene answers `false` (finite differences), with DVF it answers.
-    let f = factories()[0];
-    let base = model_of(f);
-    let x = random_state(f, &base, 9);
-    let n = x.len();
-    let mut jac = vec![0.0; n * n];
-    for (what, model) in variants(&base, 0.02) {
-        let mut gen = f.dynamics(&model, &Options::default()).unwrap();
-        assert!(!gen.jacobian(0.3, &x, &mut jac).unwrap(), "{what}");
+fn the_generated_jacobian_answers_under_every_law() {
+    // The generated Jacobians take the actuator forces as inputs and chain the law's
+    // sensitivities (`Actuation::force_jacobian`): every variant (LQR with and without its
+    // limit, saturated DVF) gets the generated exact Jacobian on all three generated entries;
+    // their values are checked against Richardson differences and the generic Jacobians in
+    // generated_perturbed.rs.
+    for f in factories() {
+        let base = model_of(f);
+        let x = random_state(f, &base, 9);
+        let n = x.len();
+        let mut jac = vec![0.0; n * n];
+        for (what, model) in variants(&base, 0.02) {
+            let mut gen = f.dynamics(&model, &options(f)).unwrap();
+            assert!(
+                gen.jacobian(0.3, &x, &mut jac).unwrap(),
+                "{} {what}",
+                f.function()
+            );
+        }
     }
-    let mut dvf = base.clone();
-    dvf.control.law = ControlLaw::DirectVelocityFeedback;
-    dvf.lqr = None;
-    dvf.force_limit = None;
-    let mut gen = f.dynamics(&dvf, &Options::default()).unwrap();
-    assert!(gen.jacobian(0.3, &x, &mut jac).unwrap());
 }

@@ -1,18 +1,20 @@
 //! The generated perturbed solution (eq. 57 plus the first-order functions of eq. 78, both
 //! forms) and the generated Jacobian of the nonlinear solution, against the generic path on
 //! every shipped model: right-hand sides at random states (control on and off), a three-beam
-//! trajectory, the Jacobian against finite differences of the generic right-hand side, and
-//! TR-BDF2 on the stiff beam with the generated and the finite-difference Jacobian.
+//! trajectory, the Jacobians against Richardson differences of the generated right-hand side
+//! and the generic exact ones under every law (DVF and LQR, with and without a force limit),
+//! TR-BDF2 on the stiff beam and TR-BDF2 / ESDIRK4 on the nonlinear three_beam_lqr with the
+//! generated and the finite-difference Jacobian.
 
 use flexmb::generated::{NONLINEAR, PERTURBED};
-use flexmb_runtime::control::Feedback;
+use flexmb_runtime::control::{Feedback, Measured};
 use flexmb_runtime::dynamics::{richardson_jacobian, Dynamics};
 use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::generated::SceneFactory;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
 use flexmb_runtime::model::{ControlLaw, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
-use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+use flexmb_runtime::solution::{actuator_law, Options, Solution, SolutionKind};
 use nalgebra::{DMatrix, DVector};
 
 mod common;
@@ -334,83 +336,222 @@ fn generated_perturbed_trajectory_matches_generic_to_the_tolerance() {
     }
 }
 
-#[test]
-fn generated_jacobian_matches_finite_differences_of_the_generic_rhs() {
-    for f in NONLINEAR {
-        let mut model = model_of(*f);
-        // The generated Jacobian closes the unsaturated direct velocity feedback (87); with
-        // another law the scene has none (generated_law.rs), so check it with that loop.
-        if model.control.law == ControlLaw::Lqr || model.force_limit.is_some() {
-            model.control.law = ControlLaw::DirectVelocityFeedback;
-            model.lqr = None;
-            model.force_limit = None;
+/// The actuator forces of `model`'s nonlinear law at `(t, x)` before its force limit (N): the
+/// generic law on the generic sensors.
+fn unlimited_forces(model: &Model, nl: &Nonlinear, t: f64, x: &[f64]) -> Vec<f64> {
+    let mut free = model.clone();
+    free.force_limit = None;
+    let (law, _) =
+        actuator_law(&free, SolutionKind::Nonlinear, model.simulation.first_order).unwrap();
+    let y = nl.velocity_sensors(x);
+    let mut u = vec![0.0; y.len()];
+    if law.active() {
+        law.forces(
+            &Measured {
+                t,
+                velocity: &y,
+                state: x,
+            },
+            &mut u,
+        );
+    }
+    u
+}
+
+/// A force limit (N) that saturates about half of `model`'s unlimited forces at the states
+/// `(t, x)`: between the two magnitudes around the median with the widest relative gap near
+/// it, so that no force sits at the kink (where differences would straddle it).
+fn median_limit(model: &Model, nl: &Nonlinear, states: &[(f64, Vec<f64>)]) -> f64 {
+    let mut all: Vec<f64> = states
+        .iter()
+        .flat_map(|(t, x)| unlimited_forces(model, nl, *t, x))
+        .map(f64::abs)
+        .filter(|u| *u > 0.0)
+        .collect();
+    all.sort_by(f64::total_cmp);
+    let m = all.len() / 2;
+    let k = (m.saturating_sub(3).max(1)..(m + 3).min(all.len()))
+        .max_by(|&a, &b| (all[a] / all[a - 1]).total_cmp(&(all[b] / all[b - 1])))
+        .unwrap_or(1);
+    (all[k] * all[k - 1]).sqrt()
+}
+
+/// The laws the generated nonlinear Jacobian is checked under on `base` (its actuators'): the
+/// model as shipped; for an LQR model the LQR without its force limit and with a limit that
+/// saturates about half of the forces at `states`; the direct velocity feedback (87) without
+/// and with such a limit. Each is run with the control on and off (`Options::control`).
+fn jacobian_laws(base: &Model, nl: &Nonlinear, states: &[(f64, Vec<f64>)]) -> Vec<(String, Model)> {
+    let mut v = vec![(format!("as shipped ({:?})", base.control.law), base.clone())];
+    if base.actuators.is_empty() {
+        return v;
+    }
+    let mut laws = Vec::new();
+    if base.control.law == ControlLaw::Lqr {
+        laws.push(("lqr", base.clone()));
+    }
+    let mut dvf = base.clone();
+    dvf.control.law = ControlLaw::DirectVelocityFeedback;
+    dvf.lqr = None;
+    laws.push(("dvf", dvf));
+    for (name, law) in laws {
+        let mut free = law.clone();
+        free.force_limit = None;
+        let mut sat = law.clone();
+        let limit = median_limit(&law, nl, states);
+        sat.force_limit = Some(limit);
+        v.push((format!("{name}, no force limit"), free));
+        v.push((format!("{name}, force_limit {limit:.3e} N"), sat));
+    }
+    v
+}
+
+/// The largest `|a - b|` over the entries of two row-major `n x n` matrices whose row and
+/// column are both kept.
+fn kept_difference(a: &[f64], b: &[f64], n: usize, keep: &dyn Fn(usize) -> bool) -> f64 {
+    let mut e = 0.0f64;
+    for i in (0..n).filter(|&i| keep(i)) {
+        for j in (0..n).filter(|&j| keep(j)) {
+            e = e.max((a[i * n + j] - b[i * n + j]).abs());
         }
-        let nl = Nonlinear::new(&model);
+    }
+    e
+}
+
+#[test]
+fn generated_jacobian_matches_richardson_and_the_generic_under_every_law() {
+    for f in NONLINEAR {
+        let base = model_of(*f);
+        let nl = Nonlinear::new(&base);
         let np = nl.layout.n_pos();
         let n = 2 * np;
         // The held entries (not read by the generated code, rows and columns zero there).
         let mut held: Vec<usize> = nl.locked.iter().map(|&i| np + i).collect();
-        if model.is_planar() {
-            held.extend(out_of_plane(model.bodies.len()));
+        if base.is_planar() {
+            held.extend(out_of_plane(base.bodies.len()));
         }
-        for control in [true, false] {
-            let opts = Options {
+        let keep = |i: usize| !held.contains(&i);
+        let states: Vec<(f64, Vec<f64>)> = (300..304u64)
+            .map(|s| {
+                (
+                    0.7 * (s - 300) as f64,
+                    random_nonlinear_state(&base, &nl, s),
+                )
+            })
+            .collect();
+        for (what, model) in jacobian_laws(&base, &nl, &states) {
+            let opts = |control: bool| Options {
                 control: Some(control),
                 ..Options::default()
             };
-            let mut generic = Solution::new(&model, SolutionKind::Nonlinear, &opts).dynamics;
-            let mut gen = f.dynamics(&model, &opts).unwrap();
-            let (mut worst, mut worst_exact) = (0.0f64, 0.0f64);
-            for seed in 300..304 {
-                let t = 0.7 * (seed - 300) as f64;
-                let x = random_nonlinear_state(&model, &nl, seed);
-                generic.begin_segment(t, t + 0.01);
-                gen.begin_segment(t, t + 0.01);
-                let mut jac = vec![0.0; n * n];
-                assert!(gen.jacobian(t, &x, &mut jac).unwrap());
-                let fd = richardson_jacobian(generic.as_mut(), t, &x, 1e-4).unwrap();
-                // Two independent paths to the same derivative (issue 5): CasADi's symbolic
-                // Jacobian and the generic assembly on dual numbers.
-                let mut exact = vec![0.0; n * n];
-                assert!(generic.jacobian(t, &x, &mut exact).unwrap());
-                let mut e_exact = 0.0f64;
-                let keep = |i: usize| !held.contains(&i);
-                let scale = (0..n * n)
-                    .filter(|&k| keep(k / n) && keep(k % n))
-                    .fold(0.0f64, |m, k| m.max(fd[k].abs()));
-                let mut e = 0.0f64;
-                for i in (0..n).filter(|&i| keep(i)) {
-                    for j in (0..n).filter(|&j| keep(j)) {
-                        e = e.max((jac[i * n + j] - fd[i * n + j]).abs() / scale);
-                        e_exact = e_exact.max((jac[i * n + j] - exact[i * n + j]).abs() / scale);
+            let mut gen: Vec<_> = [true, false]
+                .map(|c| f.dynamics(&model, &opts(c)).unwrap())
+                .into();
+            let mut generic: Vec<_> = [true, false]
+                .map(|c| Solution::new(&model, SolutionKind::Nonlinear, &opts(c)).dynamics)
+                .into();
+            // Worst, over the states, with the control on / off: vs Richardson, vs the generic;
+            // the law's part (on minus off) vs the generic's and Richardson's, relative to its
+            // own largest entry; and that part's size relative to the Jacobian's.
+            let (mut w_fd, mut w_exact) = ([0.0f64; 2], [0.0f64; 2]);
+            let (mut w_law, mut w_law_fd, mut share) = (0.0f64, 0.0f64, 0.0f64);
+            let (mut mixed, mut n_sat) = (0, 0);
+            for (seed, (t, x)) in states.iter().enumerate() {
+                let t = *t;
+                if let Some(limit) = model.force_limit {
+                    let u = unlimited_forces(&model, &nl, t, x);
+                    let k = u.iter().filter(|u| u.abs() > limit).count();
+                    n_sat += k;
+                    mixed += usize::from(k > 0 && k < u.len());
+                }
+                let mut j = [vec![0.0; n * n], vec![0.0; n * n]];
+                let mut fd = [Vec::new(), Vec::new()];
+                let mut exact = [vec![0.0; n * n], vec![0.0; n * n]];
+                for c in 0..2 {
+                    gen[c].begin_segment(t, t + 0.01);
+                    generic[c].begin_segment(t, t + 0.01);
+                    assert!(
+                        gen[c].jacobian(t, x, &mut j[c]).unwrap(),
+                        "{} {what}: no generated Jacobian",
+                        f.name()
+                    );
+                    // Two independent references (issue 5): Richardson-extrapolated central
+                    // differences of the generated right-hand side, and the generic assembly
+                    // on dual numbers (its own law object and sensors).
+                    fd[c] = richardson_jacobian(gen[c].as_mut(), t, x, 1e-4).unwrap();
+                    assert!(generic[c].jacobian(t, x, &mut exact[c]).unwrap());
+                    // Held rows of the generated Jacobian are zero.
+                    for &i in held.iter().filter(|&&i| i >= np) {
+                        assert!(j[c][i * n..(i + 1) * n].iter().all(|v| *v == 0.0));
                     }
                 }
-                // Held rows of the generated Jacobian are zero.
-                for &i in held.iter().filter(|&&i| i >= np) {
-                    assert!(jac[i * n..(i + 1) * n].iter().all(|v| *v == 0.0));
+                let scale = kept_difference(&fd[0], &vec![0.0; n * n], n, &keep);
+                for c in 0..2 {
+                    let e = kept_difference(&j[c], &fd[c], n, &keep) / scale;
+                    let e_exact = kept_difference(&j[c], &exact[c], n, &keep) / scale;
+                    w_fd[c] = w_fd[c].max(e);
+                    w_exact[c] = w_exact[c].max(e_exact);
+                    assert!(
+                        e < 1e-6 && e_exact < 1e-10,
+                        "{} {what} control {} seed {seed}: the Jacobian differs from Richardson \
+                         differences by {e:.2e}, from the generic one ({}) by {e_exact:.2e}",
+                        f.name(),
+                        c == 0,
+                        generic[c].jacobian_kind()
+                    );
                 }
-                worst = worst.max(e);
-                worst_exact = worst_exact.max(e_exact);
+                let part = |a: &[Vec<f64>; 2]| -> Vec<f64> {
+                    a[0].iter().zip(&a[1]).map(|(p, q)| p - q).collect()
+                };
+                let (law, law_exact, law_fd) = (part(&j), part(&exact), part(&fd));
+                let size = kept_difference(&law_exact, &vec![0.0; n * n], n, &keep);
+                share = share.max(size / scale);
+                if size > 0.0 {
+                    let e = kept_difference(&law, &law_exact, n, &keep) / size;
+                    let e_fd = kept_difference(&law, &law_fd, n, &keep) / size;
+                    w_law = w_law.max(e);
+                    w_law_fd = w_law_fd.max(e_fd);
+                    assert!(
+                        e < 1e-8 && e_fd < 1e-5,
+                        "{} {what} seed {seed}: the law's part of the Jacobian differs from \
+                         the generic one's by {e:.2e}, from Richardson's by {e_fd:.2e} of its \
+                         largest entry",
+                        f.name()
+                    );
+                }
+            }
+            let sat = match model.force_limit {
+                Some(_) => format!(
+                    " [{n_sat} of {} forces saturated, {mixed} of {} states mixed]",
+                    states.len() * model.actuators.len(),
+                    states.len()
+                ),
+                None => String::new(),
+            };
+            println!(
+                "{} {what}{sat}: generated Jacobian vs Richardson FD of the generated rhs \
+                 {:.2e} (control on) / {:.2e} (off), vs the generic exact one: {:.2e} / {:.2e} \
+                 (relative to the largest entry); the law's part (on - off, {share:.2e} of the \
+                 largest entry) vs the generic's {w_law:.2e}, vs Richardson's {w_law_fd:.2e} \
+                 (relative to its largest entry)",
+                f.name(),
+                w_fd[0],
+                w_fd[1],
+                w_exact[0],
+                w_exact[1]
+            );
+            if what.contains("force_limit") && !what.starts_with("as shipped") {
+                // Some forces saturated and some not: within one state (several actuators),
+                // else over the states (one actuator).
+                let total = states.len() * model.actuators.len();
                 assert!(
-                    e < 1e-6,
-                    "{} seed {seed}: the Jacobian differs by {e:.2e}",
+                    mixed > 0 || (model.actuators.len() == 1 && n_sat > 0 && n_sat < total),
+                    "{} {what}: no state mixes saturated forces",
                     f.name()
                 );
-                assert!(
-                    e_exact < 1e-10,
-                    "{} seed {seed}: the generic Jacobian ({}) differs from the generated one by \
-                     {e_exact:.2e}",
-                    f.name(),
-                    generic.jacobian_kind()
-                );
             }
-            println!(
-                "{} control {control}: generated Jacobian vs finite differences of the generic \
-                 rhs: {worst:.2e} relative (of the largest entry); vs the generic exact one \
-                 ({}): {worst_exact:.2e}",
-                f.name(),
-                generic.jacobian_kind()
-            );
+            if what.contains("no force limit") {
+                assert!(share > 0.0, "{} {what}: the law does not enter", f.name());
+            }
         }
     }
 }
@@ -662,6 +803,91 @@ fn implicit_methods_on_the_stiff_beam_perturbed_with_the_generated_jacobian() {
         assert!(
             diff < 10.0 * (sim.rtol * size + sim.atol),
             "{method:?}: {diff:.2e}"
+        );
+    }
+}
+
+#[test]
+fn implicit_methods_on_the_generated_nonlinear_lqr_use_the_generated_jacobian() {
+    // The shipped LQR model (feedforward, force limit 1 N): the generated nonlinear Jacobian
+    // chains the law's `du/dx` and answers, so the implicit methods report it and need fewer
+    // right-hand sides than with finite differences.
+    let f = flexmb::generated::find("three_beam_lqr").unwrap();
+    let model = model_of(f);
+    assert_eq!(model.control.law, ControlLaw::Lqr);
+    assert!(model.force_limit.is_some());
+    let opts = Options::default();
+    let x0 = Solution::new(&model, SolutionKind::Nonlinear, &opts).x0;
+    let grid = output_grid(1.0, 0.02);
+    let (rtol, atol) = (1e-6, 1e-9);
+    // The reference: DOP853 at rtol 1e-11 on the same scene.
+    let tight = Settings::new(IntegratorKind::Dop853, 1e-11, 1e-13, model.simulation.dt);
+    let (reference, _) = run_to_end(
+        f.dynamics(&model, &opts).unwrap().as_mut(),
+        x0.as_slice(),
+        &grid,
+        &tight,
+    );
+    let error = |x: &[f64]| {
+        x.iter()
+            .zip(&reference)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
+    };
+    for method in [IntegratorKind::TrBdf2, IntegratorKind::Esdirk4] {
+        let settings = Settings::new(method, rtol, atol, model.simulation.dt);
+        let run = |d: &mut dyn Dynamics| run_to_end(d, x0.as_slice(), &grid, &settings);
+        let (a, sa) = run(f.dynamics(&model, &opts).unwrap().as_mut());
+        let (b, sb) = run(&mut NoJacobian(f.dynamics(&model, &opts).unwrap()));
+        let diff = a
+            .iter()
+            .zip(&b)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+        let size = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        println!(
+            "three_beam_lqr nonlinear {method:?} 1 s (rtol {rtol}, atol {atol}): generated \
+             Jacobian ({}): {} steps, {} rejected, {} rhs, {} Jacobians, {} LU; finite \
+             differences ({}): {} steps, {} rejected, {} rhs, {} Jacobians, {} LU; end states \
+             differ by {diff:.2e} (largest |x| {size:.2e}); vs DOP853 rtol 1e-11: \
+             {:.2e} / {:.2e}",
+            sa.jacobian.map(|k| k.to_string()).unwrap_or_default(),
+            sa.steps,
+            sa.rejected,
+            sa.rhs_evals,
+            sa.jacobian_evals,
+            sa.lu_factorizations,
+            sb.jacobian.map(|k| k.to_string()).unwrap_or_default(),
+            sb.steps,
+            sb.rejected,
+            sb.rhs_evals,
+            sb.jacobian_evals,
+            sb.lu_factorizations,
+            error(&a),
+            error(&b),
+        );
+        assert_eq!(
+            sa.jacobian,
+            Some(flexmb_runtime::dynamics::JacobianKind::Generated)
+        );
+        assert_eq!(
+            sb.jacobian,
+            Some(flexmb_runtime::dynamics::JacobianKind::FiniteDifferences)
+        );
+        assert!(sa.jacobian_evals >= 1);
+        assert!(
+            sa.rhs_evals < sb.rhs_evals,
+            "{method:?}: {} rhs with the generated Jacobian, {} with finite differences",
+            sa.rhs_evals,
+            sb.rhs_evals
+        );
+        // The saturating LQR makes the global error of both runs far larger than rtol
+        // (printed: against DOP853 at rtol 1e-11); the Jacobian changes only the Newton
+        // iterations, so the two runs agree to a small part of that error, and the generated
+        // one is no less accurate.
+        let (err_a, err_b) = (error(&a), error(&b));
+        assert!(
+            diff < 0.1 * err_b && err_a < 1.5 * err_b,
+            "{method:?}: runs differ by {diff:.2e}, errors {err_a:.2e} (generated) and \
+             {err_b:.2e} (finite differences), largest |x| {size:.2e}"
         );
     }
 }

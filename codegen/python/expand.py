@@ -291,12 +291,11 @@ def expand_sensors(scene):
     return ca.Function("eq87_velocity_sensors", [p], [out], ["p"], ["velocity"])
 
 
-def nonlinear_parts(scene, x, tau, force=None, gain=None):
+def nonlinear_parts(scene, x, tau, force):
     """The kinematic rows (19) (a list), the projected mass matrix `sum T_s^T Mass_s T_s` and
     the projected right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eq. (18) at the
     nonlinear state `x` (an expression, its held entries already 0). The actuators apply
-    `force` (their amplitudes, N), or, given `gain` instead, the direct velocity feedback (87)
-    `-gain_i d_i^T Phi_i p` closed inside (the Jacobian of that closed loop)."""
+    `force` (their amplitudes, N; the control law runs in the runtime)."""
     n_b = scene["n_bodies"]
     n_q = scene["n_q"]
     q_off = [sum(n_q[:s]) for s in range(n_b)]
@@ -363,13 +362,7 @@ def nonlinear_parts(scene, x, tau, force=None, gain=None):
         if n_q[b] > 0:
             phi = mat(ac["phi"], 3, n_q[b])
             arm = arm + ca.mtimes(phi, qs(b))
-        if force is not None:
-            u = force[i]
-        elif n_q[b] > 0:
-            u = -gain[i] * ca.dot(d, ca.mtimes(phi, ps(b)))  # direct velocity feedback, eq. (87)
-        else:
-            u = ca.SX(0.0)
-        f = d * u
+        f = d * force[i]
         loads[b][0] = loads[b][0] + f
         loads[b][1] = loads[b][1] + cross(arm, f)
         if n_q[b] > 0:
@@ -589,13 +582,13 @@ def x0_in_dot(scene, x0, a0):
 
 
 def expand_jacobian(scene):
-    """The Jacobian of the nonlinear state equation from the residual: `dk/dx` of the kinematic
-    rows (19), row-major (N_POS x N_X), and `dR/dx` of `R = M a - F` at the accelerations `a`
-    on the free velocities, column-major (N_FREE x N_X), so that the dynamic rows are
-    `-M^-1 dR/dx` at `a = M^-1 F` (the caller solves with the factor it already has). The actuators
-    close the direct velocity feedback (87) with the `gain` inputs: the Jacobian of that closed
-    loop (the runtime uses it for an unsaturated DVF law or the control off, and finite
-    differences for any other law)."""
+    """The Jacobian of the nonlinear state equation from the residual `R = M a - F` of eq. (18)
+    at the actuator forces `force` (inputs, as in `eqs18_19_nonlinear`): `dk/dx` of the
+    kinematic rows (19), row-major (N_POS x N_X), `dR/dx` at the accelerations `a` on the free
+    velocities, column-major (N_FREE x N_X), and `dR/du` with respect to the forces, row-major
+    (N_FREE x N_ACT), so that the dynamic rows are `-M^-1 (dR/dx + dR/du du/dx)` at
+    `a = M^-1 F` (the caller solves with the factor it already has; `du/dx` is the control
+    law's, through the generated sensors: every law, as the perturbed Jacobian)."""
     n_b = scene["n_bodies"]
     np_ = 3 + 3 * n_b + sum(scene["n_q"])
     x_in = ca.SX.sym("x", 2 * np_)
@@ -603,8 +596,8 @@ def expand_jacobian(scene):
     acc_in = ca.SX.sym("a", np_)
     acc = held_at_zero(acc_in, scene["locked"])
     tau = ca.SX.sym("tau", len(scene["torquers"]))
-    gain = ca.SX.sym("gain", len(scene["actuators"]))
-    kin, m, b = nonlinear_parts(scene, x, tau, gain=gain)
+    force = ca.SX.sym("force", len(scene["actuators"]))
+    kin, m, b = nonlinear_parts(scene, x, tau, force=force)
     held = set(scene["locked"])
     free = [i for i in range(np_) if i not in held]
     res = (ca.mtimes(m, acc) - b)[free]
@@ -612,9 +605,10 @@ def expand_jacobian(scene):
     dr = ca.jacobian(res, x_in)
     dk = ca.vertcat(*[dk[i, j] for i in range(np_) for j in range(2 * np_)])
     dr = ca.vertcat(*[dr[i, j] for j in range(2 * np_) for i in range(len(free))])
-    outs = ca.cse([ca.sparsify(dk), ca.sparsify(dr)])
-    return ca.Function("eqs18_19_jacobian", [x_in, acc_in, tau, gain], outs,
-                       ["x", "a", "tau", "gain"], ["dkin", "dres"])
+    du = row_major(ca.jacobian(res, force))
+    outs = ca.cse([ca.sparsify(dk), ca.sparsify(dr), ca.sparsify(du)])
+    return ca.Function("eqs18_19_jacobian", [x_in, acc_in, tau, force], outs,
+                       ["x", "a", "tau", "force"], ["dkin", "dres", "dres_force"])
 
 
 def unpacked(tri, n):

@@ -252,11 +252,12 @@ pub fn module_source(
                  eq. (18): `dkin` = d(kinematic rows (19))/dx, row-major (N_POS x N_X), `dres` = \
                  dR/dx on the free velocities at the accelerations `a` (dim N_POS, locked entries \
                  0), column-major (N_FREE x N_X). At `a = M^-1 F` the dynamic rows of the \
-                 Jacobian are `-M^-1 dres` (`flexmb_runtime::generated::Scene::jacobian`). The \
-                 actuators close the direct velocity feedback (87) with the gains `gain` \
-                 (N s/m): the Jacobian of that closed loop.",
+                 Jacobian are `-M^-1 (dres + dres_force du/dx)` \
+                 (`flexmb_runtime::generated::Scene::jacobian`), `dres_force` = dR/d(force) \
+                 row-major (N_FREE x N_ACT) at the actuator forces `force` (N), `du/dx` the \
+                 control law's through the generated sensors (every law).",
                 &[quote!(N_X), quote!(N_POS), quote!(N_TAU), quote!(N_ACT)],
-                &[quote!(), quote!()],
+                &[quote!(), quote!(), quote!()],
             )?);
             operations.push((fname.to_string(), emit::operation_count(f)));
             continue;

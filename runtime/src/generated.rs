@@ -68,12 +68,13 @@ pub type SystemFn<
     const NA: usize,
 > = fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
 
-/// The generated Jacobian of a scene's nonlinear solution: `(x, a, tau, gain) -> (dkin, dres)`,
-/// `dkin` = d(kinematic rows)/dx row-major (`NP x NX`), `dres` = dR/dx of the residual
-/// `R = M a - F` on the free velocities, column-major (`NF x NX`), with the actuators closing
-/// the direct velocity feedback (87) with `gain` (N s/m).
+/// The generated Jacobian of a scene's nonlinear solution:
+/// `(x, a, tau, force) -> (dkin, dres, dres_force)`, `dkin` = d(kinematic rows)/dx row-major
+/// (`NP x NX`), `dres` = dR/dx of the residual `R = M a - F` (18) on the free velocities at the
+/// actuator forces `force` (N), column-major (`NF x NX`), `dres_force` = dR/d(force) row-major
+/// (`NF x NA`): the law's `du/dx` is chained in the runtime ([`Actuation::force_jacobian`]).
 pub type JacobianFn<const NX: usize, const NP: usize, const NU: usize, const NA: usize> =
-    fn(&[f64; NX], &[f64; NP], &[f64; NU], &[f64; NA], &mut [f64], &mut [f64]);
+    fn(&[f64; NX], &[f64; NP], &[f64; NU], &[f64; NA], &mut [f64], &mut [f64], &mut [f64]);
 
 /// The generated collocated velocity sensors of eq. (87): `(p, velocity)`, `p` the elastic rates
 /// of all bodies (the tail of every state layout), `velocity` one entry per actuator.
@@ -99,10 +100,6 @@ pub struct Actuation<const NA: usize> {
     n_q: usize,
     velocity: [f64; NA],
     force: [f64; NA],
-    /// The gains with which the generated Jacobian's closed loop (DVF, eq. 87) is the law's:
-    /// an unsaturated direct velocity feedback, or zeros when no actuator acts; `None` for any
-    /// other law (the integrators then form the Jacobian by finite differences).
-    jacobian_gain: Option<[f64; NA]>,
 }
 
 impl<const NA: usize> Actuation<NA> {
@@ -126,13 +123,6 @@ impl<const NA: usize> Actuation<NA> {
             }
         };
         let active = NA > 0 && law.active();
-        let jacobian_gain = if !active {
-            Some([0.0; NA])
-        } else if model.control.law == ControlLaw::DirectVelocityFeedback && fb.limit.is_none() {
-            Some(std::array::from_fn(|i| fb.gains[i]))
-        } else {
-            None
-        };
         Actuation {
             law,
             active,
@@ -140,7 +130,6 @@ impl<const NA: usize> Actuation<NA> {
             n_q,
             velocity: [0.0; NA],
             force: [0.0; NA],
-            jacobian_gain,
         }
     }
 
@@ -210,11 +199,6 @@ impl<const NA: usize> Actuation<NA> {
     /// breakpoints of the scene.
     pub fn breakpoints(&self) -> Vec<f64> {
         self.law.breakpoints()
-    }
-
-    /// The gains with which the generated Jacobian is the closed loop's (`None`: another law).
-    pub fn jacobian_gain(&self) -> Option<&[f64; NA]> {
-        self.jacobian_gain.as_ref()
     }
 }
 
@@ -581,13 +565,15 @@ impl<
         self.breakpoints.clone()
     }
 
-    /// The generated Jacobian (the nonlinear solution): kinematic rows `d(kin)/dx`, dynamic
-    /// rows `-M^-1 dR/dx` at `a = M^-1 F`, solved with the factor of `M` that the right-hand
-    /// side at the same `(t, x)` leaves; locked velocities have zero rows. The generated
-    /// Jacobian closes the direct velocity feedback (87) itself: with another law (LQR, a force
-    /// limit) `Ok(false)`, and the integrators form the Jacobian by finite differences.
+    /// The generated Jacobian (the nonlinear solution), eqs. (18)-(19): kinematic rows
+    /// `d(kin)/dx`, dynamic rows `-M^-1 (dR/dx + dR/du du/dx)` at `a = M^-1 F`, solved with the
+    /// mass matrix at the same `(t, x)`; locked velocities have zero rows. `du/dx` is the control
+    /// law's ([`Actuation::force_jacobian`]: DVF, saturated or not, LQR with its feedforward and
+    /// limit, through the generated sensors), as in the perturbed Jacobian; `Ok(false)` (finite
+    /// differences) only for a law without derivatives or a scene whose Jacobian was too large to
+    /// generate. Allocates its work memory (a Jacobian is rare; `rhs` stays allocation-free).
     fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
-        let (Some(jf), Some(&gain)) = (self.spec.jacobian, self.actuation.jacobian_gain()) else {
+        let Some(jf) = self.spec.jacobian else {
             return Ok(false);
         };
         let mut dx = [0.0; NX];
@@ -605,18 +591,34 @@ impl<
                 message: format!("the Jacobian has {} entries, not {NX} x {NX}", jac.len()),
             });
         }
+        let mut du = vec![0.0; NA * NX];
+        if !self.actuation.force_jacobian(t, x, &mut du) {
+            return Ok(false);
+        }
         let a: [f64; NP] = std::array::from_fn(|i| dx[NP + i]);
         let tau = self.torques(t);
-        jf(x, &a, &tau, &gain, &mut self.dkin, &mut self.dres);
+        let force = *self.actuation.forces(t, x);
+        let mut dres_u = vec![0.0; NF * NA];
+        jf(
+            x,
+            &a,
+            &tau,
+            &force,
+            &mut self.dkin,
+            &mut self.dres,
+            &mut dres_u,
+        );
         // The solve consumed the mass matrix: evaluate it again and solve every column with a
         // copy (the generated solve factors and solves in one pass; a Jacobian is rare).
         let (mut kin, mut mass, mut rhs) = ([0.0; NP], [0.0; NT], [0.0; NF]);
-        let force = *self.actuation.forces(t, x);
         (self.spec.system)(x, &tau, &force, &mut kin, &mut mass, &mut rhs);
         jac[..NP * NX].copy_from_slice(&self.dkin);
         jac[NP * NX..].fill(0.0);
         for j in 0..NX {
-            let mut col: [f64; NF] = std::array::from_fn(|k| -self.dres[j * NF + k]);
+            let mut col: [f64; NF] = std::array::from_fn(|k| {
+                let chain: f64 = (0..NA).map(|i| dres_u[k * NA + i] * du[i * NX + j]).sum();
+                -(self.dres[j * NF + k] + chain)
+            });
             let mut m = mass;
             (self.spec.solve)(&mut m, &mut col).map_err(|_| DynamicsError {
                 t,
