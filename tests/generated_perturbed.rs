@@ -686,7 +686,6 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_b
             let mut generic = Solution::new(&model, SolutionKind::Perturbed, &opts).dynamics;
             let n = gen.dim();
             let (mut w_fd, mut w_exact, mut w_zero) = (0.0f64, 0.0f64, 0.0f64);
-            let mut shipped = true;
             for seed in 500..503 {
                 let t = 0.9 * (seed - 500) as f64;
                 let x = random_perturbed_state(&model, form, seed);
@@ -698,11 +697,13 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_b
                 // through them are not, and do not enter the run.
                 let held: Vec<usize> = (0..n).filter(|&i| x[i] == 0.0).collect();
                 let mut jac = vec![0.0; n * n];
-                if !gen.jacobian(t, &x, &mut jac).unwrap() {
-                    // Over the generator's limit (hub_arm_3d): finite differences.
-                    shipped = false;
-                    break;
-                }
+                // Every shipped model has it (hub_arm_3d's generated in parts under the size
+                // limit).
+                assert!(
+                    gen.jacobian(t, &x, &mut jac).unwrap(),
+                    "{} {form:?}: no generated perturbed Jacobian",
+                    f.name()
+                );
                 // Independent reference 1: Richardson-extrapolated central differences of the
                 // generated right-hand side.
                 let fd = richardson_jacobian(gen.as_mut(), t, &x, 1e-4).unwrap();
@@ -733,14 +734,6 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_b
                 );
             }
             let on = if control { "on" } else { "off" };
-            if !shipped {
-                println!(
-                    "{} {form:?} control {on}: no generated perturbed Jacobian (over the \
-                     generator's limit); finite differences",
-                    f.name()
-                );
-                continue;
-            }
             println!(
                 "{} {form:?} control {on} (model law {:?}): generated perturbed Jacobian vs Richardson FD \
                  {w_fd:.2e}; vs the generic exact first-order block {w_exact:.2e}; zero-order \

@@ -627,18 +627,31 @@ def row_major(j):
     return ca.vertcat(*[j[r, c] for r in range(j.shape[0]) for c in range(j.shape[1])])
 
 
-def expand_perturbed_jacobian(zero, free_zero, fo, form):
+def col_major(j):
+    return ca.vertcat(*[j[r, c] for c in range(j.shape[1]) for r in range(j.shape[0])])
+
+
+def expand_perturbed_jacobian(zero, free_zero, fo, form, limit):
     """The Jacobian of the generated perturbed rhs (eqs. 57 and 78, `form`) in the structured
     form of `eqs18_19_jacobian`: from the residuals `R0 = M0(x0) a0 - b0(x0)` of eq. (57) and
     `R1 = M1(x0) e1 - r1(x0, a0, x1, u)` of eq. (78) on their free velocities, at the rates
     `a0`, `e1` the right-hand side found, the partial derivatives the runtime chains
     (`da0/dx0 = -M0^-1 dR0/dx0`, then `de1/dx = -M1^-1 (dR1/dx + dR1/da0 da0/dx +
-    dR1/du du/dx1)`, `flexmb_runtime::generated::perturbed`), all row-major:
+    dR1/du du/dx1)`, `flexmb_runtime::generated::perturbed`), row-major but `dres1`:
     `dkin0` (N0_POS x N0_X), `dres0` (N0_FREE x N0_X), `dkin1` (N1_POS x (N0_X + N1_X)),
-    `dkin1_a0` (N1_POS x N0_POS), `dres1` (N1_FREE x (N0_X + N1_X)), `dres1_a0`
-    (N1_FREE x N0_POS), `dres1_force` (N1_FREE x N_ACT). `zero`, `fo`: the generated
-    Functions, called on symbols (their expressions are inlined); `free_zero`: the zero-order
-    free velocities."""
+    `dkin1_a0` (N1_POS x N0_POS), `dres1` (N1_FREE x (N0_X + N1_X), column-major, so that a
+    block of its columns is contiguous), `dres1_a0` (N1_FREE x N0_POS), `dres1_force`
+    (N1_FREE x N_ACT). `zero`, `fo`: the generated Functions, called on symbols (their
+    expressions are inlined); `free_zero`: the zero-order free velocities.
+
+    Returns `(functions, split, instructions of the whole)`. Under `limit` instructions: the one Function
+    `eqs57_78_jacobian_<form>`, `split` None. Over it (hub_arm_3d: 67 932 and 84 456), the same
+    outputs from functions each under the limit, which the Rust generator calls in turn from a
+    function of the same name and signature: `<name>_head` (every output but `dres1`) and
+    `<name>_dres1_<c0>_<c1>` (the columns `c0..c1` of `dres1`, halved until each fits); `split`
+    names them. The blocks repeat the inlined rhs, so they hold more operations than the whole,
+    but each compiles like a function under the limit. `functions` is empty when even a single
+    column is over the limit (the Jacobian is then left out)."""
     x0 = ca.SX.sym("x0", zero.size1_in(0))
     tau = ca.SX.sym("tau", zero.size1_in(1))
     a0 = ca.SX.sym("a0", fo.size1_in(1))
@@ -654,15 +667,43 @@ def expand_perturbed_jacobian(zero, free_zero, fo, form):
     r0 = ca.mtimes(unpacked(m0, nf0), a0f) - b0
     r1 = ca.mtimes(unpacked(m1, nf1), e1) - b1
     xx = ca.vertcat(x0, x1)
-    outs = [row_major(ca.jacobian(kin0, x0)), row_major(ca.jacobian(r0, x0)),
-            row_major(ca.jacobian(kin1, xx)), row_major(ca.jacobian(kin1, a0)),
-            row_major(ca.jacobian(r1, xx)), row_major(ca.jacobian(r1, a0)),
-            row_major(ca.jacobian(r1, force))]
-    outs = ca.cse([ca.sparsify(o) for o in outs])
-    return ca.Function(f"eqs57_78_jacobian_{form}", [x0, a0, x1, e1, tau, force], outs,
-                       ["x0", "a0", "x1", "e1", "tau", "force"],
-                       ["dkin0", "dres0", "dkin1", "dkin1_a0", "dres1", "dres1_a0",
-                        "dres1_force"])
+    ins = [x0, a0, x1, e1, tau, force]
+    in_names = ["x0", "a0", "x1", "e1", "tau", "force"]
+    name = f"eqs57_78_jacobian_{form}"
+    head = [("dkin0", row_major(ca.jacobian(kin0, x0))), ("dres0", row_major(ca.jacobian(r0, x0))),
+            ("dkin1", row_major(ca.jacobian(kin1, xx))), ("dkin1_a0", row_major(ca.jacobian(kin1, a0))),
+            ("dres1_a0", row_major(ca.jacobian(r1, a0))),
+            ("dres1_force", row_major(ca.jacobian(r1, force)))]
+    dres1 = col_major(ca.jacobian(r1, xx))
+
+    def function(fname, outs):
+        exprs = ca.cse([ca.sparsify(o[1]) for o in outs])
+        return ca.Function(fname, ins, exprs, in_names, [o[0] for o in outs])
+
+    whole = function(name, head[:4] + [("dres1", dres1)] + head[4:])
+    if whole.n_instructions() <= limit:
+        return [whole], None, whole.n_instructions()
+    head_fn = function(f"{name}_head", head)
+    if head_fn.n_instructions() > limit:
+        return [], None, whole.n_instructions()
+
+    def blocks(c0, c1):
+        j = ca.jacobian(r1, xx[c0:c1])
+        f = function(f"{name}_dres1_{c0}_{c1}", [("dres1", col_major(j))])
+        if f.n_instructions() <= limit:
+            return [(f, c0, c1)]
+        if c1 - c0 == 1:
+            return None
+        m = (c0 + c1) // 2
+        left, right = blocks(c0, m), blocks(m, c1)
+        return None if left is None or right is None else left + right
+
+    cols = blocks(0, xx.shape[0])
+    if cols is None:
+        return [], None, whole.n_instructions()
+    split = {"name": name, "whole": whole.n_instructions(), "head": head_fn.name(),
+             "n_rows": nf1, "blocks": [[f.name(), c0, c1] for f, c0, c1 in cols]}
+    return [head_fn] + [f for f, _, _ in cols], split, whole.n_instructions()
 
 
 def instructions(f):
@@ -711,18 +752,23 @@ def main():
     funs = [fun, zero]
     # Functions over their limit: (name, operations), named in the module's header.
     left_out = []
+    # Functions over their limit generated in parts under it (see expand_perturbed_jacobian).
+    split = []
     if scene["actuators"]:
         funs.append(expand_sensors(scene))
     if max(fo_free.n_instructions(), fo_paper.n_instructions()) <= FIRST_ORDER_LIMIT:
         funs += [fo_free, fo_paper]
-        # The perturbed solution's Jacobian (each form), left out past its limit like the
-        # first-order functions (the runtime then forms it by finite differences).
+        # The perturbed solution's Jacobian (each form): over its limit in parts under it, left
+        # out only if a part cannot be made to fit (the runtime then forms it by finite
+        # differences).
         for fo, form in [(fo_free, "free_joint"), (fo_paper, "paper")]:
-            pj = expand_perturbed_jacobian(zero, free_zero, fo, form)
-            if pj.n_instructions() <= PERTURBED_JACOBIAN_LIMIT:
-                funs.append(pj)
-            else:
-                left_out.append([pj.name(), pj.n_instructions()])
+            pj, parts, whole = expand_perturbed_jacobian(zero, free_zero, fo, form,
+                                                         PERTURBED_JACOBIAN_LIMIT)
+            if not pj:
+                left_out.append([f"eqs57_78_jacobian_{form}", whole])
+            funs += pj
+            if parts:
+                split.append(parts)
     else:
         left_out += [[f.name(), f.n_instructions()] for f in (fo_free, fo_paper)]
     if jac.n_instructions() <= JACOBIAN_LIMIT:
@@ -733,7 +779,7 @@ def main():
                "free": {"nonlinear": free, "zero": free_zero, "first_order_free_joint": free_fo,
                         "first_order_paper": free_paper},
                "functions": [instructions(f) for f in funs],
-               "left_out": left_out},
+               "left_out": left_out, "split": split},
               sys.stdout)
 
 

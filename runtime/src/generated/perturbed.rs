@@ -38,8 +38,9 @@ pub type FirstOrderFn<
 /// The generated Jacobian of the perturbed solution (`eqs57_78_jacobian_<form>`):
 /// `(x0, a0, x1, e1, tau, force) -> (dkin0, dres0, dkin1, dkin1_a0, dres1, dres1_a0,
 /// dres1_force)`, the partial derivatives of the kinematic rows and of the residuals
-/// `R0 = M0 a0 - b0` (57), `R1 = M1 e1 - r1` (78) on their free velocities, row-major
-/// (sizes in `flexmb-codegen`'s doc of the function).
+/// `R0 = M0 a0 - b0` (57), `R1 = M1 e1 - r1` (78) on their free velocities, row-major but
+/// `dres1` (column-major, so that a scene over the size limit generates it in column blocks;
+/// sizes in `flexmb-codegen`'s doc of the function).
 pub type PerturbedJacobianFn<
     const NX0: usize,
     const NP0: usize,
@@ -411,7 +412,7 @@ impl<
         // The first-order dynamic rows, one column at a time through the solve of M1.
         for j in 0..n {
             let mut col: [f64; NF1] = std::array::from_fn(|r| {
-                let mut v = dres1[r * n + j];
+                let mut v = dres1[j * NF1 + r];
                 if j < NX0 {
                     for k in 0..NP0 {
                         v += dres1_a0[r * NP0 + k] * da0[k * NX0 + j];
