@@ -88,9 +88,6 @@ pub fn dynamics_for(
             model.name
         ));
     }
-    if let Some(why) = flexmb_runtime::generated::declined(model) {
-        return Err(why);
-    }
     let f = found.ok_or_else(|| {
         format!(
             "there is no generated code for model `{}`; put its file in models/ and rebuild \

@@ -753,7 +753,7 @@ fn control_compares_the_laws_on_a_clamped_beam() {
 // Prescribed motion (issue 5)
 
 #[test]
-fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
+fn spin_up_checks_and_runs_on_both_paths_and_both_stop_without_stiffening() {
     let model = root().join("models/spin_up.toml");
     let out = flexmb().arg("check").arg(&model).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
@@ -795,6 +795,9 @@ fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
         "{} vs {th}",
         last[col]
     );
+    // The generated path (prescribed rotation and stiffening expanded by the generator) follows
+    // the same closed form and the generic trajectory.
+    let gdir = dir.with_extension("generated");
     let out = flexmb()
         .args(["simulate"])
         .arg(&model)
@@ -805,18 +808,83 @@ fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
             "generated",
             "--no-plots",
             "--quiet",
+            "--t-end",
+            "2",
             "--out",
         ])
-        .arg(&dir)
+        .arg(&gdir)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
     assert!(
-        err.contains("prescribed rotation") && err.contains("--path generic"),
-        "{err}"
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
-    let _ = std::fs::remove_dir_all(&dir);
+    let (ghead, grows) = read_csv(&gdir.join("states.csv"));
+    assert_eq!(ghead, head);
+    let glast = grows.last().unwrap();
+    assert!((glast[col] - th).abs() < 1e-8, "{} vs {th}", glast[col]);
+    let q1 = head.iter().position(|h| h == "beam.q.1").unwrap();
+    let range = rows.iter().map(|r| r[q1].abs()).fold(0.0, f64::max);
+    let dq = (rows.iter().zip(&grows))
+        .map(|(a, b)| (a[q1] - b[q1]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        range > 0.0 && dq < 1e-6 * range,
+        "q.1 differs by {dq:e} of {range:e}"
+    );
+    // Without the stiffening (models/spin_up_linear.toml) every solution on both paths stops at
+    // the same time, when the closed-form rate passes the first clamped bending frequency
+    // 3.7977 rad/s (t = 8.512 s), and names the fix.
+    let linear = root().join("models/spin_up_linear.toml");
+    let mut stops = Vec::new();
+    for path in ["generic", "generated"] {
+        for solution in ["nonlinear", "perturbed"] {
+            let out = flexmb()
+                .args(["simulate"])
+                .arg(&linear)
+                .args([
+                    "--solution",
+                    solution,
+                    "--path",
+                    path,
+                    "--no-plots",
+                    "--quiet",
+                ])
+                .arg("--out")
+                .arg(dir.with_extension("linear"))
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr).to_string();
+            assert!(!out.status.success(), "{path} {solution} did not stop");
+            assert!(
+                err.contains("geometric_stiffening = true") && err.contains("3.7977 rad/s"),
+                "{path} {solution}: {err}"
+            );
+            let at = err
+                .split("at t = ")
+                .nth(1)
+                .and_then(|r| r.split(' ').next());
+            let t: f64 = at
+                .and_then(|v| v.parse().ok())
+                .expect("the time of the stop");
+            stops.push(t);
+        }
+    }
+    // The closed-form rate (W/T)(t - T/(2 pi) sin(2 pi t/T)) reaches 3.7977 rad/s at 8.512 s.
+    let (w, ts) = (6.0_f64, 15.0_f64);
+    let rate = |t: f64| w / ts * (t - ts / (2.0 * std::f64::consts::PI) * (a * t).sin());
+    for &t in &stops {
+        assert!((t - stops[0]).abs() < 1e-9, "stops at {stops:?}");
+        assert!(
+            rate(t) >= 3.7977 - 1e-3 && rate(t - 0.05) < 3.7977,
+            "stop at {t}: rate {}",
+            rate(t)
+        );
+    }
+    for d in [dir.clone(), gdir, dir.with_extension("linear")] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]

@@ -5,6 +5,7 @@
 
 use flexmb::generated::{NONLINEAR, ZERO};
 use flexmb_runtime::control::Feedback;
+use flexmb_runtime::generated::PRESCRIBED_VELOCITY;
 use flexmb_runtime::integrate::{IntegratorKind, Settings};
 use flexmb_runtime::model::{ControlLaw, Model, Profile};
 use flexmb_runtime::nonlinear::Nonlinear;
@@ -46,10 +47,14 @@ fn random_state_of(np: usize, n_bodies: usize, seed: u64) -> Vec<f64> {
 }
 
 /// The state entries a scene holds at zero (the generated code does not read them): the locked
-/// velocities and, for a planar scene, every body's out-of-plane positions `R_1z`, `theta_1`,
-/// `theta_2`.
+/// velocities but a prescribed rate (held at its given value, read) and, for a planar scene,
+/// every body's out-of-plane positions `R_1z`, `theta_1`, `theta_2`.
 fn held(model: &Model, np: usize, locked: &[usize]) -> Vec<usize> {
-    let mut h: Vec<usize> = locked.iter().map(|&i| np + i).collect();
+    let prescribed = model.prescribed.as_ref().map(|_| PRESCRIBED_VELOCITY);
+    let mut h: Vec<usize> = (locked.iter())
+        .filter(|&&i| Some(i) != prescribed)
+        .map(|&i| np + i)
+        .collect();
     if model.is_planar() {
         h.push(2);
         for s in 0..model.bodies.len() {
@@ -102,7 +107,6 @@ fn every_shipped_model_has_generated_code() {
     let mut names: Vec<String> = files
         .into_iter()
         .map(|p| Model::from_file(p).unwrap())
-        .filter(|m| flexmb_runtime::generated::declined(m).is_none())
         .map(|m| m.name)
         .collect();
     names.sort();
@@ -126,10 +130,10 @@ fn projected_system_matches_generic_at_random_states() {
         for seed in 0..20 {
             let t = 0.37 * seed as f64;
             let x = random_scene_state(&model, np, &nl.locked, seed);
-            let tau: Vec<f64> = nl
-                .torquers
-                .iter()
+            // The torques, then a prescribed rotation's acceleration (the generated `tau`).
+            let tau: Vec<f64> = (nl.torquers.iter())
                 .map(|(_, p)| nl.torque_value(p, t))
+                .chain(nl.held_accelerations(t).iter().map(|&(_, a)| a))
                 .collect();
             let mut dx = vec![0.0; x.len()];
             let (a, b) = nl.assemble(t, &x, &mut dx).unwrap();
@@ -270,16 +274,22 @@ fn designed_profile_kinds_run_on_the_generated_path() {
     }
 }
 
-/// The generic zero-order locks nothing; the generated one holds a planar scene's out-of-plane
-/// velocities (exact on the plane, as for the nonlinear solution).
+/// The velocities the generated zero order holds: a prescribed root's `V_1` and `omega_1` (as
+/// the generic `ZeroOrder` does) and a planar scene's out-of-plane velocities (exact on the
+/// plane, as for the nonlinear solution; the generic zero order solves for them).
 fn zero_order_locked(model: &Model) -> Vec<usize> {
-    if !model.is_planar() {
-        return Vec::new();
+    let mut v = Vec::new();
+    if model.prescribed.is_some() {
+        v.extend(0..6);
     }
-    let mut v = vec![2];
-    for s in 0..model.bodies.len() {
-        v.extend([3 + 3 * s, 4 + 3 * s]);
+    if model.is_planar() {
+        v.push(2);
+        for s in 0..model.bodies.len() {
+            v.extend([3 + 3 * s, 4 + 3 * s]);
+        }
     }
+    v.sort_unstable();
+    v.dedup();
     v
 }
 
@@ -341,10 +351,14 @@ fn operation_counts_and_scene_pruning() {
             n_free,
             f.reads().len()
         );
-        assert!(f.operations() > 0);
-        // One torque input per torquer (none without a torquer); one force input per actuator
-        // for the nonlinear solution, none for the zero-order one.
-        assert_eq!(n_tau, model.torquers.len(), "{}", f.name());
+        // Only a scene with nothing to solve (spin_up's zero order: its one body's rotation is
+        // prescribed) has no arithmetic.
+        assert!(f.operations() > 0 || n_free == 0, "{}", f.name());
+        // One torque input per torquer (none without a torquer), and one for a prescribed
+        // rotation's acceleration; one force input per actuator for the nonlinear solution,
+        // none for the zero-order one.
+        let n_prescribed = usize::from(model.prescribed.is_some());
+        assert_eq!(n_tau, model.torquers.len() + n_prescribed, "{}", f.name());
         let n_act = match f.solution() {
             flexmb_runtime::solution::SolutionKind::Zero => 0,
             _ => model.actuators.len(),

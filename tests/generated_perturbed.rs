@@ -37,11 +37,11 @@ fn gains(model: &Model) -> Vec<f64> {
 }
 
 /// The torquers' torques at `t` on the piece `[t, t + 0.01]`.
+/// The generated `tau` at `t`: the torquers' torques, then a prescribed rotation's acceleration.
 fn torques(model: &Model, t: f64) -> Vec<f64> {
-    model
-        .torquers
-        .iter()
+    (model.torquers.iter())
         .map(|tq| tq.profile.value_on_piece(t, t + 0.005))
+        .chain((model.prescribed.iter()).map(|p| p.rotation.acceleration(t, t + 0.005)))
         .collect()
 }
 

@@ -94,6 +94,7 @@ class Body:
         self.k_q = mat(d["k_q"], n, n)
         self.fm = [[vec(v) for v in row] for row in d["first_moments"]]
         self.h_tilde = [mat(m, n, n) for m in d["h_tilde"]]
+        self.k_g = mat(d["k_g"], n, n)
 
     def inertia(self, q):
         """S(q), J(q), Phitilde + G(q) (Substructure::inertia)."""
@@ -131,7 +132,7 @@ class Body:
             m[6:, 6:] = self.m_q
         return m
 
-    def rhs(self, s, j, v, w, q, p):
+    def rhs(self, s, j, v, w, q, p, stiffening=False):
         n = self.n
         lin = -self.mass * cross(w, v) - cross(w, cross(w, s))
         ang = -cross(s, cross(w, v)) - cross(w, ca.mtimes(j, w))
@@ -154,6 +155,10 @@ class Body:
                 h_bar = h_bar + self.nn[a][b] * (w[a] * w[b])
         el = (-ca.mtimes(self.k_q, q) - ca.mtimes(self.phi_bar.T, wv) + ca.mtimes(ph.T, w)
               - 2.0 * ca.mtimes(h_tilde, p) - ca.mtimes(h_bar, q))
+        if stiffening:
+            # Centrifugal (geometric) stiffening, docs/derivation.md: -K_g(omega) q with
+            # K_g(omega) = (omega_y^2 + omega_z^2) k_g (Integrals::k_geometric).
+            el = el - (w[1] * w[1] + w[2] * w[2]) * ca.mtimes(self.k_g, q)
         return ca.vertcat(lin, ang, el)
 
 
@@ -183,6 +188,23 @@ def held_at_zero(x_in, zeroed):
     return ca.vertcat(*[ca.SX(0.0) if i in zeroed else x_in[i] for i in range(x_in.shape[0])])
 
 
+def tau_symbol(scene):
+    """The time-given inputs `tau`: the torquers' torques (N m) and, with a prescribed root
+    rotation (`[[prescribed]]`), its angular acceleration (rad/s^2) last."""
+    return ca.SX.sym("tau", len(scene["torquers"]) + (1 if scene.get("prescribed") else 0))
+
+
+def with_prescribed(scene, a_mat, b_vec, tau, key):
+    """The projected right-hand side with the prescribed root acceleration (the last `tau`) as a
+    known input: `b - A[:, i] a_i` for the held velocity `i` (`spin::hold` on the generic path);
+    the caller drops row and column `i` with the other held velocities."""
+    pr = scene.get("prescribed")
+    if not pr:
+        return b_vec
+    i = pr[key]
+    return b_vec - a_mat[:, i] * tau[tau.shape[0] - 1]
+
+
 def expand_zero(scene):
     """Eq. (57) of the scene: kinematic rows (31), `T^T M T` and `T^T [C x^u + B f - M T_dot x]`
     on the free velocities (Kinematics0::update, ZeroOrder::rhs)."""
@@ -190,7 +212,7 @@ def expand_zero(scene):
     np_ = 3 + 3 * n_b
     x_in = ca.SX.sym("x", 2 * np_)
     x = held_at_zero(x_in, scene["zeroed"]["zero"])
-    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    tau = tau_symbol(scene)
     force = ca.SX.sym("force", 0)
     theta = lambda s: 3 + 3 * s
     omega = lambda s: np_ + 3 + 3 * s
@@ -256,6 +278,7 @@ def expand_zero(scene):
         kin[theta(s)] = t1
         kin[theta(s) + 1] = s3 * ws[0] + c3 * ws[1]
         kin[theta(s) + 2] = ws[2] - s2 * t1
+    b_vec = with_prescribed(scene, a_mat, b_vec, tau, "zero")
     return packed_function("eq57_zero_order", x_in, tau, force, kin, a_mat, b_vec,
                            scene["locked_zero"])
 
@@ -265,9 +288,10 @@ def expand(scene):
     np_ = 3 + 3 * n_b + sum(scene["n_q"])
     x_in = ca.SX.sym("x", 2 * np_)
     x = held_at_zero(x_in, scene["zeroed"]["nonlinear"])
-    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    tau = tau_symbol(scene)
     force = ca.SX.sym("force", len(scene["actuators"]))
     kin, a_mat, b_vec = nonlinear_parts(scene, x, tau, force=force)
+    b_vec = with_prescribed(scene, a_mat, b_vec, tau, "nonlinear")
     return packed_function("eqs18_19_nonlinear", x_in, tau, force, kin, a_mat, b_vec,
                            scene["locked"])
 
@@ -399,7 +423,7 @@ def nonlinear_parts(scene, x, tau, force=None, gain=None):
         q, p = qs(s), ps(s)
         sq, j, gamma = bd.inertia(q)
         mass = bd.mass_matrix(sq, j, gamma)
-        f = bd.rhs(sq, j, v[s], om[s], q, p)
+        f = bd.rhs(sq, j, v[s], om[s], q, p, scene.get("stiffening", False))
         fl, ml, ql = loads[s]
         f[0:3] = f[0:3] + fl
         f[3:6] = f[3:6] + ml
@@ -519,21 +543,25 @@ def expand_first_order(scene, form):
     x0_in = ca.SX.sym("x0", 2 * np0)
     x0 = held_at_zero(x0_in, scene["zeroed"]["zero"])
     a0_in = ca.SX.sym("a0", np0)
-    a0 = held_at_zero(a0_in, scene["locked_zero"])
-    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    a0 = held_at_zero(a0_in, [i for i in scene["locked_zero"] if i != prescribed_zero(scene)])
+    tau = tau_symbol(scene)
     force = ca.SX.sym("force", len(scene["actuators"]))
     if form == "free_joint":
         x1_in = ca.SX.sym("x1", 2 * np_)
-        x1 = held_at_zero(x1_in, scene["zeroed"]["nonlinear"])
+        # A prescribed rate has no first-order perturbation (held, like the root's others).
+        pr = scene.get("prescribed")
+        x1 = held_at_zero(x1_in, scene["zeroed"]["nonlinear"] + ([np_ + pr["nonlinear"]] if pr else []))
         kin1, m0, rhs = first_order_free(scene, x0, x0_in, a0, x1, tau, force)
         return packed_function("eq78_first_order_free_joint", x0_in, tau, force,
                                ca.vertsplit(kin1), m0, rhs,
                                scene["locked"], [("a0", a0_in), ("x1", x1_in)])
     # The paper's form: x_free = Pi(x0) x_tied by the constraint (59), eqs. (59)-(68).
     npt = 6 + nqt
-    held_t = []
+    # The root's held first-order velocities (a fixed or prescribed root; a planar scene's
+    # out-of-plane ones) and a planar scene's out-of-plane positions.
+    held_t = [npt + i for i in scene["locked"] if i < 6]
     if scene["planar"]:
-        held_t = [2, 3, 4] + [npt + i for i in scene["locked"] if i < 6]
+        held_t = [2, 3, 4] + held_t
     xt_in = ca.SX.sym("x1", 2 * npt)
     xt = held_at_zero(xt_in, held_t)
     n_q = scene["n_q"]
@@ -577,6 +605,13 @@ def expand_first_order(scene, form):
                            held_v, [("a0", a0_in), ("x1", xt_in)])
 
 
+def prescribed_zero(scene):
+    """The zero-order velocity a prescribed root rotation drives (None without one): its rate
+    `a0` is the known acceleration, not 0."""
+    pr = scene.get("prescribed")
+    return pr["zero"] if pr else None
+
+
 def x0_in_dot(scene, x0, a0):
     """The zero-order state's rate `[R_dot_1, theta_dot_s, a0]` (eqs. 31, 57)."""
     n_b = scene["n_bodies"]
@@ -601,8 +636,10 @@ def expand_jacobian(scene):
     x_in = ca.SX.sym("x", 2 * np_)
     x = held_at_zero(x_in, scene["zeroed"]["nonlinear"])
     acc_in = ca.SX.sym("a", np_)
-    acc = held_at_zero(acc_in, scene["locked"])
-    tau = ca.SX.sym("tau", len(scene["torquers"]))
+    # The prescribed velocity's acceleration is known, not zero: it stays in `a`.
+    pr = scene.get("prescribed")
+    acc = held_at_zero(acc_in, [i for i in scene["locked"] if not pr or i != pr["nonlinear"]])
+    tau = tau_symbol(scene)
     gain = ca.SX.sym("gain", len(scene["actuators"]))
     kin, m, b = nonlinear_parts(scene, x, tau, gain=gain)
     held = set(scene["locked"])

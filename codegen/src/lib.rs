@@ -206,7 +206,13 @@ pub fn module_source(
     let nl = flexmb_runtime::nonlinear::Nonlinear::new(model);
     let lay = &nl.layout;
     let n_bodies = lay.n_bodies;
-    let (n_tau, n_act) = (nl.torquers.len(), nl.actuators.len());
+    // `tau`: the torquers' torques, then a prescribed root rotation's acceleration (expand.py's
+    // `tau_symbol`).
+    let prescribed = nl.prescribed.is_some();
+    let (n_tau, n_act) = (
+        nl.torquers.len() + usize::from(prescribed),
+        nl.actuators.len(),
+    );
     let theta_2: Vec<_> = (0..n_bodies)
         .map(|s| emit::index(lay.theta(s) + 1))
         .collect();
@@ -504,6 +510,12 @@ pub fn module_source(
             #[doc = concat!("Velocity indices (within the velocity block) of the unknowns of ", #what, "'s projected system; the others are locked.")]
             pub const #free_const: [usize; #cf] = [#(#free),*];
         });
+        let spec_prescribed = if prescribed {
+            let i = emit::index(flexmb_runtime::generated::PRESCRIBED_VELOCITY);
+            quote!(Some(#i))
+        } else {
+            quote!(None)
+        };
         specs.push(quote! {
             #[doc = #spec_doc]
             pub static #spec: SceneSpec<#cx, #cp, #cf, #ct, N_TAU, #na> = SceneSpec {
@@ -516,6 +528,7 @@ pub fn module_source(
                 free: #free_const,
                 theta_2: &[#(#theta_2),*],
                 reads: &[#(#reads),*],
+                prescribed: #spec_prescribed,
                 system: #fid,
                 sensors: #spec_sensors,
                 n_q: #spec_n_q,
@@ -529,10 +542,18 @@ pub fn module_source(
     let ops_total = emit::index(ops_sum);
     let model_path = format!("/{rel}");
     let [n_tau, n_act, n_bodies] = [n_tau, n_act, n_bodies].map(emit::index);
+    let tau_doc = if prescribed {
+        " Time-given inputs `tau`: the torquers' torques (N m, one each), then the angular \
+         acceleration (rad/s^2) of the prescribed root rotation (`[[prescribed]]`), whose rate \
+         the functions read from the state and whose velocity is held out of the projected \
+         system (`b - A[:, i] a_i`, as `spin::hold` on the generic path)."
+    } else {
+        " Torquers (one torque value each)."
+    };
     let eq_tokens = quote! {
         /// Model name.
         pub const NAME: &str = #name;
-        /// Torquers (one torque value each).
+        #[doc = #tau_doc]
         pub const N_TAU: usize = #n_tau;
         /// Actuators (one force input each).
         pub const N_ACT: usize = #n_act;
@@ -642,16 +663,6 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
                 .join("/")
         );
         let start = std::time::Instant::now();
-        // A scene the generated code cannot represent is skipped (a broken file still fails
-        // below, with the CLI's message); `--path generated` gives the reason.
-        if let Some(why) = flexmb_runtime::model::Model::from_file(f)
-            .ok()
-            .as_ref()
-            .and_then(flexmb_runtime::generated::declined)
-        {
-            times.push_str(&format!("{rel}: skipped: {why}\n"));
-            continue;
-        }
         let g = generate_model(f, &rel, &cache_dir, &python_dir)?;
         times.push_str(&format!(
             "{rel}: {:.2} s{}, operations {:?}\n",

@@ -34,19 +34,30 @@ fn dv(a: &DVector<f64>) -> Value {
     Value::from(a.as_slice().to_vec())
 }
 
-/// Velocities the generated zero-order solution holds at zero (indices within the velocity
-/// block): for a planar scene `V_1z`, `omega_x`, `omega_y` of every body, as the nonlinear
-/// solution does ([`Nonlinear::locked`]); none otherwise.
+/// Velocities the generated zero-order solution holds (indices within the velocity block): for
+/// a planar scene `V_1z`, `omega_x`, `omega_y` of every body, as the nonlinear solution does
+/// ([`Nonlinear::locked`]); with a prescribed root rotation also the root's `V_1` and
+/// `omega_1`, as `ZeroOrder` does (its `omega_1z` gets the prescribed acceleration, see
+/// [`ZERO_ORDER_PRESCRIBED`]).
 pub fn zero_order_locked(model: &Model) -> Vec<usize> {
-    if !model.is_planar() {
-        return Vec::new();
+    let mut v = Vec::new();
+    if model.prescribed.is_some() {
+        v.extend(0..6);
     }
-    let mut v = vec![2];
-    for s in 0..model.bodies.len() {
-        v.extend([3 + 3 * s, 4 + 3 * s]);
+    if model.is_planar() {
+        v.push(2);
+        for s in 0..model.bodies.len() {
+            v.extend([3 + 3 * s, 4 + 3 * s]);
+        }
     }
+    v.sort_unstable();
+    v.dedup();
     v
 }
+
+/// The velocity (index within the velocity block) a prescribed root rotation drives, in the
+/// nonlinear and in the zero-order layout alike: the root's `omega_1z`.
+pub use flexmb_runtime::generated::PRESCRIBED_VELOCITY as ZERO_ORDER_PRESCRIBED;
 
 /// State entries a solution's generated code replaces by the constant 0: its locked velocities
 /// and, for a planar scene, the out-of-plane positions `R_1z`, `theta_1`, `theta_2` of every
@@ -70,8 +81,16 @@ pub fn describe(model: &Model) -> Value {
     let psi_hinge = fo.psi_hinge();
     let lay = &nl.layout;
     let locked_zero = zero_order_locked(model);
-    let zeroed_nonlinear = zeroed(model, lay.n_pos(), &nl.locked);
-    let zeroed_zero = zeroed(model, 3 + 3 * lay.n_bodies, &locked_zero);
+    // A prescribed rate is held (its acceleration given), not zero: the code reads it.
+    let (pr_nl, pr_zero) = match &nl.prescribed {
+        Some((i, _)) => (Some(*i), Some(ZERO_ORDER_PRESCRIBED)),
+        None => (None, None),
+    };
+    let moving = |locked: &[usize], pr: Option<usize>| -> Vec<usize> {
+        locked.iter().copied().filter(|&i| Some(i) != pr).collect()
+    };
+    let zeroed_nonlinear = zeroed(model, lay.n_pos(), &moving(&nl.locked, pr_nl));
+    let zeroed_zero = zeroed(model, 3 + 3 * lay.n_bodies, &moving(&locked_zero, pr_zero));
     let bodies: Vec<Value> = nl
         .subs
         .iter()
@@ -91,6 +110,7 @@ pub fn describe(model: &Model) -> Value {
                 "first_moments": ig.first_moments.iter()
                     .map(|r| r.iter().map(dv).collect::<Vec<_>>()).collect::<Vec<_>>(),
                 "h_tilde": ig.h_tilde.iter().map(m).collect::<Vec<_>>(),
+                "k_g": m(&ig.k_g),
             })
         })
         .collect();
@@ -112,6 +132,13 @@ pub fn describe(model: &Model) -> Value {
         })).collect::<Vec<_>>(),
         "locked": nl.locked,
         "locked_zero": locked_zero,
+        // A prescribed root rotation: the held velocity whose acceleration is the last `tau`
+        // input (after the torquers), in the nonlinear and in the zero-order velocity block.
+        "prescribed": nl.prescribed.as_ref().map(|(i, _)| json!({
+            "nonlinear": i, "zero": ZERO_ORDER_PRESCRIBED,
+        })),
+        // `[simulation] geometric_stiffening`: `-K_g(omega) q` in the elastic equations.
+        "stiffening": nl.stiffening,
         "zeroed": { "nonlinear": zeroed_nonlinear, "zero": zeroed_zero },
     })
 }

@@ -18,29 +18,18 @@
 use crate::control::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::GIMBAL_LOCK_COS;
-use crate::model::{ControlLaw, FirstOrderForm, Model, Profile};
+use crate::model::{ControlLaw, FirstOrderForm, Model, Profile, SpinProfile};
+use crate::nonlinear::Nonlinear;
 use crate::solution::{actuator_law, Options, Solution, SolutionKind};
 use std::sync::Arc;
 
 pub mod perturbed;
 
-/// Why the generator does not expand this model, if it does not: the generated code has no
-/// prescribed motion and no geometric stiffening (issue 5). The build skips such a model and
-/// `--path generated` says why; `--path generic` runs it.
-pub fn declined(model: &Model) -> Option<String> {
-    let what = if model.prescribed.is_some() {
-        "a prescribed rotation (`[[prescribed]]`)"
-    } else if model.simulation.geometric_stiffening {
-        "geometric stiffening (`[simulation] geometric_stiffening = true`)"
-    } else {
-        return None;
-    };
-    Some(format!(
-        "model `{}` has {what}, which the generated code does not implement yet; run it with \
-         --path generic",
-        model.name
-    ))
-}
+/// The velocity (index within the velocity block, the same in the nonlinear and the
+/// zero-order layout) that a prescribed root rotation (`[[prescribed]]`) drives: the root's
+/// `omega_1z`. The generated functions read its rate from the state and take its acceleration
+/// as the last `tau` input; the scene sets its rate of change to that acceleration.
+pub const PRESCRIBED_VELOCITY: usize = 5;
 
 /// 64-bit FNV-1a of a text: ties a generated module to the model text it came from, and keys the
 /// generator's cache. Not cryptographic; stable across platforms and Rust versions.
@@ -250,6 +239,9 @@ pub struct SceneSpec<
     pub free: [usize; NF],
     /// State indices of every body's `theta_2` (gimbal-lock check of eq. 81).
     pub theta_2: &'static [usize],
+    /// The held velocity driven by a prescribed root rotation ([`PRESCRIBED_VELOCITY`]), whose
+    /// acceleration is the last `tau` input; `None` without `[[prescribed]]`.
+    pub prescribed: Option<usize>,
     /// The state entries the generated function reads; the others (locked velocities, a planar
     /// scene's out-of-plane positions) are held at zero and do not enter it.
     pub reads: &'static [usize],
@@ -399,7 +391,13 @@ pub struct Scene<
     const NA: usize,
 > {
     spec: &'static SceneSpec<NX, NP, NF, NT, NU, NA>,
-    profiles: [Profile; NU],
+    /// The torquers' profiles (the first `tau` inputs).
+    profiles: Vec<Profile>,
+    /// A prescribed root rotation (the last `tau` input is its acceleration).
+    spin: Option<SpinProfile>,
+    /// The generic nonlinear model, for the frozen-rate stiffness check of a prescribed spin
+    /// (`Nonlinear::check_spin_stiffness`; `None` without `[[prescribed]]` or for the zero order).
+    spin_check: Option<Box<Nonlinear>>,
     /// The actuators' control law and its buffers.
     actuation: Actuation<NA>,
     segment_mid: Option<f64>,
@@ -446,26 +444,36 @@ impl<
             SolutionKind::Zero => 0,
             _ => model.actuators.len(),
         };
-        if reference.dim() != NX || model.torquers.len() != NU || n_act != NA {
+        let n_tau = model.torquers.len() + usize::from(model.prescribed.is_some());
+        if reference.dim() != NX
+            || n_tau != NU
+            || n_act != NA
+            || model.prescribed.is_some() != spec.prescribed.is_some()
+        {
             return Err(format!(
                 "model `{}` does not match the code generated from {} (state {} vs {NX}, \
-                 torquers {} vs {NU}, actuators {} vs {NA}); rebuild",
+                 torquers and prescribed rotations {n_tau} vs {NU}, actuators {} vs {NA}); \
+                 rebuild",
                 model.name,
                 spec.source,
                 reference.dim(),
-                model.torquers.len(),
                 n_act
             ));
         }
         let form = opts.first_order.unwrap_or(model.simulation.first_order);
         let actuation = Actuation::new(&model, spec.solution, form, spec.sensors, spec.n_q);
-        let profiles = std::array::from_fn(|i| model.torquers[i].profile.clone());
+        let profiles = model.torquers.iter().map(|t| t.profile.clone()).collect();
+        let spin = model.prescribed.as_ref().map(|p| p.rotation.clone());
+        let spin_check = (spin.is_some() && spec.solution == SolutionKind::Nonlinear)
+            .then(|| Box::new(Nonlinear::new(&model)));
         // The reference has no LQR: the law's nodes are added here.
         let breakpoints =
             crate::control::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
         Ok(Scene {
             spec,
             profiles,
+            spin,
+            spin_check,
             actuation,
             segment_mid: None,
             breakpoints,
@@ -482,10 +490,15 @@ impl<
         })
     }
 
-    /// The torquers' torques at `t` (on the integrator's current piece).
+    /// The time-given inputs at `t` (on the integrator's current piece): the torquers'
+    /// torques, then a prescribed rotation's acceleration.
     fn torques(&self, t: f64) -> [f64; NU] {
         let t_ref = self.segment_mid.unwrap_or(t);
-        std::array::from_fn(|i| self.profiles[i].value_on_piece(t, t_ref))
+        let n = self.profiles.len();
+        std::array::from_fn(|i| match &self.spin {
+            Some(spin) if i == n => spin.acceleration(t, t_ref),
+            _ => self.profiles[i].value_on_piece(t, t_ref),
+        })
     }
 
     /// `dx = f(t, x)` on fixed-size arrays, without allocating.
@@ -508,6 +521,9 @@ impl<
                 });
             }
         }
+        if let Some(nl) = &self.spin_check {
+            nl.check_spin_stiffness(t, |s| body_rate(x, NP, s), "nonlinear")?;
+        }
         let tau = self.torques(t);
         let force = self.actuation.forces(t, x);
         (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
@@ -520,8 +536,19 @@ impl<
             &self.spec.free,
             dx,
             self.spec.solve,
-        )
+        )?;
+        if let Some(i) = self.spec.prescribed {
+            dx[NP + i] = tau[NU - 1];
+        }
+        Ok(())
     }
+}
+
+/// Body `s`'s angular velocity in a state whose velocity block starts at `np` and holds `V_1`,
+/// then every body's `omega` (the nonlinear and the zero-order layouts).
+pub fn body_rate(x: &[f64], np: usize, s: usize) -> nalgebra::Vector3<f64> {
+    let o = np + 3 + 3 * s;
+    nalgebra::Vector3::new(x[o], x[o + 1], x[o + 2])
 }
 
 /// The state's rate from a generated function's outputs: `dx = [kin; v_dot]`, `v_dot` solved from

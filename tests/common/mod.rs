@@ -69,6 +69,13 @@ pub fn random_perturbed_state(model: &Model, form: FirstOrderForm, seed: u64) ->
             x[np0 + i] = 0.0;
         }
     }
+    // A prescribed root rotation holds the root's V_1 and omega_1 but its spin rate omega_1z
+    // (ZeroOrder's held velocities).
+    if model.prescribed.is_some() {
+        for i in 0..5 {
+            x[np0 + i] = 0.0;
+        }
+    }
     // First order: the nonlinear model's locked velocities (a fixed root, a planar scene's
     // out-of-plane rates) of the bodies that have their own rotation in this form.
     for &i in &nl.locked {

@@ -198,6 +198,11 @@ impl<
         })
     }
 
+    /// Whether the scene has a prescribed root rotation (whose frozen-rate stiffness is checked).
+    fn zero_prescribed(&self) -> bool {
+        self.spec.zero.prescribed.is_some()
+    }
+
     /// `[x0; x1]_dot` without allocating.
     pub fn rhs_split(
         &mut self,
@@ -213,6 +218,13 @@ impl<
             "the perturbed (first-order) solution has lost validity: reduce the torque \
              (--torque-scale) or use --solution nonlinear",
         )?;
+        if self.zero_prescribed() {
+            self.reference.nl.check_spin_stiffness(
+                t,
+                |s| super::body_rate(x0, NP0, s),
+                "first-order (perturbed)",
+            )?;
+        }
         self.zero.rhs_inplace(t, x0, dx0)?;
         let a0: [f64; NP0] = std::array::from_fn(|i| dx0[NP0 + i]);
         let tau = self.zero.torques(t);
@@ -494,6 +506,9 @@ impl<
             a0[i] = r0[k];
         }
         let tau: [f64; NU] = tau.try_into().expect("one torque per torquer");
+        if let Some(i) = self.zero.prescribed {
+            a0[i] = tau[NU - 1];
+        }
         let force: [f64; NA] = force.try_into().expect("one force per actuator");
         let (mut kin, mut mass, mut rhs) = ([0.0; NP1], [0.0; NT1], [0.0; NF1]);
         (self.system)(x0, &a0, x1, &tau, &force, &mut kin, &mut mass, &mut rhs);
