@@ -194,7 +194,8 @@ pub enum ReportPath {
 pub struct ReportArgs {
     /// Model file (TOML), e.g. models/three_beam.toml.
     pub model: PathBuf,
-    /// Which solution to integrate (zero or nonlinear).
+    /// Which solution to integrate (perturbed: its integrated state [x0; x1], the model's
+    /// first-order form).
     #[arg(long, value_enum, default_value_t = Solution::Nonlinear)]
     pub solution: Solution,
     /// Which implementation steps the sweep (the reference runs on the first one).

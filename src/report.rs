@@ -244,10 +244,9 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let kind = match args.solution {
         Solution::Zero => SolutionKind::Zero,
         Solution::Nonlinear => SolutionKind::Nonlinear,
-        Solution::Perturbed => bail!(
-            "flexmb report compares integrators on the zero or nonlinear solution; use \
-             --solution zero|nonlinear"
-        ),
+        // The integrated state [x0; x1] (zero order and the model's first-order form) is
+        // compared, not the totals written by `flexmb simulate`.
+        Solution::Perturbed => SolutionKind::Perturbed,
     };
     let paths: Vec<Impl> = match args.path {
         ReportPath::Generic => vec![Impl::Generic],

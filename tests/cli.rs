@@ -534,6 +534,62 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     }
 }
 
+#[test]
+fn report_sweeps_the_perturbed_solution_on_both_paths() {
+    // The perturbed solution's integrated state [x0; x1] on both paths, 0.2 s: the reference
+    // is the generic path's; the generated rows converge on it (an independent path), and the
+    // implicit rows use the exact Jacobian of each path.
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "report",
+            "models/three_beam.toml",
+            "--solution",
+            "perturbed",
+            "--path",
+            "both",
+            "--t-end",
+            "0.2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.path().join("work_precision.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = (text.lines().skip(1))
+        .map(|l| l.splitn(16, ',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2 * 33);
+    let col = |m: &str, path: &str, tol: f64, c: usize| -> String {
+        (rows.iter())
+            .find(|r| {
+                r[0] == m && r[1] == path && (r[2].parse::<f64>().unwrap() / tol - 1.0).abs() < 1e-9
+            })
+            .unwrap_or_else(|| panic!("no row {m} {path} {tol}"))[c]
+            .to_string()
+    };
+    let rel = |m: &str, path: &str, tol: f64| -> f64 { col(m, path, tol, 13).parse().unwrap() };
+    for path in ["generic", "generated"] {
+        assert!(
+            rel("dop853", path, 1e-10) < 1e-2 * rel("dop853", path, 1e-6),
+            "{path}: {text}"
+        );
+        assert!(rel("dop853", path, 1e-10) < 1e-7, "{path}: {text}");
+        assert!(
+            col("esdirk4", path, 1e-6, 14).starts_with("exact ("),
+            "{text}"
+        );
+    }
+}
+
 /// The largest difference `|a - b| / (1 + |a|)` of two `states.csv` tables, which must have the
 /// same columns and rows.
 fn largest_difference(a: &(Vec<String>, Vec<Vec<f64>>), b: &(Vec<String>, Vec<Vec<f64>>)) -> f64 {
