@@ -534,6 +534,62 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     }
 }
 
+#[test]
+fn report_sweeps_the_perturbed_solution_on_both_paths() {
+    // The perturbed solution's integrated state [x0; x1] on both paths, 0.2 s: the reference
+    // is the generic path's; the generated rows converge on it (an independent path), and the
+    // implicit rows use the exact Jacobian of each path.
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "report",
+            "models/three_beam.toml",
+            "--solution",
+            "perturbed",
+            "--path",
+            "both",
+            "--t-end",
+            "0.2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.path().join("work_precision.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = (text.lines().skip(1))
+        .map(|l| l.splitn(16, ',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2 * 33);
+    let col = |m: &str, path: &str, tol: f64, c: usize| -> String {
+        (rows.iter())
+            .find(|r| {
+                r[0] == m && r[1] == path && (r[2].parse::<f64>().unwrap() / tol - 1.0).abs() < 1e-9
+            })
+            .unwrap_or_else(|| panic!("no row {m} {path} {tol}"))[c]
+            .to_string()
+    };
+    let rel = |m: &str, path: &str, tol: f64| -> f64 { col(m, path, tol, 13).parse().unwrap() };
+    for path in ["generic", "generated"] {
+        assert!(
+            rel("dop853", path, 1e-10) < 1e-2 * rel("dop853", path, 1e-6),
+            "{path}: {text}"
+        );
+        assert!(rel("dop853", path, 1e-10) < 1e-7, "{path}: {text}");
+        assert!(
+            col("esdirk4", path, 1e-6, 14).starts_with("exact ("),
+            "{text}"
+        );
+    }
+}
+
 /// The largest difference `|a - b| / (1 + |a|)` of two `states.csv` tables, which must have the
 /// same columns and rows.
 fn largest_difference(a: &(Vec<String>, Vec<Vec<f64>>), b: &(Vec<String>, Vec<Vec<f64>>)) -> f64 {
@@ -753,7 +809,7 @@ fn control_compares_the_laws_on_a_clamped_beam() {
 // Prescribed motion (issue 5)
 
 #[test]
-fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
+fn spin_up_checks_and_runs_on_both_paths_and_both_stop_without_stiffening() {
     let model = root().join("models/spin_up.toml");
     let out = flexmb().arg("check").arg(&model).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
@@ -795,6 +851,9 @@ fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
         "{} vs {th}",
         last[col]
     );
+    // The generated path (prescribed rotation and stiffening expanded by the generator) follows
+    // the same closed form and the generic trajectory.
+    let gdir = dir.with_extension("generated");
     let out = flexmb()
         .args(["simulate"])
         .arg(&model)
@@ -805,18 +864,83 @@ fn spin_up_checks_runs_generic_and_is_declined_on_the_generated_path() {
             "generated",
             "--no-plots",
             "--quiet",
+            "--t-end",
+            "2",
             "--out",
         ])
-        .arg(&dir)
+        .arg(&gdir)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
     assert!(
-        err.contains("prescribed rotation") && err.contains("--path generic"),
-        "{err}"
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
-    let _ = std::fs::remove_dir_all(&dir);
+    let (ghead, grows) = read_csv(&gdir.join("states.csv"));
+    assert_eq!(ghead, head);
+    let glast = grows.last().unwrap();
+    assert!((glast[col] - th).abs() < 1e-8, "{} vs {th}", glast[col]);
+    let q1 = head.iter().position(|h| h == "beam.q.1").unwrap();
+    let range = rows.iter().map(|r| r[q1].abs()).fold(0.0, f64::max);
+    let dq = (rows.iter().zip(&grows))
+        .map(|(a, b)| (a[q1] - b[q1]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        range > 0.0 && dq < 1e-6 * range,
+        "q.1 differs by {dq:e} of {range:e}"
+    );
+    // Without the stiffening (models/spin_up_linear.toml) every solution on both paths stops at
+    // the same time, when the closed-form rate passes the first clamped bending frequency
+    // 3.7977 rad/s (t = 8.512 s), and names the fix.
+    let linear = root().join("models/spin_up_linear.toml");
+    let mut stops = Vec::new();
+    for path in ["generic", "generated"] {
+        for solution in ["nonlinear", "perturbed"] {
+            let out = flexmb()
+                .args(["simulate"])
+                .arg(&linear)
+                .args([
+                    "--solution",
+                    solution,
+                    "--path",
+                    path,
+                    "--no-plots",
+                    "--quiet",
+                ])
+                .arg("--out")
+                .arg(dir.with_extension("linear"))
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr).to_string();
+            assert!(!out.status.success(), "{path} {solution} did not stop");
+            assert!(
+                err.contains("geometric_stiffening = true") && err.contains("3.7977 rad/s"),
+                "{path} {solution}: {err}"
+            );
+            let at = err
+                .split("at t = ")
+                .nth(1)
+                .and_then(|r| r.split(' ').next());
+            let t: f64 = at
+                .and_then(|v| v.parse().ok())
+                .expect("the time of the stop");
+            stops.push(t);
+        }
+    }
+    // The closed-form rate (W/T)(t - T/(2 pi) sin(2 pi t/T)) reaches 3.7977 rad/s at 8.512 s.
+    let (w, ts) = (6.0_f64, 15.0_f64);
+    let rate = |t: f64| w / ts * (t - ts / (2.0 * std::f64::consts::PI) * (a * t).sin());
+    for &t in &stops {
+        assert!((t - stops[0]).abs() < 1e-9, "stops at {stops:?}");
+        assert!(
+            rate(t) >= 3.7977 - 1e-3 && rate(t - 0.05) < 3.7977,
+            "stop at {t}: rate {}",
+            rate(t)
+        );
+    }
+    for d in [dir.clone(), gdir, dir.with_extension("linear")] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]
