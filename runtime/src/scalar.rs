@@ -67,6 +67,21 @@ pub trait Scalar: RealField + Copy {
     fn lift(a: &DMatrix<f64>) -> DMatrix<Self> {
         a.map(Self::c)
     }
+
+    /// `a b` for a matrix `a` in this scalar and a constant `b`.
+    fn mul_const(a: &DMatrix<Self>, b: &DMatrix<f64>) -> DMatrix<Self> {
+        a * Self::lift(b)
+    }
+
+    /// `a b` for a constant `a` and a matrix `b` in this scalar.
+    fn const_mul(a: &DMatrix<f64>, b: &DMatrix<Self>) -> DMatrix<Self> {
+        Self::lift(a) * b
+    }
+
+    /// `a^T b` for a constant `a` and a matrix `b` in this scalar.
+    fn const_tr_mul(a: &DMatrix<f64>, b: &DMatrix<Self>) -> DMatrix<Self> {
+        Self::lift(a).tr_mul(b)
+    }
 }
 
 impl Scalar for f64 {
@@ -93,6 +108,15 @@ impl Scalar for f64 {
     }
     fn lift(a: &DMatrix<f64>) -> DMatrix<f64> {
         a.clone()
+    }
+    fn mul_const(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+        a * b
+    }
+    fn const_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+        a * b
+    }
+    fn const_tr_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+        a.tr_mul(b)
     }
 }
 

@@ -39,16 +39,19 @@ use super::synthesis::BodyBlocks;
 use crate::integrals::Integrals;
 use crate::kinematics::skew;
 use crate::nonlinear::Substructure;
+use crate::scalar::{lift3, lift33, Scalar};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// The zero-order motion of one substructure at one instant (body axes): `V0` (m/s), `w0`
-/// (rad/s) and their time derivatives as the zero-order problem (30) gives them.
+/// (rad/s) and their time derivatives as the zero-order problem (30) gives them, in the scalar
+/// `T` of the evaluation (`f64`, or dual numbers for the perturbed Jacobian's zero-order
+/// columns).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ZeroOrderMotion {
-    pub v0: Vector3<f64>,
-    pub w0: Vector3<f64>,
-    pub v0_dot: Vector3<f64>,
-    pub w0_dot: Vector3<f64>,
+pub struct ZeroOrderMotion<T: Scalar = f64> {
+    pub v0: Vector3<T>,
+    pub w0: Vector3<T>,
+    pub v0_dot: Vector3<T>,
+    pub w0_dot: Vector3<T>,
 }
 
 /// A point actuator (eq. 28): its location `r_i` in body axes (m), `Phi(r_i)` (dim 3 x n_q) and
@@ -101,30 +104,40 @@ impl TorquePoint {
 /// The actuator and torquer points fix the columns of `B_s1` (3 per force, then 3 per torque,
 /// eq. 39b); their zero-order loads enter `Xi_s` and the residual `delta`.
 #[derive(Debug, Clone)]
-pub struct FirstOrderSubstructure<'a> {
+pub struct FirstOrderSubstructure<'a, T: Scalar = f64> {
     pub ig: &'a Integrals,
-    pub zero: ZeroOrderMotion,
+    pub zero: ZeroOrderMotion<T>,
     pub forces: Vec<ForcePoint>,
     pub torques: Vec<TorquePoint>,
 }
 
 /// `v` as an n-vector (for products with run-time sized matrices).
-fn dvec(v: &Vector3<f64>) -> DVector<f64> {
+fn dvec<T: Scalar>(v: &Vector3<T>) -> DVector<T> {
     DVector::from_column_slice(v.as_slice())
 }
 
-/// `a (3x3) * b (3 x n)`.
-fn mul3(a: &Matrix3<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
-    DMatrix::from_column_slice(3, 3, a.as_slice()) * b
+/// A 3x3 matrix as a run-time sized one.
+fn dm3<T: Scalar>(a: &Matrix3<T>) -> DMatrix<T> {
+    DMatrix::from_column_slice(3, 3, a.as_slice())
 }
 
-impl<'a> FirstOrderSubstructure<'a> {
+/// `a (3x3) * b (3 x n)` for a constant `b`.
+fn mul3<T: Scalar>(a: &Matrix3<T>, b: &DMatrix<f64>) -> DMatrix<T> {
+    T::mul_const(&dm3(a), b)
+}
+
+/// `b^T d` for a constant `b` (3 x n) and a 3-vector `d` in `T`.
+fn tr3<T: Scalar>(b: &DMatrix<f64>, d: &Vector3<T>) -> DVector<T> {
+    T::tr_mat_vec(b, d.as_slice())
+}
+
+impl<'a, T: Scalar> FirstOrderSubstructure<'a, T> {
     /// The first-order equations of the body with integrals `ig` about the motion `zero`, with
     /// point actuators `forces` and torquers `torques` (each with its zero-order load). The
     /// shape matrices must be 3 x n_q.
     pub fn new(
         ig: &'a Integrals,
-        zero: ZeroOrderMotion,
+        zero: ZeroOrderMotion<T>,
         forces: Vec<ForcePoint>,
         torques: Vec<TorquePoint>,
     ) -> Self {
@@ -161,9 +174,9 @@ impl<'a> FirstOrderSubstructure<'a> {
 
     /// `Gamma_s = S0~ w0~ - 2 w0~ S0~ - m V0~` (3x3), eq. (36), the `w1` column of the
     /// translational row (35a). Correct as printed.
-    pub fn gamma_s(&self) -> Matrix3<f64> {
-        let (s, w) = (skew(&self.ig.s0), skew(&self.zero.w0));
-        s * w - 2.0 * w * s - self.ig.mass * skew(&self.zero.v0)
+    pub fn gamma_s(&self) -> Matrix3<T> {
+        let (s, w) = (skew(&lift3::<T>(&self.ig.s0)), skew(&self.zero.w0));
+        s * w - w * T::c(2.0) * s - skew(&self.zero.v0) * T::c(self.ig.mass)
     }
 
     /// `Aleph_s = (w0_dot~ + w0~^2) Phibar` (3 x n_q), eq. (36), the `q` column of (35a).
@@ -171,16 +184,18 @@ impl<'a> FirstOrderSubstructure<'a> {
     /// Corrected: the print has `(w0~ + w0~^2)` (lost dot) and `Phi-tilde` for `Phibar`, and adds
     /// `sum_i f~_i0 Phi(r_i)`, which belongs in [`Self::xi_s`]: the resultant force (28a) does
     /// not depend on `q`.
-    pub fn aleph_s(&self) -> DMatrix<f64> {
+    pub fn aleph_s(&self) -> DMatrix<T> {
         let w = skew(&self.zero.w0);
         mul3(&(skew(&self.zero.w0_dot) + w * w), &self.ig.phi_bar)
     }
 
     /// `Delta_s = 2 w0~ J0 + J0 w0~ - (tr J0) w0~ - S0~ V0~` (3x3), eq. (36), the `w1` column of
     /// the rotational row (35b). Correct as printed (`(J0 w0)~ = (tr J0) w0~ - J0 w0~ - w0~ J0`).
-    pub fn delta_s(&self) -> Matrix3<f64> {
-        let (j, w) = (&self.ig.j0, skew(&self.zero.w0));
-        2.0 * w * j + j * w - j.trace() * w - skew(&self.ig.s0) * skew(&self.zero.v0)
+    pub fn delta_s(&self) -> Matrix3<T> {
+        let (j, w) = (lift33::<T>(&self.ig.j0), skew(&self.zero.w0));
+        w * T::c(2.0) * j + j * w
+            - w * T::c(self.ig.j0.trace())
+            - skew(&lift3::<T>(&self.ig.s0)) * skew(&self.zero.v0)
     }
 
     /// `Xi_s = ((V0~ w0)~ - V0_dot~) Phibar + 2 Phihat(w0_dot) + 2 w0~ Phihat(w0)
@@ -192,7 +207,7 @@ impl<'a> FirstOrderSubstructure<'a> {
     /// (printed in `Aleph_s`; it comes from the moment arm `(Phi(r_i) q)~ f_i0`, eq. 28b).
     /// Sources of the terms: `-(Phibar q)~ w0~ V0` and `-w0~ J1(q) w0` from the right-hand side,
     /// `-(Phibar q)~ V0_dot - J1(q) w0_dot` from the mass matrix, `J1(q) w = 2 Phihat(w) q - w~ Phitilde q`.
-    pub fn xi_s(&self) -> DMatrix<f64> {
+    pub fn xi_s(&self) -> DMatrix<T> {
         let ig = self.ig;
         let z = &self.zero;
         let w = skew(&z.w0);
@@ -200,11 +215,11 @@ impl<'a> FirstOrderSubstructure<'a> {
             &(skew(&(skew(&z.v0) * z.w0)) - skew(&z.v0_dot)),
             &ig.phi_bar,
         );
-        xi += ig.phi_hat(&z.w0_dot) * 2.0;
-        xi += mul3(&(2.0 * w), &ig.phi_hat(&z.w0));
+        xi += ig.phi_hat(&z.w0_dot) * T::c(2.0);
+        xi += dm3(&(w * T::c(2.0))) * ig.phi_hat(&z.w0);
         xi -= mul3(&(skew(&z.w0_dot) + w * w), &ig.phi_tilde);
         for f in &self.forces {
-            xi += mul3(&skew(&f.f0), &f.phi);
+            xi += mul3(&lift33::<T>(&skew(&f.f0)), &f.phi);
         }
         xi
     }
@@ -212,38 +227,38 @@ impl<'a> FirstOrderSubstructure<'a> {
     /// `Upsilon_s = -Phitilde^T w0~ - 2 Phihat(w0)^T - Phibar^T V0~` (n_q x 3), eq. (36), the `w1`
     /// column of the elastic row (35c). Correct as printed once the symbols are identified
     /// (printed `T~_s`, with `Phi-tilde` standing for all three matrices).
-    pub fn upsilon_s(&self) -> DMatrix<f64> {
+    pub fn upsilon_s(&self) -> DMatrix<T> {
         let ig = self.ig;
-        let w = DMatrix::from_column_slice(3, 3, skew(&self.zero.w0).as_slice());
-        let v = DMatrix::from_column_slice(3, 3, skew(&self.zero.v0).as_slice());
-        -(ig.phi_tilde.tr_mul(&w))
-            - ig.phi_hat(&self.zero.w0).transpose() * 2.0
-            - ig.phi_bar.tr_mul(&v)
+        let w = dm3(&skew(&self.zero.w0));
+        let v = dm3(&skew(&self.zero.v0));
+        -(T::const_tr_mul(&ig.phi_tilde, &w))
+            - ig.phi_hat(&self.zero.w0).transpose() * T::c(2.0)
+            - T::const_tr_mul(&ig.phi_bar, &v)
     }
 
     /// `K-hat_s = K + Hbar(w0) + Htilde(w0_dot)` (n_q x n_q), eq. (36), the `q` column of (35c).
     /// Correct as printed once `Hbar` (printed `H-tilde`) and the dot of `w0_dot` are read;
     /// `Htilde(w0_dot) q = G(q)^T w0_dot` is the mass matrix's q-dependent part.
-    pub fn k_hat_s(&self) -> DMatrix<f64> {
+    pub fn k_hat_s(&self) -> DMatrix<T> {
         let ig = self.ig;
-        &ig.k_q + ig.h_bar(&self.zero.w0) + ig.h_tilde(&self.zero.w0_dot)
+        T::lift(&ig.k_q) + ig.h_bar(&self.zero.w0) + ig.h_tilde(&self.zero.w0_dot)
     }
 
     /// `delta_s1 = -Phibar^T (V0_dot + w0~ V0) - Phitilde^T w0_dot + Phihat(w0)^T w0
     ///            + sum_i Phi(r_i)^T f_i0 + sum_j Psi(r_j)^T m_j0` (n_q), eq. (36): the elastic
     /// rows of [`Self::delta`]. Corrected: the print has `Phitilde w0_dot` for
     /// `Phitilde^T w0_dot`.
-    pub fn delta_s1(&self) -> DVector<f64> {
+    pub fn delta_s1(&self) -> DVector<T> {
         let ig = self.ig;
         let z = &self.zero;
-        let mut d = -ig.phi_bar.tr_mul(&dvec(&(z.v0_dot + z.w0.cross(&z.v0))))
-            - ig.phi_tilde.tr_mul(&dvec(&z.w0_dot))
+        let mut d = -tr3(&ig.phi_bar, &(z.v0_dot + z.w0.cross(&z.v0)))
+            - tr3(&ig.phi_tilde, &z.w0_dot)
             + ig.phi_hat(&z.w0).tr_mul(&dvec(&z.w0));
         for f in &self.forces {
-            d += f.phi.tr_mul(&dvec(&f.f0));
+            d += f.phi.tr_mul(&dvec(&f.f0)).map(T::c);
         }
         for t in &self.torques {
-            d += t.psi.tr_mul(&dvec(&t.m0));
+            d += t.psi.tr_mul(&dvec(&t.m0)).map(T::c);
         }
         d
     }
@@ -256,24 +271,20 @@ impl<'a> FirstOrderSubstructure<'a> {
     /// chain they are the hinge reactions of the zero-order maneuver (the zero-order synthesis
     /// solves for the whole chain, not body by body), which the paper drops. They are kept here so
     /// that the synthesis can cancel them with its own constraint forces.
-    pub fn delta(&self) -> DVector<f64> {
+    pub fn delta(&self) -> DVector<T> {
         let ig = self.ig;
         let z = &self.zero;
-        let (s, w) = (ig.s0, z.w0);
-        let mut force = -ig.mass * w.cross(&z.v0)
-            - w.cross(&w.cross(&s))
-            - ig.mass * z.v0_dot
-            - z.w0_dot.cross(&s); // S0~^T w0_dot = w0_dot x S0
-        let mut moment = -s.cross(&w.cross(&z.v0))
-            - w.cross(&(ig.j0 * w))
-            - s.cross(&z.v0_dot)
-            - ig.j0 * z.w0_dot;
+        let (s, w, m, j0) = (lift3::<T>(&ig.s0), z.w0, T::c(ig.mass), lift33::<T>(&ig.j0));
+        let mut force =
+            -(w.cross(&z.v0) * m) - w.cross(&w.cross(&s)) - z.v0_dot * m - z.w0_dot.cross(&s); // S0~^T w0_dot = w0_dot x S0
+        let mut moment =
+            -s.cross(&w.cross(&z.v0)) - w.cross(&(j0 * w)) - s.cross(&z.v0_dot) - j0 * z.w0_dot;
         for f in &self.forces {
-            force += f.f0;
-            moment += f.r.cross(&f.f0);
+            force += lift3::<T>(&f.f0);
+            moment += lift3::<T>(&f.r.cross(&f.f0));
         }
         for t in &self.torques {
-            moment += t.m0;
+            moment += lift3::<T>(&t.m0);
         }
         let mut d = DVector::zeros(6 + ig.n_q);
         d.fixed_rows_mut::<3>(0).copy_from(&force);
@@ -287,41 +298,40 @@ impl<'a> FirstOrderSubstructure<'a> {
     // columns by the state they multiply.
 
     /// `-m w0~` (3x3), the `V1` column of (35a).
-    pub fn c_vv(&self) -> Matrix3<f64> {
-        -self.ig.mass * skew(&self.zero.w0)
+    pub fn c_vv(&self) -> Matrix3<T> {
+        skew(&self.zero.w0) * T::c(-self.ig.mass)
     }
 
     /// `-2 w0~ Phibar` (3 x n_q), the `p` column of (35a).
-    pub fn c_vp(&self) -> DMatrix<f64> {
-        mul3(&(-2.0 * skew(&self.zero.w0)), &self.ig.phi_bar)
+    pub fn c_vp(&self) -> DMatrix<T> {
+        mul3(&(skew(&self.zero.w0) * T::c(-2.0)), &self.ig.phi_bar)
     }
 
     /// `-S0~ w0~` (3x3), the `V1` column of (35b).
-    pub fn c_wv(&self) -> Matrix3<f64> {
-        -skew(&self.ig.s0) * skew(&self.zero.w0)
+    pub fn c_wv(&self) -> Matrix3<T> {
+        -skew(&lift3::<T>(&self.ig.s0)) * skew(&self.zero.w0)
     }
 
     /// `-2 Phihat(w0)` (3 x n_q), the `p` column of (35b) (printed `2 Phi-tilde(w0)`).
-    pub fn c_wp(&self) -> DMatrix<f64> {
-        self.ig.phi_hat(&self.zero.w0) * -2.0
+    pub fn c_wp(&self) -> DMatrix<T> {
+        self.ig.phi_hat(&self.zero.w0) * T::c(-2.0)
     }
 
     /// `-Phibar^T w0~` (n_q x 3), the `V1` column of (35c).
-    pub fn c_pv(&self) -> DMatrix<f64> {
-        let w = DMatrix::from_column_slice(3, 3, skew(&self.zero.w0).as_slice());
-        -self.ig.phi_bar.tr_mul(&w)
+    pub fn c_pv(&self) -> DMatrix<T> {
+        -T::const_tr_mul(&self.ig.phi_bar, &dm3(&skew(&self.zero.w0)))
     }
 
     /// `-2 Htilde(w0)` (n_q x n_q), the `p` column of (35c).
-    pub fn c_pp(&self) -> DMatrix<f64> {
-        self.ig.h_tilde(&self.zero.w0) * -2.0
+    pub fn c_pp(&self) -> DMatrix<T> {
+        self.ig.h_tilde(&self.zero.w0) * T::c(-2.0)
     }
 
     // ---- the state matrices (41) -------------------------------------------------------------
 
     /// `M_s0 = Mass(0) = [[m I, S0~^T, Phibar], [S0~, J0, Phitilde], [Phibar^T, Phitilde^T, M]]`,
     /// dim (6 + n_q)^2: the dynamic block of (41a) (the print shows `Phi-tilde` for `Phibar`).
-    pub fn m_s0(&self) -> DMatrix<f64> {
+    pub fn m_s0(&self) -> DMatrix<T> {
         let ig = self.ig;
         let n = ig.n_q;
         let mut m = DMatrix::zeros(6 + n, 6 + n);
@@ -338,12 +348,12 @@ impl<'a> FirstOrderSubstructure<'a> {
         m.view_mut((6, 3), (n, 3))
             .copy_from(&ig.phi_tilde.transpose());
         m.view_mut((6, 6), (n, n)).copy_from(&ig.m_q);
-        m
+        T::lift(&m)
     }
 
     /// First-order substructure mass matrix, eq. (41a), dim (12 + 2 n_q)^2:
     /// `diag(I_3, I_3, I_nq, M_s0)`.
-    pub fn m_s1(&self) -> DMatrix<f64> {
+    pub fn m_s1(&self) -> DMatrix<T> {
         let n = self.ig.n_q;
         let mut m = DMatrix::identity(self.n_x(), self.n_x());
         m.view_mut((6 + n, 6 + n), (6 + n, 6 + n))
@@ -354,13 +364,13 @@ impl<'a> FirstOrderSubstructure<'a> {
     /// First-order substructure state matrix, eq. (41b), into `out` (dim (12 + 2 n_q)^2), with
     /// the kinematic rows (38) `U1_dot = -w0~ U1 - V0~ beta1 + V1`, `beta1_dot = -w0~ beta1 + w1`
     /// and `q_dot = p`. State order `[U1, beta1, q, V1, w1, p]` (39a).
-    pub fn c_s1_inplace(&self, out: &mut DMatrix<f64>) {
+    pub fn c_s1_inplace(&self, out: &mut DMatrix<T>) {
         let n = self.ig.n_q;
         assert_eq!(out.shape(), (self.n_x(), self.n_x()));
         let (iu, ib, iq, iv, iw, ip) = (0, 3, 6, 6 + n, 9 + n, 12 + n);
         let w = skew(&self.zero.w0);
         let i3 = Matrix3::identity();
-        out.fill(0.0);
+        out.fill(T::zero());
         // Kinematic rows (38), (19).
         out.view_mut((iu, iu), (3, 3)).copy_from(&-w);
         out.view_mut((iu, ib), (3, 3))
@@ -387,7 +397,7 @@ impl<'a> FirstOrderSubstructure<'a> {
     }
 
     /// Allocating wrapper of [`Self::c_s1_inplace`].
-    pub fn c_s1(&self) -> DMatrix<f64> {
+    pub fn c_s1(&self) -> DMatrix<T> {
         let mut c = DMatrix::zeros(self.n_x(), self.n_x());
         self.c_s1_inplace(&mut c);
         c
@@ -397,7 +407,7 @@ impl<'a> FirstOrderSubstructure<'a> {
     /// force `f_i1` the columns `[0; 0; 0; I; r_i~; Phi(r_i)^T]`, then per torque `m_j1` the
     /// columns `[0; 0; 0; 0; I; Psi(r_j)^T]` (eq. 39b order). The moment arm is `r_i`: its
     /// elastic part `Phi(r_i) q` times `f_i1` is of second order.
-    pub fn b_s1(&self) -> DMatrix<f64> {
+    pub fn b_s1(&self) -> DMatrix<T> {
         let n = self.ig.n_q;
         let (rv, rw, rp) = (6 + n, 9 + n, 12 + n);
         let mut b = DMatrix::zeros(self.n_x(), self.n_f());
@@ -412,12 +422,12 @@ impl<'a> FirstOrderSubstructure<'a> {
             b.view_mut((rw, c), (3, 3)).copy_from(&Matrix3::identity());
             b.view_mut((rp, c), (n, 3)).copy_from(&t.psi.transpose());
         }
-        b
+        T::lift(&b)
     }
 
     /// First-order disturbance vector, eq. (41d), dim 12 + 2 n_q: `[0; 0; 0; delta]`, with the
     /// full residual [`Self::delta`] in the dynamic rows (the paper keeps only `delta_s1`).
-    pub fn d_s1(&self) -> DVector<f64> {
+    pub fn d_s1(&self) -> DVector<T> {
         let n = self.ig.n_q;
         let mut d = DVector::zeros(self.n_x());
         d.rows_mut(6 + n, 6 + n).copy_from(&self.delta());
@@ -433,13 +443,13 @@ impl<'a> FirstOrderSubstructure<'a> {
 /// NOTE: loads whose moment arm is elastic (point forces with a zero-order value) add
 /// `-sum f~_i0 Phi(r_i)` to the rotational rows of `C_q` (the force term of `Xi_s`); use
 /// [`FirstOrderSubstructure`] with its `forces` for those.
-pub fn linearize(
+pub fn linearize<T: Scalar>(
     sub: &Substructure,
-    v0: &Vector3<f64>,
-    w0: &Vector3<f64>,
-    v0_dot: &Vector3<f64>,
-    w0_dot: &Vector3<f64>,
-) -> BodyBlocks {
+    v0: &Vector3<T>,
+    w0: &Vector3<T>,
+    v0_dot: &Vector3<T>,
+    w0_dot: &Vector3<T>,
+) -> BodyBlocks<T> {
     let zero = ZeroOrderMotion {
         v0: *v0,
         w0: *w0,

@@ -38,105 +38,116 @@ use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
 pub use crate::model::FirstOrderForm;
 use crate::model::Model;
 use crate::nonlinear::{Layout, Nonlinear};
+use crate::scalar::{eps, lift3, lift33, seeded, v3, Dual, Scalar, DUAL_WIDTH};
 use crate::solution::{BodySnapshot, Observe};
-use crate::zero_order::{Kinematics0, ZeroOrder};
+use crate::zero_order::ZeroOrder;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::sync::Arc;
 
 /// A matrix and its time derivative along the zero-order trajectory.
 #[derive(Debug, Clone)]
-pub struct Td {
-    pub v: DMatrix<f64>,
-    pub d: DMatrix<f64>,
+pub struct Td<T: Scalar = f64> {
+    pub v: DMatrix<T>,
+    pub d: DMatrix<T>,
 }
 
-impl Td {
-    fn zeros(r: usize, c: usize) -> Td {
+impl<T: Scalar> Td<T> {
+    fn zeros(r: usize, c: usize) -> Td<T> {
         Td {
             v: DMatrix::zeros(r, c),
             d: DMatrix::zeros(r, c),
         }
     }
     /// `a * self` for a 3x3 `a` with derivative `ad`.
-    fn lmul(&self, a: &Matrix3<f64>, ad: &Matrix3<f64>) -> Td {
-        let a = DMatrix::from_column_slice(3, 3, a.as_slice());
-        let ad = DMatrix::from_column_slice(3, 3, ad.as_slice());
+    fn lmul(&self, a: &Matrix3<T>, ad: &Matrix3<T>) -> Td<T> {
+        let a = m3(a);
+        let ad = m3(ad);
         Td {
             v: &a * &self.v,
             d: &ad * &self.v + &a * &self.d,
         }
     }
-    fn add(&self, o: &Td) -> Td {
+    fn add(&self, o: &Td<T>) -> Td<T> {
         Td {
             v: &self.v + &o.v,
             d: &self.d + &o.d,
         }
     }
-    fn sub(&self, o: &Td) -> Td {
+    fn sub(&self, o: &Td<T>) -> Td<T> {
         Td {
             v: &self.v - &o.v,
             d: &self.d - &o.d,
         }
     }
     /// A constant matrix.
-    fn constant(v: DMatrix<f64>) -> Td {
+    fn constant(v: DMatrix<T>) -> Td<T> {
         let (r, c) = v.shape();
         Td {
             v,
             d: DMatrix::zeros(r, c),
         }
     }
+    /// `a self` for a constant `a` (its derivative zero).
+    fn cmul(&self, a: &DMatrix<f64>) -> Td<T> {
+        Td {
+            v: T::const_mul(a, &self.v),
+            d: T::const_mul(a, &self.d),
+        }
+    }
 }
 
 /// Selection of `n` consecutive columns starting at `c0` in a `n x cols` matrix.
-fn sel(n: usize, cols: usize, c0: usize) -> DMatrix<f64> {
+fn sel<T: Scalar>(n: usize, cols: usize, c0: usize) -> DMatrix<T> {
     let mut m = DMatrix::zeros(n, cols);
     for i in 0..n {
-        m[(i, c0 + i)] = 1.0;
+        m[(i, c0 + i)] = T::one();
     }
     m
 }
 
-fn m3(a: &Matrix3<f64>) -> DMatrix<f64> {
+fn m3<T: Scalar>(a: &Matrix3<T>) -> DMatrix<T> {
     DMatrix::from_column_slice(3, 3, a.as_slice())
 }
 
-/// Zero-order data of every body at one instant.
+/// Zero-order data of every body at one instant, in the scalar `T` of the evaluation: `f64`,
+/// or the dual numbers of the Jacobian's zero-order columns ([`Dynamics::jacobian`]).
 #[derive(Debug, Clone)]
-pub struct ZeroData {
-    pub c: Vec<Matrix3<f64>>,
-    pub theta: Vec<Vector3<f64>>,
-    pub r: Vec<Vector3<f64>>,
-    pub v: Vec<Vector3<f64>>,
-    pub w: Vec<Vector3<f64>>,
-    pub vd: Vec<Vector3<f64>>,
-    pub wd: Vec<Vector3<f64>>,
+pub struct ZeroData<T: Scalar = f64> {
+    pub c: Vec<Matrix3<T>>,
+    pub theta: Vec<Vector3<T>>,
+    pub r: Vec<Vector3<T>>,
+    pub v: Vec<Vector3<T>>,
+    pub w: Vec<Vector3<T>>,
+    pub vd: Vec<Vector3<T>>,
+    pub wd: Vec<Vector3<T>>,
+    /// The zero-order state's derivative (eq. 57) that the accelerations come from.
+    pub x_dot: Vec<T>,
 }
 
 /// The per-body first-order blocks: `M0 nu1_dot = C_nu nu1 + C_q q + r0` (dynamic rows of 41).
 #[derive(Debug, Clone)]
-pub struct BodyBlocks {
-    pub m0: DMatrix<f64>,
-    pub c_nu: DMatrix<f64>,
-    pub c_q: DMatrix<f64>,
-    pub r0: DVector<f64>,
+pub struct BodyBlocks<T: Scalar = f64> {
+    pub m0: DMatrix<T>,
+    pub c_nu: DMatrix<T>,
+    pub c_q: DMatrix<T>,
+    pub r0: DVector<T>,
 }
 
 /// The projected first-order system at one instant: `x1_dot = A x1 + d` (eq. 78, with the
 /// direct velocity feedback of the actuators closed inside `A`).
 #[derive(Debug, Clone)]
-pub struct System1 {
-    pub a: DMatrix<f64>,
-    pub d: DVector<f64>,
+pub struct System1<T: Scalar = f64> {
+    pub a: DMatrix<T>,
+    pub d: DVector<T>,
 }
 
 /// The open-loop first-order system (78) at one instant: `x1_dot = A x1 + B u + d`, `u` the
 /// actuator force amplitudes (N), `B` from the actuator rows (eqs. 28, 39).
 #[derive(Debug, Clone)]
-pub struct OpenLoop {
-    pub a: DMatrix<f64>,
-    pub b: DMatrix<f64>,
-    pub d: DVector<f64>,
+pub struct OpenLoop<T: Scalar = f64> {
+    pub a: DMatrix<T>,
+    pub b: DMatrix<T>,
+    pub d: DVector<T>,
 }
 
 /// Zero- and first-order problems integrated together: state `[x0; x1]`.
@@ -228,51 +239,53 @@ impl FirstOrder {
     }
 
     /// Zero-order positions, velocities and accelerations of every body at `(t, x0)`.
-    pub fn zero_data(&mut self, t: f64, x0: &[f64]) -> Result<ZeroData, DynamicsError> {
+    pub fn zero_data<T: Scalar>(&mut self, t: f64, x0: &[T]) -> Result<ZeroData<T>, DynamicsError> {
         zero_data_of(&mut self.zero, t, x0)
     }
 }
 
-/// Zero-order positions, velocities and accelerations of every body at `(t, x0)`.
-fn zero_data_of(zero: &mut ZeroOrder, t: f64, x0: &[f64]) -> Result<ZeroData, DynamicsError> {
-    {
-        let lay0 = zero.layout();
-        let mut dx0 = vec![0.0; lay0.dim()];
-        zero.rhs(t, x0, &mut dx0)?;
-        let mut k = Kinematics0::new(lay0.n_bodies);
-        k.update(&zero.tree, x0);
-        let mut blocks = Vec::new();
-        let n = lay0.n_bodies;
-        let mut vd = Vec::with_capacity(n);
-        let mut wd = Vec::with_capacity(n);
-        for s in 0..n {
-            k.v_row_blocks(&zero.tree, s, &mut blocks);
-            let mut a = k.t_dot_x_v[s];
-            for (c, b) in &blocks {
-                a += b * Vector3::new(dx0[*c], dx0[c + 1], dx0[c + 2]);
-            }
-            vd.push(a);
-            let o = lay0.omega(s);
-            wd.push(Vector3::new(dx0[o], dx0[o + 1], dx0[o + 2]));
+/// Zero-order positions, velocities and accelerations of every body at `(t, x0)` (eqs. 43-57,
+/// [`ZeroOrder::eval`]), in the scalar of `x0`.
+fn zero_data_of<T: Scalar>(
+    zero: &mut ZeroOrder,
+    t: f64,
+    x0: &[T],
+) -> Result<ZeroData<T>, DynamicsError> {
+    let lay0 = zero.layout();
+    let mut dx0 = vec![T::zero(); lay0.dim()];
+    let k = zero.eval(t, x0, &mut dx0)?.kin;
+    let mut blocks = Vec::new();
+    let n = lay0.n_bodies;
+    let mut vd = Vec::with_capacity(n);
+    let mut wd = Vec::with_capacity(n);
+    for s in 0..n {
+        // V_s_dot = T_s0 x_dot + T_s0_dot x (V rows of eq. 55 differentiated).
+        k.v_row_blocks(&zero.tree, s, &mut blocks);
+        let mut a = k.t_dot_x_v[s];
+        for (c, b) in &blocks {
+            a += b * v3(&dx0[*c..]);
         }
-        Ok(ZeroData {
-            c: k.c.clone(),
-            theta: k.theta.clone(),
-            r: k.r.clone(),
-            v: k.v.clone(),
-            w: k.omega.clone(),
-            vd,
-            wd,
-        })
+        vd.push(a);
+        wd.push(v3(&dx0[lay0.omega(s)..]));
     }
+    Ok(ZeroData {
+        c: k.c,
+        theta: k.theta,
+        r: k.r,
+        v: k.v,
+        w: k.omega,
+        vd,
+        wd,
+        x_dot: dx0,
+    })
 }
 
 impl FirstOrder {
     /// Per-body blocks of the first-order equations at the zero-order state (eqs. 35-36 with
     /// the corrections of `docs/derivation.md`). The actuators are inputs, see [`Self::input_columns`].
-    pub fn body_blocks(&self, t: f64, z: &ZeroData) -> Vec<BodyBlocks> {
+    pub fn body_blocks<T: Scalar>(&self, t: f64, z: &ZeroData<T>) -> Vec<BodyBlocks<T>> {
         let lay = self.lay();
-        let out: Vec<BodyBlocks> = (0..lay.n_bodies)
+        let out: Vec<BodyBlocks<T>> = (0..lay.n_bodies)
             .map(|s| {
                 let mut b = super::substructure::linearize(
                     &self.nl.subs[s],
@@ -296,11 +309,11 @@ impl FirstOrder {
                     }
                     let m = tq.dir * self.torque(profile, t);
                     let mut r = b.r0.fixed_rows_mut::<3>(3);
-                    r += m;
+                    r += lift3::<T>(&m);
                     if n > 0 {
                         let q = tq.shape.tr_mul(&DVector::from_column_slice(m.as_slice()));
                         let mut r = b.r0.rows_mut(6, n);
-                        r += q;
+                        r += q.map(T::c);
                     }
                 }
                 b
@@ -376,11 +389,14 @@ impl FirstOrder {
     /// The free-joint maps of every body: positions `[U; beta; q]_s = T11 xi` (as (U, beta, q)
     /// blocks), velocities `nu_s = T21 xi + T22 eta`, with time derivatives.
     #[allow(clippy::type_complexity)]
-    pub fn free_maps(&self, z: &ZeroData) -> (Vec<(Td, Td, Td)>, Vec<(Td, Td)>) {
+    pub fn free_maps<T: Scalar>(
+        &self,
+        z: &ZeroData<T>,
+    ) -> (Vec<(Td<T>, Td<T>, Td<T>)>, Vec<(Td<T>, Td<T>)>) {
         let lay = self.lay();
         let (n, np) = (lay.n_bodies, lay.n_pos());
-        let mut pos: Vec<(Td, Td, Td)> = Vec::with_capacity(n);
-        let mut vel: Vec<(Td, Td)> = Vec::with_capacity(n);
+        let mut pos: Vec<(Td<T>, Td<T>, Td<T>)> = Vec::with_capacity(n);
+        let mut vel: Vec<(Td<T>, Td<T>)> = Vec::with_capacity(n);
         for s in 0..n {
             let nq = lay.n_q[s];
             let tb = Td::constant(sel(3, np, lay.theta(s)));
@@ -396,15 +412,12 @@ impl FirstOrder {
                 Some(p) => {
                     let cqp = z.c[s] * z.c[p].transpose();
                     let cqp_d = -skew(&z.w[s]) * cqp + cqp * skew(&z.w[p]);
-                    let l = skew(&self.nl.hinge[s]);
+                    let l = lift33::<T>(&skew(&self.nl.hinge[s]));
                     let phi = &self.nl.phi_hinge[s];
                     let (pu, pb, pq) = &pos[p];
                     let (pv21, pv22) = &vel[p];
                     // U_q = C_qp (U_p - L~ beta_p + Phi q_p)
-                    let inner = pu.sub(&pb.lmul(&l, &Matrix3::zeros())).add(&Td {
-                        v: phi * &pq.v,
-                        d: phi * &pq.d,
-                    });
+                    let inner = pu.sub(&pb.lmul(&l, &Matrix3::zeros())).add(&pq.cmul(phi));
                     let tu = inner.lmul(&cqp, &cqp_d);
                     // V_q1 = V~_q0 (beta_q - C_qp beta_p) + C_qp (V_p - L~ w_p + w~_p0 Phi q_p + Phi p_p)
                     let vq = skew(&z.v[s]);
@@ -414,19 +427,20 @@ impl FirstOrder {
                     let wp_d = skew(&z.wd[p]);
                     let pw21 = vel_rows(pv21, 3, 3);
                     let pvv21 = vel_rows(pv21, 0, 3);
+                    let (wphi_v, wphi_d) =
+                        (T::mul_const(&m3(&wp), phi), T::mul_const(&m3(&wp_d), phi));
                     let wphi = Td {
-                        v: m3(&wp) * phi * &pq.v,
-                        d: m3(&wp_d) * phi * &pq.v + m3(&wp) * phi * &pq.d,
+                        v: &wphi_v * &pq.v,
+                        d: wphi_d * &pq.v + wphi_v * &pq.d,
                     };
                     let t21_inner = pvv21.sub(&pw21.lmul(&l, &Matrix3::zeros())).add(&wphi);
                     let tv21 = rel.lmul(&vq, &vq_d).add(&t21_inner.lmul(&cqp, &cqp_d));
                     let pvv22 = vel_rows(pv22, 0, 3);
                     let pw22 = vel_rows(pv22, 3, 3);
                     let pp22 = vel_rows(pv22, 6, lay.n_q[p]);
-                    let t22_inner = pvv22.sub(&pw22.lmul(&l, &Matrix3::zeros())).add(&Td {
-                        v: phi * &pp22.v,
-                        d: phi * &pp22.d,
-                    });
+                    let t22_inner = pvv22
+                        .sub(&pw22.lmul(&l, &Matrix3::zeros()))
+                        .add(&pp22.cmul(phi));
                     (tu, tv21, t22_inner.lmul(&cqp, &cqp_d))
                 }
             };
@@ -447,16 +461,16 @@ impl FirstOrder {
 
     /// `G xi = delta(T22^T) r0`: the change of the partial velocities with the configuration,
     /// against the zero-order residual (free-joint coordinates), dim n_vel x n_pos.
-    fn reaction_stiffness(
+    fn reaction_stiffness<T: Scalar>(
         &self,
-        z: &ZeroData,
-        vel: &[(Td, Td)],
-        blocks: &[BodyBlocks],
-    ) -> DMatrix<f64> {
+        z: &ZeroData<T>,
+        vel: &[(Td<T>, Td<T>)],
+        blocks: &[BodyBlocks<T>],
+    ) -> DMatrix<T> {
         let lay = self.lay();
         let (n, np) = (lay.n_bodies, lay.n_pos());
         let mut g = DMatrix::zeros(np, np);
-        let mut dt: Vec<DMatrix<f64>> = vec![DMatrix::zeros(3, np); n];
+        let mut dt: Vec<DMatrix<T>> = vec![DMatrix::zeros(3, np); n];
         for i in 0..np {
             for s in 0..n {
                 let d = match self.nl.parent[s] {
@@ -467,7 +481,7 @@ impl FirstOrder {
                             let o = lay.theta(b);
                             if i >= o && i < o + 3 {
                                 let mut e = Vector3::zeros();
-                                e[i - o] = 1.0;
+                                e[i - o] = T::one();
                                 e
                             } else {
                                 Vector3::zeros()
@@ -483,7 +497,7 @@ impl FirstOrder {
                         let nqp = lay.n_q[p];
                         if nqp > 0 && i >= lay.q(p) && i < lay.q(p) + nqp {
                             let dq = self.nl.phi_hinge[s].column(i - lay.q(p)).into_owned();
-                            let arm = Vector3::new(dq[0], dq[1], dq[2]);
+                            let arm = Vector3::new(T::c(dq[0]), T::c(dq[1]), T::c(dq[2]));
                             let mut blk = inner.view_mut((0, lay.v_omega(p)), (3, 3));
                             blk -= m3(&skew(&arm));
                         }
@@ -503,7 +517,11 @@ impl FirstOrder {
 
     /// The free-joint system in mass form at `(t, x0)`:
     /// `xi_dot = kx xi + ke eta`, `mm eta_dot = a21 xi + a22 eta + d`.
-    pub fn free_parts(&mut self, t: f64, x0: &[f64]) -> Result<MassForm, DynamicsError> {
+    pub fn free_parts<T: Scalar>(
+        &mut self,
+        t: f64,
+        x0: &[T],
+    ) -> Result<MassForm<T>, DynamicsError> {
         let z = self.zero_data(t, x0)?;
         let blocks = self.body_blocks(t, &z);
         let (pos, vel) = self.free_maps(&z);
@@ -525,7 +543,7 @@ impl FirstOrder {
             ke.view_mut((o, lay.v_omega(s)), (3, 3))
                 .copy_from(&DMatrix::identity(3, 3));
             for k in 0..lay.n_q[s] {
-                ke[(lay.q(s) + k, lay.v_p(s) + k)] = 1.0;
+                ke[(lay.q(s) + k, lay.v_p(s) + k)] = T::one();
             }
         }
         let mut mm = DMatrix::zeros(np, np);
@@ -537,7 +555,7 @@ impl FirstOrder {
         for (i, col) in self.input_columns().into_iter().enumerate() {
             if let Some((s, col)) = col {
                 let mut c = bm.column_mut(i);
-                c += vel[s].1.v.tr_mul(&col);
+                c += vel[s].1.v.tr_mul(&col.map(T::c));
             }
         }
         for s in 0..n {
@@ -555,13 +573,13 @@ impl FirstOrder {
         // Held velocities of the nonlinear model (a fixed root, the out-of-plane motion of a
         // planar scene) are held in the first-order problem too.
         for &i in &self.nl.locked {
-            mm.row_mut(i).fill(0.0);
-            mm.column_mut(i).fill(0.0);
-            mm[(i, i)] = 1.0;
-            a21.row_mut(i).fill(0.0);
-            a22.row_mut(i).fill(0.0);
-            bm.row_mut(i).fill(0.0);
-            d[i] = 0.0;
+            mm.row_mut(i).fill(T::zero());
+            mm.column_mut(i).fill(T::zero());
+            mm[(i, i)] = T::one();
+            a21.row_mut(i).fill(T::zero());
+            a22.row_mut(i).fill(T::zero());
+            bm.row_mut(i).fill(T::zero());
+            d[i] = T::zero();
         }
         Ok(MassForm {
             kx,
@@ -587,11 +605,11 @@ impl FirstOrder {
     }
 
     /// The open-loop system (78) of this form at `(t, x0)`: `x1' = A x1 + B u + d`.
-    pub fn open_system(
+    pub fn open_system<T: Scalar>(
         &mut self,
         t: f64,
-        x0: &[f64],
-    ) -> Result<(OpenLoop, ZeroData), DynamicsError> {
+        x0: &[T],
+    ) -> Result<(OpenLoop<T>, ZeroData<T>), DynamicsError> {
         match self.joints {
             FirstOrderForm::FreeJoint => self.free_open(t, x0),
             FirstOrderForm::Paper => self.paper_open(t, x0),
@@ -608,7 +626,11 @@ impl FirstOrder {
     }
 
     /// The open-loop free-joint system at `(t, x0)`.
-    pub fn free_open(&mut self, t: f64, x0: &[f64]) -> Result<(OpenLoop, ZeroData), DynamicsError> {
+    pub fn free_open<T: Scalar>(
+        &mut self,
+        t: f64,
+        x0: &[T],
+    ) -> Result<(OpenLoop<T>, ZeroData<T>), DynamicsError> {
         let f = self.free_parts(t, x0)?;
         let np = f.kx.nrows();
         let chol = f.mm.clone().cholesky().ok_or_else(|| DynamicsError {
@@ -631,20 +653,20 @@ impl FirstOrder {
 
 /// The free-joint first-order system in mass form (see [`FirstOrder::free_parts`]).
 #[derive(Debug, Clone)]
-pub struct MassForm {
-    pub kx: DMatrix<f64>,
-    pub ke: DMatrix<f64>,
-    pub mm: DMatrix<f64>,
-    pub a21: DMatrix<f64>,
-    pub a22: DMatrix<f64>,
-    pub d: DVector<f64>,
+pub struct MassForm<T: Scalar = f64> {
+    pub kx: DMatrix<T>,
+    pub ke: DMatrix<T>,
+    pub mm: DMatrix<T>,
+    pub a21: DMatrix<T>,
+    pub a22: DMatrix<T>,
+    pub d: DVector<T>,
     /// Input matrix of the actuators (dynamic rows, mass form), `n_pos x n_actuators`.
-    pub b: DMatrix<f64>,
-    pub z: ZeroData,
+    pub b: DMatrix<T>,
+    pub z: ZeroData<T>,
 }
 
 /// Rows `r0..r0+n` of a `Td`.
-fn vel_rows(t: &Td, r0: usize, n: usize) -> Td {
+fn vel_rows<T: Scalar>(t: &Td<T>, r0: usize, n: usize) -> Td<T> {
     Td {
         v: t.v.rows(r0, n).into_owned(),
         d: t.d.rows(r0, n).into_owned(),
@@ -681,8 +703,8 @@ impl Dynamics for FirstOrder {
             .map_err(|e| self.nl.spin_hint(e, omega))?;
         self.nl
             .check_spin_stiffness(t, omega, "first-order (perturbed)")?;
-        self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
-        let (sys, _) = self.open_system(t, &x[..n0])?;
+        let (sys, z) = self.open_system(t, &x[..n0])?;
+        dx[..n0].copy_from_slice(&z.x_dot);
         let x1 = DVector::from_column_slice(&x[n0..]);
         let mut d1 = &sys.a * &x1 + &sys.d;
         let u = self.actuator_forces(t, &x[n0..]);
@@ -699,13 +721,12 @@ impl Dynamics for FirstOrder {
     }
 
     /// `d[x0_dot; x1_dot]/d[x0; x1]` with `x1_dot = A(t, x0) x1 + d(t, x0) + B(t, x0) u(t, x1)`
-    /// (eq. 78): the first-order columns exactly, `A + B du/dx1` (the law's sensitivities,
-    /// `du/dx1 = du/dy C_v + du/dx1|_y`; `x0_dot` does not depend on `x1`); the `n0` zero-order
-    /// columns by central differences of [`Dynamics::rhs`].
-    ///
-    /// NOTE: the zero-order and first-order assembly (`zero_order/`, `first_order/`) are `f64`
-    /// only; making them generic over the scalar, as the nonlinear assembly is, would make
-    /// those `n0` columns exact too. They are few (`n0 = 6 (N + 1)` against `2 n_pos1`).
+    /// (eq. 78), every column exact. The first-order columns are `A + B du/dx1` (the law's
+    /// sensitivities, `du/dx1 = du/dy C_v + du/dx1|_y`; `x0_dot` does not depend on `x1`). The
+    /// `n0` zero-order columns, `d x0_dot / dx0` (eq. 57) and `(dA/dx0) x1 + dd/dx0 + (dB/dx0) u`,
+    /// come from the same assembly (eqs. 30-79) run on dual numbers seeded in `x0`,
+    /// [`DUAL_WIDTH`] columns per pass (`u` depends on `x1` only). The first pass's real parts
+    /// are `A` and `B`.
     fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
         let n0 = self.n0;
         let n = self.dim();
@@ -728,38 +749,39 @@ impl Dynamics for FirstOrder {
             du = DMatrix::from_row_slice(n_u, n_u, &du_dy) * cv
                 + DMatrix::from_row_slice(n_u, n1, &du_dx);
         }
-        let (sys, _) = self.open_system(t, &x[..n0])?;
-        let a = sys.a + &sys.b * du;
+        let u = self.actuator_forces(t, x1);
+        let x1d = DVector::from_iterator(n1, x1.iter().map(|&v| Dual::from_re(v)));
+        let ud = DVector::from_iterator(n_u, u.iter().map(|&v| Dual::from_re(v)));
         jac.fill(0.0);
-        for i in 0..n1 {
-            for j in 0..n1 {
-                jac[(n0 + i) * n + n0 + j] = a[(i, j)];
+        for j0 in (0..n0).step_by(DUAL_WIDTH) {
+            let (sys, z) = self.open_system(t, &seeded(&x[..n0], j0))?;
+            if j0 == 0 {
+                let a = sys.a.map(|v| v.re) + sys.b.map(|v| v.re) * &du;
+                for i in 0..n1 {
+                    for j in 0..n1 {
+                        jac[(n0 + i) * n + n0 + j] = a[(i, j)];
+                    }
+                }
             }
-        }
-        let (mut xp, mut fp, mut fm) = (x.to_vec(), vec![0.0; n], vec![0.0; n]);
-        for j in 0..n0 {
-            // Central differences. NOTE: the step is larger than the eps^(1/3) of a clean
-            // function: the paper's form's rhs carries rounding near 1e-10 of its size (the
-            // conditioning of its mass matrix), which a step of 6e-6 turns into 1e-3 errors of
-            // the three-beam entries; at 1e-4 the truncation (second order, these columns are
-            // trigonometric in the angles) stays below 1e-9 of the largest entry.
-            let h = 1e-4 * (1.0 + x[j].abs());
-            xp[j] = x[j] + h;
-            self.rhs(t, &xp, &mut fp)?;
-            xp[j] = x[j] - h;
-            self.rhs(t, &xp, &mut fm)?;
-            xp[j] = x[j];
-            for i in 0..n {
-                jac[i * n + j] = (fp[i] - fm[i]) / (2.0 * h);
+            let mut d1 = &sys.a * &x1d + &sys.d;
+            if n_u > 0 {
+                d1 += &sys.b * &ud;
+            }
+            for k in 0..DUAL_WIDTH.min(n0 - j0) {
+                let j = j0 + k;
+                for (i, v) in z.x_dot.iter().enumerate() {
+                    jac[i * n + j] = eps(v, k);
+                }
+                for (i, v) in d1.iter().enumerate() {
+                    jac[(n0 + i) * n + j] = eps(v, k);
+                }
             }
         }
         Ok(true)
     }
 
     fn jacobian_kind(&self) -> JacobianKind {
-        JacobianKind::FirstOrderExact {
-            fd_columns: self.n0,
-        }
+        JacobianKind::DualNumbers
     }
 
     fn state_name(&self, i: usize) -> String {
@@ -821,11 +843,11 @@ impl FirstOrder {
     }
 
     /// The open-loop paper's form.
-    pub fn paper_open(
+    pub fn paper_open<T: Scalar>(
         &mut self,
         t: f64,
-        x0: &[f64],
-    ) -> Result<(OpenLoop, ZeroData), DynamicsError> {
+        x0: &[T],
+    ) -> Result<(OpenLoop<T>, ZeroData<T>), DynamicsError> {
         let f = self.free_parts(t, x0)?;
         let pi = self.tied_map(&f.z);
         let (sys, b) = project_with_input(&f.kx, &f.ke, &f.mm, &f.a21, &f.a22, &f.d, &f.b, &pi, t)?;
@@ -859,15 +881,15 @@ impl FirstOrder {
     }
 
     /// The constraint (59) of the paper's form as `x_free = Pi x_tied`, and `Pi_dot`.
-    pub fn tied_map(&self, z: &ZeroData) -> (DMatrix<f64>, DMatrix<f64>) {
+    pub fn tied_map<T: Scalar>(&self, z: &ZeroData<T>) -> (DMatrix<T>, DMatrix<T>) {
         let lay = self.lay();
         let (n, npf) = (lay.n_bodies, lay.n_pos());
         let npt = 6 + lay.n_q_total();
         let qt = |s: usize| 6 + lay.q_off[s];
         // beta_s = Bb_s xi_t; w_s = Bw21_s xi_t + Bw22_s eta_t
-        let mut bb: Vec<Td> = Vec::with_capacity(n);
-        let mut bw21: Vec<Td> = Vec::with_capacity(n);
-        let mut bw22: Vec<Td> = Vec::with_capacity(n);
+        let mut bb: Vec<Td<T>> = Vec::with_capacity(n);
+        let mut bw21: Vec<Td<T>> = Vec::with_capacity(n);
+        let mut bw22: Vec<Td<T>> = Vec::with_capacity(n);
         for s in 0..n {
             match self.nl.parent[s] {
                 None => {
@@ -881,7 +903,8 @@ impl FirstOrder {
                     let psi = &self.psi_hinge[s];
                     let nqp = lay.n_q[p];
                     let (sq, sp) = if nqp > 0 {
-                        (psi * sel(nqp, npt, qt(p)), psi * sel(nqp, npt, qt(p)))
+                        let s = T::lift(&(psi * sel::<f64>(nqp, npt, qt(p))));
+                        (s.clone(), s)
                     } else {
                         (DMatrix::zeros(3, npt), DMatrix::zeros(3, npt))
                     };
@@ -900,8 +923,8 @@ impl FirstOrder {
         let mut pi = DMatrix::zeros(2 * npf, 2 * npt);
         let mut pid = DMatrix::zeros(2 * npf, 2 * npt);
         for i in 0..3 {
-            pi[(i, i)] = 1.0;
-            pi[(npf + i, npt + i)] = 1.0;
+            pi[(i, i)] = T::one();
+            pi[(npf + i, npt + i)] = T::one();
         }
         for s in 0..n {
             let o = lay.theta(s);
@@ -912,8 +935,8 @@ impl FirstOrder {
             pi.view_mut((npf + o, npt), (3, npt)).copy_from(&bw22[s].v);
             pid.view_mut((npf + o, npt), (3, npt)).copy_from(&bw22[s].d);
             for k in 0..lay.n_q[s] {
-                pi[(lay.q(s) + k, qt(s) + k)] = 1.0;
-                pi[(npf + lay.q(s) + k, npt + qt(s) + k)] = 1.0;
+                pi[(lay.q(s) + k, qt(s) + k)] = T::one();
+                pi[(npf + lay.q(s) + k, npt + qt(s) + k)] = T::one();
             }
         }
         (pi, pid)
@@ -1003,16 +1026,16 @@ impl Observe for FirstOrder {
 /// Projects a free-joint system in mass form onto a constraint `x_f = Pi x_t` (`pi = (Pi,
 /// Pi_dot)`): kinematic rows with `Pi11^T`, dynamic rows with `Pi22^T` (eqs. 77-79).
 #[allow(clippy::too_many_arguments)]
-pub fn project_on_constraint(
-    kx: &DMatrix<f64>,
-    ke: &DMatrix<f64>,
-    mm: &DMatrix<f64>,
-    a21: &DMatrix<f64>,
-    a22: &DMatrix<f64>,
-    d: &DVector<f64>,
-    pi: &(DMatrix<f64>, DMatrix<f64>),
+pub fn project_on_constraint<T: Scalar>(
+    kx: &DMatrix<T>,
+    ke: &DMatrix<T>,
+    mm: &DMatrix<T>,
+    a21: &DMatrix<T>,
+    a22: &DMatrix<T>,
+    d: &DVector<T>,
+    pi: &(DMatrix<T>, DMatrix<T>),
     t: f64,
-) -> Result<System1, DynamicsError> {
+) -> Result<System1<T>, DynamicsError> {
     let none = DMatrix::zeros(kx.nrows(), 0);
     Ok(project_with_input(kx, ke, mm, a21, a22, d, &none, pi, t)?.0)
 }
@@ -1020,21 +1043,21 @@ pub fn project_on_constraint(
 /// [`project_on_constraint`] with an input matrix `b` (mass form, dynamic rows): also returns
 /// the projected input matrix `[0; (P22^T mm P22)^-1 P22^T b]`.
 #[allow(clippy::too_many_arguments)]
-pub fn project_with_input(
-    kx: &DMatrix<f64>,
-    ke: &DMatrix<f64>,
-    mm: &DMatrix<f64>,
-    a21: &DMatrix<f64>,
-    a22: &DMatrix<f64>,
-    d: &DVector<f64>,
-    b: &DMatrix<f64>,
-    pi: &(DMatrix<f64>, DMatrix<f64>),
+pub fn project_with_input<T: Scalar>(
+    kx: &DMatrix<T>,
+    ke: &DMatrix<T>,
+    mm: &DMatrix<T>,
+    a21: &DMatrix<T>,
+    a22: &DMatrix<T>,
+    d: &DVector<T>,
+    b: &DMatrix<T>,
+    pi: &(DMatrix<T>, DMatrix<T>),
     t: f64,
-) -> Result<(System1, DMatrix<f64>), DynamicsError> {
+) -> Result<(System1<T>, DMatrix<T>), DynamicsError> {
     let (pi, pi_d) = pi;
     let npf = kx.nrows();
     let npt = pi.ncols() / 2;
-    let blk = |m: &DMatrix<f64>, r: usize, c: usize| m.view((r, c), (npf, npt)).into_owned();
+    let blk = |m: &DMatrix<T>, r: usize, c: usize| m.view((r, c), (npf, npt)).into_owned();
     let (p11, p21, p22) = (blk(pi, 0, 0), blk(pi, npf, 0), blk(pi, npf, npt));
     let (p11d, p21d, p22d) = (blk(pi_d, 0, 0), blk(pi_d, npf, 0), blk(pi_d, npf, npt));
     // Kinematic rows: (P11^T P11) xi_t_dot = P11^T ((kx P11 + ke P21 - P11_dot) xi_t + ke P22 eta_t).

@@ -13,7 +13,8 @@ use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrals::Integrals;
 use crate::kinematics::theta_dot;
 use crate::model::{profile_breakpoints, Model, Profile, SpinProfile};
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3, Vector6};
+use crate::scalar::Scalar;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 pub use substructure::Substructure0;
 pub use synthesis::{dense_t0, Kinematics0, Layout0, Tree};
 
@@ -40,6 +41,30 @@ pub struct BodyState {
     pub c: Matrix3<f64>,
 }
 
+/// Working memory of one evaluation of (57) in scalar `T`: the kinematics (43)-(45), the
+/// V-row blocks of `T_s0`, and the projected `T^T M T`, `T^T [..]`.
+#[derive(Debug, Clone)]
+pub struct Work0<T: Scalar = f64> {
+    /// The kinematics at the state of the last evaluation.
+    pub kin: Kinematics0<T>,
+    blocks: Vec<(usize, Matrix3<T>)>,
+    a_dyn: DMatrix<T>,
+    b_dyn: DVector<T>,
+}
+
+impl<T: Scalar> Work0<T> {
+    /// Working memory for a tree of `n` bodies.
+    pub fn new(n: usize) -> Self {
+        let np = Layout0 { n_bodies: n }.n_pos();
+        Work0 {
+            kin: Kinematics0::new(n),
+            blocks: Vec::with_capacity(n + 1),
+            a_dyn: DMatrix::zeros(np, np),
+            b_dyn: DVector::zeros(np),
+        }
+    }
+}
+
 /// The zero-order system of a model: constant data plus working memory sized once.
 #[derive(Debug, Clone)]
 pub struct ZeroOrder {
@@ -51,11 +76,9 @@ pub struct ZeroOrder {
     /// Midpoint of the current integration segment: inputs are evaluated on its piece.
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
-    // Working memory (sized once in `new`).
-    kin: Kinematics0,
-    blocks: Vec<(usize, Matrix3<f64>)>,
-    a_dyn: DMatrix<f64>,
-    b_dyn: DVector<f64>,
+    // Working memory of the `f64` right-hand side (sized once in `new`; taken out during an
+    // evaluation).
+    work: Option<Work0<f64>>,
     moments: Vec<Vector3<f64>>,
     /// A prescribed root rotation (`[[prescribed]]`): the root's `V_1` and `omega_1` are held
     /// (indices in the dynamic block), `omega_1.z` with the profile's acceleration.
@@ -108,10 +131,7 @@ impl ZeroOrder {
             layout,
             segment_mid: None,
             breakpoints,
-            kin: Kinematics0::new(n),
-            blocks: Vec::with_capacity(n + 1),
-            a_dyn: DMatrix::zeros(layout.n_pos(), layout.n_pos()),
-            b_dyn: DVector::zeros(layout.n_pos()),
+            work: Some(Work0::new(n)),
             moments: vec![Vector3::zeros(); n],
             held,
             prescribed,
@@ -250,32 +270,38 @@ impl ZeroOrder {
     }
 }
 
-impl Dynamics for ZeroOrder {
-    fn dim(&self) -> usize {
-        self.layout.dim()
-    }
-
-    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
-        self.segment_mid = Some(0.5 * (t_start + t_end));
-    }
-
-    /// Eq. (57): `x_dot = (T^T M T)^-1 T^T [C x^u + B f - M (T_dot x + e_dot)]`.
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+impl ZeroOrder {
+    /// Eq. (57) in scalar `T`, `x_dot = (T^T M T)^-1 T^T [C x^u + B f - M (T_dot x + e_dot)]`,
+    /// into `dx`, with the working memory `w` (its kinematics are left at `x`). The torquer
+    /// moments are those of the last [`Self::update_moments`]. Written once for the `f64`
+    /// right-hand side and the dual numbers of the perturbed solution's Jacobian.
+    fn assemble<T: Scalar>(
+        &self,
+        t: f64,
+        x: &[T],
+        dx: &mut [T],
+        work: &mut Work0<T>,
+    ) -> Result<(), DynamicsError> {
         let n = self.tree.len();
         let lay = self.layout;
-        self.kin.update(&self.tree, x);
-        self.update_moments(t);
-        self.a_dyn.fill(0.0);
-        self.b_dyn.fill(0.0);
+        let Work0 {
+            kin,
+            blocks,
+            a_dyn,
+            b_dyn,
+        } = work;
+        kin.update(&self.tree, x);
+        a_dyn.fill(T::zero());
+        b_dyn.fill(T::zero());
         let off = lay.v1();
         let mut r_dot = Vector3::zeros();
         for s in 0..n {
             let sub = &self.subs[s];
-            let (v, w) = (self.kin.v[s], self.kin.omega[s]);
+            let (v, w) = (kin.v[s], kin.omega[s]);
             // Kinematic rows (31): R_dot_s = C_s^T V_s and theta_dot_s = D_s^-1 omega_s. The R
             // rows of all bodies project onto R_1 through T^T (each adds C_s^T V_s - e_dot_s).
-            r_dot += self.kin.c[s].transpose() * v - self.kin.e_dot[s];
-            let th = theta_dot(&self.kin.theta[s], &w).map_err(|g| {
+            r_dot += kin.c[s].transpose() * v - kin.e_dot[s];
+            let th = theta_dot(&kin.theta[s], &w).map_err(|g| {
                 self.err(
                     t,
                     format!(
@@ -288,22 +314,13 @@ impl Dynamics for ZeroOrder {
             })?;
             dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
             // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
-            let zero = Vector3::zeros();
-            let mut a = sub.dynamic_rhs(&v, &w, &zero, &self.moments[s]);
-            let mtdx = sub.mass_matrix
-                * Vector6::new(
-                    self.kin.t_dot_x_v[s].x,
-                    self.kin.t_dot_x_v[s].y,
-                    self.kin.t_dot_x_v[s].z,
-                    0.0,
-                    0.0,
-                    0.0,
-                );
-            a -= mtdx;
+            let mut a = sub.dynamic_rhs(&v, &w, &Vector3::zeros(), &self.moments[s]);
+            let tdx = kin.t_dot_x_v[s];
+            let mm = sub.mass_matrix.map(T::c);
+            a -= mm.fixed_view::<6, 3>(0, 0) * tdx;
             // Dynamic columns of T_s: the V-row blocks and the identity at omega_s.
-            self.kin.v_row_blocks(&self.tree, s, &mut self.blocks);
+            kin.v_row_blocks(&self.tree, s, blocks);
             let ws_col = lay.omega(s) - off;
-            let mm = &sub.mass_matrix;
             let m_vv = mm.fixed_view::<3, 3>(0, 0);
             let m_vw = mm.fixed_view::<3, 3>(0, 3);
             let m_wv = mm.fixed_view::<3, 3>(3, 0);
@@ -311,48 +328,82 @@ impl Dynamics for ZeroOrder {
             let a_v = a.fixed_rows::<3>(0);
             let a_w = a.fixed_rows::<3>(3);
             // T_s^T M_s T_s and T_s^T a_s, block by block.
-            for (ci, bi) in &self.blocks {
+            for (ci, bi) in blocks.iter() {
                 let i = ci - off;
                 let bit = bi.transpose();
-                for (cj, bj) in &self.blocks {
+                for (cj, bj) in blocks.iter() {
                     let j = cj - off;
-                    let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(i, j);
+                    let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, j);
                     blk += bit * m_vv * bj;
                 }
-                let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(i, ws_col);
+                let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, ws_col);
                 blk += bit * m_vw;
-                let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(ws_col, i);
+                let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, i);
                 blk += m_wv * bi;
-                let mut bb = self.b_dyn.fixed_rows_mut::<3>(i);
+                let mut bb = b_dyn.fixed_rows_mut::<3>(i);
                 bb += bit * a_v;
             }
-            let mut blk = self.a_dyn.fixed_view_mut::<3, 3>(ws_col, ws_col);
+            let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, ws_col);
             blk += m_ww;
-            let mut bb = self.b_dyn.fixed_rows_mut::<3>(ws_col);
+            let mut bb = b_dyn.fixed_rows_mut::<3>(ws_col);
             bb += a_w;
         }
         if let Some((i, profile)) = &self.prescribed {
             let acc = profile.acceleration(t, self.input_time(t));
-            crate::nonlinear::spin::hold(
-                &mut self.a_dyn,
-                &mut self.b_dyn,
-                &self.held,
-                &[(*i, acc)],
-            );
+            crate::nonlinear::spin::hold(a_dyn, b_dyn, &self.held, &[(*i, acc)]);
         }
-        let r_dot = r_dot / n as f64;
+        let r_dot = r_dot / T::c(n as f64);
         dx[lay.r1()..lay.r1() + 3].copy_from_slice(r_dot.as_slice());
         // NOTE: T^T M T is symmetric positive definite for positive masses and inertias; the
         // Cholesky factorization fails only for a degenerate model, which validation rejects.
-        let chol = self.a_dyn.clone().cholesky().ok_or_else(|| {
+        // On dual numbers the factor carries the derivative of the solve,
+        // d(A^-1 b) = A^-1 (db - dA A^-1 b), exactly.
+        let chol = a_dyn.clone().cholesky().ok_or_else(|| {
             self.err(
                 t,
                 "the system mass matrix T^T M T is not positive definite".into(),
             )
         })?;
-        let sol = chol.solve(&self.b_dyn);
+        let sol = chol.solve(b_dyn);
         dx[off..off + lay.n_pos()].copy_from_slice(sol.as_slice());
         Ok(())
+    }
+
+    /// Eq. (57) in scalar `T` at `(t, x)` with fresh working memory, whose kinematics (at `x`)
+    /// it returns: the zero-order data of the perturbed solution and its Jacobian's columns.
+    pub fn eval<T: Scalar>(
+        &mut self,
+        t: f64,
+        x: &[T],
+        dx: &mut [T],
+    ) -> Result<Work0<T>, DynamicsError> {
+        self.update_moments(t);
+        let mut work = Work0::new(self.tree.len());
+        self.assemble(t, x, dx, &mut work)?;
+        Ok(work)
+    }
+}
+
+impl Dynamics for ZeroOrder {
+    fn dim(&self) -> usize {
+        self.layout.dim()
+    }
+
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.segment_mid = Some(0.5 * (t_start + t_end));
+    }
+
+    /// Eq. (57): `x_dot = (T^T M T)^-1 T^T [C x^u + B f - M (T_dot x + e_dot)]`
+    /// ([`ZeroOrder::assemble`] on `f64`, with the working memory sized once).
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        self.update_moments(t);
+        let mut work = self
+            .work
+            .take()
+            .unwrap_or_else(|| Work0::new(self.tree.len()));
+        let out = self.assemble(t, x, dx, &mut work);
+        self.work = Some(work);
+        out
     }
 
     fn breakpoints(&self) -> Vec<f64> {

@@ -6,6 +6,7 @@
 
 use crate::integrals::Integrals;
 use crate::kinematics::skew;
+use crate::scalar::{lift3, lift33, Scalar};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// The constant zero-order data of one substructure.
@@ -40,18 +41,21 @@ impl Substructure0 {
 
     /// Dynamic rows of `C_s0 x_s0 + B_s0 f_s0`, eqs. (30a)-(30b), (34b)-(34c):
     /// `[-m w~ V + w~ S~ w + F ; -S~ w~ V - w~ J w + M]`, with `force` and `moment` the resultant
-    /// actuator force and moment about the body-axes origin (body axes).
-    pub fn dynamic_rhs(
+    /// actuator force and moment about the body-axes origin (body axes). Generic over the scalar
+    /// of the state (`V`, `w`); the loads are given.
+    pub fn dynamic_rhs<T: Scalar>(
         &self,
-        v: &Vector3<f64>,
-        w: &Vector3<f64>,
+        v: &Vector3<T>,
+        w: &Vector3<T>,
         force: &Vector3<f64>,
         moment: &Vector3<f64>,
-    ) -> Vector6<f64> {
-        let s = &self.s0;
+    ) -> Vector6<T> {
+        let s = lift3::<T>(&self.s0);
+        let m = T::c(self.mass);
         // w~ S~ w = w x (S x w); S~ w~ V = S x (w x V).
-        let lin = -self.mass * w.cross(v) + w.cross(&s.cross(w)) + force;
-        let ang = -s.cross(&w.cross(v)) - w.cross(&(self.j0 * w)) + moment;
+        let lin = -(w.cross(v) * m) + w.cross(&s.cross(w)) + lift3::<T>(force);
+        let ang =
+            -s.cross(&w.cross(v)) - w.cross(&(lift33::<T>(&self.j0) * w)) + lift3::<T>(moment);
         Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
     }
 

@@ -19,6 +19,7 @@
 //! [`dense_t0`] builds the paper's full `T_0`, `T_0-dot`, `e_0` for checks and inspection.
 
 use crate::kinematics::{direction_cosines, skew};
+use crate::scalar::{lift3, v3, Scalar};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// The tree, as the synthesis needs it.
@@ -89,24 +90,26 @@ impl Layout0 {
     }
 }
 
-/// Per-evaluation kinematic quantities of every body, computed once from `x^c`.
+/// Per-evaluation kinematic quantities of every body, computed once from `x^c`, in the scalar
+/// `T` of the evaluation (`f64` for the right-hand side, [`crate::scalar::Dual`] for the
+/// perturbed solution's zero-order Jacobian columns).
 #[derive(Debug, Clone)]
-pub struct Kinematics0 {
+pub struct Kinematics0<T: Scalar = f64> {
     /// `C_s` (eq. 80).
-    pub c: Vec<Matrix3<f64>>,
-    pub theta: Vec<Vector3<f64>>,
-    pub omega: Vec<Vector3<f64>>,
+    pub c: Vec<Matrix3<T>>,
+    pub theta: Vec<Vector3<T>>,
+    pub omega: Vec<Vector3<T>>,
     /// Inertial position of each body-axes origin (43a).
-    pub r: Vec<Vector3<f64>>,
+    pub r: Vec<Vector3<T>>,
     /// Body-axes velocity of each origin (43b).
-    pub v: Vec<Vector3<f64>>,
+    pub v: Vec<Vector3<T>>,
     /// `e_dot_s` (R rows of eq. 45b differentiated): `sum C_j^T w~_j L_jk` along the path.
-    pub e_dot: Vec<Vector3<f64>>,
+    pub e_dot: Vec<Vector3<T>>,
     /// `(T_dot_s x)` for the V rows: `C_dot_s1 V_1 - sum C_dot_sj L~_jk w_j`.
-    pub t_dot_x_v: Vec<Vector3<f64>>,
+    pub t_dot_x_v: Vec<Vector3<T>>,
 }
 
-impl Kinematics0 {
+impl<T: Scalar> Kinematics0<T> {
     pub fn new(n: usize) -> Self {
         Kinematics0 {
             c: vec![Matrix3::identity(); n],
@@ -120,18 +123,17 @@ impl Kinematics0 {
     }
 
     /// Evaluates eqs. (43)-(45) and the time derivatives of `T_s0` and `e_s0` at `x^c`.
-    pub fn update(&mut self, tree: &Tree, x: &[f64]) {
+    pub fn update(&mut self, tree: &Tree, x: &[T]) {
         let lay = Layout0 {
             n_bodies: tree.len(),
         };
-        let v3 = |i: usize| Vector3::new(x[i], x[i + 1], x[i + 2]);
         for s in 0..tree.len() {
-            self.theta[s] = v3(lay.theta(s));
-            self.omega[s] = v3(lay.omega(s));
+            self.theta[s] = v3(&x[lay.theta(s)..]);
+            self.omega[s] = v3(&x[lay.omega(s)..]);
             self.c[s] = direction_cosines(&self.theta[s]);
         }
-        let r1 = v3(lay.r1());
-        let v1 = v3(lay.v1());
+        let r1 = v3(&x[lay.r1()..]);
+        let v1 = v3(&x[lay.v1()..]);
         for s in 0..tree.len() {
             let cs = self.c[s];
             let ws = self.omega[s];
@@ -143,16 +145,17 @@ impl Kinematics0 {
             let mut e_dot = Vector3::zeros();
             let mut tdx = cs1_dot * v1;
             for &(j, k) in &tree.path[s] {
-                let l = tree.hinge[k];
+                let l = lift3::<T>(&tree.hinge[k]);
                 let cj = self.c[j];
                 let wj = self.omega[j];
                 r += cj.transpose() * l;
                 let csj = cs * cj.transpose();
                 let csj_dot = -skew(&ws) * csj + csj * skew(&wj);
                 // -C_sj L~ w_j = -C_sj (L x w_j) = C_sj (w_j x L)
-                v += csj * wj.cross(&l);
-                e_dot += cj.transpose() * wj.cross(&l);
-                tdx += csj_dot * wj.cross(&l);
+                let wl = wj.cross(&l);
+                v += csj * wl;
+                e_dot += cj.transpose() * wl;
+                tdx += csj_dot * wl;
             }
             self.r[s] = r;
             self.v[s] = v;
@@ -163,7 +166,7 @@ impl Kinematics0 {
 
     /// The non-zero 3x3 blocks of the V rows of `T_s0` (47b) for body `s`, as
     /// `(column of x^c, block)`: `C_s1` at `V_1`, `-C_sj L~_jk` at `omega_j`.
-    pub fn v_row_blocks(&self, tree: &Tree, s: usize, out: &mut Vec<(usize, Matrix3<f64>)>) {
+    pub fn v_row_blocks(&self, tree: &Tree, s: usize, out: &mut Vec<(usize, Matrix3<T>)>) {
         let lay = Layout0 {
             n_bodies: tree.len(),
         };
@@ -172,7 +175,7 @@ impl Kinematics0 {
         out.push((lay.v1(), cs * self.c[0].transpose()));
         for &(j, k) in &tree.path[s] {
             let csj = cs * self.c[j].transpose();
-            out.push((lay.omega(j), -csj * skew(&tree.hinge[k])));
+            out.push((lay.omega(j), -csj * skew(&lift3::<T>(&tree.hinge[k]))));
         }
     }
 }
