@@ -530,7 +530,7 @@ fn block_difference(
 }
 
 #[test]
-fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_block() {
+fn generated_perturbed_jacobian_matches_richardson_and_the_generic_exact_jacobian() {
     for f in PERTURBED {
         let model = model_of(*f);
         let form = f.form().unwrap();
@@ -566,9 +566,9 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_b
                 // generated right-hand side.
                 let fd = richardson_jacobian(gen.as_mut(), t, &x, 1e-4).unwrap();
                 let (e_fd, _) = block_difference(&jac, &fd, n, 0..n, 0..n, &held);
-                // Independent reference 2: the generic solution's exact first-order block
-                // `A(t) + B du/dx1` (eq. 78), and its zero-order columns by central
-                // differences.
+                // Independent reference 2: the generic solution's exact Jacobian (dual
+                // numbers through its own assembly of eqs. 30-79): the first-order block
+                // `A(t) + B du/dx1` (eq. 78) and the zero-order columns, every row.
                 let mut exact = vec![0.0; n * n];
                 assert!(generic.jacobian(t, &x, &mut exact).unwrap());
                 let (e_exact, _) = block_difference(&jac, &exact, n, n0..n, n0..n, &held);
@@ -578,13 +578,12 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_b
                 w_zero = w_zero.max(e_zero);
                 // The paper's form solves a poorly conditioned projected system (its rhs
                 // agrees with the generic one to 1e-9, above); the free-joint form is clean.
-                // The generic zero-order columns are central differences at h = 1e-4.
-                let exact_bound = match form {
-                    FirstOrderForm::FreeJoint => 1e-10,
-                    FirstOrderForm::Paper => 5e-9,
+                let (exact_bound, zero_bound) = match form {
+                    FirstOrderForm::FreeJoint => (1e-10, 1e-9),
+                    FirstOrderForm::Paper => (5e-9, 2e-8),
                 };
                 assert!(
-                    e_fd < 1e-6 && e_exact < exact_bound && e_zero < 1e-3,
+                    e_fd < 1e-6 && e_exact < exact_bound && e_zero < zero_bound,
                     "{} {form:?} control {control} seed {seed}: vs Richardson {e_fd:.2e}, vs \
                      the generic first-order block {e_exact:.2e}, zero-order columns \
                      {e_zero:.2e}",
@@ -602,8 +601,8 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_first_order_b
             }
             println!(
                 "{} {form:?} control {on} (model law {:?}): generated perturbed Jacobian vs Richardson FD \
-                 {w_fd:.2e}; vs the generic exact first-order block {w_exact:.2e}; zero-order \
-                 columns vs the generic's central differences {w_zero:.2e} (relative to the \
+                 {w_fd:.2e}; vs the generic exact Jacobian: first-order block {w_exact:.2e}, \
+                 zero-order columns {w_zero:.2e} (relative to the \
                  largest entry of each block)",
                 f.name(),
                 model.control.law

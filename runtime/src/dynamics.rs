@@ -27,13 +27,9 @@ impl std::error::Error for DynamicsError {}
 pub enum JacobianKind {
     /// The generated scene's own (CasADi's `eqs18_19_jacobian`, issue 4).
     Generated,
-    /// The generic path's, by forward-mode automatic differentiation on dual numbers.
+    /// The generic path's (the nonlinear and the perturbed solutions), by forward-mode automatic
+    /// differentiation on dual numbers.
     DualNumbers,
-    /// The perturbed solution's: its first-order block exactly (the state matrix `A(t)` of
-    /// eq. 78 with the actuator law's derivative), the first `fd_columns` (the zero-order
-    /// state's) by central differences of the right-hand side (`2 fd_columns` evaluations,
-    /// counted in the statistics).
-    FirstOrderExact { fd_columns: usize },
     /// Forward differences of [`Dynamics::rhs`], formed by the integrator.
     FiniteDifferences,
 }
@@ -43,23 +39,7 @@ impl fmt::Display for JacobianKind {
         match self {
             JacobianKind::Generated => write!(f, "exact (generated)"),
             JacobianKind::DualNumbers => write!(f, "exact (dual numbers)"),
-            JacobianKind::FirstOrderExact { fd_columns } => write!(
-                f,
-                "exact in the first order (A(t)) with {fd_columns} zero-order columns by \
-                 differences"
-            ),
             JacobianKind::FiniteDifferences => write!(f, "finite differences"),
-        }
-    }
-}
-
-impl JacobianKind {
-    /// Right-hand-side evaluations that one Jacobian of this kind costs inside
-    /// [`Dynamics::jacobian`] (the integrator's own differences are counted where they happen).
-    pub fn rhs_evals(&self) -> usize {
-        match self {
-            JacobianKind::FirstOrderExact { fd_columns } => 2 * fd_columns,
-            _ => 0,
         }
     }
 }

@@ -183,9 +183,7 @@ impl Newton {
         self.jac_current = true;
         self.h_lu = 0.0;
         if sys.jacobian(t, x, &mut self.jac)? {
-            let kind = sys.jacobian_kind();
-            *evals += kind.rhs_evals();
-            self.jac_kind = Some(kind);
+            self.jac_kind = Some(sys.jacobian_kind());
             return Ok(());
         }
         self.jac_kind = Some(JacobianKind::FiniteDifferences);
