@@ -1,6 +1,7 @@
-//! The scalar of the generic nonlinear assembly (eqs. 18-28): `f64` for the right-hand side and
-//! `num-dual`'s vector dual numbers [`Dual`] for its exact Jacobian by forward-mode automatic
-//! differentiation (`Nonlinear::jacobian`). The assembly is written once over [`Scalar`] and
+//! The scalar of the generic assembly, nonlinear (eqs. 18-28), zero order (30-58) and first
+//! order (59-79): `f64` for the right-hand side and `num-dual`'s vector dual numbers [`Dual`]
+//! for its exact Jacobian by forward-mode automatic differentiation (`Nonlinear::jacobian`,
+//! `ZeroOrder::jacobian`, `FirstOrder::jacobian`). The assembly is written once over [`Scalar`] and
 //! monomorphized; the `f64` instance calls nalgebra's own kernels through the products below,
 //! so it runs the code it ran before the assembly became generic.
 //!

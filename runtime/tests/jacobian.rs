@@ -149,6 +149,11 @@ fn the_nonlinear_exact_jacobian_matches_richardson_differences_on_every_model() 
 }
 
 #[test]
+fn the_zero_order_jacobian_matches_richardson_differences_on_every_model() {
+    check_against_fd(SolutionKind::Zero, None, 1e-8, 1e-3);
+}
+
+#[test]
 fn the_perturbed_jacobian_matches_richardson_differences_on_every_model() {
     // NOTE: a larger base step than for the nonlinear solution: the perturbed rhs of the
     // paper's form carries rounding near 2e-10 of its size (its mass matrix's conditioning),

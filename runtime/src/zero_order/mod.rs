@@ -9,11 +9,11 @@
 pub mod substructure;
 pub mod synthesis;
 
-use crate::dynamics::{Dynamics, DynamicsError};
+use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::integrals::Integrals;
 use crate::kinematics::theta_dot;
 use crate::model::{profile_breakpoints, Model, Profile, SpinProfile};
-use crate::scalar::Scalar;
+use crate::scalar::{eps, seeded, Dual, Scalar, DUAL_WIDTH};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 pub use substructure::Substructure0;
 pub use synthesis::{dense_t0, Kinematics0, Layout0, Tree};
@@ -404,6 +404,26 @@ impl Dynamics for ZeroOrder {
         let out = self.assemble(t, x, dx, &mut work);
         self.work = Some(work);
         out
+    }
+
+    /// `d x_dot / dx` of eq. (57), exactly: [`ZeroOrder::assemble`] on dual numbers seeded in
+    /// `x`, [`DUAL_WIDTH`] columns per pass (the torquers depend on time only).
+    fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        let n = x.len();
+        let mut dx = vec![Dual::from_re(0.0); n];
+        for j0 in (0..n).step_by(DUAL_WIDTH) {
+            self.eval(t, &seeded(x, j0), &mut dx)?;
+            for k in 0..DUAL_WIDTH.min(n - j0) {
+                for (i, v) in dx.iter().enumerate() {
+                    jac[i * n + j0 + k] = eps(v, k);
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    fn jacobian_kind(&self) -> JacobianKind {
+        JacobianKind::DualNumbers
     }
 
     fn breakpoints(&self) -> Vec<f64> {
