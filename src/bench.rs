@@ -6,10 +6,14 @@
 //! itself is `flexmb::measure`. A measurement for people, not a timed test. For an elastic
 //! solution of a model whose actuators act, the generated rhs is also timed with the control off
 //! (no sensors, no law call): the difference is what the actuators' law costs through
-//! `ActuatorLaw` on the generated path.
+//! `ActuatorLaw` on the generated path. For the elastic solutions the Jacobian is timed too (each
+//! path's own, exact; `-` where the system has none), beside what the integrators' forward
+//! differences would cost, `n + 1` generic right-hand sides.
 
 use anyhow::{anyhow, Context, Result};
-use flexmb::measure::{row_error, step_setup, time_maneuver, time_rhs, time_steps, STEP_METHODS};
+use flexmb::measure::{
+    row_error, step_setup, time_jacobian, time_maneuver, time_rhs, time_steps, STEP_METHODS,
+};
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::{FirstOrder, Totals};
 use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
@@ -29,6 +33,23 @@ fn ns_per_rhs(d: &mut dyn Dynamics, x: &[f64], reps: usize, batches: usize) -> R
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| anyhow!("{e}"))?;
     Ok(median(times))
+}
+
+/// Median ns per `jacobian` call over `batches` batches of `reps` calls; `None` without one.
+fn ns_per_jacobian(
+    d: &mut dyn Dynamics,
+    x: &[f64],
+    reps: usize,
+    batches: usize,
+) -> Result<Option<f64>> {
+    let mut times = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        match time_jacobian(d, x, reps).map_err(|e| anyhow!("{e}"))? {
+            Some(t) => times.push(t.as_nanos() as f64 / reps as f64),
+            None => return Ok(None),
+        }
+    }
+    Ok(Some(median(times)))
 }
 
 /// Median ns per accepted step of each of `STEP_METHODS` over `batches` runs of a window of at
@@ -196,6 +217,15 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         } else {
             None
         };
+        let jac = if kind == SolutionKind::Zero {
+            None
+        } else {
+            Some((
+                ns_per_jacobian(generated.as_mut(), x, (reps / 20).max(10), 11)?,
+                ns_per_jacobian(generic.as_mut(), x, 3, 11)?,
+                (x.len() + 1) as f64 * generic_ns,
+            ))
+        };
         let name = match kind {
             SolutionKind::Zero => "zero",
             SolutionKind::Perturbed => "perturbed",
@@ -210,13 +240,14 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             steps,
             dt,
             off_ns,
+            jac,
         ));
     }
     let man = maneuver(&model, &text);
     if json {
         let sols: Vec<String> = rows
             .iter()
-            .map(|(name, g, c, r, steps, dt, off)| {
+            .map(|(name, g, c, r, steps, dt, off, jac)| {
                 let step_fields: String = STEP_METHODS
                     .iter()
                     .zip(steps)
@@ -231,9 +262,21 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                 let off_field = off
                     .map(|o| format!(", \"generated_rhs_control_off_ns\": {o:.1}"))
                     .unwrap_or_default();
+                let num = |v: &Option<f64>| v.map_or("null".to_string(), |v| format!("{v:.1}"));
+                let jac_field = jac
+                    .map(|(g, c, fd)| {
+                        format!(
+                            ", \"generated_jacobian_ns\": {}, \"generic_jacobian_ns\": {}, \
+                             \"generic_differences_jacobian_ns\": {fd:.1}",
+                            num(&g),
+                            num(&c)
+                        )
+                    })
+                    .unwrap_or_default();
                 format!(
                     "\"{name}\": {{\"generated_rhs_ns\": {g:.1}, \"generic_rhs_ns\": {c:.1}, \
-                     \"ratio\": {r:.2}{step_fields}, \"rk4_step_s\": {dt:e}{off_field}}}"
+                     \"ratio\": {r:.2}{step_fields}, \"rk4_step_s\": {dt:e}{off_field}\
+                     {jac_field}}}"
                 )
             })
             .collect();
@@ -275,7 +318,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             n_x.join(", ")
         );
         println!("  solution   per            generated       generic    ratio");
-        for (name, g, c, r, steps, dt, off) in &rows {
+        for (name, g, c, r, steps, dt, off, jac) in &rows {
             println!("  {name:9}  {:11}  {g:10.1}  {c:12.1}  {r:7.1}x", "rhs");
             if let Some(o) = off {
                 println!(
@@ -295,6 +338,17 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                     "  {:9}  {what:11}  {sg:10.1}  {sc:12.1}  {:7.1}x",
                     "",
                     sc / sg
+                );
+            }
+            if let Some((g, c, fd)) = jac {
+                let cell = |v: &Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1}"));
+                println!(
+                    "  {:9}  {:11}  {:>10}  {:>12}  (exact; forward differences: n + 1 generic \
+                     rhs = {fd:.1} ns)",
+                    "",
+                    "jacobian",
+                    cell(g),
+                    cell(c)
                 );
             }
         }

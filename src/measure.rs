@@ -41,6 +41,29 @@ pub fn time_rhs(d: &mut dyn Dynamics, x: &[f64], calls: usize) -> Result<Duratio
     Ok(start.elapsed())
 }
 
+/// `calls` Jacobians of `d` at `(T_BENCH, x)` (after one warm-up call); their wall time, or
+/// `None` when the system has no Jacobian of its own (`Dynamics::jacobian` returns `false`).
+pub fn time_jacobian(
+    d: &mut dyn Dynamics,
+    x: &[f64],
+    calls: usize,
+) -> Result<Option<Duration>, String> {
+    let mut jac = vec![0.0; x.len() * x.len()];
+    d.begin_segment(0.0, 1.0);
+    if !d
+        .jacobian(T_BENCH, x, &mut jac)
+        .map_err(|e| e.to_string())?
+    {
+        return Ok(None);
+    }
+    let start = Instant::now();
+    for _ in 0..calls {
+        d.jacobian(black_box(T_BENCH), black_box(x), black_box(&mut jac))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(Some(start.elapsed()))
+}
+
 /// Integrates `d` from `(T_BENCH, x0)` over `window` seconds with `settings` (no output
 /// between the ends): the wall time and the accepted steps.
 pub fn time_steps(
