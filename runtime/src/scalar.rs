@@ -1,6 +1,7 @@
-//! The scalar of the generic nonlinear assembly (eqs. 18-28): `f64` for the right-hand side and
-//! `num-dual`'s vector dual numbers [`Dual`] for its exact Jacobian by forward-mode automatic
-//! differentiation (`Nonlinear::jacobian`). The assembly is written once over [`Scalar`] and
+//! The scalar of the generic assembly, nonlinear (eqs. 18-28), zero order (30-58) and first
+//! order (59-79): `f64` for the right-hand side and `num-dual`'s vector dual numbers [`Dual`]
+//! for its exact Jacobian by forward-mode automatic differentiation (`Nonlinear::jacobian`,
+//! `ZeroOrder::jacobian`, `FirstOrder::jacobian`). The assembly is written once over [`Scalar`] and
 //! monomorphized; the `f64` instance calls nalgebra's own kernels through the products below,
 //! so it runs the code it ran before the assembly became generic.
 //!
@@ -67,6 +68,21 @@ pub trait Scalar: RealField + Copy {
     fn lift(a: &DMatrix<f64>) -> DMatrix<Self> {
         a.map(Self::c)
     }
+
+    /// `a b` for a matrix `a` in this scalar and a constant `b`.
+    fn mul_const(a: &DMatrix<Self>, b: &DMatrix<f64>) -> DMatrix<Self> {
+        a * Self::lift(b)
+    }
+
+    /// `a b` for a constant `a` and a matrix `b` in this scalar.
+    fn const_mul(a: &DMatrix<f64>, b: &DMatrix<Self>) -> DMatrix<Self> {
+        Self::lift(a) * b
+    }
+
+    /// `a^T b` for a constant `a` and a matrix `b` in this scalar.
+    fn const_tr_mul(a: &DMatrix<f64>, b: &DMatrix<Self>) -> DMatrix<Self> {
+        Self::lift(a).tr_mul(b)
+    }
 }
 
 impl Scalar for f64 {
@@ -93,6 +109,15 @@ impl Scalar for f64 {
     }
     fn lift(a: &DMatrix<f64>) -> DMatrix<f64> {
         a.clone()
+    }
+    fn mul_const(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+        a * b
+    }
+    fn const_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+        a * b
+    }
+    fn const_tr_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+        a.tr_mul(b)
     }
 }
 
