@@ -14,7 +14,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::control::{ActuatorLaw, Feedback};
 use flexmb_runtime::integrate::{integrate, output_grid, Settings};
 use flexmb_runtime::lqr;
-use flexmb_runtime::model::{ControlLaw, Model};
+use flexmb_runtime::model::{ControlLaw, Model, ObserverSettings};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::observer::{self, ObserverWeights};
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
@@ -82,6 +82,9 @@ fn dvf(n: usize, gain: f64, limit: Option<f64>) -> Feedback {
         limit,
     }
 }
+
+/// The initial estimate error of the output-feedback runs on every elastic coordinate (m).
+const OUTPUT_INITIAL_ERROR: f64 = 0.01;
 
 /// The gains of the DVF sweep (N s/m).
 const DVF_SWEEP: [f64; 9] = [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0];
@@ -161,6 +164,10 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     let with = |law: ControlLaw, ff: bool, on: bool| {
         let mut m = model.clone();
         m.control.law = law;
+        // Full state unless a case asks for the observer.
+        if let Some(w) = m.lqr.as_mut() {
+            w.observer = None;
+        }
         m.control.enabled = on;
         if let Some(w) = m.lqr.as_mut() {
             w.feedforward = ff;
@@ -305,6 +312,37 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             model: with_gain(best_gain),
         });
     }
+    // Output feedback inside the solutions: the LQR + feedforward on the estimate of the
+    // Kalman-Bucy observer, which the solution integrates with the plant
+    // (`observer::OutputFeedback`), from an estimate 1 cm off in every elastic coordinate (the
+    // model's `[control.observer]` weights, or the defaults).
+    let output_model = {
+        let mut m = with(ControlLaw::Lqr, true, true);
+        if let Some(l) = m.lqr.as_mut() {
+            let mut o = l.observer.clone().unwrap_or(ObserverSettings {
+                process: ObserverWeights::default().process,
+                velocity_noise: ObserverWeights::default().velocity_noise,
+                angle_noise: ObserverWeights::default().angle_noise,
+                initial: ObserverWeights::default().initial,
+                initial_error: 0.0,
+            });
+            o.initial_error = OUTPUT_INITIAL_ERROR;
+            l.observer = Some(o);
+        }
+        m
+    };
+    cases.push(Case {
+        label: "lqr_ff_output",
+        kind: p,
+        model: output_model.clone(),
+    });
+    if args.nonlinear {
+        cases.push(Case {
+            label: "nonlinear_lqr_ff_output",
+            kind: SolutionKind::Nonlinear,
+            model: output_model.clone(),
+        });
+    }
     if !args.quiet {
         eprintln!(
             "running {} cases over {t_end} s on 2 threads (the perturbed ones take ~2.5 s per simulated s)",
@@ -356,8 +394,10 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     // is the measure to compare laws by.
     for (c, o) in cases.iter().zip(&outcomes) {
         let (mean, max) = mean_max(&o.strain, i_end);
-        let total = if c.kind == SolutionKind::Perturbed && o.last.len() >= n_x {
-            format!("{:.4}", design.energy(k_end, &o.last[o.last.len() - n_x..]))
+        // x1 after the zero-order state (an observer's estimate follows it).
+        let n0 = fo.n0();
+        let total = if c.kind == SolutionKind::Perturbed && o.last.len() >= n0 + n_x {
+            format!("{:.4}", design.energy(k_end, &o.last[n0..n0 + n_x]))
         } else {
             "-".to_string()
         };
@@ -375,7 +415,11 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     }
 
     // The same laws on the design's table, and the output feedback.
-    let w = ObserverWeights::default();
+    let w = model
+        .lqr
+        .as_ref()
+        .and_then(|l| l.observer.as_ref())
+        .map_or_else(ObserverWeights::default, ObserverWeights::from_settings);
     let (c_out, v_out) = observer::outputs(&fo, &w);
     let gains = design
         .observer_gains(&c_out, &v_out, &w)
@@ -384,7 +428,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     let nq = fo.nl.layout.n_q_total();
     let mut e0 = DVector::zeros(n_x);
     for k in 0..nq {
-        e0[n_x / 2 - nq + k] = 0.01;
+        e0[n_x / 2 - nq + k] = OUTPUT_INITIAL_ERROR;
     }
     let mut ff_off = design.law.clone();
     ff_off.feedforward.iter_mut().for_each(|v| *v = 0.0);
@@ -402,7 +446,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         enabled: false,
         ..dvf(n_u, 0.0, model.force_limit)
     };
-    let table_runs: Vec<(&str, Vec<f64>)> = vec![
+    let mut table_runs: Vec<(&str, Vec<f64>)> = vec![
         ("off", table(&off_law)?),
         (
             "dvf",
@@ -413,12 +457,24 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         ("lqr_ff", table(&design.law)?),
         ("lqr_ff_output", output_strain),
     ];
+    // The output feedback inside the solutions, for the table CSV and the comparison.
+    for (label, column) in [
+        ("lqr_ff_output", "lqr_ff_output_perturbed"),
+        ("nonlinear_lqr_ff_output", "nonlinear_lqr_ff_output"),
+    ] {
+        if let Some((_, o)) = cases.iter().zip(&outcomes).find(|(c, _)| c.label == label) {
+            table_runs.push((column, o.strain.clone()));
+        }
+    }
     println!(
         "on the design's table ({} outputs: collocated velocities, root attitude, joint angles; \
          output feedback from an estimate 1 cm off in every elastic coordinate):",
         c_out.nrows()
     );
-    for (label, u) in &table_runs {
+    for (label, u) in table_runs
+        .iter()
+        .filter(|(l, _)| !l.ends_with("_perturbed") && !l.starts_with("nonlinear"))
+    {
         let (mean, max) = mean_max(u, i_end);
         let agree = cases
             .iter()
@@ -531,13 +587,8 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     let strain_series: Vec<Series> = cases
         .iter()
         .zip(&outcomes)
+        // The output feedback is the perturbed solution's run (the table's agrees to 1e-5).
         .map(|(c, o)| (c.label, c.kind == SolutionKind::Nonlinear, &o.strain))
-        .chain(
-            table_runs
-                .iter()
-                .filter(|(l, _)| *l == "lqr_ff_output")
-                .map(|(l, u)| (*l, false, u)),
-        )
         .map(|(label, dashed, u)| Series {
             label: Some(label.replace('_', " ")),
             color: color(label),

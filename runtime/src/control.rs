@@ -4,7 +4,9 @@
 //! in the first-order system (78) as `x1' = A x1 + B u + d`, see `first_order::synthesis`).
 //!
 //! Implementations: direct velocity feedback, eq. (87) ([`Feedback`]), and the time-varying LQR
-//! with its feedforward ([`Lqr`], designed by `crate::lqr`). Both saturate at the actuators'
+//! with its feedforward ([`Lqr`], designed by `crate::lqr`), and the LQR on the estimate of a
+//! Kalman-Bucy observer (`crate::observer::OutputFeedback`), a law with a state of its own that
+//! the solutions integrate with the plant ([`ActuatorLaw::state_dim`]). All saturate at the actuators'
 //! force limit (`[control] force_limit`).
 //!
 //! NOTE (shared/FORMULATION.md): the loop of (87) measures the velocity relative to the body axes
@@ -50,6 +52,23 @@ pub trait ActuatorLaw: Debug + Send + Sync {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// Dimension of the law's own state `z` (an observer's estimate, `crate::observer`), which
+    /// the solutions integrate alongside the plant: their state is `[plant state; z]`. Zero by
+    /// default (a static law).
+    fn state_dim(&self) -> usize {
+        0
+    }
+    /// The law state at the start of the run into `z0` (`state_dim()` entries).
+    fn initial_state(&self, _z0: &mut [f64]) {}
+    /// The forces of a law with a state: `m` the plant as for [`ActuatorLaw::forces`], `z` the
+    /// law state. The default ignores `z`.
+    fn forces_with_state(&self, m: &Measured, _z: &[f64], out: &mut [f64]) {
+        self.forces(m, out)
+    }
+    /// `dz = z'` given the plant `m` (the law forms its sensors' outputs from `m.state`), its
+    /// state `z` and the forces `u` it applies (those of [`ActuatorLaw::forces_with_state`]).
+    /// Must not allocate.
+    fn state_rhs(&self, _m: &Measured, _z: &[f64], _u: &[f64], _dz: &mut [f64]) {}
 }
 
 /// `a` and `b` merged, sorted, without repeats: a solution's own breakpoints (torque switches)

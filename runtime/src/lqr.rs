@@ -537,18 +537,39 @@ impl Design {
     /// elastic coordinates as they are; for the paper's form the least-squares tied state
     /// `(Pi^T Pi)^-1 Pi^T x_free`).
     pub fn nonlinear_law(&self, fo: &mut FirstOrder) -> Result<Lqr, DynamicsError> {
+        let np = fo.nl.layout.n_pos();
+        let nu = self.law.n_u;
+        let mut law = self.law.clone();
+        law.n_x = 2 * np;
+        law.gains = Vec::with_capacity(self.times.len() * nu * 2 * np);
+        law.reference = Vec::with_capacity(self.times.len() * 2 * np);
+        for (k, (e, xr)) in self.nonlinear_maps(fo)?.iter().enumerate() {
+            let g = self.gain(k) * e;
+            for i in 0..nu {
+                for j in 0..2 * np {
+                    law.gains.push(g[(i, j)]);
+                }
+            }
+            law.reference.extend(xr.iter());
+        }
+        Ok(law)
+    }
+
+    /// At every grid point `t_k`, the map `E_k` of a nonlinear deviation to the first-order
+    /// state (`x1 ~ E_k (x - x_ref)`, see [`Design::nonlinear_law`]) and the zero-order state
+    /// `x_ref(t_k)` in the nonlinear layout.
+    pub fn nonlinear_maps(
+        &self,
+        fo: &mut FirstOrder,
+    ) -> Result<Vec<(DMatrix<f64>, DVector<f64>)>, DynamicsError> {
         use crate::kinematics::{angular_velocity_matrix, direction_cosines};
         use crate::model::FirstOrderForm;
         use nalgebra::Vector3;
         let lay = fo.nl.layout.clone();
         let (nb, np) = (lay.n_bodies, lay.n_pos());
         let n0p = 3 + 3 * nb;
-        let nu = self.law.n_u;
-        let mut law = self.law.clone();
-        law.n_x = 2 * np;
-        law.gains = Vec::with_capacity(self.times.len() * nu * 2 * np);
-        law.reference = Vec::with_capacity(self.times.len() * 2 * np);
-        for (k, (&t, x0)) in self.times.iter().zip(&self.zero_states).enumerate() {
+        let mut out = Vec::with_capacity(self.times.len());
+        for (&t, x0) in self.times.iter().zip(&self.zero_states) {
             let mut xr = DVector::zeros(2 * np);
             xr.rows_mut(0, n0p).copy_from(&x0.rows(0, n0p));
             xr.rows_mut(np, n0p).copy_from(&x0.rows(n0p, n0p));
@@ -581,15 +602,9 @@ impl Design {
                     .solve(&pi.transpose());
                 e = pinv * e;
             }
-            let g = self.gain(k) * e;
-            for i in 0..nu {
-                for j in 0..2 * np {
-                    law.gains.push(g[(i, j)]);
-                }
-            }
-            law.reference.extend(xr.iter());
+            out.push((e, xr));
         }
-        Ok(law)
+        Ok(out)
     }
 }
 

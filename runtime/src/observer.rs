@@ -210,8 +210,10 @@ impl Dynamics for LinearRun<'_> {
         }
         Ok(())
     }
+    /// The torque switches and the law's nodes (an LQR's gain table: the interpolated gains
+    /// and the table's `A, B, d` are kinked there).
     fn breakpoints(&self) -> Vec<f64> {
-        self.d.switches.clone()
+        crate::control::merged_breakpoints(self.d.switches.clone(), self.law.breakpoints())
     }
     fn state_name(&self, i: usize) -> String {
         if i < self.n {
@@ -468,4 +470,182 @@ pub fn report(
         );
     }
     s
+}
+
+/// Output feedback as a law with a state ([`ActuatorLaw::state_dim`]): the LQR of
+/// `crate::lqr` on the estimate `x^` of the Kalman-Bucy observer above, run inside a solution
+/// (the perturbed or the nonlinear one), whose state is then `[plant state; x^]`:
+///
+/// ```text
+/// u   = sat(u_ff(t) - K(t) x^),
+/// x^' = A(t) x^ + B(t) u + d(t) + L(t) (y - C x^),      y = C_p(t) (x - x_ref(t)).
+/// ```
+///
+/// The observer's model `A, B, d` is the design's table (what a controller stores and runs),
+/// interpolated as [`Design::run_linear`] interpolates it; `L` its Kalman-Bucy gains, `C` the
+/// outputs of [`outputs`] on the first-order state. The sensors read the PLANT through `C_p`
+/// and `x_ref`:
+///
+/// - perturbed solution: the plant's first-order state `x1` itself, `C_p = C`, `x_ref = 0`;
+/// - nonlinear solution (no first-order state): the first-order quantities the sensors measure
+///   are taken as those of the nonlinear deviation from the zero-order reference,
+///   `x1 ~ E(t) (x - x_ref(t))` with the map `E` and reference of [`Design::nonlinear_law`]
+///   (the same the nonlinear LQR reads), so `C_p(t) = C E(t)`, tabulated and interpolated. Its
+///   velocity rows are the collocated velocities `d_i^T Phi_i p` of (87) (`E` is the identity
+///   on the elastic rates in the free-joint form; the paper's form takes the least-squares tied
+///   state), the attitude rows `beta_11 = D_10 (theta_1 - theta_1ref)`, the joint-angle rows
+///   `Psi_p(L_pq) q_p` of the parent's elastic coordinates.
+///
+/// Without noise and with the estimate started on the true state the estimate stays on it up to
+/// the difference between the table and the plant (none in the design's own first-order run).
+/// Evaluation does not allocate (the rows are summed in place).
+#[derive(Debug, Clone)]
+pub struct OutputFeedback {
+    /// The LQR on the first-order state (it reads the estimate).
+    pub lqr: crate::control::Lqr,
+    /// The observer's model: the design's grid and `A, B, d` there.
+    pub times: Vec<f64>,
+    pub systems: Vec<OpenLoop>,
+    /// The outputs on the estimate, `C` (`n_y x n_x`).
+    pub c: DMatrix<f64>,
+    /// The Kalman-Bucy gains `L(t_k)` (`n_x x n_y`), one per grid time.
+    pub gains: Vec<DMatrix<f64>>,
+    /// `C_p`: one matrix (constant) or one per grid time (`n_y x` the plant's state).
+    pub plant_outputs: Vec<DMatrix<f64>>,
+    /// `x_ref(t_k)` in the plant's layout, or empty (zero).
+    pub reference: Vec<DVector<f64>>,
+    /// The initial estimate `x^(0)`.
+    pub initial: DVector<f64>,
+}
+
+impl Design {
+    /// The output feedback of this design on the perturbed solution of `fo`'s form, weights
+    /// `w`, initial estimate `x_hat0`.
+    pub fn output_feedback(
+        &self,
+        fo: &FirstOrder,
+        w: &ObserverWeights,
+        x_hat0: DVector<f64>,
+    ) -> Result<OutputFeedback, DynamicsError> {
+        let (c, v) = outputs(fo, w);
+        let gains = self.observer_gains(&c, &v, w)?;
+        Ok(OutputFeedback {
+            lqr: self.law.clone(),
+            times: self.times.clone(),
+            systems: self.systems.clone(),
+            plant_outputs: vec![c.clone()],
+            c,
+            gains,
+            reference: Vec::new(),
+            initial: x_hat0,
+        })
+    }
+
+    /// The output feedback on the nonlinear solution: sensors `C E(t) (x - x_ref(t))` (see
+    /// [`OutputFeedback`]).
+    pub fn nonlinear_output_feedback(
+        &self,
+        fo: &mut FirstOrder,
+        w: &ObserverWeights,
+        x_hat0: DVector<f64>,
+    ) -> Result<OutputFeedback, DynamicsError> {
+        let mut of = self.output_feedback(fo, w, x_hat0)?;
+        let maps = self.nonlinear_maps(fo)?;
+        of.plant_outputs = maps.iter().map(|(e, _)| &of.c * e).collect();
+        of.reference = maps.into_iter().map(|(_, xr)| xr).collect();
+        Ok(of)
+    }
+}
+
+impl ObserverWeights {
+    /// The weights of a model's `[control.observer]` table.
+    pub fn from_settings(s: &crate::model::ObserverSettings) -> ObserverWeights {
+        ObserverWeights {
+            process: s.process,
+            velocity_noise: s.velocity_noise,
+            angle_noise: s.angle_noise,
+            initial: s.initial,
+        }
+    }
+}
+
+impl OutputFeedback {
+    /// The estimate as the state the LQR reads.
+    fn on_estimate<'a>(m: &Measured<'a>, z: &'a [f64]) -> Measured<'a> {
+        Measured {
+            t: m.t,
+            velocity: m.velocity,
+            state: z,
+        }
+    }
+
+    /// Output `r` of the sensors on the plant's state `x` at grid weights `(k, k1, w)`.
+    fn plant_output(&self, r: usize, x: &[f64], (k, k1, w): (usize, usize, f64)) -> f64 {
+        let (p0, p1) = if self.plant_outputs.len() == 1 {
+            (&self.plant_outputs[0], &self.plant_outputs[0])
+        } else {
+            (&self.plant_outputs[k], &self.plant_outputs[k1])
+        };
+        let mut y = 0.0;
+        for (j, &xj) in x.iter().enumerate().take(p0.ncols()) {
+            let dx = if self.reference.is_empty() {
+                xj
+            } else {
+                xj - ((1.0 - w) * self.reference[k][j] + w * self.reference[k1][j])
+            };
+            y += ((1.0 - w) * p0[(r, j)] + w * p1[(r, j)]) * dx;
+        }
+        y
+    }
+}
+
+impl ActuatorLaw for OutputFeedback {
+    /// Without the estimate: the LQR on `m.state` taken as the estimate (the first-order state
+    /// of the design's form; other states get no force).
+    fn forces(&self, m: &Measured, out: &mut [f64]) {
+        self.lqr.forces(m, out)
+    }
+    fn active(&self) -> bool {
+        self.lqr.enabled
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.lqr.breakpoints()
+    }
+    fn state_dim(&self) -> usize {
+        self.c.ncols()
+    }
+    fn initial_state(&self, z0: &mut [f64]) {
+        z0.copy_from_slice(self.initial.as_slice());
+    }
+    /// `u = sat(u_ff - K x^)`.
+    fn forces_with_state(&self, m: &Measured, z: &[f64], out: &mut [f64]) {
+        self.lqr.forces(&OutputFeedback::on_estimate(m, z), out)
+    }
+    /// `x^' = A x^ + B u + d + L (y - C x^)`, `y` from `m.state` (see the type).
+    fn state_rhs(&self, m: &Measured, z: &[f64], u: &[f64], dz: &mut [f64]) {
+        let kw = bracket(&self.times, m.t);
+        let (k, k1, w) = kw;
+        let (s0, s1) = (&self.systems[k], &self.systems[k1]);
+        let n = z.len();
+        for (i, dzi) in dz.iter_mut().enumerate().take(n) {
+            let mut acc = (1.0 - w) * s0.d[i] + w * s1.d[i];
+            for (j, &zj) in z.iter().enumerate() {
+                acc += ((1.0 - w) * s0.a[(i, j)] + w * s1.a[(i, j)]) * zj;
+            }
+            for (j, &uj) in u.iter().enumerate() {
+                acc += ((1.0 - w) * s0.b[(i, j)] + w * s1.b[(i, j)]) * uj;
+            }
+            *dzi = acc;
+        }
+        let (l0, l1) = (&self.gains[k], &self.gains[k1]);
+        for r in 0..self.c.nrows() {
+            let mut innovation = self.plant_output(r, m.state, kw);
+            for (j, &zj) in z.iter().enumerate() {
+                innovation -= self.c[(r, j)] * zj;
+            }
+            for (i, dzi) in dz.iter_mut().enumerate().take(n) {
+                *dzi += ((1.0 - w) * l0[(i, r)] + w * l1[(i, r)]) * innovation;
+            }
+        }
+    }
 }

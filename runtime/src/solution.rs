@@ -271,9 +271,40 @@ pub fn actuator_law(
     }
     let mut fo = crate::first_order::FirstOrder::new(model, form);
     let design = crate::lqr::design(&mut fo, model)?;
+    if let Some(obs) = model.lqr.as_ref().and_then(|l| l.observer.as_ref()) {
+        let law = output_feedback(model, kind, &mut fo, &design, obs)?;
+        return Ok((law, Some(fo)));
+    }
     let law: std::sync::Arc<dyn crate::control::ActuatorLaw> = match kind {
         SolutionKind::Nonlinear => std::sync::Arc::new(design.nonlinear_law(&mut fo)?),
         _ => std::sync::Arc::new(design.law),
     };
     Ok((law, Some(fo)))
+}
+
+/// `[control.observer]`: the LQR of `design` on a Kalman-Bucy estimate
+/// (`crate::observer::OutputFeedback`), for the perturbed or the nonlinear solution. The initial
+/// estimate is the model's initial first-order state (its initial elastic coordinates and
+/// rates) with `initial_error` added to every elastic coordinate.
+pub fn output_feedback(
+    model: &Model,
+    kind: SolutionKind,
+    fo: &mut crate::first_order::FirstOrder,
+    design: &crate::lqr::Design,
+    obs: &crate::model::ObserverSettings,
+) -> Result<std::sync::Arc<dyn crate::control::ActuatorLaw>, crate::dynamics::DynamicsError> {
+    let w = crate::observer::ObserverWeights::from_settings(obs);
+    let n_x = design.law.n_x;
+    let z = fo.initial_state(model);
+    let mut x_hat0 = z.rows(z.len() - n_x, n_x).into_owned();
+    let nq = fo.nl.layout.n_q_total();
+    for k in 0..nq {
+        x_hat0[n_x / 2 - nq + k] += obs.initial_error;
+    }
+    Ok(match kind {
+        SolutionKind::Nonlinear => {
+            std::sync::Arc::new(design.nonlinear_output_feedback(fo, &w, x_hat0)?)
+        }
+        _ => std::sync::Arc::new(design.output_feedback(fo, &w, x_hat0)?),
+    })
 }

@@ -208,11 +208,11 @@ impl FirstOrder {
     }
 
     /// Initial state `[x0; x1]`: the model's rigid-body initial state, its elastic coordinates
-    /// in `x1`, no other perturbation.
+    /// in `x1`, no other perturbation; then the law's initial state, if it has one.
     pub fn initial_state(&self, model: &Model) -> DVector<f64> {
         let x0 = ZeroOrder::initial_state(model);
         let np = self.n_pos1();
-        let mut z = DVector::zeros(self.n0 + 2 * np);
+        let mut z = DVector::zeros(self.n0 + 2 * np + self.law.state_dim());
         z.rows_mut(0, self.n0).copy_from(&x0);
         let qbase = np - self.lay().n_q_total();
         for (s, b) in model.bodies.iter().enumerate() {
@@ -224,6 +224,8 @@ impl FirstOrder {
                 z[self.n0 + np + qbase + off + k] = v;
             }
         }
+        let n1 = self.n0 + 2 * np;
+        self.law.initial_state(&mut z.as_mut_slice()[n1..]);
         z
     }
 
@@ -652,8 +654,9 @@ fn vel_rows(t: &Td, r0: usize, n: usize) -> Td {
 }
 
 impl Dynamics for FirstOrder {
+    /// `[x0; x1]` and, for a law with a state (an observer's estimate), that state after them.
     fn dim(&self) -> usize {
-        self.n0 + 2 * self.n_pos1()
+        self.n0 + 2 * self.n_pos1() + self.law.state_dim()
     }
 
     fn begin_segment(&mut self, a: f64, b: f64) {
@@ -683,13 +686,25 @@ impl Dynamics for FirstOrder {
             .check_spin_stiffness(t, omega, "first-order (perturbed)")?;
         self.zero.rhs(t, &x[..n0], &mut dx[..n0])?;
         let (sys, _) = self.open_system(t, &x[..n0])?;
-        let x1 = DVector::from_column_slice(&x[n0..]);
+        let n1 = 2 * self.n_pos1();
+        let (x1s, z) = x[n0..].split_at(n1);
+        let x1 = DVector::from_column_slice(x1s);
         let mut d1 = &sys.a * &x1 + &sys.d;
-        let u = self.actuator_forces(t, &x[n0..]);
+        let u = self.actuator_forces_with_state(t, x1s, z);
         if u.iter().any(|&f| f != 0.0) {
             d1 += &sys.b * DVector::from_column_slice(&u);
         }
-        dx[n0..].copy_from_slice(d1.as_slice());
+        dx[n0..n0 + n1].copy_from_slice(d1.as_slice());
+        if !z.is_empty() {
+            // The law's own state (an observer's estimate), from the sensors on x1.
+            let y = self.velocity_sensors() * &x1;
+            let m = Measured {
+                t,
+                velocity: y.as_slice(),
+                state: x1s,
+            };
+            self.law.state_rhs(&m, z, &u, &mut dx[n0 + n1..]);
+        }
         Ok(())
     }
 
@@ -707,6 +722,11 @@ impl Dynamics for FirstOrder {
     /// only; making them generic over the scalar, as the nonlinear assembly is, would make
     /// those `n0` columns exact too. They are few (`n0 = 6 (N + 1)` against `2 n_pos1`).
     fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        if self.law.state_dim() > 0 {
+            // NOTE: a law with a state (an observer) gives no sensitivities of its state's
+            // right-hand side; the implicit integrators difference the whole system.
+            return Ok(false);
+        }
         let n0 = self.n0;
         let n = self.dim();
         let n1 = n - n0;
@@ -765,6 +785,12 @@ impl Dynamics for FirstOrder {
     fn state_name(&self, i: usize) -> String {
         if i < self.n0 {
             return format!("zero-order {}", self.zero.state_name(i));
+        }
+        if i >= self.n0 + 2 * self.n_pos1() {
+            return format!(
+                "the law's state (estimate x^[{}])",
+                i - self.n0 - 2 * self.n_pos1()
+            );
         }
         let j = i - self.n0;
         let np = self.n_pos1();
@@ -837,6 +863,30 @@ impl FirstOrder {
             },
             f.z,
         ))
+    }
+
+    /// Actuator forces (N) of the law at `(t, x1)` with the law's state `z` (an observer's
+    /// estimate; empty for a static law).
+    pub fn actuator_forces_with_state(&self, t: f64, x1: &[f64], z: &[f64]) -> Vec<f64> {
+        if z.is_empty() {
+            return self.actuator_forces(t, x1);
+        }
+        let n = self.nl.actuators.len();
+        let mut u = vec![0.0; n];
+        if n == 0 || !self.law.active() {
+            return u;
+        }
+        let y = self.velocity_sensors() * DVector::from_column_slice(x1);
+        self.law.forces_with_state(
+            &Measured {
+                t,
+                velocity: y.as_slice(),
+                state: x1,
+            },
+            z,
+            &mut u,
+        );
+        u
     }
 
     /// Actuator forces (N) of the law at `(t, x1)`: velocity sensors `C_v x1` and the state.
@@ -945,7 +995,7 @@ impl FirstOrder {
         let Ok(zd) = zero_data_of(&mut self.zero.clone(), 0.0, &z[..n0]) else {
             return Vec::new();
         };
-        let x1 = DVector::from_column_slice(&z[n0..]);
+        let x1 = DVector::from_column_slice(&z[n0..n0 + 2 * self.n_pos1()]);
         let xf = match self.joints {
             FirstOrderForm::FreeJoint => x1,
             FirstOrderForm::Paper => self.tied_map(&zd).0 * x1,

@@ -202,6 +202,18 @@ pub struct RawControl {
     pub enabled: Option<S<bool>>,
     pub force_limit: Option<S<f64>>,
     pub lqr: Option<S<RawLqr>>,
+    pub observer: Option<S<RawObserver>>,
+}
+
+/// `[control.observer]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawObserver {
+    pub process: Option<S<f64>>,
+    pub velocity_noise: Option<S<f64>>,
+    pub angle_noise: Option<S<f64>>,
+    pub initial: Option<S<f64>>,
+    pub initial_error: Option<S<f64>>,
 }
 
 /// `[control.lqr]`.

@@ -624,6 +624,26 @@ pub struct LqrWeights {
     /// Time past the horizon (s) from which the Riccati and adjoint equations are integrated
     /// backward, so that the gains over the run are not those of a closing horizon.
     pub tail: f64,
+    /// `[control.observer]`: run the LQR on the estimate of a Kalman-Bucy observer of the
+    /// model's sensors (output feedback, `crate::observer`) instead of the true state.
+    pub observer: Option<ObserverSettings>,
+}
+
+/// `[control.observer]`: the weights of the Kalman-Bucy observer (`crate::observer`) and its
+/// initial estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObserverSettings {
+    /// Process noise intensity on every velocity row (default 100).
+    pub process: f64,
+    /// Noise variance of a velocity sensor, (m/s)^2 s (default 1e-6).
+    pub velocity_noise: f64,
+    /// Noise variance of an angle sensor, rad^2 s (default 1e-8).
+    pub angle_noise: f64,
+    /// Initial covariance of every state (default 1e-2).
+    pub initial: f64,
+    /// The initial estimate is the true initial first-order state plus this on every elastic
+    /// coordinate (m; default 0: the observer starts on the true state).
+    pub initial_error: f64,
 }
 
 /// What the LQR's state weight `Q` measures.

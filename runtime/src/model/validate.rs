@@ -847,6 +847,16 @@ impl<'a> Cx<'a> {
     ) -> Result<Option<LqrWeights>> {
         let who = "`[control.lqr]`";
         let Some(l) = &c.lqr else {
+            if let Some(o) = &c.observer {
+                return Err(self.at(
+                    ErrorKind::Value,
+                    o.span(),
+                    "`[control.observer]` is given without `[control] law = \"lqr\"` and its \
+                     `[control.lqr]` table: the observer's estimate feeds the LQR",
+                    "set `law = \"lqr\"` in `[control]` with a `[control.lqr]` table, or remove \
+                     the `[control.observer]` table",
+                ));
+            }
             if law == ControlLaw::Lqr {
                 return Err(self.at(
                     ErrorKind::Missing,
@@ -923,7 +933,32 @@ impl<'a> Cx<'a> {
                 .map(|g| self.non_negative(who, "tail", g))
                 .transpose()?
                 .unwrap_or(0.0),
+            observer: c.observer.as_ref().map(|o| self.observer(o)).transpose()?,
         }))
+    }
+
+    /// `[control.observer]`: positive noise weights and covariance, a finite initial error.
+    fn observer(&self, o: &S<RawObserver>) -> Result<ObserverSettings> {
+        let who = "`[control.observer]`";
+        let r = o.get_ref();
+        let pos = |field: &str, v: &Option<S<f64>>, default: f64| -> Result<f64> {
+            v.as_ref()
+                .map(|g| self.positive(who, field, g))
+                .transpose()
+                .map(|x| x.unwrap_or(default))
+        };
+        Ok(ObserverSettings {
+            process: pos("process", &r.process, 100.0)?,
+            velocity_noise: pos("velocity_noise", &r.velocity_noise, 1e-6)?,
+            angle_noise: pos("angle_noise", &r.angle_noise, 1e-8)?,
+            initial: pos("initial", &r.initial, 1e-2)?,
+            initial_error: r
+                .initial_error
+                .as_ref()
+                .map(|g| self.finite(who, "initial_error", g))
+                .transpose()?
+                .unwrap_or(0.0),
+        })
     }
 
     fn simulation(&self, s: &S<RawSimulation>) -> Result<Simulation> {
@@ -1905,6 +1940,11 @@ fn hint(field: &str) -> String {
         "q_rate" => "give the weight of the elastic rates, zero or more, e.g. `q_rate = 1e2`",
         "r" => "give the weight of the actuator forces, positive, e.g. `r = 1.0`",
         "horizon" => "give the end of the LQR horizon in seconds, at most `t_end`, e.g. `horizon = 10.0`",
+        "process" => "give the observer's process noise intensity, e.g. `process = 100.0`",
+        "velocity_noise" => "give a velocity sensor's noise variance in (m/s)^2 s, e.g. `velocity_noise = 1e-6`",
+        "angle_noise" => "give an angle sensor's noise variance in rad^2 s, e.g. `angle_noise = 1e-8`",
+        "initial" => "give the initial covariance of every state, e.g. `initial = 1e-2`",
+        "initial_error" => "give the initial estimate's error on every elastic coordinate in m, e.g. `initial_error = 0.01`",
         "lqr_step" => "give a step of the gain table of at most a tenth of the horizon, e.g. `step = 0.01`",
         "switches" => "give the switch times in seconds, increasing, after 0 and before `end`, e.g. `switches = [1.9, 3.8]`",
         "ramp" => "give the rise time of each pulse in seconds, e.g. `ramp = 0.5`",

@@ -267,7 +267,8 @@ impl Nonlinear {
     pub fn initial_state(&self, model: &Model) -> DVector<f64> {
         let lay = &self.layout;
         let np = lay.n_pos();
-        let mut x = DVector::zeros(lay.dim());
+        let mut x = DVector::zeros(lay.dim() + self.law.state_dim());
+        self.law.initial_state(&mut x.as_mut_slice()[lay.dim()..]);
         let root = &model.bodies[0].initial;
         x.fixed_rows_mut::<3>(0).copy_from(&root.position);
         x.fixed_rows_mut::<3>(np).copy_from(&root.velocity);
@@ -408,10 +409,26 @@ impl Nonlinear {
     /// numbers its derivative comes from [`ActuatorLaw::sensitivities`] by the chain rule,
     /// `du = du/dy dy + du/dx dx` (a saturated force has none). The caller of a dual
     /// evaluation checks first that the law provides them ([`Self::exact_jacobian_available`]).
+    ///
+    /// A law with a state (an observer, [`ActuatorLaw::state_dim`]) reads it from the tail of
+    /// `x` (the solution's state `[x; z]`), on values only: such a law gives no sensitivities.
     fn actuator_forces_of<T: Scalar>(&self, t: f64, x: &[T]) -> Vec<T> {
         let n_u = self.actuators.len();
         if n_u == 0 || !self.law.active() {
             return vec![T::zero(); n_u];
+        }
+        let nd = self.layout.dim();
+        if x.len() > nd {
+            let y: Vec<f64> = self.velocity_sensors_of(x).iter().map(T::re).collect();
+            let xr: Vec<f64> = x.iter().map(T::re).collect();
+            let m = Measured {
+                t,
+                velocity: &y,
+                state: &xr[..nd],
+            };
+            let mut u = vec![0.0; n_u];
+            self.law.forces_with_state(&m, &xr[nd..], &mut u);
+            return u.iter().map(|&v| T::c(v)).collect();
         }
         let y = self.velocity_sensors_of(x);
         let yr: Vec<f64> = y.iter().map(T::re).collect();
@@ -597,8 +614,10 @@ pub fn nu_vector(v: &Vector3<f64>, w: &Vector3<f64>, p: &[f64]) -> DVector<f64> 
 }
 
 impl Dynamics for Nonlinear {
+    /// The nonlinear state and, for a law with a state (an observer's estimate), that state
+    /// after it.
     fn dim(&self) -> usize {
-        self.layout.dim()
+        self.layout.dim() + self.law.state_dim()
     }
 
     fn begin_segment(&mut self, t_start: f64, t_end: f64) {
@@ -624,6 +643,17 @@ impl Dynamics for Nonlinear {
         })?;
         let vd = chol.solve(&b_vec);
         dx[np..2 * np].copy_from_slice(vd.as_slice());
+        if x.len() > 2 * np {
+            // The law's own state (an observer's estimate) from the sensors on the plant.
+            let u = self.actuator_forces(t, x);
+            let y = self.velocity_sensors(x);
+            let m = Measured {
+                t,
+                velocity: &y,
+                state: &x[..2 * np],
+            };
+            self.law.state_rhs(&m, &x[2 * np..], &u, &mut dx[2 * np..]);
+        }
         Ok(())
     }
 
@@ -698,6 +728,10 @@ impl Nonlinear {
         let n_u = self.actuators.len();
         if n_u == 0 || !self.law.active() {
             return true;
+        }
+        if self.law.state_dim() > 0 {
+            // NOTE: a law with a state gives no sensitivities of its state's rhs.
+            return false;
         }
         let y = self.velocity_sensors(x);
         let m = Measured {
@@ -842,6 +876,9 @@ impl Nonlinear {
     pub fn state_name_of(&self, i: usize) -> String {
         let lay = &self.layout;
         let np = lay.n_pos();
+        if i >= lay.dim() {
+            return format!("the law's state (estimate x^[{}])", i - lay.dim());
+        }
         let (vel, j) = if i >= np { (true, i - np) } else { (false, i) };
         let ax = ["x", "y", "z"];
         if j < 3 {
