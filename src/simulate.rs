@@ -44,6 +44,10 @@ pub struct Run {
     pub wall: Duration,
     /// Whether the out-of-plane coordinates were held at zero.
     pub planar: bool,
+    /// The law's own state at every sample (an observer's estimate `x^` of the first-order
+    /// state, `[control.observer]`), with its column names; empty without one.
+    pub estimate: Vec<Vec<f64>>,
+    pub estimate_names: Vec<String>,
 }
 
 impl Run {
@@ -184,6 +188,28 @@ pub(crate) fn run_one(
     }
     let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
     let mut x_end = x0.as_slice().to_vec();
+    // The plant's dimension: what the state holds after it is the law's state (an observer's
+    // estimate of the design form's first-order state, named after it).
+    let form = opts.first_order.unwrap_or(model.simulation.first_order);
+    let plant = match kind {
+        SolutionKind::Nonlinear => Nonlinear::new(model).layout.dim(),
+        SolutionKind::Perturbed => {
+            flexmb_runtime::dynamics::Dynamics::dim(&FirstOrder::new(model, form))
+        }
+        SolutionKind::Zero => x0.len(),
+    };
+    let estimate_names: Vec<String> = if x0.len() > plant {
+        let fo = FirstOrder::new(model, form);
+        (0..x0.len() - plant)
+            .map(|i| {
+                let name = flexmb_runtime::dynamics::Dynamics::state_name(&fo, fo.n0() + i);
+                format!("x_hat.{}", name.trim_end_matches(" (first order)"))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut estimate: Vec<Vec<f64>> = Vec::new();
     // The generated perturbed path writes its output rows without allocating
     // (`first_order::Totals`); the generic path keeps the generic totals, its reference.
     let mut fast = (generated.is_some() && kind == SolutionKind::Perturbed).then(|| {
@@ -204,6 +230,9 @@ pub(crate) fn run_one(
                     t,
                     bodies: observer.snapshot(x),
                 }),
+            }
+            if x.len() > plant {
+                estimate.push(x[plant..].to_vec());
             }
             x_end.clear();
             x_end.extend_from_slice(x);
@@ -235,6 +264,8 @@ pub(crate) fn run_one(
         stats,
         wall: start.elapsed(),
         planar,
+        estimate,
+        estimate_names,
     })
 }
 
@@ -418,6 +449,12 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     write_states_csv(&csv, &model, &main)
         .with_context(|| format!("cannot write {}", csv.display()))?;
     written.push(csv.display().to_string());
+    if !main.estimate.is_empty() {
+        let est = args.out.join("estimate.csv");
+        write_estimate_csv(&est, &main)
+            .with_context(|| format!("cannot write {}", est.display()))?;
+        written.push(est.display().to_string());
+    }
     let other_csv = args.out.join(if control {
         "states_control_off.csv"
     } else {
@@ -736,6 +773,25 @@ fn write_states_csv(path: &Path, model: &Model, run: &Run) -> Result<()> {
                 out.push(',');
             }
             let _ = write!(out, "{v:e}");
+        }
+        out.push('\n');
+    }
+    std::fs::write(path, out)?;
+    Ok(())
+}
+
+/// `estimate.csv`: `t`, then the observer's estimate of every first-order state (output
+/// feedback, `[control.observer]`), at the rows of `states.csv`.
+fn write_estimate_csv(path: &Path, run: &Run) -> Result<()> {
+    let mut out = String::from("t");
+    for n in &run.estimate_names {
+        let _ = write!(out, ",{n}");
+    }
+    out.push('\n');
+    for &i in &run.rows {
+        let _ = write!(out, "{:e}", run.samples[i].t);
+        for v in &run.estimate[i] {
+            let _ = write!(out, ",{v:e}");
         }
         out.push('\n');
     }
