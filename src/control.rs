@@ -1,8 +1,11 @@
 //! `flexmb control MODEL`: the feedback comparison of issue 6 on a model with `[control.lqr]`.
 //!
 //! Runs the perturbed solution (and with `--nonlinear` the nonlinear one) with the actuators
-//! off, with direct velocity feedback (eq. 87), with the LQR alone and with the LQR and its
-//! disturbance feedforward, every controlled run at the model's `[control] force_limit`; prints
+//! off, with direct velocity feedback (eq. 87), with the LQR alone, with the LQR and its
+//! disturbance feedforward and with that LQR on the estimate of the Kalman-Bucy observer, which
+//! the solution integrates with the plant (`lqr_ff_output`, `nonlinear_lqr_ff_output`;
+//! `flexmb_runtime::observer::OutputFeedback`), every controlled run at the model's
+//! `[control] force_limit`; prints
 //! the elastic energy at the end of the maneuver (the last torque switch) and at the end, the
 //! mean and largest strain energy after the maneuver (the frame-independent measure, see
 //! `lqr::strain_energy`), the frozen-coefficient closed-loop eigenvalues of the design, and
@@ -34,7 +37,8 @@ pub struct ControlArgs {
     /// End time, s (default: the model file's).
     #[arg(long)]
     pub t_end: Option<f64>,
-    /// Also run the nonlinear model with direct velocity feedback and with LQR + feedforward.
+    /// Also run the nonlinear model with direct velocity feedback, with LQR + feedforward and
+    /// with LQR + feedforward on the observer's estimate.
     #[arg(long)]
     pub nonlinear: bool,
     /// Also design the LQR at each of these force weights `r` (comma-separated, e.g.
