@@ -654,7 +654,18 @@ fn control_compares_the_laws_on_a_clamped_beam() {
     );
     println!("{stdout}");
     let (header, rows) = read_csv(&out.path().join("control_energy.csv"));
-    assert_eq!(header, ["t", "off", "dvf", "lqr", "lqr_ff", "dvf_best"]);
+    assert_eq!(
+        header,
+        [
+            "t",
+            "off",
+            "dvf",
+            "lqr",
+            "lqr_ff",
+            "dvf_best",
+            "lqr_ff_output"
+        ]
+    );
     let (first, last) = (&rows[0], &rows[rows.len() - 1]);
     // Without control the clamped beam conserves its energy; both laws remove some at the same
     // force limit; without a maneuver there is no disturbance, so the feedforward is zero.
@@ -701,10 +712,12 @@ fn control_compares_the_laws_on_a_clamped_beam() {
             "dvf_best",
             "lqr",
             "lqr_ff",
-            "lqr_ff_output"
+            "lqr_ff_output",
+            "lqr_ff_output_perturbed"
         ]
     );
-    for (c, tc) in [(1, 1), (2, 2), (3, 4), (4, 5), (5, 3)] {
+    // The output feedback with the observer in the perturbed solution against the table's.
+    for (c, tc) in [(1, 1), (2, 2), (3, 4), (4, 5), (5, 3), (6, 6)] {
         let worst = srows
             .iter()
             .zip(&trows)
