@@ -95,11 +95,11 @@ pub fn dynamics_for(
     {
         // NOTE: the generated scenes' states are fixed-size `[f64; N]`; a law with a state needs
         // a wrapper with `N + n_x` (the plant and the estimate), not written yet.
-        return Err(format!(
-            "{}: `[control.observer]` (output feedback) runs on the generic path only: the \
-             generated scenes do not carry the observer's estimate yet; use --path generic",
-            model.source.display()
-        ));
+        return Err(
+            "`[control.observer]` (output feedback) runs on the generic path only: the \
+             generated scenes do not carry the observer's estimate yet; use --path generic"
+                .to_string(),
+        );
     }
     if let Some(why) = flexmb_runtime::generated::declined(model) {
         return Err(why);
