@@ -19,7 +19,13 @@ is solved twice with IPOPT (shipped with casadi):
    assumed), from several starting guesses: gives T and where u changes sign;
 2. the switching structure found in 1 is refined: arcs of constant u = +-max_torque with free
    durations (multiple shooting inside each arc), min sum of durations: gives T and the switch
-   times to the integrator's accuracy.
+   times to the integrator's accuracy (`--switches S1,.. --t T --sign SIGN`);
+3. bang-singular-bang (`--singular T_A,T_B --cells K --switches .. --t T --sign SIGN
+   --after-sign SIGN [--u U1,..,UK]`): bang arcs of free durations before and after a free arc
+   of free duration, on which u is piecewise constant on K equal cells with values free within
+   the bounds; min T. Where the optimum has a singular arc this is the structure that meets
+   Pontryagin's conditions (flexmb's `maneuver::design_singular`); its T, arc and cells are
+   flexmb's independent check.
 
 Usage: python3 scripts/min_time.py MODEL.toml [--json]   (PYTHONPATH must hold casadi 3.6.7, e.g.
 target/flexmb-python, which the build installs). Reads the beams' length, diameter and density,
@@ -210,6 +216,61 @@ def arc_solve(f, z0, umax, target, sign, durations0):
             "end": [float(x) for x in sol.value(z)]}
 
 
+def singular_solve(f, z0, umax, target, sign, before, arc, cells0, after_sign, after):
+    """Stage 3, bang-singular-bang: arcs at +-umax (alternating from `sign`) of free durations
+    `before`, then a free arc of free duration `arc` on which u is piecewise constant on
+    len(cells0) equal cells, each value free within the bounds, then arcs at +-umax (alternating
+    from `after_sign`) of free durations `after`; min total duration, each piece by CVODES."""
+    arcf = arc_integrator(f)
+    opti = ca.Opti()
+    nb, na, k = len(before), len(after), len(cells0)
+    db = opti.variable(nb)
+    ds = opti.variable()
+    da = opti.variable(na)
+    u = opti.variable(k)
+    opti.minimize(ca.sum1(db) + ds + ca.sum1(da))
+    opti.subject_to(db >= 0)
+    opti.subject_to(da >= 0)
+    opti.subject_to(ds >= 0)
+    opti.subject_to(opti.bounded(-umax, u, umax))
+    z = ca.DM(z0)
+    for a in range(nb):
+        z = arcf(x0=z, p=ca.vertcat(db[a], sign * umax * (-1.0) ** a))["xf"]
+    for c in range(k):
+        z = arcf(x0=z, p=ca.vertcat(ds / k, u[c]))["xf"]
+    for a in range(na):
+        z = arcf(x0=z, p=ca.vertcat(da[a], after_sign * umax * (-1.0) ** a))["xf"]
+    opti.subject_to(terminal(z, z0[2], target) == 0)
+    opti.set_initial(db, before)
+    opti.set_initial(ds, arc)
+    opti.set_initial(da, after)
+    opti.set_initial(u, cells0)
+    opti.solver("ipopt", dict(IPOPT, **{"expand": False,
+                                        "ipopt.hessian_approximation": "limited-memory",
+                                        "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-11}))
+    try:
+        sol = opti.solve()
+    except RuntimeError as e:
+        print(f"  IPOPT failed: {e}")
+        return None
+    print(f"  IPOPT: {sol.stats()['iter_count']} iterations, {sol.stats()['return_status']}")
+    b = [float(x) for x in ca.vertcat(sol.value(db)).full().ravel()]
+    a = [float(x) for x in ca.vertcat(sol.value(da)).full().ravel()]
+    s = float(sol.value(ds))
+    t_a = sum(b)
+    acc, sw = 0.0, []
+    for x in b[:-1]:
+        acc += x
+        sw.append(acc)
+    acc = t_a + s
+    for x in a[:-1]:
+        acc += x
+        sw.append(acc)
+    return {"t_final": t_a + s + sum(a), "t_a": t_a, "t_b": t_a + s, "switches": sw,
+            "cells": [float(x) for x in ca.vertcat(sol.value(u)).full().ravel()],
+            "end": [float(x) for x in sol.value(z)]}
+
+
 def report(label, r):
     print(f"{label}: T = {r['t_final']:.9f} s, switches {[round(x, 9) for x in r['switches']]}")
     end = r["end"]
@@ -232,7 +293,34 @@ def main():
     print(f"three beams: masses {[round(b[0], 6) for b in beams]} kg, total {m_tot:.6f} kg, "
           f"straight-line inertia {i_tot:.3f} kg m^2, rigid-body time {t_rigid:.4f} s")
     result = {}
-    if "--switches" in opts:
+    if "--singular" in opts:
+        # stage 3 only: --singular T_A,T_B --cells K --switches S1,..(before T_A; after T_B)
+        # --t T --sign SIGN --after-sign SIGN --u U1,..,UK (guesses, N m)
+        t_a, t_b = (float(x) for x in opts["--singular"].split(","))
+        t_guess = float(opts["--t"])
+        sw = [float(x) for x in opts.get("--switches", "").split(",") if x]
+        k = int(opts["--cells"])
+        cells0 = [float(x) for x in opts["--u"].split(",")] if "--u" in opts else [0.0] * k
+        if len(cells0) != k:
+            sys.exit(f"--u has {len(cells0)} values for --cells {k}")
+        e = [0.0] + [x for x in sw if x < t_a] + [t_a]
+        before = [b - a for a, b in zip(e, e[1:])]
+        e = [t_b] + [x for x in sw if x > t_b] + [t_guess]
+        after = [b - a for a, b in zip(e, e[1:])]
+        r = singular_solve(f, z0, umax, target, float(opts.get("--sign", "-1")), before,
+                           t_b - t_a, cells0, float(opts.get("--after-sign", "-1")), after)
+        if r is None:
+            sys.exit("stage 3 did not converge")
+        print(f"bang-singular-bang, {k} cells (CVODES rtol 1e-12): T = {r['t_final']:.10f} s, "
+              f"switches {[round(x, 9) for x in r['switches']]}, free arc "
+              f"[{r['t_a']:.6f}, {r['t_b']:.6f}] s, cells {[round(x, 3) for x in r['cells']]} N m")
+        end = r["end"]
+        print(f"    end: phi1 = {math.degrees(end[2]):.9f} deg, rates {[float('%.1e' % x) for x in end[5:]]}")
+        result["singular"] = r
+        # one line for scripts and tests: T, t_a, t_b, the switch times, the cell torques
+        print("SINGULAR " + " ".join(repr(x) for x in [r["t_final"], r["t_a"], r["t_b"]]
+                                     + r["switches"] + r["cells"]))
+    elif "--switches" in opts:
         # stage 2 only, from the given first sign and switch-time guesses
         sign = float(opts.get("--sign", "-1"))
         guess = [float(x) for x in opts["--switches"].split(",")]

@@ -15,7 +15,7 @@ use flexmb_runtime::generated::source_hash;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
 use flexmb_runtime::maneuver::{self, Design, PmpCheck, MISS_TOL};
 use flexmb_runtime::model::file::RawModel;
-use flexmb_runtime::model::{Model, Profile};
+use flexmb_runtime::model::{Interpolation, Model, Profile};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, SolutionKind};
 use plotters::style::RGBColor;
@@ -71,7 +71,27 @@ pub fn profile_toml(p: &Profile) -> String {
              {end:?}, ramp = {ramp:?} }}",
             list(switches)
         ),
-        other => format!("{other:?}"),
+        Profile::Table {
+            t,
+            value,
+            interpolation,
+        } => format!(
+            "{{ kind = \"table\", t = [{}], value = [{}], interpolation = \"{}\" }}",
+            list(t),
+            list(value),
+            match interpolation {
+                Interpolation::Hold => "hold",
+                Interpolation::Linear => "linear",
+            }
+        ),
+        Profile::BangBang {
+            amplitude,
+            switch,
+            end,
+        } => format!(
+            "{{ kind = \"bang_bang\", amplitude = {amplitude:?}, switch = {switch:?}, end = \
+             {end:?} }}"
+        ),
     }
 }
 

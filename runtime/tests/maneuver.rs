@@ -1,6 +1,7 @@
 //! Minimum-time maneuver design (runtime/src/maneuver.rs): the textbook answer for one rigid
-//! body, and on the three-beam example the target reached, a shorter time not reachable and
-//! Pontryagin's conditions met; the smoothed profile reaches the same target.
+//! body, and on the three-beam example the target reached, a shorter time not reachable, the
+//! bang-bang family failing Pontryagin's sign condition on a singular arc and the
+//! bang-singular-bang design meeting it; the smoothed profile reaches the same target.
 
 use flexmb_runtime::maneuver::*;
 use flexmb_runtime::model::*;
@@ -131,6 +132,86 @@ fn casadi_agrees(d: &Design) {
         d.t_final
     );
     assert!(dsw < 1e-4, "switch times differ by {dsw} s");
+}
+
+/// The independent check of the bang-singular-bang design: `scripts/min_time.py --singular`
+/// (IPOPT over the durations and the cell torques, CVODES pieces) from flexmb's times rounded to
+/// 0.01 s and the torques on the arc started at 0. Skipped as [`casadi_agrees`].
+fn casadi_singular_agrees(d: &SingularDesign) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    let program = std::env::var("FLEXMB_PYTHON").unwrap_or_else(|_| "python3".into());
+    let round = |x: f64| format!("{:.2}", x);
+    let sw = d.switches();
+    let out = std::process::Command::new(&program)
+        .env("PYTHONPATH", target.join("flexmb-python"))
+        .arg(root.join("scripts/min_time.py"))
+        .arg(root.join("models/three_beam.toml"))
+        .args(["--singular", &format!("{},{}", round(d.t_a), round(d.t_b))])
+        .args(["--cells", &d.values.len().to_string()])
+        .args([
+            "--switches",
+            &sw.iter().map(|&x| round(x)).collect::<Vec<_>>().join(","),
+        ])
+        .args(["--t", &round(d.t_final)])
+        .args([
+            "--sign",
+            &round(d.sign),
+            "--after-sign",
+            &round(d.after_sign),
+        ])
+        .output();
+    let out = match out {
+        Ok(o) if o.status.success() => o,
+        Ok(o) if String::from_utf8_lossy(&o.stderr).contains("No module named 'casadi'") => {
+            println!("SKIPPED the CasADi cross-check: `{program}` cannot import casadi");
+            return;
+        }
+        Ok(o) => panic!(
+            "scripts/min_time.py --singular failed:\n{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+        Err(e) => {
+            println!("SKIPPED the CasADi cross-check: cannot run `{program}`: {e}");
+            return;
+        }
+    };
+    let text = String::from_utf8_lossy(&out.stdout);
+    let nums: Vec<f64> = text
+        .lines()
+        .find_map(|l| l.strip_prefix("SINGULAR "))
+        .unwrap_or_else(|| panic!("no SINGULAR line in:\n{text}"))
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let (t, t_a, t_b) = (nums[0], nums[1], nums[2]);
+    let cells = &nums[3 + sw.len()..];
+    let du = cells
+        .iter()
+        .zip(&d.values)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "CasADi/IPOPT bang-singular-bang ({} cells, independent planar equations): T = {t:.10} s \
+         (flexmb {:.10}, differ {:.1e} s), arc [{t_a:.6}, {t_b:.6}] (flexmb [{:.6}, {:.6}]), \
+         cells differ by {du:.2e} N m at most",
+        d.values.len(),
+        d.t_final,
+        (t - d.t_final).abs(),
+        d.t_a,
+        d.t_b
+    );
+    assert_eq!(cells.len(), d.values.len());
+    assert!(
+        (t - d.t_final).abs() < 1e-8 * d.t_final,
+        "T: {t} vs {}",
+        d.t_final
+    );
+    assert!((t_a - d.t_a).abs() < 1e-3 && (t_b - d.t_b).abs() < 1e-3);
+    assert!(du < 1.0, "cell torques differ by {du} N m");
 }
 
 fn three_beam() -> Model {
@@ -297,6 +378,99 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
     assert!(wa > d.switches[1] && d.switches[2..].iter().all(|&s| s > wa && s < wb));
 
     casadi_agrees(&d);
+
+    // The bang-singular-bang design from that window: bang arcs, a free arc of 5, 10, 20 cells.
+    let sing =
+        design_singular(&mut shooter, &d, &pmp, &[5, 10, 20]).unwrap_or_else(|e| panic!("{e}"));
+    let mut s_peaks = Vec::new();
+    for sd in &sing {
+        let c = pmp_check_singular(&shooter, sd, 2001).unwrap_or_else(|e| panic!("{e}"));
+        let a = c.arc.as_ref().expect("arc check");
+        println!(
+            "bang-singular-bang, {} cells: T = {:.10} s, miss {:.2e}, switches {:?}, free arc \
+             [{:.6}, {:.6}] s, cells {:?} N m",
+            sd.values.len(),
+            sd.t_final,
+            sd.miss,
+            sd.switches(),
+            sd.t_a,
+            sd.t_b,
+            sd.values
+                .iter()
+                .map(|v| (v * 100.0).round() / 100.0)
+                .collect::<Vec<_>>()
+        );
+        println!(
+            "  PMP: holds {}, sign changes {:?} (offset {:.2e} s, extra {}), wrong sign {} {:?}, \
+             H spread {:.2e}; on the arc |S|/max|S| <= {:.2e}, |u|/M <= {:.4}, cells - u_sing \
+             <= {:.2e} M, GLC -d/du(d2S/dt2)/max|S| in [{:.3e}, {:.3e}] s^-2",
+            c.holds(1e-3 * sd.t_final, 1e-5),
+            c.sign_changes,
+            c.switch_offset,
+            c.extra_sign_changes,
+            c.wrong_sign,
+            c.wrong_window,
+            c.h_spread,
+            a.s_peak,
+            a.u_peak,
+            a.u_sing_gap,
+            a.glc.0,
+            a.glc.1
+        );
+        assert!(sd.miss < MISS_TOL, "miss {}", sd.miss);
+        assert!(sd.t_final < d.t_final);
+        // The torque is off the limit on the whole arc, and the arc is a minimum (GLC).
+        assert!(a.u_peak < 0.9 && a.glc.0 > 0.0);
+        s_peaks.push(a.s_peak);
+        if sd.values.len() >= 10 {
+            assert!(c.holds(1e-3 * sd.t_final, 1e-5), "{c:?}");
+        }
+    }
+    let best = sing.last().expect("a singular design");
+    // Faster than the bang-bang family: the 4-switch optimum above and the 6-switch one
+    // (T = 9.133314352 s, measured with max_switches = 6, README "Maneuver design").
+    assert!(best.t_final < 9.133314352 && best.t_final < d.t_final - 3e-4);
+    // |S| on the arc falls from 5 to 10 cells (at 20 it is at the noise of the costates).
+    assert!(s_peaks[1] < 0.5 * s_peaks[0], "{s_peaks:?}");
+    // A slightly shorter T cannot reach the target with this structure.
+    for f in [0.999, 0.99] {
+        let m = min_miss_singular(&mut shooter, best, f * best.t_final);
+        println!("bang-singular-bang at T = {f} T*: least miss {m:.3e}");
+        assert!(m > 1e2 * MISS_TOL);
+    }
+    // The model file form: a `table` profile with `hold` in place of the torquer's, read back
+    // and run by the zero-order solution.
+    let Profile::Table { t, value, .. } = best.profile() else {
+        panic!("not a table")
+    };
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let text = std::fs::read_to_string(&model.source).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("profile = "))
+        .expect("the torquer's profile line");
+    let text = text.replace(
+        line,
+        &format!(
+            "profile = {{ kind = \"table\", t = [{}], value = [{}], interpolation = \"hold\" }}",
+            list(&t),
+            list(&value)
+        ),
+    );
+    let written =
+        Model::from_str(&text, "maneuver_singular.toml").unwrap_or_else(|e| panic!("{e}"));
+    let miss = shooter
+        .miss(&written.torquers[0].profile, best.t_final)
+        .unwrap()
+        .amax();
+    println!("zero-order run of the model file with the singular design: miss {miss:.2e}");
+    assert!(miss < MISS_TOL);
+    casadi_singular_agrees(best);
 
     // The smoothed profile: same duration, same rigid target, less residual vibration.
     let sm = smooth(&mut shooter, &d, 0.5).unwrap_or_else(|e| panic!("{e}"));
