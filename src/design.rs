@@ -213,25 +213,35 @@ fn after(v: &Vibration, t0: f64) -> (f64, f64, f64, f64) {
 const PMP_SWITCH_TOL: f64 = 1e-3;
 const PMP_H_TOL: f64 = 1e-5;
 
-fn pmp_lines(p: &PmpCheck, d: &Design, names: &[String]) -> String {
+/// The verdict and the figures of a Pontryagin check; `label` starts the verdict line
+/// (`Pontryagin check` for the designed profile).
+fn pmp_lines(p: &PmpCheck, d: &Design, names: &[String], label: &str) -> String {
     let mut s = String::new();
-    let passed = p.holds(PMP_SWITCH_TOL * d.t_final, PMP_H_TOL);
+    let t_f = p.t.last().copied().unwrap_or(d.t_final);
+    let passed = p.holds(PMP_SWITCH_TOL * t_f, PMP_H_TOL);
     let _ = writeln!(
         s,
-        "Pontryagin check: {}",
-        if passed {
+        "{label}: {}",
+        if passed && p.arc.is_some() {
+            format!(
+                "PASSED (S changes sign at the switches only and u = -M sign S on the bang arcs; \
+                 on the free arc |S| <= {:.0e} max |S|, |u| < M and the generalized \
+                 Legendre-Clebsch condition holds; H constant)",
+                maneuver::ARC_S_TOL
+            )
+        } else if passed {
             "PASSED (S changes sign at the switches only, u = -M sign S everywhere, H constant)"
                 .to_string()
         } else {
             let mut why = Vec::new();
-            if p.sign_changes.len() != d.switches.len() || p.extra_sign_changes > 0 {
+            if p.sign_changes.len() != p.switches_checked || p.extra_sign_changes > 0 {
                 why.push(format!(
                     "S changes sign {} times for {} switches",
                     p.sign_changes.len(),
-                    d.switches.len()
+                    p.switches_checked
                 ));
             }
-            if p.switch_offset > PMP_SWITCH_TOL * d.t_final {
+            if p.switch_offset > PMP_SWITCH_TOL * t_f {
                 why.push(format!("a switch is {:.2e} s from S = 0", p.switch_offset));
             }
             if let Some((a, b)) = p.wrong_window {
@@ -251,6 +261,24 @@ fn pmp_lines(p: &PmpCheck, d: &Design, names: &[String]) -> String {
             }
             if p.h_spread > PMP_H_TOL {
                 why.push(format!("H varies by {:.2e}", p.h_spread));
+            }
+            if let Some(a) = &p.arc {
+                if a.s_peak > maneuver::ARC_S_TOL {
+                    why.push(format!(
+                        "|S| reaches {:.2e} of its peak on the free arc (tolerance {:.0e})",
+                        a.s_peak,
+                        maneuver::ARC_S_TOL
+                    ));
+                }
+                if a.u_peak >= 1.0 {
+                    why.push("the torque reaches the limit on the free arc".into());
+                }
+                if a.glc.0 < 0.0 {
+                    why.push(format!(
+                        "the generalized Legendre-Clebsch condition fails ({:.2e})",
+                        a.glc.0
+                    ));
+                }
             }
             format!("FAILED ({})", why.join("; "))
         }
@@ -400,7 +428,21 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     }
 
     let pmp = maneuver::pmp_check(&shooter, &d, 2001).map_err(|e| anyhow!(e))?;
-    summary.push_str(&pmp_lines(&pmp, &d, &shooter.names));
+    // Where the bang-bang check shows the signature of a singular arc (u S > 0 only where |S|
+    // hovers near zero), the bang-singular-bang design follows, and its check is the verdict.
+    let singular_arc = !pmp.holds(PMP_SWITCH_TOL * d.t_final, PMP_H_TOL)
+        && pmp.wrong_window.is_some()
+        && pmp.wrong_peak < 1e-2;
+    summary.push_str(&pmp_lines(
+        &pmp,
+        &d,
+        &shooter.names,
+        if singular_arc {
+            "Pontryagin check of the bang-bang profile"
+        } else {
+            "Pontryagin check"
+        },
+    ));
     let w = &mut summary;
     let k = d.switches.len();
     for f in [0.99, 0.95] {
@@ -415,7 +457,17 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             k + 1
         );
     }
-    write_switching(&args.out, &pmp, &d)?;
+    write_switching(
+        &args.out,
+        "switching_function",
+        &pmp,
+        &d.profile(),
+        shooter.max_torque,
+    )?;
+    if singular_arc {
+        singular_section(args, &text, &mut shooter, &d, &pmp, &mut summary)?;
+    }
+    let w = &mut summary;
 
     let sm = maneuver::smooth(&mut shooter, &d, args.ramp_fraction).map_err(|e| anyhow!(e))?;
     let smooth_text = with_profile(&text, &args.model, shooter.torquer, &sm.profile)?;
@@ -470,8 +522,127 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_switching(dir: &Path, p: &PmpCheck, d: &Design) -> Result<()> {
-    let prof = d.profile();
+/// The cell counts of the bang-singular-bang design (each twice the one before).
+const SINGULAR_CELLS: [usize; 3] = [5, 10, 20];
+
+/// The bang-singular-bang design that follows a bang-bang one whose check shows a singular arc:
+/// its figures for every cell count, `maneuver_singular.toml` read back and run, shorter times,
+/// its switching function, and the verdict `Pontryagin check: ...` of the finest.
+fn singular_section(
+    args: &DesignArgs,
+    text: &str,
+    shooter: &mut maneuver::Shooter,
+    d: &Design,
+    pmp: &PmpCheck,
+    summary: &mut String,
+) -> Result<()> {
+    let start = Instant::now();
+    let runs = shooter.runs;
+    let designs =
+        maneuver::design_singular(shooter, d, pmp, &SINGULAR_CELLS).map_err(|e| anyhow!(e))?;
+    let wall = start.elapsed().as_secs_f64();
+    let (wa, wb) = pmp.wrong_window.unwrap_or((0.0, 0.0));
+    let _ = writeln!(
+        summary,
+        "bang-singular-bang (the bang-bang check shows a singular arc on [{wa:.4}, {wb:.4}] s): \
+         bang arcs and a free arc of K cells, the cell torques from the closed-form singular \
+         control u_sing = -lambda^T [f,[f,b]] / lambda^T [b,[f,b]], the durations descended to \
+         the least T on the target ({} zero-order runs, {wall:.1} s):",
+        shooter.runs - runs
+    );
+    let mut checks = Vec::new();
+    for sd in &designs {
+        let c = maneuver::pmp_check_singular(shooter, sd, 2001).map_err(|e| anyhow!(e))?;
+        let a = c.arc.as_ref().ok_or_else(|| anyhow!("no arc check"))?;
+        let _ =
+            writeln!(
+            summary,
+            "  {:2} cells: T = {:.10} s, miss {:.2e}, switches {:?} s, free arc [{:.6}, {:.6}] s; \
+             on it |S|/max|S| <= {:.2e}, |u|/M <= {:.4}, cells - u_sing <= {:.2e} M, \
+             -d/du(d2S/dt2)/max|S| in [{:.3e}, {:.3e}] s^-2 (GLC: >= 0); check {}",
+            sd.values.len(),
+            sd.t_final,
+            sd.miss,
+            sd.switches().iter().map(|x| format!("{x:.6}")).collect::<Vec<_>>(),
+            sd.t_a,
+            sd.t_b,
+            a.s_peak,
+            a.u_peak,
+            a.u_sing_gap,
+            a.glc.0,
+            a.glc.1,
+            if c.holds(PMP_SWITCH_TOL * sd.t_final, PMP_H_TOL) {
+                "PASSED"
+            } else {
+                "FAILED"
+            }
+        );
+        checks.push(c);
+    }
+    let (sd, c) = match (designs.last(), checks.last()) {
+        (Some(sd), Some(c)) => (sd, c),
+        _ => bail!("no bang-singular-bang design"),
+    };
+    let _ =
+        writeln!(
+        summary,
+        "designed (bang-singular-bang, {} cells): T = {:.10} s ({:.3e} s less than the bang-bang \
+         profile), {} N m first, switches at {:?} s, free arc [{:.9}, {:.9}] s, cell torques {:?} \
+         N m, then {} N m",
+        sd.values.len(),
+        sd.t_final,
+        d.t_final - sd.t_final,
+        sd.sign * sd.max_torque,
+        sd.switches().iter().map(|x| format!("{x:.9}")).collect::<Vec<_>>(),
+        sd.t_a,
+        sd.t_b,
+        sd.values.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>(),
+        sd.after_sign * sd.max_torque
+    );
+    let path = args.out.join("maneuver_singular.toml");
+    std::fs::write(
+        &path,
+        with_profile(text, &args.model, shooter.torquer, &sd.profile())?,
+    )?;
+    let written = Model::from_file(&path).map_err(|e| anyhow!("{e}"))?;
+    let miss = shooter
+        .miss(&written.torquers[shooter.torquer].profile, sd.t_final)
+        .map_err(|e| anyhow!(e))?;
+    let _ = writeln!(
+        summary,
+        "zero-order run of {}: target missed by {:.2e} at most (tolerance {MISS_TOL:.0e})",
+        path.display(),
+        miss.amax()
+    );
+    let mut pl = pmp_lines(c, d, &shooter.names, "Pontryagin check");
+    // The switch lines of `pmp_lines` name the bang-bang's switches; the verdict is the line.
+    pl = pl.lines().next().unwrap_or_default().to_string() + "\n";
+    summary.push_str(&pl);
+    for f in [0.999, 0.99] {
+        let m = maneuver::min_miss_singular(shooter, sd, f * sd.t_final);
+        let _ = writeln!(
+            summary,
+            "shorter (bang-singular-bang): T = {f} T* = {:.6} s: least miss {m:.3e}",
+            f * sd.t_final
+        );
+    }
+    write_switching(
+        &args.out,
+        "switching_function_singular",
+        c,
+        &sd.profile(),
+        sd.max_torque,
+    )?;
+    Ok(())
+}
+
+fn write_switching(
+    dir: &Path,
+    name: &str,
+    p: &PmpCheck,
+    prof: &Profile,
+    max_torque: f64,
+) -> Result<()> {
     let mut csv = String::from("t,switching_function,hamiltonian,torque\n");
     for i in 0..p.t.len() {
         let _ = writeln!(
@@ -483,7 +654,7 @@ fn write_switching(dir: &Path, p: &PmpCheck, d: &Design) -> Result<()> {
             prof.value(p.t[i])
         );
     }
-    std::fs::write(dir.join("switching_function.csv"), csv)?;
+    std::fs::write(dir.join(format!("{name}.csv")), csv)?;
     let smax = p.s.iter().map(|x| x.abs()).fold(0.0, f64::max).max(1e-300);
     let series = vec![
         Series {
@@ -499,12 +670,12 @@ fn write_switching(dir: &Path, p: &PmpCheck, d: &Design) -> Result<()> {
             points: p
                 .t
                 .iter()
-                .map(|&t| (t, -prof.value(t) / d.amplitude.abs()))
+                .map(|&t| (t, -prof.value(t) / max_torque))
                 .collect(),
         },
     ];
     line_chart(
-        &dir.join("switching_function"),
+        &dir.join(name),
         "Switching function of the designed maneuver (PMP: u = -M sign S)",
         "t (s)",
         "normalised",

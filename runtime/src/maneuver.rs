@@ -20,7 +20,17 @@
 //! 4. [`min_miss_at`] shows that a shorter `T` cannot reach the target: the least miss over all
 //!    switch times at that `T` is positive;
 //! 5. [`smooth`] redesigns a [`Profile::VersineSwitched`] of the same duration that reaches the
-//!    same target (its amplitude and switch times solved for, its ramp fixed).
+//!    same target (its amplitude and switch times solved for, its ramp fixed);
+//! 6. where the check of step 3 shows a singular arc (`u S > 0` only where `|S|` hovers about
+//!    zero), [`design_singular`] designs the bang-singular-bang profile: bang arcs around a free
+//!    arc `[t_a, t_b]` on which the torque is piecewise constant on `K` cells. The cells are set
+//!    to the closed-form singular control `u_sing = -lambda^T [f,[f,b]] / lambda^T [b,[f,b]]`
+//!    (from `S = dS/dt = d2S/dt2 = 0`, with `dS/dt = lambda^T [f,b]` and
+//!    `d2S/dt2 = lambda^T [f,[f,b]] + u lambda^T [b,[f,b]]`, Lie brackets by central
+//!    differences), the durations restored and descended to the least `T`, and the two repeated
+//!    to a fixed point; [`pmp_check_singular`] adds the arc's conditions (`S = 0`, `|u| < M`, the
+//!    generalized Legendre-Clebsch condition `-d/du (d2S/dt2) >= 0`) and [`min_miss_singular`]
+//!    the shorter times.
 //!
 //! Levenberg-Marquardt is written here (a dozen lines on nalgebra) rather than taken from a crate
 //! because the residual is an ODE solution that can fail (a singular attitude); a failed
@@ -1287,8 +1297,9 @@ pub fn design_singular(
         for _ in 0..SINGULAR_ITER {
             cur = shortest_durations(shooter, &cur)?;
             // The torque on the cells from the costates: the closed-form singular control,
-            // its mean on each cell (within the limits).
-            let check = pmp_check_singular(shooter, &cur, 1001)?;
+            // its mean on each cell (within the limits). 401 grid points: 3 200 RK4 steps of the
+            // costates, 3 more points a cell on the arc.
+            let check = pmp_check_singular(shooter, &cur, 401)?;
             let arc = check.arc.as_ref().ok_or("no arc check")?;
             let moved = cur
                 .values
