@@ -557,8 +557,8 @@ fn singular_section(
         let _ =
             writeln!(
             summary,
-            "  {:2} cells: T = {:.10} s, miss {:.2e}, switches {:?} s, free arc [{:.6}, {:.6}] s; \
-             on it |S|/max|S| <= {:.2e}, |u|/M <= {:.4}, cells - u_sing <= {:.2e} M, \
+            "  {:2} cells: T = {:.10} s, miss {:.2e}, switches {:?} s, free arc [{:.6}, {:.6}] s \
+             (a sign change of S {:.1e} s from a junction); on it |S|/max|S| <= {:.2e}, |u|/M <= {:.4}, cells - u_sing <= {:.2e} M, \
              -d/du(d2S/dt2)/max|S| in [{:.3e}, {:.3e}] s^-2 (GLC: >= 0); check {}",
             sd.values.len(),
             sd.t_final,
@@ -566,6 +566,7 @@ fn singular_section(
             sd.switches().iter().map(|x| format!("{x:.6}")).collect::<Vec<_>>(),
             sd.t_a,
             sd.t_b,
+            a.junction_offset,
             a.s_peak,
             a.u_peak,
             a.u_sing_gap,

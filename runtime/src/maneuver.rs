@@ -844,6 +844,9 @@ pub struct ArcCheck {
     pub t_b: f64,
     /// Largest `|S| / max |S|` on the arc (zero on a singular arc; the cells make it finite).
     pub s_peak: f64,
+    /// Largest distance (s) of a sign change of `S` from a junction `t_a`, `t_b` within 1e-3 T
+    /// of it (0 if none): such a change is the junction's, not an extra one.
+    pub junction_offset: f64,
     /// Largest `|u| / M` on the arc (below 1: the torque is off the limit).
     pub u_peak: f64,
     /// The closed-form singular control `u_sing = -lambda^T [f,[f,b]] / lambda^T [b,[f,b]]`
@@ -1063,6 +1066,24 @@ fn check_profile(
             sign_changes.push(r);
         }
     }
+    // A sign change within 1e-3 T of a junction of the free arc (the tolerance `flexmb design`
+    // gives the switches) is the junction's: `S` leaves zero there, and the junction is placed
+    // to that accuracy. The grid points between them are not counted as the wrong sign.
+    let junction_tol = 1e-3 * t_f;
+    let mut junction_offset = 0.0f64;
+    let mut near_junction: Vec<(f64, f64)> = Vec::new();
+    if let Some(a) = arc {
+        sign_changes.retain(|&r| {
+            for j in [a.t_a, a.t_b] {
+                if (r - j).abs() <= junction_tol {
+                    junction_offset = junction_offset.max((r - j).abs());
+                    near_junction.push((r.min(j), r.max(j)));
+                    return false;
+                }
+            }
+            true
+        });
+    }
     let switch_offset = switches
         .iter()
         .map(|sw| {
@@ -1080,6 +1101,11 @@ fn check_profile(
         .iter()
         .copied()
         .filter(|&g| u[g] * s[g] > 0.0)
+        .filter(|&g| {
+            !near_junction
+                .iter()
+                .any(|&(lo, hi)| grid[g] >= lo - 1e-12 && grid[g] <= hi + 1e-12)
+        })
         .collect();
     let wrong_sign = wrong.len();
     let smax_n = s.iter().map(|x| x.abs()).fold(0.0, f64::max);
@@ -1095,9 +1121,12 @@ fn check_profile(
         .map(|g| s[g].abs() / smax_n)
         .fold(f64::INFINITY, f64::min);
     let arc_check = match arc {
-        Some(a) => Some(arc_check(
-            shooter, a, &grid, &out, &s, &u, &nu, k, smax_n, n, m,
-        )?),
+        Some(a) => Some(
+            arc_check(shooter, a, &grid, &out, &s, &u, &nu, k, smax_n, n, m).map(|c| ArcCheck {
+                junction_offset,
+                ..c
+            })?,
+        ),
         None => None,
     };
     Ok(PmpCheck {
@@ -1534,6 +1563,7 @@ fn arc_check(
         u_sing_cells.push(mean);
     }
     Ok(ArcCheck {
+        junction_offset: 0.0,
         t_a: a.t_a,
         t_b: a.t_b,
         s_peak,

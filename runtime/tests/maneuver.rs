@@ -135,17 +135,18 @@ fn casadi_agrees(d: &Design) {
 }
 
 /// The independent check of the bang-singular-bang design: `scripts/min_time.py --singular`
-/// (IPOPT over the durations and the cell torques, CVODES pieces) from flexmb's times rounded to
-/// 0.01 s and its cell torques to 1 N m (from zero torques on the arc IPOPT falls back to the
-/// 2-switch bang-bang local minimum, the free arc shrunk to nothing). Skipped as
-/// [`casadi_agrees`].
+/// (IPOPT over the durations and the cell torques, CVODES pieces, the planar equations written
+/// from scratch) from flexmb's design. Skipped as [`casadi_agrees`].
 fn casadi_singular_agrees(d: &SingularDesign) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| root.join("target"));
     let program = std::env::var("FLEXMB_PYTHON").unwrap_or_else(|_| "python3".into());
-    let round = |x: f64| format!("{:.2}", x);
+    // Full precision: from flexmb's times rounded to 0.01 s IPOPT (limited-memory Hessian)
+    // wanders off to a 3-switch bang-bang local minimum (T = 13.47 s); from flexmb's answer it
+    // checks that it is a local minimum of the independent equations, and where.
+    let round = |x: f64| format!("{x:?}");
     let sw = d.switches();
     let out = std::process::Command::new(&program)
         .env("PYTHONPATH", target.join("flexmb-python"))
@@ -168,7 +169,7 @@ fn casadi_singular_agrees(d: &SingularDesign) {
             "--u",
             &d.values
                 .iter()
-                .map(|u| format!("{u:.0}"))
+                .map(|u| format!("{u:?}"))
                 .collect::<Vec<_>>()
                 .join(","),
         ])
@@ -412,7 +413,7 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
         );
         println!(
             "  PMP: holds {}, sign changes {:?} (offset {:.2e} s, extra {}), wrong sign {} {:?}, \
-             H spread {:.2e}; on the arc |S|/max|S| <= {:.2e}, |u|/M <= {:.4}, cells - u_sing \
+             H spread {:.2e}; junction offset {:.2e} s; on the arc |S|/max|S| <= {:.2e}, |u|/M <= {:.4}, cells - u_sing \
              <= {:.2e} M, GLC -d/du(d2S/dt2)/max|S| in [{:.3e}, {:.3e}] s^-2",
             c.holds(1e-3 * sd.t_final, 1e-5),
             c.sign_changes,
@@ -421,6 +422,7 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
             c.wrong_sign,
             c.wrong_window,
             c.h_spread,
+            a.junction_offset,
             a.s_peak,
             a.u_peak,
             a.u_sing_gap,
