@@ -442,8 +442,15 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
     // Faster than the bang-bang family: the 4-switch optimum above and the 6-switch one
     // (T = 9.133314352 s, measured with max_switches = 6, README "Maneuver design").
     assert!(best.t_final < 9.133314352 && best.t_final < d.t_final - 3e-4);
-    // |S| on the arc falls from 5 to 10 cells (at 20 it is at the noise of the costates).
-    assert!(s_peaks[1] < 0.5 * s_peaks[0], "{s_peaks:?}");
+    // |S| on the arc: with the cells at the closed-form singular control it is near the noise
+    // of the costates' finite differences at every K (measured 1.3e-5, 1.2e-5, 4.9e-6 for 5,
+    // 10, 20 cells), far below the 2.9e-3 where the 4-switch bang-bang's S hovers.
+    assert!(s_peaks.iter().all(|&x| x < 1e-4), "{s_peaks:?}");
+    assert!(s_peaks[2] < s_peaks[0], "{s_peaks:?}");
+    // T falls as the cells are refined.
+    assert!(sing
+        .windows(2)
+        .all(|w| w[1].t_final <= w[0].t_final + 1e-10));
     // A slightly shorter T cannot reach the target with this structure.
     for f in [0.999, 0.99] {
         let m = min_miss_singular(&mut shooter, best, f * best.t_final);
