@@ -24,8 +24,9 @@ is solved twice with IPOPT (shipped with casadi):
    --after-sign SIGN [--u U1,..,UK]`): bang arcs of free durations before and after a free arc
    of free duration, on which u is piecewise constant on K equal cells with values free within
    the bounds; min T. Where the optimum has a singular arc this is the structure that meets
-   Pontryagin's conditions (flexmb's `maneuver::design_singular`); its T, arc and cells are
-   flexmb's independent check.
+   Pontryagin's conditions (flexmb's `maneuver::design_singular`). NOTE: on the three-beam scene
+   IPOPT (limited-memory Hessian) does not stay at flexmb's design even started from it: the free
+   arc is flat in T and it ends at a bang-bang local minimum (README "Maneuver design").
 
 Usage: python3 scripts/min_time.py MODEL.toml [--json]   (PYTHONPATH must hold casadi 3.6.7, e.g.
 target/flexmb-python, which the build installs). Reads the beams' length, diameter and density,

@@ -864,8 +864,10 @@ pub struct ArcCheck {
 }
 
 /// `|S| / max |S|` allowed on a free arc for [`PmpCheck::holds`]: the torque there is piecewise
-/// constant on cells, and `S` vanishes on the arc only as the cells shrink (measured
-/// 1.6e-4 with 20 cells on the three-beam maneuver, README "Maneuver design").
+/// constant on cells set from the closed-form singular control, and `S` on the arc is at the
+/// noise of the costates' finite differences (measured
+/// 1.3e-5, 1.2e-5 and 4.9e-6 with 5, 10 and 20 cells on the three-beam maneuver, README
+/// "Maneuver design"; the 4-switch bang-bang's S hovers at 2.9e-3).
 pub const ARC_S_TOL: f64 = 1e-3;
 
 impl PmpCheck {
