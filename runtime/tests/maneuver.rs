@@ -1,6 +1,7 @@
 //! Minimum-time maneuver design (runtime/src/maneuver.rs): the textbook answer for one rigid
-//! body, and on the three-beam example the target reached, a shorter time not reachable and
-//! Pontryagin's conditions met; the smoothed profile reaches the same target.
+//! body, and on the three-beam example the target reached, a shorter time not reachable, the
+//! bang-bang family failing Pontryagin's sign condition on a singular arc and the
+//! bang-singular-bang design meeting it; the smoothed profile reaches the same target.
 
 use flexmb_runtime::maneuver::*;
 use flexmb_runtime::model::*;
@@ -297,6 +298,109 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
     assert!(wa > d.switches[1] && d.switches[2..].iter().all(|&s| s > wa && s < wb));
 
     casadi_agrees(&d);
+
+    // The bang-singular-bang design from that window: bang arcs, a free arc of 5, 10, 20 cells.
+    let sing =
+        design_singular(&mut shooter, &d, &pmp, &[5, 10, 20]).unwrap_or_else(|e| panic!("{e}"));
+    let mut s_peaks = Vec::new();
+    for sd in &sing {
+        let c = pmp_check_singular(&shooter, sd, 2001).unwrap_or_else(|e| panic!("{e}"));
+        let a = c.arc.as_ref().expect("arc check");
+        println!(
+            "bang-singular-bang, {} cells: T = {:.10} s, miss {:.2e}, switches {:?}, free arc \
+             [{:.6}, {:.6}] s, cells {:?} N m",
+            sd.values.len(),
+            sd.t_final,
+            sd.miss,
+            sd.switches(),
+            sd.t_a,
+            sd.t_b,
+            sd.values
+                .iter()
+                .map(|v| (v * 100.0).round() / 100.0)
+                .collect::<Vec<_>>()
+        );
+        println!(
+            "  PMP: holds {}, sign changes {:?} (offset {:.2e} s, extra {}), wrong sign {} {:?}, \
+             H spread {:.2e}; junction offset {:.2e} s; on the arc |S|/max|S| <= {:.2e}, |u|/M <= {:.4}, cells - u_sing \
+             <= {:.2e} M, GLC -d/du(d2S/dt2)/max|S| in [{:.3e}, {:.3e}] s^-2",
+            c.holds(1e-3 * sd.t_final, 1e-5),
+            c.sign_changes,
+            c.switch_offset,
+            c.extra_sign_changes,
+            c.wrong_sign,
+            c.wrong_window,
+            c.h_spread,
+            a.junction_offset,
+            a.s_peak,
+            a.u_peak,
+            a.u_sing_gap,
+            a.glc.0,
+            a.glc.1
+        );
+        assert!(sd.miss < MISS_TOL, "miss {}", sd.miss);
+        assert!(sd.t_final < d.t_final);
+        // The torque is off the limit on the whole arc, and the arc is a minimum (GLC).
+        assert!(a.u_peak < 0.9 && a.glc.0 > 0.0);
+        s_peaks.push(a.s_peak);
+        if sd.values.len() >= 10 {
+            assert!(c.holds(1e-3 * sd.t_final, 1e-5), "{c:?}");
+        }
+    }
+    let best = sing.last().expect("a singular design");
+    // Faster than the bang-bang family: the 4-switch optimum above and the 6-switch one
+    // (T = 9.133314352 s, measured with max_switches = 6, README "Maneuver design").
+    assert!(best.t_final < 9.133314352 && best.t_final < d.t_final - 3e-4);
+    // |S| on the arc: with the cells at the closed-form singular control it is near the noise
+    // of the costates' finite differences at every K (measured 1.3e-5, 1.2e-5, 4.9e-6 for 5,
+    // 10, 20 cells), far below the 2.9e-3 where the 4-switch bang-bang's S hovers.
+    assert!(s_peaks.iter().all(|&x| x < 1e-4), "{s_peaks:?}");
+    assert!(s_peaks[2] < s_peaks[0], "{s_peaks:?}");
+    // T falls as the cells are refined.
+    assert!(sing
+        .windows(2)
+        .all(|w| w[1].t_final <= w[0].t_final + 1e-10));
+    // A slightly shorter T cannot reach the target with this structure.
+    for f in [0.999, 0.99] {
+        let m = min_miss_singular(&mut shooter, best, f * best.t_final);
+        println!("bang-singular-bang at T = {f} T*: least miss {m:.3e}");
+        assert!(m > 1e2 * MISS_TOL);
+    }
+    // The model file form: a `table` profile with `hold` in place of the torquer's, read back
+    // and run by the zero-order solution.
+    let Profile::Table { t, value, .. } = best.profile() else {
+        panic!("not a table")
+    };
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let text = std::fs::read_to_string(&model.source).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("profile = "))
+        .expect("the torquer's profile line");
+    let text = text.replace(
+        line,
+        &format!(
+            "profile = {{ kind = \"table\", t = [{}], value = [{}], interpolation = \"hold\" }}",
+            list(&t),
+            list(&value)
+        ),
+    );
+    let written =
+        Model::from_str(&text, "maneuver_singular.toml").unwrap_or_else(|e| panic!("{e}"));
+    let miss = shooter
+        .miss(&written.torquers[0].profile, best.t_final)
+        .unwrap()
+        .amax();
+    println!("zero-order run of the model file with the singular design: miss {miss:.2e}");
+    assert!(miss < MISS_TOL);
+    // NOTE: no CasADi check of the singular design yet: `scripts/min_time.py --singular` (IPOPT,
+    // limited-memory Hessian) started from this design, or from it rounded, leaves it for the
+    // 2-switch (T = 9.1494 s) or 3-switch bang-bang local minimum; the flat free arc defeats it.
 
     // The smoothed profile: same duration, same rigid target, less residual vibration.
     let sm = smooth(&mut shooter, &d, 0.5).unwrap_or_else(|e| panic!("{e}"));
