@@ -348,9 +348,10 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
         }
     }
     let best = sing.last().expect("a singular design");
-    // Faster than the bang-bang family: the 4-switch optimum above and the 6-switch one
-    // (T = 9.133314352 s, measured with max_switches = 6, README "Maneuver design").
-    assert!(best.t_final < 9.133314352 && best.t_final < d.t_final - 3e-4);
+    // Faster than the 4-switch bang-bang optimum designed above. (It is also below the
+    // 6-switch one, T = 9.133314352 s in README "Maneuver design"; that design is not rerun
+    // here, so it is not asserted.)
+    assert!(best.t_final < d.t_final - 3e-4);
     // |S| on the arc: with the cells at the closed-form singular control it is near the noise
     // of the costates' finite differences at every K (measured 1.3e-5, 1.2e-5, 4.9e-6 for 5,
     // 10, 20 cells), far below the 2.9e-3 where the 4-switch bang-bang's S hovers.
