@@ -44,13 +44,19 @@ pub struct ObserverWeights {
     pub initial: f64,
 }
 
+/// The defaults put the observer's bandwidth at the plant's: on the three-beam example the fastest
+/// eigenvalue of the output-feedback loop is 400 rad/s (the plant's fastest mode ~320 rad/s), and
+/// `S(0) = 1e-4` is the variance of a 1 cm error. The earlier defaults (`W = 100`, `V` = 1e-6 /
+/// 1e-8, `S(0) = 1e-2`) gave 3.5e4 rad/s and `L(0)` ~ 2e6: an observer far faster than anything
+/// it observes, whose start made every explicit integrator take steps of 1e-8 s, for a worse
+/// estimate (README, Output feedback, has both).
 impl Default for ObserverWeights {
     fn default() -> Self {
         ObserverWeights {
-            process: 100.0,
-            velocity_noise: 1e-6,
-            angle_noise: 1e-8,
-            initial: 1e-2,
+            process: 1.0,
+            velocity_noise: 1e-4,
+            angle_noise: 1e-6,
+            initial: 1e-4,
         }
     }
 }

@@ -402,7 +402,7 @@ fn observer_table_is_read_and_bad_values_are_refused_with_the_place() {
     let o = m.lqr.unwrap().observer.unwrap();
     assert_eq!(
         (o.initial_error, o.process, o.velocity_noise),
-        (0.02, 50.0, 1e-6)
+        (0.02, 50.0, ObserverWeights::default().velocity_noise)
     );
     let e = with("[control.observer]\nvelocity_noise = -1.0\n")
         .unwrap_err()

@@ -633,13 +633,13 @@ pub struct LqrWeights {
 /// initial estimate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObserverSettings {
-    /// Process noise intensity on every velocity row (default 100).
+    /// Process noise intensity on every velocity row (default 1).
     pub process: f64,
-    /// Noise variance of a velocity sensor, (m/s)^2 s (default 1e-6).
+    /// Noise variance of a velocity sensor, (m/s)^2 s (default 1e-4).
     pub velocity_noise: f64,
-    /// Noise variance of an angle sensor, rad^2 s (default 1e-8).
+    /// Noise variance of an angle sensor, rad^2 s (default 1e-6).
     pub angle_noise: f64,
-    /// Initial covariance of every state (default 1e-2).
+    /// Initial covariance of every state (default 1e-4).
     pub initial: f64,
     /// The initial estimate is the true initial first-order state plus this on every elastic
     /// coordinate (m; default 0: the observer starts on the true state).

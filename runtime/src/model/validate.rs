@@ -947,11 +947,12 @@ impl<'a> Cx<'a> {
                 .transpose()
                 .map(|x| x.unwrap_or(default))
         };
+        let d = crate::observer::ObserverWeights::default();
         Ok(ObserverSettings {
-            process: pos("process", &r.process, 100.0)?,
-            velocity_noise: pos("velocity_noise", &r.velocity_noise, 1e-6)?,
-            angle_noise: pos("angle_noise", &r.angle_noise, 1e-8)?,
-            initial: pos("initial", &r.initial, 1e-2)?,
+            process: pos("process", &r.process, d.process)?,
+            velocity_noise: pos("velocity_noise", &r.velocity_noise, d.velocity_noise)?,
+            angle_noise: pos("angle_noise", &r.angle_noise, d.angle_noise)?,
+            initial: pos("initial", &r.initial, d.initial)?,
             initial_error: r
                 .initial_error
                 .as_ref()
@@ -1940,10 +1941,10 @@ fn hint(field: &str) -> String {
         "q_rate" => "give the weight of the elastic rates, zero or more, e.g. `q_rate = 1e2`",
         "r" => "give the weight of the actuator forces, positive, e.g. `r = 1.0`",
         "horizon" => "give the end of the LQR horizon in seconds, at most `t_end`, e.g. `horizon = 10.0`",
-        "process" => "give the observer's process noise intensity, e.g. `process = 100.0`",
-        "velocity_noise" => "give a velocity sensor's noise variance in (m/s)^2 s, e.g. `velocity_noise = 1e-6`",
-        "angle_noise" => "give an angle sensor's noise variance in rad^2 s, e.g. `angle_noise = 1e-8`",
-        "initial" => "give the initial covariance of every state, e.g. `initial = 1e-2`",
+        "process" => "give the observer's process noise intensity, e.g. `process = 1.0`",
+        "velocity_noise" => "give a velocity sensor's noise variance in (m/s)^2 s, e.g. `velocity_noise = 1e-4`",
+        "angle_noise" => "give an angle sensor's noise variance in rad^2 s, e.g. `angle_noise = 1e-6`",
+        "initial" => "give the initial covariance of every state, e.g. `initial = 1e-4`",
         "initial_error" => "give the initial estimate's error on every elastic coordinate in m, e.g. `initial_error = 0.01`",
         "lqr_step" => "give a step of the gain table of at most a tenth of the horizon, e.g. `step = 0.01`",
         "switches" => "give the switch times in seconds, increasing, after 0 and before `end`, e.g. `switches = [1.9, 3.8]`",
