@@ -248,6 +248,8 @@ impl Solution {
 /// first-order form `form` (`crate::lqr::design`; on the first-order state for the perturbed
 /// solution, on the nonlinear state for the nonlinear one), returned with the [`FirstOrder`] it
 /// was designed on. The zero-order solution has no actuators: its law is the inactive feedback.
+/// A design is made once per process and model (`designs`): the next solution of the same model
+/// gets the same law.
 ///
 /// [`Feedback`]: crate::control::Feedback
 /// [`FirstOrder`]: crate::first_order::FirstOrder
@@ -255,13 +257,7 @@ pub fn actuator_law(
     model: &Model,
     kind: SolutionKind,
     form: crate::model::FirstOrderForm,
-) -> Result<
-    (
-        std::sync::Arc<dyn crate::control::ActuatorLaw>,
-        Option<crate::first_order::FirstOrder>,
-    ),
-    crate::dynamics::DynamicsError,
-> {
+) -> Result<LawAndForm, crate::dynamics::DynamicsError> {
     let feedback = || std::sync::Arc::new(crate::control::Feedback::from_model(model));
     if model.control.law != crate::model::ControlLaw::Lqr
         || !model.control.enabled
@@ -269,6 +265,66 @@ pub fn actuator_law(
     {
         return Ok((feedback(), None));
     }
+    designs::get_or_design(model, kind, form, || design_law(model, kind, form))
+}
+
+/// The designs of [`actuator_law`] already made in this process. An LQR design integrates
+/// Riccati equations over the horizon (seconds); a run that builds several solutions of one model
+/// (both paths, a tolerance sweep, control on and off) would repeat the same design. The design
+/// is a pure function of the (prepared) model, the solution and the form, so it is kept under
+/// that key: the model's `Debug` text, which prints every value (f64 round-trip exact). The
+/// last [`designs::KEPT`] designs are kept; the lock is not held while designing.
+mod designs {
+    use super::{LawAndForm, SolutionKind};
+    use crate::model::{FirstOrderForm, Model};
+    use std::sync::Mutex;
+
+    pub(super) const KEPT: usize = 8;
+
+    type Entry = (String, SolutionKind, FirstOrderForm, LawAndForm);
+    static DESIGNS: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
+
+    pub(super) fn get_or_design(
+        model: &Model,
+        kind: SolutionKind,
+        form: FirstOrderForm,
+        design: impl FnOnce() -> Result<LawAndForm, crate::dynamics::DynamicsError>,
+    ) -> Result<LawAndForm, crate::dynamics::DynamicsError> {
+        let key = format!("{model:?}");
+        let found = |v: &Vec<Entry>| {
+            v.iter()
+                .find(|(k, s, f, _)| *k == key && *s == kind && *f == form)
+                .map(|(.., d)| d.clone())
+        };
+        // A poisoned lock (a panic while it was held) holds nothing wrong: the list is only
+        // pushed to and trimmed, so its entries are whole.
+        if let Some(d) = found(&DESIGNS.lock().unwrap_or_else(|p| p.into_inner())) {
+            return Ok(d);
+        }
+        let d = design()?;
+        let mut v = DESIGNS.lock().unwrap_or_else(|p| p.into_inner());
+        if found(&v).is_none() {
+            if v.len() == KEPT {
+                v.remove(0);
+            }
+            v.push((key, kind, form, d.clone()));
+        }
+        Ok(d)
+    }
+}
+
+/// A law and the first-order system it was designed on ([`actuator_law`]).
+type LawAndForm = (
+    std::sync::Arc<dyn crate::control::ActuatorLaw>,
+    Option<crate::first_order::FirstOrder>,
+);
+
+/// The LQR design behind [`actuator_law`] (uncached).
+fn design_law(
+    model: &Model,
+    kind: SolutionKind,
+    form: crate::model::FirstOrderForm,
+) -> Result<LawAndForm, crate::dynamics::DynamicsError> {
     let mut fo = crate::first_order::FirstOrder::new(model, form);
     let design = crate::lqr::design(&mut fo, model)?;
     if let Some(obs) = model.lqr.as_ref().and_then(|l| l.observer.as_ref()) {
