@@ -351,8 +351,22 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // The shooting integrates the zero-order equations (57) thousands of times: on the model's
+    // generated zero-order scene when there is one built from this file (the same equations,
+    // checked against the generic path to 1e-12 in tests/generated.rs), else on the generic one.
+    let generic = maneuver::Shooter::new(&model).map_err(|e| anyhow!(e))?;
+    let (shooter, shooting_on) = match args.path {
+        PathArg::Generic => (generic, "generic path (--path generic)".to_string()),
+        PathArg::Generated => match flexmb::generated::zero_order_for(&model, &text) {
+            Ok(run) => (
+                generic.with_run(run).map_err(|e| anyhow!(e))?,
+                "generated zero-order scene".to_string(),
+            ),
+            Err(why) => (generic, format!("generic path ({why})")),
+        },
+    };
     let start = Instant::now();
-    let (d, mut shooter) = maneuver::design(&model).map_err(|e| anyhow!(e))?;
+    let (d, mut shooter) = maneuver::design_with(&model, shooter).map_err(|e| anyhow!(e))?;
     let design_wall = start.elapsed().as_secs_f64();
     let mut summary = String::new();
     let w = &mut summary;
@@ -363,6 +377,7 @@ pub fn run(args: &DesignArgs) -> Result<()> {
         model.name, tq.name, shooter.max_torque
     );
     let _ = writeln!(w, "end conditions: {}", shooter.names.join(", "));
+    let _ = writeln!(w, "shooting on: {shooting_on}");
     for a in &d.attempts {
         // A piece that shrank to (nearly) nothing means the attempt is in effect a profile with
         // fewer switches: say so, or "3 switches reaches the target" misleads.

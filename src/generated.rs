@@ -73,6 +73,27 @@ pub fn dynamics_for(
     kind: SolutionKind,
     opts: &Options,
 ) -> Result<Box<dyn Dynamics>, String> {
+    factory_for(model, text, kind, opts)?.dynamics(model, opts)
+}
+
+/// The generated zero-order scene of `model` (read from `text`) as a system whose torque
+/// profiles the maneuver design replaces, or why there is none.
+pub fn zero_order_for(
+    model: &Model,
+    text: &str,
+) -> Result<Box<dyn flexmb_runtime::maneuver::Profiled>, String> {
+    let opts = Options::default();
+    factory_for(model, text, SolutionKind::Zero, &opts)?.profiled(model, &opts)
+}
+
+/// The registry entry of solution `kind` of `model` (read from `text`), checked against the
+/// text it was generated from, or why there is none.
+fn factory_for(
+    model: &Model,
+    text: &str,
+    kind: SolutionKind,
+    opts: &Options,
+) -> Result<&'static (dyn SceneFactory + Sync), String> {
     let found = match kind {
         SolutionKind::Perturbed => find_perturbed(
             &model.name,
@@ -117,5 +138,5 @@ pub fn dynamics_for(
             model.source.display()
         ));
     }
-    f.dynamics(model, opts)
+    Ok(f)
 }

@@ -81,6 +81,7 @@ pub fn sensor_values(sensors: Option<SensorFn>, n_act: usize, n_q: usize, x: &[f
 /// The actuators of a generated scene: the control law, called through [`ActuatorLaw`] on what
 /// the generated sensors measure, into fixed-size buffers (no allocation per call; the law's
 /// gain tables are built with the scene).
+#[derive(Clone)]
 pub struct Actuation<const NA: usize> {
     law: Arc<dyn ActuatorLaw>,
     active: bool,
@@ -307,6 +308,19 @@ pub trait SceneFactory {
     fn form(&self) -> Option<FirstOrderForm> {
         None
     }
+    /// This solution of `model` as a system whose torque profiles can be replaced, for the
+    /// maneuver design's shooting (`crate::maneuver::Shooter::with_run`).
+    fn profiled(
+        &'static self,
+        _model: &Model,
+        _opts: &Options,
+    ) -> Result<Box<dyn crate::maneuver::Profiled>, String> {
+        Err(format!(
+            "{}: the maneuver design shoots with the zero-order scene, not `{}`",
+            self.name(),
+            self.function()
+        ))
+    }
 }
 
 impl<
@@ -348,6 +362,13 @@ impl<
     fn dynamics(&'static self, model: &Model, opts: &Options) -> Result<Box<dyn Dynamics>, String> {
         Ok(Box::new(Scene::new(self, model, opts)?))
     }
+    fn profiled(
+        &'static self,
+        model: &Model,
+        opts: &Options,
+    ) -> Result<Box<dyn crate::maneuver::Profiled>, String> {
+        Ok(Box::new(Scene::new(self, model, opts)?))
+    }
     fn evaluate(&self, x: &[f64], tau: &[f64], force: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let (mut kin, mut mass, mut rhs) = ([0.0; NP], [0.0; NT], [0.0; NF]);
         let x: [f64; NX] = x.try_into().expect("state of the scene's dimension");
@@ -366,6 +387,7 @@ impl<
 
 /// A generated scene's solution as a [`Dynamics`]: allocation-free `rhs` on fixed-size working
 /// memory (the generated function, then its generated solve).
+#[derive(Clone)]
 pub struct Scene<
     const NX: usize,
     const NP: usize,
@@ -386,8 +408,8 @@ pub struct Scene<
     actuation: Actuation<NA>,
     segment_mid: Option<f64>,
     breakpoints: Vec<f64>,
-    /// The generic solution, for state names only (never on the hot path).
-    reference: Box<dyn Dynamics>,
+    /// The state names of the generic solution.
+    state_names: Vec<String>,
     names: Vec<String>,
     /// `(body, state index)` of every `theta_2` the generated function reads (a planar scene
     /// holds them at zero and reads none: its equations cannot reach the singularity).
@@ -461,7 +483,7 @@ impl<
             actuation,
             segment_mid: None,
             breakpoints,
-            reference,
+            state_names: (0..NX).map(|i| reference.state_name(i)).collect(),
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
             gimbal_checks: (spec.theta_2.iter().copied().enumerate())
                 .filter(|(_, i)| spec.reads.contains(i))
@@ -472,6 +494,17 @@ impl<
             dkin: vec![0.0; if spec.jacobian.is_some() { NP * NX } else { 0 }],
             dres: vec![0.0; if spec.jacobian.is_some() { NF * NX } else { 0 }],
         })
+    }
+
+    /// Replaces the profile of torquer `i` (index into `Model::torquers`), with its breakpoints
+    /// (as `ZeroOrder::set_profile` does on the generic path).
+    pub fn set_profile(&mut self, i: usize, profile: Profile) {
+        self.profiles[i] = profile;
+        let mut b = crate::model::profile_breakpoints(self.profiles.iter());
+        if let Some(spin) = &self.spin {
+            b.extend(spin.breakpoints());
+        }
+        self.breakpoints = crate::control::merged_breakpoints(b, self.actuation.breakpoints());
     }
 
     /// The time-given inputs at `t` (on the integrator's current piece): the torquers'
@@ -659,7 +692,24 @@ impl<
     }
 
     fn state_name(&self, i: usize) -> String {
-        self.reference.state_name(i)
+        self.state_names[i].clone()
+    }
+}
+
+impl<
+        const NX: usize,
+        const NP: usize,
+        const NF: usize,
+        const NT: usize,
+        const NU: usize,
+        const NA: usize,
+    > crate::maneuver::Profiled for Scene<NX, NP, NF, NT, NU, NA>
+{
+    fn set_profile(&mut self, torquer: usize, profile: Profile) {
+        Scene::set_profile(self, torquer, profile);
+    }
+    fn boxed(&self) -> Box<dyn crate::maneuver::Profiled> {
+        Box::new(self.clone())
     }
 }
 

@@ -45,10 +45,41 @@ use nalgebra::{DMatrix, DVector};
 /// Convergence tolerance of the shooting: the largest |miss| (rad, rad/s).
 pub const MISS_TOL: f64 = 1e-9;
 
+/// A zero-order system whose torquers' profiles the shooting replaces: the generic
+/// [`ZeroOrder`], or the model's generated zero-order scene (`crate::generated::Scene`, through
+/// `SceneFactory::profiled`), which evaluates the same equations (57) about 17 times faster.
+pub trait Profiled: Dynamics + Send {
+    /// Replaces the profile of torquer `torquer` (index into `Model::torquers`).
+    fn set_profile(&mut self, torquer: usize, profile: Profile);
+    /// A copy of the system.
+    fn boxed(&self) -> Box<dyn Profiled>;
+}
+
+impl Profiled for ZeroOrder {
+    fn set_profile(&mut self, torquer: usize, profile: Profile) {
+        ZeroOrder::set_profile(self, torquer, profile);
+    }
+    fn boxed(&self) -> Box<dyn Profiled> {
+        Box::new(self.clone())
+    }
+}
+
+/// The system a [`Shooter`] integrates.
+struct Run(Box<dyn Profiled>);
+
+impl Clone for Run {
+    fn clone(&self) -> Self {
+        Run(self.0.boxed())
+    }
+}
+
 /// The zero-order shooting map of a model's `[maneuver]`.
 #[derive(Clone)]
 pub struct Shooter {
+    /// The generic zero-order system: layout and torquer axes.
     sys: ZeroOrder,
+    /// What the shooting integrates: `sys` itself, or the generated scene of the same model.
+    run: Run,
     /// Index of the designed torquer.
     pub torquer: usize,
     /// Its limit (N m).
@@ -103,6 +134,7 @@ impl Shooter {
         }
         let names = conditions.iter().map(|c| sys.state_name(c.0)).collect();
         Ok(Shooter {
+            run: Run(Box::new(sys.clone())),
             x0: ZeroOrder::initial_state(model),
             sys,
             torquer: m.torquer,
@@ -118,9 +150,24 @@ impl Shooter {
         })
     }
 
+    /// The shooting on `run` instead of the generic zero-order system: a system of the same
+    /// model's equations (57) (the generated scene; its state must be the generic one's, which
+    /// `tests/generated.rs` checks to 1e-12 at random states).
+    pub fn with_run(mut self, run: Box<dyn Profiled>) -> Result<Shooter, String> {
+        if run.dim() != self.sys.dim() {
+            return Err(format!(
+                "the zero-order system to shoot with has {} states, the model's {}",
+                run.dim(),
+                self.sys.dim()
+            ));
+        }
+        self.run = Run(run);
+        Ok(self)
+    }
+
     /// The zero-order system with `profile` on the designed torquer.
-    pub fn system(&self, profile: &Profile) -> ZeroOrder {
-        let mut sys = self.sys.clone();
+    pub fn system(&self, profile: &Profile) -> Box<dyn Profiled> {
+        let mut sys = self.run.0.boxed();
         sys.set_profile(self.torquer, profile.clone());
         sys
     }
@@ -133,10 +180,10 @@ impl Shooter {
     /// The zero-order state at `t_end` under `profile`.
     pub fn end_state(&mut self, profile: &Profile, t_end: f64) -> Result<DVector<f64>, String> {
         self.runs += 1;
-        self.sys.set_profile(self.torquer, profile.clone());
+        self.run.0.set_profile(self.torquer, profile.clone());
         let mut last = self.x0.clone();
         integrate(
-            &mut self.sys,
+            self.run.0.as_mut(),
             self.x0.as_slice(),
             &[0.0, t_end],
             &self.settings,
@@ -572,8 +619,16 @@ pub fn time_guess(shooter: &mut Shooter) -> Result<f64, String> {
 
 /// Designs the minimum-time bang-bang maneuver of `model`'s `[maneuver]`.
 pub fn design(model: &Model) -> Result<(Design, Shooter), String> {
-    let mut shooter = Shooter::new(model)?;
-    let m = model.maneuver.as_ref().expect("checked by Shooter::new");
+    design_with(model, Shooter::new(model)?)
+}
+
+/// [`design`] with the given shooting map of `model` (for example on its generated zero-order
+/// scene, [`Shooter::with_run`]).
+pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shooter), String> {
+    let m = model
+        .maneuver
+        .as_ref()
+        .ok_or("the model has no `[maneuver]` section")?;
     let t_guess = time_guess(&mut shooter)?;
     let counts: Vec<usize> = match m.switches {
         Some(k) => vec![k],
@@ -732,7 +787,7 @@ pub fn min_miss_at(shooter: &mut Shooter, t_final: f64, k: usize, starts: &[Vec<
 /// The adjoint of the zero-order system run backward: state `[x, Lambda]` in `tau = T - t`,
 /// `dx/dtau = -f`, `dLambda/dtau = (df/dx)^T Lambda` (Jacobian by central differences).
 struct Adjoint {
-    sys: ZeroOrder,
+    sys: Box<dyn Profiled>,
     t_final: f64,
     n: usize,
     m: usize,
@@ -1438,8 +1493,8 @@ fn shortest_durations(
 /// `[X,Y] = DY X - DX Y`, directional derivatives by central differences. Along a trajectory
 /// `dS/dt = lambda^T [f,b]` and `d2S/dt2 = lambda^T [f,[f,b]] + u lambda^T [b,[f,b]]`.
 struct Brackets<'a> {
-    zero: &'a mut ZeroOrder,
-    one: &'a mut ZeroOrder,
+    zero: &'a mut dyn Profiled,
+    one: &'a mut dyn Profiled,
     t: f64,
     n: usize,
 }
@@ -1534,8 +1589,8 @@ fn arc_check(
         zero.begin_segment(t, t);
         one.begin_segment(t, t);
         let mut br = Brackets {
-            zero: &mut zero,
-            one: &mut one,
+            zero: zero.as_mut(),
+            one: one.as_mut(),
             t,
             n,
         };

@@ -152,6 +152,12 @@ impl ZeroOrder {
     pub fn set_profile(&mut self, i: usize, profile: Profile) {
         self.torquers[i].profile = profile;
         self.breakpoints = profile_breakpoints(self.torquers.iter().map(|t| &t.profile));
+        // A prescribed rotation's breakpoints stay (as in `new`).
+        if let Some((_, rotation)) = &self.prescribed {
+            self.breakpoints.extend(rotation.breakpoints());
+            self.breakpoints.sort_by(f64::total_cmp);
+            self.breakpoints.dedup();
+        }
     }
 
     /// The initial independent state from the model's `initial` tables.

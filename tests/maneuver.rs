@@ -2,6 +2,11 @@
 //! body, and on the three-beam example the target reached, a shorter time not reachable, the
 //! bang-bang family failing Pontryagin's sign condition on a singular arc and the
 //! bang-singular-bang design meeting it; the smoothed profile reaches the same target.
+//!
+//! The three-beam design shoots on the model's generated zero-order scene (as `flexmb design`
+//! does; `Shooter::with_run`), about 17 times faster per right-hand side than the generic one:
+//! the test checks that both shooting maps give the same end state at the designed profiles,
+//! and CasADi's independent equations check the design itself.
 
 use flexmb_runtime::maneuver::*;
 use flexmb_runtime::model::*;
@@ -64,7 +69,7 @@ fn one_rigid_body_gets_the_textbook_bang_bang() {
 /// rounded to 0.01 s. Skipped, with the reason, without a Python that imports casadi (the
 /// build installs the pinned one into `target/flexmb-python`).
 fn casadi_agrees(d: &Design) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf();
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| root.join("target"));
@@ -135,8 +140,26 @@ fn casadi_agrees(d: &Design) {
 }
 
 fn three_beam() -> Model {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/three_beam.toml");
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/three_beam.toml");
     Model::from_file(p).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The shooting map of the three-beam model on its generated zero-order scene.
+fn generated_shooter(model: &Model) -> Shooter {
+    let text = std::fs::read_to_string(&model.source).unwrap();
+    let run = flexmb::generated::zero_order_for(model, &text).unwrap_or_else(|e| panic!("{e}"));
+    Shooter::new(model)
+        .and_then(|s| s.with_run(run))
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The largest difference of the end states of the generic and the given shooting maps under
+/// `profile` over `t_final`, relative to the largest entry.
+fn shooting_paths_differ(model: &Model, shooter: &mut Shooter, profile: &Profile, t: f64) -> f64 {
+    let mut generic = Shooter::new(model).unwrap_or_else(|e| panic!("{e}"));
+    let a = generic.end_state(profile, t).unwrap();
+    let b = shooter.end_state(profile, t).unwrap();
+    (a - &b).amax() / b.amax()
 }
 
 /// Energy (kinetic + strain, J) left in the nonlinear model, control off, after the maneuver
@@ -148,13 +171,18 @@ fn residual_energy(model: &Model, profile: &Profile, t_from: f64, t_end: f64) ->
     let mut m = model.clone();
     m.torquers[0].profile = profile.clone();
     m.control.enabled = false;
-    let mut nl = Nonlinear::new(&m);
-    let x0 = nl.initial_state(&m);
-    let probe = nl.clone();
+    // Integrated on the generated nonlinear scene (its torque profile stays in Rust, so the
+    // scene of models/three_beam.toml runs any profile), the energy from the generic model.
+    let probe = Nonlinear::new(&m);
+    let x0 = probe.initial_state(&m);
+    let mut nl = flexmb::generated::find(&m.name)
+        .expect("models/three_beam.toml is generated")
+        .dynamics(&m, &Default::default())
+        .unwrap_or_else(|e| panic!("{e}"));
     let mut e = Vec::new();
     let settings = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 1e-3);
     integrate(
-        &mut nl,
+        nl.as_mut(),
         x0.as_slice(),
         &output_grid(t_end, 0.01),
         &settings,
@@ -183,7 +211,13 @@ fn combined(nu: &[f64], miss: &nalgebra::DVector<f64>) -> f64 {
 #[test]
 fn three_beam_design_reaches_its_target_and_is_minimum_time() {
     let model = three_beam();
-    let (d, mut shooter) = design(&model).unwrap_or_else(|e| panic!("{e}"));
+    let (d, mut shooter) =
+        design_with(&model, generated_shooter(&model)).unwrap_or_else(|e| panic!("{e}"));
+    // The generated and the generic zero-order systems are the same shooting map (DOP853 at
+    // rtol 1e-12 over 9 s on each: the rhs agree to 1e-12, tests/generated.rs).
+    let paths = shooting_paths_differ(&model, &mut shooter, &d.profile(), d.t_final);
+    println!("generated vs generic shooting at the design: end states differ by {paths:.1e}");
+    assert!(paths < 1e-9, "{paths}");
     println!(
         "three beams: T = {:.9} s, amplitude {}, switches {:?}, miss {:.2e} ({} runs)",
         d.t_final, d.amplitude, d.switches, d.miss, shooter.runs
@@ -348,6 +382,9 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
         }
     }
     let best = sing.last().expect("a singular design");
+    let paths = shooting_paths_differ(&model, &mut shooter, &best.profile(), best.t_final);
+    println!("generated vs generic shooting at the singular design: {paths:.1e}");
+    assert!(paths < 1e-9, "{paths}");
     // Faster than the 4-switch bang-bang optimum designed above. (It is also below the
     // 6-switch one, T = 9.133314352 s in README "Maneuver design"; that design is not rerun
     // here, so it is not asserted.)
@@ -415,7 +452,7 @@ fn three_beam_design_reaches_its_target_and_is_minimum_time() {
     let (eb, db) = residual_energy(&model, &d.profile(), d.t_final, t_end);
     let (es, ds) = residual_energy(&model, &sm.profile, d.t_final, t_end);
     println!(
-        "energy left after the maneuver (nonlinear, generic, T to T + 3 s): bang-bang {eb:.4e} J \
+        "energy left after the maneuver (nonlinear, generated, T to T + 3 s): bang-bang {eb:.4e} J \
          (drift {db:.1e}), smoothed {es:.4e} J (drift {ds:.1e})"
     );
     assert!(
