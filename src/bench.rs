@@ -213,7 +213,9 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             };
             let mut d = flexmb::generated::dynamics_for(&model, &text, kind, &off)
                 .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-            Some(ns_per_rhs(d.as_mut(), x, reps, 31)?)
+            // Off, a law with a state (an observer) has none: the plant's part of `x`.
+            let n = d.dim().min(x.len());
+            Some(ns_per_rhs(d.as_mut(), &x[..n], reps, 31)?)
         } else {
             None
         };

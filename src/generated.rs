@@ -88,19 +88,6 @@ pub fn dynamics_for(
             model.name
         ));
     }
-    let observer = model.lqr.as_ref().is_some_and(|l| l.observer.is_some());
-    if observer
-        && model.control.law == flexmb_runtime::model::ControlLaw::Lqr
-        && kind != SolutionKind::Zero
-    {
-        // NOTE: the generated scenes' states are fixed-size `[f64; N]`; a law with a state needs
-        // a wrapper with `N + n_x` (the plant and the estimate), not written yet.
-        return Err(
-            "`[control.observer]` (output feedback) runs on the generic path only: the \
-             generated scenes do not carry the observer's estimate yet; use --path generic"
-                .to_string(),
-        );
-    }
     let f = found.ok_or_else(|| {
         format!(
             "there is no generated code for model `{}`; put its file in models/ and rebuild \

@@ -362,8 +362,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         PathArg::Generated => {
             let text = std::fs::read_to_string(&args.model)
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
+            // With the control off: the check needs the code, not the law, and an LQR's
+            // design (seconds, with an observer more) runs once per run below.
             let o = Options {
                 first_order,
+                control: Some(false),
                 ..Options::default()
             };
             flexmb::generated::dynamics_for(&model, &text, kind, &o)

@@ -12,7 +12,7 @@ use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::Options;
 
 mod common;
-use common::{model_of, rel_inf, trajectory_difference};
+use common::{has_observer, model_of, rel_inf, trajectory_difference};
 
 /// A deterministic pseudo-random state of `n_pos` positions (the first `3 + 3 n_bodies` rigid)
 /// and as many velocities: angles with |theta_2| < 1 rad (away from the singularity of eq. 81),
@@ -172,7 +172,7 @@ fn projected_system_matches_generic_at_random_states() {
 
 #[test]
 fn solved_rhs_matches_generic_at_random_states() {
-    for f in NONLINEAR {
+    for f in NONLINEAR.iter().filter(|f| !has_observer(**f)) {
         let model = model_of(*f);
         for control in [true, false] {
             let opts = Options {

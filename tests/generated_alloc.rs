@@ -261,3 +261,54 @@ fn the_lqr_and_a_force_limit_do_not_allocate_on_the_generated_path() {
         std::array::from_fn(perturbed(three_beam::N0_X)),
     );
 }
+
+#[test]
+fn the_observer_law_does_not_allocate_on_the_generated_path() {
+    // models/control/three_beam_observer.toml: the LQR on a Kalman-Bucy estimate
+    // (`observer::OutputFeedback`), whose state the scenes carry after theirs, `[plant; x^]`
+    // (`x^` the first-order state of the design's form: the paper's for the nonlinear solution,
+    // the model's). Over 0.3 s (a short design); stepping must not allocate: the law's
+    // `forces_with_state` and `state_rhs` sum in place.
+    use flexmb::generated::three_beam_observer as obs;
+    let mut model = Model::from_str(obs::MODEL_TEXT, obs::SOURCE).unwrap();
+    model.simulation.t_end = 0.3;
+    assert!(model.lqr.as_ref().is_some_and(|l| l.observer.is_some()));
+    let form = |f: FirstOrderForm| Options {
+        first_order: Some(f),
+        ..Options::default()
+    };
+    let nl = flexmb_runtime::nonlinear::Nonlinear::new(&model);
+    let mut xn = [0.0; obs::N_X + obs::N1P_X];
+    xn[..obs::N_X].copy_from_slice(nl.initial_state(&model).as_slice());
+    for v in xn[obs::N_X - obs::N_Q..].iter_mut() {
+        *v = 0.01;
+    }
+    let perturbed = |n0: usize| move |i: usize| if i < n0 { 0.0 } else { 0.01 };
+    let mut fj = PerturbedScene::new(
+        &obs::FIRST_ORDER_FREE_JOINT,
+        &model,
+        &form(FirstOrderForm::FreeJoint),
+    )
+    .unwrap();
+    assert_eq!(fj.dim(), obs::N0_X + 2 * obs::N1F_X);
+    assert_no_allocation::<{ obs::N0_X + 2 * obs::N1F_X }>(
+        "perturbed output feedback, free joint",
+        &mut fj,
+        std::array::from_fn(perturbed(obs::N0_X)),
+    );
+    assert_no_allocation::<{ obs::N0_X + 2 * obs::N1P_X }>(
+        "perturbed output feedback, paper",
+        &mut PerturbedScene::new(
+            &obs::FIRST_ORDER_PAPER,
+            &model,
+            &form(FirstOrderForm::Paper),
+        )
+        .unwrap(),
+        std::array::from_fn(perturbed(obs::N0_X)),
+    );
+    assert_no_allocation(
+        "nonlinear output feedback",
+        &mut NonlinearScene::new(&obs::NONLINEAR, &model, &Options::default()).unwrap(),
+        xn,
+    );
+}

@@ -19,7 +19,7 @@ use nalgebra::{DMatrix, DVector};
 
 mod common;
 use common::{
-    model_of, out_of_plane, random_nonlinear_state, random_perturbed_state, rel_inf,
+    has_observer, model_of, out_of_plane, random_nonlinear_state, random_perturbed_state, rel_inf,
     trajectory_difference,
 };
 
@@ -90,7 +90,7 @@ fn every_shipped_model_has_both_generated_first_order_forms() {
 
 #[test]
 fn generated_perturbed_rhs_matches_generic_at_random_states() {
-    for f in PERTURBED {
+    for f in PERTURBED.iter().filter(|f| !has_observer(**f)) {
         let model = model_of(*f);
         let form = f.form().unwrap();
         for control in [true, false] {
@@ -419,7 +419,7 @@ fn kept_difference(a: &[f64], b: &[f64], n: usize, keep: &dyn Fn(usize) -> bool)
 
 #[test]
 fn generated_jacobian_matches_richardson_and_the_generic_under_every_law() {
-    for f in NONLINEAR {
+    for f in NONLINEAR.iter().filter(|f| !has_observer(**f)) {
         let base = model_of(*f);
         let nl = Nonlinear::new(&base);
         let np = nl.layout.n_pos();
@@ -672,7 +672,7 @@ fn block_difference(
 
 #[test]
 fn generated_perturbed_jacobian_matches_richardson_and_the_generic_exact_jacobian() {
-    for f in PERTURBED {
+    for f in PERTURBED.iter().filter(|f| !has_observer(**f)) {
         let model = model_of(*f);
         let form = f.form().unwrap();
         let n0 = 6 * (model.bodies.len() + 1);

@@ -80,10 +80,14 @@ pub fn sensor_values(sensors: Option<SensorFn>, n_act: usize, n_q: usize, x: &[f
 
 /// The actuators of a generated scene: the control law, called through [`ActuatorLaw`] on what
 /// the generated sensors measure, into fixed-size buffers (no allocation per call; the law's
-/// gain tables are built with the scene).
+/// gain tables are built with the scene). A law with a state of its own (an observer's
+/// estimate, [`ActuatorLaw::state_dim`]) has it after the scene's state, `[plant; z]`, the
+/// layout of the generic solutions.
 pub struct Actuation<const NA: usize> {
     law: Arc<dyn ActuatorLaw>,
     active: bool,
+    /// Dimension of the law's state `z` (0 for a static law).
+    n_z: usize,
     sensors: Option<SensorFn>,
     /// Elastic coordinates of the scene: `p` is the last `n_q` entries of the state.
     n_q: usize,
@@ -113,6 +117,7 @@ impl<const NA: usize> Actuation<NA> {
         };
         let active = NA > 0 && law.active();
         Actuation {
+            n_z: law.state_dim(),
             law,
             active,
             sensors,
@@ -126,20 +131,61 @@ impl<const NA: usize> Actuation<NA> {
     /// nonlinear state, or the first-order state `x1` of the perturbed solution): sensors, then
     /// `law.forces` into the fixed buffer. Zero when no actuator acts.
     pub fn forces(&mut self, t: f64, state: &[f64]) -> &[f64; NA] {
+        self.forces_with_state(t, state, &[])
+    }
+
+    /// Dimension of the law's own state (0 for a static law): the scene's state is
+    /// `[plant; z]` with `z` of this size.
+    pub fn state_dim(&self) -> usize {
+        self.n_z
+    }
+
+    /// The law's initial state into `z0` ([`Self::state_dim`] entries).
+    pub fn initial_state(&self, z0: &mut [f64]) {
+        self.law.initial_state(z0)
+    }
+
+    /// The generated sensors on `state` into the velocity buffer.
+    fn measure(&mut self, state: &[f64]) {
+        if let Some(sensors) = self.sensors {
+            sensors(&state[state.len() - self.n_q..], &mut self.velocity);
+        }
+    }
+
+    /// [`Self::forces`] of a law with a state `z` (`law.forces_with_state`; `z` empty: the
+    /// static `law.forces`), as the generic solutions call it.
+    pub fn forces_with_state(&mut self, t: f64, state: &[f64], z: &[f64]) -> &[f64; NA] {
         if self.active {
-            if let Some(sensors) = self.sensors {
-                sensors(&state[state.len() - self.n_q..], &mut self.velocity);
+            self.measure(state);
+            let m = Measured {
+                t,
+                velocity: &self.velocity,
+                state,
+            };
+            if z.is_empty() {
+                self.law.forces(&m, &mut self.force);
+            } else {
+                self.law.forces_with_state(&m, z, &mut self.force);
             }
-            self.law.forces(
-                &Measured {
-                    t,
-                    velocity: &self.velocity,
-                    state,
-                },
-                &mut self.force,
-            );
         }
         &self.force
+    }
+
+    /// The rate of the law's state, `dz = law.state_rhs(...)`, at `t` for the plant `state` (as
+    /// in [`Self::forces`]) and `z`, with the forces of the last [`Self::forces_with_state`]
+    /// call (the caller makes it at the same `(t, state, z)` first; zero when no actuator acts,
+    /// as on the generic path). Without allocation when the law's `state_rhs` has none.
+    pub fn state_rhs(&mut self, t: f64, state: &[f64], z: &[f64], dz: &mut [f64]) {
+        if self.n_z == 0 {
+            return;
+        }
+        self.measure(state);
+        let m = Measured {
+            t,
+            velocity: &self.velocity,
+            state,
+        };
+        self.law.state_rhs(&m, z, &self.force, dz);
     }
 
     /// The derivative of the forces with respect to the state the law reads,
@@ -485,12 +531,29 @@ impl<
         })
     }
 
-    /// `dx = f(t, x)` on fixed-size arrays, without allocating.
+    /// `dx = f(t, x)` on fixed-size arrays, without allocating (a static law: see
+    /// [`Self::rhs_with_law`]).
     pub fn rhs_inplace(
         &mut self,
         t: f64,
         x: &[f64; NX],
         dx: &mut [f64; NX],
+    ) -> Result<(), DynamicsError> {
+        self.rhs_with_law(t, x, &[], dx, &mut [])
+    }
+
+    /// `[dx; dz] = f(t, [x; z])`: the plant `x` on fixed-size arrays and the law's own state `z`
+    /// ([`Actuation::state_dim`] entries, empty for a static law; an observer's estimate), as
+    /// the generic nonlinear solution integrates `[x; z]`: the forces
+    /// `law.forces_with_state(x, z)`, then `dz = law.state_rhs(x, z, u)`. Without allocating
+    /// (the observer's `state_rhs` does not allocate).
+    pub fn rhs_with_law(
+        &mut self,
+        t: f64,
+        x: &[f64; NX],
+        z: &[f64],
+        dx: &mut [f64; NX],
+        dz: &mut [f64],
     ) -> Result<(), DynamicsError> {
         for &(s, i) in &self.gimbal_checks {
             if x[i].cos().abs() < GIMBAL_LOCK_COS {
@@ -509,7 +572,7 @@ impl<
             nl.check_spin_stiffness(t, |s| body_rate(x, NP, s), "nonlinear")?;
         }
         let tau = self.torques(t);
-        let force = self.actuation.forces(t, x);
+        let force = self.actuation.forces_with_state(t, x, z);
         (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
         assemble_state_rate(
             t,
@@ -524,6 +587,7 @@ impl<
         if let Some(i) = self.spec.prescribed {
             dx[NP + i] = tau[NU - 1];
         }
+        self.actuation.state_rhs(t, x, z, dz);
         Ok(())
     }
 }
@@ -569,19 +633,15 @@ impl<
         const NA: usize,
     > Dynamics for Scene<NX, NP, NF, NT, NU, NA>
 {
+    /// The scene's state and, for a law with a state (an observer's estimate), that state
+    /// after it (the generic nonlinear solution's layout).
     fn dim(&self) -> usize {
-        NX
+        NX + self.actuation.state_dim()
     }
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        let size = |what: &str, n: usize| DynamicsError {
-            t,
-            message: format!("{what} has {n} components, the generated scene {NX}"),
-        };
-        let x: &[f64; NX] = x.try_into().map_err(|_| size("the state", x.len()))?;
-        let n = dx.len();
-        let dx: &mut [f64; NX] = dx.try_into().map_err(|_| size("the derivative", n))?;
-        self.rhs_inplace(t, x, dx)
+        let (x, z, dx, dz) = split_law_state::<NX>(t, x, dx, self.actuation.state_dim())?;
+        self.rhs_with_law(t, x, z, dx, dz)
     }
 
     fn begin_segment(&mut self, t_start: f64, t_end: f64) {
@@ -603,6 +663,11 @@ impl<
         let Some(jf) = self.spec.jacobian else {
             return Ok(false);
         };
+        if self.actuation.state_dim() > 0 {
+            // As the generic nonlinear solution: a law with a state (an observer) gives no
+            // sensitivities of its state's rhs; the implicit integrators difference the system.
+            return Ok(false);
+        }
         let mut dx = [0.0; NX];
         self.rhs(t, x, &mut dx)?;
         let x: &[f64; NX] = x.try_into().map_err(|_| DynamicsError {
@@ -659,8 +724,45 @@ impl<
     }
 
     fn state_name(&self, i: usize) -> String {
-        self.reference.state_name(i)
+        match i.checked_sub(NX) {
+            Some(k) => law_state_name(k),
+            None => self.reference.state_name(i),
+        }
     }
+}
+
+/// The name of entry `k` of a law's state, as the generic solutions name it.
+pub fn law_state_name(k: usize) -> String {
+    format!("the law's state (estimate x^[{k}])")
+}
+
+/// `x = [plant; z]` and `dx` likewise split into the fixed-size plant (`N` entries) and the
+/// law's state (`n_z` entries); `Err` naming the sizes when either has another length.
+#[allow(clippy::type_complexity)]
+pub fn split_law_state<'a, 'b, const N: usize>(
+    t: f64,
+    x: &'a [f64],
+    dx: &'b mut [f64],
+    n_z: usize,
+) -> Result<(&'a [f64; N], &'a [f64], &'b mut [f64; N], &'b mut [f64]), DynamicsError> {
+    let n = N + n_z;
+    for (what, len) in [("the state", x.len()), ("the derivative", dx.len())] {
+        if len != n {
+            return Err(DynamicsError {
+                t,
+                message: format!(
+                    "{what} has {len} components, the generated scene {n} ({N} of the plant, \
+                     {n_z} of the control law's state)"
+                ),
+            });
+        }
+    }
+    let (x, z) = x.split_at(N);
+    let (dx, dz) = dx.split_at_mut(N);
+    let (Ok(x), Ok(dx)) = (x.try_into(), dx.try_into()) else {
+        unreachable!("lengths checked above")
+    };
+    Ok((x, z, dx, dz))
 }
 
 #[cfg(test)]

@@ -147,3 +147,16 @@ pub fn trajectory_difference(
     }
     (worst, ra, sa, sb)
 }
+
+/// Whether `f`'s model has output feedback (`[control.observer]`): a law with a state, so that
+/// its scenes carry `[plant; x^]` (tests/generated_observer.rs). The tests over every shipped
+/// model that run the model's law on plant-sized states leave it out: its generated equations are
+/// those of the model it adds the observer to (models/control/three_beam_observer.toml:
+/// three_beam_lqr.toml's, the same scene; generated_observer.rs checks that they agree), which
+/// they run.
+pub fn has_observer(f: &(dyn SceneFactory + Sync)) -> bool {
+    model_of(f)
+        .lqr
+        .as_ref()
+        .is_some_and(|l| l.observer.is_some())
+}

@@ -1,8 +1,9 @@
 //! The generated perturbed solution (zero plus first order, eqs. 30-79): the generated zero-order
 //! function (eq. 57) gives `x0_dot`; its velocity rates `a0` and the state feed the generated
 //! first-order function (`eq78_first_order_free_joint` or `eqs59_78_first_order_paper`), whose
-//! mass matrix is factored by its own generated solve (`ldlt_solve_first_order_<form>`). State `[x0; x1]` as on the generic path
-//! ([`FirstOrder`]), so the generic observer (totals) reads it.
+//! mass matrix is factored by its own generated solve (`ldlt_solve_first_order_<form>`). State
+//! `[x0; x1]` as on the generic path ([`FirstOrder`]), so the generic observer (totals) reads it,
+//! and after it the control law's own state if it has one (an observer's estimate `x^`).
 
 use super::{
     assemble_state_rate, cholesky_solve_packed_inplace, sensor_values, Actuation, Scene,
@@ -204,7 +205,7 @@ impl<
         self.spec.zero.prescribed.is_some()
     }
 
-    /// `[x0; x1]_dot` without allocating.
+    /// `[x0; x1]_dot` without allocating (a static law: see [`Self::rhs_with_law`]).
     pub fn rhs_split(
         &mut self,
         t: f64,
@@ -212,6 +213,25 @@ impl<
         x1: &[f64; NX1],
         dx0: &mut [f64; NX0],
         dx1: &mut [f64; NX1],
+    ) -> Result<(), DynamicsError> {
+        self.rhs_with_law(t, x0, x1, &[], dx0, dx1, &mut [])
+    }
+
+    /// `[x0; x1; z]_dot` without allocating: `z` the law's own state (an observer's estimate,
+    /// [`Actuation::state_dim`] entries; empty for a static law), after `[x0; x1]` as in the
+    /// generic perturbed solution, whose forces and rates it reproduces: the law reads the
+    /// first-order state `x1` (its sensors `y = C x1`), `u = law.forces_with_state(x1, z)` and
+    /// `dz = law.state_rhs(x1, z, u)`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn rhs_with_law(
+        &mut self,
+        t: f64,
+        x0: &[f64; NX0],
+        x1: &[f64; NX1],
+        z: &[f64],
+        dx0: &mut [f64; NX0],
+        dx1: &mut [f64; NX1],
+        dz: &mut [f64],
     ) -> Result<(), DynamicsError> {
         self.reference.nl.check_deflections(
             t,
@@ -229,7 +249,7 @@ impl<
         self.zero.rhs_inplace(t, x0, dx0)?;
         let a0: [f64; NP0] = std::array::from_fn(|i| dx0[NP0 + i]);
         let tau = self.zero.torques(t);
-        let force = self.actuation.forces(t, x1);
+        let force = self.actuation.forces_with_state(t, x1, z);
         (self.spec.system)(
             x0,
             &a0,
@@ -249,7 +269,9 @@ impl<
             &self.spec.free,
             dx1,
             self.spec.solve,
-        )
+        )?;
+        self.actuation.state_rhs(t, x1, z, dz);
+        Ok(())
     }
 }
 
@@ -289,27 +311,34 @@ impl<
         const NA: usize,
     > Dynamics for PerturbedScene<NX0, NP0, NF0, NT0, NX1, NP1, NF1, NT1, NU, NA>
 {
+    /// `[x0; x1]` and, for a law with a state (an observer's estimate), that state after them.
     fn dim(&self) -> usize {
-        NX0 + NX1
+        NX0 + NX1 + self.actuation.state_dim()
     }
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        let (x0, x1) = split::<NX0, NX1>(t, x, "the state")?;
-        if dx.len() != NX0 + NX1 {
+        let n_z = self.actuation.state_dim();
+        let n = NX0 + NX1 + n_z;
+        if x.len() != n || dx.len() != n {
             return Err(DynamicsError {
                 t,
                 message: format!(
-                    "the derivative has {} components, the generated perturbed scene {}",
+                    "the state has {} and the derivative {} components, the generated perturbed \
+                     scene {n} ({} of [x0; x1], {n_z} of the control law's state)",
+                    x.len(),
                     dx.len(),
                     NX0 + NX1
                 ),
             });
         }
+        let (x, z) = x.split_at(NX0 + NX1);
+        let (dx, dz) = dx.split_at_mut(NX0 + NX1);
+        let (x0, x1) = split::<NX0, NX1>(t, x, "the state")?;
         let (d0, d1) = dx.split_at_mut(NX0);
         let (Ok(d0), Ok(d1)) = (d0.try_into(), d1.try_into()) else {
             unreachable!("lengths checked above")
         };
-        self.rhs_split(t, x0, x1, d0, d1)
+        self.rhs_with_law(t, x0, x1, z, d0, d1, dz)
     }
 
     fn begin_segment(&mut self, t_start: f64, t_end: f64) {
@@ -334,6 +363,11 @@ impl<
         let Some(jf) = self.spec.jacobian else {
             return Ok(false);
         };
+        if self.actuation.state_dim() > 0 {
+            // As the generic perturbed solution: a law with a state (an observer) gives no
+            // sensitivities of its state's rhs; the implicit integrators difference the system.
+            return Ok(false);
+        }
         let n = NX0 + NX1;
         let (x0, x1) = split::<NX0, NX1>(t, x, "the state")?;
         if jac.len() != n * n {
@@ -447,7 +481,10 @@ impl<
     }
 
     fn state_name(&self, i: usize) -> String {
-        self.reference.state_name(i)
+        match i.checked_sub(NX0 + NX1) {
+            Some(k) => super::law_state_name(k),
+            None => self.reference.state_name(i),
+        }
     }
 }
 
