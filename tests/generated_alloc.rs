@@ -1,7 +1,8 @@
 //! Stepping a generated scene allocates nothing: a counting global allocator (per thread, so that
 //! the test harness's own threads do not count) around its `rhs` in a loop and around an RK4
 //! loop on preallocated fixed-size arrays; the same for the perturbed solution's rhs (both
-//! first-order forms) and for its output (the totals written into one row).
+//! first-order forms) and for its output (the totals written into one row); and with the LQR,
+//! a force limit, or the output feedback (the observer's estimate in the scene's state).
 
 use flexmb::generated::three_beam;
 use flexmb_core::fixed_step::rk4_step;

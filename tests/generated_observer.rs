@@ -16,7 +16,7 @@ use flexmb_runtime::solution::{Options, Solution};
 
 mod common;
 use common::{
-    model_of, random_nonlinear_state, random_perturbed_state, rel_inf, stream,
+    model_of, random_nonlinear_state, random_perturbed_state, read_csv, rel_inf, stream,
     trajectory_difference,
 };
 
@@ -213,18 +213,7 @@ fn cli_estimate(solution: &str, path: &str) -> (Vec<String>, Vec<Vec<f64>>) {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    let text = std::fs::read_to_string(out.path().join("estimate.csv")).unwrap();
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap()).collect())
-        .collect();
-    (header, rows)
+    read_csv(&out.path().join("estimate.csv"))
 }
 
 #[test]

@@ -160,3 +160,20 @@ pub fn has_observer(f: &(dyn SceneFactory + Sync)) -> bool {
         .as_ref()
         .is_some_and(|l| l.observer.is_some())
 }
+
+/// A CSV file of `flexmb`'s output: the header's names and the rows' numbers.
+pub fn read_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
