@@ -140,11 +140,6 @@ impl<const NA: usize> Actuation<NA> {
         self.n_z
     }
 
-    /// The law's initial state into `z0` ([`Self::state_dim`] entries).
-    pub fn initial_state(&self, z0: &mut [f64]) {
-        self.law.initial_state(z0)
-    }
-
     /// The generated sensors on `state` into the velocity buffer.
     fn measure(&mut self, state: &[f64]) {
         if let Some(sensors) = self.sensors {
