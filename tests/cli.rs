@@ -1,11 +1,11 @@
 //! The command line, end to end: the three-beam example writes the documented states.csv and
 //! the pictures; bad input gives a clear error and a non-zero exit, never a panic.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::read_csv;
+use common::{read_csv, run_ok};
 
 fn flexmb() -> Command {
     Command::new(env!("CARGO_BIN_EXE_flexmb"))
@@ -158,23 +158,6 @@ fn column(header: &[String], name: &str) -> usize {
         .iter()
         .position(|h| h == name)
         .unwrap_or_else(|| panic!("missing column {name}"))
-}
-
-fn run_ok(args: &[&str], out: &Path) -> String {
-    let o = flexmb()
-        .current_dir(root())
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert!(
-        o.status.success(),
-        "{args:?}\n{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    stdout
 }
 
 #[test]

@@ -16,7 +16,7 @@ use flexmb_runtime::solution::{Options, Solution};
 
 mod common;
 use common::{
-    model_of, random_nonlinear_state, random_perturbed_state, read_csv, rel_inf, stream,
+    model_of, random_nonlinear_state, random_perturbed_state, read_csv, rel_inf, run_ok, stream,
     trajectory_difference,
 };
 
@@ -188,9 +188,8 @@ fn perturbed_paper_output_feedback_runs_alike_on_both_paths() {
 /// `estimate.csv` of `flexmb simulate MODEL --solution SOLUTION --path PATH` over 0.05 s.
 fn cli_estimate(solution: &str, path: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let out = tempfile::tempdir().unwrap();
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_flexmb"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
+    run_ok(
+        &[
             "simulate",
             "models/control/three_beam_observer.toml",
             "--solution",
@@ -202,16 +201,8 @@ fn cli_estimate(solution: &str, path: &str) -> (Vec<String>, Vec<Vec<f64>>) {
             "--no-plots",
             "--no-compare-control",
             "--quiet",
-            "--out",
-        ])
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{solution} --path {path}: {}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
+        ],
+        out.path(),
     );
     read_csv(&out.path().join("estimate.csv"))
 }
