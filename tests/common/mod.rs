@@ -147,3 +147,52 @@ pub fn trajectory_difference(
     }
     (worst, ra, sa, sb)
 }
+
+/// Whether `f`'s model has output feedback (`[control.observer]`): a law with a state, so that
+/// its scenes carry `[plant; x^]` (tests/generated_observer.rs). The tests over every shipped
+/// model that run the model's law on plant-sized states leave it out: its generated equations are
+/// those of the model it adds the observer to (models/control/three_beam_observer.toml:
+/// three_beam_lqr.toml's, the same scene; generated_observer.rs checks that they agree), which
+/// they run.
+pub fn has_observer(f: &(dyn SceneFactory + Sync)) -> bool {
+    model_of(f)
+        .lqr
+        .as_ref()
+        .is_some_and(|l| l.observer.is_some())
+}
+
+/// A CSV file of `flexmb`'s output: the header's names and the rows' numbers.
+pub fn read_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// `flexmb ARGS --out OUT` from the repository's root; panics with its output unless it
+/// succeeds; its stdout.
+pub fn run_ok(args: &[&str], out: &std::path::Path) -> String {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_flexmb"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{args:?}\n{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
