@@ -35,14 +35,47 @@ fn bad(what: impl Into<String>) -> CodegenError {
     CodegenError::Script(what.into())
 }
 
+/// Whether the compiler may inline a generated function into its callers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Inline {
+    /// `#[inline(never)]`: one copy (the large functions; their callers go through the
+    /// runtime's function pointers anyway).
+    Never,
+    /// `#[inline(always)]`: a small function that a fused generated function calls (the
+    /// zero-order system and its solve, inlined into `eq57_zero_order_rate`), so that the
+    /// compiler folds the mass matrix's constant entries into the factorization and keeps
+    /// both in registers. The function pointers in the spec still get a standalone copy.
+    Always,
+}
+
+impl Inline {
+    fn attribute(self) -> TokenStream {
+        match self {
+            Inline::Never => quote!(#[inline(never)]),
+            Inline::Always => quote!(#[inline(always)]),
+        }
+    }
+}
+
 /// Emits one function `name(inputs.., outputs..)` from the JSON of `expand.py::instructions`.
 /// Inputs are `&[f64; N]`, outputs `&mut [f64; N]` with the given size constants (`&[f64]`,
-/// `&mut [f64]` for an empty size).
+/// `&mut [f64]` for an empty size). Never inlined: see [`function_inlined`].
 pub fn function(
     f: &Value,
     doc: &str,
     input_sizes: &[TokenStream],
     output_sizes: &[TokenStream],
+) -> Result<TokenStream, CodegenError> {
+    function_inlined(f, doc, input_sizes, output_sizes, Inline::Never)
+}
+
+/// [`function`] with the inlining `inline`.
+pub fn function_inlined(
+    f: &Value,
+    doc: &str,
+    input_sizes: &[TokenStream],
+    output_sizes: &[TokenStream],
+    inline: Inline,
 ) -> Result<TokenStream, CodegenError> {
     let name = ident(
         f["name"]
@@ -200,9 +233,10 @@ pub fn function(
             use flexmb_core::math as m;
         )
     });
+    let inline = inline.attribute();
     Ok(quote! {
         #[doc = #doc]
-        #[inline(never)]
+        #inline
         pub fn #name(#(#params_in,)* #(#params_out,)*) {
             #import
             #(#body)*
@@ -262,13 +296,15 @@ fn tree_sum(terms: &[TokenStream]) -> TokenStream {
 /// triangle has the (row-packed) nonzero entries `nonzeros`: for `n <= STRAIGHT_LINE_SOLVE_MAX`
 /// a straight-line LDL^T (`A = L D L^T`, `L` unit lower triangular) on the scene's pattern and
 /// its fill, without square roots and with one division per row; otherwise the packed Cholesky
-/// loop. `Err(i)`: the pivot `d_i` is not positive (`A` is not positive definite).
+/// loop. `Err(i)`: the pivot `d_i` is not positive (`A` is not positive definite). `inline`: see
+/// [`Inline`].
 pub fn ldlt_solve(
     name: &str,
     n: usize,
     nonzeros: &[usize],
     tri: &TokenStream,
     free: &TokenStream,
+    inline: Inline,
 ) -> TokenStream {
     let fname = ident(name);
     if n > STRAIGHT_LINE_SOLVE_MAX {
@@ -407,9 +443,10 @@ pub fn ldlt_solve(
          pattern ({fill} off-diagonal entries of L with fill, {divisions} divisions, no square \
          root). `Err(i)`: the pivot `d_i` is not positive."
     );
+    let inline = inline.attribute();
     quote! {
         #[doc = #doc]
-        #[inline(never)]
+        #inline
         pub fn #fname(mass: &mut [f64; #tri], rhs: &mut [f64; #free]) -> Result<(), usize> {
             #(#body)*
             Ok(())

@@ -420,7 +420,15 @@ pub fn module_source(
             )?);
             // The first-order mass matrix gets its own straight-line LDL^T too (the packed
             // Cholesky loop was 45 % of a three-beam perturbed run's profile).
-            let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf));
+            let solve = push_solve(
+                &mut eqs,
+                key,
+                n_free,
+                f,
+                &quote!(#ct),
+                &quote!(#cf),
+                emit::Inline::Never,
+            );
             let ops = emit::operation_count(f);
             operations.push((fname.to_string(), ops));
             let reads: Vec<_> = emit::input_reads(f, 2)
@@ -522,13 +530,21 @@ pub fn module_source(
         } else {
             quote!(N_ACT)
         };
-        eqs.push(emit::function(
+        // The zero-order system and its solve are small and run once per right-hand side: they
+        // are inlined into the fused `eq57_zero_order_rate` (below).
+        let inline = if key == "zero" {
+            emit::Inline::Always
+        } else {
+            emit::Inline::Never
+        };
+        eqs.push(emit::function_inlined(
             f,
             doc,
             &[quote!(#cx), quote!(N_TAU), na.clone()],
             &[quote!(#cp), quote!(#ct), quote!(#cf)],
+            inline,
         )?);
-        let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf));
+        let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf), inline);
         let ops = emit::operation_count(f);
         operations.push((fname.to_string(), ops));
         let reads: Vec<_> = emit::input_reads(f, 0)
@@ -568,6 +584,41 @@ pub fn module_source(
             #[doc = concat!("Velocity indices (within the velocity block) of the unknowns of ", #what, "'s projected system; the others are locked.")]
             pub const #free_const: [usize; #cf] = [#(#free),*];
         });
+        // The zero order's whole state rate in one function (what `Scene` calls per
+        // right-hand side): the system and its solve inlined into it, `dx` written directly.
+        let spec_rate = if key == "zero" {
+            let rate = format_ident!("{fname}_rate");
+            let rate_doc = format!(
+                "The zero-order state rate `dx = [kin; v_dot]` of eq. (57) at `(x, tau)`: \
+                 `{fname}`, then `{solve}` on its mass matrix, both inlined here (the mass \
+                 matrix's constant entries fold into the factorization), `v_dot` on the free \
+                 velocities `{free_const}` and 0 on the locked ones; what \
+                 `flexmb_runtime::generated::Scene` calls per right-hand side. `Err(i)`: as \
+                 `{solve}`."
+            );
+            eqs.push(quote! {
+                #[doc = #rate_doc]
+                #[inline(never)]
+                pub fn #rate(
+                    x: &[f64; #cx],
+                    tau: &[f64; N_TAU],
+                    dx: &mut [f64; #cx],
+                ) -> Result<(), usize> {
+                    let (mut kin, mut mass, mut rhs) = ([0.0; #cp], [0.0; #ct], [0.0; #cf]);
+                    #fid(x, tau, &[], &mut kin, &mut mass, &mut rhs);
+                    #solve(&mut mass, &mut rhs)?;
+                    dx[..#cp].copy_from_slice(&kin);
+                    dx[#cp..].fill(0.0);
+                    for (k, &i) in #free_const.iter().enumerate() {
+                        dx[#cp + i] = rhs[k];
+                    }
+                    Ok(())
+                }
+            });
+            quote!(Some(#rate))
+        } else {
+            quote!(None)
+        };
         let spec_prescribed = if prescribed {
             let i = emit::index(flexmb_runtime::generated::PRESCRIBED_VELOCITY);
             quote!(Some(#i))
@@ -592,6 +643,7 @@ pub fn module_source(
                 n_q: #spec_n_q,
                 jacobian: #jac,
                 solve: #solve,
+                rate: #spec_rate,
                 operations: #ops,
             };
         });
@@ -863,6 +915,7 @@ fn push_solve(
     f: &serde_json::Value,
     tri: &proc_macro2::TokenStream,
     free: &proc_macro2::TokenStream,
+    inline: emit::Inline,
 ) -> proc_macro2::Ident {
     let name = format!("ldlt_solve_{key}");
     eqs.push(emit::ldlt_solve(
@@ -871,6 +924,7 @@ fn push_solve(
         &mass_nonzeros(f),
         tri,
         free,
+        inline,
     ));
     format_ident!("{}", name)
 }

@@ -197,6 +197,12 @@ impl<const NA: usize> Actuation<NA> {
 pub type SolveFn<const NF: usize, const NT: usize> =
     fn(&mut [f64; NT], &mut [f64; NF]) -> Result<(), usize>;
 
+/// A generated scene's whole state rate `(x, tau, dx)`: its system function and its solve fused
+/// into one function (`eq57_zero_order_rate`, the zero order), `dx` as
+/// [`assemble_state_rate`] writes it; `Err(i)` as [`SolveFn`].
+pub type RateFn<const NX: usize, const NU: usize> =
+    fn(&[f64; NX], &[f64; NU], &mut [f64; NX]) -> Result<(), usize>;
+
 /// The constants a generated module gives about one of its solutions.
 /// `NX` state, `NP` positions, `NF` free velocities, `NT` packed triangle, `NU` torquers,
 /// `NA` actuators (0 for the zero-order solution).
@@ -240,6 +246,10 @@ pub struct SceneSpec<
     /// Solves the projected system `system` wrote: a straight-line LDL^T for the scene's
     /// sparsity pattern, or the packed Cholesky loop for a large system (`flexmb-codegen`).
     pub solve: SolveFn<NF, NT>,
+    /// `system`, `solve` and the state rate's assembly in one generated function, which
+    /// [`Scene::rhs_inplace`] calls instead of the three (the zero order: no actuators, small
+    /// enough to inline); `None` for the others.
+    pub rate: Option<RateFn<NX, NU>>,
     /// Arithmetic operations of the generated code.
     pub operations: usize,
 }
@@ -509,18 +519,26 @@ impl<
             nl.check_spin_stiffness(t, |s| body_rate(x, NP, s), "nonlinear")?;
         }
         let tau = self.torques(t);
-        let force = self.actuation.forces(t, x);
-        (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
-        assemble_state_rate(
-            t,
-            "the system mass matrix T^T M T",
-            &self.kin,
-            &mut self.mass,
-            &mut self.rhs,
-            &self.spec.free,
-            dx,
-            self.spec.solve,
-        )?;
+        const WHAT: &str = "the system mass matrix T^T M T";
+        if let Some(rate) = self.spec.rate {
+            rate(x, &tau, dx).map_err(|_| DynamicsError {
+                t,
+                message: format!("{WHAT} is not positive definite"),
+            })?;
+        } else {
+            let force = self.actuation.forces(t, x);
+            (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
+            assemble_state_rate(
+                t,
+                WHAT,
+                &self.kin,
+                &mut self.mass,
+                &mut self.rhs,
+                &self.spec.free,
+                dx,
+                self.spec.solve,
+            )?;
+        }
         if let Some(i) = self.spec.prescribed {
             dx[NP + i] = tau[NU - 1];
         }
