@@ -631,17 +631,31 @@ impl ActuatorLaw for OutputFeedback {
     fn state_rhs(&self, m: &Measured, z: &[f64], u: &[f64], dz: &mut [f64]) {
         let kw = bracket(&self.times, m.t);
         let (k, k1, w) = kw;
+        let (w0, w1) = (1.0 - w, w);
         let (s0, s1) = (&self.systems[k], &self.systems[k1]);
         let n = z.len();
-        for (i, dzi) in dz.iter_mut().enumerate().take(n) {
-            let mut acc = (1.0 - w) * s0.d[i] + w * s1.d[i];
-            for (j, &zj) in z.iter().enumerate() {
-                acc += ((1.0 - w) * s0.a[(i, j)] + w * s1.a[(i, j)]) * zj;
+        let dz = &mut dz[..n];
+        for (i, dzi) in dz.iter_mut().enumerate() {
+            *dzi = w0 * s0.d[i] + w1 * s1.d[i];
+        }
+        // `A x^ + B u` with `A, B` linear between the table's nodes, column by column: nalgebra
+        // stores columns contiguously, so each pass is one contiguous sweep of both nodes'
+        // matrices (row by row it was a strided walk; 5.4 us of a 6.3 us rhs in `flexmb bench`).
+        fn col(mat: &DMatrix<f64>, j: usize) -> &[f64] {
+            let n = mat.nrows();
+            &mat.as_slice()[j * n..(j + 1) * n]
+        }
+        let axpy2 = |dz: &mut [f64], c0: &[f64], c1: &[f64], v: f64| {
+            let (v0, v1) = (w0 * v, w1 * v);
+            for ((dzi, a0), a1) in dz.iter_mut().zip(c0).zip(c1) {
+                *dzi += v0 * a0 + v1 * a1;
             }
-            for (j, &uj) in u.iter().enumerate() {
-                acc += ((1.0 - w) * s0.b[(i, j)] + w * s1.b[(i, j)]) * uj;
-            }
-            *dzi = acc;
+        };
+        for (j, &zj) in z.iter().enumerate() {
+            axpy2(dz, col(&s0.a, j), col(&s1.a, j), zj);
+        }
+        for (j, &uj) in u.iter().enumerate() {
+            axpy2(dz, col(&s0.b, j), col(&s1.b, j), uj);
         }
         let (l0, l1) = (&self.gains[k], &self.gains[k1]);
         for r in 0..self.c.nrows() {
@@ -649,9 +663,7 @@ impl ActuatorLaw for OutputFeedback {
             for (j, &zj) in z.iter().enumerate() {
                 innovation -= self.c[(r, j)] * zj;
             }
-            for (i, dzi) in dz.iter_mut().enumerate().take(n) {
-                *dzi += ((1.0 - w) * l0[(i, r)] + w * l1[(i, r)]) * innovation;
-            }
+            axpy2(dz, col(l0, r), col(l1, r), innovation);
         }
     }
 }
