@@ -30,7 +30,9 @@ pub struct DesignArgs {
     /// Output directory (created if missing).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
-    /// Which implementation runs the nonlinear residual-vibration comparison.
+    /// Which implementation shoots (the zero-order equations of the design; `generated` falls
+    /// back to the generic path, saying so in summary.txt, when the model has no generated code
+    /// built from this file) and runs the nonlinear residual-vibration comparison.
     #[arg(long, value_enum, default_value_t = PathArg::Generated)]
     pub path: PathArg,
     /// Seconds simulated after the maneuver ends, for the residual vibration.
