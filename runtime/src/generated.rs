@@ -93,6 +93,9 @@ pub struct Actuation<const NA: usize> {
     /// Elastic coordinates of the scene: `p` is the last `n_q` entries of the state.
     n_q: usize,
     velocity: [f64; NA],
+    /// `velocity` holds the sensors of the state of the last [`Self::forces_with_state`]
+    /// call, which [`Self::state_rhs`] (called next, at the same state) reuses.
+    measured: bool,
     force: [f64; NA],
 }
 
@@ -124,6 +127,7 @@ impl<const NA: usize> Actuation<NA> {
             sensors,
             n_q,
             velocity: [0.0; NA],
+            measured: false,
             force: [0.0; NA],
         }
     }
@@ -153,6 +157,7 @@ impl<const NA: usize> Actuation<NA> {
     pub fn forces_with_state(&mut self, t: f64, state: &[f64], z: &[f64]) -> &[f64; NA] {
         if self.active {
             self.measure(state);
+            self.measured = true;
             let m = Measured {
                 t,
                 velocity: &self.velocity,
@@ -170,12 +175,15 @@ impl<const NA: usize> Actuation<NA> {
     /// The rate of the law's state, `dz = law.state_rhs(...)`, at `t` for the plant `state` (as
     /// in [`Self::forces`]) and `z`, with the forces of the last [`Self::forces_with_state`]
     /// call (the caller makes it at the same `(t, state, z)` first; zero when no actuator acts,
-    /// as on the generic path). Without allocation when the law's `state_rhs` has none.
+    /// as on the generic path). The sensors that call measured are reused, not evaluated again.
+    /// Without allocation when the law's `state_rhs` has none.
     pub fn state_rhs(&mut self, t: f64, state: &[f64], z: &[f64], dz: &mut [f64]) {
         if self.n_z == 0 {
             return;
         }
-        self.measure(state);
+        if !std::mem::take(&mut self.measured) {
+            self.measure(state);
+        }
         let m = Measured {
             t,
             velocity: &self.velocity,
@@ -551,10 +559,7 @@ impl<
     /// (as `ZeroOrder::set_profile` does on the generic path).
     pub fn set_profile(&mut self, i: usize, profile: Profile) {
         self.profiles[i] = profile;
-        let mut b = crate::model::profile_breakpoints(self.profiles.iter());
-        if let Some(spin) = &self.spin {
-            b.extend(spin.breakpoints());
-        }
+        let b = crate::model::profile_breakpoints(self.profiles.iter(), self.spin.as_ref());
         self.breakpoints = crate::control::merged_breakpoints(b, self.actuation.breakpoints());
     }
 

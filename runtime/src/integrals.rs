@@ -66,6 +66,117 @@ pub struct Integrals {
     pub k_g: DMatrix<f64>,
 }
 
+/// Integrals at or below this fraction of their Cauchy-Schwarz bound are round-off of an exact
+/// zero and are set to 0.0 (see [`Roundoff`]). The quadrature is accurate to about 1e-14 of that
+/// bound, the zeros it leaves are 1e-15 to 1e-18 of it, and the smallest true integral of the
+/// shipped models is far above (`integrals_snap_only_round_off` prints both ends).
+pub const ROUNDOFF: f64 = 1e-12;
+
+/// Snaps the integrals of one beam that vanish exactly (a first moment about the middle of a
+/// symmetric beam, `int phi_i phi_j dm` of mass-orthogonal modes, `int phi_i'' phi_j''` of
+/// eigenfunctions, ...) but come out of the quadrature as `1e-16`-sized round-off. Left as they
+/// are, those constants enter every generated function as live terms (issue 4: "terms that vanish
+/// for the scene's constants are absent") and hide the mass matrices' structural zeros from the
+/// generated LDL^T; both paths use the snapped values, so they still agree to rounding.
+///
+/// Every integral here is `int f g dm` (or a signed sum of such) with `f, g` among `1`, `r_x`
+/// and the components `phi_bi` of `Phi`, so `|int f g dm| <= ||f|| ||g||` (Cauchy-Schwarz, `dm`
+/// positive) bounds it by the norms `||1|| = sqrt(m)`, `||r_x|| = sqrt(int r_x^2 dm)`,
+/// `||phi_bi|| = sqrt(N_bb[i][i])`; an entry is zero when it is at most [`ROUNDOFF`] times its
+/// bound. The stiffness-like matrices are Gram matrices of `phi''` (weight 1) and `phi'` (weight
+/// `xi_e^2 - xi^2 >= 0`), bounded by `sqrt(G_ii G_jj)`.
+struct Roundoff {
+    tol: f64,
+    one: f64,
+    rx: f64,
+    /// `||phi_bi||`, one vector per direction `b`.
+    phi: [DVector<f64>; 3],
+}
+
+impl Roundoff {
+    fn new(tol: f64, mass: f64, int_rx2: f64, n: &[[DMatrix<f64>; 3]; 3]) -> Roundoff {
+        Roundoff {
+            tol,
+            one: mass.max(0.0).sqrt(),
+            rx: int_rx2.max(0.0).sqrt(),
+            phi: std::array::from_fn(|b| n[b][b].diagonal().map(|d| d.max(0.0).sqrt())),
+        }
+    }
+
+    fn zero_below(&self, value: &mut f64, bound: f64) {
+        if value.abs() <= self.tol * bound {
+            *value = 0.0;
+        }
+    }
+
+    fn snap_matrix(&self, m: &mut DMatrix<f64>, bound: impl Fn(usize, usize) -> f64) {
+        for j in 0..m.ncols() {
+            for i in 0..m.nrows() {
+                self.zero_below(&mut m[(i, j)], bound(i, j));
+            }
+        }
+    }
+
+    /// The bound of `int c phi dm` for a 3 x 3 matrix `c` linear in `r` (`r~`, `r~ e_k~`), with
+    /// `|r_x|` standing for `||r_x||`: `sum_b |c_ab| ||phi_bi||`.
+    fn skew_bound(&self, c: &Matrix3<f64>, a: usize, i: usize) -> f64 {
+        (0..3).map(|b| c[(a, b)].abs() * self.phi[b][i]).sum()
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn snap(
+        &self,
+        s0: &mut Vector3<f64>,
+        phi_bar: &mut DMatrix<f64>,
+        phi_tilde: &mut DMatrix<f64>,
+        phi_hat: &mut [DMatrix<f64>; 3],
+        n: &mut [[DMatrix<f64>; 3]; 3],
+        first_moments: &mut [[DVector<f64>; 3]; 3],
+        h_tilde: &mut [DMatrix<f64>; 3],
+        gram: [&mut DMatrix<f64>; 2],
+    ) {
+        self.zero_below(&mut s0.x, self.one * self.rx);
+        self.snap_matrix(phi_bar, |a, i| self.one * self.phi[a][i]);
+        let r_skew = skew(&Vector3::new(self.rx, 0.0, 0.0));
+        self.snap_matrix(phi_tilde, |a, i| self.skew_bound(&r_skew, a, i));
+        let e_skew = [
+            skew(&Vector3::x()),
+            skew(&Vector3::y()),
+            skew(&Vector3::z()),
+        ];
+        for (k, m) in phi_hat.iter_mut().enumerate() {
+            let c = r_skew * e_skew[k];
+            self.snap_matrix(m, |a, i| self.skew_bound(&c, a, i));
+        }
+        for (a, n_a) in n.iter_mut().enumerate() {
+            for (b, n_ab) in n_a.iter_mut().enumerate() {
+                self.snap_matrix(n_ab, |i, j| self.phi[a][i] * self.phi[b][j]);
+            }
+        }
+        // r = (l xi, 0, 0): only P_xb = int r_x phi_b dm is not identically zero.
+        for (b, p) in first_moments[0].iter_mut().enumerate() {
+            for (i, v) in p.iter_mut().enumerate() {
+                self.zero_below(v, self.rx * self.phi[b][i]);
+            }
+        }
+        for (k, h) in h_tilde.iter_mut().enumerate() {
+            self.snap_matrix(h, |i, j| {
+                let mut bound = 0.0;
+                for a in 0..3 {
+                    for b in 0..3 {
+                        bound += e_skew[k][(a, b)].abs() * self.phi[a][i] * self.phi[b][j];
+                    }
+                }
+                bound
+            });
+        }
+        for g in gram {
+            let d = g.diagonal().map(|v| v.max(0.0).sqrt());
+            self.snap_matrix(g, |i, j| d[i] * d[j]);
+        }
+    }
+}
+
 impl Integrals {
     /// The integrals of a body of any kind.
     pub fn of_body(body: &Body) -> Integrals {
@@ -100,8 +211,14 @@ impl Integrals {
         }
     }
 
-    /// A uniform beam (Sec. VIII, eqs. 83-86), integrated over `xi in [xi_l, xi_r]`.
+    /// A uniform beam (Sec. VIII, eqs. 83-86), integrated over `xi in [xi_l, xi_r]`, its
+    /// round-off zeros snapped to 0.0 ([`ROUNDOFF`]).
     pub fn of_beam(beam: &Beam) -> Integrals {
+        Integrals::of_beam_snapped(beam, ROUNDOFF)
+    }
+
+    /// [`Self::of_beam`] with the snapping tolerance `tol` (0.0: the raw quadrature).
+    fn of_beam_snapped(beam: &Beam, tol: f64) -> Integrals {
         let basis = BeamBasis::new(beam);
         let (l, n_q, n_f) = (beam.length, basis.n_q(), basis.n_f());
         let rho_a_l = beam.density * beam.area * l; // kg per unit xi
@@ -169,7 +286,6 @@ impl Integrals {
             .iter_mut()
             .flatten()
             .for_each(|v| *v *= rho_a_l);
-        let m_q = &n[0][0] + &n[1][1] + &n[2][2];
 
         let mut k_q = DMatrix::zeros(n_q, n_q);
         let mut k_g = DMatrix::zeros(n_q, n_q);
@@ -188,7 +304,7 @@ impl Integrals {
         }
 
         // H-tilde_k = sum_ab (e_k~)_ab N_ab: Phi^T e_k~ Phi = sum_ab phi_a (e_k~)_ab phi_b^T.
-        let h_tilde: [DMatrix<f64>; 3] = std::array::from_fn(|k| {
+        let mut h_tilde: [DMatrix<f64>; 3] = std::array::from_fn(|k| {
             let mut h = DMatrix::zeros(n_q, n_q);
             for a in 0..3 {
                 for b in 0..3 {
@@ -205,9 +321,21 @@ impl Integrals {
             * l
             * Matrix3::from_diagonal(&Vector3::new(beam.iy + beam.iz, beam.iy, beam.iz));
         let line = rho_a_l * l * l * xi2 * Matrix3::from_diagonal(&Vector3::new(0.0, 1.0, 1.0));
+        let mut s0 = Vector3::new(rho_a_l * l * xi1, 0.0, 0.0);
+        Roundoff::new(tol, rho_a_l * xi0, rho_a_l * l * l * xi2, &n).snap(
+            &mut s0,
+            &mut phi_bar,
+            &mut phi_tilde,
+            &mut phi_hat,
+            &mut n,
+            &mut first_moments,
+            &mut h_tilde,
+            [&mut k_q, &mut k_g],
+        );
+        let m_q = &n[0][0] + &n[1][1] + &n[2][2];
         Integrals {
             mass: rho_a_l * xi0,
-            s0: Vector3::new(rho_a_l * l * xi1, 0.0, 0.0),
+            s0,
             j0: rotary + line,
             n_q,
             phi_bar,
@@ -284,6 +412,121 @@ impl Integrals {
         match &self.basis {
             Some(b) => b.psi(xi),
             None => DMatrix::zeros(3, 0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Model;
+
+    /// Every beam of every shipped model.
+    fn shipped_beams() -> Vec<(String, Beam)> {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../models");
+        let mut files = Vec::new();
+        for dir in [root.to_string(), format!("{root}/control")] {
+            for e in std::fs::read_dir(&dir).unwrap() {
+                let p = e.unwrap().path();
+                if p.extension().is_some_and(|x| x == "toml") {
+                    files.push(p);
+                }
+            }
+        }
+        files.sort();
+        let mut beams = Vec::new();
+        for path in &files {
+            let text = std::fs::read_to_string(path).unwrap();
+            let model = Model::from_str(&text, &path.display().to_string()).unwrap();
+            for body in &model.bodies {
+                if let BodyKind::Beam(beam) = &body.kind {
+                    beams.push((format!("{}: {}", path.display(), body.name), beam.clone()));
+                }
+            }
+        }
+        beams
+    }
+
+    /// Every matrix of the integrals, flattened, in a fixed order.
+    fn entries(i: &Integrals) -> Vec<f64> {
+        let mut v: Vec<f64> = i.s0.iter().copied().collect();
+        let mut push = |m: &[f64]| v.extend_from_slice(m);
+        push(i.phi_bar.as_slice());
+        push(i.phi_tilde.as_slice());
+        push(i.m_q.as_slice());
+        push(i.k_q.as_slice());
+        push(i.k_g.as_slice());
+        for k in 0..3 {
+            push(i.phi_hat[k].as_slice());
+            push(i.h_tilde[k].as_slice());
+            push(i.first_moments[0][k].as_slice());
+            for b in 0..3 {
+                push(i.n[k][b].as_slice());
+            }
+        }
+        v
+    }
+
+    /// The snapping removes round-off only. Over every beam of every shipped model the entries
+    /// it zeroes are the same at a tolerance of 1e-14 and of 1e-6 of their bound (so the zeros it
+    /// finds are far below 1e-14 and every true integral far above 1e-6: [`ROUNDOFF`] = 1e-12
+    /// sits in an empty gap of eight decades), and every entry it keeps is the raw quadrature's.
+    #[test]
+    fn integrals_snap_only_round_off() {
+        let (mut snapped, mut total) = (0, 0);
+        for (name, beam) in shipped_beams() {
+            let raw = entries(&Integrals::of_beam_snapped(&beam, 0.0));
+            let tight = entries(&Integrals::of_beam_snapped(&beam, 1e-14));
+            let loose = entries(&Integrals::of_beam_snapped(&beam, 1e-6));
+            let used = entries(&Integrals::of_beam(&beam));
+            assert_eq!(
+                tight, loose,
+                "{name}: the snapped set depends on the tolerance"
+            );
+            assert_eq!(used, loose, "{name}");
+            for (r, u) in raw.iter().zip(&used) {
+                total += 1;
+                if *u == 0.0 && *r != 0.0 {
+                    snapped += 1;
+                } else {
+                    // m_q sums snapped N_aa: a kept entry may lose a round-off part only.
+                    assert!(
+                        (u - r).abs() <= 1e-15 * r.abs().max(1e-300),
+                        "{name}: {r} -> {u}"
+                    );
+                }
+            }
+        }
+        println!("{snapped} of {total} integral entries snapped to zero");
+        assert!(snapped > 0);
+    }
+
+    /// Closed forms of the zeros: the centre beam of the three-beam example (`xi` in
+    /// [-0.5, 0.5]) has no first moment about its middle, and the clamped-free eigenfunctions of
+    /// beams 2 and 3 are orthogonal in mass and stiffness (diagonal `M_s`, `K_s`).
+    #[test]
+    fn known_zeros_of_the_three_beam_example_are_exact() {
+        let beams = shipped_beams();
+        let find = |suffix: &str| {
+            beams
+                .iter()
+                .find(|(n, _)| n.ends_with(suffix))
+                .map(|(_, b)| Integrals::of_beam(b))
+                .unwrap()
+        };
+        let centre = find("models/three_beam.toml: beam1");
+        assert_eq!(centre.s0, Vector3::zeros());
+        assert!(centre.mass > 0.0);
+        let outer = find("models/three_beam.toml: beam2");
+        for m in [&outer.m_q, &outer.k_q] {
+            for i in 0..m.nrows() {
+                assert!(m[(i, i)] > 0.0);
+                for j in 0..m.ncols() {
+                    if i != j {
+                        assert_eq!(m[(i, j)], 0.0, "{m}");
+                    }
+                }
+            }
         }
     }
 }

@@ -323,18 +323,49 @@ impl BeamBasis {
         }
     }
 
-    /// Allocating wrapper of [`BeamBasis::phi_inplace`].
+    /// `Phi(xi)` at one point (a hinge, an actuator, a tip; allocating), its round-off zeros
+    /// snapped ([`Self::snap_round_off`]).
     pub fn phi(&self, xi: f64) -> DMatrix<f64> {
         let mut out = DMatrix::zeros(3, self.n_q());
         self.phi_inplace(xi, &mut self.eval(xi), &mut out);
+        self.snap_round_off(xi, 0, &mut out);
         out
     }
 
-    /// Allocating wrapper of [`BeamBasis::psi_inplace`].
+    /// `Psi(xi)` at one point (allocating), its round-off zeros snapped.
     pub fn psi(&self, xi: f64) -> DMatrix<f64> {
         let mut out = DMatrix::zeros(3, self.n_q());
         self.psi_inplace(xi, &mut self.eval(xi), &mut out);
+        self.snap_round_off(xi, 1, &mut out);
         out
+    }
+
+    /// Sets to 0.0 the entries of `Phi(xi)` (`order` 0) or `Psi(xi)` (1) that are round-off of
+    /// an exact zero: a pinned end's value, a symmetric function's slope at the middle. A beam
+    /// function and its derivatives are accurate to a few ulps of `lambda^k` (their natural
+    /// size, [`BeamFunction::eval`]), so a value of function `k` at most
+    /// [`crate::integrals::ROUNDOFF`] times `sum_terms |coef| (2 lambda^order |dz|^order)` is
+    /// zero (as for the integrals, issue 4: such values would enter the generated code as live
+    /// terms). `Psi` carries the factor `1 / l`.
+    fn snap_round_off(&self, xi: f64, order: i32, out: &mut DMatrix<f64>) {
+        let dz = 1.0 / self.half(xi).1;
+        let scale = if order == 0 { 1.0 } else { 1.0 / self.length };
+        let n_f = self.n_f();
+        for (k, terms) in self.functions.iter().enumerate() {
+            let size: f64 = terms
+                .iter()
+                .map(|(coef, f)| coef.abs() * 2.0 * (f.lambda * dz.abs()).powi(order))
+                .sum::<f64>()
+                * scale;
+            for d in 0..self.bending.len() {
+                for row in 0..3 {
+                    let v = &mut out[(row, d * n_f + k)];
+                    if v.abs() <= crate::integrals::ROUNDOFF * size {
+                        *v = 0.0;
+                    }
+                }
+            }
+        }
     }
 
     /// A composite Gauss-Legendre rule on `[xi_l, xi_r]`, split at [`BeamBasis::breakpoints`],

@@ -701,3 +701,40 @@ fn skew_is_the_cross_product() {
     let (a, b) = (Vector3::new(1.0, -2.0, 0.5), Vector3::new(0.3, 0.7, -1.1));
     assert!((skew(&a) * b - a.cross(&b)).norm() < 1e-15);
 }
+
+/// Point values (hinges, actuators, tips) carry exact zeros where the closed forms have them,
+/// not round-off (issue 4: they would enter the generated code as live terms), and only there:
+/// a cantilever of CF1..CF3 and CP1, CP2 is clamped at 0 (`Phi`, `Psi` vanish), the CP functions
+/// are pinned at the tip (value 0, slope not), and an interior point has no zero.
+#[test]
+fn point_values_are_exact_zeros_where_the_closed_forms_vanish() {
+    let b = cantilever(vec![
+        combo(CF, 1),
+        combo(CF, 2),
+        combo(CF, 3),
+        combo(CP, 1),
+        combo(CP, 2),
+    ]);
+    let basis = BeamBasis::new(&b);
+    assert_eq!(basis.phi(0.0), DMatrix::zeros(3, 5));
+    assert_eq!(basis.psi(0.0), DMatrix::zeros(3, 5));
+    let (tip, tip_slope) = (basis.phi(1.0), basis.psi(1.0));
+    for k in 0..5 {
+        let cf = k < 3;
+        assert_eq!(tip[(1, k)] == 0.0, !cf, "phi_{k}(1) = {}", tip[(1, k)]);
+        if cf {
+            assert!((tip[(1, k)].abs() - 2.0).abs() < 1e-12);
+        }
+        assert!(tip_slope[(2, k)] != 0.0, "a slope at the tip");
+    }
+    let inner = basis.phi(0.37);
+    assert!((0..5).all(|k| inner[(1, k)] != 0.0));
+    // The antisymmetric centre beam of the three-beam example: odd about its middle.
+    let centre = beam(
+        [-0.5, 0.5],
+        Halves::Antisymmetric,
+        vec![BendDir::Y],
+        vec![combo(CF, 1), combo(CP, 1), combo(CF, 2), combo(CP, 2)],
+    );
+    assert_eq!(BeamBasis::new(&centre).phi(0.0), DMatrix::zeros(3, 4));
+}

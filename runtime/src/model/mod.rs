@@ -338,9 +338,14 @@ pub enum Profile {
     },
 }
 
-/// The breakpoints of all `profiles`, sorted, without repeats: where an integrator step must end.
-pub fn profile_breakpoints<'a>(profiles: impl Iterator<Item = &'a Profile>) -> Vec<f64> {
+/// The breakpoints of all torquer `profiles` and of a prescribed rotation `spin`, sorted, without
+/// repeats: where an integrator step must end. One list for every solution and both paths.
+pub fn profile_breakpoints<'a>(
+    profiles: impl Iterator<Item = &'a Profile>,
+    spin: Option<&SpinProfile>,
+) -> Vec<f64> {
     let mut b: Vec<f64> = profiles.flat_map(|p| p.breakpoints()).collect();
+    b.extend(spin.map(|s| s.breakpoints()).unwrap_or_default());
     b.sort_by(f64::total_cmp);
     b.dedup();
     b

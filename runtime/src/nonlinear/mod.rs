@@ -198,13 +198,10 @@ impl Nonlinear {
                 shape: integrals[a.body].phi_at(xi_of(model, a.body, &a.point)),
             })
             .collect();
-        let mut breakpoints =
-            crate::model::profile_breakpoints(model.torquers.iter().map(|t| &t.profile));
-        if let Some(pr) = &model.prescribed {
-            breakpoints.extend(pr.rotation.breakpoints());
-            breakpoints.sort_by(f64::total_cmp);
-            breakpoints.dedup();
-        }
+        let breakpoints = crate::model::profile_breakpoints(
+            model.torquers.iter().map(|t| &t.profile),
+            model.prescribed.as_ref().map(|pr| &pr.rotation),
+        );
         let mut locked = Vec::new();
         if model.bodies[0].fixed || model.prescribed.is_some() {
             locked.extend([

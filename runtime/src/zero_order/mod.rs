@@ -108,12 +108,10 @@ impl ZeroOrder {
                 profile: t.profile.clone(),
             })
             .collect();
-        let mut breakpoints = profile_breakpoints(torquers.iter().map(|t| &t.profile));
-        if let Some(pr) = &model.prescribed {
-            breakpoints.extend(pr.rotation.breakpoints());
-            breakpoints.sort_by(f64::total_cmp);
-            breakpoints.dedup();
-        }
+        let breakpoints = profile_breakpoints(
+            torquers.iter().map(|t| &t.profile),
+            model.prescribed.as_ref().map(|pr| &pr.rotation),
+        );
         let layout = Layout0 { n_bodies: n };
         let w0 = layout.omega(0) - layout.v1();
         let (held, prescribed) = match &model.prescribed {
@@ -151,13 +149,11 @@ impl ZeroOrder {
     /// the maneuver design shoots with one system this way.
     pub fn set_profile(&mut self, i: usize, profile: Profile) {
         self.torquers[i].profile = profile;
-        self.breakpoints = profile_breakpoints(self.torquers.iter().map(|t| &t.profile));
         // A prescribed rotation's breakpoints stay (as in `new`).
-        if let Some((_, rotation)) = &self.prescribed {
-            self.breakpoints.extend(rotation.breakpoints());
-            self.breakpoints.sort_by(f64::total_cmp);
-            self.breakpoints.dedup();
-        }
+        self.breakpoints = profile_breakpoints(
+            self.torquers.iter().map(|t| &t.profile),
+            self.prescribed.as_ref().map(|(_, rotation)| rotation),
+        );
     }
 
     /// The initial independent state from the model's `initial` tables.
