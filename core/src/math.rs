@@ -1,9 +1,10 @@
 //! The elementary functions the generated code calls, one shim for `std` and `no_std` builds.
 //!
-//! With the feature `std` these are the `f64` methods (the platform's libm, which LLVM may fuse,
-//! e.g. `sin` and `cos` of one angle into one `sincos` call); without it, the `libm` crate (a
-//! port of musl's libm, correctly rounded to within an ulp). Both agree to rounding, far below
-//! the generated path's agreement tests (1e-12 relative).
+//! `sin` and `cos` are written here (see [`sin`]): inlined, so that the sine and cosine of one
+//! angle share one argument reduction and the angles of a scene are evaluated side by side. The
+//! others are, with the feature `std`, the `f64` methods (the platform's libm); without it, the
+//! `libm` crate (a port of musl's libm, correctly rounded to within an ulp). All agree with libm
+//! to an ulp or two, far below the generated path's agreement tests (1e-12 relative).
 
 macro_rules! unary {
     ($($(#[$doc:meta])* $name:ident),* $(,)?) => {$(
@@ -22,7 +23,110 @@ macro_rules! unary {
     )*};
 }
 
-unary!(sin, cos, tan, exp, sqrt);
+unary!(tan, exp, sqrt);
+
+/// Where the inlined reduction below stops being exact enough: beyond it (and for NaN and the
+/// infinities) `sin` and `cos` call the library.
+const REDUCED_MAX: f64 = 1.0e5;
+
+/// `x = n pi/2 + r`, `|r| <= pi/4` (about), for `|x| <= REDUCED_MAX`: fdlibm's (`__rem_pio2`)
+/// Cody-Waite reduction with `pi/2` in a 33-bit head (so `n * PIO2_1` is exact for `n < 2^20`)
+/// and a tail; the error of `r` is below `1e-21` absolute. `n` is rounded to nearest by the
+/// `1.5 * 2^52` shift (no `round` in `core`).
+#[inline(always)]
+fn reduce(x: f64) -> (f64, u64) {
+    const INV_PIO2: f64 = 6.36619772367581382433e-01;
+    const PIO2_1: f64 = 1.57079632673412561417e+00;
+    const PIO2_1T: f64 = 6.07710050650619224932e-11;
+    const SHIFT: f64 = 6755399441055744.0; // 1.5 * 2^52
+    let k = x * INV_PIO2 + SHIFT;
+    let n = k.to_bits(); // the low bits hold n mod 2^51 (two's complement for n < 0)
+    let f = k - SHIFT;
+    ((x - f * PIO2_1) - f * PIO2_1T, n)
+}
+
+/// musl's `__sin(r, 0, 0)` on `|r| <= pi/4` (fdlibm k_sin.c), < 1 ulp.
+#[inline(always)]
+fn kernel_sin(r: f64) -> f64 {
+    const S1: f64 = -1.66666666666666324348e-01;
+    const S2: f64 = 8.33333333332248946124e-03;
+    const S3: f64 = -1.98412698298579493134e-04;
+    const S4: f64 = 2.75573137070700676789e-06;
+    const S5: f64 = -2.50507602534068634195e-08;
+    const S6: f64 = 1.58969099521155010221e-10;
+    let z = r * r;
+    let w = z * z;
+    let p = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    r + z * r * (S1 + z * p)
+}
+
+/// musl's `__cos(r, 0)` on `|r| <= pi/4` (fdlibm k_cos.c), < 1 ulp.
+#[inline(always)]
+fn kernel_cos(r: f64) -> f64 {
+    const C1: f64 = 4.16666666666666019037e-02;
+    const C2: f64 = -1.38888888888741095749e-03;
+    const C3: f64 = 2.48015872894767294178e-05;
+    const C4: f64 = -2.75573143513906633035e-07;
+    const C5: f64 = 2.08757232129817482790e-09;
+    const C6: f64 = -1.13596475577881948265e-11;
+    let z = r * r;
+    let w = z * z;
+    let p = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let v = 1.0 - hz;
+    v + (((1.0 - v) - hz) + z * p)
+}
+
+/// `(sin x, cos x)` from one reduction: quadrant `n mod 4` picks and signs the kernels.
+#[inline(always)]
+fn sin_cos_reduced(x: f64) -> (f64, f64) {
+    let (r, n) = reduce(x);
+    let (s, c) = (kernel_sin(r), kernel_cos(r));
+    let (s, c) = if n & 1 == 0 { (s, c) } else { (c, -s) };
+    let sign = |v: f64, neg: bool| f64::from_bits(v.to_bits() ^ ((neg as u64) << 63));
+    (sign(s, n & 2 != 0), sign(c, n & 2 != 0))
+}
+
+/// The library's `sin` / `cos` (beyond the inlined reduction's range).
+#[cold]
+#[inline(never)]
+fn sin_cos_library(x: f64) -> (f64, f64) {
+    #[cfg(feature = "std")]
+    {
+        (x.sin(), x.cos())
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::sincos(x)
+    }
+}
+
+/// `(sin x, cos x)`.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if abs(x) <= REDUCED_MAX {
+        sin_cos_reduced(x)
+    } else {
+        sin_cos_library(x)
+    }
+}
+
+/// Sine. Hand-written, not the library's: glibc's and the `libm` crate's are calls that cannot be
+/// inlined, so a generated function paid one call (with its own reduction) per `sin` and per
+/// `cos` of each angle, in sequence (38 % of three_beam's zero-order rhs in a `perf` profile).
+/// Inlined, the sine and cosine of one angle share the reduction (LLVM merges the common part of
+/// [`sin`] and [`cos`] of one argument) and the angles overlap. The kernels are fdlibm's (via
+/// musl), so the result is within an ulp or two of libm's (`tests::sin_cos_agree_with_libm`).
+#[inline(always)]
+pub fn sin(x: f64) -> f64 {
+    sin_cos(x).0
+}
+
+/// Cosine; see [`sin`].
+#[inline(always)]
+pub fn cos(x: f64) -> f64 {
+    sin_cos(x).1
+}
 
 /// Natural logarithm.
 #[inline(always)]
@@ -70,6 +174,45 @@ pub fn max(x: f64, y: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    /// Against libm (musl's, within an ulp of the true values) on a sweep over the inlined
+    /// range, points next to multiples of pi/2 and pi/4 (the quadrant and kernel seams), tiny
+    /// arguments and the library fallback: the error is at most 2 ulp of `max(|value|, 2^-10)`
+    /// (near a zero of sin or cos the absolute error, ~1e-21 from the reduction, is what counts).
+    #[test]
+    fn sin_cos_agree_with_libm() {
+        let mut xs: Vec<f64> = (0..200_001).map(|i| -1.0e5 + i as f64).collect();
+        xs.extend((0..100_000).map(|i| -7.0 + 1.4e-4 * i as f64));
+        for k in -4000i32..4000 {
+            let q = k as f64 * core::f64::consts::FRAC_PI_4;
+            for d in [-1e-9, -1e-15, 0.0, 1e-15, 1e-9] {
+                xs.push(q + d);
+            }
+        }
+        xs.extend([
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            1e-8,
+            3e5,
+            -7e8,
+            1e300,
+            f64::MIN_POSITIVE,
+        ]);
+        let mut worst: f64 = 0.0;
+        for &x in &xs {
+            let (s, c) = super::sin_cos(x);
+            for (got, want) in [(s, libm::sin(x)), (c, libm::cos(x))] {
+                let ulps = (got - want).abs() / (f64::EPSILON * want.abs().max(1.0 / 1024.0));
+                worst = worst.max(ulps);
+                assert!(ulps <= 2.0, "x = {x:e}: {got:e} vs libm {want:e}");
+            }
+            assert_eq!((super::sin(x), super::cos(x)), (s, c));
+        }
+        println!("{} points, worst {worst:.2} ulp", xs.len());
+        assert!(super::sin(f64::NAN).is_nan() && super::cos(f64::INFINITY).is_nan());
+    }
+
     #[test]
     fn the_shim_agrees_with_libm() {
         for k in 0..50 {
