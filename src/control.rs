@@ -13,6 +13,7 @@
 //! `DIR/elastic_energy.{png,svg}`.
 
 use crate::plots::{line_chart, Series};
+use crate::PathArg;
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::control::{ActuatorLaw, Feedback};
 use flexmb_runtime::integrate::{integrate, output_grid, Settings};
@@ -37,6 +38,10 @@ pub struct ControlArgs {
     /// End time, s (default: the model file's).
     #[arg(long)]
     pub t_end: Option<f64>,
+    /// Relative tolerance of every case's integrator (default: the model file's `rtol`); rerun
+    /// with a smaller one to see how much of a difference between laws is the integrator's.
+    #[arg(long)]
+    pub rtol: Option<f64>,
     /// Also run the nonlinear model with direct velocity feedback, with LQR + feedforward and
     /// with LQR + feedforward on the observer's estimate.
     #[arg(long)]
@@ -49,6 +54,12 @@ pub struct ControlArgs {
     /// Print nothing but errors and the results.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Which code runs the perturbed and nonlinear cases: the model's generated scenes (when
+    /// the file is one of models/ and was built; otherwise the generic path, and the output
+    /// says why) or the generic path. The designs and the runs on the design's table are the
+    /// same on both.
+    #[arg(long, value_enum, default_value_t = PathArg::Generated)]
+    pub path: PathArg,
 }
 
 /// One case of the comparison.
@@ -93,7 +104,10 @@ const OUTPUT_INITIAL_ERROR: f64 = 0.01;
 /// The gains of the DVF sweep (N s/m).
 const DVF_SWEEP: [f64; 9] = [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0];
 
-fn run_case(case: &Case, grid: &[f64]) -> Result<Outcome> {
+/// One case, on the generated scene of the model file `generated` (its text) when given: the
+/// case's model differs from the file's only in its control settings, which the generated
+/// scene takes from the model it is built with.
+fn run_case(case: &Case, grid: &[f64], generated: Option<&str>) -> Result<Outcome> {
     let start = Instant::now();
     let sol = Solution::try_new(&case.model, case.kind, &Options::default())
         .map_err(|e| anyhow!("{}: LQR design: {e}", case.label))?;
@@ -103,6 +117,11 @@ fn run_case(case: &Case, grid: &[f64]) -> Result<Outcome> {
         x0,
         ..
     } = sol;
+    if let Some(text) = generated {
+        dynamics =
+            flexmb::generated::dynamics_for(&case.model, text, case.kind, &Options::default())
+                .map_err(|e| anyhow!("{}: {e}", case.label))?;
+    }
     let nl = Nonlinear::new(&case.model);
     let s = &case.model.simulation;
     let settings = Settings::new(s.integrator, s.rtol, s.atol, s.dt);
@@ -149,8 +168,38 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             w.horizon = w.horizon.map(|h| h.min(t));
         }
     }
+    if let Some(r) = args.rtol {
+        if !(r > 0.0 && r < 1.0) {
+            bail!("--rtol must be in (0, 1), got {r}");
+        }
+        model.simulation.rtol = r;
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // The path of the cases: the generated scenes of the file when it has them (checked up
+    // front with the control off: the check needs the code, not the law).
+    let (generated, path_note) = match args.path {
+        PathArg::Generic => (None, "generic path (--path generic)".to_string()),
+        PathArg::Generated => {
+            let text = std::fs::read_to_string(&args.model)
+                .with_context(|| format!("cannot read {}", args.model.display()))?;
+            let off = Options {
+                control: Some(false),
+                ..Options::default()
+            };
+            let kinds: &[SolutionKind] = if args.nonlinear {
+                &[SolutionKind::Perturbed, SolutionKind::Nonlinear]
+            } else {
+                &[SolutionKind::Perturbed]
+            };
+            match kinds.iter().try_for_each(|&k| {
+                flexmb::generated::dynamics_for(&model, &text, k, &off).map(drop)
+            }) {
+                Ok(()) => (Some(text), "generated path".to_string()),
+                Err(why) => (None, format!("generic path ({why})")),
+            }
+        }
+    };
     let t_end = model.simulation.t_end;
     let grid = output_grid(t_end, 0.01);
     // End of the maneuver: the last torque switch inside the run.
@@ -349,7 +398,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     }
     if !args.quiet {
         eprintln!(
-            "running {} cases over {t_end} s on 2 threads (the perturbed ones take ~2.5 s per simulated s)",
+            "running {} cases over {t_end} s on 2 threads, on the {path_note}",
             cases.len()
         );
     }
@@ -359,7 +408,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         std::thread::scope(|sc| {
             let hs: Vec<_> = chunk
                 .iter()
-                .map(|c| sc.spawn(|| run_case(c, &grid)))
+                .map(|c| sc.spawn(|| run_case(c, &grid, generated.as_deref())))
                 .collect();
             for (h, o) in hs.into_iter().zip(out.iter_mut()) {
                 *o = Some(h.join().unwrap_or_else(|_| Err(anyhow!("a run panicked"))));
@@ -379,7 +428,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         "{}: force limit {limit}, end of maneuver t = {:.2} s; strain energy U = 1/2 q^T K q (J) \
          after the maneuver, mean and largest over [{:.2}, {t_end}] s, at the end, and U + T \
          (T the kinetic energy of the first-order velocities) at the end; E_el the body-axes \
-         elastic energy",
+         elastic energy; cases run on the {path_note}",
         model.name, grid[i_end], grid[i_end]
     );
     println!(

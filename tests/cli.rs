@@ -765,6 +765,11 @@ fn control_compares_the_laws_on_a_clamped_beam() {
         "{stdout}"
     );
     assert!(stdout.contains("output-feedback loop"), "{stdout}");
+    // The file is not one of models/: no generated code, so the generic path, and it says why.
+    assert!(
+        stdout.contains("cases run on the generic path (there is no generated code"),
+        "{stdout}"
+    );
     for f in ["strain_energy.png", "strain_energy.svg"] {
         assert!(out.path().join(f).exists(), "{f}");
     }
@@ -1115,4 +1120,73 @@ theta_deg = [0.0, 0.0, 30.0]
         err.contains("stiff_beam.toml") && err.contains("[maneuver]"),
         "{err}"
     );
+}
+
+/// `flexmb control` runs its cases on the model's generated scenes by default: the same cases,
+/// columns and energies as `--path generic`, every law of the comparison (off, DVF, LQR with and
+/// without feedforward, the observer's output feedback), to within ten times what the generic
+/// path itself moves between rtol 1e-9 and 1e-10 (the saturated DVF switches inside steps).
+#[test]
+fn control_runs_the_same_cases_on_both_paths() {
+    let run = |path: &str, rtol: &str| {
+        let out = tempfile::tempdir().unwrap();
+        let o = flexmb()
+            .current_dir(root())
+            .args([
+                "control",
+                "models/control/three_beam_lqr.toml",
+                "--t-end",
+                "0.1",
+                "--rtol",
+                rtol,
+                "--path",
+                path,
+                "-q",
+                "--out",
+            ])
+            .arg(out.path())
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+        assert!(
+            o.status.success(),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let csv = ["control_energy.csv", "control_strain_energy.csv"]
+            .map(|f| read_csv(&out.path().join(f)));
+        (stdout, csv)
+    };
+    let (gen_out, gen) = run("generated", "1e-9");
+    let (ref_out, reference) = run("generic", "1e-9");
+    let (_, tighter) = run("generic", "1e-10");
+    assert!(
+        gen_out.contains("cases run on the generated path"),
+        "{gen_out}"
+    );
+    assert!(
+        ref_out.contains("cases run on the generic path (--path generic)"),
+        "{ref_out}"
+    );
+    let worst = |a: &[(Vec<String>, Vec<Vec<f64>>); 2], b: &[(Vec<String>, Vec<Vec<f64>>); 2]| {
+        let mut w: Vec<(String, f64)> = Vec::new();
+        for ((ah, ar), (bh, br)) in a.iter().zip(b) {
+            assert_eq!(ah, bh);
+            assert_eq!(ar.len(), br.len());
+            for c in 1..ah.len() {
+                let d = ar
+                    .iter()
+                    .zip(br)
+                    .map(|(x, y)| (x[c] - y[c]).abs())
+                    .fold(0.0f64, f64::max);
+                w.push((ah[c].clone(), d));
+            }
+        }
+        w
+    };
+    let (paths, own) = (worst(&gen, &reference), worst(&reference, &tighter));
+    for ((case, d), (_, o)) in paths.iter().zip(&own) {
+        println!("{case}: generated vs generic {d:.2e} J, generic rtol 1e-9 vs 1e-10 {o:.2e} J");
+        assert!(*d <= 10.0 * o + 1e-9, "{case}: {d:e} (own {o:e})");
+    }
 }
