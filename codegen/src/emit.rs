@@ -292,12 +292,134 @@ fn tree_sum(terms: &[TokenStream]) -> TokenStream {
     }
 }
 
+/// The structural pattern of a symmetric `n` x `n` matrix from the row-packed nonzero entries
+/// `nonzeros` of its lower triangle (`k = i (i + 1) / 2 + j`, `j <= i`): bit `j` of `adj[i]` is
+/// set when `a_ij` (`i != j`) may be nonzero, both ways. Entries beyond the triangle are ignored.
+pub fn symmetric_pattern(n: usize, nonzeros: &[usize]) -> Vec<u64> {
+    assert!(n <= 64, "a pattern of dim {n} does not fit a 64-bit mask");
+    let mut adj = vec![0u64; n];
+    for &k in nonzeros {
+        // Row i: the largest i with i (i + 1) / 2 <= k.
+        let Some(i) = (0..n).rev().find(|&i| i * (i + 1) / 2 <= k) else {
+            continue;
+        };
+        let j = k - i * (i + 1) / 2;
+        if j < i {
+            adj[i] |= 1 << j;
+            adj[j] |= 1 << i;
+        }
+    }
+    adj
+}
+
+/// The symbolic LDL^T of a pattern in an elimination order: what [`ldlt_solve`] emits.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Symbolic {
+    /// `order[p]`: the original coordinate eliminated `p`-th.
+    pub order: Vec<usize>,
+    /// `rows[p]`, bit `q` (`q < p`): `L_pq` of the permuted matrix `P A P^T` is structurally
+    /// nonzero (an entry of `A` or fill).
+    pub rows: Vec<u64>,
+    /// Off-diagonal entries of `L` that are zero in `A` (fill).
+    pub fill: usize,
+    /// Multiplications, additions and subtractions of the factorization and both triangular
+    /// solves as [`ldlt_solve`] emits them (divisions apart: one per row).
+    pub ops: usize,
+}
+
+impl Symbolic {
+    /// Off-diagonal entries of `L` (the pattern's own with the fill).
+    pub fn entries(&self) -> usize {
+        self.rows.iter().map(|r| r.count_ones() as usize).sum()
+    }
+}
+
+/// The symbolic LDL^T of the pattern `adj` ([`symmetric_pattern`]) eliminated in `order` (a
+/// permutation of `0..n`): `L_pq != 0` if `a_pq != 0` or `L_pk L_qk != 0` for some `k < q`.
+pub fn symbolic(adj: &[u64], order: &[usize]) -> Symbolic {
+    let n = order.len();
+    let below = |q: usize| (1u64 << q) - 1;
+    let mut rows = vec![0u64; n];
+    let mut fill = 0;
+    for p in 0..n {
+        for q in 0..p {
+            if adj[order[p]] >> order[q] & 1 == 1 {
+                rows[p] |= 1 << q;
+            } else if rows[p] & rows[q] & below(q) != 0 {
+                rows[p] |= 1 << q;
+                fill += 1;
+            }
+        }
+    }
+    // Per entry L_pq: one multiplication and one subtraction per common earlier column (w_pq),
+    // one multiplication (l_pq = w_pq / d_q), and for d_p, the forward and the backward solve
+    // two operations each; per row the scaling y_p = z_p / d_p.
+    let mut ops = n;
+    for p in 0..n {
+        for q in (0..p).filter(|&q| rows[p] >> q & 1 == 1) {
+            let common = (rows[p] & rows[q] & below(q)).count_ones() as usize;
+            ops += 2 * common + 1 + 6;
+        }
+    }
+    Symbolic {
+        order: order.to_vec(),
+        rows,
+        fill,
+        ops,
+    }
+}
+
+/// A minimum-degree elimination order of the pattern `adj` ([`symmetric_pattern`]): at each
+/// step the coordinate with the fewest neighbours in the elimination graph (ties: the lowest
+/// index), whose neighbours then become a clique. On a tree of bodies it eliminates the leaves'
+/// coordinates before the coordinates they hang on, which gives no fill between siblings
+/// (Featherstone, "Efficient factorization of the joint-space inertia matrix", 2005).
+pub fn minimum_degree_order(adj: &[u64]) -> Vec<usize> {
+    let n = adj.len();
+    let mut graph = adj.to_vec();
+    let mut alive: u64 = if n == 64 { !0 } else { (1 << n) - 1 };
+    let mut order = Vec::with_capacity(n);
+    while alive != 0 {
+        let v = (0..n)
+            .filter(|&v| alive >> v & 1 == 1)
+            .min_by_key(|&v| ((graph[v] & alive).count_ones(), v))
+            .unwrap_or(0);
+        alive &= !(1 << v);
+        let nbrs = graph[v] & alive;
+        for u in (0..n).filter(|&u| nbrs >> u & 1 == 1) {
+            graph[u] |= nbrs & !(1 << u);
+        }
+        order.push(v);
+    }
+    order
+}
+
+/// The elimination order [`ldlt_solve`] uses for `n` coordinates with the packed nonzeros
+/// `nonzeros`, its symbolic factorization, and that of the given order `0..n`: the
+/// minimum-degree order ([`minimum_degree_order`]) if it takes fewer operations than the given
+/// order, else the given order.
+pub fn elimination_order(n: usize, nonzeros: &[usize]) -> (Symbolic, Symbolic) {
+    let adj = symmetric_pattern(n, nonzeros);
+    let given = symbolic(&adj, &(0..n).collect::<Vec<_>>());
+    let md = symbolic(&adj, &minimum_degree_order(&adj));
+    let chosen = if (md.ops, md.fill) < (given.ops, given.fill) {
+        md
+    } else {
+        given.clone()
+    };
+    (chosen, given)
+}
+
 /// The solve `name(mass, rhs)` of an `n`-dimensional projected system whose packed lower
 /// triangle has the (row-packed) nonzero entries `nonzeros`: for `n <= STRAIGHT_LINE_SOLVE_MAX`
-/// a straight-line LDL^T (`A = L D L^T`, `L` unit lower triangular) on the scene's pattern and
-/// its fill, without square roots and with one division per row; otherwise the packed Cholesky
-/// loop. `Err(i)`: the pivot `d_i` is not positive (`A` is not positive definite). `inline`: see
-/// [`Inline`].
+/// a straight-line LDL^T (`P A P^T = L D L^T`, `L` unit lower triangular) on the scene's
+/// pattern and its fill, without square roots and with one division per row, in the
+/// fill-reducing elimination order `P` of [`elimination_order`], fixed here: the code reads
+/// `mass` and `rhs` at the permuted indices and writes the solution back to `rhs` in the
+/// original order, so the order costs nothing at run time. Otherwise the packed Cholesky loop.
+/// `Err(i)`: the pivot of the ORIGINAL coordinate `i` (row `i` of `rhs`) is not positive (`A`
+/// is not positive definite); with a reordering, the first failing pivot in the elimination
+/// order. `inline`: see [`Inline`].
 pub fn ldlt_solve(
     name: &str,
     n: usize,
@@ -319,129 +441,143 @@ pub fn ldlt_solve(
             }
         };
     }
-    let packed = |i: usize, j: usize| i * (i + 1) / 2 + j;
-    // Pattern of L with its fill: L_ij != 0 if A_ij != 0 or L_ik L_jk != 0 for some k < j.
-    let mut nz = vec![vec![false; n]; n];
-    for &k in nonzeros {
-        let i = (0..n).find(|&i| packed(i + 1, 0) > k).unwrap_or(n - 1);
-        nz[i][k - packed(i, 0)] = true;
-    }
-    for i in 0..n {
-        for j in 0..i {
-            if !nz[i][j] {
-                nz[i][j] = (0..j).any(|k| nz[i][k] && nz[j][k]);
-            }
-        }
-    }
+    let (sym, given) = elimination_order(n, nonzeros);
+    let order = &sym.order;
+    // In the permuted matrix: L_pq structurally nonzero; names carry the original indices.
+    let nz = |p: usize, q: usize| sym.rows[p] >> q & 1 == 1;
+    let packed = |i: usize, j: usize| {
+        let (i, j) = (i.max(j), i.min(j));
+        i * (i + 1) / 2 + j
+    };
     let (l, w) = (
-        |i: usize, j: usize| ident(&format!("l{i}_{j}")),
-        |i: usize, j: usize| ident(&format!("w{i}_{j}")),
+        |p: usize, q: usize| ident(&format!("l{}_{}", order[p], order[q])),
+        |p: usize, q: usize| ident(&format!("w{}_{}", order[p], order[q])),
     );
     let (inv, y) = (
-        |i: usize| ident(&format!("inv_d{i}")),
-        |i: usize| ident(&format!("y{i}")),
+        |p: usize| ident(&format!("inv_d{}", order[p])),
+        |p: usize| ident(&format!("y{}", order[p])),
     );
-    let a = |i: usize, j: usize| {
-        if nz[i][j] && nonzeros.binary_search(&packed(i, j)).is_ok() {
-            let k = index(packed(i, j));
+    let a = |p: usize, q: usize| {
+        let k = packed(order[p], order[q]);
+        if (p == q || nz(p, q)) && nonzeros.binary_search(&k).is_ok() {
+            let k = index(k);
             quote!(mass[#k])
         } else {
             quote!(0.0)
         }
     };
     let mut body = Vec::new();
-    let mut divisions = 0;
-    for i in 0..n {
-        // w_ij = a_ij - sum_k w_ik l_jk (= l_ij d_j), l_ij = w_ij / d_j
-        for j in (0..i).filter(|&j| nz[i][j]) {
-            let terms: Vec<_> = (0..j)
-                .filter(|&k| nz[i][k] && nz[j][k])
+    for p in 0..n {
+        // w_pq = a_pq - sum_k w_pk l_qk (= l_pq d_q), l_pq = w_pq / d_q
+        for q in (0..p).filter(|&q| nz(p, q)) {
+            let terms: Vec<_> = (0..q)
+                .filter(|&k| nz(p, k) && nz(q, k))
                 .map(|k| {
-                    let (wik, ljk) = (w(i, k), l(j, k));
-                    quote!(#wik * #ljk)
+                    let (wpk, lqk) = (w(p, k), l(q, k));
+                    quote!(#wpk * #lqk)
                 })
                 .collect();
-            let (aij, wij, lij, invj) = (a(i, j), w(i, j), l(i, j), inv(j));
+            let (apq, wpq, lpq, invq) = (a(p, q), w(p, q), l(p, q), inv(q));
             let e = if terms.is_empty() {
-                aij
+                apq
             } else {
                 let s = tree_sum(&terms);
-                quote!(#aij - #s)
+                quote!(#apq - #s)
             };
-            body.push(quote!(let #wij = #e;));
-            body.push(quote!(let #lij = #wij * #invj;));
+            body.push(quote!(let #wpq = #e;));
+            body.push(quote!(let #lpq = #wpq * #invq;));
         }
-        // d_i = a_ii - sum_k w_ik l_ik
-        let terms: Vec<_> = (0..i)
-            .filter(|&k| nz[i][k])
+        // d_p = a_pp - sum_k w_pk l_pk
+        let terms: Vec<_> = (0..p)
+            .filter(|&k| nz(p, k))
             .map(|k| {
-                let (wik, lik) = (w(i, k), l(i, k));
-                quote!(#wik * #lik)
+                let (wpk, lpk) = (w(p, k), l(p, k));
+                quote!(#wpk * #lpk)
             })
             .collect();
-        let (aii, d, invi, row) = (a(i, i), ident(&format!("d{i}")), inv(i), index(i));
+        let (app, d, invp, row) = (
+            a(p, p),
+            ident(&format!("d{}", order[p])),
+            inv(p),
+            index(order[p]),
+        );
         let e = if terms.is_empty() {
-            aii
+            app
         } else {
             let s = tree_sum(&terms);
-            quote!(#aii - #s)
+            quote!(#app - #s)
         };
         body.push(quote! {
             let #d = #e;
             if !(#d > 0.0 && #d.is_finite()) {
                 return Err(#row);
             }
-            let #invi = 1.0 / #d;
+            let #invp = 1.0 / #d;
         });
-        divisions += 1;
     }
-    // L z = b (forward), y = D^-1 z, L^T x = y (backward).
-    #[allow(clippy::needless_range_loop)] // i is the row's index in names and in rhs too
-    for i in 0..n {
-        let row = index(i);
-        let terms: Vec<_> = (0..i)
-            .filter(|&k| nz[i][k])
+    // L z = P b (forward), y = D^-1 z, L^T P x = y (backward).
+    let z = |p: usize| ident(&format!("z{}", order[p]));
+    let x = |p: usize| ident(&format!("x{}", order[p]));
+    for p in 0..n {
+        let row = index(order[p]);
+        let terms: Vec<_> = (0..p)
+            .filter(|&k| nz(p, k))
             .map(|k| {
-                let (lik, zk) = (l(i, k), ident(&format!("z{k}")));
-                quote!(#lik * #zk)
+                let (lpk, zk) = (l(p, k), z(k));
+                quote!(#lpk * #zk)
             })
             .collect();
-        let zi = ident(&format!("z{i}"));
+        let zp = z(p);
         let e = if terms.is_empty() {
             quote!(rhs[#row])
         } else {
             let s = tree_sum(&terms);
             quote!(rhs[#row] - #s)
         };
-        let (yi, invi) = (y(i), inv(i));
-        body.push(quote!(let #zi = #e; let #yi = #zi * #invi;));
+        let (yp, invp) = (y(p), inv(p));
+        body.push(quote!(let #zp = #e; let #yp = #zp * #invp;));
     }
-    for i in (0..n).rev() {
-        let row = index(i);
-        let terms: Vec<_> = (i + 1..n)
-            .filter(|&k| nz[k][i])
+    for p in (0..n).rev() {
+        let row = index(order[p]);
+        let terms: Vec<_> = (p + 1..n)
+            .filter(|&k| nz(k, p))
             .map(|k| {
-                let (lki, xk) = (l(k, i), ident(&format!("x{k}")));
-                quote!(#lki * #xk)
+                let (lkp, xk) = (l(k, p), x(k));
+                quote!(#lkp * #xk)
             })
             .collect();
-        let (xi, yi) = (ident(&format!("x{i}")), y(i));
+        let (xp, yp) = (x(p), y(p));
         let e = if terms.is_empty() {
-            quote!(#yi)
+            quote!(#yp)
         } else {
             let s = tree_sum(&terms);
-            quote!(#yi - #s)
+            quote!(#yp - #s)
         };
-        body.push(quote!(let #xi = #e; rhs[#row] = #xi;));
+        body.push(quote!(let #xp = #e; rhs[#row] = #xp;));
     }
-    let fill = (0..n)
-        .map(|i| (0..i).filter(|&j| nz[i][j]).count())
-        .sum::<usize>();
+    let how = if sym.order == given.order {
+        "in the given order of the coordinates (a minimum-degree order would not take fewer \
+         operations)"
+            .to_string()
+    } else {
+        format!(
+            "in the minimum-degree elimination order {:?} of the coordinates (the given order: \
+             {} entries of L, {} of them fill, {} operations)",
+            sym.order,
+            given.entries(),
+            given.fill,
+            given.ops
+        )
+    };
     let doc = format!(
         "Solves the projected system (dim {n}) in place: `rhs` <- `A^-1 rhs` for the packed \
          lower triangle `A` in `mass` (left unchanged), by a straight-line LDL^T on this scene's \
-         pattern ({fill} off-diagonal entries of L with fill, {divisions} divisions, no square \
-         root). `Err(i)`: the pivot `d_i` is not positive."
+         pattern {how}: {} off-diagonal entries of L, {} of them fill, {} multiplications and \
+         additions, {n} divisions, no square root. `Err(i)`: the pivot `d_i` of coordinate `i` \
+         (row `i` of `rhs`, in the given order) is not positive.",
+        sym.entries(),
+        sym.fill,
+        sym.ops,
     );
     let inline = inline.attribute();
     quote! {
@@ -451,5 +587,230 @@ pub fn ldlt_solve(
             #(#body)*
             Ok(())
         }
+    }
+}
+
+/// The solves of the fixture `codegen/fixtures/ldlt_patterns.rs` (the patterns of
+/// [`fixture_patterns`]) as one formatted source, compiled and checked against nalgebra by
+/// `codegen/tests/ldlt_compiles.rs`.
+pub fn ldlt_fixture_source() -> String {
+    let items: Vec<TokenStream> = fixture_patterns()
+        .iter()
+        .map(|(name, n, nonzeros)| {
+            let (tri, free) = (index(n * (n + 1) / 2), index(*n));
+            ldlt_solve(
+                name,
+                *n,
+                nonzeros,
+                &quote!(#tri),
+                &quote!(#free),
+                Inline::Never,
+            )
+        })
+        .collect();
+    let file = syn::parse2::<syn::File>(quote!(#(#items)*)).expect("the emitted solves parse");
+    format!(
+        "// @generated by flexmb-codegen (emit::ldlt_fixture_source); do not edit: rewrite with\n\
+         // FLEXMB_BLESS=1 cargo test --release -p flexmb-codegen --lib ldlt_fixture\n\n{}",
+        prettyplease::unparse(&file)
+    )
+}
+
+/// The packed nonzeros of a symmetric pattern given by its off-diagonal pairs `(i, j)`, with the
+/// whole diagonal.
+pub fn packed_nonzeros(n: usize, pairs: &[(usize, usize)]) -> Vec<usize> {
+    let mut v: Vec<usize> = (0..n).map(|i| i * (i + 1) / 2 + i).collect();
+    for &(i, j) in pairs {
+        let (i, j) = (i.max(j), i.min(j));
+        v.push(i * (i + 1) / 2 + j);
+    }
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// The fixture's patterns `(name, n, packed nonzeros)`: a tree (a dense root block 0..3 with
+/// two dense child blocks 3..5 and 5..8 hung on it, not coupled to each other: the three-beam
+/// scene's shape), an arrow (coordinate 0 coupled to all, the others only to themselves), and a
+/// dense matrix (kept in the given order).
+pub fn fixture_patterns() -> Vec<(&'static str, usize, Vec<usize>)> {
+    let block = |r: std::ops::Range<usize>, c: std::ops::Range<usize>| {
+        r.flat_map(move |i| c.clone().map(move |j| (i, j)))
+            .filter(|(i, j)| i != j)
+            .collect::<Vec<_>>()
+    };
+    let tree: Vec<_> = [block(0..3, 0..3), block(3..5, 0..5), block(5..8, 0..3)]
+        .concat()
+        .into_iter()
+        .chain(block(5..8, 5..8))
+        .collect();
+    let arrow: Vec<_> = (1..6).map(|i| (i, 0)).collect();
+    vec![
+        ("ldlt_solve_tree", 8, packed_nonzeros(8, &tree)),
+        ("ldlt_solve_arrow", 6, packed_nonzeros(6, &arrow)),
+        (
+            "ldlt_solve_dense",
+            4,
+            packed_nonzeros(4, &block(0..4, 0..4)),
+        ),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pattern(name: &str) -> (usize, Vec<usize>) {
+        let (_, n, nz) = fixture_patterns()
+            .into_iter()
+            .find(|p| p.0 == name)
+            .unwrap();
+        (n, nz)
+    }
+
+    /// `+`, `-` and `*` in the body of an emitted function (the signature has `->`).
+    fn arithmetic_tokens(ts: TokenStream) -> usize {
+        use proc_macro2::TokenTree;
+        fn count(ts: TokenStream) -> usize {
+            ts.into_iter()
+                .map(|t| match t {
+                    TokenTree::Group(g) => count(g.stream()),
+                    TokenTree::Punct(p) => usize::from(matches!(p.as_char(), '+' | '-' | '*')),
+                    _ => 0,
+                })
+                .sum()
+        }
+        let body = ts
+            .into_iter()
+            .filter_map(|t| match t {
+                TokenTree::Group(g) if g.delimiter() == proc_macro2::Delimiter::Brace => Some(g),
+                _ => None,
+            })
+            .last()
+            .unwrap();
+        count(body.stream())
+    }
+
+    /// Dense LDL^T of `P A P^T` (`order`), numerically: `L` row-major, `d`.
+    fn dense_ldlt(a: &[Vec<f64>], order: &[usize]) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let n = a.len();
+        let b = |p: usize, q: usize| a[order[p]][order[q]];
+        let (mut l, mut d) = (vec![vec![0.0; n]; n], vec![0.0; n]);
+        for p in 0..n {
+            for q in 0..p {
+                let s: f64 = (0..q).map(|k| l[p][k] * l[q][k] * d[k]).sum();
+                l[p][q] = (b(p, q) - s) / d[q];
+            }
+            d[p] = b(p, p) - (0..p).map(|k| l[p][k] * l[p][k] * d[k]).sum::<f64>();
+        }
+        (l, d)
+    }
+
+    /// A symmetric diagonally dominant matrix with exactly the pattern `nonzeros`.
+    fn random_spd(n: usize, nonzeros: &[usize], seed: u64) -> Vec<Vec<f64>> {
+        let mut s = seed;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 + 0.1
+        };
+        let mut a = vec![vec![0.0; n]; n];
+        for i in 0..n {
+            for j in 0..i {
+                if nonzeros.contains(&(i * (i + 1) / 2 + j)) {
+                    let v = next();
+                    a[i][j] = v;
+                    a[j][i] = v;
+                }
+            }
+        }
+        for i in 0..n {
+            a[i][i] = 1.0 + a[i].iter().sum::<f64>();
+        }
+        a
+    }
+
+    #[test]
+    fn the_arrow_is_eliminated_hub_last_without_fill() {
+        let (n, nz) = pattern("ldlt_solve_arrow");
+        let (sym, given) = elimination_order(n, &nz);
+        // Hub first: its elimination couples all the others, (n - 1)(n - 2)/2 fill entries, and
+        // L is full; hub last: L has only the hub's row.
+        assert_eq!(given.fill, (n - 1) * (n - 2) / 2);
+        assert_eq!(given.entries(), n * (n - 1) / 2);
+        // The leaves 1..4 (degree 1); then 0 and 5 both have degree 1: the lower index.
+        assert_eq!(sym.order, [1, 2, 3, 4, 0, 5]);
+        assert_eq!((sym.fill, sym.entries()), (0, n - 1));
+    }
+
+    #[test]
+    fn the_tree_is_eliminated_leaves_first_without_fill() {
+        let (n, nz) = pattern("ldlt_solve_tree");
+        let (sym, given) = elimination_order(n, &nz);
+        // Root first: the two children's blocks fill in (2 x 3 entries). Minimum degree: the
+        // smaller child first (its coordinates have degree 4), then the root's and the other
+        // child's coordinates all have degree 5: the lower indices, the root's. No fill: the
+        // root's elimination couples only coordinates coupled already.
+        assert_eq!(given.fill, 2 * 3);
+        assert_eq!(sym.order, [3, 4, 0, 1, 2, 5, 6, 7]);
+        assert_eq!((sym.fill, sym.entries()), (0, 22));
+        assert!(sym.ops < given.ops);
+    }
+
+    #[test]
+    fn a_dense_matrix_keeps_the_given_order() {
+        let (n, nz) = pattern("ldlt_solve_dense");
+        let (sym, given) = elimination_order(n, &nz);
+        assert_eq!(sym, given);
+        assert_eq!(sym.order, [0, 1, 2, 3]);
+        assert_eq!((sym.fill, sym.entries()), (0, 6));
+    }
+
+    /// The symbolic pattern against a numeric dense factorization in the same order: every
+    /// entry outside it is exactly zero, every entry in it nonzero for a generic matrix, and
+    /// the operation count is the emitted code's.
+    #[test]
+    fn the_symbolic_pattern_is_the_numeric_one() {
+        for (name, n, nz) in fixture_patterns() {
+            let a = random_spd(n, &nz, 0x9e37_79b9_7f4a_7c15);
+            for order in [
+                elimination_order(n, &nz).0.order,
+                (0..n).collect(),
+                (0..n).rev().collect(),
+            ] {
+                let sym = symbolic(&symmetric_pattern(n, &nz), &order);
+                let (l, _) = dense_ldlt(&a, &order);
+                for p in 0..n {
+                    for q in 0..p {
+                        let structural = sym.rows[p] >> q & 1 == 1;
+                        assert_eq!(l[p][q] != 0.0, structural, "{name} {order:?} L_{p}{q}");
+                    }
+                }
+            }
+            let sym = elimination_order(n, &nz).0;
+            let tri = index(n * (n + 1) / 2);
+            let code = ldlt_solve(name, n, &nz, &quote!(#tri), &quote!(#tri), Inline::Never);
+            assert_eq!(arithmetic_tokens(code), sym.ops, "{name}");
+        }
+    }
+
+    /// The committed fixture is what the emitter writes (`FLEXMB_BLESS=1` rewrites it).
+    #[test]
+    fn ldlt_fixture_matches_the_emitter() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/ldlt_patterns.rs");
+        let source = ldlt_fixture_source();
+        if std::env::var_os("FLEXMB_BLESS").is_some_and(|v| v == "1") {
+            std::fs::write(&path, &source).unwrap();
+            return;
+        }
+        let committed = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            committed == source,
+            "{} differs from the emitter's output; if intended, run `FLEXMB_BLESS=1 cargo test \
+             --release -p flexmb-codegen --lib ldlt_fixture` and review the diff",
+            path.display()
+        );
     }
 }
