@@ -480,6 +480,10 @@ pub fn ldlt_solve(
             let (apq, wpq, lpq, invq) = (a(p, q), w(p, q), l(p, q), inv(q));
             let e = if terms.is_empty() {
                 apq
+            } else if apq.to_string() == "0.0" {
+                // A fill entry.
+                let s = tree_sum(&terms);
+                quote!(-#s)
             } else {
                 let s = tree_sum(&terms);
                 quote!(#apq - #s)
@@ -562,7 +566,7 @@ pub fn ldlt_solve(
     } else {
         format!(
             "in the minimum-degree elimination order {:?} of the coordinates (the given order: \
-             {} entries of L, {} of them fill, {} operations)",
+             {} entries of L, {} of them fill, {} multiplications and additions)",
             sym.order,
             given.entries(),
             given.fill,
