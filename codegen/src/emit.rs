@@ -369,12 +369,10 @@ pub fn symbolic(adj: &[u64], order: &[usize]) -> Symbolic {
     }
 }
 
-/// A minimum-degree elimination order of the pattern `adj` ([`symmetric_pattern`]): at each
-/// step the coordinate with the fewest neighbours in the elimination graph (ties: the lowest
-/// index), whose neighbours then become a clique. On a tree of bodies it eliminates the leaves'
-/// coordinates before the coordinates they hang on, which gives no fill between siblings
-/// (Featherstone, "Efficient factorization of the joint-space inertia matrix", 2005).
-pub fn minimum_degree_order(adj: &[u64]) -> Vec<usize> {
+/// A greedy elimination order of the pattern `adj` ([`symmetric_pattern`]): at each step the
+/// coordinate with the smallest `score(its neighbours, the elimination graph)` (ties: the lowest
+/// index), whose neighbours then become a clique (the fill).
+fn greedy_order(adj: &[u64], score: impl Fn(u64, &[u64]) -> (u32, u32)) -> Vec<usize> {
     let n = adj.len();
     let mut graph = adj.to_vec();
     let mut alive: u64 = if n == 64 { !0 } else { (1 << n) - 1 };
@@ -382,7 +380,7 @@ pub fn minimum_degree_order(adj: &[u64]) -> Vec<usize> {
     while alive != 0 {
         let v = (0..n)
             .filter(|&v| alive >> v & 1 == 1)
-            .min_by_key(|&v| ((graph[v] & alive).count_ones(), v))
+            .min_by_key(|&v| (score(graph[v] & alive, &graph), v))
             .unwrap_or(0);
         alive &= !(1 << v);
         let nbrs = graph[v] & alive;
@@ -394,27 +392,66 @@ pub fn minimum_degree_order(adj: &[u64]) -> Vec<usize> {
     order
 }
 
+/// A minimum-degree elimination order of the pattern `adj` ([`symmetric_pattern`]): at each
+/// step the coordinate with the fewest neighbours in the elimination graph (ties: the lowest
+/// index). On a tree of bodies it eliminates the leaves' coordinates before the coordinates
+/// they hang on, which gives no fill between siblings (Featherstone, "Efficient factorization
+/// of the joint-space inertia matrix", 2005).
+pub fn minimum_degree_order(adj: &[u64]) -> Vec<usize> {
+    greedy_order(adj, |nbrs, _| (nbrs.count_ones(), 0))
+}
+
+/// A minimum-fill (minimum-deficiency) elimination order of the pattern `adj`: at each step
+/// the coordinate whose elimination adds the fewest fill entries (ties: the fewest neighbours,
+/// then the lowest index). Better than minimum degree when a low-degree coordinate's
+/// neighbours are not coupled (the three-beam nonlinear system: the hub's coordinates couple
+/// to fewer others than a beam's modes, and eliminating them first fills).
+pub fn minimum_fill_order(adj: &[u64]) -> Vec<usize> {
+    greedy_order(adj, |nbrs, graph| {
+        let missing = (0..graph.len())
+            .filter(|&u| nbrs >> u & 1 == 1)
+            .map(|u| (nbrs & !(1 << u) & !graph[u]).count_ones())
+            .sum::<u32>()
+            / 2;
+        (missing, nbrs.count_ones())
+    })
+}
+
 /// The elimination order [`ldlt_solve`] uses for `n` coordinates with the packed nonzeros
-/// `nonzeros`, its symbolic factorization, and that of the given order `0..n`: the
-/// minimum-degree order ([`minimum_degree_order`]) if it takes fewer operations than the given
-/// order, else the given order.
-pub fn elimination_order(n: usize, nonzeros: &[usize]) -> (Symbolic, Symbolic) {
+/// `nonzeros` (its symbolic factorization and the name of the heuristic), and the symbolic
+/// factorization of the given order `0..n`: of the given, the minimum-degree
+/// ([`minimum_degree_order`]) and the minimum-fill ([`minimum_fill_order`]) orders, the one
+/// with the fewest operations (then the least fill; then in that list's order).
+pub fn elimination_order(n: usize, nonzeros: &[usize]) -> (Symbolic, &'static str, Symbolic) {
     let adj = symmetric_pattern(n, nonzeros);
     let given = symbolic(&adj, &(0..n).collect::<Vec<_>>());
-    let md = symbolic(&adj, &minimum_degree_order(&adj));
-    let chosen = if (md.ops, md.fill) < (given.ops, given.fill) {
-        md
-    } else {
-        given.clone()
-    };
-    (chosen, given)
+    let candidates = [
+        (given.clone(), "given"),
+        (
+            symbolic(&adj, &minimum_degree_order(&adj)),
+            "minimum-degree",
+        ),
+        (symbolic(&adj, &minimum_fill_order(&adj)), "minimum-fill"),
+    ];
+    let (chosen, how) = candidates
+        .into_iter()
+        .reduce(|best, c| {
+            if (c.0.ops, c.0.fill) < (best.0.ops, best.0.fill) {
+                c
+            } else {
+                best
+            }
+        })
+        .unwrap_or((given.clone(), "given"));
+    (chosen, how, given)
 }
 
 /// The solve `name(mass, rhs)` of an `n`-dimensional projected system whose packed lower
 /// triangle has the (row-packed) nonzero entries `nonzeros`: for `n <= STRAIGHT_LINE_SOLVE_MAX`
 /// a straight-line LDL^T (`P A P^T = L D L^T`, `L` unit lower triangular) on the scene's
 /// pattern and its fill, without square roots and with one division per row, in the
-/// fill-reducing elimination order `P` of [`elimination_order`], fixed here: the code reads
+/// fill-reducing elimination order `P` of [`elimination_order`] (the given order when no
+/// heuristic's takes fewer operations), fixed here: the code reads
 /// `mass` and `rhs` at the permuted indices and writes the solution back to `rhs` in the
 /// original order, so the order costs nothing at run time. Otherwise the packed Cholesky loop.
 /// `Err(i)`: the pivot of the ORIGINAL coordinate `i` (row `i` of `rhs`) is not positive (`A`
@@ -441,7 +478,7 @@ pub fn ldlt_solve(
             }
         };
     }
-    let (sym, given) = elimination_order(n, nonzeros);
+    let (sym, heuristic, given) = elimination_order(n, nonzeros);
     let order = &sym.order;
     // In the permuted matrix: L_pq structurally nonzero; names carry the original indices.
     let nz = |p: usize, q: usize| sym.rows[p] >> q & 1 == 1;
@@ -560,12 +597,12 @@ pub fn ldlt_solve(
         body.push(quote!(let #xp = #e; rhs[#row] = #xp;));
     }
     let how = if sym.order == given.order {
-        "in the given order of the coordinates (a minimum-degree order would not take fewer \
-         operations)"
+        "in the given order of the coordinates (a minimum-degree or minimum-fill order would not \
+         take fewer operations)"
             .to_string()
     } else {
         format!(
-            "in the minimum-degree elimination order {:?} of the coordinates (the given order: \
+            "in the {heuristic} elimination order {:?} of the coordinates (the given order: \
              {} entries of L, {} of them fill, {} multiplications and additions)",
             sym.order,
             given.entries(),
@@ -635,8 +672,10 @@ pub fn packed_nonzeros(n: usize, pairs: &[(usize, usize)]) -> Vec<usize> {
 
 /// The fixture's patterns `(name, n, packed nonzeros)`: a tree (a dense root block 0..3 with
 /// two dense child blocks 3..5 and 5..8 hung on it, not coupled to each other: the three-beam
-/// scene's shape), an arrow (coordinate 0 coupled to all, the others only to themselves), and a
-/// dense matrix (kept in the given order).
+/// scene's shape), an arrow (coordinate 0 coupled to all, the others only to themselves), a
+/// dense matrix (kept in the given order), and the three-beam scene's nonlinear mass matrix
+/// (models/three_beam.toml: the hub's 0..3, 5..9, beam 2's hinge 3 and modes 9..12, beam 3's
+/// hinge 4 and modes 12..15; the hub's coordinates 0 and 1 not coupled to 5..9).
 pub fn fixture_patterns() -> Vec<(&'static str, usize, Vec<usize>)> {
     let block = |r: std::ops::Range<usize>, c: std::ops::Range<usize>| {
         r.flat_map(move |i| c.clone().map(move |j| (i, j)))
@@ -657,8 +696,19 @@ pub fn fixture_patterns() -> Vec<(&'static str, usize, Vec<usize>)> {
             4,
             packed_nonzeros(4, &block(0..4, 0..4)),
         ),
+        ("ldlt_solve_three_beam", 15, THREE_BEAM_NONLINEAR.to_vec()),
     ]
 }
+
+/// The packed nonzeros of the three-beam scene's nonlinear mass matrix (`eqs18_19_nonlinear`
+/// of models/three_beam.toml, as generated on 2026-12-17).
+const THREE_BEAM_NONLINEAR: [usize; 96] = [
+    0, 2, 3, 5, 6, 7, 8, 9, 10, 11, 12, 14, 17, 18, 19, 20, 22, 23, 24, 25, 26, 27, 30, 31, 32, 33,
+    34, 35, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 50, 51, 52, 53, 54, 55, 56, 57, 58, 60,
+    61, 62, 63, 64, 65, 66, 67, 68, 69, 71, 72, 73, 74, 75, 76, 77, 78, 79, 80, 82, 83, 84, 85, 86,
+    90, 91, 92, 93, 95, 96, 97, 98, 99, 103, 104, 105, 106, 107, 109, 110, 111, 112, 113, 117, 118,
+    119,
+];
 
 #[cfg(test)]
 mod tests {
@@ -738,7 +788,7 @@ mod tests {
     #[test]
     fn the_arrow_is_eliminated_hub_last_without_fill() {
         let (n, nz) = pattern("ldlt_solve_arrow");
-        let (sym, given) = elimination_order(n, &nz);
+        let (sym, _, given) = elimination_order(n, &nz);
         // Hub first: its elimination couples all the others, (n - 1)(n - 2)/2 fill entries, and
         // L is full; hub last: L has only the hub's row.
         assert_eq!(given.fill, (n - 1) * (n - 2) / 2);
@@ -751,7 +801,7 @@ mod tests {
     #[test]
     fn the_tree_is_eliminated_leaves_first_without_fill() {
         let (n, nz) = pattern("ldlt_solve_tree");
-        let (sym, given) = elimination_order(n, &nz);
+        let (sym, _, given) = elimination_order(n, &nz);
         // Root first: the two children's blocks fill in (2 x 3 entries). Minimum degree: the
         // smaller child first (its coordinates have degree 4), then the root's and the other
         // child's coordinates all have degree 5: the lower indices, the root's. No fill: the
@@ -765,10 +815,28 @@ mod tests {
     #[test]
     fn a_dense_matrix_keeps_the_given_order() {
         let (n, nz) = pattern("ldlt_solve_dense");
-        let (sym, given) = elimination_order(n, &nz);
+        let (sym, _, given) = elimination_order(n, &nz);
         assert_eq!(sym, given);
         assert_eq!(sym.order, [0, 1, 2, 3]);
         assert_eq!((sym.fill, sym.entries()), (0, 6));
+    }
+
+    #[test]
+    fn the_three_beam_system_takes_the_minimum_fill_order() {
+        let (n, nz) = pattern("ldlt_solve_three_beam");
+        let adj = symmetric_pattern(n, &nz);
+        let (sym, how, given) = elimination_order(n, &nz);
+        let md = symbolic(&adj, &minimum_degree_order(&adj));
+        // Siblings not coupled: beam 2's hinge and modes {3, 9, 10, 11} with beam 3's {4, 12,
+        // 13, 14}; the hub's coordinates 0 and 1 have the lowest degree (9) but uncoupled
+        // neighbours, so minimum degree eliminates them first and fills, as the given order.
+        assert_eq!(adj[0].count_ones(), 9);
+        assert_eq!(md.order[..2], [0, 1]);
+        assert_eq!(how, "minimum-fill");
+        assert!(sym.fill < md.fill.min(given.fill));
+        assert!(sym.ops < md.ops.min(given.ops));
+        // The leaves' coordinates before the hub's.
+        assert_eq!(sym.order[..4], [3, 9, 10, 11]);
     }
 
     /// The symbolic pattern against a numeric dense factorization in the same order: every

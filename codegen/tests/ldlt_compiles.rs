@@ -88,4 +88,5 @@ fn the_reordered_solves_agree_with_nalgebra() {
     check("ldlt_solve_tree", fixture::ldlt_solve_tree);
     check("ldlt_solve_arrow", fixture::ldlt_solve_arrow);
     check("ldlt_solve_dense", fixture::ldlt_solve_dense);
+    check("ldlt_solve_three_beam", fixture::ldlt_solve_three_beam);
 }
