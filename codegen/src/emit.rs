@@ -457,6 +457,7 @@ pub fn elimination_order(n: usize, nonzeros: &[usize]) -> (Symbolic, &'static st
 /// `Err(i)`: the pivot of the ORIGINAL coordinate `i` (row `i` of `rhs`) is not positive (`A`
 /// is not positive definite); with a reordering, the first failing pivot in the elimination
 /// order. `inline`: see [`Inline`].
+#[allow(clippy::needless_range_loop)] // p indexes the order, the names and the pattern alike
 pub fn ldlt_solve(
     name: &str,
     n: usize,
@@ -711,6 +712,7 @@ const THREE_BEAM_NONLINEAR: [usize; 96] = [
 ];
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // dense matrices indexed by row and column
 mod tests {
     use super::*;
 
