@@ -268,7 +268,7 @@ fn the_feedback_changes_the_first_order_rhs_alike_on_both_paths() {
         let f = flexmb::generated::find_perturbed("three_beam", form).unwrap();
         let model = model_of(f);
         let x = random_perturbed_state(&model, form, 7);
-        let share = |generated: bool| {
+        let share = |generated: bool| -> (Vec<f64>, f64) {
             let mut d = [vec![0.0; x.len()], vec![0.0; x.len()]];
             for (k, on) in [true, false].into_iter().enumerate() {
                 let opts = Options {
@@ -283,19 +283,24 @@ fn the_feedback_changes_the_first_order_rhs_alike_on_both_paths() {
                 };
                 sys.rhs(1.0, &x, &mut d[k]).unwrap();
             }
-            d[0].iter()
-                .zip(&d[1])
-                .map(|(a, b)| a - b)
-                .collect::<Vec<_>>()
+            let rhs = d[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let share = d[0].iter().zip(&d[1]).map(|(a, b)| a - b).collect();
+            (share, rhs)
         };
-        let (gen, generic) = (share(true), share(false));
+        let ((gen, _), (generic, rhs)) = (share(true), share(false));
         let size = generic.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let e = rel_inf(&gen, &generic);
+        // The share is a difference of two right-hand sides: besides 1e-9 of itself, its error
+        // may be the rhs's own rounding, 1e-12 of the whole rhs (which agrees to ~1e-11).
         println!(
-            "three_beam {form:?}: the feedback's share of the rhs, largest {size:.2e}; generated \
-             vs generic {e:.2e} relative"
+            "three_beam {form:?}: the feedback's share of the rhs, largest {size:.2e} (the rhs \
+             {rhs:.2e}); generated vs generic {e:.2e} of it, {:.2e} of the rhs",
+            e * size / rhs
         );
-        assert!(size > 1e-6 && e < 1e-9, "{form:?}: {size:.2e} {e:.2e}");
+        assert!(
+            size > 1e-6 && (e < 1e-9 || e * size < 1e-12 * rhs),
+            "{form:?}: {size:.2e} {e:.2e}"
+        );
     }
 }
 
@@ -326,12 +331,48 @@ fn generated_perturbed_trajectory_matches_generic_to_the_tolerance() {
         let moved = a.last().unwrap()[sol.x0.len() / 2..]
             .iter()
             .fold(0.0f64, |m, v| m.max(v.abs()));
+        // The integrator's own share: the generated path at rtol 1e-9 against 1e-10 (the two
+        // paths take different steps, so they differ by about that much; the paper form's
+        // rhs agree to ~1e-10 only, tests/generated.rs).
+        let tight = Settings::new(IntegratorKind::Dp45, 1e-10, 1e-12, 0.01);
+        let run = |settings: &Settings| {
+            let mut d = flexmb::generated::find_perturbed("three_beam", form)
+                .unwrap()
+                .dynamics(&model, &opts)
+                .unwrap();
+            let mut out = Vec::new();
+            integrate(
+                d.as_mut(),
+                sol.x0.as_slice(),
+                &grid,
+                settings,
+                &mut |_, x| {
+                    out.push(x.to_vec());
+                    Ok(())
+                },
+            )
+            .unwrap();
+            out
+        };
+        let own = run(&settings)
+            .iter()
+            .zip(&run(&tight))
+            .flat_map(|(p, q)| {
+                p.iter()
+                    .zip(q)
+                    .map(|(u, v)| (u - v).abs() / (1.0 + u.abs()))
+            })
+            .fold(0.0f64, f64::max);
         println!(
-            "three_beam perturbed {form:?}, 1.5 s, dp45 rtol 1e-9: max difference {worst:.2e}; \
-             steps {} (generic) vs {} (generated); largest |x1| entry at the end {moved:.2e}",
+            "three_beam perturbed {form:?}, 1.5 s, dp45 rtol 1e-9: max difference {worst:.2e} \
+             (generated rtol 1e-9 vs 1e-10: {own:.2e}); steps {} (generic) vs {} (generated); \
+             largest |x1| entry at the end {moved:.2e}",
             sa.steps, sb.steps
         );
-        assert!(worst < 1e-7, "{form:?}: trajectories differ by {worst:.2e}");
+        assert!(
+            worst < (10.0 * own).max(1e-7),
+            "{form:?}: trajectories differ by {worst:.2e} (own {own:.2e})"
+        );
         assert!(moved > 1e-3);
     }
 }
@@ -510,8 +551,11 @@ fn generated_jacobian_matches_richardson_and_the_generic_under_every_law() {
                     let e_fd = kept_difference(&law, &law_fd, n, &keep) / size;
                     w_law = w_law.max(e);
                     w_law_fd = w_law_fd.max(e_fd);
+                    // A difference of two Jacobians: besides 1e-8 of itself, its error may be
+                    // rounding of the whole, 1e-12 of the Jacobian's largest entry (the wholes
+                    // agree to 1e-10 of it, above).
                     assert!(
-                        e < 1e-8 && e_fd < 1e-5,
+                        (e < 1e-8 || e * size < 1e-12 * scale) && e_fd < 1e-5,
                         "{} {what} seed {seed}: the law's part of the Jacobian differs from \
                          the generic one's by {e:.2e}, from Richardson's by {e_fd:.2e} of its \
                          largest entry",

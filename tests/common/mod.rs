@@ -196,3 +196,40 @@ pub fn run_ok(args: &[&str], out: &std::path::Path) -> String {
     );
     stdout
 }
+
+/// A system whose right-hand side is off by a relative `eps` in every component (a fixed
+/// pseudo-random sign per component): what a right-hand side that agrees with it to `eps` can do
+/// to a trajectory, the yardstick of a comparison on the same fixed steps.
+pub struct Jittered(pub Box<dyn Dynamics>, pub f64);
+
+impl Dynamics for Jittered {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+    ) -> Result<(), flexmb_runtime::dynamics::DynamicsError> {
+        self.0.rhs(t, x, dx)?;
+        for (i, v) in dx.iter_mut().enumerate() {
+            let sign = if (i.wrapping_mul(2654435761) >> 7) & 1 == 0 {
+                1.0
+            } else {
+                -1.0
+            };
+            *v *= 1.0 + sign * self.1;
+        }
+        Ok(())
+    }
+    fn begin_segment(&mut self, t_start: f64, t_end: f64) {
+        self.0.begin_segment(t_start, t_end)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.0.breakpoints()
+    }
+    fn state_name(&self, i: usize) -> String {
+        self.0.state_name(i)
+    }
+}
