@@ -93,9 +93,6 @@ pub struct Actuation<const NA: usize> {
     /// Elastic coordinates of the scene: `p` is the last `n_q` entries of the state.
     n_q: usize,
     velocity: [f64; NA],
-    /// `velocity` holds the sensors of the state of the last [`Self::forces_with_state`]
-    /// call, which [`Self::state_rhs`] (called next, at the same state) reuses.
-    measured: bool,
     force: [f64; NA],
 }
 
@@ -127,7 +124,6 @@ impl<const NA: usize> Actuation<NA> {
             sensors,
             n_q,
             velocity: [0.0; NA],
-            measured: false,
             force: [0.0; NA],
         }
     }
@@ -157,7 +153,6 @@ impl<const NA: usize> Actuation<NA> {
     pub fn forces_with_state(&mut self, t: f64, state: &[f64], z: &[f64]) -> &[f64; NA] {
         if self.active {
             self.measure(state);
-            self.measured = true;
             let m = Measured {
                 t,
                 velocity: &self.velocity,
@@ -175,13 +170,13 @@ impl<const NA: usize> Actuation<NA> {
     /// The rate of the law's state, `dz = law.state_rhs(...)`, at `t` for the plant `state` (as
     /// in [`Self::forces`]) and `z`, with the forces of the last [`Self::forces_with_state`]
     /// call (the caller makes it at the same `(t, state, z)` first; zero when no actuator acts,
-    /// as on the generic path). The sensors that call measured are reused, not evaluated again.
-    /// Without allocation when the law's `state_rhs` has none.
+    /// as on the generic path). The sensors that call measured (it does when the law is active)
+    /// are reused, not evaluated again. Without allocation when the law's `state_rhs` has none.
     pub fn state_rhs(&mut self, t: f64, state: &[f64], z: &[f64], dz: &mut [f64]) {
         if self.n_z == 0 {
             return;
         }
-        if !std::mem::take(&mut self.measured) {
+        if !self.active {
             self.measure(state);
         }
         let m = Measured {

@@ -69,7 +69,8 @@ pub struct Integrals {
 /// Integrals at or below this fraction of their Cauchy-Schwarz bound are round-off of an exact
 /// zero and are set to 0.0 (see [`Roundoff`]). The quadrature is accurate to about 1e-14 of that
 /// bound, the zeros it leaves are 1e-15 to 1e-18 of it, and the smallest true integral of the
-/// shipped models is far above (`integrals_snap_only_round_off` prints both ends).
+/// shipped models is far above (`integrals_snap_only_round_off`: the snapped set is the same at
+/// 1e-14 and at 1e-6 of the bound).
 pub const ROUNDOFF: f64 = 1e-12;
 
 /// Snaps the integrals of one beam that vanish exactly (a first moment about the middle of a
