@@ -17,8 +17,8 @@ use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 
 mod common;
 use common::{
-    model_of, random_nonlinear_state, random_perturbed_state, rel_inf, trajectory_difference,
-    Jittered,
+    largest_relative_difference, model_of, random_nonlinear_state, random_perturbed_state, rel_inf,
+    trajectory, trajectory_difference, Jittered,
 };
 
 /// The shipped LQR model and its generated entries: nonlinear, perturbed free joint, paper.
@@ -157,34 +157,15 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
             // only-continuous rhs, measured on both paths (the generated one must not be held to
             // a yardstick only the generic one sets).
             let own = |d: &mut dyn Dynamics, at: &[Vec<f64>]| {
-                let mut tight = Vec::new();
-                flexmb_runtime::integrate::integrate(d, x0, &grid, &tighter, &mut |_, x| {
-                    tight.push(x.to_vec());
-                    Ok(())
-                })
-                .unwrap();
-                at.iter().zip(&tight).fold(0.0f64, |m, (xa, xc)| {
-                    xa.iter()
-                        .zip(xc)
-                        .fold(m, |m, (u, v)| m.max((u - v).abs() / (1.0 + u.abs())))
-                })
+                largest_relative_difference(at, &trajectory(d, x0, &grid, &tighter).0)
             };
-            let gen_run = {
-                let mut out = Vec::new();
-                let mut g = f.dynamics(&model, &opts).unwrap();
-                flexmb_runtime::integrate::integrate(
-                    g.as_mut(),
-                    x0,
-                    &grid,
-                    &settings,
-                    &mut |_, x| {
-                        out.push(x.to_vec());
-                        Ok(())
-                    },
-                )
-                .unwrap();
-                out
-            };
+            let gen_run = trajectory(
+                f.dynamics(&model, &opts).unwrap().as_mut(),
+                x0,
+                &grid,
+                &settings,
+            )
+            .0;
             let own = own(Solution::new(&model, kind(f), &opts).dynamics.as_mut(), &a)
                 .max(own(f.dynamics(&model, &opts).unwrap().as_mut(), &gen_run));
             // The same fixed-step scheme on both paths (RK4, 1000 steps): the kinks hit both

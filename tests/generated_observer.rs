@@ -9,15 +9,15 @@
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::FirstOrderForm;
 use flexmb_runtime::generated::SceneFactory;
-use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
+use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
 use flexmb_runtime::model::{ControlLaw, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, Solution};
 
 mod common;
 use common::{
-    model_of, random_nonlinear_state, random_perturbed_state, read_csv, rel_inf, run_ok, stream,
-    trajectory_difference,
+    largest_relative_difference, model_of, random_nonlinear_state, random_perturbed_state,
+    read_csv, rel_inf, run_ok, stream, trajectory, trajectory_difference,
 };
 
 /// The shipped observer model's generated entries: nonlinear, perturbed free joint, paper.
@@ -166,21 +166,7 @@ fn check_entry(f: &'static (dyn SceneFactory + Sync)) {
     // What the generic path itself moves from rtol 1e-9 to 1e-10 (the observer's fast gains
     // amplify a step taken differently; the paper form's rhs agree to ~6e-10 only).
     let tight = Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.01);
-    let mut b = Vec::new();
-    integrate(generic.as_mut(), x0, &grid, &tight, &mut |_, x| {
-        b.push(x.to_vec());
-        Ok(())
-    })
-    .unwrap();
-    let own = a
-        .iter()
-        .zip(&b)
-        .flat_map(|(xa, xb)| {
-            xa.iter()
-                .zip(xb)
-                .map(|(u, v)| (u - v).abs() / (1.0 + u.abs()))
-        })
-        .fold(0.0f64, f64::max);
+    let own = largest_relative_difference(&a, &trajectory(generic.as_mut(), x0, &grid, &tight).0);
     println!("{:28}: generic rtol 1e-9 vs 1e-10 {own:.2e}", f.function());
     assert!(
         worst < (10.0 * own).max(1e-7),

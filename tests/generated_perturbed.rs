@@ -19,8 +19,8 @@ use nalgebra::{DMatrix, DVector};
 
 mod common;
 use common::{
-    has_observer, model_of, out_of_plane, random_nonlinear_state, random_perturbed_state, rel_inf,
-    trajectory_difference,
+    has_observer, largest_relative_difference, model_of, out_of_plane, random_nonlinear_state,
+    random_perturbed_state, rel_inf, trajectory, trajectory_difference,
 };
 
 /// The direct velocity feedback forces (87) of the generic first-order solution at `x1` (its
@@ -340,29 +340,9 @@ fn generated_perturbed_trajectory_matches_generic_to_the_tolerance() {
                 .unwrap()
                 .dynamics(&model, &opts)
                 .unwrap();
-            let mut out = Vec::new();
-            integrate(
-                d.as_mut(),
-                sol.x0.as_slice(),
-                &grid,
-                settings,
-                &mut |_, x| {
-                    out.push(x.to_vec());
-                    Ok(())
-                },
-            )
-            .unwrap();
-            out
+            trajectory(d.as_mut(), sol.x0.as_slice(), &grid, settings).0
         };
-        let own = run(&settings)
-            .iter()
-            .zip(&run(&tight))
-            .flat_map(|(p, q)| {
-                p.iter()
-                    .zip(q)
-                    .map(|(u, v)| (u - v).abs() / (1.0 + u.abs()))
-            })
-            .fold(0.0f64, f64::max);
+        let own = largest_relative_difference(&run(&settings), &run(&tight));
         println!(
             "three_beam perturbed {form:?}, 1.5 s, dp45 rtol 1e-9: max difference {worst:.2e} \
              (generated rtol 1e-9 vs 1e-10: {own:.2e}); steps {} (generic) vs {} (generated); \

@@ -128,24 +128,37 @@ pub fn trajectory_difference(
     grid: &[f64],
     settings: &Settings,
 ) -> (f64, Vec<Vec<f64>>, Stats, Stats) {
-    let run = |d: &mut dyn Dynamics| {
-        let mut out = Vec::new();
-        let stats = integrate(d, x0, grid, settings, &mut |_, x| {
-            out.push(x.to_vec());
-            Ok(())
+    let (ra, sa) = trajectory(a, x0, grid, settings);
+    let (rb, sb) = trajectory(b, x0, grid, settings);
+    (largest_relative_difference(&ra, &rb), ra, sa, sb)
+}
+
+/// The states of `d` from `x0` on `grid`, and the run's statistics.
+pub fn trajectory(
+    d: &mut dyn Dynamics,
+    x0: &[f64],
+    grid: &[f64],
+    settings: &Settings,
+) -> (Vec<Vec<f64>>, Stats) {
+    let mut out = Vec::new();
+    let stats = integrate(d, x0, grid, settings, &mut |_, x| {
+        out.push(x.to_vec());
+        Ok(())
+    })
+    .unwrap();
+    (out, stats)
+}
+
+/// `max |a - b| / (1 + |a|)` over the samples of two runs and their components.
+pub fn largest_relative_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(xa, xb)| {
+            xa.iter()
+                .zip(xb)
+                .map(|(u, v)| (u - v).abs() / (1.0 + u.abs()))
         })
-        .unwrap();
-        (out, stats)
-    };
-    let (ra, sa) = run(a);
-    let (rb, sb) = run(b);
-    let mut worst = 0.0f64;
-    for (xa, xb) in ra.iter().zip(&rb) {
-        for (u, v) in xa.iter().zip(xb) {
-            worst = worst.max((u - v).abs() / (1.0 + u.abs()));
-        }
-    }
-    (worst, ra, sa, sb)
+        .fold(0.0f64, f64::max)
 }
 
 /// Whether `f`'s model has output feedback (`[control.observer]`): a law with a state, so that
