@@ -207,11 +207,48 @@ const D: [[(usize, f64); 12]; 4] = [
     ],
 ];
 
+/// Where each stage's coefficients start in `A` (sorted by stage): stage `s` has
+/// `A[A_START[s]..A_START[s + 1]]`.
+const A_START: [usize; 17] = {
+    let mut start = [0usize; 17];
+    let (mut s, mut k) = (0, 0);
+    while s < 17 {
+        while k < A.len() && A[k].0 < s {
+            k += 1;
+        }
+        start[s] = k;
+        s += 1;
+    }
+    start
+};
+
+/// `acc[i] += c * v[i]` for every `(c, v)` in `terms`, in that order for each component: the
+/// same roundings as one sum per component, in passes over whole vectors (two terms per pass)
+/// that the compiler vectorizes, instead of a gather across the stage vectors per component.
+fn accumulate(acc: &mut [f64], terms: &[(f64, &[f64])]) {
+    let mut pairs = terms.chunks_exact(2);
+    for pair in &mut pairs {
+        let ((c0, v0), (c1, v1)) = (pair[0], pair[1]);
+        for ((a, x0), x1) in acc.iter_mut().zip(v0).zip(v1) {
+            *a = (*a + c0 * x0) + c1 * x1;
+        }
+    }
+    for &(c, v) in pairs.remainder() {
+        for (a, x) in acc.iter_mut().zip(v) {
+            *a += c * x;
+        }
+    }
+}
+
 /// The 16 stages, the new state and the dense-output coefficients of one step.
 pub(super) struct Dop853 {
     k: Vec<Vec<f64>>,
     y1: Vec<f64>,
     tmp: Vec<f64>,
+    /// `sum_j b_j k_j` of the step (the 8th-order increment over `h`), reused by the error.
+    b_sum: Vec<f64>,
+    /// `sum_j e5_j k_j`, the 5th-order error estimate over `h`.
+    e5_sum: Vec<f64>,
     dense: Vec<Vec<f64>>,
 }
 
@@ -226,12 +263,13 @@ impl Dop853 {
         s: usize,
     ) -> Result<(), IntegrateError> {
         self.tmp.copy_from_slice(x);
-        for &(_, j, a) in A.iter().filter(|(i, _, _)| *i == s) {
-            for (t, kj) in self.tmp.iter_mut().zip(&self.k[j]) {
-                *t += h * a * kj;
-            }
+        let (done, rest) = self.k.split_at_mut(s);
+        let mut terms = [(0.0, &[][..]); 16];
+        let row = &A[A_START[s]..A_START[s + 1]];
+        for (term, &(_, j, a)) in terms.iter_mut().zip(row) {
+            *term = (h * a, &done[j][..]);
         }
-        let (_, rest) = self.k.split_at_mut(s);
+        accumulate(&mut self.tmp, &terms[..row.len()]);
         sys.rhs(t + C[s] * h, &self.tmp, &mut rest[0])?;
         Ok(())
     }
@@ -248,6 +286,8 @@ impl Pair for Dop853 {
             k: vec![vec![0.0; n]; 16],
             y1: vec![0.0; n],
             tmp: vec![0.0; n],
+            b_sum: vec![0.0; n],
+            e5_sum: vec![0.0; n],
             dense: vec![vec![0.0; n]; 7],
         }
     }
@@ -266,12 +306,14 @@ impl Pair for Dop853 {
         for s in 1..N_STAGES {
             self.stage(sys, t, h, x, s)?;
         }
-        for i in 0..x.len() {
-            let mut acc = 0.0;
-            for &(j, b) in &B {
-                acc += b * self.k[j][i];
-            }
-            self.y1[i] = x[i] + h * acc;
+        self.b_sum.fill(0.0);
+        accumulate(&mut self.b_sum, &B.map(|(j, b)| (b, &self.k[j][..])));
+        // The error estimate's 5th-order sum, here where the stages are at hand (`error`
+        // only reads).
+        self.e5_sum.fill(0.0);
+        accumulate(&mut self.e5_sum, &E5.map(|(j, e)| (e, &self.k[j][..])));
+        for ((y, x), acc) in self.y1.iter_mut().zip(x).zip(&self.b_sum) {
+            *y = x + h * acc;
         }
         let (_, rest) = self.k.split_at_mut(N_STAGES);
         sys.rhs(t + h, &self.y1, &mut rest[0])?;
@@ -285,20 +327,17 @@ impl Pair for Dop853 {
     /// The combined estimate of DOP853: the 5th-order error weighted by the 3rd-order one.
     fn error(&self, h: f64, x: &[f64], s: &Settings) -> f64 {
         let n = x.len();
+        // Slices of length `n`, so that the loop has no bounds checks left.
+        let (y1, b_sum, e5_sum) = (&self.y1[..n], &self.b_sum[..n], &self.e5_sum[..n]);
+        let corr = E3_CORR.map(|(j, c)| (c, &self.k[j][..n]));
         let (mut e5, mut e3) = (0.0, 0.0);
         for i in 0..n {
-            let sk = s.scale(x[i], self.y1[i]);
-            let mut a5 = 0.0;
-            for &(j, e) in &E5 {
-                a5 += e * self.k[j][i];
-            }
+            let sk = s.scale(x[i], y1[i]);
+            let a5 = e5_sum[i];
             // E3 = b - b_hat_3: the 8th-order weights minus the corrections.
-            let mut a3 = 0.0;
-            for &(j, b) in &B {
-                a3 += b * self.k[j][i];
-            }
-            for &(j, c) in &E3_CORR {
-                a3 -= c * self.k[j][i];
+            let mut a3 = b_sum[i];
+            for &(c, k) in &corr {
+                a3 -= c * k[i];
             }
             e5 += (a5 / sk).powi(2);
             e3 += (a3 / sk).powi(2);
@@ -327,23 +366,30 @@ impl Pair for Dop853 {
             self.dense[0][i] = dy;
             self.dense[1][i] = h * f_old - dy;
             self.dense[2][i] = 2.0 * dy - h * (f_new + f_old);
-            for (r, row) in D.iter().enumerate() {
-                let mut acc = 0.0;
-                for &(j, d) in row {
-                    acc += d * self.k[j][i];
-                }
-                self.dense[3 + r][i] = h * acc;
+        }
+        for (r, row) in D.iter().enumerate() {
+            let acc = &mut self.dense[3 + r];
+            acc.fill(0.0);
+            accumulate(acc, &row.map(|(j, d)| (d, &self.k[j][..])));
+            for a in acc.iter_mut() {
+                *a *= h;
             }
         }
         Ok(3)
     }
 
     fn dense(&self, th: f64, x: &[f64], out: &mut [f64]) {
+        // `y = th (d0 + (1 - th) (d1 + th (d2 + ... + th d6)))`, innermost first, on slices of
+        // length `n` (no bounds checks left in the loop).
+        let n = out.len();
+        let d: [&[f64]; 7] = std::array::from_fn(|r| &self.dense[r][..n]);
+        let x = &x[..n];
+        let th1 = 1.0 - th;
         for (i, o) in out.iter_mut().enumerate() {
             let mut y = 0.0;
-            for (r, f) in self.dense.iter().rev().enumerate() {
+            for (r, f) in d.iter().rev().enumerate() {
                 y += f[i];
-                y *= if r % 2 == 0 { th } else { 1.0 - th };
+                y *= if r % 2 == 0 { th } else { th1 };
             }
             *o = x[i] + y;
         }

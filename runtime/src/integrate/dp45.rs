@@ -83,8 +83,11 @@ impl Pair for Dp45 {
         let w = self;
         macro_rules! stage {
             ($dst:expr, $c:expr, $($a:expr => $ki:expr),+) => {{
+                // Slices of length `n` so that the loop has no bounds checks left.
+                let k: [&[f64]; 7] = std::array::from_fn(|j| &w.k[j][..n]);
+                let (tmp, x) = (&mut w.tmp[..n], &x[..n]);
                 for i in 0..n {
-                    w.tmp[i] = x[i] + h * (0.0 $(+ $a * w.k[$ki][i])+);
+                    tmp[i] = x[i] + h * (0.0 $(+ $a * k[$ki][i])+);
                 }
                 let (_, rest) = w.k.split_at_mut($dst);
                 sys.rhs(t + $c * h, &w.tmp, &mut rest[0])?;
@@ -95,9 +98,10 @@ impl Pair for Dp45 {
         stage!(3, C4, A41 => 0, A42 => 1, A43 => 2);
         stage!(4, C5, A51 => 0, A52 => 1, A53 => 2, A54 => 3);
         stage!(5, 1.0, A61 => 0, A62 => 1, A63 => 2, A64 => 3, A65 => 4);
+        let k: [&[f64]; 7] = std::array::from_fn(|j| &w.k[j][..n]);
+        let (y1, x) = (&mut w.y1[..n], &x[..n]);
         for i in 0..n {
-            let k = &w.k;
-            w.y1[i] = x[i]
+            y1[i] = x[i]
                 + h * (A71 * k[0][i]
                     + A73 * k[2][i]
                     + A74 * k[3][i]
@@ -113,9 +117,11 @@ impl Pair for Dp45 {
     }
 
     fn error(&self, h: f64, x: &[f64], s: &Settings) -> f64 {
-        let k = &self.k;
+        let n = x.len();
+        let k: [&[f64]; 7] = std::array::from_fn(|j| &self.k[j][..n]);
+        let y1 = &self.y1[..n];
         let mut acc = 0.0;
-        for i in 0..x.len() {
+        for i in 0..n {
             let e = h
                 * (E1 * k[0][i]
                     + E3 * k[2][i]
@@ -123,7 +129,7 @@ impl Pair for Dp45 {
                     + E5 * k[4][i]
                     + E6 * k[5][i]
                     + E7 * k[6][i]);
-            acc += (e / s.scale(x[i], self.y1[i])).powi(2);
+            acc += (e / s.scale(x[i], y1[i])).powi(2);
         }
         (acc / x.len().max(1) as f64).sqrt()
     }
