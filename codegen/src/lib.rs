@@ -193,6 +193,12 @@ fn indices(v: &serde_json::Value) -> Vec<usize> {
         .unwrap_or_default()
 }
 
+/// The largest first-order system (in operations) that is inlined, with its solve, into a
+/// fused `<function>_rate`: the three-beam scene's (1 045 and 899) are, about 9 % faster per
+/// right-hand side than the two calls; hub_arm_3d's (5 711 and 7 252) are not, so that their
+/// build does not compile them twice.
+const FUSE_LIMIT: usize = 3000;
+
 /// How a generated module's header names the functions left out over the size limits.
 pub const LEFT_OUT: &str = "// Left out over flexmb-codegen's size limits: ";
 
@@ -444,7 +450,16 @@ pub fn module_source(
             let (n_free, n_tri) = (free.len(), free.len() * (free.len() + 1) / 2);
             let c = |s: &str| format_ident!("{p}_{s}");
             let (cx, cp, cf, ct) = (c("X"), c("POS"), c("FREE"), c("TRI"));
-            eqs.push(emit::function(
+            let ops = emit::operation_count(f);
+            // A first-order system of at most `FUSE_LIMIT` operations and its solve are
+            // inlined into a fused `<function>_rate` (below), as the zero order's are.
+            let fused = ops <= FUSE_LIMIT;
+            let inline = if fused {
+                emit::Inline::Always
+            } else {
+                emit::Inline::Never
+            };
+            eqs.push(emit::function_inlined(
                 f,
                 doc,
                 &[
@@ -455,19 +470,11 @@ pub fn module_source(
                     quote!(N_ACT),
                 ],
                 &[quote!(#cp), quote!(#ct), quote!(#cf)],
+                inline,
             )?);
             // The first-order mass matrix gets its own straight-line LDL^T too (the packed
             // Cholesky loop was 45 % of a three-beam perturbed run's profile).
-            let solve = push_solve(
-                &mut eqs,
-                key,
-                n_free,
-                f,
-                &quote!(#ct),
-                &quote!(#cf),
-                emit::Inline::Never,
-            );
-            let ops = emit::operation_count(f);
+            let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf), inline);
             operations.push((fname.to_string(), ops));
             let reads: Vec<_> = emit::input_reads(f, 2)
                 .into_iter()
@@ -504,6 +511,45 @@ pub fn module_source(
                 #[doc = concat!("Packed lower triangle of the mass matrix of ", #what, ".")]
                 pub const #ct: usize = #n_tri;
             });
+            let spec_rate = if fused {
+                let rate = format_ident!("{fname}_rate");
+                let free_const = format_ident!("FREE_{}", key.to_uppercase());
+                let rate_doc = format!(
+                    "The first-order state rate `dx1 = [kin; e1_dot]` of eq. (78) ({form} form) \
+                     at `(x0, a0, x1, tau, force)`: `{fname}`, then `{solve}` on its mass \
+                     matrix, both inlined here (the mass matrix's constant entries fold into \
+                     the factorization), `e1_dot` on the free velocities `{free_const}` and 0 \
+                     on the held ones; what `flexmb_runtime::generated::perturbed::\
+                     PerturbedScene` calls per right-hand side. `Err(i)`: as `{solve}`."
+                );
+                eqs.push(quote! {
+                    #[doc = concat!("Velocity indices (within the first-order velocity block) of the unknowns of ", #what, "'s projected system; the others are held.")]
+                    pub const #free_const: [usize; #cf] = [#(#free),*];
+                    #[doc = #rate_doc]
+                    #[inline(never)]
+                    pub fn #rate(
+                        x0: &[f64; N0_X],
+                        a0: &[f64; N0_POS],
+                        x1: &[f64; #cx],
+                        tau: &[f64; N_TAU],
+                        force: &[f64; N_ACT],
+                        dx1: &mut [f64; #cx],
+                    ) -> Result<(), usize> {
+                        let (mut kin, mut mass, mut rhs) = ([0.0; #cp], [0.0; #ct], [0.0; #cf]);
+                        #fid(x0, a0, x1, tau, force, &mut kin, &mut mass, &mut rhs);
+                        #solve(&mut mass, &mut rhs)?;
+                        dx1[..#cp].copy_from_slice(&kin);
+                        dx1[#cp..].fill(0.0);
+                        for (k, &i) in #free_const.iter().enumerate() {
+                            dx1[#cp + i] = rhs[k];
+                        }
+                        Ok(())
+                    }
+                });
+                quote!(Some(#rate))
+            } else {
+                quote!(None)
+            };
             specs.push(quote! {
                 #[doc = #spec_doc]
                 pub static #spec: PerturbedSpec<N0_X, N0_POS, N0_FREE, N0_TRI, #cx, #cp, #cf, #ct, N_TAU, N_ACT> = PerturbedSpec {
@@ -517,6 +563,7 @@ pub fn module_source(
                     sensors: #sensors,
                     n_q: #n_q,
                     solve: #solve,
+                    rate: #spec_rate,
                     operations: #ops,
                 };
             });
@@ -774,7 +821,9 @@ pub fn module_source(
         equations,
         operations,
         own: unparse(own_tokens)?,
-        scene_hash: source_hash(&unparse(scene_tokens)?),
+        // The scene's tokens as text: the same for the same scene (this is not the source
+        // written, so it need not be formatted).
+        scene_hash: source_hash(&scene_tokens.to_string()),
     })
 }
 
@@ -929,16 +978,16 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
     }
     for (rel, g) in &generated {
         let (_, canon_rel, canon) = canonical[&g.scene_hash];
-        let source = if canon == g.module {
-            g.source.clone()
+        let file = out_dir.join(format!("{}.rs", g.module));
+        if canon == g.module {
+            write_if_changed(&file, &g.source)?;
         } else {
             times.push_str(&format!(
                 "{rel}: the same scene as {canon_rel}: its equations are compiled once, in \
                  module `{canon}`\n"
             ));
-            shared_module(rel, &g.own, canon, canon_rel)
-        };
-        write_if_changed(&out_dir.join(format!("{}.rs", g.module)), &source)?;
+            write_if_changed(&file, &shared_module(rel, &g.own, canon, canon_rel))?;
+        }
     }
     let mods = index.iter().map(|m| {
         let id = format_ident!("{}", m);

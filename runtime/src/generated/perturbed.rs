@@ -36,6 +36,24 @@ pub type FirstOrderFn<
     &mut [f64; NF1],
 );
 
+/// The generated first-order state rate (`<function>_rate`): the first-order function and its
+/// solve fused into one, `(x0, a0, x1, tau, force) -> dx1` as [`assemble_state_rate`] writes it;
+/// `Err(i)` as [`SolveFn`].
+pub type FirstOrderRateFn<
+    const NX0: usize,
+    const NP0: usize,
+    const NX1: usize,
+    const NU: usize,
+    const NA: usize,
+> = fn(
+    &[f64; NX0],
+    &[f64; NP0],
+    &[f64; NX1],
+    &[f64; NU],
+    &[f64; NA],
+    &mut [f64; NX1],
+) -> Result<(), usize>;
+
 /// The generated Jacobian of the perturbed solution (`eqs57_78_jacobian_<form>`):
 /// `(x0, a0, x1, e1, tau, force) -> (dkin0, dres0, dkin1, dkin1_a0, dres1, dres1_a0,
 /// dres1_force)`, the partial derivatives of the kinematic rows and of the residuals
@@ -102,6 +120,10 @@ pub struct PerturbedSpec<
     /// Solves the first-order system `system` wrote: a straight-line LDL^T for its sparsity
     /// pattern, or the packed Cholesky loop for a large system (`flexmb-codegen`).
     pub solve: SolveFn<NF1, NT1>,
+    /// `system`, `solve` and the state rate's assembly in one generated function, which
+    /// [`PerturbedScene`] calls instead of the three (a system small enough to inline, see
+    /// `flexmb-codegen`'s `FUSE_LIMIT`); `None` for a larger one.
+    pub rate: Option<FirstOrderRateFn<NX0, NP0, NX1, NU, NA>>,
     /// Arithmetic operations of the first-order function.
     pub operations: usize,
 }
@@ -250,26 +272,34 @@ impl<
         let a0: [f64; NP0] = std::array::from_fn(|i| dx0[NP0 + i]);
         let tau = self.zero.torques(t);
         let force = self.actuation.forces_with_state(t, x1, z);
-        (self.spec.system)(
-            x0,
-            &a0,
-            x1,
-            &tau,
-            force,
-            &mut self.kin,
-            &mut self.mass,
-            &mut self.rhs,
-        );
-        assemble_state_rate(
-            t,
-            "the first-order mass matrix T^T M T",
-            &self.kin,
-            &mut self.mass,
-            &mut self.rhs,
-            &self.spec.free,
-            dx1,
-            self.spec.solve,
-        )?;
+        const WHAT: &str = "the first-order mass matrix T^T M T";
+        if let Some(rate) = self.spec.rate {
+            rate(x0, &a0, x1, &tau, force, dx1).map_err(|_| DynamicsError {
+                t,
+                message: format!("{WHAT} is not positive definite"),
+            })?;
+        } else {
+            (self.spec.system)(
+                x0,
+                &a0,
+                x1,
+                &tau,
+                force,
+                &mut self.kin,
+                &mut self.mass,
+                &mut self.rhs,
+            );
+            assemble_state_rate(
+                t,
+                WHAT,
+                &self.kin,
+                &mut self.mass,
+                &mut self.rhs,
+                &self.spec.free,
+                dx1,
+                self.spec.solve,
+            )?;
+        }
         self.actuation.state_rhs(t, x1, z, dz);
         Ok(())
     }
