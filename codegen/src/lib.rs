@@ -615,9 +615,12 @@ pub fn module_source(
         } else {
             quote!(N_ACT)
         };
-        // The zero-order system and its solve are small and run once per right-hand side: they
-        // are inlined into the fused `eq57_zero_order_rate` (below).
-        let inline = if key == "zero" {
+        // The zero-order system and a nonlinear one of at most `FUSE_LIMIT` operations run once
+        // per right-hand side with their solve: both are inlined into a fused `<function>_rate`
+        // (below).
+        let ops = emit::operation_count(f);
+        let fused = key == "zero" || ops <= FUSE_LIMIT;
+        let inline = if fused {
             emit::Inline::Always
         } else {
             emit::Inline::Never
@@ -630,7 +633,6 @@ pub fn module_source(
             inline,
         )?);
         let solve = push_solve(&mut eqs, key, n_free, f, &quote!(#ct), &quote!(#cf), inline);
-        let ops = emit::operation_count(f);
         operations.push((fname.to_string(), ops));
         let reads: Vec<_> = emit::input_reads(f, 0)
             .into_iter()
@@ -669,12 +671,17 @@ pub fn module_source(
             #[doc = concat!("Velocity indices (within the velocity block) of the unknowns of ", #what, "'s projected system; the others are locked.")]
             pub const #free_const: [usize; #cf] = [#(#free),*];
         });
-        // The zero order's whole state rate in one function (what `Scene` calls per
-        // right-hand side): the system and its solve inlined into it, `dx` written directly.
-        let spec_rate = if key == "zero" {
+        // The whole state rate in one function (what `Scene` calls per right-hand side): the
+        // system and its solve inlined into it, `dx` written directly.
+        let spec_rate = if fused {
             let rate = format_ident!("{fname}_rate");
+            let (what_rate, eq) = if key == "zero" {
+                ("zero-order", "eq. (57)")
+            } else {
+                ("nonlinear", "eqs. (18)-(19)")
+            };
             let rate_doc = format!(
-                "The zero-order state rate `dx = [kin; v_dot]` of eq. (57) at `(x, tau)`: \
+                "The {what_rate} state rate `dx = [kin; v_dot]` of {eq} at `(x, tau, force)`: \
                  `{fname}`, then `{solve}` on its mass matrix, both inlined here (the mass \
                  matrix's constant entries fold into the factorization), `v_dot` on the free \
                  velocities `{free_const}` and 0 on the locked ones; what \
@@ -687,10 +694,11 @@ pub fn module_source(
                 pub fn #rate(
                     x: &[f64; #cx],
                     tau: &[f64; N_TAU],
+                    force: &[f64; #na],
                     dx: &mut [f64; #cx],
                 ) -> Result<(), usize> {
                     let (mut kin, mut mass, mut rhs) = ([0.0; #cp], [0.0; #ct], [0.0; #cf]);
-                    #fid(x, tau, &[], &mut kin, &mut mass, &mut rhs);
+                    #fid(x, tau, force, &mut kin, &mut mass, &mut rhs);
                     #solve(&mut mass, &mut rhs)?;
                     dx[..#cp].copy_from_slice(&kin);
                     dx[#cp..].fill(0.0);

@@ -242,11 +242,11 @@ impl<const NA: usize> Actuation<NA> {
 pub type SolveFn<const NF: usize, const NT: usize> =
     fn(&mut [f64; NT], &mut [f64; NF]) -> Result<(), usize>;
 
-/// A generated scene's whole state rate `(x, tau, dx)`: its system function and its solve fused
-/// into one function (`eq57_zero_order_rate`, the zero order), `dx` as
+/// A generated scene's whole state rate `(x, tau, force, dx)`: its system function and its solve
+/// fused into one function (`eq57_zero_order_rate`, `eqs18_19_nonlinear_rate`), `dx` as
 /// [`assemble_state_rate`] writes it; `Err(i)` as [`SolveFn`].
-pub type RateFn<const NX: usize, const NU: usize> =
-    fn(&[f64; NX], &[f64; NU], &mut [f64; NX]) -> Result<(), usize>;
+pub type RateFn<const NX: usize, const NU: usize, const NA: usize> =
+    fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NX]) -> Result<(), usize>;
 
 /// The constants a generated module gives about one of its solutions.
 /// `NX` state, `NP` positions, `NF` free velocities, `NT` packed triangle, `NU` torquers,
@@ -292,9 +292,9 @@ pub struct SceneSpec<
     /// sparsity pattern, or the packed Cholesky loop for a large system (`flexmb-codegen`).
     pub solve: SolveFn<NF, NT>,
     /// `system`, `solve` and the state rate's assembly in one generated function, which
-    /// [`Scene::rhs_inplace`] calls instead of the three (the zero order: no actuators, small
-    /// enough to inline); `None` for the others.
-    pub rate: Option<RateFn<NX, NU>>,
+    /// [`Scene::rhs_inplace`] calls instead of the three (the zero order, and a nonlinear system
+    /// small enough to inline, see `flexmb-codegen`'s `FUSE_LIMIT`); `None` for a larger one.
+    pub rate: Option<RateFn<NX, NU, NA>>,
     /// Arithmetic operations of the generated code.
     pub operations: usize,
 }
@@ -611,13 +611,13 @@ impl<
         }
         let tau = self.torques(t);
         const WHAT: &str = "the system mass matrix T^T M T";
+        let force = self.actuation.forces_with_state(t, x, z);
         if let Some(rate) = self.spec.rate {
-            rate(x, &tau, dx).map_err(|_| DynamicsError {
+            rate(x, &tau, force, dx).map_err(|_| DynamicsError {
                 t,
                 message: format!("{WHAT} is not positive definite"),
             })?;
         } else {
-            let force = self.actuation.forces_with_state(t, x, z);
             (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
             assemble_state_rate(
                 t,

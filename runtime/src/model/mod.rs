@@ -397,6 +397,7 @@ pub enum Interpolation {
 
 impl Profile {
     /// Value at time `t`.
+    #[inline]
     pub fn value(&self, t: f64) -> f64 {
         match self {
             Profile::BangBang {
@@ -747,6 +748,7 @@ impl Profile {
     /// An integrator step lies between two breakpoints; evaluating every stage on the piece of the
     /// step's midpoint gives the one-sided limit at the step's ends, so a step that starts exactly
     /// at a torque switch sees the new torque, not the old one.
+    #[inline]
     pub fn value_on_piece(&self, t: f64, t_ref: f64) -> f64 {
         match self {
             Profile::BangBang { .. } | Profile::Switched { .. } => self.value(t_ref),
