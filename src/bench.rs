@@ -5,8 +5,9 @@
 //! model's initial state, at t = 0.5 s, so that the torquers act), median of batches; the timing
 //! itself is `flexmb::measure`. A measurement for people, not a timed test. For an elastic
 //! solution of a model whose actuators act, the generated rhs is also timed with the control off
-//! (no sensors, no law call): the difference is what the actuators' law costs through
-//! `ActuatorLaw` on the generated path. For the elastic solutions the Jacobian is timed too (each
+//! (no sensors, no law call), in batches alternating with the control on: the median of the
+//! paired differences is what the actuators' law costs through `ActuatorLaw` on the generated
+//! path, printed with half their interquartile range (the timing noise). For the elastic solutions the Jacobian is timed too (each
 //! path's own, exact; `-` where the system has none), beside what the integrators' forward
 //! differences would cost, `n + 1` generic right-hand sides.
 
@@ -33,6 +34,34 @@ fn ns_per_rhs(d: &mut dyn Dynamics, x: &[f64], reps: usize, batches: usize) -> R
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| anyhow!("{e}"))?;
     Ok(median(times))
+}
+
+/// The law's cost on the generated path: `on` and `off` (the same scene with the control off)
+/// timed in alternating batches of `reps` calls, so that a drift of the machine's speed reaches
+/// both alike; `(median ns of on, median ns of off, median of the paired differences, half the
+/// interquartile range of those differences)`. The last is the timing noise the difference is
+/// to be read against.
+fn law_cost(
+    on: &mut dyn Dynamics,
+    off: &mut dyn Dynamics,
+    x_on: &[f64],
+    x_off: &[f64],
+    reps: usize,
+    batches: usize,
+) -> Result<(f64, f64, f64, f64)> {
+    let (mut t_on, mut t_off, mut diff) = (Vec::new(), Vec::new(), Vec::new());
+    let ns = |t: std::time::Duration| t.as_nanos() as f64 / reps as f64;
+    for _ in 0..batches {
+        let a = ns(time_rhs(on, x_on, reps).map_err(|e| anyhow!("{e}"))?);
+        let b = ns(time_rhs(off, x_off, reps).map_err(|e| anyhow!("{e}"))?);
+        t_on.push(a);
+        t_off.push(b);
+        diff.push(a - b);
+    }
+    diff.sort_by(f64::total_cmp);
+    let n = diff.len();
+    let half_iqr = 0.5 * (diff[(3 * n) / 4] - diff[n / 4]);
+    Ok((median(t_on), median(t_off), median(diff), half_iqr))
 }
 
 /// Median ns per `jacobian` call over `batches` batches of `reps` calls; `None` without one.
@@ -215,7 +244,14 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                 .map_err(|e| anyhow!("{}: {e}", path.display()))?;
             // Off, a law with a state (an observer) has none: the plant's part of `x`.
             let n = d.dim().min(x.len());
-            Some(ns_per_rhs(d.as_mut(), &x[..n], reps, 31)?)
+            Some(law_cost(
+                generated.as_mut(),
+                d.as_mut(),
+                x,
+                &x[..n],
+                reps,
+                31,
+            )?)
         } else {
             None
         };
@@ -262,7 +298,12 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                     })
                     .collect();
                 let off_field = off
-                    .map(|o| format!(", \"generated_rhs_control_off_ns\": {o:.1}"))
+                    .map(|(_, o, cost, noise)| {
+                        format!(
+                            ", \"generated_rhs_control_off_ns\": {o:.1}, \"law_cost_ns\": \
+                             {cost:.1}, \"law_cost_noise_ns\": {noise:.1}"
+                        )
+                    })
                     .unwrap_or_default();
                 let num = |v: &Option<f64>| v.map_or("null".to_string(), |v| format!("{v:.1}"));
                 let jac_field = jac
@@ -322,12 +363,12 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         println!("  solution   per            generated       generic    ratio");
         for (name, g, c, r, steps, dt, off, jac) in &rows {
             println!("  {name:9}  {:11}  {g:10.1}  {c:12.1}  {r:7.1}x", "rhs");
-            if let Some(o) = off {
+            if let Some((on, o, cost, noise)) = off {
                 println!(
-                    "  {:9}  {:11}  {o:10.1}  (generated, control off: the law costs {:.1} ns)",
-                    "",
-                    "rhs law off",
-                    g - o
+                    "  {:9}  {:11}  {o:10.1}  (generated, control off; timed alternately with \
+                     the control on, {on:.1}: the law costs {cost:.1} ns, timing noise \
+                     +-{noise:.1} ns)",
+                    "", "rhs law off",
                 );
             }
             for ((method, m), (sg, sc)) in STEP_METHODS.iter().zip(steps) {

@@ -1190,3 +1190,69 @@ fn control_runs_the_same_cases_on_both_paths() {
         assert!(*d <= 10.0 * o + 1e-9, "{case}: {d:e} (own {o:e})");
     }
 }
+
+/// `flexmb bench MODEL --json` (issue 4): one JSON object with the model's name and, for every
+/// solution, the two paths' ns per rhs and their ratio; for an actuated elastic solution the
+/// law's cost with its timing noise; the maneuver with its integrators' steps and errors. On
+/// the small actuated `high_gain` model (under a second).
+#[test]
+fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
+    let o = flexmb()
+        .current_dir(root())
+        .args(["bench", "models/high_gain.toml", "--json", "--reps", "200"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(&stdout)
+        .unwrap_or_else(|e| panic!("bench --json did not print one JSON object ({e}):\n{stdout}"));
+    assert_eq!(v["model"], "high_gain");
+    let num = |s: &serde_json::Value, k: &str| {
+        s[k].as_f64()
+            .unwrap_or_else(|| panic!("missing number `{k}` in {s}"))
+    };
+    for name in ["zero", "perturbed", "nonlinear"] {
+        let s = &v["solutions"][name];
+        let (g, c, r) = (
+            num(s, "generated_rhs_ns"),
+            num(s, "generic_rhs_ns"),
+            num(s, "ratio"),
+        );
+        assert!(g > 0.0 && c > 0.0, "{name}: {s}");
+        // The ratio is the generic ns over the generated (printed to 2 decimals, ns to 1).
+        assert!(
+            (r - c / g).abs() <= 0.01 * r,
+            "{name}: ratio {r} vs {}",
+            c / g
+        );
+        for m in ["rk4", "dop853"] {
+            assert!(
+                num(s, &format!("generated_{m}_step_ns")) > 0.0,
+                "{name} {m}: {s}"
+            );
+        }
+        if name != "zero" {
+            // high_gain's actuators act (DVF on): the law's cost is measured with its noise.
+            assert!(num(s, "generated_rhs_control_off_ns") > 0.0, "{name}: {s}");
+            assert!(num(s, "law_cost_noise_ns") >= 0.0, "{name}: {s}");
+            assert!(num(s, "law_cost_ns").is_finite(), "{name}: {s}");
+        }
+    }
+    let man = &v["maneuver"];
+    assert_eq!(man["controlled"], true, "{man}");
+    let runs = man["runs"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no maneuver runs: {man}"));
+    assert!(!runs.is_empty(), "{man}");
+    for run in runs {
+        assert!(num(run, "steps") > 0.0 && num(run, "rhs_evals") >= num(run, "steps"));
+        assert!(
+            num(run, "wall_ms") > 0.0 && num(run, "err_rel").is_finite(),
+            "{run}"
+        );
+    }
+}
