@@ -511,6 +511,7 @@ pub fn module_source(
                 #[doc = concat!("Packed lower triangle of the mass matrix of ", #what, ".")]
                 pub const #ct: usize = #n_tri;
             });
+            let mut spec_twin = quote!(rate_avx2: None,);
             let spec_rate = if fused {
                 let rate = format_ident!("{fname}_rate");
                 let free_const = format_ident!("FREE_{}", key.to_uppercase());
@@ -522,11 +523,25 @@ pub fn module_source(
                      on the held ones; what `flexmb_runtime::generated::perturbed::\
                      PerturbedScene` calls per right-hand side. `Err(i)`: as `{solve}`."
                 );
+                let (twin, twin_field) = avx2_twin(
+                    &rate,
+                    &quote!(
+                        x0: &[f64; N0_X],
+                        a0: &[f64; N0_POS],
+                        x1: &[f64; #cx],
+                        tau: &[f64; N_TAU],
+                        force: &[f64; N_ACT],
+                        dx1: &mut [f64; #cx]
+                    ),
+                    &quote!(x0, a0, x1, tau, force, dx1),
+                );
+                spec_twin = twin_field;
+                eqs.push(twin);
                 eqs.push(quote! {
                     #[doc = concat!("Velocity indices (within the first-order velocity block) of the unknowns of ", #what, "'s projected system; the others are held.")]
                     pub const #free_const: [usize; #cf] = [#(#free),*];
                     #[doc = #rate_doc]
-                    #[inline(never)]
+                    #[inline(always)]
                     pub fn #rate(
                         x0: &[f64; N0_X],
                         a0: &[f64; N0_POS],
@@ -564,6 +579,7 @@ pub fn module_source(
                     n_q: #n_q,
                     solve: #solve,
                     rate: #spec_rate,
+                    #spec_twin
                     operations: #ops,
                 };
             });
@@ -673,6 +689,7 @@ pub fn module_source(
         });
         // The whole state rate in one function (what `Scene` calls per right-hand side): the
         // system and its solve inlined into it, `dx` written directly.
+        let mut spec_twin = quote!(rate_avx2: None,);
         let spec_rate = if fused {
             let rate = format_ident!("{fname}_rate");
             let (what_rate, eq) = if key == "zero" {
@@ -688,9 +705,16 @@ pub fn module_source(
                  `flexmb_runtime::generated::Scene` calls per right-hand side. `Err(i)`: as \
                  `{solve}`."
             );
+            let (twin, twin_field) = avx2_twin(
+                &rate,
+                &quote!(x: &[f64; #cx], tau: &[f64; N_TAU], force: &[f64; #na], dx: &mut [f64; #cx]),
+                &quote!(x, tau, force, dx),
+            );
+            spec_twin = twin_field;
+            eqs.push(twin);
             eqs.push(quote! {
                 #[doc = #rate_doc]
-                #[inline(never)]
+                #[inline(always)]
                 pub fn #rate(
                     x: &[f64; #cx],
                     tau: &[f64; N_TAU],
@@ -737,6 +761,7 @@ pub fn module_source(
                 jacobian: #jac,
                 solve: #solve,
                 rate: #spec_rate,
+                #spec_twin
                 operations: #ops,
             };
         });
@@ -833,6 +858,42 @@ pub fn module_source(
         // written, so it need not be formatted).
         scene_hash: source_hash(&scene_tokens.to_string()),
     })
+}
+
+/// The AVX2 twin of the fused rate `rate` (parameters `params`, forwarded as `args`), and the
+/// spec's `rate_avx2` field naming it: the same function compiled with
+/// `#[target_feature(enable = "avx2")]`. The three-operand encoding spares the register copies of
+/// the two-operand SSE2 code (the three-beam first-order rate: about 24 % faster in a throwaway
+/// measurement); Rust does not contract `a * b + c` into FMA, so the twin gives the same results
+/// bit for bit (`tests/generated.rs` checks it). x86_64 only; the runtime calls it where the CPU
+/// reports AVX2 (`flexmb_runtime::generated::cpu_has_avx2`).
+fn avx2_twin(
+    rate: &proc_macro2::Ident,
+    params: &proc_macro2::TokenStream,
+    args: &proc_macro2::TokenStream,
+) -> (proc_macro2::TokenStream, proc_macro2::TokenStream) {
+    let twin = format_ident!("{rate}_avx2");
+    let doc = format!(
+        "`{rate}` compiled for AVX2 (same operations, the same results bit for bit), which the \
+         runtime calls where the CPU has it."
+    );
+    (
+        quote! {
+            #[doc = #doc]
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            #[inline(never)]
+            pub fn #twin(#params) -> Result<(), usize> {
+                #rate(#args)
+            }
+        },
+        quote! {
+            #[cfg(target_arch = "x86_64")]
+            rate_avx2: Some(#twin),
+            #[cfg(not(target_arch = "x86_64"))]
+            rate_avx2: None,
+        },
+    )
 }
 
 /// `eqs57_78_jacobian_<form>` of a scene whose perturbed Jacobian is over the size limit: the

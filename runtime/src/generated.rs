@@ -248,6 +248,26 @@ pub type SolveFn<const NF: usize, const NT: usize> =
 pub type RateFn<const NX: usize, const NU: usize, const NA: usize> =
     fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NX]) -> Result<(), usize>;
 
+/// A fused rate's AVX2 twin (`<function>_rate_avx2`: the same function compiled with
+/// `#[target_feature(enable = "avx2")]`, the same results bit for bit); `unsafe` because it may
+/// be called only on a CPU with AVX2 ([`cpu_has_avx2`]).
+pub type RateAvx2Fn<const NX: usize, const NU: usize, const NA: usize> =
+    unsafe fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NX]) -> Result<(), usize>;
+
+/// Whether the generated scenes call their fused rates' AVX2 twins: on x86_64 when the CPU
+/// reports AVX2 and the environment variable `FLEXMB_NO_AVX2` is not set (set it to time or
+/// run the baseline SSE2 code).
+pub fn cpu_has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::env::var_os("FLEXMB_NO_AVX2").is_none() && std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// The constants a generated module gives about one of its solutions.
 /// `NX` state, `NP` positions, `NF` free velocities, `NT` packed triangle, `NU` torquers,
 /// `NA` actuators (0 for the zero-order solution).
@@ -295,6 +315,9 @@ pub struct SceneSpec<
     /// [`Scene::rhs_inplace`] calls instead of the three (the zero order, and a nonlinear system
     /// small enough to inline, see `flexmb-codegen`'s `FUSE_LIMIT`); `None` for a larger one.
     pub rate: Option<RateFn<NX, NU, NA>>,
+    /// `rate` compiled for AVX2, which [`Scene`] calls instead where [`cpu_has_avx2`] (`None`
+    /// without `rate` and off x86_64).
+    pub rate_avx2: Option<RateAvx2Fn<NX, NU, NA>>,
     /// Arithmetic operations of the generated code.
     pub operations: usize,
 }
@@ -461,6 +484,8 @@ pub struct Scene<
     /// The actuators' control law and its buffers.
     actuation: Actuation<NA>,
     segment_mid: Option<f64>,
+    /// `spec.rate_avx2` where the CPU has AVX2 ([`cpu_has_avx2`] at construction), else `None`.
+    rate_avx2: Option<RateAvx2Fn<NX, NU, NA>>,
     breakpoints: Vec<f64>,
     /// The state names of the generic solution.
     state_names: Vec<String>,
@@ -536,6 +561,7 @@ impl<
             spin_check,
             actuation,
             segment_mid: None,
+            rate_avx2: spec.rate_avx2.filter(|_| cpu_has_avx2()),
             breakpoints,
             state_names: (0..NX).map(|i| reference.state_name(i)).collect(),
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
@@ -612,8 +638,14 @@ impl<
         let tau = self.torques(t);
         const WHAT: &str = "the system mass matrix T^T M T";
         let force = self.actuation.forces_with_state(t, x, z);
-        if let Some(rate) = self.spec.rate {
-            rate(x, &tau, force, dx).map_err(|_| DynamicsError {
+        let fused = match (self.rate_avx2, self.spec.rate) {
+            // SAFETY: `rate_avx2` is set only where the CPU reports AVX2 (`Scene::new`).
+            (Some(twin), _) => Some(unsafe { twin(x, &tau, force, dx) }),
+            (None, Some(rate)) => Some(rate(x, &tau, force, dx)),
+            (None, None) => None,
+        };
+        if let Some(result) = fused {
+            result.map_err(|_| DynamicsError {
                 t,
                 message: format!("{WHAT} is not positive definite"),
             })?;

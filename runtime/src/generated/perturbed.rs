@@ -54,6 +54,23 @@ pub type FirstOrderRateFn<
     &mut [f64; NX1],
 ) -> Result<(), usize>;
 
+/// A fused first-order rate's AVX2 twin (`<function>_rate_avx2`), as
+/// [`super::RateAvx2Fn`]: callable only where [`super::cpu_has_avx2`].
+pub type FirstOrderRateAvx2Fn<
+    const NX0: usize,
+    const NP0: usize,
+    const NX1: usize,
+    const NU: usize,
+    const NA: usize,
+> = unsafe fn(
+    &[f64; NX0],
+    &[f64; NP0],
+    &[f64; NX1],
+    &[f64; NU],
+    &[f64; NA],
+    &mut [f64; NX1],
+) -> Result<(), usize>;
+
 /// The generated Jacobian of the perturbed solution (`eqs57_78_jacobian_<form>`):
 /// `(x0, a0, x1, e1, tau, force) -> (dkin0, dres0, dkin1, dkin1_a0, dres1, dres1_a0,
 /// dres1_force)`, the partial derivatives of the kinematic rows and of the residuals
@@ -124,6 +141,9 @@ pub struct PerturbedSpec<
     /// [`PerturbedScene`] calls instead of the three (a system small enough to inline, see
     /// `flexmb-codegen`'s `FUSE_LIMIT`); `None` for a larger one.
     pub rate: Option<FirstOrderRateFn<NX0, NP0, NX1, NU, NA>>,
+    /// `rate` compiled for AVX2, which [`PerturbedScene`] calls instead where
+    /// [`super::cpu_has_avx2`] (`None` without `rate` and off x86_64).
+    pub rate_avx2: Option<FirstOrderRateAvx2Fn<NX0, NP0, NX1, NU, NA>>,
     /// Arithmetic operations of the first-order function.
     pub operations: usize,
 }
@@ -150,6 +170,8 @@ pub struct PerturbedScene<
     reference: FirstOrder,
     /// The elastic coordinates `q` within `x1`.
     q_start: usize,
+    /// `spec.rate_avx2` where the CPU has AVX2 (at construction), else `None`.
+    rate_avx2: Option<FirstOrderRateAvx2Fn<NX0, NP0, NX1, NU, NA>>,
     kin: [f64; NP1],
     mass: [f64; NT1],
     rhs: [f64; NF1],
@@ -216,6 +238,7 @@ impl<
             actuation,
             reference,
             q_start,
+            rate_avx2: spec.rate_avx2.filter(|_| super::cpu_has_avx2()),
             kin: [0.0; NP1],
             mass: [0.0; NT1],
             rhs: [0.0; NF1],
@@ -273,8 +296,14 @@ impl<
         let tau = self.zero.torques(t);
         let force = self.actuation.forces_with_state(t, x1, z);
         const WHAT: &str = "the first-order mass matrix T^T M T";
-        if let Some(rate) = self.spec.rate {
-            rate(x0, &a0, x1, &tau, force, dx1).map_err(|_| DynamicsError {
+        let fused = match (self.rate_avx2, self.spec.rate) {
+            // SAFETY: `rate_avx2` is set only where the CPU reports AVX2 (`PerturbedScene::new`).
+            (Some(twin), _) => Some(unsafe { twin(x0, &a0, x1, &tau, force, dx1) }),
+            (None, Some(rate)) => Some(rate(x0, &a0, x1, &tau, force, dx1)),
+            (None, None) => None,
+        };
+        if let Some(result) = fused {
+            result.map_err(|_| DynamicsError {
                 t,
                 message: format!("{WHAT} is not positive definite"),
             })?;

@@ -1,0 +1,98 @@
+//! The fused rates' AVX2 twins (issue 4). On a CPU with AVX2 the generated scenes call
+//! `<function>_rate_avx2`, the same fused rate compiled with `#[target_feature(enable = "avx2")]`.
+//! Rust never contracts `a * b + c` into an FMA, so a twin must give its baseline's results bit
+//! for bit: every shipped scene and solution, control on and off, is built once with the twins
+//! and once with `FLEXMB_NO_AVX2` set (the baseline SSE2 code), and both right-hand sides are
+//! compared at the same pseudo-random states. A test binary of its own, with one test: it sets
+//! an environment variable, which no other thread may read meanwhile.
+
+use flexmb::generated::{NONLINEAR, PERTURBED, ZERO};
+use flexmb_runtime::generated::cpu_has_avx2;
+use flexmb_runtime::solution::{Options, Solution};
+
+mod common;
+use common::model_of;
+
+#[test]
+fn avx2_twins_give_the_baseline_rates_bit_for_bit() {
+    // The twins exist where the rates are fused: the three-beam scene's three, not hub_arm_3d's
+    // first-order systems (over FUSE_LIMIT).
+    use flexmb::generated::{hub_arm_3d, three_beam};
+    let on_x86_64 = cfg!(target_arch = "x86_64");
+    assert_eq!(three_beam::ZERO.rate_avx2.is_some(), on_x86_64);
+    assert_eq!(three_beam::NONLINEAR.rate_avx2.is_some(), on_x86_64);
+    assert_eq!(three_beam::FIRST_ORDER_PAPER.rate_avx2.is_some(), on_x86_64);
+    assert_eq!(hub_arm_3d::NONLINEAR.rate_avx2.is_some(), on_x86_64);
+    assert!(hub_arm_3d::FIRST_ORDER_PAPER.rate.is_none());
+    assert!(hub_arm_3d::FIRST_ORDER_PAPER.rate_avx2.is_none());
+    if !cpu_has_avx2() {
+        println!("SKIPPED: this CPU has no AVX2 (or FLEXMB_NO_AVX2 is set): no twin runs");
+        return;
+    }
+    let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut rnd = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let mut compared = 0;
+    for registry in [ZERO, NONLINEAR, PERTURBED] {
+        for f in registry.iter() {
+            let model = model_of(*f);
+            // Without actuators the control setting changes nothing. An LQR law (designed anew
+            // at each build of the scene, seconds) runs in Rust outside the twins, on the
+            // three-beam module's rates, which three_beam itself covers with control on.
+            let controls: &[bool] = if model.actuators.is_empty() || model.lqr.is_some() {
+                &[false]
+            } else {
+                &[true, false]
+            };
+            for &control in controls {
+                let opts = Options {
+                    control: Some(control),
+                    first_order: f.form(),
+                    ..Options::default()
+                };
+                let mut twin = f.dynamics(&model, &opts).unwrap();
+                std::env::set_var("FLEXMB_NO_AVX2", "1");
+                let base = f.dynamics(&model, &opts);
+                std::env::remove_var("FLEXMB_NO_AVX2");
+                let mut base = base.unwrap();
+                assert!(cpu_has_avx2(), "FLEXMB_NO_AVX2 was not removed");
+                let x0 = Solution::new(&model, f.solution(), &opts).x0;
+                assert_eq!(x0.len(), twin.dim(), "{} {:?}", f.name(), f.solution());
+                for k in 0..8 {
+                    // Off the initial state by a few percent (and by 0.01 where it is zero).
+                    let x: Vec<f64> = x0
+                        .iter()
+                        .map(|v| v + 0.03 * rnd() * (0.3 + v.abs()))
+                        .collect();
+                    let t = 0.37 * k as f64;
+                    let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+                    let (r1, r2) = (twin.rhs(t, &x, &mut d1), base.rhs(t, &x, &mut d2));
+                    assert_eq!(
+                        r1.is_ok(),
+                        r2.is_ok(),
+                        "{} {:?}: {r1:?} vs {r2:?}",
+                        f.name(),
+                        f.solution()
+                    );
+                    for (i, (a, b)) in d1.iter().zip(&d2).enumerate() {
+                        assert!(
+                            a.to_bits() == b.to_bits(),
+                            "{} {:?} control {control}, t = {t}: component {i} ({}): AVX2 \
+                             twin {a:e}, baseline {b:e}",
+                            f.name(),
+                            f.solution(),
+                            twin.state_name(i)
+                        );
+                    }
+                    compared += 1;
+                }
+            }
+        }
+    }
+    println!("{compared} right-hand sides compared bit for bit, twin against baseline");
+    assert!(compared > 200, "{compared}");
+}
