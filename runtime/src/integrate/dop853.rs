@@ -225,7 +225,27 @@ const A_START: [usize; 17] = {
 /// `acc[i] += c * v[i]` for every `(c, v)` in `terms`, in that order for each component: the
 /// same roundings as one sum per component, in passes over whole vectors (two terms per pass)
 /// that the compiler vectorizes, instead of a gather across the stage vectors per component.
+/// Four lanes at a time where the CPU has AVX2 (each lane does the same operations in the same
+/// order, so the result is the same bit for bit), two (SSE2) elsewhere.
 fn accumulate(acc: &mut [f64], terms: &[(f64, &[f64])]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { accumulate_avx2(acc, terms) };
+    }
+    accumulate_lanes(acc, terms)
+}
+
+/// [`accumulate_lanes`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn accumulate_avx2(acc: &mut [f64], terms: &[(f64, &[f64])]) {
+    accumulate_lanes(acc, terms)
+}
+
+/// The body of [`accumulate`].
+#[inline(always)]
+fn accumulate_lanes(acc: &mut [f64], terms: &[(f64, &[f64])]) {
     let mut pairs = terms.chunks_exact(2);
     for pair in &mut pairs {
         let ((c0, v0), (c1, v1)) = (pair[0], pair[1]);
