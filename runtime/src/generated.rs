@@ -645,10 +645,7 @@ impl<
             (None, None) => None,
         };
         if let Some(result) = fused {
-            result.map_err(|_| DynamicsError {
-                t,
-                message: format!("{WHAT} is not positive definite"),
-            })?;
+            result.map_err(|_| not_positive_definite(t, WHAT))?;
         } else {
             (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
             assemble_state_rate(
@@ -677,6 +674,15 @@ pub fn body_rate(x: &[f64], np: usize, s: usize) -> nalgebra::Vector3<f64> {
     nalgebra::Vector3::new(x[o], x[o + 1], x[o + 2])
 }
 
+/// The error of a generated solve (or fused rate) whose pivot was not positive at `t`; `what`
+/// names the mass matrix.
+pub fn not_positive_definite(t: f64, what: &str) -> DynamicsError {
+    DynamicsError {
+        t,
+        message: format!("{what} is not positive definite"),
+    }
+}
+
 /// The state's rate from a generated function's outputs: `dx = [kin; v_dot]`, `v_dot` solved from
 /// the packed `mass` and `rhs` (overwritten by the factor and the solution) on the velocities
 /// `free`, 0 on the others. `what` names the mass matrix in the error.
@@ -690,10 +696,7 @@ pub fn assemble_state_rate<const NX: usize, const NP: usize, const NF: usize, co
     dx: &mut [f64; NX],
     solve: SolveFn<NF, NT>,
 ) -> Result<(), DynamicsError> {
-    solve(mass, rhs).map_err(|_| DynamicsError {
-        t,
-        message: format!("{what} is not positive definite"),
-    })?;
+    solve(mass, rhs).map_err(|_| not_positive_definite(t, what))?;
     dx[..NP].copy_from_slice(kin);
     dx[NP..].fill(0.0);
     for (k, &i) in free.iter().enumerate() {
@@ -790,10 +793,8 @@ impl<
                 -(self.dres[j * NF + k] + chain)
             });
             let mut m = mass;
-            (self.spec.solve)(&mut m, &mut col).map_err(|_| DynamicsError {
-                t,
-                message: "the system mass matrix T^T M T is not positive definite".into(),
-            })?;
+            (self.spec.solve)(&mut m, &mut col)
+                .map_err(|_| not_positive_definite(t, "the system mass matrix T^T M T"))?;
             for (k, &i) in self.spec.free.iter().enumerate() {
                 jac[(NP + i) * NX + j] = col[k];
             }

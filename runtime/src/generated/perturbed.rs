@@ -303,10 +303,7 @@ impl<
             (None, None) => None,
         };
         if let Some(result) = fused {
-            result.map_err(|_| DynamicsError {
-                t,
-                message: format!("{WHAT} is not positive definite"),
-            })?;
+            result.map_err(|_| super::not_positive_definite(t, WHAT))?;
         } else {
             (self.spec.system)(
                 x0,
@@ -468,10 +465,7 @@ impl<
             &mut dres1_a0,
             &mut dres1_u,
         );
-        let singular = |what: &str| DynamicsError {
-            t,
-            message: format!("{what} is not positive definite"),
-        };
+        let singular = |what: &str| super::not_positive_definite(t, what);
         // The mass matrices again (the solves of `rhs_split` consumed them).
         let (mut kin0, mut m0, mut r0) = ([0.0; NP0], [0.0; NT0], [0.0; NF0]);
         (self.spec.zero.system)(x0, &tau, &[], &mut kin0, &mut m0, &mut r0);
