@@ -41,9 +41,9 @@ pub enum Inline {
     /// `#[inline(never)]`: one copy (the large functions; their callers go through the
     /// runtime's function pointers anyway).
     Never,
-    /// `#[inline(always)]`: a small function that a fused generated function calls (the
-    /// zero-order system and its solve, inlined into `eq57_zero_order_rate`), so that the
-    /// compiler folds the mass matrix's constant entries into the factorization and keeps
+    /// `#[inline(always)]`: a function that a fused generated function calls (a system and its
+    /// solve, inlined into its `<function>_rate`, for example `eq57_zero_order_rate`), so that
+    /// the compiler folds the mass matrix's constant entries into the factorization and keeps
     /// both in registers. The function pointers in the spec still get a standalone copy.
     Always,
 }

@@ -193,10 +193,11 @@ fn indices(v: &serde_json::Value) -> Vec<usize> {
         .unwrap_or_default()
 }
 
-/// The largest first-order system (in operations) that is inlined, with its solve, into a
-/// fused `<function>_rate`: the three-beam scene's (1 045 and 899) are, about 9 % faster per
-/// right-hand side than the two calls; hub_arm_3d's (5 711 and 7 252) are not, so that their
-/// build does not compile them twice.
+/// The largest first-order or nonlinear system (in operations) that is inlined, with its solve,
+/// into a fused `<function>_rate` (the zero order always is): the three-beam scene's first-order
+/// systems (1 045 and 899) are (its perturbed rhs took 619 instead of 688 ns in one `flexmb
+/// bench` run), hub_arm_3d's (5 711 and 7 252) are not, so that their build does not compile them
+/// twice, nor their AVX2 twins ([`avx2_twin`]).
 const FUSE_LIMIT: usize = 3000;
 
 /// How a generated module's header names the functions left out over the size limits.
