@@ -197,7 +197,7 @@ fn indices(v: &serde_json::Value) -> Vec<usize> {
 /// into a fused `<function>_rate` (the zero order always is): the three-beam scene's first-order
 /// systems (1 045 and 899) are (its perturbed rhs took 619 instead of 688 ns in one `flexmb
 /// bench` run), hub_arm_3d's (5 711 and 7 252) are not, so that their build does not compile them
-/// twice, nor their AVX2 twins ([`avx2_twin`]).
+/// twice, nor their AVX2 twins ([`fused_rate`]).
 const FUSE_LIMIT: usize = 3000;
 
 /// How a generated module's header names the functions left out over the size limits.
@@ -524,43 +524,28 @@ pub fn module_source(
                      on the held ones; what `flexmb_runtime::generated::perturbed::\
                      PerturbedScene` calls per right-hand side. `Err(i)`: as `{solve}`."
                 );
-                let (twin, twin_field) = avx2_twin(
+                let (twin, rate_fn, twin_field) = fused_rate(
                     &rate,
-                    &quote!(
-                        x0: &[f64; N0_X],
-                        a0: &[f64; N0_POS],
-                        x1: &[f64; #cx],
-                        tau: &[f64; N_TAU],
-                        force: &[f64; N_ACT],
-                        dx1: &mut [f64; #cx]
-                    ),
-                    &quote!(x0, a0, x1, tau, force, dx1),
+                    &rate_doc,
+                    &[
+                        ("x0", quote!(N0_X)),
+                        ("a0", quote!(N0_POS)),
+                        ("x1", quote!(#cx)),
+                        ("tau", quote!(N_TAU)),
+                        ("force", quote!(N_ACT)),
+                    ],
+                    ("dx1", &cx),
+                    [&cp, &ct, &cf],
+                    &fid,
+                    &solve,
+                    &free_const,
                 );
                 spec_twin = twin_field;
                 eqs.push(twin);
                 eqs.push(quote! {
                     #[doc = concat!("Velocity indices (within the first-order velocity block) of the unknowns of ", #what, "'s projected system; the others are held.")]
                     pub const #free_const: [usize; #cf] = [#(#free),*];
-                    #[doc = #rate_doc]
-                    #[inline(always)]
-                    pub fn #rate(
-                        x0: &[f64; N0_X],
-                        a0: &[f64; N0_POS],
-                        x1: &[f64; #cx],
-                        tau: &[f64; N_TAU],
-                        force: &[f64; N_ACT],
-                        dx1: &mut [f64; #cx],
-                    ) -> Result<(), usize> {
-                        let (mut kin, mut mass, mut rhs) = ([0.0; #cp], [0.0; #ct], [0.0; #cf]);
-                        #fid(x0, a0, x1, tau, force, &mut kin, &mut mass, &mut rhs);
-                        #solve(&mut mass, &mut rhs)?;
-                        dx1[..#cp].copy_from_slice(&kin);
-                        dx1[#cp..].fill(0.0);
-                        for (k, &i) in #free_const.iter().enumerate() {
-                            dx1[#cp + i] = rhs[k];
-                        }
-                        Ok(())
-                    }
+                    #rate_fn
                 });
                 quote!(Some(#rate))
             } else {
@@ -706,33 +691,23 @@ pub fn module_source(
                  `flexmb_runtime::generated::Scene` calls per right-hand side. `Err(i)`: as \
                  `{solve}`."
             );
-            let (twin, twin_field) = avx2_twin(
+            let (twin, rate_fn, twin_field) = fused_rate(
                 &rate,
-                &quote!(x: &[f64; #cx], tau: &[f64; N_TAU], force: &[f64; #na], dx: &mut [f64; #cx]),
-                &quote!(x, tau, force, dx),
+                &rate_doc,
+                &[
+                    ("x", quote!(#cx)),
+                    ("tau", quote!(N_TAU)),
+                    ("force", quote!(#na)),
+                ],
+                ("dx", &cx),
+                [&cp, &ct, &cf],
+                &fid,
+                &solve,
+                &free_const,
             );
             spec_twin = twin_field;
             eqs.push(twin);
-            eqs.push(quote! {
-                #[doc = #rate_doc]
-                #[inline(always)]
-                pub fn #rate(
-                    x: &[f64; #cx],
-                    tau: &[f64; N_TAU],
-                    force: &[f64; #na],
-                    dx: &mut [f64; #cx],
-                ) -> Result<(), usize> {
-                    let (mut kin, mut mass, mut rhs) = ([0.0; #cp], [0.0; #ct], [0.0; #cf]);
-                    #fid(x, tau, force, &mut kin, &mut mass, &mut rhs);
-                    #solve(&mut mass, &mut rhs)?;
-                    dx[..#cp].copy_from_slice(&kin);
-                    dx[#cp..].fill(0.0);
-                    for (k, &i) in #free_const.iter().enumerate() {
-                        dx[#cp + i] = rhs[k];
-                    }
-                    Ok(())
-                }
-            });
+            eqs.push(rate_fn);
             quote!(Some(#rate))
         } else {
             quote!(None)
@@ -861,31 +836,64 @@ pub fn module_source(
     })
 }
 
-/// The AVX2 twin of the fused rate `rate` (parameters `params`, forwarded as `args`), and the
-/// spec's `rate_avx2` field naming it: the same function compiled with
-/// `#[target_feature(enable = "avx2")]`. The three-operand encoding spares the register copies of
-/// the two-operand SSE2 code (the three-beam first-order rate: about 24 % faster in a throwaway
-/// measurement); Rust does not contract `a * b + c` into FMA, so the twin gives the same results
-/// bit for bit (`tests/generated.rs` checks it). x86_64 only; the runtime calls it where the CPU
-/// reports AVX2 (`flexmb_runtime::generated::cpu_has_avx2`).
-fn avx2_twin(
+/// A fused `<function>_rate` (doc `doc`): the system `system` on the `inputs` (name, size of
+/// each `&[f64; size]`), then its solve `solve`, both inlined, the state rate written into the
+/// output `dx` (name, size) as `kin`, then the solved velocities on `free` (`[kin, triangle,
+/// free]` sizes in `sizes`) and 0 on the others; and its AVX2 twin `<function>_rate_avx2`, the
+/// same function compiled with `#[target_feature(enable = "avx2")]`. The three-operand encoding
+/// spares the register copies of the two-operand SSE2 code (the three-beam first-order rate:
+/// about 24 % faster in a throwaway measurement); Rust does not contract `a * b + c` into FMA,
+/// so the twin gives the same results bit for bit (`tests/generated_avx2.rs` checks it). x86_64
+/// only; the runtime calls it where the CPU reports AVX2
+/// (`flexmb_runtime::generated::cpu_has_avx2`). Returns `(twin, rate, the spec's rate_avx2
+/// field)`.
+#[allow(clippy::too_many_arguments)]
+fn fused_rate(
     rate: &proc_macro2::Ident,
-    params: &proc_macro2::TokenStream,
-    args: &proc_macro2::TokenStream,
-) -> (proc_macro2::TokenStream, proc_macro2::TokenStream) {
+    doc: &str,
+    inputs: &[(&str, proc_macro2::TokenStream)],
+    (dx, dx_size): (&str, &proc_macro2::Ident),
+    [cp, ct, cf]: [&proc_macro2::Ident; 3],
+    system: &proc_macro2::Ident,
+    solve: &proc_macro2::Ident,
+    free: &proc_macro2::Ident,
+) -> (
+    proc_macro2::TokenStream,
+    proc_macro2::TokenStream,
+    proc_macro2::TokenStream,
+) {
+    let names: Vec<_> = inputs.iter().map(|(n, _)| format_ident!("{n}")).collect();
+    let sizes: Vec<_> = inputs.iter().map(|(_, s)| s).collect();
+    let dx = format_ident!("{dx}");
+    let params = quote!(#(#names: &[f64; #sizes]),*, #dx: &mut [f64; #dx_size]);
     let twin = format_ident!("{rate}_avx2");
-    let doc = format!(
+    let twin_doc = format!(
         "`{rate}` compiled for AVX2 (same operations, the same results bit for bit), which the \
          runtime calls where the CPU has it."
     );
     (
         quote! {
-            #[doc = #doc]
+            #[doc = #twin_doc]
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx2")]
             #[inline(never)]
             pub fn #twin(#params) -> Result<(), usize> {
-                #rate(#args)
+                #rate(#(#names),*, #dx)
+            }
+        },
+        quote! {
+            #[doc = #doc]
+            #[inline(always)]
+            pub fn #rate(#params) -> Result<(), usize> {
+                let (mut kin, mut mass, mut rhs) = ([0.0; #cp], [0.0; #ct], [0.0; #cf]);
+                #system(#(#names),*, &mut kin, &mut mass, &mut rhs);
+                #solve(&mut mass, &mut rhs)?;
+                #dx[..#cp].copy_from_slice(&kin);
+                #dx[#cp..].fill(0.0);
+                for (k, &i) in #free.iter().enumerate() {
+                    #dx[#cp + i] = rhs[k];
+                }
+                Ok(())
             }
         },
         quote! {
