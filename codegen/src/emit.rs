@@ -121,8 +121,14 @@ pub fn function_inlined(
             body.push(quote!(#out[#r] = 0.0;));
         }
     }
-    let mut slot: Vec<Option<Ident>> = Vec::new();
     let ops = f["ops"].as_array().ok_or_else(|| bad("no ops"))?;
+    let angles = batched_angles(ops, &inputs);
+    if let Some(batch) = &angles {
+        let args = batch.args.iter();
+        let pad = (batch.args.len()..batch.lanes).map(|_| quote!(0.0));
+        body.push(quote!(let (sn, cs) = m::sin_cos_n([#(#args,)* #(#pad,)*]);));
+    }
+    let mut slot: Vec<Option<Ident>> = Vec::new();
     let mut count = 0usize;
     for (k, op) in ops.iter().enumerate() {
         let a = op.as_array().ok_or_else(|| bad("bad op"))?;
@@ -189,6 +195,14 @@ pub fn function_inlined(
                     "twice" => quote!(2.0 * #x),
                     "inv" => quote!(1.0 / #x),
                     "sqrt" => quote!(m::sqrt(#x)),
+                    "sin" | "cos" if angles.as_ref().is_some_and(|b| b.lane.contains_key(&k)) => {
+                        let lane = index(angles.as_ref().map_or(0, |b| b.lane[&k]));
+                        if code == "sin" {
+                            quote!(sn[#lane])
+                        } else {
+                            quote!(cs[#lane])
+                        }
+                    }
                     "sin" => quote!(m::sin(#x)),
                     "cos" => quote!(m::cos(#x)),
                     "tan" => quote!(m::tan(#x)),
@@ -221,7 +235,14 @@ pub fn function_inlined(
             quote!(#o: &mut [f64; #n])
         }
     });
-    let doc = format!("{doc} Straight-line code, {count} arithmetic operations.");
+    let doc = match &angles {
+        Some(b) => format!(
+            "{doc} Straight-line code, {count} arithmetic operations; the sines and cosines of \
+             its {} angles side by side in `m::sin_cos_n` (`sn`, `cs`).",
+            b.args.len()
+        ),
+        None => format!("{doc} Straight-line code, {count} arithmetic operations."),
+    };
     let math = ops.iter().any(|o| {
         matches!(
             o.get(0).and_then(Value::as_str),
@@ -241,6 +262,69 @@ pub fn function_inlined(
             #import
             #(#body)*
         }
+    })
+}
+
+/// The angles of a function whose sines and cosines are taken side by side: the distinct input
+/// entries that a `sin` or `cos` reads directly (for the scenes here, every body's angles
+/// `theta`), in order of first use, and the lane of each such instruction.
+struct Angles {
+    /// `input[nz]` of each lane.
+    args: Vec<TokenStream>,
+    /// Lanes in the call, the rest zeros: 2 for two angles (one SSE2 register), else `args.len()`
+    /// rounded up to a multiple of 4 (one AVX2 register).
+    lanes: usize,
+    /// Instruction index -> lane.
+    lane: std::collections::HashMap<usize, usize>,
+}
+
+/// [`Angles`] of `ops`, or `None` for fewer than two angles (one angle's `sin` and `cos` already
+/// share their reduction in `m::sin_cos`). Follows CasADi's work slots: a `sin` / `cos` whose
+/// argument slot was last written by an `input` instruction reads that input entry.
+fn batched_angles(ops: &[Value], inputs: &[Ident]) -> Option<Angles> {
+    let mut holds: Vec<Option<(usize, usize)>> = Vec::new();
+    let mut found: Vec<(usize, usize)> = Vec::new();
+    let mut lane = std::collections::HashMap::new();
+    for (k, op) in ops.iter().enumerate() {
+        let a = op.as_array()?;
+        let code = a[0].as_str().unwrap_or("");
+        let us = |i: usize| a.get(i).and_then(Value::as_u64).unwrap_or(0) as usize;
+        if code == "output" {
+            continue;
+        }
+        if code == "sin" || code == "cos" {
+            if let Some(Some(src)) = holds.get(us(2)) {
+                let i = found.iter().position(|f| f == src).unwrap_or_else(|| {
+                    found.push(*src);
+                    found.len() - 1
+                });
+                lane.insert(k, i);
+            }
+        }
+        let dst = us(1);
+        if holds.len() <= dst {
+            holds.resize(dst + 1, None);
+        }
+        holds[dst] = (code == "input").then(|| (us(2), us(3)));
+    }
+    if found.len() < 2 {
+        return None;
+    }
+    let args = found
+        .iter()
+        .map(|&(i, nz)| {
+            let (inp, nz) = (inputs.get(i)?, index(nz));
+            Some(quote!(#inp[#nz]))
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some(Angles {
+        lanes: if found.len() == 2 {
+            2
+        } else {
+            found.len().div_ceil(4) * 4
+        },
+        args,
+        lane,
     })
 }
 

@@ -111,6 +111,52 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
+/// `(sin x_i, cos x_i)` of `N` angles side by side: lane for lane the operations of [`sin_cos`],
+/// so every lane gives the same bits as `sin_cos(x_i)`
+/// (`tests::the_lanes_give_sin_cos_bit_for_bit`), but written as loops over the lanes with the
+/// quadrant picked by bit masks instead of a branch, which LLVM turns into SIMD (two lanes with
+/// SSE2, four in an AVX2 function such as a generated `<function>_rate_avx2`). The generated code
+/// calls it once at the top of a function for all the angles that are entries of its inputs,
+/// with `N` 2 or a multiple of 4 (padded with zeros). No portable-SIMD crate does this on stable Rust
+/// with the reduction and kernels of [`sin_cos`]; `wide`'s `sin_cos` has its own polynomials, so
+/// its results would differ from the scalar path's. If any lane is outside the inlined
+/// reduction's range (or not finite), every lane goes through [`sin_cos`].
+#[inline(always)]
+pub fn sin_cos_n<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+    let mut inside = true;
+    for v in x {
+        inside &= abs(v) <= REDUCED_MAX;
+    }
+    if !inside {
+        return sin_cos_each(x);
+    }
+    let (mut r, mut n) = ([0.0; N], [0u64; N]);
+    for i in 0..N {
+        (r[i], n[i]) = reduce(x[i]);
+    }
+    let (mut s, mut c) = ([0.0; N], [0.0; N]);
+    for i in 0..N {
+        let (sb, cb) = (kernel_sin(r[i]).to_bits(), kernel_cos(r[i]).to_bits());
+        // As `sin_cos_reduced`: an odd quadrant swaps to `(c, -s)`, bit 1 negates both.
+        let odd = (n[i] & 1).wrapping_neg();
+        let neg = (n[i] & 2) << 62;
+        s[i] = f64::from_bits(((sb & !odd) | (cb & odd)) ^ neg);
+        c[i] = f64::from_bits(((cb & !odd) | ((sb ^ (1u64 << 63)) & odd)) ^ neg);
+    }
+    (s, c)
+}
+
+/// [`sin_cos`] lane by lane (the path of [`sin_cos_n`] for an angle beyond the inlined range).
+#[cold]
+#[inline(never)]
+fn sin_cos_each<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+    let (mut s, mut c) = ([0.0; N], [0.0; N]);
+    for i in 0..N {
+        (s[i], c[i]) = sin_cos(x[i]);
+    }
+    (s, c)
+}
+
 /// Sine. Hand-written, not the library's: glibc's and the `libm` crate's are calls that cannot be
 /// inlined, so a generated function paid one call (with its own reduction) per `sin` and per
 /// `cos` of each angle, in sequence (38 % of three_beam's zero-order rhs in a `perf` profile).
@@ -211,6 +257,43 @@ mod tests {
         }
         println!("{} points, worst {worst:.2} ulp", xs.len());
         assert!(super::sin(f64::NAN).is_nan() && super::cos(f64::INFINITY).is_nan());
+    }
+
+    /// Every lane of `sin_cos_n` is `sin_cos` of its angle, bit for bit: over the inlined range,
+    /// at the quadrant seams, signed zeros, and with one lane beyond the range or not finite
+    /// (which sends all lanes through the scalar path).
+    #[test]
+    fn the_lanes_give_sin_cos_bit_for_bit() {
+        let mut xs: Vec<f64> = (0..400_000)
+            .map(|i| -1.0e5 + 0.5 * i as f64 + 0.123)
+            .collect();
+        for k in -400i32..400 {
+            let q = k as f64 * core::f64::consts::FRAC_PI_4;
+            xs.extend([q - 1e-12, q, q + 1e-12]);
+        }
+        xs.extend([0.0, -0.0, 1e-300, -1e-300, 1.0e5, -1.0e5]);
+        let bits = |v: [f64; 4]| v.map(f64::to_bits);
+        let mut checked = 0;
+        for w in xs.chunks_exact(4) {
+            let x = [w[0], w[1], w[2], w[3]];
+            let (s, c) = super::sin_cos_n(x);
+            let want = x.map(super::sin_cos);
+            assert_eq!(bits(s), bits(want.map(|p| p.0)), "sin at {x:?}");
+            assert_eq!(bits(c), bits(want.map(|p| p.1)), "cos at {x:?}");
+            checked += 4;
+        }
+        for odd in [3e5, -7e8, 1e300, f64::INFINITY, f64::NAN] {
+            let x = [0.3, odd, -2.0, 1.0e4];
+            let (s, c) = super::sin_cos_n(x);
+            for i in 0..4 {
+                let (ws, wc) = super::sin_cos(x[i]);
+                assert_eq!(
+                    (s[i].to_bits(), c[i].to_bits()),
+                    (ws.to_bits(), wc.to_bits())
+                );
+            }
+        }
+        println!("{checked} lanes");
     }
 
     #[test]
