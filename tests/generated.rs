@@ -499,3 +499,47 @@ fn generated_ldlt_solves_like_the_cholesky_loop() {
     check_both_solves!(hub_arm_3d);
     check_both_solves!(stiff_beam);
 }
+
+/// The generated scenes make the generic solutions' check of every right-hand side that the
+/// elastic coordinates stay within their beams (`Nonlinear::check_motion`, `FirstOrder`'s
+/// small-deflection check): on three_beam, a state whose `beam3.q.3` is longer than the beam
+/// (10 m) stops both paths of the nonlinear and of the perturbed solution with the same message,
+/// and a large but smaller one passes on both.
+#[test]
+fn an_elastic_coordinate_longer_than_its_beam_stops_both_paths_alike() {
+    use flexmb_runtime::solution::{Solution, SolutionKind};
+    let f = flexmb::generated::find("three_beam").expect("three_beam is shipped");
+    let model = model_of(f);
+    let text = std::fs::read_to_string("models/three_beam.toml").unwrap();
+    let opts = Options::default();
+    for (kind, name) in [
+        (SolutionKind::Nonlinear, "beam3.q.3"),
+        (SolutionKind::Perturbed, "beam3.q.3 (first order)"),
+    ] {
+        let sol = Solution::new(&model, kind, &opts);
+        let mut generic = sol.dynamics;
+        let mut gen = flexmb::generated::dynamics_for(&model, &text, kind, &opts).unwrap();
+        let i = (0..generic.dim())
+            .find(|&i| generic.state_name(i) == name)
+            .unwrap_or_else(|| panic!("{kind:?}: no state `{name}`"));
+        let mut dx = vec![0.0; generic.dim()];
+        for (q, outgrown) in [(0.5, false), (-10.5, true), (f64::NAN, true)] {
+            let mut x = sol.x0.as_slice().to_vec();
+            x[i] = q;
+            let a = generic
+                .rhs(0.3, &x, &mut dx)
+                .err()
+                .map(|e| (e.t, e.message));
+            let b = gen.rhs(0.3, &x, &mut dx).err().map(|e| (e.t, e.message));
+            println!("{kind:?}, {name} = {q}: {b:?}");
+            if outgrown {
+                assert!(a
+                    .as_ref()
+                    .is_some_and(|(_, m)| m.contains("larger than the beam")));
+                assert_eq!(a, b, "{kind:?}, {name} = {q}");
+            } else {
+                assert!(a.is_none() && b.is_none(), "{kind:?}: {a:?} / {b:?}");
+            }
+        }
+    }
+}

@@ -478,9 +478,13 @@ pub struct Scene<
     profiles: Vec<Profile>,
     /// A prescribed root rotation (the last `tau` input is its acceleration).
     spin: Option<SpinProfile>,
-    /// The generic nonlinear model, for the frozen-rate stiffness check of a prescribed spin
-    /// (`Nonlinear::check_spin_stiffness`; `None` without `[[prescribed]]` or for the zero order).
-    spin_check: Option<Box<Nonlinear>>,
+    /// The generic nonlinear model of the nonlinear solution (`None` for the zero order), for
+    /// the checks its right-hand side makes (`Nonlinear::check_motion`): the elastic coordinates
+    /// within their beams, and a prescribed spin's frozen-rate stiffness.
+    checks: Option<Box<Nonlinear>>,
+    /// Its `deflection_bounds`, as indices into the state: checked in one loop per right-hand
+    /// side; `checks` is called for the message of a violation (and every time under a spin).
+    deflection_bounds: Vec<(usize, f64)>,
     /// The actuators' control law and its buffers.
     actuation: Actuation<NA>,
     segment_mid: Option<f64>,
@@ -549,8 +553,13 @@ impl<
         let actuation = Actuation::new(&model, spec.solution, form, spec.sensors, spec.n_q);
         let profiles = model.torquers.iter().map(|t| t.profile.clone()).collect();
         let spin = model.prescribed.as_ref().map(|p| p.rotation.clone());
-        let spin_check = (spin.is_some() && spec.solution == SolutionKind::Nonlinear)
-            .then(|| Box::new(Nonlinear::new(&model)));
+        let checks =
+            (spec.solution == SolutionKind::Nonlinear).then(|| Box::new(Nonlinear::new(&plain)));
+        let deflection_bounds = checks.as_ref().map_or(Vec::new(), |nl| {
+            let q0 = nl.layout.q(0);
+            let b = nl.deflection_bounds();
+            b.into_iter().map(|(i, len)| (q0 + i, len)).collect()
+        });
         // The reference has no LQR: the law's nodes are added here.
         let breakpoints =
             crate::control::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
@@ -558,7 +567,8 @@ impl<
             spec,
             profiles,
             spin,
-            spin_check,
+            checks,
+            deflection_bounds,
             actuation,
             segment_mid: None,
             rate_avx2: spec.rate_avx2.filter(|_| cpu_has_avx2()),
@@ -632,8 +642,14 @@ impl<
                 });
             }
         }
-        if let Some(nl) = &self.spin_check {
-            nl.check_spin_stiffness(t, |s| body_rate(x, NP, s), "nonlinear")?;
+        if let Some(nl) = &self.checks {
+            let outgrown = self
+                .deflection_bounds
+                .iter()
+                .any(|&(i, len)| !(x[i].abs() <= len));
+            if outgrown || self.spin.is_some() {
+                nl.check_motion(t, x)?;
+            }
         }
         let tau = self.torques(t);
         const WHAT: &str = "the system mass matrix T^T M T";

@@ -622,17 +622,8 @@ impl Dynamics for Nonlinear {
     }
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        self.check_motion(t, x)?;
         let np = self.layout.n_pos();
-        let q0 = self.layout.q(0);
-        let omega =
-            |s: usize| Vector3::new(x[np + 3 + 3 * s], x[np + 4 + 3 * s], x[np + 5 + 3 * s]);
-        self.check_deflections(
-            t,
-            &x[q0..q0 + self.layout.n_q_total()],
-            "the maneuver is too violent for this discretization",
-        )
-        .map_err(|e| self.spin_hint(e, omega))?;
-        self.check_spin_stiffness(t, omega, "nonlinear")?;
         let (a_mat, b_vec) = self.assemble(t, x, dx)?;
         let chol = a_mat.cholesky().ok_or_else(|| DynamicsError {
             t,
@@ -840,6 +831,35 @@ impl Nonlinear {
         self.prescribed
             .iter()
             .map(|(i, p)| (*i, p.acceleration(t, self.segment_mid.unwrap_or(t))))
+            .collect()
+    }
+
+    /// The checks of every right-hand side of the nonlinear solution at the state `x` (its
+    /// layout): the elastic coordinates within their beams ([`Self::check_deflections`], with a
+    /// spin's hint) and a prescribed spin's frozen-rate stiffness
+    /// ([`Self::check_spin_stiffness`]). The generated nonlinear scene runs the same checks.
+    pub fn check_motion(&self, t: f64, x: &[f64]) -> Result<(), DynamicsError> {
+        let np = self.layout.n_pos();
+        let q0 = self.layout.q(0);
+        let omega =
+            |s: usize| Vector3::new(x[np + 3 + 3 * s], x[np + 4 + 3 * s], x[np + 5 + 3 * s]);
+        self.check_deflections(
+            t,
+            &x[q0..q0 + self.layout.n_q_total()],
+            "the maneuver is too violent for this discretization",
+        )
+        .map_err(|e| self.spin_hint(e, omega))?;
+        self.check_spin_stiffness(t, omega, "nonlinear")
+    }
+
+    /// What [`Self::check_deflections`] bounds, flat: `(index into q, beam length)` of every
+    /// elastic coordinate of a beam. A generated scene checks these in one tight loop per
+    /// right-hand side and calls `check_deflections` only for the message of a violation.
+    pub fn deflection_bounds(&self) -> Vec<(usize, f64)> {
+        let lay = &self.layout;
+        (self.lengths.iter().enumerate())
+            .filter_map(|(s, len)| len.map(|len| (s, len)))
+            .flat_map(|(s, len)| (0..lay.n_q[s]).map(move |k| (lay.q_off[s] + k, len)))
             .collect()
     }
 
