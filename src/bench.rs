@@ -124,9 +124,23 @@ struct Maneuver {
     runs: Vec<ManeuverRun>,
 }
 
-/// `(integrator, wall ms with output, wall ms without, steps, rhs, abs error, its column,
-/// relative error, its column)`.
-type ManeuverRun = (String, f64, f64, usize, usize, f64, String, f64, String);
+/// One integrator's run of the maneuver.
+struct ManeuverRun {
+    label: String,
+    /// Wall time with the output rows and without them, ms (median of three runs).
+    wall_ms: f64,
+    wall_no_output_ms: f64,
+    steps: usize,
+    rhs: usize,
+    /// The largest absolute error of the rows, and its column.
+    err_abs: f64,
+    err_abs_column: String,
+    /// The largest error of a column over its range, and that column.
+    err_rel: f64,
+    err_rel_column: String,
+    /// Where the method found the problem stiff for it (`Stats::stiff_at`).
+    stiff_at: Option<f64>,
+}
 
 fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     let opts = Options {
@@ -189,17 +203,18 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
             IntegratorKind::Rk4 => format!("rk4 dt {:.3e}", sim.dt),
             m => format!("{} rtol {:.1e} atol {:.1e}", m.name(), sim.rtol, sim.atol),
         };
-        runs.push((
+        runs.push(ManeuverRun {
             label,
-            median(with),
-            median(without),
-            st.steps,
-            st.rhs_evals,
-            ea,
-            names[ca].clone(),
-            er,
-            names[cr].clone(),
-        ));
+            wall_ms: median(with),
+            wall_no_output_ms: median(without),
+            steps: st.steps,
+            rhs: st.rhs_evals,
+            err_abs: ea,
+            err_abs_column: names[ca].clone(),
+            err_rel: er,
+            err_rel_column: names[cr].clone(),
+            stiff_at: st.stiff_at,
+        });
         if method == IntegratorKind::Dop853 {
             break;
         }
@@ -328,12 +343,22 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                 let runs: Vec<String> = m
                     .runs
                     .iter()
-                    .map(|(label, w, wo, steps, rhs, ea, ca, er, cr)| {
+                    .map(|r| {
                         format!(
-                            "{{\"integrator\": \"{label}\", \"wall_ms\": {w:.3}, \
-                             \"wall_no_output_ms\": {wo:.3}, \"steps\": {steps}, \
-                             \"rhs_evals\": {rhs}, \"err_abs\": {ea:e}, \"err_abs_column\": \
-                             \"{ca}\", \"err_rel\": {er:e}, \"err_rel_column\": \"{cr}\"}}"
+                            "{{\"integrator\": \"{}\", \"wall_ms\": {:.3}, \
+                             \"wall_no_output_ms\": {:.3}, \"steps\": {}, \"rhs_evals\": {}, \
+                             \"err_abs\": {:e}, \"err_abs_column\": \"{}\", \"err_rel\": {:e}, \
+                             \"err_rel_column\": \"{}\", \"stiff_at_s\": {}}}",
+                            r.label,
+                            r.wall_ms,
+                            r.wall_no_output_ms,
+                            r.steps,
+                            r.rhs,
+                            r.err_abs,
+                            r.err_abs_column,
+                            r.err_rel,
+                            r.err_rel_column,
+                            r.stiff_at.map_or("null".to_string(), |t| format!("{t:e}"))
                         )
                     })
                     .collect();
@@ -418,12 +443,25 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                 } else {
                     "uncontrolled"
                 };
-                for (label, w, wo, steps, rhs, ea, ca, er, cr) in &m.runs {
+                for r in &m.runs {
                     println!(
-                        "maneuver {} s (perturbed, {what}, generated, {label}): {w:.2} ms \
-                         ({wo:.2} ms without output; {steps} steps, {rhs} rhs), error {ea:.2e} \
-                         ({ca}), {er:.2e} of its range ({cr}) vs reference (dop853 rtol 1e-12)",
-                        m.t_end
+                        "maneuver {} s (perturbed, {what}, generated, {}): {:.2} ms ({:.2} ms \
+                         without output; {} steps, {} rhs), error {:.2e} ({}), {:.2e} of its \
+                         range ({}) vs reference (dop853 rtol 1e-12){}",
+                        m.t_end,
+                        r.label,
+                        r.wall_ms,
+                        r.wall_no_output_ms,
+                        r.steps,
+                        r.rhs,
+                        r.err_abs,
+                        r.err_abs_column,
+                        r.err_rel,
+                        r.err_rel_column,
+                        r.stiff_at.map_or(String::new(), |t| format!(
+                            "; stiff for this method from t = {t:.3} s (steps at its stability \
+                             limit)"
+                        ))
                     );
                 }
             }

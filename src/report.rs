@@ -413,13 +413,20 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                         method,
                         path,
                         tol,
-                        stats: tr.stats,
                         wall: tr.wall,
                         err_end,
                         err_max,
                         err_end_rel,
                         err_max_rel,
-                        note: String::new(),
+                        // Hairer's stiffness test (`Stats::stiff_at`): the errors past that
+                        // time are the stability limit's, not the tolerance's.
+                        note: tr.stats.stiff_at.map_or(String::new(), |t| {
+                            format!(
+                                "stiff for {} from t = {t:.4} s: steps at its stability limit",
+                                method.name()
+                            )
+                        }),
+                        stats: tr.stats,
                     }
                 }
                 Err((e, stats)) => Row {

@@ -703,8 +703,21 @@ fn print_run(
         writeln!(s, "  jacobian: {k}")?;
     }
     writeln!(s, "  largest local error estimate: {err}")?;
+    if let Some(t) = st.stiff_at {
+        writeln!(s, "  {}", stiff_warning(t))?;
+    }
     writeln!(s, "  wall time: {:.3} s", r.wall.as_secs_f64())?;
     Ok(())
+}
+
+/// What a run that an explicit method found stiff at `t` (`Stats::stiff_at`) prints.
+pub fn stiff_warning(t: f64) -> String {
+    format!(
+        "warning: stiff for this explicit method from t = {t:.4} s (Hairer's test: 15 steps in a \
+         row at its stability limit); from there its stiffest components can be wrong by far more \
+         than the tolerance without its error estimate showing it; use --integrator trbdf2 or \
+         esdirk4"
+    )
 }
 
 /// The full nonlinear state with the bodies' snapshots (the layout of

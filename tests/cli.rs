@@ -1256,3 +1256,52 @@ fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
         );
     }
 }
+
+/// `simulate` says where an explicit method found the problem stiff (`Stats::stiff_at`), and
+/// that the error estimate then misses the stiffest components, checked against a tight run:
+/// DOP853 at the stiff beam's rtol 1e-5 is marked, and its `arm.p.20` (the top mode, range
+/// about 3e-6) is off by more than 30 times its atol at some output; TR-BDF2 there and DOP853 on
+/// three_beam (steps set by accuracy) are not marked.
+#[test]
+fn simulate_warns_where_an_explicit_method_finds_the_problem_stiff() {
+    let out = tempfile::tempdir().unwrap();
+    let dir = |s: &str| out.path().join(s);
+    let args = |m: &'static str, i: &'static str, rtol: &'static str, atol: &'static str| {
+        [
+            "simulate",
+            m,
+            "--solution",
+            "perturbed",
+            "--path",
+            "generated",
+            "--no-plots",
+            "--integrator",
+            i,
+            "--rtol",
+            rtol,
+            "--atol",
+            atol,
+        ]
+    };
+    let warned = |s: &str| s.contains("warning: stiff for this explicit method from t = ");
+    let sb = "models/stiff_beam.toml";
+    let loose = run_ok(&args(sb, "dop853", "1e-5", "1e-7"), &dir("loose"));
+    assert!(warned(&loose), "{loose}");
+    let tight = run_ok(&args(sb, "dop853", "1e-11", "1e-13"), &dir("tight"));
+    assert!(!warned(&tight), "{tight}");
+    let (h, a) = read_csv(&dir("loose").join("states.csv"));
+    let (_, b) = read_csv(&dir("tight").join("states.csv"));
+    let j = h.iter().position(|c| c == "arm.p.20").unwrap();
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x[j] - y[j]).abs())
+        .fold(0.0, f64::max);
+    println!("arm.p.20: largest difference {worst:.2e}");
+    assert!(worst > 30.0 * 1e-7, "{worst:e}");
+    let implicit = run_ok(&args(sb, "trbdf2", "1e-5", "1e-7"), &dir("implicit"));
+    assert!(!warned(&implicit), "{implicit}");
+    let tb = args("models/three_beam.toml", "dop853", "1e-8", "1e-10");
+    let three = run_ok(&[&tb[..], &["--t-end", "3"]].concat(), &dir("three"));
+    assert!(!warned(&three), "{three}");
+}

@@ -257,3 +257,85 @@ fn a_refusal_at_a_trial_stage_rejects_the_step_and_a_real_crossing_stops_the_run
         );
     }
 }
+
+/// `x' = -lambda (x - cos t) - sin t` (exact `cos t` from 1) and its oscillating twin
+/// `x'' = -w^2 x` as a first-order pair: how stiff they are for an explicit method is known.
+struct Relaxation {
+    lambda: f64,
+}
+
+impl Dynamics for Relaxation {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = -self.lambda * (x[0] - t.cos()) - t.sin();
+        Ok(())
+    }
+}
+
+/// Hairer's stiffness test (`Stats::stiff_at`) on problems whose stiffness is known:
+/// - `lambda = 1e4` over 2 s at rtol 1e-6: the steps reach the stability limit within the first
+///   0.1 s, so both methods mark the run there, and the largest step is near `bound / lambda`
+///   (0.9 to 1.6 times: the controller overshoots the limit until the error grows; the estimate
+///   itself is exact for a linear problem);
+/// - `lambda = 1` and the undamped oscillator at w = 2 (the step set by accuracy, `h |lambda|`
+///   well below the limit): not marked;
+/// - the implicit methods never mark a run.
+#[test]
+fn the_explicit_methods_say_where_a_problem_is_stiff_for_them() {
+    let grid = output_grid(2.0, 0.1);
+    let run = |lambda: f64, method| {
+        integrate(
+            &mut Relaxation { lambda },
+            &[1.0],
+            &grid,
+            &Settings::new(method, 1e-6, 1e-8, 0.0),
+            &mut |_, _| Ok(()),
+        )
+        .unwrap()
+    };
+    for (method, bound) in [(IntegratorKind::Dp45, 3.25), (IntegratorKind::Dop853, 6.1)] {
+        let st = run(1e4, method);
+        println!(
+            "{method:?}, lambda 1e4: stiff at {:?}, steps in [{:.3e}, {:.3e}] s ({:.2} / lambda at most)",
+            st.stiff_at,
+            st.h_min,
+            st.h_max,
+            st.h_max * 1e4
+        );
+        let at = st.stiff_at.expect("stiff");
+        assert!(at < 0.1, "{method:?}: found stiff only at {at}");
+        // At the limit the controller hovers about h lambda = bound (a little above: the
+        // stability region of both reaches a bit beyond the test's bound on the real axis).
+        assert!(st.h_max * 1e4 > 0.9 * bound && st.h_max * 1e4 < 1.6 * bound);
+        assert_eq!(run(1.0, method).stiff_at, None, "{method:?}, lambda 1");
+        let mut osc = Oscillator::new();
+        let st = integrate(
+            &mut osc,
+            &[0.0, 0.0],
+            &output_grid(3.0, 0.1),
+            &Settings::new(method, 1e-8, 1e-10, 0.0),
+            &mut |_, _| Ok(()),
+        )
+        .unwrap();
+        assert_eq!(st.stiff_at, None, "{method:?}, the oscillator");
+    }
+    for method in [
+        IntegratorKind::TrBdf2,
+        IntegratorKind::Esdirk4,
+        IntegratorKind::Rk4,
+    ] {
+        let mut s = Settings::new(method, 1e-6, 1e-8, 1e-5);
+        s.max_steps = 1_000_000;
+        let st = integrate(
+            &mut Relaxation { lambda: 1e4 },
+            &[1.0],
+            &grid,
+            &s,
+            &mut |_, _| Ok(()),
+        )
+        .unwrap();
+        assert_eq!(st.stiff_at, None, "{method:?}");
+    }
+}

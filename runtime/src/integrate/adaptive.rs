@@ -53,6 +53,17 @@ pub(super) trait Pair {
     fn propose(&self, h: f64) -> f64 {
         h
     }
+    /// Hairer's stiffness test (DOPRI5 and DOP853 of Hairer, Norsett and Wanner, "Solving ODEs
+    /// I", Sec. IV.2 / II.10): `h |lambda|` estimated from the last step as
+    /// `h ||f(t + h, y1) - f(t + h, Y)|| / ||y1 - Y||`, with `Y` the last stage's state at
+    /// `c = 1`; exact, `h |lambda|`, for `x' = lambda x`. Called after an accepted step, before
+    /// [`Pair::prepare_dense`]. `None` for the implicit methods (A-stable: no such limit).
+    fn stiffness(&self, _h: f64) -> Option<f64> {
+        None
+    }
+    /// The `h |lambda|` of the method's stability limit that [`Pair::stiffness`] is compared
+    /// with (Hairer's: 3.25 for DOPRI5, 6.1 for DOP853).
+    const STIFF_BOUND: f64 = f64::INFINITY;
     /// Jacobians formed so far (implicit methods).
     fn jacobian_evals(&self) -> usize {
         0
@@ -74,6 +85,23 @@ pub(super) fn rms_norm(v: &[f64], y0: &[f64], y1: &[f64], s: &Settings) -> f64 {
         acc += (v[i] / s.scale(y0[i], y1[i])).powi(2);
     }
     (acc / v.len().max(1) as f64).sqrt()
+}
+
+/// `h ||f1 - f_stage|| / ||y1 - y_stage||` (Euclidean norms), the estimate of
+/// [`Pair::stiffness`]; `None` where the two states coincide.
+pub(super) fn h_lambda(
+    h: f64,
+    f1: &[f64],
+    f_stage: &[f64],
+    y1: &[f64],
+    y_stage: &[f64],
+) -> Option<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in 0..y1.len() {
+        num += (f1[i] - f_stage[i]).powi(2);
+        den += (y1[i] - y_stage[i]).powi(2);
+    }
+    (den > 0.0).then(|| h.abs() * (num / den).sqrt())
 }
 
 /// Initial step (Hairer's `hinit`) from `f0 = f(t, x)`.
@@ -131,6 +159,8 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     let mut t = t_out[0];
     let mut next_out = 1;
     let mut h: f64 = 0.0;
+    // Hairer's counters: accepted steps in a row at the stability limit, and steps since one.
+    let (mut at_limit, mut off_limit) = (0usize, 0usize);
     for &seg_end in stops {
         sys.begin_segment(t, seg_end);
         // The input may jump at the segment start: evaluate the first stage there again.
@@ -192,6 +222,22 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                 err = err.max(m.dense_error());
             }
             if err <= 1.0 && m.y1().iter().all(|v| v.is_finite()) {
+                // Stiffness: 15 accepted steps at the limit (fewer than 6 off it in between)
+                // mark the run, as Hairer's codes do (they stop there; this run goes on and
+                // says so in its statistics).
+                if let Some(h_lambda) = m.stiffness(h) {
+                    if h_lambda > P::STIFF_BOUND {
+                        (at_limit, off_limit) = (at_limit + 1, 0);
+                        if at_limit == 15 && stats.stiff_at.is_none() {
+                            stats.stiff_at = Some(t_new);
+                        }
+                    } else {
+                        off_limit += 1;
+                        if off_limit == 6 {
+                            at_limit = 0;
+                        }
+                    }
+                }
                 if next_out < t_out.len() && t_out[next_out] <= t_new {
                     stats.rhs_evals += m.prepare_dense(sys, t, h, &x)?;
                     while next_out < t_out.len() && t_out[next_out] <= t_new {

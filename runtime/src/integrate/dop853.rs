@@ -344,6 +344,14 @@ impl Pair for Dop853 {
         &self.y1
     }
 
+    /// From `k[12] = f(t + h, y1)` and the 12th stage (`c = 1`: `k[11]` at the state `tmp`
+    /// still holds).
+    fn stiffness(&self, h: f64) -> Option<f64> {
+        super::adaptive::h_lambda(h, &self.k[12], &self.k[11], &self.y1, &self.tmp)
+    }
+
+    const STIFF_BOUND: f64 = 6.1;
+
     /// The combined estimate of DOP853: the 5th-order error weighted by the 3rd-order one.
     fn error(&self, h: f64, x: &[f64], s: &Settings) -> f64 {
         let n = x.len();

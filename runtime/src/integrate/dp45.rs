@@ -112,6 +112,14 @@ impl Pair for Dp45 {
         Ok(6)
     }
 
+    /// From `k[6] = f(t + h, y1)` and the 6th stage (`c = 1`: `k[5]` at the state `tmp` still
+    /// holds).
+    fn stiffness(&self, h: f64) -> Option<f64> {
+        super::adaptive::h_lambda(h, &self.k[6], &self.k[5], &self.y1, &self.tmp)
+    }
+
+    const STIFF_BOUND: f64 = 3.25;
+
     fn y1(&self) -> &[f64] {
         &self.y1
     }
