@@ -344,21 +344,25 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                     .runs
                     .iter()
                     .map(|r| {
+                        let ManeuverRun {
+                            label,
+                            wall_ms,
+                            wall_no_output_ms,
+                            steps,
+                            rhs,
+                            err_abs,
+                            err_abs_column,
+                            err_rel,
+                            err_rel_column,
+                            stiff_at,
+                        } = r;
+                        let stiff = stiff_at.map_or("null".to_string(), |t| format!("{t:e}"));
                         format!(
-                            "{{\"integrator\": \"{}\", \"wall_ms\": {:.3}, \
-                             \"wall_no_output_ms\": {:.3}, \"steps\": {}, \"rhs_evals\": {}, \
-                             \"err_abs\": {:e}, \"err_abs_column\": \"{}\", \"err_rel\": {:e}, \
-                             \"err_rel_column\": \"{}\", \"stiff_at_s\": {}}}",
-                            r.label,
-                            r.wall_ms,
-                            r.wall_no_output_ms,
-                            r.steps,
-                            r.rhs,
-                            r.err_abs,
-                            r.err_abs_column,
-                            r.err_rel,
-                            r.err_rel_column,
-                            r.stiff_at.map_or("null".to_string(), |t| format!("{t:e}"))
+                            "{{\"integrator\": \"{label}\", \"wall_ms\": {wall_ms:.3}, \
+                             \"wall_no_output_ms\": {wall_no_output_ms:.3}, \"steps\": {steps}, \
+                             \"rhs_evals\": {rhs}, \"err_abs\": {err_abs:e}, \"err_abs_column\": \
+                             \"{err_abs_column}\", \"err_rel\": {err_rel:e}, \"err_rel_column\": \
+                             \"{err_rel_column}\", \"stiff_at_s\": {stiff}}}"
                         )
                     })
                     .collect();
@@ -444,24 +448,29 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                     "uncontrolled"
                 };
                 for r in &m.runs {
+                    let ManeuverRun {
+                        label,
+                        wall_ms,
+                        wall_no_output_ms,
+                        steps,
+                        rhs,
+                        err_abs,
+                        err_abs_column,
+                        err_rel,
+                        err_rel_column,
+                        stiff_at,
+                    } = r;
+                    let stiff = stiff_at.map_or(String::new(), |t| {
+                        format!(
+                            "; stiff for this method from t = {t:.3} s (at its stability limit)"
+                        )
+                    });
                     println!(
-                        "maneuver {} s (perturbed, {what}, generated, {}): {:.2} ms ({:.2} ms \
-                         without output; {} steps, {} rhs), error {:.2e} ({}), {:.2e} of its \
-                         range ({}) vs reference (dop853 rtol 1e-12){}",
+                        "maneuver {} s (perturbed, {what}, generated, {label}): {wall_ms:.2} ms \
+                         ({wall_no_output_ms:.2} ms without output; {steps} steps, {rhs} rhs), \
+                         error {err_abs:.2e} ({err_abs_column}), {err_rel:.2e} of its range \
+                         ({err_rel_column}) vs reference (dop853 rtol 1e-12){stiff}",
                         m.t_end,
-                        r.label,
-                        r.wall_ms,
-                        r.wall_no_output_ms,
-                        r.steps,
-                        r.rhs,
-                        r.err_abs,
-                        r.err_abs_column,
-                        r.err_rel,
-                        r.err_rel_column,
-                        r.stiff_at.map_or(String::new(), |t| format!(
-                            "; stiff for this method from t = {t:.3} s (steps at its stability \
-                             limit)"
-                        ))
                     );
                 }
             }
