@@ -16,8 +16,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The CSV header (a `note` column follows it on every row: empty, or why a run stopped or was
-/// capped). `err_end`/`err_max` are absolute max-norms (the diagram's); `err_end_rel`/`err_max_rel`
+/// The CSV header (a `note` column follows it on every row: empty, why a run stopped or was
+/// capped, or from when an explicit method found the problem stiff). `err_end`/`err_max` are absolute max-norms (the diagram's); `err_end_rel`/`err_max_rel`
 /// scale each component by its range over the reference run first (see [`Ranges`]).
 pub const HEADER: &str = "integrator,path,tolerance_or_step,steps,rejected,rhs_evals,\
                           jacobian_evals,wall_s,wall_s_per_sim_s,err_end,err_max,\

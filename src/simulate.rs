@@ -713,8 +713,8 @@ fn print_run(
 /// What a run that an explicit method found stiff at `t` (`Stats::stiff_at`) prints.
 pub fn stiff_warning(t: f64) -> String {
     format!(
-        "warning: stiff for this explicit method from t = {t:.4} s (Hairer's test: 15 steps in a \
-         row at its stability limit); from there its stiffest components can be wrong by far more \
+        "warning: stiff for this explicit method from t = {t:.4} s (Hairer's test: 15 steps at its \
+         stability limit); from there its stiffest components can be wrong by far more \
          than the tolerance without its error estimate showing it; use --integrator trbdf2 or \
          esdirk4"
     )

@@ -1289,16 +1289,44 @@ fn simulate_warns_where_an_explicit_method_finds_the_problem_stiff() {
     assert!(warned(&loose), "{loose}");
     let tight = run_ok(&args(sb, "dop853", "1e-11", "1e-13"), &dir("tight"));
     assert!(!warned(&tight), "{tight}");
-    let (h, a) = read_csv(&dir("loose").join("states.csv"));
-    let (_, b) = read_csv(&dir("tight").join("states.csv"));
+    // The largest difference of arm.p.20 from the tight run, its time, and the column's range.
+    let (h, b) = read_csv(&dir("tight").join("states.csv"));
     let j = h.iter().position(|c| c == "arm.p.20").unwrap();
-    let worst = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (x[j] - y[j]).abs())
-        .fold(0.0, f64::max);
-    println!("arm.p.20: largest difference {worst:.2e}");
+    let range = b.iter().map(|r| r[j]).fold(f64::NEG_INFINITY, f64::max)
+        - b.iter().map(|r| r[j]).fold(f64::INFINITY, f64::min);
+    let worst_of = |run: &str| {
+        let (_, a) = read_csv(&dir(run).join("states.csv"));
+        a.iter()
+            .zip(&b)
+            .map(|(x, y)| ((x[j] - y[j]).abs(), x[0]))
+            .fold((0.0, 0.0), |m, v| if v.0 > m.0 { v } else { m })
+    };
+    let line = |s: &str| {
+        s.lines()
+            .find(|l| warned(l))
+            .unwrap_or("")
+            .trim()
+            .to_string()
+    };
+    let (worst, at) = worst_of("loose");
+    println!(
+        "dop853 rtol 1e-5 atol 1e-7: {}\n  arm.p.20 (range {range:.2e}): largest difference \
+         {worst:.2e} at t = {at:.2} s",
+        line(&loose)
+    );
     assert!(worst > 30.0 * 1e-7, "{worst:e}");
+    // The same with atol one ulp larger: another step sequence at the limit, another error
+    // (printed, not asserted: which sequence is worse is a matter of chance).
+    let ulp = run_ok(
+        &args(sb, "dop853", "1e-5", "1.0000000000000001e-7"),
+        &dir("ulp"),
+    );
+    let (worst, at) = worst_of("ulp");
+    println!(
+        "dop853 rtol 1e-5 atol 1.0000000000000001e-7: {}\n  arm.p.20: largest difference \
+         {worst:.2e} at t = {at:.2} s",
+        line(&ulp)
+    );
     let implicit = run_ok(&args(sb, "trbdf2", "1e-5", "1e-7"), &dir("implicit"));
     assert!(!warned(&implicit), "{implicit}");
     let tb = args("models/three_beam.toml", "dop853", "1e-8", "1e-10");

@@ -502,9 +502,9 @@ fn generated_ldlt_solves_like_the_cholesky_loop() {
 
 /// The generated scenes make the generic solutions' check of every right-hand side that the
 /// elastic coordinates stay within their beams (`Nonlinear::check_motion`, `FirstOrder`'s
-/// small-deflection check): on three_beam, a state whose `beam3.q.3` is longer than the beam
-/// (10 m) stops both paths of the nonlinear and of the perturbed solution with the same message,
-/// and a large but smaller one passes on both.
+/// small-deflection check): on three_beam, a state where any one elastic coordinate `q` is
+/// longer than its beam (10 m) or NaN stops both paths of the nonlinear and of the perturbed
+/// solution with the same message, and one where it is large but smaller passes on both.
 #[test]
 fn an_elastic_coordinate_longer_than_its_beam_stops_both_paths_alike() {
     use flexmb_runtime::solution::{Solution, SolutionKind};
@@ -512,34 +512,54 @@ fn an_elastic_coordinate_longer_than_its_beam_stops_both_paths_alike() {
     let model = model_of(f);
     let text = std::fs::read_to_string("models/three_beam.toml").unwrap();
     let opts = Options::default();
-    for (kind, name) in [
-        (SolutionKind::Nonlinear, "beam3.q.3"),
-        (SolutionKind::Perturbed, "beam3.q.3 (first order)"),
+    for (kind, suffix) in [
+        (SolutionKind::Nonlinear, ""),
+        (SolutionKind::Perturbed, " (first order)"),
     ] {
         let sol = Solution::new(&model, kind, &opts);
         let mut generic = sol.dynamics;
         let mut gen = flexmb::generated::dynamics_for(&model, &text, kind, &opts).unwrap();
-        let i = (0..generic.dim())
-            .find(|&i| generic.state_name(i) == name)
-            .unwrap_or_else(|| panic!("{kind:?}: no state `{name}`"));
+        // Every elastic coordinate `<body>.q.<k>` of the (first-order) state.
+        let qs: Vec<(usize, String)> = (0..generic.dim())
+            .map(|i| (i, generic.state_name(i)))
+            .filter(|(_, n)| {
+                n.contains(".q.")
+                    && match suffix {
+                        "" => !n.contains('('),
+                        s => n.ends_with(s),
+                    }
+            })
+            .collect();
+        // 4 + 3 + 3 shape functions.
+        assert_eq!(qs.len(), 10, "{kind:?}: {qs:?}");
         let mut dx = vec![0.0; generic.dim()];
-        for (q, outgrown) in [(0.5, false), (-10.5, true), (f64::NAN, true)] {
-            let mut x = sol.x0.as_slice().to_vec();
-            x[i] = q;
-            let a = generic
-                .rhs(0.3, &x, &mut dx)
-                .err()
-                .map(|e| (e.t, e.message));
-            let b = gen.rhs(0.3, &x, &mut dx).err().map(|e| (e.t, e.message));
-            println!("{kind:?}, {name} = {q}: {b:?}");
-            if outgrown {
-                assert!(a
-                    .as_ref()
-                    .is_some_and(|(_, m)| m.contains("larger than the beam")));
-                assert_eq!(a, b, "{kind:?}, {name} = {q}");
-            } else {
-                assert!(a.is_none() && b.is_none(), "{kind:?}: {a:?} / {b:?}");
+        for (i, name) in &qs {
+            for (q, outgrown) in [(0.5, false), (-10.5, true), (f64::NAN, true)] {
+                let mut x = sol.x0.as_slice().to_vec();
+                x[*i] = q;
+                let a = generic
+                    .rhs(0.3, &x, &mut dx)
+                    .err()
+                    .map(|e| (e.t, e.message));
+                let b = gen.rhs(0.3, &x, &mut dx).err().map(|e| (e.t, e.message));
+                if outgrown {
+                    assert!(
+                        a.as_ref()
+                            .is_some_and(|(_, m)| m.contains("larger than the beam")),
+                        "{kind:?}, {name} = {q}: {a:?}"
+                    );
+                    assert_eq!(a, b, "{kind:?}, {name} = {q}");
+                } else {
+                    assert!(
+                        a.is_none() && b.is_none(),
+                        "{kind:?}, {name}: {a:?} / {b:?}"
+                    );
+                }
             }
         }
+        println!(
+            "{kind:?}: {} elastic coordinates checked on both paths",
+            qs.len()
+        );
     }
 }

@@ -269,6 +269,9 @@ pub fn module_source(
     // `eqs`: what compiles without std (constants, the equations, their solves); `specs`: the
     // runtime's `SceneSpec` of each solution.
     let (mut eqs, mut specs) = (Vec::new(), Vec::new());
+    // Whether a perturbed spec is emitted (its imports are, only then: no unused imports in the
+    // module of a model that asks for other solutions only).
+    let mut perturbed = false;
     let mut operations = Vec::new();
     let n_q = emit::index(lay.n_q_total());
     // The sensors of the actuators' control law (absent without actuators).
@@ -551,6 +554,7 @@ pub fn module_source(
             } else {
                 quote!(None)
             };
+            perturbed = true;
             specs.push(quote! {
                 #[doc = #spec_doc]
                 pub static #spec: PerturbedSpec<N0_X, N0_POS, N0_FREE, N0_TRI, #cx, #cp, #cf, #ct, N_TAU, N_ACT> = PerturbedSpec {
@@ -773,10 +777,20 @@ pub fn module_source(
         #name_const
         #scene_tokens
     };
+    let perturbed_spec = perturbed.then(|| {
+        quote!(
+            use flexmb_runtime::generated::perturbed::PerturbedSpec;
+        )
+    });
+    let first_order_form = perturbed.then(|| {
+        quote!(
+            use flexmb_runtime::model::FirstOrderForm;
+        )
+    });
     let own_head = quote! {
-        use flexmb_runtime::generated::perturbed::PerturbedSpec;
+        #perturbed_spec
         use flexmb_runtime::generated::SceneSpec;
-        use flexmb_runtime::model::FirstOrderForm;
+        #first_order_form
         use flexmb_runtime::solution::SolutionKind;
         /// The model file this module was generated from.
         pub const SOURCE: &str = #rel;

@@ -259,9 +259,29 @@ mod tests {
         assert!(super::sin(f64::NAN).is_nan() && super::cos(f64::INFINITY).is_nan());
     }
 
-    /// Every lane of `sin_cos_n` is `sin_cos` of its angle, bit for bit: over the inlined range,
-    /// at the quadrant seams, signed zeros, and with one lane beyond the range or not finite
-    /// (which sends all lanes through the scalar path).
+    /// Lanes of `sin_cos_n::<N>` against `sin_cos`, bit for bit, over `xs` (a multiple of `N`
+    /// long); the number of lanes checked.
+    fn lanes_agree<const N: usize>(xs: &[f64]) -> usize {
+        assert_eq!(xs.len() % N, 0);
+        for w in xs.chunks_exact(N) {
+            let x: [f64; N] = core::array::from_fn(|i| w[i]);
+            let (s, c) = super::sin_cos_n(x);
+            for i in 0..N {
+                let (ws, wc) = super::sin_cos(x[i]);
+                assert_eq!(
+                    (s[i].to_bits(), c[i].to_bits()),
+                    (ws.to_bits(), wc.to_bits()),
+                    "N = {N}, lane {i} of {x:?}"
+                );
+            }
+        }
+        xs.len()
+    }
+
+    /// Every lane of `sin_cos_n` is `sin_cos` of its angle, bit for bit, for the lane counts the
+    /// generator uses (2, 4, 8): over the inlined range, at the quadrant seams, signed zeros, the
+    /// range's ends, and with one lane beyond the range or not finite (which sends all lanes
+    /// through the scalar path).
     #[test]
     fn the_lanes_give_sin_cos_bit_for_bit() {
         let mut xs: Vec<f64> = (0..400_000)
@@ -272,27 +292,17 @@ mod tests {
             xs.extend([q - 1e-12, q, q + 1e-12]);
         }
         xs.extend([0.0, -0.0, 1e-300, -1e-300, 1.0e5, -1.0e5]);
-        let bits = |v: [f64; 4]| v.map(f64::to_bits);
-        let mut checked = 0;
-        for w in xs.chunks_exact(4) {
-            let x = [w[0], w[1], w[2], w[3]];
-            let (s, c) = super::sin_cos_n(x);
-            let want = x.map(super::sin_cos);
-            assert_eq!(bits(s), bits(want.map(|p| p.0)), "sin at {x:?}");
-            assert_eq!(bits(c), bits(want.map(|p| p.1)), "cos at {x:?}");
-            checked += 4;
+        while xs.len() % 8 != 0 {
+            xs.push(0.7);
         }
+        let checked = lanes_agree::<2>(&xs) + lanes_agree::<4>(&xs) + lanes_agree::<8>(&xs);
+        let mut odd_lanes = Vec::new();
         for odd in [3e5, -7e8, 1e300, f64::INFINITY, f64::NAN] {
-            let x = [0.3, odd, -2.0, 1.0e4];
-            let (s, c) = super::sin_cos_n(x);
-            for i in 0..4 {
-                let (ws, wc) = super::sin_cos(x[i]);
-                assert_eq!(
-                    (s[i].to_bits(), c[i].to_bits()),
-                    (ws.to_bits(), wc.to_bits())
-                );
-            }
+            odd_lanes.extend([0.3, odd, -2.0, 1.0e4, -1.0e5, 1.0e5, odd, 5.5]);
         }
+        lanes_agree::<2>(&odd_lanes);
+        lanes_agree::<4>(&odd_lanes);
+        lanes_agree::<8>(&odd_lanes);
         println!("{checked} lanes");
     }
 

@@ -629,6 +629,16 @@ impl<
         dx: &mut [f64; NX],
         dz: &mut [f64],
     ) -> Result<(), DynamicsError> {
+        // As the generic nonlinear rhs: the motion checks first, then the attitude.
+        if let Some(nl) = &self.checks {
+            let outgrown = self
+                .deflection_bounds
+                .iter()
+                .any(|&(i, len)| !(x[i].abs() <= len));
+            if outgrown || self.spin.is_some() {
+                nl.check_motion(t, x)?;
+            }
+        }
         for &(s, i) in &self.gimbal_checks {
             if x[i].cos().abs() < GIMBAL_LOCK_COS {
                 return Err(DynamicsError {
@@ -640,15 +650,6 @@ impl<
                         self.names[s], x[i]
                     ),
                 });
-            }
-        }
-        if let Some(nl) = &self.checks {
-            let outgrown = self
-                .deflection_bounds
-                .iter()
-                .any(|&(i, len)| !(x[i].abs() <= len));
-            if outgrown || self.spin.is_some() {
-                nl.check_motion(t, x)?;
             }
         }
         let tau = self.torques(t);

@@ -53,8 +53,9 @@ pub(super) trait Pair {
     fn propose(&self, h: f64) -> f64 {
         h
     }
-    /// Hairer's stiffness test (DOPRI5 and DOP853 of Hairer, Norsett and Wanner, "Solving ODEs
-    /// I", Sec. IV.2 / II.10): `h |lambda|` estimated from the last step as
+    /// Hairer's stiffness test (Hairer & Wanner, "Solving ODEs II", Sec. IV.2, automatic
+    /// stiffness detection; as in their codes DOPRI5 and DOP853): `h |lambda|` estimated from the
+    /// last step as
     /// `h ||f(t + h, y1) - f(t + h, Y)|| / ||y1 - Y||`, with `Y` the last stage's state at
     /// `c = 1`; exact, `h |lambda|`, for `x' = lambda x`. Called after an accepted step, before
     /// [`Pair::prepare_dense`]. `None` for the implicit methods (A-stable: no such limit).
@@ -85,6 +86,35 @@ pub(super) fn rms_norm(v: &[f64], y0: &[f64], y1: &[f64], s: &Settings) -> f64 {
         acc += (v[i] / s.scale(y0[i], y1[i])).powi(2);
     }
     (acc / v.len().max(1) as f64).sqrt()
+}
+
+/// The counters of Hairer's stiffness test (`IASTI`, `NONSTI` of DOPRI5 / DOP853): accepted steps
+/// at the stability limit, reset after 6 in a row off it. Unlike Hairer's codes (whose default
+/// `NSTIFF` tests every 1000th step until a first hit) every accepted step is tested, the
+/// counters run on across segments (a step cut short at a segment's end counts as off the
+/// limit), and a step whose two states coincide is not counted either way.
+#[derive(Debug, Default)]
+pub(super) struct StiffnessTest {
+    at_limit: usize,
+    off_limit: usize,
+}
+
+impl StiffnessTest {
+    /// One accepted step, at the limit or not; `true` on the 15th at the limit since the last
+    /// reset (the run is stiff from there).
+    pub(super) fn observe(&mut self, at_limit: bool) -> bool {
+        if at_limit {
+            self.off_limit = 0;
+            self.at_limit += 1;
+            self.at_limit == 15
+        } else {
+            self.off_limit += 1;
+            if self.off_limit == 6 {
+                self.at_limit = 0;
+            }
+            false
+        }
+    }
 }
 
 /// `h ||f1 - f_stage|| / ||y1 - y_stage||` (Euclidean norms), the estimate of
@@ -159,8 +189,7 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     let mut t = t_out[0];
     let mut next_out = 1;
     let mut h: f64 = 0.0;
-    // Hairer's counters: accepted steps in a row at the stability limit, and steps since one.
-    let (mut at_limit, mut off_limit) = (0usize, 0usize);
+    let mut stiffness = StiffnessTest::default();
     for &seg_end in stops {
         sys.begin_segment(t, seg_end);
         // The input may jump at the segment start: evaluate the first stage there again.
@@ -222,20 +251,12 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                 err = err.max(m.dense_error());
             }
             if err <= 1.0 && m.y1().iter().all(|v| v.is_finite()) {
-                // Stiffness: 15 accepted steps at the limit (fewer than 6 off it in between)
-                // mark the run, as Hairer's codes do (they stop there; this run goes on and
-                // says so in its statistics).
+                // Stiffness: 15 accepted steps at the limit, with no 6 in a row off it in
+                // between, mark the run, as in Hairer's codes (they stop there; this run goes on
+                // and says so in its statistics).
                 if let Some(h_lambda) = m.stiffness(h) {
-                    if h_lambda > P::STIFF_BOUND {
-                        (at_limit, off_limit) = (at_limit + 1, 0);
-                        if at_limit == 15 && stats.stiff_at.is_none() {
-                            stats.stiff_at = Some(t_new);
-                        }
-                    } else {
-                        off_limit += 1;
-                        if off_limit == 6 {
-                            at_limit = 0;
-                        }
+                    if stiffness.observe(h_lambda > P::STIFF_BOUND) && stats.stiff_at.is_none() {
+                        stats.stiff_at = Some(t_new);
                     }
                 }
                 if next_out < t_out.len() && t_out[next_out] <= t_new {
@@ -292,4 +313,38 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     stats.lu_factorizations = m.lu_factorizations();
     stats.jacobian = m.jacobian_kind();
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StiffnessTest;
+
+    /// The counters of Hairer's test on given sequences of steps at the limit (`true`) or off it:
+    /// the run is marked at the 15th step at the limit, not at the 14th; up to 5 steps off it in
+    /// a row do not reset the count, 6 do.
+    #[test]
+    fn the_stiffness_test_counts_as_hairers_codes_do() {
+        let marked = |steps: &[(bool, usize)]| -> Option<usize> {
+            let mut test = StiffnessTest::default();
+            let mut k = 0;
+            for &(at, n) in steps {
+                for _ in 0..n {
+                    k += 1;
+                    if test.observe(at) {
+                        return Some(k);
+                    }
+                }
+            }
+            None
+        };
+        assert_eq!(marked(&[(true, 14)]), None);
+        assert_eq!(marked(&[(true, 15)]), Some(15));
+        assert_eq!(marked(&[(false, 3), (true, 20)]), Some(18));
+        assert_eq!(marked(&[(true, 14), (false, 5), (true, 1)]), Some(20));
+        assert_eq!(marked(&[(true, 14), (false, 6), (true, 1)]), None);
+        assert_eq!(marked(&[(true, 14), (false, 6), (true, 15)]), Some(35));
+        // Alternating: never 6 off in a row, so the 15th at the limit marks it (step 29).
+        let alternating: Vec<(bool, usize)> = (0..40).map(|i| (i % 2 == 0, 1)).collect();
+        assert_eq!(marked(&alternating), Some(29));
+    }
 }

@@ -74,8 +74,8 @@ pub struct Stats {
     /// adaptive methods only).
     pub max_error_estimate: Option<f64>,
     /// Where an explicit adaptive method (DP45, DOP853) found the problem stiff for it: the end
-    /// of the 15th accepted step in a row (fewer than 6 others in between) whose step sat at its
-    /// stability limit, Hairer's test (`h |lambda| > 3.25` for DP45, `> 6.1` for DOP853, with
+    /// of the 15th accepted step at its stability limit with no 6 in a row off it in between,
+    /// Hairer's test (`h |lambda| > 3.25` for DP45, `> 6.1` for DOP853, with
     /// `lambda` estimated from the step's last two stages). From there the step size is set by
     /// stability, not by the error estimate, and the stiffest components can be wrong by far more
     /// than the tolerance without that estimate seeing it; an implicit method (TR-BDF2, ESDIRK4)
