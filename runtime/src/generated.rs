@@ -482,9 +482,6 @@ pub struct Scene<
     /// the checks its right-hand side makes (`Nonlinear::check_motion`): the elastic coordinates
     /// within their beams, and a prescribed spin's frozen-rate stiffness.
     checks: Option<Box<Nonlinear>>,
-    /// Its `deflection_bounds`, as indices into the state: checked in one loop per right-hand
-    /// side; `checks` is called for the message of a violation (and every time under a spin).
-    deflection_bounds: Vec<(usize, f64)>,
     /// The actuators' control law and its buffers.
     actuation: Actuation<NA>,
     segment_mid: Option<f64>,
@@ -555,11 +552,6 @@ impl<
         let spin = model.prescribed.as_ref().map(|p| p.rotation.clone());
         let checks =
             (spec.solution == SolutionKind::Nonlinear).then(|| Box::new(Nonlinear::new(&plain)));
-        let deflection_bounds = checks.as_ref().map_or(Vec::new(), |nl| {
-            let q0 = nl.layout.q(0);
-            let b = nl.deflection_bounds();
-            b.into_iter().map(|(i, len)| (q0 + i, len)).collect()
-        });
         // The reference has no LQR: the law's nodes are added here.
         let breakpoints =
             crate::control::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
@@ -568,7 +560,6 @@ impl<
             profiles,
             spin,
             checks,
-            deflection_bounds,
             actuation,
             segment_mid: None,
             rate_avx2: spec.rate_avx2.filter(|_| cpu_has_avx2()),
@@ -631,13 +622,7 @@ impl<
     ) -> Result<(), DynamicsError> {
         // As the generic nonlinear rhs: the motion checks first, then the attitude.
         if let Some(nl) = &self.checks {
-            let outgrown = self
-                .deflection_bounds
-                .iter()
-                .any(|&(i, len)| !(x[i].abs() <= len));
-            if outgrown || self.spin.is_some() {
-                nl.check_motion(t, x)?;
-            }
+            nl.check_motion(t, x)?;
         }
         for &(s, i) in &self.gimbal_checks {
             if x[i].cos().abs() < GIMBAL_LOCK_COS {

@@ -170,8 +170,6 @@ pub struct PerturbedScene<
     reference: FirstOrder,
     /// The elastic coordinates `q` within `x1`.
     q_start: usize,
-    /// `Nonlinear::deflection_bounds` of the reference, on `x1[q_start..]`.
-    deflection_bounds: Vec<(usize, f64)>,
     /// `spec.rate_avx2` where the CPU has AVX2 (at construction), else `None`.
     rate_avx2: Option<FirstOrderRateAvx2Fn<NX0, NP0, NX1, NU, NA>>,
     kin: [f64; NP1],
@@ -238,7 +236,6 @@ impl<
             spec,
             zero,
             actuation,
-            deflection_bounds: reference.nl.deflection_bounds(),
             reference,
             q_start,
             rate_avx2: spec.rate_avx2.filter(|_| super::cpu_has_avx2()),
@@ -281,19 +278,12 @@ impl<
         dx1: &mut [f64; NX1],
         dz: &mut [f64],
     ) -> Result<(), DynamicsError> {
-        let q = &x1[self.q_start..NP1];
-        if self
-            .deflection_bounds
-            .iter()
-            .any(|&(i, len)| !(q[i].abs() <= len))
-        {
-            self.reference.nl.check_deflections(
-                t,
-                q,
-                "the perturbed (first-order) solution has lost validity: reduce the torque \
-                 (--torque-scale) or use --solution nonlinear",
-            )?;
-        }
+        self.reference.nl.check_deflections(
+            t,
+            &x1[self.q_start..NP1],
+            "the perturbed (first-order) solution has lost validity: reduce the torque \
+             (--torque-scale) or use --solution nonlinear",
+        )?;
         if self.zero_prescribed() {
             self.reference.nl.check_spin_stiffness(
                 t,

@@ -113,9 +113,10 @@ pub struct Nonlinear {
     pub phi_hinge: Vec<DMatrix<f64>>,
     /// Body-axes point of each body's far end and `Phi` there.
     pub tip: Vec<(Vector3<f64>, DMatrix<f64>)>,
-    /// Each beam's length (m), `None` for rigid bodies: an elastic coordinate larger than its
-    /// beam stops the run (see [`Nonlinear::check_deflections`]).
-    pub lengths: Vec<Option<f64>>,
+    /// `(index into q, beam length (m), body)` of every elastic coordinate of a beam (rigid
+    /// bodies have none), in layout order: a coordinate larger than its beam stops the run (see
+    /// [`Nonlinear::check_deflections`], which checks them in one flat loop per right-hand side).
+    deflection_bounds: Vec<(usize, f64, usize)>,
     root_fixed: bool,
     /// Velocity indices held at zero (a fixed root; the out-of-plane velocities of a planar
     /// scene, see [`Model::is_planar`]).
@@ -229,6 +230,14 @@ impl Nonlinear {
             .prescribed
             .as_ref()
             .map(|p| (layout.v_omega(0) + 2, p.rotation.clone()));
+        let deflection_bounds = (model.bodies.iter().enumerate())
+            .filter_map(|(s, b)| match &b.kind {
+                BodyKind::Beam(bm) => Some((s, bm.length)),
+                BodyKind::Rigid(_) => None,
+            })
+            .flat_map(|(s, len)| (0..layout.n_q[s]).map(move |k| (s, len, k)))
+            .map(|(s, len, k)| (layout.q_off[s] + k, len, s))
+            .collect();
         Nonlinear {
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
             layout,
@@ -238,14 +247,7 @@ impl Nonlinear {
             phi_hinge,
             tip,
             root_fixed: model.bodies[0].fixed,
-            lengths: model
-                .bodies
-                .iter()
-                .map(|b| match &b.kind {
-                    BodyKind::Beam(bm) => Some(bm.length),
-                    BodyKind::Rigid(_) => None,
-                })
-                .collect(),
+            deflection_bounds,
             locked,
             torquers,
             actuators,
@@ -852,41 +854,28 @@ impl Nonlinear {
         self.check_spin_stiffness(t, omega, "nonlinear")
     }
 
-    /// What [`Self::check_deflections`] bounds, flat: `(index into q, beam length)` of every
-    /// elastic coordinate of a beam. A generated scene checks these in one tight loop per
-    /// right-hand side and calls `check_deflections` only for the message of a violation.
-    pub fn deflection_bounds(&self) -> Vec<(usize, f64)> {
-        let lay = &self.layout;
-        (self.lengths.iter().enumerate())
-            .filter_map(|(s, len)| len.map(|len| (s, len)))
-            .flat_map(|(s, len)| (0..lay.n_q[s]).map(move |k| (lay.q_off[s] + k, len)))
-            .collect()
-    }
-
     /// Stops a run whose elastic coordinates outgrow their beams: `q` holds every body's
     /// coordinates in layout order. The model is one of small elastic deflections (`u = Phi q`,
     /// eq. 12, no foreshortening); a coordinate larger than the beam means it no longer applies.
+    /// One flat loop over the bounds (it runs on every right-hand side of the nonlinear and the
+    /// perturbed solutions, generic and generated); the first coordinate out of bounds, or NaN,
+    /// in layout order names the error.
     pub fn check_deflections(&self, t: f64, q: &[f64], what: &str) -> Result<(), DynamicsError> {
-        for (s, len) in self.lengths.iter().enumerate() {
-            let Some(len) = len else { continue };
-            let o = self.layout.q_off[s];
-            for k in 0..self.layout.n_q[s] {
-                let v = q[o + k];
-                if !(v.abs() <= *len) {
-                    return Err(DynamicsError {
-                        t,
-                        message: format!(
-                            "body `{}`: elastic coordinate q.{} = {v:.4e} m is larger than the beam \
-                             ({len} m long); the small-deflection model (eq. 12) no longer \
-                             describes this motion; {what}",
-                            self.names[s],
-                            k + 1
-                        ),
-                    });
-                }
-            }
-        }
-        Ok(())
+        let outgrown = (self.deflection_bounds.iter()).find(|&&(i, len, _)| !(q[i].abs() <= len));
+        let Some(&(i, len, s)) = outgrown else {
+            return Ok(());
+        };
+        Err(DynamicsError {
+            t,
+            message: format!(
+                "body `{}`: elastic coordinate q.{} = {:.4e} m is larger than the beam ({len} m \
+                 long); the small-deflection model (eq. 12) no longer describes this motion; \
+                 {what}",
+                self.names[s],
+                i - self.layout.q_off[s] + 1,
+                q[i]
+            ),
+        })
     }
 
     /// A human name for state component `i`.
