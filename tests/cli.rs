@@ -1254,7 +1254,67 @@ fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
             num(run, "wall_ms") > 0.0 && num(run, "err_rel").is_finite(),
             "{run}"
         );
+        // high_gain's large feedback gain makes it stiff for an explicit method: DOP853 says so
+        // at once, the model's implicit TR-BDF2 never.
+        let label = run["integrator"].as_str().unwrap_or_default();
+        if label.starts_with("dop853") {
+            let at = num(run, "stiff_at_s");
+            assert!(at > 0.0 && at < 0.1, "{run}");
+        } else {
+            assert!(label.starts_with("trbdf2"), "{run}");
+            assert!(run["stiff_at_s"].is_null(), "{run}");
+        }
     }
+}
+
+/// The work-precision CSV's `note` says where an explicit method found the problem stiff. On
+/// `high_gain` (stiff for them from the start, see the bench test) over 0.1 s: every DP45 and
+/// DOP853 row at rtol 1e-4 to 1e-8 is marked inside the run, no implicit row is.
+#[test]
+fn report_notes_where_an_explicit_method_finds_the_problem_stiff() {
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "report",
+            "models/high_gain.toml",
+            "--t-end",
+            "0.1",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.path().join("work_precision.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = (text.lines().skip(1))
+        .map(|l| l.splitn(16, ',').collect())
+        .collect();
+    let mut marked = 0;
+    for r in &rows {
+        let (method, tol, note) = (r[0], r[2].parse::<f64>().unwrap(), r[15]);
+        match method {
+            "dp45" | "dop853" if tol >= 1e-8 => {
+                let prefix = format!("\"stiff for {method} from t = ");
+                let t: f64 = note
+                    .strip_prefix(&prefix)
+                    .and_then(|rest| rest.split(' ').next())
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or_else(|| panic!("{method} {tol}: note {note}"));
+                assert!(t > 0.0 && t < 0.1, "{method} {tol}: {note}");
+                marked += 1;
+            }
+            "trbdf2" | "esdirk4" => assert!(!note.contains("stiff"), "{method} {tol}: {note}"),
+            _ => {}
+        }
+    }
+    assert_eq!(marked, 10, "{text}");
 }
 
 /// `simulate` says where an explicit method found the problem stiff (`Stats::stiff_at`), and

@@ -5,11 +5,13 @@
 
 use flexmb::generated::{NONLINEAR, ZERO};
 use flexmb_runtime::control::Feedback;
+use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::generated::PRESCRIBED_VELOCITY;
-use flexmb_runtime::integrate::{IntegratorKind, Settings};
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
 use flexmb_runtime::model::{ControlLaw, Model, Profile};
 use flexmb_runtime::nonlinear::Nonlinear;
-use flexmb_runtime::solution::Options;
+use flexmb_runtime::solution::{Options, Solution, SolutionKind};
+use nalgebra::{DMatrix, DVector};
 
 mod common;
 use common::{has_observer, model_of, rel_inf, trajectory_difference};
@@ -562,4 +564,230 @@ fn an_elastic_coordinate_longer_than_its_beam_stops_both_paths_alike() {
             qs.len()
         );
     }
+}
+
+/// The shipped stiff scene's exact solution on the output grid. With its beam clamped
+/// (`fixed = true`), the rigid-body states stay at `x0` and the full nonlinear equations are
+/// linear in the elastic ones: `y' = J y + f(t, x0)` for `y = x - x0`, with the constant `J` of the
+/// generated scene's exact Jacobian at `(0, x0)`; the torque table makes `f(t, x0)` linear in `t`
+/// between its breakpoints.
+/// Both are checked here, row by row, to 1e-10 of each row's terms. So each output interval
+/// `[t0, t0 + w]` is one matrix exponential (Van Loan's augmentation):
+/// `[y; s; 1]' = [[J, c1, c0], [0, 0, 1], [0, 0, 0]] [y; s; 1]`, `c0 = f(t0, x0)`,
+/// `c1 = (f(t0 + w, x0) - c0) / w`. No time-stepping method is involved. Returns the rows `x`.
+fn stiff_beam_exact(d: &mut dyn Dynamics, x0: &[f64], grid: &[f64]) -> Vec<Vec<f64>> {
+    let n = d.dim();
+    let mut jac = vec![0.0; n * n];
+    let exact = d.jacobian(0.0, x0, &mut jac).unwrap();
+    assert!(exact, "the generated nonlinear scene has an exact Jacobian");
+    // Row-major `jac[i * n + j] = d f_i / d x_j`.
+    let j = DMatrix::from_row_slice(n, n, &jac);
+    let f = |d: &mut dyn Dynamics, t: f64, y: &[f64]| {
+        let x: Vec<f64> = x0.iter().zip(y).map(|(a, b)| a + b).collect();
+        let mut dx = vec![0.0; n];
+        d.rhs(t, &x, &mut dx).unwrap();
+        DVector::from_vec(dx)
+    };
+    let zero = vec![0.0; n];
+    let elastic: Vec<bool> = (0..n)
+        .map(|i| {
+            let name = d.state_name(i);
+            name.starts_with("arm.q.") || name.starts_with("arm.p.")
+        })
+        .collect();
+    assert_eq!(elastic.iter().filter(|&&e| e).count(), 40);
+    // Linear in the elastic state, at deviations of the run's size (1e-2); the rigid-body states
+    // do not move.
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    for t in [0.3, 3.1, 7.0] {
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                let r = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                if elastic[i] {
+                    1e-2 * r
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let (fy, f0) = (f(d, t, &y), f(d, t, &zero));
+        for i in 0..n {
+            // The row's terms: J_ik y_k one by one, and the forcing.
+            let size = (0..n).map(|k| (j[(i, k)] * y[k]).abs()).sum::<f64>() + f0[i].abs();
+            let jy: f64 = (0..n).map(|k| j[(i, k)] * y[k]).sum();
+            assert!(
+                (fy[i] - f0[i] - jy).abs() <= 1e-10 * size,
+                "row {} ({}) is not linear at t = {t}: {:e} of {:e}",
+                i,
+                d.state_name(i),
+                fy[i] - f0[i] - jy,
+                size
+            );
+            if !elastic[i] {
+                assert!(fy[i] == 0.0, "the clamped beam moves: {}", d.state_name(i));
+            }
+        }
+    }
+    let mut y = DVector::<f64>::zeros(n);
+    let mut rows = vec![x0.to_vec()];
+    for win in grid.windows(2) {
+        let (t0, t1) = (win[0], win[1]);
+        let w = t1 - t0;
+        let c0 = f(d, t0, &zero);
+        let c1 = (f(d, t1, &zero) - &c0) / w;
+        // Linear in time on the interval (no breakpoint of the table inside it).
+        let mid = f(d, 0.5 * (t0 + t1), &zero);
+        for i in 0..n {
+            let lin = c0[i] + 0.5 * w * c1[i];
+            assert!(
+                (mid[i] - lin).abs() <= 1e-10 * mid[i].abs().max(c0[i].abs()),
+                "row {i}: f(t, x0) is not linear on [{t0}, {t1}]"
+            );
+        }
+        let mut z = DMatrix::<f64>::zeros(n + 2, n + 2);
+        z.view_mut((0, 0), (n, n)).copy_from(&j);
+        z.view_mut((0, n), (n, 1)).copy_from(&c1);
+        z.view_mut((0, n + 1), (n, 1)).copy_from(&c0);
+        z[(n, n + 1)] = 1.0;
+        let e = (z * w).exp();
+        let mut aug = DVector::<f64>::zeros(n + 2);
+        aug.rows_mut(0, n).copy_from(&y);
+        aug[n + 1] = 1.0;
+        y = (e * aug).rows(0, n).into_owned();
+        rows.push(x0.iter().zip(y.iter()).map(|(a, b)| a + b).collect());
+    }
+    rows
+}
+
+/// One run of the stiff scene at the given tolerances: the rows on the grid.
+fn stiff_beam_rows(
+    d: &mut dyn Dynamics,
+    x0: &[f64],
+    dt: f64,
+    grid: &[f64],
+    method: IntegratorKind,
+    rtol: f64,
+    atol: f64,
+) -> (Vec<Vec<f64>>, Stats) {
+    let mut rows = Vec::new();
+    let st = integrate(
+        d,
+        x0,
+        grid,
+        &Settings::new(method, rtol, atol, dt),
+        &mut |_, x| {
+            rows.push(x.to_vec());
+            Ok(())
+        },
+    )
+    .unwrap_or_else(|e| panic!("{method:?}: {e}"));
+    (rows, st)
+}
+
+#[test]
+fn the_stiff_beam_against_its_exact_solution() {
+    // The nonlinear solution of models/stiff_beam.toml on the generated path. Over the run: the largest error of the elastic coordinates and of their
+    // rates against the exact solution, each over the largest |q| (|p|) of the run, and the
+    // worst rate column relative to its own amplitude (the higher modes' rates are small).
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/stiff_beam.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let m = Model::from_str(&text, path).unwrap_or_else(|e| panic!("{e}"));
+    let sim = &m.simulation;
+    let grid = output_grid(sim.t_end, sim.output_step);
+    let opts = Options::default();
+    let x0 = Solution::new(&m, SolutionKind::Nonlinear, &opts).x0;
+    let x0 = x0.as_slice();
+    let mut d = flexmb::generated::dynamics_for(&m, &text, SolutionKind::Nonlinear, &opts)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let cols = |what: &str| -> Vec<usize> {
+        let v: Vec<usize> = (1..=20)
+            .map(|k| {
+                let name = format!("arm.{what}.{k}");
+                (0..d.dim())
+                    .find(|&i| d.state_name(i) == name)
+                    .unwrap_or_else(|| panic!("no state {name}"))
+            })
+            .collect();
+        v
+    };
+    let (cq, cp) = (cols("q"), cols("p"));
+    let exact = stiff_beam_exact(d.as_mut(), x0, &grid);
+    let amp = |r: &[usize]| -> Vec<f64> {
+        r.iter()
+            .map(|&c| exact.iter().map(|row| row[c].abs()).fold(0.0, f64::max))
+            .collect()
+    };
+    let (aq, ap) = (amp(&cq), amp(&cp));
+    let (q_peak, p_peak) = (
+        aq.iter().cloned().fold(0.0, f64::max),
+        ap.iter().cloned().fold(0.0, f64::max),
+    );
+    println!(
+        "stiff_beam, exact solution (matrix exponentials, 0.05 s grid): largest |q| {q_peak:.3e} m, \
+         |p| {p_peak:.3e} m/s; largest |p_k| of modes 1, 4, 10, 13, 16, 20: {:.2e}, {:.2e}, {:.2e}, \
+         {:.2e}, {:.2e}, {:.2e} m/s",
+        ap[0], ap[3], ap[9], ap[12], ap[15], ap[19]
+    );
+    println!(
+        "  {:8} {:>7} {:>7} {:>8}  {:>9} {:>9}  worst rate column (error / its amplitude)",
+        "method", "rtol", "steps", "rhs", "q err/max", "p err/max"
+    );
+    let mut errors = Vec::new();
+    for (method, rtol, atol) in [
+        (IntegratorKind::Dop853, 1e-12, 1e-14),
+        (IntegratorKind::Dop853, sim.rtol, sim.atol),
+        (IntegratorKind::Dp45, sim.rtol, sim.atol),
+        (IntegratorKind::TrBdf2, sim.rtol, sim.atol),
+        (IntegratorKind::Esdirk4, sim.rtol, sim.atol),
+        (IntegratorKind::Esdirk4, 1e-8, 1e-10),
+    ] {
+        let (rows, st) = stiff_beam_rows(d.as_mut(), x0, sim.dt, &grid, method, rtol, atol);
+        assert_eq!(rows.len(), exact.len());
+        let err = |c: usize| {
+            rows.iter()
+                .zip(&exact)
+                .map(|(a, b)| (a[c] - b[c]).abs())
+                .fold(0.0, f64::max)
+        };
+        let eq = cq.iter().map(|&c| err(c)).fold(0.0, f64::max) / q_peak;
+        let ep: Vec<f64> = cp.iter().map(|&c| err(c)).collect();
+        let (k, worst) = ep
+            .iter()
+            .zip(&ap)
+            .map(|(e, a)| e / a)
+            .enumerate()
+            .fold((0, 0.0), |b, (k, r)| if r > b.1 { (k, r) } else { b });
+        let ep_max = ep.iter().cloned().fold(0.0, f64::max) / p_peak;
+        println!(
+            "  {:8} {:>7.0e} {:>7} {:>8}  {eq:>9.2e} {ep_max:>9.2e}  arm.p.{}: {worst:.2e}{}",
+            method.name(),
+            rtol,
+            st.steps,
+            st.rhs_evals,
+            k + 1,
+            st.stiff_at
+                .map(|t| format!(" (stiff for it from t = {t:.3} s)"))
+                .unwrap_or_default()
+        );
+        errors.push((method, rtol, eq, ep_max, worst));
+    }
+    // The reference of `flexmb bench` and `report` (DOP853 at rtol 1e-12) is the exact solution
+    // to far below the errors it measures, in every column.
+    let (_, _, eq, ep, worst) = errors[0];
+    assert!(
+        eq < 1e-10 && ep < 1e-8 && worst < 1e-3,
+        "{eq:e} {ep:e} {worst:e}"
+    );
+    // At the model's tolerances every method has the coordinates to 1e-3 of their largest value.
+    for &(method, rtol, eq, _, _) in &errors[1..5] {
+        assert!(eq < 1e-3, "{}, rtol {rtol:e}: {eq:e}", method.name());
+    }
+    // The error follows the tolerance: ESDIRK4 at rtol 1e-8 against 1e-5, at least 100x smaller
+    // in the coordinates and 10x in the rates (the undamped high modes keep what each step
+    // leaves in them, so the rates gain less).
+    let (e5, e8) = (errors[4], errors[5]);
+    assert!(e8.2 * 100.0 < e5.2 && e8.3 * 10.0 < e5.3, "{e5:?} {e8:?}");
 }

@@ -13,6 +13,11 @@
 
 #![cfg_attr(not(feature = "std"), no_std)]
 
+// The unit tests use `Vec` and `println!` in either configuration (`cargo test -p flexmb-core
+// --no-default-features` tests the `libm` path).
+#[cfg(all(test, not(feature = "std")))]
+extern crate std;
+
 pub mod fixed_step;
 pub mod linalg;
 pub mod math;

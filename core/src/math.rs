@@ -220,6 +220,8 @@ pub fn max(x: f64, y: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use std::{println, vec::Vec};
+
     /// Against libm (musl's, within an ulp of the true values) on a sweep over the inlined
     /// range, points next to multiples of pi/2 and pi/4 (the quadrant and kernel seams), tiny
     /// arguments and the library fallback: the error is at most 2 ulp of `max(|value|, 2^-10)`
