@@ -335,13 +335,6 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         }
     };
     let name = solution_name(args.solution);
-    if kind == SolutionKind::Zero && model.bodies[0].fixed && !args.quiet {
-        eprintln!(
-            "warning: the root `{}` is `fixed`, but the zero-order solution does not hold it; \
-             use --solution nonlinear",
-            model.bodies[0].name
-        );
-    }
 
     let on_off = |c: bool| if c { "control on" } else { "control off" };
     let mut labels = vec![on_off(control).to_string()];

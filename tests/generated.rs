@@ -276,12 +276,12 @@ fn designed_profile_kinds_run_on_the_generated_path() {
     }
 }
 
-/// The velocities the generated zero order holds: a prescribed root's `V_1` and `omega_1` (as
-/// the generic `ZeroOrder` does) and a planar scene's out-of-plane velocities (exact on the
-/// plane, as for the nonlinear solution; the generic zero order solves for them).
+/// The velocities the generated zero order holds: a fixed or prescribed root's `V_1` and
+/// `omega_1` (as the generic `ZeroOrder` does) and a planar scene's out-of-plane velocities
+/// (exact on the plane, as for the nonlinear solution; the generic zero order solves for them).
 fn zero_order_locked(model: &Model) -> Vec<usize> {
     let mut v = Vec::new();
-    if model.prescribed.is_some() {
+    if model.bodies[0].fixed || model.prescribed.is_some() {
         v.extend(0..6);
     }
     if model.is_planar() {
@@ -455,10 +455,12 @@ macro_rules! check_solve {
             for (a, b) in rhs.iter().zip(&r2) {
                 worst = worst.max((a - b).abs() / scale);
             }
-            // Indefinite at the last row: every earlier pivot is untouched.
-            let k = scene::$free - 1;
-            mass[k * (k + 1) / 2 + k] = -1e3 * mass[k * (k + 1) / 2 + k].abs() - 1.0;
-            assert_eq!(scene::$solve(&mut mass, &mut rhs), Err(k));
+            // Indefinite at the last row: every earlier pivot is untouched. (A clamped single
+            // body's zero order has no free velocity, so nothing to solve.)
+            if let Some(k) = scene::$free.checked_sub(1) {
+                mass[k * (k + 1) / 2 + k] = -1e3 * mass[k * (k + 1) / 2 + k].abs() - 1.0;
+                assert_eq!(scene::$solve(&mut mass, &mut rhs), Err(k));
+            }
         }
         println!(
             "{} {}: LDL^T vs Cholesky, largest difference {worst:.2e}",
@@ -689,31 +691,39 @@ fn stiff_beam_rows(
 
 #[test]
 fn the_stiff_beam_against_its_exact_solution() {
-    // The nonlinear solution of models/stiff_beam.toml on the generated path. Over the run: the largest error of the elastic coordinates and of their
-    // rates against the exact solution, each over the largest |q| (|p|) of the run, and the
-    // worst rate column relative to its own amplitude (the higher modes' rates are small).
+    // The nonlinear solution of models/stiff_beam.toml on the generated path. Over the run: the
+    // largest error of the elastic coordinates and of their rates against the exact solution,
+    // each over the largest |q| (|p|) of the run, and the worst rate column relative to its own
+    // amplitude (the higher modes' rates are small). The perturbed solution of the clamped beam
+    // is the same linear system reached another way (the zero order holds the root at rest, the
+    // first-order synthesis of eqs. (59)-(78) gives the elastic equations): its exact solution
+    // must be the nonlinear one's.
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/stiff_beam.toml");
     let text = std::fs::read_to_string(path).unwrap();
     let m = Model::from_str(&text, path).unwrap_or_else(|e| panic!("{e}"));
     let sim = &m.simulation;
     let grid = output_grid(sim.t_end, sim.output_step);
     let opts = Options::default();
-    let x0 = Solution::new(&m, SolutionKind::Nonlinear, &opts).x0;
-    let x0 = x0.as_slice();
-    let mut d = flexmb::generated::dynamics_for(&m, &text, SolutionKind::Nonlinear, &opts)
-        .unwrap_or_else(|e| panic!("{e}"));
-    let cols = |what: &str| -> Vec<usize> {
-        let v: Vec<usize> = (1..=20)
+    let scene = |kind: SolutionKind| {
+        let x0 = Solution::new(&m, kind, &opts).x0.as_slice().to_vec();
+        let d = flexmb::generated::dynamics_for(&m, &text, kind, &opts)
+            .unwrap_or_else(|e| panic!("{e}"));
+        (x0, d)
+    };
+    // The columns of `arm.q.k` and `arm.p.k` (names ending in `suffix`).
+    let cols = |d: &dyn Dynamics, what: &str, suffix: &str| -> Vec<usize> {
+        (1..=20)
             .map(|k| {
-                let name = format!("arm.{what}.{k}");
+                let name = format!("arm.{what}.{k}{suffix}");
                 (0..d.dim())
                     .find(|&i| d.state_name(i) == name)
                     .unwrap_or_else(|| panic!("no state {name}"))
             })
-            .collect();
-        v
+            .collect()
     };
-    let (cq, cp) = (cols("q"), cols("p"));
+    let (x0, mut d) = scene(SolutionKind::Nonlinear);
+    let x0 = x0.as_slice();
+    let (cq, cp) = (cols(d.as_ref(), "q", ""), cols(d.as_ref(), "p", ""));
     let exact = stiff_beam_exact(d.as_mut(), x0, &grid);
     let amp = |r: &[usize]| -> Vec<f64> {
         r.iter()
@@ -725,6 +735,39 @@ fn the_stiff_beam_against_its_exact_solution() {
         aq.iter().cloned().fold(0.0, f64::max),
         ap.iter().cloned().fold(0.0, f64::max),
     );
+    // The perturbed solution, on the generated path and on the generic one (the runtime's own
+    // zero order and first-order synthesis, with its dual-number Jacobian).
+    for path in ["generated", "generic"] {
+        let (x0p, mut dp) = if path == "generated" {
+            scene(SolutionKind::Perturbed)
+        } else {
+            let sol = Solution::new(&m, SolutionKind::Perturbed, &opts);
+            (sol.x0.as_slice().to_vec(), sol.dynamics)
+        };
+        let (pq, pp) = (
+            cols(dp.as_ref(), "q", " (first order)"),
+            cols(dp.as_ref(), "p", " (first order)"),
+        );
+        let exact_p = stiff_beam_exact(dp.as_mut(), &x0p, &grid);
+        let diff = |a: &[usize], b: &[usize]| -> f64 {
+            a.iter()
+                .zip(b)
+                .map(|(&i, &j)| {
+                    exact
+                        .iter()
+                        .zip(&exact_p)
+                        .map(|(r, rp)| (r[i] - rp[j]).abs())
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max)
+        };
+        let (dq, dpp) = (diff(&cq, &pq) / q_peak, diff(&cp, &pp) / p_peak);
+        println!(
+            "stiff_beam, exact solutions of the perturbed ({path}) and the nonlinear solution: q \
+             differ by {dq:.2e} of the largest |q|, p by {dpp:.2e} of the largest |p|"
+        );
+        assert!(dq < 1e-9 && dpp < 1e-9, "{path}: {dq:e} {dpp:e}");
+    }
     println!(
         "stiff_beam, exact solution (matrix exponentials, 0.05 s grid): largest |q| {q_peak:.3e} m, \
          |p| {p_peak:.3e} m/s; largest |p_k| of modes 1, 4, 10, 13, 16, 20: {:.2e}, {:.2e}, {:.2e}, \

@@ -476,10 +476,10 @@ def linearized_residual(scene, tau, n_act):
     y = ca.SX.sym("y", 2 * np_)
     acc = ca.SX.sym("a", np_)
     dy = ca.SX.sym("dy", 2 * np_)
-    # NOTE: held where the zero-order state is held (a planar scene's out-of-plane entries),
-    # not at the nonlinear model's locked velocities: a fixed root moves in the zero-order
-    # solution, and the first order is linearized about that motion (as on the generic path);
-    # the locked rows and first-order velocities are dropped by the caller.
+    # NOTE: held where the zero-order state is held (a fixed root's velocities, a planar
+    # scene's out-of-plane entries; a prescribed rate is read, not held), as on the generic
+    # path; the nonlinear model's locked rows and first-order velocities are dropped by the
+    # caller.
     held = [i if i < np0 else np_ + i - np0 for i in scene["zeroed"]["zero"]]
     u = ca.SX.sym("u", n_act)
     du = ca.SX.sym("du", n_act)

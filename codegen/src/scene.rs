@@ -36,12 +36,12 @@ fn dv(a: &DVector<f64>) -> Value {
 
 /// Velocities the generated zero-order solution holds (indices within the velocity block): for
 /// a planar scene `V_1z`, `omega_x`, `omega_y` of every body, as the nonlinear solution does
-/// ([`Nonlinear::locked`]); with a prescribed root rotation also the root's `V_1` and
-/// `omega_1`, as `ZeroOrder` does (its `omega_1z` gets the prescribed acceleration, see
-/// [`ZERO_ORDER_PRESCRIBED`]).
+/// ([`Nonlinear::locked`]); with a fixed root or a prescribed root rotation also the root's
+/// `V_1` and `omega_1`, as `ZeroOrder` does (at zero, or with the prescribed acceleration on
+/// `omega_1z`, see [`ZERO_ORDER_PRESCRIBED`]).
 pub fn zero_order_locked(model: &Model) -> Vec<usize> {
     let mut v = Vec::new();
-    if model.prescribed.is_some() {
+    if model.bodies[0].fixed || model.prescribed.is_some() {
         v.extend(0..6);
     }
     if model.is_planar() {

@@ -69,9 +69,13 @@ pub fn random_perturbed_state(model: &Model, form: FirstOrderForm, seed: u64) ->
             x[np0 + i] = 0.0;
         }
     }
-    // A prescribed root rotation holds the root's V_1 and omega_1 but its spin rate omega_1z
-    // (ZeroOrder's held velocities).
-    if model.prescribed.is_some() {
+    // A fixed root holds its V_1 and omega_1 at rest, a prescribed root rotation holds them but
+    // its spin rate omega_1z (ZeroOrder's held velocities).
+    if model.bodies[0].fixed {
+        for i in 0..6 {
+            x[np0 + i] = 0.0;
+        }
+    } else if model.prescribed.is_some() {
         for i in 0..5 {
             x[np0 + i] = 0.0;
         }

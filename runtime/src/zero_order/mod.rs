@@ -80,8 +80,10 @@ pub struct ZeroOrder {
     // evaluation).
     work: Option<Work0<f64>>,
     moments: Vec<Vector3<f64>>,
-    /// A prescribed root rotation (`[[prescribed]]`): the root's `V_1` and `omega_1` are held
-    /// (indices in the dynamic block), `omega_1.z` with the profile's acceleration.
+    /// A fixed root (`fixed = true`) or a prescribed root rotation (`[[prescribed]]`): the
+    /// root's `V_1` and `omega_1` are held (indices in the dynamic block), at zero or, for a
+    /// prescribed rotation, `omega_1.z` with the profile's acceleration; as the nonlinear
+    /// solution holds them (`Nonlinear::locked`).
     held: Vec<usize>,
     prescribed: Option<(usize, SpinProfile)>,
 }
@@ -114,13 +116,15 @@ impl ZeroOrder {
         );
         let layout = Layout0 { n_bodies: n };
         let w0 = layout.omega(0) - layout.v1();
-        let (held, prescribed) = match &model.prescribed {
-            Some(pr) => (
-                vec![0, 1, 2, w0, w0 + 1, w0 + 2],
-                Some((w0 + 2, pr.rotation.clone())),
-            ),
-            None => (Vec::new(), None),
+        let held = if model.bodies[0].fixed || model.prescribed.is_some() {
+            vec![0, 1, 2, w0, w0 + 1, w0 + 2]
+        } else {
+            Vec::new()
         };
+        let prescribed = model
+            .prescribed
+            .as_ref()
+            .map(|pr| (w0 + 2, pr.rotation.clone()));
         ZeroOrder {
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),
             tree,
@@ -170,6 +174,11 @@ impl ZeroOrder {
                 .copy_from(&b.initial.theta);
             x.fixed_rows_mut::<3>(lay.omega(s))
                 .copy_from(&b.initial.omega);
+        }
+        if model.bodies[0].fixed {
+            // Held at rest, as in `Nonlinear::initial_state`.
+            x.fixed_rows_mut::<3>(lay.v1()).fill(0.0);
+            x.fixed_rows_mut::<3>(lay.omega(0)).fill(0.0);
         }
         x
     }
@@ -350,9 +359,12 @@ impl ZeroOrder {
             let mut bb = b_dyn.fixed_rows_mut::<3>(ws_col);
             bb += a_w;
         }
-        if let Some((i, profile)) = &self.prescribed {
-            let acc = profile.acceleration(t, self.input_time(t));
-            crate::nonlinear::spin::hold(a_dyn, b_dyn, &self.held, &[(*i, acc)]);
+        if !self.held.is_empty() {
+            let known = self
+                .prescribed
+                .as_ref()
+                .map(|(i, profile)| (*i, profile.acceleration(t, self.input_time(t))));
+            crate::nonlinear::spin::hold(a_dyn, b_dyn, &self.held, known.as_slice());
         }
         let r_dot = r_dot / T::c(n as f64);
         dx[lay.r1()..lay.r1() + 3].copy_from_slice(r_dot.as_slice());
