@@ -198,7 +198,11 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
             without.push(t.as_secs_f64() * 1e3);
         }
         let st = stats.expect("three runs");
-        let ((ea, ca), (er, cr)) = row_error(&rows, &reference, width);
+        // `beam1.p.2` -> `p`, `beam2.tip.x` -> `tip`: the kinds whose largest range floors a
+        // column's scale.
+        let ((ea, ca), (er, cr)) = row_error(&rows, &reference, width, |c| {
+            names[c].split('.').nth(1).unwrap_or("").to_string()
+        });
         let label = match method {
             IntegratorKind::Rk4 => format!("rk4 dt {:.3e}", sim.dt),
             m => format!("{} rtol {:.1e} atol {:.1e}", m.name(), sim.rtol, sim.atol),

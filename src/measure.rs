@@ -148,34 +148,156 @@ pub fn time_maneuver(
 }
 
 /// How far the output `rows` are from `reference` (same grid and columns, `width` per row): the
-/// largest absolute difference, and the largest difference of a column divided by that
-/// column's range over the reference (columns that move less than 1e-9 left out), each with
-/// its column index.
-pub fn row_error(rows: &[f64], reference: &[f64], width: usize) -> ((f64, usize), (f64, usize)) {
-    let (mut abs, mut rel) = ((0.0f64, 0), (0.0f64, 0));
-    for c in 0..width {
-        let col = |r: &[f64]| r.iter().skip(c).step_by(width).copied().collect::<Vec<_>>();
-        let (a, b) = (col(rows), col(reference));
-        let (lo, hi) = b
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-                (l.min(*v), h.max(*v))
-            });
-        let d = a
-            .iter()
-            .zip(&b)
-            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        // A NaN difference wins: it must not hide behind a finite one.
-        if d > abs.0 || d.is_nan() {
-            abs = (d, c);
-        }
-        let r = d / (hi - lo);
-        if hi - lo > 1e-9 && (r > rel.0 || r.is_nan()) {
-            rel = (r, c);
-        }
-    }
-    if rows.len() != reference.len() {
+/// largest absolute difference, and the largest difference of a column divided by that column's
+/// scale over the reference ([`Ranges`]: its range, at least [`RANGE_FLOOR`] of the largest
+/// range among the columns of its `kind`; columns that move less than [`HELD_RANGE`] left out,
+/// as in the work-precision report), each with its column index. A NaN difference wins.
+pub fn row_error(
+    rows: &[f64],
+    reference: &[f64],
+    width: usize,
+    kind: impl Fn(usize) -> String,
+) -> ((f64, usize), (f64, usize)) {
+    if rows.len() != reference.len() || width == 0 {
         return ((f64::INFINITY, 0), (f64::INFINITY, 0));
     }
+    let mut abs = (0.0f64, 0);
+    for (x, y) in rows.chunks(width).zip(reference.chunks(width)) {
+        for (c, (p, q)) in x.iter().zip(y).enumerate() {
+            let d = (p - q).abs();
+            if d > abs.0 || (d.is_nan() && !abs.0.is_nan()) {
+                abs = (d, c);
+            }
+        }
+    }
+    let reference: Vec<Vec<f64>> = reference.chunks(width).map(|r| r.to_vec()).collect();
+    let ranges = Ranges::of(&reference, kind);
+    let mut rel = (0.0f64, 0);
+    for (x, y) in rows.chunks(width).zip(&reference) {
+        let w = ranges.worst(x, y);
+        if w.0 > rel.0 || (w.0.is_nan() && !rel.0.is_nan()) {
+            rel = w;
+        }
+    }
     (abs, rel)
+}
+
+/// Below this range over the reference run (m, rad, m/s, rad/s) a state component counts as
+/// held and is left out of the relative errors: a locked or out-of-plane coordinate (exactly
+/// zero), or one that stays put up to rounding (the root's velocity in a scene with no net force:
+/// 1e-13 m/s in the three-beam example, where a relative error would be rounding over rounding).
+pub const HELD_RANGE: f64 = 1e-9;
+/// A component that moves less than this fraction of the most-moving component of its kind
+/// (`R`, `theta`, `V`, `omega`, `q`, `p` over all bodies) is scaled by that fraction instead of its
+/// own range: a body at rest along one axis would otherwise make rounding look like a 100 %
+/// error.
+pub const RANGE_FLOOR: f64 = 1e-3;
+
+/// Each state component's scale for the relative error measure: its range `max - min` over the
+/// reference run's output grid (a component's error divided by how far it moves), at least
+/// [`RANGE_FLOOR`] times the largest range of its kind.
+pub struct Ranges(Vec<f64>);
+
+impl Ranges {
+    /// `kind(i)`: the kind of component `i` (its state name without the body).
+    pub fn of(reference: &[Vec<f64>], kind: impl Fn(usize) -> String) -> Ranges {
+        let n = reference.first().map_or(0, |x| x.len());
+        let mut lo = vec![f64::INFINITY; n];
+        let mut hi = vec![f64::NEG_INFINITY; n];
+        for x in reference {
+            for i in 0..n {
+                lo[i] = lo[i].min(x[i]);
+                hi[i] = hi[i].max(x[i]);
+            }
+        }
+        let range: Vec<f64> = hi.iter().zip(&lo).map(|(h, l)| h - l).collect();
+        let kinds: Vec<String> = (0..n).map(kind).collect();
+        let scale: Vec<f64> = (0..n)
+            .map(|i| {
+                if range[i] <= HELD_RANGE {
+                    return 0.0;
+                }
+                let widest = (0..n)
+                    .filter(|&j| kinds[j] == kinds[i])
+                    .map(|j| range[j])
+                    .fold(0.0, f64::max);
+                range[i].max(RANGE_FLOOR * widest)
+            })
+            .collect();
+        Ranges(scale)
+    }
+
+    /// The largest `|x_i - y_i| / range_i` over the moving components, and where (index); a
+    /// NaN difference wins (it must not hide behind a finite one).
+    pub fn worst(&self, x: &[f64], y: &[f64]) -> (f64, usize) {
+        let mut best = (0.0, 0);
+        for (i, (p, q)) in x.iter().zip(y).enumerate() {
+            let r = self.0[i];
+            if r > HELD_RANGE {
+                let e = (p - q).abs() / r;
+                if e > best.0 || (e.is_nan() && !best.0.is_nan()) {
+                    best = (e, i);
+                }
+            }
+        }
+        best
+    }
+
+    /// (relative error at the end, largest relative error over the grid).
+    pub fn errors(&self, a: &[Vec<f64>], reference: &[Vec<f64>]) -> (f64, f64) {
+        let err_max = a
+            .iter()
+            .zip(reference)
+            .map(|(x, y)| self.worst(x, y).0)
+            .fold(0.0, |m: f64, e| {
+                if e.is_nan() || m.is_nan() {
+                    f64::NAN
+                } else {
+                    m.max(e)
+                }
+            });
+        let err_end = match (a.last(), reference.last()) {
+            (Some(x), Some(y)) => self.worst(x, y).0,
+            _ => f64::NAN,
+        };
+        (err_end, err_max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::row_error;
+
+    /// Two rows of three columns: `a.p.1` moves by 1, `a.p.2` by 1e-6, `a.V.x` not at all.
+    const REFERENCE: [f64; 6] = [0.0, 0.0, 5.0, 1.0, 1e-6, 5.0];
+
+    fn kind(c: usize) -> String {
+        ["p", "p", "V"][c].to_string()
+    }
+
+    #[test]
+    fn a_weak_column_is_scaled_by_its_kind_and_a_held_one_is_left_out() {
+        // 1e-6 off in the weak column: 1e-3 of the floor 1e-3 * 1 (not 1 of its own range).
+        let rows = [0.0, 1e-6, 5.0, 1.0, 1e-6, 5.0];
+        let ((abs, ca), (rel, cr)) = row_error(&rows, &REFERENCE, 3, kind);
+        assert_eq!((ca, cr), (1, 1));
+        assert!(
+            (abs - 1e-6).abs() < 1e-18 && (rel - 1e-3).abs() < 1e-12,
+            "{abs} {rel}"
+        );
+        // 0.1 off in the held column: the largest absolute error, but no relative one.
+        let rows = [0.0, 0.0, 5.1, 1.0, 1e-6, 5.0];
+        let ((abs, ca), (rel, _)) = row_error(&rows, &REFERENCE, 3, kind);
+        assert_eq!(ca, 2);
+        assert!((abs - 0.1).abs() < 1e-12 && rel == 0.0, "{abs} {rel}");
+    }
+
+    #[test]
+    fn a_nan_wins_and_a_short_run_is_infinitely_wrong() {
+        let rows = [0.0, f64::NAN, 5.0, 3.0, 1e-6, 5.0];
+        let ((abs, ca), (rel, cr)) = row_error(&rows, &REFERENCE, 3, kind);
+        assert!(abs.is_nan() && rel.is_nan() && ca == 1 && cr == 1);
+        let ((abs, _), (rel, _)) = row_error(&rows[..3], &REFERENCE, 3, kind);
+        assert!(abs.is_infinite() && rel.is_infinite());
+    }
 }

@@ -8,6 +8,7 @@
 use crate::plots::{line_chart, Series};
 use crate::{ReportArgs, ReportPath, Solution};
 use anyhow::{bail, Context, Result};
+use flexmb::measure::Ranges;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{self, Options, SolutionKind};
@@ -69,81 +70,6 @@ struct Row {
     err_end_rel: f64,
     err_max_rel: f64,
     note: String,
-}
-
-/// Below this range over the reference run (m, rad, m/s, rad/s) a state component counts as
-/// held and is left out of the relative errors: a locked or out-of-plane coordinate (exactly
-/// zero), or one that stays put up to rounding (the root's velocity in a scene with no net force:
-/// 1e-13 m/s in the three-beam example, where a relative error would be rounding over rounding).
-const HELD_RANGE: f64 = 1e-9;
-/// A component that moves less than this fraction of the most-moving component of its kind
-/// (`R`, `theta`, `V`, `omega`, `q`, `p` over all bodies) is scaled by that fraction instead of its
-/// own range: a body at rest along one axis would otherwise make rounding look like a 100 %
-/// error.
-const RANGE_FLOOR: f64 = 1e-3;
-
-/// Each state component's scale for the relative error measure: its range `max - min` over the
-/// reference run's output grid (a component's error divided by how far it moves), at least
-/// [`RANGE_FLOOR`] times the largest range of its kind.
-struct Ranges(Vec<f64>);
-
-impl Ranges {
-    /// `kind(i)`: the kind of component `i` (its state name without the body).
-    fn of(reference: &[Vec<f64>], kind: impl Fn(usize) -> String) -> Ranges {
-        let n = reference.first().map_or(0, |x| x.len());
-        let mut lo = vec![f64::INFINITY; n];
-        let mut hi = vec![f64::NEG_INFINITY; n];
-        for x in reference {
-            for i in 0..n {
-                lo[i] = lo[i].min(x[i]);
-                hi[i] = hi[i].max(x[i]);
-            }
-        }
-        let range: Vec<f64> = hi.iter().zip(&lo).map(|(h, l)| h - l).collect();
-        let kinds: Vec<String> = (0..n).map(kind).collect();
-        let scale: Vec<f64> = (0..n)
-            .map(|i| {
-                if range[i] <= HELD_RANGE {
-                    return 0.0;
-                }
-                let widest = (0..n)
-                    .filter(|&j| kinds[j] == kinds[i])
-                    .map(|j| range[j])
-                    .fold(0.0, f64::max);
-                range[i].max(RANGE_FLOOR * widest)
-            })
-            .collect();
-        Ranges(scale)
-    }
-
-    /// The largest `|x_i - y_i| / range_i` over the moving components, and where (index).
-    fn worst(&self, x: &[f64], y: &[f64]) -> (f64, usize) {
-        let mut best = (0.0, 0);
-        for (i, (p, q)) in x.iter().zip(y).enumerate() {
-            let r = self.0[i];
-            if r > HELD_RANGE {
-                let e = (p - q).abs() / r;
-                if e > best.0 {
-                    best = (e, i);
-                }
-            }
-        }
-        best
-    }
-
-    /// (relative error at the end, largest relative error over the grid).
-    fn errors(&self, a: &[Vec<f64>], reference: &[Vec<f64>]) -> (f64, f64) {
-        let err_max = a
-            .iter()
-            .zip(reference)
-            .map(|(x, y)| self.worst(x, y).0)
-            .fold(0.0, f64::max);
-        let err_end = match (a.last(), reference.last()) {
-            (Some(x), Some(y)) => self.worst(x, y).0,
-            _ => f64::NAN,
-        };
-        (err_end, err_max)
-    }
 }
 
 #[allow(clippy::too_many_arguments)]
