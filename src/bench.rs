@@ -361,11 +361,21 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                             stiff_at,
                         } = r;
                         let stiff = stiff_at.map_or("null".to_string(), |t| format!("{t:e}"));
+                        // JSON has no NaN or infinity: a run that went non-finite (or lost rows)
+                        // has `null` errors.
+                        let num = |v: f64| {
+                            if v.is_finite() {
+                                format!("{v:e}")
+                            } else {
+                                "null".to_string()
+                            }
+                        };
+                        let (err_abs, err_rel) = (num(*err_abs), num(*err_rel));
                         format!(
                             "{{\"integrator\": \"{label}\", \"wall_ms\": {wall_ms:.3}, \
                              \"wall_no_output_ms\": {wall_no_output_ms:.3}, \"steps\": {steps}, \
-                             \"rhs_evals\": {rhs}, \"err_abs\": {err_abs:e}, \"err_abs_column\": \
-                             \"{err_abs_column}\", \"err_rel\": {err_rel:e}, \"err_rel_column\": \
+                             \"rhs_evals\": {rhs}, \"err_abs\": {err_abs}, \"err_abs_column\": \
+                             \"{err_abs_column}\", \"err_rel\": {err_rel}, \"err_rel_column\": \
                              \"{err_rel_column}\", \"stiff_at_s\": {stiff}}}"
                         )
                     })

@@ -147,6 +147,16 @@ pub fn time_maneuver(
     Ok((start.elapsed(), stats))
 }
 
+/// `max(a, b)`, but a NaN wins (`f64::max` drops it): an error measure must not hide a run that
+/// went non-finite behind the finite rows.
+pub fn max_nan_wins(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
 /// How far the output `rows` are from `reference` (same grid and columns, `width` per row): the
 /// largest absolute difference, and the largest difference of a column divided by that column's
 /// scale over the reference ([`Ranges`]: its range, at least [`RANGE_FLOOR`] of the largest

@@ -8,7 +8,7 @@
 use crate::plots::{line_chart, Series};
 use crate::{ReportArgs, ReportPath, Solution};
 use anyhow::{bail, Context, Result};
-use flexmb::measure::Ranges;
+use flexmb::measure::{max_nan_wins, Ranges};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{self, Options, SolutionKind};
@@ -114,17 +114,18 @@ fn run_one(
     }
 }
 
-/// (error at the end, largest error over the grid), max-norms of the state difference.
+/// (error at the end, largest error over the grid), max-norms of the state difference (a NaN
+/// wins, as in the relative measure).
 fn errors(a: &[Vec<f64>], reference: &[Vec<f64>]) -> (f64, f64) {
     let norm = |x: &[f64], y: &[f64]| {
         x.iter()
             .zip(y)
             .map(|(p, q)| (p - q).abs())
-            .fold(0.0, f64::max)
+            .fold(0.0, max_nan_wins)
     };
     let mut err_max: f64 = 0.0;
     for (x, y) in a.iter().zip(reference) {
-        err_max = err_max.max(norm(x, y));
+        err_max = max_nan_wins(err_max, norm(x, y));
     }
     let err_end = match (a.last(), reference.last()) {
         (Some(x), Some(y)) => norm(x, y),

@@ -679,8 +679,8 @@ fn print_run(
     let err = match st.max_error_estimate {
         Some(e) => format!(
             "{e:.3} (normalized by rtol = {rtol:.1e}, atol = {atol:.1e}; per step: the run's \
-             own error can be far larger, `flexmb report MODEL` measures it against a tight \
-             reference)"
+             own error can be far larger; `flexmb report MODEL --solution .. --path ..` \
+             measures a sweep of methods and tolerances against a tight reference)"
         ),
         None => format!("n/a (fixed step dt = {dt})"),
     };

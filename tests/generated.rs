@@ -581,7 +581,7 @@ fn stiff_beam_exact(d: &mut dyn Dynamics, x0: &[f64], grid: &[f64]) -> Vec<Vec<f
     let n = d.dim();
     let mut jac = vec![0.0; n * n];
     let exact = d.jacobian(0.0, x0, &mut jac).unwrap();
-    assert!(exact, "the generated nonlinear scene has an exact Jacobian");
+    assert!(exact, "the scene has an exact Jacobian");
     // Row-major `jac[i * n + j] = d f_i / d x_j`.
     let j = DMatrix::from_row_slice(n, n, &jac);
     let f = |d: &mut dyn Dynamics, t: f64, y: &[f64]| {
@@ -638,6 +638,8 @@ fn stiff_beam_exact(d: &mut dyn Dynamics, x0: &[f64], grid: &[f64]) -> Vec<Vec<f
     for win in grid.windows(2) {
         let (t0, t1) = (win[0], win[1]);
         let w = t1 - t0;
+        // The torque is evaluated on this interval's piece of its table, as in a run.
+        d.begin_segment(t0, t1);
         let c0 = f(d, t0, &zero);
         let c1 = (f(d, t1, &zero) - &c0) / w;
         // Linear in time on the interval (no breakpoint of the table inside it).
@@ -766,7 +768,8 @@ fn the_stiff_beam_against_its_exact_solution() {
             "stiff_beam, exact solutions of the perturbed ({path}) and the nonlinear solution: q \
              differ by {dq:.2e} of the largest |q|, p by {dpp:.2e} of the largest |p|"
         );
-        assert!(dq < 1e-9 && dpp < 1e-9, "{path}: {dq:e} {dpp:e}");
+        // The same linear system, reached by two formulations: equal up to rounding.
+        assert!(dq < 1e-12 && dpp < 1e-12, "{path}: {dq:e} {dpp:e}");
     }
     println!(
         "stiff_beam, exact solution (matrix exponentials, 0.05 s grid): largest |q| {q_peak:.3e} m, \
@@ -800,7 +803,7 @@ fn the_stiff_beam_against_its_exact_solution() {
         let (k, worst) = ep
             .iter()
             .zip(&ap)
-            .map(|(e, a)| e / a)
+            .map(|(e, a)| if *a > 0.0 { e / a } else { f64::INFINITY })
             .enumerate()
             .fold((0, 0.0), |b, (k, r)| if r > b.1 { (k, r) } else { b });
         let ep_max = ep.iter().cloned().fold(0.0, f64::max) / p_peak;

@@ -41,7 +41,7 @@ fn dv(a: &DVector<f64>) -> Value {
 /// `omega_1z`, see [`ZERO_ORDER_PRESCRIBED`]).
 pub fn zero_order_locked(model: &Model) -> Vec<usize> {
     let mut v = Vec::new();
-    if model.bodies[0].fixed || model.prescribed.is_some() {
+    if model.root_held() {
         v.extend(0..6);
     }
     if model.is_planar() {

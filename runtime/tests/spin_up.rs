@@ -372,3 +372,29 @@ rotation = { kind = "spin_up", rate = 2.0, duration = 5.0 }
     assert!(swing > 0.1, "{swing}");
     assert!(hub_moved < 1e-12, "{hub_moved}");
 }
+
+/// A fixed root with a prescribed rotation (the rotating cantilever with `fixed = true`) spins at
+/// the prescribed rate in every solution: `theta.3 = rate t`, `omega.z = rate` at every output
+/// time. (The zero order holds a fixed root's velocities at rest but the prescribed rate, as the
+/// nonlinear solution does.)
+#[test]
+fn a_fixed_root_with_a_prescribed_rotation_spins_at_its_rate_in_every_solution() {
+    let rate = 3.0;
+    let mut m = rotating_cantilever("y", rate, true);
+    m.bodies[0].fixed = true;
+    for kind in [
+        SolutionKind::Zero,
+        SolutionKind::Perturbed,
+        SolutionKind::Nonlinear,
+    ] {
+        let (rows, res) = run(&m, kind, true, 1.0);
+        res.unwrap_or_else(|e| panic!("{kind:?}: {e}"));
+        assert_eq!(rows.len(), 21, "{kind:?}");
+        for [t, theta, omega, _] in &rows {
+            assert!(
+                (theta - rate * t).abs() <= 1e-9 && (omega - rate).abs() <= 1e-9,
+                "{kind:?} at t = {t}: theta.3 {theta}, omega.z {omega}"
+            );
+        }
+    }
+}

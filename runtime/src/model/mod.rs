@@ -71,6 +71,14 @@ impl Model {
         self.bodies.iter().position(|b| b.name == name)
     }
 
+    /// Whether the root's rigid-body velocities `V_1`, `omega_1` are held rather than solved for:
+    /// a fixed root (`fixed = true`, at rest) or a prescribed root rotation (`[[prescribed]]`,
+    /// `omega_1z` at the profile's rate). Every solution holds them alike (`Nonlinear::locked`,
+    /// the zero order's held velocities, the generated scenes' locked ones).
+    pub fn root_held(&self) -> bool {
+        self.bodies[0].fixed || self.prescribed.is_some()
+    }
+
     /// Whether the scene's motion stays in the inertial X-Y plane for all time: every body starts
     /// in the plane (theta.1 = theta.2 = 0, omega.x = omega.y = 0, no Z velocity), beams bend in
     /// y only, hinges, actuator points, centres of mass lie in the plane, actuator forces act in

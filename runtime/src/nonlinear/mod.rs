@@ -204,7 +204,7 @@ impl Nonlinear {
             model.prescribed.as_ref().map(|pr| &pr.rotation),
         );
         let mut locked = Vec::new();
-        if model.bodies[0].fixed || model.prescribed.is_some() {
+        if model.root_held() {
             locked.extend([
                 0,
                 1,

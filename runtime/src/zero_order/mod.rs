@@ -116,7 +116,7 @@ impl ZeroOrder {
         );
         let layout = Layout0 { n_bodies: n };
         let w0 = layout.omega(0) - layout.v1();
-        let held = if model.bodies[0].fixed || model.prescribed.is_some() {
+        let held = if model.root_held() {
             vec![0, 1, 2, w0, w0 + 1, w0 + 2]
         } else {
             Vec::new()
@@ -176,9 +176,13 @@ impl ZeroOrder {
                 .copy_from(&b.initial.omega);
         }
         if model.bodies[0].fixed {
-            // Held at rest, as in `Nonlinear::initial_state`.
+            // Held at rest, as in `Nonlinear::initial_state`; a prescribed rotation still spins
+            // at its rate.
             x.fixed_rows_mut::<3>(lay.v1()).fill(0.0);
             x.fixed_rows_mut::<3>(lay.omega(0)).fill(0.0);
+            if let Some(pr) = &model.prescribed {
+                x[lay.omega(0) + 2] = pr.rotation.rate(0.0);
+            }
         }
         x
     }
