@@ -1046,6 +1046,83 @@ fn report_perturbation_says_why_a_run_stopped_instead_of_printing_nan() {
     assert_eq!(csv.matches("perturbed run stopped").count(), 2, "{csv}");
 }
 
+/// A link on a fixed base (a robot arm's joint): the zero order holds the base at rest, so the
+/// link turns about its hinge with `J = I_zz + m d^2` and the minimum-time rest-to-rest turn is
+/// the textbook one, `T = 2 sqrt(theta J / M)`; a target on the fixed base itself is refused up
+/// front, with the file named.
+#[test]
+fn design_turns_a_link_on_a_fixed_base_in_the_textbook_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("arm.toml");
+    let text = r#"
+[simulation]
+t_end = 2.0
+output_step = 0.05
+[[body]]
+name = "base"
+kind = "rigid"
+fixed = true
+mass = 100.0
+inertia_diag = [10.0, 10.0, 10.0]
+[[body]]
+name = "link"
+kind = "rigid"
+parent = "base"
+hinge = [0.5, 0.0, 0.0]
+mass = 2.0
+center_of_mass = [0.5, 0.0, 0.0]
+inertia_diag = [0.1, 0.1, 0.1]
+[[torquer]]
+name = "joint"
+body = "link"
+axis = [0.0, 0.0, 1.0]
+max_torque = 1.5
+profile = { kind = "bang_bang", amplitude = 1.0, switch = 0.5, end = 1.0 }
+[maneuver]
+[[maneuver.target]]
+body = "link"
+theta_deg = [0.0, 0.0, 30.0]
+"#;
+    std::fs::write(&model, text).unwrap();
+    let out = dir.path().join("out");
+    let o = flexmb()
+        .args(["design", model.to_str().unwrap(), "--no-vibration", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let written = flexmb_runtime::model::Model::from_file(out.join("maneuver.toml")).unwrap();
+    let j = 0.1 + 2.0 * 0.5f64.powi(2);
+    let t = 2.0 * (30f64.to_radians() * j / 1.5).sqrt();
+    match &written.torquers[0].profile {
+        flexmb_runtime::model::Profile::Switched { switches, end, .. } => {
+            assert!((end - t).abs() < 1e-8, "T = {end}, closed form {t}");
+            assert_eq!(switches.len(), 1);
+            assert!((switches[0] - t / 2.0).abs() < 1e-8, "{switches:?}");
+        }
+        p => panic!("not a switched profile: {p:?}"),
+    }
+    std::fs::write(
+        &model,
+        text.replace(
+            "[[maneuver.target]]\nbody = \"link\"",
+            "[[maneuver.target]]\nbody = \"base\"",
+        ),
+    )
+    .unwrap();
+    let o = flexmb()
+        .args(["design", model.to_str().unwrap(), "--no-vibration", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("arm.toml") && err.contains("body `base`: the root is `fixed`"),
+        "{err}"
+    );
+}
+
 #[test]
 fn design_writes_a_model_with_the_textbook_profile_of_a_rigid_body() {
     // One rigid body, J = 4 kg m^2 about z, limit 2.5 N m, turn 30 deg rest to rest:
