@@ -360,17 +360,14 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                             err_rel_column,
                             stiff_at,
                         } = r;
-                        let stiff = stiff_at.map_or("null".to_string(), |t| format!("{t:e}"));
                         // JSON has no NaN or infinity: a run that went non-finite (or lost rows)
-                        // has `null` errors.
-                        let num = |v: f64| {
-                            if v.is_finite() {
-                                format!("{v:e}")
-                            } else {
-                                "null".to_string()
-                            }
+                        // has `null` errors, one never found stiff a `null` time.
+                        let num = |v: Option<f64>| {
+                            v.filter(|v| v.is_finite())
+                                .map_or("null".to_string(), |v| format!("{v:e}"))
                         };
-                        let (err_abs, err_rel) = (num(*err_abs), num(*err_rel));
+                        let stiff = num(*stiff_at);
+                        let (err_abs, err_rel) = (num(Some(*err_abs)), num(Some(*err_rel)));
                         format!(
                             "{{\"integrator\": \"{label}\", \"wall_ms\": {wall_ms:.3}, \
                              \"wall_no_output_ms\": {wall_no_output_ms:.3}, \"steps\": {steps}, \

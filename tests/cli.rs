@@ -1085,12 +1085,7 @@ theta_deg = [0.0, 0.0, 30.0]
 "#;
     std::fs::write(&model, text).unwrap();
     let out = dir.path().join("out");
-    let o = flexmb()
-        .args(["design", model.to_str().unwrap(), "--no-vibration", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_ok(&["design", model.to_str().unwrap(), "--no-vibration"], &out);
     let written = flexmb_runtime::model::Model::from_file(out.join("maneuver.toml")).unwrap();
     let j = 0.1 + 2.0 * 0.5f64.powi(2);
     let t = 2.0 * (30f64.to_radians() * j / 1.5).sqrt();
@@ -1350,24 +1345,15 @@ fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
 #[test]
 fn report_notes_where_an_explicit_method_finds_the_problem_stiff() {
     let out = tempfile::tempdir().unwrap();
-    let o = flexmb()
-        .current_dir(root())
-        .args([
+    run_ok(
+        &[
             "report",
             "models/high_gain.toml",
             "--t-end",
             "0.1",
             "--quiet",
-            "--out",
-        ])
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
+        ],
+        out.path(),
     );
     let text = std::fs::read_to_string(out.path().join("work_precision.csv")).unwrap();
     let rows: Vec<Vec<&str>> = (text.lines().skip(1))

@@ -14,7 +14,7 @@ use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use nalgebra::{DMatrix, DVector};
 
 mod common;
-use common::{has_observer, model_of, rel_inf, trajectory_difference};
+use common::{has_observer, model_of, rel_inf, stream, trajectory_difference};
 
 /// A deterministic pseudo-random state of `n_pos` positions (the first `3 + 3 n_bodies` rigid)
 /// and as many velocities: angles with |theta_2| < 1 rad (away from the singularity of eq. 81),
@@ -600,20 +600,10 @@ fn stiff_beam_exact(d: &mut dyn Dynamics, x0: &[f64], grid: &[f64]) -> Vec<Vec<f
     assert_eq!(elastic.iter().filter(|&&e| e).count(), 40);
     // Linear in the elastic state, at deviations of the run's size (1e-2); the rigid-body states
     // do not move.
-    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut r = stream(41);
     for t in [0.3, 3.1, 7.0] {
         let y: Vec<f64> = (0..n)
-            .map(|i| {
-                seed ^= seed << 13;
-                seed ^= seed >> 7;
-                seed ^= seed << 17;
-                let r = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-                if elastic[i] {
-                    1e-2 * r
-                } else {
-                    0.0
-                }
-            })
+            .map(|i| if elastic[i] { 5e-3 * r() } else { 0.0 })
             .collect();
         let (fy, f0) = (f(d, t, &y), f(d, t, &zero));
         for i in 0..n {

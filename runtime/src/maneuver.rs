@@ -109,20 +109,19 @@ impl Shooter {
         let max_torque = model.torquers[m.torquer]
             .max_torque
             .ok_or("the designed torquer has no max_torque")?;
-        if let Some(t) = m.targets.iter().find(|t| t.body == 0 && model.root_held()) {
+        // (Validation makes every target name `theta` or `omega`.)
+        if model.root_held() && m.targets.iter().any(|t| t.body == 0) {
             let why = if model.bodies[0].fixed {
                 "is `fixed`: it stays at its initial attitude"
             } else {
                 "turns as `[[prescribed]]` says"
             };
-            if t.theta.is_some() || t.omega.is_some() {
-                return Err(format!(
-                    "{}: `[[maneuver.target]]` of body `{}`: the root {why}, so no torque can \
-                     maneuver it; target a body that moves on its hinge instead",
-                    model.source.display(),
-                    model.bodies[0].name
-                ));
-            }
+            return Err(format!(
+                "{}: `[[maneuver.target]]` of body `{}`: the root {why}, so no torque can \
+                 maneuver it; target a body that moves on its hinge instead",
+                model.source.display(),
+                model.bodies[0].name
+            ));
         }
         let sys = ZeroOrder::new(model);
         let lay = sys.layout();
