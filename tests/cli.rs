@@ -1091,6 +1091,11 @@ theta_deg = [0.0, 0.0, 30.0]
     let t = 2.0 * (30f64.to_radians() * j / 1.5).sqrt();
     match &written.torquers[0].profile {
         flexmb_runtime::model::Profile::Switched { switches, end, .. } => {
+            println!(
+                "link on a fixed base: designed T = {end:.15} s, closed form {t:.15} s, switch at \
+                 {:.15} s",
+                switches[0]
+            );
             assert!((end - t).abs() < 1e-8, "T = {end}, closed form {t}");
             assert_eq!(switches.len(), 1);
             assert!((switches[0] - t / 2.0).abs() < 1e-8, "{switches:?}");
