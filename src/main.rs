@@ -134,9 +134,11 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value_t = Solution::Zero)]
     pub solution: Solution,
     /// Which implementation steps it: `generic` (run-time sized, the reference) or `generated`
-    /// (specialized at build time for each model in models/; every solution).
-    #[arg(long, value_enum, default_value_t = PathArg::Generic)]
-    pub path: PathArg,
+    /// (specialized at build time for each model in models/; every solution). Default: the
+    /// generated code when this build has it for the model file as it is now, else the generic
+    /// path; the summary says which, and why.
+    #[arg(long, value_enum)]
+    pub path: Option<PathArg>,
     /// Run the actuators' feedback law or not (default: the model file's `[control] enabled`).
     #[arg(long, value_enum)]
     pub control: Option<ControlArg>,

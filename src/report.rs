@@ -1,5 +1,6 @@
 //! `flexmb report`: work-precision diagrams. A reference run (DOP853 at rtol 1e-12, checked
-//! against rtol 1e-11), then every integrator over a sweep of tolerances (RK4: steps), each run's
+//! against rtol 1e-11: runs whose error is within 10x of their difference are marked as not
+//! resolved), then every integrator over a sweep of tolerances (RK4: steps), each run's
 //! error at the end and largest error over the output grid against the reference, against wall
 //! time per simulated second. Written as `work_precision.csv` and drawn (log-log) as
 //! `work_precision.png` and `.svg` (the diagram uses the absolute `err_max`; the CSV also has
@@ -29,6 +30,9 @@ const RTOLS: [f64; 7] = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10];
 /// Reference and convergence-check tolerances (DOP853).
 const REF_RTOL: f64 = 1e-12;
 const CHECK_RTOL: f64 = 1e-11;
+/// A run's error is resolved when it is at least this many times the reference's uncertainty
+/// (the difference between the reference and its check).
+const RESOLVED: f64 = 10.0;
 /// RK4 steps: the model's output step halved this many times (including the step itself).
 const RK4_STEPS: usize = 5;
 /// Step cap of every sweep run, per simulated second (a run that needs more is recorded as
@@ -266,19 +270,14 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         };
         (at(best), at(best_rel), best_rel.0)
     };
-    let tightest = RTOLS[RTOLS.len() - 1];
     println!(
         "reference: dop853 rtol {REF_RTOL:e} ({} steps, {:.3} s); against rtol {CHECK_RTOL:e}: \
          largest difference {conv:.3e} ({worst}); relative to each component's range over \
          the run {conv_rel:.3e} ({worst_rel})",
         reference.stats.steps, reference.wall
     );
-    if !(conv < 0.1 * tightest) {
-        println!(
-            "warning: the reference is not converged far below the tightest sweep tolerance \
-             ({tightest:e}): the rtol 1e-11 and 1e-12 runs differ by {conv:.3e}; errors near \
-             it are not resolved"
-        );
+    if !conv.is_finite() {
+        bail!("the reference and its convergence check differ by {conv}: no error is measurable");
     }
 
     let mut rows: Vec<Row> = Vec::new();
@@ -390,6 +389,31 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             ));
             rows.push(row);
         }
+    }
+
+    // The reference is known only to about `conv` (how far the rtol 1e-11 run is from it): an
+    // error within 10x of that is not resolved, whatever its run's tolerance.
+    let unresolved = rows
+        .iter_mut()
+        .filter(|r| r.err_max < RESOLVED * conv)
+        .map(|r| {
+            let why = format!(
+                "not resolved: err_max within {RESOLVED}x of the reference's own uncertainty \
+                 {conv:.1e}"
+            );
+            r.note = if r.note.is_empty() {
+                why
+            } else {
+                format!("{}; {why}", r.note)
+            };
+        })
+        .count();
+    if unresolved > 0 {
+        println!(
+            "warning: {unresolved} runs have err_max within {RESOLVED}x of {conv:.3e}, how far the \
+             reference is from its rtol {CHECK_RTOL:e} check: their errors are not resolved \
+             (`not resolved` in the CSV's note)"
+        );
     }
 
     let mut lines = Vec::new();

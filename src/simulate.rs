@@ -182,9 +182,13 @@ pub(crate) fn run_one(
         planar,
         ..
     } = sol;
-    // --path generated: the same solution, stepped by the scene's generated code.
+    // --path generated: the same solution, stepped by the scene's generated code, whose
+    // projected systems hold a planar scene's out-of-plane coordinates in every solution (the
+    // generic zero order integrates them; they stay exactly zero).
+    let mut planar = planar;
     if let Some(text) = generated {
         dynamics = flexmb::generated::dynamics_for(model, text, kind, opts)?;
+        planar |= model.is_planar();
     }
     let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
     let mut x_end = x0.as_slice().to_vec();
@@ -349,10 +353,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if args.compare.is_some() && kind != SolutionKind::Perturbed {
         bail!("--compare nonlinear compares a perturbed run with the nonlinear one; add --solution perturbed");
     }
-    // The generated path: check up front that this model has generated code.
-    let generated = match args.path {
-        PathArg::Generic => None,
-        PathArg::Generated => {
+    // The generated path: check up front that this model has generated code (without
+    // `--path`, take it where it has, else the generic path, and say why).
+    let (generated, path_note) = match args.path {
+        Some(PathArg::Generic) => (None, "generic (--path generic)".to_string()),
+        Some(PathArg::Generated) | None => {
             let text = std::fs::read_to_string(&args.model)
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
             // With the control off: the check needs the code, not the law, and an LQR's
@@ -362,9 +367,26 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 control: Some(false),
                 ..Options::default()
             };
-            flexmb::generated::dynamics_for(&model, &text, kind, &o)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?;
-            Some(text)
+            match flexmb::generated::dynamics_for(&model, &text, kind, &o) {
+                Ok(_) => (
+                    Some(text),
+                    format!(
+                        "generated (the code built from {}{})",
+                        // The file it was built from (a copy of its text matches too).
+                        flexmb::generated::find(&model.name)
+                            .map_or("the model file", |f| f.source()),
+                        if args.path.is_none() {
+                            "; --path generic for the reference"
+                        } else {
+                            ""
+                        }
+                    ),
+                ),
+                Err(e) if args.path.is_some() => {
+                    bail!("{}: {e}", args.model.display())
+                }
+                Err(e) => (None, format!("generic ({e})")),
+            }
         }
     };
     let opts = |c: bool| Options {
@@ -495,10 +517,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             model.bodies.len(),
             method.name()
         );
+        println!("path: {path_note}");
         println!(
             "planar scene: {}",
             if main.planar {
                 "yes (out-of-plane coordinates held at zero)"
+            } else if model.is_planar() {
+                "yes (out-of-plane coordinates integrated; the zero-order equations keep them at \
+                 zero)"
             } else {
                 "no (full 3-D)"
             }

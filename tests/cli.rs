@@ -42,6 +42,41 @@ fn simulate_three_beam_zero_writes_states_and_figures() {
         stdout.contains("final angles") && stdout.contains("wall time"),
         "{stdout}"
     );
+    // Without --path the build's code for the file steps it, holding the planar scene's
+    // out-of-plane coordinates; the generic zero order integrates them instead (checked below
+    // to stay at zero), and the summary says which.
+    for s in [
+        "path: generated (the code built from models/three_beam.toml",
+        "planar scene: yes (out-of-plane coordinates held at zero)",
+    ] {
+        assert!(stdout.contains(s), "{stdout}");
+    }
+    let generic = tempfile::tempdir().unwrap();
+    let summary = run_ok(
+        &[
+            "simulate",
+            "models/three_beam.toml",
+            "--path",
+            "generic",
+            "--no-plots",
+        ],
+        generic.path(),
+    );
+    for s in [
+        "path: generic (--path generic)",
+        "planar scene: yes (out-of-plane coordinates integrated",
+    ] {
+        assert!(summary.contains(s), "{summary}");
+    }
+    let out_of_plane = ["R.z", "theta.1", "theta.2", "V.z", "omega.x", "omega.y"];
+    for dir in [out.path(), generic.path()] {
+        let (header, rows) = read_csv(&dir.join("states.csv"));
+        for (i, h) in header.iter().enumerate() {
+            if out_of_plane.iter().any(|c| h.ends_with(&format!(".{c}"))) {
+                assert!(rows.iter().all(|r| r[i] == 0.0), "{h} left the plane");
+            }
+        }
+    }
     let (header, rows) = read_csv(&out.path().join("states.csv"));
     assert_eq!(header[0], "t");
     for body in ["beam1", "beam2", "beam3"] {
@@ -403,8 +438,9 @@ fn path_generated_without_generated_code_names_the_model() {
     );
 }
 
-/// Runs the three-beam model on the generated path and checks that it wrote its states.
-fn run_generated(solution: &str, t_end: &str) {
+/// Runs the three-beam model on the generated path and checks that it wrote its states; its
+/// summary.
+fn run_generated(solution: &str, t_end: &str) -> String {
     let out = tempfile::tempdir().unwrap();
     let o = flexmb()
         .current_dir(root())
@@ -415,7 +451,6 @@ fn run_generated(solution: &str, t_end: &str) {
             "--t-end",
             t_end,
             "--no-plots",
-            "--quiet",
             "--out",
         ])
         .arg(out.path())
@@ -424,6 +459,7 @@ fn run_generated(solution: &str, t_end: &str) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (header, rows) = read_csv(&out.path().join("states.csv"));
     assert!(header.len() > 10 && rows.len() > 10);
+    String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
 #[test]
@@ -433,7 +469,12 @@ fn path_generated_runs_the_three_beam_model() {
 
 #[test]
 fn path_generated_runs_the_zero_order_solution() {
-    run_generated("zero", "1");
+    // Its projected system has no out-of-plane velocities (`FREE_ZERO`).
+    let stdout = run_generated("zero", "1");
+    assert!(
+        stdout.contains("planar scene: yes (out-of-plane coordinates held at zero)"),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -495,6 +536,35 @@ fn report_writes_the_work_precision_csv_and_diagram() {
     let rel = |m: &str, tol: f64| -> f64 { col(m, tol, 13).parse().unwrap() };
     assert!(rel("dop853", 1e-10) < 1e-2 * rel("dop853", 1e-6));
     assert!(col("esdirk4", 1e-6, 11).parse::<usize>().unwrap() > 0);
+    // A run whose err_max is within 10x of the reference's own uncertainty (the printed
+    // difference from its rtol 1e-11 check) is marked as not resolved, and no other run is.
+    let conv: f64 = stdout
+        .split("largest difference ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no difference printed: {stdout}"));
+    let mut marked = 0;
+    for r in &rows {
+        let e: f64 = r[10].parse().unwrap();
+        let flagged = r[15].contains("not resolved");
+        marked += usize::from(flagged);
+        if (e / (10.0 * conv) - 1.0).abs() < 1e-3 {
+            continue; // at the printed difference's rounding
+        }
+        assert_eq!(
+            flagged,
+            e < 10.0 * conv,
+            "{} {}: err_max {e}, reference {conv}",
+            r[0],
+            r[2]
+        );
+    }
+    assert_eq!(
+        stdout.contains(&format!("warning: {marked} runs have err_max within 10x")),
+        marked > 0,
+        "{stdout}"
+    );
     // Which Jacobian the implicit runs used (exact on either path), none for explicit ones.
     assert!(col("esdirk4", 1e-6, 14).starts_with("exact ("), "{text}");
     assert_eq!(col("dop853", 1e-6, 14), "");

@@ -6,6 +6,11 @@
 //! `libm` crate (a port of musl's libm, correctly rounded to within an ulp). All agree with libm
 //! to an ulp or two, far below the generated path's agreement tests (1e-12 relative).
 
+// The constants below are fdlibm's, digit for digit as its sources print them (more digits than
+// an f64 holds, and `INV_PIO2` is `FRAC_2_PI` written out): kept so, so that they can be checked
+// against fdlibm by eye, which is what clippy's two lints would take away.
+#![allow(clippy::excessive_precision, clippy::approx_constant)]
+
 macro_rules! unary {
     ($($(#[$doc:meta])* $name:ident),* $(,)?) => {$(
         $(#[$doc])*

@@ -654,7 +654,7 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
         let a = solve_switches(&mut shooter, k, t_guess)?;
         attempts.push(a.clone());
         if a.miss < MISS_TOL {
-            let better = chosen.as_ref().map_or(true, |c| a.t_final < c.t_final);
+            let better = chosen.as_ref().is_none_or(|c| a.t_final < c.t_final);
             let stop = chosen.is_some();
             if better {
                 chosen = Some(a);
@@ -950,9 +950,10 @@ impl PmpCheck {
             && self.sign_changes.len() == self.switches_checked
             && self.wrong_sign == 0
             && self.h_spread <= h_tol
-            && self.arc.as_ref().map_or(true, |a| {
-                a.s_peak <= ARC_S_TOL && a.u_peak < 1.0 && a.glc.0 >= 0.0
-            })
+            && self
+                .arc
+                .as_ref()
+                .is_none_or(|a| a.s_peak <= ARC_S_TOL && a.u_peak < 1.0 && a.glc.0 >= 0.0)
     }
 }
 

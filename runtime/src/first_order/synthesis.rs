@@ -841,8 +841,7 @@ impl Dynamics for FirstOrder {
         } else {
             let e = j - 3 - 3 * n_rot;
             let s = (0..lay.n_bodies)
-                .filter(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e)
-                .last()
+                .rfind(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e)
                 .unwrap_or(0);
             format!(
                 "{}.{}.{}",

@@ -4,6 +4,10 @@
 //! FSAL within a segment, three extra stages per step only when an output time lies in the step.
 //! The step-size control and the segments are the shared driver's (`adaptive.rs`).
 
+// The coefficients below are Hairer's `dop853.f`, digit for digit (30 digits, more than an f64
+// holds), so that they can be checked against the published code by eye.
+#![allow(clippy::excessive_precision)]
+
 use super::adaptive::Pair;
 use super::{IntegrateError, Settings};
 use crate::dynamics::Dynamics;

@@ -771,10 +771,12 @@ impl Profile {
                 if n == 0 || t_ref < ts[0] || t_ref > ts[n - 1] {
                     return 0.0;
                 }
-                let mut i = 0;
-                while i + 2 < n && t_ref >= ts[i + 1] {
-                    i += 1;
+                if n == 1 {
+                    return value[0];
                 }
+                // The piece `[ts[i], ts[i+1]]` holding `t_ref` (the last one if `t_ref` is its
+                // end): a binary search, as the rhs asks for it at every stage.
+                let i = ts[1..n - 1].partition_point(|&s| s <= t_ref);
                 match interpolation {
                     Interpolation::Hold => value[i],
                     Interpolation::Linear => {
@@ -783,6 +785,50 @@ impl Profile {
                     }
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Interpolation, Profile};
+
+    /// `value_on_piece` finds its piece by a binary search; `value` by its own linear scan. On
+    /// an uneven table of 40 points they agree inside every piece, at every knot but the last
+    /// (which `value_on_piece` takes as the end of the last piece), and `value_on_piece` with
+    /// `t_ref` at a piece's midpoint gives that piece's one-sided limit at its ends.
+    #[test]
+    fn a_table_is_read_on_the_piece_that_holds_the_reference_time() {
+        let ts: Vec<f64> = (0..40)
+            .map(|k| 0.1 * k as f64 + 0.003 * (k * k) as f64)
+            .collect();
+        let vs: Vec<f64> = (0..40).map(|k| ((7 * k) % 11) as f64 - 5.0).collect();
+        for interpolation in [Interpolation::Hold, Interpolation::Linear] {
+            let p = Profile::Table {
+                t: ts.clone(),
+                value: vs.clone(),
+                interpolation,
+            };
+            for k in 0..ts.len() - 1 {
+                let (a, b) = (ts[k], ts[k + 1]);
+                for u in [0.0, 0.25, 0.5, 0.9] {
+                    let t = a + u * (b - a);
+                    assert_eq!(
+                        p.value_on_piece(t, t),
+                        p.value(t),
+                        "{interpolation:?} t = {t}"
+                    );
+                }
+                let mid = 0.5 * (a + b);
+                let end = match interpolation {
+                    Interpolation::Hold => vs[k],
+                    Interpolation::Linear => vs[k + 1],
+                };
+                assert!((p.value_on_piece(b, mid) - end).abs() < 1e-12, "{k}");
+                assert_eq!(p.value_on_piece(a, mid), vs[k], "{k}");
+            }
+            assert_eq!(p.value_on_piece(-1.0, -1.0), 0.0);
+            assert_eq!(p.value_on_piece(9.9, 9.9), 0.0);
         }
     }
 }

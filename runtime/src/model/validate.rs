@@ -674,7 +674,7 @@ impl<'a> Cx<'a> {
                         .map(|g| self.non_negative(who, "gain", g))
                         .transpose()?
                         .unwrap_or(0.0),
-                    enabled: c.enabled.as_ref().map_or(true, |e| *e.get_ref()),
+                    enabled: c.enabled.as_ref().is_none_or(|e| *e.get_ref()),
                 };
                 (control, force_limit, lqr)
             }
@@ -831,7 +831,7 @@ impl<'a> Cx<'a> {
         Ok(Maneuver {
             torquer,
             targets,
-            at_rest: r.at_rest.as_ref().map_or(true, |a| *a.get_ref()),
+            at_rest: r.at_rest.as_ref().is_none_or(|a| *a.get_ref()),
             switches,
             max_switches,
         })
@@ -921,7 +921,7 @@ impl<'a> Cx<'a> {
                 .unwrap_or(0.0),
             r: self.positive(who, "r", self.required(who, "r", &r.r, l.span())?)?,
             horizon,
-            feedforward: r.feedforward.as_ref().map_or(true, |e| *e.get_ref()),
+            feedforward: r.feedforward.as_ref().is_none_or(|e| *e.get_ref()),
             step,
             weighting: match r.weights.as_ref().map(|w| *w.get_ref()) {
                 None | Some(RawLqrWeighting::Diagonal) => LqrWeighting::Diagonal,
