@@ -196,7 +196,10 @@ pub fn run(args: &ControlArgs) -> Result<()> {
                 flexmb::generated::dynamics_for(&model, &text, k, &off).map(drop)
             }) {
                 Ok(()) => (Some(text), "generated path".to_string()),
-                Err(why) => (None, format!("generic path ({why})")),
+                Err(why) => (
+                    None,
+                    format!("generic path ({})", flexmb::generated::reason_only(&why)),
+                ),
             }
         }
     };

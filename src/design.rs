@@ -364,7 +364,10 @@ pub fn run(args: &DesignArgs) -> Result<()> {
                 generic.with_run(run).map_err(|e| anyhow!(e))?,
                 "generated zero-order scene".to_string(),
             ),
-            Err(why) => (generic, format!("generic path ({why})")),
+            Err(why) => (
+                generic,
+                format!("generic path ({})", flexmb::generated::reason_only(&why)),
+            ),
         },
     };
     let start = Instant::now();

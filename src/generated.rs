@@ -86,6 +86,20 @@ pub fn zero_order_for(
     factory_for(model, text, SolutionKind::Zero, &opts)?.profiled(model, &opts)
 }
 
+/// How the messages of [`dynamics_for`] (and the others built on `factory_for`) end: the way
+/// out for a user who asked for `--path generated`.
+const USE_GENERIC: &str = ", or use --path generic";
+const USE_GENERIC_PERTURBED: &str = "; use --path generic for --solution perturbed";
+
+/// Why a model has no usable generated code, from a message of [`dynamics_for`], without its
+/// advice to pass `--path generic`: for a caller that falls back to the generic path itself.
+pub fn reason_only(message: &str) -> &str {
+    [USE_GENERIC, USE_GENERIC_PERTURBED]
+        .iter()
+        .find_map(|hint| message.strip_suffix(hint))
+        .unwrap_or(message)
+}
+
 /// The registry entry of solution `kind` of `model` (read from `text`), checked against the
 /// text it was generated from, or why there is none.
 fn factory_for(
@@ -105,21 +119,21 @@ fn factory_for(
         return Err(format!(
             "the generated code of model `{}` has no perturbed solution (its first-order system \
              is too large to generate: flexmb-codegen leaves out functions over 40 000 \
-             operations); use --path generic for --solution perturbed",
+             operations){USE_GENERIC_PERTURBED}",
             model.name
         ));
     }
     let f = found.ok_or_else(|| {
         format!(
             "there is no generated code for model `{}`; put its file in models/ and rebuild \
-             (`cargo build --release`), or use --path generic",
+             (`cargo build --release`){USE_GENERIC}",
             model.name
         )
     })?;
     if source_hash(text) != f.source_hash() {
         return Err(format!(
             "the generated code for model `{}` was built from {}, which differs from {}; put \
-             this file in models/ and rebuild, or use --path generic",
+             this file in models/ and rebuild{USE_GENERIC}",
             model.name,
             f.source(),
             model.source.display()

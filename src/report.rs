@@ -410,9 +410,10 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         .count();
     if unresolved > 0 {
         println!(
-            "warning: {unresolved} runs have err_max within {RESOLVED}x of {conv:.3e}, how far the \
-             reference is from its rtol {CHECK_RTOL:e} check: their errors are not resolved \
-             (`not resolved` in the CSV's note)"
+            "warning: {unresolved} run{} err_max within {RESOLVED}x of {conv:.3e}, how far \
+             the reference is from its rtol {CHECK_RTOL:e} check: not resolved (`not resolved` \
+             in the CSV's note)",
+            if unresolved == 1 { " has" } else { "s have" }
         );
     }
 

@@ -385,7 +385,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 Err(e) if args.path.is_some() => {
                     bail!("{}: {e}", args.model.display())
                 }
-                Err(e) => (None, format!("generic ({e})")),
+                Err(e) => (
+                    None,
+                    format!("generic ({})", flexmb::generated::reason_only(&e)),
+                ),
             }
         }
     };
@@ -444,7 +447,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 &settings,
                 &progress,
                 0,
-                // On --path generated the reference is the generated nonlinear solution too.
+                // On the generated path the reference is the generated nonlinear solution too.
                 generated.as_deref(),
             )
             .map_err(|e| {
@@ -503,6 +506,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         let nl = elastic.then(|| Nonlinear::new(&model));
         let control_note = if kind == SolutionKind::Zero {
             "control n/a (no elastic motion at zero order)".to_string()
+        } else if model.actuators.is_empty() || model.control.law == ControlLaw::None {
+            format!(
+                "control n/a ({})",
+                if model.actuators.is_empty() {
+                    "no actuators"
+                } else {
+                    "no feedback law"
+                }
+            )
         } else {
             format!(
                 "{} (model file: {})",
@@ -648,7 +660,11 @@ fn print_run(
     (rtol, atol, dt): (f64, f64, f64),
 ) -> std::fmt::Result {
     let last = r.samples.last().expect("the grid has at least one point");
-    if kind == SolutionKind::Zero {
+    // Without a law to run (zero order, no actuators, law "none") the control setting is moot.
+    if kind == SolutionKind::Zero
+        || model.actuators.is_empty()
+        || model.control.law == ControlLaw::None
+    {
         writeln!(s, "run ({file}):")?;
     } else {
         writeln!(

@@ -433,8 +433,27 @@ fn path_generated_without_generated_code_names_the_model() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("no generated code for model `nowhere`") && err.contains("models/"),
+        err.contains("no generated code for model `nowhere`")
+            && err.contains("models/")
+            && err.contains("or use --path generic"),
         "{err}"
+    );
+    // Without --path the same file runs on the generic path, and the summary says why (without
+    // the advice to pass --path generic, which is what ran).
+    let summary = run_ok(
+        &[
+            "simulate",
+            model.to_str().unwrap(),
+            "--solution",
+            "nonlinear",
+            "--no-plots",
+        ],
+        &dir.path().join("out"),
+    );
+    assert!(
+        summary.contains("path: generic (there is no generated code for model `nowhere`")
+            && !summary.contains("use --path generic"),
+        "{summary}"
     );
 }
 
@@ -561,7 +580,10 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         );
     }
     assert_eq!(
-        stdout.contains(&format!("warning: {marked} runs have err_max within 10x")),
+        stdout.contains(&format!(
+            "warning: {marked} run{} err_max within 10x",
+            if marked == 1 { " has" } else { "s have" }
+        )),
         marked > 0,
         "{stdout}"
     );
@@ -884,6 +906,8 @@ fn spin_up_checks_and_runs_on_both_paths_and_both_stop_without_stiffening() {
         .args([
             "--solution",
             "nonlinear",
+            "--path",
+            "generic",
             "--no-plots",
             "--quiet",
             "--t-end",
@@ -1485,6 +1509,11 @@ fn simulate_warns_where_an_explicit_method_finds_the_problem_stiff() {
     let sb = "models/stiff_beam.toml";
     let loose = run_ok(&args(sb, "dop853", "1e-5", "1e-7"), &dir("loose"));
     assert!(warned(&loose), "{loose}");
+    // The scene has no actuators: the summary calls the control setting moot, not "on".
+    assert!(
+        loose.contains("control n/a (no actuators)") && loose.contains("run (states.csv):"),
+        "{loose}"
+    );
     let tight = run_ok(&args(sb, "dop853", "1e-11", "1e-13"), &dir("tight"));
     assert!(!warned(&tight), "{tight}");
     // The largest difference of arm.p.20 from the tight run, its time, and the column's range.
