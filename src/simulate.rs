@@ -902,6 +902,43 @@ pub fn check(path: &Path) -> Result<()> {
     if model.simulation.geometric_stiffening {
         writeln!(s, "  geometric (centrifugal) stiffening of the beams: on")?;
     }
+    // Which solutions `simulate` steps on generated code by default (the control off: the check
+    // needs the code, not an LQR design).
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let off = Options {
+        control: Some(false),
+        ..Options::default()
+    };
+    let (mut have, mut why) = (Vec::new(), Vec::new());
+    for kind in flexmb::generated::SOLUTIONS {
+        let name = match kind {
+            SolutionKind::Zero => "zero".to_string(),
+            SolutionKind::Perturbed => match model.simulation.first_order {
+                FirstOrderForm::Paper => "perturbed (paper's form)".to_string(),
+                FirstOrderForm::FreeJoint => "perturbed (free joint)".to_string(),
+            },
+            SolutionKind::Nonlinear => "nonlinear".to_string(),
+        };
+        match flexmb::generated::dynamics_for(&model, &text, kind, &off) {
+            Ok(_) => have.push(name),
+            Err(e) => why.push((name, flexmb::generated::reason_only(&e).to_string())),
+        }
+    }
+    if !have.is_empty() {
+        writeln!(
+            s,
+            "  generated code (what `simulate` steps without --path): {}",
+            have.join(", ")
+        )?;
+    }
+    // One line per reason (a file without code gives the same one for every solution).
+    while let Some((_, reason)) = why.first().cloned() {
+        let (same, rest): (Vec<_>, Vec<_>) = why.into_iter().partition(|(_, r)| *r == reason);
+        let names: Vec<String> = same.into_iter().map(|(n, _)| n).collect();
+        writeln!(s, "  generic path only for {}: {reason}", names.join(", "))?;
+        why = rest;
+    }
     print!("{s}");
     Ok(())
 }

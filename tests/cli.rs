@@ -457,6 +457,37 @@ fn path_generated_without_generated_code_names_the_model() {
     );
 }
 
+#[test]
+fn check_says_which_solutions_have_generated_code_for_the_file() {
+    let check = |path: &std::path::Path| {
+        let o = flexmb().arg("check").arg(path).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(o.status.success(), "{text}");
+        text
+    };
+    let shipped = check(&root().join("models/three_beam.toml"));
+    assert!(
+        shipped.contains(
+            "generated code (what `simulate` steps without --path): zero, perturbed (paper's \
+             form), nonlinear"
+        ) && !shipped.contains("generic path only"),
+        "{shipped}"
+    );
+    // An edited copy (a comment added) has no code of its own: one line, with the reason.
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("three_beam.toml");
+    let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    std::fs::write(&copy, text + "# edited\n").unwrap();
+    let edited = check(&copy);
+    assert!(
+        edited.contains(
+            "generic path only for zero, perturbed (paper's form), nonlinear: the generated \
+             code for model `three_beam` was built from models/three_beam.toml, which differs"
+        ) && !edited.contains("generated code (what"),
+        "{edited}"
+    );
+}
+
 /// Runs the three-beam model on the generated path and checks that it wrote its states; its
 /// summary.
 fn run_generated(solution: &str, t_end: &str) -> String {
