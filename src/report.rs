@@ -476,6 +476,23 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             });
         }
     }
+    // Where the reference stops resolving errors: a grey line across the runs' span.
+    let span = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        });
+    if span.0 < span.1 && conv > 0.0 {
+        let floor = (RESOLVED * conv).log10();
+        series.push(Series {
+            // (10x the reference's uncertainty; the legend panel holds about 30 characters)
+            label: Some("not resolved below".to_string()),
+            color: RGBColor(150, 150, 150),
+            dashed: true,
+            points: vec![(span.0, floor), (span.1, floor)],
+        });
+    }
     let written = line_chart(
         &args.out.join("work_precision"),
         &format!(
