@@ -200,9 +200,11 @@ pub struct ReportArgs {
     /// first-order form).
     #[arg(long, value_enum, default_value_t = Solution::Nonlinear)]
     pub solution: Solution,
-    /// Which implementation steps the sweep (the reference runs on the first one).
-    #[arg(long, value_enum, default_value_t = ReportPath::Generic)]
-    pub path: ReportPath,
+    /// Which implementation steps the sweep (the reference runs on the first one). Default: the
+    /// generated code when this build has it for the model file as it is now, else the generic
+    /// path (the report says which, and why).
+    #[arg(long, value_enum)]
+    pub path: Option<ReportPath>,
     /// End time, s (default: the model file's).
     #[arg(long)]
     pub t_end: Option<f64>,
@@ -223,6 +225,13 @@ pub struct ReportArgs {
 }
 
 fn main() -> ExitCode {
+    // Piped into `head` and the like, a closed stdout ends the process quietly, as it does any
+    // Unix tool, instead of a panic in `println!` (Rust starts with SIGPIPE ignored).
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition at start-up, before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(&args),

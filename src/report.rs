@@ -158,6 +158,41 @@ pub(crate) fn write_csv(
     Ok(csv)
 }
 
+/// The path of a report: `--path` as given, or without it the generated code where this build
+/// has it for solution `kind` of the model file (its text checked), else the generic path; with
+/// the line the report prints about it.
+pub(crate) fn report_path(
+    args: &ReportArgs,
+    model: &Model,
+    text: &str,
+    kind: SolutionKind,
+) -> (ReportPath, String) {
+    let name = |p: ReportPath| match p {
+        ReportPath::Generic => "generic",
+        ReportPath::Generated => "generated",
+        ReportPath::Both => "both",
+    };
+    if let Some(p) = args.path {
+        return (p, format!("path: {} (--path {})", name(p), name(p)));
+    }
+    let off = Options {
+        control: Some(false),
+        ..Options::default()
+    };
+    match flexmb::generated::dynamics_for(model, text, kind, &off) {
+        Ok(_) => (
+            ReportPath::Generated,
+            "path: generated (the code built from the model file; --path generic or both for \
+             the reference)"
+                .to_string(),
+        ),
+        Err(e) => (
+            ReportPath::Generic,
+            format!("path: generic ({})", flexmb::generated::reason_only(&e)),
+        ),
+    }
+}
+
 fn adaptive(method: IntegratorKind, rtol: f64) -> Settings {
     Settings::new(method, rtol, rtol * 1e-2, 0.0)
 }
@@ -179,13 +214,15 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         // compared, not the totals written by `flexmb simulate`.
         Solution::Perturbed => SolutionKind::Perturbed,
     };
-    let paths: Vec<Impl> = match args.path {
+    let text = std::fs::read_to_string(&args.model)
+        .with_context(|| format!("cannot read {}", args.model.display()))?;
+    let (path, path_note) = report_path(args, &model, &text, kind);
+    println!("{path_note}");
+    let paths: Vec<Impl> = match path {
         ReportPath::Generic => vec![Impl::Generic],
         ReportPath::Generated => vec![Impl::Generated],
         ReportPath::Both => vec![Impl::Generic, Impl::Generated],
     };
-    let text = std::fs::read_to_string(&args.model)
-        .with_context(|| format!("cannot read {}", args.model.display()))?;
     if paths.contains(&Impl::Generated) {
         flexmb::generated::dynamics_for(&model, &text, kind, &Options::default())
             .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?;

@@ -107,12 +107,15 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     // has generated code (until then on the generic path, and the CSV says so).
     let text = std::fs::read_to_string(&args.model)
         .with_context(|| format!("cannot read {}", args.model.display()))?;
+    let (path, path_note) =
+        crate::report::report_path(args, &model, &text, SolutionKind::Nonlinear);
+    println!("{path_note}");
     let generated_for = |kind: SolutionKind| -> Option<&str> {
-        let want = matches!(args.path, ReportPath::Generated | ReportPath::Both);
+        let want = matches!(path, ReportPath::Generated | ReportPath::Both);
         (want && flexmb::generated::dynamics_for(&model, &text, kind, &Options::default()).is_ok())
             .then_some(text.as_str())
     };
-    if matches!(args.path, ReportPath::Generated | ReportPath::Both)
+    if matches!(path, ReportPath::Generated | ReportPath::Both)
         && generated_for(SolutionKind::Nonlinear).is_none()
     {
         bail!(

@@ -550,7 +550,18 @@ fn report_writes_the_work_precision_csv_and_diagram() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(stdout.contains("reference: dop853"), "{stdout}");
+    // Without --path: the code the build generated for the file (every row says so).
+    assert!(
+        stdout.starts_with("path: generated (the code built from the model file"),
+        "{stdout}"
+    );
     let text = std::fs::read_to_string(out.path().join("work_precision.csv")).unwrap();
+    assert!(
+        text.lines()
+            .skip(1)
+            .all(|l| l.split(',').nth(1) == Some("generated")),
+        "{text}"
+    );
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
