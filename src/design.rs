@@ -11,7 +11,7 @@ use crate::plots::{line_chart, Series};
 use crate::PathArg;
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::dynamics::Dynamics;
-use flexmb_runtime::generated::source_hash;
+use flexmb_runtime::generated::{source_hash, SceneFactory};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
 use flexmb_runtime::maneuver::{self, Design, PmpCheck, MISS_TOL};
 use flexmb_runtime::model::file::RawModel;
@@ -128,36 +128,59 @@ struct Vibration {
     steps: usize,
 }
 
-fn vibration(model: &Model, text: &str, path: PathArg, t_end: f64) -> Result<Vibration> {
+/// The generated nonlinear scene of the model file a design started from (`model`, read from
+/// `text`) under `--path generated` (the default), or `None` with the reason: the residual
+/// vibration then runs on the generic path, as the shooting does.
+fn vibration_scene(
+    path: PathArg,
+    model: &Model,
+    text: &str,
+) -> (Option<&'static (dyn SceneFactory + Sync)>, String) {
+    match path {
+        PathArg::Generic => (None, "generic path (--path generic)".to_string()),
+        PathArg::Generated => match flexmb::generated::find(&model.name) {
+            Some(f) if source_hash(text) == f.source_hash() => {
+                (Some(f), "generated path".to_string())
+            }
+            Some(f) => (
+                None,
+                format!(
+                    "generic path (the generated code for model `{}` was built from {}, which \
+                     differs from {})",
+                    model.name,
+                    f.source(),
+                    model.source.display()
+                ),
+            ),
+            None => (
+                None,
+                format!(
+                    "generic path (there is no generated code for model `{}`)",
+                    model.name
+                ),
+            ),
+        },
+    }
+}
+
+/// The residual vibration of `model` (the design's model with a new torque profile) over
+/// `[0, t_end]`, on `scene` (the original file's generated scene: the same scene, only the
+/// torque profile, which stays in Rust, differs) or else the generic path.
+fn vibration(
+    model: &Model,
+    scene: Option<&'static (dyn SceneFactory + Sync)>,
+    t_end: f64,
+) -> Result<Vibration> {
     let nl = Nonlinear::new(model);
     let opts = Options {
         control: Some(false),
         ..Options::default()
     };
-    let mut dynamics: Box<dyn Dynamics> = match path {
-        PathArg::Generic => {
+    let mut dynamics: Box<dyn Dynamics> = match scene {
+        None => {
             flexmb_runtime::solution::Solution::new(model, SolutionKind::Nonlinear, &opts).dynamics
         }
-        PathArg::Generated => {
-            // The generated scene of the model file this design started from (the same scene;
-            // only the torque profile, which stays in Rust, differs).
-            let f = flexmb::generated::find(&model.name).ok_or_else(|| {
-                anyhow!(
-                    "there is no generated code for model `{}`; use --path generic",
-                    model.name
-                )
-            })?;
-            if source_hash(text) != f.source_hash() {
-                bail!(
-                    "the generated code for `{}` was built from {}, which differs from {}; \
-                     rebuild or use --path generic",
-                    model.name,
-                    f.source(),
-                    model.source.display()
-                );
-            }
-            f.dynamics(model, &opts).map_err(|e| anyhow!(e))?
-        }
+        Some(f) => f.dynamics(model, &opts).map_err(|e| anyhow!(e))?,
     };
     let x0 = nl.initial_state(model);
     let grid = output_grid(t_end, 0.01);
@@ -504,18 +527,19 @@ pub fn run(args: &DesignArgs) -> Result<()> {
 
     if !args.no_vibration {
         let t_end = d.t_final + args.after;
-        let vb = vibration(&bang_model, &text, args.path, t_end)?;
-        let vs = vibration(&smooth_model, &text, args.path, t_end)?;
+        let (scene, vibration_on) = vibration_scene(args.path, &model, &text);
+        let vb = vibration(&bang_model, scene, t_end)?;
+        let vs = vibration(&smooth_model, scene, t_end)?;
         let rows = [
             ("bang-bang", after(&vb, d.t_final), &vb),
             ("smoothed ", after(&vs, d.t_final), &vs),
         ];
         let _ = writeln!(
             w,
-            "residual vibration, nonlinear model ({:?} path, control off, DOP853 rtol 1e-9), \
+            "residual vibration, nonlinear model ({vibration_on}, control off, DOP853 rtol 1e-9), \
              t in [T, T + {}] s (the target is rest, so the energy left is residual motion; with \
              no input it is constant, its drift is a check of the run):",
-            args.path, args.after
+            args.after
         );
         for (name, (e, drift, strain, q), v) in &rows {
             let _ = writeln!(

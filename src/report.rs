@@ -166,6 +166,7 @@ pub(crate) fn report_path(
     model: &Model,
     text: &str,
     kind: SolutionKind,
+    other_paths: &str,
 ) -> (ReportPath, String) {
     let name = |p: ReportPath| match p {
         ReportPath::Generic => "generic",
@@ -182,9 +183,7 @@ pub(crate) fn report_path(
     match flexmb::generated::dynamics_for(model, text, kind, &off) {
         Ok(_) => (
             ReportPath::Generated,
-            "path: generated (the code built from the model file; --path generic or both for \
-             the reference)"
-                .to_string(),
+            format!("path: generated (the code built from the model file; {other_paths})"),
         ),
         Err(e) => (
             ReportPath::Generic,
@@ -216,7 +215,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     };
     let text = std::fs::read_to_string(&args.model)
         .with_context(|| format!("cannot read {}", args.model.display()))?;
-    let (path, path_note) = report_path(args, &model, &text, kind);
+    let (path, path_note) = report_path(
+        args,
+        &model,
+        &text,
+        kind,
+        "--path generic or both for the generic path",
+    );
     println!("{path_note}");
     let paths: Vec<Impl> = match path {
         ReportPath::Generic => vec![Impl::Generic],
@@ -247,7 +252,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             .join(", ")
     ));
 
-    // The reference (generic path), and its convergence check.
+    // The reference (on the first path: generic with --path both), and its convergence check.
     let ref_path = paths[0];
     let reference = run_one(
         &model,

@@ -103,29 +103,47 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             args.model.display()
         );
     }
-    // --path: the nonlinear reference on the requested path; the perturbed solution too once it
-    // has generated code (until then on the generic path, and the CSV says so).
+    // --path (without it: generated where the build has code for the file): the nonlinear
+    // reference on that path, and each perturbed form on it where that form has generated code
+    // (else on the generic path; the CSV's `path_perturbed` says which).
     let text = std::fs::read_to_string(&args.model)
         .with_context(|| format!("cannot read {}", args.model.display()))?;
-    let (path, path_note) =
-        crate::report::report_path(args, &model, &text, SolutionKind::Nonlinear);
-    println!("{path_note}");
-    let generated_for = |kind: SolutionKind| -> Option<&str> {
-        let want = matches!(path, ReportPath::Generated | ReportPath::Both);
-        (want && flexmb::generated::dynamics_for(&model, &text, kind, &Options::default()).is_ok())
-            .then_some(text.as_str())
-    };
-    if matches!(path, ReportPath::Generated | ReportPath::Both)
-        && generated_for(SolutionKind::Nonlinear).is_none()
-    {
+    if args.path == Some(ReportPath::Both) {
         bail!(
-            "{}: no generated code for this model (put it in models/ and rebuild), or use \
-             --path generic",
-            args.model.display()
+            "--path both is for the work-precision sweep; the perturbation report runs one path: \
+             use --path generated or --path generic"
         );
     }
-    let gen_pert = generated_for(SolutionKind::Perturbed);
-    let gen_nl = generated_for(SolutionKind::Nonlinear);
+    let (path, path_note) = crate::report::report_path(
+        args,
+        &model,
+        &text,
+        SolutionKind::Nonlinear,
+        "--path generic for the generic path",
+    );
+    println!("{path_note}");
+    // The generated code of solution `kind` (a perturbed one in first-order form `form`), or why
+    // there is none.
+    let generated_for = |kind: SolutionKind, form: Option<FirstOrderForm>| {
+        let o = Options {
+            control: Some(false),
+            first_order: form,
+            ..Options::default()
+        };
+        flexmb::generated::dynamics_for(&model, &text, kind, &o).map(|_| text.as_str())
+    };
+    let gen_nl = match path {
+        ReportPath::Generic => None,
+        _ => Some(
+            generated_for(SolutionKind::Nonlinear, None)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?,
+        ),
+    };
+    // Each first-order form on its own generated code where it has some (the CSV's
+    // `path_perturbed` says which path ran it).
+    let gen_pert = |form: FirstOrderForm| {
+        gen_nl.and_then(|_| generated_for(SolutionKind::Perturbed, Some(form)).ok())
+    };
     let path_name = |g: Option<&str>| if g.is_some() { "generated" } else { "generic" };
     // DOP853 at the model's tolerance: the elastic solutions are 3-5x cheaper with it than with
     // DP45, and the errors measured here are far above the integration error.
@@ -170,13 +188,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 &settings,
                 &progress,
                 0,
-                gen_pert,
+                gen_pert(form),
             );
             progress.finish();
             let mut row = Row {
                 scale,
                 form: form_name,
-                path_pert: path_name(gen_pert),
+                path_pert: path_name(gen_pert(form)),
                 path_nl: path_name(gen_nl),
                 abs: [f64::NAN; 3],
                 rel: [f64::NAN; 3],

@@ -340,7 +340,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     };
     let name = solution_name(args.solution);
 
-    let on_off = |c: bool| if c { "control on" } else { "control off" };
+    // Without a law to run (zero order, no actuators, law "none") the setting is moot.
+    let moot = kind == SolutionKind::Zero
+        || model.actuators.is_empty()
+        || model.control.law == ControlLaw::None;
+    let on_off = |c: bool| match (moot, c) {
+        (true, _) => "control n/a",
+        (false, true) => "control on",
+        (false, false) => "control off",
+    };
     let mut labels = vec![on_off(control).to_string()];
     if compare {
         labels.push(on_off(!control).to_string());

@@ -171,6 +171,14 @@ fn bad_arguments_give_clear_errors() {
             "nonlinear",
         ],
         vec!["simulate", "models/three_beam.toml", "--torque-scale", "-1"],
+        // The perturbation report runs one path.
+        vec![
+            "report",
+            "models/three_beam.toml",
+            "--perturbation",
+            "--path",
+            "both",
+        ],
     ] {
         let o = flexmb()
             .current_dir(root())
@@ -1221,7 +1229,17 @@ theta_deg = [0.0, 0.0, 30.0]
 "#;
     std::fs::write(&model, text).unwrap();
     let out = dir.path().join("out");
-    run_ok(&["design", model.to_str().unwrap(), "--no-vibration"], &out);
+    // With the residual vibration (the default path, generated, has no code for this file: the
+    // shooting and the vibration fall back to the generic path and say so).
+    run_ok(&["design", model.to_str().unwrap()], &out);
+    let summary = std::fs::read_to_string(out.join("summary.txt")).unwrap();
+    assert!(
+        summary.contains(
+            "residual vibration, nonlinear model (generic path (there is no generated code for \
+             model `arm`)"
+        ),
+        "{summary}"
+    );
     let written = flexmb_runtime::model::Model::from_file(out.join("maneuver.toml")).unwrap();
     let j = 0.1 + 2.0 * 0.5f64.powi(2);
     let t = 2.0 * (30f64.to_radians() * j / 1.5).sqrt();
