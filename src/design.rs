@@ -550,14 +550,19 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             );
         }
         let (b, s) = (rows[0].1, rows[1].1);
-        let _ = writeln!(
-            w,
-            "  smoothed / bang-bang: energy left {:.3}, largest strain energy {:.3}, largest |q| \
-             {:.3}",
-            s.0 / b.0,
-            s.2 / b.2,
-            s.3 / b.3
-        );
+        if model.bodies.iter().all(|b| b.n_q() == 0) {
+            // Rigid bodies only: nothing vibrates, the energies left are round-off.
+            let _ = writeln!(w, "  smoothed / bang-bang: n/a (no elastic coordinates)");
+        } else {
+            let _ = writeln!(
+                w,
+                "  smoothed / bang-bang: energy left {:.3}, largest strain energy {:.3}, largest \
+                 |q| {:.3}",
+                s.0 / b.0,
+                s.2 / b.2,
+                s.3 / b.3
+            );
+        }
         write_vibration(&args.out, &vb, &vs, d.t_final)?;
     }
     std::fs::write(args.out.join("summary.txt"), &summary)?;
