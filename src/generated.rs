@@ -76,6 +76,27 @@ pub fn dynamics_for(
     factory_for(model, text, kind, opts)?.dynamics(model, opts)
 }
 
+/// The registry entry whose code this build has for solution `kind` of `model` (read from
+/// `text`; a perturbed one in first-order form `form`, `None`: the model's), its scene built
+/// once to check that it fits, or why there is none: what `simulate`, `report`, `check` and
+/// `design` ask before they pick the generated path. With the control off: the check needs the
+/// code, not the law (an LQR's design, seconds, runs once per run later).
+pub fn code_for(
+    model: &Model,
+    text: &str,
+    kind: SolutionKind,
+    form: Option<FirstOrderForm>,
+) -> Result<&'static (dyn SceneFactory + Sync), String> {
+    let off = Options {
+        control: Some(false),
+        first_order: form,
+        ..Options::default()
+    };
+    let f = factory_for(model, text, kind, &off)?;
+    f.dynamics(model, &off)?;
+    Ok(f)
+}
+
 /// The generated zero-order scene of `model` (read from `text`) as a system whose torque
 /// profiles the maneuver design replaces, or why there is none.
 pub fn zero_order_for(

@@ -176,11 +176,7 @@ pub(crate) fn report_path(
     if let Some(p) = args.path {
         return (p, format!("path: {} (--path {})", name(p), name(p)));
     }
-    let off = Options {
-        control: Some(false),
-        ..Options::default()
-    };
-    match flexmb::generated::dynamics_for(model, text, kind, &off) {
+    match flexmb::generated::code_for(model, text, kind, None) {
         Ok(_) => (
             ReportPath::Generated,
             format!("path: generated (the code built from the model file; {other_paths})"),

@@ -122,28 +122,21 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         "--path generic for the generic path",
     );
     println!("{path_note}");
-    // The generated code of solution `kind` (a perturbed one in first-order form `form`), or why
-    // there is none.
-    let generated_for = |kind: SolutionKind, form: Option<FirstOrderForm>| {
-        let o = Options {
-            control: Some(false),
-            first_order: form,
-            ..Options::default()
-        };
-        flexmb::generated::dynamics_for(&model, &text, kind, &o).map(|_| text.as_str())
-    };
     let gen_nl = match path {
         ReportPath::Generic => None,
         _ => Some(
-            generated_for(SolutionKind::Nonlinear, None)
+            flexmb::generated::code_for(&model, &text, SolutionKind::Nonlinear, None)
+                .map(|_| text.as_str())
                 .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?,
         ),
     };
     // Each first-order form on its own generated code where it has some (the CSV's
-    // `path_perturbed` says which path ran it).
-    let gen_pert = |form: FirstOrderForm| {
-        gen_nl.and_then(|_| generated_for(SolutionKind::Perturbed, Some(form)).ok())
-    };
+    // `path_perturbed` says which path ran it), looked up once.
+    let gen_pert = FORMS.map(|(form, _)| {
+        gen_nl.filter(|_| {
+            flexmb::generated::code_for(&model, &text, SolutionKind::Perturbed, Some(form)).is_ok()
+        })
+    });
     let path_name = |g: Option<&str>| if g.is_some() { "generated" } else { "generic" };
     // DOP853 at the model's tolerance: the elastic solutions are 3-5x cheaper with it than with
     // DP45, and the errors measured here are far above the integration error.
@@ -173,7 +166,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             gen_nl,
         );
         progress.finish();
-        for (form, form_name) in FORMS {
+        for (fi, (form, form_name)) in FORMS.into_iter().enumerate() {
             let progress = Progress::new(
                 quiet,
                 t_end,
@@ -188,13 +181,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 &settings,
                 &progress,
                 0,
-                gen_pert(form),
+                gen_pert[fi],
             );
             progress.finish();
             let mut row = Row {
                 scale,
                 form: form_name,
-                path_pert: path_name(gen_pert(form)),
+                path_pert: path_name(gen_pert[fi]),
                 path_nl: path_name(gen_nl),
                 abs: [f64::NAN; 3],
                 rel: [f64::NAN; 3],

@@ -340,10 +340,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     };
     let name = solution_name(args.solution);
 
-    // Without a law to run (zero order, no actuators, law "none") the setting is moot.
-    let moot = kind == SolutionKind::Zero
-        || model.actuators.is_empty()
-        || model.control.law == ControlLaw::None;
+    let moot = control_moot(&model, kind);
     let on_off = |c: bool| match (moot, c) {
         (true, _) => "control n/a",
         (false, true) => "control on",
@@ -368,21 +365,13 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         Some(PathArg::Generated) | None => {
             let text = std::fs::read_to_string(&args.model)
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
-            // With the control off: the check needs the code, not the law, and an LQR's
-            // design (seconds, with an observer more) runs once per run below.
-            let o = Options {
-                first_order,
-                control: Some(false),
-                ..Options::default()
-            };
-            match flexmb::generated::dynamics_for(&model, &text, kind, &o) {
-                Ok(_) => (
+            match flexmb::generated::code_for(&model, &text, kind, first_order) {
+                Ok(f) => (
                     Some(text),
                     format!(
                         "generated (the code built from {}{})",
                         // The file it was built from (a copy of its text matches too).
-                        flexmb::generated::find(&model.name)
-                            .map_or("the model file", |f| f.source()),
+                        f.source(),
                         if args.path.is_none() {
                             "; --path generic for the reference"
                         } else {
@@ -657,6 +646,14 @@ pub fn difference_report(model: &Model, pert: &Run, nl: &Run) -> String {
     s
 }
 
+/// Whether `--control` is moot for solution `kind` of `model`: no law runs (the zero order, no
+/// actuators, law "none").
+fn control_moot(model: &Model, kind: SolutionKind) -> bool {
+    kind == SolutionKind::Zero
+        || model.actuators.is_empty()
+        || model.control.law == ControlLaw::None
+}
+
 /// The summary of one run (see `flexmb simulate`).
 fn print_run(
     s: &mut String,
@@ -668,11 +665,7 @@ fn print_run(
     (rtol, atol, dt): (f64, f64, f64),
 ) -> std::fmt::Result {
     let last = r.samples.last().expect("the grid has at least one point");
-    // Without a law to run (zero order, no actuators, law "none") the control setting is moot.
-    if kind == SolutionKind::Zero
-        || model.actuators.is_empty()
-        || model.control.law == ControlLaw::None
-    {
+    if control_moot(model, kind) {
         writeln!(s, "run ({file}):")?;
     } else {
         writeln!(
@@ -910,14 +903,9 @@ pub fn check(path: &Path) -> Result<()> {
     if model.simulation.geometric_stiffening {
         writeln!(s, "  geometric (centrifugal) stiffening of the beams: on")?;
     }
-    // Which solutions `simulate` steps on generated code by default (the control off: the check
-    // needs the code, not an LQR design).
+    // Which solutions `simulate` steps on generated code by default.
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let off = Options {
-        control: Some(false),
-        ..Options::default()
-    };
     let (mut have, mut why) = (Vec::new(), Vec::new());
     for kind in flexmb::generated::SOLUTIONS {
         let name = match kind {
@@ -928,7 +916,7 @@ pub fn check(path: &Path) -> Result<()> {
             },
             SolutionKind::Nonlinear => "nonlinear".to_string(),
         };
-        match flexmb::generated::dynamics_for(&model, &text, kind, &off) {
+        match flexmb::generated::code_for(&model, &text, kind, None) {
             Ok(_) => have.push(name),
             Err(e) => why.push((name, flexmb::generated::reason_only(&e).to_string())),
         }
