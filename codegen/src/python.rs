@@ -74,12 +74,6 @@ pub fn provision(dir: &Path) -> Result<Python, CodegenError> {
     if has_casadi(&own)? {
         return Ok(own);
     }
-    println!(
-        "cargo:warning=flexmb-codegen: installing the pinned casadi=={} (python/requirements.txt) \
-         into {} with `{program} -m pip` (once; not system-wide)",
-        pinned_casadi(),
-        dir.display()
-    );
     // Install beside, then rename: two builds at once never see a half-installed copy.
     let tmp = dir.with_extension(format!("tmp{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
@@ -128,6 +122,14 @@ pub fn provision(dir: &Path) -> Result<Python, CodegenError> {
             dir.display()
         )));
     }
+    // Said once it is done, in the past tense: cargo shows a build script's warnings again on
+    // every later build that does not rerun it, where "installing" would be untrue.
+    println!(
+        "cargo:warning=flexmb-codegen: the build installed the pinned casadi=={} \
+         (python/requirements.txt) into {} with `{program} -m pip` (once; not system-wide)",
+        pinned_casadi(),
+        dir.display()
+    );
     Ok(local)
 }
 

@@ -233,6 +233,41 @@ struct Backward<'a> {
     r: f64,
     feedforward: bool,
     n: usize,
+    /// Work matrices of [`Backward::rhs`], kept between calls: a design evaluates it tens of
+    /// thousands of times on `n x n` matrices, and temporaries made it mostly allocation
+    /// and copying.
+    work: RiccatiWork,
+}
+
+/// The work memory of [`Backward::rhs`] (see there).
+struct RiccatiWork {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    d: DVector<f64>,
+    p: DMatrix<f64>,
+    pa: DMatrix<f64>,
+    pb: DMatrix<f64>,
+    bt_p: DMatrix<f64>,
+    dp: DMatrix<f64>,
+    bt_s: DVector<f64>,
+    ds: DVector<f64>,
+}
+
+impl RiccatiWork {
+    fn new(n: usize, n_u: usize) -> RiccatiWork {
+        RiccatiWork {
+            a: DMatrix::zeros(n, n),
+            b: DMatrix::zeros(n, n_u),
+            d: DVector::zeros(n),
+            p: DMatrix::zeros(n, n),
+            pa: DMatrix::zeros(n, n),
+            pb: DMatrix::zeros(n, n_u),
+            bt_p: DMatrix::zeros(n_u, n),
+            dp: DMatrix::zeros(n, n),
+            bt_s: DVector::zeros(n_u),
+            ds: DVector::zeros(n),
+        }
+    }
 }
 
 /// `A, B, d` at `t` from the table, linear in time between grid points.
@@ -248,17 +283,6 @@ pub(crate) fn interpolate(
         &s0.b * (1.0 - w) + &s1.b * w,
         &s0.d * (1.0 - w) + &s1.d * w,
     )
-}
-
-impl Backward<'_> {
-    fn at(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
-        interpolate(self.times, self.sys, t)
-    }
-    /// `Q(t)`, linear between grid points.
-    fn weight(&self, t: f64) -> DMatrix<f64> {
-        let (k, k1, w) = bracket(self.times, t);
-        &self.q[k] * (1.0 - w) + &self.q[k1] * w
-    }
 }
 
 /// Grid interval `(k, k + 1)` holding `t` (clamped to the table) and the weight of `k + 1`.
@@ -279,20 +303,59 @@ impl Dynamics for Backward<'_> {
     fn dim(&self) -> usize {
         self.n * self.n + self.n
     }
+    /// `-P' = A^T P + P A - P B R^-1 B^T P + Q` and `-s' = (A - B K)^T s + P d` in place, on
+    /// the work matrices: with `P` symmetric, `A^T P = (P A)^T`, so one `n^3` product is
+    /// made where the equation reads two, and `(A - B K)^T s = A^T s - K^T (B^T s)` needs no
+    /// `n x n` matrix at all.
     fn rhs(&mut self, tau: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
         let n = self.n;
         let t = self.t_end - tau;
-        let (a, b, d) = self.at(t);
-        let p = DMatrix::from_column_slice(n, n, &y[..n * n]);
-        let p = (&p + p.transpose()) * 0.5;
-        let s = DVector::from_column_slice(&y[n * n..]);
-        let bt_p = b.transpose() * &p;
-        let k = &bt_p / self.r;
-        let dp = a.transpose() * &p + &p * &a - bt_p.transpose() * &k + self.weight(t);
+        let (k0, k1, w) = bracket(self.times, t);
+        let (s0, s1) = (&self.sys[k0], &self.sys[k1]);
+        let RiccatiWork {
+            a,
+            b,
+            d,
+            p,
+            pa,
+            pb,
+            bt_p,
+            dp,
+            bt_s,
+            ds,
+        } = &mut self.work;
+        // A, B, d at t, linear between grid points (as `interpolate`).
+        a.zip_zip_apply(&s0.a, &s1.a, |v, x, z| *v = x * (1.0 - w) + z * w);
+        b.zip_zip_apply(&s0.b, &s1.b, |v, x, z| *v = x * (1.0 - w) + z * w);
+        d.zip_zip_apply(&s0.d, &s1.d, |v, x, z| *v = x * (1.0 - w) + z * w);
+        // P from the state, symmetrized: the integrator's error does not keep it symmetric.
+        let y_p = &y[..n * n];
+        for (j, col) in p.as_mut_slice().chunks_exact_mut(n).enumerate() {
+            for (i, v) in col.iter_mut().enumerate() {
+                *v = 0.5 * (y_p[i + n * j] + y_p[j + n * i]);
+            }
+        }
+        pa.gemm(1.0, p, a, 0.0);
+        pb.gemm(1.0, p, b, 0.0);
+        pb.transpose_to(bt_p);
+        // dp = P A + (P A)^T - (P B) (B^T P) / r + Q(t)
+        dp.gemm(-1.0 / self.r, pb, bt_p, 0.0);
+        let (q0, q1) = (self.q[k0].as_slice(), self.q[k1].as_slice());
+        let pa = pa.as_slice();
+        for (j, col) in dp.as_mut_slice().chunks_exact_mut(n).enumerate() {
+            for (i, v) in col.iter_mut().enumerate() {
+                let ij = i + n * j;
+                *v += pa[ij] + pa[j + n * i] + (q0[ij] * (1.0 - w) + q1[ij] * w);
+            }
+        }
         dy[..n * n].copy_from_slice(dp.as_slice());
         if self.feedforward {
-            let acl = &a - &b * &k;
-            let ds = acl.transpose() * &s + &p * &d;
+            let s = nalgebra::DVectorView::from_slice(&y[n * n..], n);
+            // ds = A^T s - K^T (B^T s) + P d, K^T = P B / r
+            bt_s.gemv_tr(1.0, b, &s, 0.0);
+            ds.gemv_tr(1.0, a, &s, 0.0);
+            ds.gemv(-1.0 / self.r, pb, bt_s, 1.0);
+            ds.gemv(1.0, p, d, 1.0);
             dy[n * n..].copy_from_slice(ds.as_slice());
         } else {
             dy[n * n..].iter_mut().for_each(|v| *v = 0.0);
@@ -353,6 +416,7 @@ pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsErro
         r: w.r,
         feedforward: w.feedforward,
         n,
+        work: RiccatiWork::new(n, systems.first().map_or(0, |s| s.b.ncols())),
     };
     let mut y0 = vec![0.0; n * n + n];
     y0[..n * n].copy_from_slice(q[q.len() - 1].as_slice());

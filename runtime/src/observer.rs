@@ -140,27 +140,49 @@ struct Dual<'a> {
     v_inv: DVector<f64>,
     w: f64,
     n: usize,
+    /// Work matrices of [`Dual::rhs`], kept between calls (as the LQR's backward Riccati
+    /// equation: tens of thousands of `n x n` evaluations per design): `A(t)`, `S`, `A S`,
+    /// `C S`, `V^-1 C S`, `(C S)^T`.
+    work: [DMatrix<f64>; 6],
 }
 
 impl Dynamics for Dual<'_> {
     fn dim(&self) -> usize {
         self.n * self.n
     }
+    /// `S' = A S + S A^T - S C^T V^-1 C S + W` in place: with `S` symmetric, `S A^T = (A S)^T`,
+    /// so one `n^3` product where the equation reads two.
     fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
         let n = self.n;
-        let (a, _, _) = interpolate(self.times, self.sys, t);
-        let s = DMatrix::from_column_slice(n, n, y);
-        let s = (&s + s.transpose()) * 0.5;
-        let cs = self.c * &s;
-        let mut vcs = cs.clone();
+        let (k0, k1, w) = bracket(self.times, t);
+        let (a0, a1) = (&self.sys[k0].a, &self.sys[k1].a);
+        let [a, s, as_, cs, vcs, cs_t] = &mut self.work;
+        a.zip_zip_apply(a0, a1, |v, x, z| *v = x * (1.0 - w) + z * w);
+        // S from the state, symmetrized: the integrator's error does not keep it symmetric.
+        for (j, col) in s.as_mut_slice().chunks_exact_mut(n).enumerate() {
+            for (i, v) in col.iter_mut().enumerate() {
+                *v = 0.5 * (y[i + n * j] + y[j + n * i]);
+            }
+        }
+        as_.gemm(1.0, a, s, 0.0);
+        cs.gemm(1.0, self.c, s, 0.0);
+        vcs.copy_from(cs);
         for (i, mut r) in vcs.row_iter_mut().enumerate() {
             r *= self.v_inv[i];
         }
-        let mut ds = &a * &s + &s * a.transpose() - cs.transpose() * vcs;
-        for i in n / 2..n {
-            ds[(i, i)] += self.w;
+        // dy = -(C S)^T V^-1 C S, then + A S + (A S)^T + W
+        cs.transpose_to(cs_t);
+        let mut ds = nalgebra::DMatrixViewMut::from_slice(dy, n, n);
+        ds.gemm(-1.0, cs_t, vcs, 0.0);
+        let as_ = as_.as_slice();
+        for (j, col) in dy.chunks_exact_mut(n).enumerate() {
+            for (i, v) in col.iter_mut().enumerate() {
+                *v += as_[i + n * j] + as_[j + n * i];
+            }
         }
-        dy.copy_from_slice(ds.as_slice());
+        for i in n / 2..n {
+            dy[i + n * i] += self.w;
+        }
         Ok(())
     }
     fn breakpoints(&self) -> Vec<f64> {
@@ -256,6 +278,11 @@ impl Design {
             v_inv: v_inv.clone(),
             w: w.process,
             n,
+            work: std::array::from_fn(|k| match k {
+                0..3 => DMatrix::zeros(n, n),
+                3 | 4 => DMatrix::zeros(c.nrows(), n),
+                _ => DMatrix::zeros(n, c.nrows()),
+            }),
         };
         let y0 = DMatrix::<f64>::identity(n, n) * w.initial;
         let (ut, idx) = unique(&self.times);
