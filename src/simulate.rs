@@ -42,6 +42,9 @@ pub struct Run {
     pub x_end: Vec<f64>,
     pub stats: Stats,
     pub wall: Duration,
+    /// The part of `wall` spent building the solution before its first step (the scene, and
+    /// an LQR's or an observer's design: seconds, where the stepping may take milliseconds).
+    pub setup: Duration,
     /// Whether the out-of-plane coordinates were held at zero.
     pub planar: bool,
     /// The law's own state at every sample (an observer's estimate `x^` of the first-order
@@ -190,6 +193,7 @@ pub(crate) fn run_one(
         dynamics = flexmb::generated::dynamics_for(model, text, kind, opts)?;
         planar |= model.is_planar();
     }
+    let setup = start.elapsed();
     let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
     let mut x_end = x0.as_slice().to_vec();
     // The plant's dimension: what the state holds after it is the law's state (an observer's
@@ -267,6 +271,7 @@ pub(crate) fn run_one(
         x_end,
         stats,
         wall: start.elapsed(),
+        setup,
         planar,
         estimate,
         estimate_names,
@@ -746,7 +751,19 @@ fn print_run(
     if let Some(t) = st.stiff_at {
         writeln!(s, "  {}", stiff_warning(t))?;
     }
-    writeln!(s, "  wall time: {:.3} s", r.wall.as_secs_f64())?;
+    writeln!(
+        s,
+        "  wall time: {:.3} s ({:.3} s of it building the solution{})",
+        r.wall.as_secs_f64(),
+        r.setup.as_secs_f64(),
+        // As `solution::actuator_law`: an LQR (and its observer) is designed for the run
+        // with the control on; the other run finds it made.
+        if r.control && kind != SolutionKind::Zero && model.control.law == ControlLaw::Lqr {
+            ", the LQR's design included"
+        } else {
+            ""
+        }
+    )?;
     Ok(())
 }
 

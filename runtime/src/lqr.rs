@@ -709,3 +709,73 @@ pub fn elastic_energy(
     }
     e
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A deterministic pseudo-random matrix with entries in [-1, 1).
+    pub(crate) fn noise(r: usize, c: usize, seed: u64) -> DMatrix<f64> {
+        let mut z = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        DMatrix::from_fn(r, c, |_, _| {
+            z ^= z << 13;
+            z ^= z >> 7;
+            z ^= z << 17;
+            (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        })
+    }
+
+    /// `Backward::rhs` (in place, one `n^3` product) against the Riccati and adjoint equations
+    /// as the module writes them, with every product formed, between two table points, on a
+    /// `P` that is not quite symmetric (as the integrator hands it over).
+    #[test]
+    fn the_in_place_riccati_rhs_is_the_equation() {
+        let (n, nu) = (7, 2);
+        let sys: Vec<OpenLoop> = (0..2)
+            .map(|k| OpenLoop {
+                a: noise(n, n, 1 + k),
+                b: noise(n, nu, 3 + k),
+                d: noise(n, 1, 5 + k).column(0).into_owned(),
+            })
+            .collect();
+        let q: Vec<DMatrix<f64>> = (0..2)
+            .map(|k| {
+                let m = noise(n, n, 7 + k);
+                &m * m.transpose()
+            })
+            .collect();
+        let times = [0.0, 1.0];
+        let (r, t_end, tau) = (0.3, 1.0, 0.4);
+        let mut back = Backward {
+            switches: &[],
+            t_end,
+            times: &times,
+            sys: &sys,
+            q: &q,
+            r,
+            feedforward: true,
+            n,
+            work: RiccatiWork::new(n, nu),
+        };
+        let sym = noise(n, n, 11);
+        let p_in = &sym * sym.transpose() + noise(n, n, 12) * 1e-9;
+        let s = noise(n, 1, 13).column(0).into_owned();
+        let mut y = p_in.as_slice().to_vec();
+        y.extend(s.iter());
+        let mut dy = vec![0.0; n * n + n];
+        back.rhs(tau, &y, &mut dy).unwrap();
+        let t = t_end - tau;
+        let (a, b, d) = interpolate(&times, &sys, t);
+        let p = (&p_in + p_in.transpose()) * 0.5;
+        let k = b.transpose() * &p / r;
+        let qt = &q[0] * (1.0 - t) + &q[1] * t;
+        let dp = a.transpose() * &p + &p * &a - &p * &b * &k + qt;
+        let ds = (&a - &b * &k).transpose() * &s + &p * &d;
+        let scale = dp.amax().max(ds.amax());
+        let worst = (0..n * n)
+            .map(|i| (dy[i] - dp[i]).abs())
+            .chain((0..n).map(|i| (dy[n * n + i] - ds[i]).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(worst < 1e-14 * scale, "{worst} of {scale}");
+    }
+}

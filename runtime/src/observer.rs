@@ -694,3 +694,57 @@ impl ActuatorLaw for OutputFeedback {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lqr::tests::noise;
+
+    /// `Dual::rhs` (in place, one `n^3` product) against the dual Riccati equation with every
+    /// product formed, `S' = A S + S A^T - S C^T V^-1 C S + W` (`W` on the rates), between two
+    /// table points, on an `S` that is not quite symmetric.
+    #[test]
+    fn the_in_place_dual_riccati_rhs_is_the_equation() {
+        let (n, m) = (8, 3);
+        let sys: Vec<OpenLoop> = (0..2)
+            .map(|k| OpenLoop {
+                a: noise(n, n, 21 + k),
+                b: DMatrix::zeros(n, 1),
+                d: DVector::zeros(n),
+            })
+            .collect();
+        let c = noise(m, n, 23);
+        let v_inv = DVector::from_fn(m, |i, _| 1.0 + i as f64);
+        let times = [0.0, 2.0];
+        let mut dual = Dual {
+            switches: &[],
+            times: &times,
+            sys: &sys,
+            c: &c,
+            v_inv: v_inv.clone(),
+            w: 0.7,
+            n,
+            work: std::array::from_fn(|k| match k {
+                0..3 => DMatrix::zeros(n, n),
+                3 | 4 => DMatrix::zeros(m, n),
+                _ => DMatrix::zeros(n, m),
+            }),
+        };
+        let sym = noise(n, n, 25);
+        let s_in = &sym * sym.transpose() + noise(n, n, 26) * 1e-9;
+        let mut dy = vec![0.0; n * n];
+        let t = 0.5;
+        dual.rhs(t, s_in.as_slice(), &mut dy).unwrap();
+        let a = &sys[0].a * (1.0 - t / 2.0) + &sys[1].a * (t / 2.0);
+        let s = (&s_in + s_in.transpose()) * 0.5;
+        let mut ds = &a * &s + &s * a.transpose()
+            - &s * c.transpose() * DMatrix::from_diagonal(&v_inv) * &c * &s;
+        for i in n / 2..n {
+            ds[(i, i)] += 0.7;
+        }
+        let worst = (0..n * n)
+            .map(|i| (dy[i] - ds[i]).abs())
+            .fold(0.0f64, f64::max);
+        assert!(worst < 1e-14 * ds.amax(), "{worst} of {}", ds.amax());
+    }
+}
