@@ -247,10 +247,8 @@ struct RiccatiWork {
     p: DMatrix<f64>,
     pa: DMatrix<f64>,
     pb: DMatrix<f64>,
-    bt_p: DMatrix<f64>,
+    k: DMatrix<f64>,
     dp: DMatrix<f64>,
-    bt_s: DVector<f64>,
-    ds: DVector<f64>,
 }
 
 impl RiccatiWork {
@@ -262,10 +260,8 @@ impl RiccatiWork {
             p: DMatrix::zeros(n, n),
             pa: DMatrix::zeros(n, n),
             pb: DMatrix::zeros(n, n_u),
-            bt_p: DMatrix::zeros(n_u, n),
+            k: DMatrix::zeros(n_u, n),
             dp: DMatrix::zeros(n, n),
-            bt_s: DVector::zeros(n_u),
-            ds: DVector::zeros(n),
         }
     }
 }
@@ -303,10 +299,11 @@ impl Dynamics for Backward<'_> {
     fn dim(&self) -> usize {
         self.n * self.n + self.n
     }
-    /// `-P' = A^T P + P A - P B R^-1 B^T P + Q` and `-s' = (A - B K)^T s + P d` in place, on
-    /// the work matrices: with `P` symmetric, `A^T P = (P A)^T`, so one `n^3` product is
-    /// made where the equation reads two, and `(A - B K)^T s = A^T s - K^T (B^T s)` needs no
-    /// `n x n` matrix at all.
+    /// `-P' = A^T P + P A - P B R^-1 B^T P + Q` and `-s' = (A - B K)^T s + P d` on the work
+    /// matrices. With `P` symmetric, `A^T P = (P A)^T` and `B^T P = (P B)^T`, so one `n^3`
+    /// product is made where the equation reads two. Every entry is the same floating-point
+    /// expression, in the same order, as the equations' matrix products (the tests check it):
+    /// the design does not move with this speed-up.
     fn rhs(&mut self, tau: f64, y: &[f64], dy: &mut [f64]) -> Result<(), DynamicsError> {
         let n = self.n;
         let t = self.t_end - tau;
@@ -319,10 +316,8 @@ impl Dynamics for Backward<'_> {
             p,
             pa,
             pb,
-            bt_p,
+            k,
             dp,
-            bt_s,
-            ds,
         } = &mut self.work;
         // A, B, d at t, linear between grid points (as `interpolate`).
         a.zip_zip_apply(&s0.a, &s1.a, |v, x, z| *v = x * (1.0 - w) + z * w);
@@ -337,25 +332,25 @@ impl Dynamics for Backward<'_> {
         }
         pa.gemm(1.0, p, a, 0.0);
         pb.gemm(1.0, p, b, 0.0);
-        pb.transpose_to(bt_p);
-        // dp = P A + (P A)^T - (P B) (B^T P) / r + Q(t)
-        dp.gemm(-1.0 / self.r, pb, bt_p, 0.0);
+        // K = B^T P / r = (P B)^T / r
+        pb.transpose_to(k);
+        *k /= self.r;
+        // dp = (P A)^T + P A - (P B) K + Q(t)
+        dp.gemm(1.0, pb, k, 0.0);
         let (q0, q1) = (self.q[k0].as_slice(), self.q[k1].as_slice());
         let pa = pa.as_slice();
         for (j, col) in dp.as_mut_slice().chunks_exact_mut(n).enumerate() {
             for (i, v) in col.iter_mut().enumerate() {
                 let ij = i + n * j;
-                *v += pa[ij] + pa[j + n * i] + (q0[ij] * (1.0 - w) + q1[ij] * w);
+                *v = ((pa[j + n * i] + pa[ij]) - *v) + (q0[ij] * (1.0 - w) + q1[ij] * w);
             }
         }
         dy[..n * n].copy_from_slice(dp.as_slice());
         if self.feedforward {
-            let s = nalgebra::DVectorView::from_slice(&y[n * n..], n);
-            // ds = A^T s - K^T (B^T s) + P d, K^T = P B / r
-            bt_s.gemv_tr(1.0, b, &s, 0.0);
-            ds.gemv_tr(1.0, a, &s, 0.0);
-            ds.gemv(-1.0 / self.r, pb, bt_s, 1.0);
-            ds.gemv(1.0, p, d, 1.0);
+            // n^2 n_u: cheap beside P A.
+            let s = DVector::from_column_slice(&y[n * n..]);
+            let acl = &*a - &*b * &*k;
+            let ds = acl.transpose() * &s + &*p * &*d;
             dy[n * n..].copy_from_slice(ds.as_slice());
         } else {
             dy[n * n..].iter_mut().for_each(|v| *v = 0.0);
@@ -776,6 +771,6 @@ pub(crate) mod tests {
             .map(|i| (dy[i] - dp[i]).abs())
             .chain((0..n).map(|i| (dy[n * n + i] - ds[i]).abs()))
             .fold(0.0f64, f64::max);
-        assert!(worst < 1e-14 * scale, "{worst} of {scale}");
+        assert!(worst == 0.0, "{worst} of {scale}");
     }
 }
