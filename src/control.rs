@@ -54,12 +54,12 @@ pub struct ControlArgs {
     /// Print nothing but errors and the results.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Which code runs the perturbed and nonlinear cases: the model's generated scenes (when
-    /// the file is one of models/ and was built; otherwise the generic path, and the output
-    /// says why) or the generic path. The designs and the runs on the design's table are the
-    /// same on both.
-    #[arg(long, value_enum, default_value_t = PathArg::Generated)]
-    pub path: PathArg,
+    /// Which code runs the perturbed and nonlinear cases: `generated` (the model's generated
+    /// scenes; an error when this build has none for the file as it is now) or `generic`.
+    /// Default: the generated scenes when the build has them, else the generic path, and the
+    /// output says why. The designs and the runs on the design's table are the same on both.
+    #[arg(long, value_enum)]
+    pub path: Option<PathArg>,
 }
 
 /// One case of the comparison.
@@ -179,8 +179,8 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     // The path of the cases: the generated scenes of the file when it has them (checked up
     // front with the control off: the check needs the code, not the law).
     let (generated, path_note) = match args.path {
-        PathArg::Generic => (None, "generic path (--path generic)".to_string()),
-        PathArg::Generated => {
+        Some(PathArg::Generic) => (None, "generic path (--path generic)".to_string()),
+        Some(PathArg::Generated) | None => {
             let text = std::fs::read_to_string(&args.model)
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
             let off = Options {
@@ -196,6 +196,8 @@ pub fn run(args: &ControlArgs) -> Result<()> {
                 flexmb::generated::dynamics_for(&model, &text, k, &off).map(drop)
             }) {
                 Ok(()) => (Some(text), "generated path".to_string()),
+                // Asked for by name: as `flexmb simulate --path generated`, an error.
+                Err(why) if args.path.is_some() => bail!("{why}"),
                 Err(why) => (
                     None,
                     format!("generic path ({})", flexmb::generated::reason_only(&why)),

@@ -30,11 +30,12 @@ pub struct DesignArgs {
     /// Output directory (created if missing).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
-    /// Which implementation shoots (the zero-order equations of the design; `generated` falls
-    /// back to the generic path, saying so in summary.txt, when the model has no generated code
-    /// built from this file) and runs the nonlinear residual-vibration comparison.
-    #[arg(long, value_enum, default_value_t = PathArg::Generated)]
-    pub path: PathArg,
+    /// Which implementation shoots (the zero-order equations of the design) and runs the
+    /// nonlinear residual-vibration comparison: `generated` (an error when this build has no
+    /// generated code for the file as it is now) or `generic`. Default: the generated code
+    /// when the build has it, else the generic path, saying so in summary.txt.
+    #[arg(long, value_enum)]
+    pub path: Option<PathArg>,
     /// Seconds simulated after the maneuver ends, for the residual vibration.
     #[arg(long, default_value_t = 6.0)]
     pub after: f64,
@@ -129,16 +130,16 @@ struct Vibration {
 }
 
 /// The generated nonlinear scene of the model file a design started from (`model`, read from
-/// `text`) under `--path generated` (the default), or `None` with the reason: the residual
+/// `text`) under the default path or `--path generated`, or `None` with the reason: the residual
 /// vibration then runs on the generic path, as the shooting does.
 fn vibration_scene(
-    path: PathArg,
+    path: Option<PathArg>,
     model: &Model,
     text: &str,
 ) -> (Option<&'static (dyn SceneFactory + Sync)>, String) {
     match path {
-        PathArg::Generic => (None, "generic path (--path generic)".to_string()),
-        PathArg::Generated => match flexmb::generated::find(&model.name) {
+        Some(PathArg::Generic) => (None, "generic path (--path generic)".to_string()),
+        Some(PathArg::Generated) | None => match flexmb::generated::find(&model.name) {
             Some(f) if source_hash(text) == f.source_hash() => {
                 (Some(f), "generated path".to_string())
             }
@@ -381,12 +382,15 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     // checked against the generic path to 1e-12 in tests/generated.rs), else on the generic one.
     let generic = maneuver::Shooter::new(&model).map_err(|e| anyhow!(e))?;
     let (shooter, shooting_on) = match args.path {
-        PathArg::Generic => (generic, "generic path (--path generic)".to_string()),
-        PathArg::Generated => match flexmb::generated::zero_order_for(&model, &text) {
+        Some(PathArg::Generic) => (generic, "generic path (--path generic)".to_string()),
+        Some(PathArg::Generated) | None => match flexmb::generated::zero_order_for(&model, &text) {
             Ok(run) => (
                 generic.with_run(run).map_err(|e| anyhow!(e))?,
                 "generated zero-order scene".to_string(),
             ),
+            // Asked for by name: as `flexmb simulate --path generated`, an error, before the
+            // design (the vibration's scene comes from the same file, so it has one too).
+            Err(why) if args.path.is_some() => bail!("{why}"),
             Err(why) => (
                 generic,
                 format!("generic path ({})", flexmb::generated::reason_only(&why)),

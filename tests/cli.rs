@@ -416,6 +416,40 @@ fn perturbed_with_compare_nonlinear_reports_the_difference() {
     assert!(out.path().join("perturbed_vs_nonlinear_beam1.png").exists());
 }
 
+/// `control` and `design` treat an explicit `--path generated` as `simulate` does: a file without
+/// generated code in this build (a shipped model under another name) is an error that says why,
+/// before any design or run; without `--path` they fall back to the generic path.
+#[test]
+fn control_and_design_with_path_generated_need_the_code() {
+    let dir = tempfile::tempdir().unwrap();
+    for (cmd, file, name) in [
+        (
+            "control",
+            "models/control/three_beam_lqr.toml",
+            "three_beam_lqr",
+        ),
+        ("design", "models/three_beam.toml", "three_beam"),
+    ] {
+        let text = std::fs::read_to_string(root().join(file)).unwrap();
+        let renamed = text.replacen(&format!("name = \"{name}\""), "name = \"elsewhere\"", 1);
+        assert_ne!(text, renamed, "{file} names its model `{name}`");
+        let model = dir.path().join(format!("{cmd}.toml"));
+        std::fs::write(&model, renamed).unwrap();
+        let o = flexmb()
+            .args([cmd, model.to_str().unwrap(), "--path", "generated", "--out"])
+            .arg(dir.path().join(cmd))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{cmd}: {err}");
+        assert!(
+            err.contains("no generated code for model `elsewhere`")
+                && err.contains("or use --path generic"),
+            "{cmd}: {err}"
+        );
+    }
+}
+
 #[test]
 fn path_generated_without_generated_code_names_the_model() {
     let dir = tempfile::tempdir().unwrap();
