@@ -503,7 +503,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         )?);
     }
 
-    if !args.quiet {
+    // The summary: on stdout (unless --quiet) and in summary.txt (always, so that a quiet run
+    // still records which path stepped it and its statistics).
+    {
+        use std::fmt::Write as _;
+        let mut text = String::new();
         let elastic = kind != SolutionKind::Zero;
         let nl = elastic.then(|| Nonlinear::new(&model));
         let control_note = if kind == SolutionKind::Zero {
@@ -524,15 +528,17 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 if model.control.enabled { "on" } else { "off" }
             )
         };
-        println!(
+        writeln!(
+            text,
             "flexmb: {} ({} bodies), solution {name}, {} over [0, {t_end}] s, {control_note}, \
              torque scale {torque_scale}",
             model.name,
             model.bodies.len(),
             method.name()
-        );
-        println!("path: {path_note}");
-        println!(
+        )?;
+        writeln!(text, "path: {path_note}")?;
+        writeln!(
+            text,
             "planar scene: {}",
             if main.planar {
                 "yes (out-of-plane coordinates held at zero)"
@@ -542,7 +548,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             } else {
                 "no (full 3-D)"
             }
-        );
+        )?;
         let mut runs = vec![(&main, "states.csv".to_string())];
         if let Some(o) = &other {
             runs.push((
@@ -563,12 +569,19 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 &file,
                 (rtol, atol, dt),
             )?;
-            print!("{s}");
+            text.push_str(&s);
         }
         if let Some(r) = &reference {
-            print!("{}", difference_report(&model, &main, r));
+            text.push_str(&difference_report(&model, &main, r));
         }
-        println!("wrote: {}", written.join(", "));
+        let summary = args.out.join("summary.txt");
+        std::fs::write(&summary, &text)
+            .with_context(|| format!("cannot write {}", summary.display()))?;
+        written.push(summary.display().to_string());
+        if !args.quiet {
+            print!("{text}");
+            println!("wrote: {}", written.join(", "));
+        }
     }
     Ok(())
 }

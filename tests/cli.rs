@@ -51,6 +51,22 @@ fn simulate_three_beam_zero_writes_states_and_figures() {
     ] {
         assert!(stdout.contains(s), "{stdout}");
     }
+    // The same summary is in summary.txt: stdout is it and then the `wrote:` line.
+    let file = std::fs::read_to_string(out.path().join("summary.txt")).unwrap();
+    assert!(stdout.starts_with(&file), "{file}\nvs\n{stdout}");
+    assert!(stdout[file.len()..].starts_with("wrote: ") && stdout.contains("summary.txt"));
+    // Under --quiet nothing is printed, and summary.txt still says which path stepped it.
+    let quiet = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args(["simulate", "models/three_beam.toml", "--path", "generic"])
+        .args(["--t-end", "1", "--no-plots", "--quiet", "--out"])
+        .arg(quiet.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success() && o.stdout.is_empty());
+    let file = std::fs::read_to_string(quiet.path().join("summary.txt")).unwrap();
+    assert!(file.contains("path: generic (--path generic)"), "{file}");
     let generic = tempfile::tempdir().unwrap();
     let summary = run_ok(
         &[
