@@ -197,7 +197,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             }) {
                 Ok(()) => (Some(text), "generated path".to_string()),
                 // Asked for by name: as `flexmb simulate --path generated`, an error.
-                Err(why) if args.path.is_some() => bail!("{why}"),
+                Err(why) if args.path.is_some() => bail!("{}: {why}", args.model.display()),
                 Err(why) => (
                     None,
                     format!("generic path ({})", flexmb::generated::reason_only(&why)),

@@ -390,7 +390,7 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             ),
             // Asked for by name: as `flexmb simulate --path generated`, an error, before the
             // design (the vibration's scene comes from the same file, so it has one too).
-            Err(why) if args.path.is_some() => bail!("{why}"),
+            Err(why) if args.path.is_some() => bail!("{}: {why}", args.model.display()),
             Err(why) => (
                 generic,
                 format!("generic path ({})", flexmb::generated::reason_only(&why)),

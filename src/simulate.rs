@@ -771,10 +771,12 @@ fn print_run(
         r.setup.as_secs_f64(),
         // As `solution::actuator_law`: an LQR (and its observer) is designed for the run
         // with the control on; the other run finds it made.
-        if r.control && kind != SolutionKind::Zero && model.control.law == ControlLaw::Lqr {
-            ", the LQR's design included"
-        } else {
+        if !(r.control && kind != SolutionKind::Zero && model.control.law == ControlLaw::Lqr) {
             ""
+        } else if model.lqr.as_ref().is_some_and(|l| l.observer.is_some()) {
+            ", the LQR's and the observer's designs included"
+        } else {
+            ", the LQR's design included"
         }
     )?;
     Ok(())

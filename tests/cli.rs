@@ -433,8 +433,9 @@ fn perturbed_with_compare_nonlinear_reports_the_difference() {
 }
 
 /// `control` and `design` treat an explicit `--path generated` as `simulate` does: a file without
-/// generated code in this build (a shipped model under another name) is an error that says why,
-/// before any design or run; without `--path` they fall back to the generic path.
+/// generated code in this build (a shipped model under another name) is an error that names the
+/// file and says why, before any design or run. (Without `--path` they fall back to the generic
+/// path: `design_turns_a_link_on_a_fixed_base_in_the_textbook_time` runs that.)
 #[test]
 fn control_and_design_with_path_generated_need_the_code() {
     let dir = tempfile::tempdir().unwrap();
@@ -459,7 +460,8 @@ fn control_and_design_with_path_generated_need_the_code() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{cmd}: {err}");
         assert!(
-            err.contains("no generated code for model `elsewhere`")
+            err.contains(&format!("{}: ", model.display()))
+                && err.contains("no generated code for model `elsewhere`")
                 && err.contains("or use --path generic"),
             "{cmd}: {err}"
         );

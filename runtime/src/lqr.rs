@@ -721,11 +721,14 @@ pub(crate) mod tests {
     }
 
     /// `Backward::rhs` (in place, one `n^3` product) against the Riccati and adjoint equations
-    /// as the module writes them, with every product formed, between two table points, on a
-    /// `P` that is not quite symmetric (as the integrator hands it over).
+    /// with every product formed, as the rhs was written before it worked in place
+    /// (`A^T P + P A - (B^T P)^T K + Q`, `K = B^T P / r`, `(A - B K)^T s + P d`): the same
+    /// bits, on a `P` that is not quite symmetric (as the integrator hands it over), twice on
+    /// other inputs (the second call runs on the work matrices the first one left). The sizes
+    /// are over nalgebra's small-matrix threshold (5), as the designs' are.
     #[test]
     fn the_in_place_riccati_rhs_is_the_equation() {
-        let (n, nu) = (7, 2);
+        let (n, nu) = (9, 6);
         let sys: Vec<OpenLoop> = (0..2)
             .map(|k| OpenLoop {
                 a: noise(n, n, 1 + k),
@@ -740,7 +743,7 @@ pub(crate) mod tests {
             })
             .collect();
         let times = [0.0, 1.0];
-        let (r, t_end, tau) = (0.3, 1.0, 0.4);
+        let (r, t_end) = (0.3, 1.0);
         let mut back = Backward {
             switches: &[],
             t_end,
@@ -752,25 +755,27 @@ pub(crate) mod tests {
             n,
             work: RiccatiWork::new(n, nu),
         };
-        let sym = noise(n, n, 11);
-        let p_in = &sym * sym.transpose() + noise(n, n, 12) * 1e-9;
-        let s = noise(n, 1, 13).column(0).into_owned();
-        let mut y = p_in.as_slice().to_vec();
-        y.extend(s.iter());
-        let mut dy = vec![0.0; n * n + n];
-        back.rhs(tau, &y, &mut dy).unwrap();
-        let t = t_end - tau;
-        let (a, b, d) = interpolate(&times, &sys, t);
-        let p = (&p_in + p_in.transpose()) * 0.5;
-        let k = b.transpose() * &p / r;
-        let qt = &q[0] * (1.0 - t) + &q[1] * t;
-        let dp = a.transpose() * &p + &p * &a - &p * &b * &k + qt;
-        let ds = (&a - &b * &k).transpose() * &s + &p * &d;
-        let scale = dp.amax().max(ds.amax());
-        let worst = (0..n * n)
-            .map(|i| (dy[i] - dp[i]).abs())
-            .chain((0..n).map(|i| (dy[n * n + i] - ds[i]).abs()))
-            .fold(0.0f64, f64::max);
-        assert!(worst == 0.0, "{worst} of {scale}");
+        for (tau, seed) in [(0.9, 11), (0.4, 21)] {
+            let sym = noise(n, n, seed);
+            let p_in = &sym * sym.transpose() + noise(n, n, seed + 1) * 1e-9;
+            let s = noise(n, 1, seed + 2).column(0).into_owned();
+            let mut y = p_in.as_slice().to_vec();
+            y.extend(s.iter());
+            let mut dy = vec![f64::NAN; n * n + n];
+            back.rhs(tau, &y, &mut dy).unwrap();
+            let t = t_end - tau;
+            let (a, b, d) = interpolate(&times, &sys, t);
+            let p = (&p_in + p_in.transpose()) * 0.5;
+            let bt_p = b.transpose() * &p;
+            let k = &bt_p / r;
+            let qt = &q[0] * (1.0 - t) + &q[1] * t;
+            let dp = a.transpose() * &p + &p * &a - bt_p.transpose() * &k + qt;
+            let acl = &a - &b * &k;
+            let ds = acl.transpose() * &s + &p * &d;
+            let mut expected = dp.as_slice().to_vec();
+            expected.extend(ds.iter());
+            assert!(expected.iter().all(|v| v.is_finite()));
+            assert_eq!(dy, expected, "tau = {tau}");
+        }
     }
 }

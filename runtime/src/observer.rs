@@ -700,12 +700,15 @@ mod tests {
     use super::*;
     use crate::lqr::tests::noise;
 
-    /// `Dual::rhs` (in place, one `n^3` product) against the dual Riccati equation with every
-    /// product formed, `S' = A S + S A^T - S C^T V^-1 C S + W` (`W` on the rates), between two
-    /// table points, on an `S` that is not quite symmetric.
+    /// `Dual::rhs` (in place, one `n^3` product) against the dual Riccati equation
+    /// `S' = A S + S A^T - S C^T V^-1 C S + W` (`W` on the rates) with every product formed,
+    /// as the rhs was written before it worked in place (`A S + S A^T - (C S)^T (V^-1 C S)`):
+    /// the same bits, and within round-off of the textbook order `S C^T V^-1 C S`, on an `S` that
+    /// is not quite symmetric, twice on other inputs (the second call runs on the work matrices
+    /// the first one left).
     #[test]
     fn the_in_place_dual_riccati_rhs_is_the_equation() {
-        let (n, m) = (8, 3);
+        let (n, m) = (8, 6);
         let sys: Vec<OpenLoop> = (0..2)
             .map(|k| OpenLoop {
                 a: noise(n, n, 21 + k),
@@ -730,21 +733,35 @@ mod tests {
                 _ => DMatrix::zeros(n, m),
             }),
         };
-        let sym = noise(n, n, 25);
-        let s_in = &sym * sym.transpose() + noise(n, n, 26) * 1e-9;
-        let mut dy = vec![0.0; n * n];
-        let t = 0.5;
-        dual.rhs(t, s_in.as_slice(), &mut dy).unwrap();
-        let a = &sys[0].a * (1.0 - t / 2.0) + &sys[1].a * (t / 2.0);
-        let s = (&s_in + s_in.transpose()) * 0.5;
-        let mut ds = &a * &s + &s * a.transpose()
-            - &s * c.transpose() * DMatrix::from_diagonal(&v_inv) * &c * &s;
-        for i in n / 2..n {
-            ds[(i, i)] += 0.7;
+        for (t, seed) in [(0.5, 25), (1.7, 35)] {
+            let sym = noise(n, n, seed);
+            let s_in = &sym * sym.transpose() + noise(n, n, seed + 1) * 1e-9;
+            let mut dy = vec![f64::NAN; n * n];
+            dual.rhs(t, s_in.as_slice(), &mut dy).unwrap();
+            let a = &sys[0].a * (1.0 - t / 2.0) + &sys[1].a * (t / 2.0);
+            let s = (&s_in + s_in.transpose()) * 0.5;
+            let cs = &c * &s;
+            let mut vcs = cs.clone();
+            for (i, mut r) in vcs.row_iter_mut().enumerate() {
+                r *= v_inv[i];
+            }
+            let mut before = &a * &s + &s * a.transpose() - cs.transpose() * vcs;
+            let mut textbook = &a * &s + &s * a.transpose()
+                - &s * c.transpose() * DMatrix::from_diagonal(&v_inv) * &c * &s;
+            for i in n / 2..n {
+                before[(i, i)] += 0.7;
+                textbook[(i, i)] += 0.7;
+            }
+            assert!(before.iter().all(|v| v.is_finite()));
+            assert_eq!(dy, before.as_slice(), "t = {t}");
+            let worst = (0..n * n)
+                .map(|i| (dy[i] - textbook[i]).abs())
+                .fold(0.0f64, f64::max);
+            assert!(
+                worst < 1e-14 * textbook.amax(),
+                "{worst} of {}",
+                textbook.amax()
+            );
         }
-        let worst = (0..n * n)
-            .map(|i| (dy[i] - ds[i]).abs())
-            .fold(0.0f64, f64::max);
-        assert!(worst < 1e-14 * ds.amax(), "{worst} of {}", ds.amax());
     }
 }
