@@ -281,6 +281,27 @@ pub(crate) fn interpolate(
     )
 }
 
+/// `out = x (1 - w) + z w` entry by entry (a table entry between two grid points, the same
+/// expression as [`interpolate`]), in place.
+pub(crate) fn lerp_into(out: &mut [f64], x: &[f64], z: &[f64], w: f64) {
+    assert!(out.len() == x.len() && out.len() == z.len());
+    for ((v, x), z) in out.iter_mut().zip(x).zip(z) {
+        *v = x * (1.0 - w) + z * w;
+    }
+}
+
+/// The square matrix `m` from a Riccati state `y` (column-major), symmetrized as
+/// `(Y + Y^T) / 2`: the integrator's error does not keep it symmetric.
+pub(crate) fn symmetrized_into(m: &mut DMatrix<f64>, y: &[f64]) {
+    let n = m.nrows();
+    assert!(m.ncols() == n && y.len() == n * n);
+    for (j, col) in m.as_mut_slice().chunks_exact_mut(n).enumerate() {
+        for (i, v) in col.iter_mut().enumerate() {
+            *v = 0.5 * (y[i + n * j] + y[j + n * i]);
+        }
+    }
+}
+
 /// Grid interval `(k, k + 1)` holding `t` (clamped to the table) and the weight of `k + 1`.
 pub(crate) fn bracket(times: &[f64], t: f64) -> (usize, usize, f64) {
     let n = times.len();
@@ -320,16 +341,10 @@ impl Dynamics for Backward<'_> {
             dp,
         } = &mut self.work;
         // A, B, d at t, linear between grid points (as `interpolate`).
-        a.zip_zip_apply(&s0.a, &s1.a, |v, x, z| *v = x * (1.0 - w) + z * w);
-        b.zip_zip_apply(&s0.b, &s1.b, |v, x, z| *v = x * (1.0 - w) + z * w);
-        d.zip_zip_apply(&s0.d, &s1.d, |v, x, z| *v = x * (1.0 - w) + z * w);
-        // P from the state, symmetrized: the integrator's error does not keep it symmetric.
-        let y_p = &y[..n * n];
-        for (j, col) in p.as_mut_slice().chunks_exact_mut(n).enumerate() {
-            for (i, v) in col.iter_mut().enumerate() {
-                *v = 0.5 * (y_p[i + n * j] + y_p[j + n * i]);
-            }
-        }
+        lerp_into(a.as_mut_slice(), s0.a.as_slice(), s1.a.as_slice(), w);
+        lerp_into(b.as_mut_slice(), s0.b.as_slice(), s1.b.as_slice(), w);
+        lerp_into(d.as_mut_slice(), s0.d.as_slice(), s1.d.as_slice(), w);
+        symmetrized_into(p, &y[..n * n]);
         pa.gemm(1.0, p, a, 0.0);
         pb.gemm(1.0, p, b, 0.0);
         // K = B^T P / r = (P B)^T / r

@@ -28,7 +28,9 @@
 use crate::control::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
-use crate::lqr::{bracket, interpolate, sample, sorted, unique, Design};
+use crate::lqr::{
+    bracket, interpolate, lerp_into, sample, sorted, symmetrized_into, unique, Design,
+};
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// The weights of the Kalman-Bucy observer.
@@ -141,9 +143,32 @@ struct Dual<'a> {
     w: f64,
     n: usize,
     /// Work matrices of [`Dual::rhs`], kept between calls (as the LQR's backward Riccati
-    /// equation: tens of thousands of `n x n` evaluations per design): `A(t)`, `S`, `A S`,
-    /// `C S`, `V^-1 C S`, `(C S)^T`.
-    work: [DMatrix<f64>; 6],
+    /// equation: tens of thousands of `n x n` evaluations per design).
+    work: DualWork,
+}
+
+/// The work memory of [`Dual::rhs`]: `A(t)`, `S`, `A S`, `C S`, `V^-1 C S`, `(C S)^T`.
+struct DualWork {
+    a: DMatrix<f64>,
+    s: DMatrix<f64>,
+    as_: DMatrix<f64>,
+    cs: DMatrix<f64>,
+    vcs: DMatrix<f64>,
+    cs_t: DMatrix<f64>,
+}
+
+impl DualWork {
+    /// For `n` states and `m` outputs.
+    fn new(n: usize, m: usize) -> DualWork {
+        DualWork {
+            a: DMatrix::zeros(n, n),
+            s: DMatrix::zeros(n, n),
+            as_: DMatrix::zeros(n, n),
+            cs: DMatrix::zeros(m, n),
+            vcs: DMatrix::zeros(m, n),
+            cs_t: DMatrix::zeros(n, m),
+        }
+    }
 }
 
 impl Dynamics for Dual<'_> {
@@ -156,14 +181,16 @@ impl Dynamics for Dual<'_> {
         let n = self.n;
         let (k0, k1, w) = bracket(self.times, t);
         let (a0, a1) = (&self.sys[k0].a, &self.sys[k1].a);
-        let [a, s, as_, cs, vcs, cs_t] = &mut self.work;
-        a.zip_zip_apply(a0, a1, |v, x, z| *v = x * (1.0 - w) + z * w);
-        // S from the state, symmetrized: the integrator's error does not keep it symmetric.
-        for (j, col) in s.as_mut_slice().chunks_exact_mut(n).enumerate() {
-            for (i, v) in col.iter_mut().enumerate() {
-                *v = 0.5 * (y[i + n * j] + y[j + n * i]);
-            }
-        }
+        let DualWork {
+            a,
+            s,
+            as_,
+            cs,
+            vcs,
+            cs_t,
+        } = &mut self.work;
+        lerp_into(a.as_mut_slice(), a0.as_slice(), a1.as_slice(), w);
+        symmetrized_into(s, y);
         as_.gemm(1.0, a, s, 0.0);
         cs.gemm(1.0, self.c, s, 0.0);
         vcs.copy_from(cs);
@@ -278,11 +305,7 @@ impl Design {
             v_inv: v_inv.clone(),
             w: w.process,
             n,
-            work: std::array::from_fn(|k| match k {
-                0..3 => DMatrix::zeros(n, n),
-                3 | 4 => DMatrix::zeros(c.nrows(), n),
-                _ => DMatrix::zeros(n, c.nrows()),
-            }),
+            work: DualWork::new(n, c.nrows()),
         };
         let y0 = DMatrix::<f64>::identity(n, n) * w.initial;
         let (ut, idx) = unique(&self.times);
@@ -727,11 +750,7 @@ mod tests {
             v_inv: v_inv.clone(),
             w: 0.7,
             n,
-            work: std::array::from_fn(|k| match k {
-                0..3 => DMatrix::zeros(n, n),
-                3 | 4 => DMatrix::zeros(m, n),
-                _ => DMatrix::zeros(n, m),
-            }),
+            work: DualWork::new(n, m),
         };
         for (t, seed) in [(0.5, 25), (1.7, 35)] {
             let sym = noise(n, n, seed);
