@@ -140,7 +140,30 @@ struct ManeuverRun {
     err_rel_column: String,
     /// Where the method found the problem stiff for it (`Stats::stiff_at`).
     stiff_at: Option<f64>,
+    /// Why the run stopped, if it did (then the figures above are not measured).
+    failed: Option<String>,
 }
+
+impl ManeuverRun {
+    fn failed(label: String, why: String) -> ManeuverRun {
+        ManeuverRun {
+            label,
+            wall_ms: f64::NAN,
+            wall_no_output_ms: f64::NAN,
+            steps: 0,
+            rhs: 0,
+            err_abs: f64::NAN,
+            err_abs_column: String::new(),
+            err_rel: f64::NAN,
+            err_rel_column: String::new(),
+            stiff_at: None,
+            failed: Some(why),
+        }
+    }
+}
+
+/// The steps of the exponential integrator's maneuver runs: the output step divided by these.
+const ETDRK4_STEP_DIVISORS: [f64; 3] = [4.0, 10.0, 20.0];
 
 fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     let opts = Options {
@@ -176,26 +199,58 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     .map_err(|e| anyhow!("the reference run: {e}"))?;
     let mut runs = Vec::new();
     let mut rows = Vec::new();
-    for method in [sim.integrator, IntegratorKind::Dop853] {
-        let settings = Settings::new(method, sim.rtol, sim.atol, sim.dt);
+    let mut methods: Vec<Settings> =
+        vec![Settings::new(sim.integrator, sim.rtol, sim.atol, sim.dt)];
+    if sim.integrator != IntegratorKind::Dop853 {
+        methods.push(Settings::new(
+            IntegratorKind::Dop853,
+            sim.rtol,
+            sim.atol,
+            sim.dt,
+        ));
+    }
+    for k in ETDRK4_STEP_DIVISORS {
+        let dt = sim.output_step / k;
+        methods.push(Settings::new(IntegratorKind::Etdrk4, 0.0, 0.0, dt));
+    }
+    for settings in methods {
+        let method = settings.method;
+        let label = match method {
+            IntegratorKind::Rk4 | IntegratorKind::Etdrk4 => {
+                format!("{} dt {:.3e}", method.name(), settings.dt)
+            }
+            m => format!("{} rtol {:.1e} atol {:.1e}", m.name(), sim.rtol, sim.atol),
+        };
         let mut with = Vec::new();
         let mut without = Vec::new();
         let mut stats = None;
-        for _ in 0..3 {
-            let (t, st) = time_maneuver(
-                d.as_mut(),
-                x0,
-                &grid,
-                &settings,
-                Some(&mut totals),
-                &mut rows,
-            )
-            .map_err(|e| anyhow!("{e}"))?;
-            with.push(t.as_secs_f64() * 1e3);
-            stats = Some(st);
-            let (t, _) = time_maneuver(d.as_mut(), x0, &grid, &settings, None, &mut Vec::new())
-                .map_err(|e| anyhow!("{e}"))?;
-            without.push(t.as_secs_f64() * 1e3);
+        let mut timed = || -> Result<(), String> {
+            for _ in 0..3 {
+                let (t, st) = time_maneuver(
+                    d.as_mut(),
+                    x0,
+                    &grid,
+                    &settings,
+                    Some(&mut totals),
+                    &mut rows,
+                )?;
+                with.push(t.as_secs_f64() * 1e3);
+                stats = Some(st);
+                let (t, _) =
+                    time_maneuver(d.as_mut(), x0, &grid, &settings, None, &mut Vec::new())?;
+                without.push(t.as_secs_f64() * 1e3);
+            }
+            Ok(())
+        };
+        match timed() {
+            Ok(()) => {}
+            // The exponential integrator's fixed steps may be too long for a scene: that run
+            // fails on its own (a row that says why), the others are still measured.
+            Err(e) if method == IntegratorKind::Etdrk4 => {
+                runs.push(ManeuverRun::failed(label, e));
+                continue;
+            }
+            Err(e) => return Err(anyhow!("{label}: {e}")),
         }
         let st = stats.expect("three runs");
         // `beam1.p.2` -> `p`, `beam2.tip.x` -> `tip`: the kinds whose largest range floors a
@@ -203,10 +258,6 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
         let ((ea, ca), (er, cr)) = row_error(&rows, &reference, width, |c| {
             names[c].split('.').nth(1).unwrap_or("").to_string()
         });
-        let label = match method {
-            IntegratorKind::Rk4 => format!("rk4 dt {:.3e}", sim.dt),
-            m => format!("{} rtol {:.1e} atol {:.1e}", m.name(), sim.rtol, sim.atol),
-        };
         runs.push(ManeuverRun {
             label,
             wall_ms: median(with),
@@ -218,10 +269,8 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
             err_rel: er,
             err_rel_column: names[cr].clone(),
             stiff_at: st.stiff_at,
+            failed: None,
         });
-        if method == IntegratorKind::Dop853 {
-            break;
-        }
     }
     let controlled = model.control.enabled || opts.control == Some(true);
     Ok(Maneuver {
@@ -359,7 +408,11 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                             err_rel,
                             err_rel_column,
                             stiff_at,
+                            failed,
                         } = r;
+                        if let Some(why) = failed {
+                            return format!("{{\"integrator\": \"{label}\", \"failed\": {why:?}}}");
+                        }
                         // JSON has no NaN or infinity: a run that went non-finite (or lost rows)
                         // has `null` errors, one never found stiff a `null` time.
                         let num = |v: Option<f64>| {
@@ -470,7 +523,15 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                         err_rel,
                         err_rel_column,
                         stiff_at,
+                        failed,
                     } = r;
+                    if let Some(why) = failed {
+                        println!(
+                            "maneuver {} s (perturbed, {what}, generated, {label}): failed: {why}",
+                            m.t_end
+                        );
+                        continue;
+                    }
                     let stiff = stiff_at.map_or(String::new(), |t| {
                         format!(
                             "; stiff for this method from t = {t:.3} s (at its stability limit)"

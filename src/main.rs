@@ -68,6 +68,10 @@ pub enum IntegratorArg {
     /// (tolerance `--rtol`; Newton iterations).
     #[value(name = "esdirk4")]
     Esdirk4,
+    /// Exponential time differencing RK4 (Cox & Matthews), fixed step `--dt`: the linear part
+    /// at the start is integrated exactly, so the step need not resolve the elastic modes.
+    #[value(name = "etdrk4")]
+    Etdrk4,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

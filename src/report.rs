@@ -331,13 +331,11 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                 sweep.push((method, r, adaptive(method, r)));
             }
         }
-        for i in 0..RK4_STEPS {
-            let dt = output_step / f64::powi(2.0, i as i32);
-            sweep.push((
-                IntegratorKind::Rk4,
-                dt,
-                Settings::new(IntegratorKind::Rk4, 0.0, 0.0, dt),
-            ));
+        for method in [IntegratorKind::Rk4, IntegratorKind::Etdrk4] {
+            for i in 0..RK4_STEPS {
+                let dt = output_step / f64::powi(2.0, i as i32);
+                sweep.push((method, dt, Settings::new(method, 0.0, 0.0, dt)));
+            }
         }
         // Accepted steps of the last two finished runs of the method, and whether it was capped.
         let mut history: Vec<(IntegratorKind, usize)> = Vec::new();
@@ -483,12 +481,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
 
     // One series per integrator (and path): log10 wall s per simulated s against log10 err_max.
     let mut series = Vec::new();
-    let methods = [
+    let methods: [IntegratorKind; COLORS.len()] = [
         IntegratorKind::Rk4,
         IntegratorKind::Dp45,
         IntegratorKind::Dop853,
         IntegratorKind::TrBdf2,
         IntegratorKind::Esdirk4,
+        IntegratorKind::Etdrk4,
     ];
     for (pi, &path) in paths.iter().enumerate() {
         for (mi, &m) in methods.iter().enumerate() {
@@ -545,10 +544,12 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     Ok(())
 }
 
-const COLORS: [RGBColor; 5] = [
+/// One colour per integrator of the work-precision plot, in the order of its `methods`.
+const COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
 ];

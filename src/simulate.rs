@@ -311,6 +311,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         Some(IntegratorArg::Dop853) => IntegratorKind::Dop853,
         Some(IntegratorArg::TrBdf2) => IntegratorKind::TrBdf2,
         Some(IntegratorArg::Esdirk4) => IntegratorKind::Esdirk4,
+        Some(IntegratorArg::Etdrk4) => IntegratorKind::Etdrk4,
         None => sim.integrator,
     };
     let rtol = positive("rtol", args.rtol)?.unwrap_or(sim.rtol);

@@ -629,8 +629,8 @@ fn report_writes_the_work_precision_csv_and_diagram() {
          wall_s_per_sim_s,err_end,err_max,lu_factorizations,err_end_rel,err_max_rel,jacobian,note"
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.splitn(16, ',').collect()).collect();
-    // 4 adaptive methods x 7 tolerances + 5 RK4 steps.
-    assert_eq!(rows.len(), 33);
+    // 4 adaptive methods x 7 tolerances + 5 RK4 steps + 5 ETDRK4 steps.
+    assert_eq!(rows.len(), 38);
     let err_max = |m: &str, tol: f64| -> f64 {
         let r = rows
             .iter()
@@ -732,7 +732,7 @@ fn report_sweeps_the_perturbed_solution_on_both_paths() {
     let rows: Vec<Vec<&str>> = (text.lines().skip(1))
         .map(|l| l.splitn(16, ',').collect())
         .collect();
-    assert_eq!(rows.len(), 2 * 33);
+    assert_eq!(rows.len(), 2 * 38);
     let col = |m: &str, path: &str, tol: f64, c: usize| -> String {
         (rows.iter())
             .find(|r| {
@@ -1538,15 +1538,31 @@ fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
             "{run}"
         );
         // high_gain's large feedback gain makes it stiff for an explicit method: DOP853 says so
-        // at once, the model's implicit TR-BDF2 never.
+        // at once, the model's implicit TR-BDF2 never; the exponential integrator (fixed steps,
+        // no such test) integrates the feedback's linear part exactly, at steps a quarter of the
+        // output step and finer, and is as close to the reference as TR-BDF2 or closer.
         let label = run["integrator"].as_str().unwrap_or_default();
         if label.starts_with("dop853") {
             let at = num(run, "stiff_at_s");
             assert!(at > 0.0 && at < 0.1, "{run}");
         } else {
-            assert!(label.starts_with("trbdf2"), "{run}");
+            assert!(
+                label.starts_with("trbdf2") || label.starts_with("etdrk4"),
+                "{run}"
+            );
             assert!(run["stiff_at_s"].is_null(), "{run}");
         }
+    }
+    let err_rel = |prefix: &str| -> Vec<f64> {
+        runs.iter()
+            .filter(|r| r["integrator"].as_str().unwrap_or("").starts_with(prefix))
+            .map(|r| num(r, "err_rel"))
+            .collect()
+    };
+    let (etd, trbdf2) = (err_rel("etdrk4"), err_rel("trbdf2"));
+    assert!(etd.len() == 3 && trbdf2.len() == 1, "{man}");
+    for e in etd {
+        assert!(e <= trbdf2[0], "etdrk4 {e} vs trbdf2 {}: {man}", trbdf2[0]);
     }
 }
 

@@ -12,6 +12,8 @@ mod adaptive;
 mod dop853;
 mod dp45;
 mod esdirk4;
+pub mod etdrk4;
+mod fixed;
 mod newton;
 mod rk4;
 mod trbdf2;
@@ -184,7 +186,9 @@ pub fn integrate<D: Dynamics + ?Sized>(
         )));
     }
     match settings.method {
-        IntegratorKind::Rk4 if !(settings.dt > 0.0 && settings.dt.is_finite()) => {
+        IntegratorKind::Rk4 | IntegratorKind::Etdrk4
+            if !(settings.dt > 0.0 && settings.dt.is_finite()) =>
+        {
             return Err(IntegrateError::Settings(format!(
                 "the step dt must be positive, got {}",
                 settings.dt
@@ -217,6 +221,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
     stops.push(t_end);
     match settings.method {
         IntegratorKind::Rk4 => rk4::run(sys, x0, t_out, &stops, settings, observer),
+        IntegratorKind::Etdrk4 => etdrk4::run(sys, x0, t_out, &stops, settings, observer),
         IntegratorKind::Dp45 => {
             adaptive::run::<dp45::Dp45, D>(sys, x0, t_out, &stops, settings, observer)
         }

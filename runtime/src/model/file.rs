@@ -64,6 +64,8 @@ pub enum RawIntegrator {
     TrBdf2,
     #[serde(rename = "esdirk4")]
     Esdirk4,
+    #[serde(rename = "etdrk4")]
+    Etdrk4,
 }
 
 /// One `[[body]]`: the keys of every kind; the validator rejects those of the other kind.

@@ -726,6 +726,9 @@ pub enum IntegratorKind {
     /// Implicit, L-stable ESDIRK4(3)6L[2]SA (Kennedy & Carpenter), adaptive order 4, for stiff
     /// scenes at tighter tolerances.
     Esdirk4,
+    /// Exponential time differencing RK4 (Cox & Matthews), fixed step: the linear part at the
+    /// start of the run is integrated exactly, so the step need not resolve the elastic modes.
+    Etdrk4,
 }
 
 impl IntegratorKind {
@@ -736,6 +739,7 @@ impl IntegratorKind {
             IntegratorKind::Dop853 => "dop853",
             IntegratorKind::TrBdf2 => "trbdf2",
             IntegratorKind::Esdirk4 => "esdirk4",
+            IntegratorKind::Etdrk4 => "etdrk4",
         }
     }
 }

@@ -988,6 +988,7 @@ impl<'a> Cx<'a> {
             Some(RawIntegrator::Dop853) => IntegratorKind::Dop853,
             Some(RawIntegrator::TrBdf2) => IntegratorKind::TrBdf2,
             Some(RawIntegrator::Esdirk4) => IntegratorKind::Esdirk4,
+            Some(RawIntegrator::Etdrk4) => IntegratorKind::Etdrk4,
         };
         let rtol = r
             .rtol

@@ -1,0 +1,288 @@
+//! Exponential time differencing Runge-Kutta of order 4 (Cox & Matthews 2002, "Exponential time
+//! differencing for stiff systems", J. Comput. Phys. 176), fixed step.
+//!
+//! The system is split as `x_dot = L x + N(t, x)` with `L` the Jacobian `df/dx` at the start of
+//! the run (the system's own, [`Dynamics::jacobian`], else central differences) and
+//! `N = f - L x` the rest. The linear part is integrated exactly, through the matrix functions
+//! `phi_k(h L)`, so the elastic modes' fast oscillation does not bound the step: the step only has
+//! to follow how `N` varies along the solution (the maneuver, the configuration's effect on the
+//! modes, the control). A step is
+//!
+//! ```text
+//! a = e^{hL/2} x + h/2 phi1(hL/2) N(t, x)
+//! b = e^{hL/2} x + h/2 phi1(hL/2) N(t + h/2, a)
+//! c = e^{hL/2} a + h/2 phi1(hL/2) (2 N(t + h/2, b) - N(t, x))
+//! x+ = e^{hL} x + h [ (phi1 - 3 phi2 + 4 phi3) N(t, x) + 2 (phi2 - 2 phi3) (N(a) + N(b))
+//!                   + (4 phi3 - phi2) N(t + h, c) ]
+//! ```
+//!
+//! (Hochbruck & Ostermann 2010, "Exponential integrators", Acta Numerica, Sec. 2.3, in their
+//! `phi` notation). Steps are shortened, as RK4's, so that they end on every output time and
+//! breakpoint; the matrix functions are formed once per distinct step (a run on an even output
+//! grid has one or two).
+//!
+//! The matrix functions `phi_0 = exp`, `phi_1`, `phi_2`, `phi_3` of `A = hL` are computed here,
+//! not by a crate: nalgebra has `exp` but not the `phi_k`, and `L` is singular (a free body's
+//! positions integrate its velocities), so `phi_1 = A^-1 (e^A - I)` cannot be formed from `exp`.
+//! They come from their Taylor series at `A / 2^s` and the modified squaring of Skaflestad &
+//! Wright (2009, "The scaling and modified squaring method for matrix functions related to the
+//! exponential", Appl. Numer. Math. 59), `phi_k(2z) = 2^-k [phi_0(z) phi_k(z) + sum_{j=1..k}
+//! phi_j(z) / (k-j)!]`.
+
+use super::{fixed, IntegrateError, Observer, Settings, Stats};
+use crate::dynamics::Dynamics;
+use nalgebra::DMatrix;
+
+/// Taylor degree at the scaled argument (`||A / 2^s||_1 <= 1/2`): the truncation error of
+/// `phi_0` is below `0.5^15 / 15! ~ 2e-17` relative.
+const TAYLOR_DEGREE: usize = 14;
+
+/// `phi_0(A) .. phi_3(A)`: `phi_k(A) = sum_i A^i / (i + k)!`.
+pub fn phi_functions(a: &DMatrix<f64>) -> [DMatrix<f64>; 4] {
+    let n = a.nrows();
+    let norm = (0..n)
+        .map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let s = if norm > 0.5 {
+        (norm / 0.5).log2().ceil() as i32
+    } else {
+        0
+    };
+    let scaled = a * 2f64.powi(-s);
+    // Powers A^0 .. A^m of the scaled argument.
+    let mut powers = vec![DMatrix::identity(n, n)];
+    for i in 1..=TAYLOR_DEGREE {
+        powers.push(&powers[i - 1] * &scaled);
+    }
+    let mut factorial = [1.0f64; TAYLOR_DEGREE + 4];
+    for i in 1..factorial.len() {
+        factorial[i] = factorial[i - 1] * i as f64;
+    }
+    let mut phi: [DMatrix<f64>; 4] = std::array::from_fn(|k| {
+        let mut m = DMatrix::zeros(n, n);
+        // Smallest terms first.
+        for i in (0..=TAYLOR_DEGREE).rev() {
+            m += &powers[i] / factorial[i + k];
+        }
+        m
+    });
+    for _ in 0..s {
+        phi = doubled(&phi);
+    }
+    phi
+}
+
+/// `phi_k(2A)` from `phi_k(A)`, `k = 0..3`: the modified squaring.
+fn doubled([p0, p1, p2, p3]: &[DMatrix<f64>; 4]) -> [DMatrix<f64>; 4] {
+    [
+        p0 * p0,
+        (p0 * p1 + p1) / 2.0,
+        (p0 * p2 + p1 + p2) / 4.0,
+        (p0 * p3 + p1 / 2.0 + p2 + p3) / 8.0,
+    ]
+}
+
+/// The matrices of one step `h`, column-major `n x n`.
+struct StepMatrices {
+    h: f64,
+    /// `e^{hL/2}`, `h/2 phi1(hL/2)`, `e^{hL}` and the three weights of the last stage.
+    e_half: Vec<f64>,
+    q_half: Vec<f64>,
+    e_full: Vec<f64>,
+    w1: Vec<f64>,
+    w2: Vec<f64>,
+    w3: Vec<f64>,
+}
+
+impl StepMatrices {
+    fn new(l: &DMatrix<f64>, h: f64) -> StepMatrices {
+        let half = phi_functions(&(l * (h / 2.0)));
+        let full = doubled(&half);
+        let [e, p1, p2, p3] = &full;
+        let col = |m: &DMatrix<f64>| m.as_slice().to_vec();
+        StepMatrices {
+            h,
+            e_half: col(&half[0]),
+            q_half: col(&(&half[1] * (h / 2.0))),
+            e_full: col(e),
+            w1: col(&((p1 - p2 * 3.0 + p3 * 4.0) * h)),
+            w2: col(&((p2 - p3 * 2.0) * (2.0 * h))),
+            w3: col(&((p3 * 4.0 - p2) * h)),
+        }
+    }
+}
+
+/// `y = M v` (`beta = 0`) or `y += M v` (`beta = 1`), `M` column-major `n x n`: by columns, so
+/// that the inner loop is an axpy the compiler vectorizes.
+#[inline]
+fn gemv(m: &[f64], v: &[f64], y: &mut [f64], accumulate: bool) {
+    let n = v.len();
+    if !accumulate {
+        y.iter_mut().for_each(|y| *y = 0.0);
+    }
+    for (j, &vj) in v.iter().enumerate() {
+        let c = &m[j * n..(j + 1) * n];
+        for (yi, ci) in y.iter_mut().zip(c) {
+            *yi += ci * vj;
+        }
+    }
+}
+
+/// The linear part `L`: the system's Jacobian at `(t, x)`, else central differences.
+fn linear_part<D: Dynamics + ?Sized>(
+    sys: &mut D,
+    t: f64,
+    x: &[f64],
+    stats: &mut Stats,
+) -> Result<DMatrix<f64>, IntegrateError> {
+    let n = x.len();
+    let mut jac = vec![0.0; n * n];
+    stats.jacobian_evals += 1;
+    if sys.jacobian(t, x, &mut jac)? {
+        stats.jacobian = Some(sys.jacobian_kind());
+        return Ok(DMatrix::from_row_slice(n, n, &jac));
+    }
+    let (mut xp, mut fa, mut fb) = (x.to_vec(), vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        let d = 1e-6 * (1.0 + x[j].abs());
+        xp[j] = x[j] + d;
+        sys.rhs(t, &xp, &mut fa)?;
+        xp[j] = x[j] - d;
+        sys.rhs(t, &xp, &mut fb)?;
+        xp[j] = x[j];
+        for i in 0..n {
+            jac[i * n + j] = (fa[i] - fb[i]) / (2.0 * d);
+        }
+    }
+    stats.rhs_evals += 2 * n;
+    stats.jacobian = Some(crate::dynamics::JacobianKind::FiniteDifferences);
+    Ok(DMatrix::from_row_slice(n, n, &jac))
+}
+
+pub(super) fn run<D: Dynamics + ?Sized>(
+    sys: &mut D,
+    x0: &[f64],
+    t_out: &[f64],
+    stops: &[f64],
+    settings: &Settings,
+    observer: &mut Observer<'_>,
+) -> Result<Stats, IntegrateError> {
+    let n = x0.len();
+    let mut setup = Stats::default();
+    sys.begin_segment(t_out[0], stops[0]);
+    let l = linear_part(sys, t_out[0], x0, &mut setup)?;
+    let lcol = l.as_slice().to_vec();
+    let mut cache: Vec<StepMatrices> = Vec::new();
+    let [mut n0, mut na, mut nb, mut nc, mut a, mut b, mut ex, mut lx]: [Vec<f64>; 8] =
+        std::array::from_fn(|_| vec![0.0; n]);
+    // N(t, x) = f(t, x) - L x into `out`.
+    let nonlinear = |sys: &mut D,
+                     t: f64,
+                     x: &[f64],
+                     out: &mut [f64],
+                     lx: &mut [f64]|
+     -> Result<(), IntegrateError> {
+        sys.rhs(t, x, out)?;
+        gemv(&lcol, x, lx, false);
+        out.iter_mut().zip(lx.iter()).for_each(|(o, l)| *o -= l);
+        Ok(())
+    };
+    let mut stats = fixed::run(
+        sys,
+        x0,
+        t_out,
+        stops,
+        settings,
+        observer,
+        4,
+        |sys, ti, h, x| {
+            let c = match cache.iter().position(|c| c.h == h) {
+                Some(k) => &cache[k],
+                None => {
+                    cache.push(StepMatrices::new(&l, h));
+                    &cache[cache.len() - 1]
+                }
+            };
+            nonlinear(sys, ti, x, &mut n0, &mut lx)?;
+            // a = e^{hL/2} x + h/2 phi1(hL/2) N(t, x); e^{hL/2} x is kept for b.
+            gemv(&c.e_half, x, &mut ex, false);
+            a.copy_from_slice(&ex);
+            gemv(&c.q_half, &n0, &mut a, true);
+            nonlinear(sys, ti + 0.5 * h, &a, &mut na, &mut lx)?;
+            // b = e^{hL/2} x + h/2 phi1(hL/2) N(a)
+            b.copy_from_slice(&ex);
+            gemv(&c.q_half, &na, &mut b, true);
+            nonlinear(sys, ti + 0.5 * h, &b, &mut nb, &mut lx)?;
+            // c = e^{hL/2} a + h/2 phi1(hL/2) (2 N(b) - N(t, x)), into `ex`.
+            for j in 0..n {
+                lx[j] = 2.0 * nb[j] - n0[j];
+            }
+            gemv(&c.e_half, &a, &mut ex, false);
+            gemv(&c.q_half, &lx, &mut ex, true);
+            nonlinear(sys, ti + h, &ex, &mut nc, &mut lx)?;
+            // x+ = e^{hL} x + W1 N(t, x) + W2 (N(a) + N(b)) + W3 N(c)
+            for j in 0..n {
+                na[j] += nb[j];
+            }
+            gemv(&c.e_full, x, &mut b, false);
+            gemv(&c.w1, &n0, &mut b, true);
+            gemv(&c.w2, &na, &mut b, true);
+            gemv(&c.w3, &nc, &mut b, true);
+            x.copy_from_slice(&b);
+            Ok(())
+        },
+    )?;
+    stats.rhs_evals += setup.rhs_evals;
+    stats.jacobian_evals = setup.jacobian_evals;
+    stats.jacobian = setup.jacobian;
+    Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The modified squaring's `phi_k` against their scalar closed forms on a diagonal argument
+    /// (large and small entries: squarings and none) and `phi_0` against nalgebra's `exp` on a
+    /// full one.
+    #[test]
+    fn phi_functions_match_closed_forms_and_nalgebra_exp() {
+        let z = [-300.0, -7.5, -0.3, 1e-3, 0.0, 2.0, 25.0];
+        let a = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&z));
+        let phi = phi_functions(&a);
+        for (i, &z) in z.iter().enumerate() {
+            let e = z.exp();
+            let exact = if z.abs() < 1e-2 {
+                // Series: the closed forms cancel.
+                let s = |k: usize| {
+                    (0..20)
+                        .map(|j| z.powi(j as i32) / (1..=j + k).map(|v| v as f64).product::<f64>())
+                        .sum::<f64>()
+                };
+                [s(0), s(1), s(2), s(3)]
+            } else {
+                [
+                    e,
+                    (e - 1.0) / z,
+                    (e - 1.0 - z) / (z * z),
+                    (e - 1.0 - z - z * z / 2.0) / (z * z * z),
+                ]
+            };
+            for k in 0..4 {
+                let got = phi[k][(i, i)];
+                assert!(
+                    (got - exact[k]).abs() <= 1e-12 * exact[k].abs().max(1e-300),
+                    "phi_{k}({z}) = {got}, closed form {}",
+                    exact[k]
+                );
+            }
+        }
+        let full = DMatrix::from_fn(6, 6, |i, j| {
+            ((i * 7 + j * 3) % 5) as f64 - 2.0 + (i == j) as i32 as f64 * -4.0
+        });
+        let mine = &phi_functions(&full)[0];
+        let theirs = full.clone().exp();
+        let err = (mine - &theirs).abs().max() / theirs.abs().max();
+        assert!(err < 1e-13, "phi_0 vs exp: {err:e}");
+    }
+}
