@@ -779,8 +779,15 @@ fn the_stiff_beam_against_its_exact_solution() {
         (IntegratorKind::TrBdf2, sim.rtol, sim.atol),
         (IntegratorKind::Esdirk4, sim.rtol, sim.atol),
         (IntegratorKind::Esdirk4, 1e-8, 1e-10),
+        (IntegratorKind::Etdrk4, 0.0, 0.0),
     ] {
-        let (rows, st) = stiff_beam_rows(d.as_mut(), x0, sim.dt, &grid, method, rtol, atol);
+        // ETDRK4 at the output step (it has no tolerance).
+        let dt = if method == IntegratorKind::Etdrk4 {
+            sim.output_step
+        } else {
+            sim.dt
+        };
+        let (rows, st) = stiff_beam_rows(d.as_mut(), x0, dt, &grid, method, rtol, atol);
         assert_eq!(rows.len(), exact.len());
         let err = |c: usize| {
             rows.iter()
@@ -826,4 +833,12 @@ fn the_stiff_beam_against_its_exact_solution() {
     // leaves in them, so the rates gain less).
     let (e5, e8) = (errors[4], errors[5]);
     assert!(e8.2 * 100.0 < e5.2 && e8.3 * 10.0 < e5.3, "{e5:?} {e8:?}");
+    // The scene is linear and its torque piecewise linear: ETDRK4, whose linear part is the
+    // whole system, is exact at the output step (0.05 s: 76 rad of the top mode, 1 528 rad/s)
+    // up to the round-off of its matrix functions.
+    let (_, _, eq, ep, worst) = errors[6];
+    assert!(
+        eq < 1e-10 && ep < 1e-10 && worst < 1e-8,
+        "etdrk4: {eq:e} {ep:e} {worst:e}"
+    );
 }

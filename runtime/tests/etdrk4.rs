@@ -72,7 +72,8 @@ fn a_stiff_oscillator_with_a_bang_bang_force_is_exact_at_any_step() {
         "etdrk4 at w h = {}: largest error {worst:.2e} of the amplitude",
         w * 0.1
     );
-    assert!(worst < 1e-8, "{worst:e}");
+    // Round-off of the matrix functions' few squarings (`w h / 2 = 50`, spectral radius).
+    assert!(worst < 1e-11, "{worst:e}");
     assert!(blew_up(run(
         &mut make(),
         &[0.0, 0.0],

@@ -33,18 +33,36 @@ use super::{fixed, IntegrateError, Observer, Settings, Stats};
 use crate::dynamics::Dynamics;
 use nalgebra::DMatrix;
 
-/// Taylor degree at the scaled argument (`||A / 2^s||_1 <= 1/2`): the truncation error of
-/// `phi_0` is below `0.5^15 / 15! ~ 2e-17` relative.
+/// Taylor degree at the scaled argument (`alpha_4(A / 2^s) <= 1/2`, below): the truncation
+/// error of every `phi_k` is below `sum_{i > 14} 0.5^i / i! ~ 2e-17`.
 const TAYLOR_DEGREE: usize = 14;
 
+/// The matrix 1-norm (largest column sum).
+fn norm1(a: &DMatrix<f64>) -> f64 {
+    a.column_iter()
+        .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
 /// `phi_0(A) .. phi_3(A)`: `phi_k(A) = sum_i A^i / (i + k)!`.
+///
+/// The scaling `s` is set by `alpha_4 = max(||A^4||^(1/4), ||A^5||^(1/5))`, not by `||A||`:
+/// for a series with non-negative coefficients from degree 15 on, the tail at `A` is bounded by
+/// the scalar tail at `alpha_4` (Al-Mohy & Higham 2009, "A new scaling and squaring algorithm
+/// for the matrix exponential", SIAM J. Matrix Anal. Appl. 31, Thm. 4.2, `p = 4`,
+/// `p (p - 1) <= 15`). A flexible scene's `L` is far from normal: the three-beam example's
+/// `||hL||_1` is about 1e4 times its spectral radius, the stiff appendage's 3e5 times, and each
+/// squaring saved is one less amplification of round-off.
 pub fn phi_functions(a: &DMatrix<f64>) -> [DMatrix<f64>; 4] {
     let n = a.nrows();
-    let norm = (0..n)
-        .map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>())
-        .fold(0.0, f64::max);
-    let s = if norm > 0.5 {
-        (norm / 0.5).log2().ceil() as i32
+    let a2 = a * a;
+    let a4 = &a2 * &a2;
+    let alpha = norm1(&a4)
+        .powf(0.25)
+        .max(norm1(&(&a4 * a)).powf(0.2))
+        .min(norm1(a));
+    let s = if alpha > 0.5 {
+        (alpha / 0.5).log2().ceil() as i32
     } else {
         0
     };
@@ -276,6 +294,35 @@ mod tests {
                     exact[k]
                 );
             }
+        }
+        // Far from normal (`||A||_1` 1e6, spectral radius 3): the off-diagonal entry of `phi_k`
+        // of an upper triangle is `c` times the divided difference of the scalar `phi_k`.
+        let (za, zb, c) = (-3.0f64, -0.5f64, 1e6);
+        let tri = DMatrix::from_row_slice(2, 2, &[za, c, 0.0, zb]);
+        let phi = phi_functions(&tri);
+        let scalar = |z: f64| {
+            let e = z.exp();
+            [
+                e,
+                (e - 1.0) / z,
+                (e - 1.0 - z) / (z * z),
+                (e - 1.0 - z - z * z / 2.0) / (z * z * z),
+            ]
+        };
+        let (fa, fb) = (scalar(za), scalar(zb));
+        for k in 0..4 {
+            let off = c * (fa[k] - fb[k]) / (za - zb);
+            for (got, want) in [
+                (phi[k][(0, 0)], fa[k]),
+                (phi[k][(1, 1)], fb[k]),
+                (phi[k][(0, 1)], off),
+            ] {
+                assert!(
+                    (got - want).abs() <= 1e-13 * want.abs(),
+                    "phi_{k} of the triangle: {got} vs {want}"
+                );
+            }
+            assert_eq!(phi[k][(1, 0)], 0.0);
         }
         let full = DMatrix::from_fn(6, 6, |i, j| {
             ((i * 7 + j * 3) % 5) as f64 - 2.0 + (i == j) as i32 as f64 * -4.0
