@@ -341,7 +341,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             let rows = (0..grid.len()).collect();
             (grid, rows)
         } else {
-            refine(&grid, SAMPLE_STEP.max(t_end / 20_000.0))
+            // A fixed-step method steps to every sample: sampled finer than its `--dt`, it would
+            // take 2 ms steps whatever `--dt` says (ETDRK4's point is the longer step).
+            let fixed = matches!(method, IntegratorKind::Rk4 | IntegratorKind::Etdrk4);
+            let sample = if fixed {
+                SAMPLE_STEP.max(dt)
+            } else {
+                SAMPLE_STEP
+            };
+            refine(&grid, sample.max(t_end / 20_000.0))
         }
     };
     let name = solution_name(args.solution);

@@ -126,6 +126,74 @@ fn simulate_three_beam_zero_writes_states_and_figures() {
     }
 }
 
+/// `--integrator etdrk4 --dt X` steps at X, not at the 2 ms samples `simulate` takes of an
+/// elastic run (which bound a fixed-step method's step): on high_gain (perturbed, clamped, so
+/// linear; output step 0.05 s) at 2.5e-2 s, 240 steps over 6 s, and its states.csv agrees with
+/// DOP853 at rtol 1e-12 (`bench`'s reference, 20 000 steps) to 1e-6 of each column's range.
+#[test]
+fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
+    let (etd, esd) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let common = [
+        "simulate",
+        "models/high_gain.toml",
+        "--solution",
+        "perturbed",
+        "--no-compare-control",
+        "--no-plots",
+    ];
+    let stdout = run_ok(
+        &[&common[..], &["--integrator", "etdrk4", "--dt", "0.025"]].concat(),
+        etd.path(),
+    );
+    assert!(
+        stdout.contains("steps: 240 accepted")
+            && stdout.contains("step size in [2.500e-2, 2.500e-2] s"),
+        "{stdout}"
+    );
+    run_ok(
+        &[
+            &common[..],
+            &[
+                "--integrator",
+                "dop853",
+                "--rtol",
+                "1e-12",
+                "--atol",
+                "1e-14",
+            ],
+        ]
+        .concat(),
+        esd.path(),
+    );
+    let (h, a) = read_csv(&etd.path().join("states.csv"));
+    let (_, b) = read_csv(&esd.path().join("states.csv"));
+    assert_eq!(a.len(), b.len());
+    let mut worst = (0.0f64, String::new());
+    for c in 1..h.len() {
+        let (lo, hi) = b
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), r| {
+                (l.min(r[c]), u.max(r[c]))
+            });
+        if hi - lo < 1e-9 {
+            continue;
+        }
+        let d = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x[c] - y[c]).abs())
+            .fold(0.0, f64::max);
+        if d / (hi - lo) > worst.0 {
+            worst = (d / (hi - lo), h[c].clone());
+        }
+    }
+    println!(
+        "etdrk4 dt 0.025 vs dop853 rtol 1e-12: {:.2e} of the range of {}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1e-6, "{worst:?}");
+}
+
 #[test]
 fn rk4_with_dt_override_runs() {
     let out = tempfile::tempdir().unwrap();

@@ -231,3 +231,41 @@ fn etdrk4_steps_the_stiff_appendage_at_the_maneuvers_pace() {
         "rk4 at the same step should diverge"
     );
 }
+
+/// `x' = sqrt(x)` from 0: the central differences of the linear part straddle 0 and give NaN.
+/// The run stops before its first step with an error that names the entry, instead of matrix
+/// functions of NaN (whose scaling would not end).
+struct Root;
+
+impl Dynamics for Root {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = x[0].sqrt();
+        Ok(())
+    }
+    fn state_name(&self, _i: usize) -> String {
+        "root.x".to_string()
+    }
+}
+
+#[test]
+fn a_non_finite_linear_part_stops_the_run_with_the_entry_named() {
+    let r = run(
+        &mut Root,
+        &[0.0],
+        &output_grid(1.0, 0.1),
+        &fixed(IntegratorKind::Etdrk4, 0.1),
+    );
+    match r {
+        Err(IntegrateError::Dynamics(e)) => {
+            let m = e.to_string();
+            assert!(
+                m.contains("d(root.x)/d(root.x) = NaN") && m.contains("at t = 0.000000 s"),
+                "{m}"
+            );
+        }
+        other => panic!("expected an error naming the entry, got {other:?}"),
+    }
+}

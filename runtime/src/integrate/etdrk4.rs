@@ -158,7 +158,7 @@ fn linear_part<D: Dynamics + ?Sized>(
     stats.jacobian_evals += 1;
     if sys.jacobian(t, x, &mut jac)? {
         stats.jacobian = Some(sys.jacobian_kind());
-        return Ok(DMatrix::from_row_slice(n, n, &jac));
+        return finite(sys, t, DMatrix::from_row_slice(n, n, &jac));
     }
     let (mut xp, mut fa, mut fb) = (x.to_vec(), vec![0.0; n], vec![0.0; n]);
     for j in 0..n {
@@ -174,7 +174,32 @@ fn linear_part<D: Dynamics + ?Sized>(
     }
     stats.rhs_evals += 2 * n;
     stats.jacobian = Some(crate::dynamics::JacobianKind::FiniteDifferences);
-    Ok(DMatrix::from_row_slice(n, n, &jac))
+    finite(sys, t, DMatrix::from_row_slice(n, n, &jac))
+}
+
+/// `L` itself, or the error naming its first non-finite entry: the matrix functions of a
+/// non-finite matrix would be NaN, and their scaling would not terminate.
+fn finite<D: Dynamics + ?Sized>(
+    sys: &D,
+    t: f64,
+    l: DMatrix<f64>,
+) -> Result<DMatrix<f64>, IntegrateError> {
+    match l.iter().position(|v| !v.is_finite()) {
+        None => Ok(l),
+        Some(k) => {
+            let (i, j) = (k % l.nrows(), k / l.nrows());
+            Err(IntegrateError::Dynamics(crate::dynamics::DynamicsError {
+                t,
+                message: format!(
+                    "the Jacobian that ETDRK4 takes as its linear part has d({})/d({}) = {}; \
+                     the state is outside the model's validity or the model's data are wrong",
+                    sys.state_name(i),
+                    sys.state_name(j),
+                    l[(i, j)]
+                ),
+            }))
+        }
+    }
 }
 
 pub(super) fn run<D: Dynamics + ?Sized>(
