@@ -162,6 +162,24 @@ impl ManeuverRun {
     }
 }
 
+/// `s` as a JSON string literal (quotes, backslashes and control characters escaped).
+fn json_string(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if (c as u32) < 0x20 || c == '\u{7f}' => {
+                out.push_str(&format!("\\u{:04x}", c as u32))
+            }
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
 /// The steps of the exponential integrator's maneuver runs: the output step divided by these.
 const ETDRK4_STEP_DIVISORS: [f64; 3] = [4.0, 10.0, 20.0];
 
@@ -411,7 +429,10 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                             failed,
                         } = r;
                         if let Some(why) = failed {
-                            return format!("{{\"integrator\": \"{label}\", \"failed\": {why:?}}}");
+                            return format!(
+                                "{{\"integrator\": \"{label}\", \"failed\": {}}}",
+                                json_string(why)
+                            );
                         }
                         // JSON has no NaN or infinity: a run that went non-finite (or lost rows)
                         // has `null` errors, one never found stiff a `null` time.
@@ -550,4 +571,23 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    /// A failed run's message goes into the JSON through `json_string`: serde_json reads back
+    /// the same string, quotes, backslashes, control characters and non-ASCII included.
+    #[test]
+    fn json_string_round_trips_through_serde_json() {
+        for s in [
+            "plain",
+            "a \"quoted\" \\ path\\x",
+            "tab\there\nnew\u{1}\u{7f}",
+            "θ₂ = 90°",
+            "",
+        ] {
+            let back: String = serde_json::from_str(&super::json_string(s)).unwrap();
+            assert_eq!(back, s);
+        }
+    }
 }

@@ -341,10 +341,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             let rows = (0..grid.len()).collect();
             (grid, rows)
         } else {
-            // A fixed-step method steps to every sample: sampled finer than its `--dt`, it would
-            // take 2 ms steps whatever `--dt` says (ETDRK4's point is the longer step).
+            // A fixed-step method steps to every sample: sampled finer than a `--dt` it was
+            // given, it would take 2 ms steps whatever `--dt` says (ETDRK4's point is the
+            // longer step). Its default step keeps the 2 ms samples (and steps).
             let fixed = matches!(method, IntegratorKind::Rk4 | IntegratorKind::Etdrk4);
-            let sample = if fixed {
+            let sample = if fixed && args.dt.is_some() {
                 SAMPLE_STEP.max(dt)
             } else {
                 SAMPLE_STEP
@@ -752,7 +753,26 @@ fn print_run(
              own error can be far larger; `flexmb report MODEL --solution .. --path ..` \
              measures a sweep of methods and tolerances against a tight reference)"
         ),
-        None => format!("n/a (fixed step dt = {dt})"),
+        None => {
+            // Samples coarser than 2 ms: a fixed-step method's longer `--dt` (see `run`).
+            let spacing = r
+                .samples
+                .windows(2)
+                .map(|w| w[1].t - w[0].t)
+                .fold(0.0, f64::max);
+            let coarse = kind != SolutionKind::Zero && spacing > SAMPLE_STEP * (1.0 + 1e-9);
+            format!(
+                "n/a (fixed step dt = {dt}){}",
+                if coarse {
+                    format!(
+                        "; sampled at its steps, every {spacing:.3e} s at most, for the pictures \
+                         and this summary (2 ms otherwise: the higher modes may alias)"
+                    )
+                } else {
+                    String::new()
+                }
+            )
+        }
     };
     writeln!(
         s,

@@ -1630,7 +1630,14 @@ fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
     let (etd, trbdf2) = (err_rel("etdrk4"), err_rel("trbdf2"));
     assert!(etd.len() == 3 && trbdf2.len() == 1, "{man}");
     for e in etd {
-        assert!(e <= trbdf2[0], "etdrk4 {e} vs trbdf2 {}: {man}", trbdf2[0]);
+        // The scene is linear (clamped) and its torque piecewise linear, which the method
+        // integrates exactly: what remains is the reference's own error (2.9e-7 of a range
+        // measured, TR-BDF2 at the model's rtol 1e-4 0.38).
+        assert!(
+            e < 1e-5 && e < 1e-4 * trbdf2[0],
+            "etdrk4 {e} vs trbdf2 {}: {man}",
+            trbdf2[0]
+        );
     }
 }
 

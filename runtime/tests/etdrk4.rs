@@ -159,7 +159,10 @@ fn etdrk4_has_order_4_off_stiffness_and_3_at_lambda_h_in_the_thousands() {
     let (errs, orders) = driven_errors(lambda, &steps);
     assert!(errs[0] < 1e-3, "{errs:?}");
     for p in &orders {
-        assert!(*p > 2.8, "observed order {p:.2} (errors {errs:?})");
+        assert!(
+            *p > 2.8 && *p < 3.5,
+            "observed order {p:.2} (errors {errs:?})"
+        );
     }
     let grid = output_grid(2.0, 0.2);
     let x0 = Driven { lambda }.exact(0.0);
@@ -172,9 +175,9 @@ fn etdrk4_has_order_4_off_stiffness_and_3_at_lambda_h_in_the_thousands() {
 }
 
 /// The stiff appendage's nonlinear solution over the torque's rise (2 s): ETDRK4 at a quarter of
-/// the output step (12.5 ms, where the appendage's clamped modes reach 7.6e3 rad/s) follows
-/// DP45 at the file's tolerance (which needs a step below 3.1e-4 s), and RK4 at that step
-/// diverges.
+/// the output step (12.5 ms, where the appendage's clamped modes reach 7.6e3 rad/s) takes a tenth
+/// of the steps of DP45 at the file's tolerance (held below 3.1e-4 s) and follows DOP853 at rtol
+/// 1e-10 (the reference) closer than DP45 does; RK4 at that step diverges.
 #[test]
 fn etdrk4_steps_the_stiff_appendage_at_the_maneuvers_pace() {
     let path = format!(
@@ -212,29 +215,39 @@ fn etdrk4_steps_the_stiff_appendage_at_the_maneuvers_pace() {
         sim.dt,
     ))
     .unwrap_or_else(|e| panic!("{e}"));
-    let peak = qd.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
-    let diff = qe
-        .iter()
-        .flatten()
-        .zip(qd.iter().flatten())
-        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    let (qr, _) = go(&Settings::new(IntegratorKind::Dop853, 1e-10, 1e-16, sim.dt))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let peak = qr.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+    let diff = |q: &[Vec<f64>]| {
+        q.iter()
+            .flatten()
+            .zip(qr.iter().flatten())
+            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()))
+    };
+    let (de, dd) = (diff(&qe), diff(&qd));
     println!(
         "stiff_appendage over 2 s: etdrk4 dt {dt} s {} steps ({} rhs), dp45 {} steps \
-         (largest {:.2e} s); elastic coordinates differ by {diff:.2e} m of {peak:.2e} m",
+         (largest {:.2e} s); elastic coordinates off the reference (dop853 rtol 1e-10) by \
+         {de:.2e} m (etdrk4) and {dd:.2e} m (dp45) of {peak:.2e} m",
         se.steps, se.rhs_evals, sd.steps, sd.h_max
     );
     assert!(se.steps * 10 < sd.steps);
-    // DP45 at rtol 1e-5 is itself no closer than about 1e-4 of the peak.
-    assert!(diff < 1e-2 * peak, "{diff:e} vs {peak:e}");
-    assert!(
-        go(&fixed(IntegratorKind::Rk4, dt)).is_err(),
-        "rk4 at the same step should diverge"
-    );
+    // Measured 1.0e-4 of the peak, DP45 9.5e-4.
+    assert!(de < 3e-4 * peak && de < dd, "{de:e} vs {peak:e} and {dd:e}");
+    // RK4 diverges: the deflection outgrows the beam (the model's own stop) or goes non-finite.
+    match go(&fixed(IntegratorKind::Rk4, dt)) {
+        Err(IntegrateError::NonFinite { .. }) => {}
+        Err(IntegrateError::Dynamics(e)) if e.message.contains("is larger than the beam") => {}
+        other => panic!(
+            "rk4 at the same step should diverge: {:?}",
+            other.map(|(_, st)| st.steps)
+        ),
+    }
 }
 
 /// `x' = sqrt(x)` from 0: the central differences of the linear part straddle 0 and give NaN.
-/// The run stops before its first step with an error that names the entry, instead of matrix
-/// functions of NaN (whose scaling would not end).
+/// The run stops before its first step with an error that names the entry, instead of stepping
+/// with matrix functions of NaN and stopping at the first step with a non-finite state.
 struct Root;
 
 impl Dynamics for Root {
@@ -262,7 +275,9 @@ fn a_non_finite_linear_part_stops_the_run_with_the_entry_named() {
         Err(IntegrateError::Dynamics(e)) => {
             let m = e.to_string();
             assert!(
-                m.contains("d(root.x)/d(root.x) = NaN") && m.contains("at t = 0.000000 s"),
+                m.contains(
+                    "linear part is NaN in row `root.x` (the rate of that state), column `root.x`"
+                ) && m.contains("at t = 0.000000 s"),
                 "{m}"
             );
         }

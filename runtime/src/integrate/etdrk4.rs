@@ -37,11 +37,17 @@ use nalgebra::DMatrix;
 /// error of every `phi_k` is below `sum_{i > 14} 0.5^i / i! ~ 2e-17`.
 const TAYLOR_DEGREE: usize = 14;
 
-/// The matrix 1-norm (largest column sum).
+/// The matrix 1-norm (largest column sum); NaN if an entry is (`f64::max` would drop it).
 fn norm1(a: &DMatrix<f64>) -> f64 {
     a.column_iter()
         .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
-        .fold(0.0, f64::max)
+        .fold(0.0, |m, v| {
+            if m.is_nan() || v.is_nan() {
+                f64::NAN
+            } else {
+                m.max(v)
+            }
+        })
 }
 
 /// `phi_0(A) .. phi_3(A)`: `phi_k(A) = sum_i A^i / (i + k)!`.
@@ -53,16 +59,24 @@ fn norm1(a: &DMatrix<f64>) -> f64 {
 /// `p (p - 1) <= 15`). A flexible scene's `L` is far from normal: the three-beam example's
 /// `||hL||_1` is about 1e4 times its spectral radius, the stiff appendage's 3e5 times, and each
 /// squaring saved is one less amplification of round-off.
-pub fn phi_functions(a: &DMatrix<f64>) -> [DMatrix<f64>; 4] {
+///
+/// `None` when `A` has a non-finite entry or its norm overflows (its functions would be NaN).
+pub(crate) fn phi_functions(a: &DMatrix<f64>) -> Option<[DMatrix<f64>; 4]> {
     let n = a.nrows();
+    let norm = norm1(a);
+    if !norm.is_finite() {
+        return None;
+    }
     let a2 = a * a;
     let a4 = &a2 * &a2;
-    let alpha = norm1(&a4)
-        .powf(0.25)
-        .max(norm1(&(&a4 * a)).powf(0.2))
-        .min(norm1(a));
+    // A power that overflowed (inf, or NaN from inf - inf) bounds nothing: `||A||` still does.
+    let d = |v: f64| if v.is_finite() { v } else { f64::INFINITY };
+    let alpha = d(norm1(&a4).powf(0.25))
+        .max(d(norm1(&(&a4 * a)).powf(0.2)))
+        .min(norm);
+    // At most 2 + log2(f64::MAX) = 1026 squarings.
     let s = if alpha > 0.5 {
-        (alpha / 0.5).log2().ceil() as i32
+        (2.0 * alpha).log2().ceil() as i32
     } else {
         0
     };
@@ -87,7 +101,7 @@ pub fn phi_functions(a: &DMatrix<f64>) -> [DMatrix<f64>; 4] {
     for _ in 0..s {
         phi = doubled(&phi);
     }
-    phi
+    Some(phi)
 }
 
 /// `phi_k(2A)` from `phi_k(A)`, `k = 0..3`: the modified squaring.
@@ -113,12 +127,13 @@ struct StepMatrices {
 }
 
 impl StepMatrices {
-    fn new(l: &DMatrix<f64>, h: f64) -> StepMatrices {
-        let half = phi_functions(&(l * (h / 2.0)));
+    /// `None` when `hL` overflows (see [`phi_functions`]).
+    fn new(l: &DMatrix<f64>, h: f64) -> Option<StepMatrices> {
+        let half = phi_functions(&(l * (h / 2.0)))?;
         let full = doubled(&half);
         let [e, p1, p2, p3] = &full;
         let col = |m: &DMatrix<f64>| m.as_slice().to_vec();
-        StepMatrices {
+        Some(StepMatrices {
             h,
             e_half: col(&half[0]),
             q_half: col(&(&half[1] * (h / 2.0))),
@@ -126,7 +141,7 @@ impl StepMatrices {
             w1: col(&((p1 - p2 * 3.0 + p3 * 4.0) * h)),
             w2: col(&((p2 - p3 * 2.0) * (2.0 * h))),
             w3: col(&((p3 * 4.0 - p2) * h)),
-        }
+        })
     }
 }
 
@@ -177,8 +192,8 @@ fn linear_part<D: Dynamics + ?Sized>(
     finite(sys, t, DMatrix::from_row_slice(n, n, &jac))
 }
 
-/// `L` itself, or the error naming its first non-finite entry: the matrix functions of a
-/// non-finite matrix would be NaN, and their scaling would not terminate.
+/// `L` itself, or the error naming its first non-finite entry (its matrix functions would be
+/// NaN, and the run would stop at its first step without saying why).
 fn finite<D: Dynamics + ?Sized>(
     sys: &D,
     t: f64,
@@ -191,11 +206,12 @@ fn finite<D: Dynamics + ?Sized>(
             Err(IntegrateError::Dynamics(crate::dynamics::DynamicsError {
                 t,
                 message: format!(
-                    "the Jacobian that ETDRK4 takes as its linear part has d({})/d({}) = {}; \
-                     the state is outside the model's validity or the model's data are wrong",
+                    "the Jacobian that ETDRK4 takes as its linear part is {} in row `{}` \
+                     (the rate of that state), column `{}`: the state is outside the model's \
+                     validity or the model's data are wrong",
+                    l[(i, j)],
                     sys.state_name(i),
                     sys.state_name(j),
-                    l[(i, j)]
                 ),
             }))
         }
@@ -212,6 +228,10 @@ pub(super) fn run<D: Dynamics + ?Sized>(
 ) -> Result<Stats, IntegrateError> {
     let n = x0.len();
     let mut setup = Stats::default();
+    if t_out.len() == 1 {
+        // Nothing to step: no linear part either.
+        return Ok(setup);
+    }
     sys.begin_segment(t_out[0], stops[0]);
     let l = linear_part(sys, t_out[0], x0, &mut setup)?;
     let lcol = l.as_slice().to_vec();
@@ -239,10 +259,22 @@ pub(super) fn run<D: Dynamics + ?Sized>(
         observer,
         4,
         |sys, ti, h, x| {
-            let c = match cache.iter().position(|c| c.h == h) {
+            // The output grid's points are `i dt`, so the steps of its intervals differ by a few
+            // ulps: within 64 ulps of `h` a cached step's matrices serve (their error,
+            // `64 eps ||hL||`, is far below the method's).
+            let c = match cache
+                .iter()
+                .position(|c| (c.h - h).abs() <= 64.0 * f64::EPSILON * h)
+            {
                 Some(k) => &cache[k],
                 None => {
-                    cache.push(StepMatrices::new(&l, h));
+                    let m = StepMatrices::new(&l, h).ok_or_else(|| {
+                        IntegrateError::Settings(format!(
+                            "ETDRK4: the linear part times the step h = {h:e} s overflows; \
+                             reduce --dt"
+                        ))
+                    })?;
+                    cache.push(m);
                     &cache[cache.len() - 1]
                 }
             };
@@ -285,47 +317,16 @@ pub(super) fn run<D: Dynamics + ?Sized>(
 mod tests {
     use super::*;
 
-    /// The modified squaring's `phi_k` against their scalar closed forms on a diagonal argument
-    /// (large and small entries: squarings and none) and `phi_0` against nalgebra's `exp` on a
-    /// full one.
-    #[test]
-    fn phi_functions_match_closed_forms_and_nalgebra_exp() {
-        let z = [-300.0, -7.5, -0.3, 1e-3, 0.0, 2.0, 25.0];
-        let a = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&z));
-        let phi = phi_functions(&a);
-        for (i, &z) in z.iter().enumerate() {
-            let e = z.exp();
-            let exact = if z.abs() < 1e-2 {
-                // Series: the closed forms cancel.
-                let s = |k: usize| {
-                    (0..20)
-                        .map(|j| z.powi(j as i32) / (1..=j + k).map(|v| v as f64).product::<f64>())
-                        .sum::<f64>()
-                };
-                [s(0), s(1), s(2), s(3)]
-            } else {
-                [
-                    e,
-                    (e - 1.0) / z,
-                    (e - 1.0 - z) / (z * z),
-                    (e - 1.0 - z - z * z / 2.0) / (z * z * z),
-                ]
+    /// The scalar `phi_0 .. phi_3` at `z`, by the series where the closed forms cancel.
+    fn scalar(z: f64) -> [f64; 4] {
+        if z.abs() < 1e-2 {
+            let s = |k: usize| {
+                (0..20)
+                    .map(|j| z.powi(j as i32) / (1..=j + k).map(|v| v as f64).product::<f64>())
+                    .sum::<f64>()
             };
-            for k in 0..4 {
-                let got = phi[k][(i, i)];
-                assert!(
-                    (got - exact[k]).abs() <= 1e-12 * exact[k].abs().max(1e-300),
-                    "phi_{k}({z}) = {got}, closed form {}",
-                    exact[k]
-                );
-            }
-        }
-        // Far from normal (`||A||_1` 1e6, spectral radius 3): the off-diagonal entry of `phi_k`
-        // of an upper triangle is `c` times the divided difference of the scalar `phi_k`.
-        let (za, zb, c) = (-3.0f64, -0.5f64, 1e6);
-        let tri = DMatrix::from_row_slice(2, 2, &[za, c, 0.0, zb]);
-        let phi = phi_functions(&tri);
-        let scalar = |z: f64| {
+            [s(0), s(1), s(2), s(3)]
+        } else {
             let e = z.exp();
             [
                 e,
@@ -333,28 +334,64 @@ mod tests {
                 (e - 1.0 - z) / (z * z),
                 (e - 1.0 - z - z * z / 2.0) / (z * z * z),
             ]
-        };
+        }
+    }
+
+    fn phi(a: &DMatrix<f64>) -> [DMatrix<f64>; 4] {
+        phi_functions(a).expect("a finite argument")
+    }
+
+    /// The modified squaring's `phi_k` against their scalar closed forms on diagonal arguments
+    /// (entries from -300 to 25: ten squarings; entries below 1/2: none), on a far from normal
+    /// triangle against divided differences, and `phi_0` against nalgebra's `exp` on a full
+    /// matrix; a non-finite or overflowing argument gives `None`.
+    #[test]
+    fn phi_functions_match_closed_forms_and_nalgebra_exp() {
+        for z in [
+            vec![-300.0, -7.5, -0.3, 1e-3, 0.0, 2.0, 25.0],
+            vec![-0.4, -0.1, 1e-3, 0.0, 0.3],
+        ] {
+            let a = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&z));
+            let p = phi(&a);
+            for (i, &z) in z.iter().enumerate() {
+                let exact = scalar(z);
+                for k in 0..4 {
+                    let got = p[k][(i, i)];
+                    assert!(
+                        (got - exact[k]).abs() <= 1e-12 * exact[k].abs().max(1e-300),
+                        "phi_{k}({z}) = {got}, closed form {}",
+                        exact[k]
+                    );
+                }
+            }
+        }
+        // Far from normal (`||A||_1` 1e6, spectral radius 3): the off-diagonal entry of `phi_k`
+        // of an upper triangle is `c` times the divided difference of the scalar `phi_k`.
+        let (za, zb, c) = (-3.0f64, -0.5f64, 1e6);
+        let p = phi(&DMatrix::from_row_slice(2, 2, &[za, c, 0.0, zb]));
         let (fa, fb) = (scalar(za), scalar(zb));
         for k in 0..4 {
             let off = c * (fa[k] - fb[k]) / (za - zb);
             for (got, want) in [
-                (phi[k][(0, 0)], fa[k]),
-                (phi[k][(1, 1)], fb[k]),
-                (phi[k][(0, 1)], off),
+                (p[k][(0, 0)], fa[k]),
+                (p[k][(1, 1)], fb[k]),
+                (p[k][(0, 1)], off),
             ] {
                 assert!(
                     (got - want).abs() <= 1e-13 * want.abs(),
                     "phi_{k} of the triangle: {got} vs {want}"
                 );
             }
-            assert_eq!(phi[k][(1, 0)], 0.0);
+            assert_eq!(p[k][(1, 0)], 0.0);
         }
         let full = DMatrix::from_fn(6, 6, |i, j| {
             ((i * 7 + j * 3) % 5) as f64 - 2.0 + (i == j) as i32 as f64 * -4.0
         });
-        let mine = &phi_functions(&full)[0];
+        let mine = &phi(&full)[0];
         let theirs = full.clone().exp();
         let err = (mine - &theirs).abs().max() / theirs.abs().max();
         assert!(err < 1e-13, "phi_0 vs exp: {err:e}");
+        assert!(phi_functions(&DMatrix::from_element(2, 2, f64::NAN)).is_none());
+        assert!(phi_functions(&DMatrix::from_element(2, 2, f64::MAX)).is_none());
     }
 }

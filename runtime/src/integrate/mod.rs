@@ -1,7 +1,9 @@
 //! Time integration of any [`Dynamics`]: classical RK4 (fixed step), Dormand-Prince 5(4) (adaptive,
 //! with its 4th-order dense output), DOP853 (adaptive 8th order, 7th-order dense output) and, for
-//! stiff scenes, TR-BDF2 (implicit, L-stable, adaptive 2nd order with Newton iterations) and
-//! ESDIRK4 (Kennedy & Carpenter's ESDIRK4(3)6L[2]SA: implicit, L-stable, adaptive 4th order).
+//! stiff scenes, TR-BDF2 (implicit, L-stable, adaptive 2nd order with Newton iterations),
+//! ESDIRK4 (Kennedy & Carpenter's ESDIRK4(3)6L[2]SA: implicit, L-stable, adaptive 4th order) and
+//! ETDRK4 (Cox & Matthews' exponential integrator, fixed step: the linear part at the start is
+//! integrated exactly). RK4 and ETDRK4 share one fixed-step driver (`fixed.rs`).
 //!
 //! Hand-written rather than taken from an ODE crate because the same steppers must later run on
 //! fixed-size, heap-free generated scenes (`no_std`), step on slices, stop exactly at the
@@ -12,7 +14,7 @@ mod adaptive;
 mod dop853;
 mod dp45;
 mod esdirk4;
-pub mod etdrk4;
+mod etdrk4;
 mod fixed;
 mod newton;
 mod rk4;
@@ -66,11 +68,12 @@ pub struct Stats {
     pub rejected: usize,
     /// Right-hand-side evaluations (including those of finite-difference Jacobians).
     pub rhs_evals: usize,
-    /// Jacobians formed (implicit methods; by the system or by finite differences).
+    /// Jacobians formed (implicit methods, and ETDRK4, whose linear part is one; by the system
+    /// or by finite differences).
     pub jacobian_evals: usize,
     /// LU factorizations of the Newton iteration matrix (implicit methods).
     pub lu_factorizations: usize,
-    /// How the last Jacobian was formed (implicit methods; `None` when none was).
+    /// How the last Jacobian was formed (implicit methods and ETDRK4; `None` when none was).
     pub jacobian: Option<crate::dynamics::JacobianKind>,
     /// Largest normalized local error estimate of an accepted step (`<= 1` by construction;
     /// adaptive methods only).
