@@ -719,7 +719,7 @@ fn print_run(
             let mut best: Option<(f64, usize, f64)> = None;
             for smp in &r.samples {
                 for (k, q) in smp.bodies[i].q.iter().enumerate() {
-                    if best.map_or(true, |(m, _, _)| q.abs() > m) {
+                    if best.is_none_or(|(m, _, _)| q.abs() > m) {
                         best = Some((q.abs(), k + 1, smp.t));
                     }
                 }

@@ -174,6 +174,7 @@ fn stepping_a_generated_scene_does_not_allocate() {
     assert!(row.iter().all(|v| v.is_finite()));
     // The counter does count: one heap allocation is seen.
     let before = allocations();
+    #[allow(clippy::useless_vec)] // the heap allocation is the point
     let v = vec![1.0f64; 8];
     assert!(allocations() > before && v.len() == 8);
 }

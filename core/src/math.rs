@@ -299,7 +299,7 @@ mod tests {
             xs.extend([q - 1e-12, q, q + 1e-12]);
         }
         xs.extend([0.0, -0.0, 1e-300, -1e-300, 1.0e5, -1.0e5]);
-        while xs.len() % 8 != 0 {
+        while !xs.len().is_multiple_of(8) {
             xs.push(0.7);
         }
         let checked = lanes_agree::<2>(&xs) + lanes_agree::<4>(&xs) + lanes_agree::<8>(&xs);

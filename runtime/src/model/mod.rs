@@ -453,7 +453,7 @@ impl Profile {
             } => {
                 if t < 0.0 || t > *end {
                     0.0
-                } else if switched_piece(switches, t) % 2 == 0 {
+                } else if switched_piece(switches, t).is_multiple_of(2) {
                     *amplitude
                 } else {
                     -*amplitude

@@ -905,8 +905,7 @@ impl Nonlinear {
         }
         let e = j - 3 - 3 * lay.n_bodies;
         let s = (0..lay.n_bodies)
-            .filter(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e)
-            .last()
+            .rfind(|&b| lay.n_q[b] > 0 && lay.q_off[b] <= e)
             .unwrap_or(0);
         format!(
             "{}.{}.{}",
