@@ -233,11 +233,15 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     }
     for settings in methods {
         let method = settings.method;
-        let label = match method {
-            IntegratorKind::Rk4 | IntegratorKind::Etdrk4 => {
-                format!("{} dt {:.3e}", method.name(), settings.dt)
-            }
-            m => format!("{} rtol {:.1e} atol {:.1e}", m.name(), sim.rtol, sim.atol),
+        let label = if method.is_fixed_step() {
+            format!("{} dt {:.3e}", method.name(), settings.dt)
+        } else {
+            format!(
+                "{} rtol {:.1e} atol {:.1e}",
+                method.name(),
+                sim.rtol,
+                sim.atol
+            )
         };
         let mut with = Vec::new();
         let mut without = Vec::new();

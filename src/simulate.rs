@@ -344,8 +344,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             // A fixed-step method steps to every sample: sampled finer than a `--dt` it was
             // given, it would take 2 ms steps whatever `--dt` says (ETDRK4's point is the
             // longer step). Its default step keeps the 2 ms samples (and steps).
-            let fixed = matches!(method, IntegratorKind::Rk4 | IntegratorKind::Etdrk4);
-            let sample = if fixed && args.dt.is_some() {
+            let sample = if method.is_fixed_step() && args.dt.is_some() {
                 SAMPLE_STEP.max(dt)
             } else {
                 SAMPLE_STEP

@@ -234,7 +234,6 @@ pub(super) fn run<D: Dynamics + ?Sized>(
     }
     sys.begin_segment(t_out[0], stops[0]);
     let l = linear_part(sys, t_out[0], x0, &mut setup)?;
-    let lcol = l.as_slice().to_vec();
     let mut cache: Vec<StepMatrices> = Vec::new();
     let [mut n0, mut na, mut nb, mut nc, mut a, mut b, mut ex, mut lx]: [Vec<f64>; 8] =
         std::array::from_fn(|_| vec![0.0; n]);
@@ -246,7 +245,7 @@ pub(super) fn run<D: Dynamics + ?Sized>(
                      lx: &mut [f64]|
      -> Result<(), IntegrateError> {
         sys.rhs(t, x, out)?;
-        gemv(&lcol, x, lx, false);
+        gemv(l.as_slice(), x, lx, false);
         out.iter_mut().zip(lx.iter()).for_each(|(o, l)| *o -= l);
         Ok(())
     };

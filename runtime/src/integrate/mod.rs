@@ -189,9 +189,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
         )));
     }
     match settings.method {
-        IntegratorKind::Rk4 | IntegratorKind::Etdrk4
-            if !(settings.dt > 0.0 && settings.dt.is_finite()) =>
-        {
+        m if m.is_fixed_step() && !(settings.dt > 0.0 && settings.dt.is_finite()) => {
             return Err(IntegrateError::Settings(format!(
                 "the step dt must be positive, got {}",
                 settings.dt

@@ -732,6 +732,11 @@ pub enum IntegratorKind {
 }
 
 impl IntegratorKind {
+    /// Whether the method steps at a fixed `dt` (RK4, ETDRK4) rather than by a tolerance.
+    pub fn is_fixed_step(self) -> bool {
+        matches!(self, IntegratorKind::Rk4 | IntegratorKind::Etdrk4)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             IntegratorKind::Rk4 => "rk4",
