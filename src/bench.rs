@@ -2,8 +2,9 @@
 //! step (RK4 at 1 ms, DOP853 at rtol 1e-8) on the generic and the generated path, for every
 //! solution that has generated code (`flexmb::generated::SOLUTIONS`; perturbed in the model's
 //! first-order form), at the same state (the
-//! model's initial state, at t = 0.5 s, so that the torquers act), median of batches; the timing
-//! itself is `flexmb::measure`. A measurement for people, not a timed test. For an elastic
+//! model's initial state, at t = 0.5 s, so that the torquers act), median of batches, the two
+//! paths in alternating batches (their ratio: the median of the batches' ratios, with half their
+//! interquartile range as its noise); the timing itself is `flexmb::measure`. A measurement for people, not a timed test. For an elastic
 //! solution of a model whose actuators act, the generated rhs is also timed with the control off
 //! (no sensors, no law call), in batches alternating with the control on: the median of the
 //! paired differences is what the actuators' law costs through `ActuatorLaw` on the generated
@@ -27,20 +28,78 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median ns per `rhs` call over `batches` batches of `reps` calls.
-fn ns_per_rhs(d: &mut dyn Dynamics, x: &[f64], reps: usize, batches: usize) -> Result<f64> {
-    let times = (0..batches)
-        .map(|_| time_rhs(d, x, reps).map(|t| t.as_nanos() as f64 / reps as f64))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| anyhow!("{e}"))?;
-    Ok(median(times))
+/// `batches` pairs of measurements, `a` then `b` in each: what two things cost timed in
+/// alternating batches, so that a change of the machine's speed reaches both alike. This
+/// machine (a 2-core VM) runs for seconds at a time about 1.3 times slower or faster (the same
+/// binary, pinned to one core: 78 or 104 ns per generated zero-order rhs from one run to the
+/// next), so two paths timed one after the other gave ratios from 14x to 25x.
+fn alternating(
+    batches: usize,
+    mut a: impl FnMut() -> Result<f64>,
+    mut b: impl FnMut() -> Result<f64>,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let (mut va, mut vb) = (Vec::with_capacity(batches), Vec::with_capacity(batches));
+    for _ in 0..batches {
+        va.push(a()?);
+        vb.push(b()?);
+    }
+    Ok((va, vb))
+}
+
+/// Half the interquartile range of `v` (sorted here).
+fn half_iqr(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    0.5 * (v[(3 * n) / 4] - v[n / 4])
+}
+
+/// Two paths timed in alternating batches: each one's median ns, and the median and half the
+/// interquartile range of the per-batch ratios `slow / fast` (the ratio and its timing noise).
+struct Paired {
+    fast: f64,
+    slow: f64,
+    ratio: f64,
+    ratio_noise: f64,
+}
+
+impl Paired {
+    fn new(fast: Vec<f64>, slow: Vec<f64>) -> Paired {
+        let ratios: Vec<f64> = slow.iter().zip(&fast).map(|(s, f)| s / f).collect();
+        Paired {
+            fast: median(fast),
+            slow: median(slow),
+            ratio: median(ratios.clone()),
+            ratio_noise: half_iqr(ratios),
+        }
+    }
+}
+
+/// ns per `rhs` call of `generated` (batches of `reps` calls) and `generic` (batches of
+/// `generic_reps`), timed in alternating batches.
+fn paired_rhs(
+    generated: &mut dyn Dynamics,
+    generic: &mut dyn Dynamics,
+    x: &[f64],
+    reps: usize,
+    generic_reps: usize,
+    batches: usize,
+) -> Result<Paired> {
+    let per_call = |d: &mut dyn Dynamics, reps: usize| -> Result<f64> {
+        let t = time_rhs(d, x, reps).map_err(|e| anyhow!("{e}"))?;
+        Ok(t.as_nanos() as f64 / reps as f64)
+    };
+    let (g, c) = alternating(
+        batches,
+        || per_call(generated, reps),
+        || per_call(generic, generic_reps),
+    )?;
+    Ok(Paired::new(g, c))
 }
 
 /// The law's cost on the generated path: `on` and `off` (the same scene with the control off)
-/// timed in alternating batches of `reps` calls, so that a drift of the machine's speed reaches
-/// both alike; `(median ns of on, median ns of off, median of the paired differences, half the
-/// interquartile range of those differences)`. The last is the timing noise the difference is
-/// to be read against.
+/// timed in alternating batches of `reps` calls ([`alternating`]); `(median ns of on, median
+/// ns of off, median of the paired differences, half the interquartile range of those
+/// differences)`. The last is the timing noise the difference is to be read against.
 fn law_cost(
     on: &mut dyn Dynamics,
     off: &mut dyn Dynamics,
@@ -49,19 +108,14 @@ fn law_cost(
     reps: usize,
     batches: usize,
 ) -> Result<(f64, f64, f64, f64)> {
-    let (mut t_on, mut t_off, mut diff) = (Vec::new(), Vec::new(), Vec::new());
     let ns = |t: std::time::Duration| t.as_nanos() as f64 / reps as f64;
-    for _ in 0..batches {
-        let a = ns(time_rhs(on, x_on, reps).map_err(|e| anyhow!("{e}"))?);
-        let b = ns(time_rhs(off, x_off, reps).map_err(|e| anyhow!("{e}"))?);
-        t_on.push(a);
-        t_off.push(b);
-        diff.push(a - b);
-    }
-    diff.sort_by(f64::total_cmp);
-    let n = diff.len();
-    let half_iqr = 0.5 * (diff[(3 * n) / 4] - diff[n / 4]);
-    Ok((median(t_on), median(t_off), median(diff), half_iqr))
+    let (t_on, t_off) = alternating(
+        batches,
+        || Ok(ns(time_rhs(on, x_on, reps).map_err(|e| anyhow!("{e}"))?)),
+        || Ok(ns(time_rhs(off, x_off, reps).map_err(|e| anyhow!("{e}"))?)),
+    )?;
+    let diff: Vec<f64> = t_on.iter().zip(&t_off).map(|(a, b)| a - b).collect();
+    Ok((median(t_on), median(t_off), median(diff.clone()), half_iqr(diff)))
 }
 
 /// Median ns per `jacobian` call over `batches` batches of `reps` calls; `None` without one.
@@ -81,15 +135,16 @@ fn ns_per_jacobian(
     Ok(Some(median(times)))
 }
 
-/// Median ns per accepted step of each of `STEP_METHODS` over `batches` runs of a window of at
-/// least 20 steps (settings and window found on `generic`, the same for both paths), with the
-/// RK4 step used.
+/// ns per accepted step of each of `STEP_METHODS` on both paths, over `batches` runs of a window
+/// of at least 20 steps (settings and window found on `generic`, the same for both paths) timed
+/// in alternating batches ([`alternating`]: a batch is the median of four generated runs, then
+/// one generic run), with the RK4 step used.
 fn ns_per_step(
     generated: &mut dyn Dynamics,
     generic: &mut dyn Dynamics,
     x: &[f64],
     batches: usize,
-) -> Result<(Vec<(f64, f64)>, f64)> {
+) -> Result<(Vec<Paired>, f64)> {
     let (mut out, mut dt) = (Vec::new(), 0.0);
     for (method, _) in STEP_METHODS {
         let (settings, window) = step_setup(generic, x, method, 20).map_err(|e| anyhow!("{e}"))?;
@@ -106,9 +161,12 @@ fn ns_per_step(
                 .map_err(|e| anyhow!("{e}"))?;
             Ok(median(times))
         };
-        let g = per_step(generated, 4 * batches)?;
-        let c = per_step(generic, batches)?;
-        out.push((g, c));
+        let (g, c) = alternating(
+            batches,
+            || per_step(generated, 4),
+            || per_step(generic, 1),
+        )?;
+        out.push(Paired::new(g, c));
     }
     Ok((out, dt))
 }
@@ -317,10 +375,10 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         let mut generated = flexmb::generated::dynamics_for(&model, &text, kind, &opts)
             .map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let x = sol.x0.as_slice();
-        let gen_ns = ns_per_rhs(generated.as_mut(), x, reps, 31)?;
         // Fewer generic repetitions: it is the slow one.
         let gen_reps = (reps / 20).max(10);
-        let generic_ns = ns_per_rhs(generic.as_mut(), x, gen_reps, 31)?;
+        let rhs = paired_rhs(generated.as_mut(), generic.as_mut(), x, reps, gen_reps, 31)?;
+        let generic_ns = rhs.slow;
         let (steps, dt) = ns_per_step(generated.as_mut(), generic.as_mut(), x, 5)?;
         let law_acts = kind != SolutionKind::Zero
             && !model.actuators.is_empty()
@@ -362,9 +420,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         n_x.push(format!("{name} {}", x.len()));
         rows.push((
             name,
-            gen_ns,
-            generic_ns,
-            generic_ns / gen_ns,
+            rhs,
             steps,
             dt,
             off_ns,
@@ -375,15 +431,15 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
     if json {
         let sols: Vec<String> = rows
             .iter()
-            .map(|(name, g, c, r, steps, dt, off, jac)| {
+            .map(|(name, rhs, steps, dt, off, jac)| {
                 let step_fields: String = STEP_METHODS
                     .iter()
                     .zip(steps)
-                    .map(|((_, m), (sg, sc))| {
+                    .map(|((_, m), p)| {
                         format!(
-                            ", \"generated_{m}_step_ns\": {sg:.1}, \"generic_{m}_step_ns\": \
-                             {sc:.1}, \"{m}_step_ratio\": {:.2}",
-                            sc / sg
+                            ", \"generated_{m}_step_ns\": {:.1}, \"generic_{m}_step_ns\": \
+                             {:.1}, \"{m}_step_ratio\": {:.2}, \"{m}_step_ratio_noise\": {:.2}",
+                            p.fast, p.slow, p.ratio, p.ratio_noise
                         )
                     })
                     .collect();
@@ -407,9 +463,10 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                     })
                     .unwrap_or_default();
                 format!(
-                    "\"{name}\": {{\"generated_rhs_ns\": {g:.1}, \"generic_rhs_ns\": {c:.1}, \
-                     \"ratio\": {r:.2}{step_fields}, \"rk4_step_s\": {dt:e}{off_field}\
-                     {jac_field}}}"
+                    "\"{name}\": {{\"generated_rhs_ns\": {:.1}, \"generic_rhs_ns\": {:.1}, \
+                     \"ratio\": {:.2}, \"ratio_noise\": {:.2}{step_fields}, \"rk4_step_s\": \
+                     {dt:e}{off_field}{jac_field}}}",
+                    rhs.fast, rhs.slow, rhs.ratio, rhs.ratio_noise
                 )
             })
             .collect();
@@ -474,13 +531,17 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
     } else {
         println!(
             "{} (states: {}), median ns, same state (t = 0.5 s); steps: RK4 (step in brackets), \
-             DOP853 at rtol 1e-8:",
+             DOP853 at rtol 1e-8; the two paths timed in alternating batches, ratio = median of \
+             the batches' ratios (noise: half their interquartile range):",
             model.name,
             n_x.join(", ")
         );
-        println!("  solution   per            generated       generic    ratio");
-        for (name, g, c, r, steps, dt, off, jac) in &rows {
-            println!("  {name:9}  {:11}  {g:10.1}  {c:12.1}  {r:7.1}x", "rhs");
+        println!("  solution   per            generated       generic    ratio (noise)");
+        for (name, rhs, steps, dt, off, jac) in &rows {
+            println!(
+                "  {name:9}  {:11}  {:10.1}  {:12.1}  {:7.1}x (+-{:.1})",
+                "rhs", rhs.fast, rhs.slow, rhs.ratio, rhs.ratio_noise
+            );
             if let Some((on, o, cost, noise)) = off {
                 println!(
                     "  {:9}  {:11}  {o:10.1}  (generated, control off; timed alternately with \
@@ -489,16 +550,15 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                     "", "rhs law off",
                 );
             }
-            for ((method, m), (sg, sc)) in STEP_METHODS.iter().zip(steps) {
+            for ((method, m), p) in STEP_METHODS.iter().zip(steps) {
                 let what = if *method == flexmb_runtime::integrate::IntegratorKind::Rk4 {
                     format!("{m} ({dt:.0e})")
                 } else {
                     format!("{m} step")
                 };
                 println!(
-                    "  {:9}  {what:11}  {sg:10.1}  {sc:12.1}  {:7.1}x",
-                    "",
-                    sc / sg
+                    "  {:9}  {what:11}  {:10.1}  {:12.1}  {:7.1}x (+-{:.1})",
+                    "", p.fast, p.slow, p.ratio, p.ratio_noise
                 );
             }
             if let Some((g, c, fd)) = jac {
@@ -579,6 +639,24 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    /// The ratio of two paths timed in alternating batches is the median of the batches' own
+    /// ratios: a machine that turns 2x slower from the third batch on (the fast path's third
+    /// batch already slow, the slow path's not yet) leaves it at 10, where the ratio of the two
+    /// medians (10 / 2) is off by that factor.
+    #[test]
+    fn paired_ratio_is_the_median_of_the_batches_ratios() {
+        let fast = vec![1.0, 1.0, 2.0, 2.0, 2.0];
+        let slow = vec![10.0, 10.0, 10.0, 20.0, 20.0];
+        let p = super::Paired::new(fast, slow);
+        assert_eq!((p.fast, p.slow), (2.0, 10.0));
+        // Batch ratios 10, 10, 5, 10, 10.
+        assert_eq!(p.ratio, 10.0);
+        assert_eq!(p.ratio_noise, 0.0);
+        let p = super::Paired::new(vec![1.0; 4], vec![8.0, 10.0, 12.0, 14.0]);
+        // Sorted ratios 8, 10, 12, 14: median the upper middle one, half the IQR (14 - 10) / 2.
+        assert_eq!((p.ratio, p.ratio_noise), (12.0, 2.0));
+    }
+
     /// A failed run's message goes into the JSON through `json_string`: serde_json reads back
     /// the same string, quotes, backslashes, control characters and non-ASCII included.
     #[test]

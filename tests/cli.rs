@@ -1568,16 +1568,19 @@ fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
     };
     for name in ["zero", "perturbed", "nonlinear"] {
         let s = &v["solutions"][name];
-        let (g, c, r) = (
+        let (g, c, r, noise) = (
             num(s, "generated_rhs_ns"),
             num(s, "generic_rhs_ns"),
             num(s, "ratio"),
+            num(s, "ratio_noise"),
         );
-        assert!(g > 0.0 && c > 0.0, "{name}: {s}");
-        // The ratio is the generic ns over the generated (printed to 2 decimals, ns to 1).
+        assert!(g > 0.0 && c > 0.0 && noise >= 0.0, "{name}: {s}");
+        // The ratio is the median of the alternating batches' generic ns over generated ns: near
+        // the ratio of the two medians, within its noise (half the batches' interquartile range)
+        // and a few percent.
         assert!(
-            (r - c / g).abs() <= 0.01 * r,
-            "{name}: ratio {r} vs {}",
+            (r - c / g).abs() <= 0.05 * r + 2.0 * noise,
+            "{name}: ratio {r} (+-{noise}) vs {}",
             c / g
         );
         for m in ["rk4", "dop853"] {
