@@ -687,7 +687,9 @@ pub fn not_positive_definite(t: f64, what: &str) -> DynamicsError {
 
 /// The state's rate from a generated function's outputs: `dx = [kin; v_dot]`, `v_dot` solved from
 /// the packed `mass` and `rhs` (overwritten by the factor and the solution) on the velocities
-/// `free`, 0 on the others. `what` names the mass matrix in the error.
+/// `free`, 0 on the others. `what` names the mass matrix in the error. (Eight arguments: the
+/// generated functions' outputs and the solution's layout, each a fixed-size array of its own.)
+#[allow(clippy::too_many_arguments)]
 pub fn assemble_state_rate<const NX: usize, const NP: usize, const NF: usize, const NT: usize>(
     t: f64,
     what: &str,

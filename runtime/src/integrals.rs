@@ -438,7 +438,7 @@ mod tests {
         let mut beams = Vec::new();
         for path in &files {
             let text = std::fs::read_to_string(path).unwrap();
-            let model = Model::from_str(&text, &path.display().to_string()).unwrap();
+            let model = Model::from_str(&text, path.display().to_string()).unwrap();
             for body in &model.bodies {
                 if let BodyKind::Beam(beam) = &body.kind {
                     beams.push((format!("{}: {}", path.display(), body.name), beam.clone()));

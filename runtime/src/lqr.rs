@@ -41,6 +41,9 @@ use crate::integrate::{integrate, output_grid, IntegratorKind, Settings};
 use crate::model::{LqrWeighting, LqrWeights, Model};
 use nalgebra::{Complex, DMatrix, DVector};
 
+/// One grid point's `(E_k, x_ref(t_k))` of [`Design::nonlinear_maps`].
+pub type DeviationMap = (DMatrix<f64>, DVector<f64>);
+
 /// A designed LQR with the data it was designed on.
 #[derive(Debug, Clone)]
 pub struct Design {
@@ -635,7 +638,7 @@ impl Design {
     pub fn nonlinear_maps(
         &self,
         fo: &mut FirstOrder,
-    ) -> Result<Vec<(DMatrix<f64>, DVector<f64>)>, DynamicsError> {
+    ) -> Result<Vec<DeviationMap>, DynamicsError> {
         use crate::kinematics::{angular_velocity_matrix, direction_cosines};
         use crate::model::FirstOrderForm;
         use nalgebra::Vector3;

@@ -1514,7 +1514,11 @@ struct Brackets<'a> {
     n: usize,
 }
 
-impl Brackets<'_> {
+/// A vector field of the bracket computation, evaluated on the brackets' own state.
+type VectorField<'a, 'b> =
+    dyn FnMut(&mut Brackets<'b>, &[f64]) -> Result<DVector<f64>, DynamicsError> + 'a;
+
+impl<'s> Brackets<'s> {
     fn f(&mut self, x: &[f64]) -> Result<DVector<f64>, DynamicsError> {
         let mut d = vec![0.0; self.n];
         self.zero.rhs(self.t, x, &mut d)?;
@@ -1528,7 +1532,7 @@ impl Brackets<'_> {
     /// `(W(x + h V) - W(x - h V)) / 2h`, `h |V|_inf = delta (1 + |x|_inf)`.
     fn along(
         &mut self,
-        w: &mut dyn FnMut(&mut Self, &[f64]) -> Result<DVector<f64>, DynamicsError>,
+        w: &mut VectorField<'_, 's>,
         x: &[f64],
         v: &DVector<f64>,
         delta: f64,

@@ -11,7 +11,7 @@ mod common;
 use common::chain_model;
 
 fn chain(n: usize) -> Model {
-    Model::from_str(&chain_model(n), &format!("chain{n}.toml")).unwrap_or_else(|e| panic!("{e}"))
+    Model::from_str(&chain_model(n), format!("chain{n}.toml")).unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]

@@ -392,8 +392,8 @@ impl Pair for Dop853 {
         for s in 13..16 {
             self.stage(sys, t, h, x, s)?;
         }
-        for i in 0..x.len() {
-            let dy = self.y1[i] - x[i];
+        for (i, &xi) in x.iter().enumerate() {
+            let dy = self.y1[i] - xi;
             let (f_old, f_new) = (self.k[0][i], self.k[12][i]);
             self.dense[0][i] = dy;
             self.dense[1][i] = h * f_old - dy;

@@ -6,7 +6,9 @@ use super::{check_finite, IntegrateError, Observer, Settings, Stats};
 use crate::dynamics::Dynamics;
 
 /// Runs `step(sys, t, h, x)`, which advances `x` from `t` to `t + h` with `rhs_per_step`
-/// right-hand sides, over the output grid `t_out` with the segment ends `stops`.
+/// right-hand sides, over the output grid `t_out` with the segment ends `stops`. The arguments
+/// are the integrators' common `run` ones plus the method's two.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn run<D: Dynamics + ?Sized>(
     sys: &mut D,
     x0: &[f64],

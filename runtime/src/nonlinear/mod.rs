@@ -861,6 +861,8 @@ impl Nonlinear {
     /// perturbed solutions, generic and generated); the first coordinate out of bounds, or NaN,
     /// in layout order names the error.
     pub fn check_deflections(&self, t: f64, q: &[f64], what: &str) -> Result<(), DynamicsError> {
+        // `!(a <= b)`, not `a > b`: a NaN coordinate is out of bounds too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let outgrown = (self.deflection_bounds.iter()).find(|&&(i, len, _)| !(q[i].abs() <= len));
         let Some(&(i, len, s)) = outgrown else {
             return Ok(());
