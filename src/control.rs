@@ -163,6 +163,8 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         if !(t > 0.0 && t.is_finite()) {
             bail!("--t-end must be positive, got {t}");
         }
+        // The comparison's grid is 0.01 s.
+        crate::simulate::check_points(t, 0.01, "the comparison's output step")?;
         model.simulation.t_end = t;
         if let Some(w) = model.lqr.as_mut() {
             w.horizon = w.horizon.map(|h| h.min(t));
@@ -172,6 +174,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         if !(r > 0.0 && r < 1.0) {
             bail!("--rtol must be in (0, 1), got {r}");
         }
+        crate::simulate::check_rtol(r)?;
         model.simulation.rtol = r;
     }
     std::fs::create_dir_all(&args.out)

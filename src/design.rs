@@ -369,6 +369,10 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     if !(args.after >= 0.0 && args.after.is_finite()) {
         bail!("--after must be zero or more seconds, got {}", args.after);
     }
+    if args.after > 1e4 {
+        // The residual vibration's grid is 0.01 s: 1e6 points at most.
+        bail!("--after {} s is longer than 1e4 s; give a shorter time after the maneuver", args.after);
+    }
     if !(args.ramp_fraction >= 0.125 && args.ramp_fraction <= 0.5) {
         bail!(
             "--ramp-fraction must lie in [0.125, 0.5] (of the shortest bang-bang piece), got {}",

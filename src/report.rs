@@ -199,7 +199,10 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         Some(x) if !(x > 0.0 && x.is_finite()) => {
             bail!("--t-end must be a positive number, got {x}")
         }
-        Some(x) => x,
+        Some(x) => {
+            crate::simulate::check_points(x, sim.output_step.min(x), "the model's `output_step`")?;
+            x
+        }
         None => sim.t_end,
     };
     let kind = match args.solution {

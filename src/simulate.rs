@@ -73,6 +73,25 @@ fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
     }
 }
 
+/// An elastic coordinate larger than this fraction of its beam's length draws the summary's
+/// warning that the small-deflection model no longer holds.
+const LARGE_DEFLECTION: f64 = 0.1;
+
+/// Refuses a command-line end time whose output grid would have more points than a run takes
+/// (`flexmb_runtime::integrate::MAX_OUTPUT_POINTS`; `--t-end 1e9` aborted on 400 GB).
+pub(crate) fn check_points(t_end: f64, step: f64, what_step: &str) -> Result<()> {
+    flexmb_runtime::integrate::check_output_points(t_end, step, "--t-end", what_step)
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// Refuses a command-line `--rtol` below what the adaptive methods resolve.
+pub(crate) fn check_rtol(rtol: f64) -> Result<()> {
+    if rtol < flexmb_runtime::integrate::MIN_RTOL {
+        bail!("--rtol: {}", flexmb_runtime::integrate::rtol_too_small(rtol));
+    }
+    Ok(())
+}
+
 /// The runtime's solution for the command line's `--solution`.
 fn solution_kind(s: Solution) -> Result<SolutionKind> {
     Ok(match s {
@@ -322,6 +341,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     });
     let dt = positive("dt", args.dt)?.unwrap_or(sim.dt);
     let t_end = positive("t-end", args.t_end)?.unwrap_or(sim.t_end);
+    check_rtol(rtol)?;
+    if args.t_end.is_some() {
+        check_points(t_end, sim.output_step.min(t_end), "the model's `output_step`")?;
+    }
     let torque_scale = positive("torque-scale", args.torque_scale)?.unwrap_or(1.0);
     let kind = solution_kind(args.solution)?;
     let control = match args.control {
@@ -712,7 +735,7 @@ fn print_run(
         )?;
     }
     if kind != SolutionKind::Zero {
-        let mut parts = Vec::new();
+        let (mut parts, mut large) = (Vec::new(), Vec::new());
         for (i, b) in model.bodies.iter().enumerate() {
             // (|q|, coordinate, time) of the largest elastic coordinate over the run.
             let mut best: Option<(f64, usize, f64)> = None;
@@ -725,10 +748,31 @@ fn print_run(
             }
             if let Some((m, k, t)) = best {
                 parts.push(format!("{} {m:.4e} (q.{k}, t = {t:.2} s)", b.name));
+                if let BodyKind::Beam(beam) = &b.kind {
+                    if m > LARGE_DEFLECTION * beam.length {
+                        large.push(format!(
+                            "{}'s q.{k} reaches {m:.3e} m at t = {t:.2} s, {:.0} % of its {} m",
+                            b.name,
+                            100.0 * m / beam.length,
+                            beam.length
+                        ));
+                    }
+                }
             }
         }
         if !parts.is_empty() {
             writeln!(s, "  largest |q| (m): {}", parts.join("; "))?;
+        }
+        if !large.is_empty() {
+            writeln!(
+                s,
+                "  warning: {}: past {:.0} % of a beam's length the small-deflection model \
+                 (u = Phi q, eq. 12, no foreshortening) is far outside its validity, and these \
+                 results describe no real beam (the run stops only when a coordinate passes the \
+                 whole length); reduce the torques (--torque-scale) or stiffen the beams",
+                large.join("; "),
+                100.0 * LARGE_DEFLECTION
+            )?;
         }
         if let Some(nl) = nl {
             let x = if kind == SolutionKind::Nonlinear {
@@ -760,8 +804,19 @@ fn print_run(
                 .map(|w| w[1].t - w[0].t)
                 .fold(0.0, f64::max);
             let coarse = kind != SolutionKind::Zero && spacing > SAMPLE_STEP * (1.0 + 1e-9);
+            // A `dt` longer than the intervals between samples and breakpoints is never taken:
+            // each step ends on them (`--dt 100` stepped at 2e-2 s).
+            let cut = if st.steps > 0 && st.h_max < dt * (1.0 - 1e-9) {
+                format!(
+                    ", never taken: the longest step was {:.3e} s, since a fixed-step method \
+                     ends a step on every sample and breakpoint",
+                    st.h_max
+                )
+            } else {
+                String::new()
+            };
             format!(
-                "n/a (fixed step dt = {dt}){}",
+                "n/a (fixed step dt = {dt}{cut}){}",
                 if coarse {
                     format!(
                         "; sampled at its steps, every {spacing:.3e} s at most, for the pictures \

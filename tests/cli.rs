@@ -280,6 +280,71 @@ fn bad_arguments_give_clear_errors() {
     }
 }
 
+/// Sizes and tolerances on the command line that no run can honour are refused before any work
+/// with what to give instead (`--t-end 1e300` panicked in the output grid, `--t-end 1e9` aborted
+/// on 400 GB, `--rtol 1e-20` ran silently past a minute, `--dt 1e-300` ran 50 million steps);
+/// a fixed-step run that diverges says first that its step is the likely cause.
+#[test]
+fn sizes_no_run_can_honour_are_refused_up_front() {
+    let out = tempfile::tempdir().unwrap();
+    let tb = "models/three_beam.toml";
+    for (args, phrase) in [
+        (
+            vec!["simulate", tb, "--t-end", "1e300"],
+            "--t-end = 1e300 s at the model's `output_step` = 0.02 s is 5.000e301 output points",
+        ),
+        (
+            vec!["simulate", tb, "--t-end", "1e9"],
+            "give an end time of at most 20000 s",
+        ),
+        (vec!["report", tb, "--t-end", "1e300"], "output points, more than 1e6"),
+        (
+            vec!["simulate", tb, "--rtol", "1e-20", "--solution", "nonlinear"],
+            "rtol = 1e-20 is below 1e-14",
+        ),
+        (
+            vec!["simulate", tb, "--integrator", "rk4", "--dt", "1e-300"],
+            "more than the cap of 50000000 steps; use a longer step",
+        ),
+        (
+            vec![
+                "simulate",
+                "models/high_gain.toml",
+                "--solution",
+                "perturbed",
+                "--integrator",
+                "rk4",
+                "--dt",
+                "0.01",
+            ],
+            "stopped: at t = 0.020000 s: the fixed step dt = 1e-2 s is probably too long for the \
+             scene's fastest mode",
+        ),
+    ] {
+        let start = std::time::Instant::now();
+        let o = flexmb()
+            .current_dir(root())
+            .args(&args)
+            .args(if args[0] == "simulate" {
+                &["--no-plots", "--quiet"][..]
+            } else {
+                &["--quiet"][..]
+            })
+            .arg("--out")
+            .arg(out.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(
+            err.starts_with("error:") && !err.contains("panicked") && err.contains(phrase),
+            "{args:?}: wanted {phrase:?} in\n{err}"
+        );
+        // Refused, not run: well under the seconds that running them took.
+        assert!(start.elapsed().as_secs_f64() < 10.0, "{args:?}");
+    }
+}
+
 fn column(header: &[String], name: &str) -> usize {
     header
         .iter()

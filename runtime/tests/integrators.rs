@@ -130,6 +130,84 @@ fn a_solution_that_blows_up_stops_with_a_named_error() {
     }
 }
 
+/// Settings a run cannot honour are refused before the first right-hand side: an `rtol` below
+/// round-off (it ran until the step fell to zero) and a fixed step that needs more than
+/// `max_steps` steps (a `dt = 1e-300` ran 50 million RK4 steps first).
+#[test]
+fn settings_a_run_cannot_honour_are_refused_up_front() {
+    struct Counted(usize);
+    impl Dynamics for Counted {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn rhs(&mut self, _t: f64, _x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+            self.0 += 1;
+            dx[0] = 1.0;
+            Ok(())
+        }
+    }
+    let grid = output_grid(10.0, 0.1);
+    for (settings, phrase) in [
+        (
+            Settings::new(IntegratorKind::Dop853, 1e-300, 1e-10, 0.0),
+            "rtol = 1e-300 is below 1e-14",
+        ),
+        (
+            Settings::new(IntegratorKind::Esdirk4, 5e-15, 1e-10, 0.0),
+            "is below 1e-14",
+        ),
+        (
+            Settings::new(IntegratorKind::Rk4, 1e-8, 1e-10, 1e-300),
+            "1.000e301 steps, more than the cap of 50000000",
+        ),
+        (
+            Settings::new(IntegratorKind::Etdrk4, 1e-8, 1e-10, 1e-7),
+            "1.000e8 steps, more than the cap",
+        ),
+    ] {
+        let mut sys = Counted(0);
+        let err = integrate(&mut sys, &[0.0], &grid, &settings, &mut |_, _| Ok(())).unwrap_err();
+        println!("{:?}: {err}", settings.method);
+        assert!(matches!(err, IntegrateError::Settings(_)), "{err:?}");
+        assert!(err.to_string().contains(phrase), "{err}");
+        assert_eq!(sys.0, 0, "{:?}: the run started", settings.method);
+    }
+    // At the bounds the runs go: rtol 1e-14 (dop853 on x' = 1 is exact) and 5e7 steps of dt.
+    let mut sys = Counted(0);
+    let ok = Settings::new(IntegratorKind::Dop853, 1e-14, 1e-16, 0.0);
+    integrate(&mut sys, &[0.0], &grid, &ok, &mut |_, _| Ok(())).unwrap();
+}
+
+/// A collapsed adaptive step names the method and the state that changed most in the last step
+/// tried, and does not call an implicit method explicit.
+#[test]
+fn a_collapsed_step_names_the_method_and_the_state() {
+    for (method, explicit) in [
+        (IntegratorKind::Dp45, true),
+        (IntegratorKind::TrBdf2, false),
+    ] {
+        let grid = output_grid(2.0, 0.1);
+        let err = integrate(
+            &mut Blowup,
+            &[1.0],
+            &grid,
+            &Settings::new(method, 1e-8, 1e-10, 0.01),
+            &mut |_, _| Ok(()),
+        )
+        .unwrap_err();
+        let msg = err.to_string();
+        println!("{method:?}: {msg}");
+        if let IntegrateError::StepTooSmall { component, .. } = &err {
+            assert_eq!(component.as_deref(), Some("blowup.x"), "{msg}");
+            assert!(msg.contains(&format!("{}'s step size fell", method.name())), "{msg}");
+            assert_eq!(msg.contains("explicit method"), explicit, "{msg}");
+        } else {
+            // Blowing up may also end as a non-finite state first; that names the state too.
+            assert!(msg.contains("blowup.x"), "{msg}");
+        }
+    }
+}
+
 #[test]
 fn dop853_at_constant_step_has_order_8_and_its_dense_output_order_7() {
     // Outputs at the step ends measure the 8th-order solution; outputs inside the steps the

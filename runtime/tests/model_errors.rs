@@ -756,6 +756,42 @@ fn output_step_longer_than_run() {
     );
 }
 
+/// Sizes past what a run can hold are refused at the value, before anything is allocated (a
+/// `t_end = 1e300`, an LQR `step = 1e-9` and a fixed `dt = 1e-12` panicked or aborted on memory,
+/// an `rtol = 1e-300` ran until its step fell to zero).
+#[test]
+fn sizes_past_what_a_run_holds() {
+    check(
+        "output_points_too_many.toml",
+        4,
+        15,
+        "5.000e301 output points, more than 1e6",
+        ErrorKind::Value,
+    );
+    check(
+        "rtol_below_round_off.toml",
+        5,
+        8,
+        "rtol = 1e-300 is below 1e-14",
+        ErrorKind::Value,
+    );
+    check(
+        "fixed_dt_too_many_steps.toml",
+        6,
+        6,
+        "is 1.000e12 steps, more than the integrators' cap",
+        ErrorKind::Value,
+    );
+    let e = check(
+        "lqr_step_too_many_gains.toml",
+        22,
+        8,
+        "1.000e9 gains, more than 1e5",
+        ErrorKind::Value,
+    );
+    assert!(e.fix().unwrap().contains("at least 1e-5 s"), "{e}");
+}
+
 #[test]
 fn initial_position_on_a_child() {
     check(

@@ -170,6 +170,22 @@ fn initial_step<D: Dynamics + ?Sized>(
     Ok((100.0 * h0).min(h1).min(h_max))
 }
 
+/// The component that changed most over its error scale from `x` to `y` (a non-finite one
+/// first): what a collapsed step names.
+fn most_changed(x: &[f64], y: &[f64], settings: &Settings) -> usize {
+    if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+        return i;
+    }
+    let mut best = (0, -1.0);
+    for (i, (a, b)) in x.iter().zip(y).enumerate() {
+        let r = (b - a).abs() / settings.scale(*a, *b);
+        if r > best.1 {
+            best = (i, r);
+        }
+    }
+    best.0
+}
+
 pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     sys: &mut D,
     x0: &[f64],
@@ -205,6 +221,8 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
         // passed inside the step): the step is rejected and shrunk, and the refusal is the
         // run's error only if the step can shrink no further before it.
         let mut refused: Option<crate::dynamics::DynamicsError> = None;
+        // Whether `m.y1()` holds a step tried in this segment (what the step-size error names).
+        let mut tried = false;
         // Refusals since the last 20 accepted steps in a row without one: a solution that
         // creeps up to the limit (Zeno-like, ever smaller accepted steps) is stopped too.
         let (mut refusals, mut clean_steps) = (0usize, 0usize);
@@ -226,9 +244,17 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
             if h <= 1e-14 * t.abs().max(1.0) {
                 return Err(match refused {
                     Some(e) => IntegrateError::Dynamics(e),
-                    None => IntegrateError::StepTooSmall { t, h },
+                    None => IntegrateError::StepTooSmall {
+                        t,
+                        h,
+                        method: settings.method,
+                        component: tried
+                            .then(|| most_changed(&x, m.y1(), settings))
+                            .map(|i| sys.state_name(i)),
+                    },
                 });
             }
+            tried = true;
             match m.step(sys, t, h, &x) {
                 Ok(n) => stats.rhs_evals += n,
                 Err(IntegrateError::Dynamics(e)) => {

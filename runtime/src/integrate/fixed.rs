@@ -37,10 +37,10 @@ pub(super) fn run<D: Dynamics + ?Sized>(
             let h = span / m as f64;
             for i in 0..m {
                 let ti = t + i as f64 * h;
-                step(sys, ti, h, &mut x)?;
+                step(sys, ti, h, &mut x).map_err(|e| fixed_step_hint(e, settings))?;
                 stats.rhs_evals += rhs_per_step;
                 stats.record_step(h);
-                check_finite(sys, ti + h, &x)?;
+                check_finite(sys, ti + h, &x).map_err(|e| fixed_step_hint(e, settings))?;
                 if stats.steps > settings.max_steps {
                     return Err(IntegrateError::TooManySteps {
                         t: ti + h,
@@ -56,4 +56,25 @@ pub(super) fn run<D: Dynamics + ?Sized>(
         }
     }
     Ok(stats)
+}
+
+/// A fixed-step run that the model's checks stop (a deflection past its beam, an attitude
+/// singularity) or that goes non-finite has most often taken too long a step for the scene's
+/// fastest mode, whatever the model's own message suggests (a smaller torque does not help
+/// then): the error says so first.
+fn fixed_step_hint(e: IntegrateError, settings: &Settings) -> IntegrateError {
+    match e {
+        IntegrateError::Dynamics(mut d) => {
+            d.message = format!(
+                "the fixed step dt = {:e} s is probably too long for the scene's fastest mode \
+                 (RK4 is stable while dt times its frequency stays below about 2.8): try a \
+                 shorter --dt, or an adaptive method (dop853), first. What the model's check \
+                 found: {}",
+                settings.dt, d.message
+            );
+            IntegrateError::Dynamics(d)
+        }
+        // `NonFinite` says "reduce --dt" itself.
+        e => e,
+    }
 }

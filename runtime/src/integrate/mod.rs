@@ -24,6 +24,55 @@ use crate::dynamics::{Dynamics, DynamicsError};
 pub use crate::model::IntegratorKind;
 use std::fmt;
 
+/// The smallest relative tolerance the adaptive methods take. Below it the error an estimate
+/// should hold is the round-off of the step itself (double precision: 2.2e-16 per operation,
+/// summed over a method's stages), so the controller shrinks the step until it falls to nothing
+/// (`rtol = 1e-300` ran to "the step size fell to 0").
+pub const MIN_RTOL: f64 = 1e-14;
+
+/// Why `rtol` is refused, and the fix (see [`MIN_RTOL`]).
+pub fn rtol_too_small(rtol: f64) -> String {
+    format!(
+        "a relative tolerance rtol = {rtol:e} is below {MIN_RTOL:e}: a relative error that small \
+         is the round-off of a step itself (double precision resolves about 2.2e-16), so the \
+         step would shrink to nothing; use rtol >= {MIN_RTOL:e}"
+    )
+}
+
+/// The most output points a run takes (`t_end / output_step`): beyond it the output grid and
+/// the rows alone take gigabytes (a 10 s run at `output_step = 1e-5` wrote a 618 MB CSV with
+/// 1e6 rows; `1e-300` asked for more memory than exists and aborted).
+pub const MAX_OUTPUT_POINTS: f64 = 1e6;
+
+/// `Err(why, with the fix)` when an output grid of step `dt` to `t_end` would have more than
+/// [`MAX_OUTPUT_POINTS`] points; `what_end` and `what_step` name the two values as the user
+/// gave them.
+pub fn check_output_points(t_end: f64, dt: f64, what_end: &str, what_step: &str) -> Result<(), String> {
+    let points = t_end / dt;
+    if points > MAX_OUTPUT_POINTS {
+        return Err(format!(
+            "{what_end} = {} s at {what_step} = {} s is {points:.3e} output points, more than \
+             {MAX_OUTPUT_POINTS:e}; give an end time of at most {} s at this output step, or an \
+             output step of at least {} s",
+            short(t_end),
+            short(dt),
+            short(dt * MAX_OUTPUT_POINTS),
+            short(t_end / MAX_OUTPUT_POINTS)
+        ));
+    }
+    Ok(())
+}
+
+/// `v` as a message shows it: plain where that is short, else in exponent form (`1e300`, not
+/// three hundred digits).
+pub fn short(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e7).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Integrator settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
@@ -41,6 +90,9 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// The default of `max_steps`: a run gives up after this many steps.
+    pub const MAX_STEPS: usize = 50_000_000;
+
     /// The error scale of one component: `atol + rtol * max(|a|, |b|)`.
     #[inline]
     pub fn scale(&self, a: f64, b: f64) -> f64 {
@@ -54,7 +106,7 @@ impl Settings {
             atol,
             dt,
             h_max: f64::INFINITY,
-            max_steps: 50_000_000,
+            max_steps: Settings::MAX_STEPS,
         }
     }
 }
@@ -115,8 +167,14 @@ pub enum IntegrateError {
         component: String,
         value: f64,
     },
-    /// The adaptive step fell below what double precision can resolve.
-    StepTooSmall { t: f64, h: f64 },
+    /// The adaptive step fell below what double precision can resolve: `method` ran, and
+    /// `component` is the state that changed most (over its error scale) in the last step tried.
+    StepTooSmall {
+        t: f64,
+        h: f64,
+        method: IntegratorKind,
+        component: Option<String>,
+    },
     /// More than `max_steps` steps.
     TooManySteps { t: f64, steps: usize },
     /// The output callback asked to stop.
@@ -138,12 +196,36 @@ impl fmt::Display for IntegrateError {
                 "at t = {t:.6} s: state `{component}` became {value}; the run diverged \
                  (reduce --dt or --rtol, or check the model's data)"
             ),
-            IntegrateError::StepTooSmall { t, h } => write!(
-                f,
-                "at t = {t:.6} s: the step size fell to {h:.3e} s, below what double precision \
-                 resolves; the solution is probably blowing up or the problem is too stiff for \
-                 an explicit method"
-            ),
+            IntegrateError::StepTooSmall {
+                t,
+                h,
+                method,
+                component,
+            } => {
+                write!(
+                    f,
+                    "at t = {t:.6} s: {}'s step size fell to {h:.3e} s, below what double \
+                     precision resolves",
+                    method.name()
+                )?;
+                if let Some(c) = component {
+                    write!(f, " (the state that changed most in its last step: `{c}`)")?;
+                }
+                if method.is_implicit() {
+                    write!(
+                        f,
+                        "; the solution is probably blowing up (check the model's data and \
+                         the torques), or its Newton iterations fail at every step size"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "; the solution is probably blowing up (check the model's data and \
+                         the torques) or the problem is too stiff for an explicit method \
+                         (try --integrator esdirk4, or etdrk4 with a --dt)"
+                    )
+                }
+            }
             IntegrateError::TooManySteps { t, steps } => {
                 write!(f, "at t = {t:.6} s: gave up after {steps} steps")
             }
@@ -188,11 +270,26 @@ pub fn integrate<D: Dynamics + ?Sized>(
             sys.dim()
         )));
     }
+    let span = t_out[t_out.len() - 1] - t_out[0];
     match settings.method {
         m if m.is_fixed_step() && !(settings.dt > 0.0 && settings.dt.is_finite()) => {
             return Err(IntegrateError::Settings(format!(
                 "the step dt must be positive, got {}",
                 settings.dt
+            )))
+        }
+        // Refused before the first step, not after `max_steps` of them (a `--dt 1e-300` ran
+        // 50 million RK4 steps, 20 s, before it said so).
+        m if m.is_fixed_step() && span / settings.dt > settings.max_steps as f64 => {
+            return Err(IntegrateError::Settings(format!(
+                "a fixed step dt = {:e} s over this run's {} s is {:.3e} steps, more than \
+                 the cap of {} steps; use a longer step (--dt, or `dt` in `[simulation]`) of \
+                 at least {:.3e} s",
+                settings.dt,
+                short(span),
+                span / settings.dt,
+                settings.max_steps,
+                span / settings.max_steps as f64
             )))
         }
         IntegratorKind::Dp45
@@ -205,6 +302,14 @@ pub fn integrate<D: Dynamics + ?Sized>(
                 "tolerances must be positive, got rtol = {}, atol = {}",
                 settings.rtol, settings.atol
             )))
+        }
+        IntegratorKind::Dp45
+        | IntegratorKind::Dop853
+        | IntegratorKind::TrBdf2
+        | IntegratorKind::Esdirk4
+            if settings.rtol < MIN_RTOL =>
+        {
+            return Err(IntegrateError::Settings(rtol_too_small(settings.rtol)))
         }
         _ => {}
     }

@@ -737,6 +737,11 @@ impl IntegratorKind {
         matches!(self, IntegratorKind::Rk4 | IntegratorKind::Etdrk4)
     }
 
+    /// Whether the method solves implicit stage equations (TR-BDF2, ESDIRK4).
+    pub fn is_implicit(self) -> bool {
+        matches!(self, IntegratorKind::TrBdf2 | IntegratorKind::Esdirk4)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             IntegratorKind::Rk4 => "rk4",

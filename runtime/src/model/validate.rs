@@ -30,6 +30,11 @@ type FindBody<'a> = dyn Fn(&str, &Option<S<String>>, Range<usize>) -> Result<usi
 
 /// Tolerance on a point lying inside a beam's xi range.
 const XI_TOL: f64 = 1e-12;
+
+/// The most gains an LQR's table holds (`horizon / step`): each is a Riccati step and a gain
+/// matrix kept for the run (the default 0.01 s over 10 s is 1 000; a `step = 1e-9` asked for
+/// 112 GB and aborted).
+const MAX_LQR_GAINS: f64 = 1e5;
 /// Tolerance on `xi_r - xi_l = 1`.
 const XI_LENGTH_TOL: f64 = 1e-9;
 /// Relative tolerance on the symmetry of an inertia tensor.
@@ -898,6 +903,25 @@ impl<'a> Cx<'a> {
             .transpose()?
             .unwrap_or(0.01);
         if let Some(ss) = &r.step {
+            let span = horizon.unwrap_or(t_end);
+            if span / step > MAX_LQR_GAINS {
+                return Err(self.at(
+                    ErrorKind::Value,
+                    ss.span(),
+                    format!(
+                        "{who}: `step` {} s over the horizon's {} s is {:.3e} gains, more than \
+                         {MAX_LQR_GAINS:e} (each a Riccati step and a gain matrix kept for the \
+                         run)",
+                        crate::integrate::short(step),
+                        crate::integrate::short(span),
+                        span / step
+                    ),
+                    format!(
+                        "set `step` to at least {:e} s (the default is 0.01 s)",
+                        span / MAX_LQR_GAINS
+                    ),
+                ));
+            }
             if step > 0.1 * horizon.unwrap_or(t_end) {
                 return Err(self.at(
                     ErrorKind::Value,
@@ -982,6 +1006,17 @@ impl<'a> Cx<'a> {
                 format!("choose an output step of at most {t_end} s"),
             ));
         }
+        if let Err(why) =
+            crate::integrate::check_output_points(t_end, output_step, "`t_end`", "`output_step`")
+        {
+            let (msg, fix) = why.split_once("; ").unwrap_or((&why, ""));
+            return Err(self.at(
+                ErrorKind::Value,
+                out.span(),
+                format!("{who}: {msg}"),
+                fix.to_string(),
+            ));
+        }
         let integrator = match r.integrator.as_ref().map(|i| *i.get_ref()) {
             Some(RawIntegrator::Rk4) => IntegratorKind::Rk4,
             None | Some(RawIntegrator::Dp45) => IntegratorKind::Dp45,
@@ -996,6 +1031,18 @@ impl<'a> Cx<'a> {
             .map(|v| self.positive(who, "rtol", v))
             .transpose()?
             .unwrap_or(1e-8);
+        if let Some(v) = &r.rtol {
+            if rtol < crate::integrate::MIN_RTOL {
+                let why = crate::integrate::rtol_too_small(rtol);
+                let msg = why.split_once("; ").map_or(why.as_str(), |(m, _)| m);
+                return Err(self.at(
+                    ErrorKind::Value,
+                    v.span(),
+                    format!("{who}: {msg}"),
+                    format!("set `rtol` to at least {:e}", crate::integrate::MIN_RTOL),
+                ));
+            }
+        }
         let atol = r
             .atol
             .as_ref()
@@ -1007,6 +1054,27 @@ impl<'a> Cx<'a> {
                 .map(|v| self.positive(who, "dt", v))
                 .transpose()?
                 .unwrap_or(output_step / 10.0);
+        if let Some(v) = &r.dt {
+            if integrator.is_fixed_step() && t_end / dt > crate::integrate::Settings::MAX_STEPS as f64
+            {
+                return Err(self.at(
+                    ErrorKind::Value,
+                    v.span(),
+                    format!(
+                        "{who}: a fixed step `dt` = {} s over `t_end` = {} s is {:.3e} steps, \
+                         more than the integrators' cap of {}",
+                        crate::integrate::short(dt),
+                        crate::integrate::short(t_end),
+                        t_end / dt,
+                        crate::integrate::Settings::MAX_STEPS
+                    ),
+                    format!(
+                        "set `dt` to at least {:e} s",
+                        t_end / crate::integrate::Settings::MAX_STEPS as f64
+                    ),
+                ));
+            }
+        }
         let first_order = match r.first_order.as_ref().map(|i| *i.get_ref()) {
             None | Some(super::file::RawFirstOrder::Paper) => FirstOrderForm::Paper,
             Some(super::file::RawFirstOrder::FreeJoint) => FirstOrderForm::FreeJoint,
