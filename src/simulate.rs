@@ -1050,8 +1050,71 @@ pub fn check(path: &Path) -> Result<()> {
         writeln!(s, "  generic path only for {}: {reason}", names.join(", "))?;
         why = rest;
     }
+    let refused = initial_refusals(&model);
+    if refused.is_empty() {
+        writeln!(
+            s,
+            "  initial state: every solution (zero, perturbed, nonlinear) evaluates its first \
+             right-hand side"
+        )?;
+        print!("{s}");
+        return Ok(());
+    }
     print!("{s}");
-    Ok(())
+    let list: Vec<String> = refused
+        .iter()
+        .map(|(name, why)| format!("  {name}: {why}"))
+        .collect();
+    bail!(
+        "{}: the file parses, but a run of {} stops at its first right-hand side (t = 0, the \
+         file's initial state, generic path, control off):\n{}\n  fix: change what the message \
+         names (the `initial` state of a body, or data the solution cannot take)",
+        path.display(),
+        refused
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        list.join("\n")
+    )
+}
+
+/// The solutions whose first right-hand side (generic path, control off, at t = 0 on the
+/// model's initial state) fails or is not finite, each with why: what `check` reports, so that
+/// a file every run of which stops at t = 0 (an initial deflection larger than its beam, the
+/// angle singularity at theta.2 = 90 deg, an extreme length) is not called valid.
+fn initial_refusals(model: &Model) -> Vec<(String, String)> {
+    let off = Options {
+        control: Some(false),
+        ..Options::default()
+    };
+    let mut out = Vec::new();
+    for (kind, name) in [
+        (SolutionKind::Zero, "zero"),
+        (SolutionKind::Perturbed, "perturbed"),
+        (SolutionKind::Nonlinear, "nonlinear"),
+    ] {
+        let sol = solution::Solution::new(model, kind, &off);
+        let mut d = sol.dynamics;
+        let x = sol.x0.as_slice();
+        let mut dx = vec![0.0; x.len()];
+        let stop = d
+            .breakpoints()
+            .into_iter()
+            .filter(|&b| b > 0.0)
+            .fold(model.simulation.t_end, f64::min);
+        d.begin_segment(0.0, stop);
+        let why = match d.rhs(0.0, x, &mut dx) {
+            Err(e) => Some(e.to_string()),
+            Ok(()) => dx.iter().position(|v| !v.is_finite()).map(|i| {
+                format!("the rate of `{}` is {} at t = 0", d.state_name(i), dx[i])
+            }),
+        };
+        if let Some(why) = why {
+            out.push((name.to_string(), why));
+        }
+    }
+    out
 }
 
 #[cfg(test)]

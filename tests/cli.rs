@@ -345,6 +345,40 @@ fn sizes_no_run_can_honour_are_refused_up_front() {
     }
 }
 
+/// `check` runs each solution's first right-hand side: a file whose every elastic run stops at
+/// t = 0 (an initial deflection larger than its beam) is not called valid; the shipped models
+/// are (they all run).
+#[test]
+fn check_refuses_an_initial_state_no_run_can_start_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("deflected.toml");
+    let good = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    let text = good.replacen(
+        "initial = { theta = [0.0, 0.0, 3.141592653589793] }",
+        "initial = { theta = [0.0, 0.0, 3.141592653589793], q = [20.0, 0.0, 0.0] }",
+        1,
+    );
+    assert_ne!(text, good);
+    std::fs::write(&bad, text).unwrap();
+    let o = flexmb().arg("check").arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("deflected.toml: the file parses, but a run of perturbed, nonlinear stops")
+            && err.contains("body `beam3`: elastic coordinate q.1 = 2.0000e1 m is larger than the beam")
+            && err.contains("fix:")
+            && !err.contains("panicked"),
+        "{err}"
+    );
+    let o = flexmb()
+        .current_dir(root())
+        .args(["check", "models/three_beam.toml"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("initial state: every solution"));
+}
+
 fn column(header: &[String], name: &str) -> usize {
     header
         .iter()
