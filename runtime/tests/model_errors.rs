@@ -496,6 +496,38 @@ fn wrong_type() {
     assert!(e.fix().unwrap().contains("without quotes"));
 }
 
+/// A value of the wrong type names the key's own example, not a generic one of the type
+/// (`direction = [0.0, 1.0]` is no direction); an enum given as a number and a single table
+/// written as an array of tables say so (they gave "wanted string or table", "wanted exactly 1
+/// element" or an enum variant named after the first key).
+#[test]
+fn wrong_types_name_the_keys_own_example() {
+    let e = check(
+        "direction_as_word.toml",
+        19,
+        13,
+        "`direction` must be a list, got string \"y\"",
+        ErrorKind::Type,
+    );
+    assert!(e.fix().unwrap().contains("`direction = [0.0, 1.0, 0.0]`"), "{e}");
+    let e = check(
+        "enum_as_number.toml",
+        5,
+        14,
+        "`integrator` must be one of its allowed words, in double quotes",
+        ErrorKind::Type,
+    );
+    assert!(e.fix().unwrap().contains("\"etdrk4\""), "{e}");
+    let e = check(
+        "single_table_as_array.toml",
+        16,
+        1,
+        "`[control]` is a single table, not an array of tables",
+        ErrorKind::Type,
+    );
+    assert!(e.fix().unwrap().contains("`[control]`"), "{e}");
+}
+
 #[test]
 fn unknown_choice() {
     let e = check(

@@ -119,6 +119,19 @@ impl<'a> Cx<'a> {
         let prefix = enclosing_table(self.text, span.start)
             .map(|t| format!("{t}: "))
             .unwrap_or_default();
+        // A single table written as an array of tables (`[[control]]` for `[control]`): serde
+        // reports what it then met inside ("wanted exactly 1 element", or an enum variant named
+        // after the first key), not this.
+        for single in ["simulation", "control", "control.lqr", "control.observer", "maneuver"] {
+            if prefix.starts_with(&format!("`[[{single}]]`")) {
+                return self.at(
+                    ErrorKind::Type,
+                    span,
+                    format!("`[[{single}]]`: `[{single}]` is a single table, not an array of tables"),
+                    format!("write it with single brackets, once: `[{single}]`"),
+                );
+            }
+        }
         let ticked = backticked(&msg);
         if msg.starts_with("missing field") {
             let field = ticked.first().cloned().unwrap_or_default();
@@ -176,49 +189,48 @@ impl<'a> Cx<'a> {
                 .unwrap_or((rest, "another type"));
             let key = key_before(self.text, span.start);
             let k = key.clone().unwrap_or_else(|| "key".to_string());
-            let (want, fix) = if expected.contains("f64") || expected.contains("float") {
-                (
-                    "a number".to_string(),
-                    format!("write a number without quotes, e.g. `{k} = 10.0`"),
-                )
+            // (what the value must be, what to do, an example of the type). A key with its own
+            // hint gives its example instead (the type's may be wrong for the key:
+            // `direction = [0.0, 1.0]` is not a direction, `rtol = 10.0` no tolerance).
+            let (want, todo, example) = if expected.contains("f64") || expected.contains("float") {
+                ("a number", "write a number without quotes".to_string(), format!("`{k} = 10.0`"))
             } else if expected.contains("string") {
-                (
-                    "a string".to_string(),
-                    format!("write a string in double quotes, e.g. `{k} = \"...\"`"),
-                )
+                ("a string", "write a string in double quotes".to_string(), format!("`{k} = \"...\"`"))
             } else if expected.contains("bool") {
-                (
-                    "true or false".to_string(),
-                    format!("write `{k} = true` or `{k} = false`"),
-                )
+                ("true or false", format!("write `{k} = true` or `{k} = false`"), String::new())
             } else if expected.contains("sequence") {
                 if got.starts_with("map") {
                     (
-                        "an array of tables".to_string(),
-                        "write each entry as its own `[[...]]` table (two brackets), e.g. `[[body]]`"
-                            .to_string(),
+                        "an array of tables",
+                        "write each entry as its own `[[...]]` table (two brackets)".to_string(),
+                        "`[[body]]`".to_string(),
                     )
                 } else {
-                    (
-                        "a list".to_string(),
-                        format!("write a list in brackets, e.g. `{k} = [0.0, 1.0]`"),
-                    )
+                    ("a list", "write a list in brackets".to_string(), format!("`{k} = [0.0, 1.0]`"))
                 }
             } else if expected.contains("struct") || expected.contains("map") {
                 (
-                    "a table".to_string(),
-                    format!("write a table, e.g. `{k} = {{ ... }}` or a `[{k}]` section"),
+                    "a table",
+                    "write a table".to_string(),
+                    format!("`{k} = {{ ... }}` or a `[{k}]` section"),
                 )
             } else if expected.contains("variant") {
                 (
-                    "one of the allowed words, in quotes".to_string(),
+                    "one of the allowed words, in quotes",
                     "see docs/model-format.md for the allowed values".to_string(),
+                    String::new(),
                 )
             } else {
                 (
-                    expected.to_string(),
+                    expected,
                     "see docs/model-format.md for the type of this key".to_string(),
+                    String::new(),
                 )
+            };
+            let fix = match (key.as_deref().and_then(key_hint), example.is_empty()) {
+                (Some(h), _) => format!("{todo}; {h}"),
+                (None, false) => format!("{todo}, e.g. {example}"),
+                (None, true) => todo,
             };
             let key = key.map(|k| format!("`{k}` ")).unwrap_or_default();
             return self.at(
@@ -244,11 +256,26 @@ impl<'a> Cx<'a> {
                 "remove one of the two definitions of this key",
             );
         }
+        let key = key_before(self.text, span.start);
+        if msg.starts_with("wanted string or table") {
+            // An enum's value of another type (`integrator = 45`, `kind = 1`).
+            let k = key.clone().unwrap_or_else(|| "key".to_string());
+            return self.at(
+                ErrorKind::Type,
+                span,
+                format!("{prefix}`{k}` must be one of its allowed words, in double quotes"),
+                key_hint(&k).unwrap_or_else(|| {
+                    format!("write `{k} = \"...\"` with one of the words docs/model-format.md lists")
+                }),
+            );
+        }
         self.at(
             ErrorKind::Type,
             span,
             format!("{prefix}{msg}"),
-            "correct this value (see docs/model-format.md)",
+            key.as_deref()
+                .and_then(key_hint)
+                .unwrap_or_else(|| "correct this value (see docs/model-format.md)".to_string()),
         )
     }
 
@@ -1966,7 +1993,17 @@ fn name_fix(name: &str, bodies: &[String]) -> String {
 
 /// What to write for a key, used as the fix of missing and out-of-range values.
 fn hint(field: &str) -> String {
+    key_hint(field).unwrap_or_else(|| format!("give `{field}` a valid value (see docs/model-format.md)"))
+}
+
+/// [`hint`] for a key that has its own, with an example of the right type; `None` otherwise.
+fn key_hint(field: &str) -> Option<String> {
     let h = match field {
+        "integrator" => "write the method's name in double quotes, e.g. `integrator = \"dop853\"` (one of \"rk4\", \"dp45\", \"dop853\", \"trbdf2\", \"esdirk4\", \"etdrk4\")",
+        "first_order" => "write `first_order = \"paper\"` or `first_order = \"free_joint\"`",
+        "law" => "write the law's name in double quotes, e.g. `law = \"direct_velocity_feedback\"` (one of \"none\", \"direct_velocity_feedback\", \"lqr\")",
+        "shape_functions" => "list the shape functions as strings, e.g. `shape_functions = [\"CF1\", \"CF2\"]`",
+        "weights" => "write `weights = \"diagonal\"` or `weights = \"energy\"`",
         "simulation" => "add a `[simulation]` table, e.g. `[simulation]` with `t_end = 10.0` and `output_step = 0.02`",
         "t_end" => "give the end time in seconds, e.g. `t_end = 10.0`",
         "output_step" => "give the output step in seconds, at most `t_end`, e.g. `output_step = 0.02`",
@@ -2020,7 +2057,7 @@ fn hint(field: &str) -> String {
         "ramp" => "give the rise time of each pulse in seconds, e.g. `ramp = 0.5`",
         "max_torque" => "give the torquer's limit in N m, e.g. `max_torque = 100.0`",
         "target" => "add a target, e.g. `[[maneuver.target]]` with `body = \"beam1\"` and `theta_deg = [0.0, 0.0, 41.0]`",
-        _ => return format!("give `{field}` a valid value (see docs/model-format.md)"),
+        _ => return None,
     };
-    h.to_string()
+    Some(h.to_string())
 }
