@@ -159,7 +159,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum)]
     pub compare: Option<CompareArg>,
     /// Multiplies the maneuver torque of every torquer (> 0).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub torque_scale: Option<f64>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out")]
@@ -168,16 +168,16 @@ pub struct SimulateArgs {
     #[arg(long, value_enum)]
     pub integrator: Option<IntegratorArg>,
     /// Relative tolerance of adaptive integrators (default: the model file's, else 1e-8).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub rtol: Option<f64>,
     /// Absolute tolerance of adaptive integrators (default: the model file's, else rtol * 1e-2).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub atol: Option<f64>,
     /// Step of fixed-step integrators, s (default: the model file's, else output_step / 10).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// End time, s (default: the model file's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub t_end: Option<f64>,
     /// Skip the pictures (states.csv only).
     #[arg(long)]
@@ -210,7 +210,7 @@ pub struct ReportArgs {
     #[arg(long, value_enum)]
     pub path: Option<ReportPath>,
     /// End time, s (default: the model file's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub t_end: Option<f64>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out")]

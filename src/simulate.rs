@@ -988,15 +988,28 @@ pub fn check(path: &Path) -> Result<()> {
         let kind = match &b.kind {
             BodyKind::Beam(bm) => format!(
                 "beam, l = {} m, {} elastic coordinates",
-                bm.length,
+                flexmb_runtime::integrate::short(bm.length),
                 bm.n_q()
             ),
             BodyKind::Rigid(_) => "rigid".to_string(),
         };
+        // Fixed decimals where they read well, else exponent form (a 1e-300 kg mass printed as
+        // 0.000000 and a 1e200 m beam with 200 digits).
+        let num = |v: f64, d: usize| {
+            if v == 0.0 || (1e-3..1e7).contains(&v.abs()) {
+                format!("{v:.d$}")
+            } else {
+                format!("{v:.d$e}")
+            }
+        };
         writeln!(
             s,
-            "  {:<12} {kind}; m = {:.6} kg, S0 = [{:.4}, {:.4}, {:.4}] kg m; {parent}",
-            b.name, ig.mass, ig.s0.x, ig.s0.y, ig.s0.z
+            "  {:<12} {kind}; m = {} kg, S0 = [{}, {}, {}] kg m; {parent}",
+            b.name,
+            num(ig.mass, 6),
+            num(ig.s0.x, 4),
+            num(ig.s0.y, 4),
+            num(ig.s0.z, 4)
         )?;
     }
     writeln!(
@@ -1004,8 +1017,8 @@ pub fn check(path: &Path) -> Result<()> {
         "  {} torquer(s), {} actuator(s); t_end = {} s, output every {} s, integrator {}",
         model.torquers.len(),
         model.actuators.len(),
-        model.simulation.t_end,
-        model.simulation.output_step,
+        flexmb_runtime::integrate::short(model.simulation.t_end),
+        flexmb_runtime::integrate::short(model.simulation.output_step),
         model.simulation.integrator.name()
     )?;
     if let Some(p) = &model.prescribed {

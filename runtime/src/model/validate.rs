@@ -172,9 +172,20 @@ impl<'a> Cx<'a> {
             let key = key_before(self.text, span.start)
                 .map(|k| format!("`{k}` "))
                 .unwrap_or_default();
-            let fix = match closest(got, allowed) {
-                Some(c) => format!("write \"{c}\""),
-                None => format!("write one of {list}"),
+            // The names other tools give the integrators (MATLAB's ode45 and the RK45 of most
+            // texts are Dormand-Prince 5(4): "rk4" is one letter away but another method).
+            let synonym = match got.to_ascii_lowercase().as_str() {
+                "rk45" | "ode45" | "dopri5" | "dopri" | "dormand_prince" => Some("dp45"),
+                "dopri853" | "dop8" | "rk8" => Some("dop853"),
+                "bdf2" | "tr_bdf2" | "tr-bdf2" => Some("trbdf2"),
+                "esdirk" => Some("esdirk4"),
+                "etd" | "etdrk" | "exponential" => Some("etdrk4"),
+                _ => None,
+            }
+            .filter(|s| allowed.iter().any(|a| a == s));
+            let fix = match (synonym, closest(got, allowed).map(String::as_str)) {
+                (Some(c), _) | (None, Some(c)) => format!("write \"{c}\""),
+                (None, None) => format!("write one of {list}"),
             };
             return self.at(
                 ErrorKind::Type,
