@@ -137,15 +137,23 @@ impl Progress {
             return;
         };
         st.1[run] = t;
-        if st.0.elapsed().as_secs_f64() > 1.0 {
+        // On a terminal one line, rewritten every second; into a file or pipe (a CI log) a line
+        // every 10 s, not carriage returns.
+        let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+        let every = if terminal { 1.0 } else { 10.0 };
+        if st.0.elapsed().as_secs_f64() > every {
             st.0 = Instant::now();
-            st.2 = true;
+            st.2 = terminal;
             let parts: Vec<String> =
                 st.1.iter()
                     .zip(&self.labels)
                     .map(|(t, l)| format!("{l}: t = {t:.3} s ({:.0}%)", 100.0 * t / self.t_end))
                     .collect();
-            eprint!("\r  {} of {} s   ", parts.join(", "), self.t_end);
+            if terminal {
+                eprint!("\r  {} of {} s   ", parts.join(", "), self.t_end);
+            } else {
+                eprintln!("  {} of {} s", parts.join(", "), self.t_end);
+            }
             let _ = std::io::stderr().flush();
         }
     }
