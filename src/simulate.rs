@@ -621,9 +621,44 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         if !args.quiet {
             print!("{text}");
             println!("wrote: {}", written.join(", "));
+            let stale = stale_outputs(&args.out, &written);
+            if !stale.is_empty() {
+                println!(
+                    "note: {} also holds {} this run did not write (an earlier run's?): {}",
+                    args.out.display(),
+                    if stale.len() == 1 { "a file" } else { "files" },
+                    stale.join(", ")
+                );
+            }
         }
     }
     Ok(())
+}
+
+/// The CSV, PNG, SVG and text files in `dir` that this run did not write (`written`): what an
+/// earlier run with other options left there (say, `elastic_*.png` of a nonlinear run beside a
+/// zero-order one's pictures), named so that they are not read as this run's.
+fn stale_outputs(dir: &Path, written: &[String]) -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mine: Vec<&std::ffi::OsStr> = written
+        .iter()
+        .filter_map(|w| Path::new(w).file_name())
+        .collect();
+    let mut stale: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| {
+            p.is_file()
+                && p.extension()
+                    .is_some_and(|x| ["csv", "png", "svg", "txt"].iter().any(|e| x == *e))
+                && p.file_name().is_some_and(|n| !mine.contains(&n))
+        })
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    stale.sort();
+    stale
 }
 
 /// How far a perturbed run is from the nonlinear reference, for one body: the largest

@@ -379,6 +379,33 @@ fn check_refuses_an_initial_state_no_run_can_start_from() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("initial state: every solution"));
 }
 
+/// A run into a directory that holds an earlier run's other files names them (a zero-order run
+/// after a nonlinear one left `elastic_*.png` beside its pictures without a word).
+#[test]
+fn simulate_names_the_files_it_did_not_write() {
+    let out = tempfile::tempdir().unwrap();
+    let run = |solution: &str| {
+        let o = flexmb()
+            .current_dir(root())
+            .args(["simulate", "models/three_beam.toml", "--t-end", "0.1", "--solution", solution])
+            .args(["--no-compare-control", "--out"])
+            .arg(out.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let first = run("nonlinear");
+    assert!(!first.contains("this run did not write"), "{first}");
+    let second = run("zero");
+    let note = second
+        .lines()
+        .find(|l| l.starts_with("note: ") && l.contains("this run did not write"))
+        .unwrap_or_else(|| panic!("no note in\n{second}"));
+    assert!(note.contains("elastic_beam1.png"), "{note}");
+    assert!(!note.contains("states.csv,") && !note.contains("configuration.png"), "{note}");
+}
+
 fn column(header: &[String], name: &str) -> usize {
     header
         .iter()
