@@ -36,11 +36,11 @@ pub struct ControlArgs {
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// End time, s (default: the model file's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub t_end: Option<f64>,
     /// Relative tolerance of every case's integrator (default: the model file's `rtol`); rerun
     /// with a smaller one to see how much of a difference between laws is the integrator's.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub rtol: Option<f64>,
     /// Also run the nonlinear model with direct velocity feedback, with LQR + feedforward and
     /// with LQR + feedforward on the observer's estimate.

@@ -37,7 +37,7 @@ pub struct DesignArgs {
     #[arg(long, value_enum)]
     pub path: Option<PathArg>,
     /// Seconds simulated after the maneuver ends, for the residual vibration.
-    #[arg(long, default_value_t = 6.0)]
+    #[arg(long, default_value_t = 6.0, allow_negative_numbers = true)]
     pub after: f64,
     /// Ramp of the smoothed profile as a fraction of the shortest bang-bang piece (at most 0.5).
     #[arg(long, default_value_t = 0.5)]
@@ -370,7 +370,8 @@ pub fn run(args: &DesignArgs) -> Result<()> {
         bail!("--after must be zero or more seconds, got {}", args.after);
     }
     if args.after > 1e4 {
-        // The residual vibration's grid is 0.01 s: 1e6 points at most.
+        // The residual vibration's grid is 0.01 s: with the maneuver's own seconds, about 1e6
+        // points at most.
         bail!("--after {} s is longer than 1e4 s; give a shorter time after the maneuver", args.after);
     }
     if !(args.ramp_fraction >= 0.125 && args.ramp_fraction <= 0.5) {

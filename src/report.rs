@@ -404,7 +404,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
                     err_max: f64::NAN,
                     err_end_rel: f64::NAN,
                     err_max_rel: f64::NAN,
-                    note: if e.contains("gave up after") {
+                    // A fixed step whose count would pass the cap is refused before it runs.
+                    note: if e.contains("gave up after") || e.contains("more than the cap of") {
                         capped.push(method);
                         format!("capped at max_steps = {max_steps}: {e}")
                     } else {

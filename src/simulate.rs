@@ -349,7 +349,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     });
     let dt = positive("dt", args.dt)?.unwrap_or(sim.dt);
     let t_end = positive("t-end", args.t_end)?.unwrap_or(sim.t_end);
-    check_rtol(rtol)?;
+    if !method.is_fixed_step() {
+        check_rtol(rtol)?;
+    }
     if args.t_end.is_some() {
         check_points(t_end, sim.output_step.min(t_end), "the model's `output_step`")?;
     }

@@ -317,8 +317,8 @@ fn sizes_no_run_can_honour_are_refused_up_front() {
                 "--dt",
                 "0.01",
             ],
-            "stopped: at t = 0.020000 s: the fixed step dt = 1e-2 s is probably too long for the \
-             scene's fastest mode",
+            "stopped: at t = 0.020000 s: rk4's fixed step is 1.000e-2 s: if a shorter step or an \
+             adaptive method (dop853) does not stop here, this one was too long",
         ),
     ] {
         let start = std::time::Instant::now();
@@ -377,6 +377,20 @@ fn check_refuses_an_initial_state_no_run_can_start_from() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("initial state: every solution"));
+    // An RK4 run that stops at its initial state is not told its step may be too long.
+    let o = flexmb()
+        .arg("simulate")
+        .arg(&bad)
+        .args(["--solution", "nonlinear", "--integrator", "rk4", "--no-plots", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("at t = 0.000000 s") && !err.contains("fixed step"),
+        "{err}"
+    );
 }
 
 /// A run into a directory that holds an earlier run's other files names them (a zero-order run

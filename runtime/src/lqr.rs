@@ -163,6 +163,24 @@ fn on_piece(fo: &mut FirstOrder, times: &[f64], i: usize) {
     }
 }
 
+/// The most gains an LQR table holds (`(horizon + tail) / step`): each is a Riccati step and a
+/// gain matrix kept for the run (the default 0.01 s over 10 s is 1 000; a `step = 1e-9` asked
+/// for 112 GB and aborted, a `tail = 1e6` 800 MB).
+pub const MAX_GAINS: f64 = 1e5;
+
+/// Why a table of `step` over `span` seconds is refused, and the fix.
+pub fn gains_refused(step: f64, span: f64) -> String {
+    format!(
+        "an LQR gain table of step {} s over {} s (horizon + tail) is {:.3e} gains, more than \
+         {MAX_GAINS:e} (each a Riccati step and a gain matrix kept for the run); set `step` in \
+         `[control.lqr]` to at least {:e} s, or shorten the horizon or the tail",
+        crate::integrate::short(step),
+        crate::integrate::short(span),
+        span / step,
+        span / MAX_GAINS
+    )
+}
+
 /// The table's times: a grid of `step` up to `t_end` with every torque switch (`switches`)
 /// held twice, the value before and the value after, so that the linear interpolation of the
 /// table jumps where the torque does instead of smearing the jump over a step.
@@ -397,6 +415,12 @@ pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsErro
     // The Riccati equation starts `tail` past the horizon: over the run the gains are then
     // those of a horizon that does not close (the terminal weight's effect decays backward).
     let t_end = w.horizon.unwrap_or(model.simulation.t_end) + w.tail;
+    if t_end / w.step > MAX_GAINS {
+        return Err(DynamicsError {
+            t: 0.0,
+            message: gains_refused(w.step, t_end),
+        });
+    }
     let switches: Vec<f64> = fo.zero.breakpoints();
     let times = table_times(t_end, w.step, &switches);
     let (systems, zero_states) = tabulate(fo, model, &times)?;

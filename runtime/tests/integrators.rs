@@ -172,7 +172,7 @@ fn settings_a_run_cannot_honour_are_refused_up_front() {
         assert!(err.to_string().contains(phrase), "{err}");
         assert_eq!(sys.0, 0, "{:?}: the run started", settings.method);
     }
-    // At the bounds the runs go: rtol 1e-14 (dop853 on x' = 1 is exact) and 5e7 steps of dt.
+    // At the bound the run goes: rtol 1e-14 (dop853 on x' = 1 is exact).
     let mut sys = Counted(0);
     let ok = Settings::new(IntegratorKind::Dop853, 1e-14, 1e-16, 0.0);
     integrate(&mut sys, &[0.0], &grid, &ok, &mut |_, _| Ok(())).unwrap();

@@ -822,6 +822,14 @@ fn sizes_past_what_a_run_holds() {
         ErrorKind::Value,
     );
     assert!(e.fix().unwrap().contains("at least 1e-5 s"), "{e}");
+    // The table spans horizon + tail, the default step too (a `tail = 1e6` aborted on 800 MB).
+    check(
+        "lqr_tail_too_many_gains.toml",
+        22,
+        8,
+        "step 0.01 s over 1000001 s (horizon + tail) is 1.000e8 gains",
+        ErrorKind::Value,
+    );
 }
 
 #[test]

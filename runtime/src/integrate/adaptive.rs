@@ -171,19 +171,19 @@ fn initial_step<D: Dynamics + ?Sized>(
 }
 
 /// The component that changed most over its error scale from `x` to `y` (a non-finite one
-/// first): what a collapsed step names.
-fn most_changed(x: &[f64], y: &[f64], settings: &Settings) -> usize {
+/// first): what a collapsed step names; `None` when nothing changed.
+fn most_changed(x: &[f64], y: &[f64], settings: &Settings) -> Option<usize> {
     if let Some(i) = y.iter().position(|v| !v.is_finite()) {
-        return i;
+        return Some(i);
     }
-    let mut best = (0, -1.0);
+    let mut best = (0, 0.0);
     for (i, (a, b)) in x.iter().zip(y).enumerate() {
         let r = (b - a).abs() / settings.scale(*a, *b);
         if r > best.1 {
             best = (i, r);
         }
     }
-    best.0
+    (best.1 > 0.0).then_some(best.0)
 }
 
 pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
@@ -221,7 +221,8 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
         // passed inside the step): the step is rejected and shrunk, and the refusal is the
         // run's error only if the step can shrink no further before it.
         let mut refused: Option<crate::dynamics::DynamicsError> = None;
-        // Whether `m.y1()` holds a step tried in this segment (what the step-size error names).
+        // Whether `m.y1()` holds a step tried since the last accepted one (what the step-size
+        // error names).
         let mut tried = false;
         // Refusals since the last 20 accepted steps in a row without one: a solution that
         // creeps up to the limit (Zeno-like, ever smaller accepted steps) is stopped too.
@@ -248,9 +249,17 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                         t,
                         h,
                         method: settings.method,
-                        component: tried
-                            .then(|| most_changed(&x, m.y1(), settings))
-                            .map(|i| sys.state_name(i)),
+                        component: if tried {
+                            most_changed(&x, m.y1(), settings)
+                        } else {
+                            // No step tried since the last accepted one: the rate at `(t, x)`.
+                            let mut f = vec![0.0; x.len()];
+                            sys.rhs(t, &x, &mut f).ok().and_then(|()| {
+                                let y: Vec<f64> = x.iter().zip(&f).map(|(a, b)| a + b).collect();
+                                most_changed(&x, &y, settings)
+                            })
+                        }
+                        .map(|i| sys.state_name(i)),
                     },
                 });
             }
@@ -299,6 +308,8 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                 }
                 x.copy_from_slice(m.y1());
                 m.accept();
+                // A refusal before this accepted step is not what a later collapse is about.
+                (tried, refused) = (false, None);
                 clean_steps += 1;
                 if clean_steps >= 20 {
                     refusals = 0;

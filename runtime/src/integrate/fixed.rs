@@ -2,7 +2,7 @@
 //! they end exactly on every output time and breakpoint (equal steps in each interval), with the
 //! step count cap and the finiteness check after every step.
 
-use super::{check_finite, IntegrateError, Observer, Settings, Stats};
+use super::{check_finite, IntegrateError, IntegratorKind, Observer, Settings, Stats};
 use crate::dynamics::Dynamics;
 
 /// Runs `step(sys, t, h, x)`, which advances `x` from `t` to `t + h` with `rhs_per_step`
@@ -37,10 +37,11 @@ pub(super) fn run<D: Dynamics + ?Sized>(
             let h = span / m as f64;
             for i in 0..m {
                 let ti = t + i as f64 * h;
-                step(sys, ti, h, &mut x).map_err(|e| fixed_step_hint(e, settings))?;
+                step(sys, ti, h, &mut x)
+                    .map_err(|e| fixed_step_hint(e, settings.method, h, stats.steps))?;
                 stats.rhs_evals += rhs_per_step;
                 stats.record_step(h);
-                check_finite(sys, ti + h, &x).map_err(|e| fixed_step_hint(e, settings))?;
+                check_finite(sys, ti + h, &x)?;
                 if stats.steps > settings.max_steps {
                     return Err(IntegrateError::TooManySteps {
                         t: ti + h,
@@ -58,23 +59,29 @@ pub(super) fn run<D: Dynamics + ?Sized>(
     Ok(stats)
 }
 
-/// A fixed-step run that the model's checks stop (a deflection past its beam, an attitude
-/// singularity) or that goes non-finite has most often taken too long a step for the scene's
-/// fastest mode, whatever the model's own message suggests (a smaller torque does not help
-/// then): the error says so first.
-fn fixed_step_hint(e: IntegrateError, settings: &Settings) -> IntegrateError {
+/// A fixed-step run that the model's checks stop after its first step (a deflection past its
+/// beam, say) has often taken too long a step for the scene's fastest mode, whatever the model's
+/// own message suggests (a smaller torque does not help then): the error says how to tell. Not
+/// before the first step is done (the initial state's own errors, a singular attitude at
+/// t = 0, have nothing to do with the step). `NonFinite` says "reduce --dt" itself.
+fn fixed_step_hint(e: IntegrateError, method: IntegratorKind, h: f64, done: usize) -> IntegrateError {
     match e {
-        IntegrateError::Dynamics(mut d) => {
+        IntegrateError::Dynamics(mut d) if done > 0 => {
+            let rk4 = if method == IntegratorKind::Rk4 {
+                " (RK4 is stable while the step times that mode's frequency stays below about \
+                 2.8)"
+            } else {
+                ""
+            };
             d.message = format!(
-                "the fixed step dt = {:e} s is probably too long for the scene's fastest mode \
-                 (RK4 is stable while dt times its frequency stays below about 2.8): try a \
-                 shorter --dt, or an adaptive method (dop853), first. What the model's check \
-                 found: {}",
-                settings.dt, d.message
+                "{}'s fixed step is {h:.3e} s: if a shorter step or an adaptive method (dop853) \
+                 does not stop here, this one was too long for the scene's fastest mode{rk4}. \
+                 What the model's check found: {}",
+                method.name(),
+                d.message
             );
             IntegrateError::Dynamics(d)
         }
-        // `NonFinite` says "reduce --dt" itself.
         e => e,
     }
 }

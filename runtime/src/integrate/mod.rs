@@ -168,7 +168,8 @@ pub enum IntegrateError {
         value: f64,
     },
     /// The adaptive step fell below what double precision can resolve: `method` ran, and
-    /// `component` is the state that changed most (over its error scale) in the last step tried.
+    /// `component` is the state that changes fastest over its error scale (in the last step
+    /// tried, else by the rate at the point).
     StepTooSmall {
         t: f64,
         h: f64,
@@ -209,7 +210,7 @@ impl fmt::Display for IntegrateError {
                     method.name()
                 )?;
                 if let Some(c) = component {
-                    write!(f, " (the state that changed most in its last step: `{c}`)")?;
+                    write!(f, " (the state that changes fastest over its error scale: `{c}`)")?;
                 }
                 if method.is_implicit() {
                     write!(
@@ -283,8 +284,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
         m if m.is_fixed_step() && span / settings.dt > settings.max_steps as f64 => {
             return Err(IntegrateError::Settings(format!(
                 "a fixed step dt = {:e} s over this run's {} s is {:.3e} steps, more than \
-                 the cap of {} steps; use a longer step (--dt, or `dt` in `[simulation]`) of \
-                 at least {:.3e} s",
+                 the cap of {} steps; use a longer step, of at least {:.3e} s",
                 settings.dt,
                 short(span),
                 span / settings.dt,

@@ -31,10 +31,6 @@ type FindBody<'a> = dyn Fn(&str, &Option<S<String>>, Range<usize>) -> Result<usi
 /// Tolerance on a point lying inside a beam's xi range.
 const XI_TOL: f64 = 1e-12;
 
-/// The most gains an LQR's table holds (`horizon / step`): each is a Riccati step and a gain
-/// matrix kept for the run (the default 0.01 s over 10 s is 1 000; a `step = 1e-9` asked for
-/// 112 GB and aborted).
-const MAX_LQR_GAINS: f64 = 1e5;
 /// Tolerance on `xi_r - xi_l = 1`.
 const XI_LENGTH_TOL: f64 = 1e-9;
 /// Relative tolerance on the symmetry of an inertia tensor.
@@ -205,6 +201,15 @@ impl<'a> Cx<'a> {
             // `direction = [0.0, 1.0]` is not a direction, `rtol = 10.0` no tolerance).
             let (want, todo, example) = if expected.contains("f64") || expected.contains("float") {
                 ("a number", "write a number without quotes".to_string(), format!("`{k} = 10.0`"))
+            } else if ["i64", "u64", "i32", "u32", "usize", "integer"]
+                .iter()
+                .any(|t| expected.contains(t))
+            {
+                (
+                    "a whole number",
+                    "write a whole number, without quotes or a decimal point".to_string(),
+                    format!("`{k} = 4`"),
+                )
             } else if expected.contains("string") {
                 ("a string", "write a string in double quotes".to_string(), format!("`{k} = \"...\"`"))
             } else if expected.contains("bool") {
@@ -238,7 +243,7 @@ impl<'a> Cx<'a> {
                     String::new(),
                 )
             };
-            let fix = match (key.as_deref().and_then(key_hint), example.is_empty()) {
+            let fix = match (key.as_deref().and_then(|k| type_hint(&prefix, k)), example.is_empty()) {
                 (Some(h), _) => format!("{todo}; {h}"),
                 (None, false) => format!("{todo}, e.g. {example}"),
                 (None, true) => todo,
@@ -275,7 +280,7 @@ impl<'a> Cx<'a> {
                 ErrorKind::Type,
                 span,
                 format!("{prefix}`{k}` must be one of its allowed words, in double quotes"),
-                key_hint(&k).unwrap_or_else(|| {
+                type_hint(&prefix, &k).unwrap_or_else(|| {
                     format!("write `{k} = \"...\"` with one of the words docs/model-format.md lists")
                 }),
             );
@@ -285,7 +290,7 @@ impl<'a> Cx<'a> {
             span,
             format!("{prefix}{msg}"),
             key.as_deref()
-                .and_then(key_hint)
+                .and_then(|k| type_hint(&prefix, k))
                 .unwrap_or_else(|| "correct this value (see docs/model-format.md)".to_string()),
         )
     }
@@ -941,25 +946,6 @@ impl<'a> Cx<'a> {
             .transpose()?
             .unwrap_or(0.01);
         if let Some(ss) = &r.step {
-            let span = horizon.unwrap_or(t_end);
-            if span / step > MAX_LQR_GAINS {
-                return Err(self.at(
-                    ErrorKind::Value,
-                    ss.span(),
-                    format!(
-                        "{who}: `step` {} s over the horizon's {} s is {:.3e} gains, more than \
-                         {MAX_LQR_GAINS:e} (each a Riccati step and a gain matrix kept for the \
-                         run)",
-                        crate::integrate::short(step),
-                        crate::integrate::short(span),
-                        span / step
-                    ),
-                    format!(
-                        "set `step` to at least {:e} s (the default is 0.01 s)",
-                        span / MAX_LQR_GAINS
-                    ),
-                ));
-            }
             if step > 0.1 * horizon.unwrap_or(t_end) {
                 return Err(self.at(
                     ErrorKind::Value,
@@ -968,6 +954,24 @@ impl<'a> Cx<'a> {
                     hint("lqr_step"),
                 ));
             }
+        }
+        let tail = r
+            .tail
+            .as_ref()
+            .map(|g| self.non_negative(who, "tail", g))
+            .transpose()?
+            .unwrap_or(0.0);
+        let span = horizon.unwrap_or(t_end) + tail;
+        if span / step > crate::lqr::MAX_GAINS {
+            let why = crate::lqr::gains_refused(step, span);
+            let (msg, fix) = why.split_once("; ").unwrap_or((&why, ""));
+            // At the value that sets the count: the step if given, else the tail, else the table.
+            let at = match (&r.step, &r.tail) {
+                (Some(s), _) => s.span(),
+                (None, Some(t)) => t.span(),
+                (None, None) => l.span(),
+            };
+            return Err(self.at(ErrorKind::Value, at, format!("{who}: {msg}"), fix.to_string()));
         }
         Ok(Some(LqrWeights {
             q_elastic: self.non_negative(
@@ -989,12 +993,7 @@ impl<'a> Cx<'a> {
                 None | Some(RawLqrWeighting::Diagonal) => LqrWeighting::Diagonal,
                 Some(RawLqrWeighting::Energy) => LqrWeighting::Energy,
             },
-            tail: r
-                .tail
-                .as_ref()
-                .map(|g| self.non_negative(who, "tail", g))
-                .transpose()?
-                .unwrap_or(0.0),
+            tail,
             observer: c.observer.as_ref().map(|o| self.observer(o)).transpose()?,
         }))
     }
@@ -1069,7 +1068,9 @@ impl<'a> Cx<'a> {
             .map(|v| self.positive(who, "rtol", v))
             .transpose()?
             .unwrap_or(1e-8);
-        if let Some(v) = &r.rtol {
+        // A fixed-step method takes no tolerance (a `--integrator` on the command line that does
+        // is checked by `integrate`).
+        if let (Some(v), false) = (&r.rtol, integrator.is_fixed_step()) {
             if rtol < crate::integrate::MIN_RTOL {
                 let why = crate::integrate::rtol_too_small(rtol);
                 let msg = why.split_once("; ").map_or(why.as_str(), |(m, _)| m);
@@ -2005,6 +2006,20 @@ fn name_fix(name: &str, bodies: &[String]) -> String {
 /// What to write for a key, used as the fix of missing and out-of-range values.
 fn hint(field: &str) -> String {
     key_hint(field).unwrap_or_else(|| format!("give `{field}` a valid value (see docs/model-format.md)"))
+}
+
+/// [`key_hint`] for a value of the wrong type in the table `prefix` (as [`enclosing_table`]
+/// names it): a key of the same name in another table has another meaning (a body's `kind` and
+/// a profile's, a body's `initial` state and the observer's covariance, the maneuver's count of
+/// `switches` and a profile's times), so those get their hint only in their own table.
+fn type_hint(prefix: &str, key: &str) -> Option<String> {
+    let own = match key {
+        "kind" => prefix.contains("[[body]]") && !prefix.contains('.'),
+        "initial" => prefix.contains("[control.observer]"),
+        "switches" => !prefix.contains("[maneuver]"),
+        _ => true,
+    };
+    own.then(|| key_hint(key)).flatten()
 }
 
 /// [`hint`] for a key that has its own, with an example of the right type; `None` otherwise.
