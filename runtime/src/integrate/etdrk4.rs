@@ -145,18 +145,50 @@ impl StepMatrices {
     }
 }
 
-/// `y = M v` (`beta = 0`) or `y += M v` (`beta = 1`), `M` column-major `n x n`: by columns, so
-/// that the inner loop is an axpy the compiler vectorizes.
+/// `y = M v` (`accumulate = false`) or `y += M v` (`true`), `M` column-major `n x n`: by
+/// columns, two per pass over `y`, so that the inner loop is an axpy the compiler vectorizes.
+/// Each `y_i` adds its terms in column order whatever the lane width, so the AVX2 twin (four
+/// lanes, where the CPU has it) gives the same bits as the SSE2 code (two): `a * b + c` is never
+/// contracted into an FMA in Rust. Hand-written rather than nalgebra's `gemv`: the matrices are
+/// kept as flat column-major slices, and nalgebra's generic kernel neither takes two columns a
+/// pass nor has the AVX2 twin (the products are most of a step's cost at n = 56).
 #[inline]
 fn gemv(m: &[f64], v: &[f64], y: &mut [f64], accumulate: bool) {
-    let n = v.len();
     if !accumulate {
         y.iter_mut().for_each(|y| *y = 0.0);
     }
-    for (j, &vj) in v.iter().enumerate() {
-        let c = &m[j * n..(j + 1) * n];
-        for (yi, ci) in y.iter_mut().zip(c) {
-            *yi += ci * vj;
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { gemv_avx2(m, v, y) };
+    }
+    gemv_lanes(m, v, y)
+}
+
+/// [`gemv_lanes`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gemv_avx2(m: &[f64], v: &[f64], y: &mut [f64]) {
+    gemv_lanes(m, v, y)
+}
+
+/// `y += M v`, the body of [`gemv`].
+#[inline(always)]
+fn gemv_lanes(m: &[f64], v: &[f64], y: &mut [f64]) {
+    let n = v.len();
+    let mut j = 0;
+    while j + 1 < n {
+        let (c0, c1) = (&m[j * n..(j + 1) * n], &m[(j + 1) * n..(j + 2) * n]);
+        let (v0, v1) = (v[j], v[j + 1]);
+        for ((yi, a), b) in y.iter_mut().zip(c0).zip(c1) {
+            *yi = (*yi + a * v0) + b * v1;
+        }
+        j += 2;
+    }
+    if j < n {
+        let (c, vj) = (&m[j * n..(j + 1) * n], v[j]);
+        for (yi, a) in y.iter_mut().zip(c) {
+            *yi += a * vj;
         }
     }
 }
@@ -315,6 +347,35 @@ pub(super) fn run<D: Dynamics + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The paired-column product (and its AVX2 twin where the CPU has one) gives the same bits
+    /// as the column-by-column sum it replaced, odd and even sizes, `y =` and `y +=`.
+    #[test]
+    fn gemv_matches_the_column_sum_bit_for_bit() {
+        for n in [1usize, 2, 7, 56] {
+            let m: Vec<f64> = (0..n * n)
+                .map(|k| ((k * 7919 % 1009) as f64 - 504.0) * 1.37e-3 + 1.0 / (k + 1) as f64)
+                .collect();
+            let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin() * 3.0 + 1e-9).collect();
+            for accumulate in [false, true] {
+                let start: Vec<f64> = (0..n).map(|i| i as f64 / 3.0).collect();
+                let mut want = if accumulate { start.clone() } else { vec![0.0; n] };
+                for (j, &vj) in v.iter().enumerate() {
+                    for (i, w) in want.iter_mut().enumerate() {
+                        *w += m[j * n + i] * vj;
+                    }
+                }
+                let mut got = start.clone();
+                gemv(&m, &v, &mut got, accumulate);
+                let mut lanes = if accumulate { start.clone() } else { vec![0.0; n] };
+                gemv_lanes(&m, &v, &mut lanes);
+                for i in 0..n {
+                    assert_eq!(got[i].to_bits(), want[i].to_bits(), "n {n} row {i}");
+                    assert_eq!(lanes[i].to_bits(), want[i].to_bits(), "n {n} row {i}");
+                }
+            }
+        }
+    }
 
     /// The scalar `phi_0 .. phi_3` at `z`, by the series where the closed forms cancel.
     fn scalar(z: f64) -> [f64; 4] {
