@@ -115,7 +115,12 @@ fn law_cost(
         || Ok(ns(time_rhs(off, x_off, reps).map_err(|e| anyhow!("{e}"))?)),
     )?;
     let diff: Vec<f64> = t_on.iter().zip(&t_off).map(|(a, b)| a - b).collect();
-    Ok((median(t_on), median(t_off), median(diff.clone()), half_iqr(diff)))
+    Ok((
+        median(t_on),
+        median(t_off),
+        median(diff.clone()),
+        half_iqr(diff),
+    ))
 }
 
 /// Median ns per `jacobian` call over `batches` batches of `reps` calls; `None` without one.
@@ -161,11 +166,7 @@ fn ns_per_step(
                 .map_err(|e| anyhow!("{e}"))?;
             Ok(median(times))
         };
-        let (g, c) = alternating(
-            batches,
-            || per_step(generated, 4),
-            || per_step(generic, 1),
-        )?;
+        let (g, c) = alternating(batches, || per_step(generated, 4), || per_step(generic, 1))?;
         out.push(Paired::new(g, c));
     }
     Ok((out, dt))
@@ -418,14 +419,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             SolutionKind::Nonlinear => "nonlinear",
         };
         n_x.push(format!("{name} {}", x.len()));
-        rows.push((
-            name,
-            rhs,
-            steps,
-            dt,
-            off_ns,
-            jac,
-        ));
+        rows.push((name, rhs, steps, dt, off_ns, jac));
     }
     let man = maneuver(&model, &text);
     if json {

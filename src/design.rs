@@ -372,7 +372,10 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     if args.after > 1e4 {
         // The residual vibration's grid is 0.01 s: with the maneuver's own seconds, about 1e6
         // points at most.
-        bail!("--after {} s is longer than 1e4 s; give a shorter time after the maneuver", args.after);
+        bail!(
+            "--after {} s is longer than 1e4 s; give a shorter time after the maneuver",
+            args.after
+        );
     }
     if !(args.ramp_fraction >= 0.125 && args.ramp_fraction <= 0.5) {
         bail!(

@@ -87,7 +87,10 @@ pub(crate) fn check_points(t_end: f64, step: f64, what_step: &str) -> Result<()>
 /// Refuses a command-line `--rtol` below what the adaptive methods resolve.
 pub(crate) fn check_rtol(rtol: f64) -> Result<()> {
     if rtol < flexmb_runtime::integrate::MIN_RTOL {
-        bail!("--rtol: {}", flexmb_runtime::integrate::rtol_too_small(rtol));
+        bail!(
+            "--rtol: {}",
+            flexmb_runtime::integrate::rtol_too_small(rtol)
+        );
     }
     Ok(())
 }
@@ -353,7 +356,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         check_rtol(rtol)?;
     }
     if args.t_end.is_some() {
-        check_points(t_end, sim.output_step.min(t_end), "the model's `output_step`")?;
+        check_points(
+            t_end,
+            sim.output_step.min(t_end),
+            "the model's `output_step`",
+        )?;
     }
     let torque_scale = positive("torque-scale", args.torque_scale)?.unwrap_or(1.0);
     let kind = solution_kind(args.solution)?;
@@ -1164,9 +1171,10 @@ fn initial_refusals(model: &Model) -> Vec<(String, String)> {
         d.begin_segment(0.0, stop);
         let why = match d.rhs(0.0, x, &mut dx) {
             Err(e) => Some(e.to_string()),
-            Ok(()) => dx.iter().position(|v| !v.is_finite()).map(|i| {
-                format!("the rate of `{}` is {} at t = 0", d.state_name(i), dx[i])
-            }),
+            Ok(()) => dx
+                .iter()
+                .position(|v| !v.is_finite())
+                .map(|i| format!("the rate of `{}` is {} at t = 0", d.state_name(i), dx[i])),
         };
         if let Some(why) = why {
             out.push((name.to_string(), why));

@@ -297,7 +297,10 @@ fn sizes_no_run_can_honour_are_refused_up_front() {
             vec!["simulate", tb, "--t-end", "1e9"],
             "give an end time of at most 20000 s",
         ),
-        (vec!["report", tb, "--t-end", "1e300"], "output points, more than 1e6"),
+        (
+            vec!["report", tb, "--t-end", "1e300"],
+            "output points, more than 1e6",
+        ),
         (
             vec!["simulate", tb, "--rtol", "1e-20", "--solution", "nonlinear"],
             "rtol = 1e-20 is below 1e-14",
@@ -365,7 +368,9 @@ fn check_refuses_an_initial_state_no_run_can_start_from() {
     assert!(!o.status.success(), "{err}");
     assert!(
         err.contains("deflected.toml: the file parses, but a run of perturbed, nonlinear stops")
-            && err.contains("body `beam3`: elastic coordinate q.1 = 2.0000e1 m is larger than the beam")
+            && err.contains(
+                "body `beam3`: elastic coordinate q.1 = 2.0000e1 m is larger than the beam"
+            )
             && err.contains("fix:")
             && !err.contains("panicked"),
         "{err}"
@@ -381,7 +386,14 @@ fn check_refuses_an_initial_state_no_run_can_start_from() {
     let o = flexmb()
         .arg("simulate")
         .arg(&bad)
-        .args(["--solution", "nonlinear", "--integrator", "rk4", "--no-plots", "--out"])
+        .args([
+            "--solution",
+            "nonlinear",
+            "--integrator",
+            "rk4",
+            "--no-plots",
+            "--out",
+        ])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -401,7 +413,14 @@ fn simulate_names_the_files_it_did_not_write() {
     let run = |solution: &str| {
         let o = flexmb()
             .current_dir(root())
-            .args(["simulate", "models/three_beam.toml", "--t-end", "0.1", "--solution", solution])
+            .args([
+                "simulate",
+                "models/three_beam.toml",
+                "--t-end",
+                "0.1",
+                "--solution",
+                solution,
+            ])
             .args(["--no-compare-control", "--out"])
             .arg(out.path())
             .output()
@@ -417,7 +436,10 @@ fn simulate_names_the_files_it_did_not_write() {
         .find(|l| l.starts_with("note: ") && l.contains("this run did not write"))
         .unwrap_or_else(|| panic!("no note in\n{second}"));
     assert!(note.contains("elastic_beam1.png"), "{note}");
-    assert!(!note.contains("states.csv,") && !note.contains("configuration.png"), "{note}");
+    assert!(
+        !note.contains("states.csv,") && !note.contains("configuration.png"),
+        "{note}"
+    );
 }
 
 fn column(header: &[String], name: &str) -> usize {

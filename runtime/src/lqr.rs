@@ -659,10 +659,7 @@ impl Design {
     /// At every grid point `t_k`, the map `E_k` of a nonlinear deviation to the first-order
     /// state (`x1 ~ E_k (x - x_ref)`, see [`Design::nonlinear_law`]) and the zero-order state
     /// `x_ref(t_k)` in the nonlinear layout.
-    pub fn nonlinear_maps(
-        &self,
-        fo: &mut FirstOrder,
-    ) -> Result<Vec<DeviationMap>, DynamicsError> {
+    pub fn nonlinear_maps(&self, fo: &mut FirstOrder) -> Result<Vec<DeviationMap>, DynamicsError> {
         use crate::kinematics::{angular_velocity_matrix, direction_cosines};
         use crate::model::FirstOrderForm;
         use nalgebra::Vector3;

@@ -199,7 +199,10 @@ fn a_collapsed_step_names_the_method_and_the_state() {
         println!("{method:?}: {msg}");
         if let IntegrateError::StepTooSmall { component, .. } = &err {
             assert_eq!(component.as_deref(), Some("blowup.x"), "{msg}");
-            assert!(msg.contains(&format!("{}'s step size fell", method.name())), "{msg}");
+            assert!(
+                msg.contains(&format!("{}'s step size fell", method.name())),
+                "{msg}"
+            );
             assert_eq!(msg.contains("explicit method"), explicit, "{msg}");
         } else {
             // Blowing up may also end as a non-finite state first; that names the state too.

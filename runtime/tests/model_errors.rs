@@ -509,7 +509,10 @@ fn wrong_types_name_the_keys_own_example() {
         "`direction` must be a list, got string \"y\"",
         ErrorKind::Type,
     );
-    assert!(e.fix().unwrap().contains("`direction = [0.0, 1.0, 0.0]`"), "{e}");
+    assert!(
+        e.fix().unwrap().contains("`direction = [0.0, 1.0, 0.0]`"),
+        "{e}"
+    );
     let e = check(
         "enum_as_number.toml",
         5,

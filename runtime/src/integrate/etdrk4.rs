@@ -356,10 +356,16 @@ mod tests {
             let m: Vec<f64> = (0..n * n)
                 .map(|k| ((k * 7919 % 1009) as f64 - 504.0) * 1.37e-3 + 1.0 / (k + 1) as f64)
                 .collect();
-            let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin() * 3.0 + 1e-9).collect();
+            let v: Vec<f64> = (0..n)
+                .map(|i| (i as f64 * 0.77).sin() * 3.0 + 1e-9)
+                .collect();
             for accumulate in [false, true] {
                 let start: Vec<f64> = (0..n).map(|i| i as f64 / 3.0).collect();
-                let mut want = if accumulate { start.clone() } else { vec![0.0; n] };
+                let mut want = if accumulate {
+                    start.clone()
+                } else {
+                    vec![0.0; n]
+                };
                 for (j, &vj) in v.iter().enumerate() {
                     for (i, w) in want.iter_mut().enumerate() {
                         *w += m[j * n + i] * vj;
@@ -367,7 +373,11 @@ mod tests {
                 }
                 let mut got = start.clone();
                 gemv(&m, &v, &mut got, accumulate);
-                let mut lanes = if accumulate { start.clone() } else { vec![0.0; n] };
+                let mut lanes = if accumulate {
+                    start.clone()
+                } else {
+                    vec![0.0; n]
+                };
                 gemv_lanes(&m, &v, &mut lanes);
                 for i in 0..n {
                     assert_eq!(got[i].to_bits(), want[i].to_bits(), "n {n} row {i}");

@@ -64,7 +64,12 @@ pub(super) fn run<D: Dynamics + ?Sized>(
 /// own message suggests (a smaller torque does not help then): the error says how to tell. Not
 /// before the first step is done (the initial state's own errors, a singular attitude at
 /// t = 0, have nothing to do with the step). `NonFinite` says "reduce --dt" itself.
-fn fixed_step_hint(e: IntegrateError, method: IntegratorKind, h: f64, done: usize) -> IntegrateError {
+fn fixed_step_hint(
+    e: IntegrateError,
+    method: IntegratorKind,
+    h: f64,
+    done: usize,
+) -> IntegrateError {
     match e {
         IntegrateError::Dynamics(mut d) if done > 0 => {
             let rk4 = if method == IntegratorKind::Rk4 {

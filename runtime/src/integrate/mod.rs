@@ -47,7 +47,12 @@ pub const MAX_OUTPUT_POINTS: f64 = 1e6;
 /// `Err(why, with the fix)` when an output grid of step `dt` to `t_end` would have more than
 /// [`MAX_OUTPUT_POINTS`] points; `what_end` and `what_step` name the two values as the user
 /// gave them.
-pub fn check_output_points(t_end: f64, dt: f64, what_end: &str, what_step: &str) -> Result<(), String> {
+pub fn check_output_points(
+    t_end: f64,
+    dt: f64,
+    what_end: &str,
+    what_step: &str,
+) -> Result<(), String> {
     let points = t_end / dt;
     if points > MAX_OUTPUT_POINTS {
         return Err(format!(
@@ -210,7 +215,10 @@ impl fmt::Display for IntegrateError {
                     method.name()
                 )?;
                 if let Some(c) = component {
-                    write!(f, " (the state that changes fastest over its error scale: `{c}`)")?;
+                    write!(
+                        f,
+                        " (the state that changes fastest over its error scale: `{c}`)"
+                    )?;
                 }
                 if method.is_implicit() {
                     write!(

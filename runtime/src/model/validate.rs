@@ -118,12 +118,20 @@ impl<'a> Cx<'a> {
         // A single table written as an array of tables (`[[control]]` for `[control]`): serde
         // reports what it then met inside ("wanted exactly 1 element", or an enum variant named
         // after the first key), not this.
-        for single in ["simulation", "control", "control.lqr", "control.observer", "maneuver"] {
+        for single in [
+            "simulation",
+            "control",
+            "control.lqr",
+            "control.observer",
+            "maneuver",
+        ] {
             if prefix.starts_with(&format!("`[[{single}]]`")) {
                 return self.at(
                     ErrorKind::Type,
                     span,
-                    format!("`[[{single}]]`: `[{single}]` is a single table, not an array of tables"),
+                    format!(
+                        "`[[{single}]]`: `[{single}]` is a single table, not an array of tables"
+                    ),
                     format!("write it with single brackets, once: `[{single}]`"),
                 );
             }
@@ -200,7 +208,11 @@ impl<'a> Cx<'a> {
             // hint gives its example instead (the type's may be wrong for the key:
             // `direction = [0.0, 1.0]` is not a direction, `rtol = 10.0` no tolerance).
             let (want, todo, example) = if expected.contains("f64") || expected.contains("float") {
-                ("a number", "write a number without quotes".to_string(), format!("`{k} = 10.0`"))
+                (
+                    "a number",
+                    "write a number without quotes".to_string(),
+                    format!("`{k} = 10.0`"),
+                )
             } else if ["i64", "u64", "i32", "u32", "usize", "integer"]
                 .iter()
                 .any(|t| expected.contains(t))
@@ -211,9 +223,17 @@ impl<'a> Cx<'a> {
                     format!("`{k} = 4`"),
                 )
             } else if expected.contains("string") {
-                ("a string", "write a string in double quotes".to_string(), format!("`{k} = \"...\"`"))
+                (
+                    "a string",
+                    "write a string in double quotes".to_string(),
+                    format!("`{k} = \"...\"`"),
+                )
             } else if expected.contains("bool") {
-                ("true or false", format!("write `{k} = true` or `{k} = false`"), String::new())
+                (
+                    "true or false",
+                    format!("write `{k} = true` or `{k} = false`"),
+                    String::new(),
+                )
             } else if expected.contains("sequence") {
                 if got.starts_with("map") {
                     (
@@ -222,7 +242,11 @@ impl<'a> Cx<'a> {
                         "`[[body]]`".to_string(),
                     )
                 } else {
-                    ("a list", "write a list in brackets".to_string(), format!("`{k} = [0.0, 1.0]`"))
+                    (
+                        "a list",
+                        "write a list in brackets".to_string(),
+                        format!("`{k} = [0.0, 1.0]`"),
+                    )
                 }
             } else if expected.contains("struct") || expected.contains("map") {
                 (
@@ -243,7 +267,10 @@ impl<'a> Cx<'a> {
                     String::new(),
                 )
             };
-            let fix = match (key.as_deref().and_then(|k| type_hint(&prefix, k)), example.is_empty()) {
+            let fix = match (
+                key.as_deref().and_then(|k| type_hint(&prefix, k)),
+                example.is_empty(),
+            ) {
                 (Some(h), _) => format!("{todo}; {h}"),
                 (None, false) => format!("{todo}, e.g. {example}"),
                 (None, true) => todo,
@@ -281,7 +308,9 @@ impl<'a> Cx<'a> {
                 span,
                 format!("{prefix}`{k}` must be one of its allowed words, in double quotes"),
                 type_hint(&prefix, &k).unwrap_or_else(|| {
-                    format!("write `{k} = \"...\"` with one of the words docs/model-format.md lists")
+                    format!(
+                        "write `{k} = \"...\"` with one of the words docs/model-format.md lists"
+                    )
                 }),
             );
         }
@@ -971,7 +1000,12 @@ impl<'a> Cx<'a> {
                 (None, Some(t)) => t.span(),
                 (None, None) => l.span(),
             };
-            return Err(self.at(ErrorKind::Value, at, format!("{who}: {msg}"), fix.to_string()));
+            return Err(self.at(
+                ErrorKind::Value,
+                at,
+                format!("{who}: {msg}"),
+                fix.to_string(),
+            ));
         }
         Ok(Some(LqrWeights {
             q_elastic: self.non_negative(
@@ -1094,7 +1128,8 @@ impl<'a> Cx<'a> {
                 .transpose()?
                 .unwrap_or(output_step / 10.0);
         if let Some(v) = &r.dt {
-            if integrator.is_fixed_step() && t_end / dt > crate::integrate::Settings::MAX_STEPS as f64
+            if integrator.is_fixed_step()
+                && t_end / dt > crate::integrate::Settings::MAX_STEPS as f64
             {
                 return Err(self.at(
                     ErrorKind::Value,
@@ -2005,7 +2040,8 @@ fn name_fix(name: &str, bodies: &[String]) -> String {
 
 /// What to write for a key, used as the fix of missing and out-of-range values.
 fn hint(field: &str) -> String {
-    key_hint(field).unwrap_or_else(|| format!("give `{field}` a valid value (see docs/model-format.md)"))
+    key_hint(field)
+        .unwrap_or_else(|| format!("give `{field}` a valid value (see docs/model-format.md)"))
 }
 
 /// [`key_hint`] for a value of the wrong type in the table `prefix` (as [`enclosing_table`]
