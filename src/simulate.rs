@@ -393,6 +393,26 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         }
     };
     let name = solution_name(args.solution);
+    // Flags this run does not use, said in the summary rather than dropped in silence.
+    let mut unused = Vec::new();
+    if method.is_fixed_step() {
+        for (flag, given) in [
+            ("--rtol", args.rtol.is_some()),
+            ("--atol", args.atol.is_some()),
+        ] {
+            if given {
+                unused.push(format!(
+                    "{flag} (a fixed-step method, {}, takes none)",
+                    method.name()
+                ));
+            }
+        }
+    } else if args.dt.is_some() {
+        unused.push(format!("--dt (only the fixed-step methods rk4 and etdrk4 take one; {} adapts its step to --rtol)", method.name()));
+    }
+    if args.first_order.is_some() && kind == SolutionKind::Zero {
+        unused.push("--first-order (the zero-order solution has no first order)".to_string());
+    }
 
     let moot = control_moot(&model, kind);
     let on_off = |c: bool| match (moot, c) {
@@ -586,6 +606,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             method.name()
         )?;
         writeln!(text, "path: {path_note}")?;
+        for u in &unused {
+            writeln!(text, "note: not used by this run: {u}")?;
+        }
         writeln!(
             text,
             "planar scene: {}",

@@ -194,6 +194,55 @@ fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
     assert!(worst.0 < 1e-6, "{worst:?}");
 }
 
+/// Flags a run does not use are named in its summary, not dropped in silence.
+#[test]
+fn simulate_names_the_flags_it_does_not_use() {
+    let out = tempfile::tempdir().unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "simulate",
+            "models/three_beam.toml",
+            "--t-end",
+            "0.1",
+            "--integrator",
+            "rk4",
+        ])
+        .args([
+            "--rtol",
+            "1e-6",
+            "--first-order",
+            "free-joint",
+            "--no-plots",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        stdout
+            .contains("note: not used by this run: --rtol (a fixed-step method, rk4, takes none)")
+            && stdout.contains("note: not used by this run: --first-order"),
+        "{stdout}"
+    );
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "simulate",
+            "models/three_beam.toml",
+            "--t-end",
+            "0.1",
+            "--no-plots",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("not used by this run"));
+}
+
 #[test]
 fn rk4_with_dt_override_runs() {
     let out = tempfile::tempdir().unwrap();
