@@ -115,6 +115,10 @@ fn solution_name(s: Solution) -> &'static str {
 /// Progress of the runs going on together, on stderr, once a second after the first second.
 pub(crate) struct Progress {
     quiet: bool,
+    /// Whether stderr is a terminal: there one line, rewritten every second; into a file or pipe
+    /// (a CI log) a line every 10 s, not carriage returns. Asked once (a system call), not at
+    /// every sample the runs report.
+    terminal: bool,
     t_end: f64,
     labels: Vec<String>,
     /// Time of the last report, current time of each run, whether anything was printed.
@@ -126,6 +130,7 @@ impl Progress {
         let n = labels.len();
         Progress {
             quiet,
+            terminal: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             t_end,
             labels,
             state: Mutex::new((Instant::now(), vec![0.0; n], false)),
@@ -140,9 +145,7 @@ impl Progress {
             return;
         };
         st.1[run] = t;
-        // On a terminal one line, rewritten every second; into a file or pipe (a CI log) a line
-        // every 10 s, not carriage returns.
-        let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+        let terminal = self.terminal;
         let every = if terminal { 1.0 } else { 10.0 };
         if st.0.elapsed().as_secs_f64() > every {
             st.0 = Instant::now();
