@@ -169,16 +169,20 @@ fn on_piece(fo: &mut FirstOrder, times: &[f64], i: usize) {
 pub const MAX_GAINS: f64 = 1e5;
 
 /// Why a table of `step` over `span` seconds is refused, and the fix.
-pub fn gains_refused(step: f64, span: f64) -> String {
-    format!(
-        "an LQR gain table of step {} s over {} s (horizon + tail) is {:.3e} gains, more than \
-         {MAX_GAINS:e} (each a Riccati step and a gain matrix kept for the run); set `step` in \
-         `[control.lqr]` to at least {:e} s, or shorten the horizon or the tail",
-        crate::integrate::short(step),
-        crate::integrate::short(span),
-        span / step,
-        span / MAX_GAINS
-    )
+pub fn gains_refused(step: f64, span: f64) -> crate::integrate::Refusal {
+    crate::integrate::Refusal {
+        what: format!(
+            "an LQR gain table of step {} s over {} s (horizon + tail) is {:.3e} gains, more \
+             than {MAX_GAINS:e} (each a Riccati step and a gain matrix kept for the run)",
+            crate::integrate::short(step),
+            crate::integrate::short(span),
+            span / step
+        ),
+        fix: format!(
+            "set `step` in `[control.lqr]` to at least {:e} s, or shorten the horizon or the tail",
+            span / MAX_GAINS
+        ),
+    }
 }
 
 /// The table's times: a grid of `step` up to `t_end` with every torque switch (`switches`)
@@ -418,7 +422,7 @@ pub fn design(fo: &mut FirstOrder, model: &Model) -> Result<Design, DynamicsErro
     if t_end / w.step > MAX_GAINS {
         return Err(DynamicsError {
             t: 0.0,
-            message: gains_refused(w.step, t_end),
+            message: gains_refused(w.step, t_end).to_string(),
         });
     }
     let switches: Vec<f64> = fo.zero.breakpoints();

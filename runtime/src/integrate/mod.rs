@@ -30,13 +30,31 @@ use std::fmt;
 /// (`rtol = 1e-300` ran to "the step size fell to 0").
 pub const MIN_RTOL: f64 = 1e-14;
 
+/// Why a value no run can honour is refused, and what to give instead: the model file's error
+/// puts the two in its message and `fix:` line, the command line and the integrator join them
+/// (`Display`: "what; fix").
+#[derive(Debug, Clone, PartialEq)]
+pub struct Refusal {
+    pub what: String,
+    pub fix: String,
+}
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}; {}", self.what, self.fix)
+    }
+}
+
 /// Why `rtol` is refused, and the fix (see [`MIN_RTOL`]).
-pub fn rtol_too_small(rtol: f64) -> String {
-    format!(
-        "a relative tolerance rtol = {rtol:e} is below {MIN_RTOL:e}: a relative error that small \
-         is the round-off of a step itself (double precision resolves about 2.2e-16), so the \
-         step would shrink to nothing; use rtol >= {MIN_RTOL:e}"
-    )
+pub fn rtol_too_small(rtol: f64) -> Refusal {
+    Refusal {
+        what: format!(
+            "a relative tolerance rtol = {rtol:e} is below {MIN_RTOL:e}: a relative error that \
+             small is the round-off of a step itself (double precision resolves about \
+             2.2e-16), so the step would shrink to nothing"
+        ),
+        fix: format!("use rtol >= {MIN_RTOL:e}"),
+    }
 }
 
 /// The most output points a run takes (`t_end / output_step`): beyond it the output grid and
@@ -44,7 +62,7 @@ pub fn rtol_too_small(rtol: f64) -> String {
 /// 1e6 rows; `1e-300` asked for more memory than exists and aborted).
 pub const MAX_OUTPUT_POINTS: f64 = 1e6;
 
-/// `Err(why, with the fix)` when an output grid of step `dt` to `t_end` would have more than
+/// `Err` when an output grid of step `dt` to `t_end` would have more than
 /// [`MAX_OUTPUT_POINTS`] points; `what_end` and `what_step` name the two values as the user
 /// gave them.
 pub fn check_output_points(
@@ -52,18 +70,23 @@ pub fn check_output_points(
     dt: f64,
     what_end: &str,
     what_step: &str,
-) -> Result<(), String> {
+) -> Result<(), Refusal> {
     let points = t_end / dt;
     if points > MAX_OUTPUT_POINTS {
-        return Err(format!(
-            "{what_end} = {} s at {what_step} = {} s is {points:.3e} output points, more than \
-             {MAX_OUTPUT_POINTS:e}; give an end time of at most {} s at this output step, or an \
-             output step of at least {} s",
-            short(t_end),
-            short(dt),
-            short(dt * MAX_OUTPUT_POINTS),
-            short(t_end / MAX_OUTPUT_POINTS)
-        ));
+        return Err(Refusal {
+            what: format!(
+                "{what_end} = {} s at {what_step} = {} s is {points:.3e} output points, more \
+                 than {MAX_OUTPUT_POINTS:e}",
+                short(t_end),
+                short(dt)
+            ),
+            fix: format!(
+                "give an end time of at most {} s at this output step, or an output step of at \
+                 least {} s",
+                short(dt * MAX_OUTPUT_POINTS),
+                short(t_end / MAX_OUTPUT_POINTS)
+            ),
+        });
     }
     Ok(())
 }
@@ -317,7 +340,9 @@ pub fn integrate<D: Dynamics + ?Sized>(
         | IntegratorKind::Esdirk4
             if settings.rtol < MIN_RTOL =>
         {
-            return Err(IntegrateError::Settings(rtol_too_small(settings.rtol)))
+            return Err(IntegrateError::Settings(
+                rtol_too_small(settings.rtol).to_string(),
+            ))
         }
         _ => {}
     }

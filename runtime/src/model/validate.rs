@@ -327,6 +327,16 @@ impl<'a> Cx<'a> {
     // ----------------------------------------------------------------------------------------
     // Small checks
 
+    /// A value no run can honour ([`crate::integrate::Refusal`]), at `span` in table `who`.
+    fn refused(&self, who: &str, span: Range<usize>, why: crate::integrate::Refusal) -> ModelError {
+        self.at(
+            ErrorKind::Value,
+            span,
+            format!("{who}: {}", why.what),
+            why.fix,
+        )
+    }
+
     fn required<'r, T>(
         &self,
         who: &str,
@@ -992,20 +1002,13 @@ impl<'a> Cx<'a> {
             .unwrap_or(0.0);
         let span = horizon.unwrap_or(t_end) + tail;
         if span / step > crate::lqr::MAX_GAINS {
-            let why = crate::lqr::gains_refused(step, span);
-            let (msg, fix) = why.split_once("; ").unwrap_or((&why, ""));
             // At the value that sets the count: the step if given, else the tail, else the table.
             let at = match (&r.step, &r.tail) {
                 (Some(s), _) => s.span(),
                 (None, Some(t)) => t.span(),
                 (None, None) => l.span(),
             };
-            return Err(self.at(
-                ErrorKind::Value,
-                at,
-                format!("{who}: {msg}"),
-                fix.to_string(),
-            ));
+            return Err(self.refused(who, at, crate::lqr::gains_refused(step, span)));
         }
         Ok(Some(LqrWeights {
             q_elastic: self.non_negative(
@@ -1077,17 +1080,8 @@ impl<'a> Cx<'a> {
                 format!("choose an output step of at most {t_end} s"),
             ));
         }
-        if let Err(why) =
-            crate::integrate::check_output_points(t_end, output_step, "`t_end`", "`output_step`")
-        {
-            let (msg, fix) = why.split_once("; ").unwrap_or((&why, ""));
-            return Err(self.at(
-                ErrorKind::Value,
-                out.span(),
-                format!("{who}: {msg}"),
-                fix.to_string(),
-            ));
-        }
+        crate::integrate::check_output_points(t_end, output_step, "`t_end`", "`output_step`")
+            .map_err(|why| self.refused(who, out.span(), why))?;
         let integrator = match r.integrator.as_ref().map(|i| *i.get_ref()) {
             Some(RawIntegrator::Rk4) => IntegratorKind::Rk4,
             None | Some(RawIntegrator::Dp45) => IntegratorKind::Dp45,
@@ -1106,14 +1100,12 @@ impl<'a> Cx<'a> {
         // is checked by `integrate`).
         if let (Some(v), false) = (&r.rtol, integrator.is_fixed_step()) {
             if rtol < crate::integrate::MIN_RTOL {
-                let why = crate::integrate::rtol_too_small(rtol);
-                let msg = why.split_once("; ").map_or(why.as_str(), |(m, _)| m);
-                return Err(self.at(
-                    ErrorKind::Value,
-                    v.span(),
-                    format!("{who}: {msg}"),
-                    format!("set `rtol` to at least {:e}", crate::integrate::MIN_RTOL),
-                ));
+                // The file's own fix names the key.
+                let why = crate::integrate::Refusal {
+                    fix: format!("set `rtol` to at least {:e}", crate::integrate::MIN_RTOL),
+                    ..crate::integrate::rtol_too_small(rtol)
+                };
+                return Err(self.refused(who, v.span(), why));
             }
         }
         let atol = r
