@@ -241,6 +241,9 @@ fn json_string(s: &str) -> String {
 
 /// The steps of the exponential integrator's maneuver runs: the output step divided by these.
 const ETDRK4_STEP_DIVISORS: [f64; 3] = [4.0, 10.0, 20.0];
+/// The maneuver runs of the exponential integrator at the first of those steps with its linear
+/// part formed again every this many steps (`Settings::relinearize`).
+const ETDRK4_RELINEARIZE: [usize; 2] = [10, 40];
 
 fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     let opts = Options {
@@ -290,9 +293,28 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
         let dt = sim.output_step / k;
         methods.push(Settings::new(IntegratorKind::Etdrk4, 0.0, 0.0, dt));
     }
+    // The longest of those steps with the linear part formed again along the run: what a
+    // frozen `L` costs in accuracy where the scene's stiff modes move with the maneuver.
+    for every in ETDRK4_RELINEARIZE {
+        let mut s = Settings::new(
+            IntegratorKind::Etdrk4,
+            0.0,
+            0.0,
+            sim.output_step / ETDRK4_STEP_DIVISORS[0],
+        );
+        s.relinearize = every;
+        methods.push(s);
+    }
     for settings in methods {
         let method = settings.method;
-        let label = if method.is_fixed_step() {
+        let label = if settings.relinearize > 0 {
+            format!(
+                "{} dt {:.3e} relinearized every {} steps",
+                method.name(),
+                settings.dt,
+                settings.relinearize
+            )
+        } else if method.is_fixed_step() {
             format!("{} dt {:.3e}", method.name(), settings.dt)
         } else {
             format!(
@@ -363,6 +385,18 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     })
 }
 
+/// Why `bench` cannot run on `path`: the generated code is missing or stale (`message`, from
+/// `dynamics_for`, without its advice to take the generic path, which `bench` has no flag for:
+/// it times one path against the other).
+fn no_code(path: &Path, message: &str) -> anyhow::Error {
+    anyhow!(
+        "{}: {} (bench times the generated code against the generic path, so it needs the \
+         code)",
+        path.display(),
+        flexmb::generated::reason_only(message)
+    )
+}
+
 pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
     let model = Model::from_file(path)?;
     let text =
@@ -374,7 +408,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
         let sol = Solution::new(&model, kind, &opts);
         let mut generic = sol.dynamics;
         let mut generated = flexmb::generated::dynamics_for(&model, &text, kind, &opts)
-            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+            .map_err(|e| no_code(path, &e))?;
         let x = sol.x0.as_slice();
         // Fewer generic repetitions: it is the slow one.
         let gen_reps = (reps / 20).max(10);
@@ -390,7 +424,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                 ..opts.clone()
             };
             let mut d = flexmb::generated::dynamics_for(&model, &text, kind, &off)
-                .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+                .map_err(|e| no_code(path, &e))?;
             // Off, a law with a state (an observer) has none: the plant's part of `x`.
             let n = d.dim().min(x.len());
             Some(law_cost(

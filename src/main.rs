@@ -176,6 +176,11 @@ pub struct SimulateArgs {
     /// Step of fixed-step integrators, s (default: the model file's, else output_step / 10).
     #[arg(long, allow_negative_numbers = true)]
     pub dt: Option<f64>,
+    /// ETDRK4 only: form its linear part again every this many steps, at the step's start
+    /// (default: once, at t = 0). For a scene whose stiff modes move with the maneuver: each
+    /// refresh costs one Jacobian and one set of matrix functions.
+    #[arg(long, allow_negative_numbers = true)]
+    pub relinearize: Option<i64>,
     /// End time, s (default: the model file's).
     #[arg(long, allow_negative_numbers = true)]
     pub t_end: Option<f64>,

@@ -377,7 +377,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         && model.control.law != ControlLaw::None
         && !model.actuators.is_empty()
         && !args.no_compare_control;
-    let settings = Settings::new(method, rtol, atol, dt);
+    let mut settings = Settings::new(method, rtol, atol, dt);
+    settings.relinearize = match args.relinearize {
+        None => 0,
+        Some(k) if k >= 1 => k as usize,
+        Some(k) => bail!(
+            "--relinearize {k}: the steps between two refreshes of ETDRK4's linear part must \
+             be a whole number of 1 or more (1: every step)"
+        ),
+    };
     let (grid, rows) = {
         let grid = output_grid(t_end, sim.output_step.min(t_end));
         if kind == SolutionKind::Zero {
@@ -412,6 +420,12 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         }
     } else if args.dt.is_some() {
         unused.push(format!("--dt (only the fixed-step methods rk4 and etdrk4 take one; {} adapts its step to --rtol)", method.name()));
+    }
+    if args.relinearize.is_some() && method != IntegratorKind::Etdrk4 {
+        unused.push(format!(
+            "--relinearize (only etdrk4 has a linear part to form again; {} has none)",
+            method.name()
+        ));
     }
     if args.first_order.is_some() && kind == SolutionKind::Zero {
         unused.push("--first-order (the zero-order solution has no first order)".to_string());

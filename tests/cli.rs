@@ -1,7 +1,7 @@
 //! The command line, end to end: the three-beam example writes the documented states.csv and
 //! the pictures; bad input gives a clear error and a non-zero exit, never a panic.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
@@ -165,8 +165,22 @@ fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
         .concat(),
         esd.path(),
     );
-    let (h, a) = read_csv(&etd.path().join("states.csv"));
-    let (_, b) = read_csv(&esd.path().join("states.csv"));
+    let worst = worst_of_range(
+        &etd.path().join("states.csv"),
+        &esd.path().join("states.csv"),
+    );
+    println!(
+        "etdrk4 dt 0.025 vs dop853 rtol 1e-12: {:.2e} of the range of {}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1e-6, "{worst:?}");
+}
+
+/// The largest difference of a column of states.csv `a` from the same column of `b` over the
+/// column's range in `b` (columns that move less than 1e-9 left out), and that column's name.
+fn worst_of_range(a: &Path, b: &Path) -> (f64, String) {
+    let (h, a) = read_csv(a);
+    let (_, b) = read_csv(b);
     assert_eq!(a.len(), b.len());
     let mut worst = (0.0f64, String::new());
     for c in 1..h.len() {
@@ -187,11 +201,77 @@ fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
             worst = (d / (hi - lo), h[c].clone());
         }
     }
-    println!(
-        "etdrk4 dt 0.025 vs dop853 rtol 1e-12: {:.2e} of the range of {}",
-        worst.0, worst.1
+    worst
+}
+
+/// `--relinearize K` forms ETDRK4's linear part again every K steps. On the three-beam maneuver
+/// (perturbed, controlled, 3 s across the torque's switch) at 5 ms steps, a linear part formed
+/// once at rest leaves the change of the modes with the configuration to the explicit stages;
+/// formed every 10 steps it follows them, and the states are more than 10 times closer to
+/// DOP853 at rtol 1e-12. The summary counts the Jacobians: the first and one per refresh, 1 +
+/// 599 / 10 over 600 steps. With another method the flag is named as unused (0 is refused:
+/// `sizes_no_run_can_honour_are_refused_up_front`).
+#[test]
+fn relinearize_refreshes_etdrk4s_linear_part_and_follows_the_maneuver() {
+    let dirs: Vec<tempfile::TempDir> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let common = [
+        "simulate",
+        "models/three_beam.toml",
+        "--solution",
+        "perturbed",
+        "--control",
+        "on",
+        "--no-compare-control",
+        "--no-plots",
+        "--t-end",
+        "3",
+    ];
+    let etd = ["--integrator", "etdrk4", "--dt", "0.005"];
+    run_ok(&[&common[..], &etd[..]].concat(), dirs[0].path());
+    let stdout = run_ok(
+        &[&common[..], &etd[..], &["--relinearize", "10"]].concat(),
+        dirs[1].path(),
     );
-    assert!(worst.0 < 1e-6, "{worst:?}");
+    assert!(
+        stdout.contains("steps: 600 accepted") && stdout.contains(" 60 Jacobians"),
+        "{stdout}"
+    );
+    run_ok(
+        &[
+            &common[..],
+            &[
+                "--integrator",
+                "dop853",
+                "--rtol",
+                "1e-12",
+                "--atol",
+                "1e-14",
+            ],
+        ]
+        .concat(),
+        dirs[2].path(),
+    );
+    let reference = dirs[2].path().join("states.csv");
+    let frozen = worst_of_range(&dirs[0].path().join("states.csv"), &reference);
+    let fresh = worst_of_range(&dirs[1].path().join("states.csv"), &reference);
+    println!("etdrk4 dt 5e-3 vs dop853 rtol 1e-12: frozen {frozen:?}, every 10 steps {fresh:?}");
+    assert!(fresh.0 < frozen.0 / 10.0, "{fresh:?} vs {frozen:?}");
+    let stdout = run_ok(
+        &[
+            &common[..],
+            &[
+                "--integrator",
+                "rk4",
+                "--dt",
+                "0.0005",
+                "--relinearize",
+                "5",
+            ],
+        ]
+        .concat(),
+        dirs[0].path(),
+    );
+    assert!(stdout.contains("--relinearize (only etdrk4"), "{stdout}");
 }
 
 /// Flags a run does not use are named in its summary, not dropped in silence.
@@ -353,6 +433,18 @@ fn sizes_no_run_can_honour_are_refused_up_front() {
         (
             vec!["simulate", tb, "--rtol", "1e-20", "--solution", "nonlinear"],
             "rtol = 1e-20 is below 1e-14",
+        ),
+        (
+            vec![
+                "simulate",
+                tb,
+                "--integrator",
+                "etdrk4",
+                "--relinearize",
+                "0",
+            ],
+            "--relinearize 0: the steps between two refreshes of ETDRK4's linear part must be a \
+             whole number of 1 or more",
         ),
         (
             vec!["simulate", tb, "--integrator", "rk4", "--dt", "1e-300"],
@@ -1842,10 +1934,13 @@ fn bench_json_gives_both_paths_their_ratio_and_the_maneuver() {
             .collect()
     };
     let (etd, trbdf2) = (err_rel("etdrk4"), err_rel("trbdf2"));
-    assert!(etd.len() == 3 && trbdf2.len() == 1, "{man}");
+    // Three steps with the linear part formed once, and the first of them with it formed again
+    // every 10 and every 40 steps.
+    assert!(etd.len() == 5 && trbdf2.len() == 1, "{man}");
     for e in etd {
         // The scene is linear (clamped) and its torque piecewise linear, which the method
-        // integrates exactly: what remains is the reference's own error (2.9e-7 of a range
+        // integrates exactly, with its linear part formed once or again along the run (the
+        // same matrix): what remains is the reference's own error (2.9e-7 of a range
         // measured, TR-BDF2 at the model's rtol 1e-4 0.38).
         assert!(
             e < 1e-5 && e < 1e-4 * trbdf2[0],
@@ -1976,4 +2071,30 @@ fn simulate_warns_where_an_explicit_method_finds_the_problem_stiff() {
     let tb = args("models/three_beam.toml", "dop853", "1e-8", "1e-10");
     let three = run_ok(&[&tb[..], &["--t-end", "3"]].concat(), &dir("three"));
     assert!(!warned(&three), "{three}");
+}
+
+/// `bench` on a file whose generated code this build does not have (an edited copy of a shipped
+/// model) says why and what to do, without the other commands' advice to pass `--path
+/// generic`, a flag `bench` does not have.
+#[test]
+fn bench_without_generated_code_gives_advice_it_can_follow() {
+    let dir = tempfile::tempdir().unwrap();
+    let edited = dir.path().join("three_beam.toml");
+    let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    std::fs::write(&edited, text.replace("gain = 0.5 ", "gain = 0.6 ")).unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .arg("bench")
+        .arg(&edited)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("put this file in models/")
+            && err.contains("bench times the generated code against the generic path")
+            && !err.contains("--path")
+            && !err.contains("panicked"),
+        "{err}"
+    );
 }

@@ -64,6 +64,9 @@ impl Dynamics for WithoutJacobian {
     fn state_name(&self, i: usize) -> String {
         self.0.state_name(i)
     }
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        self.0.attitude_angles()
+    }
 }
 
 /// The Jacobian of `d` at `(t, x)` by Richardson-extrapolated central differences (steps
@@ -136,5 +139,15 @@ pub trait Dynamics {
     /// A human name for state component `i` (e.g. `beam2.omega.z`), for error messages.
     fn state_name(&self, i: usize) -> String {
         format!("x[{i}]")
+    }
+
+    /// Every body's `theta_2` of its 1-2-3 angles (eq. 81) that the state holds: the body's
+    /// name and the state index. The right-hand side stops where `|cos theta_2|` is below
+    /// [`crate::kinematics::GIMBAL_LOCK_COS`], but only where it is evaluated, and a long step
+    /// can step over `+-90 deg`: `integrate` also stops a run whose output samples have a
+    /// `theta_2` on the two sides of it ([`crate::integrate::integrate`]). Empty (the default):
+    /// no attitude angles.
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        Vec::new()
     }
 }

@@ -806,6 +806,12 @@ impl<
         Ok(true)
     }
 
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        (self.spec.theta_2.iter().enumerate())
+            .map(|(s, &i)| (self.names[s].clone(), i))
+            .collect()
+    }
+
     fn state_name(&self, i: usize) -> String {
         match i.checked_sub(NX) {
             Some(k) => law_state_name(k),

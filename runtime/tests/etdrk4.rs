@@ -284,3 +284,98 @@ fn a_non_finite_linear_part_stops_the_run_with_the_entry_named() {
         other => panic!("expected an error naming the entry, got {other:?}"),
     }
 }
+
+/// `x' = w(t) J x`, `J = [[0, 1], [-1, 0]]`, `w(t) = w0 + a t`: a rotation whose rate changes
+/// along the run, as a stiff mode whose frequency follows the configuration. Its closed form is
+/// the rotation by `theta(t) = w0 t + a t^2 / 2`. The Jacobian is the system's own (exact).
+struct Chirp {
+    w0: f64,
+    a: f64,
+}
+
+impl Chirp {
+    fn w(&self, t: f64) -> f64 {
+        self.w0 + self.a * t
+    }
+    /// The closed form at `t` from `x(0) = (1, 0)`.
+    fn exact(&self, t: f64) -> [f64; 2] {
+        let th = self.w0 * t + 0.5 * self.a * t * t;
+        [th.cos(), -th.sin()]
+    }
+}
+
+impl Dynamics for Chirp {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        let w = self.w(t);
+        dx[0] = w * x[1];
+        dx[1] = -w * x[0];
+        Ok(())
+    }
+    fn jacobian(&mut self, t: f64, _x: &[f64], jac: &mut [f64]) -> Result<bool, DynamicsError> {
+        let w = self.w(t);
+        jac.copy_from_slice(&[0.0, w, -w, 0.0]);
+        Ok(true)
+    }
+}
+
+/// The largest distance of ETDRK4's states from the closed form of [`Chirp`] over `grid`, with
+/// the linear part formed every `relinearize` steps (0: once).
+fn chirp_error(sys: &mut Chirp, grid: &[f64], dt: f64, relinearize: usize) -> (f64, usize) {
+    let mut s = fixed(IntegratorKind::Etdrk4, dt);
+    s.relinearize = relinearize;
+    let mut rows = Vec::new();
+    let stats = integrate(sys, &[1.0, 0.0], grid, &s, &mut |t, x| {
+        rows.push((t, x.to_vec()));
+        Ok(())
+    })
+    .expect("the chirp runs");
+    let worst = rows
+        .iter()
+        .map(|(t, x)| {
+            let e = sys.exact(*t);
+            (x[0] - e[0]).hypot(x[1] - e[1])
+        })
+        .fold(0.0, f64::max);
+    (worst, stats.jacobian_evals)
+}
+
+/// A frozen linear part leaves the change of the rate in `N`: with `w` from 100 to 300 rad/s
+/// over the run at 0.01 s steps (`w h` from 1 to 3) the explicit stages see the change of the
+/// stiffness, and the phase is lost (an error of order one). Formed again at every step, `L`
+/// carries `w(t_n)` and `N` only `a (t - t_n)`: the error is 20 times smaller and falls by more
+/// than 8 when the step is halved (order 3 or more); refreshing every 4 steps lies between the
+/// two. The number of Jacobians formed is the first plus one per refresh.
+#[test]
+fn a_refreshed_linear_part_follows_a_stiff_mode_whose_frequency_changes() {
+    let mut sys = Chirp {
+        w0: 100.0,
+        a: 200.0,
+    };
+    let grid = output_grid(1.0, 0.1);
+    let (frozen, j0) = chirp_error(&mut sys, &grid, 0.01, 0);
+    let (every, j1) = chirp_error(&mut sys, &grid, 0.01, 1);
+    let (every4, j4) = chirp_error(&mut sys, &grid, 0.01, 4);
+    let (half, _) = chirp_error(&mut sys, &grid, 0.005, 1);
+    println!(
+        "frozen {frozen:.2e}, every step {every:.2e}, every 4 {every4:.2e}, every step at h/2 \
+         {half:.2e}"
+    );
+    assert_eq!(
+        (j0, j1, j4),
+        (1, 100, 25),
+        "Jacobians: 1, 1 + 99, 1 + 24 over 100 steps"
+    );
+    assert!(frozen > 0.5, "frozen L: {frozen:e}");
+    assert!(
+        every < frozen / 10.0,
+        "refreshed {every:e} vs frozen {frozen:e}"
+    );
+    assert!(
+        every < every4 && every4 < frozen,
+        "{every:e} < {every4:e} < {frozen:e}"
+    );
+    assert!(half < every / 8.0, "h/2: {half:e} vs h: {every:e}");
+}

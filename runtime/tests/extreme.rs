@@ -1,6 +1,6 @@
 //! Extreme cases (a first part of issue 5): many turns without angle wrapping, the 1-2-3 angle
-//! singularity reported instead of integrated through silently, a mass ratio of 1e4 between
-//! neighbours.
+//! singularity reported instead of integrated through silently (reached, or stepped over), a
+//! mass ratio of 1e4 between neighbours.
 
 use flexmb_runtime::integrate::{integrate, output_grid, IntegrateError, IntegratorKind, Settings};
 use flexmb_runtime::model::Model;
@@ -81,6 +81,56 @@ fn reaching_theta_2_of_90_deg_stops_with_a_clear_error() {
             msg.contains("`top`") && msg.contains("theta.2") && msg.contains("90 deg"),
             "{msg}"
         );
+    }
+}
+
+/// Spinning about body y with theta_3 = 0 exactly, theta_1's rate `-sin(theta_3) / cos(theta_2)`
+/// is 0 on both sides of theta_2 = 90 deg: the right-hand side stays smooth, and the adaptive
+/// steps (up to 1.45 s on this rigid body) step over the singularity without an evaluation
+/// near it. The output samples (0.1 s) find theta_2 on the two sides of 90 deg, at 1.5 and
+/// 1.6 s, and the run stops there with the body, the coordinate and the two samples, for each
+/// method (RK4 at 0.05 s too) and solution.
+#[test]
+fn stepping_over_theta_2_of_90_deg_stops_at_the_output_sample_after_it() {
+    let m = spinner_at([0.0, 1.0, 0.0], 0.0);
+    for kind in [SolutionKind::Zero, SolutionKind::Nonlinear] {
+        for (method, dt) in [
+            (IntegratorKind::Dp45, 0.0),
+            (IntegratorKind::Dop853, 0.0),
+            (IntegratorKind::Rk4, 0.05),
+        ] {
+            let mut sol = Solution::new(&m, kind, &Options::default());
+            let mut last = 0.0;
+            let err = integrate(
+                sol.dynamics.as_mut(),
+                sol.x0.as_slice(),
+                &output_grid(3.0, 0.1),
+                &Settings::new(method, 1e-10, 1e-12, dt),
+                &mut |t, _| {
+                    last = t;
+                    Ok(())
+                },
+            )
+            .unwrap_err();
+            let msg = err.to_string();
+            println!("{kind:?} {method:?}: {msg}");
+            let IntegrateError::Dynamics(d) = &err else {
+                panic!("{err:?}")
+            };
+            // The first sample past pi/2 = 1.5708, not passed to the observer.
+            assert!(
+                (d.t - 1.6).abs() < 1e-9 && (last - 1.5).abs() < 1e-9,
+                "{} {last}",
+                d.t
+            );
+            assert!(
+                msg.contains(
+                    "body `top`: theta.2 went from 1.500000 rad at t = 1.500000 s to \
+                              1.600000 rad at t = 1.600000 s, across +-90 deg"
+                ),
+                "{msg}"
+            );
+        }
     }
 }
 

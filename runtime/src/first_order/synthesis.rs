@@ -804,6 +804,12 @@ impl Dynamics for FirstOrder {
         JacobianKind::DualNumbers
     }
 
+    /// The zero-order angles (`x0` first in the state): the motion whose kinematics (81) the
+    /// first order is linearized about.
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        self.zero.attitude_angles()
+    }
+
     fn state_name(&self, i: usize) -> String {
         if i < self.n0 {
             return format!("zero-order {}", self.zero.state_name(i));

@@ -533,6 +533,11 @@ impl<
         Ok(true)
     }
 
+    /// As the generic perturbed solution's (the same layout).
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        self.reference.attitude_angles()
+    }
+
     fn state_name(&self, i: usize) -> String {
         match i.checked_sub(NX0 + NX1) {
             Some(k) => super::law_state_name(k),

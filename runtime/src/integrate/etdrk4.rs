@@ -21,6 +21,14 @@
 //! breakpoint; the matrix functions are formed once per distinct step (a run on an even output
 //! grid has one or two).
 //!
+//! With [`Settings::relinearize`] `= k > 0`, `L` is formed again, at the state and time where
+//! the step starts, every `k` steps, and the matrix functions with it. A scene whose stiff modes
+//! move with its configuration (the maneuver turns the outer beams, which changes the modes the
+//! first-order solution sees; a spin-up stiffens them) then keeps the stiff part in `L` where a
+//! frozen `L` leaves the change of it in `N`, whose explicit stages set the error. It costs one
+//! Jacobian and one set of matrix functions (about 1.4 ms at n = 56) per refresh; the step and
+//! the stages are unchanged.
+//!
 //! The matrix functions `phi_0 = exp`, `phi_1`, `phi_2`, `phi_3` of `A = hL` are computed here,
 //! not by a crate: nalgebra has `exp` but not the `phi_k`, and `L` is singular (a free body's
 //! positions integrate its velocities), so `phi_1 = A^-1 (e^A - I)` cannot be formed from `exp`.
@@ -60,9 +68,20 @@ fn norm1(a: &DMatrix<f64>) -> f64 {
 /// `||hL||_1` is about 1e4 times its spectral radius, the stiff appendage's 3e5 times, and each
 /// squaring saved is one less amplification of round-off.
 ///
+/// Before that, `A` is balanced (nalgebra's Parlett-Reinsch: `B = D^-1 A D`, `D` diagonal with
+/// powers of two, so exactly), and `phi_k(A) = D phi_k(B) D^-1`. Where `A` is far from normal
+/// because its rows and columns are of different sizes (an elastic rate row holds `omega^2`,
+/// its position row 1), `B` has the smaller powers, so fewer squarings amplify round-off.
+///
 /// `None` when `A` has a non-finite entry or its norm overflows (its functions would be NaN).
 pub(crate) fn phi_functions(a: &DMatrix<f64>) -> Option<[DMatrix<f64>; 4]> {
     let n = a.nrows();
+    if !norm1(a).is_finite() {
+        return None;
+    }
+    let mut a = a.clone();
+    let scaling = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut a);
+    let a = &a;
     let norm = norm1(a);
     if !norm.is_finite() {
         return None;
@@ -100,6 +119,9 @@ pub(crate) fn phi_functions(a: &DMatrix<f64>) -> Option<[DMatrix<f64>; 4]> {
     });
     for _ in 0..s {
         phi = doubled(&phi);
+    }
+    for m in phi.iter_mut() {
+        nalgebra::linalg::balancing::unbalance(m, &scaling);
     }
     Some(phi)
 }
@@ -265,22 +287,26 @@ pub(super) fn run<D: Dynamics + ?Sized>(
         return Ok(setup);
     }
     sys.begin_segment(t_out[0], stops[0]);
-    let l = linear_part(sys, t_out[0], x0, &mut setup)?;
+    let mut l = linear_part(sys, t_out[0], x0, &mut setup)?;
+    // Steps taken with the current `l` (the refresh of `Settings::relinearize`).
+    let mut with_l = 0usize;
     let mut cache: Vec<StepMatrices> = Vec::new();
     let [mut n0, mut na, mut nb, mut nc, mut a, mut b, mut ex, mut lx]: [Vec<f64>; 8] =
         std::array::from_fn(|_| vec![0.0; n]);
     // N(t, x) = f(t, x) - L x into `out`.
-    let nonlinear = |sys: &mut D,
-                     t: f64,
-                     x: &[f64],
-                     out: &mut [f64],
-                     lx: &mut [f64]|
-     -> Result<(), IntegrateError> {
+    fn nonlinear<D: Dynamics + ?Sized>(
+        sys: &mut D,
+        l: &DMatrix<f64>,
+        t: f64,
+        x: &[f64],
+        out: &mut [f64],
+        lx: &mut [f64],
+    ) -> Result<(), IntegrateError> {
         sys.rhs(t, x, out)?;
         gemv(l.as_slice(), x, lx, false);
         out.iter_mut().zip(lx.iter()).for_each(|(o, l)| *o -= l);
         Ok(())
-    };
+    }
     let mut stats = fixed::run(
         sys,
         x0,
@@ -290,6 +316,12 @@ pub(super) fn run<D: Dynamics + ?Sized>(
         observer,
         4,
         |sys, ti, h, x| {
+            if settings.relinearize > 0 && with_l == settings.relinearize {
+                l = linear_part(sys, ti, x, &mut setup)?;
+                cache.clear();
+                with_l = 0;
+            }
+            with_l += 1;
             // The output grid's points are `i dt`, so the steps of its intervals differ by a few
             // ulps: within 64 ulps of `h` a cached step's matrices serve (their error,
             // `64 eps ||hL||`, is far below the method's).
@@ -309,23 +341,23 @@ pub(super) fn run<D: Dynamics + ?Sized>(
                     &cache[cache.len() - 1]
                 }
             };
-            nonlinear(sys, ti, x, &mut n0, &mut lx)?;
+            nonlinear(sys, &l, ti, x, &mut n0, &mut lx)?;
             // a = e^{hL/2} x + h/2 phi1(hL/2) N(t, x); e^{hL/2} x is kept for b.
             gemv(&c.e_half, x, &mut ex, false);
             a.copy_from_slice(&ex);
             gemv(&c.q_half, &n0, &mut a, true);
-            nonlinear(sys, ti + 0.5 * h, &a, &mut na, &mut lx)?;
+            nonlinear(sys, &l, ti + 0.5 * h, &a, &mut na, &mut lx)?;
             // b = e^{hL/2} x + h/2 phi1(hL/2) N(a)
             b.copy_from_slice(&ex);
             gemv(&c.q_half, &na, &mut b, true);
-            nonlinear(sys, ti + 0.5 * h, &b, &mut nb, &mut lx)?;
+            nonlinear(sys, &l, ti + 0.5 * h, &b, &mut nb, &mut lx)?;
             // c = e^{hL/2} a + h/2 phi1(hL/2) (2 N(b) - N(t, x)), into `ex`.
             for j in 0..n {
                 lx[j] = 2.0 * nb[j] - n0[j];
             }
             gemv(&c.e_half, &a, &mut ex, false);
             gemv(&c.q_half, &lx, &mut ex, true);
-            nonlinear(sys, ti + h, &ex, &mut nc, &mut lx)?;
+            nonlinear(sys, &l, ti + h, &ex, &mut nc, &mut lx)?;
             // x+ = e^{hL} x + W1 N(t, x) + W2 (N(a) + N(b)) + W3 N(c)
             for j in 0..n {
                 na[j] += nb[j];
@@ -433,6 +465,33 @@ mod tests {
                         exact[k]
                     );
                 }
+            }
+        }
+        // An elastic mode's block `tau [[0, 1], [-w^2, 0]]` (`||A||_1` = `tau w^2`, 2.5e3 at
+        // `w tau` = 2.5, its rows of sizes 1 and `w^2`, as a flexible scene's `hL`): `phi_0` and
+        // `phi_1 = A^-1 (e^A - I)` against the rotation's closed form.
+        let (w, tau) = (1e3f64, 2.5e-3f64);
+        let p = phi(&DMatrix::from_row_slice(
+            2,
+            2,
+            &[0.0, tau, -w * w * tau, 0.0],
+        ));
+        let (c, sn) = ((w * tau).cos(), (w * tau).sin());
+        let e = [c, sn / w, -w * sn, c];
+        // A^-1 = [[0, -1 / w^2], [1, 0]] / tau.
+        let p1 = [
+            sn / (w * tau),
+            (1.0 - c) / (w * w * tau),
+            (c - 1.0) / tau,
+            sn / (w * tau),
+        ];
+        for (k, want) in [(0, e), (1, p1)] {
+            for (i, want) in want.iter().enumerate() {
+                let got = p[k][(i / 2, i % 2)];
+                assert!(
+                    (got - want).abs() <= 1e-13 * want.abs().max(1.0),
+                    "phi_{k} of the mode, entry {i}: {got} vs {want}"
+                );
             }
         }
         // Far from normal (`||A||_1` 1e6, spectral radius 3): the off-diagonal entry of `phi_k`

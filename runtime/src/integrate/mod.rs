@@ -21,6 +21,7 @@ mod rk4;
 mod trbdf2;
 
 use crate::dynamics::{Dynamics, DynamicsError};
+use crate::kinematics::GIMBAL_LOCK_COS;
 pub use crate::model::IntegratorKind;
 use std::fmt;
 
@@ -81,7 +82,7 @@ pub fn check_output_points(
                 short(dt)
             ),
             fix: format!(
-                "give an end time of at most {} s at this output step, or an output step of at \
+                "give an end time of at most {} s at this output step, or make {what_step} at \
                  least {} s",
                 short(dt * MAX_OUTPUT_POINTS),
                 short(t_end / MAX_OUTPUT_POINTS)
@@ -115,6 +116,9 @@ pub struct Settings {
     pub h_max: f64,
     /// Give up after this many steps.
     pub max_steps: usize,
+    /// ETDRK4 only: form its linear part `L` again every this many steps, at the step's start
+    /// (0, the default: once, at the start of the run). See `etdrk4`'s module documentation.
+    pub relinearize: usize,
 }
 
 impl Settings {
@@ -135,6 +139,7 @@ impl Settings {
             dt,
             h_max: f64::INFINITY,
             max_steps: Settings::MAX_STEPS,
+            relinearize: 0,
         }
     }
 }
@@ -348,6 +353,56 @@ pub fn integrate<D: Dynamics + ?Sized>(
     }
     check_finite(sys, t_out[0], x0)?;
     observer(t_out[0], x0).map_err(IntegrateError::Observer)?;
+    let angles = sys.attitude_angles();
+    if angles.is_empty() {
+        return run_method(sys, x0, t_out, settings, observer);
+    }
+    // A theta_2 on the two sides of +-90 deg at two output samples: a step stepped over the
+    // singularity of eq. (81) that the right-hand side reports only where it is evaluated.
+    let mut last: Vec<f64> = angles.iter().map(|&(_, i)| x0[i]).collect();
+    let mut t_last = t_out[0];
+    let mut crossed: Option<DynamicsError> = None;
+    let result = {
+        let mut checked = |t: f64, x: &[f64]| -> Result<(), String> {
+            for (k, (name, i)) in angles.iter().enumerate() {
+                let (a, b) = (last[k], x[*i]);
+                if a.cos().is_sign_positive() != b.cos().is_sign_positive()
+                    || b.cos().abs() < GIMBAL_LOCK_COS
+                {
+                    crossed = Some(DynamicsError {
+                        t,
+                        message: format!(
+                            "body `{name}`: theta.2 went from {a:.6} rad at t = {t_last:.6} s to \
+                             {b:.6} rad at t = {t:.6} s, across +-90 deg, where the 1-2-3 angles \
+                             of eq. (81) are singular (the steps stepped over it); start the body \
+                             with other angles (rotate its body axes) so that its motion stays \
+                             away from theta.2 = +-90 deg"
+                        ),
+                    });
+                    return Err(String::new());
+                }
+                last[k] = b;
+            }
+            t_last = t;
+            observer(t, x)
+        };
+        run_method(sys, x0, t_out, settings, &mut checked)
+    };
+    match (result, crossed) {
+        (Err(IntegrateError::Observer(_)), Some(e)) => Err(IntegrateError::Dynamics(e)),
+        (result, _) => result,
+    }
+}
+
+/// [`integrate`] after its checks and the first output sample: the steps of
+/// `settings.method`.
+fn run_method<D: Dynamics + ?Sized>(
+    sys: &mut D,
+    x0: &[f64],
+    t_out: &[f64],
+    settings: &Settings,
+    observer: &mut Observer<'_>,
+) -> Result<Stats, IntegrateError> {
     let (t0, t_end) = (t_out[0], t_out[t_out.len() - 1]);
     // Segment ends: the breakpoints strictly inside the run, then the end.
     let mut stops: Vec<f64> = sys

@@ -657,6 +657,12 @@ impl Dynamics for Nonlinear {
         self.state_name_of(i)
     }
 
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        (self.names.iter().enumerate())
+            .map(|(s, name)| (name.clone(), self.layout.theta(s) + 1))
+            .collect()
+    }
+
     /// The exact Jacobian by forward-mode automatic differentiation of [`Self::assemble`]:
     /// `x_dot = [kinematic rows (19); A(x)^-1 b(t, x)]`, so the dynamic rows are
     /// `A^-1 (db/dx - (dA/dx) v_dot)` (one Cholesky factor of the `f64` `A`, one solve per

@@ -448,6 +448,12 @@ impl Dynamics for ZeroOrder {
         self.breakpoints.clone()
     }
 
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        (self.names.iter().enumerate())
+            .map(|(s, name)| (name.clone(), self.layout.theta(s) + 1))
+            .collect()
+    }
+
     fn state_name(&self, i: usize) -> String {
         let lay = self.layout;
         let ax = ["x", "y", "z"];
