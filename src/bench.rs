@@ -614,8 +614,11 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             println!("  (no generated code yet: {})", missing.join(", "));
         }
         println!(
-            "  (perturbed: the model's first-order form, {:?})",
-            model.simulation.first_order
+            "  (perturbed: the model's first-order form, {})",
+            match model.simulation.first_order {
+                flexmb_runtime::model::FirstOrderForm::Paper => "the paper's (59)",
+                flexmb_runtime::model::FirstOrderForm::FreeJoint => "free joint",
+            }
         );
         match &man {
             Ok(m) => {

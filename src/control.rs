@@ -141,7 +141,7 @@ fn run_case(case: &Case, grid: &[f64], generated: Option<&str>) -> Result<Outcom
             Ok(())
         },
     )
-    .map_err(|e| anyhow!("{} ({:?}): {e}", case.label, case.kind))?;
+    .map_err(|e| anyhow!("{} ({}): {e}", case.label, case.kind))?;
     Ok(Outcome {
         energy,
         strain,

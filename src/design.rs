@@ -39,7 +39,7 @@ pub struct DesignArgs {
     /// Seconds simulated after the maneuver ends, for the residual vibration.
     #[arg(long, default_value_t = 6.0, allow_negative_numbers = true)]
     pub after: f64,
-    /// Ramp of the smoothed profile as a fraction of the shortest bang-bang piece (at most 0.5).
+    /// Ramp of the smoothed profile as a fraction of the shortest bang-bang piece (0.125 to 0.5).
     #[arg(long, default_value_t = 0.5)]
     pub ramp_fraction: f64,
     /// Skip the nonlinear residual-vibration runs.

@@ -2,7 +2,7 @@
 //! `OUT_DIR`, and the registry that finds one by model name and solution.
 
 use flexmb_runtime::dynamics::Dynamics;
-use flexmb_runtime::generated::{source_hash, SceneFactory};
+use flexmb_runtime::generated::{scene_key, source_hash, SceneFactory};
 use flexmb_runtime::model::{FirstOrderForm, Model};
 use flexmb_runtime::solution::{Options, SolutionKind};
 
@@ -151,9 +151,11 @@ fn factory_for(
             model.name
         )
     })?;
-    if source_hash(text) != f.source_hash() {
+    if source_hash(text) != f.source_hash() && !serves(f, model) {
         return Err(format!(
-            "the generated code for model `{}` was built from {}, which differs from {}; put \
+            "the generated code for model `{}` was built from {}, which differs from {} in what \
+             the code is built from (the bodies and their initial state, the torquers' and \
+             actuators' places and directions, a prescribed body, geometric stiffening); put \
              this file in models/ and rebuild{USE_GENERIC}",
             model.name,
             f.source(),
@@ -161,4 +163,12 @@ fn factory_for(
         ));
     }
     Ok(f)
+}
+
+/// Whether the code of `f` serves `model`, a file whose text differs from the one it was built
+/// from: when the two differ only in what runs take from the file itself (profiles, end time,
+/// gains, comments; [`scene_key`]).
+fn serves(f: &(dyn SceneFactory + Sync), model: &Model) -> bool {
+    Model::from_str(f.model_text(), f.source())
+        .is_ok_and(|built| scene_key(&built) == scene_key(model))
 }

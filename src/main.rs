@@ -40,7 +40,7 @@ struct Cli {
 pub enum Solution {
     /// The zero-order (rigid-body maneuver) problem, eqs. (30)-(58).
     Zero,
-    /// Zero plus first order, eqs. (35)-(79).
+    /// Zero plus first order, eqs. (30)-(79) (the first order: (35)-(41), (59)-(79)).
     Perturbed,
     /// The full nonlinear equations (18)-(28).
     Nonlinear,

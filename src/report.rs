@@ -240,7 +240,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         }
     };
     say(format!(
-        "flexmb report: {} ({:?}), t_end = {t_end} s, {} output points, paths: {}",
+        "flexmb report: {} ({}), t_end = {t_end} s, {} output points, paths: {}",
         model.name,
         kind,
         grid.len(),
@@ -537,7 +537,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let written = line_chart(
         &args.out.join("work_precision"),
         &format!(
-            "Work-precision: {} ({:?}, t_end = {t_end} s)",
+            "Work-precision: {} ({}, t_end = {t_end} s)",
             model.name, kind
         ),
         "log10(wall s per simulated s)",

@@ -79,6 +79,11 @@ const LARGE_DEFLECTION: f64 = 0.1;
 
 /// Refuses a command-line end time whose output grid would have more points than a run takes
 /// (`flexmb_runtime::integrate::MAX_OUTPUT_POINTS`; `--t-end 1e9` aborted on 400 GB).
+/// `n` and the word for it: `1 body`, `3 bodies`.
+pub(crate) fn counted(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 pub(crate) fn check_points(t_end: f64, step: f64, what_step: &str) -> Result<()> {
     flexmb_runtime::integrate::check_output_points(t_end, step, "--t-end", what_step)
         .map_err(|e| anyhow::anyhow!("{e}"))
@@ -458,11 +463,17 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
             match flexmb::generated::code_for(&model, &text, kind, first_order) {
                 Ok(f) => (
-                    Some(text),
+                    Some(text.clone()),
                     format!(
-                        "generated (the code built from {}{})",
+                        "generated (the code built from {}{}{})",
                         // The file it was built from (a copy of its text matches too).
                         f.source(),
+                        if flexmb_runtime::generated::source_hash(&text) == f.source_hash() {
+                            ""
+                        } else {
+                            ", which this file differs from only in what runs take from the \
+                             file: run settings, profiles, control"
+                        },
                         if args.path.is_none() {
                             "; --path generic for the reference"
                         } else {
@@ -616,10 +627,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         };
         writeln!(
             text,
-            "flexmb: {} ({} bodies), solution {name}, {} over [0, {t_end}] s, {control_note}, \
+            "flexmb: {} ({}), solution {name}, {} over [0, {t_end}] s, {control_note}, \
              torque scale {torque_scale}",
             model.name,
-            model.bodies.len(),
+            counted(model.bodies.len(), "body", "bodies"),
             method.name()
         )?;
         writeln!(text, "path: {path_note}")?;
@@ -922,13 +933,17 @@ fn print_run(
     };
     writeln!(
         s,
-        "  steps: {} accepted, {} rejected, {} rhs evaluations, {} Jacobians, {} LU \
-         factorizations; step size in [{:.3e}, {:.3e}] s",
+        "  steps: {} accepted, {} rejected, {} rhs evaluations, {}, {}; step size in \
+         [{:.3e}, {:.3e}] s",
         st.steps,
         st.rejected,
         st.rhs_evals,
-        st.jacobian_evals,
-        st.lu_factorizations,
+        counted(st.jacobian_evals, "Jacobian", "Jacobians"),
+        counted(
+            st.lu_factorizations,
+            "LU factorization",
+            "LU factorizations"
+        ),
         st.h_min,
         st.h_max
     )?;
@@ -1079,9 +1094,9 @@ pub fn check(path: &Path) -> Result<()> {
         };
         let kind = match &b.kind {
             BodyKind::Beam(bm) => format!(
-                "beam, l = {} m, {} elastic coordinates",
+                "beam, l = {} m, {}",
                 flexmb_runtime::integrate::short(bm.length),
-                bm.n_q()
+                counted(bm.n_q(), "elastic coordinate", "elastic coordinates")
             ),
             BodyKind::Rigid(_) => "rigid".to_string(),
         };
@@ -1116,7 +1131,7 @@ pub fn check(path: &Path) -> Result<()> {
     if let Some(p) = &model.prescribed {
         writeln!(
             s,
-            "  prescribed: `{}` rotates about its body z axis as {:?} (translation held)",
+            "  prescribed: `{}` rotates about its body z axis as {} (translation held)",
             model.bodies[p.body].name, p.rotation
         )?;
     }

@@ -904,17 +904,30 @@ fn check_says_which_solutions_have_generated_code_for_the_file() {
         ) && !shipped.contains("generic path only"),
         "{shipped}"
     );
-    // An edited copy (a comment added) has no code of its own: one line, with the reason.
+    // A copy with a comment added is served by the shipped code (it differs only in what runs
+    // take from the file); one with another density has no code of its own: one line, with the
+    // reason.
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("three_beam.toml");
     let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
-    std::fs::write(&copy, text + "# edited\n").unwrap();
+    std::fs::write(&copy, text.clone() + "# edited\n").unwrap();
+    let commented = check(&copy);
+    assert!(
+        commented.contains("generated code (what `simulate` steps without --path): zero"),
+        "{commented}"
+    );
+    std::fs::write(
+        &copy,
+        text.replacen("density = 2700.0", "density = 2701.0", 1),
+    )
+    .unwrap();
     let edited = check(&copy);
     assert!(
         edited.contains(
             "generic path only for zero, perturbed (paper's form), nonlinear: the generated \
              code for model `three_beam` was built from models/three_beam.toml, which differs"
-        ) && !edited.contains("generated code (what"),
+        ) && edited.contains("in what the code is built from")
+            && !edited.contains("generated code (what"),
         "{edited}"
     );
 }
@@ -2073,15 +2086,19 @@ fn simulate_warns_where_an_explicit_method_finds_the_problem_stiff() {
     assert!(!warned(&three), "{three}");
 }
 
-/// `bench` on a file whose generated code this build does not have (an edited copy of a shipped
-/// model) says why and what to do, without the other commands' advice to pass `--path
+/// `bench` on a file whose generated code this build does not have (a copy of a shipped model
+/// with another density) says why and what to do, without the other commands' advice to pass `--path
 /// generic`, a flag `bench` does not have.
 #[test]
 fn bench_without_generated_code_gives_advice_it_can_follow() {
     let dir = tempfile::tempdir().unwrap();
     let edited = dir.path().join("three_beam.toml");
     let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
-    std::fs::write(&edited, text.replace("gain = 0.5 ", "gain = 0.6 ")).unwrap();
+    std::fs::write(
+        &edited,
+        text.replacen("density = 2700.0", "density = 2701.0", 1),
+    )
+    .unwrap();
     let o = flexmb()
         .current_dir(root())
         .arg("bench")
@@ -2097,4 +2114,53 @@ fn bench_without_generated_code_gives_advice_it_can_follow() {
             && !err.contains("panicked"),
         "{err}"
     );
+}
+
+/// A copy of a shipped model that differs from it only in what runs take from the file (here
+/// the torque profile, as `flexmb design` writes it, the end time and the feedback gain, in
+/// another folder under a name with a space) runs on the code built from the shipped file, and
+/// its states agree with the generic path's run of the same copy to 1e-6 of each column's range
+/// (DOP853 at rtol 1e-10 on both).
+#[test]
+fn a_copy_with_other_run_settings_runs_on_the_shipped_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("my maneuver.toml");
+    let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    let text = text
+        .replacen(
+            "profile = { kind = \"bang_bang\", amplitude = 100.0, switch = 2.0, end = 4.0 }",
+            "profile = { kind = \"switched\", amplitude = 80.0, switches = [1.0, 2.5], end = 3.0 }",
+            1,
+        )
+        .replacen("t_end = 10.0 ", "t_end = 3.5 ", 1)
+        .replacen("gain = 0.5 ", "gain = 1.5 ", 1);
+    std::fs::write(&copy, text).unwrap();
+    let (generated, generic) = (dir.path().join("g"), dir.path().join("c"));
+    let common = [
+        "simulate",
+        copy.to_str().unwrap(),
+        "--solution",
+        "nonlinear",
+        "--integrator",
+        "dop853",
+        "--rtol",
+        "1e-10",
+        "--no-plots",
+        "--no-compare-control",
+    ];
+    let stdout = run_ok(
+        &[&common[..], &["--path", "generated"]].concat(),
+        &generated,
+    );
+    assert!(
+        stdout.contains("path: generated (the code built from models/three_beam.toml"),
+        "{stdout}"
+    );
+    run_ok(&[&common[..], &["--path", "generic"]].concat(), &generic);
+    let worst = worst_of_range(&generated.join("states.csv"), &generic.join("states.csv"));
+    println!(
+        "served copy, generated vs generic: {:.2e} of the range of {}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1e-6, "{worst:?}");
 }

@@ -42,6 +42,49 @@ pub fn source_hash(text: &str) -> u64 {
     h
 }
 
+/// A model as its generated code sees it, as text: `model` without what a run takes from the
+/// file itself rather than from the code, namely the run settings of `[simulation]` (all but
+/// `geometric_stiffening`, which adds a term to the equations), the torquers' profiles and
+/// `max_torque` (the torques are inputs of the generated functions), a prescribed rotation's
+/// profile (its acceleration is one), `[control]` with its LQR and force limit (the law runs in
+/// Rust on the generated sensors), `[maneuver]` (what `flexmb design` aims at) and the file's
+/// path, and where in the file each body is declared. Everything the generator's scene description (`flexmb_codegen::scene::describe`) is
+/// computed from stays: the bodies with their initial state (it decides a planar scene), the
+/// torquers' and actuators' bodies, places and directions, the prescribed body, the name. Two
+/// models with the same key have the same generated code (`codegen/tests/scene_key.rs`
+/// checks the description on edits of both kinds), so the code built from one serves the
+/// other: a copy with another profile (`flexmb design` writes one), end time, gain or comment.
+pub fn scene_key(model: &Model) -> String {
+    let mut m = model.clone();
+    m.source = std::path::PathBuf::new();
+    for b in &mut m.bodies {
+        // Where the file declares it (for messages): a comment line above moves it.
+        b.declared_at = 0;
+    }
+    let sim = &mut m.simulation;
+    (sim.t_end, sim.output_step, sim.rtol, sim.atol, sim.dt) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    sim.integrator = crate::model::IntegratorKind::Dp45;
+    sim.first_order = FirstOrderForm::Paper;
+    for t in &mut m.torquers {
+        t.profile = Profile::BangBang {
+            amplitude: 0.0,
+            switch: 0.0,
+            end: 0.0,
+        };
+        t.max_torque = None;
+    }
+    if let Some(p) = &mut m.prescribed {
+        p.rotation = SpinProfile::ConstantRate { rate: 0.0 };
+    }
+    m.control = crate::model::Control {
+        law: ControlLaw::None,
+        gain: 0.0,
+        enabled: false,
+    };
+    (m.lqr, m.force_limit, m.maneuver) = (None, None, None);
+    format!("{m:?}")
+}
+
 /// The packed Cholesky solve (the loop form), from the `no_std` core: see
 /// [`flexmb_core::linalg::cholesky_solve_packed_inplace`].
 pub use flexmb_core::linalg::cholesky_solve_packed_inplace;

@@ -99,6 +99,17 @@ pub enum SolutionKind {
     Nonlinear,
 }
 
+/// The name the command line gives it (`--solution zero|perturbed|nonlinear`).
+impl std::fmt::Display for SolutionKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SolutionKind::Zero => "zero",
+            SolutionKind::Perturbed => "perturbed",
+            SolutionKind::Nonlinear => "nonlinear",
+        })
+    }
+}
+
 /// A ready-to-integrate solution of a model.
 pub struct Solution {
     pub kind: SolutionKind,

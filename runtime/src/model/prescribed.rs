@@ -30,6 +30,24 @@ pub enum SpinProfile {
     RateTable { t: Vec<f64>, rate: Vec<f64> },
 }
 
+/// As the model file writes it: `spin_up to 6 rad/s in 15 s`.
+impl std::fmt::Display for SpinProfile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SpinProfile::SpinUp { rate, duration } => {
+                write!(f, "spin_up to {rate} rad/s in {duration} s")
+            }
+            SpinProfile::ConstantRate { rate } => write!(f, "constant_rate {rate} rad/s"),
+            SpinProfile::RateTable { t, .. } => write!(
+                f,
+                "rate_table of {} points over [0, {}] s",
+                t.len(),
+                t.last().copied().unwrap_or(0.0)
+            ),
+        }
+    }
+}
+
 impl SpinProfile {
     /// `(theta, theta_dot, theta_ddot)` at time `t >= 0` (rad, rad/s, rad/s^2). `t_ref` picks
     /// the piece of a table (the step's midpoint, so that a step starting at a corner sees the
