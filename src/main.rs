@@ -206,8 +206,9 @@ pub struct ReportArgs {
     /// Model file (TOML), e.g. models/three_beam.toml.
     pub model: PathBuf,
     /// Which solution to integrate (perturbed: its integrated state [x0; x1], the model's
-    /// first-order form).
-    #[arg(long, value_enum, default_value_t = Solution::Nonlinear)]
+    /// first-order form). Not with `--perturbation`, which runs both first-order forms and the
+    /// nonlinear model.
+    #[arg(long, value_enum, default_value_t = Solution::Nonlinear, conflicts_with = "perturbation")]
     pub solution: Solution,
     /// Which implementation steps the sweep (the reference runs on the first one). Default: the
     /// generated code when this build has it for the model file as it is now, else the generic
@@ -228,8 +229,8 @@ pub struct ReportArgs {
     /// and its diagrams (default `--t-end` 2.5 s).
     #[arg(long)]
     pub perturbation: bool,
-    /// The torque scales of `--perturbation`, comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 20.0])]
+    /// The torque scales of `--perturbation` (only with it), comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 20.0], requires = "perturbation")]
     pub torque_scales: Vec<f64>,
 }
 

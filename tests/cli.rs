@@ -434,6 +434,16 @@ fn sizes_no_run_can_honour_are_refused_up_front() {
             vec!["simulate", tb, "--rtol", "1e-20", "--solution", "nonlinear"],
             "rtol = 1e-20 is below 1e-14",
         ),
+        // Flags `report` would drop in silence: its perturbation study runs both first-order
+        // forms and the nonlinear model, and only it takes torque scales.
+        (
+            vec!["report", tb, "--solution", "zero", "--perturbation"],
+            "the argument '--solution <SOLUTION>' cannot be used with '--perturbation'",
+        ),
+        (
+            vec!["report", tb, "--torque-scales", "1"],
+            "the following required arguments were not provided:\n  --perturbation",
+        ),
         (
             vec![
                 "simulate",
