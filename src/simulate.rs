@@ -77,13 +77,13 @@ fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
 /// warning that the small-deflection model no longer holds.
 const LARGE_DEFLECTION: f64 = 0.1;
 
-/// Refuses a command-line end time whose output grid would have more points than a run takes
-/// (`flexmb_runtime::integrate::MAX_OUTPUT_POINTS`; `--t-end 1e9` aborted on 400 GB).
 /// `n` and the word for it: `1 body`, `3 bodies`.
 pub(crate) fn counted(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
 }
 
+/// Refuses a command-line end time whose output grid would have more points than a run takes
+/// (`flexmb_runtime::integrate::MAX_OUTPUT_POINTS`; `--t-end 1e9` aborted on 400 GB).
 pub(crate) fn check_points(t_end: f64, step: f64, what_step: &str) -> Result<()> {
     flexmb_runtime::integrate::check_output_points(t_end, step, "--t-end", what_step)
         .map_err(|e| anyhow::anyhow!("{e}"))

@@ -37,6 +37,8 @@ fn run_settings_keep_the_scene_and_the_rest_changes_it() {
         ),
         ("max_torque = 100.0 ", "max_torque = 90.0 "),
         ("gain = 0.5 ", "gain = 2.0 "),
+        ("name = \"beam1_left\"", "name = \"left\"\ngain = 0.7"),
+        ("name = \"maneuver\"", "name = \"slew\""),
         ("enabled = true", "enabled = false"),
         (
             "theta_deg = [0.0, 0.0, 41.0]",

@@ -46,9 +46,10 @@ pub fn source_hash(text: &str) -> u64 {
 /// file itself rather than from the code, namely the run settings of `[simulation]` (all but
 /// `geometric_stiffening`, which adds a term to the equations), the torquers' profiles and
 /// `max_torque` (the torques are inputs of the generated functions), a prescribed rotation's
-/// profile (its acceleration is one), `[control]` with its LQR and force limit (the law runs in
-/// Rust on the generated sensors), `[maneuver]` (what `flexmb design` aims at) and the file's
-/// path, and where in the file each body is declared. Everything the generator's scene description (`flexmb_codegen::scene::describe`) is
+/// profile (its acceleration is one), `[control]` with its LQR and force limit and every
+/// actuator's own `gain` (the law runs in Rust on the generated sensors), `[maneuver]` (what
+/// `flexmb design` aims at), the torquers' and actuators' names, the file's path, and where in
+/// the file each body is declared. Everything the generator's scene description (`flexmb_codegen::scene::describe`) is
 /// computed from stays: the bodies with their initial state (it decides a planar scene), the
 /// torquers' and actuators' bodies, places and directions, the prescribed body, the name. Two
 /// models with the same key have the same generated code (`codegen/tests/scene_key.rs`
@@ -65,7 +66,12 @@ pub fn scene_key(model: &Model) -> String {
     (sim.t_end, sim.output_step, sim.rtol, sim.atol, sim.dt) = (0.0, 0.0, 0.0, 0.0, 0.0);
     sim.integrator = crate::model::IntegratorKind::Dp45;
     sim.first_order = FirstOrderForm::Paper;
+    for a in &mut m.actuators {
+        // Its own feedback gain (the law's), and its name (for messages and columns).
+        (a.gain, a.name) = (None, String::new());
+    }
     for t in &mut m.torquers {
+        t.name = String::new();
         t.profile = Profile::BangBang {
             amplitude: 0.0,
             switch: 0.0,

@@ -80,7 +80,14 @@ pub(crate) fn phi_functions(a: &DMatrix<f64>) -> Option<[DMatrix<f64>; 4]> {
         return None;
     }
     let mut a = a.clone();
-    let scaling = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut a);
+    // nalgebra's balancing sums squares of a column and a row: beyond 1e150 they overflow and
+    // its loop never ends (`inf / 2` is `inf`). Such an `hL` overflows its powers anyway; it
+    // goes through unbalanced, as before, to the `None` or the non-finite step it gives.
+    let scaling = if a.iter().all(|v| v.abs() < 1e150) {
+        nalgebra::linalg::balancing::balance_parlett_reinsch(&mut a)
+    } else {
+        nalgebra::DVector::from_element(n, 1.0)
+    };
     let a = &a;
     let norm = norm1(a);
     if !norm.is_finite() {
@@ -522,5 +529,8 @@ mod tests {
         assert!(err < 1e-13, "phi_0 vs exp: {err:e}");
         assert!(phi_functions(&DMatrix::from_element(2, 2, f64::NAN)).is_none());
         assert!(phi_functions(&DMatrix::from_element(2, 2, f64::MAX)).is_none());
+        // Finite, with squares beyond f64::MAX: balancing would loop forever on its sums of
+        // squares; the function returns (what it returns is the unbalanced path's, as before).
+        let _ = phi_functions(&DMatrix::from_element(2, 2, 1e160));
     }
 }

@@ -366,17 +366,22 @@ pub fn integrate<D: Dynamics + ?Sized>(
         let mut checked = |t: f64, x: &[f64]| -> Result<(), String> {
             for (k, (name, i)) in angles.iter().enumerate() {
                 let (a, b) = (last[k], x[*i]);
-                if a.cos().is_sign_positive() != b.cos().is_sign_positive()
-                    || b.cos().abs() < GIMBAL_LOCK_COS
-                {
+                let across = a.cos().is_sign_positive() != b.cos().is_sign_positive();
+                if across || b.cos().abs() < GIMBAL_LOCK_COS {
+                    let what = if across {
+                        format!(
+                            "went from {a:.6} rad at t = {t_last:.6} s to {b:.6} rad at t = \
+                             {t:.6} s, across +-90 deg (the steps stepped over it)"
+                        )
+                    } else {
+                        format!("= {b:.6} rad at t = {t:.6} s is at +-90 deg")
+                    };
                     crossed = Some(DynamicsError {
                         t,
                         message: format!(
-                            "body `{name}`: theta.2 went from {a:.6} rad at t = {t_last:.6} s to \
-                             {b:.6} rad at t = {t:.6} s, across +-90 deg, where the 1-2-3 angles \
-                             of eq. (81) are singular (the steps stepped over it); start the body \
-                             with other angles (rotate its body axes) so that its motion stays \
-                             away from theta.2 = +-90 deg"
+                            "body `{name}`: theta.2 {what}, where the 1-2-3 angles of eq. (81) \
+                             are singular; start the body with other angles (rotate its body \
+                             axes) so that its motion stays away from theta.2 = +-90 deg"
                         ),
                     });
                     return Err(String::new());

@@ -139,8 +139,10 @@ impl Nonlinear {
                     if self.stiffening {
                         ""
                     } else {
-                        ": the model lacks the centrifugal stiffening of a spinning beam; \
-                         `geometric_stiffening = true` in `[simulation]` adds it"
+                        ": the model lacks the centrifugal stiffening of a spinning beam; if the \
+                         maneuver itself spins the body that fast (rather than a run that \
+                         diverged, whose rates grew with it), `geometric_stiffening = true` in \
+                         `[simulation]` adds it"
                     }
                 ));
             }
