@@ -68,9 +68,10 @@ fn paths(c: &mut Criterion) {
 
 /// The 10 s maneuver of issue 4 on the generated perturbed path (control on, the model's
 /// first-order form), each shipped model with a perturbed solution: the whole run over the
-/// `states.csv` grid at the model's integrator and with DOP853 at the model's tolerances, with
-/// the output rows (`first_order::Totals`) and without (`flexmb bench` prints the error of each
-/// against a tight reference).
+/// `states.csv` grid at the model's integrator, with DOP853 at the model's tolerances and with
+/// ETDRK4 at a quarter of the output step (where that step does not stop the run: `flexmb
+/// bench` says why where it does), with the output rows (`first_order::Totals`) and without
+/// (`flexmb bench` prints the error of each against a tight reference).
 fn maneuver(c: &mut Criterion) {
     for f in flexmb::generated::registry(SolutionKind::Perturbed) {
         let model = Model::from_str(f.model_text(), f.source()).expect("a shipped model");
@@ -92,8 +93,32 @@ fn maneuver(c: &mut Criterion) {
         group.measurement_time(Duration::from_secs(3));
         group.sample_size(10);
         let mut rows = Vec::new();
-        for method in [sim.integrator, IntegratorKind::Dop853] {
-            let settings = Settings::new(method, sim.rtol, sim.atol, sim.dt);
+        // DOP853 once where it is the model's integrator (spin_up's): a second run of the same
+        // name stopped the whole bench (Criterion's IDs are unique within a group).
+        let mut methods = vec![sim.integrator];
+        if sim.integrator != IntegratorKind::Dop853 {
+            methods.push(IntegratorKind::Dop853);
+        }
+        let mut candidates: Vec<Settings> = (methods.into_iter())
+            .map(|m| Settings::new(m, sim.rtol, sim.atol, sim.dt))
+            .collect();
+        candidates.push(Settings::new(
+            IntegratorKind::Etdrk4,
+            0.0,
+            0.0,
+            sim.output_step / 4.0,
+        ));
+        // A run that stops is not timed (it would stop the whole bench): ETDRK4's step may be
+        // too long for a scene, and spin_up_linear stops by design (README, "Spin-up").
+        let mut runs = Vec::new();
+        for s in candidates {
+            match time_maneuver(d.as_mut(), &x0, &grid, &s, None, &mut rows) {
+                Ok(_) => runs.push(s),
+                Err(e) => eprintln!("{}: {} stops, not timed: {e}", f.name(), s.method.name()),
+            }
+        }
+        for settings in runs {
+            let method = settings.method;
             for output in [true, false] {
                 let name = format!(
                     "{}_{}",
