@@ -462,25 +462,26 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             let text = std::fs::read_to_string(&args.model)
                 .with_context(|| format!("cannot read {}", args.model.display()))?;
             match flexmb::generated::code_for(&model, &text, kind, first_order) {
-                Ok(f) => (
-                    Some(text.clone()),
-                    format!(
-                        "generated (the code built from {}{}{})",
+                Ok(f) => {
+                    let served = if flexmb_runtime::generated::source_hash(&text) == f.source_hash()
+                    {
+                        ""
+                    } else {
+                        ", which this file differs from only in what runs take from the file: \
+                         run settings, profiles, control"
+                    };
+                    let note = format!(
+                        "generated (the code built from {}{served}{})",
                         // The file it was built from (a copy of its text matches too).
                         f.source(),
-                        if flexmb_runtime::generated::source_hash(&text) == f.source_hash() {
-                            ""
-                        } else {
-                            ", which this file differs from only in what runs take from the \
-                             file: run settings, profiles, control"
-                        },
                         if args.path.is_none() {
                             "; --path generic for the reference"
                         } else {
                             ""
                         }
-                    ),
-                ),
+                    );
+                    (Some(text), note)
+                }
                 Err(e) if args.path.is_some() => {
                     bail!("{}: {e}", args.model.display())
                 }

@@ -150,21 +150,7 @@ fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
             && stdout.contains("step size in [2.500e-2, 2.500e-2] s"),
         "{stdout}"
     );
-    run_ok(
-        &[
-            &common[..],
-            &[
-                "--integrator",
-                "dop853",
-                "--rtol",
-                "1e-12",
-                "--atol",
-                "1e-14",
-            ],
-        ]
-        .concat(),
-        esd.path(),
-    );
+    run_ok(&[&common[..], &TIGHT_DOP853[..]].concat(), esd.path());
     let worst = worst_of_range(
         &etd.path().join("states.csv"),
         &esd.path().join("states.csv"),
@@ -175,6 +161,16 @@ fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
     );
     assert!(worst.0 < 1e-6, "{worst:?}");
 }
+
+/// The reference run of the CLI comparisons: DOP853 at rtol 1e-12, atol 1e-14 (`bench`'s).
+const TIGHT_DOP853: [&str; 6] = [
+    "--integrator",
+    "dop853",
+    "--rtol",
+    "1e-12",
+    "--atol",
+    "1e-14",
+];
 
 /// The largest difference of a column of states.csv `a` from the same column of `b` over the
 /// column's range in `b` (columns that move less than 1e-9 left out), and that column's name.
@@ -236,21 +232,7 @@ fn relinearize_refreshes_etdrk4s_linear_part_and_follows_the_maneuver() {
         stdout.contains("steps: 600 accepted") && stdout.contains(" 60 Jacobians"),
         "{stdout}"
     );
-    run_ok(
-        &[
-            &common[..],
-            &[
-                "--integrator",
-                "dop853",
-                "--rtol",
-                "1e-12",
-                "--atol",
-                "1e-14",
-            ],
-        ]
-        .concat(),
-        dirs[2].path(),
-    );
+    run_ok(&[&common[..], &TIGHT_DOP853[..]].concat(), dirs[2].path());
     let reference = dirs[2].path().join("states.csv");
     let frozen = worst_of_range(&dirs[0].path().join("states.csv"), &reference);
     let fresh = worst_of_range(&dirs[1].path().join("states.csv"), &reference);
