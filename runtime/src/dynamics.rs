@@ -15,7 +15,22 @@ pub struct DynamicsError {
 
 impl fmt::Display for DynamicsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "at t = {:.6} s: {}", self.t, self.message)
+        write!(f, "at t = {} s: {}", Seconds(self.t), self.message)
+    }
+}
+
+/// A time in a message (s): six decimals, as `{:.6}`, while that stays short, and from 1e9 s on
+/// six in exponent form (`{:.6}` of the end time of an absurd run, 5e158 s, is 166 digits).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Seconds(pub f64);
+
+impl fmt::Display for Seconds {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.0.abs() < 1e9 || !self.0.is_finite() {
+            write!(f, "{:.6}", self.0)
+        } else {
+            write!(f, "{:.6e}", self.0)
+        }
     }
 }
 

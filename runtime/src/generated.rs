@@ -17,7 +17,7 @@
 
 use crate::control::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
-use crate::kinematics::GIMBAL_LOCK_COS;
+use crate::kinematics::{GimbalLock, GIMBAL_LOCK_COS};
 use crate::model::{ControlLaw, FirstOrderForm, Model, Profile, SpinProfile};
 use crate::nonlinear::Nonlinear;
 use crate::solution::{actuator_law, Options, Solution, SolutionKind};
@@ -677,12 +677,7 @@ impl<
             if x[i].cos().abs() < GIMBAL_LOCK_COS {
                 return Err(DynamicsError {
                     t,
-                    message: format!(
-                        "body `{}`: theta.2 = {:.6} rad reached +-90 deg, where the 1-2-3 angles of \
-                         eq. (81) are singular; start the body with other angles so that its motion \
-                         stays away from theta.2 = +-90 deg",
-                        self.names[s], x[i]
-                    ),
+                    message: GimbalLock { theta_2: x[i] }.message(&self.names[s]),
                 });
             }
         }

@@ -48,6 +48,22 @@ pub struct GimbalLock {
     pub theta_2: f64,
 }
 
+/// Why `theta_2 = +-90 deg` stops a run and what to do, in the words of every check that finds it
+/// (the right-hand sides' and `integrate`'s check of its output samples).
+pub const GIMBAL_LOCK_FIX: &str = "where the 1-2-3 angles of eq. (81) are singular; start the \
+    body with other angles (rotate its body axes) so that its motion stays away from theta.2 = \
+    +-90 deg";
+
+impl GimbalLock {
+    /// The right-hand sides' message for body `name`.
+    pub fn message(&self, name: &str) -> String {
+        format!(
+            "body `{name}`: theta.2 = {:.6} rad reached +-90 deg, {GIMBAL_LOCK_FIX}",
+            self.theta_2
+        )
+    }
+}
+
 /// `theta_dot = D_s^-1 omega_s` (eq. 19), in closed form; `Err` at `cos(theta_2) ~ 0`.
 pub fn theta_dot<T: Scalar>(
     theta: &Vector3<T>,

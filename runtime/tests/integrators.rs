@@ -130,6 +130,41 @@ fn a_solution_that_blows_up_stops_with_a_named_error() {
     }
 }
 
+/// `x' = x^2 / T`, `x(0) = 1`: blows up at `t = T`.
+struct SlowBlowup(f64);
+impl Dynamics for SlowBlowup {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
+        dx[0] = x[0] * x[0] / self.0;
+        Ok(())
+    }
+    fn state_name(&self, _i: usize) -> String {
+        "blowup.x".into()
+    }
+}
+
+#[test]
+fn a_run_that_stops_at_an_absurd_time_says_when_in_a_short_number() {
+    // Blowing up at t = 1e158 s: `{:.6}` of that time is 166 characters; the message gives it in
+    // exponent form, and at an ordinary time as before.
+    for (blowup, dt, when) in [(1e158, 1e155, "at t = 1.003000e158 s"), (1.0, 1e-3, "at t = 1.003000 s")] {
+        let err = integrate(
+            &mut SlowBlowup(blowup),
+            &[1.0],
+            &[0.0, 2.0 * blowup],
+            &Settings::new(IntegratorKind::Rk4, 1e-8, 1e-10, dt),
+            &mut |_, _| Ok(()),
+        )
+        .unwrap_err();
+        let msg = err.to_string();
+        println!("{msg}");
+        assert!(matches!(err, IntegrateError::NonFinite { .. }), "{err:?}");
+        assert!(msg.contains(when) && msg.len() < 200, "{msg}");
+    }
+}
+
 /// Settings a run cannot honour are refused before the first right-hand side: an `rtol` below
 /// round-off (it ran until the step fell to zero) and a fixed step that needs more than
 /// `max_steps` steps (a `dt = 1e-300` ran 50 million RK4 steps first).

@@ -246,6 +246,9 @@ impl Dynamics for Jittered {
     fn breakpoints(&self) -> Vec<f64> {
         self.0.breakpoints()
     }
+    fn attitude_angles(&self) -> Vec<(String, usize)> {
+        self.0.attitude_angles()
+    }
     fn state_name(&self, i: usize) -> String {
         self.0.state_name(i)
     }

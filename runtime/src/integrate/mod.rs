@@ -20,8 +20,8 @@ mod newton;
 mod rk4;
 mod trbdf2;
 
-use crate::dynamics::{Dynamics, DynamicsError};
-use crate::kinematics::GIMBAL_LOCK_COS;
+use crate::dynamics::{Dynamics, DynamicsError, Seconds};
+use crate::kinematics::{GIMBAL_LOCK_COS, GIMBAL_LOCK_FIX};
 pub use crate::model::IntegratorKind;
 use std::fmt;
 
@@ -227,8 +227,9 @@ impl fmt::Display for IntegrateError {
                 value,
             } => write!(
                 f,
-                "at t = {t:.6} s: state `{component}` became {value}; the run diverged \
-                 (reduce --dt or --rtol, or check the model's data)"
+                "at t = {} s: state `{component}` became {value}; the run diverged \
+                 (reduce --dt or --rtol, or check the model's data)",
+                Seconds(*t)
             ),
             IntegrateError::StepTooSmall {
                 t,
@@ -238,8 +239,9 @@ impl fmt::Display for IntegrateError {
             } => {
                 write!(
                     f,
-                    "at t = {t:.6} s: {}'s step size fell to {h:.3e} s, below what double \
+                    "at t = {} s: {}'s step size fell to {h:.3e} s, below what double \
                      precision resolves",
+                    Seconds(*t),
                     method.name()
                 )?;
                 if let Some(c) = component {
@@ -264,7 +266,7 @@ impl fmt::Display for IntegrateError {
                 }
             }
             IntegrateError::TooManySteps { t, steps } => {
-                write!(f, "at t = {t:.6} s: gave up after {steps} steps")
+                write!(f, "at t = {} s: gave up after {steps} steps", Seconds(*t))
             }
             IntegrateError::Observer(m) => write!(f, "{m}"),
             IntegrateError::Settings(m) => write!(f, "integrator settings: {m}"),
@@ -370,19 +372,17 @@ pub fn integrate<D: Dynamics + ?Sized>(
                 if across || b.cos().abs() < GIMBAL_LOCK_COS {
                     let what = if across {
                         format!(
-                            "went from {a:.6} rad at t = {t_last:.6} s to {b:.6} rad at t = \
-                             {t:.6} s, across +-90 deg (the steps stepped over it)"
+                            "went from {a:.6} rad at t = {} s to {b:.6} rad at t = {} s, across \
+                             +-90 deg (the steps stepped over it)",
+                            Seconds(t_last),
+                            Seconds(t)
                         )
                     } else {
-                        format!("= {b:.6} rad at t = {t:.6} s is at +-90 deg")
+                        format!("= {b:.6} rad at t = {} s is at +-90 deg", Seconds(t))
                     };
                     crossed = Some(DynamicsError {
                         t,
-                        message: format!(
-                            "body `{name}`: theta.2 {what}, where the 1-2-3 angles of eq. (81) \
-                             are singular; start the body with other angles (rotate its body \
-                             axes) so that its motion stays away from theta.2 = +-90 deg"
-                        ),
+                        message: format!("body `{name}`: theta.2 {what}, {GIMBAL_LOCK_FIX}"),
                     });
                     return Err(String::new());
                 }

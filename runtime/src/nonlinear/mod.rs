@@ -764,12 +764,7 @@ impl Nonlinear {
             let th = v3(&x[lay.theta(s)..]);
             let td = theta_dot(&th, &k.omega[s]).map_err(|g| DynamicsError {
                 t,
-                message: format!(
-                    "body `{}`: theta.2 = {:.6} rad reached +-90 deg, where the 1-2-3 angles of \
-                     eq. (81) are singular; start the body with other angles so that its motion \
-                     stays away from theta.2 = +-90 deg",
-                    self.names[s], g.theta_2
-                ),
+                message: g.message(&self.names[s]),
             })?;
             dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(td.as_slice());
             let (q0, nq) = (lay.q(s), lay.n_q[s]);

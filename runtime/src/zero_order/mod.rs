@@ -316,17 +316,8 @@ impl ZeroOrder {
             // Kinematic rows (31): R_dot_s = C_s^T V_s and theta_dot_s = D_s^-1 omega_s. The R
             // rows of all bodies project onto R_1 through T^T (each adds C_s^T V_s - e_dot_s).
             r_dot += kin.c[s].transpose() * v - kin.e_dot[s];
-            let th = theta_dot(&kin.theta[s], &w).map_err(|g| {
-                self.err(
-                    t,
-                    format!(
-                        "body `{}`: theta.2 = {:.6} rad reached +-90 deg, where the 1-2-3 angles \
-                         of eq. (81) are singular; start the body with other angles (rotate its \
-                         body axes) so that its motion stays away from theta.2 = +-90 deg",
-                        self.names[s], g.theta_2
-                    ),
-                )
-            })?;
+            let th =
+                theta_dot(&kin.theta[s], &w).map_err(|g| self.err(t, g.message(&self.names[s])))?;
             dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
             // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
             let mut a = sub.dynamic_rhs(&v, &w, &Vector3::zeros(), &self.moments[s]);
