@@ -159,6 +159,17 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             args.model.display()
         );
     }
+    if model.actuators.is_empty() {
+        bail!(
+            "{}: `flexmb control` compares feedback laws of the actuators, and the model has \
+             none; add `[[actuator]]` tables (docs/model-format.md)",
+            args.model.display()
+        );
+    }
+    // Before any run: a bad weight was refused only after the whole DVF sweep.
+    if let Some(r) = args.r_sweep.iter().find(|r| !(**r > 0.0 && r.is_finite())) {
+        bail!("--r-sweep: every weight must be positive, got {r}");
+    }
     if let Some(t) = args.t_end {
         if !(t > 0.0 && t.is_finite()) {
             bail!("--t-end must be positive, got {t}");
@@ -210,13 +221,28 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     };
     let t_end = model.simulation.t_end;
     let grid = output_grid(t_end, 0.01);
-    // End of the maneuver: the last torque switch inside the run.
-    let maneuver_end = Solution::new(&model, SolutionKind::Zero, &Options::default())
+    // End of the maneuver: the last torque switch inside the run (the profile's end when the
+    // run sees it through; else the "after the maneuver" figures start at the last switch inside
+    // the run, and the header says so).
+    let breaks = Solution::new(&model, SolutionKind::Zero, &Options::default())
         .dynamics
-        .breakpoints()
+        .breakpoints();
+    let profile_end = breaks.iter().copied().fold(0.0, f64::max);
+    let maneuver_end = breaks
         .into_iter()
         .filter(|&b| b < t_end)
         .fold(0.0, f64::max);
+    let cut_short = (profile_end >= t_end).then(|| {
+        format!(
+            " (the torque runs until {profile_end} s, after t_end = {t_end} s: this run ends \
+             inside the maneuver, so \"after the maneuver\" below means after {})",
+            if maneuver_end > 0.0 {
+                format!("its last switch inside the run, t = {maneuver_end} s")
+            } else {
+                "t = 0: the whole run".to_string()
+            }
+        )
+    });
     let i_end = grid
         .iter()
         .position(|&t| t >= maneuver_end - 1e-12)
@@ -283,9 +309,6 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         );
     }
     for &r in &args.r_sweep {
-        if !(r > 0.0 && r.is_finite()) {
-            bail!("--r-sweep: every weight must be positive, got {r}");
-        }
         let mut m = design_model.clone();
         if let Some(w) = m.lqr.as_mut() {
             w.r = r;
@@ -433,11 +456,14 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         .map_or("none".to_string(), |l| format!("{l} N"));
     let k_end = design.index(t_end);
     println!(
-        "{}: force limit {limit}, end of maneuver t = {:.2} s; strain energy U = 1/2 q^T K q (J) \
-         after the maneuver, mean and largest over [{:.2}, {t_end}] s, at the end, and U + T \
+        "{}: force limit {limit}, end of maneuver t = {:.2} s{}; strain energy U = 1/2 q^T K q \
+         (J) after the maneuver, mean and largest over [{:.2}, {t_end}] s, at the end, and U + T \
          (T the kinetic energy of the first-order velocities) at the end; E_el the body-axes \
          elastic energy; cases run on the {path_note}",
-        model.name, grid[i_end], grid[i_end]
+        model.name,
+        grid[i_end],
+        cut_short.as_deref().unwrap_or(""),
+        grid[i_end]
     );
     println!(
         "{:<20} {:>14} {:>14} {:>12} {:>12} {:>12} {:>12} {:>8}",
@@ -554,10 +580,13 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     let err = design
         .estimation_error(&c_out, &gains, &e0)
         .map_err(|e| anyhow!("estimation error: {e}"))?;
-    let at: Vec<f64> = [0.5 * maneuver_end, maneuver_end + 0.5, t_end - 0.5]
+    let mut at: Vec<f64> = [0.5 * maneuver_end, maneuver_end + 0.5, t_end - 0.5]
         .into_iter()
         .filter(|&t| t > 0.0 && t < t_end)
         .collect();
+    // A short run puts `maneuver_end + 0.5` and `t_end - 0.5` on one time: report it once.
+    at.sort_by(f64::total_cmp);
+    at.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
     print!("{}", lqr::frozen_report(&design, &at, 0.1));
     print!(
         "{}",

@@ -463,6 +463,17 @@ pub fn run(args: &DesignArgs) -> Result<()> {
         "design: {} zero-order runs, {:.1} s",
         shooter.runs, design_wall
     );
+    if model.simulation.t_end < d.t_final {
+        let _ = writeln!(
+            w,
+            "warning: t_end = {} s of {} ends before the maneuver (T = {:.6} s), and the files \
+             written here keep it: a run of them stops mid-maneuver; raise `[simulation] t_end` \
+             to T or more (or run them with --t-end)",
+            model.simulation.t_end,
+            args.model.display(),
+            d.t_final
+        );
+    }
 
     // The model file with the designed profile, read back and run: its own miss.
     let bang_text = with_profile(&text, &args.model, shooter.torquer, &d.profile())?;
@@ -536,6 +547,15 @@ pub fn run(args: &DesignArgs) -> Result<()> {
         sm.peak_over_limit,
         sm.miss
     );
+    if sm.peak_over_limit > 1.0 + 1e-9 {
+        let _ = writeln!(
+            w,
+            "  note: to keep the bang-bang's T the smoothed profile peaks at {:.4} x the torquer's \
+             max_torque ({} N m), which no run checks: maneuver_smooth.toml asks more torque \
+             than the limit; a smaller --ramp-fraction lowers the peak",
+            sm.peak_over_limit, shooter.max_torque
+        );
+    }
 
     if !args.no_vibration {
         let t_end = d.t_final + args.after;
@@ -679,6 +699,14 @@ fn singular_section(
     let mut pl = pmp_lines(c, d, &shooter.names, "Pontryagin check");
     // The switch lines of `pmp_lines` name the bang-bang's switches; the verdict is the line.
     pl = pl.lines().next().unwrap_or_default().to_string() + "\n";
+    // `maneuver.toml` keeps the bang-bang profile, whose check failed above: say which file the
+    // verdict is of, or a last line "PASSED" reads as that profile's.
+    let _ = writeln!(
+        summary,
+        "the verdict, of the bang-singular-bang profile in {} (the bang-bang profile in \
+         maneuver.toml failed its check above):",
+        path.display()
+    );
     summary.push_str(&pl);
     for f in [0.999, 0.99] {
         let m = maneuver::min_miss_singular(shooter, sd, f * sd.t_final);

@@ -638,6 +638,20 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         for u in &unused {
             writeln!(text, "note: not used by this run: {u}")?;
         }
+        // A profile still running at t_end (a designed maneuver.toml whose t_end was shorter
+        // than the maneuver, say): the run ends mid-maneuver, so say so.
+        for tq in &model.torquers {
+            let ends = tq.profile.breakpoints().into_iter().fold(0.0f64, f64::max);
+            if ends > t_end * (1.0 + 1e-12) {
+                writeln!(
+                    text,
+                    "note: torquer `{}`'s profile runs until {ends} s, after the end of this run \
+                     (t = {t_end} s): the run stops before the maneuver ends (raise t_end or \
+                     --t-end to see it through)",
+                    tq.name
+                )?;
+            }
+        }
         writeln!(
             text,
             "planar scene: {}",

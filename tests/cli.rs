@@ -1763,6 +1763,52 @@ theta_deg = [0.0, 0.0, 30.0]
     assert!(summary.contains("Pontryagin check: PASSED"), "{summary}");
     assert!(out.join("switching_function.csv").exists());
     assert!(out.join("maneuver_smooth.toml").exists());
+    // The smoothed profile of a one-switch slew at ramp fraction 0.5 keeps T by a peak of
+    // 1 / (1 - 0.5) = 2 times the limit: said, not left for the file to show.
+    assert!(
+        summary.contains("smoothed profile peaks at 2.0000 x the torquer's max_torque"),
+        "{summary}"
+    );
+    assert!(!summary.contains("warning: t_end"), "{summary}");
+    // A t_end (1 s) shorter than the maneuver (T = 1.83 s): design warns, and simulate of the
+    // written file notes that the torque runs past the run's end.
+    let short = dir.path().join("short.toml");
+    std::fs::write(
+        &short,
+        std::fs::read_to_string(&model)
+            .unwrap()
+            .replace("t_end = 3.0", "t_end = 1.0"),
+    )
+    .unwrap();
+    let out_short = dir.path().join("out_short");
+    let o = flexmb()
+        .args(["design", short.to_str().unwrap(), "--no-vibration", "--out"])
+        .arg(&out_short)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = std::fs::read_to_string(out_short.join("summary.txt")).unwrap();
+    assert!(
+        summary.contains("warning: t_end = 1 s of") && summary.contains("ends before the maneuver"),
+        "{summary}"
+    );
+    let o = flexmb()
+        .args([
+            "simulate",
+            out_short.join("maneuver.toml").to_str().unwrap(),
+            "--no-plots",
+            "--out",
+        ])
+        .arg(dir.path().join("sim_short"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("note: torquer `wheel`'s profile runs until")
+            && stdout.contains("the run stops before the maneuver ends"),
+        "{stdout}"
+    );
     // A model without [maneuver] is refused with the file named.
     let o = flexmb()
         .args([
@@ -1779,6 +1825,62 @@ theta_deg = [0.0, 0.0, 30.0]
         err.contains("stiff_beam.toml") && err.contains("[maneuver]"),
         "{err}"
     );
+}
+
+/// `flexmb control` without actuators has no law to compare (it ran all six cases to the same
+/// energies, "best gain 0.1", a NaN decay rate), and a bad `--r-sweep` weight was refused only
+/// after the whole DVF sweep: both are refused before any run, the first with the file named.
+#[test]
+fn control_refuses_a_model_without_actuators_and_a_bad_weight_up_front() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("models/control/three_beam_lqr.toml")).unwrap();
+    // Everything from the first `[[actuator]]` table to the next table that is not one.
+    let mut kept = Vec::new();
+    let mut in_actuator = false;
+    for line in text.lines() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            in_actuator = t.starts_with("[[actuator]]");
+        }
+        if !in_actuator {
+            kept.push(line);
+        }
+    }
+    let model = dir.path().join("no_actuators.toml");
+    std::fs::write(&model, kept.join("\n")).unwrap();
+    assert!(flexmb_runtime::model::Model::from_file(&model)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .actuators
+        .is_empty());
+    let o = flexmb()
+        .args(["control", model.to_str().unwrap(), "--out"])
+        .arg(dir.path().join("a"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("no_actuators.toml") && err.contains("[[actuator]]"),
+        "{err}"
+    );
+    let o = flexmb()
+        .current_dir(root())
+        .args([
+            "control",
+            "models/control/three_beam_lqr.toml",
+            "--r-sweep=-1",
+            "--out",
+        ])
+        .arg(dir.path().join("b"))
+        .output()
+        .unwrap();
+    let (out, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert!(!o.status.success());
+    assert!(err.contains("--r-sweep") && err.contains("-1"), "{err}");
+    assert!(!out.contains("dvf gain"), "ran the sweep first:\n{out}");
 }
 
 /// `flexmb control` runs its cases on the model's generated scenes by default: the same cases,

@@ -64,6 +64,79 @@ fn one_rigid_body_gets_the_textbook_bang_bang() {
     assert!(pmp.holds(1e-3 * d.t_final, 1e-6), "{pmp:?}");
 }
 
+/// `rigid(...)` with the end rates free (`at_rest = false`) and the target `target` (TOML lines
+/// of `[[maneuver.target]]` after `body`).
+fn rigid_free_end(j: f64, m: f64, target: &str) -> Model {
+    let text = format!(
+        r#"
+[simulation]
+t_end = 10.0
+output_step = 0.1
+[[body]]
+name = "block"
+kind = "rigid"
+mass = 3.0
+inertia_diag = [4.0, 5.0, {j}]
+[[torquer]]
+name = "wheel"
+body = "block"
+axis = [0.0, 0.0, 1.0]
+max_torque = {m}
+profile = {{ kind = "bang_bang", amplitude = 1.0, switch = 1.0, end = 2.0 }}
+[maneuver]
+at_rest = false
+[[maneuver.target]]
+body = "block"
+{target}
+"#
+    );
+    Model::from_str(&text, "rigid_free_end.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// With the end rates free, full torque all the way is the fastest: to an angle in
+/// `sqrt(2 theta J / M)`, to a rate in `J omega / M`, and no switch (the search started at one
+/// switch, ended with two switches 5e-9 s apart that failed its own check, or panicked).
+#[test]
+fn a_free_end_target_gets_one_pulse_without_switches() {
+    let (j, m) = (7.3, 1.7);
+    let theta = 75f64.to_radians();
+    for (target, t_exact) in [
+        ("theta_deg = [0.0, 0.0, 75.0]", (2.0 * theta * j / m).sqrt()),
+        ("omega = [0.0, 0.0, 0.5]", j * 0.5 / m),
+    ] {
+        let model = rigid_free_end(j, m, target);
+        let (d, shooter) = design(&model).unwrap_or_else(|e| panic!("{e}"));
+        println!(
+            "{target}: T = {:.12} s (closed form {t_exact:.12}), switches {:?}",
+            d.t_final, d.switches
+        );
+        assert!(d.switches.is_empty(), "{:?}", d.switches);
+        assert!((d.t_final - t_exact).abs() < 1e-8, "T = {}", d.t_final);
+        assert!(d.amplitude > 0.0 && d.miss < MISS_TOL);
+        let pmp = pmp_check(&shooter, &d, 401).unwrap_or_else(|e| panic!("{e}"));
+        assert!(pmp.holds(1e-3 * d.t_final, 1e-6), "{pmp:?}");
+        let mut shooter = shooter;
+        // A shorter maneuver misses, with or without a switch.
+        for k in [0, 1] {
+            let miss = min_miss_at(&mut shooter, 0.99 * d.t_final, k, &[]);
+            assert!(miss > 1e-3, "{k} switches at 0.99 T: {miss}");
+        }
+    }
+}
+
+/// A target the body starts at is refused with the file named, not "designed" as a microsecond.
+#[test]
+fn a_target_at_the_initial_state_is_refused() {
+    let e = design(&rigid(4.0, 2.5, 0.0))
+        .err()
+        .expect("a design of nothing");
+    println!("{e}");
+    assert!(
+        e.contains("rigid.toml") && e.contains("nothing to maneuver") && e.contains("theta_deg"),
+        "{e}"
+    );
+}
+
 /// The independent check: `scripts/min_time.py` (the planar three-body equations written from
 /// scratch in CasADi, IPOPT on the switch times with CVODES arcs) from flexmb's switch times
 /// rounded to 0.01 s. Skipped, with the reason, without a Python that imports casadi (the

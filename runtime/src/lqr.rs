@@ -597,9 +597,12 @@ pub(crate) fn sorted(mut v: Vec<Complex<f64>>) -> Vec<Complex<f64>> {
 }
 
 /// The frozen-coefficient report: at each of `at` (s), the closed-loop eigenvalues of `A - B K`
-/// split into the slow rigid-body modes (`|lambda| < slow` rad/s: the perturbations of the
-/// momenta and the overall attitude, which `Q` does not weight and internal forces cannot move)
-/// and the elastic ones, with the largest real part of each group, open and closed loop.
+/// split by size into the slow ones (`|lambda| < slow` rad/s: rigid-body modes, the
+/// perturbations of the momenta and the overall attitude, which `Q` does not weight and internal
+/// forces cannot move) and the rest (the elastic modes, and rigid-body ones the law moves or the
+/// maneuver's rates couple: the split is by size, not by kind), with the largest real part of
+/// each group, open and closed loop, and the open loop's frequencies `|Im lambda|` of the fast
+/// group (rad/s, each pair once) to check against the structure's.
 pub fn frozen_report(d: &Design, at: &[f64], slow: f64) -> String {
     let mut s = String::new();
     let worst = |v: &[Complex<f64>], fast: bool| {
@@ -614,11 +617,20 @@ pub fn frozen_report(d: &Design, at: &[f64], slow: f64) -> String {
         let ol = d.open_loop_eigenvalues(k);
         let n_slow = ev.iter().filter(|c| c.norm() < slow).count();
         let reach = d.disturbance_reach(k);
+        let mut freq: Vec<f64> = ol
+            .iter()
+            .filter(|c| c.norm() >= slow && c.im > 0.0)
+            .map(|c| c.im)
+            .collect();
+        freq.sort_by(f64::total_cmp);
+        let freq: Vec<String> = freq.iter().map(|w| format!("{w:.4}")).collect();
         s += &format!(
-            "t = {:.2} s: {} closed-loop eigenvalues; {} elastic with Re <= {:.4e} (open loop \
-             {:.4e}); {n_slow} slow rigid-body (|lambda| < {slow}) with Re <= {:.4e} (open loop \
-             {:.4e}); rank deficiency of [A B] {}; ARE residual {:.1e}; disturbance |d| {:.3e}, \
-             left after the least-squares force through B {:.3e}\n",
+            "t = {:.2} s: {} closed-loop eigenvalues; {} with |lambda| >= {slow} (elastic, and \
+             rigid-body ones moved by the law or the maneuver's rates) with Re <= {:.4e} (open \
+             loop {:.4e}); {n_slow} slow (|lambda| < {slow}, rigid-body) with Re <= {:.4e} (open \
+             loop {:.4e}); rank deficiency of [A B] {}; ARE residual {:.1e}; disturbance |d| \
+             {:.3e}, left after the least-squares force through B {:.3e}; open-loop frequencies \
+             |Im lambda| >= {slow}: [{}] rad/s\n",
             d.times[k],
             ev.len(),
             ev.len() - n_slow,
@@ -629,7 +641,8 @@ pub fn frozen_report(d: &Design, at: &[f64], slow: f64) -> String {
             d.uncontrollable_at_zero(k),
             d.are_residual(k),
             reach.0,
-            reach.1
+            reach.1,
+            freq.join(", ")
         );
     }
     s

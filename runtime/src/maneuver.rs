@@ -643,10 +643,27 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
         .maneuver
         .as_ref()
         .ok_or("the model has no `[maneuver]` section")?;
+    // A target the start already meets has no maneuver (the search would return a "design" of
+    // a microsecond that fails its own check).
+    if shooter
+        .conditions
+        .iter()
+        .all(|&(i, v)| (shooter.x0[i] - v).abs() < MISS_TOL)
+    {
+        return Err(format!(
+            "{}: the target of `[maneuver]` ({}) is the initial state, so there is nothing to \
+             maneuver; set `theta_deg` (or `omega`) of `[[maneuver.target]]` to where the body \
+             should go",
+            model.source.display(),
+            shooter.names.join(", ")
+        ));
+    }
     let t_guess = time_guess(&mut shooter)?;
+    // Without `at_rest` one pulse (no switch) can be the answer (a rate to reach, or an angle
+    // passed at any rate); at rest it never is (full torque to the end leaves the body moving).
     let counts: Vec<usize> = match m.switches {
         Some(k) => vec![k],
-        None => (1..=m.max_switches).collect(),
+        None => (usize::from(m.at_rest)..=m.max_switches).collect(),
     };
     let mut attempts = Vec::new();
     let mut chosen: Option<Attempt> = None;
@@ -654,7 +671,9 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
         let a = solve_switches(&mut shooter, k, t_guess)?;
         attempts.push(a.clone());
         if a.miss < MISS_TOL {
-            let better = chosen.as_ref().is_none_or(|c| a.t_final < c.t_final);
+            // Not a profile whose extra pieces shrank to nothing (in effect the fewer switches
+            // already chosen, and shorter only by round-off).
+            let better = better_attempt(&a, chosen.as_ref());
             let stop = chosen.is_some();
             if better {
                 chosen = Some(a);
@@ -673,9 +692,11 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
             .collect::<Vec<_>>()
             .join("; ");
         return Err(format!(
-            "no bang-bang profile with {counts:?} switches reaches the target of `[maneuver]` \
-             (best: {best}); the target may not be reachable with this torquer (one torquer \
-             cannot place every body), or allow more switches with `max_switches`"
+            "{}: no bang-bang profile with {counts:?} switches reaches the target of \
+             `[maneuver]` (best: {best}); the target may not be reachable with this torquer \
+             (one torquer cannot place every body, nor turn a body about another axis than its \
+             own), or allow more switches with `max_switches`",
+            model.source.display()
         ));
     };
     let max_torque = shooter.max_torque;
@@ -766,12 +787,26 @@ pub fn min_miss_at(shooter: &mut Shooter, t_final: f64, k: usize, starts: &[Vec<
         s.sort_by(f64::total_cmp);
         let mut lo = eps;
         for x in s.iter_mut() {
-            *x = x.clamp(lo, t_final - eps);
+            // `max` then `min`, not `clamp`: switches crowded at the end push `lo` past
+            // `t_final - eps`, where `clamp` panics (a one-pulse design, `at_rest = false`).
+            *x = x.max(lo).min(t_final - eps);
             lo = *x + eps;
         }
     };
     for &sign in &[1.0, -1.0] {
         let amp = sign * shooter.max_torque;
+        if k == 0 {
+            // One pulse: nothing to fit, its miss is the answer.
+            let one = Profile::Switched {
+                amplitude: amp,
+                switches: vec![],
+                end: t_final,
+            };
+            if let Ok(r) = shooter.miss(&one, t_final) {
+                best = best.min(r.amax());
+            }
+            continue;
+        }
         let mut f = |s: &[f64]| {
             shooter.miss(
                 &Profile::Switched {

@@ -149,7 +149,10 @@ impl Dynamics for SlowBlowup {
 fn a_run_that_stops_at_an_absurd_time_says_when_in_a_short_number() {
     // Blowing up at t = 1e158 s: `{:.6}` of that time is 166 characters; the message gives it in
     // exponent form, and at an ordinary time as before.
-    for (blowup, dt, when) in [(1e158, 1e155, "at t = 1.003000e158 s"), (1.0, 1e-3, "at t = 1.003000 s")] {
+    for (blowup, dt, when) in [
+        (1e158, 1e155, "at t = 1.003000e158 s"),
+        (1.0, 1e-3, "at t = 1.003000 s"),
+    ] {
         let err = integrate(
             &mut SlowBlowup(blowup),
             &[1.0],
