@@ -14,6 +14,12 @@ use std::path::Path;
 
 /// One rigid body, inertia `j` about z, limit `m`, rest-to-rest turn `theta_deg` about z.
 fn rigid(j: f64, m: f64, theta_deg: f64) -> Model {
+    rigid_with(j, m, "", &format!("theta_deg = [0.0, 0.0, {theta_deg}]"))
+}
+
+/// One rigid body, inertia `j` about z, limit `m`, with `maneuver` lines in `[maneuver]` and
+/// `target` lines in its `[[maneuver.target]]` after `body`.
+fn rigid_with(j: f64, m: f64, maneuver: &str, target: &str) -> Model {
     let text = format!(
         r#"
 [simulation]
@@ -31,9 +37,10 @@ axis = [0.0, 0.0, 1.0]
 max_torque = {m}
 profile = {{ kind = "bang_bang", amplitude = 1.0, switch = 1.0, end = 2.0 }}
 [maneuver]
+{maneuver}
 [[maneuver.target]]
 body = "block"
-theta_deg = [0.0, 0.0, {theta_deg}]
+{target}
 "#
     );
     Model::from_str(&text, "rigid.toml").unwrap_or_else(|e| panic!("{e}"))
@@ -64,47 +71,18 @@ fn one_rigid_body_gets_the_textbook_bang_bang() {
     assert!(pmp.holds(1e-3 * d.t_final, 1e-6), "{pmp:?}");
 }
 
-/// `rigid(...)` with the end rates free (`at_rest = false`) and the target `target` (TOML lines
-/// of `[[maneuver.target]]` after `body`).
-fn rigid_free_end(j: f64, m: f64, target: &str) -> Model {
-    let text = format!(
-        r#"
-[simulation]
-t_end = 10.0
-output_step = 0.1
-[[body]]
-name = "block"
-kind = "rigid"
-mass = 3.0
-inertia_diag = [4.0, 5.0, {j}]
-[[torquer]]
-name = "wheel"
-body = "block"
-axis = [0.0, 0.0, 1.0]
-max_torque = {m}
-profile = {{ kind = "bang_bang", amplitude = 1.0, switch = 1.0, end = 2.0 }}
-[maneuver]
-at_rest = false
-[[maneuver.target]]
-body = "block"
-{target}
-"#
-    );
-    Model::from_str(&text, "rigid_free_end.toml").unwrap_or_else(|e| panic!("{e}"))
-}
-
 /// With the end rates free, full torque all the way is the fastest: to an angle in
 /// `sqrt(2 theta J / M)`, to a rate in `J omega / M`, and no switch (the search started at one
 /// switch, ended with two switches 5e-9 s apart that failed its own check, or panicked).
 #[test]
 fn a_free_end_target_gets_one_pulse_without_switches() {
-    let (j, m) = (7.3, 1.7);
+    let (j, m) = (4.0, 1.7);
     let theta = 75f64.to_radians();
     for (target, t_exact) in [
         ("theta_deg = [0.0, 0.0, 75.0]", (2.0 * theta * j / m).sqrt()),
         ("omega = [0.0, 0.0, 0.5]", j * 0.5 / m),
     ] {
-        let model = rigid_free_end(j, m, target);
+        let model = rigid_with(j, m, "at_rest = false", target);
         let (d, shooter) = design(&model).unwrap_or_else(|e| panic!("{e}"));
         println!(
             "{target}: T = {:.12} s (closed form {t_exact:.12}), switches {:?}",
