@@ -224,18 +224,33 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     // End of the maneuver: the last torque switch inside the run (the profile's end when the
     // run sees it through; else the "after the maneuver" figures start at the last switch inside
     // the run, and the header says so).
-    let breaks = Solution::new(&model, SolutionKind::Zero, &Options::default())
-        .dynamics
-        .breakpoints();
-    let profile_end = breaks.iter().copied().fold(0.0, f64::max);
-    let maneuver_end = breaks
-        .into_iter()
-        .filter(|&b| b < t_end)
+    // The torquers' profiles only (a zero tail of a table does not count, nor a prescribed
+    // rotation: the comparison is of the vibration after the torque).
+    let profile_end = model
+        .torquers
+        .iter()
+        .map(|tq| tq.profile.active_until())
         .fold(0.0, f64::max);
-    let cut_short = (profile_end >= t_end).then(|| {
+    let eps = 1e-9 * t_end;
+    let maneuver_end = if profile_end < t_end - eps {
+        profile_end
+    } else {
+        model
+            .torquers
+            .iter()
+            .flat_map(|tq| tq.profile.breakpoints())
+            .filter(|&b| b < t_end - eps)
+            .fold(0.0, f64::max)
+    };
+    let cut_short = (profile_end >= t_end - eps).then(|| {
         format!(
-            " (the torque runs until {profile_end} s, after t_end = {t_end} s: this run ends \
-             inside the maneuver, so \"after the maneuver\" below means after {})",
+            " (the torque runs until {profile_end} s, {} t_end = {t_end} s: no time of this run \
+             is after the maneuver, so \"after the maneuver\" below means after {})",
+            if profile_end > t_end + eps {
+                "after"
+            } else {
+                "which is"
+            },
             if maneuver_end > 0.0 {
                 format!("its last switch inside the run, t = {maneuver_end} s")
             } else {
@@ -586,7 +601,8 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         .collect();
     // A short run puts `maneuver_end + 0.5` and `t_end - 0.5` on one time: report it once.
     at.sort_by(f64::total_cmp);
-    at.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    // Each time goes to its node of the design's table: one line per node.
+    at.dedup_by_key(|t| design.index(*t));
     print!("{}", lqr::frozen_report(&design, &at, 0.1));
     print!(
         "{}",

@@ -641,7 +641,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         // A profile still running at t_end (a designed maneuver.toml whose t_end was shorter
         // than the maneuver, say): the run ends mid-maneuver, so say so.
         for tq in &model.torquers {
-            let ends = tq.profile.breakpoints().into_iter().fold(0.0f64, f64::max);
+            let ends = tq.profile.active_until();
             if ends > t_end * (1.0 + 1e-12) {
                 writeln!(
                     text,

@@ -2178,6 +2178,16 @@ fn simulate_warns_where_an_explicit_method_finds_the_problem_stiff() {
     let tb = args("models/three_beam.toml", "dop853", "1e-8", "1e-10");
     let three = run_ok(&[&tb[..], &["--t-end", "3"]].concat(), &dir("three"));
     assert!(!warned(&three), "{three}");
+    // At rtol 1e-4 Hairer's estimate alone marked three_beam at t = 0.42 s, with steps of at
+    // most 7.5 ms where the Jacobian's eigenvalues are imaginary and at most 316 rad/s
+    // (h |lambda| <= 2.4, inside DOP853's region, 5.9 on the imaginary axis): the spectral radius
+    // does not confirm it. At rtol 1e-2 the steps reach 25 ms (h |lambda| up to 7.9): marked.
+    let loose_tb = args("models/three_beam.toml", "dop853", "1e-4", "1e-6");
+    let three = run_ok(&loose_tb, &dir("three_loose"));
+    assert!(!warned(&three), "{three}");
+    let coarse_tb = args("models/three_beam.toml", "dop853", "1e-2", "1e-4");
+    let three = run_ok(&coarse_tb, &dir("three_coarse"));
+    assert!(warned(&three), "{three}");
 }
 
 /// `bench` on a file whose generated code this build does not have (a copy of a shipped model

@@ -81,6 +81,9 @@ fn a_free_end_target_gets_one_pulse_without_switches() {
     for (target, t_exact) in [
         ("theta_deg = [0.0, 0.0, 75.0]", (2.0 * theta * j / m).sqrt()),
         ("omega = [0.0, 0.0, 0.5]", j * 0.5 / m),
+        // Over 10 s: the first guess of T was 1 s for a rate target, and its pieces were capped
+        // at 10 times it (two switches 1 ns apart came out).
+        ("omega = [0.0, 0.0, 5.0]", j * 5.0 / m),
     ] {
         let model = rigid_with(j, m, "at_rest = false", target);
         let (d, shooter) = design(&model).unwrap_or_else(|e| panic!("{e}"));

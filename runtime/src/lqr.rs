@@ -617,11 +617,7 @@ pub fn frozen_report(d: &Design, at: &[f64], slow: f64) -> String {
         let ol = d.open_loop_eigenvalues(k);
         let n_slow = ev.iter().filter(|c| c.norm() < slow).count();
         let reach = d.disturbance_reach(k);
-        let mut freq: Vec<f64> = ol
-            .iter()
-            .filter(|c| c.norm() >= slow && c.im > 0.0)
-            .map(|c| c.im)
-            .collect();
+        let mut freq: Vec<f64> = ol.iter().filter(|c| c.im >= slow).map(|c| c.im).collect();
         freq.sort_by(f64::total_cmp);
         let freq: Vec<String> = freq.iter().map(|w| format!("{w:.4}")).collect();
         s += &format!(

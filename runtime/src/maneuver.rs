@@ -253,6 +253,16 @@ impl Shooter {
             .map(|&(i, v)| (v - self.x0[i]).abs())
             .fold(0.0, f64::max)
     }
+
+    /// The largest change of rate the targets ask of any body (rad/s), for first guesses of `T`.
+    fn target_rate(&self) -> f64 {
+        let lay = self.sys.layout();
+        self.conditions
+            .iter()
+            .filter(|(i, _)| *i >= lay.n_pos())
+            .map(|&(i, v)| (v - self.x0[i]).abs())
+            .fold(0.0, f64::max)
+    }
 }
 
 /// A bang-bang profile of amplitude `amplitude` (its sign is that of the first piece) with the
@@ -619,15 +629,51 @@ fn better_attempt(a: &Attempt, b: Option<&Attempt>) -> bool {
     }
 }
 
-/// A first guess of the maneuver time: the rigid-body answer `2 sqrt(theta J / M)` with the
-/// inertia the designed body feels at the start.
+/// A first guess of the maneuver time: the rigid-body answers `2 sqrt(theta J / M)` for the
+/// angle and `J omega / M` for the rate, whichever is longer, with the inertia the designed body
+/// feels at the start (the pieces are sampled up to 2.5 times it and capped at 10 times: a rate
+/// target with no angle had a guess of 1 s, and a one-pulse answer over 10 s could not be found).
 pub fn time_guess(shooter: &mut Shooter) -> Result<f64, String> {
     let j = shooter.felt_inertia()?;
-    let th = shooter.target_angle();
-    Ok(if th > 0.0 {
-        2.0 * (th * j / shooter.max_torque).sqrt()
-    } else {
-        1.0
+    let (th, w) = (shooter.target_angle(), shooter.target_rate());
+    let t = (2.0 * (th * j / shooter.max_torque).sqrt()).max(w * j / shooter.max_torque);
+    Ok(if t > 0.0 { t } else { 1.0 })
+}
+
+/// `a` with its pieces shorter than 1e-6 T taken out and the neighbours of like sign they
+/// leave merged: the profile with fewer switches that it is in effect, with its own miss (a
+/// search with `k` switches can end on one, and its two switches a nanosecond apart failed the
+/// design's own Pontryagin check).
+fn collapsed(shooter: &mut Shooter, a: &Attempt) -> Result<Attempt, String> {
+    let keep = |d: f64| d >= 1e-6 * a.t_final;
+    if a.lengths.iter().all(|&d| keep(d)) {
+        return Ok(a.clone());
+    }
+    // (piece sign, length), the shrunk ones out, then runs of one sign summed.
+    let mut pieces: Vec<(f64, f64)> = Vec::new();
+    for (k, &d) in a.lengths.iter().enumerate() {
+        let sign = if k % 2 == 0 { a.sign } else { -a.sign };
+        if !keep(d) {
+            continue;
+        }
+        match pieces.last_mut() {
+            Some(last) if last.0 == sign => last.1 += d,
+            _ => pieces.push((sign, d)),
+        }
+    }
+    let Some(&(sign, _)) = pieces.first() else {
+        return Ok(a.clone());
+    };
+    let lengths: Vec<f64> = pieces.iter().map(|p| p.1).collect();
+    let t_final: f64 = lengths.iter().sum();
+    let profile = switched_from_lengths(sign * shooter.max_torque, &lengths);
+    let miss = shooter.miss(&profile, t_final)?.amax();
+    Ok(Attempt {
+        switches: lengths.len() - 1,
+        sign,
+        t_final,
+        lengths,
+        miss,
     })
 }
 
@@ -670,6 +716,7 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
     for &k in &counts {
         let a = solve_switches(&mut shooter, k, t_guess)?;
         attempts.push(a.clone());
+        let a = collapsed(&mut shooter, &a)?;
         if a.miss < MISS_TOL {
             // Not a profile whose extra pieces shrank to nothing (in effect the fewer switches
             // already chosen, and shorter only by round-off).
@@ -1753,4 +1800,64 @@ pub fn smooth(
     Err(format!(
         "no versine profile of {t_f} s with {k} switches reaches the target"
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{collapsed, Attempt, Shooter};
+    use crate::model::Model;
+
+    /// A piece that shrank to nothing goes, and the pieces of like sign it separated merge: the
+    /// profile keeps its torque history but not the two switches a nanosecond apart.
+    #[test]
+    fn a_shrunk_piece_is_taken_out_and_its_neighbours_merged() {
+        let model = Model::from_str(
+            r#"
+[simulation]
+t_end = 10.0
+output_step = 0.1
+[[body]]
+name = "block"
+kind = "rigid"
+mass = 3.0
+inertia_diag = [2.0, 3.0, 4.0]
+[[torquer]]
+name = "wheel"
+body = "block"
+axis = [0.0, 0.0, 1.0]
+max_torque = 2.0
+profile = { kind = "bang_bang", amplitude = 1.0, switch = 1.0, end = 2.0 }
+[maneuver]
+at_rest = false
+[[maneuver.target]]
+body = "block"
+omega = [0.0, 0.0, 1.0]
+"#,
+            "collapse.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let mut shooter = Shooter::new(&model).unwrap_or_else(|e| panic!("{e}"));
+        let attempt = |sign: f64, lengths: Vec<f64>| Attempt {
+            switches: lengths.len() - 1,
+            sign,
+            t_final: lengths.iter().sum(),
+            lengths,
+            miss: 1.0,
+        };
+        // + 1 s, - 1 ns, + 1 s: one pulse of 2 s (J omega / M = 4 * 1 / 2 = 2 s: on target).
+        let c = collapsed(&mut shooter, &attempt(1.0, vec![1.0, 1e-9, 1.0])).unwrap();
+        assert_eq!((c.switches, c.sign), (0, 1.0));
+        assert!((c.lengths[0] - 2.0).abs() < 1e-8, "{c:?}");
+        assert!(c.miss < 1e-8, "{c:?}");
+        // A shrunk first piece: the sign of the profile is its second piece's.
+        let c = collapsed(&mut shooter, &attempt(1.0, vec![1e-9, 0.5, 2.0])).unwrap();
+        assert_eq!(
+            (c.switches, c.sign, c.lengths.clone()),
+            (1, -1.0, vec![0.5, 2.0])
+        );
+        // Nothing shrunk: unchanged, its miss too.
+        let a = attempt(1.0, vec![1.0, 0.5]);
+        let c = collapsed(&mut shooter, &a).unwrap();
+        assert_eq!((c.lengths, c.miss), (a.lengths, a.miss));
+    }
 }

@@ -97,24 +97,141 @@ pub(super) fn rms_norm(v: &[f64], y0: &[f64], y1: &[f64], s: &Settings) -> f64 {
 pub(super) struct StiffnessTest {
     at_limit: usize,
     off_limit: usize,
+    /// The largest step among those at the limit since the last reset (what [`SpectralRadius`]
+    /// checks: the controller hovers about the limit, so the marking step may be a short one).
+    h_max: f64,
 }
 
 impl StiffnessTest {
     /// One accepted step, at the limit or not; `true` on the 15th at the limit since the last
     /// reset (the run is stiff from there).
+    #[cfg(test)]
     pub(super) fn observe(&mut self, at_limit: bool) -> bool {
+        self.observe_step(at_limit, 0.0)
+    }
+
+    /// [`StiffnessTest::observe`] of a step of size `h`.
+    pub(super) fn observe_step(&mut self, at_limit: bool, h: f64) -> bool {
         if at_limit {
             self.off_limit = 0;
             self.at_limit += 1;
+            self.h_max = self.h_max.max(h.abs());
             self.at_limit == 15
         } else {
             self.off_limit += 1;
             if self.off_limit == 6 {
                 self.at_limit = 0;
+                self.h_max = 0.0;
             }
             false
         }
     }
+}
+
+/// The check of a mark of [`StiffnessTest`]: Hairer's estimate is `||J d|| / ||d||` in the one
+/// direction `d` in which two states of the step differ, which is at most the Jacobian's largest
+/// singular value but can exceed its spectral radius several times where the state mixes units
+/// and the Jacobian is far from normal (kinematic rows of unit size beside `M^-1 K`). On the
+/// three-beam perturbed solution at rtol 1e-4 DOP853 was marked stiff at t = 0.42 s with steps
+/// of at most 7.5 ms, where the Jacobian's eigenvalues are imaginary and at most 316 rad/s in
+/// modulus: `h |lambda| <= 2.4`, inside DOP853's stability region (it reaches 5.9 on the
+/// imaginary axis); the warning sent the user to TR-BDF2 and ESDIRK4, which take more steps there.
+/// So a mark stands only where `h rho`, `rho` the spectral radius, is at least
+/// [`CONFIRM_FRACTION`] of the bound. `rho` is estimated by power iteration on directional
+/// differences `(f(y + e v) - f(y)) / e` ([`RADIUS_ROUNDS`] right-hand sides; the geometric mean
+/// of the growth over the second half, exact for a complex pair whose growth alternates), and an
+/// estimate serves the marks of the next twentieth of the run.
+struct SpectralRadius {
+    /// The last estimate and its time.
+    last: Option<(f64, f64)>,
+    /// How long an estimate serves.
+    serves: f64,
+}
+
+/// See [`SpectralRadius`]: the share of the method's bound `h rho` must reach for a mark to
+/// stand (near the limit, where the step's own stability damps the top mode by 10 % or more).
+const CONFIRM_FRACTION: f64 = 0.8;
+/// Right-hand sides of one estimate of the spectral radius.
+const RADIUS_ROUNDS: usize = 64;
+
+impl SpectralRadius {
+    fn new(t_out: &[f64]) -> SpectralRadius {
+        let span = t_out[t_out.len() - 1] - t_out[0];
+        SpectralRadius {
+            last: None,
+            serves: span.abs() / 20.0,
+        }
+    }
+
+    /// Whether the mark at `(t, y)`, largest step at the limit `h`, stands. A failed estimate (a perturbed state the
+    /// model refuses) keeps Hairer's verdict.
+    fn confirms<D: Dynamics + ?Sized>(
+        &mut self,
+        sys: &mut D,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        bound: f64,
+        stats: &mut Stats,
+    ) -> bool {
+        let rho = match self.last {
+            Some((at, rho)) if (t - at).abs() <= self.serves => rho,
+            _ => match spectral_radius(sys, t, y, stats) {
+                Some(rho) => {
+                    self.last = Some((t, rho));
+                    rho
+                }
+                None => return true,
+            },
+        };
+        h.abs() * rho >= CONFIRM_FRACTION * bound
+    }
+}
+
+/// The spectral radius of `df/dy` at `(t, y)` by power iteration on directional differences
+/// (see [`SpectralRadius`]); `None` where a right-hand side fails or is not finite.
+fn spectral_radius<D: Dynamics + ?Sized>(
+    sys: &mut D,
+    t: f64,
+    y: &[f64],
+    stats: &mut Stats,
+) -> Option<f64> {
+    let n = y.len();
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (mut f0, mut fp) = (vec![0.0; n], vec![0.0; n]);
+    sys.rhs(t, y, &mut f0).ok()?;
+    stats.rhs_evals += 1;
+    // A start with a share of every direction (no fixed pattern an eigenvector could miss).
+    let mut v: Vec<f64> = (0..n)
+        .map(|i| ((i as f64 + 1.0) * 0.618_033_988_749_895).fract() - 0.5)
+        .collect();
+    let v_norm = norm(&v);
+    v.iter_mut().for_each(|x| *x /= v_norm);
+    let e = 1e-7 * (1.0 + norm(y));
+    let mut yp = vec![0.0; n];
+    let mut log_growth = 0.0;
+    for round in 0..RADIUS_ROUNDS {
+        for i in 0..n {
+            yp[i] = y[i] + e * v[i];
+        }
+        sys.rhs(t, &yp, &mut fp).ok()?;
+        stats.rhs_evals += 1;
+        for i in 0..n {
+            v[i] = (fp[i] - f0[i]) / e;
+        }
+        let g = norm(&v);
+        if !g.is_finite() {
+            return None;
+        }
+        if g == 0.0 {
+            return Some(0.0);
+        }
+        v.iter_mut().for_each(|x| *x /= g);
+        if round >= RADIUS_ROUNDS / 2 {
+            log_growth += g.ln();
+        }
+    }
+    Some((log_growth / (RADIUS_ROUNDS / 2) as f64).exp())
 }
 
 /// `h ||f1 - f_stage|| / ||y1 - y_stage||` (Euclidean norms), the estimate of
@@ -206,6 +323,7 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     let mut next_out = 1;
     let mut h: f64 = 0.0;
     let mut stiffness = StiffnessTest::default();
+    let mut radius = SpectralRadius::new(t_out);
     for &seg_end in stops {
         sys.begin_segment(t, seg_end);
         // The input may jump at the segment start: evaluate the first stage there again.
@@ -290,8 +408,15 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                 // between, mark the run, as in Hairer's codes (they stop there; this run goes on
                 // and says so in its statistics).
                 if let Some(h_lambda) = m.stiffness(h) {
-                    if stiffness.observe(h_lambda > P::STIFF_BOUND) && stats.stiff_at.is_none() {
-                        stats.stiff_at = Some(t_new);
+                    if stiffness.observe_step(h_lambda > P::STIFF_BOUND, h)
+                        && stats.stiff_at.is_none()
+                    {
+                        let h_max = stiffness.h_max;
+                        if radius.confirms(sys, t_new, m.y1(), h_max, P::STIFF_BOUND, &mut stats) {
+                            stats.stiff_at = Some(t_new);
+                        } else {
+                            stiffness = StiffnessTest::default();
+                        }
                     }
                 }
                 if next_out < t_out.len() && t_out[next_out] <= t_new {
@@ -355,6 +480,56 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::StiffnessTest;
+
+    /// The power iteration of [`super::spectral_radius`] against the eigenvalues of the exact
+    /// (dual-number) Jacobian, on the three-beam perturbed solution at rest and on a relaxation
+    /// `x' = -1e4 x` beside an oscillator at 3 rad/s (a real dominant eigenvalue).
+    #[test]
+    fn the_spectral_radius_estimate_meets_the_jacobians_eigenvalues() {
+        use crate::dynamics::Dynamics;
+        use crate::solution::{Options, Solution, SolutionKind};
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/three_beam.toml");
+        let model = crate::model::Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let mut sol = Solution::new(&model, SolutionKind::Perturbed, &Options::default());
+        let x = sol.x0.as_slice().to_vec();
+        let n = x.len();
+        let mut jac = vec![0.0; n * n];
+        assert!(sol.dynamics.jacobian(0.0, &x, &mut jac).unwrap());
+        let exact = nalgebra::DMatrix::from_row_slice(n, n, &jac)
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| c.norm())
+            .fold(0.0, f64::max);
+        let mut stats = super::Stats::default();
+        let est = super::spectral_radius(sol.dynamics.as_mut(), 0.0, &x, &mut stats).unwrap();
+        println!("three_beam perturbed at rest: rho {exact:.3} (eigenvalues), {est:.3} (estimate)");
+        assert!((est / exact - 1.0).abs() < 0.05, "{est} vs {exact}");
+        assert_eq!(stats.rhs_evals, super::RADIUS_ROUNDS + 1);
+
+        struct Mixed;
+        impl Dynamics for Mixed {
+            fn dim(&self) -> usize {
+                3
+            }
+            fn rhs(
+                &mut self,
+                _t: f64,
+                x: &[f64],
+                dx: &mut [f64],
+            ) -> Result<(), crate::dynamics::DynamicsError> {
+                dx[0] = -1e4 * x[0];
+                dx[1] = x[2];
+                dx[2] = -9.0 * x[1];
+                Ok(())
+            }
+            fn state_name(&self, i: usize) -> String {
+                format!("x{i}")
+            }
+        }
+        let est = super::spectral_radius(&mut Mixed, 0.0, &[1.0, 1.0, 0.0], &mut stats).unwrap();
+        assert!((est / 1e4 - 1.0).abs() < 1e-3, "{est}");
+    }
 
     /// The counters of Hairer's test on given sequences of steps at the limit (`true`) or off it:
     /// the run is marked at the 15th step at the limit, not at the 14th; up to 5 steps off it in

@@ -538,6 +538,21 @@ impl Profile {
         }
     }
 
+    /// The time after which the profile is 0 for good (s): the end of a bang-bang or switched
+    /// one, and for a table the point after its last nonzero value (the last point if that
+    /// value is not 0: the table is 0 beyond it), so that a zero tail does not count.
+    pub fn active_until(&self) -> f64 {
+        match self {
+            Profile::BangBang { end, .. }
+            | Profile::Switched { end, .. }
+            | Profile::VersineSwitched { end, .. } => *end,
+            Profile::Table { t, value, .. } => match value.iter().rposition(|&v| v != 0.0) {
+                None => t.first().copied().unwrap_or(0.0),
+                Some(k) => t[(k + 1).min(t.len() - 1)],
+            },
+        }
+    }
+
     /// `int_0^t value(s) ds`, exact for both kinds (used to check momentum against the impulse).
     pub fn integral(&self, t: f64) -> f64 {
         match self {
