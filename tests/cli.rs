@@ -2188,6 +2188,15 @@ fn simulate_warns_where_an_explicit_method_finds_the_problem_stiff() {
     let coarse_tb = args("models/three_beam.toml", "dop853", "1e-2", "1e-4");
     let three = run_ok(&coarse_tb, &dir("three_coarse"));
     assert!(warned(&three), "{three}");
+    // DP45's region leaves the imaginary axis at |z| = 1, so an undamped mode is past its limit
+    // at any h |lambda| above that: its marks stand unchecked (with the check it ran this run,
+    // marked from 0.2 s, to a beam1 q.2 of 7.9 m, against 0.18 m of DOP853, with no warning).
+    let dp45_tb = args("models/three_beam.toml", "dp45", "1e-2", "1e-4");
+    let three = run_ok(
+        &[&dp45_tb[..], &["--t-end", "1"]].concat(),
+        &dir("three_dp45"),
+    );
+    assert!(warned(&three), "{three}");
 }
 
 /// `bench` on a file whose generated code this build does not have (a copy of a shipped model

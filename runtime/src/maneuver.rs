@@ -641,9 +641,10 @@ pub fn time_guess(shooter: &mut Shooter) -> Result<f64, String> {
 }
 
 /// `a` with its pieces shorter than 1e-6 T taken out and the neighbours of like sign they
-/// leave merged: the profile with fewer switches that it is in effect, with its own miss (a
-/// search with `k` switches can end on one, and its two switches a nanosecond apart failed the
-/// design's own Pontryagin check).
+/// leave merged, the lengths then refined on the target: the profile with fewer switches that
+/// it is in effect (a search with `k` switches can end on one, and its two switches a
+/// nanosecond apart failed the design's own Pontryagin check); `a` itself where the refined
+/// profile does not reach the target.
 fn collapsed(shooter: &mut Shooter, a: &Attempt) -> Result<Attempt, String> {
     let keep = |d: f64| d >= 1e-6 * a.t_final;
     if a.lengths.iter().all(|&d| keep(d)) {
@@ -665,15 +666,28 @@ fn collapsed(shooter: &mut Shooter, a: &Attempt) -> Result<Attempt, String> {
         return Ok(a.clone());
     };
     let lengths: Vec<f64> = pieces.iter().map(|p| p.1).collect();
-    let t_final: f64 = lengths.iter().sum();
-    let profile = switched_from_lengths(sign * shooter.max_torque, &lengths);
-    let miss = shooter.miss(&profile, t_final)?.amax();
+    // The shrunk pieces' impulse (up to 1e-6 T of torque) moved the end state: refine the
+    // collapsed lengths on the target again (a profile that then misses keeps `a`).
+    let amp = sign * shooter.max_torque;
+    let (floor, cap) = (1e-9 * a.t_final, 10.0 * a.t_final);
+    let project = |p: &mut [f64]| {
+        for x in p.iter_mut() {
+            *x = x.clamp(floor, cap);
+        }
+    };
+    let mut f = |p: &[f64]| shooter.miss(&switched_from_lengths(amp, p), p.iter().sum());
+    let Some(r) = levenberg_marquardt(&mut f, &lengths, 1e-6 * a.t_final, &project, 60) else {
+        return Ok(a.clone());
+    };
+    if r.miss >= MISS_TOL {
+        return Ok(a.clone());
+    }
     Ok(Attempt {
-        switches: lengths.len() - 1,
+        switches: r.p.len() - 1,
         sign,
-        t_final,
-        lengths,
-        miss,
+        t_final: r.p.iter().sum(),
+        lengths: r.p,
+        miss: r.miss,
     })
 }
 
@@ -1804,7 +1818,7 @@ pub fn smooth(
 
 #[cfg(test)]
 mod tests {
-    use super::{collapsed, Attempt, Shooter};
+    use super::{collapsed, Attempt, Shooter, MISS_TOL};
     use crate::model::Model;
 
     /// A piece that shrank to nothing goes, and the pieces of like sign it separated merge: the
@@ -1848,13 +1862,20 @@ omega = [0.0, 0.0, 1.0]
         let c = collapsed(&mut shooter, &attempt(1.0, vec![1.0, 1e-9, 1.0])).unwrap();
         assert_eq!((c.switches, c.sign), (0, 1.0));
         assert!((c.lengths[0] - 2.0).abs() < 1e-8, "{c:?}");
-        assert!(c.miss < 1e-8, "{c:?}");
-        // A shrunk first piece: the sign of the profile is its second piece's.
-        let c = collapsed(&mut shooter, &attempt(1.0, vec![1e-9, 0.5, 2.0])).unwrap();
-        assert_eq!(
-            (c.switches, c.sign, c.lengths.clone()),
-            (1, -1.0, vec![0.5, 2.0])
-        );
+        assert!(c.miss < MISS_TOL, "{c:?}");
+        // A sliver of 1.5 us (under 1e-6 T = 2 us) on a profile on target: taken out, the rest
+        // merged would end at 2 + 1.5e-6 s, 7.5e-7 rad/s past the target; refined, 2 s again.
+        let c = collapsed(&mut shooter, &attempt(1.0, vec![1.0, 1.5e-6, 1.0 + 1.5e-6])).unwrap();
+        assert_eq!((c.switches, c.sign), (0, 1.0));
+        assert!((c.lengths[0] - 2.0).abs() < 1e-8, "{c:?}");
+        assert!(c.miss < MISS_TOL, "{c:?}");
+        // A shrunk first piece: the sign of the profile is its second piece's (- 0.5 s, then
+        // + 2.5 s ends at 1 rad/s).
+        let c = collapsed(&mut shooter, &attempt(1.0, vec![1e-9, 0.5, 2.5])).unwrap();
+        assert_eq!((c.switches, c.sign), (1, -1.0), "{c:?}");
+        assert!(c.miss < MISS_TOL, "{c:?}");
+        let net = c.lengths[1] - c.lengths[0];
+        assert!((net - 2.0).abs() < 1e-8, "{c:?}");
         // Nothing shrunk: unchanged, its miss too.
         let a = attempt(1.0, vec![1.0, 0.5]);
         let c = collapsed(&mut shooter, &a).unwrap();

@@ -65,6 +65,13 @@ pub(super) trait Pair {
     /// The `h |lambda|` of the method's stability limit that [`Pair::stiffness`] is compared
     /// with (Hairer's: 3.25 for DOPRI5, 6.1 for DOP853).
     const STIFF_BOUND: f64 = f64::INFINITY;
+    /// The `h rho` (`rho` the Jacobian's spectral radius) below which a mark of Hairer's test
+    /// is set aside ([`SpectralRadius`]): under the radius of the largest half disk
+    /// `{|z| < r, Re z <= 0}` inside the method's stability region, so that every eigenvalue is
+    /// inside it. 0: every mark stands (DP45, whose region leaves the imaginary axis at
+    /// `|z| = 1`: an undamped mode is weakly unstable there at any `h |lambda|` above that, so
+    /// no size of `h rho` clears it).
+    const STIFF_CONFIRM: f64 = 0.0;
     /// Jacobians formed so far (implicit methods).
     fn jacobian_evals(&self) -> usize {
         0
@@ -137,7 +144,8 @@ impl StiffnessTest {
 /// modulus: `h |lambda| <= 2.4`, inside DOP853's stability region (it reaches 5.9 on the
 /// imaginary axis); the warning sent the user to TR-BDF2 and ESDIRK4, which take more steps there.
 /// So a mark stands only where `h rho`, `rho` the spectral radius, is at least
-/// [`CONFIRM_FRACTION`] of the bound. `rho` is estimated by power iteration on directional
+/// [`Pair::STIFF_CONFIRM`] (DOP853: 0.8 x 6.1 = 4.88; its region holds the half disk of radius
+/// 5.97, computed from its tableau; DP45 keeps every mark). `rho` is estimated by power iteration on directional
 /// differences `(f(y + e v) - f(y)) / e` ([`RADIUS_ROUNDS`] right-hand sides; the geometric mean
 /// of the growth over the second half, exact for a complex pair whose growth alternates), and an
 /// estimate serves the marks of the next twentieth of the run.
@@ -148,9 +156,6 @@ struct SpectralRadius {
     serves: f64,
 }
 
-/// See [`SpectralRadius`]: the share of the method's bound `h rho` must reach for a mark to
-/// stand (near the limit, where the step's own stability damps the top mode by 10 % or more).
-const CONFIRM_FRACTION: f64 = 0.8;
 /// Right-hand sides of one estimate of the spectral radius.
 const RADIUS_ROUNDS: usize = 64;
 
@@ -171,9 +176,12 @@ impl SpectralRadius {
         t: f64,
         y: &[f64],
         h: f64,
-        bound: f64,
+        confirm: f64,
         stats: &mut Stats,
     ) -> bool {
+        if confirm <= 0.0 {
+            return true;
+        }
         let rho = match self.last {
             Some((at, rho)) if (t - at).abs() <= self.serves => rho,
             _ => match spectral_radius(sys, t, y, stats) {
@@ -184,7 +192,7 @@ impl SpectralRadius {
                 None => return true,
             },
         };
-        h.abs() * rho >= CONFIRM_FRACTION * bound
+        h.abs() * rho >= confirm
     }
 }
 
@@ -412,7 +420,8 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                         && stats.stiff_at.is_none()
                     {
                         let h_max = stiffness.h_max;
-                        if radius.confirms(sys, t_new, m.y1(), h_max, P::STIFF_BOUND, &mut stats) {
+                        if radius.confirms(sys, t_new, m.y1(), h_max, P::STIFF_CONFIRM, &mut stats)
+                        {
                             stats.stiff_at = Some(t_new);
                         } else {
                             stiffness = StiffnessTest::default();

@@ -356,6 +356,10 @@ impl Pair for Dop853 {
 
     const STIFF_BOUND: f64 = 6.1;
 
+    /// 0.8 of the bound, under the 5.97 of the largest half disk in DOP853's region (it leaves
+    /// the imaginary axis at 5.97 and the negative real one at 6.4).
+    const STIFF_CONFIRM: f64 = 0.8 * 6.1;
+
     /// The combined estimate of DOP853: the 5th-order error weighted by the 3rd-order one.
     fn error(&self, h: f64, x: &[f64], s: &Settings) -> f64 {
         let n = x.len();

@@ -540,14 +540,15 @@ impl Profile {
 
     /// The time after which the profile is 0 for good (s): the end of a bang-bang or switched
     /// one, and for a table the point after its last nonzero value (the last point if that
-    /// value is not 0: the table is 0 beyond it), so that a zero tail does not count.
+    /// value is not 0: the table is 0 beyond it), so that a zero tail does not count; 0 for a
+    /// table of zeros.
     pub fn active_until(&self) -> f64 {
         match self {
             Profile::BangBang { end, .. }
             | Profile::Switched { end, .. }
             | Profile::VersineSwitched { end, .. } => *end,
             Profile::Table { t, value, .. } => match value.iter().rposition(|&v| v != 0.0) {
-                None => t.first().copied().unwrap_or(0.0),
+                None => 0.0,
                 Some(k) => t[(k + 1).min(t.len() - 1)],
             },
         }
