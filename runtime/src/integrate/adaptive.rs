@@ -145,10 +145,10 @@ impl StiffnessTest {
 /// imaginary axis); the warning sent the user to TR-BDF2 and ESDIRK4, which take more steps there.
 /// So a mark stands only where `h rho`, `rho` the spectral radius, is at least
 /// [`Pair::STIFF_CONFIRM`] (DOP853: 0.8 x 6.1 = 4.88; its region holds the half disk of radius
-/// 5.97, computed from its tableau; DP45 keeps every mark). `rho` is estimated by power iteration on directional
-/// differences `(f(y + e v) - f(y)) / e` ([`RADIUS_ROUNDS`] right-hand sides; the geometric mean
-/// of the growth over the second half, exact for a complex pair whose growth alternates), and an
-/// estimate serves the marks of the next twentieth of the run.
+/// 5.97, computed from its tableau; DP45 keeps every mark). `rho` is estimated by power
+/// iteration on directional differences `(f(y + e v) - f(y)) / e` ([`RADIUS_ROUNDS`] right-hand
+/// sides; the geometric mean of the growth over the second half, exact for a complex pair whose
+/// growth alternates), and an estimate serves the marks of the next twentieth of the run.
 struct SpectralRadius {
     /// The last estimate and its time.
     last: Option<(f64, f64)>,
@@ -168,8 +168,9 @@ impl SpectralRadius {
         }
     }
 
-    /// Whether the mark at `(t, y)`, largest step at the limit `h`, stands. A failed estimate (a perturbed state the
-    /// model refuses) keeps Hairer's verdict.
+    /// Whether the mark at `(t, y)`, largest step at the limit `h`, stands against `confirm`
+    /// ([`Pair::STIFF_CONFIRM`]; 0: always). A failed estimate (a perturbed state the model
+    /// refuses) keeps Hairer's verdict.
     fn confirms<D: Dynamics + ?Sized>(
         &mut self,
         sys: &mut D,
