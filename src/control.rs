@@ -221,11 +221,9 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     };
     let t_end = model.simulation.t_end;
     let grid = output_grid(t_end, 0.01);
-    // End of the maneuver: the last torque switch inside the run (the profile's end when the
-    // run sees it through; else the "after the maneuver" figures start at the last switch inside
-    // the run, and the header says so).
-    // The torquers' profiles only (a zero tail of a table does not count, nor a prescribed
-    // rotation: the comparison is of the vibration after the torque).
+    // End of the maneuver: where the torquers' profiles stop (a zero tail of a table does not
+    // count, nor a prescribed rotation: the comparison is of the vibration after the torque)
+    // when the run sees it; else the last switch inside the run, and the header says so.
     let profile_end = model
         .torquers
         .iter()
@@ -599,9 +597,9 @@ pub fn run(args: &ControlArgs) -> Result<()> {
         .into_iter()
         .filter(|&t| t > 0.0 && t < t_end)
         .collect();
-    // A short run puts `maneuver_end + 0.5` and `t_end - 0.5` on one time: report it once.
+    // One line per node of the design's table, which each time is reported at (a short run
+    // put `maneuver_end + 0.5` and `t_end - 0.5` on one node and printed it twice).
     at.sort_by(f64::total_cmp);
-    // Each time goes to its node of the design's table: one line per node.
     at.dedup_by_key(|t| design.index(*t));
     print!("{}", lqr::frozen_report(&design, &at, 0.1));
     print!(

@@ -244,22 +244,13 @@ impl Shooter {
         }
     }
 
-    /// The largest angle the targets ask of any body (rad), for first guesses of `T`.
-    fn target_angle(&self) -> f64 {
+    /// The largest change of angle (rad; `rates` false) or of rate (rad/s; `rates` true) the
+    /// targets ask of any body, for first guesses of `T`.
+    fn target_change(&self, rates: bool) -> f64 {
         let lay = self.sys.layout();
         self.conditions
             .iter()
-            .filter(|(i, _)| *i < lay.n_pos())
-            .map(|&(i, v)| (v - self.x0[i]).abs())
-            .fold(0.0, f64::max)
-    }
-
-    /// The largest change of rate the targets ask of any body (rad/s), for first guesses of `T`.
-    fn target_rate(&self) -> f64 {
-        let lay = self.sys.layout();
-        self.conditions
-            .iter()
-            .filter(|(i, _)| *i >= lay.n_pos())
+            .filter(|(i, _)| (*i >= lay.n_pos()) == rates)
             .map(|&(i, v)| (v - self.x0[i]).abs())
             .fold(0.0, f64::max)
     }
@@ -272,6 +263,16 @@ pub fn switched_from_lengths(amplitude: f64, lengths: &[f64]) -> Profile {
         amplitude,
         switches: switch_times(lengths),
         end: lengths.iter().sum(),
+    }
+}
+
+/// The projection of Levenberg-Marquardt on piece lengths (or switch times) kept in
+/// `[floor, cap]`.
+fn clamped(floor: f64, cap: f64) -> impl Fn(&mut [f64]) {
+    move |p: &mut [f64]| {
+        for x in p.iter_mut() {
+            *x = x.clamp(floor, cap);
+        }
     }
 }
 
@@ -573,11 +574,7 @@ pub fn solve_switches(shooter: &mut Shooter, k: usize, t_guess: f64) -> Result<A
         let mut f = |p: &[f64]| shooter.miss(&switched_from_lengths(amp, p), p.iter().sum());
         let map = |u: &[f64]| u.iter().map(|x| t_guess * (0.02 + 2.48 * x)).collect();
         let starts = best_starts(&mut f, k + 1, &map);
-        let project = |p: &mut [f64]| {
-            for x in p.iter_mut() {
-                *x = x.clamp(floor, cap);
-            }
-        };
+        let project = clamped(floor, cap);
         let mut found: Vec<Attempt> = Vec::new();
         for p0 in starts {
             let Some(r) = levenberg_marquardt(&mut f, &p0, 1e-6 * t_guess, &project, 60) else {
@@ -635,7 +632,7 @@ fn better_attempt(a: &Attempt, b: Option<&Attempt>) -> bool {
 /// target with no angle had a guess of 1 s, and a one-pulse answer over 10 s could not be found).
 pub fn time_guess(shooter: &mut Shooter) -> Result<f64, String> {
     let j = shooter.felt_inertia()?;
-    let (th, w) = (shooter.target_angle(), shooter.target_rate());
+    let (th, w) = (shooter.target_change(false), shooter.target_change(true));
     let t = (2.0 * (th * j / shooter.max_torque).sqrt()).max(w * j / shooter.max_torque);
     Ok(if t > 0.0 { t } else { 1.0 })
 }
@@ -670,11 +667,7 @@ fn collapsed(shooter: &mut Shooter, a: &Attempt) -> Result<Attempt, String> {
     // collapsed lengths on the target again (a profile that then misses keeps `a`).
     let amp = sign * shooter.max_torque;
     let (floor, cap) = (1e-9 * a.t_final, 10.0 * a.t_final);
-    let project = |p: &mut [f64]| {
-        for x in p.iter_mut() {
-            *x = x.clamp(floor, cap);
-        }
-    };
+    let project = clamped(floor, cap);
     let mut f = |p: &[f64]| shooter.miss(&switched_from_lengths(amp, p), p.iter().sum());
     let Some(r) = levenberg_marquardt(&mut f, &lengths, 1e-6 * a.t_final, &project, 60) else {
         return Ok(a.clone());
@@ -780,11 +773,7 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
             };
             let amp = c.sign * shooter.max_torque;
             let (floor, cap) = (1e-9 * t_guess, 10.0 * t_guess);
-            let project = |p: &mut [f64]| {
-                for x in p.iter_mut() {
-                    *x = x.clamp(floor, cap);
-                }
-            };
+            let project = clamped(floor, cap);
             let mut f = |p: &[f64]| shooter.miss(&switched_from_lengths(amp, p), p.iter().sum());
             let Some(r) = shortest_reaching(&mut f, &p, 1e-6 * t_guess, &project, 60) else {
                 break;
@@ -1570,11 +1559,7 @@ fn shortest_durations(
     let t_f = design.t_final;
     let (floor, cap) = (1e-9 * t_f, 10.0 * t_f);
     let nd = design.before.len() + 1 + design.after.len();
-    let project = |p: &mut [f64]| {
-        for x in p.iter_mut() {
-            *x = x.clamp(floor, cap);
-        }
-    };
+    let project = clamped(floor, cap);
     let all = design.params();
     let values = all[nd..].to_vec();
     let mut f = |p: &[f64]| {
