@@ -357,7 +357,8 @@ impl Pair for Dop853 {
     const STIFF_BOUND: f64 = 6.1;
 
     /// 0.8 of the bound, under the 5.97 of the largest half disk in DOP853's region (it leaves
-    /// the imaginary axis at 5.97 and the negative real one at 6.4).
+    /// the imaginary axis at 5.97 and the negative real one at 6.4;
+    /// `tests::the_stiffness_confirmation_bound_lies_inside_the_stability_region`).
     const STIFF_CONFIRM: f64 = 0.8 * 6.1;
 
     /// The combined estimate of DOP853: the 5th-order error weighted by the 3rd-order one.
@@ -434,5 +435,47 @@ impl Pair for Dop853 {
     fn accept(&mut self) {
         let (k0, rest) = self.k.split_at_mut(1);
         k0[0].copy_from_slice(&rest[N_STAGES - 1]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Dop853, Pair, A, B, N_STAGES};
+    use nalgebra::Complex;
+
+    /// DOP853's stability function `R(z) = 1 + z b^T (I - z A)^-1 1` at `z`, from the tableau.
+    fn stability(z: Complex<f64>) -> Complex<f64> {
+        // Stage values of `y' = lambda y` from y = 1, h lambda = z: g_i = 1 + z sum_j a_ij g_j.
+        let mut g = [Complex::new(0.0, 0.0); N_STAGES];
+        for i in 0..N_STAGES {
+            let mut acc = Complex::new(0.0, 0.0);
+            for &(_, j, a) in A.iter().filter(|e| e.0 == i) {
+                acc += g[j] * a;
+            }
+            g[i] = Complex::new(1.0, 0.0) + z * acc;
+        }
+        Complex::new(1.0, 0.0) + z * B.iter().map(|&(j, b)| g[j] * b).sum::<Complex<f64>>()
+    }
+
+    /// The bound under which the stiffness check sets a mark aside, `STIFF_CONFIRM` = 4.88, lies
+    /// inside DOP853's stability region on the whole left half disk of that radius, with room:
+    /// the region reaches 5.9 on the imaginary axis and beyond 6 on the negative real one, and
+    /// leaves it soon after (so the bound is not far below the region's edge either).
+    #[test]
+    fn the_stiffness_confirmation_bound_lies_inside_the_stability_region() {
+        let r = Dop853::STIFF_CONFIRM;
+        for k in 0..=180 {
+            let angle = std::f64::consts::FRAC_PI_2 * (1.0 + k as f64 / 180.0);
+            for m in 1..=100 {
+                let z = Complex::from_polar(r * m as f64 / 100.0, angle);
+                assert!(stability(z).norm() <= 1.0 + 1e-12, "|R({z})| > 1");
+            }
+        }
+        // The edge on the imaginary axis, between 5.9 and 6.0.
+        assert!(stability(Complex::new(0.0, 5.9)).norm() < 1.0);
+        assert!(stability(Complex::new(0.0, 6.0)).norm() > 1.0);
+        // The tableau is DOP853's: R agrees with exp(z) to 8th order near 0.
+        let z = Complex::new(-0.05, 0.03);
+        assert!((stability(z) - z.exp()).norm() < 1e-13);
     }
 }

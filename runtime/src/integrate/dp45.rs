@@ -183,3 +183,37 @@ impl Pair for Dp45 {
         k0[0].copy_from_slice(&rest[5]);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Complex;
+
+    /// DP45's stability function at `z`, from the tableau (stage values of `y' = lambda y` from
+    /// `y = 1`, `h lambda = z`).
+    fn stability(z: Complex<f64>) -> Complex<f64> {
+        let one = Complex::new(1.0, 0.0);
+        let g1 = one;
+        let g2 = one + z * (g1 * A21);
+        let g3 = one + z * (g1 * A31 + g2 * A32);
+        let g4 = one + z * (g1 * A41 + g2 * A42 + g3 * A43);
+        let g5 = one + z * (g1 * A51 + g2 * A52 + g3 * A53 + g4 * A54);
+        let g6 = one + z * (g1 * A61 + g2 * A62 + g3 * A63 + g4 * A64 + g5 * A65);
+        one + z * (g1 * A71 + g3 * A73 + g4 * A74 + g5 * A75 + g6 * A76)
+    }
+
+    /// Why the stiffness check keeps every DP45 mark (`STIFF_CONFIRM` 0): an undamped mode at
+    /// `h |lambda|` above about 1 grows, however small `h rho` is next to the test's 3.25.
+    #[test]
+    fn dp45_leaves_the_imaginary_axis_near_one() {
+        for y in [1.1, 1.5, 2.0, 3.0] {
+            let r = stability(Complex::new(0.0, y)).norm();
+            println!("|R({y} i)| = {r:.6}");
+            assert!(r > 1.0, "|R({y} i)| = {r}");
+        }
+        assert_eq!(Dp45::STIFF_CONFIRM, 0.0);
+        // The tableau is DP45's: R agrees with exp(z) to 5th order near 0.
+        let z = Complex::new(-0.01, 0.02);
+        assert!((stability(z) - z.exp()).norm() < 1e-13);
+    }
+}
