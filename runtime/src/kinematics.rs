@@ -71,7 +71,8 @@ pub fn theta_dot<T: Scalar>(
 ) -> Result<Vector3<T>, GimbalLock> {
     let (s2, c2) = theta.y.sin_cos();
     let (s3, c3) = theta.z.sin_cos();
-    if c2.re().abs() < GIMBAL_LOCK_COS {
+    // A traced formulation has no values to check: the generated code checks theta_2 itself.
+    if !T::TRACED && c2.re().abs() < GIMBAL_LOCK_COS {
         return Err(GimbalLock {
             theta_2: theta.y.re(),
         });

@@ -24,6 +24,10 @@ pub trait Scalar: RealField + Copy {
     /// Whether the scalar carries derivatives (`false` for `f64`: work that only matters for a
     /// derivative, such as a control law's sensitivity, is skipped).
     const DUAL: bool;
+    /// Whether the scalar records an expression graph instead of computing values (the
+    /// build-time generator's symbolic scalar): checks that read values (a singular attitude, a
+    /// deflection past its beam) are skipped, and the generated code makes them on its own.
+    const TRACED: bool = false;
     /// A constant (no derivative).
     fn c(v: f64) -> Self;
     /// The value (real part).
@@ -131,6 +135,34 @@ impl<const N: usize> Scalar for DualSVec64<N> {
     fn re(&self) -> f64 {
         self.re
     }
+}
+
+/// A scalar that the model's numbers of type `N` lift into: the formulation's constant data
+/// (masses, integrals, hinge points, axes) is held in `N`, and the assembly in scalar `T`
+/// reads it through [`Lift::num`]. On the generic path `N = f64` (for `T = f64` and the dual
+/// numbers of the Jacobians); the build-time generator traces the same assembly with `N = T`
+/// its symbolic scalar, so that the model's numbers are inputs of the generated code.
+pub trait Lift<N>: Scalar {
+    fn num(n: N) -> Self;
+}
+
+impl<T: Scalar> Lift<f64> for T {
+    #[inline]
+    fn num(n: f64) -> T {
+        T::c(n)
+    }
+}
+
+/// A 3-vector of numbers `N` in scalar `T`.
+#[inline]
+pub fn lift3n<N: Copy + nalgebra::Scalar, T: Lift<N>>(v: &Vector3<N>) -> Vector3<T> {
+    v.map(T::num)
+}
+
+/// A 3x3 matrix of numbers `N` in scalar `T`.
+#[inline]
+pub fn lift33n<N: Copy + nalgebra::Scalar, T: Lift<N>>(m: &Matrix3<N>) -> Matrix3<T> {
+    m.map(T::num)
 }
 
 /// A constant 3-vector in scalar `T`.

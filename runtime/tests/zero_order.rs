@@ -217,13 +217,13 @@ fn blockwise_rhs_equals_the_dense_form_of_eq_58() {
     sys.rhs(0.3, x.as_slice(), dx.as_mut_slice()).unwrap();
 
     let mut k = Kinematics0::new(n);
-    k.update(&sys.tree, x.as_slice());
-    let (t0, t0d, e0, e0d) = dense_t0(&sys.tree, &k);
+    k.update(&sys.eqs.tree, x.as_slice());
+    let (t0, t0d, e0, e0d) = dense_t0(&sys.eqs.tree, &k);
     let xu = &t0 * &x + &e0;
     let mut mm = DMatrix::zeros(12 * n, 12 * n);
     let mut cx = DVector::zeros(12 * n);
     for s in 0..n {
-        let sub = &sys.subs[s];
+        let sub = &sys.eqs.subs[s];
         let o = 12 * s;
         for i in 0..6 {
             mm[(o + i, o + i)] = 1.0;
@@ -261,9 +261,9 @@ fn blockwise_rhs_equals_the_dense_form_of_eq_58() {
     let h = 1e-6;
     let mut kp = Kinematics0::new(n);
     let mut km = Kinematics0::new(n);
-    kp.update(&sys.tree, (&x + &dx * h).as_slice());
-    km.update(&sys.tree, (&x - &dx * h).as_slice());
-    let fd = (dense_t0(&sys.tree, &kp).0 - dense_t0(&sys.tree, &km).0) / (2.0 * h);
+    kp.update(&sys.eqs.tree, (&x + &dx * h).as_slice());
+    km.update(&sys.eqs.tree, (&x - &dx * h).as_slice());
+    let fd = (dense_t0(&sys.eqs.tree, &kp).0 - dense_t0(&sys.eqs.tree, &km).0) / (2.0 * h);
     let e = (&fd - &t0d).amax() / t0d.amax();
     println!("T_0-dot vs finite difference: {e:.3e} relative");
     assert!(e < 1e-7, "{e}");

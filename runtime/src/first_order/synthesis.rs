@@ -262,7 +262,7 @@ fn zero_data_of<T: Scalar>(
     let mut wd = Vec::with_capacity(n);
     for s in 0..n {
         // V_s_dot = T_s0 x_dot + T_s0_dot x (V rows of eq. 55 differentiated).
-        k.v_row_blocks(&zero.tree, s, &mut blocks);
+        k.v_row_blocks(&zero.eqs.tree, s, &mut blocks);
         let mut a = k.t_dot_x_v[s];
         for (c, b) in &blocks {
             a += b * v3(&dx0[*c..]);

@@ -101,7 +101,7 @@ impl Totals {
         };
         Totals {
             form: fo.joints,
-            tree: fo.zero.tree.clone(),
+            tree: fo.zero.eqs.tree.clone(),
             bodies,
             n_bodies: n,
             n0: fo.zero.layout().dim(),

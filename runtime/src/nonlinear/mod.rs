@@ -819,12 +819,10 @@ impl Nonlinear {
         }
         // Held velocities: a clamped root (V_1 = omega_1 = 0), out-of-plane motion, and a
         // prescribed root spin, whose acceleration enters the free equations as a known input.
-        spin::hold(
-            &mut a_mat,
-            &mut b_vec,
-            &self.locked,
-            &self.held_accelerations(t),
-        );
+        let known: Vec<(usize, T)> = (self.held_accelerations(t).into_iter())
+            .map(|(i, a)| (i, T::c(a)))
+            .collect();
+        spin::hold(&mut a_mat, &mut b_vec, &self.locked, &known);
         Ok((a_mat, b_vec))
     }
 

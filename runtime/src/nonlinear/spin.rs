@@ -18,11 +18,11 @@ pub fn hold<T: Scalar>(
     a: &mut DMatrix<T>,
     b: &mut DVector<T>,
     locked: &[usize],
-    known: &[(usize, f64)],
+    known: &[(usize, T)],
 ) {
     for &(i, acc) in known {
-        if acc != 0.0 {
-            b.axpy(T::c(-acc), &a.column(i), T::one());
+        if acc != T::zero() {
+            b.axpy(-acc, &a.column(i), T::one());
         }
     }
     for &i in locked {
@@ -32,7 +32,7 @@ pub fn hold<T: Scalar>(
         b[i] = T::zero();
     }
     for &(i, acc) in known {
-        b[i] = T::c(acc);
+        b[i] = acc;
     }
 }
 

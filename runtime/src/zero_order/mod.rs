@@ -11,20 +11,12 @@ pub mod synthesis;
 
 use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::integrals::Integrals;
-use crate::kinematics::theta_dot;
+use crate::kinematics::{theta_dot, GimbalLock};
 use crate::model::{profile_breakpoints, Model, Profile, SpinProfile};
-use crate::scalar::{eps, seeded, Dual, Scalar, DUAL_WIDTH};
+use crate::scalar::{eps, lift3n, seeded, Dual, Lift, Scalar, DUAL_WIDTH};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 pub use substructure::Substructure0;
 pub use synthesis::{dense_t0, Kinematics0, Layout0, Tree};
-
-/// A torquer as the zero-order problem sees it.
-#[derive(Debug, Clone)]
-struct Torque0 {
-    body: usize,
-    axis: Vector3<f64>,
-    profile: Profile,
-}
 
 /// Full state of one body at one instant (body axes for V and omega).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,8 +40,11 @@ pub struct Work0<T: Scalar = f64> {
     /// The kinematics at the state of the last evaluation.
     pub kin: Kinematics0<T>,
     blocks: Vec<(usize, Matrix3<T>)>,
-    a_dyn: DMatrix<T>,
-    b_dyn: DVector<T>,
+    /// `T^T M T` of the last evaluation, held velocities replaced by identity rows.
+    pub a_dyn: DMatrix<T>,
+    /// `T^T [C x^u + B f - M T_dot x]` of the last evaluation, 0 (or the prescribed
+    /// acceleration) at the held velocities.
+    pub b_dyn: DVector<T>,
 }
 
 impl<T: Scalar> Work0<T> {
@@ -65,13 +60,149 @@ impl<T: Scalar> Work0<T> {
     }
 }
 
-/// The zero-order system of a model: constant data plus working memory sized once.
+/// The equations (57) of a scene: its tree, its bodies' zero-order data and its torquers' axes,
+/// with the model's numbers in `N` (`f64` on the generic path; the build-time generator's
+/// symbolic scalar when it traces [`Equations0::system`] into generated code, whose inputs the
+/// numbers then are, in the order of [`Equations0::map_numbers`]), and the velocities the scene
+/// holds.
+#[derive(Debug, Clone)]
+pub struct Equations0<N: Scalar = f64> {
+    pub tree: Tree<N>,
+    pub subs: Vec<Substructure0<N>>,
+    /// `(body, unit axis in body axes)` of each torquer: input `tau_i` is the moment
+    /// `axis_i tau_i` on that body.
+    pub torquers: Vec<(usize, Vector3<N>)>,
+    /// A fixed root (`fixed = true`) or a prescribed root rotation (`[[prescribed]]`): the
+    /// root's `V_1` and `omega_1` are held (indices in the dynamic block), at zero or, for a
+    /// prescribed rotation, `omega_1.z` with the profile's acceleration; as the nonlinear
+    /// solution holds them (`Nonlinear::locked`).
+    pub held: Vec<usize>,
+    /// The held velocity a prescribed rotation drives: its acceleration is the last `tau`.
+    pub prescribed: Option<usize>,
+}
+
+impl<N: Scalar> Equations0<N> {
+    /// Inputs `tau` of [`Self::system`]: one torque per torquer, then the prescribed
+    /// acceleration if there is one.
+    pub fn n_tau(&self) -> usize {
+        self.torquers.len() + usize::from(self.prescribed.is_some())
+    }
+
+    /// The same equations with every number of the model mapped by `f`, in one fixed order:
+    /// each body's mass, `S_s0` and `J_s0` (column-major), then each body's hinge point, then
+    /// each torquer's axis. The generated code takes the numbers in this order
+    /// (`flexmb_runtime::generated::Scene` fills them from the model).
+    pub fn map_numbers<M: Scalar>(&self, mut f: impl FnMut(N) -> M) -> Equations0<M> {
+        let subs = self.subs.iter().map(|s| s.map_numbers(&mut f)).collect();
+        let tree = self.tree.map_numbers(&mut f);
+        let torquers = (self.torquers.iter())
+            .map(|(b, a)| (*b, a.map(&mut f)))
+            .collect();
+        Equations0 {
+            tree,
+            subs,
+            torquers,
+            held: self.held.clone(),
+            prescribed: self.prescribed,
+        }
+    }
+
+    /// Eq. (57) short of its solve, in scalar `T`: the kinematic rows (31) into
+    /// `kin_rows[..3 + 3N]` (`R_dot_1`, `theta_dot_s`) and `T^T M T`, `T^T [C x^u + B f -
+    /// M T_dot x]` into `work.a_dyn`, `work.b_dyn`, at the state `x` for the inputs `tau`
+    /// ([`Self::n_tau`]); the held velocities get identity rows and their known accelerations.
+    /// `Err((s, _))`: body `s` is at `theta_2 = +-90 deg` (not checked when `T::TRACED`).
+    pub fn system<T: Lift<N>>(
+        &self,
+        x: &[T],
+        tau: &[T],
+        kin_rows: &mut [T],
+        work: &mut Work0<T>,
+    ) -> Result<(), (usize, GimbalLock)> {
+        let n = self.tree.len();
+        let lay = Layout0 { n_bodies: n };
+        let Work0 {
+            kin,
+            blocks,
+            a_dyn,
+            b_dyn,
+        } = work;
+        kin.update(&self.tree, x);
+        a_dyn.fill(T::zero());
+        b_dyn.fill(T::zero());
+        // Torquer moments on each body (body axes, N m): eqs. (25)-(26) for a torque.
+        let mut moments = vec![Vector3::<T>::zeros(); n];
+        for ((body, axis), &t) in self.torquers.iter().zip(tau) {
+            moments[*body] += lift3n::<N, T>(axis) * t;
+        }
+        let off = lay.v1();
+        let mut r_dot = Vector3::zeros();
+        for s in 0..n {
+            let sub = &self.subs[s];
+            let (v, w) = (kin.v[s], kin.omega[s]);
+            // Kinematic rows (31): R_dot_s = C_s^T V_s and theta_dot_s = D_s^-1 omega_s. The R
+            // rows of all bodies project onto R_1 through T^T (each adds C_s^T V_s - e_dot_s).
+            r_dot += kin.c[s].transpose() * v - kin.e_dot[s];
+            let th = theta_dot(&kin.theta[s], &w).map_err(|g| (s, g))?;
+            kin_rows[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
+            // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
+            let mut a = sub.dynamic_rhs(&v, &w, &Vector3::zeros(), &moments[s]);
+            let tdx = kin.t_dot_x_v[s];
+            let mm = sub.mass_matrix.map(T::num);
+            a -= mm.fixed_view::<6, 3>(0, 0) * tdx;
+            // Dynamic columns of T_s: the V-row blocks and the identity at omega_s.
+            kin.v_row_blocks(&self.tree, s, blocks);
+            let ws_col = lay.omega(s) - off;
+            let m_vv = mm.fixed_view::<3, 3>(0, 0);
+            let m_vw = mm.fixed_view::<3, 3>(0, 3);
+            let m_wv = mm.fixed_view::<3, 3>(3, 0);
+            let m_ww = mm.fixed_view::<3, 3>(3, 3);
+            let a_v = a.fixed_rows::<3>(0);
+            let a_w = a.fixed_rows::<3>(3);
+            // T_s^T M_s T_s and T_s^T a_s, block by block.
+            for (ci, bi) in blocks.iter() {
+                let i = ci - off;
+                let bit = bi.transpose();
+                for (cj, bj) in blocks.iter() {
+                    let j = cj - off;
+                    let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, j);
+                    blk += bit * m_vv * bj;
+                }
+                let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, ws_col);
+                blk += bit * m_vw;
+                let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, i);
+                blk += m_wv * bi;
+                let mut bb = b_dyn.fixed_rows_mut::<3>(i);
+                bb += bit * a_v;
+            }
+            let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, ws_col);
+            blk += m_ww;
+            let mut bb = b_dyn.fixed_rows_mut::<3>(ws_col);
+            bb += a_w;
+        }
+        if !self.held.is_empty() {
+            let known: Vec<(usize, T)> = self
+                .prescribed
+                .map(|i| (i, tau[self.torquers.len()]))
+                .into_iter()
+                .collect();
+            crate::nonlinear::spin::hold(a_dyn, b_dyn, &self.held, &known);
+        }
+        let r_dot = r_dot / T::c(n as f64);
+        kin_rows[lay.r1()..lay.r1() + 3].copy_from_slice(r_dot.as_slice());
+        Ok(())
+    }
+}
+
+/// The zero-order system of a model: its equations, the torquers' profiles, and working
+/// memory sized once.
 #[derive(Debug, Clone)]
 pub struct ZeroOrder {
     pub names: Vec<String>,
-    pub tree: Tree,
-    pub subs: Vec<Substructure0>,
-    torquers: Vec<Torque0>,
+    /// The equations (57) with the model's numbers.
+    pub eqs: Equations0,
+    /// Each torquer's profile (the same order as `eqs.torquers`).
+    profiles: Vec<Profile>,
     layout: Layout0,
     /// Midpoint of the current integration segment: inputs are evaluated on its piece.
     segment_mid: Option<f64>,
@@ -79,19 +210,13 @@ pub struct ZeroOrder {
     // Working memory of the `f64` right-hand side (sized once in `new`; taken out during an
     // evaluation).
     work: Option<Work0<f64>>,
-    moments: Vec<Vector3<f64>>,
-    /// A fixed root (`fixed = true`) or a prescribed root rotation (`[[prescribed]]`): the
-    /// root's `V_1` and `omega_1` are held (indices in the dynamic block), at zero or, for a
-    /// prescribed rotation, `omega_1.z` with the profile's acceleration; as the nonlinear
-    /// solution holds them (`Nonlinear::locked`).
-    held: Vec<usize>,
-    prescribed: Option<(usize, SpinProfile)>,
+    /// A prescribed root rotation's profile (its velocity is `eqs.prescribed`).
+    rotation: Option<SpinProfile>,
 }
 
-impl ZeroOrder {
-    /// Builds the zero-order system of `model` (eqs. 30-34 per body, the tree for 42-58).
-    pub fn new(model: &Model) -> ZeroOrder {
-        let n = model.bodies.len();
+impl Equations0 {
+    /// The equations (57) of `model` (eqs. 30-34 per body, the tree for 42-58).
+    pub fn new(model: &Model) -> Equations0 {
         let tree = Tree::new(
             model.bodies.iter().map(|b| b.parent).collect(),
             model.bodies.iter().map(|b| b.hinge).collect(),
@@ -101,42 +226,42 @@ impl ZeroOrder {
             .iter()
             .map(|b| Substructure0::new(&Integrals::of_body(b)))
             .collect();
-        let torquers: Vec<Torque0> = model
-            .torquers
-            .iter()
-            .map(|t| Torque0 {
-                body: t.body,
-                axis: t.axis,
-                profile: t.profile.clone(),
-            })
-            .collect();
-        let breakpoints = profile_breakpoints(
-            torquers.iter().map(|t| &t.profile),
-            model.prescribed.as_ref().map(|pr| &pr.rotation),
-        );
-        let layout = Layout0 { n_bodies: n };
+        let torquers = (model.torquers.iter()).map(|t| (t.body, t.axis)).collect();
+        let layout = Layout0 {
+            n_bodies: model.bodies.len(),
+        };
         let w0 = layout.omega(0) - layout.v1();
         let held = if model.root_held() {
             vec![0, 1, 2, w0, w0 + 1, w0 + 2]
         } else {
             Vec::new()
         };
-        let prescribed = model
-            .prescribed
-            .as_ref()
-            .map(|pr| (w0 + 2, pr.rotation.clone()));
-        ZeroOrder {
-            names: model.bodies.iter().map(|b| b.name.clone()).collect(),
+        Equations0 {
             tree,
             subs,
             torquers,
-            layout,
+            held,
+            prescribed: model.prescribed.as_ref().map(|_| w0 + 2),
+        }
+    }
+}
+
+impl ZeroOrder {
+    /// Builds the zero-order system of `model` (eqs. 30-34 per body, the tree for 42-58).
+    pub fn new(model: &Model) -> ZeroOrder {
+        let n = model.bodies.len();
+        let profiles: Vec<Profile> = model.torquers.iter().map(|t| t.profile.clone()).collect();
+        let rotation = model.prescribed.as_ref().map(|pr| pr.rotation.clone());
+        let breakpoints = profile_breakpoints(profiles.iter(), rotation.as_ref());
+        ZeroOrder {
+            names: model.bodies.iter().map(|b| b.name.clone()).collect(),
+            eqs: Equations0::new(model),
+            profiles,
+            layout: Layout0 { n_bodies: n },
             segment_mid: None,
             breakpoints,
             work: Some(Work0::new(n)),
-            moments: vec![Vector3::zeros(); n],
-            held,
-            prescribed,
+            rotation,
         }
     }
 
@@ -146,18 +271,15 @@ impl ZeroOrder {
 
     /// Unit axis (body axes) of torquer `i`.
     pub fn torquer_axis(&self, i: usize) -> Vector3<f64> {
-        self.torquers[i].axis
+        self.eqs.torquers[i].1
     }
 
     /// Replaces the profile of torquer `i` (index into `Model::torquers`), with its breakpoints;
     /// the maneuver design shoots with one system this way.
     pub fn set_profile(&mut self, i: usize, profile: Profile) {
-        self.torquers[i].profile = profile;
+        self.profiles[i] = profile;
         // A prescribed rotation's breakpoints stay (as in `new`).
-        self.breakpoints = profile_breakpoints(
-            self.torquers.iter().map(|t| &t.profile),
-            self.prescribed.as_ref().map(|(_, rotation)| rotation),
-        );
+        self.breakpoints = profile_breakpoints(self.profiles.iter(), self.rotation.as_ref());
     }
 
     /// The initial independent state from the model's `initial` tables.
@@ -191,22 +313,22 @@ impl ZeroOrder {
         self.segment_mid.unwrap_or(t)
     }
 
-    /// Torquer moment on each body at `t` (body axes, N m), into `self.moments`.
-    fn update_moments(&mut self, t: f64) {
+    /// The inputs `tau` of [`Equations0::system`] at `t`: each torquer's torque (N m), then a
+    /// prescribed rotation's acceleration (rad/s^2), on the current segment's piece.
+    pub fn tau(&self, t: f64) -> Vec<f64> {
         let t_ref = self.input_time(t);
-        for m in self.moments.iter_mut() {
-            *m = Vector3::zeros();
-        }
-        for tq in &self.torquers {
-            self.moments[tq.body] += tq.axis * tq.profile.value_on_piece(t, t_ref);
-        }
+        let mut tau: Vec<f64> = (self.profiles.iter())
+            .map(|p| p.value_on_piece(t, t_ref))
+            .collect();
+        tau.extend(self.rotation.iter().map(|r| r.acceleration(t, t_ref)));
+        tau
     }
 
     /// States of all bodies, `x^u = T_0 x^c + e_0` (eq. 55).
     pub fn body_states(&self, x: &[f64]) -> Vec<BodyState> {
-        let mut k = Kinematics0::new(self.tree.len());
-        k.update(&self.tree, x);
-        (0..self.tree.len())
+        let mut k = Kinematics0::new(self.eqs.tree.len());
+        k.update(&self.eqs.tree, x);
+        (0..self.eqs.tree.len())
             .map(|s| BodyState {
                 r: k.r[s],
                 theta: k.theta[s],
@@ -219,14 +341,14 @@ impl ZeroOrder {
 
     /// Total mass (kg).
     pub fn total_mass(&self) -> f64 {
-        self.subs.iter().map(|s| s.mass).sum()
+        self.eqs.subs.iter().map(|s| s.mass).sum()
     }
 
     /// Inertial position of the system's centre of mass (m).
     pub fn center_of_mass(&self, x: &[f64]) -> Vector3<f64> {
         let st = self.body_states(x);
         let mut acc = Vector3::zeros();
-        for (b, sub) in st.iter().zip(&self.subs) {
+        for (b, sub) in st.iter().zip(&self.eqs.subs) {
             acc += sub.mass * b.r + b.c.transpose() * sub.s0;
         }
         acc / self.total_mass()
@@ -236,7 +358,7 @@ impl ZeroOrder {
     pub fn linear_momentum(&self, x: &[f64]) -> Vector3<f64> {
         self.body_states(x)
             .iter()
-            .zip(&self.subs)
+            .zip(&self.eqs.subs)
             .map(|(b, sub)| b.c.transpose() * sub.momenta(&b.v, &b.omega).0)
             .sum()
     }
@@ -245,7 +367,7 @@ impl ZeroOrder {
     pub fn angular_momentum(&self, x: &[f64], about: &Vector3<f64>) -> Vector3<f64> {
         self.body_states(x)
             .iter()
-            .zip(&self.subs)
+            .zip(&self.eqs.subs)
             .map(|(b, sub)| {
                 let (p, h) = sub.momenta(&b.v, &b.omega);
                 (b.r - about).cross(&(b.c.transpose() * p)) + b.c.transpose() * h
@@ -257,7 +379,7 @@ impl ZeroOrder {
     pub fn kinetic_energy(&self, x: &[f64]) -> f64 {
         self.body_states(x)
             .iter()
-            .zip(&self.subs)
+            .zip(&self.eqs.subs)
             .map(|(b, sub)| sub.kinetic_energy(&b.v, &b.omega))
             .sum()
     }
@@ -265,18 +387,16 @@ impl ZeroOrder {
     /// Sum of the torquers' torques at `t`, inertial components (N m).
     pub fn applied_torque_inertial(&self, t: f64, x: &[f64]) -> Vector3<f64> {
         let st = self.body_states(x);
-        self.torquers
-            .iter()
-            .map(|tq| st[tq.body].c.transpose() * tq.axis * tq.profile.value(t))
+        (self.eqs.torquers.iter().zip(&self.profiles))
+            .map(|((body, axis), p)| st[*body].c.transpose() * axis * p.value(t))
             .sum()
     }
 
     /// Power of the torquers at `t` (W): `sum M . omega`.
     pub fn torque_power(&self, t: f64, x: &[f64]) -> f64 {
         let st = self.body_states(x);
-        self.torquers
-            .iter()
-            .map(|tq| (tq.axis * tq.profile.value(t)).dot(&st[tq.body].omega))
+        (self.eqs.torquers.iter().zip(&self.profiles))
+            .map(|((body, axis), p)| (axis * p.value(t)).dot(&st[*body].omega))
             .sum()
     }
 
@@ -287,9 +407,10 @@ impl ZeroOrder {
 
 impl ZeroOrder {
     /// Eq. (57) in scalar `T`, `x_dot = (T^T M T)^-1 T^T [C x^u + B f - M (T_dot x + e_dot)]`,
-    /// into `dx`, with the working memory `w` (its kinematics are left at `x`). The torquer
-    /// moments are those of the last [`Self::update_moments`]. Written once for the `f64`
-    /// right-hand side and the dual numbers of the perturbed solution's Jacobian.
+    /// into `dx`, with the working memory `w` (its kinematics are left at `x`): the torquers'
+    /// torques and a prescribed acceleration at `t` as `tau`, [`Equations0::system`], then the
+    /// solve. Written once for the `f64` right-hand side and the dual numbers of the perturbed
+    /// solution's Jacobian.
     fn assemble<T: Scalar>(
         &self,
         t: f64,
@@ -297,72 +418,14 @@ impl ZeroOrder {
         dx: &mut [T],
         work: &mut Work0<T>,
     ) -> Result<(), DynamicsError> {
-        let n = self.tree.len();
         let lay = self.layout;
-        let Work0 {
-            kin,
-            blocks,
-            a_dyn,
-            b_dyn,
-        } = work;
-        kin.update(&self.tree, x);
-        a_dyn.fill(T::zero());
-        b_dyn.fill(T::zero());
         let off = lay.v1();
-        let mut r_dot = Vector3::zeros();
-        for s in 0..n {
-            let sub = &self.subs[s];
-            let (v, w) = (kin.v[s], kin.omega[s]);
-            // Kinematic rows (31): R_dot_s = C_s^T V_s and theta_dot_s = D_s^-1 omega_s. The R
-            // rows of all bodies project onto R_1 through T^T (each adds C_s^T V_s - e_dot_s).
-            r_dot += kin.c[s].transpose() * v - kin.e_dot[s];
-            let th =
-                theta_dot(&kin.theta[s], &w).map_err(|g| self.err(t, g.message(&self.names[s])))?;
-            dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
-            // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
-            let mut a = sub.dynamic_rhs(&v, &w, &Vector3::zeros(), &self.moments[s]);
-            let tdx = kin.t_dot_x_v[s];
-            let mm = sub.mass_matrix.map(T::c);
-            a -= mm.fixed_view::<6, 3>(0, 0) * tdx;
-            // Dynamic columns of T_s: the V-row blocks and the identity at omega_s.
-            kin.v_row_blocks(&self.tree, s, blocks);
-            let ws_col = lay.omega(s) - off;
-            let m_vv = mm.fixed_view::<3, 3>(0, 0);
-            let m_vw = mm.fixed_view::<3, 3>(0, 3);
-            let m_wv = mm.fixed_view::<3, 3>(3, 0);
-            let m_ww = mm.fixed_view::<3, 3>(3, 3);
-            let a_v = a.fixed_rows::<3>(0);
-            let a_w = a.fixed_rows::<3>(3);
-            // T_s^T M_s T_s and T_s^T a_s, block by block.
-            for (ci, bi) in blocks.iter() {
-                let i = ci - off;
-                let bit = bi.transpose();
-                for (cj, bj) in blocks.iter() {
-                    let j = cj - off;
-                    let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, j);
-                    blk += bit * m_vv * bj;
-                }
-                let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, ws_col);
-                blk += bit * m_vw;
-                let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, i);
-                blk += m_wv * bi;
-                let mut bb = b_dyn.fixed_rows_mut::<3>(i);
-                bb += bit * a_v;
-            }
-            let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, ws_col);
-            blk += m_ww;
-            let mut bb = b_dyn.fixed_rows_mut::<3>(ws_col);
-            bb += a_w;
-        }
-        if !self.held.is_empty() {
-            let known = self
-                .prescribed
-                .as_ref()
-                .map(|(i, profile)| (*i, profile.acceleration(t, self.input_time(t))));
-            crate::nonlinear::spin::hold(a_dyn, b_dyn, &self.held, known.as_slice());
-        }
-        let r_dot = r_dot / T::c(n as f64);
-        dx[lay.r1()..lay.r1() + 3].copy_from_slice(r_dot.as_slice());
+        let tau = self.tau(t);
+        let tau: Vec<T> = tau.iter().map(|&v| T::c(v)).collect();
+        self.eqs
+            .system(x, &tau, dx, work)
+            .map_err(|(s, g)| self.err(t, g.message(&self.names[s])))?;
+        let Work0 { a_dyn, b_dyn, .. } = work;
         // NOTE: T^T M T is symmetric positive definite for positive masses and inertias; the
         // Cholesky factorization fails only for a degenerate model, which validation rejects.
         // On dual numbers the factor carries the derivative of the solve,
@@ -386,8 +449,7 @@ impl ZeroOrder {
         x: &[T],
         dx: &mut [T],
     ) -> Result<Work0<T>, DynamicsError> {
-        self.update_moments(t);
-        let mut work = Work0::new(self.tree.len());
+        let mut work = Work0::new(self.eqs.tree.len());
         self.assemble(t, x, dx, &mut work)?;
         Ok(work)
     }
@@ -405,11 +467,10 @@ impl Dynamics for ZeroOrder {
     /// Eq. (57): `x_dot = (T^T M T)^-1 T^T [C x^u + B f - M (T_dot x + e_dot)]`
     /// ([`ZeroOrder::assemble`] on `f64`, with the working memory sized once).
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), DynamicsError> {
-        self.update_moments(t);
         let mut work = self
             .work
             .take()
-            .unwrap_or_else(|| Work0::new(self.tree.len()));
+            .unwrap_or_else(|| Work0::new(self.eqs.tree.len()));
         let out = self.assemble(t, x, dx, &mut work);
         self.work = Some(work);
         out

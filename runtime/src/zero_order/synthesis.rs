@@ -19,22 +19,23 @@
 //! [`dense_t0`] builds the paper's full `T_0`, `T_0-dot`, `e_0` for checks and inspection.
 
 use crate::kinematics::{direction_cosines, skew};
-use crate::scalar::{lift3, v3, Scalar};
+use crate::scalar::{lift3n, v3, Lift, Scalar};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-/// The tree, as the synthesis needs it.
+/// The tree, as the synthesis needs it; its numbers (the hinge points) in `N` (see
+/// [`crate::scalar::Lift`]).
 #[derive(Debug, Clone)]
-pub struct Tree {
+pub struct Tree<N: Scalar = f64> {
     /// `parent[s]`, `None` for the root (index 0). Parents precede children.
     pub parent: Vec<Option<usize>>,
     /// Hinge point `L_ps` of body `s` on its parent, parent body axes (m).
-    pub hinge: Vec<Vector3<f64>>,
+    pub hinge: Vec<Vector3<N>>,
     /// For every body, the hinges from the root to it, as (parent, child) pairs, root first.
     pub path: Vec<Vec<(usize, usize)>>,
 }
 
-impl Tree {
-    pub fn new(parent: Vec<Option<usize>>, hinge: Vec<Vector3<f64>>) -> Tree {
+impl<N: Scalar> Tree<N> {
+    pub fn new(parent: Vec<Option<usize>>, hinge: Vec<Vector3<N>>) -> Tree<N> {
         let n = parent.len();
         let mut path: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
         for s in 0..n {
@@ -58,6 +59,15 @@ impl Tree {
 
     pub fn is_empty(&self) -> bool {
         self.parent.is_empty()
+    }
+
+    /// The same tree with its numbers mapped by `f`, in the order of [`Self::numbers`].
+    pub fn map_numbers<M: Scalar>(&self, f: &mut impl FnMut(N) -> M) -> Tree<M> {
+        Tree {
+            parent: self.parent.clone(),
+            hinge: self.hinge.iter().map(|h| h.map(&mut *f)).collect(),
+            path: self.path.clone(),
+        }
     }
 }
 
@@ -123,7 +133,10 @@ impl<T: Scalar> Kinematics0<T> {
     }
 
     /// Evaluates eqs. (43)-(45) and the time derivatives of `T_s0` and `e_s0` at `x^c`.
-    pub fn update(&mut self, tree: &Tree, x: &[T]) {
+    pub fn update<N: Scalar>(&mut self, tree: &Tree<N>, x: &[T])
+    where
+        T: Lift<N>,
+    {
         let lay = Layout0 {
             n_bodies: tree.len(),
         };
@@ -145,7 +158,7 @@ impl<T: Scalar> Kinematics0<T> {
             let mut e_dot = Vector3::zeros();
             let mut tdx = cs1_dot * v1;
             for &(j, k) in &tree.path[s] {
-                let l = lift3::<T>(&tree.hinge[k]);
+                let l = lift3n::<N, T>(&tree.hinge[k]);
                 let cj = self.c[j];
                 let wj = self.omega[j];
                 r += cj.transpose() * l;
@@ -166,7 +179,14 @@ impl<T: Scalar> Kinematics0<T> {
 
     /// The non-zero 3x3 blocks of the V rows of `T_s0` (47b) for body `s`, as
     /// `(column of x^c, block)`: `C_s1` at `V_1`, `-C_sj L~_jk` at `omega_j`.
-    pub fn v_row_blocks(&self, tree: &Tree, s: usize, out: &mut Vec<(usize, Matrix3<T>)>) {
+    pub fn v_row_blocks<N: Scalar>(
+        &self,
+        tree: &Tree<N>,
+        s: usize,
+        out: &mut Vec<(usize, Matrix3<T>)>,
+    ) where
+        T: Lift<N>,
+    {
         let lay = Layout0 {
             n_bodies: tree.len(),
         };
@@ -175,7 +195,7 @@ impl<T: Scalar> Kinematics0<T> {
         out.push((lay.v1(), cs * self.c[0].transpose()));
         for &(j, k) in &tree.path[s] {
             let csj = cs * self.c[j].transpose();
-            out.push((lay.omega(j), -csj * skew(&lift3::<T>(&tree.hinge[k]))));
+            out.push((lay.omega(j), -csj * skew(&lift3n::<N, T>(&tree.hinge[k]))));
         }
     }
 }
