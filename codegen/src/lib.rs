@@ -17,6 +17,8 @@
 pub mod emit;
 pub mod python;
 pub mod scene;
+pub mod trace;
+pub mod traced;
 
 use flexmb_runtime::generated::source_hash;
 use flexmb_runtime::model::{Model, ModelError};

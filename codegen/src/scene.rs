@@ -74,6 +74,14 @@ fn zeroed(model: &Model, n_pos: usize, locked: &[usize]) -> Vec<usize> {
     z
 }
 
+/// State entries of the zero-order solution its generated code replaces by the constant 0.
+pub fn zeroed_zero(model: &Model) -> Vec<usize> {
+    let pr = model.prescribed.as_ref().map(|_| ZERO_ORDER_PRESCRIBED);
+    let locked = zero_order_locked(model);
+    let moving: Vec<usize> = locked.into_iter().filter(|&i| Some(i) != pr).collect();
+    zeroed(model, 3 + 3 * model.bodies.len(), &moving)
+}
+
 /// The JSON description of a model's scene (both solutions).
 pub fn describe(model: &Model) -> Value {
     let nl = Nonlinear::new(model);
@@ -82,15 +90,12 @@ pub fn describe(model: &Model) -> Value {
     let lay = &nl.layout;
     let locked_zero = zero_order_locked(model);
     // A prescribed rate is held (its acceleration given), not zero: the code reads it.
-    let (pr_nl, pr_zero) = match &nl.prescribed {
-        Some((i, _)) => (Some(*i), Some(ZERO_ORDER_PRESCRIBED)),
-        None => (None, None),
-    };
+    let pr_nl = nl.prescribed.as_ref().map(|(i, _)| *i);
     let moving = |locked: &[usize], pr: Option<usize>| -> Vec<usize> {
         locked.iter().copied().filter(|&i| Some(i) != pr).collect()
     };
     let zeroed_nonlinear = zeroed(model, lay.n_pos(), &moving(&nl.locked, pr_nl));
-    let zeroed_zero = zeroed(model, 3 + 3 * lay.n_bodies, &moving(&locked_zero, pr_zero));
+    let zeroed_zero = zeroed_zero(model);
     let bodies: Vec<Value> = nl
         .subs
         .iter()

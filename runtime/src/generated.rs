@@ -23,6 +23,7 @@ use crate::nonlinear::Nonlinear;
 use crate::solution::{actuator_law, Options, Solution, SolutionKind};
 use std::sync::Arc;
 
+pub mod numbers;
 pub mod perturbed;
 
 /// The velocity (index within the velocity block, the same in the nonlinear and the

@@ -6,7 +6,7 @@
 
 use crate::integrals::Integrals;
 use crate::kinematics::skew;
-use crate::scalar::{lift3n, lift33n, Lift, Scalar};
+use crate::scalar::{lift33n, lift3n, Lift, Scalar};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// The constant zero-order data of one substructure, in numbers `N` (see
@@ -73,7 +73,6 @@ impl<N: Scalar> Substructure0<N> {
         let ang = -s.cross(&w.cross(v)) - w.cross(&(lift33n::<N, T>(&self.j0) * w)) + moment;
         Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
     }
-
 }
 
 impl Substructure0 {
