@@ -42,7 +42,7 @@ fn rhs(
     for (u, g) in force.iter_mut().zip(gain) {
         *u *= -g;
     }
-    scene::eqs18_19_nonlinear(x, tau, &force, &mut w.kin, &mut w.mass, &mut w.rhs);
+    scene::eqs18_19_nonlinear(x, tau, &force, &[], &mut w.kin, &mut w.mass, &mut w.rhs);
     scene::ldlt_solve_nonlinear(&mut w.mass, &mut w.rhs)?;
     dx[..N_POS].copy_from_slice(&w.kin);
     dx[N_POS..].fill(0.0);

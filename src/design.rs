@@ -397,7 +397,8 @@ pub fn run(args: &DesignArgs) -> Result<()> {
                 "generated zero-order scene".to_string(),
             ),
             // Asked for by name: as `flexmb simulate --path generated`, an error, before the
-            // design (the vibration's scene comes from the same file, so it has one too).
+            // design. (The zero order's code serves any file of its structure; the vibration's
+            // scene, nonlinear or perturbed, may still fall back to the generic path.)
             Err(why) if args.path.is_some() => bail!("{}: {why}", args.model.display()),
             Err(why) => (
                 generic,

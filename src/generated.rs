@@ -2,7 +2,7 @@
 //! `OUT_DIR`, and the registry that finds one by model name and solution.
 
 use flexmb_runtime::dynamics::Dynamics;
-use flexmb_runtime::generated::{scene_key, source_hash, SceneFactory};
+use flexmb_runtime::generated::{numbers, scene_key, source_hash, SceneFactory};
 use flexmb_runtime::model::{FirstOrderForm, Model};
 use flexmb_runtime::solution::{Options, SolutionKind};
 
@@ -129,6 +129,9 @@ fn factory_for(
     kind: SolutionKind,
     opts: &Options,
 ) -> Result<&'static (dyn SceneFactory + Sync), String> {
+    if kind == SolutionKind::Zero {
+        return zero_factory_for(model, text);
+    }
     let found = match kind {
         SolutionKind::Perturbed => find_perturbed(
             &model.name,
@@ -163,6 +166,49 @@ fn factory_for(
         ));
     }
     Ok(f)
+}
+
+/// The generated zero-order code that serves `model` (read from `text`), or why there is none.
+/// It takes the model's numbers as inputs, so it serves any model of its structure
+/// ([`numbers::zero_order_structure`]), whatever the file's name or place: the code generated
+/// from the model of the same name first, then any other of the same structure.
+fn zero_factory_for(
+    model: &Model,
+    text: &str,
+) -> Result<&'static (dyn SceneFactory + Sync), String> {
+    let same_name = find_solution(&model.name, SolutionKind::Zero);
+    if let Some(f) = same_name {
+        if source_hash(text) == f.source_hash() || zero_difference(f, model).is_none() {
+            return Ok(f);
+        }
+    }
+    if let Some(f) = (ZERO.iter().copied()).find(|f| zero_difference(*f, model).is_none()) {
+        return Ok(f);
+    }
+    Err(match same_name {
+        Some(f) => format!(
+            "the generated zero-order code for model `{}` was built from {}, whose structure \
+             differs from {}'s: {}; put this file in models/ and rebuild{USE_GENERIC}",
+            model.name,
+            f.source(),
+            model.source.display(),
+            zero_difference(f, model).unwrap_or_default()
+        ),
+        None => format!(
+            "no generated zero-order code has the structure of model `{}` (its tree, root, \
+             planarity, torquers' bodies and which of its numbers are zero); put its file in \
+             models/ and rebuild (`cargo build --release`){USE_GENERIC}",
+            model.name
+        ),
+    })
+}
+
+/// What keeps the generated zero-order code of `f` off `model` (`None`: it serves it).
+fn zero_difference(f: &(dyn SceneFactory + Sync), model: &Model) -> Option<String> {
+    match Model::from_str(f.model_text(), f.source()) {
+        Ok(built) => numbers::zero_order_difference(&built, model),
+        Err(e) => Some(format!("its model file no longer reads ({e})")),
+    }
 }
 
 /// Whether the code of `f` serves `model`, a file whose text differs from the one it was built

@@ -466,6 +466,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                     let served = if flexmb_runtime::generated::source_hash(&text) == f.source_hash()
                     {
                         ""
+                    } else if kind == SolutionKind::Zero {
+                        ", a model of the same structure: the code takes this file's numbers as \
+                         inputs"
                     } else {
                         ", which this file differs from only in what runs take from the file: \
                          run settings, profiles, control"
@@ -1167,6 +1170,10 @@ pub fn check(path: &Path) -> Result<()> {
             SolutionKind::Nonlinear => "nonlinear".to_string(),
         };
         match flexmb::generated::code_for(&model, &text, kind, None) {
+            // The structure that serves this file, where it is another file's.
+            Ok(f) if flexmb_runtime::generated::source_hash(&text) != f.source_hash() => {
+                have.push(format!("{name} (the code built from {})", f.source()))
+            }
             Ok(_) => have.push(name),
             Err(e) => why.push((name, flexmb::generated::reason_only(&e).to_string())),
         }

@@ -802,14 +802,38 @@ fn perturbed_with_compare_nonlinear_reports_the_difference() {
 #[test]
 fn control_and_design_with_path_generated_need_the_code() {
     let dir = tempfile::tempdir().unwrap();
-    for (cmd, file, name) in [
-        (
-            "control",
-            "models/control/three_beam_lqr.toml",
-            "three_beam_lqr",
-        ),
-        ("design", "models/three_beam.toml", "three_beam"),
-    ] {
+    // `design` runs on the zero order, whose code serves any file of its structure: a renamed
+    // copy designs on the generated path. `control` needs the perturbed and nonlinear code,
+    // which is the model's of the same name.
+    let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    let model = dir.path().join("design.toml");
+    std::fs::write(
+        &model,
+        text.replacen("name = \"three_beam\"", "name = \"elsewhere\"", 1),
+    )
+    .unwrap();
+    let o = flexmb()
+        .args([
+            "design",
+            model.to_str().unwrap(),
+            "--path",
+            "generated",
+            "--out",
+        ])
+        .arg(dir.path().join("design"))
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && out.contains("generated zero-order scene"),
+        "{out}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for (cmd, file, name) in [(
+        "control",
+        "models/control/three_beam_lqr.toml",
+        "three_beam_lqr",
+    )] {
         let text = std::fs::read_to_string(root().join(file)).unwrap();
         let renamed = text.replacen(&format!("name = \"{name}\""), "name = \"elsewhere\"", 1);
         assert_ne!(text, renamed, "{file} names its model `{name}`");
@@ -913,15 +937,78 @@ fn check_says_which_solutions_have_generated_code_for_the_file() {
         text.replacen("density = 2700.0", "density = 2701.0", 1),
     )
     .unwrap();
+    // The zero order takes the numbers as inputs: the shipped code serves it, and check says
+    // whose code it is; the other solutions have their numbers built in.
     let edited = check(&copy);
     assert!(
         edited.contains(
-            "generic path only for zero, perturbed (paper's form), nonlinear: the generated \
-             code for model `three_beam` was built from models/three_beam.toml, which differs"
-        ) && edited.contains("in what the code is built from")
-            && !edited.contains("generated code (what"),
+            "generated code (what `simulate` steps without --path): zero (the code built from \
+             models/three_beam.toml)"
+        ) && edited.contains(
+            "generic path only for perturbed (paper's form), nonlinear: the generated code for \
+             model `three_beam` was built from models/three_beam.toml, which differs"
+        ) && edited.contains("in what the code is built from"),
         "{edited}"
     );
+    // A hinge moved to the beam's origin makes a number zero: another structure, named.
+    std::fs::write(&copy, text.replacen("hinge_xi = 0.5", "hinge_xi = 0.0", 1)).unwrap();
+    let moved = check(&copy);
+    assert!(
+        moved.contains("generic path only for zero")
+            && moved.contains("is zero here and nonzero in the code's model"),
+        "{moved}"
+    );
+}
+
+/// A copy of the three-beam model with other numbers and another name, in a folder of its
+/// own: `simulate --solution zero --path generated` runs it on the shipped code (no rebuild:
+/// the binary was built before the copy existed), says so, and writes the states the generic
+/// path writes for the same copy, at the same fixed steps.
+#[test]
+fn a_numbers_only_copy_runs_on_the_generated_zero_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    let copy = dir.path().join("my_beams.toml");
+    std::fs::write(&copy, common::with_other_numbers(&text, 4242)).unwrap();
+    let run = |path: &str| {
+        let out = dir.path().join(path);
+        let o = flexmb()
+            .arg("simulate")
+            .arg(&copy)
+            .args(["--solution", "zero", "--path", path, "--integrator", "rk4"])
+            .args(["--dt", "1e-3", "--t-end", "3", "--no-plots", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(
+            o.status.success(),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        (stdout, read_csv(&out.join("states.csv")))
+    };
+    let (said, (names, generated)) = run("generated");
+    // (three_beam.toml's structure, whose module the control models share: any of them)
+    assert!(
+        said.contains("path: generated (the code built from models/")
+            && said.contains("three_beam")
+            && said.contains(
+                ".toml, a model of the same structure: the code takes this file's numbers as \
+                 inputs"
+            ),
+        "{said}"
+    );
+    let (_, (names_generic, generic)) = run("generic");
+    assert_eq!(names, names_generic);
+    assert_eq!(generated.len(), generic.len());
+    let mut worst = 0.0f64;
+    for (a, b) in generated.iter().zip(&generic) {
+        for (x, y) in a.iter().zip(b) {
+            worst = worst.max((x - y).abs() / y.abs().max(1.0));
+        }
+    }
+    assert!(worst < 1e-9, "generated vs generic states: {worst:.2e}");
 }
 
 /// Runs the three-beam model on the generated path and checks that it wrote its states; its

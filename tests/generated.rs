@@ -432,7 +432,7 @@ fn operation_counts_and_scene_pruning() {
 /// of flexmb-core (another algorithm) on the scene's own mass matrix at random states, and its
 /// pivot check: a matrix made indefinite at row `k` fails at row `k`.
 macro_rules! check_solve {
-    ($m:ident, $system:ident, $solve:ident, $x:ident, $pos:ident, $tri:ident, $free:ident, $act:expr) => {{
+    ($m:ident, $system:ident, $solve:ident, $x:ident, $pos:ident, $tri:ident, $free:ident, $act:expr, $params:expr) => {{
         use flexmb::generated::$m as scene;
         let (n_bodies, n_pos) = (scene::N_BODIES, scene::$pos);
         let mut worst = 0.0f64;
@@ -442,7 +442,7 @@ macro_rules! check_solve {
                 ([0.0; scene::$pos], [0.0; scene::$tri], [0.0; scene::$free]);
             let tau = [1.0; scene::N_TAU];
             let gain = [0.5; $act];
-            scene::$system(&x, &tau, &gain, &mut kin, &mut mass, &mut rhs);
+            scene::$system(&x, &tau, &gain, $params, &mut kin, &mut mass, &mut rhs);
             let (mut m2, mut r2) = (mass, rhs);
             flexmb_core::linalg::cholesky_solve_packed_inplace(&mut m2, &mut r2).unwrap();
             let m0 = mass;
@@ -482,7 +482,8 @@ macro_rules! check_both_solves {
             N_POS,
             N_TRI,
             N_FREE,
-            flexmb::generated::$m::N_ACT
+            flexmb::generated::$m::N_ACT,
+            &[]
         );
         check_solve!(
             $m,
@@ -492,7 +493,8 @@ macro_rules! check_both_solves {
             N0_POS,
             N0_TRI,
             N0_FREE,
-            0
+            0,
+            &scene::ZERO_PARAMS
         );
     };
 }
@@ -841,4 +843,48 @@ fn the_stiff_beam_against_its_exact_solution() {
         eq < 1e-10 && ep < 1e-10 && worst < 1e-8,
         "etdrk4: {eq:e} {ep:e} {worst:e}"
     );
+}
+
+/// The generated zero order takes the model's numbers as inputs: every shipped model with
+/// other numbers and another name (`common::with_other_numbers`), read from a folder outside
+/// models/, runs on the code built from the shipped file, and equals the generic zero order
+/// of the copy at random states. No rebuild: this binary was built before the copies existed.
+#[test]
+fn numbers_only_copies_run_on_the_generated_zero_order() {
+    let dir = tempfile::tempdir().unwrap();
+    for (k, path) in shipped_model_files().into_iter().enumerate() {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let copy = common::with_other_numbers(&text, 900 + k as u64);
+        let file = dir.path().join(path.file_name().unwrap());
+        std::fs::write(&file, &copy).unwrap();
+        let model = Model::from_file(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        let shipped = Model::from_str(&text, "shipped").unwrap();
+        assert_ne!(
+            flexmb_runtime::generated::numbers::zero_order(&model),
+            flexmb_runtime::generated::numbers::zero_order(&shipped),
+            "{}: the copy has other numbers",
+            path.display()
+        );
+        let opts = Options::default();
+        let mut gen = flexmb::generated::dynamics_for(&model, &copy, SolutionKind::Zero, &opts)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut generic =
+            flexmb_runtime::solution::Solution::new(&model, SolutionKind::Zero, &opts).dynamics;
+        let np = 3 + 3 * model.bodies.len();
+        let locked = zero_order_locked(&model);
+        let mut worst = 0.0f64;
+        for seed in 300..310 {
+            let t = 0.37 * (seed - 300) as f64;
+            let x = random_scene_state(&model, np, &locked, seed);
+            let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+            generic.rhs(t, &x, &mut d1).unwrap();
+            gen.rhs(t, &x, &mut d2).unwrap();
+            worst = worst.max(rel_inf(&d2, &d1));
+        }
+        assert!(worst < 1e-12, "{}: {worst:.2e}", path.display());
+        println!(
+            "{} with other numbers, zero order: worst relative difference {worst:.2e}",
+            model.name
+        );
+    }
 }

@@ -889,8 +889,14 @@ fn implicit_methods_on_the_generated_nonlinear_lqr_use_the_generated_jacobian() 
             Some(flexmb_runtime::dynamics::JacobianKind::FiniteDifferences)
         );
         assert!(sa.jacobian_evals >= 1);
+        // The differences cost n + 1 rhs per Jacobian, the generated Jacobian none; but with a
+        // few Jacobians per run that saving is smaller than the scatter of the Newton
+        // iterations between two runs whose step sequences the saturating law makes differ
+        // (round-off apart). So: no more rhs than the differences' run spends outside its
+        // Jacobians, within that scatter (2 %).
+        let differences = (sb.jacobian_evals * (x0.len() + 1)) as f64;
         assert!(
-            sa.rhs_evals < sb.rhs_evals,
+            sa.rhs_evals as f64 <= 1.02 * (sb.rhs_evals as f64 - differences),
             "{method:?}: {} rhs with the generated Jacobian, {} with finite differences",
             sa.rhs_evals,
             sb.rhs_evals

@@ -2,10 +2,12 @@
 
 Reads the scene description JSON written by the `flexmb-codegen` crate (sizes, tree, hinge
 points, the constant substructure integrals, Phi/Psi at hinges, actuators and torquers, locked
-velocities) on stdin; writes on stdout, as JSON, the instruction lists of the CasADi Functions
+velocities, and the graphs the crate traced from the runtime's formulation) on stdin; writes on
+stdout, as JSON, the instruction lists of the CasADi Functions
 
-    eqs18_19_nonlinear(x, tau, force) -> (kin, mass, rhs)
-    eq57_zero_order(x, tau, force) -> (kin, mass, rhs)
+    eqs18_19_nonlinear(x, tau, force, params) -> (kin, mass, rhs)      (params empty)
+    eq57_zero_order(x, tau, force, params) -> (kin, mass, rhs)         (traced)
+    eq57_zero_order_params(numbers) -> (params)                        (traced)
     eq87_velocity_sensors(p) -> (velocity)
 
 
@@ -18,10 +20,15 @@ the actuator force amplitudes (N, one per actuator): the control law runs in the
 `d_i^T Phi_i p` of each actuator from the elastic rates `p` (the tail of every state layout).
 
 The zero-order function is the same triple for the rigid-body maneuver, eq. (57), on the state
-`[R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a) with the undeformed integrals.
+`[R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a) with the undeformed integrals. It holds
+no physics here: the generator ran the runtime's `Equations0::system` on its symbolic scalar
+with the model's numbers as inputs, and `traced_function` rebuilds that graph in CasADi.
+`eq57_zero_order_params` computes, once per model, what the graph computes from the numbers
+alone (`params`), so that a model of the same structure runs the same code with its numbers.
 
-It mirrors `runtime/src/nonlinear/{mod,substructure}.rs` and `runtime/src/zero_order/` line by
-line (the generic references). Scene-specific pruning: the state entries the scene holds at zero
+The other functions mirror `runtime/src/nonlinear/{mod,substructure}.rs` and
+`runtime/src/first_order/` line by line (the generic references), with the scene's numbers as
+constants, until they too are traced. Scene-specific pruning: the state entries the scene holds at zero
 (locked velocities; for a planar scene also the out-of-plane positions `R_z`, `theta_1`,
 `theta_2`) are replaced by the constant 0 before the expansion, so the generated code neither
 reads them nor computes with them; CasADi's SX simplification removes the structural zeros that
@@ -205,82 +212,33 @@ def with_prescribed(scene, a_mat, b_vec, tau, key):
     return b_vec - a_mat[:, i] * tau[tau.shape[0] - 1]
 
 
-def expand_zero(scene):
-    """Eq. (57) of the scene: kinematic rows (31), `T^T M T` and `T^T [C x^u + B f - M T_dot x]`
-    on the free velocities (Kinematics0::update, ZeroOrder::rhs)."""
-    n_b = scene["n_bodies"]
-    np_ = 3 + 3 * n_b
-    x_in = ca.SX.sym("x", 2 * np_)
-    x = held_at_zero(x_in, scene["zeroed"]["zero"])
-    tau = tau_symbol(scene)
-    force = ca.SX.sym("force", 0)
-    theta = lambda s: 3 + 3 * s
-    omega = lambda s: np_ + 3 + 3 * s
-    parent = scene["parent"]
-    path = []
-    for s in range(n_b):
-        path.append([] if parent[s] is None else path[parent[s]] + [(parent[s], s)])
-    c, trig, w = [], [], []
-    for s in range(n_b):
-        cs, tr = direction_cosines(x[theta(s): theta(s) + 3])
-        c.append(cs)
-        trig.append(tr)
-        w.append(x[omega(s): omega(s) + 3])
-    v1 = x[np_: np_ + 3]
-    moments = [ca.SX.zeros(3, 1) for _ in range(n_b)]
-    for i, tq in enumerate(scene["torquers"]):
-        moments[tq["body"]] = moments[tq["body"]] + vec(tq["axis"]) * tau[i]
-    a_mat = ca.SX.zeros(np_, np_)
-    b_vec = ca.SX.zeros(np_, 1)
-    for s in range(n_b):
-        bd = scene["bodies"][s]
-        cs, ws = c[s], w[s]
-        cs1 = ca.mtimes(cs, c[0].T)
-        cs1_dot = -ca.mtimes(skew(ws), cs1) + ca.mtimes(cs1, skew(w[0]))
-        v = ca.mtimes(cs1, v1)
-        tdx = ca.mtimes(cs1_dot, v1)
-        # The translational rows of T_s as C_s1 U_s, U_s in the root's axes (C_1j = C_1 C_j^T,
-        # the identity for j = root), so that T_s^T M_s T_s needs C_s1 only in its coupling.
-        u = ca.SX.zeros(3, np_)
-        u[0:3, 0:3] = ca.SX.eye(3)
-        for (j, k) in path[s]:
-            l = vec(scene["hinge"][k])
-            csj = ca.mtimes(cs, c[j].T)
-            csj_dot = -ca.mtimes(skew(ws), csj) + ca.mtimes(csj, skew(w[j]))
-            wl = cross(w[j], l)
-            v = v + ca.mtimes(csj, wl)
-            tdx = tdx + ca.mtimes(csj_dot, wl)
-            col = 3 + 3 * j
-            c1j = ca.SX.eye(3) if j == 0 else ca.mtimes(c[0], c[j].T)
-            u[0:3, col: col + 3] = u[0:3, col: col + 3] - ca.mtimes(c1j, skew(l))
-        sel = ca.SX.zeros(3, np_)
-        sel[0:3, 3 + 3 * s: 6 + 3 * s] = ca.SX.eye(3)
-        m, s0, j0 = bd["mass"], vec(bd["s0"]), mat(bd["j0"], 3, 3)
-        st = skew(s0)
-        mm = ca.SX.zeros(6, 6)
-        mm[0:3, 0:3] = ca.SX.eye(3) * m
-        mm[0:3, 3:6] = st.T
-        mm[3:6, 0:3] = st
-        mm[3:6, 3:6] = j0
-        lin = -m * cross(ws, v) + cross(ws, cross(s0, ws))
-        ang = -cross(s0, cross(ws, v)) - cross(ws, ca.mtimes(j0, ws)) + moments[s]
-        a = ca.vertcat(lin, ang) - ca.mtimes(mm[:, 0:3], tdx)
-        a_mat, b_vec = project_body(a_mat, b_vec, m, cs1, u, mm[0:3, 3:6], mm[3:6, 3:6], sel, a)
-    kin = [None] * np_
-    # NOTE: every body's R rows project to C_s^T V_s - e_dot_s = C_1^T V_1 (eqs. 43b, 45b).
-    r1 = ca.mtimes(c[0].T, v1)
-    for i in range(3):
-        kin[i] = r1[i]
-    for s in range(n_b):
-        s2, c2, s3, c3 = trig[s]
-        ws = w[s]
-        t1 = (c3 * ws[0] - s3 * ws[1]) / c2
-        kin[theta(s)] = t1
-        kin[theta(s) + 1] = s3 * ws[0] + c3 * ws[1]
-        kin[theta(s) + 2] = ws[2] - s2 * t1
-    b_vec = with_prescribed(scene, a_mat, b_vec, tau, "zero")
-    return packed_function("eq57_zero_order", x_in, tau, force, kin, a_mat, b_vec,
-                           scene["locked_zero"])
+def traced_function(t):
+    """The CasADi Function of a function the generator traced from the runtime's formulation
+    (`flexmb-codegen`'s `traced.rs`): the graph `t["graph"]` (nodes `[id, op, operands...]`,
+    operands first; an input node is `[id, "input", slot, index]`) rebuilt on SX symbols for
+    the inputs `t["inputs"]` of sizes `t["sizes"]`, its outputs `t["outputs"]` after CSE.
+    No physics here: the equations are the runtime's."""
+    ins = [ca.SX.sym(n, k) for n, k in zip(t["inputs"], t["sizes"])]
+    val = {}
+    unary = {"neg": lambda a: -a, "sin": ca.sin, "cos": ca.cos, "sqrt": ca.sqrt}
+    binary = {"add": lambda a, b: a + b, "sub": lambda a, b: a - b,
+              "mul": lambda a, b: a * b, "div": lambda a, b: a / b}
+    for node in t["graph"]["ops"]:
+        i, op = node[0], node[1]
+        if op == "const":
+            val[i] = ca.SX(node[2])
+        elif op == "input":
+            val[i] = ins[node[2]][node[3]]
+        elif op in unary:
+            val[i] = unary[op](val[node[2]])
+        elif op in binary:
+            val[i] = binary[op](val[node[2]], val[node[3]])
+        else:
+            raise SystemExit(f"expand.py: traced operation `{op}` is not known")
+    outs = [ca.vertcat(*[val[k] for k in o]) if o else ca.SX.zeros(0, 1)
+            for o in t["graph"]["outputs"]]
+    outs = ca.cse([ca.sparsify(o) for o in outs])
+    return ca.Function(t["name"], ins, outs, t["inputs"], t["outputs"])
 
 
 def expand(scene):
@@ -292,8 +250,10 @@ def expand(scene):
     force = ca.SX.sym("force", len(scene["actuators"]))
     kin, a_mat, b_vec = nonlinear_parts(scene, x, tau, force=force)
     b_vec = with_prescribed(scene, a_mat, b_vec, tau, "nonlinear")
+    # `params`: empty (this function's numbers are constants in it), so that its signature is
+    # the traced zero order's.
     return packed_function("eqs18_19_nonlinear", x_in, tau, force, kin, a_mat, b_vec,
-                           scene["locked"])
+                           scene["locked"], params=ca.SX.sym("params", 0))
 
 
 def expand_sensors(scene):
@@ -315,124 +275,27 @@ def expand_sensors(scene):
     return ca.Function("eq87_velocity_sensors", [p], [out], ["p"], ["velocity"])
 
 
+_TRACED = {}
+
+
 def nonlinear_parts(scene, x, tau, force):
     """The kinematic rows (19) (a list), the projected mass matrix `sum T_s^T Mass_s T_s` and
-    the projected right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eq. (18) at the
-    nonlinear state `x` (an expression, its held entries already 0). The actuators apply
-    `force` (their amplitudes, N; the control law runs in the runtime)."""
-    n_b = scene["n_bodies"]
-    n_q = scene["n_q"]
-    q_off = [sum(n_q[:s]) for s in range(n_b)]
-    np_ = 3 + 3 * n_b + sum(n_q)
-    bodies = [Body(b) for b in scene["bodies"]]
-    theta = lambda s: 3 + 3 * s
-    v_omega = lambda s: 3 + 3 * s
-    v_p = lambda s: 3 + 3 * n_b + q_off[s]
-    qs = lambda s: x[3 + 3 * n_b + q_off[s]: 3 + 3 * n_b + q_off[s] + n_q[s]]
-    ps = lambda s: x[np_ + v_p(s): np_ + v_p(s) + n_q[s]]
-
-    # Kinematics (Nonlinear::kinematics), parents first.
-    # t_v[s] = c_rel[s] u_v[s]: the hinge-velocity rows, c_rel the rotation from the parent's
-    # axes (None for the root), u_v in the parent's axes (see project_body).
-    c, r, v, om, t_v, a_v, trig, c_rel, u_v = [], [], [], [], [], [], [], [], []
-    for s in range(n_b):
-        cs, tr = direction_cosines(x[theta(s): theta(s) + 3])
-        w = x[np_ + v_omega(s): np_ + v_omega(s) + 3]
-        c.append(cs)
-        trig.append(tr)
-        om.append(w)
-        par = scene["parent"][s]
-        if par is None:
-            v.append(x[np_: np_ + 3])
-            t = ca.SX.zeros(3, np_)
-            t[0:3, 0:3] = ca.SX.eye(3)
-            t_v.append(t)
-            c_rel.append(None)
-            u_v.append(t)
-            a_v.append(ca.SX.zeros(3, 1))
-            continue
-        phi = mat(scene["phi_hinge"][s], 3, n_q[par])
-        if n_q[par] == 0:
-            dq, dp = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
-        else:
-            dq, dp = ca.mtimes(phi, qs(par)), ca.mtimes(phi, ps(par))
-        arm = vec(scene["hinge"][s]) + dq
-        cqp = ca.mtimes(cs, c[par].T)
-        wp = om[par]
-        h = v[par] + cross(wp, arm) + dp
-        vq = ca.mtimes(cqp, h)
-        u = ca.SX(t_v[par])
-        u[:, v_omega(par): v_omega(par) + 3] = u[:, v_omega(par): v_omega(par) + 3] - skew(arm)
-        if n_q[par] > 0:
-            u[:, v_p(par): v_p(par) + n_q[par]] = u[:, v_p(par): v_p(par) + n_q[par]] + phi
-        t_v.append(ca.mtimes(cqp, u))
-        c_rel.append(cqp)
-        u_v.append(u)
-        a_v.append(-cross(w, vq) + ca.mtimes(cqp, cross(wp, h) + a_v[par] + cross(wp, dp)))
-        v.append(vq)
-
-    # Loads (Nonlinear::loads), eq. (28).
-    loads = [[ca.SX.zeros(3, 1), ca.SX.zeros(3, 1), ca.SX.zeros(n_q[s], 1)] for s in range(n_b)]
-    for i, tq in enumerate(scene["torquers"]):
-        b = tq["body"]
-        m = vec(tq["axis"]) * tau[i]
-        loads[b][1] = loads[b][1] + m
-        if n_q[b] > 0:
-            loads[b][2] = loads[b][2] + ca.mtimes(mat(tq["psi"], 3, n_q[b]).T, m)
-    for i, ac in enumerate(scene["actuators"]):
-        b = ac["body"]
-        d = vec(ac["dir"])
-        arm = vec(ac["point"])
-        if n_q[b] > 0:
-            phi = mat(ac["phi"], 3, n_q[b])
-            arm = arm + ca.mtimes(phi, qs(b))
-        f = d * force[i]
-        loads[b][0] = loads[b][0] + f
-        loads[b][1] = loads[b][1] + cross(arm, f)
-        if n_q[b] > 0:
-            loads[b][2] = loads[b][2] + ca.mtimes(phi.T, f)
-
-    # Kinematic rows (19).
-    kin = [None] * np_
-    r1 = ca.mtimes(c[0].T, v[0])
-    for i in range(3):
-        kin[i] = r1[i]
-    for s in range(n_b):
-        s2, c2, s3, c3 = trig[s]
-        w = om[s]
-        t1 = (c3 * w[0] - s3 * w[1]) / c2
-        kin[theta(s)] = t1
-        kin[theta(s) + 1] = s3 * w[0] + c3 * w[1]
-        kin[theta(s) + 2] = w[2] - s2 * t1
-        for k in range(n_q[s]):
-            kin[3 + 3 * n_b + q_off[s] + k] = x[np_ + v_p(s) + k]
-
-    # Projected dynamic rows (Nonlinear::assemble).
-    a_mat = ca.SX.zeros(np_, np_)
-    b_vec = ca.SX.zeros(np_, 1)
-    for s in range(n_b):
-        bd = bodies[s]
-        nq = n_q[s]
-        q, p = qs(s), ps(s)
-        sq, j, gamma = bd.inertia(q)
-        mass = bd.mass_matrix(sq, j, gamma)
-        f = bd.rhs(sq, j, v[s], om[s], q, p, scene.get("stiffening", False))
-        fl, ml, ql = loads[s]
-        f[0:3] = f[0:3] + fl
-        f[3:6] = f[3:6] + ml
-        if nq > 0:
-            f[6:] = f[6:] + ql
-        f = f - ca.mtimes(mass[:, 0:3], a_v[s])
-        sel = ca.SX.zeros(3 + nq, np_)
-        sel[0:3, v_omega(s): v_omega(s) + 3] = ca.SX.eye(3)
-        for k in range(nq):
-            sel[3 + k, v_p(s) + k] = 1.0
-        a_mat, b_vec = project_body(a_mat, b_vec, bd.mass, c_rel[s], u_v[s], mass[0:3, 3:],
-                                    mass[3:, 3:], sel, f)
-    return kin, a_mat, b_vec
+    the projected right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eq. (18) on
+    every velocity at the nonlinear state `x` (an expression, its held entries already 0), the
+    torquers' torques the first `tau`, the actuators applying `force` (their amplitudes, N; the
+    control law runs in the runtime): the runtime's `Nonlinear::system_at_loads`, traced by the
+    generator (`scene["traced"]["nonlinear"]`), called on these expressions so that CasADi
+    simplifies what the held zeros remove."""
+    if "nonlinear" not in _TRACED:
+        _TRACED["nonlinear"] = traced_function(scene["traced"]["nonlinear"])
+    n_t = len(scene["torquers"])
+    kin, a, b = _TRACED["nonlinear"](x, tau[0:n_t], force)
+    np_ = kin.shape[0]
+    # `a` is row-major; reshape reads column-major, so it gives the transpose.
+    return ca.vertsplit(kin), ca.reshape(a, np_, np_).T, b
 
 
-def packed_function(name, x_in, tau, force, kin, a_mat, b_vec, locked, extra=()):
+def packed_function(name, x_in, tau, force, kin, a_mat, b_vec, locked, extra=(), params=None):
     """The kinematic rows, the packed lower triangle of the projected mass matrix and the
     projected right-hand side over the velocities that are not held, as one CasADi Function
     (one function so that both share the trigonometry and kinematics), after CSE. `extra`:
@@ -445,6 +308,9 @@ def packed_function(name, x_in, tau, force, kin, a_mat, b_vec, locked, extra=())
     outs = ca.cse([ca.sparsify(o) for o in outs])
     ins = [x_in] + [e[1] for e in extra] + [tau, force]
     names = ["x"] + [e[0] for e in extra] + ["tau", "force"]
+    if params is not None:
+        ins.append(params)
+        names.append("params")
     fun = ca.Function(name, ins, outs, names, ["kin", "mass", "rhs"])
     return fun, free
 
@@ -668,7 +534,7 @@ def col_major(j):
     return ca.vertcat(*[j[r, c] for c in range(j.shape[1]) for r in range(j.shape[0])])
 
 
-def expand_perturbed_jacobian(zero, free_zero, fo, form, limit):
+def expand_perturbed_jacobian(zero, zero_params, free_zero, fo, form, limit):
     """The Jacobian of the generated perturbed rhs (eqs. 57 and 78, `form`) in the structured
     form of `eqs18_19_jacobian`: from the residuals `R0 = M0(x0) a0 - b0(x0)` of eq. (57) and
     `R1 = M1(x0) e1 - r1(x0, a0, x1, u)` of eq. (78) on their free velocities, at the rates
@@ -697,7 +563,8 @@ def expand_perturbed_jacobian(zero, free_zero, fo, form, limit):
     nf0 = zero.size1_out(2)
     nf1 = fo.size1_out(2)
     e1 = ca.SX.sym("e1", nf1)
-    kin0, m0, b0 = zero(x0, tau, ca.SX.zeros(0, 1))
+    # The zero order at this scene's numbers: the first-order functions have them as constants.
+    kin0, m0, b0 = zero(x0, tau, ca.SX.zeros(0, 1), ca.DM(zero_params))
     kin1, m1, b1 = fo(x0, a0, x1, tau, force)
     # The free zero-order velocities `free_zero`: the entries of a0 the zero-order solve returns.
     a0f = ca.vertcat(*[a0[i] for i in free_zero]) if nf0 else ca.SX.zeros(0, 1)
@@ -777,7 +644,9 @@ PERTURBED_JACOBIAN_LIMIT = 40000
 def main():
     scene = json.load(sys.stdin)
     fun, free = expand(scene)
-    zero, free_zero = expand_zero(scene)
+    traced_zero = scene["traced"]["zero"]
+    zero, free_zero = traced_function(traced_zero), traced_zero["free"]
+    zero_params = traced_function(traced_zero["prepare"])
     fo_free, free_fo = expand_first_order(scene, "free_joint")
     fo_paper, free_paper = expand_first_order(scene, "paper")
     jac = expand_jacobian(scene)
@@ -786,7 +655,7 @@ def main():
     # integrators then form it by finite differences) so that the build stays short.
     # The same for the first-order functions (the same chain: 51 228 and 70 945 operations, whose
     # compilation took most of an 8.7 min build): such a scene has no generated perturbed solution.
-    funs = [fun, zero]
+    funs = [fun, zero, zero_params]
     # Functions over their limit: (name, operations), named in the module's header.
     left_out = []
     # Functions over their limit generated in parts under it (see expand_perturbed_jacobian).
@@ -799,8 +668,8 @@ def main():
         # out only if a part cannot be made to fit (the runtime then forms it by finite
         # differences).
         for fo, form in [(fo_free, "free_joint"), (fo_paper, "paper")]:
-            pj, parts, whole = expand_perturbed_jacobian(zero, free_zero, fo, form,
-                                                         PERTURBED_JACOBIAN_LIMIT)
+            pj, parts, whole = expand_perturbed_jacobian(zero, traced_zero["params"], free_zero,
+                                                         fo, form, PERTURBED_JACOBIAN_LIMIT)
             if not pj:
                 left_out.append([f"eqs57_78_jacobian_{form}", whole])
             funs += pj

@@ -16,7 +16,7 @@ fn ident(s: &str) -> Ident {
     Ident::new(s, Span::call_site())
 }
 
-fn num(v: f64) -> TokenStream {
+pub fn number(v: f64) -> TokenStream {
     // NOTE: `Literal::f64_unsuffixed` prints the shortest representation that round-trips.
     let lit = Literal::f64_unsuffixed(v.abs());
     if v.is_sign_negative() {
@@ -150,7 +150,7 @@ pub fn function_inlined(
         let dst = us(1);
         let w = ident(&format!("w{k}"));
         let expr = match code {
-            "const" => num(a[2].as_f64().unwrap_or(0.0)),
+            "const" => number(a[2].as_f64().unwrap_or(0.0)),
             "input" => {
                 let inp = &inputs[us(2)];
                 let nz = index(us(3));
@@ -219,6 +219,27 @@ pub fn function_inlined(
         }
         slot[dst] = Some(w);
     }
+    // A slice input is cut once to the length its reads need, so that the reads with constant
+    // indices below carry no bounds checks; an input no instruction reads is marked used.
+    let mut prologue = Vec::new();
+    for (slot, (inp, n)) in inputs.iter().zip(input_sizes).enumerate() {
+        let len = ops
+            .iter()
+            .filter_map(Value::as_array)
+            .filter(|a| a[0].as_str() == Some("input") && a[2].as_u64() == Some(slot as u64))
+            .filter_map(|a| a[3].as_u64())
+            .max()
+            .map(|m| m as usize + 1);
+        match len {
+            None => prologue.push(quote!(let _ = #inp;)),
+            Some(len) if n.is_empty() => {
+                let len = index(len);
+                prologue.push(quote!(let #inp = &#inp[..#len];));
+            }
+            Some(_) => {}
+        }
+    }
+    let body: Vec<TokenStream> = prologue.into_iter().chain(body).collect();
     // An empty size: a slice (an input whose length is not one of the size constants).
     let params_in = inputs.iter().zip(input_sizes).map(|(i, n)| {
         if n.is_empty() {

@@ -111,7 +111,13 @@ pub fn generate_model(
 ) -> Result<Generated, CodegenError> {
     let text = std::fs::read_to_string(path).map_err(io(path))?;
     let model = Model::from_str(&text, rel)?;
-    let scene = scene::describe(&model).to_string();
+    let mut scene = scene::describe(&model);
+    // The functions traced from the runtime's formulation, which expand.py only rebuilds.
+    scene["traced"] = serde_json::json!({
+        "zero": traced::zero_order(&model).to_json("eq57_zero_order"),
+        "nonlinear": traced::nonlinear(&model).to_json("eqs18_19_system"),
+    });
+    let scene = scene.to_string();
     let mut key_text = String::new();
     for part in [&scene[..], &text, SCRIPT, REQUIREMENTS]
         .into_iter()
@@ -369,6 +375,20 @@ pub fn module_source(
                     quote!(N_ACT),
                 ],
                 &outs,
+            )?);
+            operations.push((fname.to_string(), emit::operation_count(f)));
+            continue;
+        }
+        if fname == "eq57_zero_order_params" {
+            eqs.push(emit::function(
+                f,
+                "What `eq57_zero_order` reads of the model's numbers alone, from those numbers \
+                 (`numbers`: the nonzero masses, first moments, inertias, hinge points and \
+                 torquer axes in the order of `flexmb_runtime::zero_order::Equations0::map_numbers`, \
+                 as `flexmb_runtime::generated::numbers::zero_order` lists them): its `params`, \
+                 computed once per model so that the right-hand side does not compute them again.",
+                &[quote!()],
+                &[quote!()],
             )?);
             operations.push((fname.to_string(), emit::operation_count(f)));
             continue;
@@ -636,7 +656,7 @@ pub fn module_source(
         eqs.push(emit::function_inlined(
             f,
             doc,
-            &[quote!(#cx), quote!(N_TAU), na.clone()],
+            &[quote!(#cx), quote!(N_TAU), na.clone(), quote!()],
             &[quote!(#cp), quote!(#ct), quote!(#cf)],
             inline,
         )?);
@@ -704,6 +724,7 @@ pub fn module_source(
                     ("x", quote!(#cx)),
                     ("tau", quote!(N_TAU)),
                     ("force", quote!(#na)),
+                    ("params", quote!()),
                 ],
                 ("dx", &cx),
                 [&cp, &ct, &cf],
@@ -724,6 +745,26 @@ pub fn module_source(
         } else {
             quote!(None)
         };
+        // The numbers the function takes (`params`): those of the model it was generated from,
+        // for a caller without the runtime (the runtime fills them from the model it runs).
+        let (spec_params, spec_prepare, spec_numbers) = if key == "zero" {
+            let t = traced::zero_order(model);
+            let n = emit::index(t.params.len());
+            let values = t.params.iter().map(|&v| emit::number(v));
+            eqs.push(quote! {
+                #[doc = "The `params` of `eq57_zero_order` for the model this module was \
+                         generated from (`eq57_zero_order_params` at its numbers). Another \
+                         model of the same structure runs the same function with its own."]
+                pub const ZERO_PARAMS: [f64; #n] = [#(#values),*];
+            });
+            (
+                quote!(&ZERO_PARAMS),
+                quote!(Some(eq57_zero_order_params)),
+                emit::index(t.numbers.len()),
+            )
+        } else {
+            (quote!(&[]), quote!(None), emit::index(0))
+        };
         specs.push(quote! {
             #[doc = #spec_doc]
             pub static #spec: SceneSpec<#cx, #cp, #cf, #ct, N_TAU, #na> = SceneSpec {
@@ -738,6 +779,9 @@ pub fn module_source(
                 reads: &[#(#reads),*],
                 prescribed: #spec_prescribed,
                 system: #fid,
+                params: #spec_params,
+                prepare: #spec_prepare,
+                numbers: #spec_numbers,
                 sensors: #spec_sensors,
                 n_q: #spec_n_q,
                 jacobian: #jac,
@@ -879,9 +923,18 @@ fn fused_rate(
     proc_macro2::TokenStream,
 ) {
     let names: Vec<_> = inputs.iter().map(|(n, _)| format_ident!("{n}")).collect();
-    let sizes: Vec<_> = inputs.iter().map(|(_, s)| s).collect();
+    // An empty size: a slice (the model's numbers).
+    let types: Vec<_> = (inputs.iter())
+        .map(|(_, s)| {
+            if s.is_empty() {
+                quote!(&[f64])
+            } else {
+                quote!(&[f64; #s])
+            }
+        })
+        .collect();
     let dx = format_ident!("{dx}");
-    let params = quote!(#(#names: &[f64; #sizes]),*, #dx: &mut [f64; #dx_size]);
+    let params = quote!(#(#names: #types),*, #dx: &mut [f64; #dx_size]);
     let twin = format_ident!("{rate}_avx2");
     let twin_doc = format!(
         "`{rate}` compiled for AVX2 (same operations, the same results bit for bit), which the \

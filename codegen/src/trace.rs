@@ -252,6 +252,24 @@ pub struct Traced {
     pub outputs: Vec<Vec<u32>>,
 }
 
+/// A traced function split by [`Traced::hoist`].
+#[derive(Debug, Clone)]
+pub struct Hoisted {
+    /// The numbers (input slot 0) -> the values `main` takes in their place (one output).
+    pub prepare: Traced,
+    pub main: Traced,
+}
+
+/// The operands of `op`.
+fn operands(op: Op) -> impl Iterator<Item = u32> {
+    let (a, b) = match op {
+        Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) => (Some(a), Some(b)),
+        Op::Neg(a) | Op::Sin(a) | Op::Cos(a) | Op::Sqrt(a) => (Some(a), None),
+        Op::Const(_) | Op::Input { .. } => (None, None),
+    };
+    a.into_iter().chain(b)
+}
+
 impl Traced {
     /// Evaluates the graph at the given inputs (`inputs[slot][index]`), in `f64`: how the tests
     /// check a trace against the formulation it came from.
@@ -277,6 +295,103 @@ impl Traced {
             .iter()
             .map(|o| o.iter().map(|k| val[k]).collect())
             .collect()
+    }
+
+    /// The function split in two at the inputs of `slot` (the model's numbers): `prepare`
+    /// computes, from those inputs alone (its input slot 0), every value that depends on them
+    /// and on nothing else where the rest of the graph reads it; `main` is the graph with those
+    /// values as its inputs of `slot` in place of the numbers. A caller runs `prepare` once per
+    /// model and `main` once per call, so that what is constant over a run (sums of masses,
+    /// products of inertias and hinge points) is not computed again in every right-hand side.
+    /// `main` evaluated at `prepare`'s outputs equals the whole function.
+    pub fn hoist(&self, slot: u32) -> Hoisted {
+        #[derive(Clone, Copy, PartialEq)]
+        enum Dep {
+            Constant,
+            Numbers,
+            Other,
+        }
+        let mut dep: HashMap<u32, Dep> = HashMap::with_capacity(self.ops.len());
+        let join = |a: Dep, b: Dep| match (a, b) {
+            (Dep::Other, _) | (_, Dep::Other) => Dep::Other,
+            (Dep::Numbers, _) | (_, Dep::Numbers) => Dep::Numbers,
+            _ => Dep::Constant,
+        };
+        for &(i, op) in &self.ops {
+            let d = match op {
+                Op::Const(_) => Dep::Constant,
+                Op::Input { slot: s, .. } if s == slot => Dep::Numbers,
+                Op::Input { .. } => Dep::Other,
+                _ => operands(op).fold(Dep::Constant, |acc, a| join(acc, dep[&a])),
+            };
+            dep.insert(i, d);
+        }
+        // The frontier: values of the numbers alone that an other node or an output reads.
+        let mut frontier: Vec<u32> = Vec::new();
+        let mut index: HashMap<u32, u32> = HashMap::new();
+        let mut take = |i: u32, frontier: &mut Vec<u32>| {
+            if dep[&i] == Dep::Numbers && !index.contains_key(&i) {
+                index.insert(i, frontier.len() as u32);
+                frontier.push(i);
+            }
+        };
+        for &(i, op) in &self.ops {
+            if dep[&i] == Dep::Other {
+                for a in operands(op) {
+                    take(a, &mut frontier);
+                }
+            }
+        }
+        for &o in self.outputs.iter().flatten() {
+            take(o, &mut frontier);
+        }
+        // `prepare`: the nodes the frontier needs, the numbers its input slot 0.
+        let pre_ops: Vec<(u32, Op)> = (self.ops.iter())
+            .filter(|(i, _)| dep[i] != Dep::Other)
+            .map(|&(i, op)| match op {
+                Op::Input { index, .. } => (i, Op::Input { slot: 0, index }),
+                _ => (i, op),
+            })
+            .collect();
+        let prepare = Traced {
+            ops: pre_ops,
+            outputs: vec![frontier.clone()],
+        }
+        .pruned();
+        // `main`: the frontier read from the inputs of `slot`, the rest of the numbers' nodes gone.
+        let main_ops: Vec<(u32, Op)> = (self.ops.iter())
+            .filter_map(|&(i, op)| match (dep[&i], index.get(&i)) {
+                (_, Some(&k)) => Some((i, Op::Input { slot, index: k })),
+                (Dep::Numbers, None) => None,
+                _ => Some((i, op)),
+            })
+            .collect();
+        let main = Traced {
+            ops: main_ops,
+            outputs: self.outputs.clone(),
+        }
+        .pruned();
+        Hoisted { prepare, main }
+    }
+
+    /// The operations the outputs need, in their order.
+    fn pruned(self) -> Traced {
+        let ops: HashMap<u32, Op> = self.ops.iter().copied().collect();
+        let mut used: std::collections::HashSet<u32> = Default::default();
+        let mut stack: Vec<u32> = self.outputs.iter().flatten().copied().collect();
+        while let Some(i) = stack.pop() {
+            if used.insert(i) {
+                stack.extend(operands(ops[&i]));
+            }
+        }
+        Traced {
+            ops: self
+                .ops
+                .into_iter()
+                .filter(|(i, _)| used.contains(i))
+                .collect(),
+            outputs: self.outputs,
+        }
     }
 
     /// Arithmetic operations (every node but constants and inputs).

@@ -2,14 +2,19 @@
 //! the runtime's generic assembly, run on the symbolic scalar with the model's numbers as
 //! inputs, and the packing of its outputs as the generated functions return them.
 //!
-//! Today the zero-order equations (57) are traced ([`zero_order`]), from
-//! `flexmb_runtime::zero_order::Equations0::system`; `python/expand.py` rebuilds the graph in
-//! CasADi and hands back its instruction list as it does for the functions it expands itself.
+//! Traced: the zero-order equations (57) ([`zero_order`], from
+//! `flexmb_runtime::zero_order::Equations0::system`, the model's numbers inputs) and the
+//! nonlinear equations (18)-(19) ([`nonlinear`], from
+//! `flexmb_runtime::nonlinear::Nonlinear::system_at_loads`, the numbers constants).
+//! `python/expand.py` rebuilds each graph in CasADi: the zero order as the generated function,
+//! the nonlinear one as what it builds the nonlinear solution, its Jacobian and the
+//! first-order systems (78) on.
 
 use crate::scene;
 use crate::trace::{Sym, Trace, Traced};
 use flexmb_runtime::generated::numbers;
 use flexmb_runtime::model::Model;
+use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::scalar::Scalar;
 use flexmb_runtime::zero_order::{Equations0, Layout0, Work0};
 use serde_json::json;
@@ -20,31 +25,50 @@ pub const SLOT_X: usize = 0;
 pub const SLOT_TAU: usize = 1;
 pub const SLOT_PARAMS: usize = 3;
 
-/// A traced system function: `(x, tau, force, params) -> (kin, mass, rhs)`, `mass` the packed
-/// lower triangle (by rows) of the projected mass matrix on the free velocities, `rhs` the
-/// projected right-hand side on them.
+/// A traced system function: `main`, `(x, tau, force, params) -> (kin, mass, rhs)`, `mass` the
+/// packed lower triangle (by rows) of the projected mass matrix on the free velocities, `rhs`
+/// the projected right-hand side on them; and `prepare`, `numbers -> params`, the values of the
+/// model's numbers alone that `main` reads ([`Traced::hoist`]), computed once per model.
 pub struct TracedSystem {
-    pub traced: Traced,
+    pub main: Traced,
+    pub prepare: Traced,
     /// Velocities (within the velocity block) that are not held: the unknowns of the system.
     pub free: Vec<usize>,
-    /// Sizes of the inputs `x`, `tau`, `force`, `params`.
+    /// Sizes of the inputs `x`, `tau`, `force`, `params` of `main`.
     pub sizes: [usize; 4],
-    /// The model's numbers the trace took as `params` (its nonzero numbers, in
-    /// `Equations0::map_numbers` order).
+    /// The model's numbers the trace took as inputs of `prepare` (its nonzero numbers, in
+    /// `Equations0::map_numbers` order, [`numbers::zero_order`]).
+    pub numbers: Vec<f64>,
+    /// `prepare` at `numbers`: the `params` of `main` for this model.
     pub params: Vec<f64>,
 }
 
 impl TracedSystem {
-    /// What `expand.py` reads: the graph, the inputs' sizes, the free velocities.
+    /// What `expand.py` reads: the graphs of `main` (named `name`) and of `prepare` (named
+    /// `<name>_params`), their inputs' sizes, the free velocities, the model's `params`.
     pub fn to_json(&self, name: &str) -> serde_json::Value {
         json!({
             "name": name,
-            "graph": self.traced.to_json(),
+            "graph": self.main.to_json(),
             "inputs": ["x", "tau", "force", "params"],
+            "outputs": ["kin", "mass", "rhs"],
             "sizes": self.sizes,
             "free": self.free,
             "params": self.params,
+            "prepare": {
+                "name": format!("{name}_params"),
+                "graph": self.prepare.to_json(),
+                "inputs": ["numbers"],
+                "outputs": ["params"],
+                "sizes": [self.numbers.len()],
+            },
         })
+    }
+
+    /// `main` evaluated at the model numbers `numbers` through `prepare`, in `f64`.
+    pub fn eval(&self, x: &[f64], tau: &[f64], numbers: &[f64]) -> Vec<Vec<f64>> {
+        let params = self.prepare.eval(&[numbers]).remove(0);
+        self.main.eval(&[x, tau, &[], &params])
     }
 }
 
@@ -65,8 +89,9 @@ fn packed(
 
 /// Eq. (57) of `model` traced: `Equations0::system` on the symbolic scalar, the state entries
 /// the scene holds at zero ([`scene::zeroed_zero`]) the constant 0, every other number of the
-/// model an input `params[k]` where it is not exactly zero
-/// ([`flexmb_runtime::generated::numbers::zero_order`]).
+/// model an input where it is not exactly zero
+/// ([`flexmb_runtime::generated::numbers::zero_order`]); split into `prepare` and `main` at
+/// those inputs.
 pub fn zero_order(model: &Model) -> TracedSystem {
     let eqs = Equations0::new(model);
     let lay = Layout0 {
@@ -100,12 +125,68 @@ pub fn zero_order(model: &Model) -> TracedSystem {
     let locked = scene::zero_order_locked(model);
     let free: Vec<usize> = (0..lay.n_pos()).filter(|i| !locked.contains(i)).collect();
     let outputs = packed(kin, &work.a_dyn, &work.b_dyn, &free);
-    let params = numbers::zero_order(model);
-    debug_assert_eq!(params.len(), k);
+    let numbers = numbers::zero_order(model);
+    debug_assert_eq!(numbers.len(), k);
+    let split = trace.finish(&outputs).hoist(SLOT_PARAMS as u32);
+    let params = split.prepare.eval(&[&numbers]).remove(0);
     TracedSystem {
-        traced: trace.finish(&outputs),
+        sizes: [lay.dim(), eqs.n_tau(), 0, params.len()],
+        main: split.main,
+        prepare: split.prepare,
         free,
-        sizes: [lay.dim(), eqs.n_tau(), 0, k],
+        numbers,
         params,
+    }
+}
+
+/// A traced function with named inputs and outputs, as `expand.py` rebuilds it.
+pub struct TracedFn {
+    pub traced: Traced,
+    pub inputs: Vec<&'static str>,
+    pub sizes: Vec<usize>,
+    pub outputs: Vec<&'static str>,
+}
+
+impl TracedFn {
+    /// What `expand.py` reads (its `traced_function` rebuilds it).
+    pub fn to_json(&self, name: &str) -> serde_json::Value {
+        json!({
+            "name": name,
+            "graph": self.traced.to_json(),
+            "inputs": self.inputs,
+            "sizes": self.sizes,
+            "outputs": self.outputs,
+        })
+    }
+}
+
+/// Eqs. (18)-(19) of `model` traced: `Nonlinear::system_at_loads` on the symbolic scalar,
+/// `(x, tau, force) -> (kin, a, b)` with `x` the whole nonlinear state, `tau` the torquers'
+/// torques, `force` the actuators' force amplitudes, `kin` the kinematic rows (19), `a` the
+/// projected mass matrix `sum T^T Mass T` on every velocity (row-major) and `b` the projected
+/// right-hand side, no velocity held. The model's numbers are constants of the graph.
+pub fn nonlinear(model: &Model) -> TracedFn {
+    let nl = Nonlinear::new(model);
+    let lay = &nl.layout;
+    let (n_x, np) = (lay.dim(), lay.n_pos());
+    let (n_t, n_a) = (nl.torquers.len(), nl.actuators.len());
+    let trace = Trace::begin();
+    let input =
+        |slot: usize, n: usize| -> Vec<Sym> { (0..n).map(|i| Sym::input(slot, i)).collect() };
+    let (x, tau, force) = (input(0, n_x), input(1, n_t), input(2, n_a));
+    let mut kin = vec![Sym::c(0.0); np];
+    // A traced scalar skips the attitude check, the only way `system_at_loads` fails.
+    let (a, b) = nl
+        .system_at_loads(&x, &tau, &force, &mut kin)
+        .expect("the traced system has no attitude check");
+    let a_rows: Vec<Sym> = (0..np)
+        .flat_map(|i| (0..np).map(move |j| (i, j)))
+        .map(|ij| a[ij])
+        .collect();
+    TracedFn {
+        traced: trace.finish(&[kin, a_rows, b.as_slice().to_vec()]),
+        inputs: vec!["x", "tau", "force"],
+        sizes: vec![n_x, n_t, n_a],
+        outputs: vec!["kin", "a", "b"],
     }
 }

@@ -11,6 +11,17 @@ use flexmb_runtime::model::Model;
 use flexmb_runtime::zero_order::{Equations0, Layout0, Work0};
 use std::path::Path;
 
+/// The shipped models (`models/*.toml`).
+const SHIPPED: [&str; 7] = [
+    "three_beam",
+    "hub_arm_3d",
+    "spin_up",
+    "spin_up_linear",
+    "stiff_appendage",
+    "stiff_beam",
+    "high_gain",
+];
+
 fn shipped(name: &str) -> String {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../models/{name}.toml"));
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -74,21 +85,13 @@ fn state(model: &Model, rng: &mut Rng) -> Vec<f64> {
 #[test]
 fn the_traced_zero_order_is_the_generic_one_on_every_shipped_model() {
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
-    for name in [
-        "three_beam",
-        "hub_arm_3d",
-        "spin_up",
-        "spin_up_linear",
-        "stiff_appendage",
-        "stiff_beam",
-        "high_gain",
-    ] {
+    for name in SHIPPED {
         let model = Model::from_str(&shipped(name), name).unwrap();
         let t = traced::zero_order(&model);
         for _ in 0..3 {
             let x = state(&model, &mut rng);
             let tau: Vec<f64> = (0..t.sizes[1]).map(|_| rng.uniform(-50.0, 50.0)).collect();
-            let got = t.traced.eval(&[&x, &tau, &[], &t.params]);
+            let got = t.eval(&x, &tau, &t.numbers);
             assert_close(&got, &generic(&model, &x, &tau, &t.free), name);
         }
     }
@@ -128,11 +131,11 @@ fn one_trace_follows_random_numbers_of_its_structure() {
             "trial {trial}"
         );
         let params = numbers::zero_order(&other);
-        assert_eq!(params.len(), t.params.len());
-        assert_ne!(params, t.params, "trial {trial}: the numbers changed");
+        assert_eq!(params.len(), t.numbers.len());
+        assert_ne!(params, t.numbers, "trial {trial}: the numbers changed");
         let x = state(&other, &mut rng);
         let tau = [rng.uniform(-100.0, 100.0)];
-        let got = t.traced.eval(&[&x, &tau, &[], &params]);
+        let got = t.eval(&x, &tau, &params);
         assert_close(
             &got,
             &generic(&other, &x, &tau, &t.free),
@@ -152,4 +155,51 @@ fn a_number_that_becomes_zero_changes_the_structure() {
         numbers::zero_order_structure(&model),
         numbers::zero_order_structure(&other)
     );
+}
+
+#[test]
+fn the_split_at_the_numbers_moves_work_out_of_the_right_hand_side() {
+    // `main` after `prepare` is the whole trace (the first test), and `main` reads no
+    // operation of the numbers alone: each of its inputs `params` is read by an operation
+    // that also reads the state or the torques, or is an output.
+    let model = Model::from_str(&shipped("three_beam"), "three_beam").unwrap();
+    let t = traced::zero_order(&model);
+    let whole = t.main.operations() + t.prepare.operations();
+    assert!(
+        t.prepare.operations() > 0,
+        "nothing of the numbers alone to hoist"
+    );
+    assert!(whole > t.main.operations());
+    assert_eq!(t.sizes[3], t.params.len());
+    println!(
+        "three_beam zero order traced: {} operations per right-hand side, {} once per model",
+        t.main.operations(),
+        t.prepare.operations()
+    );
+}
+
+#[test]
+fn the_traced_nonlinear_system_is_the_generic_one_on_every_shipped_model() {
+    use flexmb_runtime::nonlinear::Nonlinear;
+    let mut rng = Rng(0x6a09_e667_f3bc_c908);
+    for name in SHIPPED {
+        let model = Model::from_str(&shipped(name), name).unwrap();
+        let t = traced::nonlinear(&model);
+        let nl = Nonlinear::new(&model);
+        let np = nl.layout.n_pos();
+        for _ in 0..3 {
+            // Angles away from the 1-2-3 singularity, elastic coordinates small.
+            let x: Vec<f64> = (0..t.sizes[0]).map(|_| rng.uniform(-0.5, 0.5)).collect();
+            let tau: Vec<f64> = (0..t.sizes[1]).map(|_| rng.uniform(-50.0, 50.0)).collect();
+            let force: Vec<f64> = (0..t.sizes[2]).map(|_| rng.uniform(-5.0, 5.0)).collect();
+            let got = t.traced.eval(&[&x, &tau, &force]);
+            let mut kin = vec![0.0; np];
+            let (a, b) = nl.system_at_loads(&x, &tau, &force, &mut kin).unwrap();
+            let a_rows: Vec<f64> = (0..np)
+                .flat_map(|i| (0..np).map(move |j| (i, j)))
+                .map(|ij| a[ij])
+                .collect();
+            assert_close(&got, &[kin, a_rows, b.as_slice().to_vec()], name);
+        }
+    }
 }

@@ -42,7 +42,7 @@ pub fn rhs(
     for (u, g) in force.iter_mut().zip(gain) {
         *u *= -g;
     }
-    three_beam::eqs18_19_nonlinear(x, tau, &force, &mut kin, &mut mass, &mut acc);
+    three_beam::eqs18_19_nonlinear(x, tau, &force, &[], &mut kin, &mut mass, &mut acc);
     three_beam::ldlt_solve_nonlinear(&mut mass, &mut acc)?;
     dx[..N_POS].copy_from_slice(&kin);
     dx[N_POS..].fill(0.0);

@@ -96,8 +96,9 @@ pub fn scene_key(model: &Model) -> String {
 /// [`flexmb_core::linalg::cholesky_solve_packed_inplace`].
 pub use flexmb_core::linalg::cholesky_solve_packed_inplace;
 
-/// The generated function of a scene's solution: `(x, tau, force) -> (kin, mass, rhs)`, `force`
-/// the actuator force amplitudes (N).
+/// The generated function of a scene's solution: `(x, tau, force, params) -> (kin, mass,
+/// rhs)`, `force` the actuator force amplitudes (N), `params` the model's numbers the function
+/// takes as inputs ([`numbers`]; empty for a function whose numbers are constants in it).
 pub type SystemFn<
     const NX: usize,
     const NP: usize,
@@ -105,7 +106,11 @@ pub type SystemFn<
     const NT: usize,
     const NU: usize,
     const NA: usize,
-> = fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
+> = fn(&[f64; NX], &[f64; NU], &[f64; NA], &[f64], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
+
+/// A generated function that computes, once per model, what a [`SystemFn`] reads of the
+/// model's numbers alone (`eq57_zero_order_params`): `(numbers, params)`.
+pub type PrepareFn = fn(&[f64], &mut [f64]);
 
 /// The generated Jacobian of a scene's nonlinear solution:
 /// `(x, a, tau, force) -> (dkin, dres, dres_force)`, `dkin` = d(kinematic rows)/dx row-major
@@ -296,13 +301,13 @@ pub type SolveFn<const NF: usize, const NT: usize> =
 /// fused into one function (`eq57_zero_order_rate`, `eqs18_19_nonlinear_rate`), `dx` as
 /// [`assemble_state_rate`] writes it; `Err(i)` as [`SolveFn`].
 pub type RateFn<const NX: usize, const NU: usize, const NA: usize> =
-    fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NX]) -> Result<(), usize>;
+    fn(&[f64; NX], &[f64; NU], &[f64; NA], &[f64], &mut [f64; NX]) -> Result<(), usize>;
 
 /// A fused rate's AVX2 twin (`<function>_rate_avx2`: the same function compiled with
 /// `#[target_feature(enable = "avx2")]`, the same results bit for bit); `unsafe` because it may
 /// be called only on a CPU with AVX2 ([`cpu_has_avx2`]).
 pub type RateAvx2Fn<const NX: usize, const NU: usize, const NA: usize> =
-    unsafe fn(&[f64; NX], &[f64; NU], &[f64; NA], &mut [f64; NX]) -> Result<(), usize>;
+    unsafe fn(&[f64; NX], &[f64; NU], &[f64; NA], &[f64], &mut [f64; NX]) -> Result<(), usize>;
 
 /// Whether the generated scenes call their fused rates' AVX2 twins: on x86_64 when the CPU
 /// reports AVX2 and the environment variable `FLEXMB_NO_AVX2` is not set (set it to time or
@@ -351,6 +356,14 @@ pub struct SceneSpec<
     /// scene's out-of-plane positions) are held at zero and do not enter it.
     pub reads: &'static [usize],
     pub system: SystemFn<NX, NP, NF, NT, NU, NA>,
+    /// The values `system` takes as `params`, for the model the code was generated from; empty
+    /// when its numbers are constants in it. A run computes its own with `prepare`.
+    pub params: &'static [f64],
+    /// `(numbers, params)`: `params` from the model's numbers ([`numbers`]), where `system`
+    /// takes them.
+    pub prepare: Option<PrepareFn>,
+    /// How many numbers `prepare` reads.
+    pub numbers: usize,
     /// The collocated velocity sensors the actuators' law reads (`None` without actuators and
     /// for the zero-order solution).
     pub sensors: Option<SensorFn>,
@@ -501,7 +514,7 @@ impl<
         let x: [f64; NX] = x.try_into().expect("state of the scene's dimension");
         let tau: [f64; NU] = tau.try_into().expect("one torque per torquer");
         let force: [f64; NA] = force.try_into().expect("one force per actuator");
-        (self.system)(&x, &tau, &force, &mut kin, &mut mass, &mut rhs);
+        (self.system)(&x, &tau, &force, self.params, &mut kin, &mut mass, &mut rhs);
         (kin.to_vec(), mass.to_vec(), rhs.to_vec())
     }
     fn sensors(&self, x: &[f64]) -> Vec<f64> {
@@ -524,6 +537,8 @@ pub struct Scene<
     const NA: usize,
 > {
     spec: &'static SceneSpec<NX, NP, NF, NT, NU, NA>,
+    /// The model's numbers `spec.system` takes ([`numbers`]; empty where they are constants).
+    params: Vec<f64>,
     /// The torquers' profiles (the first `tau` inputs).
     profiles: Vec<Profile>,
     /// A prescribed root rotation (the last `tau` input is its acceleration).
@@ -605,8 +620,25 @@ impl<
         // The reference has no LQR: the law's nodes are added here.
         let breakpoints =
             crate::control::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
+        // The values of the model run's numbers the generated function takes.
+        let mut params = vec![0.0; spec.params.len()];
+        if let Some(prepare) = spec.prepare {
+            let numbers = numbers::zero_order(&model);
+            if numbers.len() != spec.numbers {
+                return Err(format!(
+                    "model `{}` has {} nonzero numbers in its zero-order equations where the \
+                     code generated from {} takes {}; rebuild",
+                    model.name,
+                    numbers.len(),
+                    spec.source,
+                    spec.numbers
+                ));
+            }
+            prepare(&numbers, &mut params);
+        }
         Ok(Scene {
             spec,
+            params,
             profiles,
             spin,
             checks,
@@ -687,14 +719,22 @@ impl<
         let force = self.actuation.forces_with_state(t, x, z);
         let fused = match (self.rate_avx2, self.spec.rate) {
             // SAFETY: `rate_avx2` is set only where the CPU reports AVX2 (`Scene::new`).
-            (Some(twin), _) => Some(unsafe { twin(x, &tau, force, dx) }),
-            (None, Some(rate)) => Some(rate(x, &tau, force, dx)),
+            (Some(twin), _) => Some(unsafe { twin(x, &tau, force, &self.params, dx) }),
+            (None, Some(rate)) => Some(rate(x, &tau, force, &self.params, dx)),
             (None, None) => None,
         };
         if let Some(result) = fused {
             result.map_err(|_| not_positive_definite(t, WHAT))?;
         } else {
-            (self.spec.system)(x, &tau, force, &mut self.kin, &mut self.mass, &mut self.rhs);
+            (self.spec.system)(
+                x,
+                &tau,
+                force,
+                &self.params,
+                &mut self.kin,
+                &mut self.mass,
+                &mut self.rhs,
+            );
             assemble_state_rate(
                 t,
                 WHAT,
@@ -833,7 +873,7 @@ impl<
         // The solve consumed the mass matrix: evaluate it again and solve every column with a
         // copy (the generated solve factors and solves in one pass; a Jacobian is rare).
         let (mut kin, mut mass, mut rhs) = ([0.0; NP], [0.0; NT], [0.0; NF]);
-        (self.spec.system)(x, &tau, &force, &mut kin, &mut mass, &mut rhs);
+        (self.spec.system)(x, &tau, &force, &self.params, &mut kin, &mut mass, &mut rhs);
         jac[..NP * NX].copy_from_slice(&self.dkin);
         jac[NP * NX..].fill(0.0);
         for j in 0..NX {

@@ -253,3 +253,58 @@ impl Dynamics for Jittered {
         self.0.state_name(i)
     }
 }
+
+/// `text`, a model file, with other numbers and another name: every length, section, density,
+/// modulus, mass, inertia, centre of mass and hinge point scaled by its own factor in
+/// [0.85, 1.15] (one factor for a body's three principal moments) (a hinge's `hinge_xi` in [0.85, 1], so that it stays on its beam), drawn from
+/// `seed`; what is zero stays zero, so the copy has the file's structure.
+pub fn with_other_numbers(text: &str, seed: u64) -> String {
+    const SCALED: [&str; 11] = [
+        "length",
+        "diameter",
+        "density",
+        "youngs_modulus",
+        "mass",
+        "area",
+        "iy",
+        "iz",
+        "inertia_diag",
+        "center_of_mass",
+        "hinge",
+    ];
+    fn edit(v: &mut toml::Value, key: &str, r: &mut dyn FnMut() -> f64) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t.iter_mut() {
+                    edit(v, k, r)
+                }
+            }
+            // One factor for the principal moments, so that they stay a rigid body's.
+            toml::Value::Array(a) if key == "inertia_diag" => {
+                let f = 1.0 + 0.15 * r();
+                a.iter_mut().for_each(|v| {
+                    if let Some(x) = v.as_float() {
+                        *v = toml::Value::Float(x * f)
+                    } else if let Some(i) = v.as_integer() {
+                        *v = toml::Value::Float(i as f64 * f)
+                    }
+                })
+            }
+            toml::Value::Array(a) => a.iter_mut().for_each(|v| edit(v, key, r)),
+            toml::Value::Float(x) if SCALED.contains(&key) => *x *= 1.0 + 0.15 * r(),
+            toml::Value::Integer(i) if SCALED.contains(&key) && *i != 0 => {
+                let scaled = *i as f64 * (1.0 + 0.15 * r());
+                *v = toml::Value::Float(scaled)
+            }
+            toml::Value::Float(x) if key == "hinge_xi" => *x *= 0.925 + 0.075 * r(),
+            _ => {}
+        }
+    }
+    let mut doc: toml::Value = toml::from_str(text).expect("a model file is TOML");
+    let mut r = stream(seed);
+    edit(&mut doc, "", &mut r);
+    if let Some(toml::Value::String(name)) = doc.get_mut("name") {
+        name.push_str("_copy");
+    }
+    toml::to_string(&doc).expect("TOML writes back")
+}

@@ -468,7 +468,15 @@ impl<
         let singular = |what: &str| super::not_positive_definite(t, what);
         // The mass matrices again (the solves of `rhs_split` consumed them).
         let (mut kin0, mut m0, mut r0) = ([0.0; NP0], [0.0; NT0], [0.0; NF0]);
-        (self.spec.zero.system)(x0, &tau, &[], &mut kin0, &mut m0, &mut r0);
+        (self.spec.zero.system)(
+            x0,
+            &tau,
+            &[],
+            &self.zero.params,
+            &mut kin0,
+            &mut m0,
+            &mut r0,
+        );
         (self.spec.system)(
             x0,
             &a0,

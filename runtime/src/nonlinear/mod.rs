@@ -95,8 +95,13 @@ pub struct KinematicsNl<T: Scalar = f64> {
     pub r: Vec<Vector3<T>>,
     pub v: Vec<Vector3<T>>,
     pub omega: Vec<Vector3<T>>,
-    /// V rows of `T_s` (3 x n_vel).
+    /// V rows of `T_s` (3 x n_vel): `c_rel[s] u_v[s]`.
     pub t_v: Vec<Matrix3xX<T>>,
+    /// `C_sp`, the rotation from the parent's axes to the body's (`None` for the root).
+    pub c_rel: Vec<Option<Matrix3<T>>>,
+    /// The V rows of `T_s` in the parent's axes (the root's own for the root): `T_s = C_sp U_s`,
+    /// so that the projection can use `C_sp^T C_sp = I` exactly ([`Nonlinear::system`]).
+    pub u_v: Vec<Matrix3xX<T>>,
     /// V rows of `T_dot_s v`.
     pub a_v: Vec<Vector3<T>>,
 }
@@ -314,6 +319,8 @@ impl Nonlinear {
             v: Vec::with_capacity(n),
             omega: Vec::with_capacity(n),
             t_v: Vec::with_capacity(n),
+            c_rel: Vec::with_capacity(n),
+            u_v: Vec::with_capacity(n),
             a_v: Vec::with_capacity(n),
         };
         for s in 0..n {
@@ -328,6 +335,8 @@ impl Nonlinear {
                     let mut t = Matrix3xX::zeros(np);
                     t.fixed_view_mut::<3, 3>(0, 0)
                         .copy_from(&Matrix3::<T>::identity());
+                    k.u_v.push(t.clone());
+                    k.c_rel.push(None);
                     k.t_v.push(t);
                     k.a_v.push(Vector3::zeros());
                 }
@@ -347,16 +356,19 @@ impl Nonlinear {
                     let h = k.v[p] + wp.cross(&arm) + dp;
                     let vq = cqp * h;
                     k.r.push(k.r[p] + k.c[p].transpose() * arm);
-                    let mut t = cqp * &k.t_v[p];
+                    // U_q = U_p's V rows moved to the hinge: T_p - [0, arm~, -Phi] there.
+                    let mut u = k.t_v[p].clone();
                     {
-                        let mut blk = t.fixed_view_mut::<3, 3>(0, lay.v_omega(p));
-                        blk -= cqp * skew(&arm);
+                        let mut blk = u.fixed_view_mut::<3, 3>(0, lay.v_omega(p));
+                        blk -= skew(&arm);
                     }
                     if lay.n_q[p] > 0 {
-                        let mut blk = t.view_mut((0, lay.v_p(p)), (3, lay.n_q[p]));
-                        blk += cqp * T::lift(phi);
+                        let mut blk = u.view_mut((0, lay.v_p(p)), (3, lay.n_q[p]));
+                        blk += T::lift(phi);
                     }
-                    k.t_v.push(t);
+                    k.t_v.push(cqp * &u);
+                    k.u_v.push(u);
+                    k.c_rel.push(Some(cqp));
                     // a_q = C_qp_dot h + C_qp (a_p + w_p x Phi p_p), C_qp_dot = -w_q~ C_qp + C_qp w_p~.
                     let a = -w.cross(&vq) + cqp * (wp.cross(&h) + k.a_v[p] + wp.cross(&dp));
                     k.a_v.push(a);
@@ -481,9 +493,25 @@ impl Nonlinear {
             .collect()
     }
 
-    /// Generalized loads (F, M about the origin, Q) on every body, eq. (28).
+    /// Generalized loads (F, M about the origin, Q) on every body, eq. (28), at time `t`: the
+    /// torquers' profiles and the control law's actuator forces.
     #[allow(clippy::type_complexity)]
     fn loads<T: Scalar>(&self, t: f64, x: &[T]) -> Vec<(Vector3<T>, Vector3<T>, DVector<T>)> {
+        let torques: Vec<T> = (self.torquers.iter())
+            .map(|(_, profile)| T::c(self.torque_value(profile, t)))
+            .collect();
+        self.loads_of(x, &torques, &self.actuator_forces_of(t, x))
+    }
+
+    /// Generalized loads (F, M about the origin, Q) on every body, eq. (28), from the torquers'
+    /// torques `torques` (N m, one each) and the actuators' force amplitudes `forces` (N).
+    #[allow(clippy::type_complexity)]
+    fn loads_of<T: Scalar>(
+        &self,
+        x: &[T],
+        torques: &[T],
+        forces: &[T],
+    ) -> Vec<(Vector3<T>, Vector3<T>, DVector<T>)> {
         let lay = &self.layout;
         let mut out: Vec<_> = (0..lay.n_bodies)
             .map(|s| {
@@ -494,17 +522,15 @@ impl Nonlinear {
                 )
             })
             .collect();
-        for (tq, profile) in &self.torquers {
-            // The torquers' profiles depend on time only: no derivative in x.
-            let m = lift3::<T>(&tq.dir) * T::c(self.torque_value(profile, t));
+        for ((tq, _), &torque) in self.torquers.iter().zip(torques) {
+            let m = lift3::<T>(&tq.dir) * torque;
             let o = &mut out[tq.body];
             o.1 += m;
             if lay.n_q[tq.body] > 0 {
                 o.2 += T::tr_mat_vec(&tq.shape, m.as_slice());
             }
         }
-        let forces = self.actuator_forces_of(t, x);
-        for (a, u) in self.actuators.iter().zip(forces) {
+        for (a, &u) in self.actuators.iter().zip(forces) {
             let f = lift3::<T>(&a.dir) * u;
             let (q, _) = self.slices(x, a.body);
             let mut arm = lift3::<T>(&a.point);
@@ -752,20 +778,54 @@ impl Nonlinear {
         x: &[T],
         dx: &mut [T],
     ) -> Result<(DMatrix<T>, DVector<T>), DynamicsError> {
-        let lay = self.layout.clone();
+        let loads = self.loads(t, x);
+        let (mut a_mat, mut b_vec) = self
+            .system(x, &loads, dx)
+            .map_err(|message| DynamicsError { t, message })?;
+        // Held velocities: a clamped root (V_1 = omega_1 = 0), out-of-plane motion, and a
+        // prescribed root spin, whose acceleration enters the free equations as a known input.
+        let known: Vec<(usize, T)> = (self.held_accelerations(t).into_iter())
+            .map(|(i, a)| (i, T::c(a)))
+            .collect();
+        spin::hold(&mut a_mat, &mut b_vec, &self.locked, &known);
+        Ok((a_mat, b_vec))
+    }
+
+    /// Eqs. (18)-(19) before any velocity is held: the kinematic rows (19) into `dx[..n_pos]`
+    /// and `(sum T^T Mass T, sum T^T (rhs + loads - Mass a))` on every velocity, at the state
+    /// `x` with the torquers' torques `torques` (N m, one each) and the actuators' force
+    /// amplitudes `forces` (N). What the generator traces for the generated nonlinear solution
+    /// (the loads as inputs, the held velocities left to it).
+    pub fn system_at_loads<T: Scalar>(
+        &self,
+        x: &[T],
+        torques: &[T],
+        forces: &[T],
+        dx: &mut [T],
+    ) -> Result<(DMatrix<T>, DVector<T>), String> {
+        let loads = self.loads_of(x, torques, forces);
+        self.system(x, &loads, dx)
+    }
+
+    /// [`Self::system_at_loads`] at the generalized loads `loads` (eq. 28) of every body; `Err`:
+    /// an attitude at the 1-2-3 angles' singularity, the message names the body.
+    #[allow(clippy::type_complexity)]
+    fn system<T: Scalar>(
+        &self,
+        x: &[T],
+        loads: &[(Vector3<T>, Vector3<T>, DVector<T>)],
+        dx: &mut [T],
+    ) -> Result<(DMatrix<T>, DVector<T>), String> {
+        let lay = &self.layout;
         let n = lay.n_bodies;
         let np = lay.n_pos();
         let k = self.kinematics(x);
-        let loads = self.loads(t, x);
         // Kinematic rows (19): R_dot_1 = C_1^T V_1, theta_dot = D^-1 omega, q_dot = p.
         let r1 = k.c[0].transpose() * k.v[0];
         dx[0..3].copy_from_slice(r1.as_slice());
         for s in 0..n {
             let th = v3(&x[lay.theta(s)..]);
-            let td = theta_dot(&th, &k.omega[s]).map_err(|g| DynamicsError {
-                t,
-                message: g.message(&self.names[s]),
-            })?;
+            let td = theta_dot(&th, &k.omega[s]).map_err(|g| g.message(&self.names[s]))?;
             dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(td.as_slice());
             let (q0, nq) = (lay.q(s), lay.n_q[s]);
             let p0 = np + lay.v_p(s);
@@ -805,24 +865,8 @@ impl Nonlinear {
             // f -= Mass [a_s; 0; 0]
             let bias = mass.columns(0, 3) * k.a_v[s];
             f -= bias;
-            // T_s: V rows from the recursion, omega and p rows are selections.
-            let mut ts = DMatrix::zeros(6 + nq, np);
-            ts.rows_mut(0, 3).copy_from(&k.t_v[s]);
-            ts.fixed_view_mut::<3, 3>(3, lay.v_omega(s))
-                .copy_from(&Matrix3::<T>::identity());
-            for j in 0..nq {
-                ts[(6 + j, lay.v_p(s) + j)] = T::one();
-            }
-            let mts = &mass * &ts;
-            a_mat.gemm_tr(T::one(), &ts, &mts, T::one());
-            b_vec.gemv_tr(T::one(), &ts, &f, T::one());
+            project_body(&mut a_mat, &mut b_vec, &k, s, lay, sub.ig.mass, &mass, &f);
         }
-        // Held velocities: a clamped root (V_1 = omega_1 = 0), out-of-plane motion, and a
-        // prescribed root spin, whose acceleration enters the free equations as a known input.
-        let known: Vec<(usize, T)> = (self.held_accelerations(t).into_iter())
-            .map(|(i, a)| (i, T::c(a)))
-            .collect();
-        spin::hold(&mut a_mat, &mut b_vec, &self.locked, &known);
         Ok((a_mat, b_vec))
     }
 
@@ -914,5 +958,56 @@ impl Nonlinear {
             if vel { "p" } else { "q" },
             e - lay.q_off[s] + 1
         )
+    }
+}
+
+/// Adds body `s`'s (mass `m`) `T_s^T Mass_s T_s` and `T_s^T f_s` (eq. 18) to the projected system, for
+/// `T_s = [C_sp U_s; sel]` (the V rows from the recursion, [`KinematicsNl::u_v`]; `sel`
+/// selects the body's own angular and elastic velocities) and `Mass_s = [m I, B; B^T, E]`:
+///
+/// `T^T Mass T = m U^T U + U^T Y + Y^T U + sel^T E sel`, `Y = C_sp^T B sel`, and
+/// `T^T f = U^T (C_sp^T f_V) + sel^T f_rest`,
+///
+/// using `C_sp^T C_sp = I` exactly: the same sums as the dense product, in fewer operations,
+/// and in a traced graph no products of a rotation with its transpose, which no simplifier
+/// reduces to the identity.
+fn project_body<T: Scalar>(
+    a_mat: &mut DMatrix<T>,
+    b_vec: &mut DVector<T>,
+    k: &KinematicsNl<T>,
+    s: usize,
+    lay: &Layout,
+    m: f64,
+    mass: &DMatrix<T>,
+    f: &DVector<T>,
+) {
+    let nq = lay.n_q[s];
+    // The velocities `sel` picks, in the order of Mass_s's rows after the first three.
+    let own: Vec<usize> = (0..3)
+        .map(|i| lay.v_omega(s) + i)
+        .chain((0..nq).map(|j| lay.v_p(s) + j))
+        .collect();
+    let u = &k.u_v[s];
+    let back = |m: Matrix3xX<T>| match &k.c_rel[s] {
+        Some(c) => c.transpose() * m,
+        None => m,
+    };
+    // Y = C_sp^T B sel: B's columns placed at the body's own velocities.
+    let mut b_sel = Matrix3xX::zeros(lay.n_pos());
+    for (col, &i) in own.iter().enumerate() {
+        b_sel.set_column(i, &mass.fixed_view::<3, 1>(0, 3 + col));
+    }
+    let y = back(b_sel);
+    let uy = u.transpose() * &y;
+    *a_mat += u.transpose() * u * T::c(m) + &uy + uy.transpose();
+    for (r, &i) in own.iter().enumerate() {
+        for (c, &j) in own.iter().enumerate() {
+            a_mat[(i, j)] += mass[(3 + r, 3 + c)];
+        }
+    }
+    let f_v = back(Matrix3xX::from_column_slice(&[f[0], f[1], f[2]]));
+    *b_vec += u.transpose() * f_v.column(0);
+    for (r, &i) in own.iter().enumerate() {
+        b_vec[i] += f[3 + r];
     }
 }

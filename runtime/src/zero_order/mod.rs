@@ -136,13 +136,10 @@ impl<N: Scalar> Equations0<N> {
             moments[*body] += lift3n::<N, T>(axis) * t;
         }
         let off = lay.v1();
-        let mut r_dot = Vector3::zeros();
         for s in 0..n {
             let sub = &self.subs[s];
             let (v, w) = (kin.v[s], kin.omega[s]);
-            // Kinematic rows (31): R_dot_s = C_s^T V_s and theta_dot_s = D_s^-1 omega_s. The R
-            // rows of all bodies project onto R_1 through T^T (each adds C_s^T V_s - e_dot_s).
-            r_dot += kin.c[s].transpose() * v - kin.e_dot[s];
+            // Kinematic rows (31): theta_dot_s = D_s^-1 omega_s.
             let th = theta_dot(&kin.theta[s], &w).map_err(|g| (s, g))?;
             kin_rows[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
             // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
@@ -150,30 +147,32 @@ impl<N: Scalar> Equations0<N> {
             let tdx = kin.t_dot_x_v[s];
             let mm = sub.mass_matrix.map(T::num);
             a -= mm.fixed_view::<6, 3>(0, 0) * tdx;
-            // Dynamic columns of T_s: the V-row blocks and the identity at omega_s.
-            kin.v_row_blocks(&self.tree, s, blocks);
+            // Dynamic columns of T_s: the V-row blocks `C_s1 U_s` and the identity at omega_s.
+            kin.v_row_blocks_root(&self.tree, s, blocks);
             let ws_col = lay.omega(s) - off;
-            let m_vv = mm.fixed_view::<3, 3>(0, 0);
-            let m_vw = mm.fixed_view::<3, 3>(0, 3);
-            let m_wv = mm.fixed_view::<3, 3>(3, 0);
+            let cs1 = kin.c[s] * kin.c[0].transpose();
+            let m = T::num(sub.mass);
+            let m_vw = cs1.transpose() * mm.fixed_view::<3, 3>(0, 3);
+            let m_wv = mm.fixed_view::<3, 3>(3, 0) * cs1;
             let m_ww = mm.fixed_view::<3, 3>(3, 3);
-            let a_v = a.fixed_rows::<3>(0);
+            let a_v = cs1.transpose() * a.fixed_rows::<3>(0);
             let a_w = a.fixed_rows::<3>(3);
-            // T_s^T M_s T_s and T_s^T a_s, block by block.
-            for (ci, bi) in blocks.iter() {
+            // T_s^T M_s T_s and T_s^T a_s, block by block, with M_s's V block m I and
+            // C_s1^T C_s1 = I: m U_i^T U_j, U_i^T C_s1^T M_vw, M_wv C_s1 U_i, U_i^T C_s1^T a_V.
+            for (ci, ui) in blocks.iter() {
                 let i = ci - off;
-                let bit = bi.transpose();
-                for (cj, bj) in blocks.iter() {
+                let uit = ui.transpose();
+                for (cj, uj) in blocks.iter() {
                     let j = cj - off;
                     let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, j);
-                    blk += bit * m_vv * bj;
+                    blk += uit * uj * m;
                 }
                 let mut blk = a_dyn.fixed_view_mut::<3, 3>(i, ws_col);
-                blk += bit * m_vw;
+                blk += uit * m_vw;
                 let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, i);
-                blk += m_wv * bi;
+                blk += m_wv * ui;
                 let mut bb = b_dyn.fixed_rows_mut::<3>(i);
-                bb += bit * a_v;
+                bb += uit * a_v;
             }
             let mut blk = a_dyn.fixed_view_mut::<3, 3>(ws_col, ws_col);
             blk += m_ww;
@@ -188,7 +187,9 @@ impl<N: Scalar> Equations0<N> {
                 .collect();
             crate::nonlinear::spin::hold(a_dyn, b_dyn, &self.held, &known);
         }
-        let r_dot = r_dot / T::c(n as f64);
+        // The R rows of every body project onto R_1 through T^T, each adding
+        // C_s^T V_s - e_dot_s = C_1^T V_1 (eqs. 43b, 45b): the root's term.
+        let r_dot = kin.c[0].transpose() * kin.v[0];
         kin_rows[lay.r1()..lay.r1() + 3].copy_from_slice(r_dot.as_slice());
         Ok(())
     }

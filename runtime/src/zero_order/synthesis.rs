@@ -177,9 +177,12 @@ impl<T: Scalar> Kinematics0<T> {
         }
     }
 
-    /// The non-zero 3x3 blocks of the V rows of `T_s0` (47b) for body `s`, as
-    /// `(column of x^c, block)`: `C_s1` at `V_1`, `-C_sj L~_jk` at `omega_j`.
-    pub fn v_row_blocks<N: Scalar>(
+    /// The non-zero 3x3 blocks of the V rows of `T_s0` (47b) for body `s` with the rotation
+    /// `C_s1` factored out on the left (`T_s0`'s V rows are `C_s1 U_s`, `U_s` in the root's
+    /// axes), as `(column of x^c, block)`: the identity at `V_1`, `-C_1j L~_jk` at `omega_j`
+    /// (`C_1j = C_1 C_j^T`, the identity for the root). With them the projection uses
+    /// `C_s1^T C_s1 = I` exactly (`Equations0::system`).
+    pub fn v_row_blocks_root<N: Scalar>(
         &self,
         tree: &Tree<N>,
         s: usize,
@@ -191,11 +194,33 @@ impl<T: Scalar> Kinematics0<T> {
             n_bodies: tree.len(),
         };
         out.clear();
-        let cs = self.c[s];
-        out.push((lay.v1(), cs * self.c[0].transpose()));
+        out.push((lay.v1(), Matrix3::identity()));
         for &(j, k) in &tree.path[s] {
-            let csj = cs * self.c[j].transpose();
-            out.push((lay.omega(j), -csj * skew(&lift3n::<N, T>(&tree.hinge[k]))));
+            let l = skew(&lift3n::<N, T>(&tree.hinge[k]));
+            let block = if j == 0 {
+                -l
+            } else {
+                -(self.c[0] * self.c[j].transpose()) * l
+            };
+            out.push((lay.omega(j), block));
+        }
+    }
+
+    /// The non-zero 3x3 blocks of the V rows of `T_s0` (47b) for body `s`, as
+    /// `(column of x^c, block)`: `C_s1` at `V_1`, `-C_sj L~_jk` at `omega_j`
+    /// ([`Self::v_row_blocks_root`] with `C_s1` multiplied in).
+    pub fn v_row_blocks<N: Scalar>(
+        &self,
+        tree: &Tree<N>,
+        s: usize,
+        out: &mut Vec<(usize, Matrix3<T>)>,
+    ) where
+        T: Lift<N>,
+    {
+        self.v_row_blocks_root(tree, s, out);
+        let cs1 = self.c[s] * self.c[0].transpose();
+        for (_, block) in out.iter_mut() {
+            *block = cs1 * *block;
         }
     }
 }
