@@ -20,6 +20,8 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 /// The tilde operator (defined with the attitude kinematics): `skew(a) * b = a x b`.
 pub use crate::kinematics::skew;
 
+pub use crate::limits::ROUNDOFF;
+
 /// The constant integrals of one substructure (eqs. 5a, 14, 16). SI units; `q` in m.
 #[derive(Debug, Clone)]
 pub struct Integrals {
@@ -65,13 +67,6 @@ pub struct Integrals {
     /// `k_g = rho A l / 2 int (xi_e^2 - xi^2) dphi/dxi dphi/dxi^T dxi` in every bending block.
     pub k_g: DMatrix<f64>,
 }
-
-/// Integrals at or below this fraction of their Cauchy-Schwarz bound are round-off of an exact
-/// zero and are set to 0.0 (see [`Roundoff`]). The quadrature is accurate to about 1e-14 of that
-/// bound, the zeros it leaves are 1e-15 to 1e-18 of it, and the smallest true integral of the
-/// shipped models is far above (`integrals_snap_only_round_off`: the snapped set is the same at
-/// 1e-14 and at 1e-6 of the bound).
-pub const ROUNDOFF: f64 = 1e-12;
 
 /// Snaps the integrals of one beam that vanish exactly (a first moment about the middle of a
 /// symmetric beam, `int phi_i phi_j dm` of mass-orthogonal modes, `int phi_i'' phi_j''` of

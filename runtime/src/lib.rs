@@ -22,6 +22,7 @@ pub mod generated;
 pub mod integrals;
 pub mod integrate;
 pub mod kinematics;
+pub mod limits;
 pub mod lqr;
 pub mod maneuver;
 pub mod model;

@@ -38,6 +38,7 @@ use crate::control::Lqr;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
 use crate::integrate::{integrate, output_grid, IntegratorKind, Settings};
+pub use crate::limits::{gains_refused, MAX_GAINS};
 use crate::model::{LqrWeighting, LqrWeights, Model};
 use nalgebra::{Complex, DMatrix, DVector};
 
@@ -160,28 +161,6 @@ fn on_piece(fo: &mut FirstOrder, times: &[f64], i: usize) {
         fo.begin_segment(t - 1e-9, t);
     } else {
         fo.begin_segment(t, t + 1e-9);
-    }
-}
-
-/// The most gains an LQR table holds (`(horizon + tail) / step`): each is a Riccati step and a
-/// gain matrix kept for the run (the default 0.01 s over 10 s is 1 000; a `step = 1e-9` asked
-/// for 112 GB and aborted, a `tail = 1e6` 800 MB).
-pub const MAX_GAINS: f64 = 1e5;
-
-/// Why a table of `step` over `span` seconds is refused, and the fix.
-pub fn gains_refused(step: f64, span: f64) -> crate::integrate::Refusal {
-    crate::integrate::Refusal {
-        what: format!(
-            "an LQR gain table of step {} s over {} s (horizon + tail) is {:.3e} gains, more \
-             than {MAX_GAINS:e} (each a Riccati step and a gain matrix kept for the run)",
-            crate::integrate::short(step),
-            crate::integrate::short(span),
-            span / step
-        ),
-        fix: format!(
-            "set `step` in `[control.lqr]` to at least {:e} s, or shorten the horizon or the tail",
-            span / MAX_GAINS
-        ),
     }
 }
 

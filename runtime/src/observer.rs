@@ -31,37 +31,8 @@ use crate::first_order::synthesis::{FirstOrder, OpenLoop};
 use crate::lqr::{
     bracket, interpolate, lerp_into, sample, sorted, symmetrized_into, unique, Design,
 };
+pub use crate::limits::ObserverWeights;
 use nalgebra::{Complex, DMatrix, DVector};
-
-/// The weights of the Kalman-Bucy observer.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ObserverWeights {
-    /// Process noise intensity `w` on every velocity row (`W = w I` there).
-    pub process: f64,
-    /// Noise variance of a velocity sensor ((m/s)^2 s).
-    pub velocity_noise: f64,
-    /// Noise variance of an angle sensor (rad^2 s).
-    pub angle_noise: f64,
-    /// Initial covariance `s_0` of every state (`S(0) = s_0 I`).
-    pub initial: f64,
-}
-
-/// The defaults put the observer's bandwidth at the plant's: on the three-beam example the fastest
-/// eigenvalue of the output-feedback loop is 400 rad/s (the plant's fastest mode ~320 rad/s), and
-/// `S(0) = 1e-4` is the variance of a 1 cm error. The earlier defaults (`W = 100`, `V` = 1e-6 /
-/// 1e-8, `S(0) = 1e-2`) gave 3.5e4 rad/s and `L(0)` ~ 2e6: an observer far faster than anything
-/// it observes, whose start made every explicit integrator take steps of 1e-8 s, for a worse
-/// estimate (README, Output feedback, has both).
-impl Default for ObserverWeights {
-    fn default() -> Self {
-        ObserverWeights {
-            process: 1.0,
-            velocity_noise: 1e-4,
-            angle_noise: 1e-6,
-            initial: 1e-4,
-        }
-    }
-}
 
 /// The measured outputs `y = C x1` of `fo`'s form and the noise variance of each row.
 pub fn outputs(fo: &FirstOrder, w: &ObserverWeights) -> (DMatrix<f64>, DVector<f64>) {

@@ -344,7 +344,7 @@ impl BeamBasis {
     /// an exact zero: a pinned end's value, a symmetric function's slope at the middle. A beam
     /// function and its derivatives are accurate to a few ulps of `lambda^k` (their natural
     /// size, [`BeamFunction::eval`]), so a value of function `k` at most
-    /// [`crate::integrals::ROUNDOFF`] times `sum_terms |coef| (2 lambda^order |dz|^order)` is
+    /// [`crate::limits::ROUNDOFF`] times `sum_terms |coef| (2 lambda^order |dz|^order)` is
     /// zero (as for the integrals, issue 4: such values would enter the generated code as live
     /// terms). `Psi` carries the factor `1 / l`.
     fn snap_round_off(&self, xi: f64, order: i32, out: &mut DMatrix<f64>) {
@@ -360,7 +360,7 @@ impl BeamBasis {
             for d in 0..self.bending.len() {
                 for row in 0..3 {
                     let v = &mut out[(row, d * n_f + k)];
-                    if v.abs() <= crate::integrals::ROUNDOFF * size {
+                    if v.abs() <= crate::limits::ROUNDOFF * size {
                         *v = 0.0;
                     }
                 }

@@ -22,85 +22,11 @@ mod trbdf2;
 
 use crate::dynamics::{Dynamics, DynamicsError, Seconds};
 use crate::kinematics::{GIMBAL_LOCK_COS, GIMBAL_LOCK_FIX};
+pub use crate::limits::{
+    check_output_points, rtol_too_small, short, Refusal, MAX_OUTPUT_POINTS, MIN_RTOL,
+};
 pub use crate::model::IntegratorKind;
 use std::fmt;
-
-/// The smallest relative tolerance the adaptive methods take. Below it the error an estimate
-/// should hold is the round-off of the step itself (double precision: 2.2e-16 per operation,
-/// summed over a method's stages), so the controller shrinks the step until it falls to nothing
-/// (`rtol = 1e-300` ran to "the step size fell to 0").
-pub const MIN_RTOL: f64 = 1e-14;
-
-/// Why a value no run can honour is refused, and what to give instead: the model file's error
-/// puts the two in its message and `fix:` line, the command line and the integrator join them
-/// (`Display`: "what; fix").
-#[derive(Debug, Clone, PartialEq)]
-pub struct Refusal {
-    pub what: String,
-    pub fix: String,
-}
-
-impl fmt::Display for Refusal {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}; {}", self.what, self.fix)
-    }
-}
-
-/// Why `rtol` is refused, and the fix (see [`MIN_RTOL`]).
-pub fn rtol_too_small(rtol: f64) -> Refusal {
-    Refusal {
-        what: format!(
-            "a relative tolerance rtol = {rtol:e} is below {MIN_RTOL:e}: a relative error that \
-             small is the round-off of a step itself (double precision resolves about \
-             2.2e-16), so the step would shrink to nothing"
-        ),
-        fix: format!("use rtol >= {MIN_RTOL:e}"),
-    }
-}
-
-/// The most output points a run takes (`t_end / output_step`): beyond it the output grid and
-/// the rows alone take gigabytes (a 10 s run at `output_step = 1e-5` wrote a 618 MB CSV with
-/// 1e6 rows; `1e-300` asked for more memory than exists and aborted).
-pub const MAX_OUTPUT_POINTS: f64 = 1e6;
-
-/// `Err` when an output grid of step `dt` to `t_end` would have more than
-/// [`MAX_OUTPUT_POINTS`] points; `what_end` and `what_step` name the two values as the user
-/// gave them.
-pub fn check_output_points(
-    t_end: f64,
-    dt: f64,
-    what_end: &str,
-    what_step: &str,
-) -> Result<(), Refusal> {
-    let points = t_end / dt;
-    if points > MAX_OUTPUT_POINTS {
-        return Err(Refusal {
-            what: format!(
-                "{what_end} = {} s at {what_step} = {} s is {points:.3e} output points, more \
-                 than {MAX_OUTPUT_POINTS:e}",
-                short(t_end),
-                short(dt)
-            ),
-            fix: format!(
-                "give an end time of at most {} s at this output step, or make {what_step} at \
-                 least {} s",
-                short(dt * MAX_OUTPUT_POINTS),
-                short(t_end / MAX_OUTPUT_POINTS)
-            ),
-        });
-    }
-    Ok(())
-}
-
-/// `v` as a message shows it: plain where that is short, else in exponent form (`1e300`, not
-/// three hundred digits).
-pub fn short(v: f64) -> String {
-    if v == 0.0 || (1e-4..1e7).contains(&v.abs()) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
 
 /// Integrator settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,8 +48,9 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// The default of `max_steps`: a run gives up after this many steps.
-    pub const MAX_STEPS: usize = 50_000_000;
+    /// The default of `max_steps`: a run gives up after this many steps
+    /// ([`crate::limits::MAX_STEPS`]).
+    pub const MAX_STEPS: usize = crate::limits::MAX_STEPS;
 
     /// The error scale of one component: `atol + rtol * max(|a|, |b|)`.
     #[inline]

@@ -327,8 +327,8 @@ impl<'a> Cx<'a> {
     // ----------------------------------------------------------------------------------------
     // Small checks
 
-    /// A value no run can honour ([`crate::integrate::Refusal`]), at `span` in table `who`.
-    fn refused(&self, who: &str, span: Range<usize>, why: crate::integrate::Refusal) -> ModelError {
+    /// A value no run can honour ([`crate::limits::Refusal`]), at `span` in table `who`.
+    fn refused(&self, who: &str, span: Range<usize>, why: crate::limits::Refusal) -> ModelError {
         self.at(
             ErrorKind::Value,
             span,
@@ -1001,14 +1001,14 @@ impl<'a> Cx<'a> {
             .transpose()?
             .unwrap_or(0.0);
         let span = horizon.unwrap_or(t_end) + tail;
-        if span / step > crate::lqr::MAX_GAINS {
+        if span / step > crate::limits::MAX_GAINS {
             // At the value that sets the count: the step if given, else the tail, else the table.
             let at = match (&r.step, &r.tail) {
                 (Some(s), _) => s.span(),
                 (None, Some(t)) => t.span(),
                 (None, None) => l.span(),
             };
-            return Err(self.refused(who, at, crate::lqr::gains_refused(step, span)));
+            return Err(self.refused(who, at, crate::limits::gains_refused(step, span)));
         }
         Ok(Some(LqrWeights {
             q_elastic: self.non_negative(
@@ -1045,7 +1045,7 @@ impl<'a> Cx<'a> {
                 .transpose()
                 .map(|x| x.unwrap_or(default))
         };
-        let d = crate::observer::ObserverWeights::default();
+        let d = crate::limits::ObserverWeights::default();
         Ok(ObserverSettings {
             process: pos("process", &r.process, d.process)?,
             velocity_noise: pos("velocity_noise", &r.velocity_noise, d.velocity_noise)?,
@@ -1080,7 +1080,7 @@ impl<'a> Cx<'a> {
                 format!("choose an output step of at most {t_end} s"),
             ));
         }
-        crate::integrate::check_output_points(t_end, output_step, "`t_end`", "`output_step`")
+        crate::limits::check_output_points(t_end, output_step, "`t_end`", "`output_step`")
             .map_err(|why| self.refused(who, out.span(), why))?;
         let integrator = match r.integrator.as_ref().map(|i| *i.get_ref()) {
             Some(RawIntegrator::Rk4) => IntegratorKind::Rk4,
@@ -1099,11 +1099,11 @@ impl<'a> Cx<'a> {
         // A fixed-step method takes no tolerance (a `--integrator` on the command line that does
         // is checked by `integrate`).
         if let (Some(v), false) = (&r.rtol, integrator.is_fixed_step()) {
-            if rtol < crate::integrate::MIN_RTOL {
+            if rtol < crate::limits::MIN_RTOL {
                 // The file's own fix names the key.
-                let why = crate::integrate::Refusal {
-                    fix: format!("set `rtol` to at least {:e}", crate::integrate::MIN_RTOL),
-                    ..crate::integrate::rtol_too_small(rtol)
+                let why = crate::limits::Refusal {
+                    fix: format!("set `rtol` to at least {:e}", crate::limits::MIN_RTOL),
+                    ..crate::limits::rtol_too_small(rtol)
                 };
                 return Err(self.refused(who, v.span(), why));
             }
@@ -1121,7 +1121,7 @@ impl<'a> Cx<'a> {
                 .unwrap_or(output_step / 10.0);
         if let Some(v) = &r.dt {
             if integrator.is_fixed_step()
-                && t_end / dt > crate::integrate::Settings::MAX_STEPS as f64
+                && t_end / dt > crate::limits::MAX_STEPS as f64
             {
                 return Err(self.at(
                     ErrorKind::Value,
@@ -1129,14 +1129,14 @@ impl<'a> Cx<'a> {
                     format!(
                         "{who}: a fixed step `dt` = {} s over `t_end` = {} s is {:.3e} steps, \
                          more than the integrators' cap of {}",
-                        crate::integrate::short(dt),
-                        crate::integrate::short(t_end),
+                        crate::limits::short(dt),
+                        crate::limits::short(t_end),
                         t_end / dt,
-                        crate::integrate::Settings::MAX_STEPS
+                        crate::limits::MAX_STEPS
                     ),
                     format!(
                         "set `dt` to at least {:e} s",
-                        t_end / crate::integrate::Settings::MAX_STEPS as f64
+                        t_end / crate::limits::MAX_STEPS as f64
                     ),
                 ));
             }
