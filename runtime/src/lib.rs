@@ -28,6 +28,7 @@ pub mod maneuver;
 pub mod model;
 pub mod nonlinear;
 pub mod observer;
+pub mod output;
 pub mod quadrature;
 pub mod scalar;
 pub mod shape;

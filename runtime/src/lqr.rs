@@ -705,7 +705,7 @@ impl Design {
 /// cancel in the total): the measure of residual vibration `flexmb control` reports.
 pub fn strain_energy(
     nl: &crate::nonlinear::Nonlinear,
-    bodies: &[crate::solution::BodySnapshot],
+    bodies: &[crate::output::BodySnapshot],
 ) -> f64 {
     nl.subs
         .iter()
@@ -722,7 +722,7 @@ pub fn strain_energy(
 /// vibration energy of the beams relative to their body axes.
 pub fn elastic_energy(
     nl: &crate::nonlinear::Nonlinear,
-    bodies: &[crate::solution::BodySnapshot],
+    bodies: &[crate::output::BodySnapshot],
 ) -> f64 {
     let mut e = 0.0;
     for (sub, b) in nl.subs.iter().zip(bodies) {

@@ -39,7 +39,7 @@ pub use crate::model::FirstOrderForm;
 use crate::model::Model;
 use crate::nonlinear::{Layout, Nonlinear};
 use crate::scalar::{eps, lift3, lift33, seeded, v3, Dual, Scalar, DUAL_WIDTH};
-use crate::solution::{BodySnapshot, Observe};
+use crate::output::{BodySnapshot, Observe};
 use crate::zero_order::ZeroOrder;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::sync::Arc;

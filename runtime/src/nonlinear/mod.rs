@@ -22,7 +22,7 @@ use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
 use crate::model::{BodyKind, Model, Profile, SpinProfile};
 use crate::scalar::{eps, lift3, seeded, v3, Dual, Scalar, DUAL_WIDTH};
-use crate::solution::{BodySnapshot, Observe};
+use crate::output::{BodySnapshot, Observe};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 use std::sync::Arc;
 pub use substructure::{Inertia, Substructure};
