@@ -4,8 +4,8 @@
 //! in the first-order system (78) as `x1' = A x1 + B u + d`, see `first_order::synthesis`).
 //!
 //! Implementations: direct velocity feedback, eq. (87) ([`Feedback`]), and the time-varying LQR
-//! with its feedforward ([`Lqr`], designed by `crate::lqr`), and the LQR on the estimate of a
-//! Kalman-Bucy observer (`crate::observer::OutputFeedback`), a law with a state of its own that
+//! with its feedforward ([`Lqr`], designed by `lqr`), and the LQR on the estimate of a
+//! Kalman-Bucy observer (`observer::OutputFeedback`), a law with a state of its own that
 //! the solutions integrate with the plant ([`ActuatorLaw::state_dim`]). All saturate at the actuators'
 //! force limit (`[control] force_limit`).
 //!
@@ -52,7 +52,7 @@ pub trait ActuatorLaw: Debug + Send + Sync {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
-    /// Dimension of the law's own state `z` (an observer's estimate, `crate::observer`), which
+    /// Dimension of the law's own state `z` (an observer's estimate, `observer`), which
     /// the solutions integrate alongside the plant: their state is `[plant state; z]`. Zero by
     /// default (a static law).
     fn state_dim(&self) -> usize {

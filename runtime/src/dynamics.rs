@@ -160,7 +160,7 @@ pub trait Dynamics {
     /// name and the state index. The right-hand side stops where `|cos theta_2|` is below
     /// [`crate::kinematics::GIMBAL_LOCK_COS`], but only where it is evaluated, and a long step
     /// can step over `+-90 deg`: `integrate` also stops a run whose output samples have a
-    /// `theta_2` on the two sides of it ([`crate::integrate::integrate`]). Empty (the default):
+    /// `theta_2` on the two sides of it (`integrate::integrate`). Empty (the default):
     /// no attitude angles.
     fn attitude_angles(&self) -> Vec<(String, usize)> {
         Vec::new()

@@ -46,7 +46,7 @@ use nalgebra::{DMatrix, DVector};
 pub const MISS_TOL: f64 = 1e-9;
 
 /// A zero-order system whose torquers' profiles the shooting replaces: the generic
-/// [`ZeroOrder`], or the model's generated zero-order scene (`crate::generated::Scene`, through
+/// [`ZeroOrder`], or the model's generated zero-order scene (`generated::Scene`, through
 /// `SceneFactory::profiled`), which evaluates the same equations (57) 15-20 times faster.
 pub trait Profiled: Dynamics + Send {
     /// Replaces the profile of torquer `torquer` (index into `Model::torquers`).

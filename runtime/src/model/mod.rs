@@ -655,11 +655,11 @@ pub struct LqrWeights {
     /// backward, so that the gains over the run are not those of a closing horizon.
     pub tail: f64,
     /// `[control.observer]`: run the LQR on the estimate of a Kalman-Bucy observer of the
-    /// model's sensors (output feedback, `crate::observer`) instead of the true state.
+    /// model's sensors (output feedback, `observer`) instead of the true state.
     pub observer: Option<ObserverSettings>,
 }
 
-/// `[control.observer]`: the weights of the Kalman-Bucy observer (`crate::observer`) and its
+/// `[control.observer]`: the weights of the Kalman-Bucy observer (`observer`) and its
 /// initial estimate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObserverSettings {
@@ -695,7 +695,7 @@ pub enum ControlLaw {
     /// its direction)`.
     DirectVelocityFeedback,
     /// Time-varying LQR on the first-order system (78) with disturbance feedforward
-    /// (`crate::lqr`).
+    /// (`lqr`).
     Lqr,
 }
 
