@@ -15,7 +15,7 @@
 //! model's [`ActuatorLaw`] (direct velocity feedback, LQR, with the force limit) between the two,
 //! the same law object the generic path runs.
 
-use crate::control::{ActuatorLaw, Feedback, Measured};
+use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::{GimbalLock, GIMBAL_LOCK_COS};
 use crate::model::{ControlLaw, FirstOrderForm, Model, Profile, SpinProfile};
@@ -604,7 +604,7 @@ impl<
             (spec.solution == SolutionKind::Nonlinear).then(|| Box::new(Nonlinear::new(&plain)));
         // The reference has no LQR: the law's nodes are added here.
         let breakpoints =
-            crate::control::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
+            crate::law::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
         Ok(Scene {
             spec,
             profiles,
@@ -632,7 +632,7 @@ impl<
     pub fn set_profile(&mut self, i: usize, profile: Profile) {
         self.profiles[i] = profile;
         let b = crate::model::profile_breakpoints(self.profiles.iter(), self.spin.as_ref());
-        self.breakpoints = crate::control::merged_breakpoints(b, self.actuation.breakpoints());
+        self.breakpoints = crate::law::merged_breakpoints(b, self.actuation.breakpoints());
     }
 
     /// The time-given inputs at `t` (on the integrator's current piece): the torquers'

@@ -25,7 +25,7 @@
 //! estimation error and the frozen eigenvalues are therefore judged on the rest of the state
 //! (`U_11` rows and columns removed: exact, as the system is block triangular).
 
-use crate::control::{ActuatorLaw, Measured};
+use crate::law::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
 use crate::lqr::{
@@ -239,7 +239,7 @@ impl Dynamics for LinearRun<'_> {
     /// The torque switches and the law's nodes (an LQR's gain table: the interpolated gains
     /// and the table's `A, B, d` are kinked there).
     fn breakpoints(&self) -> Vec<f64> {
-        crate::control::merged_breakpoints(self.d.switches.clone(), self.law.breakpoints())
+        crate::law::merged_breakpoints(self.d.switches.clone(), self.law.breakpoints())
     }
     fn state_name(&self, i: usize) -> String {
         if i < self.n {

@@ -209,14 +209,14 @@ impl Solution {
 /// A design is made once per process and model (`designs`): the next solution of the same model
 /// gets the same law.
 ///
-/// [`Feedback`]: crate::control::Feedback
+/// [`Feedback`]: crate::law::Feedback
 /// [`FirstOrder`]: crate::first_order::FirstOrder
 pub fn actuator_law(
     model: &Model,
     kind: SolutionKind,
     form: crate::model::FirstOrderForm,
 ) -> Result<LawAndForm, crate::dynamics::DynamicsError> {
-    let feedback = || std::sync::Arc::new(crate::control::Feedback::from_model(model));
+    let feedback = || std::sync::Arc::new(crate::law::Feedback::from_model(model));
     if model.control.law != crate::model::ControlLaw::Lqr
         || !model.control.enabled
         || kind == SolutionKind::Zero
@@ -273,7 +273,7 @@ mod designs {
 
 /// A law and the first-order system it was designed on ([`actuator_law`]).
 type LawAndForm = (
-    std::sync::Arc<dyn crate::control::ActuatorLaw>,
+    std::sync::Arc<dyn crate::law::ActuatorLaw>,
     Option<crate::first_order::FirstOrder>,
 );
 
@@ -289,7 +289,7 @@ fn design_law(
         let law = output_feedback(model, kind, &mut fo, &design, obs)?;
         return Ok((law, Some(fo)));
     }
-    let law: std::sync::Arc<dyn crate::control::ActuatorLaw> = match kind {
+    let law: std::sync::Arc<dyn crate::law::ActuatorLaw> = match kind {
         SolutionKind::Nonlinear => std::sync::Arc::new(design.nonlinear_law(&mut fo)?),
         _ => std::sync::Arc::new(design.law),
     };
@@ -306,7 +306,7 @@ pub fn output_feedback(
     fo: &mut crate::first_order::FirstOrder,
     design: &crate::lqr::Design,
     obs: &crate::model::ObserverSettings,
-) -> Result<std::sync::Arc<dyn crate::control::ActuatorLaw>, crate::dynamics::DynamicsError> {
+) -> Result<std::sync::Arc<dyn crate::law::ActuatorLaw>, crate::dynamics::DynamicsError> {
     let w = crate::observer::ObserverWeights::from_settings(obs);
     let n_x = design.law.n_x;
     let z = fo.initial_state(model);

@@ -32,7 +32,7 @@
 //! first-order system is not the linearization of the nonlinear one.
 //! The paper's form is the free-joint system projected onto the constraint (59) in the same way.
 
-use crate::control::{ActuatorLaw, Measured};
+use crate::law::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
 pub use crate::model::FirstOrderForm;
@@ -732,7 +732,7 @@ impl Dynamics for FirstOrder {
 
     /// The torque switches and the law's nodes (an LQR's table, [`ActuatorLaw::breakpoints`]).
     fn breakpoints(&self) -> Vec<f64> {
-        crate::control::merged_breakpoints(self.zero.breakpoints(), self.law.breakpoints())
+        crate::law::merged_breakpoints(self.zero.breakpoints(), self.law.breakpoints())
     }
 
     /// `d[x0_dot; x1_dot]/d[x0; x1]` with `x1_dot = A(t, x0) x1 + d(t, x0) + B(t, x0) u(t, x1)`

@@ -403,7 +403,7 @@ impl<
 
     /// The torque switches (the reference has no LQR) and the law's nodes.
     fn breakpoints(&self) -> Vec<f64> {
-        crate::control::merged_breakpoints(
+        crate::law::merged_breakpoints(
             self.reference.breakpoints(),
             self.actuation.breakpoints(),
         )

@@ -16,7 +16,7 @@
 pub mod spin;
 pub mod substructure;
 
-use crate::control::{ActuatorLaw, Feedback, Measured};
+use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
@@ -650,7 +650,7 @@ impl Dynamics for Nonlinear {
     /// The torque and prescribed-motion switches and the law's nodes (an LQR's table,
     /// [`ActuatorLaw::breakpoints`]).
     fn breakpoints(&self) -> Vec<f64> {
-        crate::control::merged_breakpoints(self.breakpoints.clone(), self.law.breakpoints())
+        crate::law::merged_breakpoints(self.breakpoints.clone(), self.law.breakpoints())
     }
 
     fn state_name(&self, i: usize) -> String {
