@@ -13,8 +13,8 @@
 //! the formulation that applies them, and re-exported here; this module adds the tabulated law
 //! [`Lqr`].
 
-pub use crate::law::{merged_breakpoints, saturate, ActuatorLaw, Feedback, Measured};
 use crate::law::unsaturated;
+pub use crate::law::{merged_breakpoints, saturate, ActuatorLaw, Feedback, Measured};
 
 /// A time-varying state feedback with feedforward, `u = sat(u_ff(t) - K(t) (x - x_ref(t)))`,
 /// tabulated at `times` and interpolated linearly. `K` is stored row-major per instant.

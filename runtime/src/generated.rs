@@ -15,9 +15,9 @@
 //! model's [`ActuatorLaw`] (direct velocity feedback, LQR, with the force limit) between the two,
 //! the same law object the generic path runs.
 
-use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::kinematics::{GimbalLock, GIMBAL_LOCK_COS};
+use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::model::{ControlLaw, FirstOrderForm, Model, Profile, SpinProfile};
 use crate::nonlinear::Nonlinear;
 use crate::solution::{actuator_law, Options, Solution, SolutionKind};

@@ -25,13 +25,13 @@
 //! estimation error and the frozen eigenvalues are therefore judged on the rest of the state
 //! (`U_11` rows and columns removed: exact, as the system is block triangular).
 
-use crate::law::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
+use crate::law::{ActuatorLaw, Measured};
+pub use crate::limits::ObserverWeights;
 use crate::lqr::{
     bracket, interpolate, lerp_into, sample, sorted, symmetrized_into, unique, Design,
 };
-pub use crate::limits::ObserverWeights;
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// The measured outputs `y = C x1` of `fo`'s form and the noise variance of each row.

@@ -32,14 +32,14 @@
 //! first-order system is not the linearization of the nonlinear one.
 //! The paper's form is the free-joint system projected onto the constraint (59) in the same way.
 
-use crate::law::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
+use crate::law::{ActuatorLaw, Measured};
 pub use crate::model::FirstOrderForm;
 use crate::model::Model;
 use crate::nonlinear::{Layout, Nonlinear};
-use crate::scalar::{eps, lift3, lift33, seeded, v3, Dual, Scalar, DUAL_WIDTH};
 use crate::output::{BodySnapshot, Observe};
+use crate::scalar::{eps, lift3, lift33, seeded, v3, Dual, Scalar, DUAL_WIDTH};
 use crate::zero_order::ZeroOrder;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::sync::Arc;

@@ -403,10 +403,7 @@ impl<
 
     /// The torque switches (the reference has no LQR) and the law's nodes.
     fn breakpoints(&self) -> Vec<f64> {
-        crate::law::merged_breakpoints(
-            self.reference.breakpoints(),
-            self.actuation.breakpoints(),
-        )
+        crate::law::merged_breakpoints(self.reference.breakpoints(), self.actuation.breakpoints())
     }
 
     /// The generated Jacobian (`eqs57_78_jacobian_<form>`) chained with the two generated

@@ -1120,9 +1120,7 @@ impl<'a> Cx<'a> {
                 .transpose()?
                 .unwrap_or(output_step / 10.0);
         if let Some(v) = &r.dt {
-            if integrator.is_fixed_step()
-                && t_end / dt > crate::limits::MAX_STEPS as f64
-            {
+            if integrator.is_fixed_step() && t_end / dt > crate::limits::MAX_STEPS as f64 {
                 return Err(self.at(
                     ErrorKind::Value,
                     v.span(),

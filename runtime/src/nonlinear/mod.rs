@@ -16,13 +16,13 @@
 pub mod spin;
 pub mod substructure;
 
-use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
+use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::model::{BodyKind, Model, Profile, SpinProfile};
-use crate::scalar::{eps, lift3, seeded, v3, Dual, Scalar, DUAL_WIDTH};
 use crate::output::{BodySnapshot, Observe};
+use crate::scalar::{eps, lift3, seeded, v3, Dual, Scalar, DUAL_WIDTH};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 use std::sync::Arc;
 pub use substructure::{Inertia, Substructure};
