@@ -18,6 +18,7 @@ mod design;
 mod plots;
 mod report;
 mod report_perturbation;
+mod run;
 mod simulate;
 
 use clap::{Parser, Subcommand, ValueEnum};

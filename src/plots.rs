@@ -5,7 +5,7 @@
 //! controlled. Each is written as PNG and SVG. The font is bundled (DejaVu Sans) so that a machine
 //! without system fonts draws the same labels.
 
-use crate::simulate::{Run, Sample};
+use crate::run::{Run, Sample};
 use anyhow::{anyhow, Result};
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::model::{BodyKind, Model};

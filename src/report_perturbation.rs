@@ -12,7 +12,8 @@
 
 use crate::plots::{line_chart, Series};
 use crate::report::write_csv;
-use crate::simulate::{differences, refine, run_one, Progress, Run, SAMPLE_STEP};
+use crate::run::Run;
+use crate::simulate::{differences, refine, run_one, Progress, SAMPLE_STEP};
 use crate::{ReportArgs, ReportPath};
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
