@@ -258,7 +258,7 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
     let width = totals.width();
     let names: Vec<String> = {
         let n_q: Vec<usize> = model.bodies.iter().map(|b| b.n_q()).collect();
-        crate::simulate::states_header(model, &n_q)
+        flexmb_runtime::output::states_header(model, &n_q)
             .into_iter()
             .skip(1)
             .collect()

@@ -12,11 +12,11 @@ use anyhow::{bail, Context, Result};
 use flexmb_runtime::first_order::{FirstOrder, Totals};
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
-use flexmb_runtime::kinematics::direction_cosines;
 use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
+use flexmb_runtime::output::{snapshots_of_row, states_header};
 use flexmb_runtime::solution::{self, BodySnapshot, Options, SolutionKind};
-use nalgebra::{DVector, Vector3};
+use nalgebra::DVector;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
@@ -273,30 +273,6 @@ pub(crate) fn run_one(
         estimate,
         estimate_names,
     })
-}
-
-/// Every body's snapshot from one output row (the `states.csv` columns after `t`, `n_q[s]`
-/// elastic coordinates for body `s`).
-pub fn snapshots_of_row(row: &[f64], n_q: &[usize]) -> Vec<BodySnapshot> {
-    let mut col = 0;
-    n_q.iter()
-        .map(|&n| {
-            let b = &row[col..col + 15 + 2 * n];
-            col += 15 + 2 * n;
-            let v3 = |i: usize| Vector3::new(b[i], b[i + 1], b[i + 2]);
-            let theta = v3(3);
-            BodySnapshot {
-                r: v3(0),
-                theta,
-                v: v3(6),
-                omega: v3(9),
-                q: b[12..12 + n].to_vec(),
-                p: b[12 + n..12 + 2 * n].to_vec(),
-                c: direction_cosines(&theta),
-                tip: v3(12 + 2 * n),
-            }
-        })
-        .collect()
 }
 
 pub fn run(args: &SimulateArgs) -> Result<()> {
@@ -984,29 +960,6 @@ fn elastic_counts(model: &Model, samples: &[Sample]) -> Vec<usize> {
         Some(s) => s.bodies.iter().map(|b| b.q.len()).collect(),
         None => vec![0; model.bodies.len()],
     }
-}
-
-/// The `states.csv` header: `t`, then per body `R.x..z`, `theta.1..3`, `V.x..z`, `omega.x..z`,
-/// `q.1..n`, `p.1..n` (bodies with elastic coordinates in the solution) and `tip.x..z`.
-pub fn states_header(model: &Model, n_q: &[usize]) -> Vec<String> {
-    let mut h = vec!["t".to_string()];
-    for (b, &n) in model.bodies.iter().zip(n_q) {
-        for q in [
-            "R.x", "R.y", "R.z", "theta.1", "theta.2", "theta.3", "V.x", "V.y", "V.z", "omega.x",
-            "omega.y", "omega.z",
-        ] {
-            h.push(format!("{}.{q}", b.name));
-        }
-        for c in ["q", "p"] {
-            for k in 1..=n {
-                h.push(format!("{}.{c}.{k}", b.name));
-            }
-        }
-        for q in ["tip.x", "tip.y", "tip.z"] {
-            h.push(format!("{}.{q}", b.name));
-        }
-    }
-    h
 }
 
 fn write_states_csv(path: &Path, model: &Model, run: &Run) -> Result<()> {

@@ -1,8 +1,12 @@
 //! What a solution reports for a state, in the same physical terms whatever the solution: a
-//! [`BodySnapshot`] of every body ([`Observe`]), the bodies' far ends ([`tip_points`]) and the
-//! order of a body's `states.csv` columns ([`BodySnapshot::columns`]). The solutions of every
-//! order produce these; output, plots and comparisons read them.
+//! [`BodySnapshot`] of every body ([`Observe`]) and the bodies' far ends ([`tip_points`]). The
+//! solutions of every order produce these; output, plots and comparisons read them.
+//!
+//! The `states.csv` layout is defined here once: a body's columns in order
+//! ([`BodySnapshot::columns`]), their names ([`states_header`]) and the snapshots read back from
+//! a row ([`snapshots_of_row`]).
 
+use crate::kinematics::direction_cosines;
 use crate::model::{BodyKind, Model};
 use nalgebra::{Matrix3, Vector3};
 
@@ -41,6 +45,53 @@ impl BodySnapshot {
             .chain(self.tip.iter())
             .copied()
     }
+}
+
+/// The `states.csv` header: `t`, then per body `R.x..z`, `theta.1..3`, `V.x..z`, `omega.x..z`,
+/// `q.1..n`, `p.1..n` (bodies with elastic coordinates in the solution) and `tip.x..z`.
+pub fn states_header(model: &Model, n_q: &[usize]) -> Vec<String> {
+    let mut h = vec!["t".to_string()];
+    for (b, &n) in model.bodies.iter().zip(n_q) {
+        for q in [
+            "R.x", "R.y", "R.z", "theta.1", "theta.2", "theta.3", "V.x", "V.y", "V.z", "omega.x",
+            "omega.y", "omega.z",
+        ] {
+            h.push(format!("{}.{q}", b.name));
+        }
+        for c in ["q", "p"] {
+            for k in 1..=n {
+                h.push(format!("{}.{c}.{k}", b.name));
+            }
+        }
+        for q in ["tip.x", "tip.y", "tip.z"] {
+            h.push(format!("{}.{q}", b.name));
+        }
+    }
+    h
+}
+
+/// Every body's snapshot from one output row (the `states.csv` columns after `t`, `n_q[s]`
+/// elastic coordinates for body `s`).
+pub fn snapshots_of_row(row: &[f64], n_q: &[usize]) -> Vec<BodySnapshot> {
+    let mut col = 0;
+    n_q.iter()
+        .map(|&n| {
+            let b = &row[col..col + 15 + 2 * n];
+            col += 15 + 2 * n;
+            let v3 = |i: usize| Vector3::new(b[i], b[i + 1], b[i + 2]);
+            let theta = v3(3);
+            BodySnapshot {
+                r: v3(0),
+                theta,
+                v: v3(6),
+                omega: v3(9),
+                q: b[12..12 + n].to_vec(),
+                p: b[12 + n..12 + 2 * n].to_vec(),
+                c: direction_cosines(&theta),
+                tip: v3(12 + 2 * n),
+            }
+        })
+        .collect()
 }
 
 /// Maps a state of a solution to the bodies' snapshots.
