@@ -3,63 +3,10 @@
 //! so that output, plots and comparisons are written once.
 
 use crate::dynamics::Dynamics;
-use crate::model::{BodyKind, Model};
+use crate::model::Model;
+pub use crate::output::{tip_points, BodySnapshot, Observe};
 use crate::zero_order::ZeroOrder;
-use nalgebra::{DVector, Matrix3, Vector3};
-
-/// State of one body at one instant, in physical terms.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BodySnapshot {
-    /// Inertial position of the body-axes origin (m).
-    pub r: Vector3<f64>,
-    /// 1-2-3 angles (rad), eq. (80).
-    pub theta: Vector3<f64>,
-    /// Body-axes velocity of the origin (m/s).
-    pub v: Vector3<f64>,
-    /// Body-axes angular velocity (rad/s).
-    pub omega: Vector3<f64>,
-    /// Elastic coordinates `q_s` (m) and velocities `p_s` (m/s); empty for rigid bodies and for
-    /// the zero-order solution.
-    pub q: Vec<f64>,
-    pub p: Vec<f64>,
-    /// Direction cosines `C_s` (inertial to body).
-    pub c: Matrix3<f64>,
-    /// Inertial position of the far end: a beam's `xi = xi_r` with its elastic displacement, a
-    /// rigid body's centre of mass (m).
-    pub tip: Vector3<f64>,
-}
-
-impl BodySnapshot {
-    /// The body's `states.csv` columns in order: `R`, `theta`, `V`, `omega`, `q`, `p`, `tip`.
-    pub fn columns(&self) -> impl Iterator<Item = f64> + '_ {
-        self.r
-            .iter()
-            .chain(self.theta.iter())
-            .chain(self.v.iter())
-            .chain(self.omega.iter())
-            .chain(self.q.iter())
-            .chain(self.p.iter())
-            .chain(self.tip.iter())
-            .copied()
-    }
-}
-
-/// Maps a state of a solution to the bodies' snapshots.
-pub trait Observe {
-    fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot>;
-}
-
-/// The undeformed far end of each body in its body axes (see [`BodySnapshot::tip`]).
-pub fn tip_points(model: &Model) -> Vec<Vector3<f64>> {
-    model
-        .bodies
-        .iter()
-        .map(|b| match &b.kind {
-            BodyKind::Beam(bm) => Vector3::new(bm.xi[1] * bm.length, 0.0, 0.0),
-            BodyKind::Rigid(r) => r.center_of_mass,
-        })
-        .collect()
-}
+use nalgebra::{DVector, Vector3};
 
 /// The zero-order solution as an observable (no elastic coordinates).
 #[derive(Debug, Clone)]
@@ -262,14 +209,14 @@ impl Solution {
 /// A design is made once per process and model (`designs`): the next solution of the same model
 /// gets the same law.
 ///
-/// [`Feedback`]: crate::control::Feedback
+/// [`Feedback`]: crate::law::Feedback
 /// [`FirstOrder`]: crate::first_order::FirstOrder
 pub fn actuator_law(
     model: &Model,
     kind: SolutionKind,
     form: crate::model::FirstOrderForm,
 ) -> Result<LawAndForm, crate::dynamics::DynamicsError> {
-    let feedback = || std::sync::Arc::new(crate::control::Feedback::from_model(model));
+    let feedback = || std::sync::Arc::new(crate::law::Feedback::from_model(model));
     if model.control.law != crate::model::ControlLaw::Lqr
         || !model.control.enabled
         || kind == SolutionKind::Zero
@@ -326,7 +273,7 @@ mod designs {
 
 /// A law and the first-order system it was designed on ([`actuator_law`]).
 type LawAndForm = (
-    std::sync::Arc<dyn crate::control::ActuatorLaw>,
+    std::sync::Arc<dyn crate::law::ActuatorLaw>,
     Option<crate::first_order::FirstOrder>,
 );
 
@@ -342,7 +289,7 @@ fn design_law(
         let law = output_feedback(model, kind, &mut fo, &design, obs)?;
         return Ok((law, Some(fo)));
     }
-    let law: std::sync::Arc<dyn crate::control::ActuatorLaw> = match kind {
+    let law: std::sync::Arc<dyn crate::law::ActuatorLaw> = match kind {
         SolutionKind::Nonlinear => std::sync::Arc::new(design.nonlinear_law(&mut fo)?),
         _ => std::sync::Arc::new(design.law),
     };
@@ -359,7 +306,7 @@ pub fn output_feedback(
     fo: &mut crate::first_order::FirstOrder,
     design: &crate::lqr::Design,
     obs: &crate::model::ObserverSettings,
-) -> Result<std::sync::Arc<dyn crate::control::ActuatorLaw>, crate::dynamics::DynamicsError> {
+) -> Result<std::sync::Arc<dyn crate::law::ActuatorLaw>, crate::dynamics::DynamicsError> {
     let w = crate::observer::ObserverWeights::from_settings(obs);
     let n_x = design.law.n_x;
     let z = fo.initial_state(model);

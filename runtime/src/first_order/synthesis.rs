@@ -32,14 +32,14 @@
 //! first-order system is not the linearization of the nonlinear one.
 //! The paper's form is the free-joint system projected onto the constraint (59) in the same way.
 
-use crate::control::{ActuatorLaw, Measured};
 use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::kinematics::{angular_velocity_matrix, direction_cosines, skew};
+use crate::law::{ActuatorLaw, Measured};
 pub use crate::model::FirstOrderForm;
 use crate::model::Model;
 use crate::nonlinear::{Layout, Nonlinear};
+use crate::output::{BodySnapshot, Observe};
 use crate::scalar::{eps, lift3, lift33, seeded, v3, Dual, Scalar, DUAL_WIDTH};
-use crate::solution::{BodySnapshot, Observe};
 use crate::zero_order::ZeroOrder;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::sync::Arc;
@@ -732,7 +732,7 @@ impl Dynamics for FirstOrder {
 
     /// The torque switches and the law's nodes (an LQR's table, [`ActuatorLaw::breakpoints`]).
     fn breakpoints(&self) -> Vec<f64> {
-        crate::control::merged_breakpoints(self.zero.breakpoints(), self.law.breakpoints())
+        crate::law::merged_breakpoints(self.zero.breakpoints(), self.law.breakpoints())
     }
 
     /// `d[x0_dot; x1_dot]/d[x0; x1]` with `x1_dot = A(t, x0) x1 + d(t, x0) + B(t, x0) u(t, x1)`

@@ -16,13 +16,13 @@
 pub mod spin;
 pub mod substructure;
 
-use crate::control::{ActuatorLaw, Feedback, Measured};
 use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
+use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::model::{BodyKind, Model, Profile, SpinProfile};
+use crate::output::{BodySnapshot, Observe};
 use crate::scalar::{eps, lift3, seeded, v3, Dual, Scalar, DUAL_WIDTH};
-use crate::solution::{BodySnapshot, Observe};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 use std::sync::Arc;
 pub use substructure::{Inertia, Substructure};
@@ -676,7 +676,7 @@ impl Dynamics for Nonlinear {
     /// The torque and prescribed-motion switches and the law's nodes (an LQR's table,
     /// [`ActuatorLaw::breakpoints`]).
     fn breakpoints(&self) -> Vec<f64> {
-        crate::control::merged_breakpoints(self.breakpoints.clone(), self.law.breakpoints())
+        crate::law::merged_breakpoints(self.breakpoints.clone(), self.law.breakpoints())
     }
 
     fn state_name(&self, i: usize) -> String {
