@@ -66,7 +66,7 @@ fn paths(c: &mut Criterion) {
     }
 }
 
-/// The 10 s maneuver of issue 4 on the generated perturbed path (control on, the model's
+/// The 10 s maneuver on the generated perturbed path (control on, the model's
 /// first-order form), each shipped model with a perturbed solution: the whole run over the
 /// `states.csv` grid at the model's integrator, with DOP853 at the model's tolerances and with
 /// ETDRK4 at a quarter of the output step (where that step does not stop the run: `flexmb

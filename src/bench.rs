@@ -172,7 +172,7 @@ fn ns_per_step(
     Ok((out, dt))
 }
 
-/// The 10 s maneuver of issue 4 (the model's `t_end`): the generated perturbed solution, control
+/// The 10 s maneuver (the model's `t_end`): the generated perturbed solution, control
 /// on, over the `states.csv` grid with its output rows (`first_order::Totals`), timed (median of
 /// three runs) at the model's integrator and tolerances and with DOP853 at the same tolerances,
 /// each also without output; the error of the rows against a reference run (DOP853 at rtol

@@ -1,4 +1,4 @@
-//! `flexmb control MODEL`: the feedback comparison of issue 6 on a model with `[control.lqr]`.
+//! `flexmb control MODEL`: the feedback comparison on a model with `[control.lqr]`.
 //!
 //! Runs the perturbed solution (and with `--nonlinear` the nonlinear one) with the actuators
 //! off, with direct velocity feedback (eq. 87), with the LQR alone, with the LQR and its

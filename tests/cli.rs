@@ -1452,7 +1452,7 @@ fn control_compares_the_laws_on_a_clamped_beam() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Prescribed motion (issue 5)
+// Prescribed motion
 
 #[test]
 fn spin_up_checks_and_runs_on_both_paths_and_both_stop_without_stiffening() {
@@ -2039,7 +2039,7 @@ fn control_runs_the_same_cases_on_both_paths() {
     }
 }
 
-/// `flexmb bench MODEL --json` (issue 4): one JSON object with the model's name and, for every
+/// `flexmb bench MODEL --json`: one JSON object with the model's name and, for every
 /// solution, the two paths' ns per rhs and their ratio; for an actuated elastic solution the
 /// law's cost with its timing noise; the maneuver with its integrators' steps and errors. On
 /// the small actuated `high_gain` model (under a second).

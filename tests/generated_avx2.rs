@@ -1,4 +1,4 @@
-//! The fused rates' AVX2 twins (issue 4). On a CPU with AVX2 the generated scenes call
+//! The fused rates' AVX2 twins. On a CPU with AVX2 the generated scenes call
 //! `<function>_rate_avx2`, the same fused rate compiled with `#[target_feature(enable = "avx2")]`.
 //! Rust never contracts `a * b + c` into an FMA, so a twin must give its baseline's results bit
 //! for bit: every shipped scene and solution, control on and off, is built once with the twins

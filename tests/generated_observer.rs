@@ -1,4 +1,4 @@
-//! Output feedback on the generated path (issue 6): the LQR on a Kalman-Bucy estimate
+//! Output feedback on the generated path: the LQR on a Kalman-Bucy estimate
 //! (`observer::OutputFeedback`, a law with a state of its own) run by the generated scenes, which
 //! carry the estimate after their fixed-size state, `[plant; x^]`, as the generic solutions do.
 //! On `models/control/three_beam_observer.toml` (three_beam_lqr.toml with `[control.observer]`,

@@ -495,7 +495,7 @@ fn generated_jacobian_matches_richardson_and_the_generic_under_every_law() {
                         "{} {what}: no generated Jacobian",
                         f.name()
                     );
-                    // Two independent references (issue 5): Richardson-extrapolated central
+                    // Two independent references: Richardson-extrapolated central
                     // differences of the generated right-hand side, and the generic assembly
                     // on dual numbers (its own law object and sensors).
                     fd[c] = richardson_jacobian(gen[c].as_mut(), t, x, 1e-4).unwrap();

@@ -26,9 +26,10 @@ with the model's numbers as inputs, and `traced_function` rebuilds that graph in
 `eq57_zero_order_params` computes, once per model, what the graph computes from the numbers
 alone (`params`), so that a model of the same structure runs the same code with its numbers.
 
-The other functions mirror `runtime/src/nonlinear/{mod,substructure}.rs` and
-`runtime/src/first_order/` line by line (the generic references), with the scene's numbers as
-constants, until they too are traced. Scene-specific pruning: the state entries the scene holds at zero
+The nonlinear function, its Jacobian and the free-joint first order are built on the traced
+`Nonlinear::system_at_loads` (numbers constants); the paper's first-order form (59), the change
+of variables (38) and the sensors (87) are written here, after `runtime/src/first_order/` and
+`Nonlinear::velocity_sensors` (the generic references). Scene-specific pruning: the state entries the scene holds at zero
 (locked velocities; for a planar scene also the out-of-plane positions `R_z`, `theta_1`,
 `theta_2`) are replaced by the constant 0 before the expansion, so the generated code neither
 reads them nor computes with them; CasADi's SX simplification removes the structural zeros that
@@ -62,14 +63,6 @@ def vec(v):
     return mat([[a] for a in v], len(v), 1)
 
 
-def skew(a):
-    m = ca.SX.zeros(3, 3)
-    m[0, 1], m[0, 2] = -a[2], a[1]
-    m[1, 0], m[1, 2] = a[2], -a[0]
-    m[2, 0], m[2, 1] = -a[1], a[0]
-    return m
-
-
 def cross(a, b):
     return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
@@ -83,110 +76,6 @@ def direction_cosines(th):
         ca.horzcat(-c2 * s3, c1 * c3 - s1 * s2 * s3, s1 * c3 + c1 * s2 * s3),
         ca.horzcat(s2, -s1 * c2, c1 * c2),
     ), (s2, c2, s3, c3)
-
-
-class Body:
-    """The constant integrals of one substructure (runtime/src/integrals.rs)."""
-
-    def __init__(self, d):
-        n = self.n = d["n_q"]
-        self.mass = d["mass"]
-        self.s0 = vec(d["s0"])
-        self.j0 = mat(d["j0"], 3, 3)
-        self.phi_bar = mat(d["phi_bar"], 3, n)
-        self.phi_tilde = mat(d["phi_tilde"], 3, n)
-        self.phi_hat = [mat(m, 3, n) for m in d["phi_hat"]]
-        self.nn = [[mat(m, n, n) for m in row] for row in d["n"]]
-        self.m_q = mat(d["m_q"], n, n)
-        self.k_q = mat(d["k_q"], n, n)
-        self.fm = [[vec(v) for v in row] for row in d["first_moments"]]
-        self.h_tilde = [mat(m, n, n) for m in d["h_tilde"]]
-        self.k_g = mat(d["k_g"], n, n)
-
-    def inertia(self, q):
-        """S(q), J(q), Phitilde + G(q) (Substructure::inertia)."""
-        n = self.n
-        if n == 0:
-            return self.s0, self.j0, ca.SX.zeros(3, 0)
-        s = self.s0 + ca.mtimes(self.phi_bar, q)
-        g = ca.SX.zeros(3, 3)
-        w = ca.SX.zeros(3, 3)
-        nq = [[None] * 3 for _ in range(3)]
-        for a in range(3):
-            for b in range(3):
-                g[a, b] = ca.dot(self.fm[a][b], q)
-                nq[a][b] = ca.mtimes(self.nn[a][b].T, q)
-                w[a, b] = ca.dot(nq[a][b], q)
-        j = self.j0 + ca.SX.eye(3) * (2.0 * ca.trace(g) + ca.trace(w)) - g - g.T - w
-        gamma = ca.SX(self.phi_tilde)
-        for row, (b, c) in enumerate([(1, 2), (2, 0), (0, 1)]):
-            gamma[row, :] = gamma[row, :] + (nq[b][c] - nq[c][b]).T
-        return s, j, gamma
-
-    def mass_matrix(self, s, j, gamma):
-        n = self.n
-        m = ca.SX.zeros(6 + n, 6 + n)
-        st = skew(s)
-        m[0:3, 0:3] = ca.SX.eye(3) * self.mass
-        m[0:3, 3:6] = st.T
-        m[3:6, 0:3] = st
-        m[3:6, 3:6] = j
-        if n > 0:
-            m[0:3, 6:] = self.phi_bar
-            m[6:, 0:3] = self.phi_bar.T
-            m[3:6, 6:] = gamma
-            m[6:, 3:6] = gamma.T
-            m[6:, 6:] = self.m_q
-        return m
-
-    def rhs(self, s, j, v, w, q, p, stiffening=False):
-        n = self.n
-        lin = -self.mass * cross(w, v) - cross(w, cross(w, s))
-        ang = -cross(s, cross(w, v)) - cross(w, ca.mtimes(j, w))
-        if n == 0:
-            return ca.vertcat(lin, ang)
-        lin = lin - 2.0 * cross(w, ca.mtimes(self.phi_bar, p))
-        ph = self.phi_hat[0] * w[0] + self.phi_hat[1] * w[1] + self.phi_hat[2] * w[2]
-        php = ca.mtimes(ph, p)
-        qmp = ca.dot(q, ca.mtimes(self.m_q, p))
-        c = ca.SX.zeros(3, 1)
-        for a in range(3):
-            for b in range(3):
-                c[b] = c[b] + w[a] * ca.dot(q, ca.mtimes(self.nn[a][b], p))
-        ang = ang - 2.0 * (php + w * qmp - c)
-        wv = cross(w, v)
-        h_tilde = self.h_tilde[0] * w[0] + self.h_tilde[1] * w[1] + self.h_tilde[2] * w[2]
-        h_bar = self.m_q * (-ca.dot(w, w))
-        for a in range(3):
-            for b in range(3):
-                h_bar = h_bar + self.nn[a][b] * (w[a] * w[b])
-        el = (-ca.mtimes(self.k_q, q) - ca.mtimes(self.phi_bar.T, wv) + ca.mtimes(ph.T, w)
-              - 2.0 * ca.mtimes(h_tilde, p) - ca.mtimes(h_bar, q))
-        if stiffening:
-            # Centrifugal (geometric) stiffening, docs/derivation.md: -K_g(omega) q with
-            # K_g(omega) = (omega_y^2 + omega_z^2) k_g (Integrals::k_geometric).
-            el = el - (w[1] * w[1] + w[2] * w[2]) * ca.mtimes(self.k_g, q)
-        return ca.vertcat(lin, ang, el)
-
-
-def project_body(a_mat, b_vec, m, c, u, coupling, inner, sel, f):
-    """Adds one body's `T_s^T Mass_s T_s` and `T_s^T f_s` to the projected system, block by
-    block, for `T_s = [c u; sel]` (translational rows `c u` with `c` a rotation, None for the
-    identity; `sel` selects the body's own angular and elastic velocities) and
-    `Mass_s = [m I, coupling; coupling^T, inner]`:
-
-        T^T Mass T = m u^T u + u^T y + y^T u + sel^T inner sel,  y = c^T coupling sel,
-        T^T f      = u^T (c^T f_lin) + sel^T f_rest,
-
-    using `c^T c = I` exactly: the dense symbolic product would expand the rotation's
-    orthogonality into sums of squares of sines and cosines that CasADi cannot simplify."""
-    ct = (lambda a: a) if c is None else (lambda a: ca.mtimes(c.T, a))
-    y = ct(ca.mtimes(coupling, sel))
-    cross_uy = ca.mtimes(u.T, y)
-    a_mat = (a_mat + m * ca.mtimes(u.T, u) + cross_uy + cross_uy.T
-             + ca.mtimes(sel.T, ca.mtimes(inner, sel)))
-    b_vec = b_vec + ca.mtimes(u.T, ct(f[0:3])) + ca.mtimes(sel.T, f[3:])
-    return a_mat, b_vec
 
 
 def held_at_zero(x_in, zeroed):

@@ -1,4 +1,4 @@
-//! flexmb-codegen: the build-time generator (issue 4). Model file in, specialized Rust out.
+//! flexmb-codegen: the build-time generator. Model file in, specialized Rust out.
 //!
 //! For every `models/*.toml` and `models/*/*.toml` (`models/control/`), [`build_all`]:
 //! 1. reads the model with the runtime's own types (a broken file fails the build with the

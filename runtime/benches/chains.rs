@@ -1,4 +1,4 @@
-//! Cost of long chains against N (issue 5): one right-hand side and one RK4 step (four right-hand
+//! Cost of long chains against N: one right-hand side and one RK4 step (four right-hand
 //! sides and the stage sums) of the zero-order and the nonlinear solution on the generic path,
 //! for chains of 10, 20 and 50 flexible beams (`tests/common` `chain_model`, shared with the
 //! momentum tests of `tests/chains.rs`). `cargo bench -p flexmb-runtime --bench chains`; the

@@ -40,7 +40,7 @@ impl std::error::Error for DynamicsError {}
 /// statistics print).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JacobianKind {
-    /// The generated scene's own (CasADi's `eqs18_19_jacobian`, issue 4).
+    /// The generated scene's own (CasADi's `eqs18_19_jacobian`).
     Generated,
     /// The generic path's (the nonlinear and the perturbed solutions), by forward-mode automatic
     /// differentiation on dual numbers.

@@ -60,7 +60,7 @@ pub struct Integrals {
     /// Shape functions of a beam (`None` for a rigid body), for `Phi` and `Psi` at points.
     pub basis: Option<BeamBasis>,
     /// Geometric (centrifugal) stiffness per unit `omega_y^2 + omega_z^2` (kg), dim n_q x n_q
-    /// (issue 5, docs/derivation.md "Centrifugal stiffening"): the beam spinning at `omega`
+    /// (docs/derivation.md "Centrifugal stiffening"): the beam spinning at `omega`
     /// carries the axial force `P(x) = (omega_y^2 + omega_z^2) rho A (x_e^2 - x^2) / 2` (`x_e` the
     /// end on the side of `x`), whose foreshortening energy `1/2 int P (u_y'^2 + u_z'^2) dx` is
     /// `1/2 (omega_y^2 + omega_z^2) q^T k_g q` with
@@ -71,7 +71,7 @@ pub struct Integrals {
 /// Snaps the integrals of one beam that vanish exactly (a first moment about the middle of a
 /// symmetric beam, `int phi_i phi_j dm` of mass-orthogonal modes, `int phi_i'' phi_j''` of
 /// eigenfunctions, ...) but come out of the quadrature as `1e-16`-sized round-off. Left as they
-/// are, those constants enter every generated function as live terms (issue 4: "terms that vanish
+/// are, those constants enter every generated function as live terms ("terms that vanish
 /// for the scene's constants are absent") and hide the mass matrices' structural zeros from the
 /// generated LDL^T; both paths use the snapped values, so they still agree to rounding.
 ///

@@ -345,7 +345,7 @@ impl BeamBasis {
     /// function and its derivatives are accurate to a few ulps of `lambda^k` (their natural
     /// size, [`BeamFunction::eval`]), so a value of function `k` at most
     /// [`crate::limits::ROUNDOFF`] times `sum_terms |coef| (2 lambda^order |dz|^order)` is
-    /// zero (as for the integrals, issue 4: such values would enter the generated code as live
+    /// zero (as for the integrals: such values would enter the generated code as live
     /// terms). `Psi` carries the factor `1 / l`.
     fn snap_round_off(&self, xi: f64, order: i32, out: &mut DMatrix<f64>) {
         let dz = 1.0 / self.half(xi).1;

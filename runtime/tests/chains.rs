@@ -1,4 +1,4 @@
-//! Long chains (issue 5): 10, 20 and 50 flexible beams hinged tip to root. Their free motion
+//! Long chains: 10, 20 and 50 flexible beams hinged tip to root. Their free motion
 //! must conserve linear and angular momentum (zero order and nonlinear) and energy; the cost per
 //! right-hand side and per step against N is measured by `benches/chains.rs`, not here.
 

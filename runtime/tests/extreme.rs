@@ -1,4 +1,4 @@
-//! Extreme cases (a first part of issue 5): many turns without angle wrapping, the 1-2-3 angle
+//! Extreme cases: many turns without angle wrapping, the 1-2-3 angle
 //! singularity reported instead of integrated through silently (reached, or stepped over), a
 //! mass ratio of 1e4 between neighbours.
 

@@ -1,4 +1,4 @@
-//! Very short and very long beams (issue 5): a 0.05 m and a 200 m cantilever vibrate at the
+//! Very short and very long beams: a 0.05 m and a 200 m cantilever vibrate at the
 //! clamped frequency `lambda_1^2 sqrt(EI / (rho A L^4))`, and a free chain of a 200 m beam
 //! carrying a 0.2 m beam (length ratio 1e3, mass ratio 2.5e8) conserves linear and angular
 //! momentum and energy in the nonlinear solution, and momentum in the zero-order one.

@@ -703,7 +703,7 @@ fn skew_is_the_cross_product() {
 }
 
 /// Point values (hinges, actuators, tips) carry exact zeros where the closed forms have them,
-/// not round-off (issue 4: they would enter the generated code as live terms), and only there:
+/// not round-off (they would enter the generated code as live terms), and only there:
 /// a cantilever of CF1..CF3 and CP1, CP2 is clamped at 0 (`Phi`, `Psi` vanish), the CP functions
 /// are pinned at the tip (value 0, slope not), and an interior point has no zero.
 #[test]

@@ -1,4 +1,4 @@
-//! The exact Jacobians of the generic path (issue 5): the nonlinear solution's and the perturbed
+//! The exact Jacobians of the generic path: the nonlinear solution's and the perturbed
 //! solution's (both first-order forms) by dual numbers, against
 //! Richardson-extrapolated central differences of the right-hand side at random states of every
 //! shipped model and of the test models with control laws, saturation, prescribed spin and

@@ -1,4 +1,4 @@
-//! The LQR of issue 6: the Riccati solution against the closed form of a single clamped beam
+//! The LQR: the Riccati solution against the closed form of a single clamped beam
 //! mode, the algebraic Riccati residual after the maneuver, the frozen-coefficient closed loop
 //! of the three-beam example, the control-law trait's saturation and interpolation.
 
@@ -379,7 +379,7 @@ impl Dynamics for Breakpoints<'_> {
     }
 }
 
-/// Issue 6 and 5: the LQR's gain table is linear in time between its nodes, so the closed
+/// The LQR's gain table is linear in time between its nodes, so the closed
 /// loop's right-hand side is kinked at every node. The nodes are breakpoints of the solution
 /// (`ActuatorLaw::breakpoints`): DP45 restarts there, its steps see a smooth right-hand side and
 /// its error estimate holds. Checked on the three-beam LQR model over 0.1 s (no torque switch

@@ -930,7 +930,7 @@ fn duplicate_key_is_a_syntax_error() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Prescribed motion (`[[prescribed]]`, issue 5)
+// Prescribed motion (`[[prescribed]]`)
 
 #[test]
 fn prescribed_body_must_be_the_root() {
@@ -1023,7 +1023,7 @@ fn prescribed_rate_table_integrates_exactly() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// `[control]` additions of issue 6: force limit and LQR weights
+// `[control]` additions: force limit and LQR weights
 
 #[test]
 fn lqr_without_its_weights() {

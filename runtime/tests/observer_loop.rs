@@ -1,4 +1,4 @@
-//! Output feedback inside the solutions (issue 6): the LQR on a Kalman-Bucy estimate as a law
+//! Output feedback inside the solutions: the LQR on a Kalman-Bucy estimate as a law
 //! with a state (`observer::OutputFeedback`, `ActuatorLaw::state_dim`) that the perturbed and
 //! the nonlinear solution integrate alongside the plant, on the three-beam example.
 //!

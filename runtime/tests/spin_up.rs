@@ -1,4 +1,4 @@
-//! Prescribed hub rotation and the spin-up problem (issue 5): the prescribed angle follows its
+//! Prescribed hub rotation and the spin-up problem: the prescribed angle follows its
 //! closed form; without centrifugal stiffening the run stops when the spin passes the first
 //! clamped bending frequency (at the time the closed-form rate reaches it) and, with the check
 //! off, the response grows without bound; with the stiffening it stays bounded, the perturbed

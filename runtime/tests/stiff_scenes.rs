@@ -1,4 +1,4 @@
-//! The shipped stiff scenes of issue 5 beyond `stiff_beam`: a very stiff, very light appendage
+//! The shipped stiff scenes beyond `stiff_beam`: a very stiff, very light appendage
 //! on a heavy hub (`models/stiff_appendage.toml`) and direct velocity feedback of very high gain
 //! (`models/high_gain.toml`). On each the implicit TR-BDF2 must take far fewer steps than DP45,
 //! whose step the fastest eigenvalue bounds, and both must agree where both finish.

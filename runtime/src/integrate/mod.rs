@@ -8,7 +8,7 @@
 //! Hand-written rather than taken from an ODE crate because the same steppers must later run on
 //! fixed-size, heap-free generated scenes (`no_std`), step on slices, stop exactly at the
 //! breakpoints of piecewise inputs (a step never straddles a torque switch) and report the
-//! statistics the error reports need. Issue 5 benchmarks them against a crate.
+//! statistics the error reports need. `runtime/benches/` compares them with another crate ([integrators.md](../../docs/integrators.md)).
 
 mod adaptive;
 mod dop853;

@@ -26,7 +26,7 @@ pub struct RawModel {
     #[serde(default)]
     pub actuator: Vec<S<RawActuator>>,
     pub control: Option<S<RawControl>>,
-    /// `[[prescribed]]`: prescribed motion (issue 5, see [`RawPrescribed`]).
+    /// `[[prescribed]]`: prescribed motion (see [`RawPrescribed`]).
     #[serde(default)]
     pub prescribed: Vec<S<RawPrescribed>>,
     pub maneuver: Option<S<RawManeuver>>,
@@ -43,7 +43,7 @@ pub struct RawSimulation {
     pub atol: Option<S<f64>>,
     pub dt: Option<S<f64>>,
     pub first_order: Option<S<RawFirstOrder>>,
-    /// Centrifugal (geometric) stiffening of the beams (issue 5).
+    /// Centrifugal (geometric) stiffening of the beams.
     pub geometric_stiffening: Option<S<bool>>,
 }
 
@@ -249,7 +249,7 @@ pub enum RawLaw {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Prescribed motion (issue 5)
+// Prescribed motion
 
 /// One `[[prescribed]]`: the body (the root) and its rotation about body z.
 #[derive(Debug, Deserialize)]

@@ -1,4 +1,4 @@
-//! Prescribed motion of the root body (issue 5): its rotation about its body z axis (= the
+//! Prescribed motion of the root body: its rotation about its body z axis (= the
 //! inertial Z axis: the root starts with `theta.1 = theta.2 = 0`) is a given function of time,
 //! its translation is held. A prescribed coordinate is a held velocity with a given value and
 //! rate: the solvers hold the root's `V_1` and `omega_1.x`, `omega_1.y` at zero and drive

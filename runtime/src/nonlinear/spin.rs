@@ -1,4 +1,4 @@
-//! Spinning bodies (issue 5): held and prescribed velocities in the projected equations, and
+//! Spinning bodies: held and prescribed velocities in the projected equations, and
 //! the frozen-rate stiffness check that detects the centrifugal softening of the small-deflection
 //! model (eq. 18 has no foreshortening, so a beam spinning faster than its first bending
 //! frequency has an indefinite effective stiffness `K + H-bar(omega)` and its response grows

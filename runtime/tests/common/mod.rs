@@ -92,7 +92,7 @@ shape_functions = ["CF1", "CP1 + 0.3*CF2"]
 
 /// A planar chain of `n` aluminium beams, 1 m long, each with two clamped-free functions,
 /// hinged tip to root, free in space, with alternating initial spin rates and a first bending
-/// deflection of the first beam: a long-chain scene (issue 5) whose motion must conserve linear
+/// deflection of the first beam: a long-chain scene whose motion must conserve linear
 /// and angular momentum and energy (no torquer, no actuator).
 pub fn chain_model(n: usize) -> String {
     let mut s = format!(

@@ -1,4 +1,4 @@
-//! `[[prescribed]]` (issue 5): the root body's rotation about its body z axis as a given function
+//! `[[prescribed]]`: the root body's rotation about its body z axis as a given function
 //! of time (see `crate::model::prescribed`). Checked after the bodies, so that the body can be
 //! found by name and its initial state compared with the profile.
 
