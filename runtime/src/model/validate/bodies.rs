@@ -1,0 +1,448 @@
+//! Each body's own data: beams (eq. 83, their shape functions eq. 88) and rigid bodies, their
+//! initial states, and points on a body (hinges, torquer and actuator points).
+
+use super::*;
+
+/// Tolerance on a point lying inside a beam's xi range.
+const XI_TOL: f64 = 1e-12;
+
+/// Tolerance on `xi_r - xi_l = 1`.
+const XI_LENGTH_TOL: f64 = 1e-9;
+/// Relative tolerance on the symmetry of an inertia tensor.
+const SYMMETRY_TOL: f64 = 1e-12;
+
+impl Cx<'_> {
+    pub(super) fn body_kind(&self, b: &S<RawBody>, who: &str) -> Result<BodyKind> {
+        let r = b.get_ref();
+        let kind = *self.required(who, "kind", &r.kind, b.span())?.get_ref();
+        let beam_keys = [
+            ("length", r.length.as_ref().map(|v| v.span())),
+            ("diameter", r.diameter.as_ref().map(|v| v.span())),
+            ("area", r.area.as_ref().map(|v| v.span())),
+            ("iy", r.iy.as_ref().map(|v| v.span())),
+            ("iz", r.iz.as_ref().map(|v| v.span())),
+            ("density", r.density.as_ref().map(|v| v.span())),
+            (
+                "youngs_modulus",
+                r.youngs_modulus.as_ref().map(|v| v.span()),
+            ),
+            ("xi", r.xi.as_ref().map(|v| v.span())),
+            ("bending", r.bending.as_ref().map(|v| v.span())),
+            (
+                "shape_functions",
+                r.shape_functions.as_ref().map(|v| v.span()),
+            ),
+            ("halves", r.halves.as_ref().map(|v| v.span())),
+        ];
+        let rigid_keys = [
+            ("mass", r.mass.as_ref().map(|v| v.span())),
+            (
+                "center_of_mass",
+                r.center_of_mass.as_ref().map(|v| v.span()),
+            ),
+            ("inertia", r.inertia.as_ref().map(|v| v.span())),
+            ("inertia_diag", r.inertia_diag.as_ref().map(|v| v.span())),
+        ];
+        match kind {
+            RawKind::Beam => {
+                if let Some((key, Some(s))) = rigid_keys.iter().find(|(_, s)| s.is_some()) {
+                    return Err(self.at(ErrorKind::Unknown, s.clone(), format!("{who}: `{key}` is a key of rigid bodies, but this body is a beam"), format!("remove `{key}` (a beam's mass and inertia follow from `density`, the section and `length`), or set `kind = \"rigid\"`")));
+                }
+                Ok(BodyKind::Beam(self.beam(b, who)?))
+            }
+            RawKind::Rigid => {
+                if let Some((key, Some(s))) = beam_keys.iter().find(|(_, s)| s.is_some()) {
+                    return Err(self.at(ErrorKind::Unknown, s.clone(), format!("{who}: `{key}` is a key of beams, but this body is rigid"), format!("remove `{key}` (a rigid body takes `mass`, `center_of_mass`, `inertia` or `inertia_diag`), or set `kind = \"beam\"`")));
+                }
+                Ok(BodyKind::Rigid(self.rigid(b, who)?))
+            }
+        }
+    }
+
+    fn beam(&self, b: &S<RawBody>, who: &str) -> Result<Beam> {
+        let r = b.get_ref();
+        let table = b.span();
+        let length = self.positive(
+            who,
+            "length",
+            self.required(who, "length", &r.length, table.clone())?,
+        )?;
+        let (diameter, area, iy, iz) = match (&r.diameter, &r.area) {
+            (Some(_), Some(a)) => {
+                return Err(self.at(ErrorKind::Value, a.span(), format!("{who}: give the cross-section either as `diameter` or as `area`, `iy`, `iz`, not both"), "remove `diameter` or remove `area`, `iy` and `iz`"));
+            }
+            (Some(d), None) => {
+                for (key, v) in [("iy", &r.iy), ("iz", &r.iz)] {
+                    if let Some(v) = v {
+                        return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `{key}` goes with `area`; with `diameter` the section is a solid circle, iy = iz = pi d^4/64"), format!("remove `{key}`, or replace `diameter` by `area`, `iy` and `iz`")));
+                    }
+                }
+                let d = self.positive(who, "diameter", d)?;
+                let i = PI * d.powi(4) / 64.0;
+                (Some(d), PI * d * d / 4.0, i, i)
+            }
+            (None, Some(a)) => {
+                let area = self.positive(who, "area", a)?;
+                let iy =
+                    self.positive(who, "iy", self.required(who, "iy", &r.iy, table.clone())?)?;
+                let iz =
+                    self.positive(who, "iz", self.required(who, "iz", &r.iz, table.clone())?)?;
+                (None, area, iy, iz)
+            }
+            (None, None) => {
+                return Err(self.at(ErrorKind::Missing, table, format!("{who}: missing the cross-section: `diameter`, or `area` with `iy` and `iz`"), hint("diameter")));
+            }
+        };
+        let density = self.positive(
+            who,
+            "density",
+            self.required(who, "density", &r.density, table.clone())?,
+        )?;
+        let youngs_modulus = self.positive(
+            who,
+            "youngs_modulus",
+            self.required(who, "youngs_modulus", &r.youngs_modulus, table.clone())?,
+        )?;
+
+        let xi = match &r.xi {
+            None => [0.0, 1.0],
+            Some(v) => {
+                let x = self.list(who, "xi", v, 2)?;
+                let len = x[1] - x[0];
+                if (len - 1.0).abs() > XI_LENGTH_TOL {
+                    return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `xi` = [{}, {}] spans {len}; the range of xi = x/length must span exactly 1", x[0], x[1]), hint("xi")));
+                }
+                if x[0] > XI_TOL || x[1] < -XI_TOL {
+                    return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `xi` = [{}, {}] does not contain 0: the body-axes origin (the hinge, for a child) must lie on the beam", x[0], x[1]), hint("xi")));
+                }
+                [x[0], x[1]]
+            }
+        };
+
+        let bending = match &r.bending {
+            None => vec![BendDir::Y],
+            Some(v) => {
+                if v.get_ref().is_empty() {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        v.span(),
+                        format!("{who}: `bending` is empty"),
+                        hint("bending"),
+                    ));
+                }
+                let mut dirs = Vec::new();
+                for d in v.get_ref() {
+                    let dir = match d.get_ref() {
+                        RawBend::Y => BendDir::Y,
+                        RawBend::Z => BendDir::Z,
+                    };
+                    if dirs.contains(&dir) {
+                        return Err(self.at(
+                            ErrorKind::Value,
+                            d.span(),
+                            format!("{who}: `bending` lists a direction twice"),
+                            "list each of \"y\" and \"z\" at most once",
+                        ));
+                    }
+                    dirs.push(dir);
+                }
+                dirs
+            }
+        };
+
+        let functions = match &r.shape_functions {
+            None => Vec::new(),
+            Some(v) => self.shape_functions(who, v)?,
+        };
+
+        let inside = xi[0] < -XI_TOL && xi[1] > XI_TOL;
+        let halves = match (&r.halves, inside) {
+            (Some(h), true) => match h.get_ref() {
+                RawHalves::Antisymmetric => Halves::Antisymmetric,
+                RawHalves::Symmetric => Halves::Symmetric,
+            },
+            (Some(h), false) => {
+                return Err(self.at(ErrorKind::Value, h.span(), format!("{who}: `halves` applies only when the body-axes origin is inside the beam; here it is at an end (xi = [{}, {}])", xi[0], xi[1]), "remove `halves`"));
+            }
+            (None, true) if !functions.is_empty() => {
+                return Err(self.at(ErrorKind::Missing, table, format!("{who}: missing `halves`: the body-axes origin is inside the beam (xi = [{}, {}]), so each half needs its own function", xi[0], xi[1]), hint("halves")));
+            }
+            // NOTE: without shape functions the beam is rigid and how halves would be laid on it
+            // does not matter; Antisymmetric is a placeholder.
+            (None, true) => Halves::Antisymmetric,
+            (None, false) => Halves::OneSided,
+        };
+
+        Ok(Beam {
+            length,
+            diameter,
+            area,
+            iy,
+            iz,
+            density,
+            youngs_modulus,
+            xi,
+            bending,
+            shapes: ShapeSet { halves, functions },
+        })
+    }
+
+    fn shape_functions(&self, who: &str, v: &S<Vec<S<String>>>) -> Result<Vec<ShapeCombo>> {
+        let mut out: Vec<ShapeCombo> = Vec::new();
+        // Coefficient rows over the distinct beam functions, to check linear independence.
+        let mut columns: Vec<(Family, usize)> = Vec::new();
+        for s in v.get_ref() {
+            let label = s.get_ref();
+            let terms = shape_expr::parse_combo(label).map_err(|e| {
+                // Point into the string when the file spells it literally (no escapes).
+                let span = s.span();
+                let literal = self
+                    .text
+                    .get(span.clone())
+                    .is_some_and(|t| t.len() == label.len() + 2 && &t[1..t.len() - 1] == label);
+                let at = if literal {
+                    span.start + 1 + e.offset
+                } else {
+                    span.start
+                };
+                self.at(
+                    ErrorKind::Value,
+                    at..at,
+                    format!("{who}: bad shape function \"{label}\": {}", e.message),
+                    e.fix,
+                )
+            })?;
+            let mut sorted = terms.clone();
+            sorted.sort_by_key(|t| (t.family as u8, t.index));
+            for prev in &out {
+                let mut p = prev.terms.clone();
+                p.sort_by_key(|t| (t.family as u8, t.index));
+                if p == sorted {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        s.span(),
+                        format!(
+                            "{who}: shape function \"{label}\" is listed twice (also as \"{}\")",
+                            prev.label
+                        ),
+                        "remove the repeated entry",
+                    ));
+                }
+            }
+            for t in &terms {
+                if !columns.contains(&(t.family, t.index)) {
+                    columns.push((t.family, t.index));
+                }
+            }
+            out.push(ShapeCombo {
+                label: label.clone(),
+                terms,
+            });
+            if !independent(&out, &columns) {
+                return Err(self.at(ErrorKind::Value, s.span(), format!("{who}: shape function \"{label}\" is a linear combination of the ones before it; the mass matrix would be singular"), "remove it or change its coefficients"));
+            }
+        }
+        Ok(out)
+    }
+
+    fn rigid(&self, b: &S<RawBody>, who: &str) -> Result<Rigid> {
+        let r = b.get_ref();
+        let mass = self.positive(who, "mass", self.required(who, "mass", &r.mass, b.span())?)?;
+        let center_of_mass = r
+            .center_of_mass
+            .as_ref()
+            .map(|v| self.vec3(who, "center_of_mass", v))
+            .transpose()?
+            .unwrap_or_else(Vector3::zeros);
+        let (inertia, span) = match (&r.inertia, &r.inertia_diag) {
+            (Some(_), Some(d)) => {
+                return Err(self.at(
+                    ErrorKind::Value,
+                    d.span(),
+                    format!("{who}: give either `inertia` or `inertia_diag`, not both"),
+                    "remove one of them",
+                ));
+            }
+            (None, None) => {
+                return Err(self.at(
+                    ErrorKind::Missing,
+                    b.span(),
+                    format!("{who}: missing `inertia` (or `inertia_diag`)"),
+                    hint("inertia"),
+                ));
+            }
+            (None, Some(d)) => {
+                let x = self.vec3(who, "inertia_diag", d)?;
+                (Matrix3::from_diagonal(&x), d.span())
+            }
+            (Some(m), None) => {
+                let rows = m.get_ref();
+                if rows.len() != 3
+                    || rows.iter().any(|row| row.len() != 3)
+                    || rows.iter().flatten().any(|x| !x.is_finite())
+                {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        m.span(),
+                        format!("{who}: `inertia` must be a 3x3 matrix of finite numbers"),
+                        hint("inertia"),
+                    ));
+                }
+                let i = Matrix3::from_fn(|a, c| rows[a][c]);
+                let scale = i.amax();
+                let asym = (i - i.transpose()).amax();
+                if asym > SYMMETRY_TOL * scale {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        m.span(),
+                        format!(
+                            "{who}: `inertia` is not symmetric (largest |I_ij - I_ji| = {asym})"
+                        ),
+                        "make the matrix symmetric: inertia[i][j] = inertia[j][i]",
+                    ));
+                }
+                ((i + i.transpose()) * 0.5, m.span())
+            }
+        };
+        let mut moments: Vec<f64> = inertia
+            .symmetric_eigen()
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
+        moments.sort_by(f64::total_cmp);
+        let list = format!("{}, {}, {}", moments[0], moments[1], moments[2]);
+        if moments[0] <= 0.0 {
+            return Err(self.at(
+                ErrorKind::Value,
+                span,
+                format!(
+                    "{who}: the inertia is not positive definite (principal moments {list} kg m^2)"
+                ),
+                "every principal moment of inertia must be positive",
+            ));
+        }
+        let sum: f64 = moments.iter().sum();
+        if moments[2] > moments[0] + moments[1] + SYMMETRY_TOL * sum {
+            return Err(self.at(ErrorKind::Value, span, format!("{who}: the principal moments of inertia {list} kg m^2 violate the triangle inequality (the largest exceeds the sum of the others), which no mass distribution can have"), "check the inertia values and their units (kg m^2 about the centre of mass)"));
+        }
+        Ok(Rigid {
+            mass,
+            center_of_mass,
+            inertia,
+        })
+    }
+
+    pub(super) fn initial(
+        &self,
+        who: &str,
+        v: Option<&S<RawInitial>>,
+        root: bool,
+        n_q: usize,
+    ) -> Result<InitialState> {
+        let mut s = InitialState {
+            theta: Vector3::zeros(),
+            omega: Vector3::zeros(),
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+            q: Vec::new(),
+            p: Vec::new(),
+        };
+        let Some(v) = v else { return Ok(s) };
+        let r = v.get_ref();
+        let who = format!("{who}: `initial`");
+        if let Some(theta) = self.angles(&who, &r.theta, &r.theta_deg)? {
+            s.theta = theta;
+        }
+        if let Some(w) = &r.omega {
+            s.omega = self.vec3(&who, "omega", w)?;
+        }
+        for (key, val, dst) in [
+            ("position", &r.position, &mut s.position),
+            ("velocity", &r.velocity, &mut s.velocity),
+        ] {
+            if let Some(x) = val {
+                if !root {
+                    return Err(self.at(ErrorKind::Value, x.span(), format!("{who}: `{key}` is given for the root body only; a child's motion follows from its hinge"), format!("remove `{key}`")));
+                }
+                *dst = self.vec3(&who, key, x)?;
+            }
+        }
+        for (key, val, dst) in [("q", &r.q, &mut s.q), ("p", &r.p, &mut s.p)] {
+            if let Some(x) = val {
+                if !x.get_ref().is_empty() {
+                    if x.get_ref().len() != n_q {
+                        return Err(self.at(ErrorKind::Value, x.span(), format!("{who}: `{key}` has {} elements, but the body has {n_q} elastic coordinates (bending directions x shape functions)", x.get_ref().len()), format!("give {n_q} values, or remove `{key}` to start from zero")));
+                    }
+                    *dst = self.list(&who, key, x, n_q)?;
+                }
+            }
+        }
+        Ok(s)
+    }
+
+    /// A point of body `target` given as a beam coordinate (`xi_key`) or in body axes (`at_key`);
+    /// `None` if neither is given. Points on a beam must lie in its xi range.
+    #[allow(clippy::type_complexity)]
+    pub(super) fn locate(
+        &self,
+        who: &str,
+        (xi_key, xi): (&str, &Option<S<f64>>),
+        (at_key, at): (&str, &Option<S<Vec<f64>>>),
+        target: &BodyKind,
+        target_name: &str,
+    ) -> Result<Option<(Vector3<f64>, Option<f64>)>> {
+        match (xi, at) {
+            (Some(_), Some(a)) => Err(self.at(
+                ErrorKind::Value,
+                a.span(),
+                format!("{who}: give either `{xi_key}` or `{at_key}`, not both"),
+                "remove one of them",
+            )),
+            (None, None) => Ok(None),
+            (Some(x), None) => {
+                let BodyKind::Beam(beam) = target else {
+                    return Err(self.at(
+                        ErrorKind::Value,
+                        x.span(),
+                        format!("{who}: `{xi_key}` needs a beam, but `{target_name}` is rigid"),
+                        format!("give the point in body axes instead, `{at_key} = [x, y, z]` (m)"),
+                    ));
+                };
+                let v = self.finite(who, xi_key, x)?;
+                if v < beam.xi[0] - XI_TOL || v > beam.xi[1] + XI_TOL {
+                    return Err(self.at(ErrorKind::Value, x.span(), format!("{who}: `{xi_key} = {v}` lies outside body `{target_name}`, whose xi range is [{}, {}]", beam.xi[0], beam.xi[1]), format!("choose `{xi_key}` between {} and {}", beam.xi[0], beam.xi[1])));
+                }
+                Ok(Some((Vector3::new(v * beam.length, 0.0, 0.0), Some(v))))
+            }
+            (None, Some(a)) => {
+                let p = self.vec3(who, at_key, a)?;
+                if let BodyKind::Beam(beam) = target {
+                    let v = p.x / beam.length;
+                    if v < beam.xi[0] - XI_TOL || v > beam.xi[1] + XI_TOL {
+                        return Err(self.at(ErrorKind::Value, a.span(), format!("{who}: `{at_key}` lies outside body `{target_name}`: x / length = {v}, outside its xi range [{}, {}]", beam.xi[0], beam.xi[1]), format!("choose x between {} and {} m", beam.xi[0] * beam.length, beam.xi[1] * beam.length)));
+                    }
+                }
+                Ok(Some((p, None)))
+            }
+        }
+    }
+}
+
+/// Whether the coefficient rows of `functions` over `columns` are linearly independent.
+fn independent(functions: &[ShapeCombo], columns: &[(Family, usize)]) -> bool {
+    let (n, m) = (functions.len(), columns.len());
+    if n > m {
+        return false;
+    }
+    let a = DMatrix::from_fn(n, m, |i, j| {
+        functions[i]
+            .terms
+            .iter()
+            .find(|t| (t.family, t.index) == columns[j])
+            .map_or(0.0, |t| t.coef)
+    });
+    let sv = a.singular_values();
+    let max = sv.max();
+    sv.iter().all(|&s| s > 1e-9 * max)
+}
