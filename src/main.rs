@@ -13,7 +13,9 @@
 //!   (zero order), its Pontryagin check, a smoothed profile and their residual vibration.
 
 mod bench;
+mod check;
 mod control;
+mod csv;
 mod design;
 mod plots;
 mod report;
@@ -250,7 +252,7 @@ fn main() -> ExitCode {
         Command::Report(args) => report::run(&args),
         Command::Control(args) => control::run(&args),
         Command::Design(args) => design::run(&args),
-        Command::Check { model } => simulate::check(&model),
+        Command::Check { model } => check::check(&model),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };
     match result {

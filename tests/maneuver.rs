@@ -1,4 +1,4 @@
-//! Minimum-time maneuver design (runtime/src/maneuver.rs): the textbook answer for one rigid
+//! Minimum-time maneuver design (runtime/src/maneuver/): the textbook answer for one rigid
 //! body, and on the three-beam example the target reached, a shorter time not reachable, the
 //! bang-bang family failing Pontryagin's sign condition on a singular arc and the
 //! bang-singular-bang design meeting it; the smoothed profile reaches the same target.
