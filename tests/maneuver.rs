@@ -263,6 +263,7 @@ fn combined(nu: &[f64], miss: &nalgebra::DVector<f64>) -> f64 {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn three_beam_design_reaches_its_target_and_is_minimum_time() {
     let model = three_beam();
     let (d, mut shooter) =

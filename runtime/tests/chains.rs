@@ -15,6 +15,7 @@ fn chain(n: usize) -> Model {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn long_chains_conserve_momentum_at_zero_order() {
     for n in [10, 20, 50] {
         let m = chain(n);
@@ -56,6 +57,7 @@ fn long_chains_conserve_momentum_at_zero_order() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn long_chains_conserve_momentum_and_energy_nonlinear() {
     // 0.2 s: the generic nonlinear path factors a dense mass matrix of 8 N free velocities per
     // right-hand side (the 20-beam chain over 0.5 s took 2.5 min here), so the 50-body chain is

@@ -189,6 +189,7 @@ fn rel_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn law_state_on_the_table_equals_the_stored_matrix_output_feedback_run() {
     // Two codes of the same loop on the same plant: `Design::run_linear` with its observer and
     // the law's `forces_with_state` / `state_rhs` driven by a plant written here.
@@ -240,6 +241,7 @@ fn law_state_on_the_table_equals_the_stored_matrix_output_feedback_run() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn observer_in_the_perturbed_solution_matches_the_table_and_damps_like_full_state_lqr() {
     let m = model(Some(0.01));
     let (fo, d) = design(&m);
@@ -330,6 +332,7 @@ fn observer_in_the_perturbed_solution_matches_the_table_and_damps_like_full_stat
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn estimate_started_on_the_true_state_stays_on_it_in_the_perturbed_solution() {
     let m = model(Some(0.0));
     let (fo, d) = design(&m);
@@ -355,6 +358,7 @@ fn estimate_started_on_the_true_state_stays_on_it_in_the_perturbed_solution() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn nonlinear_with_the_observer_in_the_loop_is_finite_and_damps_like_lqr() {
     let grid = output_grid(T_END, 0.01);
     let strain = |m: &Model| -> Vec<f64> {
