@@ -182,7 +182,12 @@ fn zero_factory_for(
             return Ok(f);
         }
     }
-    if let Some(f) = (ZERO.iter().copied()).find(|f| zero_difference(*f, model).is_none()) {
+    // Models that share a module (models/control/ beside models/) are equal here: the one
+    // with the shortest path names it.
+    if let Some(f) = (ZERO.iter().copied())
+        .filter(|f| zero_difference(*f, model).is_none())
+        .min_by_key(|f| f.source().len())
+    {
         return Ok(f);
     }
     Err(match same_name {

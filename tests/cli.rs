@@ -989,14 +989,11 @@ fn a_numbers_only_copy_runs_on_the_generated_zero_order() {
         (stdout, read_csv(&out.join("states.csv")))
     };
     let (said, (names, generated)) = run("generated");
-    // (three_beam.toml's structure, whose module the control models share: any of them)
     assert!(
-        said.contains("path: generated (the code built from models/")
-            && said.contains("three_beam")
-            && said.contains(
-                ".toml, a model of the same structure: the code takes this file's numbers as \
-                 inputs"
-            ),
+        said.contains(
+            "path: generated (the code built from models/three_beam.toml, a model of the same \
+             structure: the code takes this file's numbers as inputs"
+        ),
         "{said}"
     );
     let (_, (names_generic, generic)) = run("generic");
