@@ -888,3 +888,25 @@ fn numbers_only_copies_run_on_the_generated_zero_order() {
         );
     }
 }
+
+/// The generated zero order refuses a model of another structure when asked directly (not
+/// through the lookup, which would not pick it): a hinge at its parent's origin is a number
+/// that is zero there and not in the code's model.
+#[test]
+fn the_generated_zero_order_refuses_a_model_of_another_structure() {
+    let f = flexmb::generated::find_solution("three_beam", SolutionKind::Zero).unwrap();
+    let text = f
+        .model_text()
+        .replacen("hinge_xi = 0.5", "hinge_xi = 0.0", 1);
+    assert_ne!(text, f.model_text());
+    let model = Model::from_str(&text, "moved.toml").unwrap();
+    let err = match f.dynamics(&model, &Options::default()) {
+        Ok(_) => panic!("a model of another structure ran on the generated zero order"),
+        Err(e) => e,
+    };
+    assert!(
+        err.contains("does not serve model `three_beam`")
+            && err.contains("is zero here and nonzero in the code's model"),
+        "{err}"
+    );
+}

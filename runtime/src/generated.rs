@@ -623,6 +623,16 @@ impl<
         // The values of the model run's numbers the generated function takes.
         let mut params = vec![0.0; spec.params.len()];
         if let Some(prepare) = spec.prepare {
+            // The code serves only models of its structure (which numbers are zero, the tree,
+            // the root, the torquers' bodies): another would run on the wrong terms.
+            let built = Model::from_str(spec.model_text, spec.source)
+                .map_err(|e| format!("the model the code was generated from: {e}"))?;
+            if let Some(why) = numbers::zero_order_difference(&built, &model) {
+                return Err(format!(
+                    "the generated zero-order code of {} does not serve model `{}`: {why}",
+                    spec.source, model.name
+                ));
+            }
             let numbers = numbers::zero_order(&model);
             if numbers.len() != spec.numbers {
                 return Err(format!(
