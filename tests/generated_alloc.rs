@@ -60,34 +60,14 @@ fn stepping_a_generated_scene_does_not_allocate() {
     }
     assert_eq!(allocations() - before, 0, "rhs allocated");
 
-    // RK4 on preallocated arrays: 1000 steps of 1 ms.
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        [0.0; three_beam::N_X],
-        [0.0; three_beam::N_X],
-        [0.0; three_beam::N_X],
-        [0.0; three_beam::N_X],
-        [0.0; three_beam::N_X],
-    );
+    // RK4 on fixed-size arrays (flexmb-core's, its work vectors on the stack): 1000 steps of 1 ms.
     let h = 1e-3;
+    let mut f = |t: f64, x: &[f64; three_beam::N_X], dx: &mut [f64; three_beam::N_X]| {
+        scene.rhs_inplace(t, x, dx)
+    };
     let before = allocations();
     for i in 0..1000 {
-        let t = i as f64 * h;
-        scene.rhs_inplace(t, &x, &mut k1).unwrap();
-        for j in 0..x.len() {
-            tmp[j] = x[j] + 0.5 * h * k1[j];
-        }
-        scene.rhs_inplace(t + 0.5 * h, &tmp, &mut k2).unwrap();
-        for j in 0..x.len() {
-            tmp[j] = x[j] + 0.5 * h * k2[j];
-        }
-        scene.rhs_inplace(t + 0.5 * h, &tmp, &mut k3).unwrap();
-        for j in 0..x.len() {
-            tmp[j] = x[j] + h * k3[j];
-        }
-        scene.rhs_inplace(t + h, &tmp, &mut k4).unwrap();
-        for j in 0..x.len() {
-            x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-        }
+        rk4_step(&mut f, i as f64 * h, &mut x, h).unwrap();
     }
     assert_eq!(allocations() - before, 0, "the RK4 loop allocated");
     assert!(x.iter().all(|v| v.is_finite()));

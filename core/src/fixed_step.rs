@@ -19,29 +19,57 @@ pub enum StepError<E> {
 
 /// One classical Runge-Kutta step of order 4 from `(t, x)` with step `h`; `x` is overwritten by
 /// the state at `t + h`. Four right-hand sides.
+///
+/// On fixed arrays, the five work vectors on the stack: [`rk4_step_with`] for `[f64; N]`.
 pub fn rk4_step<const N: usize, E>(
     f: &mut impl FnMut(f64, &[f64; N], &mut [f64; N]) -> Result<(), E>,
     t: f64,
     x: &mut [f64; N],
     h: f64,
 ) -> Result<(), StepError<E>> {
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) =
-        ([0.0; N], [0.0; N], [0.0; N], [0.0; N], [0.0; N]);
-    f(t, x, &mut k1).map_err(StepError::Rhs)?;
-    for j in 0..N {
-        tmp[j] = x[j] + 0.5 * h * k1[j];
+    let [k1, k2, k3, k4, tmp] = &mut [[0.0; N]; 5];
+    rk4_step_with(f, t, x, h, [k1, k2, k3, k4, tmp]).map_err(StepError::Rhs)
+}
+
+/// One classical Runge-Kutta step of order 4 from `(t, x)` with step `h` on any state that is a
+/// slice of `f64` (`[f64; N]`, or `[f64]` of a run-time size), with the caller's work vectors
+/// `[k1, k2, k3, k4, tmp]` (each as long as `x`); `x` is overwritten by the state at `t + h`.
+/// Four right-hand sides; the right-hand side's error is returned as it is.
+///
+/// The one RK4 step of flexmb: [`rk4_step`] is this on fixed arrays, the runtime's fixed-step
+/// driver calls it on its own buffers. Hand-written rather than taken from an ODE crate because
+/// it must be `no_std`, allocation-free and generic over the fixed-size state of a generated
+/// scene.
+pub fn rk4_step_with<S: ?Sized + AsRef<[f64]> + AsMut<[f64]>, E>(
+    f: &mut impl FnMut(f64, &S, &mut S) -> Result<(), E>,
+    t: f64,
+    x: &mut S,
+    h: f64,
+    [k1, k2, k3, k4, tmp]: [&mut S; 5],
+) -> Result<(), E> {
+    // tmp <- x + c k
+    fn stage(tmp: &mut [f64], x: &[f64], c: f64, k: &[f64]) {
+        for ((tj, xj), kj) in tmp.iter_mut().zip(x).zip(k) {
+            *tj = xj + c * kj;
+        }
     }
-    f(t + 0.5 * h, &tmp, &mut k2).map_err(StepError::Rhs)?;
-    for j in 0..N {
-        tmp[j] = x[j] + 0.5 * h * k2[j];
-    }
-    f(t + 0.5 * h, &tmp, &mut k3).map_err(StepError::Rhs)?;
-    for j in 0..N {
-        tmp[j] = x[j] + h * k3[j];
-    }
-    f(t + h, &tmp, &mut k4).map_err(StepError::Rhs)?;
-    for j in 0..N {
-        x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    let n = x.as_ref().len();
+    assert!(
+        [&*k1, &*k2, &*k3, &*k4, &*tmp]
+            .iter()
+            .all(|k| k.as_ref().len() == n),
+        "RK4 work vectors of another length than the state's {n}"
+    );
+    f(t, x, k1)?;
+    stage(tmp.as_mut(), x.as_ref(), 0.5 * h, k1.as_ref());
+    f(t + 0.5 * h, tmp, k2)?;
+    stage(tmp.as_mut(), x.as_ref(), 0.5 * h, k2.as_ref());
+    f(t + 0.5 * h, tmp, k3)?;
+    stage(tmp.as_mut(), x.as_ref(), h, k3.as_ref());
+    f(t + h, tmp, k4)?;
+    let (k1, k2, k3, k4) = (k1.as_ref(), k2.as_ref(), k3.as_ref(), k4.as_ref());
+    for (j, xj) in x.as_mut().iter_mut().enumerate() {
+        *xj += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
     }
     Ok(())
 }

@@ -7,9 +7,12 @@
 //! - [`math`]: the functions the generated code calls (`sin`, `cos`, ...): the platform's libm with
 //!   `std`, the `libm` crate without;
 //! - [`linalg`]: the packed Cholesky solve of a projected mass matrix (the loop form, for scenes
-//!   too large for the straight-line LDL^T the generator emits) and a pivoted LU of a fixed matrix
-//!   (for the Newton iterations of [`fixed_step`]);
-//! - [`fixed_step`]: classical RK4 and the L-stable two-stage SDIRK of order 2 on `[f64; N]`.
+//!   too large for the straight-line LDL^T the generator emits) and the pivoted LU, over slices
+//!   of a run-time size (the runtime's implicit integrators) and on a fixed matrix (for the
+//!   Newton iterations of [`fixed_step`]);
+//! - [`fixed_step`]: classical RK4 (on `[f64; N]`, and on any slice state with the caller's work
+//!   vectors, which the runtime's RK4 calls) and the L-stable two-stage SDIRK of order 2 on
+//!   `[f64; N]`.
 
 #![cfg_attr(not(feature = "std"), no_std)]
 

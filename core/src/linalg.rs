@@ -3,6 +3,9 @@
 //! NOTE: hand-written rather than nalgebra's because it must be allocation-free and `no_std` on
 //! fixed arrays whose sizes are a generated scene's constants, and work on the packed triangle
 //! the generated code writes (half the stores of a dense matrix). The sizes are small (tens).
+//! The LU ([`lu_factor`], [`lu_solve`]) is written once over slices with a run-time `n`, so that
+//! the fixed-size solve ([`lu_solve_inplace`]) and the runtime's implicit integrators (whose
+//! size is the model's, known at run time) share it; both keep their buffers, nothing allocates.
 
 /// Solves `A x = b` in place for a symmetric positive definite `A` of dim `N`, given as its lower
 /// triangle packed by rows (`a[i (i + 1) / 2 + j]`, `j <= i`, `T = N (N + 1) / 2`). `a` is
@@ -61,44 +64,93 @@ pub fn cholesky_solve_packed_inplace<const N: usize, const T: usize>(
     Ok(())
 }
 
-/// Solves `A x = b` in place by LU with partial pivoting (`A` is overwritten). `Err(k)`: no
-/// usable pivot in column `k` (the matrix is singular to working precision).
+/// In-place LU factorization with partial pivoting of the row-major `n x n` matrix `a`
+/// (`a[i * n + j]`), run-time sized: `a` is overwritten by the unit lower factor `L` (below the
+/// diagonal) and `U` (on and above it), `piv[k]` is the row swapped with row `k` (LAPACK's
+/// `getrf` convention). `Err(k)`: no usable pivot in column `k` (the matrix is singular to
+/// working precision).
+///
+/// The one LU of flexmb: [`lu_solve_inplace`] is this on a fixed `[[f64; N]; N]`, and the
+/// runtime's implicit integrators keep these factors across their Newton iterations. Written
+/// over slices the caller owns, so that neither size allocates (no `Vec`, `no_std`).
+pub fn lu_factor(a: &mut [f64], piv: &mut [usize], n: usize) -> Result<(), usize> {
+    assert!(
+        a.len() >= n * n && piv.len() >= n,
+        "LU of dim {n}: buffers too short"
+    );
+    for k in 0..n {
+        let mut p = k;
+        let mut m = crate::math::abs(a[k * n + k]);
+        for i in k + 1..n {
+            let v = crate::math::abs(a[i * n + k]);
+            if v > m {
+                m = v;
+                p = i;
+            }
+        }
+        if m == 0.0 || !m.is_finite() {
+            return Err(k);
+        }
+        piv[k] = p;
+        if p != k {
+            for j in 0..n {
+                a.swap(k * n + j, p * n + j);
+            }
+        }
+        let inv = 1.0 / a[k * n + k];
+        let (top, bottom) = a.split_at_mut((k + 1) * n);
+        let row_k = &top[k * n + k + 1..k * n + n];
+        for row_i in bottom[..(n - k - 1) * n].chunks_exact_mut(n) {
+            let l = row_i[k] * inv;
+            row_i[k] = l;
+            if l != 0.0 {
+                for (aij, akj) in row_i[k + 1..].iter_mut().zip(row_k) {
+                    *aij -= l * akj;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Solves `A x = b` in place (`b` is overwritten by `x`) from the factors and pivots of
+/// [`lu_factor`] of the `n x n` matrix `A`.
+pub fn lu_solve(a: &[f64], piv: &[usize], n: usize, b: &mut [f64]) {
+    for (k, &p) in piv[..n].iter().enumerate() {
+        if p != k {
+            b.swap(k, p);
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for (lij, bj) in a[i * n..i * n + i].iter().zip(&b[..i]) {
+            s -= lij * bj;
+        }
+        b[i] = s;
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for (uij, bj) in a[i * n + i + 1..i * n + n].iter().zip(&b[i + 1..n]) {
+            s -= uij * bj;
+        }
+        b[i] = s / a[i * n + i];
+    }
+}
+
+/// Solves `A x = b` in place by LU with partial pivoting (`A` is overwritten by its factors,
+/// `b` by `x`). `Err(k)`: no usable pivot in column `k` (the matrix is singular to working
+/// precision).
+///
+/// The fixed-size form of [`lu_factor`] and [`lu_solve`] (the pivots on the stack): what the
+/// Newton iterations of [`crate::fixed_step`] call, allocation-free for a generated scene's `N`.
 pub fn lu_solve_inplace<const N: usize>(
     a: &mut [[f64; N]; N],
     b: &mut [f64; N],
 ) -> Result<(), usize> {
-    for k in 0..N {
-        let mut p = k;
-        for i in k + 1..N {
-            if crate::math::abs(a[i][k]) > crate::math::abs(a[p][k]) {
-                p = i;
-            }
-        }
-        let piv = a[p][k];
-        if piv == 0.0 || !piv.is_finite() {
-            return Err(k);
-        }
-        a.swap(k, p);
-        b.swap(k, p);
-        let inv = 1.0 / piv;
-        for i in k + 1..N {
-            let f = a[i][k] * inv;
-            if f != 0.0 {
-                let (top, bottom) = a.split_at_mut(i);
-                for (aij, akj) in bottom[0][k + 1..].iter_mut().zip(&top[k][k + 1..]) {
-                    *aij -= f * akj;
-                }
-                b[i] -= f * b[k];
-            }
-        }
-    }
-    for k in (0..N).rev() {
-        let mut s = b[k];
-        for j in k + 1..N {
-            s -= a[k][j] * b[j];
-        }
-        b[k] = s / a[k][k];
-    }
+    let mut piv = [0usize; N];
+    let a = a.as_flattened_mut();
+    lu_factor(a, &mut piv, N)?;
+    lu_solve(a, &piv, N, b);
     Ok(())
 }
 
@@ -156,5 +208,54 @@ mod tests {
             lu_solve_inplace(&mut [[1.0, 2.0], [2.0, 4.0]], &mut [1.0, 1.0]),
             Err(1)
         );
+    }
+
+    /// The run-time sized LU and the fixed-size solve are one implementation: the same factors
+    /// and the same solution bit for bit at every size, and the closed form of Cramer's rule on
+    /// a 2 x 2 whose first pivot must come from the second row.
+    #[test]
+    fn one_lu_serves_the_fixed_and_the_run_time_size() {
+        fn both<const N: usize>() {
+            let (mut a, b) = spd::<N>();
+            if N > 1 {
+                a[0][0] = 0.0; // a row swap at the first column
+            }
+            let a0 = a;
+            let mut x_fixed = b;
+            lu_solve_inplace(&mut a, &mut x_fixed).unwrap();
+            let mut flat: std::vec::Vec<f64> = a0.iter().flatten().copied().collect();
+            let mut piv = std::vec![0; N];
+            lu_factor(&mut flat, &mut piv, N).unwrap();
+            assert_eq!(flat.as_slice(), a.as_flattened(), "dim {N}: factors differ");
+            let mut x = b.to_vec();
+            lu_solve(&flat, &piv, N, &mut x);
+            assert_eq!(
+                x.as_slice(),
+                x_fixed.as_slice(),
+                "dim {N}: solutions differ"
+            );
+            assert!(residual(&a0, &x_fixed, &b) < 1e-11, "dim {N}");
+        }
+        both::<1>();
+        both::<2>();
+        both::<5>();
+        both::<17>();
+
+        let (p, q, r, s) = (1e-3, 2.0, 3.0, -1.5);
+        let (e, f) = (0.7, -4.0);
+        let mut a = [[p, q], [r, s]];
+        let mut x = [e, f];
+        lu_solve_inplace(&mut a, &mut x).unwrap();
+        let det = p * s - q * r;
+        let exact = [(e * s - q * f) / det, (p * f - e * r) / det];
+        for i in 0..2 {
+            assert!(
+                (x[i] - exact[i]).abs() < 1e-15 * exact[i].abs().max(1.0),
+                "{x:?}"
+            );
+        }
+        // A zero column: singular at that column, in either form.
+        let mut z = [0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 3.0, 1.0];
+        assert_eq!(lu_factor(&mut z, &mut [0; 3], 3), Err(0));
     }
 }

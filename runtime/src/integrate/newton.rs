@@ -20,6 +20,10 @@
 
 use super::{IntegrateError, Settings};
 use crate::dynamics::{Dynamics, JacobianKind};
+// flexmb-core's LU over slices (the one the fixed-size solve of the generated path wraps): the
+// factors and pivots live in this struct's buffers and are reused across Newton iterations and
+// steps, so no factorization allocates (nalgebra's `LU` returns new matrices).
+use flexmb_core::linalg::{lu_factor, lu_solve};
 
 /// Newton iterations per stage before giving up.
 const MAX_NEWTON: usize = 10;
@@ -215,7 +219,7 @@ impl Newton {
         }
         self.h_lu = h;
         self.lu_factorizations += 1;
-        lu_factor(&mut self.lu, &mut self.piv, n)
+        lu_factor(&mut self.lu, &mut self.piv, n).is_ok()
     }
 
     /// `delta <- W^-1 delta` (the error-estimate filter of Shampine), returned as a norm scaled
@@ -302,65 +306,6 @@ impl Newton {
     }
 }
 
-/// In-place LU factorization with partial pivoting of the row-major `n x n` matrix `a`
-/// (LAPACK's `getrf` convention: `piv[k]` is the row swapped with row `k`). False if singular.
-fn lu_factor(a: &mut [f64], piv: &mut [usize], n: usize) -> bool {
-    for k in 0..n {
-        let mut p = k;
-        let mut m = a[k * n + k].abs();
-        for i in k + 1..n {
-            let v = a[i * n + k].abs();
-            if v > m {
-                m = v;
-                p = i;
-            }
-        }
-        if m == 0.0 || !m.is_finite() {
-            return false;
-        }
-        piv[k] = p;
-        if p != k {
-            for j in 0..n {
-                a.swap(k * n + j, p * n + j);
-            }
-        }
-        let inv = 1.0 / a[k * n + k];
-        for i in k + 1..n {
-            let l = a[i * n + k] * inv;
-            a[i * n + k] = l;
-            if l != 0.0 {
-                for j in k + 1..n {
-                    a[i * n + j] -= l * a[k * n + j];
-                }
-            }
-        }
-    }
-    true
-}
-
-/// Solves `A x = b` in place from the factors of [`lu_factor`].
-fn lu_solve(a: &[f64], piv: &[usize], n: usize, b: &mut [f64]) {
-    for k in 0..n {
-        if piv[k] != k {
-            b.swap(k, piv[k]);
-        }
-    }
-    for i in 0..n {
-        let mut s = b[i];
-        for j in 0..i {
-            s -= a[i * n + j] * b[j];
-        }
-        b[i] = s;
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for j in i + 1..n {
-            s -= a[i * n + j] * b[j];
-        }
-        b[i] = s / a[i * n + i];
-    }
-}
-
 /// The cubic Hermite basis at `theta`: weights of `x0`, `h f0`, `x1`, `h f1`.
 pub(super) fn hermite(th: f64) -> [f64; 4] {
     let th2 = th * th;
@@ -382,7 +327,7 @@ mod tests {
         let mut a = vec![0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 3.0, 0.0, 1.0];
         let orig = a.clone();
         let mut piv = vec![0; 3];
-        assert!(lu_factor(&mut a, &mut piv, 3));
+        assert!(lu_factor(&mut a, &mut piv, 3).is_ok());
         let x = [1.0, -2.0, 0.5];
         let mut b: Vec<f64> = (0..3)
             .map(|i| (0..3).map(|j| orig[i * 3 + j] * x[j]).sum())
@@ -391,5 +336,40 @@ mod tests {
         for i in 0..3 {
             assert!((b[i] - x[i]).abs() < 1e-14, "{b:?}");
         }
+    }
+
+    /// The LU the implicit methods use (flexmb-core's, the one the fixed-size solve wraps) at
+    /// run-time sizes against nalgebra's: the same solution of `I - g h J` systems of the kind
+    /// the Newton iterations solve, and the same verdict on a singular matrix.
+    #[test]
+    fn lu_matches_nalgebras_at_run_time_sizes() {
+        for n in [1usize, 2, 3, 8, 21] {
+            let jac = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+                ((i * 13 + j * 7) % 11) as f64 - 5.0 + if i == j { 0.0 } else { 0.25 }
+            });
+            let w = nalgebra::DMatrix::<f64>::identity(n, n) - 0.4 * &jac;
+            let rhs = nalgebra::DVector::from_fn(n, |i, _| (i as f64 + 0.5).sin());
+            let expected = w.clone().lu().solve(&rhs).expect("nonsingular");
+            // Row-major, as the Newton matrix is stored.
+            let mut a: Vec<f64> = (0..n * n).map(|k| w[(k / n, k % n)]).collect();
+            let mut piv = vec![0; n];
+            lu_factor(&mut a, &mut piv, n).unwrap();
+            let mut b = rhs.as_slice().to_vec();
+            lu_solve(&a, &piv, n, &mut b);
+            let scale = expected.amax().max(1.0);
+            for i in 0..n {
+                assert!(
+                    (b[i] - expected[i]).abs() < 1e-12 * scale,
+                    "dim {n}, row {i}: {} against nalgebra's {}",
+                    b[i],
+                    expected[i]
+                );
+            }
+        }
+        let singular =
+            nalgebra::DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 1.0]);
+        let mut a = singular.transpose().as_slice().to_vec();
+        assert!(singular.lu().solve(&nalgebra::DVector::zeros(3)).is_none());
+        assert!(lu_factor(&mut a, &mut [0; 3], 3).is_err());
     }
 }

@@ -1,8 +1,11 @@
 //! Classical fixed-step Runge-Kutta of order 4. Steps are shortened so that they end exactly on
 //! every output time and breakpoint (`h <= dt`, equal steps in each interval; [`super::fixed`]).
+//! The step is flexmb-core's [`rk4_step_with`] (the one the fixed-size `rk4_step` of the
+//! generated and embedded path wraps) on work vectors allocated once per run.
 
 use super::{fixed, IntegrateError, Observer, Settings, Stats};
 use crate::dynamics::Dynamics;
+use flexmb_core::fixed_step::rk4_step_with;
 
 pub(super) fn run<D: Dynamics + ?Sized>(
     sys: &mut D,
@@ -13,13 +16,8 @@ pub(super) fn run<D: Dynamics + ?Sized>(
     observer: &mut Observer<'_>,
 ) -> Result<Stats, IntegrateError> {
     let n = x0.len();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-    );
+    let [mut k1, mut k2, mut k3, mut k4, mut tmp]: [Vec<f64>; 5] =
+        std::array::from_fn(|_| vec![0.0; n]);
     fixed::run(
         sys,
         x0,
@@ -29,23 +27,14 @@ pub(super) fn run<D: Dynamics + ?Sized>(
         observer,
         4,
         |sys, ti, h, x| {
-            sys.rhs(ti, x, &mut k1)?;
-            for j in 0..n {
-                tmp[j] = x[j] + 0.5 * h * k1[j];
-            }
-            sys.rhs(ti + 0.5 * h, &tmp, &mut k2)?;
-            for j in 0..n {
-                tmp[j] = x[j] + 0.5 * h * k2[j];
-            }
-            sys.rhs(ti + 0.5 * h, &tmp, &mut k3)?;
-            for j in 0..n {
-                tmp[j] = x[j] + h * k3[j];
-            }
-            sys.rhs(ti + h, &tmp, &mut k4)?;
-            for j in 0..n {
-                x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-            }
-            Ok(())
+            rk4_step_with(
+                &mut |t, x: &[f64], dx: &mut [f64]| sys.rhs(t, x, dx),
+                ti,
+                x,
+                h,
+                [&mut k1, &mut k2, &mut k3, &mut k4, &mut tmp],
+            )
+            .map_err(IntegrateError::from)
         },
     )
 }
