@@ -177,15 +177,22 @@ fn zero_factory_for(
     text: &str,
 ) -> Result<&'static (dyn SceneFactory + Sync), String> {
     let same_name = find_solution(&model.name, SolutionKind::Zero);
-    if let Some(f) = same_name {
-        if source_hash(text) == f.source_hash() || zero_difference(f, model).is_none() {
-            return Ok(f);
-        }
+    if same_name.is_some_and(|f| source_hash(text) == f.source_hash()) {
+        return Ok(same_name.unwrap());
+    }
+    // The model's structure once; each module's from the model it was generated from.
+    let wanted = numbers::zero_order_structure(model);
+    let serves = |f: &(dyn SceneFactory + Sync)| {
+        Model::from_str(f.model_text(), f.source())
+            .is_ok_and(|built| numbers::zero_order_structure(&built) == wanted)
+    };
+    if let Some(f) = same_name.filter(|f| serves(*f)) {
+        return Ok(f);
     }
     // Models that share a module (models/control/ beside models/) are equal here: the one
     // with the shortest path names it.
     if let Some(f) = (ZERO.iter().copied())
-        .filter(|f| zero_difference(*f, model).is_none())
+        .filter(|f| serves(*f))
         .min_by_key(|f| f.source().len())
     {
         return Ok(f);

@@ -27,7 +27,12 @@ pub fn zero_order(model: &Model) -> Vec<f64> {
 /// What the generated zero-order code of `model` is built from besides [`zero_order`]'s numbers,
 /// as text: two models with the same text run on the same generated zero-order function.
 pub fn zero_order_structure(model: &Model) -> String {
-    let pattern = Equations0::new(model).map_numbers(|v| if v == 0.0 { 0.0 } else { 1.0 });
+    structure_of(&Equations0::new(model), model)
+}
+
+/// [`zero_order_structure`] from the model's equations, formed once by the caller.
+fn structure_of(eqs: &Equations0, model: &Model) -> String {
+    let pattern = eqs.map_numbers(|v| if v == 0.0 { 0.0 } else { 1.0 });
     format!("{pattern:?} planar: {}", model.is_planar())
 }
 
@@ -57,10 +62,11 @@ pub fn zero_order_names(model: &Model) -> Vec<String> {
 /// What keeps the generated zero-order code built from `built` off `model` (`None`: it
 /// serves it, [`zero_order_structure`]): the first structural difference, in words.
 pub fn zero_order_difference(built: &Model, model: &Model) -> Option<String> {
-    if zero_order_structure(built) == zero_order_structure(model) {
+    // The equations (and their integrals' quadrature) once per model.
+    let (a, b) = (Equations0::new(built), Equations0::new(model));
+    if structure_of(&a, built) == structure_of(&b, model) {
         return None;
     }
-    let (a, b) = (Equations0::new(built), Equations0::new(model));
     let parents = |m: &Model| -> Vec<Option<usize>> { m.bodies.iter().map(|b| b.parent).collect() };
     let torquers = |e: &Equations0| -> Vec<usize> { e.torquers.iter().map(|t| t.0).collect() };
     let why = if built.bodies.len() != model.bodies.len() {
