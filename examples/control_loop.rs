@@ -38,11 +38,19 @@ fn rhs(
 ) -> Result<(), usize> {
     // Direct velocity feedback (87) on the generated collocated sensors: u_i = -g_i y_i.
     let mut force = [0.0; N_ACT];
-    scene::eq87_velocity_sensors(&x[N_X - scene::N_Q..], &mut force);
+    scene::eq87_velocity_sensors(&x[N_X - scene::N_Q..], &scene::NONLINEAR_PARAMS, &mut force);
     for (u, g) in force.iter_mut().zip(gain) {
         *u *= -g;
     }
-    scene::eqs18_19_nonlinear(x, tau, &force, &[], &mut w.kin, &mut w.mass, &mut w.rhs);
+    scene::eqs18_19_nonlinear(
+        x,
+        tau,
+        &force,
+        &scene::NONLINEAR_PARAMS,
+        &mut w.kin,
+        &mut w.mass,
+        &mut w.rhs,
+    );
     scene::ldlt_solve_nonlinear(&mut w.mass, &mut w.rhs)?;
     dx[..N_POS].copy_from_slice(&w.kin);
     dx[N_POS..].fill(0.0);

@@ -2,7 +2,7 @@
 //! `OUT_DIR`, and the registry that finds one by model name and solution.
 
 use flexmb_runtime::dynamics::Dynamics;
-use flexmb_runtime::generated::{numbers, scene_key, source_hash, SceneFactory};
+use flexmb_runtime::generated::{numbers, source_hash, SceneFactory};
 use flexmb_runtime::model::{FirstOrderForm, Model};
 use flexmb_runtime::solution::{Options, SolutionKind};
 
@@ -121,112 +121,115 @@ pub fn reason_only(message: &str) -> &str {
         .unwrap_or(message)
 }
 
-/// The registry entry of solution `kind` of `model` (read from `text`), checked against the
-/// text it was generated from, or why there is none.
+/// The registry entry of solution `kind` of `model` (read from `text`; a perturbed one in the
+/// form the options or the model ask for), or why there is none. The generated code takes the
+/// model's numbers as inputs, so it serves any model of its structure
+/// ([`numbers::zero_order_structure`], [`numbers::nonlinear_structure`]), whatever the file's
+/// name or place: the code generated from the model of the same name first, then any other of
+/// the same structure.
 fn factory_for(
     model: &Model,
     text: &str,
     kind: SolutionKind,
     opts: &Options,
 ) -> Result<&'static (dyn SceneFactory + Sync), String> {
-    if kind == SolutionKind::Zero {
-        return zero_factory_for(model, text);
-    }
-    let found = match kind {
-        SolutionKind::Perturbed => find_perturbed(
-            &model.name,
-            opts.first_order.unwrap_or(model.simulation.first_order),
-        ),
-        _ => find_solution(&model.name, kind),
+    let form = opts.first_order.unwrap_or(model.simulation.first_order);
+    let of_kind = |f: &&'static (dyn SceneFactory + Sync)| {
+        kind != SolutionKind::Perturbed || f.form() == Some(form)
     };
-    if found.is_none() && kind == SolutionKind::Perturbed && find(&model.name).is_some() {
-        return Err(format!(
-            "the generated code of model `{}` has no perturbed solution (its first-order system \
-             is too large to generate: flexmb-codegen leaves out functions over 40 000 \
-             operations){USE_GENERIC_PERTURBED}",
-            model.name
-        ));
-    }
-    let f = found.ok_or_else(|| {
-        format!(
-            "there is no generated code for model `{}`; put its file in models/ and rebuild \
-             (`cargo build --release`){USE_GENERIC}",
-            model.name
-        )
-    })?;
-    if source_hash(text) != f.source_hash() && !serves(f, model) {
-        return Err(format!(
-            "the generated code for model `{}` was built from {}, which differs from {} in what \
-             the code is built from (the bodies and their initial state, the torquers' and \
-             actuators' places and directions, a prescribed body, geometric stiffening); put \
-             this file in models/ and rebuild{USE_GENERIC}",
-            model.name,
-            f.source(),
-            model.source.display()
-        ));
-    }
-    Ok(f)
-}
-
-/// The generated zero-order code that serves `model` (read from `text`), or why there is none.
-/// It takes the model's numbers as inputs, so it serves any model of its structure
-/// ([`numbers::zero_order_structure`]), whatever the file's name or place: the code generated
-/// from the model of the same name first, then any other of the same structure.
-fn zero_factory_for(
-    model: &Model,
-    text: &str,
-) -> Result<&'static (dyn SceneFactory + Sync), String> {
-    let same_name = find_solution(&model.name, SolutionKind::Zero);
+    let same_name = (registry(kind).iter().copied())
+        .filter(of_kind)
+        .find(|f| f.name() == model.name);
     if same_name.is_some_and(|f| source_hash(text) == f.source_hash()) {
         return Ok(same_name.unwrap());
     }
     // The model's structure once; each module's from the model it was generated from.
-    let wanted = numbers::zero_order_structure(model);
+    let wanted = structure(model, kind);
     let serves = |f: &(dyn SceneFactory + Sync)| {
         Model::from_str(f.model_text(), f.source())
-            .is_ok_and(|built| numbers::zero_order_structure(&built) == wanted)
+            .is_ok_and(|built| structure(&built, kind) == wanted)
     };
     if let Some(f) = same_name.filter(|f| serves(*f)) {
         return Ok(f);
     }
     // Models that share a module (models/control/ beside models/) are equal here: the one
     // with the shortest path names it.
-    if let Some(f) = (ZERO.iter().copied())
+    if let Some(f) = (registry(kind).iter().copied())
+        .filter(of_kind)
         .filter(|f| serves(*f))
         .min_by_key(|f| f.source().len())
     {
         return Ok(f);
     }
+    let what = match kind {
+        SolutionKind::Zero => "zero-order",
+        SolutionKind::Perturbed => "perturbed",
+        SolutionKind::Nonlinear => "nonlinear",
+    };
+    let hint = if kind == SolutionKind::Perturbed {
+        USE_GENERIC_PERTURBED
+    } else {
+        USE_GENERIC
+    };
+    if kind == SolutionKind::Perturbed
+        && same_name.is_none()
+        && find(&model.name).is_some_and(|f| serves_nonlinear(f, model))
+    {
+        return Err(format!(
+            "the generated code of model `{}` has no perturbed solution (its first-order system \
+             is too large to generate: flexmb-codegen leaves out functions over 40 000 \
+             operations){hint}",
+            model.name
+        ));
+    }
     Err(match same_name {
         Some(f) => format!(
-            "the generated zero-order code for model `{}` was built from {}, whose structure \
-             differs from {}'s: {}; put this file in models/ and rebuild{USE_GENERIC}",
+            "the generated {what} code for model `{}` was built from {}, whose structure \
+             differs from {}'s: {}; put this file in models/ and rebuild{hint}",
             model.name,
             f.source(),
             model.source.display(),
-            zero_difference(f, model).unwrap_or_default()
+            difference(f, model, kind).unwrap_or_default()
         ),
         None => format!(
-            "no generated zero-order code has the structure of model `{}` (its tree, root, \
-             planarity, torquers' bodies and which of its numbers are zero); put its file in \
-             models/ and rebuild (`cargo build --release`){USE_GENERIC}",
+            "no generated {what} code has the structure of model `{}` (its tree, root, \
+             planarity, bodies' shape functions, torquers' and actuators' bodies and which of \
+             its numbers are zero); put its file in models/ and rebuild (`cargo build \
+             --release`){hint}",
             model.name
         ),
     })
 }
 
-/// What keeps the generated zero-order code of `f` off `model` (`None`: it serves it).
-fn zero_difference(f: &(dyn SceneFactory + Sync), model: &Model) -> Option<String> {
-    match Model::from_str(f.model_text(), f.source()) {
-        Ok(built) => numbers::zero_order_difference(&built, model),
-        Err(e) => Some(format!("its model file no longer reads ({e})")),
+/// What decides the generated code of solution `kind` of `model`, besides its numbers.
+fn structure(model: &Model, kind: SolutionKind) -> String {
+    match kind {
+        SolutionKind::Zero => numbers::zero_order_structure(model),
+        SolutionKind::Nonlinear => numbers::nonlinear_structure(model),
+        SolutionKind::Perturbed => format!(
+            "{} {}",
+            numbers::zero_order_structure(model),
+            numbers::nonlinear_structure(model)
+        ),
     }
 }
 
-/// Whether the code of `f` serves `model`, a file whose text differs from the one it was built
-/// from: when the two differ only in what runs take from the file itself (profiles, end time,
-/// gains, comments; [`scene_key`]).
-fn serves(f: &(dyn SceneFactory + Sync), model: &Model) -> bool {
-    Model::from_str(f.model_text(), f.source())
-        .is_ok_and(|built| scene_key(&built) == scene_key(model))
+/// Whether the generated nonlinear code of `f` serves `model`.
+fn serves_nonlinear(f: &(dyn SceneFactory + Sync), model: &Model) -> bool {
+    Model::from_str(f.model_text(), f.source()).is_ok_and(|built| {
+        numbers::nonlinear_structure(&built) == numbers::nonlinear_structure(model)
+    })
+}
+
+/// What keeps the generated code of solution `kind` of `f` off `model` (`None`: it serves it).
+fn difference(f: &(dyn SceneFactory + Sync), model: &Model, kind: SolutionKind) -> Option<String> {
+    match Model::from_str(f.model_text(), f.source()) {
+        Ok(built) => match kind {
+            SolutionKind::Zero => numbers::zero_order_difference(&built, model),
+            SolutionKind::Nonlinear => numbers::nonlinear_difference(&built, model),
+            SolutionKind::Perturbed => numbers::zero_order_difference(&built, model)
+                .or_else(|| numbers::nonlinear_difference(&built, model)),
+        },
+        Err(e) => Some(format!("its model file no longer reads ({e})")),
+    }
 }

@@ -401,12 +401,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                     let served = if flexmb_runtime::generated::source_hash(&text) == f.source_hash()
                     {
                         ""
-                    } else if kind == SolutionKind::Zero {
+                    } else {
                         ", a model of the same structure: the code takes this file's numbers as \
                          inputs"
-                    } else {
-                        ", which this file differs from only in what runs take from the file: \
-                         run settings, profiles, control"
                     };
                     let note = format!(
                         "generated (the code built from {}{served}{})",

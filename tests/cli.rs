@@ -128,11 +128,15 @@ fn simulate_three_beam_zero_writes_states_and_figures() {
 
 /// `--integrator etdrk4 --dt X` steps at X, not at the 2 ms samples `simulate` takes of an
 /// elastic run (which bound a fixed-step method's step): on high_gain (perturbed, clamped, so
-/// linear; output step 0.05 s) at 2.5e-2 s, 240 steps over 6 s, and its states.csv agrees with
-/// DOP853 at rtol 1e-12 (`bench`'s reference, 20 000 steps) to 1e-6 of each column's range.
+/// linear and time-invariant; output step 0.05 s) at 2.5e-2 s, 240 steps over 6 s. On such a
+/// system ETDRK4 is exact up to rounding whatever its step: its states.csv equals the run at a
+/// quarter of the step to 1e-9 of each column's range. It also agrees with DOP853 at rtol 1e-12
+/// (`bench`'s reference, 20 000 steps) to 1e-5 of the range: the scene is stiff for the explicit
+/// method (its run says so), whose error at the stability limit is some 1e-7..1e-6 of the range
+/// in the stiffest column, whatever its tolerance.
 #[test]
 fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
-    let (etd, esd) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let dirs = [(); 3].map(|_| tempfile::tempdir().unwrap());
     let common = [
         "simulate",
         "models/high_gain.toml",
@@ -143,23 +147,30 @@ fn etdrk4_steps_at_its_dt_in_simulate_and_agrees_with_a_tight_dop853() {
     ];
     let stdout = run_ok(
         &[&common[..], &["--integrator", "etdrk4", "--dt", "0.025"]].concat(),
-        etd.path(),
+        dirs[0].path(),
     );
     assert!(
         stdout.contains("steps: 240 accepted")
             && stdout.contains("step size in [2.500e-2, 2.500e-2] s"),
         "{stdout}"
     );
-    run_ok(&[&common[..], &TIGHT_DOP853[..]].concat(), esd.path());
-    let worst = worst_of_range(
-        &etd.path().join("states.csv"),
-        &esd.path().join("states.csv"),
+    run_ok(
+        &[&common[..], &["--integrator", "etdrk4", "--dt", "0.00625"]].concat(),
+        dirs[1].path(),
+    );
+    run_ok(&[&common[..], &TIGHT_DOP853[..]].concat(), dirs[2].path());
+    let states = |k: usize| dirs[k].path().join("states.csv");
+    let (halved, dop) = (
+        worst_of_range(&states(0), &states(1)),
+        worst_of_range(&states(0), &states(2)),
     );
     println!(
-        "etdrk4 dt 0.025 vs dop853 rtol 1e-12: {:.2e} of the range of {}",
-        worst.0, worst.1
+        "etdrk4 dt 0.025 vs dt 0.00625: {:.2e} of the range of {}; vs dop853 rtol 1e-12: {:.2e} \
+         of the range of {}",
+        halved.0, halved.1, dop.0, dop.1
     );
-    assert!(worst.0 < 1e-6, "{worst:?}");
+    assert!(halved.0 < 1e-9, "{halved:?}");
+    assert!(dop.0 < 1e-5, "{dop:?}");
 }
 
 /// The reference run of the CLI comparisons: DOP853 at rtol 1e-12, atol 1e-14 (`bench`'s).
@@ -796,15 +807,15 @@ fn perturbed_with_compare_nonlinear_reports_the_difference() {
 }
 
 /// `control` and `design` treat an explicit `--path generated` as `simulate` does: a file without
-/// generated code in this build (a shipped model under another name) is an error that names the
-/// file and says why, before any design or run. (Without `--path` they fall back to the generic
+/// generated code in this build (a shipped model under another name, with another structure) is
+/// an error that names the file and says why, before any design or run. (Without `--path` they fall back to the generic
 /// path: `design_turns_a_link_on_a_fixed_base_in_the_textbook_time` runs that.)
 #[test]
 fn control_and_design_with_path_generated_need_the_code() {
     let dir = tempfile::tempdir().unwrap();
-    // `design` runs on the zero order, whose code serves any file of its structure: a renamed
-    // copy designs on the generated path. `control` needs the perturbed and nonlinear code,
-    // which is the model's of the same name.
+    // The generated code serves any file of its structure: a renamed copy designs on the
+    // generated path. `control` on a file of another structure needs code this build does not
+    // have.
     let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
     let model = dir.path().join("design.toml");
     std::fs::write(
@@ -835,8 +846,14 @@ fn control_and_design_with_path_generated_need_the_code() {
         "three_beam_lqr",
     )] {
         let text = std::fs::read_to_string(root().join(file)).unwrap();
-        let renamed = text.replacen(&format!("name = \"{name}\""), "name = \"elsewhere\"", 1);
-        assert_ne!(text, renamed, "{file} names its model `{name}`");
+        // Renamed, and its beam2 hinged at beam1's origin: no generated code has the structure.
+        let renamed = text
+            .replacen(&format!("name = \"{name}\""), "name = \"elsewhere\"", 1)
+            .replacen("hinge_xi = 0.5", "hinge_xi = 0.0", 1);
+        assert!(
+            renamed.contains("elsewhere") && !renamed.contains("hinge_xi = 0.5"),
+            "{file} names its model `{name}` and hangs beam2 at mid-span"
+        );
         let model = dir.path().join(format!("{cmd}.toml"));
         std::fs::write(&model, renamed).unwrap();
         let o = flexmb()
@@ -848,8 +865,8 @@ fn control_and_design_with_path_generated_need_the_code() {
         assert!(!o.status.success(), "{cmd}: {err}");
         assert!(
             err.contains(&format!("{}: ", model.display()))
-                && err.contains("no generated code for model `elsewhere`")
-                && err.contains("or use --path generic"),
+                && err.contains("code has the structure of model `elsewhere`")
+                && err.contains("use --path generic"),
             "{cmd}: {err}"
         );
     }
@@ -880,7 +897,7 @@ fn path_generated_without_generated_code_names_the_model() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("no generated code for model `nowhere`")
+        err.contains("no generated nonlinear code has the structure of model `nowhere`")
             && err.contains("models/")
             && err.contains("or use --path generic"),
         "{err}"
@@ -898,8 +915,9 @@ fn path_generated_without_generated_code_names_the_model() {
         &dir.path().join("out"),
     );
     assert!(
-        summary.contains("path: generic (there is no generated code for model `nowhere`")
-            && !summary.contains("use --path generic"),
+        summary.contains(
+            "path: generic (no generated nonlinear code has the structure of model `nowhere`"
+        ) && !summary.contains("use --path generic"),
         "{summary}"
     );
 }
@@ -937,75 +955,96 @@ fn check_says_which_solutions_have_generated_code_for_the_file() {
         text.replacen("density = 2700.0", "density = 2701.0", 1),
     )
     .unwrap();
-    // The zero order takes the numbers as inputs: the shipped code serves it, and check says
-    // whose code it is; the other solutions have their numbers built in.
+    // The generated code takes the numbers as inputs: the shipped code serves every solution,
+    // and check says whose code it is.
     let edited = check(&copy);
     assert!(
         edited.contains(
             "generated code (what `simulate` steps without --path): zero (the code built from \
-             models/three_beam.toml)"
-        ) && edited.contains(
-            "generic path only for perturbed (paper's form), nonlinear: the generated code for \
-             model `three_beam` was built from models/three_beam.toml, which differs"
-        ) && edited.contains("in what the code is built from"),
+             models/three_beam.toml), perturbed (paper's form) (the code built from \
+             models/three_beam.toml), nonlinear (the code built from models/three_beam.toml)"
+        ) && !edited.contains("generic path only"),
         "{edited}"
     );
-    // A hinge moved to the beam's origin makes a number zero: another structure, named.
+    // A hinge moved to the beam's origin makes numbers zero and others nonzero: another
+    // structure for every solution, named.
     std::fs::write(&copy, text.replacen("hinge_xi = 0.5", "hinge_xi = 0.0", 1)).unwrap();
     let moved = check(&copy);
     assert!(
         moved.contains("generic path only for zero")
-            && moved.contains("is zero here and nonzero in the code's model"),
+            && moved.contains("generic path only for nonlinear")
+            && moved.contains("`beam2.hinge.x` is zero here and nonzero in the code's model"),
         "{moved}"
     );
 }
 
-/// A copy of the three-beam model with other numbers and another name, in a folder of its
-/// own: `simulate --solution zero --path generated` runs it on the shipped code (no rebuild:
-/// the binary was built before the copy existed), says so, and writes the states the generic
-/// path writes for the same copy, at the same fixed steps.
+/// A copy of the three-beam model with other sections, materials and masses and another name,
+/// in a folder of its own: `simulate --path generated` runs it on the shipped code in every
+/// solution (no rebuild: the binary was built before the copy existed), says so, and writes the
+/// states the generic path writes for the same copy, at the same fixed steps.
 #[test]
-fn a_numbers_only_copy_runs_on_the_generated_zero_order() {
+fn a_numbers_only_copy_runs_on_the_generated_path() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
     let copy = dir.path().join("my_beams.toml");
-    std::fs::write(&copy, common::with_other_numbers(&text, 4242)).unwrap();
-    let run = |path: &str| {
-        let out = dir.path().join(path);
-        let o = flexmb()
-            .arg("simulate")
-            .arg(&copy)
-            .args(["--solution", "zero", "--path", path, "--integrator", "rk4"])
-            .args(["--dt", "1e-3", "--t-end", "3", "--no-plots", "--out"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    std::fs::write(&copy, common::with_other_sections(&text, 4242)).unwrap();
+    for solution in ["zero", "perturbed", "nonlinear"] {
+        let run = |path: &str| {
+            let out = dir.path().join(format!("{solution}_{path}"));
+            let o = flexmb()
+                .arg("simulate")
+                .arg(&copy)
+                .args([
+                    "--solution",
+                    solution,
+                    "--path",
+                    path,
+                    "--integrator",
+                    "rk4",
+                ])
+                .args(["--dt", "1e-3", "--t-end", "1", "--no-plots", "--out"])
+                .arg(&out)
+                .output()
+                .unwrap();
+            let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+            assert!(
+                o.status.success(),
+                "{solution}: {stdout}\n{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            (stdout, read_csv(&out.join("states.csv")))
+        };
+        let (said, (names, generated)) = run("generated");
         assert!(
-            o.status.success(),
-            "{stdout}\n{}",
-            String::from_utf8_lossy(&o.stderr)
+            said.contains(
+                "path: generated (the code built from models/three_beam.toml, a model of the \
+                 same structure: the code takes this file's numbers as inputs"
+            ),
+            "{solution}: {said}"
         );
-        (stdout, read_csv(&out.join("states.csv")))
-    };
-    let (said, (names, generated)) = run("generated");
-    assert!(
-        said.contains(
-            "path: generated (the code built from models/three_beam.toml, a model of the same \
-             structure: the code takes this file's numbers as inputs"
-        ),
-        "{said}"
-    );
-    let (_, (names_generic, generic)) = run("generic");
-    assert_eq!(names, names_generic);
-    assert_eq!(generated.len(), generic.len());
-    let mut worst = 0.0f64;
-    for (a, b) in generated.iter().zip(&generic) {
-        for (x, y) in a.iter().zip(b) {
-            worst = worst.max((x - y).abs() / y.abs().max(1.0));
+        let (_, (names_generic, generic)) = run("generic");
+        assert_eq!(names, names_generic);
+        assert_eq!(generated.len(), generic.len());
+        let mut worst = 0.0f64;
+        for (a, b) in generated.iter().zip(&generic) {
+            for (x, y) in a.iter().zip(b) {
+                worst = worst.max((x - y).abs() / y.abs().max(1.0));
+            }
         }
+        println!("{solution}: generated vs generic states of the copy: {worst:.2e}");
+        // The same runs of the shipped file differ by 1e-15 (zero), 6e-9 (nonlinear) and 7e-8
+        // (perturbed): the projected systems agree to 1e-12 of the right-hand side's scale, and
+        // the elastic rates are small against it; the copy must not do worse.
+        let bound = match solution {
+            "zero" => 1e-12,
+            "nonlinear" => 1e-7,
+            _ => 1e-6,
+        };
+        assert!(
+            worst < bound,
+            "{solution}: generated vs generic states: {worst:.2e}"
+        );
     }
-    assert!(worst < 1e-9, "generated vs generic states: {worst:.2e}");
 }
 
 /// Runs the three-beam model on the generated path and checks that it wrote its states; its
@@ -1421,7 +1460,10 @@ fn control_compares_the_laws_on_a_clamped_beam() {
     assert!(stdout.contains("output-feedback loop"), "{stdout}");
     // The file is not one of models/: no generated code, so the generic path, and it says why.
     assert!(
-        stdout.contains("cases run on the generic path (there is no generated code"),
+        stdout.contains(
+            "cases run on the generic path (no generated perturbed code has the structure of \
+             model `cantilever_lqr`"
+        ),
         "{stdout}"
     );
     for f in ["strain_energy.png", "strain_energy.svg"] {
@@ -2291,9 +2333,10 @@ fn bench_without_generated_code_gives_advice_it_can_follow() {
     let dir = tempfile::tempdir().unwrap();
     let edited = dir.path().join("three_beam.toml");
     let text = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    // A hinge at its parent's origin: another structure, which no generated code has.
     std::fs::write(
         &edited,
-        text.replacen("density = 2700.0", "density = 2701.0", 1),
+        text.replacen("hinge_xi = 0.5", "hinge_xi = 0.0", 1),
     )
     .unwrap();
     let o = flexmb()

@@ -483,7 +483,7 @@ macro_rules! check_both_solves {
             N_TRI,
             N_FREE,
             flexmb::generated::$m::N_ACT,
-            &[]
+            &scene::NONLINEAR_PARAMS
         );
         check_solve!(
             $m,
@@ -886,6 +886,71 @@ fn numbers_only_copies_run_on_the_generated_zero_order() {
             "{} with other numbers, zero order: worst relative difference {worst:.2e}",
             model.name
         );
+    }
+}
+
+/// Every shipped model, copied with other sections, materials and masses (its hinges in place)
+/// and another name into a temporary folder, runs the generated nonlinear and perturbed
+/// solutions (both first-order forms) of the shipped file with no rebuild, and they follow the
+/// generic path of the copy at random states.
+#[test]
+fn numbers_only_copies_run_on_the_generated_nonlinear_and_perturbed_solutions() {
+    use flexmb_runtime::model::FirstOrderForm;
+    let dir = tempfile::tempdir().unwrap();
+    for (k, path) in shipped_model_files().into_iter().enumerate() {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let copy = common::with_other_sections(&text, 700 + k as u64);
+        let file = dir.path().join(path.file_name().unwrap());
+        std::fs::write(&file, &copy).unwrap();
+        let model = Model::from_file(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        let shipped = Model::from_str(&text, "shipped").unwrap();
+        assert_ne!(
+            flexmb_runtime::generated::numbers::nonlinear(&model),
+            flexmb_runtime::generated::numbers::nonlinear(&shipped),
+            "{}: the copy has other numbers",
+            path.display()
+        );
+        let nl = Nonlinear::new(&model);
+        let mut cases: Vec<(SolutionKind, Option<FirstOrderForm>)> =
+            vec![(SolutionKind::Nonlinear, None)];
+        if flexmb::generated::find_perturbed(&shipped.name, FirstOrderForm::Paper).is_some() {
+            cases.push((SolutionKind::Perturbed, Some(FirstOrderForm::FreeJoint)));
+            cases.push((SolutionKind::Perturbed, Some(FirstOrderForm::Paper)));
+        }
+        for (kind, form) in cases {
+            let opts = Options {
+                first_order: form,
+                ..Options::default()
+            };
+            let mut gen = flexmb::generated::dynamics_for(&model, &copy, kind, &opts)
+                .unwrap_or_else(|e| panic!("{} {kind:?} {form:?}: {e}", path.display()));
+            let mut generic = Solution::new(&model, kind, &opts).dynamics;
+            let mut worst = 0.0f64;
+            for seed in 500..506 {
+                let t = 0.41 * (seed - 500) as f64;
+                let mut x = match form {
+                    None => common::random_nonlinear_state(&model, &nl, seed),
+                    Some(f) => common::random_perturbed_state(&model, f, seed),
+                };
+                x.resize(generic.dim(), 0.0);
+                let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+                generic.begin_segment(t, t + 0.01);
+                gen.begin_segment(t, t + 0.01);
+                generic.rhs(t, &x, &mut d1).unwrap();
+                gen.rhs(t, &x, &mut d2).unwrap();
+                worst = worst.max(rel_inf(&d2, &d1));
+            }
+            // The solve adds the mass matrix's conditioning to the 1e-12 of the system.
+            assert!(
+                worst < 1e-9,
+                "{} {kind:?} {form:?}: {worst:.2e}",
+                path.display()
+            );
+            println!(
+                "{} with other numbers, {kind:?} {form:?}: worst relative difference {worst:.2e}",
+                model.name
+            );
+        }
     }
 }
 

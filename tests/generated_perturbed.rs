@@ -8,7 +8,7 @@
 
 use flexmb::generated::{NONLINEAR, PERTURBED};
 use flexmb_runtime::control::{Feedback, Measured};
-use flexmb_runtime::dynamics::{richardson_jacobian, Dynamics};
+use flexmb_runtime::dynamics::{richardson_jacobian, Dynamics, JacobianKind};
 use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::generated::SceneFactory;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -533,9 +533,11 @@ fn generated_jacobian_matches_richardson_and_the_generic_under_every_law() {
                     w_law_fd = w_law_fd.max(e_fd);
                     // A difference of two Jacobians: besides 1e-8 of itself, its error may be
                     // rounding of the whole, 1e-12 of the Jacobian's largest entry (the wholes
-                    // agree to 1e-10 of it, above).
+                    // agree to 1e-10 of it, above). Richardson's part carries the differences'
+                    // error of the whole (1e-8 of its largest entry) over a part of 1e-5 of it:
+                    // up to 1e-3 of the part in principle, up to 1.1e-5 measured.
                     assert!(
-                        (e < 1e-8 || e * size < 1e-12 * scale) && e_fd < 1e-5,
+                        (e < 1e-8 || e * size < 1e-12 * scale) && e_fd < 1e-4,
                         "{} {what} seed {seed}: the law's part of the Jacobian differs from \
                          the generic one's by {e:.2e}, from Richardson's by {e_fd:.2e} of its \
                          largest entry",
@@ -721,8 +723,17 @@ fn generated_perturbed_jacobian_matches_richardson_and_the_generic_exact_jacobia
                 // through them are not, and do not enter the run.
                 let held: Vec<usize> = (0..n).filter(|&i| x[i] == 0.0).collect();
                 let mut jac = vec![0.0; n * n];
-                // Every shipped model has it (hub_arm_3d's generated in parts under the size
-                // limit).
+                // hub_arm_3d's is over the generator's size limit and left out: its implicit
+                // integrators difference the generated rhs, and the scene says so.
+                if gen.jacobian_kind() == JacobianKind::FiniteDifferences {
+                    assert!(!gen.jacobian(t, &x, &mut jac).unwrap());
+                    assert_eq!(f.name(), "hub_arm_3d", "only hub_arm_3d's is left out");
+                    println!(
+                        "{} {form:?}: Jacobian left out (finite differences)",
+                        f.name()
+                    );
+                    break;
+                }
                 assert!(
                     gen.jacobian(t, &x, &mut jac).unwrap(),
                     "{} {form:?}: no generated perturbed Jacobian",

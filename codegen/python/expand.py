@@ -1,15 +1,18 @@
-"""flexmb-codegen: symbolic expansion of one scene's nonlinear equations with CasADi SX.
+"""flexmb-codegen: symbolic expansion of one scene's equations with CasADi SX.
 
-Reads the scene description JSON written by the `flexmb-codegen` crate (sizes, tree, hinge
-points, the constant substructure integrals, Phi/Psi at hinges, actuators and torquers, locked
-velocities, and the graphs the crate traced from the runtime's formulation) on stdin; writes on
-stdout, as JSON, the instruction lists of the CasADi Functions
+Reads the scene description JSON written by the `flexmb-codegen` crate (sizes, tree, held
+velocities, actuators and torquers, and the graphs the crate traced from the runtime's
+formulation) on stdin; writes on stdout, as JSON, the instruction lists of the CasADi Functions
 
-    eqs18_19_nonlinear(x, tau, force, params) -> (kin, mass, rhs)      (params empty)
-    eq57_zero_order(x, tau, force, params) -> (kin, mass, rhs)         (traced)
-    eq57_zero_order_params(numbers) -> (params)                        (traced)
-    eq87_velocity_sensors(p) -> (velocity)
-
+    eqs18_19_nonlinear(x, tau, force, params) -> (kin, mass, rhs)
+    eqs18_19_params(numbers) -> (params)                                   (traced)
+    eq57_zero_order(x, tau, force, params) -> (kin, mass, rhs)             (traced)
+    eq57_zero_order_params(numbers) -> (params)                            (traced)
+    eq87_velocity_sensors(p, params) -> (velocity)
+    eq78_first_order_free_joint(x0, a0, x1, tau, force, params) -> (kin, mass, rhs)
+    eqs59_78_first_order_paper(x0, a0, x1, tau, force, params) -> (kin, mass, rhs)
+    eqs57_78_jacobian_<form>(x0, a0, x1, e1, tau, force, params0, params) -> (...)
+    eqs18_19_jacobian(x, a, tau, force, params) -> (dkin, dres, dres_force)
 
 where `kin` are the kinematic rows (19) (`R_dot_1, theta_dot, q_dot`, dim n_pos), `mass` the
 lower triangle, packed by rows, of the projected mass matrix `sum T_s^T Mass_s T_s` of
@@ -19,21 +22,26 @@ the actuator force amplitudes (N, one per actuator): the control law runs in the
 (`control::ActuatorLaw`) on what `eq87_velocity_sensors` measures, the collocated elastic velocity
 `d_i^T Phi_i p` of each actuator from the elastic rates `p` (the tail of every state layout).
 
-The zero-order function is the same triple for the rigid-body maneuver, eq. (57), on the state
-`[R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a) with the undeformed integrals. It holds
-no physics here: the generator ran the runtime's `Equations0::system` on its symbolic scalar
-with the model's numbers as inputs, and `traced_function` rebuilds that graph in CasADi.
-`eq57_zero_order_params` computes, once per model, what the graph computes from the numbers
-alone (`params`), so that a model of the same structure runs the same code with its numbers.
+No physics here. The generator ran the runtime's formulation on its symbolic scalar, with the
+model's numbers as inputs: `Equations0::system` (the zero order, eq. 57, on the state
+`[R_1, theta_1..theta_N, V_1, omega_1..omega_N]` (45a)) and, in one trace,
+`Nonlinear::system_at_loads` (18)-(19), the sensors (87), the tied form's constraint (59)
+(`first_order::tied::tied_to_free`) and the change of variables (38) between the first-order
+and the nonlinear coordinates (`first_order::coordinates`). `traced_function` rebuilds each
+graph in CasADi; the functions above are those graphs, or CasADi's derivatives of them: the
+Jacobians, and the first-order systems (78) as the linearization of the traced residual about
+the zero-order motion along the traced change of variables (the free-joint form) and its
+Galerkin projection on the traced constraint (59) (the paper's form). What is written here is
+that algebra of derivatives and projections, and which entries each function holds. Each
+family's `params` (`eq57_zero_order_params`, `eqs18_19_params`) is what its graph computes from
+the numbers alone, computed once per model, so that a model of the same structure runs the same
+code with its numbers.
 
-The nonlinear function, its Jacobian and the free-joint first order are built on the traced
-`Nonlinear::system_at_loads` (numbers constants); the paper's first-order form (59), the change
-of variables (38) and the sensors (87) are written here, after `runtime/src/first_order/` and
-`Nonlinear::velocity_sensors` (the generic references). Scene-specific pruning: the state entries the scene holds at zero
-(locked velocities; for a planar scene also the out-of-plane positions `R_z`, `theta_1`,
-`theta_2`) are replaced by the constant 0 before the expansion, so the generated code neither
-reads them nor computes with them; CasADi's SX simplification removes the structural zeros that
-follow, and `casadi.cse` merges common terms.
+Scene-specific pruning: the state entries the scene holds at zero (locked velocities; for a
+planar scene also the out-of-plane positions `R_z`, `theta_1`, `theta_2`) are replaced by the
+constant 0 before the expansion, so the generated code neither reads them nor computes with
+them; a number of the model that is exactly zero is the constant 0 of the traced graph; CasADi's
+SX simplification removes the structural zeros that follow, and `casadi.cse` merges common terms.
 """
 import json
 import sys
@@ -48,34 +56,6 @@ OPS = {
     ca.OP_FABS: "abs", ca.OP_INV: "inv", ca.OP_FMIN: "min", ca.OP_FMAX: "max",
     ca.OP_CONST: "const", ca.OP_INPUT: "input", ca.OP_OUTPUT: "output",
 }
-
-
-def mat(rows, n_rows, n_cols):
-    m = ca.SX.zeros(n_rows, n_cols)
-    for i in range(n_rows):
-        for j in range(n_cols):
-            if rows[i][j] != 0.0:
-                m[i, j] = rows[i][j]
-    return m
-
-
-def vec(v):
-    return mat([[a] for a in v], len(v), 1)
-
-
-def cross(a, b):
-    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def direction_cosines(th):
-    s1, c1 = ca.sin(th[0]), ca.cos(th[0])
-    s2, c2 = ca.sin(th[1]), ca.cos(th[1])
-    s3, c3 = ca.sin(th[2]), ca.cos(th[2])
-    return ca.vertcat(
-        ca.horzcat(c2 * c3, c1 * s3 + s1 * s2 * c3, s1 * s3 - c1 * s2 * c3),
-        ca.horzcat(-c2 * s3, c1 * c3 - s1 * s2 * s3, s1 * c3 + c1 * s2 * s3),
-        ca.horzcat(s2, -s1 * c2, c1 * c2),
-    ), (s2, c2, s3, c3)
 
 
 def held_at_zero(x_in, zeroed):
@@ -139,32 +119,57 @@ def expand(scene):
     force = ca.SX.sym("force", len(scene["actuators"]))
     kin, a_mat, b_vec = nonlinear_parts(scene, x, tau, force=force)
     b_vec = with_prescribed(scene, a_mat, b_vec, tau, "nonlinear")
-    # `params`: empty (this function's numbers are constants in it), so that its signature is
-    # the traced zero order's.
     return packed_function("eqs18_19_nonlinear", x_in, tau, force, kin, a_mat, b_vec,
-                           scene["locked"], params=ca.SX.sym("params", 0))
+                           scene["locked"], params=params_symbol(scene))
 
 
 def expand_sensors(scene):
-    """The collocated velocity sensors of eq. (87), `y_i = d_i^T Phi_i p_b` of each actuator (0 on
-    a rigid body), from the elastic rates `p` of all bodies (Nonlinear::velocity_sensors; `p` is
-    the tail of the nonlinear state and of both first-order states)."""
-    n_q = scene["n_q"]
-    q_off = [sum(n_q[:s]) for s in range(len(n_q))]
-    p = ca.SX.sym("p", sum(n_q))
-    y = []
-    for ac in scene["actuators"]:
-        b = ac["body"]
-        if n_q[b] > 0:
-            phi = mat(ac["phi"], 3, n_q[b])
-            y.append(ca.dot(vec(ac["dir"]), ca.mtimes(phi, p[q_off[b]: q_off[b] + n_q[b]])))
-        else:
-            y.append(ca.SX(0.0))
-    out = ca.cse(ca.sparsify(ca.vertcat(*y)))
-    return ca.Function("eq87_velocity_sensors", [p], [out], ["p"], ["velocity"])
+    """The collocated velocity sensors of eq. (87) from the elastic rates `p` of all bodies (the
+    tail of the nonlinear state and of both first-order states): the runtime's
+    `Nonlinear::velocity_sensors_of`, traced (`velocity`, at a state whose other entries are 0)."""
+    p = ca.SX.sym("p", sum(scene["n_q"]))
+    n_x = traced_nonlinear(scene).size1_in(0)
+    x = ca.vertcat(ca.SX.zeros(n_x - p.shape[0], 1), p)
+    y = traced_outputs(scene, x=x)["velocity"]
+    out = ca.cse(ca.sparsify(y))
+    return ca.Function("eq87_velocity_sensors", [p, params_symbol(scene)], [out],
+                       ["p", "params"], ["velocity"])
 
 
 _TRACED = {}
+
+
+def traced_nonlinear(scene):
+    """The traced nonlinear formulation (`scene["traced"]["nonlinear"]`) as a CasADi Function,
+    `(x, tau, force, params, x0, xt) -> (kin, a, b, velocity, free)`, rebuilt once."""
+    if "nonlinear" not in _TRACED:
+        _TRACED["nonlinear"] = traced_function(scene["traced"]["nonlinear"])
+    return _TRACED["nonlinear"]
+
+
+def zero_order_function(scene):
+    """The traced zero order (`scene["traced"]["zero"]`) as a CasADi Function, rebuilt once."""
+    if "zero" not in _TRACED:
+        _TRACED["zero"] = traced_function(scene["traced"]["zero"])
+    return _TRACED["zero"]
+
+
+def params_symbol(scene):
+    """The symbol `params` every function built on the nonlinear formulation takes: what
+    `eqs18_19_params` computes from the model's numbers (`flexmb_runtime::generated::numbers::
+    nonlinear`), so that a model of the same structure runs the same code with its numbers."""
+    if "params" not in _TRACED:
+        _TRACED["params"] = ca.SX.sym("params", traced_nonlinear(scene).size1_in(3))
+    return _TRACED["params"]
+
+
+def traced_outputs(scene, x=None, tau=None, force=None, x0=None, xt=None, xi=None, rate=None):
+    """The traced formulation's outputs by name at the given expressions (the others 0), the
+    model's numbers the symbol `params`."""
+    f = traced_nonlinear(scene)
+    given = [x, tau, force, params_symbol(scene), x0, xt, xi, rate]
+    ins = [ca.SX.zeros(f.size1_in(k), 1) if v is None else v for k, v in enumerate(given)]
+    return dict(zip(f.name_out(), f.call(ins)))
 
 
 def nonlinear_parts(scene, x, tau, force):
@@ -175,10 +180,9 @@ def nonlinear_parts(scene, x, tau, force):
     control law runs in the runtime): the runtime's `Nonlinear::system_at_loads`, traced by the
     generator (`scene["traced"]["nonlinear"]`), called on these expressions so that CasADi
     simplifies what the held zeros remove."""
-    if "nonlinear" not in _TRACED:
-        _TRACED["nonlinear"] = traced_function(scene["traced"]["nonlinear"])
     n_t = len(scene["torquers"])
-    kin, a, b = _TRACED["nonlinear"](x, tau[0:n_t], force)
+    out = traced_outputs(scene, x=x, tau=tau[0:n_t], force=force)
+    kin, a, b = out["kin"], out["a"], out["b"]
     np_ = kin.shape[0]
     # `a` is row-major; reshape reads column-major, so it gives the transpose.
     return ca.vertsplit(kin), ca.reshape(a, np_, np_).T, b
@@ -204,21 +208,6 @@ def packed_function(name, x_in, tau, force, kin, a_mat, b_vec, locked, extra=(),
     return fun, free
 
 
-def dinv(th, b):
-    """`D(theta)^-1 b` for the 1-2-3 angles (the kinematic rows (19): theta_dot = D^-1 omega)."""
-    s2, c2 = ca.sin(th[1]), ca.cos(th[1])
-    s3, c3 = ca.sin(th[2]), ca.cos(th[2])
-    t1 = (c3 * b[0] - s3 * b[1]) / c2
-    return ca.vertcat(t1, s3 * b[0] + c3 * b[1], b[2] - s2 * t1)
-
-
-def dmat(th, v):
-    """`D(theta) v` (`omega = D theta_dot`, kinematics::angular_velocity_matrix)."""
-    s2, c2 = ca.sin(th[1]), ca.cos(th[1])
-    s3, c3 = ca.sin(th[2]), ca.cos(th[2])
-    return ca.vertcat(c2 * c3 * v[0] + s3 * v[1], -c2 * s3 * v[0] + c3 * v[1], s2 * v[0] + v[2])
-
-
 def linearized_residual(scene, tau, n_act):
     """The nonlinear residual `R(y, a, u) = M(y) a - F(y, u)` of eq. (18) (the projected system on
     all velocities) with the actuator forces `u`, its kinematic rows `k(y)` (19) and their forward
@@ -242,7 +231,8 @@ def linearized_residual(scene, tau, n_act):
     kin = ca.vertcat(*kin)
     res = ca.mtimes(m, acc) - b
     b_du = ca.jtimes(res, u, du) if n_act > 0 else ca.SX.zeros(res.shape[0], 1)
-    return ca.Function("lin", [y, acc, dy, tau, u, du],
+    params = params_symbol(scene)
+    return ca.Function("lin", [y, acc, dy, tau, u, du, params],
                        [kin, m, res + ca.jtimes(res, y, dy), ca.jtimes(kin, y, dy), b_du])
 
 
@@ -251,7 +241,9 @@ def first_order_free(scene, x0, x0_in, a0, x1, tau, force):
     the perturbation `x1 = [U_11, beta_s, q, V_11, w_s, p]` (the nonlinear layout) and the
     actuator forces `force` (first order: `x1' = A x1 + B u + d`): the linearization of the
     nonlinear model about the zero-order trajectory (see first_order/synthesis.rs),
-    `(kin1, M0, -(R0 + dR + B u))` with `M0 eta_dot = -(R0 + dR + B u)`."""
+    `(kin1, M0, -(R0 + dR + B u))` with `M0 eta_dot = -(R0 + dR + B u)`. The change of
+    variables (38) between `x1` and the nonlinear perturbation `dy` is the runtime's
+    (`first_order::coordinates`), traced."""
     n_b = scene["n_bodies"]
     nqt = sum(scene["n_q"])
     np0 = 3 + 3 * n_b
@@ -259,24 +251,18 @@ def first_order_free(scene, x0, x0_in, a0, x1, tau, force):
     z = ca.SX.zeros(nqt, 1)
     y0 = ca.vertcat(x0[0:np0], z, x0[np0:], z)
     acc0 = ca.vertcat(a0, z)
-    c1 = direction_cosines(x0[3:6])[0]
-    th = lambda s: x0[3 + 3 * s: 6 + 3 * s]
-    # dy = S x1: dR_1 = C_10^T U_11, dtheta_s = D_s0^-1 beta_s, dq = q, velocities unchanged.
+    # dy = S x1: the positions through (38), the velocities unchanged.
     xi = x1[0:np_]
-    dpos = [ca.mtimes(c1.T, xi[0:3])]
-    dpos += [dinv(th(s), xi[3 + 3 * s: 6 + 3 * s]) for s in range(n_b)]
-    dpos = ca.vertcat(*dpos)
-    dy = ca.vertcat(dpos, xi[np0:], x1[np_:])
+    dpos = traced_outputs(scene, x0=x0, xi=xi)["positions"]
+    dy = ca.vertcat(dpos, x1[np_:])
     n_act = len(scene["actuators"])
     kin0, m0, res, dkin, b_u = linearized_residual(scene, tau, n_act)(
-        y0, acc0, dy, tau, ca.SX.zeros(n_act, 1), force)
+        y0, acc0, dy, tau, ca.SX.zeros(n_act, 1), force, params_symbol(scene))
     res = res + b_u
     # xi_dot = S^-1 (dy_pos_dot - S_dot xi), S_dot along the zero-order motion x0_dot.
     x0_dot = ca.vertcat(kin0[0:np0], a0)
-    rate = dkin[0:np0] - ca.jtimes(dpos, x0_in, x0_dot)
-    kin1 = [ca.mtimes(c1, rate[0:3])]
-    kin1 += [dmat(th(s), rate[3 + 3 * s: 6 + 3 * s]) for s in range(n_b)]
-    kin1 = ca.vertcat(*kin1, dkin[np0:np_])
+    rate = ca.vertcat(dkin[0:np0] - ca.jtimes(dpos[0:np0], x0_in, x0_dot), dkin[np0:np_])
+    kin1 = traced_outputs(scene, x0=x0, rate=rate)["rates"]
     return kin1, m0, -res
 
 
@@ -302,7 +288,8 @@ def expand_first_order(scene, form):
         kin1, m0, rhs = first_order_free(scene, x0, x0_in, a0, x1, tau, force)
         return packed_function("eq78_first_order_free_joint", x0_in, tau, force,
                                ca.vertsplit(kin1), m0, rhs,
-                               scene["locked"], [("a0", a0_in), ("x1", x1_in)])
+                               scene["locked"], [("a0", a0_in), ("x1", x1_in)],
+                               params=params_symbol(scene))
     # The paper's form: x_free = Pi(x0) x_tied by the constraint (59), eqs. (59)-(68).
     npt = 6 + nqt
     # The root's held first-order velocities (a fixed or prescribed root; a planar scene's
@@ -312,25 +299,9 @@ def expand_first_order(scene, form):
         held_t = [2, 3, 4] + held_t
     xt_in = ca.SX.sym("x1", 2 * npt)
     xt = held_at_zero(xt_in, held_t)
-    n_q = scene["n_q"]
-    q_off = [sum(n_q[:s]) for s in range(n_b)]
-    qt = lambda s, v: v[6 + q_off[s]: 6 + q_off[s] + n_q[s]]
-    c = [direction_cosines(x0[3 + 3 * s: 6 + 3 * s])[0] for s in range(n_b)]
-    w0 = [x0[np0 + 3 + 3 * s: np0 + 6 + 3 * s] for s in range(n_b)]
-    xi_t, eta_t = xt[0:npt], xt[npt:]
-    beta, w = [xi_t[3:6]], [eta_t[3:6]]
-    for s in range(1, n_b):
-        p = scene["parent"][s]
-        csp = ca.mtimes(c[s], c[p].T)
-        if n_q[p] > 0:
-            psi = mat(scene["psi_hinge"][s], 3, n_q[p])
-            pq, pp = ca.mtimes(psi, qt(p, xi_t)), ca.mtimes(psi, qt(p, eta_t))
-        else:
-            pq, pp = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
-        beta.append(ca.mtimes(csp, beta[p] + pq))           # beta_q1 = C_qp (beta_p1 + Psi q_p)
-        w.append(ca.mtimes(csp, cross(w0[p], pq) + w[p] + pp))  # w_q1 = C_qp (w~_p0 Psi q_p + w_p1 + Psi p_p)
-    xi_f = ca.vertcat(xi_t[0:3], *beta, xi_t[6:])
-    eta_f = ca.vertcat(eta_t[0:3], *w, eta_t[6:])
+    # x_free = Pi(x0) x_tied, eq. (59): the runtime's `first_order::tied::tied_to_free`, traced.
+    free = ca.vertsplit(traced_outputs(scene, x0=x0, xt=xt)["free"])
+    xi_f, eta_f = ca.vertcat(*free[0:np_]), ca.vertcat(*free[np_:])
     kin_f, m0, rhs_f = first_order_free(scene, x0, x0_in, a0, ca.vertcat(xi_f, eta_f), tau,
                                         force)
     # (59) is consistent with (38), so the tied coordinates' own kinematic rows are exact.
@@ -350,7 +321,8 @@ def expand_first_order(scene, form):
     held_v = [i - npt for i in held_t if i >= npt]
     return packed_function("eqs59_78_first_order_paper", x0_in, tau, force,
                            ca.vertsplit(xi_t_dot), m_t, rhs_t,
-                           held_v, [("a0", a0_in), ("x1", xt_in)])
+                           held_v, [("a0", a0_in), ("x1", xt_in)],
+                           params=params_symbol(scene))
 
 
 def prescribed_zero(scene):
@@ -361,14 +333,12 @@ def prescribed_zero(scene):
 
 
 def x0_in_dot(scene, x0, a0):
-    """The zero-order state's rate `[R_dot_1, theta_dot_s, a0]` (eqs. 31, 57)."""
-    n_b = scene["n_bodies"]
-    np0 = 3 + 3 * n_b
-    c1 = direction_cosines(x0[3:6])[0]
-    rows = [ca.mtimes(c1.T, x0[np0: np0 + 3])]
-    rows += [dinv(x0[3 + 3 * s: 6 + 3 * s], x0[np0 + 3 + 3 * s: np0 + 6 + 3 * s])
-             for s in range(n_b)]
-    return ca.vertcat(*rows, a0)
+    """The zero-order state's rate `[R_dot_1, theta_dot_s, a0]`: the kinematic rows (31) of the
+    traced zero order (which read no number of the model), then `a0`."""
+    zero = zero_order_function(scene)
+    kin0 = zero(x0, ca.SX.zeros(zero.size1_in(1), 1), ca.SX.zeros(0, 1),
+                ca.SX.zeros(zero.size1_in(3), 1))[0]
+    return ca.vertcat(kin0, a0)
 
 
 def expand_jacobian(scene):
@@ -399,8 +369,9 @@ def expand_jacobian(scene):
     dr = ca.vertcat(*[dr[i, j] for j in range(2 * np_) for i in range(len(free))])
     du = row_major(ca.jacobian(res, force))
     outs = ca.cse([ca.sparsify(dk), ca.sparsify(dr), ca.sparsify(du)])
-    return ca.Function("eqs18_19_jacobian", [x_in, acc_in, tau, force], outs,
-                       ["x", "a", "tau", "force"], ["dkin", "dres", "dres_force"])
+    return ca.Function("eqs18_19_jacobian", [x_in, acc_in, tau, force, params_symbol(scene)],
+                       outs, ["x", "a", "tau", "force", "params"],
+                       ["dkin", "dres", "dres_force"])
 
 
 def unpacked(tri, n):
@@ -423,7 +394,7 @@ def col_major(j):
     return ca.vertcat(*[j[r, c] for c in range(j.shape[1]) for r in range(j.shape[0])])
 
 
-def expand_perturbed_jacobian(zero, zero_params, free_zero, fo, form, limit):
+def expand_perturbed_jacobian(scene, zero, free_zero, fo, form, limit):
     """The Jacobian of the generated perturbed rhs (eqs. 57 and 78, `form`) in the structured
     form of `eqs18_19_jacobian`: from the residuals `R0 = M0(x0) a0 - b0(x0)` of eq. (57) and
     `R1 = M1(x0) e1 - r1(x0, a0, x1, u)` of eq. (78) on their free velocities, at the rates
@@ -431,19 +402,15 @@ def expand_perturbed_jacobian(zero, zero_params, free_zero, fo, form, limit):
     (`da0/dx0 = -M0^-1 dR0/dx0`, then `de1/dx = -M1^-1 (dR1/dx + dR1/da0 da0/dx +
     dR1/du du/dx1)`, `flexmb_runtime::generated::perturbed`), row-major but `dres1`:
     `dkin0` (N0_POS x N0_X), `dres0` (N0_FREE x N0_X), `dkin1` (N1_POS x (N0_X + N1_X)),
-    `dkin1_a0` (N1_POS x N0_POS), `dres1` (N1_FREE x (N0_X + N1_X), column-major, so that a
-    block of its columns is contiguous), `dres1_a0` (N1_FREE x N0_POS), `dres1_force`
+    `dkin1_a0` (N1_POS x N0_POS), `dres1` (N1_FREE x (N0_X + N1_X), column-major), `dres1_a0` (N1_FREE x N0_POS), `dres1_force`
     (N1_FREE x N_ACT). `zero`, `fo`: the generated Functions, called on symbols (their
-    expressions are inlined); `free_zero`: the zero-order free velocities.
+    expressions are inlined); `free_zero`: the zero-order free velocities. Its inputs end with
+    the zero order's `params0` and the nonlinear formulation's `params`.
 
-    Returns `(functions, split, instructions of the whole)`. Under `limit` instructions: the one Function
-    `eqs57_78_jacobian_<form>`, `split` None. Over it (hub_arm_3d: 67 932 and 84 456), the same
-    outputs from functions each under the limit, which the Rust generator calls in turn from a
-    function of the same name and signature: `<name>_head` (every output but `dres1`) and
-    `<name>_dres1_<c0>_<c1>` (the columns `c0..c1` of `dres1`, halved until each fits); `split`
-    names them. The blocks repeat the inlined rhs, so they hold more operations than the whole,
-    but each compiles like a function under the limit. `functions` is empty when even a single
-    column is over the limit (the Jacobian is then left out)."""
+    Returns `(the Function, its instructions)`; the Function is None over `limit` (hub_arm_3d:
+    67 932 and 84 456 instructions; the perturbed solution's implicit integrators then form the
+    Jacobian by finite differences of the generated right-hand side), so that a scene whose
+    Jacobian alone would be most of its module is not made to compile it."""
     x0 = ca.SX.sym("x0", zero.size1_in(0))
     tau = ca.SX.sym("tau", zero.size1_in(1))
     a0 = ca.SX.sym("a0", fo.size1_in(1))
@@ -452,51 +419,27 @@ def expand_perturbed_jacobian(zero, zero_params, free_zero, fo, form, limit):
     nf0 = zero.size1_out(2)
     nf1 = fo.size1_out(2)
     e1 = ca.SX.sym("e1", nf1)
-    # The zero order at this scene's numbers: the first-order functions have them as constants.
-    kin0, m0, b0 = zero(x0, tau, ca.SX.zeros(0, 1), ca.DM(zero_params))
-    kin1, m1, b1 = fo(x0, a0, x1, tau, force)
+    params0 = ca.SX.sym("params0", zero.size1_in(3))
+    params = params_symbol(scene)
+    kin0, m0, b0 = zero(x0, tau, ca.SX.zeros(0, 1), params0)
+    kin1, m1, b1 = fo(x0, a0, x1, tau, force, params)
     # The free zero-order velocities `free_zero`: the entries of a0 the zero-order solve returns.
     a0f = ca.vertcat(*[a0[i] for i in free_zero]) if nf0 else ca.SX.zeros(0, 1)
     r0 = ca.mtimes(unpacked(m0, nf0), a0f) - b0
     r1 = ca.mtimes(unpacked(m1, nf1), e1) - b1
     xx = ca.vertcat(x0, x1)
-    ins = [x0, a0, x1, e1, tau, force]
-    in_names = ["x0", "a0", "x1", "e1", "tau", "force"]
+    ins = [x0, a0, x1, e1, tau, force, params0, params]
+    in_names = ["x0", "a0", "x1", "e1", "tau", "force", "params0", "params"]
     name = f"eqs57_78_jacobian_{form}"
-    head = [("dkin0", row_major(ca.jacobian(kin0, x0))), ("dres0", row_major(ca.jacobian(r0, x0))),
+    outs = [("dkin0", row_major(ca.jacobian(kin0, x0))), ("dres0", row_major(ca.jacobian(r0, x0))),
             ("dkin1", row_major(ca.jacobian(kin1, xx))), ("dkin1_a0", row_major(ca.jacobian(kin1, a0))),
+            ("dres1", col_major(ca.jacobian(r1, xx))),
             ("dres1_a0", row_major(ca.jacobian(r1, a0))),
             ("dres1_force", row_major(ca.jacobian(r1, force)))]
-    dres1 = col_major(ca.jacobian(r1, xx))
-
-    def function(fname, outs):
-        exprs = ca.cse([ca.sparsify(o[1]) for o in outs])
-        return ca.Function(fname, ins, exprs, in_names, [o[0] for o in outs])
-
-    whole = function(name, head[:4] + [("dres1", dres1)] + head[4:])
-    if whole.n_instructions() <= limit:
-        return [whole], None, whole.n_instructions()
-    head_fn = function(f"{name}_head", head)
-    if head_fn.n_instructions() > limit:
-        return [], None, whole.n_instructions()
-
-    def blocks(c0, c1):
-        j = ca.jacobian(r1, xx[c0:c1])
-        f = function(f"{name}_dres1_{c0}_{c1}", [("dres1", col_major(j))])
-        if f.n_instructions() <= limit:
-            return [(f, c0, c1)]
-        if c1 - c0 == 1:
-            return None
-        m = (c0 + c1) // 2
-        left, right = blocks(c0, m), blocks(m, c1)
-        return None if left is None or right is None else left + right
-
-    cols = blocks(0, xx.shape[0])
-    if cols is None:
-        return [], None, whole.n_instructions()
-    split = {"name": name, "whole": whole.n_instructions(), "head": head_fn.name(),
-             "n_rows": nf1, "blocks": [[f.name(), c0, c1] for f, c0, c1 in cols]}
-    return [head_fn] + [f for f, _, _ in cols], split, whole.n_instructions()
+    exprs = ca.cse([ca.sparsify(o[1]) for o in outs])
+    whole = ca.Function(name, ins, exprs, in_names, [o[0] for o in outs])
+    n = whole.n_instructions()
+    return (whole if n <= limit else None), n
 
 
 def instructions(f):
@@ -534,8 +477,9 @@ def main():
     scene = json.load(sys.stdin)
     fun, free = expand(scene)
     traced_zero = scene["traced"]["zero"]
-    zero, free_zero = traced_function(traced_zero), traced_zero["free"]
+    zero, free_zero = zero_order_function(scene), traced_zero["free"]
     zero_params = traced_function(traced_zero["prepare"])
+    nonlinear_params = traced_function(scene["traced"]["nonlinear"]["prepare"])
     fo_free, free_fo = expand_first_order(scene, "free_joint")
     fo_paper, free_paper = expand_first_order(scene, "paper")
     jac = expand_jacobian(scene)
@@ -544,26 +488,22 @@ def main():
     # integrators then form it by finite differences) so that the build stays short.
     # The same for the first-order functions (the same chain: 51 228 and 70 945 operations, whose
     # compilation took most of an 8.7 min build): such a scene has no generated perturbed solution.
-    funs = [fun, zero, zero_params]
+    funs = [fun, nonlinear_params, zero, zero_params]
     # Functions over their limit: (name, operations), named in the module's header.
     left_out = []
-    # Functions over their limit generated in parts under it (see expand_perturbed_jacobian).
-    split = []
     if scene["actuators"]:
         funs.append(expand_sensors(scene))
     if max(fo_free.n_instructions(), fo_paper.n_instructions()) <= FIRST_ORDER_LIMIT:
         funs += [fo_free, fo_paper]
-        # The perturbed solution's Jacobian (each form): over its limit in parts under it, left
-        # out only if a part cannot be made to fit (the runtime then forms it by finite
-        # differences).
+        # The perturbed solution's Jacobian (each form), left out over its limit (the runtime
+        # then forms it by finite differences).
         for fo, form in [(fo_free, "free_joint"), (fo_paper, "paper")]:
-            pj, parts, whole = expand_perturbed_jacobian(zero, traced_zero["params"], free_zero,
-                                                         fo, form, PERTURBED_JACOBIAN_LIMIT)
-            if not pj:
-                left_out.append([f"eqs57_78_jacobian_{form}", whole])
-            funs += pj
-            if parts:
-                split.append(parts)
+            pj, n = expand_perturbed_jacobian(scene, zero, free_zero, fo, form,
+                                              PERTURBED_JACOBIAN_LIMIT)
+            if pj is None:
+                left_out.append([f"eqs57_78_jacobian_{form}", n])
+            else:
+                funs.append(pj)
     else:
         left_out += [[f.name(), f.n_instructions()] for f in (fo_free, fo_paper)]
     if jac.n_instructions() <= JACOBIAN_LIMIT:
@@ -574,7 +514,10 @@ def main():
                "free": {"nonlinear": free, "zero": free_zero, "first_order_free_joint": free_fo,
                         "first_order_paper": free_paper},
                "functions": [instructions(f) for f in funs],
-               "left_out": left_out, "split": split},
+               "left_out": left_out,
+               # The model's `params` of each family, for a caller without the runtime.
+               "params": {"zero": traced_zero["params"],
+                          "nonlinear": scene["traced"]["nonlinear"]["params"]}},
               sys.stdout)
 
 

@@ -295,7 +295,7 @@ pub fn build_all(models_dir: &Path) -> Result<(), CodegenError> {
             write_if_changed(&file, &g.source)?;
         } else {
             times.push_str(&format!(
-                "{rel}: the same scene as {canon_rel}: its equations are compiled once, in \
+                "{rel}: the same structure as {canon_rel}: its equations are compiled once, in \
                  module `{canon}`\n"
             ));
             write_if_changed(&file, &shared_module(rel, &g.own, canon, canon_rel))?;

@@ -2,16 +2,18 @@
 //! the runtime's generic assembly, run on the symbolic scalar with the model's numbers as
 //! inputs, and the packing of its outputs as the generated functions return them.
 //!
-//! Traced: the zero-order equations (57) ([`zero_order`], from
-//! `flexmb_runtime::zero_order::Equations0::system`, the model's numbers inputs) and the
-//! nonlinear equations (18)-(19) ([`nonlinear`], from
-//! `flexmb_runtime::nonlinear::Nonlinear::system_at_loads`, the numbers constants).
+//! Traced, each with the model's numbers as inputs: the zero-order equations (57)
+//! ([`zero_order`], from `flexmb_runtime::zero_order::Equations0::system`) and the nonlinear
+//! equations (18)-(19) with the velocity sensors (87) and the tied form's constraint (59)
+//! ([`nonlinear`], from `flexmb_runtime::nonlinear::Nonlinear::system_at_loads`,
+//! `velocity_sensors_of` and `flexmb_runtime::first_order::tied::tied_to_free`).
 //! `python/expand.py` rebuilds each graph in CasADi: the zero order as the generated function,
-//! the nonlinear one as what it builds the nonlinear solution, its Jacobian and the
-//! first-order systems (78) on.
+//! the nonlinear one as what it builds the nonlinear solution, its Jacobian, the sensors and
+//! the first-order systems (78) on.
 
 use crate::scene;
 use crate::trace::{Sym, Trace, Traced};
+use flexmb_runtime::first_order::{coordinates, tied};
 use flexmb_runtime::generated::numbers;
 use flexmb_runtime::model::Model;
 use flexmb_runtime::nonlinear::Nonlinear;
@@ -139,54 +141,131 @@ pub fn zero_order(model: &Model) -> TracedSystem {
     }
 }
 
-/// A traced function with named inputs and outputs, as `expand.py` rebuilds it.
-pub struct TracedFn {
-    pub traced: Traced,
-    pub inputs: Vec<&'static str>,
+/// The nonlinear formulation traced (see [`nonlinear`]): `main` (the function of the state and
+/// the inputs, the model's `params` among them) and `prepare` (`numbers -> params`), with the
+/// model's numbers and its `params`.
+pub struct TracedNonlinear {
+    pub main: Traced,
+    pub prepare: Traced,
+    /// Sizes of the inputs of `main`, in the order of [`NONLINEAR_INPUTS`].
     pub sizes: Vec<usize>,
-    pub outputs: Vec<&'static str>,
+    /// The model's nonzero numbers, in `Nonlinear::map_numbers` order
+    /// ([`numbers::nonlinear`]).
+    pub numbers: Vec<f64>,
+    /// `prepare` at `numbers`.
+    pub params: Vec<f64>,
 }
 
-impl TracedFn {
-    /// What `expand.py` reads (its `traced_function` rebuilds it).
+/// The inputs of the traced nonlinear formulation: the nonlinear state, the torquers'
+/// torques, the actuators' force amplitudes, the model's `params`, a zero-order state, a tied
+/// first-order state (of the paper's form), free-joint first-order positions and rates of the
+/// nonlinear positions.
+pub const NONLINEAR_INPUTS: [&str; 8] = ["x", "tau", "force", "params", "x0", "xt", "xi", "rate"];
+/// Its outputs: the kinematic rows (19), the projected mass matrix (row-major) and right-hand
+/// side of (18) at `(x, tau, force)`, the velocity sensors (87) at `x`, the free-joint
+/// first-order state of the tied state `xt` at the zero-order state `x0` (59), and the change
+/// of variables (38) at `x0`: the nonlinear positions' perturbation of `xi`, and the first-order
+/// rates of `rate`.
+pub const NONLINEAR_OUTPUTS: [&str; 7] =
+    ["kin", "a", "b", "velocity", "free", "positions", "rates"];
+
+impl TracedNonlinear {
+    /// What `expand.py` reads (its `traced_function` rebuilds `main` and `prepare`).
     pub fn to_json(&self, name: &str) -> serde_json::Value {
         json!({
             "name": name,
-            "graph": self.traced.to_json(),
-            "inputs": self.inputs,
+            "graph": self.main.to_json(),
+            "inputs": NONLINEAR_INPUTS,
             "sizes": self.sizes,
-            "outputs": self.outputs,
+            "outputs": NONLINEAR_OUTPUTS,
+            "params": self.params,
+            "prepare": {
+                "name": "eqs18_19_params",
+                "graph": self.prepare.to_json(),
+                "inputs": ["numbers"],
+                "outputs": ["params"],
+                "sizes": [self.numbers.len()],
+            },
         })
+    }
+
+    /// `main` evaluated at the model numbers `numbers` through `prepare`, in `f64`, at
+    /// `(x, tau, force)`, the zero-order state `x0`, the tied state `xt`, the first-order
+    /// positions `xi` and the rates `rate`.
+    pub fn eval(&self, numbers: &[f64], ins: [&[f64]; 7]) -> Vec<Vec<f64>> {
+        let params = self.prepare.eval(&[numbers]).remove(0);
+        let [x, tau, force, x0, xt, xi, rate] = ins;
+        self.main.eval(&[x, tau, force, &params, x0, xt, xi, rate])
     }
 }
 
-/// Eqs. (18)-(19) of `model` traced: `Nonlinear::system_at_loads` on the symbolic scalar,
-/// `(x, tau, force) -> (kin, a, b)` with `x` the whole nonlinear state, `tau` the torquers'
-/// torques, `force` the actuators' force amplitudes, `kin` the kinematic rows (19), `a` the
-/// projected mass matrix `sum T^T Mass T` on every velocity (row-major) and `b` the projected
-/// right-hand side, no velocity held. The model's numbers are constants of the graph.
-pub fn nonlinear(model: &Model) -> TracedFn {
+/// Eqs. (18)-(19) of `model` traced: `Nonlinear::system_at_loads` on the symbolic scalar, with
+/// `x` the whole nonlinear state, `tau` the torquers' torques, `force` the actuators' force
+/// amplitudes; `kin` the kinematic rows (19), `a` the projected mass matrix
+/// `sum T^T Mass T` on every velocity (row-major) and `b` the projected right-hand side, no
+/// velocity held. With them, from the same numbers, the velocity sensors (87)
+/// (`Nonlinear::velocity_sensors_of` at `x`) and the tied form's constraint (59)
+/// (`flexmb_runtime::first_order::tied::tied_to_free`), and the change of variables (38)
+/// (`flexmb_runtime::first_order::coordinates`). Every number of the model that is not
+/// exactly zero is an input ([`numbers::nonlinear`]); the trace is split into `prepare` and
+/// `main` at them.
+pub fn nonlinear(model: &Model) -> TracedNonlinear {
     let nl = Nonlinear::new(model);
     let lay = &nl.layout;
     let (n_x, np) = (lay.dim(), lay.n_pos());
     let (n_t, n_a) = (nl.torquers.len(), nl.actuators.len());
+    let n_x0 = 6 * (lay.n_bodies + 1);
+    let n_xt = 2 * (6 + lay.n_q_total());
     let trace = Trace::begin();
+    let mut k = 0;
+    let nl_sym: Nonlinear<Sym> = nl.map_numbers(|v| {
+        if v == 0.0 {
+            Sym::c(0.0)
+        } else {
+            k += 1;
+            Sym::input(SLOT_PARAMS, k - 1)
+        }
+    });
     let input =
         |slot: usize, n: usize| -> Vec<Sym> { (0..n).map(|i| Sym::input(slot, i)).collect() };
     let (x, tau, force) = (input(0, n_x), input(1, n_t), input(2, n_a));
+    let (x0, xt) = (input(4, n_x0), input(5, n_xt));
+    let (xi, rate) = (input(6, np), input(7, np));
     let mut kin = vec![Sym::c(0.0); np];
     // A traced scalar skips the attitude check, the only way `system_at_loads` fails.
-    let (a, b) = nl
+    let (a, b) = nl_sym
         .system_at_loads(&x, &tau, &force, &mut kin)
         .expect("the traced system has no attitude check");
     let a_rows: Vec<Sym> = (0..np)
         .flat_map(|i| (0..np).map(move |j| (i, j)))
         .map(|ij| a[ij])
         .collect();
-    TracedFn {
-        traced: trace.finish(&[kin, a_rows, b.as_slice().to_vec()]),
-        inputs: vec!["x", "tau", "force"],
-        sizes: vec![n_x, n_t, n_a],
-        outputs: vec!["kin", "a", "b"],
+    let velocity = nl_sym.velocity_sensors_of(&x);
+    let free = tied::tied_to_free(&nl_sym, &x0, &xt);
+    let n = lay.n_bodies;
+    // A traced scalar skips the attitude check, the only way `nonlinear_positions` fails.
+    let positions = coordinates::nonlinear_positions(&x0, &xi, n)
+        .expect("the traced change of variables has no attitude check");
+    let rates = coordinates::first_order_rates(&x0, &rate, n);
+    let numbers = numbers::nonlinear(model);
+    debug_assert_eq!(numbers.len(), k);
+    let split = trace
+        .finish(&[
+            kin,
+            a_rows,
+            b.as_slice().to_vec(),
+            velocity,
+            free,
+            positions,
+            rates,
+        ])
+        .hoist(SLOT_PARAMS as u32);
+    let params = split.prepare.eval(&[&numbers]).remove(0);
+    TracedNonlinear {
+        sizes: vec![n_x, n_t, n_a, params.len(), n_x0, n_xt, np, np],
+        main: split.main,
+        prepare: split.prepare,
+        numbers,
+        params,
     }
 }

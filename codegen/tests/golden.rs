@@ -76,3 +76,53 @@ fn two_link_source_matches_the_golden_file() {
         );
     }
 }
+
+/// Two models of one structure (the golden model and a copy with other masses, inertias and
+/// hinge point) get the same scene part, which `build_all` compiles once for both, and differ
+/// only in their own numbers (`ZERO_PARAMS`, `NONLINEAR_PARAMS`) and constants.
+#[test]
+fn models_of_one_structure_share_the_scene_part() {
+    let dir = std::env::temp_dir().join(format!("flexmb-shared-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(manifest().join("fixtures/two_link.toml")).unwrap();
+    let other = text
+        .replace("mass = 10.0", "mass = 12.5")
+        .replace("mass = 2.0", "mass = 1.7")
+        .replace(
+            "inertia_diag = [0.01, 0.1, 0.1]",
+            "inertia_diag = [0.02, 0.13, 0.13]",
+        )
+        .replace("hinge = [1.0, 0.0, 0.0]", "hinge = [1.2, 0.0, 0.0]");
+    assert_ne!(other, text);
+    let (a, b) = (dir.join("a.toml"), dir.join("b.toml"));
+    std::fs::write(&a, &text).unwrap();
+    std::fs::write(&b, &other).unwrap();
+    let cache = dir.join("cache");
+    let gen = |p: &Path, rel: &str| generate_model(p, rel, &cache, &python_dir());
+    let results = (gen(&a, "a.toml"), gen(&b, "b.toml"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (ga, gb) = match results {
+        (Ok(ga), Ok(gb)) => (ga, gb),
+        (Err(CodegenError::Python(e)), _) | (_, Err(CodegenError::Python(e))) => {
+            eprintln!(
+                "SKIPPED models_of_one_structure_share_the_scene_part: no Python with CasADi: {e}"
+            );
+            return;
+        }
+        (Err(e), _) | (_, Err(e)) => panic!("generation failed: {e}"),
+    };
+    assert_eq!(
+        ga.scene_hash, gb.scene_hash,
+        "one structure, one scene part"
+    );
+    assert_ne!(ga.own, gb.own, "each model has its own numbers");
+    let params = |own: &str| {
+        own.split("pub const NONLINEAR_PARAMS")
+            .nth(1)
+            .and_then(|r| r.split("= [").nth(1))
+            .and_then(|r| r.split("];").next())
+            .map(str::to_string)
+    };
+    assert!(params(&ga.own).is_some(), "{}", ga.own);
+    assert_ne!(params(&ga.own), params(&gb.own));
+}

@@ -1,9 +1,11 @@
-//! The traced zero-order equations (57) against the runtime's own evaluation of them: the graph
-//! the generator records from `Equations0::system` on the symbolic scalar, evaluated in `f64`
-//! at the model's numbers, equals `Equations0::system` on `f64`; and the same graph at the
-//! numbers of another model of the same structure (random lengths, sections, densities, moduli,
-//! hinge points) equals that model's own evaluation. The second is what lets one generated
-//! function serve every model of its structure.
+//! The traced formulation against the runtime's own evaluation of it: the graphs the generator
+//! records from `Equations0::system` (the zero order, eq. 57) and from
+//! `Nonlinear::system_at_loads` with the sensors (87) and the constraint (59) (the nonlinear
+//! family) on the symbolic scalar, evaluated in `f64` at the model's numbers, equal the
+//! runtime's `f64` evaluation; and the same graphs at the numbers of another model of the same
+//! structure (random lengths, sections, densities, moduli, hinge points) equal that model's own
+//! evaluation. The second is what lets one generated function serve every model of its
+//! structure.
 
 use flexmb_codegen::traced;
 use flexmb_runtime::generated::numbers;
@@ -105,26 +107,7 @@ fn one_trace_follows_random_numbers_of_its_structure() {
     let structure = numbers::zero_order_structure(&model);
     let mut rng = Rng(0x2545_f491_4f6c_dd1d);
     for trial in 0..20 {
-        // Lengths, diameters, densities, moduli and the hinge places within what real beams have.
-        let mut edited = text.clone();
-        for (from, lo, hi) in [
-            ("length = 10.0 ", 2.0, 20.0),
-            ("diameter = 0.032 ", 0.01, 0.1),
-            ("density = 2700.0 ", 1500.0, 8000.0),
-            ("youngs_modulus = 70e9 ", 5e10, 2.1e11),
-        ] {
-            while edited.contains(from) {
-                let to = format!(
-                    "{} = {} ",
-                    from.split(" =").next().unwrap(),
-                    rng.uniform(lo, hi)
-                );
-                edited = edited.replacen(from, &to, 1);
-            }
-        }
-        let hinge = format!("hinge_xi = {}", rng.uniform(0.2, 0.5));
-        edited = edited.replacen("hinge_xi = 0.5", &hinge, 1);
-        let other = Model::from_str(&edited, "edited.toml").unwrap_or_else(|e| panic!("{e}"));
+        let other = with_random_numbers(&text, &mut rng, true);
         assert_eq!(
             numbers::zero_order_structure(&other),
             structure,
@@ -178,28 +161,117 @@ fn the_split_at_the_numbers_moves_work_out_of_the_right_hand_side() {
     );
 }
 
+/// The generic evaluation of what the nonlinear trace outputs: `Nonlinear::system_at_loads`
+/// (kin, row-major a, b), the sensors (87) at `x` and the constraint (59) of `xt` at `x0`.
+fn generic_nonlinear(model: &Model, ins: [&[f64]; 7]) -> Vec<Vec<f64>> {
+    use flexmb_runtime::first_order::coordinates;
+    use flexmb_runtime::first_order::tied::tied_to_free;
+    use flexmb_runtime::nonlinear::Nonlinear;
+    let [x, tau, force, x0, xt, xi, rate] = ins;
+    let n = model.bodies.len();
+    let nl = Nonlinear::new(model);
+    let np = nl.layout.n_pos();
+    let mut kin = vec![0.0; np];
+    let (a, b) = nl.system_at_loads(x, tau, force, &mut kin).unwrap();
+    let a_rows: Vec<f64> = (0..np)
+        .flat_map(|i| (0..np).map(move |j| (i, j)))
+        .map(|ij| a[ij])
+        .collect();
+    vec![
+        kin,
+        a_rows,
+        b.as_slice().to_vec(),
+        nl.velocity_sensors(x),
+        tied_to_free(&nl, x0, xt),
+        coordinates::nonlinear_positions(x0, xi, n).unwrap(),
+        coordinates::first_order_rates(x0, rate, n),
+    ]
+}
+
+/// Inputs of the nonlinear trace: angles away from the 1-2-3 singularity, elastic coordinates
+/// small.
+fn nonlinear_inputs(sizes: &[usize], rng: &mut Rng) -> [Vec<f64>; 7] {
+    let mut draw = |n: usize, a: f64| -> Vec<f64> { (0..n).map(|_| rng.uniform(-a, a)).collect() };
+    [
+        draw(sizes[0], 0.5),
+        draw(sizes[1], 50.0),
+        draw(sizes[2], 5.0),
+        draw(sizes[4], 0.5),
+        draw(sizes[5], 0.05),
+        draw(sizes[6], 0.05),
+        draw(sizes[7], 0.5),
+    ]
+}
+
 #[test]
 fn the_traced_nonlinear_system_is_the_generic_one_on_every_shipped_model() {
-    use flexmb_runtime::nonlinear::Nonlinear;
     let mut rng = Rng(0x6a09_e667_f3bc_c908);
     for name in SHIPPED {
         let model = Model::from_str(&shipped(name), name).unwrap();
         let t = traced::nonlinear(&model);
-        let nl = Nonlinear::new(&model);
-        let np = nl.layout.n_pos();
         for _ in 0..3 {
-            // Angles away from the 1-2-3 singularity, elastic coordinates small.
-            let x: Vec<f64> = (0..t.sizes[0]).map(|_| rng.uniform(-0.5, 0.5)).collect();
-            let tau: Vec<f64> = (0..t.sizes[1]).map(|_| rng.uniform(-50.0, 50.0)).collect();
-            let force: Vec<f64> = (0..t.sizes[2]).map(|_| rng.uniform(-5.0, 5.0)).collect();
-            let got = t.traced.eval(&[&x, &tau, &force]);
-            let mut kin = vec![0.0; np];
-            let (a, b) = nl.system_at_loads(&x, &tau, &force, &mut kin).unwrap();
-            let a_rows: Vec<f64> = (0..np)
-                .flat_map(|i| (0..np).map(move |j| (i, j)))
-                .map(|ij| a[ij])
-                .collect();
-            assert_close(&got, &[kin, a_rows, b.as_slice().to_vec()], name);
+            let [x, tau, force, x0, xt, xi, rate] = nonlinear_inputs(&t.sizes, &mut rng);
+            let ins = [&x[..], &tau, &force, &x0, &xt, &xi, &rate];
+            let got = t.eval(&t.numbers, ins);
+            assert_close(&got, &generic_nonlinear(&model, ins), name);
         }
     }
+}
+
+#[test]
+fn one_nonlinear_trace_follows_random_numbers_of_its_structure() {
+    let text = shipped("three_beam");
+    let model = Model::from_str(&text, "three_beam").unwrap();
+    let t = traced::nonlinear(&model);
+    let structure = numbers::nonlinear_structure(&model);
+    let mut rng = Rng(0xbb67_ae85_84ca_a73b);
+    for trial in 0..20 {
+        let other = with_random_numbers(&text, &mut rng, false);
+        assert_eq!(
+            numbers::nonlinear_structure(&other),
+            structure,
+            "trial {trial}: {:?}",
+            numbers::nonlinear_difference(&model, &other)
+        );
+        let params = numbers::nonlinear(&other);
+        assert_eq!(params.len(), t.numbers.len());
+        assert_ne!(params, t.numbers, "trial {trial}: the numbers changed");
+        let [x, tau, force, x0, xt, xi, rate] = nonlinear_inputs(&t.sizes, &mut rng);
+        let ins = [&x[..], &tau, &force, &x0, &xt, &xi, &rate];
+        let got = t.eval(&params, ins);
+        assert_close(
+            &got,
+            &generic_nonlinear(&other, ins),
+            &format!("trial {trial}"),
+        );
+    }
+}
+
+/// The three-beam model `text` with random lengths, diameters, densities and moduli within
+/// what real beams have, and with `move_hinge` a random hinge place of beam2 on beam1. (The
+/// nonlinear family keeps it: at the shipped place, mid-span, beam1's second function has a
+/// node, an exact zero of `Phi_hinge` that the code leaves out, so that another place is
+/// another structure; `a_number_that_becomes_zero_changes_the_structure` checks the message.)
+fn with_random_numbers(text: &str, rng: &mut Rng, move_hinge: bool) -> Model {
+    let mut edited = text.to_string();
+    for (from, lo, hi) in [
+        ("length = 10.0 ", 2.0, 20.0),
+        ("diameter = 0.032 ", 0.01, 0.1),
+        ("density = 2700.0 ", 1500.0, 8000.0),
+        ("youngs_modulus = 70e9 ", 5e10, 2.1e11),
+    ] {
+        while edited.contains(from) {
+            let to = format!(
+                "{} = {} ",
+                from.split(" =").next().unwrap(),
+                rng.uniform(lo, hi)
+            );
+            edited = edited.replacen(from, &to, 1);
+        }
+    }
+    if move_hinge {
+        let hinge = format!("hinge_xi = {}", rng.uniform(0.2, 0.5));
+        edited = edited.replacen("hinge_xi = 0.5", &hinge, 1);
+    }
+    Model::from_str(&edited, "edited.toml").unwrap_or_else(|e| panic!("{e}"))
 }

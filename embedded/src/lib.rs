@@ -38,11 +38,19 @@ pub fn rhs(
 ) -> Result<(), usize> {
     let (mut kin, mut mass, mut acc) = ([0.0; N_POS], [0.0; N_TRI], [0.0; N_FREE]);
     let mut force = [0.0; N_ACT];
-    three_beam::eq87_velocity_sensors(&x[N_X - N_Q..], &mut force);
+    three_beam::eq87_velocity_sensors(&x[N_X - N_Q..], &three_beam::NONLINEAR_PARAMS, &mut force);
     for (u, g) in force.iter_mut().zip(gain) {
         *u *= -g;
     }
-    three_beam::eqs18_19_nonlinear(x, tau, &force, &[], &mut kin, &mut mass, &mut acc);
+    three_beam::eqs18_19_nonlinear(
+        x,
+        tau,
+        &force,
+        &three_beam::NONLINEAR_PARAMS,
+        &mut kin,
+        &mut mass,
+        &mut acc,
+    );
     three_beam::ldlt_solve_nonlinear(&mut mass, &mut acc)?;
     dx[..N_POS].copy_from_slice(&kin);
     dx[N_POS..].fill(0.0);

@@ -15,7 +15,7 @@
 //! model's [`ActuatorLaw`] (direct velocity feedback, LQR, with the force limit) between the two,
 //! the same law object the generic path runs.
 
-use crate::dynamics::{Dynamics, DynamicsError};
+use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::kinematics::{GimbalLock, GIMBAL_LOCK_COS};
 use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::model::{ControlLaw, FirstOrderForm, Model, Profile, SpinProfile};
@@ -24,6 +24,8 @@ use crate::solution::{actuator_law, Options, Solution, SolutionKind};
 use std::sync::Arc;
 
 pub mod numbers;
+
+use numbers::Family;
 pub mod perturbed;
 
 /// The velocity (index within the velocity block, the same in the nonlinear and the
@@ -43,55 +45,6 @@ pub fn source_hash(text: &str) -> u64 {
     h
 }
 
-/// A model as its generated code sees it, as text: `model` without what a run takes from the
-/// file itself rather than from the code, namely the run settings of `[simulation]` (all but
-/// `geometric_stiffening`, which adds a term to the equations), the torquers' profiles and
-/// `max_torque` (the torques are inputs of the generated functions), a prescribed rotation's
-/// profile (its acceleration is one), `[control]` with its LQR and force limit and every
-/// actuator's own `gain` (the law runs in Rust on the generated sensors), `[maneuver]` (what
-/// `flexmb design` aims at), the torquers' and actuators' names, the file's path, and where in
-/// the file each body is declared. Everything the generator's scene description (`flexmb_codegen::scene::describe`) is
-/// computed from stays: the bodies with their initial state (it decides a planar scene), the
-/// torquers' and actuators' bodies, places and directions, the prescribed body, the name. Two
-/// models with the same key have the same generated code (`codegen/tests/scene_key.rs`
-/// checks the description on edits of both kinds), so the code built from one serves the
-/// other: a copy with another profile (`flexmb design` writes one), end time, gain or comment.
-pub fn scene_key(model: &Model) -> String {
-    let mut m = model.clone();
-    m.source = std::path::PathBuf::new();
-    for b in &mut m.bodies {
-        // Where the file declares it (for messages): a comment line above moves it.
-        b.declared_at = 0;
-    }
-    let sim = &mut m.simulation;
-    (sim.t_end, sim.output_step, sim.rtol, sim.atol, sim.dt) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    sim.integrator = crate::model::IntegratorKind::Dp45;
-    sim.first_order = FirstOrderForm::Paper;
-    for a in &mut m.actuators {
-        // Its own feedback gain (the law's), and its name (for messages and columns).
-        (a.gain, a.name) = (None, String::new());
-    }
-    for t in &mut m.torquers {
-        t.name = String::new();
-        t.profile = Profile::BangBang {
-            amplitude: 0.0,
-            switch: 0.0,
-            end: 0.0,
-        };
-        t.max_torque = None;
-    }
-    if let Some(p) = &mut m.prescribed {
-        p.rotation = SpinProfile::ConstantRate { rate: 0.0 };
-    }
-    m.control = crate::model::Control {
-        law: ControlLaw::None,
-        gain: 0.0,
-        enabled: false,
-    };
-    (m.lqr, m.force_limit, m.maneuver) = (None, None, None);
-    format!("{m:?}")
-}
-
 /// The packed Cholesky solve (the loop form), from the `no_std` core: see
 /// [`flexmb_core::linalg::cholesky_solve_packed_inplace`].
 pub use flexmb_core::linalg::cholesky_solve_packed_inplace;
@@ -108,27 +61,36 @@ pub type SystemFn<
     const NA: usize,
 > = fn(&[f64; NX], &[f64; NU], &[f64; NA], &[f64], &mut [f64; NP], &mut [f64; NT], &mut [f64; NF]);
 
-/// A generated function that computes, once per model, what a [`SystemFn`] reads of the
-/// model's numbers alone (`eq57_zero_order_params`): `(numbers, params)`.
+/// A generated function that computes, once per model, what a family of generated functions
+/// reads of the model's numbers alone (`eq57_zero_order_params` for the zero order,
+/// `eqs18_19_params` for everything built on the nonlinear formulation): `(numbers, params)`.
 pub type PrepareFn = fn(&[f64], &mut [f64]);
 
 /// The generated Jacobian of a scene's nonlinear solution:
-/// `(x, a, tau, force) -> (dkin, dres, dres_force)`, `dkin` = d(kinematic rows)/dx row-major
+/// `(x, a, tau, force, params) -> (dkin, dres, dres_force)`, `dkin` = d(kinematic rows)/dx row-major
 /// (`NP x NX`), `dres` = dR/dx of the residual `R = M a - F` (18) on the free velocities at the
 /// actuator forces `force` (N), column-major (`NF x NX`), `dres_force` = dR/d(force) row-major
-/// (`NF x NA`): the law's `du/dx` is chained in the runtime ([`Actuation::force_jacobian`]).
+/// (`NF x NA`): the law's `du/dx` is chained in the runtime ([`Actuation::force_jacobian`]);
+/// `params` as the nonlinear [`SystemFn`]'s.
 pub type JacobianFn<const NX: usize, const NP: usize, const NU: usize, const NA: usize> =
-    fn(&[f64; NX], &[f64; NP], &[f64; NU], &[f64; NA], &mut [f64], &mut [f64], &mut [f64]);
+    fn(&[f64; NX], &[f64; NP], &[f64; NU], &[f64; NA], &[f64], &mut [f64], &mut [f64], &mut [f64]);
 
-/// The generated collocated velocity sensors of eq. (87): `(p, velocity)`, `p` the elastic rates
-/// of all bodies (the tail of every state layout), `velocity` one entry per actuator.
-pub type SensorFn = fn(&[f64], &mut [f64]);
+/// The generated collocated velocity sensors of eq. (87): `(p, params, velocity)`, `p` the
+/// elastic rates of all bodies (the tail of every state layout), `params` the nonlinear
+/// family's (`eqs18_19_params`), `velocity` one entry per actuator.
+pub type SensorFn = fn(&[f64], &[f64], &mut [f64]);
 
 /// [`SceneFactory::sensors`]: the generated sensors at `x` (allocating; for tests).
-pub fn sensor_values(sensors: Option<SensorFn>, n_act: usize, n_q: usize, x: &[f64]) -> Vec<f64> {
+pub fn sensor_values(
+    sensors: Option<SensorFn>,
+    params: &[f64],
+    n_act: usize,
+    n_q: usize,
+    x: &[f64],
+) -> Vec<f64> {
     let mut v = vec![0.0; n_act];
     if let Some(s) = sensors {
-        s(&x[x.len() - n_q..], &mut v);
+        s(&x[x.len() - n_q..], params, &mut v);
     }
     v
 }
@@ -145,6 +107,8 @@ pub struct Actuation<const NA: usize> {
     /// Dimension of the law's state `z` (0 for a static law).
     n_z: usize,
     sensors: Option<SensorFn>,
+    /// The sensors' `params` (the nonlinear family's, for the model run).
+    params: Vec<f64>,
     /// Elastic coordinates of the scene: `p` is the last `n_q` entries of the state.
     n_q: usize,
     velocity: [f64; NA],
@@ -152,12 +116,13 @@ pub struct Actuation<const NA: usize> {
 }
 
 impl<const NA: usize> Actuation<NA> {
-    /// The law of solution `kind` of `model` (options applied), with the scene's sensors.
+    /// The law of solution `kind` of `model` (options applied), with the scene's sensors and
+    /// their `params` for this model.
     pub fn new(
         model: &Model,
         kind: SolutionKind,
         form: FirstOrderForm,
-        sensors: Option<SensorFn>,
+        (sensors, params): (Option<SensorFn>, Vec<f64>),
         n_q: usize,
     ) -> Self {
         let fb = Feedback::from_model(model);
@@ -177,6 +142,7 @@ impl<const NA: usize> Actuation<NA> {
             law,
             active,
             sensors,
+            params,
             n_q,
             velocity: [0.0; NA],
             force: [0.0; NA],
@@ -199,7 +165,11 @@ impl<const NA: usize> Actuation<NA> {
     /// The generated sensors on `state` into the velocity buffer.
     fn measure(&mut self, state: &[f64]) {
         if let Some(sensors) = self.sensors {
-            sensors(&state[state.len() - self.n_q..], &mut self.velocity);
+            sensors(
+                &state[state.len() - self.n_q..],
+                &self.params,
+                &mut self.velocity,
+            );
         }
     }
 
@@ -256,7 +226,7 @@ impl<const NA: usize> Actuation<NA> {
         let mut du_dy = vec![0.0; NA * NA];
         let mut du_dstate = vec![0.0; NA * n];
         if let Some(sensors) = self.sensors {
-            sensors(&state[n - self.n_q..], &mut self.velocity);
+            sensors(&state[n - self.n_q..], &self.params, &mut self.velocity);
         }
         let m = Measured {
             t,
@@ -273,7 +243,7 @@ impl<const NA: usize> Actuation<NA> {
             let mut y = [0.0; NA];
             for c in 0..self.n_q {
                 unit[c] = 1.0;
-                sensors(&unit, &mut y);
+                sensors(&unit, &self.params, &mut y);
                 unit[c] = 0.0;
                 for i in 0..NA {
                     let s: f64 = (0..NA).map(|j| du_dy[i * NA + j] * y[j]).sum();
@@ -289,6 +259,45 @@ impl<const NA: usize> Actuation<NA> {
     pub fn breakpoints(&self) -> Vec<f64> {
         self.law.breakpoints()
     }
+}
+
+/// The `params` of a family of generated functions (the zero order's, or the nonlinear
+/// formulation's) for the model run, `model`: its numbers ([`Family::numbers`]) through the
+/// generated `prepare` (`(prepare, how many numbers it reads, how many params it writes)`);
+/// empty without one. `Err`: the code generated from `source` (whose text is `model_text`) does
+/// not serve `model`, with the structural difference that keeps it off: another structure
+/// would run on the wrong terms.
+pub fn model_params(
+    family: Family,
+    (source, model_text): (&str, &str),
+    (prepare, n_numbers, n_params): (Option<PrepareFn>, usize, usize),
+    model: &Model,
+) -> Result<Vec<f64>, String> {
+    let mut params = vec![0.0; n_params];
+    let Some(prepare) = prepare else {
+        return Ok(params);
+    };
+    let built = Model::from_str(model_text, source)
+        .map_err(|e| format!("the model the code was generated from: {e}"))?;
+    if let Some(why) = family.difference(&built, model) {
+        return Err(format!(
+            "the generated {} code of {source} does not serve model `{}`: {why}",
+            family.what(),
+            model.name
+        ));
+    }
+    let numbers = family.numbers(model);
+    if numbers.len() != n_numbers {
+        return Err(format!(
+            "model `{}` has {} nonzero numbers in its {} equations where the code generated \
+             from {source} takes {n_numbers}; rebuild",
+            model.name,
+            numbers.len(),
+            family.what(),
+        ));
+    }
+    prepare(&numbers, &mut params);
+    Ok(params)
 }
 
 /// The generated solve of a scene's projected system: `mass` (the packed triangle the system
@@ -518,7 +527,7 @@ impl<
         (kin.to_vec(), mass.to_vec(), rhs.to_vec())
     }
     fn sensors(&self, x: &[f64]) -> Vec<f64> {
-        sensor_values(self.sensors, NA, self.n_q, x)
+        sensor_values(self.sensors, self.params, NA, self.n_q, x)
     }
     fn free(&self) -> Vec<usize> {
         self.free.to_vec()
@@ -611,8 +620,20 @@ impl<
                 n_act
             ));
         }
+        // The values of the model run's numbers the generated functions take.
+        let family = match spec.solution {
+            SolutionKind::Zero => Family::Zero,
+            _ => Family::Nonlinear,
+        };
+        let params = model_params(
+            family,
+            (spec.source, spec.model_text),
+            (spec.prepare, spec.numbers, spec.params.len()),
+            &model,
+        )?;
         let form = opts.first_order.unwrap_or(model.simulation.first_order);
-        let actuation = Actuation::new(&model, spec.solution, form, spec.sensors, spec.n_q);
+        let sensors = (spec.sensors, params.clone());
+        let actuation = Actuation::new(&model, spec.solution, form, sensors, spec.n_q);
         let profiles = model.torquers.iter().map(|t| t.profile.clone()).collect();
         let spin = model.prescribed.as_ref().map(|p| p.rotation.clone());
         let checks =
@@ -620,32 +641,6 @@ impl<
         // The reference has no LQR: the law's nodes are added here.
         let breakpoints =
             crate::law::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
-        // The values of the model run's numbers the generated function takes.
-        let mut params = vec![0.0; spec.params.len()];
-        if let Some(prepare) = spec.prepare {
-            // The code serves only models of its structure (which numbers are zero, the tree,
-            // the root, the torquers' bodies): another would run on the wrong terms.
-            let built = Model::from_str(spec.model_text, spec.source)
-                .map_err(|e| format!("the model the code was generated from: {e}"))?;
-            if let Some(why) = numbers::zero_order_difference(&built, &model) {
-                return Err(format!(
-                    "the generated zero-order code of {} does not serve model `{}`: {why}",
-                    spec.source, model.name
-                ));
-            }
-            let numbers = numbers::zero_order(&model);
-            if numbers.len() != spec.numbers {
-                return Err(format!(
-                    "model `{}` has {} nonzero numbers in its zero-order equations where the \
-                     code generated from {} takes {}; rebuild",
-                    model.name,
-                    numbers.len(),
-                    spec.source,
-                    spec.numbers
-                ));
-            }
-            prepare(&numbers, &mut params);
-        }
         Ok(Scene {
             spec,
             params,
@@ -832,6 +827,16 @@ impl<
         self.breakpoints.clone()
     }
 
+    /// The generated Jacobian where the generator made one; finite differences where it left it
+    /// out over its size limit.
+    fn jacobian_kind(&self) -> JacobianKind {
+        if self.spec.jacobian.is_some() {
+            JacobianKind::Generated
+        } else {
+            JacobianKind::FiniteDifferences
+        }
+    }
+
     /// The generated Jacobian (the nonlinear solution), eqs. (18)-(19): kinematic rows
     /// `d(kin)/dx`, dynamic rows `-M^-1 (dR/dx + dR/du du/dx)` at `a = M^-1 F`, solved with the
     /// mass matrix at the same `(t, x)`; locked velocities have zero rows. `du/dx` is the control
@@ -876,6 +881,7 @@ impl<
             &a,
             &tau,
             &force,
+            &self.params,
             &mut self.dkin,
             &mut self.dres,
             &mut dres_u,

@@ -13,7 +13,7 @@
 //! beam's interior origin, to about 1e-14 relative.
 
 use crate::model::{Beam, BendDir, Body, BodyKind, Rigid};
-use crate::scalar::Scalar;
+use crate::scalar::{Lift, Scalar};
 use crate::shape::BeamBasis;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
@@ -23,40 +23,44 @@ pub use crate::kinematics::skew;
 pub use crate::limits::ROUNDOFF;
 
 /// The constant integrals of one substructure (eqs. 5a, 14, 16). SI units; `q` in m.
+///
+/// The numbers are `N`: `f64` on the generic path; the build-time generator's symbolic scalar
+/// when it traces the nonlinear formulation, whose inputs they then are
+/// ([`Integrals::map_numbers`]).
 #[derive(Debug, Clone)]
-pub struct Integrals {
+pub struct Integrals<N: Scalar = f64> {
     /// `m_s = int rho dD` (kg), eq. (5a).
-    pub mass: f64,
+    pub mass: N,
     /// `S_s0 = int rho r dD` (kg m), the first moment; `S-tilde_s0` of (14) is `skew(s0)`.
-    pub s0: Vector3<f64>,
+    pub s0: Vector3<N>,
     /// `J_s0 = int rho r~^T r~ dD = int rho (r^T r I - r r^T) dD` (kg m^2), eq. (14), about the
     /// body-axes origin; for a beam it includes the cross-section rotary inertia
     /// `rho l diag(I_y + I_z, I_y, I_z)`.
-    pub j0: Matrix3<f64>,
+    pub j0: Matrix3<N>,
     /// Number of elastic coordinates `n_q` (0 for a rigid body).
     pub n_q: usize,
     /// `Phi-bar = int rho Phi dD` (kg), dim 3 x n_q, eq. (14).
-    pub phi_bar: DMatrix<f64>,
+    pub phi_bar: DMatrix<N>,
     /// `Phi-tilde = int rho r~ Phi dD` (kg m), dim 3 x n_q, eq. (14).
-    pub phi_tilde: DMatrix<f64>,
+    pub phi_tilde: DMatrix<N>,
     /// `Phi-hat_k = int rho r~ e_k~ Phi dD` (kg m), dim 3 x n_q each, so that
     /// `Phi-hat(omega) = int rho r~ omega~ Phi dD = sum_k omega_k phi_hat[k]`, eq. (14).
-    pub phi_hat: [DMatrix<f64>; 3],
+    pub phi_hat: [DMatrix<N>; 3],
     /// `N_ab = int rho phi_a phi_b^T dD` (kg), dim n_q x n_q, where `phi_a^T` is row `a` of `Phi`.
     /// `N_ba = N_ab^T`. `H-bar` is built from these.
-    pub n: [[DMatrix<f64>; 3]; 3],
+    pub n: [[DMatrix<N>; 3]; 3],
     /// `M_s = int rho Phi^T Phi dD = sum_a N_aa` (kg), dim n_q x n_q, eqs. (14), (86a);
     /// symmetric positive definite for independent functions.
-    pub m_q: DMatrix<f64>,
+    pub m_q: DMatrix<N>,
     /// `K_s = [Phi, Phi]` (N/m), dim n_q x n_q, eqs. (16), (86b): block-diagonal over the bending
     /// directions, each block `E I / l^3 int phi'' phi''^T dxi` (`I = I_z` for `Y`, `I_y` for `Z`).
-    pub k_q: DMatrix<f64>,
+    pub k_q: DMatrix<N>,
     /// First moments `P_ab = int rho r_a phi_b dD` (kg m), n_q-vectors (`phi_b` = row b of Phi),
     /// the building blocks of the q-dependent `S_s`, `J_s` of the full nonlinear model (eq. 18).
-    pub first_moments: [[DVector<f64>; 3]; 3],
+    pub first_moments: [[DVector<N>; 3]; 3],
     /// `H-tilde_k = int rho Phi^T e_k~ Phi dD` (kg), dim n_q x n_q each, skew-symmetric, so that
     /// `H-tilde(omega) = sum_k omega_k h_tilde[k]`, eq. (14).
-    pub h_tilde: [DMatrix<f64>; 3],
+    pub h_tilde: [DMatrix<N>; 3],
     /// Shape functions of a beam (`None` for a rigid body), for `Phi` and `Psi` at points.
     pub basis: Option<BeamBasis>,
     /// Geometric (centrifugal) stiffness per unit `omega_y^2 + omega_z^2` (kg), dim n_q x n_q
@@ -65,7 +69,7 @@ pub struct Integrals {
     /// end on the side of `x`), whose foreshortening energy `1/2 int P (u_y'^2 + u_z'^2) dx` is
     /// `1/2 (omega_y^2 + omega_z^2) q^T k_g q` with
     /// `k_g = rho A l / 2 int (xi_e^2 - xi^2) dphi/dxi dphi/dxi^T dxi` in every bending block.
-    pub k_g: DMatrix<f64>,
+    pub k_g: DMatrix<N>,
 }
 
 /// Snaps the integrals of one beam that vanish exactly (a first moment about the middle of a
@@ -346,32 +350,34 @@ impl Integrals {
             k_g,
         }
     }
+}
 
+impl<N: Scalar> Integrals<N> {
     /// `Phi-hat(omega) = int rho r~ omega~ Phi dD` (kg m / s), dim 3 x n_q, eq. (14).
-    pub fn phi_hat<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
-        T::scaled(&self.phi_hat[0], omega.x)
-            + T::scaled(&self.phi_hat[1], omega.y)
-            + T::scaled(&self.phi_hat[2], omega.z)
+    pub fn phi_hat<T: Lift<N>>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        T::scaled_n(&self.phi_hat[0], omega.x)
+            + T::scaled_n(&self.phi_hat[1], omega.y)
+            + T::scaled_n(&self.phi_hat[2], omega.z)
     }
 
     /// `H-tilde(omega) = int rho Phi^T omega~ Phi dD` (kg / s), dim n_q x n_q, skew-symmetric,
     /// eq. (14).
-    pub fn h_tilde<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
-        T::scaled(&self.h_tilde[0], omega.x)
-            + T::scaled(&self.h_tilde[1], omega.y)
-            + T::scaled(&self.h_tilde[2], omega.z)
+    pub fn h_tilde<T: Lift<N>>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        T::scaled_n(&self.h_tilde[0], omega.x)
+            + T::scaled_n(&self.h_tilde[1], omega.y)
+            + T::scaled_n(&self.h_tilde[2], omega.z)
     }
 
     /// `H-bar(omega) = int rho Phi^T omega~^2 Phi dD = sum_ab omega_a omega_b N_ab - |omega|^2 M_s`
     /// (kg / s^2), dim n_q x n_q, symmetric, eq. (14).
-    pub fn h_bar<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
-        let mut h = T::scaled(&self.m_q, -omega.norm_squared());
+    pub fn h_bar<T: Lift<N>>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        let mut h = T::scaled_n(&self.m_q, -omega.norm_squared());
         for a in 0..3 {
             for b in 0..3 {
                 let c = omega[a] * omega[b];
                 // NOTE: a dual number compares by its value; its derivative may be nonzero.
                 if T::DUAL || c != T::zero() {
-                    h += T::scaled(&self.n[a][b], c);
+                    h += T::scaled_n(&self.n[a][b], c);
                 }
             }
         }
@@ -379,10 +385,87 @@ impl Integrals {
     }
 
     /// The geometric stiffness `K_g(omega) = (omega_y^2 + omega_z^2) k_g` (N/m), see [`Self::k_g`].
-    pub fn k_geometric<T: Scalar>(&self, omega: &Vector3<T>) -> DMatrix<T> {
-        T::scaled(&self.k_g, omega.y * omega.y + omega.z * omega.z)
+    pub fn k_geometric<T: Lift<N>>(&self, omega: &Vector3<T>) -> DMatrix<T> {
+        T::scaled_n(&self.k_g, omega.y * omega.y + omega.z * omega.z)
     }
 
+    /// The same integrals with every number mapped by `f`, in one fixed order (the order of
+    /// [`Integrals::number_names`]): `mass`, `s0`, `j0`, `phi_bar`, `phi_tilde`, `phi_hat`,
+    /// `n`, `m_q`, `k_q`, `first_moments`, `h_tilde`, `k_g`, each matrix column-major.
+    pub fn map_numbers<M: Scalar>(&self, f: &mut impl FnMut(N) -> M) -> Integrals<M> {
+        let mass = f(self.mass);
+        let s0 = self.s0.map(&mut *f);
+        let j0 = self.j0.map(&mut *f);
+        let phi_bar = self.phi_bar.map(&mut *f);
+        let phi_tilde = self.phi_tilde.map(&mut *f);
+        let phi_hat = [0, 1, 2].map(|k| self.phi_hat[k].map(&mut *f));
+        let n = [0, 1, 2].map(|a| [0, 1, 2].map(|b| self.n[a][b].map(&mut *f)));
+        let m_q = self.m_q.map(&mut *f);
+        let k_q = self.k_q.map(&mut *f);
+        let first_moments =
+            [0, 1, 2].map(|a| [0, 1, 2].map(|b| self.first_moments[a][b].map(&mut *f)));
+        let h_tilde = [0, 1, 2].map(|k| self.h_tilde[k].map(&mut *f));
+        let k_g = self.k_g.map(&mut *f);
+        Integrals {
+            mass,
+            s0,
+            j0,
+            n_q: self.n_q,
+            phi_bar,
+            phi_tilde,
+            phi_hat,
+            n,
+            m_q,
+            k_q,
+            first_moments,
+            h_tilde,
+            basis: self.basis.clone(),
+            k_g,
+        }
+    }
+
+    /// The name of each number of [`Self::map_numbers`], in its order, after `body`:
+    /// `<body>.mass`, `<body>.S0.x`, `<body>.J0.xy`, `<body>.phi_bar[r,c]`, ...
+    pub fn number_names(&self, body: &str) -> Vec<String> {
+        const XYZ: [&str; 3] = ["x", "y", "z"];
+        let mut names = vec![format!("{body}.mass")];
+        names.extend(XYZ.map(|a| format!("{body}.S0.{a}")));
+        for c in XYZ {
+            names.extend(XYZ.map(|r| format!("{body}.J0.{r}{c}")));
+        }
+        // Column-major, as nalgebra maps a matrix.
+        let mut matrix = |what: String, m: &DMatrix<N>| {
+            for c in 0..m.ncols() {
+                names.extend((0..m.nrows()).map(|r| format!("{body}.{what}[{r},{c}]")));
+            }
+        };
+        matrix("phi_bar".into(), &self.phi_bar);
+        matrix("phi_tilde".into(), &self.phi_tilde);
+        for (k, m) in XYZ.iter().zip(&self.phi_hat) {
+            matrix(format!("phi_hat_{k}"), m);
+        }
+        for (a, row) in XYZ.iter().zip(&self.n) {
+            for (b, m) in XYZ.iter().zip(row) {
+                matrix(format!("N_{a}{b}"), m);
+            }
+        }
+        matrix("M".into(), &self.m_q);
+        matrix("K".into(), &self.k_q);
+        for (a, row) in XYZ.iter().zip(&self.first_moments) {
+            for (b, v) in XYZ.iter().zip(row) {
+                let m = DMatrix::from_column_slice(v.len(), 1, v.as_slice());
+                matrix(format!("P_{a}{b}"), &m);
+            }
+        }
+        for (k, m) in XYZ.iter().zip(&self.h_tilde) {
+            matrix(format!("H_tilde_{k}"), m);
+        }
+        matrix("k_g".into(), &self.k_g);
+        names
+    }
+}
+
+impl Integrals {
     /// The frozen-rate effective stiffness of the elastic equations at body rate `omega`:
     /// `K_s + H-bar(omega)` (the centrifugal softening of eq. 18), plus `K_g(omega)` when the
     /// geometric stiffening is on. The elastic motion about a steady spin is unstable when it is

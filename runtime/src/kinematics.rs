@@ -36,10 +36,11 @@ pub fn direction_cosines<T: Scalar>(theta: &Vector3<T>) -> Matrix3<T> {
 }
 
 /// `D_s(theta)` of eq. (81): `omega_s = D_s theta_dot_s`.
-pub fn angular_velocity_matrix(theta: &Vector3<f64>) -> Matrix3<f64> {
+pub fn angular_velocity_matrix<T: Scalar>(theta: &Vector3<T>) -> Matrix3<T> {
     let (s2, c2) = theta.y.sin_cos();
     let (s3, c3) = theta.z.sin_cos();
-    Matrix3::new(c2 * c3, s3, 0.0, -c2 * s3, c3, 0.0, s2, 0.0, 1.0)
+    let (zero, one) = (T::zero(), T::one());
+    Matrix3::new(c2 * c3, s3, zero, -c2 * s3, c3, zero, s2, zero, one)
 }
 
 /// The attitude is at (or within [`GIMBAL_LOCK_COS`] of) `theta_2 = +-90 deg`.

@@ -142,26 +142,72 @@ impl<const N: usize> Scalar for DualSVec64<N> {
 /// reads it through [`Lift::num`]. On the generic path `N = f64` (for `T = f64` and the dual
 /// numbers of the Jacobians); the build-time generator traces the same assembly with `N = T`
 /// its symbolic scalar, so that the model's numbers are inputs of the generated code.
-pub trait Lift<N>: Scalar {
+pub trait Lift<N: Scalar>: Scalar {
     fn num(n: N) -> Self;
+
+    /// `a x` for a matrix `a` of numbers (rows x cols) and `x` of length cols.
+    fn mat_vec_n(a: &DMatrix<N>, x: &[Self]) -> DVector<Self> {
+        DVector::from_fn(a.nrows(), |i, _| {
+            (x.iter().enumerate()).fold(Self::zero(), |acc, (j, &xj)| {
+                acc + Self::num(a[(i, j)]) * xj
+            })
+        })
+    }
+
+    /// `a^T x` for a matrix `a` of numbers (rows x cols) and `x` of length rows.
+    fn tr_mat_vec_n(a: &DMatrix<N>, x: &[Self]) -> DVector<Self> {
+        DVector::from_fn(a.ncols(), |j, _| Self::dot_n(a.column(j).as_slice(), x))
+    }
+
+    /// `a . x` for numbers `a`.
+    fn dot_n(a: &[N], x: &[Self]) -> Self {
+        (a.iter().zip(x)).fold(Self::zero(), |acc, (&ai, &xi)| acc + Self::num(ai) * xi)
+    }
+
+    /// `a s` for a matrix of numbers and a scalar.
+    fn scaled_n(a: &DMatrix<N>, s: Self) -> DMatrix<Self> {
+        a.map(|v| Self::num(v) * s)
+    }
+
+    /// The matrix of numbers in this scalar.
+    fn lift_n(a: &DMatrix<N>) -> DMatrix<Self> {
+        a.map(Self::num)
+    }
 }
 
+/// The generic path's numbers: `f64`, through [`Scalar`]'s products (nalgebra's kernels for
+/// `T = f64`).
 impl<T: Scalar> Lift<f64> for T {
     #[inline]
     fn num(n: f64) -> T {
         T::c(n)
     }
+    fn mat_vec_n(a: &DMatrix<f64>, x: &[T]) -> DVector<T> {
+        T::mat_vec(a, x)
+    }
+    fn tr_mat_vec_n(a: &DMatrix<f64>, x: &[T]) -> DVector<T> {
+        T::tr_mat_vec(a, x)
+    }
+    fn dot_n(a: &[f64], x: &[T]) -> T {
+        T::dot(a, x)
+    }
+    fn scaled_n(a: &DMatrix<f64>, s: T) -> DMatrix<T> {
+        T::scaled(a, s)
+    }
+    fn lift_n(a: &DMatrix<f64>) -> DMatrix<T> {
+        T::lift(a)
+    }
 }
 
 /// A 3-vector of numbers `N` in scalar `T`.
 #[inline]
-pub fn lift3n<N: Copy + nalgebra::Scalar, T: Lift<N>>(v: &Vector3<N>) -> Vector3<T> {
+pub fn lift3n<N: Scalar, T: Lift<N>>(v: &Vector3<N>) -> Vector3<T> {
     v.map(T::num)
 }
 
 /// A 3x3 matrix of numbers `N` in scalar `T`.
 #[inline]
-pub fn lift33n<N: Copy + nalgebra::Scalar, T: Lift<N>>(m: &Matrix3<N>) -> Matrix3<T> {
+pub fn lift33n<N: Scalar, T: Lift<N>>(m: &Matrix3<N>) -> Matrix3<T> {
     m.map(T::num)
 }
 

@@ -256,9 +256,22 @@ impl Dynamics for Jittered {
 
 /// `text`, a model file, with other numbers and another name: every length, section, density,
 /// modulus, mass, inertia, centre of mass and hinge point scaled by its own factor in
-/// [0.85, 1.15] (one factor for a body's three principal moments) (a hinge's `hinge_xi` in [0.85, 1], so that it stays on its beam), drawn from
-/// `seed`; what is zero stays zero, so the copy has the file's structure.
+/// [0.85, 1.15] (one factor for a body's three principal moments; a hinge's `hinge_xi` by one
+/// in [0.85, 1], so that it stays on its beam), drawn from `seed`; what is zero stays zero, so
+/// the copy has the file's zero-order structure.
 pub fn with_other_numbers(text: &str, seed: u64) -> String {
+    edited_numbers(text, seed, true)
+}
+
+/// [`with_other_numbers`] with the hinges kept in place: the copy has the file's structure in
+/// every solution. (A hinge moved along its parent beam moves off a node of the beam's
+/// functions, where `Phi_p(L_pq)` has an exact zero: another structure for the nonlinear
+/// family.)
+pub fn with_other_sections(text: &str, seed: u64) -> String {
+    edited_numbers(text, seed, false)
+}
+
+fn edited_numbers(text: &str, seed: u64, move_hinges: bool) -> String {
     const SCALED: [&str; 11] = [
         "length",
         "diameter",
@@ -272,11 +285,12 @@ pub fn with_other_numbers(text: &str, seed: u64) -> String {
         "center_of_mass",
         "hinge",
     ];
-    fn edit(v: &mut toml::Value, key: &str, r: &mut dyn FnMut() -> f64) {
+    fn edit(v: &mut toml::Value, key: &str, r: &mut dyn FnMut() -> f64, hinges: bool) {
+        let scaled = |key: &str| SCALED.contains(&key) && (hinges || key != "hinge");
         match v {
             toml::Value::Table(t) => {
                 for (k, v) in t.iter_mut() {
-                    edit(v, k, r)
+                    edit(v, k, r, hinges)
                 }
             }
             // One factor for the principal moments, so that they stay a rigid body's.
@@ -290,19 +304,19 @@ pub fn with_other_numbers(text: &str, seed: u64) -> String {
                     }
                 })
             }
-            toml::Value::Array(a) => a.iter_mut().for_each(|v| edit(v, key, r)),
-            toml::Value::Float(x) if SCALED.contains(&key) => *x *= 1.0 + 0.15 * r(),
-            toml::Value::Integer(i) if SCALED.contains(&key) && *i != 0 => {
+            toml::Value::Array(a) => a.iter_mut().for_each(|v| edit(v, key, r, hinges)),
+            toml::Value::Float(x) if scaled(key) => *x *= 1.0 + 0.15 * r(),
+            toml::Value::Integer(i) if scaled(key) && *i != 0 => {
                 let scaled = *i as f64 * (1.0 + 0.15 * r());
                 *v = toml::Value::Float(scaled)
             }
-            toml::Value::Float(x) if key == "hinge_xi" => *x *= 0.925 + 0.075 * r(),
+            toml::Value::Float(x) if hinges && key == "hinge_xi" => *x *= 0.925 + 0.075 * r(),
             _ => {}
         }
     }
     let mut doc: toml::Value = toml::from_str(text).expect("a model file is TOML");
     let mut r = stream(seed);
-    edit(&mut doc, "", &mut r);
+    edit(&mut doc, "", &mut r, move_hinges);
     if let Some(toml::Value::String(name)) = doc.get_mut("name") {
         name.push_str("_copy");
     }

@@ -19,7 +19,6 @@ pub(super) fn push(
         lay,
         json,
         funcs,
-        split,
         n_q,
         sensors,
         ..
@@ -52,7 +51,7 @@ pub(super) fn push(
              kinematic rows (38), `mass` = the packed `T^T M T` at the zero-order state on \
              `FIRST_ORDER_FREE_JOINT.free`, `rhs` = `-(R0 + dR)`: the nonlinear residual at \
              the zero-order motion (the disturbance, with the hinge reactions) and its \
-             directional derivative along `x1`."
+             directional derivative along `x1`. `params`: as `eqs18_19_nonlinear`'s."
     } else {
         "The first-order system (78) of the perturbed solution in the paper's form: the \
              free-joint system on the constraint (59) (`beta_q1 = C_qp (beta_p1 + Psi q_p)`, \
@@ -60,7 +59,8 @@ pub(super) fn push(
              beta_11, q, V_11, w_11, p]`: `kin` = the tied coordinates' kinematic rows (38), \
              exact since (59) is consistent with them, `mass` = `P22^T (T^T M T) P22` \
              packed on `FIRST_ORDER_PAPER.free`, `rhs` = `P22^T` times the free-joint \
-             right-hand side less the known part of the free-joint accelerations."
+             right-hand side less the known part of the free-joint accelerations. `params`: as \
+             `eqs18_19_nonlinear`'s."
     };
     let free = indices(&json["free"][key]);
     let (n_free, n_tri) = (free.len(), free.len() * (free.len() + 1) / 2);
@@ -84,6 +84,7 @@ pub(super) fn push(
             quote!(#cx),
             quote!(N_TAU),
             quote!(N_ACT),
+            quote!(),
         ],
         &[quote!(#cp), quote!(#ct), quote!(#cf)],
         inline,
@@ -112,7 +113,6 @@ pub(super) fn push(
     let jac_name = format!("eqs57_78_jacobian_{form}");
     let jac = if funcs
         .iter()
-        .chain(split.iter())
         .any(|g| g["name"].as_str() == Some(jac_name.as_str()))
     {
         let j = format_ident!("{jac_name}");
@@ -141,7 +141,7 @@ pub(super) fn push(
         let free_const = format_ident!("FREE_{}", key.to_uppercase());
         let rate_doc = format!(
             "The first-order state rate `dx1 = [kin; e1_dot]` of eq. (78) ({form} form) \
-                 at `(x0, a0, x1, tau, force)`: `{fname}`, then `{solve}` on its mass \
+                 at `(x0, a0, x1, tau, force, params)`: `{fname}`, then `{solve}` on its mass \
                  matrix, both inlined here (the mass matrix's constant entries fold into \
                  the factorization), `e1_dot` on the free velocities `{free_const}` and 0 \
                  on the held ones; what `flexmb_runtime::generated::perturbed::\
@@ -156,6 +156,7 @@ pub(super) fn push(
                 ("x1", quote!(#cx)),
                 ("tau", quote!(N_TAU)),
                 ("force", quote!(N_ACT)),
+                ("params", quote!()),
             ],
             ("dx1", &cx),
             [&cp, &ct, &cf],
@@ -185,6 +186,9 @@ pub(super) fn push(
                 reads: &[#(#reads),*],
                 system: #fid,
                 jacobian: #jac,
+                params: &NONLINEAR_PARAMS,
+                prepare: Some(eqs18_19_params),
+                numbers: NONLINEAR_NUMBERS,
                 sensors: #sensors,
                 n_q: #n_q,
                 solve: #solve,

@@ -27,6 +27,7 @@ pub(super) fn assemble(
     let Parts {
         eqs,
         specs,
+        numbers,
         operations,
         perturbed,
     } = out;
@@ -69,6 +70,7 @@ pub(super) fn assemble(
     let eq_tokens = quote! {
         #name_const
         #scene_tokens
+        #(#numbers)*
     };
     let perturbed_spec = perturbed.then(|| {
         quote!(
@@ -102,6 +104,7 @@ pub(super) fn assemble(
     let own_tokens = quote! {
         #own_head
         #name_const
+        #(#numbers)*
         #(#specs)*
     };
     let unparse = |tokens: proc_macro2::TokenStream| {
@@ -137,8 +140,8 @@ pub(super) fn assemble(
         equations,
         operations,
         own: unparse(own_tokens)?,
-        // The scene's tokens as text: the same for the same scene (this is not the source
-        // written, so it need not be formatted).
+        // The scene's tokens as text: the same for the same structure, whatever the model's
+        // numbers (this is not the source written, so it need not be formatted).
         scene_hash: source_hash(&scene_tokens.to_string()),
     })
 }

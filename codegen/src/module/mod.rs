@@ -59,8 +59,6 @@ struct Scene<'a> {
     json: &'a serde_json::Value,
     /// The script's generated functions.
     funcs: &'a [serde_json::Value],
-    /// Perturbed Jacobians generated in parts (each under the size limit).
-    split: &'a [serde_json::Value],
     prescribed: bool,
     theta_2: Vec<proc_macro2::Literal>,
     n_q: proc_macro2::Literal,
@@ -75,6 +73,10 @@ struct Parts {
     eqs: Vec<proc_macro2::TokenStream>,
     /// The runtime's `SceneSpec` of each solution.
     specs: Vec<proc_macro2::TokenStream>,
+    /// The model's own numbers as the generated functions take them (`ZERO_PARAMS`,
+    /// `NONLINEAR_PARAMS`, ...): part of what compiles without std, but not of the scene's part
+    /// that models of one structure share.
+    numbers: Vec<proc_macro2::TokenStream>,
     /// Arithmetic operations per generated function.
     operations: Vec<(String, usize)>,
     /// Whether a perturbed spec is emitted (its imports are, only then: no unused imports in the
@@ -99,14 +101,12 @@ pub fn module_source(
     let funcs = json["functions"]
         .as_array()
         .ok_or_else(|| CodegenError::Script("no functions".into()))?;
-    let split: Vec<serde_json::Value> = json["split"].as_array().cloned().unwrap_or_default();
     let scene = Scene {
         model,
         nl: &nl,
         lay,
         json,
         funcs,
-        split: &split,
         prescribed: nl.prescribed.is_some(),
         theta_2: (0..lay.n_bodies)
             .map(|s| emit::index(lay.theta(s) + 1))
@@ -122,9 +122,6 @@ pub fn module_source(
         },
     };
     let mut out = Parts::default();
-    for sp in &split {
-        out.eqs.push(jacobian::split_wrapper(sp)?);
-    }
     for f in funcs {
         push_function(&scene, f, &mut out)?;
     }
@@ -145,19 +142,8 @@ fn push_function(
     if fname == "eqs18_19_jacobian" {
         return jacobian::nonlinear(f, fname, out);
     }
-    if let Some((form, part)) = fname
-        .strip_prefix("eqs57_78_jacobian_")
-        .and_then(|r| {
-            ["free_joint", "paper"]
-                .iter()
-                .find_map(|f| Some((*f, r.strip_prefix(f)?)))
-        })
-        .filter(|(_, part)| !part.is_empty())
-    {
-        return jacobian::perturbed_part(f, fname, (form, part), out);
-    }
-    if fname == "eq57_zero_order_params" {
-        return solution::zero_order_params(f, fname, out);
+    if fname == "eq57_zero_order_params" || fname == "eqs18_19_params" {
+        return solution::params(scene, f, fname, out);
     }
     if let Some(form) = fname.strip_prefix("eqs57_78_jacobian_") {
         return jacobian::perturbed(f, fname, form, out);

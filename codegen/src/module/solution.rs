@@ -4,7 +4,7 @@
 
 use super::rate::{fused_rate, push_solve, FUSE_LIMIT};
 use super::{indices, Parts, Scene};
-use crate::{emit, traced, CodegenError};
+use crate::{emit, CodegenError};
 use quote::{format_ident, quote};
 
 /// `eq87_velocity_sensors`: what the control law measures.
@@ -19,8 +19,9 @@ pub(super) fn velocity_sensors(
              actuator `i` (m/s; 0 on a rigid body) from the elastic rates `p` of all bodies \
              (the last entries of the nonlinear state and of both first-order states; one \
              per elastic coordinate), `velocity` one per actuator. What \
-             `flexmb_runtime::control::Measured` carries besides the state.",
-        &[quote!()],
+             `flexmb_runtime::control::Measured` carries besides the state. `params`: as \
+             `eqs18_19_nonlinear`'s.",
+        &[quote!(), quote!()],
         &[quote!()],
     )?);
     out.operations
@@ -28,24 +29,65 @@ pub(super) fn velocity_sensors(
     Ok(())
 }
 
-/// `eq57_zero_order_params`: the zero order's `params` from the model's numbers.
-pub(super) fn zero_order_params(
+/// `eq57_zero_order_params` or `eqs18_19_params`: a family's `params` from the model's
+/// numbers, with the `params` and the count of numbers of the model the module was generated
+/// from (`ZERO_PARAMS`, `ZERO_NUMBERS`; `NONLINEAR_PARAMS`, `NONLINEAR_NUMBERS`).
+pub(super) fn params(
+    scene: &Scene,
     f: &serde_json::Value,
     fname: &str,
     out: &mut Parts,
 ) -> Result<(), CodegenError> {
-    out.eqs.push(emit::function(
-        f,
-        "What `eq57_zero_order` reads of the model's numbers alone, from those numbers \
-             (`numbers`: the nonzero masses, first moments, inertias, hinge points and \
-             torquer axes in the order of `flexmb_runtime::zero_order::Equations0::map_numbers`, \
-             as `flexmb_runtime::generated::numbers::zero_order` lists them): its `params`, \
-             computed once per model so that the right-hand side does not compute them again.",
-        &[quote!()],
-        &[quote!()],
-    )?);
+    let (family, user, order, list) = if fname == "eq57_zero_order_params" {
+        (
+            "zero",
+            "`eq57_zero_order`",
+            "the nonzero masses, first moments, inertias, hinge points and torquer axes in the \
+             order of `flexmb_runtime::zero_order::Equations0::map_numbers`",
+            "`flexmb_runtime::generated::numbers::zero_order`",
+        )
+    } else {
+        (
+            "nonlinear",
+            "every function built on the nonlinear formulation (`eqs18_19_nonlinear`, its \
+             Jacobian, the sensors, both first-order systems and the perturbed Jacobians)",
+            "the nonzero integrals, hinge points, shape functions at the hinges and load \
+             points, and the loads' points and directions in the order of \
+             `flexmb_runtime::nonlinear::Nonlinear::map_numbers`",
+            "`flexmb_runtime::generated::numbers::nonlinear`",
+        )
+    };
+    let doc = format!(
+        "What {user} reads of the model's numbers alone, from those numbers (`numbers`: \
+         {order}, as {list} lists them): its `params`, computed once per model so that the \
+         right-hand side does not compute them again."
+    );
+    out.eqs
+        .push(emit::function(f, &doc, &[quote!()], &[quote!()])?);
     out.operations
         .push((fname.to_string(), emit::operation_count(f)));
+    let values: Vec<f64> = (scene.json["params"][family].as_array())
+        .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+        .unwrap_or_default();
+    let n = emit::index(values.len());
+    let numbers = emit::index(f["inputs"][0]["size"].as_u64().unwrap_or(0) as usize);
+    let values = values.iter().map(|&v| emit::number(v));
+    let upper = family.to_uppercase();
+    let (c_params, c_numbers) = (
+        format_ident!("{upper}_PARAMS"),
+        format_ident!("{upper}_NUMBERS"),
+    );
+    let doc_params = format!(
+        "The `params` of {user} for the model this module was generated from (`{fname}` at \
+         its numbers). Another model of the same structure runs the same functions with its own."
+    );
+    let doc_numbers = format!("How many numbers `{fname}` reads.");
+    out.numbers.push(quote! {
+        #[doc = #doc_params]
+        pub const #c_params: [f64; #n] = [#(#values),*];
+        #[doc = #doc_numbers]
+        pub const #c_numbers: usize = #numbers;
+    });
     Ok(())
 }
 
@@ -58,7 +100,6 @@ pub(super) fn push(
     out: &mut Parts,
 ) -> Result<(), CodegenError> {
     let Scene {
-        model,
         lay,
         json,
         funcs,
@@ -84,7 +125,8 @@ pub(super) fn push(
                  right-hand side `sum T_s^T (rhs_s + loads_s - Mass_s a_s)` of eqs. (18), (25)-(28) \
                  on the same velocities (dim N_FREE). `tau`: torquer torques (N m), `force`: \
                  actuator force amplitudes (N; the runtime's control law computes them from \
-                 `eq87_velocity_sensors`).",
+                 `eq87_velocity_sensors`); `params`: what `eqs18_19_params` computes from the \
+                 model's numbers.",
             ),
             "eq57_zero_order" => (
                 "N0",
@@ -228,22 +270,17 @@ pub(super) fn push(
     // The numbers the function takes (`params`): those of the model it was generated from,
     // for a caller without the runtime (the runtime fills them from the model it runs).
     let (spec_params, spec_prepare, spec_numbers) = if key == "zero" {
-        let t = traced::zero_order(model);
-        let n = emit::index(t.params.len());
-        let values = t.params.iter().map(|&v| emit::number(v));
-        out.eqs.push(quote! {
-            #[doc = "The `params` of `eq57_zero_order` for the model this module was \
-                     generated from (`eq57_zero_order_params` at its numbers). Another \
-                     model of the same structure runs the same function with its own."]
-            pub const ZERO_PARAMS: [f64; #n] = [#(#values),*];
-        });
         (
             quote!(&ZERO_PARAMS),
             quote!(Some(eq57_zero_order_params)),
-            emit::index(t.numbers.len()),
+            quote!(ZERO_NUMBERS),
         )
     } else {
-        (quote!(&[]), quote!(None), emit::index(0))
+        (
+            quote!(&NONLINEAR_PARAMS),
+            quote!(Some(eqs18_19_params)),
+            quote!(NONLINEAR_NUMBERS),
+        )
     };
     out.specs.push(quote! {
         #[doc = #spec_doc]

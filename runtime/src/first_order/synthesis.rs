@@ -156,8 +156,6 @@ pub struct FirstOrder {
     pub zero: ZeroOrder,
     pub nl: Nonlinear,
     pub joints: FirstOrderForm,
-    /// `Psi_p(L_pq)` for every child (3 x n_q of the parent).
-    psi_hinge: Vec<DMatrix<f64>>,
     n0: usize,
     segment_mid: Option<f64>,
     /// The actuators' control law (default: the model's direct velocity feedback); it reads
@@ -168,20 +166,6 @@ pub struct FirstOrder {
 impl FirstOrder {
     pub fn new(model: &Model, joints: FirstOrderForm) -> FirstOrder {
         let nl = Nonlinear::new(model);
-        let psi_hinge = model
-            .bodies
-            .iter()
-            .map(|b| match b.parent {
-                Some(p) => {
-                    let xi = match &model.bodies[p].kind {
-                        crate::model::BodyKind::Beam(bm) => b.hinge.x / bm.length,
-                        crate::model::BodyKind::Rigid(_) => 0.0,
-                    };
-                    nl.subs[p].ig.psi_at(xi)
-                }
-                None => DMatrix::zeros(3, 0),
-            })
-            .collect();
         let zero = ZeroOrder::new(model);
         let n0 = zero.layout().dim();
         let nl_feedback = nl.feedback.clone();
@@ -189,7 +173,6 @@ impl FirstOrder {
             zero,
             nl,
             joints,
-            psi_hinge,
             n0,
             segment_mid: None,
             law: Arc::new(nl_feedback),
@@ -203,7 +186,7 @@ impl FirstOrder {
     /// `Psi_p(L_pq)` of every body's hinge on its parent (3 x n_q of the parent; empty for the
     /// root), the rotation the paper's constraint (59) carries over a joint.
     pub fn psi_hinge(&self) -> &[DMatrix<f64>] {
-        &self.psi_hinge
+        &self.nl.psi_hinge
     }
 
     /// Dimension of the independent first-order positions (and velocities).
@@ -955,7 +938,7 @@ impl FirstOrder {
                 Some(p) => {
                     let cqp = z.c[s] * z.c[p].transpose();
                     let cqp_d = -skew(&z.w[s]) * cqp + cqp * skew(&z.w[p]);
-                    let psi = &self.psi_hinge[s];
+                    let psi = &self.nl.psi_hinge[s];
                     let nqp = lay.n_q[p];
                     let (sq, sp) = if nqp > 0 {
                         let s = T::lift(&(psi * sel::<f64>(nqp, npt, qt(p))));

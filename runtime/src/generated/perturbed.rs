@@ -5,17 +5,19 @@
 //! `[x0; x1]` as on the generic path ([`FirstOrder`]), so the generic observer (totals) reads it,
 //! and after it the control law's own state if it has one (an observer's estimate `x^`).
 
+use super::numbers::Family;
 use super::{
-    assemble_state_rate, cholesky_solve_packed_inplace, sensor_values, Actuation, Scene,
-    SceneFactory, SceneSpec, SensorFn, SolveFn,
+    assemble_state_rate, cholesky_solve_packed_inplace, model_params, sensor_values, Actuation,
+    PrepareFn, Scene, SceneFactory, SceneSpec, SensorFn, SolveFn,
 };
-use crate::dynamics::{Dynamics, DynamicsError};
+use crate::dynamics::{Dynamics, DynamicsError, JacobianKind};
 use crate::first_order::FirstOrder;
 use crate::model::{ControlLaw, FirstOrderForm, Model};
 use crate::solution::{Options, SolutionKind};
 
-/// The generated first-order function: `(x0, a0, x1, tau, force) -> (kin, mass, rhs)`, `force`
-/// the (first-order) actuator forces (N).
+/// The generated first-order function: `(x0, a0, x1, tau, force, params) -> (kin, mass,
+/// rhs)`, `force` the (first-order) actuator forces (N), `params` the nonlinear family's
+/// (`eqs18_19_params`).
 pub type FirstOrderFn<
     const NX0: usize,
     const NP0: usize,
@@ -31,13 +33,14 @@ pub type FirstOrderFn<
     &[f64; NX1],
     &[f64; NU],
     &[f64; NA],
+    &[f64],
     &mut [f64; NP1],
     &mut [f64; NT1],
     &mut [f64; NF1],
 );
 
 /// The generated first-order state rate (`<function>_rate`): the first-order function and its
-/// solve fused into one, `(x0, a0, x1, tau, force) -> dx1` as [`assemble_state_rate`] writes it;
+/// solve fused into one, `(x0, a0, x1, tau, force, params) -> dx1` as [`assemble_state_rate`] writes it;
 /// `Err(i)` as [`SolveFn`].
 pub type FirstOrderRateFn<
     const NX0: usize,
@@ -51,6 +54,7 @@ pub type FirstOrderRateFn<
     &[f64; NX1],
     &[f64; NU],
     &[f64; NA],
+    &[f64],
     &mut [f64; NX1],
 ) -> Result<(), usize>;
 
@@ -68,15 +72,16 @@ pub type FirstOrderRateAvx2Fn<
     &[f64; NX1],
     &[f64; NU],
     &[f64; NA],
+    &[f64],
     &mut [f64; NX1],
 ) -> Result<(), usize>;
 
 /// The generated Jacobian of the perturbed solution (`eqs57_78_jacobian_<form>`):
-/// `(x0, a0, x1, e1, tau, force) -> (dkin0, dres0, dkin1, dkin1_a0, dres1, dres1_a0,
-/// dres1_force)`, the partial derivatives of the kinematic rows and of the residuals
+/// `(x0, a0, x1, e1, tau, force, params0, params) -> (dkin0, dres0, dkin1, dkin1_a0, dres1,
+/// dres1_a0, dres1_force)`, the partial derivatives of the kinematic rows and of the residuals
 /// `R0 = M0 a0 - b0` (57), `R1 = M1 e1 - r1` (78) on their free velocities, row-major but
-/// `dres1` (column-major, so that a scene over the size limit generates it in column blocks;
-/// sizes in `flexmb-codegen`'s doc of the function).
+/// `dres1` (column-major; sizes in `flexmb-codegen`'s doc of the function); `params0` the zero
+/// order's, `params` the nonlinear family's.
 pub type PerturbedJacobianFn<
     const NX0: usize,
     const NP0: usize,
@@ -91,6 +96,8 @@ pub type PerturbedJacobianFn<
     &[f64; NF1],
     &[f64; NU],
     &[f64; NA],
+    &[f64],
+    &[f64],
     &mut [f64],
     &mut [f64],
     &mut [f64],
@@ -129,6 +136,12 @@ pub struct PerturbedSpec<
     /// The Jacobian of the perturbed rhs (`None` when it was over the generator's size limit:
     /// the integrators then form it by finite differences).
     pub jacobian: Option<PerturbedJacobianFn<NX0, NP0, NX1, NF1, NU, NA>>,
+    /// The `params` of the first-order function, the Jacobian and the sensors for the model
+    /// the code was generated from (the nonlinear family's); a run computes its own with
+    /// `prepare` (`eqs18_19_params`) from `numbers` of the model's numbers.
+    pub params: &'static [f64],
+    pub prepare: Option<PrepareFn>,
+    pub numbers: usize,
     /// The collocated velocity sensors the actuators' law reads (on `x1`; `None` without
     /// actuators).
     pub sensors: Option<SensorFn>,
@@ -172,6 +185,8 @@ pub struct PerturbedScene<
     q_start: usize,
     /// `spec.rate_avx2` where the CPU has AVX2 (at construction), else `None`.
     rate_avx2: Option<FirstOrderRateAvx2Fn<NX0, NP0, NX1, NU, NA>>,
+    /// The first-order function's `params` for the model run (the nonlinear family's).
+    params: Vec<f64>,
     kin: [f64; NP1],
     mass: [f64; NT1],
     rhs: [f64; NF1],
@@ -224,11 +239,17 @@ impl<
                 model.actuators.len()
             ));
         }
+        let params = model_params(
+            Family::Nonlinear,
+            (spec.zero.source, spec.zero.model_text),
+            (spec.prepare, spec.numbers, spec.params.len()),
+            &model,
+        )?;
         let actuation = Actuation::new(
             &model,
             SolutionKind::Perturbed,
             form,
-            spec.sensors,
+            (spec.sensors, params.clone()),
             spec.n_q,
         );
         let q_start = NP1 - reference.nl.layout.n_q_total();
@@ -239,6 +260,7 @@ impl<
             reference,
             q_start,
             rate_avx2: spec.rate_avx2.filter(|_| super::cpu_has_avx2()),
+            params,
             kin: [0.0; NP1],
             mass: [0.0; NT1],
             rhs: [0.0; NF1],
@@ -298,8 +320,8 @@ impl<
         const WHAT: &str = "the first-order mass matrix T^T M T";
         let fused = match (self.rate_avx2, self.spec.rate) {
             // SAFETY: `rate_avx2` is set only where the CPU reports AVX2 (`PerturbedScene::new`).
-            (Some(twin), _) => Some(unsafe { twin(x0, &a0, x1, &tau, force, dx1) }),
-            (None, Some(rate)) => Some(rate(x0, &a0, x1, &tau, force, dx1)),
+            (Some(twin), _) => Some(unsafe { twin(x0, &a0, x1, &tau, force, &self.params, dx1) }),
+            (None, Some(rate)) => Some(rate(x0, &a0, x1, &tau, force, &self.params, dx1)),
             (None, None) => None,
         };
         if let Some(result) = fused {
@@ -311,6 +333,7 @@ impl<
                 x1,
                 &tau,
                 force,
+                &self.params,
                 &mut self.kin,
                 &mut self.mass,
                 &mut self.rhs,
@@ -406,6 +429,16 @@ impl<
         crate::law::merged_breakpoints(self.reference.breakpoints(), self.actuation.breakpoints())
     }
 
+    /// The generated Jacobian where the generator made one; finite differences where it left it
+    /// out over its size limit.
+    fn jacobian_kind(&self) -> JacobianKind {
+        if self.spec.jacobian.is_some() {
+            JacobianKind::Generated
+        } else {
+            JacobianKind::FiniteDifferences
+        }
+    }
+
     /// The generated Jacobian (`eqs57_78_jacobian_<form>`) chained with the two generated
     /// solves: `da0/dx0 = -M0^-1 dR0/dx0`, then the first-order rates
     /// `de1/dx = -M1^-1 (dR1/dx + dR1/da0 da0/dx + dR1/du du/dx1)`, `du/dx1` the control law's
@@ -454,6 +487,8 @@ impl<
             &e1,
             &tau,
             &force,
+            &self.zero.params,
+            &self.params,
             &mut dkin0,
             &mut dres0,
             &mut dkin1,
@@ -480,6 +515,7 @@ impl<
             x1,
             &tau,
             &force,
+            &self.params,
             &mut self.kin,
             &mut self.mass,
             &mut self.rhs,
@@ -612,12 +648,22 @@ impl<
         }
         let force: [f64; NA] = force.try_into().expect("one force per actuator");
         let (mut kin, mut mass, mut rhs) = ([0.0; NP1], [0.0; NT1], [0.0; NF1]);
-        (self.system)(x0, &a0, x1, &tau, &force, &mut kin, &mut mass, &mut rhs);
+        (self.system)(
+            x0,
+            &a0,
+            x1,
+            &tau,
+            &force,
+            self.params,
+            &mut kin,
+            &mut mass,
+            &mut rhs,
+        );
         (kin.to_vec(), mass.to_vec(), rhs.to_vec())
     }
     /// `x` is the whole perturbed state (`p` of `x1` is its tail).
     fn sensors(&self, x: &[f64]) -> Vec<f64> {
-        sensor_values(self.sensors, NA, self.n_q, x)
+        sensor_values(self.sensors, self.params, NA, self.n_q, x)
     }
     fn free(&self) -> Vec<usize> {
         self.free.to_vec()

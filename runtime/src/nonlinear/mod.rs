@@ -22,7 +22,7 @@ use crate::kinematics::{direction_cosines, skew, theta_dot};
 use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::model::{BodyKind, Model, Profile, SpinProfile};
 use crate::output::{BodySnapshot, Observe};
-use crate::scalar::{eps, lift3, seeded, v3, Dual, Scalar, DUAL_WIDTH};
+use crate::scalar::{eps, lift3n, seeded, v3, Dual, Lift, Scalar, DUAL_WIDTH};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 use std::sync::Arc;
 pub use substructure::{Inertia, Substructure};
@@ -78,13 +78,25 @@ impl Layout {
 
 /// A point load's data, resolved once.
 #[derive(Debug, Clone)]
-pub struct PointLoad {
+pub struct PointLoad<N: Scalar = f64> {
     pub body: usize,
-    pub point: Vector3<f64>,
+    pub point: Vector3<N>,
     /// Unit direction (actuator force) or axis (torquer).
-    pub dir: Vector3<f64>,
+    pub dir: Vector3<N>,
     /// `Phi(r)` (actuators) or `Psi(r)` (torquers), 3 x n_q of the body.
-    pub shape: DMatrix<f64>,
+    pub shape: DMatrix<N>,
+}
+
+impl<N: Scalar> PointLoad<N> {
+    /// The same load with its numbers mapped by `f`: `point`, `dir`, `shape` (column-major).
+    fn map_numbers<M: Scalar>(&self, f: &mut impl FnMut(N) -> M) -> PointLoad<M> {
+        PointLoad {
+            body: self.body,
+            point: self.point.map(&mut *f),
+            dir: self.dir.map(&mut *f),
+            shape: self.shape.map(&mut *f),
+        }
+    }
 }
 
 /// Per-evaluation kinematics of every body, in scalar `T` (`f64`, or dual numbers for the
@@ -106,16 +118,24 @@ pub struct KinematicsNl<T: Scalar = f64> {
     pub a_v: Vec<Vector3<T>>,
 }
 
-/// The full nonlinear system of a model.
+/// The full nonlinear system of a model, its numbers (the bodies' integrals, hinge points, the
+/// shape functions at hinges and load points, the loads' points and directions) in `N`: `f64`
+/// on the generic path; the build-time generator's symbolic scalar when it traces
+/// [`Nonlinear::system_at_loads`] with the model's numbers as inputs
+/// ([`Nonlinear::map_numbers`]).
 #[derive(Debug, Clone)]
-pub struct Nonlinear {
+pub struct Nonlinear<N: Scalar = f64> {
     pub names: Vec<String>,
     pub layout: Layout,
-    pub subs: Vec<Substructure>,
+    pub subs: Vec<Substructure<N>>,
     pub parent: Vec<Option<usize>>,
-    pub hinge: Vec<Vector3<f64>>,
+    pub hinge: Vec<Vector3<N>>,
     /// `Phi_p(L_pq)` for every child q (3 x n_q of the parent); empty for the root.
-    pub phi_hinge: Vec<DMatrix<f64>>,
+    pub phi_hinge: Vec<DMatrix<N>>,
+    /// `Psi_p(L_pq)`, the parent's elastic rotation at the hinge of every child q (3 x n_q of
+    /// the parent; empty for the root): the tied first-order form's constraint (59),
+    /// [`Nonlinear::tied_to_free`].
+    pub psi_hinge: Vec<DMatrix<N>>,
     /// Body-axes point of each body's far end and `Phi` there.
     pub tip: Vec<(Vector3<f64>, DMatrix<f64>)>,
     /// `(index into q, beam length (m), body)` of every elastic coordinate of a beam (rigid
@@ -126,8 +146,8 @@ pub struct Nonlinear {
     /// Velocity indices held at zero (a fixed root; the out-of-plane velocities of a planar
     /// scene, see [`Model::is_planar`]).
     pub locked: Vec<usize>,
-    pub torquers: Vec<(PointLoad, Profile)>,
-    pub actuators: Vec<PointLoad>,
+    pub torquers: Vec<(PointLoad<N>, Profile)>,
+    pub actuators: Vec<PointLoad<N>>,
     pub feedback: Feedback,
     /// A prescribed root rotation (`[[prescribed]]`): the velocity index of the root's
     /// `omega.z` and its profile; the root's `V_1` and `omega_1` are in [`Self::locked`], and
@@ -163,6 +183,14 @@ impl Nonlinear {
             .iter()
             .map(|b| match b.parent {
                 Some(p) => integrals[p].phi_at(xi_of(model, p, &b.hinge)),
+                None => DMatrix::zeros(3, 0),
+            })
+            .collect();
+        let psi_hinge = model
+            .bodies
+            .iter()
+            .map(|b| match b.parent {
+                Some(p) => integrals[p].psi_at(xi_of(model, p, &b.hinge)),
                 None => DMatrix::zeros(3, 0),
             })
             .collect();
@@ -250,6 +278,7 @@ impl Nonlinear {
             parent: model.bodies.iter().map(|b| b.parent).collect(),
             hinge: model.bodies.iter().map(|b| b.hinge).collect(),
             phi_hinge,
+            psi_hinge,
             tip,
             root_fixed: model.bodies[0].fixed,
             deflection_bounds,
@@ -296,87 +325,6 @@ impl Nonlinear {
             x[np + i] = profile.rate(0.0);
         }
         x
-    }
-
-    /// Body `s`'s elastic coordinates and velocities in `x`.
-    pub fn slices<'a, T>(&self, x: &'a [T], s: usize) -> (&'a [T], &'a [T]) {
-        let lay = &self.layout;
-        let np = lay.n_pos();
-        let (q0, n) = (lay.q(s), lay.n_q[s]);
-        let p0 = np + lay.v_p(s);
-        (&x[q0..q0 + n], &x[p0..p0 + n])
-    }
-
-    /// Positions, velocities, `T_s` and `T_dot_s v` of every body (recursive, parents first).
-    pub fn kinematics<T: Scalar>(&self, x: &[T]) -> KinematicsNl<T> {
-        let lay = &self.layout;
-        let n = lay.n_bodies;
-        let np = lay.n_pos();
-        let at = |i: usize| v3(&x[i..i + 3]);
-        let mut k = KinematicsNl {
-            c: Vec::with_capacity(n),
-            r: Vec::with_capacity(n),
-            v: Vec::with_capacity(n),
-            omega: Vec::with_capacity(n),
-            t_v: Vec::with_capacity(n),
-            c_rel: Vec::with_capacity(n),
-            u_v: Vec::with_capacity(n),
-            a_v: Vec::with_capacity(n),
-        };
-        for s in 0..n {
-            let c = direction_cosines(&at(lay.theta(s)));
-            let w = at(np + lay.v_omega(s));
-            k.c.push(c);
-            k.omega.push(w);
-            match self.parent[s] {
-                None => {
-                    k.r.push(at(0));
-                    k.v.push(at(np));
-                    let mut t = Matrix3xX::zeros(np);
-                    t.fixed_view_mut::<3, 3>(0, 0)
-                        .copy_from(&Matrix3::<T>::identity());
-                    k.u_v.push(t.clone());
-                    k.c_rel.push(None);
-                    k.t_v.push(t);
-                    k.a_v.push(Vector3::zeros());
-                }
-                Some(p) => {
-                    let (qp, pp) = self.slices(x, p);
-                    let phi = &self.phi_hinge[s];
-                    let (dq, dp) = if qp.is_empty() {
-                        (Vector3::zeros(), Vector3::zeros())
-                    } else {
-                        let a = T::mat_vec(phi, qp);
-                        let b = T::mat_vec(phi, pp);
-                        (v3(a.as_slice()), v3(b.as_slice()))
-                    };
-                    let arm = lift3::<T>(&self.hinge[s]) + dq;
-                    let cqp = c * k.c[p].transpose();
-                    let wp = k.omega[p];
-                    let h = k.v[p] + wp.cross(&arm) + dp;
-                    let vq = cqp * h;
-                    k.r.push(k.r[p] + k.c[p].transpose() * arm);
-                    // U_q = U_p's V rows moved to the hinge: T_p - [0, arm~, -Phi] there.
-                    let mut u = k.t_v[p].clone();
-                    {
-                        let mut blk = u.fixed_view_mut::<3, 3>(0, lay.v_omega(p));
-                        blk -= skew(&arm);
-                    }
-                    if lay.n_q[p] > 0 {
-                        let mut blk = u.view_mut((0, lay.v_p(p)), (3, lay.n_q[p]));
-                        blk += T::lift(phi);
-                    }
-                    k.t_v.push(cqp * &u);
-                    k.u_v.push(u);
-                    k.c_rel.push(Some(cqp));
-                    // a_q = C_qp_dot h + C_qp (a_p + w_p x Phi p_p), C_qp_dot = -w_q~ C_qp + C_qp w_p~.
-                    let a = -w.cross(&vq) + cqp * (wp.cross(&h) + k.a_v[p] + wp.cross(&dp));
-                    k.a_v.push(a);
-                    k.v.push(vq);
-                }
-            }
-        }
-        k
     }
 
     /// Body states for output: positions, angles, velocities, elastic coordinates, tips.
@@ -479,20 +427,6 @@ impl Nonlinear {
         self.velocity_sensors_of(x)
     }
 
-    fn velocity_sensors_of<T: Scalar>(&self, x: &[T]) -> Vec<T> {
-        self.actuators
-            .iter()
-            .map(|a| {
-                let (_, p) = self.slices(x, a.body);
-                if p.is_empty() {
-                    T::zero()
-                } else {
-                    lift3::<T>(&a.dir).dot(&v3(T::mat_vec(&a.shape, p).as_slice()))
-                }
-            })
-            .collect()
-    }
-
     /// Generalized loads (F, M about the origin, Q) on every body, eq. (28), at time `t`: the
     /// torquers' profiles and the control law's actuator forces.
     #[allow(clippy::type_complexity)]
@@ -501,50 +435,6 @@ impl Nonlinear {
             .map(|(_, profile)| T::c(self.torque_value(profile, t)))
             .collect();
         self.loads_of(x, &torques, &self.actuator_forces_of(t, x))
-    }
-
-    /// Generalized loads (F, M about the origin, Q) on every body, eq. (28), from the torquers'
-    /// torques `torques` (N m, one each) and the actuators' force amplitudes `forces` (N).
-    #[allow(clippy::type_complexity)]
-    fn loads_of<T: Scalar>(
-        &self,
-        x: &[T],
-        torques: &[T],
-        forces: &[T],
-    ) -> Vec<(Vector3<T>, Vector3<T>, DVector<T>)> {
-        let lay = &self.layout;
-        let mut out: Vec<_> = (0..lay.n_bodies)
-            .map(|s| {
-                (
-                    Vector3::zeros(),
-                    Vector3::zeros(),
-                    DVector::zeros(lay.n_q[s]),
-                )
-            })
-            .collect();
-        for ((tq, _), &torque) in self.torquers.iter().zip(torques) {
-            let m = lift3::<T>(&tq.dir) * torque;
-            let o = &mut out[tq.body];
-            o.1 += m;
-            if lay.n_q[tq.body] > 0 {
-                o.2 += T::tr_mat_vec(&tq.shape, m.as_slice());
-            }
-        }
-        for (a, &u) in self.actuators.iter().zip(forces) {
-            let f = lift3::<T>(&a.dir) * u;
-            let (q, _) = self.slices(x, a.body);
-            let mut arm = lift3::<T>(&a.point);
-            if !q.is_empty() {
-                arm += v3(T::mat_vec(&a.shape, q).as_slice());
-            }
-            let o = &mut out[a.body];
-            o.0 += f;
-            o.1 += arm.cross(&f);
-            if lay.n_q[a.body] > 0 {
-                o.2 += T::tr_mat_vec(&a.shape, f.as_slice());
-            }
-        }
-        out
     }
 
     /// Total kinetic and strain energy (J).
@@ -620,6 +510,283 @@ impl Nonlinear {
             m += self.subs[s].ig.mass;
         }
         acc / m
+    }
+}
+
+impl<N: Scalar> Nonlinear<N> {
+    /// Body `s`'s elastic coordinates and velocities in `x`.
+    pub fn slices<'a, T>(&self, x: &'a [T], s: usize) -> (&'a [T], &'a [T]) {
+        let lay = &self.layout;
+        let np = lay.n_pos();
+        let (q0, n) = (lay.q(s), lay.n_q[s]);
+        let p0 = np + lay.v_p(s);
+        (&x[q0..q0 + n], &x[p0..p0 + n])
+    }
+
+    /// Positions, velocities, `T_s` and `T_dot_s v` of every body (recursive, parents first).
+    pub fn kinematics<T: Lift<N>>(&self, x: &[T]) -> KinematicsNl<T> {
+        let lay = &self.layout;
+        let n = lay.n_bodies;
+        let np = lay.n_pos();
+        let at = |i: usize| v3(&x[i..i + 3]);
+        let mut k = KinematicsNl {
+            c: Vec::with_capacity(n),
+            r: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            t_v: Vec::with_capacity(n),
+            c_rel: Vec::with_capacity(n),
+            u_v: Vec::with_capacity(n),
+            a_v: Vec::with_capacity(n),
+        };
+        for s in 0..n {
+            let c = direction_cosines(&at(lay.theta(s)));
+            let w = at(np + lay.v_omega(s));
+            k.c.push(c);
+            k.omega.push(w);
+            match self.parent[s] {
+                None => {
+                    k.r.push(at(0));
+                    k.v.push(at(np));
+                    let mut t = Matrix3xX::zeros(np);
+                    t.fixed_view_mut::<3, 3>(0, 0)
+                        .copy_from(&Matrix3::<T>::identity());
+                    k.u_v.push(t.clone());
+                    k.c_rel.push(None);
+                    k.t_v.push(t);
+                    k.a_v.push(Vector3::zeros());
+                }
+                Some(p) => {
+                    let (qp, pp) = self.slices(x, p);
+                    let phi = &self.phi_hinge[s];
+                    let (dq, dp) = if qp.is_empty() {
+                        (Vector3::zeros(), Vector3::zeros())
+                    } else {
+                        let a = T::mat_vec_n(phi, qp);
+                        let b = T::mat_vec_n(phi, pp);
+                        (v3(a.as_slice()), v3(b.as_slice()))
+                    };
+                    let arm = lift3n::<N, T>(&self.hinge[s]) + dq;
+                    let cqp = c * k.c[p].transpose();
+                    let wp = k.omega[p];
+                    let h = k.v[p] + wp.cross(&arm) + dp;
+                    let vq = cqp * h;
+                    k.r.push(k.r[p] + k.c[p].transpose() * arm);
+                    // U_q = U_p's V rows moved to the hinge: T_p - [0, arm~, -Phi] there.
+                    let mut u = k.t_v[p].clone();
+                    {
+                        let mut blk = u.fixed_view_mut::<3, 3>(0, lay.v_omega(p));
+                        blk -= skew(&arm);
+                    }
+                    if lay.n_q[p] > 0 {
+                        let mut blk = u.view_mut((0, lay.v_p(p)), (3, lay.n_q[p]));
+                        blk += T::lift_n(phi);
+                    }
+                    k.t_v.push(cqp * &u);
+                    k.u_v.push(u);
+                    k.c_rel.push(Some(cqp));
+                    // a_q = C_qp_dot h + C_qp (a_p + w_p x Phi p_p), C_qp_dot = -w_q~ C_qp + C_qp w_p~.
+                    let a = -w.cross(&vq) + cqp * (wp.cross(&h) + k.a_v[p] + wp.cross(&dp));
+                    k.a_v.push(a);
+                    k.v.push(vq);
+                }
+            }
+        }
+        k
+    }
+
+    /// The collocated velocity sensors of (87) in scalar `T`: `d_i^T Phi_i p` of each
+    /// actuator (m/s; 0 on a rigid body).
+    pub fn velocity_sensors_of<T: Lift<N>>(&self, x: &[T]) -> Vec<T> {
+        self.actuators
+            .iter()
+            .map(|a| {
+                let (_, p) = self.slices(x, a.body);
+                if p.is_empty() {
+                    T::zero()
+                } else {
+                    lift3n::<N, T>(&a.dir).dot(&v3(T::mat_vec_n(&a.shape, p).as_slice()))
+                }
+            })
+            .collect()
+    }
+
+    /// Generalized loads (F, M about the origin, Q) on every body, eq. (28), from the torquers'
+    /// torques `torques` (N m, one each) and the actuators' force amplitudes `forces` (N).
+    #[allow(clippy::type_complexity)]
+    fn loads_of<T: Lift<N>>(
+        &self,
+        x: &[T],
+        torques: &[T],
+        forces: &[T],
+    ) -> Vec<(Vector3<T>, Vector3<T>, DVector<T>)> {
+        let lay = &self.layout;
+        let mut out: Vec<_> = (0..lay.n_bodies)
+            .map(|s| {
+                (
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    DVector::zeros(lay.n_q[s]),
+                )
+            })
+            .collect();
+        for ((tq, _), &torque) in self.torquers.iter().zip(torques) {
+            let m = lift3n::<N, T>(&tq.dir) * torque;
+            let o = &mut out[tq.body];
+            o.1 += m;
+            if lay.n_q[tq.body] > 0 {
+                o.2 += T::tr_mat_vec_n(&tq.shape, m.as_slice());
+            }
+        }
+        for (a, &u) in self.actuators.iter().zip(forces) {
+            let f = lift3n::<N, T>(&a.dir) * u;
+            let (q, _) = self.slices(x, a.body);
+            let mut arm = lift3n::<N, T>(&a.point);
+            if !q.is_empty() {
+                arm += v3(T::mat_vec_n(&a.shape, q).as_slice());
+            }
+            let o = &mut out[a.body];
+            o.0 += f;
+            o.1 += arm.cross(&f);
+            if lay.n_q[a.body] > 0 {
+                o.2 += T::tr_mat_vec_n(&a.shape, f.as_slice());
+            }
+        }
+        out
+    }
+
+    /// Eqs. (18)-(19) before any velocity is held: the kinematic rows (19) into `dx[..n_pos]`
+    /// and `(sum T^T Mass T, sum T^T (rhs + loads - Mass a))` on every velocity, at the state
+    /// `x` with the torquers' torques `torques` (N m, one each) and the actuators' force
+    /// amplitudes `forces` (N). What the generator traces for the generated nonlinear solution
+    /// (the loads as inputs, the held velocities left to it).
+    pub fn system_at_loads<T: Lift<N>>(
+        &self,
+        x: &[T],
+        torques: &[T],
+        forces: &[T],
+        dx: &mut [T],
+    ) -> Result<(DMatrix<T>, DVector<T>), String> {
+        let loads = self.loads_of(x, torques, forces);
+        self.system(x, &loads, dx)
+    }
+
+    /// [`Self::system_at_loads`] at the generalized loads `loads` (eq. 28) of every body; `Err`:
+    /// an attitude at the 1-2-3 angles' singularity, the message names the body.
+    #[allow(clippy::type_complexity)]
+    fn system<T: Lift<N>>(
+        &self,
+        x: &[T],
+        loads: &[(Vector3<T>, Vector3<T>, DVector<T>)],
+        dx: &mut [T],
+    ) -> Result<(DMatrix<T>, DVector<T>), String> {
+        let lay = &self.layout;
+        let n = lay.n_bodies;
+        let np = lay.n_pos();
+        let k = self.kinematics(x);
+        // Kinematic rows (19): R_dot_1 = C_1^T V_1, theta_dot = D^-1 omega, q_dot = p.
+        let r1 = k.c[0].transpose() * k.v[0];
+        dx[0..3].copy_from_slice(r1.as_slice());
+        for s in 0..n {
+            let th = v3(&x[lay.theta(s)..]);
+            let td = theta_dot(&th, &k.omega[s]).map_err(|g| g.message(&self.names[s]))?;
+            dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(td.as_slice());
+            let (q0, nq) = (lay.q(s), lay.n_q[s]);
+            let p0 = np + lay.v_p(s);
+            dx[q0..q0 + nq].copy_from_slice(&x[p0..p0 + nq]);
+        }
+        // Dynamic rows: (sum T^T Mass T) v_dot = sum T^T (rhs + loads - Mass a).
+        let mut a_mat = DMatrix::zeros(np, np);
+        let mut b_vec = DVector::zeros(np);
+        for s in 0..n {
+            let sub = &self.subs[s];
+            let nq = lay.n_q[s];
+            let (q, p) = self.slices(x, s);
+            let inr = sub.inertia(q);
+            let mut mass = DMatrix::zeros(6 + nq, 6 + nq);
+            sub.mass_matrix_inplace(&inr, &mut mass);
+            let mut f = DVector::zeros(6 + nq);
+            sub.rhs_inplace(&inr, &k.v[s], &k.omega[s], q, p, &mut f);
+            if self.stiffening && nq > 0 {
+                // Centrifugal (geometric) stiffening, docs/derivation.md: -K_g(omega) q.
+                let kg = sub.ig.k_geometric(&k.omega[s]) * DVector::from_column_slice(q);
+                let mut a = f.rows_mut(6, nq);
+                a -= kg;
+            }
+            let (fl, ml, ql) = &loads[s];
+            {
+                let mut a = f.fixed_rows_mut::<3>(0);
+                a += fl;
+            }
+            {
+                let mut a = f.fixed_rows_mut::<3>(3);
+                a += ml;
+            }
+            if nq > 0 {
+                let mut a = f.rows_mut(6, nq);
+                a += ql;
+            }
+            // f -= Mass [a_s; 0; 0]
+            let bias = mass.columns(0, 3) * k.a_v[s];
+            f -= bias;
+            project_body(
+                &mut a_mat,
+                &mut b_vec,
+                &k,
+                s,
+                lay,
+                T::num(sub.ig.mass),
+                &mass,
+                &f,
+            );
+        }
+        Ok((a_mat, b_vec))
+    }
+
+    /// The same system with every number mapped by `f`, in one fixed order (which the generated
+    /// code's `numbers::nonlinear_names` names): each body's integrals
+    /// ([`Integrals::map_numbers`]), then each body's hinge point, `Phi_p` and `Psi_p` at it,
+    /// then each torquer's point, axis and `Psi`, then each actuator's point, direction and `Phi`.
+    pub fn map_numbers<M: Scalar>(&self, mut f: impl FnMut(N) -> M) -> Nonlinear<M> {
+        let f = &mut f;
+        let subs = (self.subs.iter())
+            .map(|s| Substructure::new(s.ig.map_numbers(f)))
+            .collect();
+        let mut hinge = Vec::new();
+        let mut phi_hinge = Vec::new();
+        let mut psi_hinge = Vec::new();
+        for s in 0..self.hinge.len() {
+            hinge.push(self.hinge[s].map(&mut *f));
+            phi_hinge.push(self.phi_hinge[s].map(&mut *f));
+            psi_hinge.push(self.psi_hinge[s].map(&mut *f));
+        }
+        let torquers = (self.torquers.iter())
+            .map(|(l, p)| (l.map_numbers(f), p.clone()))
+            .collect();
+        let actuators = self.actuators.iter().map(|l| l.map_numbers(f)).collect();
+        Nonlinear {
+            names: self.names.clone(),
+            layout: self.layout.clone(),
+            subs,
+            parent: self.parent.clone(),
+            hinge,
+            phi_hinge,
+            psi_hinge,
+            tip: self.tip.clone(),
+            deflection_bounds: self.deflection_bounds.clone(),
+            root_fixed: self.root_fixed,
+            locked: self.locked.clone(),
+            torquers,
+            actuators,
+            feedback: self.feedback.clone(),
+            prescribed: self.prescribed.clone(),
+            stiffening: self.stiffening,
+            stiffness_check: self.stiffness_check,
+            first_frequency: self.first_frequency.clone(),
+            law: self.law.clone(),
+            segment_mid: self.segment_mid,
+            breakpoints: self.breakpoints.clone(),
+        }
     }
 }
 
@@ -791,85 +958,6 @@ impl Nonlinear {
         Ok((a_mat, b_vec))
     }
 
-    /// Eqs. (18)-(19) before any velocity is held: the kinematic rows (19) into `dx[..n_pos]`
-    /// and `(sum T^T Mass T, sum T^T (rhs + loads - Mass a))` on every velocity, at the state
-    /// `x` with the torquers' torques `torques` (N m, one each) and the actuators' force
-    /// amplitudes `forces` (N). What the generator traces for the generated nonlinear solution
-    /// (the loads as inputs, the held velocities left to it).
-    pub fn system_at_loads<T: Scalar>(
-        &self,
-        x: &[T],
-        torques: &[T],
-        forces: &[T],
-        dx: &mut [T],
-    ) -> Result<(DMatrix<T>, DVector<T>), String> {
-        let loads = self.loads_of(x, torques, forces);
-        self.system(x, &loads, dx)
-    }
-
-    /// [`Self::system_at_loads`] at the generalized loads `loads` (eq. 28) of every body; `Err`:
-    /// an attitude at the 1-2-3 angles' singularity, the message names the body.
-    #[allow(clippy::type_complexity)]
-    fn system<T: Scalar>(
-        &self,
-        x: &[T],
-        loads: &[(Vector3<T>, Vector3<T>, DVector<T>)],
-        dx: &mut [T],
-    ) -> Result<(DMatrix<T>, DVector<T>), String> {
-        let lay = &self.layout;
-        let n = lay.n_bodies;
-        let np = lay.n_pos();
-        let k = self.kinematics(x);
-        // Kinematic rows (19): R_dot_1 = C_1^T V_1, theta_dot = D^-1 omega, q_dot = p.
-        let r1 = k.c[0].transpose() * k.v[0];
-        dx[0..3].copy_from_slice(r1.as_slice());
-        for s in 0..n {
-            let th = v3(&x[lay.theta(s)..]);
-            let td = theta_dot(&th, &k.omega[s]).map_err(|g| g.message(&self.names[s]))?;
-            dx[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(td.as_slice());
-            let (q0, nq) = (lay.q(s), lay.n_q[s]);
-            let p0 = np + lay.v_p(s);
-            dx[q0..q0 + nq].copy_from_slice(&x[p0..p0 + nq]);
-        }
-        // Dynamic rows: (sum T^T Mass T) v_dot = sum T^T (rhs + loads - Mass a).
-        let mut a_mat = DMatrix::zeros(np, np);
-        let mut b_vec = DVector::zeros(np);
-        for s in 0..n {
-            let sub = &self.subs[s];
-            let nq = lay.n_q[s];
-            let (q, p) = self.slices(x, s);
-            let inr = sub.inertia(q);
-            let mut mass = DMatrix::zeros(6 + nq, 6 + nq);
-            sub.mass_matrix_inplace(&inr, &mut mass);
-            let mut f = DVector::zeros(6 + nq);
-            sub.rhs_inplace(&inr, &k.v[s], &k.omega[s], q, p, &mut f);
-            if self.stiffening && nq > 0 {
-                // Centrifugal (geometric) stiffening, docs/derivation.md: -K_g(omega) q.
-                let kg = sub.ig.k_geometric(&k.omega[s]) * DVector::from_column_slice(q);
-                let mut a = f.rows_mut(6, nq);
-                a -= kg;
-            }
-            let (fl, ml, ql) = &loads[s];
-            {
-                let mut a = f.fixed_rows_mut::<3>(0);
-                a += fl;
-            }
-            {
-                let mut a = f.fixed_rows_mut::<3>(3);
-                a += ml;
-            }
-            if nq > 0 {
-                let mut a = f.rows_mut(6, nq);
-                a += ql;
-            }
-            // f -= Mass [a_s; 0; 0]
-            let bias = mass.columns(0, 3) * k.a_v[s];
-            f -= bias;
-            project_body(&mut a_mat, &mut b_vec, &k, s, lay, sub.ig.mass, &mass, &f);
-        }
-        Ok((a_mat, b_vec))
-    }
-
     /// The held velocities with a nonzero known acceleration `(index, v_dot)`: the prescribed
     /// root spin's `theta_ddot(t)`, on the piece of the current integrator segment.
     pub fn held_accelerations(&self, t: f64) -> Vec<(usize, f64)> {
@@ -977,7 +1065,7 @@ fn project_body<T: Scalar>(
     k: &KinematicsNl<T>,
     s: usize,
     lay: &Layout,
-    m: f64,
+    m: T,
     mass: &DMatrix<T>,
     f: &DVector<T>,
 ) {
@@ -999,7 +1087,7 @@ fn project_body<T: Scalar>(
     }
     let y = back(b_sel);
     let uy = u.transpose() * &y;
-    *a_mat += u.transpose() * u * T::c(m) + &uy + uy.transpose();
+    *a_mat += u.transpose() * u * m + &uy + uy.transpose();
     for (r, &i) in own.iter().enumerate() {
         for (c, &j) in own.iter().enumerate() {
             a_mat[(i, j)] += mass[(3 + r, 3 + c)];

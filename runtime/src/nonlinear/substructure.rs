@@ -18,7 +18,7 @@
 
 use crate::integrals::Integrals;
 use crate::kinematics::skew;
-use crate::scalar::{lift3, lift33, v3, Scalar};
+use crate::scalar::{lift33n, lift3n, v3, Lift, Scalar};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// The q-dependent inertia of one substructure at one instant (eq. 5 with `u = Phi q`), in
@@ -33,14 +33,14 @@ pub struct Inertia<T: Scalar = f64> {
     pub gamma: DMatrix<T>,
 }
 
-/// One substructure of the full nonlinear model.
+/// One substructure of the full nonlinear model, its numbers in `N` (see [`Integrals`]).
 #[derive(Debug, Clone)]
-pub struct Substructure {
-    pub ig: Integrals,
+pub struct Substructure<N: Scalar = f64> {
+    pub ig: Integrals<N>,
 }
 
-impl Substructure {
-    pub fn new(ig: Integrals) -> Self {
+impl<N: Scalar> Substructure<N> {
+    pub fn new(ig: Integrals<N>) -> Self {
         Substructure { ig }
     }
 
@@ -49,18 +49,18 @@ impl Substructure {
     }
 
     /// `S(q)`, `J(q)` and `Phitilde + G(q)` from the constant integrals (no quadrature).
-    pub fn inertia<T: Scalar>(&self, q: &[T]) -> Inertia<T> {
+    pub fn inertia<T: Lift<N>>(&self, q: &[T]) -> Inertia<T> {
         let ig = &self.ig;
         let n = ig.n_q;
         if n == 0 {
             return Inertia {
-                s: lift3(&ig.s0),
-                j: lift33(&ig.j0),
+                s: lift3n(&ig.s0),
+                j: lift33n(&ig.j0),
                 gamma: DMatrix::zeros(3, 0),
             };
         }
         let qv = DVector::from_column_slice(q);
-        let s = lift3::<T>(&ig.s0) + v3(T::mat_vec(&ig.phi_bar, q).as_slice());
+        let s = lift3n::<N, T>(&ig.s0) + v3(T::mat_vec_n(&ig.phi_bar, q).as_slice());
         // G_ab = int rho r_a u_b, W_ab = int rho u_a u_b.
         let mut g = Matrix3::zeros();
         let mut w = Matrix3::zeros();
@@ -68,18 +68,18 @@ impl Substructure {
             std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(n)));
         for a in 0..3 {
             for b in 0..3 {
-                g[(a, b)] = T::dot(ig.first_moments[a][b].as_slice(), q);
-                nq[a][b] = T::tr_mat_vec(&ig.n[a][b], q); // (q^T N_ab)^T
+                g[(a, b)] = T::dot_n(ig.first_moments[a][b].as_slice(), q);
+                nq[a][b] = T::tr_mat_vec_n(&ig.n[a][b], q); // (q^T N_ab)^T
                 w[(a, b)] = nq[a][b].dot(&qv);
             }
         }
         // int rho (r~^T u~ + u~^T r~) = 2 tr(G) I - G - G^T; int rho u~^T u~ = tr(W) I - W.
         let two = T::c(2.0);
-        let j = lift33::<T>(&ig.j0) + Matrix3::identity() * (two * g.trace() + w.trace())
+        let j = lift33n::<N, T>(&ig.j0) + Matrix3::identity() * (two * g.trace() + w.trace())
             - g
             - g.transpose()
             - w;
-        let mut gamma = T::lift(&ig.phi_tilde);
+        let mut gamma = T::lift_n(&ig.phi_tilde);
         for (row, (b, c)) in [(1usize, 2usize), (2, 0), (0, 1)].iter().enumerate() {
             let r = &nq[*b][*c] - &nq[*c][*b];
             for k in 0..n {
@@ -90,12 +90,12 @@ impl Substructure {
     }
 
     /// The mass matrix `Mass(q)` of eq. (18), dim (6 + n_q)^2, into `out`.
-    pub fn mass_matrix_inplace<T: Scalar>(&self, inr: &Inertia<T>, out: &mut DMatrix<T>) {
+    pub fn mass_matrix_inplace<T: Lift<N>>(&self, inr: &Inertia<T>, out: &mut DMatrix<T>) {
         let ig = &self.ig;
         let n = ig.n_q;
         out.fill(T::zero());
         let st = skew(&inr.s);
-        let m = T::c(ig.mass);
+        let m = T::num(ig.mass);
         for i in 0..3 {
             out[(i, i)] = m;
         }
@@ -105,7 +105,7 @@ impl Substructure {
         if n > 0 {
             for a in 0..3 {
                 for k in 0..n {
-                    let v = T::c(ig.phi_bar[(a, k)]);
+                    let v = T::num(ig.phi_bar[(a, k)]);
                     out[(a, 6 + k)] = v;
                     out[(6 + k, a)] = v;
                     out[(3 + a, 6 + k)] = inr.gamma[(a, k)];
@@ -114,7 +114,7 @@ impl Substructure {
             }
             for k in 0..n {
                 for l in 0..n {
-                    out[(6 + k, 6 + l)] = T::c(ig.m_q[(k, l)]);
+                    out[(6 + k, 6 + l)] = T::num(ig.m_q[(k, l)]);
                 }
             }
         }
@@ -122,7 +122,7 @@ impl Substructure {
 
     /// The right-hand side of eq. (18) without the applied loads (which the caller adds:
     /// `F`, `M` about the body-axes origin, `Q`, eq. 28), into `out` (dim 6 + n_q).
-    pub fn rhs_inplace<T: Scalar>(
+    pub fn rhs_inplace<T: Lift<N>>(
         &self,
         inr: &Inertia<T>,
         v: &Vector3<T>,
@@ -134,27 +134,27 @@ impl Substructure {
         let ig = &self.ig;
         let n = ig.n_q;
         let two = T::c(2.0);
-        let mut lin = -w.cross(v) * T::c(ig.mass) - w.cross(&w.cross(&inr.s));
+        let mut lin = -w.cross(v) * T::num(ig.mass) - w.cross(&w.cross(&inr.s));
         let mut ang = -inr.s.cross(&w.cross(v)) - w.cross(&(inr.j * w));
         if n > 0 {
             let qv = DVector::from_column_slice(q);
             let pv = DVector::from_column_slice(p);
-            let phibar_p = T::mat_vec(&ig.phi_bar, p);
+            let phibar_p = T::mat_vec_n(&ig.phi_bar, p);
             lin -= w.cross(&v3(phibar_p.as_slice())) * two;
             // 2 int rho (r + u) x (w x Phi p) = 2 (Phihat(w) p + w (q^T M p) - c), with
             // c_b = sum_a w_a q^T N_ab p.
             let ph = ig.phi_hat(w);
             let php = &ph * &pv;
-            let qmp = qv.dot(&T::mat_vec(&ig.m_q, p));
+            let qmp = qv.dot(&T::mat_vec_n(&ig.m_q, p));
             let mut c = Vector3::zeros();
             for a in 0..3 {
                 for b in 0..3 {
-                    c[b] += w[a] * qv.dot(&T::mat_vec(&ig.n[a][b], p));
+                    c[b] += w[a] * qv.dot(&T::mat_vec_n(&ig.n[a][b], p));
                 }
             }
             ang -= (v3(php.as_slice()) + w * qmp - c) * two;
             let wv = w.cross(v);
-            let el = -T::mat_vec(&ig.k_q, q) - T::tr_mat_vec(&ig.phi_bar, wv.as_slice())
+            let el = -T::mat_vec_n(&ig.k_q, q) - T::tr_mat_vec_n(&ig.phi_bar, wv.as_slice())
                 + ph.tr_mul(&DVector::from_column_slice(w.as_slice()))
                 - (ig.h_tilde(w) * &pv) * two
                 - ig.h_bar(w) * &qv;
@@ -163,7 +163,9 @@ impl Substructure {
         out.fixed_rows_mut::<3>(0).copy_from(&lin);
         out.fixed_rows_mut::<3>(3).copy_from(&ang);
     }
+}
 
+impl Substructure {
     /// Kinetic energy `1/2 nu^T Mass(q) nu` (J) and strain energy `1/2 q^T K q` (J).
     pub fn energies(&self, inr: &Inertia, nu: &DVector<f64>, q: &[f64]) -> (f64, f64) {
         let n = 6 + self.ig.n_q;
