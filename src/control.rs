@@ -4,7 +4,7 @@
 //! off, with direct velocity feedback (eq. 87), with the LQR alone, with the LQR and its
 //! disturbance feedforward and with that LQR on the estimate of the Kalman-Bucy observer, which
 //! the solution integrates with the plant (`lqr_ff_output`, `nonlinear_lqr_ff_output`;
-//! `flexmb_runtime::observer::OutputFeedback`), every controlled run at the model's
+//! `flexmb_runtime::control::observer::OutputFeedback`), every controlled run at the model's
 //! `[control] force_limit`; prints
 //! the elastic energy at the end of the maneuver (the last torque switch) and at the end, the
 //! mean and largest strain energy after the maneuver (the frame-independent measure, see
@@ -15,12 +15,12 @@
 use crate::plots::{line_chart, Series};
 use crate::PathArg;
 use anyhow::{anyhow, bail, Context, Result};
+use flexmb_runtime::control::lqr;
+use flexmb_runtime::control::observer::{self, ObserverWeights};
 use flexmb_runtime::control::{ActuatorLaw, Feedback};
 use flexmb_runtime::integrate::{integrate, output_grid, Settings};
-use flexmb_runtime::lqr;
 use flexmb_runtime::model::{ControlLaw, Model, ObserverSettings};
 use flexmb_runtime::nonlinear::Nonlinear;
-use flexmb_runtime::observer::{self, ObserverWeights};
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use nalgebra::DVector;
 use plotters::style::RGBColor;
@@ -279,7 +279,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
     };
     // The design (with feedforward, the model's setting), then the runs on its table of the
     // first-order system (78): the DVF gain sweep at the same force limit, and the output
-    // feedback (LQR on a Kalman-Bucy estimate, `flexmb_runtime::observer`).
+    // feedback (LQR on a Kalman-Bucy estimate, `flexmb_runtime::control::observer`).
     let design_model = with(ControlLaw::Lqr, true, true);
     let mut fo = flexmb_runtime::first_order::FirstOrder::new(
         &design_model,

@@ -13,7 +13,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::generated::{source_hash, SceneFactory};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
-use flexmb_runtime::maneuver::{self, Design, PmpCheck, MISS_TOL};
+use flexmb_runtime::maneuver::{self, ManeuverDesign, PmpCheck, MISS_TOL};
 use flexmb_runtime::model::file::RawModel;
 use flexmb_runtime::model::{Interpolation, Model, Profile};
 use flexmb_runtime::nonlinear::Nonlinear;
@@ -241,7 +241,7 @@ const PMP_H_TOL: f64 = 1e-5;
 
 /// The verdict and the figures of a Pontryagin check; `label` starts the verdict line
 /// (`Pontryagin check` for the designed profile).
-fn pmp_lines(p: &PmpCheck, d: &Design, names: &[String], label: &str) -> String {
+fn pmp_lines(p: &PmpCheck, d: &ManeuverDesign, names: &[String], label: &str) -> String {
     let mut s = String::new();
     let t_f = p.t.last().copied().unwrap_or(d.t_final);
     let passed = p.holds(PMP_SWITCH_TOL * t_f, PMP_H_TOL);
@@ -614,7 +614,7 @@ fn singular_section(
     args: &DesignArgs,
     text: &str,
     shooter: &mut maneuver::Shooter,
-    d: &Design,
+    d: &ManeuverDesign,
     pmp: &PmpCheck,
     summary: &mut String,
 ) -> Result<()> {

@@ -956,7 +956,7 @@ pub fn nonlinear_state(nl: &Nonlinear, bodies: &[BodySnapshot]) -> DVector<f64> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use flexmb_runtime::solution::Observe;
+    use flexmb_runtime::solution::Snapshots;
 
     /// The snapshot-to-state map used for the energy of non-nonlinear solutions gives back the
     /// nonlinear state itself (so both measure energy the same way).

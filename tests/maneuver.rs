@@ -122,7 +122,7 @@ fn a_target_at_the_initial_state_is_refused() {
 /// scratch in CasADi, IPOPT on the switch times with CVODES arcs) from flexmb's switch times
 /// rounded to 0.01 s. Skipped, with the reason, without a Python that imports casadi (the
 /// build installs the pinned one into `target/flexmb-python`).
-fn casadi_agrees(d: &Design) {
+fn casadi_agrees(d: &ManeuverDesign) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf();
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(std::path::PathBuf::from)

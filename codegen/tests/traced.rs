@@ -275,3 +275,62 @@ fn with_random_numbers(text: &str, rng: &mut Rng, move_hinge: bool) -> Model {
     }
     Model::from_str(&edited, "edited.toml").unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// The structural zeros of the traced nonlinear mass matrix `sum T^T Mass T` (lower triangle,
+/// every velocity) of `text`, the numbers constants (`constants`) or inputs.
+fn mass_zeros(text: &str, constants: bool) -> Vec<(usize, usize)> {
+    use flexmb_codegen::trace::{Sym, Trace};
+    use flexmb_runtime::nonlinear::Nonlinear;
+    use flexmb_runtime::scalar::Scalar;
+    let model = Model::from_str(text, "mass_zeros.toml").unwrap();
+    let nl = Nonlinear::new(&model);
+    let (nx, np) = (nl.layout.dim(), nl.layout.n_pos());
+    let _trace = Trace::begin();
+    let mut k = 0;
+    let sym: Nonlinear<Sym> = nl.map_numbers(|v| {
+        if constants || v == 0.0 {
+            Sym::c(v)
+        } else {
+            k += 1;
+            Sym::input(traced::SLOT_PARAMS, k - 1)
+        }
+    });
+    let inputs =
+        |slot: usize, n: usize| -> Vec<Sym> { (0..n).map(|i| Sym::input(slot, i)).collect() };
+    let mut kin = vec![Sym::c(0.0); np];
+    let (a, _) = sym
+        .system_at_loads(
+            &inputs(0, nx),
+            &inputs(1, nl.torquers.len()),
+            &inputs(2, nl.actuators.len()),
+            &mut kin,
+        )
+        .unwrap();
+    (0..np)
+        .flat_map(|i| (0..=i).map(move |j| (i, j)))
+        .filter(|&ij| a[ij].value() == Some(0.0))
+        .collect()
+}
+
+/// What the numbers as inputs give up, and why it must: three_beam's beam2 and beam3 are equal,
+/// so with the numbers constants four entries of the mass matrix cancel to exact zeros; with the
+/// numbers as inputs they stay (the code serves models whose beams differ), and a model with
+/// beam3 4 % denser has, numbers constants, exactly the zeros the inputs' trace has.
+#[test]
+fn equal_numbers_cancel_only_as_constants() {
+    let text = shipped("three_beam");
+    let (constants, inputs) = (mass_zeros(&text, true), mass_zeros(&text, false));
+    let lost: Vec<_> = constants.iter().filter(|z| !inputs.contains(z)).collect();
+    assert!(inputs.iter().all(|z| constants.contains(z)));
+    assert_eq!(lost.len(), 4, "{lost:?}");
+    let i = text.rfind("density = 2700.0").unwrap();
+    let mut unequal = text.clone();
+    unequal.replace_range(i..i + "density = 2700.0".len(), "density = 2800.0");
+    assert_eq!(mass_zeros(&unequal, true), inputs);
+    println!(
+        "three_beam mass matrix: {} structural zeros with the numbers constants, {} with them \
+         inputs; lost: {lost:?}",
+        constants.len(),
+        inputs.len()
+    );
+}

@@ -10,10 +10,11 @@
 //!   check and a smoothed profile of the same duration;
 //! - [`dynamics`]: the [`dynamics::Dynamics`] trait every path implements;
 //! - [`nonlinear`]: the full nonlinear model, eqs. (18)-(28) with free hinges, the reference;
-//! - [`control`]: the actuators' control laws (trait `ActuatorLaw`): direct velocity feedback, eq. (87), and LQR
-//!   (the trait and the feedback defined in [`law`]);
-//! - [`lqr`]: the time-varying LQR design on the first-order system (78) with disturbance feedforward;
-//! - [`integrate`]: RK4 and Dormand-Prince 5(4);
+//! - [`control`]: the actuators' control laws (trait `ActuatorLaw`, defined with the direct
+//!   velocity feedback of eq. (87) in [`law`]): [`control::lqr`], the time-varying LQR on the
+//!   first-order system (78) with disturbance feedforward, its design and its tabulated law, and
+//!   [`control::observer`], a Kalman-Bucy observer and the LQR on its estimate (output feedback);
+//! - [`integrate`]: the integrators (RK4, Dormand-Prince 5(4) and 8(5,3), TR-BDF2, ESDIRK4, ETDRK4);
 //! - [`generated`]: what the build-time generated scenes use (fixed-size Cholesky, their `Dynamics`);
 //! - [`limits`]: refusals, bounds, defaults and tolerances every layer reads;
 //! - [`output`]: what a solution reports of a state ([`output::BodySnapshot`], the `states.csv`
@@ -21,7 +22,6 @@
 //! - [`law`]: the trait of the actuators' laws and the direct velocity feedback every solution
 //!   applies by default;
 //! - [`first_order`]: the first-order (perturbation) equations, eqs. (35)-(79);
-//! - [`observer`]: a Kalman-Bucy observer and the LQR on its estimate (output feedback);
 //! - [`solution`]: a model's zero-order, perturbed or nonlinear solution, ready to integrate.
 //!
 //! The modules depend one way: each uses only modules of its own row listed before it or of the
@@ -34,7 +34,7 @@
 //! | the model and what is read of it | `model`, `output`, `law` |
 //! | the formulation | `shape`, `integrals`, `nonlinear`, `zero_order`, `first_order` |
 //! | integration | `integrate` |
-//! | control and maneuver design | `control`, `lqr`, `observer`, `maneuver` |
+//! | control and maneuver design | `control`, `maneuver` |
 //! | solutions | `solution` |
 //! | generated scenes | `generated` |
 
@@ -47,11 +47,9 @@ pub mod integrate;
 pub mod kinematics;
 pub mod law;
 pub mod limits;
-pub mod lqr;
 pub mod maneuver;
 pub mod model;
 pub mod nonlinear;
-pub mod observer;
 pub mod output;
 pub mod quadrature;
 pub mod scalar;

@@ -1,5 +1,5 @@
 //! What a solution reports for a state, in the same physical terms whatever the solution: a
-//! [`BodySnapshot`] of every body ([`Observe`]) and the bodies' far ends ([`tip_points`]). The
+//! [`BodySnapshot`] of every body ([`Snapshots`]) and the bodies' far ends ([`tip_points`]). The
 //! solutions of every order produce these; output, plots and comparisons read them.
 //!
 //! The `states.csv` layout is defined here once: a body's columns in order
@@ -95,7 +95,7 @@ pub fn snapshots_of_row(row: &[f64], n_q: &[usize]) -> Vec<BodySnapshot> {
 }
 
 /// Maps a state of a solution to the bodies' snapshots.
-pub trait Observe {
+pub trait Snapshots {
     fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot>;
 }
 

@@ -4,7 +4,7 @@
 
 use crate::dynamics::Dynamics;
 use crate::model::Model;
-pub use crate::output::{tip_points, BodySnapshot, Observe};
+pub use crate::output::{tip_points, BodySnapshot, Snapshots};
 use crate::zero_order::ZeroOrder;
 use nalgebra::{DVector, Vector3};
 
@@ -15,7 +15,7 @@ pub struct ZeroOrderObserver {
     pub tips: Vec<Vector3<f64>>,
 }
 
-impl Observe for ZeroOrderObserver {
+impl Snapshots for ZeroOrderObserver {
     fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot> {
         self.sys
             .body_states(x)
@@ -61,7 +61,7 @@ impl std::fmt::Display for SolutionKind {
 pub struct Solution {
     pub kind: SolutionKind,
     pub dynamics: Box<dyn Dynamics>,
-    pub observer: Box<dyn Observe>,
+    pub observer: Box<dyn Snapshots>,
     pub x0: DVector<f64>,
     /// Whether the out-of-plane coordinates are held at zero (see [`Model::is_planar`]).
     pub planar: bool,
@@ -105,7 +105,7 @@ impl Solution {
     }
 
     /// The solution of `kind`; with `[control] law = "lqr"` (and the control on) the LQR is
-    /// designed first (`crate::lqr`), which fails with the time and the reason.
+    /// designed first (`crate::control::lqr`), which fails with the time and the reason.
     pub fn try_new(
         model: &Model,
         kind: SolutionKind,
@@ -203,7 +203,7 @@ impl Solution {
 /// [`Solution::prepared`]), shared by the generic and the generated paths: the direct velocity
 /// feedback of eq. (87) ([`Feedback`], inactive when the control is off or the law is none);
 /// with `[control] law = "lqr"` and the control on, the time-varying LQR designed on the
-/// first-order form `form` (`crate::lqr::design`; on the first-order state for the perturbed
+/// first-order form `form` (`crate::control::lqr::design`; on the first-order state for the perturbed
 /// solution, on the nonlinear state for the nonlinear one), returned with the [`FirstOrder`] it
 /// was designed on. The zero-order solution has no actuators: its law is the inactive feedback.
 /// A design is made once per process and model (`designs`): the next solution of the same model
@@ -284,7 +284,7 @@ fn design_law(
     form: crate::model::FirstOrderForm,
 ) -> Result<LawAndForm, crate::dynamics::DynamicsError> {
     let mut fo = crate::first_order::FirstOrder::new(model, form);
-    let design = crate::lqr::design(&mut fo, model)?;
+    let design = crate::control::lqr::design(&mut fo, model)?;
     if let Some(obs) = model.lqr.as_ref().and_then(|l| l.observer.as_ref()) {
         let law = output_feedback(model, kind, &mut fo, &design, obs)?;
         return Ok((law, Some(fo)));
@@ -297,17 +297,17 @@ fn design_law(
 }
 
 /// `[control.observer]`: the LQR of `design` on a Kalman-Bucy estimate
-/// (`crate::observer::OutputFeedback`), for the perturbed or the nonlinear solution. The initial
+/// (`crate::control::observer::OutputFeedback`), for the perturbed or the nonlinear solution. The initial
 /// estimate is the model's initial first-order state (its initial elastic coordinates and
 /// rates) with `initial_error` added to every elastic coordinate.
 pub fn output_feedback(
     model: &Model,
     kind: SolutionKind,
     fo: &mut crate::first_order::FirstOrder,
-    design: &crate::lqr::Design,
+    design: &crate::control::lqr::Design,
     obs: &crate::model::ObserverSettings,
 ) -> Result<std::sync::Arc<dyn crate::law::ActuatorLaw>, crate::dynamics::DynamicsError> {
-    let w = crate::observer::ObserverWeights::from_settings(obs);
+    let w = crate::control::observer::ObserverWeights::from_settings(obs);
     let n_x = design.law.n_x;
     let z = fo.initial_state(model);
     let mut x_hat0 = z.rows(z.len() - n_x, n_x).into_owned();

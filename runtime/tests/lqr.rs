@@ -2,10 +2,10 @@
 //! mode, the algebraic Riccati residual after the maneuver, the frozen-coefficient closed loop
 //! of the three-beam example, the control-law trait's saturation and interpolation.
 
+use flexmb_runtime::control::lqr;
 use flexmb_runtime::control::{ActuatorLaw, Feedback, Lqr, Measured};
 use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
 use flexmb_runtime::first_order::synthesis::FirstOrder;
-use flexmb_runtime::lqr;
 use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
 use std::path::Path;
 
@@ -258,7 +258,7 @@ fn energy_weights_are_the_beam_energies_and_give_the_closed_form() {
 
 #[test]
 fn kalman_bucy_estimate_converges_and_output_feedback_is_stable() {
-    use flexmb_runtime::observer::{outputs, split_unmoved, ObserverWeights};
+    use flexmb_runtime::control::observer::{outputs, split_unmoved, ObserverWeights};
     // The model's sensors: the six collocated velocity sensors, the root attitude and the two
     // joint angles. From an estimate 1 cm off in every elastic coordinate.
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/control/three_beam_lqr.toml");

@@ -8,14 +8,14 @@
 //! the strain energy against full-state LQR + feedforward and the best direct velocity feedback
 //! on the same table (which reproduces the perturbed solution to 1e-5, README).
 
+use flexmb_runtime::control::lqr::{self, Design};
+use flexmb_runtime::control::observer::{outputs, ObserverWeights, OutputFeedback};
 use flexmb_runtime::control::{ActuatorLaw, Feedback, Measured};
 use flexmb_runtime::dynamics::{Dynamics, DynamicsError};
 use flexmb_runtime::first_order::synthesis::FirstOrder;
 use flexmb_runtime::integrate::{integrate, output_grid, Settings};
-use flexmb_runtime::lqr::{self, Design};
 use flexmb_runtime::model::{ControlLaw, Model, ObserverSettings};
 use flexmb_runtime::nonlinear::Nonlinear;
-use flexmb_runtime::observer::{outputs, ObserverWeights, OutputFeedback};
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use nalgebra::{DMatrix, DVector};
 use std::path::Path;

@@ -38,7 +38,7 @@ use crate::law::{ActuatorLaw, Measured};
 pub use crate::model::FirstOrderForm;
 use crate::model::Model;
 use crate::nonlinear::{Layout, Nonlinear};
-use crate::output::{BodySnapshot, Observe};
+use crate::output::{BodySnapshot, Snapshots};
 use crate::scalar::{eps, lift3, lift33, seeded, v3, Dual, Scalar, DUAL_WIDTH};
 use crate::zero_order::ZeroOrder;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -1055,7 +1055,7 @@ impl FirstOrder {
     }
 }
 
-impl Observe for FirstOrder {
+impl Snapshots for FirstOrder {
     fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot> {
         self.totals(x)
     }

@@ -2,7 +2,7 @@
 //! control, segments between breakpoints (a step never straddles an input switch), dense output
 //! on the output grid, statistics and the stop conditions.
 
-use super::{check_finite, IntegrateError, Observer, Settings, Stats};
+use super::{check_finite, IntegrateError, OnOutput, Settings, Stats};
 use crate::dynamics::Dynamics;
 
 /// One embedded pair with a continuous extension, as the driver uses it.
@@ -318,7 +318,7 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
     t_out: &[f64],
     stops: &[f64],
     settings: &Settings,
-    observer: &mut Observer<'_>,
+    observer: &mut OnOutput<'_>,
 ) -> Result<Stats, IntegrateError> {
     let n = x0.len();
     let mut m = P::new(n, settings);
@@ -437,7 +437,7 @@ pub(super) fn run<P: Pair, D: Dynamics + ?Sized>(
                         } else {
                             m.dense((t_out[next_out] - t) / h, &x, &mut out);
                         }
-                        observer(t_out[next_out], &out).map_err(IntegrateError::Observer)?;
+                        observer(t_out[next_out], &out).map_err(IntegrateError::OnOutput)?;
                         next_out += 1;
                     }
                 }

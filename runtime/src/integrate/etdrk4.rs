@@ -37,7 +37,7 @@
 //! exponential", Appl. Numer. Math. 59), `phi_k(2z) = 2^-k [phi_0(z) phi_k(z) + sum_{j=1..k}
 //! phi_j(z) / (k-j)!]`.
 
-use super::{fixed, IntegrateError, Observer, Settings, Stats};
+use super::{fixed, IntegrateError, OnOutput, Settings, Stats};
 use crate::dynamics::Dynamics;
 use nalgebra::DMatrix;
 
@@ -285,7 +285,7 @@ pub(super) fn run<D: Dynamics + ?Sized>(
     t_out: &[f64],
     stops: &[f64],
     settings: &Settings,
-    observer: &mut Observer<'_>,
+    observer: &mut OnOutput<'_>,
 ) -> Result<Stats, IntegrateError> {
     let n = x0.len();
     let mut setup = Stats::default();

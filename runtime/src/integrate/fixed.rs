@@ -2,7 +2,7 @@
 //! they end exactly on every output time and breakpoint (equal steps in each interval), with the
 //! step count cap and the finiteness check after every step.
 
-use super::{check_finite, IntegrateError, IntegratorKind, Observer, Settings, Stats};
+use super::{check_finite, IntegrateError, IntegratorKind, OnOutput, Settings, Stats};
 use crate::dynamics::Dynamics;
 
 /// Runs `step(sys, t, h, x)`, which advances `x` from `t` to `t + h` with `rhs_per_step`
@@ -15,7 +15,7 @@ pub(super) fn run<D: Dynamics + ?Sized>(
     t_out: &[f64],
     stops: &[f64],
     settings: &Settings,
-    observer: &mut Observer<'_>,
+    observer: &mut OnOutput<'_>,
     rhs_per_step: usize,
     mut step: impl FnMut(&mut D, f64, f64, &mut [f64]) -> Result<(), IntegrateError>,
 ) -> Result<Stats, IntegrateError> {
@@ -51,7 +51,7 @@ pub(super) fn run<D: Dynamics + ?Sized>(
             }
             t = target;
             while next_out < t_out.len() && t_out[next_out] <= t {
-                observer(t_out[next_out], &x).map_err(IntegrateError::Observer)?;
+                observer(t_out[next_out], &x).map_err(IntegrateError::OnOutput)?;
                 next_out += 1;
             }
         }

@@ -139,7 +139,7 @@ pub enum IntegrateError {
     /// More than `max_steps` steps.
     TooManySteps { t: f64, steps: usize },
     /// The output callback asked to stop.
-    Observer(String),
+    OnOutput(String),
     /// Bad settings (non-positive step or tolerance, a bad output grid).
     Settings(String),
 }
@@ -195,7 +195,7 @@ impl fmt::Display for IntegrateError {
             IntegrateError::TooManySteps { t, steps } => {
                 write!(f, "at t = {} s: gave up after {steps} steps", Seconds(*t))
             }
-            IntegrateError::Observer(m) => write!(f, "{m}"),
+            IntegrateError::OnOutput(m) => write!(f, "{m}"),
             IntegrateError::Settings(m) => write!(f, "integrator settings: {m}"),
         }
     }
@@ -210,7 +210,7 @@ impl From<DynamicsError> for IntegrateError {
 }
 
 /// Callback at every output time with the state there.
-pub type Observer<'a> = dyn FnMut(f64, &[f64]) -> Result<(), String> + 'a;
+pub type OnOutput<'a> = dyn FnMut(f64, &[f64]) -> Result<(), String> + 'a;
 
 /// Integrates `sys` from `t_out[0]` with state `x0`, calling `observer(t, x)` at every time of
 /// the increasing grid `t_out` (the first included). Steps end at every breakpoint of `sys`.
@@ -219,7 +219,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
     x0: &[f64],
     t_out: &[f64],
     settings: &Settings,
-    observer: &mut Observer<'_>,
+    observer: &mut OnOutput<'_>,
 ) -> Result<Stats, IntegrateError> {
     if t_out.is_empty() {
         return Err(IntegrateError::Settings("the output grid is empty".into()));
@@ -281,7 +281,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
         _ => {}
     }
     check_finite(sys, t_out[0], x0)?;
-    observer(t_out[0], x0).map_err(IntegrateError::Observer)?;
+    observer(t_out[0], x0).map_err(IntegrateError::OnOutput)?;
     let angles = sys.attitude_angles();
     if angles.is_empty() {
         return run_method(sys, x0, t_out, settings, observer);
@@ -321,7 +321,7 @@ pub fn integrate<D: Dynamics + ?Sized>(
         run_method(sys, x0, t_out, settings, &mut checked)
     };
     match (result, crossed) {
-        (Err(IntegrateError::Observer(_)), Some(e)) => Err(IntegrateError::Dynamics(e)),
+        (Err(IntegrateError::OnOutput(_)), Some(e)) => Err(IntegrateError::Dynamics(e)),
         (result, _) => result,
     }
 }
@@ -333,7 +333,7 @@ fn run_method<D: Dynamics + ?Sized>(
     x0: &[f64],
     t_out: &[f64],
     settings: &Settings,
-    observer: &mut Observer<'_>,
+    observer: &mut OnOutput<'_>,
 ) -> Result<Stats, IntegrateError> {
     let (t0, t_end) = (t_out[0], t_out[t_out.len() - 1]);
     // Segment ends: the breakpoints strictly inside the run, then the end.

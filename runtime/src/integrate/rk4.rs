@@ -3,7 +3,7 @@
 //! The step is flexmb-core's [`rk4_step_with`] (the one the fixed-size `rk4_step` of the
 //! generated and embedded path wraps) on work vectors allocated once per run.
 
-use super::{fixed, IntegrateError, Observer, Settings, Stats};
+use super::{fixed, IntegrateError, OnOutput, Settings, Stats};
 use crate::dynamics::Dynamics;
 use flexmb_core::fixed_step::rk4_step_with;
 
@@ -13,7 +13,7 @@ pub(super) fn run<D: Dynamics + ?Sized>(
     t_out: &[f64],
     stops: &[f64],
     settings: &Settings,
-    observer: &mut Observer<'_>,
+    observer: &mut OnOutput<'_>,
 ) -> Result<Stats, IntegrateError> {
     let n = x0.len();
     let [mut k1, mut k2, mut k3, mut k4, mut tmp]: [Vec<f64>; 5] =

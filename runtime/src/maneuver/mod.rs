@@ -68,7 +68,7 @@ pub struct Attempt {
 
 /// A designed minimum-time maneuver.
 #[derive(Debug, Clone)]
-pub struct Design {
+pub struct ManeuverDesign {
     /// Signed amplitude (the sign of the first piece times the limit).
     pub amplitude: f64,
     pub switches: Vec<f64>,
@@ -79,7 +79,7 @@ pub struct Design {
     pub attempts: Vec<Attempt>,
 }
 
-impl Design {
+impl ManeuverDesign {
     pub fn profile(&self) -> Profile {
         Profile::Switched {
             amplitude: self.amplitude,
@@ -212,13 +212,16 @@ fn collapsed(shooter: &mut Shooter, a: &Attempt) -> Result<Attempt, String> {
 }
 
 /// Designs the minimum-time bang-bang maneuver of `model`'s `[maneuver]`.
-pub fn design(model: &Model) -> Result<(Design, Shooter), String> {
+pub fn design(model: &Model) -> Result<(ManeuverDesign, Shooter), String> {
     design_with(model, Shooter::new(model)?)
 }
 
 /// [`design`] with the given shooting map of `model` (for example on its generated zero-order
 /// scene, [`Shooter::with_run`]).
-pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shooter), String> {
+pub fn design_with(
+    model: &Model,
+    mut shooter: Shooter,
+) -> Result<(ManeuverDesign, Shooter), String> {
     let m = model
         .maneuver
         .as_ref()
@@ -281,7 +284,7 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
         ));
     };
     let max_torque = shooter.max_torque;
-    let of = |c: &Attempt, attempts: Vec<Attempt>| Design {
+    let of = |c: &Attempt, attempts: Vec<Attempt>| ManeuverDesign {
         amplitude: c.sign * max_torque,
         switches: switch_times(&c.lengths),
         t_final: c.t_final,
@@ -321,7 +324,7 @@ pub fn design_with(model: &Model, mut shooter: Shooter) -> Result<(Design, Shoot
     }
     let d = of(&c, attempts);
     let miss = shooter.miss(&d.profile(), d.t_final)?.amax();
-    Ok((Design { miss, ..d }, shooter))
+    Ok((ManeuverDesign { miss, ..d }, shooter))
 }
 
 /// The piece lengths of `c` with a pulse of the other sign (1 % of `T`, at most a third of its

@@ -5,7 +5,7 @@
 
 use super::shooting::{Profiled, Shooter};
 use super::singular_arc::{arc_check, ArcCheck, SingularDesign};
-use super::Design;
+use super::ManeuverDesign;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::integrate::{integrate, IntegratorKind, Settings};
 use crate::model::{Interpolation, Profile};
@@ -145,7 +145,11 @@ impl PmpCheck {
 }
 
 /// Integrates the costates along `design` and checks Pontryagin's conditions on `n_grid` points.
-pub fn pmp_check(shooter: &Shooter, design: &Design, n_grid: usize) -> Result<PmpCheck, String> {
+pub fn pmp_check(
+    shooter: &Shooter,
+    design: &ManeuverDesign,
+    n_grid: usize,
+) -> Result<PmpCheck, String> {
     check_profile(
         shooter,
         &design.profile(),

@@ -7,7 +7,7 @@ use super::levenberg_marquardt::levenberg_marquardt;
 use super::pontryagin::{pmp_check_singular, PmpCheck};
 use super::reduced_gradient::shortest_reaching;
 use super::shooting::{clamped, switch_times, Profiled, Shooter};
-use super::Design;
+use super::ManeuverDesign;
 use crate::dynamics::DynamicsError;
 use crate::model::{Interpolation, Profile};
 use nalgebra::DVector;
@@ -156,7 +156,7 @@ impl SingularDesign {
 /// descent cannot reach the target.
 pub fn design_singular(
     shooter: &mut Shooter,
-    bang: &Design,
+    bang: &ManeuverDesign,
     pmp: &PmpCheck,
     cells: &[usize],
 ) -> Result<Vec<SingularDesign>, String> {

@@ -3,7 +3,7 @@
 
 use super::levenberg_marquardt::levenberg_marquardt;
 use super::shooting::{Shooter, MISS_TOL};
-use super::Design;
+use super::ManeuverDesign;
 use crate::model::Profile;
 
 /// A smoothed maneuver of the same duration.
@@ -22,7 +22,7 @@ pub struct Smooth {
 /// target.
 pub fn smooth(
     shooter: &mut Shooter,
-    design: &Design,
+    design: &ManeuverDesign,
     ramp_fraction: f64,
 ) -> Result<Smooth, String> {
     let t_f = design.t_final;

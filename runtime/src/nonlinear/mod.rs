@@ -21,7 +21,7 @@ use crate::integrals::Integrals;
 use crate::kinematics::{direction_cosines, skew, theta_dot};
 use crate::law::{ActuatorLaw, Feedback, Measured};
 use crate::model::{BodyKind, Model, Profile, SpinProfile};
-use crate::output::{BodySnapshot, Observe};
+use crate::output::{BodySnapshot, Snapshots};
 use crate::scalar::{eps, lift3n, seeded, v3, Dual, Lift, Scalar, DUAL_WIDTH};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
 use std::sync::Arc;
@@ -790,7 +790,7 @@ impl<N: Scalar> Nonlinear<N> {
     }
 }
 
-impl Observe for Nonlinear {
+impl Snapshots for Nonlinear {
     fn snapshot(&self, x: &[f64]) -> Vec<BodySnapshot> {
         self.body_states(x)
     }

@@ -1,5 +1,5 @@
 //! Output feedback for the first-order system (78): a Kalman-Bucy observer of what the model's
-//! sensors measure, and the LQR of `crate::lqr` run on its estimate.
+//! sensors measure, and the LQR of `crate::control::lqr` run on its estimate.
 //!
 //! Sensors ([`outputs`]): the collocated velocity sensors of (87) at the actuators
 //! (`d_i^T Phi_i p`), the root's attitude perturbation `beta_11` and, for every hinge, the
@@ -25,13 +25,13 @@
 //! estimation error and the frozen eigenvalues are therefore judged on the rest of the state
 //! (`U_11` rows and columns removed: exact, as the system is block triangular).
 
+use crate::control::lqr::{
+    bracket, interpolate, lerp_into, sample, sorted, symmetrized_into, unique, Design,
+};
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
 use crate::law::{ActuatorLaw, Measured};
 pub use crate::limits::ObserverWeights;
-use crate::lqr::{
-    bracket, interpolate, lerp_into, sample, sorted, symmetrized_into, unique, Design,
-};
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// The measured outputs `y = C x1` of `fo`'s form and the noise variance of each row.
@@ -500,7 +500,7 @@ pub fn report(
 }
 
 /// Output feedback as a law with a state ([`ActuatorLaw::state_dim`]): the LQR of
-/// `crate::lqr` on the estimate `x^` of the Kalman-Bucy observer above, run inside a solution
+/// `crate::control::lqr` on the estimate `x^` of the Kalman-Bucy observer above, run inside a solution
 /// (the perturbed or the nonlinear one), whose state is then `[plant state; x^]`:
 ///
 /// ```text
@@ -692,7 +692,7 @@ impl ActuatorLaw for OutputFeedback {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lqr::tests::noise;
+    use crate::control::lqr::tests::noise;
 
     /// `Dual::rhs` (in place, one `n^3` product) against the dual Riccati equation
     /// `S' = A S + S A^T - S C^T V^-1 C S + W` (`W` on the rates) with every product formed,

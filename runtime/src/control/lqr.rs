@@ -32,12 +32,13 @@
 //! The matrices `A, B, d` are tabulated on a grid of `[control.lqr] step` and interpolated
 //! linearly in time; the backward integration is the runtime's DOP853 on the matrix state.
 //! A torque switch is in the table twice, the value before it and the value after
-//! ([`table_times`]), so the interpolated table jumps there as the torque does.
+//! ([`table_times`]), so the interpolated table jumps there as the torque does. [`Lqr`], at the
+//! end of this file, is the law the design tabulates, as the solutions run it.
 
-use crate::control::Lqr;
 use crate::dynamics::{Dynamics, DynamicsError};
 use crate::first_order::synthesis::{FirstOrder, OpenLoop};
 use crate::integrate::{integrate, output_grid, IntegratorKind, Settings};
+use crate::law::{saturate, unsaturated, ActuatorLaw, Measured};
 pub use crate::limits::{gains_refused, MAX_GAINS};
 use crate::model::{LqrWeighting, LqrWeights, Model};
 use nalgebra::{Complex, DMatrix, DVector};
@@ -734,6 +735,123 @@ pub fn elastic_energy(
         e += 0.5 * p.dot(&(&sub.ig.m_q * &p)) + 0.5 * q.dot(&(&sub.ig.k_q * &q));
     }
     e
+}
+
+/// A time-varying state feedback with feedforward, `u = sat(u_ff(t) - K(t) (x - x_ref(t)))`,
+/// tabulated at `times` and interpolated linearly. `K` is stored row-major per instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lqr {
+    pub times: Vec<f64>,
+    pub n_x: usize,
+    pub n_u: usize,
+    /// `K(t_k)`, `n_u x n_x` row-major, one after the other.
+    pub gains: Vec<f64>,
+    /// `u_ff(t_k)`, `n_u` each.
+    pub feedforward: Vec<f64>,
+    /// `x_ref(t_k)`, `n_x` each, or empty (reference zero: the first-order state).
+    pub reference: Vec<f64>,
+    pub limit: Option<f64>,
+    pub enabled: bool,
+}
+
+impl Lqr {
+    /// Interval index and weight of `t` (clamped to the table).
+    fn locate(&self, t: f64) -> (usize, f64) {
+        let n = self.times.len();
+        if n < 2 || t <= self.times[0] {
+            return (0, 0.0);
+        }
+        if t >= self.times[n - 1] {
+            return (n - 2, 1.0);
+        }
+        let k = self
+            .times
+            .partition_point(|&s| s <= t)
+            .saturating_sub(1)
+            .min(n - 2);
+        let w = (t - self.times[k]) / (self.times[k + 1] - self.times[k]);
+        (k, w)
+    }
+
+    /// The gain `K(t)` entry `(i, j)`, interpolated.
+    pub fn gain(&self, t: f64, i: usize, j: usize) -> f64 {
+        let (k, w) = self.locate(t);
+        let at = |k: usize| self.gains[(k * self.n_u + i) * self.n_x + j];
+        (1.0 - w) * at(k) + w * at((k + 1).min(self.times.len() - 1))
+    }
+}
+
+impl Lqr {
+    /// The forces before saturation; `false` (and zeros) when the law does not apply.
+    fn unsaturated_forces(&self, m: &Measured, out: &mut [f64]) -> bool {
+        if !self.enabled || self.times.is_empty() || m.state.len() != self.n_x {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            return false;
+        }
+        let (k, w) = self.locate(m.t);
+        let k1 = (k + 1).min(self.times.len() - 1);
+        let (nx, nu) = (self.n_x, self.n_u);
+        for (i, o) in out.iter_mut().enumerate().take(nu) {
+            let mut u =
+                (1.0 - w) * self.feedforward[k * nu + i] + w * self.feedforward[k1 * nu + i];
+            let g0 = &self.gains[(k * nu + i) * nx..(k * nu + i + 1) * nx];
+            let g1 = &self.gains[(k1 * nu + i) * nx..(k1 * nu + i + 1) * nx];
+            for j in 0..nx {
+                let mut x = m.state[j];
+                if !self.reference.is_empty() {
+                    x -= (1.0 - w) * self.reference[k * nx + j] + w * self.reference[k1 * nx + j];
+                }
+                u -= ((1.0 - w) * g0[j] + w * g1[j]) * x;
+            }
+            *o = u;
+        }
+        true
+    }
+}
+
+impl ActuatorLaw for Lqr {
+    fn forces(&self, m: &Measured, out: &mut [f64]) {
+        self.unsaturated_forces(m, out);
+        for o in out.iter_mut() {
+            *o = saturate(*o, self.limit);
+        }
+    }
+    fn active(&self) -> bool {
+        self.enabled
+    }
+    /// The table's nodes strictly between its first and last time: `K`, `u_ff` and `x_ref`
+    /// are linear in time between them (and jump at a torque switch, held twice), so the
+    /// right-hand side is smooth on each interval and kinked at the nodes.
+    fn breakpoints(&self) -> Vec<f64> {
+        if !self.enabled || self.times.len() < 3 {
+            return Vec::new();
+        }
+        let (first, last) = (self.times[0], self.times[self.times.len() - 1]);
+        let mut v: Vec<f64> = self
+            .times
+            .iter()
+            .copied()
+            .filter(|&t| t > first && t < last)
+            .collect();
+        v.dedup();
+        v
+    }
+    /// `du/dx = -K(t)` where the force is inside its limit; the law reads the time and the
+    /// state only (the tabulated feedforward and reference depend on time).
+    fn sensitivities(&self, m: &Measured, _du_dy: &mut [f64], du_dstate: &mut [f64]) -> bool {
+        let mut u = vec![0.0; self.n_u];
+        if !self.unsaturated_forces(m, &mut u) {
+            return true;
+        }
+        for (i, &ui) in u.iter().enumerate() {
+            if unsaturated(ui, self.limit) {
+                for j in 0..self.n_x {
+                    du_dstate[i * self.n_x + j] = -self.gain(m.t, i, j);
+                }
+            }
+        }
+        true
+    }
 }
 
 #[cfg(test)]
