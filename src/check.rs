@@ -1,7 +1,7 @@
 //! `flexmb check`: validates a model file, prints what it describes and which solutions run on
 //! generated code, and refuses a file whose every run stops at its first right-hand side.
 
-use crate::simulate::counted;
+use crate::summary::counted;
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::model::{BodyKind, FirstOrderForm, Model};

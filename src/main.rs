@@ -14,14 +14,17 @@
 
 mod bench;
 mod check;
+mod compare;
 mod control;
 mod csv;
 mod design;
 mod plots;
+mod progress;
 mod report;
 mod report_perturbation;
 mod run;
 mod simulate;
+mod summary;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;

@@ -6,14 +6,17 @@
 //! `perturbation_vs_torque_time.png`/`.svg` (wall time).
 //!
 //! The error measures are those `flexmb simulate --compare nonlinear` prints
-//! ([`crate::simulate::differences`]): per body the largest difference over the run of its angles,
+//! ([`crate::compare::differences`]): per body the largest difference over the run of its angles,
 //! tip position and elastic coordinates; each also relative to the nonlinear run's own range of
 //! it; a row has the largest over the bodies.
 
+use crate::compare::differences;
 use crate::plots::{line_chart, Series};
+use crate::progress::Progress;
 use crate::report::write_csv;
 use crate::run::Run;
-use crate::simulate::{differences, refine, run_one, Progress, SAMPLE_STEP};
+use crate::run::SAMPLE_STEP;
+use crate::simulate::{refine, run_one};
 use crate::{ReportArgs, ReportPath};
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};

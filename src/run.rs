@@ -2,7 +2,9 @@
 //! and what the pictures (`plots`) and the comparisons draw from.
 
 use flexmb_runtime::integrate::Stats;
+use flexmb_runtime::model::{ControlLaw, Model};
 use flexmb_runtime::output::BodySnapshot;
+use flexmb_runtime::solution::SolutionKind;
 use std::time::Duration;
 
 /// One output row: time and the state of every body.
@@ -46,4 +48,18 @@ impl Run {
             "uncontrolled"
         }
     }
+}
+
+/// Finest sampling step of the pictures and the summary of elastic solutions (s).
+// NOTE: the model's output step (0.02 s for the three-beam example) is coarser than the period of
+// the beams' higher modes (up to ~320 rad/s, 20 ms), so curves drawn from it alone alias. 2 ms
+// draws 10 points per period of a 50 Hz vibration; the refinement is capped at 20 000 samples.
+pub(crate) const SAMPLE_STEP: f64 = 2e-3;
+
+/// Whether `--control` is moot for solution `kind` of `model`: no law runs (the zero order, no
+/// actuators, law "none").
+pub(crate) fn control_moot(model: &Model, kind: SolutionKind) -> bool {
+    kind == SolutionKind::Zero
+        || model.actuators.is_empty()
+        || model.control.law == ControlLaw::None
 }

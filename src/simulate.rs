@@ -4,23 +4,23 @@
 //! Every solution is built through [`flexmb_runtime::solution::Solution`], so that the output,
 //! pictures and summary are written once for all of them.
 
+use crate::compare::difference_report;
 use crate::csv::{write_estimate_csv, write_states_csv};
-use crate::run::{Run, Sample};
+use crate::progress::Progress;
+use crate::run::{control_moot, Run, Sample, SAMPLE_STEP};
+use crate::summary::{counted, print_run};
 use crate::{
     CompareArg, ControlArg, FirstOrderArg, IntegratorArg, PathArg, SimulateArgs, Solution,
 };
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::first_order::{FirstOrder, Totals};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
-use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
+use flexmb_runtime::model::{ControlLaw, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::output::snapshots_of_row;
-use flexmb_runtime::solution::{self, BodySnapshot, Options, SolutionKind};
-use nalgebra::DVector;
+use flexmb_runtime::solution::{self, Options, SolutionKind};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
-use std::sync::Mutex;
 use std::time::Instant;
 
 fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
@@ -30,15 +30,6 @@ fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
         }
         _ => Ok(v),
     }
-}
-
-/// An elastic coordinate larger than this fraction of its beam's length draws the summary's
-/// warning that the small-deflection model no longer holds.
-const LARGE_DEFLECTION: f64 = 0.1;
-
-/// `n` and the word for it: `1 body`, `3 bodies`.
-pub(crate) fn counted(n: usize, one: &str, many: &str) -> String {
-    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 /// Refuses a command-line end time whose output grid would have more points than a run takes
@@ -75,73 +66,6 @@ fn solution_name(s: Solution) -> &'static str {
         Solution::Nonlinear => "nonlinear",
     }
 }
-
-/// Progress of the runs going on together, on stderr, once a second after the first second.
-pub(crate) struct Progress {
-    quiet: bool,
-    /// Whether stderr is a terminal: there one line, rewritten every second; into a file or pipe
-    /// (a CI log) a line every 10 s, not carriage returns. Asked once (a system call), not at
-    /// every sample the runs report.
-    terminal: bool,
-    t_end: f64,
-    labels: Vec<String>,
-    /// Time of the last report, current time of each run, whether anything was printed.
-    state: Mutex<(Instant, Vec<f64>, bool)>,
-}
-
-impl Progress {
-    pub(crate) fn new(quiet: bool, t_end: f64, labels: Vec<String>) -> Progress {
-        let n = labels.len();
-        Progress {
-            quiet,
-            terminal: std::io::IsTerminal::is_terminal(&std::io::stderr()),
-            t_end,
-            labels,
-            state: Mutex::new((Instant::now(), vec![0.0; n], false)),
-        }
-    }
-
-    fn report(&self, run: usize, t: f64) {
-        if self.quiet {
-            return;
-        }
-        let Ok(mut st) = self.state.lock() else {
-            return;
-        };
-        st.1[run] = t;
-        let terminal = self.terminal;
-        let every = if terminal { 1.0 } else { 10.0 };
-        if st.0.elapsed().as_secs_f64() > every {
-            st.0 = Instant::now();
-            st.2 = terminal;
-            let parts: Vec<String> =
-                st.1.iter()
-                    .zip(&self.labels)
-                    .map(|(t, l)| format!("{l}: t = {t:.3} s ({:.0}%)", 100.0 * t / self.t_end))
-                    .collect();
-            if terminal {
-                eprint!("\r  {} of {} s   ", parts.join(", "), self.t_end);
-            } else {
-                eprintln!("  {} of {} s", parts.join(", "), self.t_end);
-            }
-            let _ = std::io::stderr().flush();
-        }
-    }
-
-    pub(crate) fn finish(&self) {
-        if let Ok(st) = self.state.lock() {
-            if st.2 {
-                eprintln!();
-            }
-        }
-    }
-}
-
-/// Finest sampling step of the pictures and the summary of elastic solutions (s).
-// NOTE: the model's output step (0.02 s for the three-beam example) is coarser than the period of
-// the beams' higher modes (up to ~320 rad/s, 20 ms), so curves drawn from it alone alias. 2 ms
-// draws 10 points per period of a 50 Hz vibration; the refinement is capped at 20 000 samples.
-pub(crate) const SAMPLE_STEP: f64 = 2e-3;
 
 /// The output grid with points added between its points so that no step exceeds `step`; returns
 /// the refined grid and the indices of the original points in it (kept exactly).
@@ -539,7 +463,6 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     // The summary: on stdout (unless --quiet) and in summary.txt (always, so that a quiet run
     // still records which path stepped it and its statistics).
     {
-        use std::fmt::Write as _;
         let mut text = String::new();
         let elastic = kind != SolutionKind::Zero;
         let nl = elastic.then(|| Nonlinear::new(&model));
@@ -671,311 +594,10 @@ fn stale_outputs(dir: &Path, written: &[String]) -> Vec<String> {
     stale
 }
 
-/// How far a perturbed run is from the nonlinear reference, for one body: the largest
-/// difference over the run of its angles (rad, max-norm), its tip position (m, Euclidean) and its
-/// elastic coordinates (m, max-norm), and the reference's own range of each over the run (the
-/// largest `max - min` of a component) for relative measures.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct BodyDifference {
-    pub angle: f64,
-    pub tip: f64,
-    pub q: f64,
-    /// Largest |q| of the reference.
-    pub q_max: f64,
-    pub angle_range: f64,
-    pub tip_range: f64,
-    pub q_range: f64,
-}
-
-/// [`BodyDifference`] of every body, over the samples both runs have.
-pub fn differences(model: &Model, pert: &Run, nl: &Run) -> Vec<BodyDifference> {
-    (0..model.bodies.len())
-        .map(|i| {
-            let mut d = BodyDifference::default();
-            let n_q = nl.samples.first().map_or(0, |s| s.bodies[i].q.len());
-            let (mut lo, mut hi) = (
-                vec![f64::INFINITY; 6 + n_q],
-                vec![f64::NEG_INFINITY; 6 + n_q],
-            );
-            for (a, c) in pert.samples.iter().zip(&nl.samples) {
-                let (x, y) = (&a.bodies[i], &c.bodies[i]);
-                d.angle = d.angle.max((x.theta - y.theta).amax());
-                d.tip = d.tip.max((x.tip - y.tip).norm());
-                for (p, q) in x.q.iter().zip(&y.q) {
-                    d.q = d.q.max((p - q).abs());
-                    d.q_max = d.q_max.max(q.abs());
-                }
-                let vals = y.theta.iter().chain(y.tip.iter()).chain(y.q.iter());
-                for (k, v) in vals.enumerate() {
-                    lo[k] = lo[k].min(*v);
-                    hi[k] = hi[k].max(*v);
-                }
-            }
-            let range = |r: std::ops::Range<usize>| {
-                r.map(|k| hi[k] - lo[k])
-                    .filter(|v| v.is_finite())
-                    .fold(0.0, f64::max)
-            };
-            d.angle_range = range(0..3);
-            d.tip_range = range(3..6);
-            d.q_range = range(6..6 + n_q);
-            d
-        })
-        .collect()
-}
-
-/// The largest difference between a perturbed run and the nonlinear reference, per body.
-pub fn difference_report(model: &Model, pert: &Run, nl: &Run) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "perturbed vs nonlinear (largest difference over the run, {}):",
-        pert.label()
-    );
-    for (b, d) in model.bodies.iter().zip(differences(model, pert, nl)) {
-        let elastic = if d.q_max > 0.0 {
-            format!(", q {:.3e} m (largest |q| {:.3e} m)", d.q, d.q_max)
-        } else {
-            String::new()
-        };
-        let _ = writeln!(
-            s,
-            "  {:<12} angles {:.3e} deg, tip {:.3e} m{elastic}",
-            b.name,
-            d.angle.to_degrees(),
-            d.tip
-        );
-    }
-    s
-}
-
 /// Whether `--control` is moot for solution `kind` of `model`: no law runs (the zero order, no
-/// actuators, law "none").
-fn control_moot(model: &Model, kind: SolutionKind) -> bool {
-    kind == SolutionKind::Zero
-        || model.actuators.is_empty()
-        || model.control.law == ControlLaw::None
-}
-
-/// The summary of one run (see `flexmb simulate`).
-fn print_run(
-    s: &mut String,
-    model: &Model,
-    kind: SolutionKind,
-    nl: Option<&Nonlinear>,
-    r: &Run,
-    file: &str,
-    (rtol, atol, dt): (f64, f64, f64),
-) -> std::fmt::Result {
-    let last = r.samples.last().expect("the grid has at least one point");
-    if control_moot(model, kind) {
-        writeln!(s, "run ({file}):")?;
-    } else {
-        writeln!(
-            s,
-            "run control {} ({}, {file}):",
-            if r.control { "on" } else { "off" },
-            r.label()
-        )?;
-    }
-    writeln!(s, "  final angles at t = {} s (deg):", last.t)?;
-    for (b, st) in model.bodies.iter().zip(&last.bodies) {
-        let d = st.theta.map(f64::to_degrees);
-        writeln!(
-            s,
-            "    {:<12} theta = [{:>10.4}, {:>10.4}, {:>10.4}]",
-            b.name, d.x, d.y, d.z
-        )?;
-    }
-    if kind != SolutionKind::Zero {
-        let (mut parts, mut large) = (Vec::new(), Vec::new());
-        for (i, b) in model.bodies.iter().enumerate() {
-            // (|q|, coordinate, time) of the largest elastic coordinate over the run.
-            let mut best: Option<(f64, usize, f64)> = None;
-            for smp in &r.samples {
-                for (k, q) in smp.bodies[i].q.iter().enumerate() {
-                    if best.is_none_or(|(m, _, _)| q.abs() > m) {
-                        best = Some((q.abs(), k + 1, smp.t));
-                    }
-                }
-            }
-            if let Some((m, k, t)) = best {
-                parts.push(format!("{} {m:.4e} (q.{k}, t = {t:.2} s)", b.name));
-                if let BodyKind::Beam(beam) = &b.kind {
-                    if m > LARGE_DEFLECTION * beam.length {
-                        large.push(format!(
-                            "{}'s q.{k} reaches {m:.3e} m at t = {t:.2} s, {:.0} % of its {} m",
-                            b.name,
-                            100.0 * m / beam.length,
-                            beam.length
-                        ));
-                    }
-                }
-            }
-        }
-        if !parts.is_empty() {
-            writeln!(s, "  largest |q| (m): {}", parts.join("; "))?;
-        }
-        if !large.is_empty() {
-            writeln!(
-                s,
-                "  warning: {}: past {:.0} % of a beam's length the small-deflection model \
-                 (u = Phi q, eq. 12, no foreshortening) is far outside its validity, and these \
-                 results describe no real beam (the run stops only when a coordinate passes the \
-                 whole length); reduce the torques (--torque-scale) or stiffen the beams",
-                large.join("; "),
-                100.0 * LARGE_DEFLECTION
-            )?;
-        }
-        if let Some(nl) = nl {
-            let x = if kind == SolutionKind::Nonlinear {
-                DVector::from_column_slice(&r.x_end)
-            } else {
-                nonlinear_state(nl, &last.bodies)
-            };
-            let (t, u) = nl.energy(x.as_slice());
-            writeln!(
-                s,
-                "  energy at t = {} s: kinetic {t:.6e} J + strain {u:.6e} J = {:.6e} J",
-                last.t,
-                t + u
-            )?;
-        }
-    }
-    let st = &r.stats;
-    let err = match st.max_error_estimate {
-        Some(e) => format!(
-            "{e:.3} (normalized by rtol = {rtol:.1e}, atol = {atol:.1e}; per step: the run's \
-             own error can be far larger; `flexmb report MODEL --solution .. --path ..` \
-             measures a sweep of methods and tolerances against a tight reference)"
-        ),
-        None => {
-            // Samples coarser than 2 ms: a fixed-step method's longer `--dt` (see `run`).
-            let spacing = r
-                .samples
-                .windows(2)
-                .map(|w| w[1].t - w[0].t)
-                .fold(0.0, f64::max);
-            let coarse = kind != SolutionKind::Zero && spacing > SAMPLE_STEP * (1.0 + 1e-9);
-            // A `dt` longer than the intervals between samples and breakpoints is never taken:
-            // each step ends on them (`--dt 100` stepped at 2e-2 s).
-            let cut = if st.steps > 0 && st.h_max < dt * (1.0 - 1e-9) {
-                format!(
-                    ", never taken: the longest step was {:.3e} s, since a fixed-step method \
-                     ends a step on every sample and breakpoint",
-                    st.h_max
-                )
-            } else {
-                String::new()
-            };
-            format!(
-                "n/a (fixed step dt = {dt}{cut}){}",
-                if coarse {
-                    format!(
-                        "; sampled at its steps, every {spacing:.3e} s at most, for the pictures \
-                         and this summary (2 ms otherwise: the higher modes may alias)"
-                    )
-                } else {
-                    String::new()
-                }
-            )
-        }
-    };
-    writeln!(
-        s,
-        "  steps: {} accepted, {} rejected, {} rhs evaluations, {}, {}; step size in \
-         [{:.3e}, {:.3e}] s",
-        st.steps,
-        st.rejected,
-        st.rhs_evals,
-        counted(st.jacobian_evals, "Jacobian", "Jacobians"),
-        counted(
-            st.lu_factorizations,
-            "LU factorization",
-            "LU factorizations"
-        ),
-        st.h_min,
-        st.h_max
-    )?;
-    if let Some(k) = st.jacobian {
-        writeln!(s, "  jacobian: {k}")?;
-    }
-    writeln!(s, "  largest local error estimate: {err}")?;
-    if let Some(t) = st.stiff_at {
-        writeln!(s, "  {}", stiff_warning(t))?;
-    }
-    writeln!(
-        s,
-        "  wall time: {:.3} s ({:.3} s of it building the solution{})",
-        r.wall.as_secs_f64(),
-        r.setup.as_secs_f64(),
-        // As `solution::actuator_law`: an LQR (and its observer) is designed for the run
-        // with the control on; the other run finds it made.
-        if !(r.control && kind != SolutionKind::Zero && model.control.law == ControlLaw::Lqr) {
-            ""
-        } else if model.lqr.as_ref().is_some_and(|l| l.observer.is_some()) {
-            ", the LQR's and the observer's designs included"
-        } else {
-            ", the LQR's design included"
-        }
-    )?;
-    Ok(())
-}
-
-/// What a run that an explicit method found stiff at `t` (`Stats::stiff_at`) prints.
-pub fn stiff_warning(t: f64) -> String {
-    format!(
-        "warning: stiff for this explicit method from t = {t:.4} s (Hairer's test: 15 steps at its \
-         stability limit); from there its stiffest components can be wrong by far more \
-         than the tolerance without its error estimate showing it; use --integrator trbdf2 or \
-         esdirk4"
-    )
-}
-
-/// The full nonlinear state with the bodies' snapshots (the layout of
-/// [`flexmb_runtime::nonlinear`]), so that any solution's energy is measured by the same
-/// expression, eqs. (6) and (9).
-pub fn nonlinear_state(nl: &Nonlinear, bodies: &[BodySnapshot]) -> DVector<f64> {
-    let lay = &nl.layout;
-    let np = lay.n_pos();
-    let mut x = DVector::zeros(lay.dim());
-    x.fixed_rows_mut::<3>(0).copy_from(&bodies[0].r);
-    x.fixed_rows_mut::<3>(np).copy_from(&bodies[0].v);
-    for (s, b) in bodies.iter().enumerate() {
-        x.fixed_rows_mut::<3>(lay.theta(s)).copy_from(&b.theta);
-        x.fixed_rows_mut::<3>(np + lay.v_omega(s))
-            .copy_from(&b.omega);
-        for (k, (&q, &p)) in b.q.iter().zip(&b.p).enumerate() {
-            x[lay.q(s) + k] = q;
-            x[np + lay.v_p(s) + k] = p;
-        }
-    }
-    x
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use flexmb_runtime::solution::Snapshots;
-
-    /// The snapshot-to-state map used for the energy of non-nonlinear solutions gives back the
-    /// nonlinear state itself (so both measure energy the same way).
-    #[test]
-    fn nonlinear_state_of_snapshots_round_trips() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/three_beam.toml");
-        let model = Model::from_file(path).unwrap();
-        let nl = Nonlinear::new(&model);
-        let mut x = nl.initial_state(&model);
-        for (i, v) in x.iter_mut().enumerate() {
-            *v += 1e-3 * ((i * 7 % 11) as f64 - 5.0);
-        }
-        let back = nonlinear_state(&nl, &nl.snapshot(x.as_slice()));
-        let (t0, u0) = nl.energy(x.as_slice());
-        let (t1, u1) = nl.energy(back.as_slice());
-        assert!((t0 - t1).abs() <= 1e-12 * t0.abs() && (u0 - u1).abs() <= 1e-12 * u0.abs());
-        // The children's R and V are not in the state; everything that is round-trips.
-        assert_eq!(back, x);
-    }
 
     #[test]
     fn refine_keeps_the_output_times_exactly() {
