@@ -2,7 +2,8 @@
 //! `OUT_DIR`, and the registry that finds one by model name and solution.
 
 use flexmb_runtime::dynamics::Dynamics;
-use flexmb_runtime::generated::{numbers, source_hash, SceneFactory};
+use flexmb_runtime::generated::numbers::Family;
+use flexmb_runtime::generated::{source_hash, SceneFactory};
 use flexmb_runtime::model::{FirstOrderForm, Model};
 use flexmb_runtime::solution::{Options, SolutionKind};
 
@@ -124,7 +125,7 @@ pub fn reason_only(message: &str) -> &str {
 /// The registry entry of solution `kind` of `model` (read from `text`; a perturbed one in the
 /// form the options or the model ask for), or why there is none. The generated code takes the
 /// model's numbers as inputs, so it serves any model of its structure
-/// ([`numbers::zero_order_structure`], [`numbers::nonlinear_structure`]), whatever the file's
+/// ([`Family::structure`] of each family it runs), whatever the file's
 /// name or place: the code generated from the model of the same name first, then any other of
 /// the same structure.
 fn factory_for(
@@ -145,18 +146,14 @@ fn factory_for(
     }
     // The model's structure once; each module's from the model it was generated from.
     let wanted = structure(model, kind);
-    let serves = |f: &(dyn SceneFactory + Sync)| {
-        Model::from_str(f.model_text(), f.source())
-            .is_ok_and(|built| structure(&built, kind) == wanted)
-    };
-    if let Some(f) = same_name.filter(|f| serves(*f)) {
+    if let Some(f) = same_name.filter(|f| serves(*f, kind, &wanted)) {
         return Ok(f);
     }
     // Models that share a module (models/control/ beside models/) are equal here: the one
     // with the shortest path names it.
     if let Some(f) = (registry(kind).iter().copied())
         .filter(of_kind)
-        .filter(|f| serves(*f))
+        .filter(|f| serves(*f, kind, &wanted))
         .min_by_key(|f| f.source().len())
     {
         return Ok(f);
@@ -173,7 +170,10 @@ fn factory_for(
     };
     if kind == SolutionKind::Perturbed
         && same_name.is_none()
-        && find(&model.name).is_some_and(|f| serves_nonlinear(f, model))
+        && find(&model.name).is_some_and(|f| {
+            let nonlinear = SolutionKind::Nonlinear;
+            serves(f, nonlinear, &structure(model, nonlinear))
+        })
     {
         return Err(format!(
             "the generated code of model `{}` has no perturbed solution (its first-order system \
@@ -201,35 +201,34 @@ fn factory_for(
     })
 }
 
-/// What decides the generated code of solution `kind` of `model`, besides its numbers.
-fn structure(model: &Model, kind: SolutionKind) -> String {
+/// The families of generated functions solution `kind` runs: the perturbed solution runs the
+/// zero order's and the nonlinear formulation's.
+fn families(kind: SolutionKind) -> &'static [Family] {
     match kind {
-        SolutionKind::Zero => numbers::zero_order_structure(model),
-        SolutionKind::Nonlinear => numbers::nonlinear_structure(model),
-        SolutionKind::Perturbed => format!(
-            "{} {}",
-            numbers::zero_order_structure(model),
-            numbers::nonlinear_structure(model)
-        ),
+        SolutionKind::Zero => &[Family::Zero],
+        SolutionKind::Nonlinear => &[Family::Nonlinear],
+        SolutionKind::Perturbed => &[Family::Zero, Family::Nonlinear],
     }
 }
 
-/// Whether the generated nonlinear code of `f` serves `model`.
-fn serves_nonlinear(f: &(dyn SceneFactory + Sync), model: &Model) -> bool {
-    Model::from_str(f.model_text(), f.source()).is_ok_and(|built| {
-        numbers::nonlinear_structure(&built) == numbers::nonlinear_structure(model)
-    })
+/// What decides the generated code of solution `kind` of `model`, besides its numbers.
+fn structure(model: &Model, kind: SolutionKind) -> String {
+    let parts: Vec<String> = families(kind).iter().map(|f| f.structure(model)).collect();
+    parts.join(" ")
+}
+
+/// Whether the code of `f` for solution `kind` serves a model of structure `wanted`
+/// ([`structure`]).
+fn serves(f: &(dyn SceneFactory + Sync), kind: SolutionKind, wanted: &str) -> bool {
+    Model::from_str(f.model_text(), f.source()).is_ok_and(|built| structure(&built, kind) == wanted)
 }
 
 /// What keeps the generated code of solution `kind` of `f` off `model` (`None`: it serves it).
 fn difference(f: &(dyn SceneFactory + Sync), model: &Model, kind: SolutionKind) -> Option<String> {
     match Model::from_str(f.model_text(), f.source()) {
-        Ok(built) => match kind {
-            SolutionKind::Zero => numbers::zero_order_difference(&built, model),
-            SolutionKind::Nonlinear => numbers::nonlinear_difference(&built, model),
-            SolutionKind::Perturbed => numbers::zero_order_difference(&built, model)
-                .or_else(|| numbers::nonlinear_difference(&built, model)),
-        },
+        Ok(built) => families(kind)
+            .iter()
+            .find_map(|family| family.difference(&built, model)),
         Err(e) => Some(format!("its model file no longer reads ({e})")),
     }
 }

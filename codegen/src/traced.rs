@@ -74,6 +74,20 @@ impl TracedSystem {
     }
 }
 
+/// How a traced formulation takes the model's numbers: a number that is exactly zero is the
+/// constant 0 (the terms it multiplies vanish), every other one the next input of
+/// [`SLOT_PARAMS`]; `count` counts them.
+fn number_inputs(count: &mut usize) -> impl FnMut(f64) -> Sym + '_ {
+    move |v| {
+        if v == 0.0 {
+            Sym::c(0.0)
+        } else {
+            *count += 1;
+            Sym::input(SLOT_PARAMS, *count - 1)
+        }
+    }
+}
+
 /// `kin`, the packed lower triangle of `a` on `free`, and `b` on `free`.
 fn packed(
     kin: Vec<Sym>,
@@ -101,14 +115,7 @@ pub fn zero_order(model: &Model) -> TracedSystem {
     };
     let trace = Trace::begin();
     let mut k = 0;
-    let eqs_sym: Equations0<Sym> = eqs.map_numbers(|v| {
-        if v == 0.0 {
-            Sym::c(0.0)
-        } else {
-            k += 1;
-            Sym::input(SLOT_PARAMS, k - 1)
-        }
-    });
+    let eqs_sym: Equations0<Sym> = eqs.map_numbers(number_inputs(&mut k));
     let zeroed = scene::zeroed_zero(model);
     let x: Vec<Sym> = (0..lay.dim())
         .map(|i| {
@@ -218,14 +225,7 @@ pub fn nonlinear(model: &Model) -> TracedNonlinear {
     let n_xt = 2 * (6 + lay.n_q_total());
     let trace = Trace::begin();
     let mut k = 0;
-    let nl_sym: Nonlinear<Sym> = nl.map_numbers(|v| {
-        if v == 0.0 {
-            Sym::c(0.0)
-        } else {
-            k += 1;
-            Sym::input(SLOT_PARAMS, k - 1)
-        }
-    });
+    let nl_sym: Nonlinear<Sym> = nl.map_numbers(number_inputs(&mut k));
     let input =
         |slot: usize, n: usize| -> Vec<Sym> { (0..n).map(|i| Sym::input(slot, i)).collect() };
     let (x, tau, force) = (input(0, n_x), input(1, n_t), input(2, n_a));

@@ -275,6 +275,14 @@ impl Family {
         }
     }
 
+    /// What decides the family's code of `model` besides its numbers, as text.
+    pub fn structure(self, model: &Model) -> String {
+        match self {
+            Family::Zero => zero_order_structure(model),
+            Family::Nonlinear => nonlinear_structure(model),
+        }
+    }
+
     /// What keeps the family's code built from `built` off `model` (`None`: it serves it).
     pub fn difference(self, built: &Model, model: &Model) -> Option<String> {
         match self {

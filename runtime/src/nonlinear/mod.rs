@@ -178,22 +178,17 @@ impl Nonlinear {
     pub fn new(model: &Model) -> Nonlinear {
         let integrals: Vec<Integrals> = model.bodies.iter().map(Integrals::of_body).collect();
         let layout = Layout::new(integrals.iter().map(|i| i.n_q).collect());
-        let phi_hinge = model
-            .bodies
-            .iter()
-            .map(|b| match b.parent {
-                Some(p) => integrals[p].phi_at(xi_of(model, p, &b.hinge)),
-                None => DMatrix::zeros(3, 0),
-            })
-            .collect();
-        let psi_hinge = model
-            .bodies
-            .iter()
-            .map(|b| match b.parent {
-                Some(p) => integrals[p].psi_at(xi_of(model, p, &b.hinge)),
-                None => DMatrix::zeros(3, 0),
-            })
-            .collect();
+        // `Phi_p` or `Psi_p` (`at`) of every body's parent at its hinge; 3 x 0 for the root.
+        let at_hinges = |at: fn(&Integrals, f64) -> DMatrix<f64>| -> Vec<DMatrix<f64>> {
+            (model.bodies.iter())
+                .map(|b| match b.parent {
+                    Some(p) => at(&integrals[p], xi_of(model, p, &b.hinge)),
+                    None => DMatrix::zeros(3, 0),
+                })
+                .collect()
+        };
+        let phi_hinge = at_hinges(Integrals::phi_at);
+        let psi_hinge = at_hinges(Integrals::psi_at);
         let tip = model
             .bodies
             .iter()
