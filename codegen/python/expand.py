@@ -514,10 +514,7 @@ def main():
                "free": {"nonlinear": free, "zero": free_zero, "first_order_free_joint": free_fo,
                         "first_order_paper": free_paper},
                "functions": [instructions(f) for f in funs],
-               "left_out": left_out,
-               # The model's `params` of each family, for a caller without the runtime.
-               "params": {"zero": traced_zero["params"],
-                          "nonlinear": scene["traced"]["nonlinear"]["params"]}},
+               "left_out": left_out},
               sys.stdout)
 
 

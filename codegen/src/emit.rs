@@ -286,6 +286,84 @@ pub fn function_inlined(
     })
 }
 
+/// The values the function [`function`] emits from `f` computes at `inputs` (one slice per
+/// input): the same operations in the same order, so the same values bit for bit (Rust neither
+/// reorders nor contracts floating-point operations). What the module's own constants
+/// (`NONLINEAR_PARAMS`, ...) are computed with, so that they are what the generated `prepare`
+/// computes from the model's numbers at run time.
+pub fn evaluate(f: &Value, inputs: &[&[f64]]) -> Result<Vec<Vec<f64>>, CodegenError> {
+    use flexmb_core::math as m;
+    let outputs = f["outputs"].as_array().ok_or_else(|| bad("no outputs"))?;
+    let mut out: Vec<Vec<f64>> = (outputs.iter())
+        .map(|o| vec![0.0; o["size"].as_u64().unwrap_or(0) as usize])
+        .collect();
+    let rows: Vec<Vec<usize>> = (outputs.iter())
+        .map(|o| {
+            (o["rows"].as_array().into_iter().flatten())
+                .filter_map(Value::as_u64)
+                .map(|v| v as usize)
+                .collect()
+        })
+        .collect();
+    let mut slot: Vec<f64> = Vec::new();
+    for (k, op) in f["ops"]
+        .as_array()
+        .ok_or_else(|| bad("no ops"))?
+        .iter()
+        .enumerate()
+    {
+        let a = op.as_array().ok_or_else(|| bad("bad op"))?;
+        let us = |i: usize| a.get(i).and_then(Value::as_u64).unwrap_or(0) as usize;
+        let get = |i: usize| -> Result<f64, CodegenError> {
+            (slot.get(us(i)).copied())
+                .ok_or_else(|| bad(format!("instruction {k} reads an unset work slot")))
+        };
+        let code = a[0].as_str().unwrap_or("");
+        if code == "output" {
+            let (o, r) = (us(2), us(3));
+            out[o][rows[o][r]] = get(1)?;
+            continue;
+        }
+        let v = match code {
+            "const" => a[2].as_f64().unwrap_or(0.0),
+            "input" => *(inputs.get(us(2)).and_then(|i| i.get(us(3))))
+                .ok_or_else(|| bad(format!("instruction {k} reads past its input")))?,
+            _ => {
+                let x = get(2)?;
+                let y = || get(3);
+                match code {
+                    "assign" => x,
+                    "add" => x + y()?,
+                    "sub" => x - y()?,
+                    "mul" => x * y()?,
+                    "div" => x / y()?,
+                    "pow" => m::powf(x, y()?),
+                    "min" => x.min(y()?),
+                    "max" => x.max(y()?),
+                    "neg" => -x,
+                    "sq" => x * x,
+                    "twice" => 2.0 * x,
+                    "inv" => 1.0 / x,
+                    "sqrt" => m::sqrt(x),
+                    "sin" => m::sin(x),
+                    "cos" => m::cos(x),
+                    "tan" => m::tan(x),
+                    "exp" => m::exp(x),
+                    "log" => m::ln(x),
+                    "abs" => m::abs(x),
+                    other => return Err(bad(format!("unsupported operation `{other}`"))),
+                }
+            }
+        };
+        let dst = us(1);
+        if slot.len() <= dst {
+            slot.resize(dst + 1, f64::NAN);
+        }
+        slot[dst] = v;
+    }
+    Ok(out)
+}
+
 /// The angles of a function whose sines and cosines are taken side by side: the distinct input
 /// entries that a `sin` or `cos` reads directly (for the scenes here, every body's angles
 /// `theta`), in order of first use, and the lane of each such instruction.

@@ -318,6 +318,31 @@ pub type RateFn<const NX: usize, const NU: usize, const NA: usize> =
 pub type RateAvx2Fn<const NX: usize, const NU: usize, const NA: usize> =
     unsafe fn(&[f64; NX], &[f64; NU], &[f64; NA], &[f64], &mut [f64; NX]) -> Result<(), usize>;
 
+/// The AVX2 twin a scene calls (`None` where the CPU has no AVX2, [`cpu_has_avx2`]): the own
+/// twin `own` where the run's numbers `params` are those of the model the code was generated
+/// from (`generated`, bit for bit), the twin `twin` otherwise.
+pub fn own_twin<F>(twins: (Option<F>, Option<F>), generated: &[f64], params: &[f64]) -> Option<F> {
+    own(twins, generated, params).filter(|_| cpu_has_avx2())
+}
+
+/// Of a generated function `function` and its own twin `own_twin` (the function at the numbers
+/// `generated` of the model the code was generated from, folded into its code), the one a run
+/// with the numbers `params` calls: the twin where they are `generated` bit for bit (the same
+/// results, sooner), else the function.
+pub fn own<F>(
+    (function, own_twin): (Option<F>, Option<F>),
+    generated: &[f64],
+    params: &[f64],
+) -> Option<F> {
+    let same = generated.len() == params.len()
+        && (generated.iter().zip(params)).all(|(a, b)| a.to_bits() == b.to_bits());
+    if same {
+        own_twin.or(function)
+    } else {
+        function
+    }
+}
+
 /// Whether the generated scenes call their fused rates' AVX2 twins: on x86_64 when the CPU
 /// reports AVX2 and the environment variable `FLEXMB_NO_AVX2` is not set (set it to time or
 /// run the baseline SSE2 code).
@@ -376,6 +401,10 @@ pub struct SceneSpec<
     /// The collocated velocity sensors the actuators' law reads (`None` without actuators and
     /// for the zero-order solution).
     pub sensors: Option<SensorFn>,
+    /// `sensors` at the numbers `params` of the model the code was generated from, folded into
+    /// its code (`eq87_velocity_sensors_own`), which the law calls instead where the run's
+    /// numbers are those bit for bit ([`own`]).
+    pub sensors_own: Option<SensorFn>,
     /// Elastic coordinates of the scene (`p`, the input of `sensors`, is the state's tail).
     pub n_q: usize,
     /// The Jacobian of the state equation (the nonlinear solution; `None` for the others).
@@ -390,6 +419,11 @@ pub struct SceneSpec<
     /// `rate` compiled for AVX2, which [`Scene`] calls instead where [`cpu_has_avx2`] (`None`
     /// without `rate` and off x86_64).
     pub rate_avx2: Option<RateAvx2Fn<NX, NU, NA>>,
+    /// `rate_avx2` at the numbers `params` of the model the code was generated from, folded
+    /// into its code (`<function>_rate_own`, its `params` unread), which [`Scene`] calls instead
+    /// where the run's numbers are those bit for bit ([`own_twin`]); the same results bit for
+    /// bit. `None` without `rate_avx2`.
+    pub rate_own: Option<RateAvx2Fn<NX, NU, NA>>,
     /// Arithmetic operations of the generated code.
     pub operations: usize,
 }
@@ -559,7 +593,8 @@ pub struct Scene<
     /// The actuators' control law and its buffers.
     actuation: Actuation<NA>,
     segment_mid: Option<f64>,
-    /// `spec.rate_avx2` where the CPU has AVX2 ([`cpu_has_avx2`] at construction), else `None`.
+    /// `spec.rate_avx2` (or `spec.rate_own`, see [`own_twin`]) where the CPU has AVX2
+    /// ([`cpu_has_avx2`] at construction), else `None`.
     rate_avx2: Option<RateAvx2Fn<NX, NU, NA>>,
     breakpoints: Vec<f64>,
     /// The state names of the generic solution.
@@ -632,7 +667,8 @@ impl<
             &model,
         )?;
         let form = opts.first_order.unwrap_or(model.simulation.first_order);
-        let sensors = (spec.sensors, params.clone());
+        let sensors = own((spec.sensors, spec.sensors_own), spec.params, &params);
+        let sensors = (sensors, params.clone());
         let actuation = Actuation::new(&model, spec.solution, form, sensors, spec.n_q);
         let profiles = model.torquers.iter().map(|t| t.profile.clone()).collect();
         let spin = model.prescribed.as_ref().map(|p| p.rotation.clone());
@@ -641,6 +677,7 @@ impl<
         // The reference has no LQR: the law's nodes are added here.
         let breakpoints =
             crate::law::merged_breakpoints(reference.breakpoints(), actuation.breakpoints());
+        let rate_avx2 = own_twin((spec.rate_avx2, spec.rate_own), spec.params, &params);
         Ok(Scene {
             spec,
             params,
@@ -649,7 +686,7 @@ impl<
             checks,
             actuation,
             segment_mid: None,
-            rate_avx2: spec.rate_avx2.filter(|_| cpu_has_avx2()),
+            rate_avx2,
             breakpoints,
             state_names: (0..NX).map(|i| reference.state_name(i)).collect(),
             names: model.bodies.iter().map(|b| b.name.clone()).collect(),

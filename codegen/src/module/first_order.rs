@@ -135,7 +135,7 @@ pub(super) fn push(
             #[doc = concat!("Packed lower triangle of the mass matrix of ", #what, ".")]
             pub const #ct: usize = #n_tri;
         });
-    let mut spec_twin = quote!(rate_avx2: None,);
+    let mut spec_twin = quote!(rate_avx2: None, rate_own: None,);
     let spec_rate = if fused {
         let rate = format_ident!("{fname}_rate");
         let free_const = format_ident!("FREE_{}", key.to_uppercase());
@@ -147,7 +147,7 @@ pub(super) fn push(
                  on the held ones; what `flexmb_runtime::generated::perturbed::\
                  PerturbedScene` calls per right-hand side. `Err(i)`: as `{solve}`."
         );
-        let (twin, rate_fn, twin_field) = fused_rate(
+        let (twin, rate_fn, own_twin, twin_field) = fused_rate(
             &rate,
             &rate_doc,
             &[
@@ -163,9 +163,11 @@ pub(super) fn push(
             &fid,
             &solve,
             &free_const,
+            &format_ident!("NONLINEAR_PARAMS"),
         );
         spec_twin = twin_field;
         out.eqs.push(twin);
+        out.numbers.push(own_twin);
         out.eqs.push(quote! {
                 #[doc = concat!("Velocity indices (within the first-order velocity block) of the unknowns of ", #what, "'s projected system; the others are held.")]
                 pub const #free_const: [usize; #cf] = [#(#free),*];
@@ -189,7 +191,7 @@ pub(super) fn push(
                 params: &NONLINEAR_PARAMS,
                 prepare: Some(eqs18_19_params),
                 numbers: NONLINEAR_NUMBERS,
-                sensors: #sensors,
+                #sensors
                 n_q: #n_q,
                 solve: #solve,
                 rate: #spec_rate,

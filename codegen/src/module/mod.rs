@@ -62,7 +62,8 @@ struct Scene<'a> {
     prescribed: bool,
     theta_2: Vec<proc_macro2::Literal>,
     n_q: proc_macro2::Literal,
-    /// The sensors of the actuators' control law (absent without actuators).
+    /// The spec fields `sensors` and `sensors_own`: the actuators' control law's sensors and
+    /// their own twin (`None` without actuators).
     sensors: proc_macro2::TokenStream,
 }
 
@@ -116,9 +117,9 @@ pub fn module_source(
             .iter()
             .any(|g| g["name"].as_str() == Some("eq87_velocity_sensors"))
         {
-            quote!(Some(eq87_velocity_sensors))
+            quote!(sensors: Some(eq87_velocity_sensors), sensors_own: Some(eq87_velocity_sensors_own),)
         } else {
-            quote!(None)
+            quote!(sensors: None, sensors_own: None,)
         },
     };
     let mut out = Parts::default();

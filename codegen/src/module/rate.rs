@@ -21,8 +21,16 @@ pub(super) const FUSE_LIMIT: usize = 3000;
 /// about 24 % faster in a throwaway measurement); Rust does not contract `a * b + c` into FMA,
 /// so the twin gives the same results bit for bit (`tests/generated_avx2.rs` checks it). x86_64
 /// only; the runtime calls it where the CPU reports AVX2
-/// (`flexmb_runtime::generated::cpu_has_avx2`). Returns `(twin, rate, the spec's rate_avx2
-/// field)`.
+/// (`flexmb_runtime::generated::cpu_has_avx2`).
+///
+/// And the own twin `<function>_rate_own`: the AVX2 twin at the numbers of the model the module
+/// was generated from (`own`, the model's `*_PARAMS` constant, in place of `params`), so that
+/// the compiler folds them into the code as it folded the constants of a module generated with
+/// its numbers built in: the divisions by the constant pivots of the mass matrix, the products
+/// of numbers. It goes with the model's own constants (not the scene's part that models of one
+/// structure share) and has the twin's signature (its `params` unread); the runtime calls it
+/// where the run's numbers are those. The same operations on the same values: the same results
+/// bit for bit. Returns `(twin, rate, own twin, the spec's rate_avx2 and rate_own fields)`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fused_rate(
     rate: &proc_macro2::Ident,
@@ -33,7 +41,9 @@ pub(super) fn fused_rate(
     system: &proc_macro2::Ident,
     solve: &proc_macro2::Ident,
     free: &proc_macro2::Ident,
+    own: &proc_macro2::Ident,
 ) -> (
+    proc_macro2::TokenStream,
     proc_macro2::TokenStream,
     proc_macro2::TokenStream,
     proc_macro2::TokenStream,
@@ -56,6 +66,21 @@ pub(super) fn fused_rate(
         "`{rate}` compiled for AVX2 (same operations, the same results bit for bit), which the \
          runtime calls where the CPU has it."
     );
+    let own_twin = format_ident!("{rate}_own");
+    let own_doc = format!(
+        "`{twin}` at this model's numbers `{own}` (folded into the code; `params` is not read), \
+         which the runtime calls where the run's numbers are these. The same results bit for bit."
+    );
+    // The own twin reads `own` where the others read `params`.
+    let own_args: Vec<_> = (names.iter())
+        .map(|n| {
+            if n == "params" {
+                quote!(&#own)
+            } else {
+                quote!(#n)
+            }
+        })
+        .collect();
     (
         quote! {
             #[doc = #twin_doc]
@@ -82,10 +107,24 @@ pub(super) fn fused_rate(
             }
         },
         quote! {
+            #[doc = #own_doc]
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            #[inline(never)]
+            pub fn #own_twin(#params) -> Result<(), usize> {
+                let _ = params;
+                #rate(#(#own_args),*, #dx)
+            }
+        },
+        quote! {
             #[cfg(target_arch = "x86_64")]
             rate_avx2: Some(#twin),
             #[cfg(not(target_arch = "x86_64"))]
             rate_avx2: None,
+            #[cfg(target_arch = "x86_64")]
+            rate_own: Some(#own_twin),
+            #[cfg(not(target_arch = "x86_64"))]
+            rate_own: None,
         },
     )
 }

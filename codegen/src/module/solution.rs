@@ -13,7 +13,8 @@ pub(super) fn velocity_sensors(
     fname: &str,
     out: &mut Parts,
 ) -> Result<(), CodegenError> {
-    out.eqs.push(emit::function(
+    // Inlined into its own twin below (the runtime calls both through the spec's pointers).
+    out.eqs.push(emit::function_inlined(
         f,
         "The collocated velocity sensors of eq. (87): `velocity[i] = d_i^T Phi_i p` of \
              actuator `i` (m/s; 0 on a rigid body) from the elastic rates `p` of all bodies \
@@ -23,7 +24,18 @@ pub(super) fn velocity_sensors(
              `eqs18_19_nonlinear`'s.",
         &[quote!(), quote!()],
         &[quote!()],
+        emit::Inline::Always,
     )?);
+    out.numbers.push(quote! {
+        /// `eq87_velocity_sensors` at this model's numbers `NONLINEAR_PARAMS` (folded into the
+        /// code; `params` is not read), which the runtime calls where the run's numbers are
+        /// these. The same results bit for bit.
+        #[inline(never)]
+        pub fn eq87_velocity_sensors_own(p: &[f64], params: &[f64], velocity: &mut [f64]) {
+            let _ = params;
+            eq87_velocity_sensors(p, &NONLINEAR_PARAMS, velocity)
+        }
+    });
     out.operations
         .push((fname.to_string(), emit::operation_count(f)));
     Ok(())
@@ -66,9 +78,15 @@ pub(super) fn params(
         .push(emit::function(f, &doc, &[quote!()], &[quote!()])?);
     out.operations
         .push((fname.to_string(), emit::operation_count(f)));
-    let values: Vec<f64> = (scene.json["params"][family].as_array())
-        .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
-        .unwrap_or_default();
+    // The model's numbers through the emitted function itself, so that these constants are, bit
+    // for bit, what the runtime's call of it computes for this model (`rate_own` runs on them
+    // where those are equal).
+    let numbers = if family == "zero" {
+        flexmb_runtime::generated::numbers::zero_order(scene.model)
+    } else {
+        flexmb_runtime::generated::numbers::nonlinear(scene.model)
+    };
+    let values = emit::evaluate(f, &[&numbers])?.swap_remove(0);
     let n = emit::index(values.len());
     let numbers = emit::index(f["inputs"][0]["size"].as_u64().unwrap_or(0) as usize);
     let values = values.iter().map(|&v| emit::number(v));
@@ -201,7 +219,7 @@ pub(super) fn push(
         quote!(None)
     };
     let (spec_sensors, spec_n_q) = if key == "zero" {
-        (quote!(None), emit::index(0))
+        (quote!(sensors: None, sensors_own: None,), emit::index(0))
     } else {
         (sensors.clone(), n_q.clone())
     };
@@ -223,9 +241,13 @@ pub(super) fn push(
         });
     // The whole state rate in one function (what `Scene` calls per right-hand side): the
     // system and its solve inlined into it, `dx` written directly.
-    let mut spec_twin = quote!(rate_avx2: None,);
+    let mut spec_twin = quote!(rate_avx2: None, rate_own: None,);
     let spec_rate = if fused {
         let rate = format_ident!("{fname}_rate");
+        let own = format_ident!(
+            "{}_PARAMS",
+            if key == "zero" { "ZERO" } else { "NONLINEAR" }
+        );
         let (what_rate, eq) = if key == "zero" {
             ("zero-order", "eq. (57)")
         } else {
@@ -239,7 +261,7 @@ pub(super) fn push(
                  `flexmb_runtime::generated::Scene` calls per right-hand side. `Err(i)`: as \
                  `{solve}`."
         );
-        let (twin, rate_fn, twin_field) = fused_rate(
+        let (twin, rate_fn, own_twin, twin_field) = fused_rate(
             &rate,
             &rate_doc,
             &[
@@ -253,9 +275,11 @@ pub(super) fn push(
             &fid,
             &solve,
             &free_const,
+            &own,
         );
         spec_twin = twin_field;
         out.eqs.push(twin);
+        out.numbers.push(own_twin);
         out.eqs.push(rate_fn);
         quote!(Some(#rate))
     } else {
@@ -299,7 +323,7 @@ pub(super) fn push(
             params: #spec_params,
             prepare: #spec_prepare,
             numbers: #spec_numbers,
-            sensors: #spec_sensors,
+            #spec_sensors
             n_q: #spec_n_q,
             jacobian: #jac,
             solve: #solve,

@@ -145,6 +145,9 @@ pub struct PerturbedSpec<
     /// The collocated velocity sensors the actuators' law reads (on `x1`; `None` without
     /// actuators).
     pub sensors: Option<SensorFn>,
+    /// `sensors` at the numbers `params` of the model the code was generated from, as
+    /// [`super::SceneSpec::sensors_own`].
+    pub sensors_own: Option<SensorFn>,
     /// Elastic coordinates of the scene (`p`, the input of `sensors`, is the tail of `x1`).
     pub n_q: usize,
     /// Solves the first-order system `system` wrote: a straight-line LDL^T for its sparsity
@@ -157,6 +160,9 @@ pub struct PerturbedSpec<
     /// `rate` compiled for AVX2, which [`PerturbedScene`] calls instead where
     /// [`super::cpu_has_avx2`] (`None` without `rate` and off x86_64).
     pub rate_avx2: Option<FirstOrderRateAvx2Fn<NX0, NP0, NX1, NU, NA>>,
+    /// `rate_avx2` at the numbers `params` of the model the code was generated from, as
+    /// [`super::SceneSpec::rate_own`].
+    pub rate_own: Option<FirstOrderRateAvx2Fn<NX0, NP0, NX1, NU, NA>>,
     /// Arithmetic operations of the first-order function.
     pub operations: usize,
 }
@@ -183,7 +189,8 @@ pub struct PerturbedScene<
     reference: FirstOrder,
     /// The elastic coordinates `q` within `x1`.
     q_start: usize,
-    /// `spec.rate_avx2` where the CPU has AVX2 (at construction), else `None`.
+    /// `spec.rate_avx2` (or `spec.rate_own`, see [`super::own_twin`]) where the CPU has AVX2
+    /// (at construction), else `None`.
     rate_avx2: Option<FirstOrderRateAvx2Fn<NX0, NP0, NX1, NU, NA>>,
     /// The first-order function's `params` for the model run (the nonlinear family's).
     params: Vec<f64>,
@@ -249,17 +256,21 @@ impl<
             &model,
             SolutionKind::Perturbed,
             form,
-            (spec.sensors, params.clone()),
+            (
+                super::own((spec.sensors, spec.sensors_own), spec.params, &params),
+                params.clone(),
+            ),
             spec.n_q,
         );
         let q_start = NP1 - reference.nl.layout.n_q_total();
+        let rate_avx2 = super::own_twin((spec.rate_avx2, spec.rate_own), spec.params, &params);
         Ok(PerturbedScene {
             spec,
             zero,
             actuation,
             reference,
             q_start,
-            rate_avx2: spec.rate_avx2.filter(|_| super::cpu_has_avx2()),
+            rate_avx2,
             params,
             kin: [0.0; NP1],
             mass: [0.0; NT1],
