@@ -478,6 +478,32 @@ impl Integrals {
         k
     }
 
+    /// The natural circular frequencies (rad/s, ascending) of the body's elastic coordinates
+    /// clamped at its origin: the Ritz values `omega^2` of `K_s v = omega^2 M_s v` (eqs. 86a-b),
+    /// upper bounds of the beam's clamped frequencies that equal them where the functions are
+    /// its eigenfunctions. Empty for a rigid body, and where `M_s` is not positive definite
+    /// (dependent functions).
+    pub fn natural_frequencies(&self) -> Vec<f64> {
+        if self.n_q == 0 {
+            return Vec::new();
+        }
+        let Some(chol) = self.m_q.clone().cholesky() else {
+            return Vec::new();
+        };
+        // L^-1 K L^-T: symmetric, with the eigenvalues of M^-1 K.
+        let l = chol.l();
+        let Some(l_inv) = l.clone().try_inverse() else {
+            return Vec::new();
+        };
+        let s = &l_inv * &self.k_q * l_inv.transpose();
+        let s = (&s + s.transpose()) * 0.5;
+        let mut w: Vec<f64> = (s.symmetric_eigenvalues().iter())
+            .map(|&l| l.max(0.0).sqrt())
+            .collect();
+        w.sort_by(f64::total_cmp);
+        w
+    }
+
     /// `Phi(xi)` (eq. 12), dim 3 x n_q; 3 x 0 for a rigid body.
     pub fn phi_at(&self, xi: f64) -> DMatrix<f64> {
         match &self.basis {
@@ -499,6 +525,59 @@ impl Integrals {
 mod tests {
     use super::*;
     use crate::model::Model;
+
+    /// A clamped-free aluminium beam (l = 10 m, d = 32 mm) with the functions `shapes`, and
+    /// its frequency scale `sqrt(E I / (rho A l^4))` (rad/s).
+    fn cantilever(shapes: &str, bending: &str) -> (Integrals, f64) {
+        let text = format!(
+            "name = \"c\"\n[simulation]\nt_end = 1.0\noutput_step = 0.1\n[[body]]\nname = \"arm\"\nkind = \"beam\"\nfixed = true\n\
+             length = 10.0\ndiameter = 0.032\ndensity = 2700.0\nyoungs_modulus = 70e9\n\
+             xi = [0.0, 1.0]\nbending = {bending}\nshape_functions = {shapes}\n"
+        );
+        let model = Model::from_str(&text, "c.toml").unwrap();
+        let BodyKind::Beam(b) = &model.bodies[0].kind else {
+            unreachable!()
+        };
+        let scale = (b.youngs_modulus * b.iz / (b.density * b.area * b.length.powi(4))).sqrt();
+        (Integrals::of_body(&model.bodies[0]), scale)
+    }
+
+    /// With the beam's own eigenfunctions the Ritz values are its clamped-free frequencies
+    /// `(beta_n l)^2 sqrt(E I / (rho A l^4))`, `beta_n l` the roots of `cos cosh = -1` as the
+    /// tables give them (Blevins, Formulas for Natural Frequency and Mode Shape, table 8-1).
+    #[test]
+    fn the_ritz_frequencies_of_a_cantilever_are_its_closed_form_ones() {
+        const BETA_L: [f64; 4] = [1.875_104_07, 4.694_091_13, 7.854_757_44, 10.995_540_73];
+        let (ig, scale) = cantilever("[\"CF1\", \"CF2\", \"CF3\", \"CF4\"]", "[\"y\", \"z\"]");
+        let w = ig.natural_frequencies();
+        assert_eq!(w.len(), 8);
+        for (n, beta) in BETA_L.iter().enumerate() {
+            let exact = beta * beta * scale;
+            // Each frequency twice: the two bending directions of the round section.
+            for k in [2 * n, 2 * n + 1] {
+                let rel = (w[k] - exact).abs() / exact;
+                assert!(
+                    rel < 1e-7,
+                    "mode {}: {} vs {exact} rad/s ({rel:e})",
+                    n + 1,
+                    w[k]
+                );
+            }
+        }
+        // Other admissible functions bound them from above (Rayleigh-Ritz).
+        let (ig, scale) = cantilever("[\"CP1\", \"CP2\", \"CP3\"]", "[\"y\"]");
+        let w = ig.natural_frequencies();
+        for (n, beta) in BETA_L.iter().take(3).enumerate() {
+            assert!(w[n] > beta * beta * scale * (1.0 + 1e-6), "{} rad/s", w[n]);
+        }
+        assert!(Integrals::of_rigid(&crate::model::Rigid {
+            mass: 1.0,
+            center_of_mass: Vector3::zeros(),
+            inertia: Matrix3::identity(),
+        })
+        .natural_frequencies()
+        .is_empty());
+    }
 
     /// Every beam of every shipped model.
     fn shipped_beams() -> Vec<(String, Beam)> {

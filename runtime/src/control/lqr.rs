@@ -156,7 +156,7 @@ pub(crate) fn sample<D: Dynamics>(
 
 /// Evaluates `fo`'s inputs at `times[i]` on the piece before a switch when the table holds that
 /// time twice and `i` is the first of the pair, else on the piece after.
-fn on_piece(fo: &mut FirstOrder, times: &[f64], i: usize) {
+pub(crate) fn on_piece(fo: &mut FirstOrder, times: &[f64], i: usize) {
     let t = times[i];
     if times.get(i + 1) == Some(&t) {
         fo.begin_segment(t - 1e-9, t);
@@ -200,7 +200,7 @@ pub(crate) fn unique(times: &[f64]) -> (Vec<f64>, Vec<usize>) {
 }
 
 /// The open-loop system of `fo` on `times` along the zero-order trajectory of `model`.
-fn tabulate(
+pub(crate) fn tabulate(
     fo: &mut FirstOrder,
     model: &Model,
     times: &[f64],

@@ -15,6 +15,7 @@
 //! [`observer`].
 
 pub mod lqr;
+pub mod modes;
 pub mod observer;
 
 pub use crate::law::{merged_breakpoints, saturate, ActuatorLaw, Feedback, Measured};

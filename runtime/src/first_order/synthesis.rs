@@ -351,7 +351,7 @@ impl FirstOrder {
     }
 
     /// The direct velocity feedback (87) as `u = -G y`: `-G` diagonal, zero when off.
-    fn dvf_matrix(&self) -> Option<DMatrix<f64>> {
+    pub(crate) fn dvf_matrix(&self) -> Option<DMatrix<f64>> {
         let fb = &self.nl.feedback;
         if !fb.active() {
             return None;
