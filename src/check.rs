@@ -3,8 +3,9 @@
 
 use crate::summary::counted;
 use anyhow::{bail, Context, Result};
+use flexmb_runtime::control::modes::{self, Verdict};
 use flexmb_runtime::integrals::Integrals;
-use flexmb_runtime::model::{BodyKind, FirstOrderForm, Model};
+use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
 use flexmb_runtime::solution::{self, Options, SolutionKind};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -50,6 +51,37 @@ pub fn check(path: &Path) -> Result<()> {
             num(ig.s0.y, 4),
             num(ig.s0.z, 4)
         )?;
+        if let BodyKind::Beam(bm) = &b.kind {
+            writeln!(
+                s,
+                "  {:<12} slenderness l/d = {}; natural frequencies clamped at its origin \
+                 (the Ritz values of its functions): {}",
+                "",
+                sig(flexmb_runtime::plausible::slenderness(bm)),
+                frequencies(&ig.natural_frequencies(), 6)
+            )?;
+        }
+    }
+    match modes::initial_modes(&model) {
+        Ok(sp) => writeln!(
+            s,
+            "  modes at the initial state (free-joint linearization, control off): {} \
+             eigenvalues at zero (rigid-body motions){}; elastic: {}",
+            sp.at_zero,
+            if sp.rigid.is_empty() {
+                String::new()
+            } else {
+                format!(", {} more rigid-body motions", sp.rigid.len())
+            },
+            frequencies(
+                &sp.elastic
+                    .iter()
+                    .map(|m| m.eigenvalue.im)
+                    .collect::<Vec<_>>(),
+                8
+            )
+        )?,
+        Err(e) => writeln!(s, "  modes at the initial state: not computed ({e})")?,
     }
     writeln!(
         s,
@@ -70,6 +102,10 @@ pub fn check(path: &Path) -> Result<()> {
     if model.simulation.geometric_stiffening {
         writeln!(s, "  geometric (centrifugal) stiffening of the beams: on")?;
     }
+    for w in flexmb_runtime::plausible::warnings(&model) {
+        writeln!(s, "  warning: {}: {}", w.place, w.message)?;
+    }
+    feedback(&model, &mut s)?;
     // Which solutions `simulate` steps on generated code by default.
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -172,4 +208,187 @@ fn initial_refusals(model: &Model) -> Vec<(String, String)> {
         }
     }
     out
+}
+
+/// `v` to 4 significant digits.
+fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    if (1e-3..1e7).contains(&v.abs()) {
+        let f = format!("{v:.digits$}");
+        if f.contains('.') {
+            f.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            f
+        }
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+/// Circular frequencies `w` (rad/s) in Hz, the first `n` and how many more up to which.
+fn frequencies(w: &[f64], n: usize) -> String {
+    if w.is_empty() {
+        return "none".into();
+    }
+    let hz: Vec<String> = (w.iter().take(n))
+        .map(|w| sig(w / std::f64::consts::TAU))
+        .collect();
+    let more = if w.len() > n {
+        format!(
+            " (and {} more up to {} Hz)",
+            w.len() - n,
+            sig(w[w.len() - 1] / std::f64::consts::TAU)
+        )
+    } else {
+        String::new()
+    };
+    format!("{} Hz{more}", hz.join(", "))
+}
+
+/// The feedback law's closed loop on both first-order forms (`control::modes`): whether a mode
+/// grows, which, how fast and when; and whether the forms agree.
+fn feedback(model: &Model, s: &mut String) -> Result<()> {
+    let law = match model.control.law {
+        ControlLaw::None => return Ok(()),
+        _ if !model.control.enabled || model.actuators.is_empty() => return Ok(()),
+        ControlLaw::DirectVelocityFeedback => format!(
+            "direct velocity feedback (87), gain {} N s/m",
+            sig(model.control.gain)
+        ),
+        ControlLaw::Lqr => {
+            "the LQR (designed on each form, as a run in that form designs it)".to_string()
+        }
+    };
+    let verdict = |form| -> Result<Verdict> {
+        modes::closed_loop(model, form)
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .context("no feedback law to analyse")
+    };
+    let (free, paper) = (
+        verdict(FirstOrderForm::FreeJoint)?,
+        verdict(FirstOrderForm::Paper)?,
+    );
+    let t_end = model.simulation.t_end;
+    writeln!(
+        s,
+        "  feedback: {law}; closed-loop eigenvalues of the free-joint linearization (the exact \
+         linearization of the nonlinear model), frozen at {} times over 0-{} s of the \
+         maneuver (force limits left out):",
+        free.times.len(),
+        sig(t_end)
+    )?;
+    describe(&free, s)?;
+    let verdict_of = |v: &Verdict| {
+        if v.stable() {
+            "stable".to_string()
+        } else {
+            let g = &v.growing()[0];
+            format!(
+                "unstable ({} growing at up to {} 1/s)",
+                band(g.frequency_hz),
+                sig(g.growth)
+            )
+        }
+    };
+    if free.disagrees(&paper) {
+        writeln!(
+            s,
+            "    the paper's form (59) DISAGREES: it calls the loop {}, the free-joint form {}; \
+             the nonlinear run follows the free-joint form",
+            verdict_of(&paper),
+            verdict_of(&free)
+        )?;
+    } else {
+        writeln!(
+            s,
+            "    the paper's form (59) agrees: {}",
+            verdict_of(&paper)
+        )?;
+    }
+    Ok(())
+}
+
+/// A frequency range (Hz) as words: `at 3.2-4 Hz`, or `without oscillating` at 0.
+fn band((lo, hi): (f64, f64)) -> String {
+    if hi == 0.0 {
+        "without oscillating".into()
+    } else if sig(lo) == sig(hi) {
+        format!("at {} Hz", sig(lo))
+    } else {
+        format!("at {}-{} Hz", sig(lo), sig(hi))
+    }
+}
+
+/// What a verdict says: at the initial state, then along the maneuver.
+fn describe(v: &Verdict, s: &mut String) -> Result<()> {
+    let first = &v.closed[0];
+    let slowest = (first.elastic.iter()).max_by(|a, b| a.growth().total_cmp(&b.growth()));
+    match (first.growing().count(), slowest) {
+        (0, Some(m)) => writeln!(
+            s,
+            "    at the initial state: stable; the least damped mode {} Hz ({}) decays at {} 1/s",
+            sig(m.frequency_hz()),
+            m.dominant,
+            sig(-m.growth())
+        )?,
+        (0, None) => writeln!(s, "    at the initial state: no elastic mode")?,
+        (n, _) => writeln!(
+            s,
+            "    at the initial state: UNSTABLE, {n} elastic mode(s) grow: {}",
+            (first.growing())
+                .map(|m| format!(
+                    "{} Hz ({}) at {} 1/s",
+                    sig(m.frequency_hz()),
+                    m.dominant,
+                    sig(m.growth())
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )?,
+    }
+    let growing = v.growing();
+    if growing.is_empty() {
+        writeln!(s, "    along the maneuver: stable at every time")?;
+        return Ok(());
+    }
+    for g in &growing {
+        let spans: Vec<String> = (g.spans.iter())
+            .map(|(a, b)| {
+                if a == b {
+                    sig(*a)
+                } else {
+                    format!("{}-{}", sig(*a), sig(*b))
+                }
+            })
+            .collect();
+        let what = if g.significant() {
+            "UNSTABLE"
+        } else {
+            "not significant"
+        };
+        writeln!(
+            s,
+            "    along the maneuver: {what}: modes {} ({}) grow at up to {} 1/s at t = {} s, \
+             amplitude x{} over those times{}{}",
+            band(g.frequency_hz),
+            g.dominant.join(", "),
+            sig(g.growth),
+            spans.join(", "),
+            sig(g.amplification),
+            if g.at_end {
+                " and still growing at the end (without bound after the maneuver)"
+            } else {
+                ""
+            },
+            if g.by_the_law {
+                "; the law causes it (without it they do not grow)"
+            } else {
+                "; they grow without the law too"
+            }
+        )?;
+    }
+    Ok(())
 }

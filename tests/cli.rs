@@ -2404,3 +2404,83 @@ fn a_copy_with_other_run_settings_runs_on_the_shipped_code() {
     );
     assert!(worst.0 < 1e-6, "{worst:?}");
 }
+
+/// Unit slips pass `check` (an unusual number can be meant) with a warning that names the
+/// likely slip: a diameter in mm, a modulus in GPa, a density in g/cm^3, an angle in degrees,
+/// and the body mass a diameter in mm makes.
+#[test]
+fn check_warns_of_unit_slips() {
+    let base = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (k, (from, to, expect)) in [
+        ("diameter = 0.032          # m", "diameter = 32 #", &["body `beam1`, `diameter`: 32 m is larger than the beam's length (10 m): in mm? write 0.032", "body `beam1`, `mass`: a body of"][..]),
+        ("youngs_modulus = 70e9     # Pa", "youngs_modulus = 70", &["body `beam1`, `youngs_modulus`: 70 Pa is outside the moduli of structural materials (1 MPa-1200 GPa): in GPa? write 7e10"][..]),
+        ("density = 2700.0          # kg/m^3", "density = 2.7", &["body `beam1`, `density`: 2.7 kg/m^3", "in g/cm^3? write 2700"][..]),
+        ("theta = [0.0, 0.0, 3.141592653589793]", "theta = [0.0, 0.0, 180.0]", &["body `beam3`, `initial.theta[2]`: 180 rad is 28.65 turns: in degrees? write 3.1416"][..]),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        assert!(base.contains(from), "{from}");
+        let path = dir.path().join(format!("slip{k}.toml"));
+        std::fs::write(&path, base.replacen(from, to, 1)).unwrap();
+        let o = flexmb().arg("check").arg(&path).output().unwrap();
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{to}: {out}{}", String::from_utf8_lossy(&o.stderr));
+        for e in expect {
+            assert!(out.contains(&format!("warning: {e}")) || out.contains(e), "{to}: no `{e}` in\n{out}");
+        }
+    }
+    // The shipped example has none.
+    let o = flexmb()
+        .arg("check")
+        .arg(root().join("models/three_beam.toml"))
+        .output()
+        .unwrap();
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("warning:"));
+}
+
+/// `check` gives the feedback's closed-loop verdict: the README's own example is stable, the same
+/// law at the arm's tip (on a free hinge, not collocated) is not, and the three-beam example's is
+/// not.
+#[test]
+fn check_tells_whether_the_feedback_is_stable() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let own = &readme[readme.find("## Write your own model").unwrap()..];
+    let start = own.find("```toml\n").unwrap() + "```toml\n".len();
+    let example = &own[start..start + own[start..].find("```").unwrap()];
+    let dir = tempfile::tempdir().unwrap();
+    let check = |text: &str, name: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let o = flexmb().arg("check").arg(&path).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let out = check(example, "hub_beam.toml");
+    assert!(
+        out.contains("at the initial state: stable")
+            && out.contains("along the maneuver: stable at every time")
+            && out.contains("the paper's form (59) agrees: stable")
+            && out.contains("elastic: 14.5, 67.94 Hz"),
+        "{out}"
+    );
+    let tip = example.replace("at_xi = 0.75", "at_xi = 1.0");
+    let out = check(&tip, "hub_beam_tip.toml");
+    assert!(
+        out.contains("at the initial state: UNSTABLE, 1 elastic mode(s) grow: 67.94 Hz (arm.q.1)")
+            && out.contains("the law causes it"),
+        "{out}"
+    );
+    let o = flexmb()
+        .arg("check")
+        .arg(root().join("models/three_beam.toml"))
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("at the initial state: UNSTABLE, 3 elastic mode(s) grow")
+            && out.contains("the paper's form (59) agrees: unstable"),
+        "{out}"
+    );
+}

@@ -51,6 +51,7 @@ pub mod maneuver;
 pub mod model;
 pub mod nonlinear;
 pub mod output;
+pub mod plausible;
 pub mod quadrature;
 pub mod scalar;
 pub mod shape;

@@ -246,16 +246,32 @@ pub struct Growing {
     pub growth: f64,
     /// The intervals of table times over which one of them grows (`[first, last]`, s).
     pub spans: Vec<(f64, f64)>,
+    /// The amplification the frozen-time growth accumulates over those times,
+    /// `exp(int max(Re lambda, 0) dt)` by the table's trapezoids: how much the modes' amplitude
+    /// grows if the maneuver is slow against them.
+    pub amplification: f64,
+    /// Whether one of them still grows at the last table time: it then grows without bound
+    /// after the maneuver.
+    pub at_end: bool,
     /// Whether the law causes the growth: at each of those times the open loop's nearest
     /// elastic mode grows at less than half the rate (else the frozen open loop grows too, a
     /// centrifugal softening, say, that the law does not cure).
     pub by_the_law: bool,
 }
 
+impl Growing {
+    /// Whether the growth matters: the amplitude at least doubles over the maneuver, or the
+    /// modes grow at its end. (A frozen-time growth that a time-varying law's gains outrun
+    /// within a fraction of a doubling does not.)
+    pub fn significant(&self) -> bool {
+        self.at_end || self.amplification >= 2.0
+    }
+}
+
 impl Verdict {
-    /// Whether no elastic mode grows at any table time.
+    /// Whether no elastic mode grows significantly ([`Growing::significant`]).
     pub fn stable(&self) -> bool {
-        self.closed.iter().all(|s| s.growing().next().is_none())
+        self.growing().iter().all(|g| !g.significant())
     }
 
     /// The growing elastic modes, in groups of frequencies within 5 % of each other, fastest
@@ -291,6 +307,22 @@ impl Verdict {
                 let mut ks: Vec<usize> = g.iter().map(|e| e.1).collect();
                 ks.sort_unstable();
                 ks.dedup();
+                let last = self.times.len() - 1;
+                let at_end = ks.last() == Some(&last);
+                // The largest growth at each of those times, over the half-intervals around it.
+                let rate = |k: usize| {
+                    (g.iter().filter(|e| e.1 == k))
+                        .map(|e| e.2)
+                        .fold(0.0, f64::max)
+                };
+                let dt = |k: usize| {
+                    let (a, b) = (
+                        self.times[k.saturating_sub(1)],
+                        self.times[(k + 1).min(last)],
+                    );
+                    0.5 * (b - a)
+                };
+                let amplification = ks.iter().map(|&k| rate(k) * dt(k)).sum::<f64>().exp();
                 let mut spans: Vec<(f64, f64)> = Vec::new();
                 let mut prev: Option<usize> = None;
                 for k in ks {
@@ -306,6 +338,8 @@ impl Verdict {
                     frequency_hz: (g[0].0, g[g.len() - 1].0),
                     growth: g.iter().map(|e| e.2).fold(f64::MIN, f64::max),
                     spans,
+                    amplification,
+                    at_end,
                     by_the_law: g.iter().all(|e| e.4),
                 }
             })
@@ -314,16 +348,9 @@ impl Verdict {
         out
     }
 
-    /// Where this verdict and `other` (the other form's) differ: the table times at which one
-    /// form's closed loop grows and the other's does not.
-    pub fn disagreement(&self, other: &Verdict) -> Vec<f64> {
-        let grows = |v: &Verdict, t: f64| {
-            let k = v.times.partition_point(|&s| s < t).min(v.times.len() - 1);
-            v.closed[k].growing().next().is_some()
-        };
-        (self.times.iter().copied())
-            .filter(|&t| grows(self, t) != grows(other, t))
-            .collect()
+    /// Whether this verdict and `other` (the other form's) disagree about stability.
+    pub fn disagrees(&self, other: &Verdict) -> bool {
+        self.stable() != other.stable()
     }
 }
 
