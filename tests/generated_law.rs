@@ -159,29 +159,18 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
             let own = |d: &mut dyn Dynamics, at: &[Vec<f64>]| {
                 largest_relative_difference(at, &trajectory(d, x0, &grid, &tighter).0)
             };
-            let gen_run = trajectory(
-                f.dynamics(&model, &opts).unwrap().as_mut(),
-                x0,
-                &grid,
-                &settings,
-            )
-            .0;
-            let own = own(Solution::new(&model, kind(f), &opts).dynamics.as_mut(), &a)
-                .max(own(f.dynamics(&model, &opts).unwrap().as_mut(), &gen_run));
+            // Each path's dynamics serve every run below (building one designs its LQR anew,
+            // seconds): a run starts from `x0` and sets its pieces itself.
+            let gen_run = trajectory(gen.as_mut(), x0, &grid, &settings).0;
+            let own = own(generic.as_mut(), &a).max(own(gen.as_mut(), &gen_run));
             // The same fixed-step scheme on both paths (RK4, 1000 steps): the kinks hit both
             // alike, so what differs is only the right-hand side. Its difference along the run
             // (`delta`, relative to the largest rate) is the yardstick: the generic path with its
             // rhs off by `delta` in every component (`Jittered`) moves by `jitter`.
-            let (same_scheme, samples, ..) = trajectory_difference(
-                Solution::new(&model, kind(f), &opts).dynamics.as_mut(),
-                f.dynamics(&model, &opts).unwrap().as_mut(),
-                x0,
-                &grid,
-                &rk4,
-            );
+            let (same_scheme, samples, ..) =
+                trajectory_difference(generic.as_mut(), gen.as_mut(), x0, &grid, &rk4);
             let delta = {
-                let mut g = Solution::new(&model, kind(f), &opts).dynamics;
-                let mut d = f.dynamics(&model, &opts).unwrap();
+                let (g, d) = (&mut generic, &mut gen);
                 let (mut fa, mut fb) = (vec![0.0; x0.len()], vec![0.0; x0.len()]);
                 samples.iter().zip(&grid).fold(0.0f64, |m, (x, &t)| {
                     // On the piece after t, as the integrator calls it (a torque switch at t).
@@ -196,7 +185,7 @@ fn lqr_and_saturated_trajectories_match_generic_to_the_tolerance() {
                 })
             };
             let (jitter, ..) = trajectory_difference(
-                Solution::new(&model, kind(f), &opts).dynamics.as_mut(),
+                generic.as_mut(),
                 &mut Jittered(Solution::new(&model, kind(f), &opts).dynamics, delta),
                 x0,
                 &grid,

@@ -387,6 +387,7 @@ impl Dynamics for Breakpoints<'_> {
 /// the table's nodes: exact for the piecewise-linear law; RK4 at 2e-5 s bounds its own error),
 /// the perturbed and the nonlinear solution, with and without the nodes as breakpoints.
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn lqr_table_nodes_are_breakpoints_and_dp45_meets_its_tolerance() {
     use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
     use flexmb_runtime::solution::{Options, Solution, SolutionKind};

@@ -204,12 +204,24 @@ fn free_three_beam() -> (Model, Nonlinear, DVector<f64>) {
 }
 
 #[test]
+fn free_motion_conserves_energy_and_momentum_over_20_s() {
+    free_motion_conserves_energy_and_momentum(20.0);
+}
+
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored (run by .ci/run)"]
 fn free_motion_conserves_energy_and_momentum_over_100_s() {
+    free_motion_conserves_energy_and_momentum(100.0);
+}
+
+/// The free three-beam scene over `t_end`: energy, linear and angular momentum conserved to
+/// the integrator's tolerance.
+fn free_motion_conserves_energy_and_momentum(t_end: f64) {
     let (_, mut nl, x0) = free_three_beam();
     // NOTE: the highest mode of the discretized scene is about 320 rad/s, 5000 periods in 100 s:
     // DOP853 (8th order) at rtol 1e-10 does it in far fewer steps than Dormand-Prince 5(4).
     let rtol = 1e-10;
-    let grid = output_grid(100.0, 0.5);
+    let grid = output_grid(t_end, 0.5);
     let mut xs = Vec::new();
     let st = integrate(
         &mut nl,
