@@ -16,10 +16,11 @@ use crate::plots::{line_chart, Series};
 use crate::PathArg;
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::control::lqr;
+use flexmb_runtime::control::modes;
 use flexmb_runtime::control::observer::{self, ObserverWeights};
 use flexmb_runtime::control::{ActuatorLaw, Feedback};
 use flexmb_runtime::integrate::{integrate, output_grid, Settings};
-use flexmb_runtime::model::{ControlLaw, Model, ObserverSettings};
+use flexmb_runtime::model::{ControlLaw, FirstOrderForm, Model, ObserverSettings};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use nalgebra::DVector;
@@ -306,15 +307,55 @@ pub fn run(args: &ControlArgs) -> Result<()> {
          table): gain N s/m, mean / largest strain energy after the maneuver (J)",
         limit.map_or("none".to_string(), |l| format!("{l} N"))
     );
+    // Each gain's closed loop on the free-joint linearization (the exact one of the nonlinear
+    // model, `control::modes`): a gain that makes a mode grow is never the best, whatever its
+    // energy on the design's table (the paper's form may miss it).
+    let mut least = (f64::INFINITY, model.control.gain);
     for g in DVF_SWEEP {
         let (mean, max) = mean_max(&table(&dvf(n_u, g, limit))?, i_end);
-        println!("  dvf gain {g:>5}: {mean:.4} / {max:.4}");
-        if mean < best.0 {
+        let mut m = with(ControlLaw::DirectVelocityFeedback, false, true);
+        m.control.gain = g;
+        m.actuators.iter_mut().for_each(|a| a.gain = None);
+        let verdict = modes::closed_loop(&m, FirstOrderForm::FreeJoint)
+            .map_err(|e| anyhow!("the closed loop of DVF gain {g}: {e}"))?;
+        let unstable = verdict.as_ref().and_then(|v| {
+            let g = v.growing();
+            g.into_iter().find(|g| g.significant())
+        });
+        let note = match &unstable {
+            None => "stable (free-joint linearization)".to_string(),
+            Some(u) => format!(
+                "UNSTABLE in the free-joint linearization: {:.3}-{:.3} Hz ({}) grows at {:.3} 1/s",
+                u.frequency_hz.0,
+                u.frequency_hz.1,
+                u.dominant.join(", "),
+                u.growth
+            ),
+        };
+        println!("  dvf gain {g:>5}: {mean:.4} / {max:.4}; {note}");
+        if mean < least.0 {
+            least = (mean, g);
+        }
+        if unstable.is_none() && mean < best.0 {
             best = (mean, g);
         }
     }
-    let best_gain = best.1;
-    println!("  best: gain {best_gain} N s/m");
+    let best_gain = if best.0.is_finite() {
+        println!(
+            "  best: gain {} N s/m (the least energy of the stable gains)",
+            best.1
+        );
+        best.1
+    } else {
+        println!(
+            "  best: none: every gain of the sweep makes a mode grow in the free-joint \
+             linearization (velocity feedback on a beam that turns freely at its hinge is not \
+             collocated); the `dvf_best` cases below run the gain of the least energy, {} N s/m, \
+             which is unstable",
+            least.1
+        );
+        least.1
+    };
     if !args.r_sweep.is_empty() {
         println!(
             "LQR + feedforward force-weight sweep at the same limit (design's table): r 1/N^2, \
@@ -512,6 +553,31 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             total,
             o.wall
         );
+    }
+    // The nonlinear run has the last word on a law's stability: a gain whose nonlinear run
+    // gains elastic energy after the maneuver, or ends far above its perturbed run, is unstable.
+    let energy_of = |label: &str| {
+        (cases.iter().zip(&outcomes))
+            .find(|(c, _)| c.label == label)
+            .map(|(_, o)| (o.energy[i_end], o.energy[o.energy.len() - 1]))
+    };
+    if let (Some((nl_man, nl_end)), Some((_, p_end))) =
+        (energy_of("nonlinear_dvf_best"), energy_of("dvf_best"))
+    {
+        let after = grid[i_end] < t_end - 1e-9;
+        if (after && nl_end > 10.0 * nl_man.max(1e-300)) || nl_end > 100.0 * p_end.max(1e-300) {
+            println!(
+                "the nonlinear run of DVF gain {best_gain} N s/m is UNSTABLE: its elastic energy \
+                 goes from {nl_man:.3e} J at the end of the maneuver to {nl_end:.3e} J at t = \
+                 {t_end} s (the perturbed run ends at {p_end:.3e} J): that gain is not the best"
+            );
+        } else {
+            println!(
+                "the nonlinear run of DVF gain {best_gain} N s/m confirms it: elastic energy \
+                 {nl_man:.3e} J at the end of the maneuver, {nl_end:.3e} J at t = {t_end} s \
+                 (the perturbed run: {p_end:.3e} J)"
+            );
+        }
     }
 
     // The same laws on the design's table, and the output feedback.

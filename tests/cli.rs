@@ -1449,8 +1449,12 @@ fn control_compares_the_laws_on_a_clamped_beam() {
         );
         assert!(worst < 1e-5 * off_max, "column {c}: {worst} of {off_max}");
     }
+    // Collocated velocity feedback on the clamped beam is stable at every gain of the sweep.
     assert!(
-        stdout.contains("dvf gain") && stdout.contains("best: gain"),
+        stdout.contains("dvf gain")
+            && stdout.contains("stable (free-joint linearization)")
+            && !stdout.contains("UNSTABLE")
+            && stdout.contains("best: gain"),
         "{stdout}"
     );
     assert!(
@@ -2049,6 +2053,15 @@ fn control_runs_the_same_cases_on_both_paths() {
     let (_, tighter) = run("generic", "1e-10");
     assert!(
         gen_out.contains("cases run on the generated path"),
+        "{gen_out}"
+    );
+    // Velocity feedback on the three-beam example's free hinges makes a mode grow at every gain
+    // of the sweep (the free-joint linearization, which the nonlinear run follows:
+    // runtime/tests/stability.rs): none is called best.
+    assert!(
+        gen_out.contains("UNSTABLE in the free-joint linearization")
+            && gen_out.contains("best: none: every gain of the sweep makes a mode grow")
+            && !gen_out.contains("best: gain"),
         "{gen_out}"
     );
     assert!(
