@@ -13,6 +13,7 @@
 //!   (zero order), its Pontryagin check, a smoothed profile and their residual vibration.
 
 mod bench;
+mod cause;
 mod check;
 mod compare;
 mod control;

@@ -23,6 +23,25 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
+/// Why a run stopped: the message, and when (where the error knows).
+#[derive(Debug, Clone)]
+pub(crate) struct Stop {
+    pub t: Option<f64>,
+    pub message: String,
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl From<String> for Stop {
+    fn from(message: String) -> Stop {
+        Stop { t: None, message }
+    }
+}
+
 fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
     match v {
         Some(x) if !(x > 0.0 && x.is_finite()) => {
@@ -96,7 +115,7 @@ pub(crate) fn run_one(
     progress: &Progress,
     index: usize,
     generated: Option<&str>,
-) -> Result<Run, String> {
+) -> Result<Run, Stop> {
     let start = Instant::now();
     let sol = solution::Solution::try_new(model, kind, opts).map_err(|e| e.to_string())?;
     let solution::Solution {
@@ -170,7 +189,10 @@ pub(crate) fn run_one(
         };
         integrate(dynamics.as_mut(), x0.as_slice(), grid, settings, &mut obs)
     }
-    .map_err(|e| e.to_string())?;
+    .map_err(|e| Stop {
+        t: e.time(),
+        message: e.to_string(),
+    })?;
     if width > 0 {
         // The rows back into snapshots for the pictures and the summary (after the run).
         let n_q: Vec<usize> = model.bodies.iter().map(|b| b.n_q()).collect();
@@ -197,6 +219,65 @@ pub(crate) fn run_one(
         estimate,
         estimate_names,
     })
+}
+
+/// What the stop `e` of the run of `model` (`kind`, the options `opts` of a control setting)
+/// can learn about its cause ([`crate::cause::explain`]): the control-off run `other` where it
+/// ran alongside, else reruns up to the stop on the same `grid`, `settings` and path.
+#[allow(clippy::type_complexity)]
+fn cause_of(
+    e: &Stop,
+    (model, kind, opts): (&Model, SolutionKind, &dyn Fn(bool) -> Options),
+    (control, wall, other): (bool, std::time::Duration, Option<&Result<Run, Stop>>),
+    (grid, rows, settings, generated): (&[f64], &[usize], &Settings, Option<&str>),
+) -> Vec<String> {
+    use crate::cause::{explain, Stopped, Trial};
+    let Some(t) = e.t else {
+        return Vec::new();
+    };
+    let controlled = control && !control_moot(model, kind);
+    let stopped = Stopped {
+        t,
+        controlled,
+        fixed_step: settings.method.is_fixed_step().then_some(settings.dt),
+        wall,
+    };
+    // The control-off run passed the stop if it finished or stopped later.
+    let passed = |r: &Result<Run, Stop>| match r {
+        Ok(_) => Ok(()),
+        Err(s) if s.t.is_some_and(|u| u > t) => Ok(()),
+        Err(s) => Err(s.clone()),
+    };
+    let control_off = other.filter(|_| controlled).map(passed);
+    // The grid up to the stop, the stop itself its last point.
+    let mut until: Vec<f64> = grid.iter().copied().filter(|&g| g < t).collect();
+    until.push(t);
+    let mut rerun = |trial: Trial| -> Result<(), Stop> {
+        let (o, mut s) = (opts(control), settings.clone());
+        let o = match trial {
+            Trial::ControlOff => opts(false),
+            Trial::QuarterStep => {
+                s.dt = settings.dt / 4.0;
+                o
+            }
+        };
+        let quiet = Progress::new(true, t, vec![String::new()]);
+        run_one(model, kind, &o, &until, rows, &s, &quiet, 0, generated).map(drop)
+    };
+    let law_modes = || {
+        let v = flexmb_runtime::control::modes::closed_loop(model, FirstOrderForm::FreeJoint)
+            .ok()??;
+        let g = v.growing().into_iter().find(|g| g.by_the_law)?;
+        Some(format!(
+            "modes at {:.3}-{:.3} Hz ({}) grow at up to {:.3} 1/s in the free-joint \
+             linearization",
+            g.frequency_hz.0,
+            g.frequency_hz.1,
+            g.dominant.join(", "),
+            g.growth
+        ))
+    };
+    explain(&stopped, control_off, &mut rerun, &law_modes)
 }
 
 pub fn run(args: &SimulateArgs) -> Result<()> {
@@ -357,6 +438,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         first_order,
     };
     // The two control settings are independent runs: one on a second thread.
+    let started = Instant::now();
     let (main, other) = std::thread::scope(|scope| {
         let other = compare.then(|| {
             let (model, grid, rows, settings, progress) =
@@ -380,11 +462,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             0,
             generated.as_deref(),
         );
-        let other = other.map(|h| h.join().unwrap_or_else(|_| Err("the run panicked".into())));
+        let other = other.map(|h| {
+            h.join()
+                .unwrap_or_else(|_| Err(Stop::from("the run panicked".to_string())))
+        });
         (main, other)
     });
     progress.finish();
-    let stopped = |c: bool, e: String| {
+    let stopped = |c: bool, e: Stop| {
         anyhow::anyhow!(
             "the {} run ({name}, {}) of {} stopped: {e}",
             method.name(),
@@ -392,7 +477,23 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             args.model.display()
         )
     };
-    let main = main.map_err(|e| stopped(control, e))?;
+    let main = match main {
+        Ok(run) => run,
+        Err(e) => {
+            let why = cause_of(
+                &e,
+                (&model, kind, &opts),
+                (control, started.elapsed(), other.as_ref()),
+                (&grid, &rows, &settings, generated.as_deref()),
+            );
+            let mut err = stopped(control, e).to_string();
+            for line in why {
+                err.push_str("\n  ");
+                err.push_str(&line);
+            }
+            bail!("{err}");
+        }
+    };
     // --compare nonlinear: the reference run, same control setting, same grid.
     let reference = match args.compare {
         Some(CompareArg::Nonlinear) => {

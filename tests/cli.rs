@@ -2497,3 +2497,65 @@ fn check_tells_whether_the_feedback_is_stable() {
         "{out}"
     );
 }
+
+/// A stopped run says what it can learn about the cause, and the advice fits it: the feedback
+/// law (the control-off run passes the stop; the modes the law makes grow), too long a fixed
+/// step (a quarter of it passes), or neither (the control-off run stops too).
+#[test]
+fn a_stopped_run_names_its_cause() {
+    let dir = tempfile::tempdir().unwrap();
+    let stop = |args: &[&str], model: &Path| {
+        let o = flexmb()
+            .current_dir(root())
+            .arg("simulate")
+            .arg(model)
+            .args(args)
+            .args(["--solution", "nonlinear", "--no-plots", "--quiet", "--out"])
+            .arg(dir.path().join("out"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!o.status.success() && !err.contains("panicked"), "{err}");
+        err
+    };
+    // The README's hub and arm, the actuator at the tip (not collocated on the free hinge) at a
+    // high gain: the arm leaves the small-deflection model within a fraction of a second.
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let own = &readme[readme.find("## Write your own model").unwrap()..];
+    let start = own.find("```toml\n").unwrap() + "```toml\n".len();
+    let example = &own[start..start + own[start..].find("```").unwrap()];
+    let tip = dir.path().join("hub_beam_tip.toml");
+    let text = example
+        .replace("at_xi = 0.75", "at_xi = 1.0")
+        .replace("gain = 2.0", "gain = 200.0");
+    std::fs::write(&tip, text).unwrap();
+    let err = stop(&[], &tip);
+    assert!(
+        err.contains("is larger than the beam")
+            && err.contains("with the control off the same run passes t = ")
+            && err
+                .contains("the feedback law causes the stop, not the maneuver; it makes modes at")
+            && err.contains("(arm.q.1) grow at up to")
+            && err.contains("fix: a law that is stable on this structure"),
+        "{err}"
+    );
+    // RK4 at 10 ms on the three-beam scene, whose fastest mode is 57 Hz.
+    let three_beam = root().join("models/three_beam.toml");
+    let err = stop(
+        &["--integrator", "rk4", "--dt", "0.01", "--control", "off"],
+        &three_beam,
+    );
+    assert!(
+        err.contains("with a quarter of the step (2.500e-3 s) the same run passes t = ")
+            && err.contains("the step was too long for the scene's fastest mode")
+            && err.contains("fix: --dt 2.500e-3 or shorter"),
+        "{err}"
+    );
+    // A hundred times the maneuver's torque: both control settings stop.
+    let err = stop(&["--torque-scale", "100"], &three_beam);
+    assert!(
+        err.contains("with the control off the run stops too")
+            && err.contains("the feedback law is not the cause"),
+        "{err}"
+    );
+}

@@ -144,6 +144,19 @@ pub enum IntegrateError {
     Settings(String),
 }
 
+impl IntegrateError {
+    /// When the run stopped (s), where the error knows.
+    pub fn time(&self) -> Option<f64> {
+        match self {
+            IntegrateError::Dynamics(e) => Some(e.t),
+            IntegrateError::NonFinite { t, .. }
+            | IntegrateError::StepTooSmall { t, .. }
+            | IntegrateError::TooManySteps { t, .. } => Some(*t),
+            IntegrateError::OnOutput(_) | IntegrateError::Settings(_) => None,
+        }
+    }
+}
+
 impl fmt::Display for IntegrateError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
