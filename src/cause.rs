@@ -3,7 +3,7 @@
 //! (was the step too long?), and, where the law is the cause, the modes it makes grow in the
 //! free-joint linearization (`control::modes`). The advice then fits the cause.
 
-use crate::simulate::Stop;
+use crate::run::Stop;
 use std::time::Duration;
 
 /// The stopped run.

@@ -258,9 +258,14 @@ fn feedback(model: &Model, s: &mut String) -> Result<()> {
             "direct velocity feedback (87), gain {} N s/m",
             sig(model.control.gain)
         ),
-        ControlLaw::Lqr => {
-            "the LQR (designed on each form, as a run in that form designs it)".to_string()
-        }
+        ControlLaw::Lqr => format!(
+            "the LQR, designed on the {} form as a run designs it (on the free-joint \
+             linearization: its gain on the nonlinear deviation, as the nonlinear run applies it)",
+            match model.simulation.first_order {
+                FirstOrderForm::Paper => "paper's",
+                FirstOrderForm::FreeJoint => "free-joint",
+            }
+        ),
     };
     let verdict = |form| -> Result<Verdict> {
         modes::closed_loop(model, form)

@@ -63,3 +63,22 @@ pub(crate) fn control_moot(model: &Model, kind: SolutionKind) -> bool {
         || model.actuators.is_empty()
         || model.control.law == ControlLaw::None
 }
+
+/// Why a run stopped: the message, and when (where the error knows).
+#[derive(Debug, Clone)]
+pub(crate) struct Stop {
+    pub t: Option<f64>,
+    pub message: String,
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl From<String> for Stop {
+    fn from(message: String) -> Stop {
+        Stop { t: None, message }
+    }
+}

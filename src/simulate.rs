@@ -7,7 +7,7 @@
 use crate::compare::difference_report;
 use crate::csv::{write_estimate_csv, write_states_csv};
 use crate::progress::Progress;
-use crate::run::{control_moot, Run, Sample, SAMPLE_STEP};
+use crate::run::{control_moot, Run, Sample, Stop, SAMPLE_STEP};
 use crate::summary::{counted, print_run};
 use crate::{
     CompareArg, ControlArg, FirstOrderArg, IntegratorArg, PathArg, SimulateArgs, Solution,
@@ -22,25 +22,6 @@ use flexmb_runtime::solution::{self, Options, SolutionKind};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
-
-/// Why a run stopped: the message, and when (where the error knows).
-#[derive(Debug, Clone)]
-pub(crate) struct Stop {
-    pub t: Option<f64>,
-    pub message: String,
-}
-
-impl std::fmt::Display for Stop {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-impl From<String> for Stop {
-    fn from(message: String) -> Stop {
-        Stop { t: None, message }
-    }
-}
 
 fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
     match v {

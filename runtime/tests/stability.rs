@@ -2,7 +2,8 @@
 //! energy of the nonlinear run: where the eigenvalues say a mode grows at `sigma` (1/s), the
 //! nonlinear model under the same law, started near rest with the maneuver off, gains elastic
 //! energy at `2 sigma`; where they say every mode decays, its energy decays at twice the
-//! slowest rate.
+//! slowest rate. The LQR is the law as the nonlinear run applies it: designed on the paper's
+//! form, which calls it stable.
 
 use flexmb_runtime::control::modes::{closed_loop, Verdict};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
@@ -164,6 +165,36 @@ fn velocity_feedback_on_a_free_hinged_beam_grows_as_its_eigenvalues_say() {
     let (t, e) = nonlinear_energy(&model, 20.0, 0.002);
     let measured = energy_rate(&t, &e, 1.0);
     println!("hub_arm: eigenvalue growth {sigma:.4} 1/s, nonlinear energy {measured:.4} 1/s");
+    assert!(
+        (measured - sigma).abs() < 0.05 * sigma,
+        "growth {sigma} 1/s from the eigenvalues, {measured} 1/s from the nonlinear energy"
+    );
+}
+
+#[test]
+fn the_lqr_as_the_nonlinear_run_applies_it_grows_as_its_eigenvalues_say() {
+    // The LQR of the three-beam example, designed on the paper's form as a run designs it,
+    // without its force limit; on the free-joint linearization it is the run's gain on the
+    // nonlinear deviation seen from the free-joint state.
+    let text = include_str!("../../models/control/three_beam_lqr.toml");
+    let mut model = near_rest(text, "beam2", "{ q = [1e-9, 0.0, 0.0] }");
+    model.force_limit = None;
+    model.simulation.t_end = 6.0;
+    let v = closed_loop(&model, FirstOrderForm::FreeJoint)
+        .unwrap()
+        .unwrap();
+    let paper = closed_loop(&model, FirstOrderForm::Paper).unwrap().unwrap();
+    let sigma = largest_growth(&v);
+    let (t, e) = nonlinear_energy(&model, 6.0, 0.002);
+    let measured = energy_rate(&t, &e, 1.0);
+    println!(
+        "three_beam_lqr: eigenvalue growth {sigma:.4} 1/s (free joint; paper's form {:.4}), \
+         nonlinear energy {measured:.4} 1/s",
+        largest_growth(&paper)
+    );
+    // The paper's form, on which the law was designed, calls it stable; the free-joint form,
+    // which the nonlinear run follows, does not.
+    assert!(paper.stable() && !v.stable() && v.disagrees(&paper));
     assert!(
         (measured - sigma).abs() < 0.05 * sigma,
         "growth {sigma} 1/s from the eigenvalues, {measured} 1/s from the nonlinear energy"

@@ -393,7 +393,15 @@ pub fn closed_loop(model: &Model, form: FirstOrderForm) -> Result<Option<Verdict
             }
             out
         }
-        ControlLaw::Lqr => {
+        // The LQR a run uses is designed on the model's first-order form; on the nonlinear
+        // model it acts on the deviation from the zero-order motion, `u = -K_k E_k (x - x_ref)`
+        // (`Design::nonlinear_law`). Seen from the free-joint state `x1 = F_k (x - x_ref)`
+        // (`F_k` the same map for the free-joint form, invertible) its gain is
+        // `K_k E_k F_k^-1`. The paper's form of a law designed on the free-joint form is
+        // analysed with the LQR designed on the paper's form, as a run in that form designs it.
+        ControlLaw::Lqr
+            if form == model.simulation.first_order || form == FirstOrderForm::Paper =>
+        {
             let d = lqr::design(&mut fo, model)?;
             (0..d.times.len())
                 .map(|k| {
@@ -402,6 +410,31 @@ pub fn closed_loop(model: &Model, form: FirstOrderForm) -> Result<Option<Verdict
                     (d.times[k], o.a.clone(), closed, d.kinetic[k].clone())
                 })
                 .collect()
+        }
+        ControlLaw::Lqr => {
+            let mut fd = FirstOrder::new(model, model.simulation.first_order);
+            let d = lqr::design(&mut fd, model)?;
+            let run_maps = d.nonlinear_maps(&mut fd)?;
+            let free_maps = d.nonlinear_maps(&mut fo)?;
+            let (systems, states) = tabulate(&mut fo, model, &d.times)?;
+            let mut out = Vec::with_capacity(d.times.len());
+            for (k, (o, x0)) in systems.into_iter().zip(&states).enumerate() {
+                let t = d.times[k];
+                let f_inv = free_maps[k]
+                    .0
+                    .clone()
+                    .try_inverse()
+                    .ok_or_else(|| DynamicsError {
+                        t,
+                        message: "the free-joint first-order state map is singular".into(),
+                    })?;
+                let gain = d.gain(k) * &run_maps[k].0 * f_inv;
+                on_piece(&mut fo, &d.times, k);
+                let kinetic = lqr::kinetic_matrix(&mut fo, t, x0.as_slice())?;
+                let closed = &o.a - &o.b * gain;
+                out.push((t, o.a, closed, kinetic));
+            }
+            out
         }
     };
     let (n_pos, bodies) = (fo.n_pos1(), elastic_blocks(&fo));
