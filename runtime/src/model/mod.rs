@@ -12,6 +12,7 @@
 //! - a beam lies along its body x axis, from `xi[0]*length` to `xi[1]*length`;
 //! - attitudes are 1-2-3 angles `theta_s` (eq. 80), angular velocities are body-axes `omega_s`.
 
+pub mod edit;
 pub mod error;
 pub mod file;
 pub mod prescribed;
