@@ -26,6 +26,7 @@ mod report_perturbation;
 mod run;
 mod simulate;
 mod summary;
+mod sweep;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -130,6 +131,10 @@ enum Command {
     /// by Pontryagin's conditions; a smoothed profile of the same duration; the residual
     /// vibration of both in the nonlinear model. Writes DIR/maneuver.toml and a summary.
     Design(design::DesignArgs),
+    /// Many runs of one model with numbers drawn or gridded by a sweep file's `[[vary]]`, on all
+    /// cores and on the generated path where the build has the model's structure; writes
+    /// DIR/runs.csv.
+    Sweep(sweep::SweepArgs),
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -257,6 +262,7 @@ fn main() -> ExitCode {
         Command::Control(args) => control::run(&args),
         Command::Design(args) => design::run(&args),
         Command::Check { model } => check::check(&model),
+        Command::Sweep(args) => sweep::run(&args),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };
     match result {

@@ -2559,3 +2559,184 @@ fn a_stopped_run_names_its_cause() {
         "{err}"
     );
 }
+
+/// The sweep file of the sweep tests: a grid of beam2's length, a normal density and a uniform
+/// torque, the nonlinear solution by RK4.
+const SWEEP: &str = "seed = 11\nsolution = \"nonlinear\"\nintegrator = \"rk4\"\ndt = 1e-3\n\
+    t_end = 0.5\n[[vary]]\npath = \"beam2.length\"\nvalues = [9.5, 10.0]\n[[vary]]\n\
+    path = \"beam2.density\"\nnormal = { mean = 2700.0, std = 50.0 }\n[[vary]]\n\
+    path = \"maneuver.profile.amplitude\"\nuniform = { low = 80.0, high = 120.0 }\n";
+
+/// Runs `flexmb sweep` on the three-beam model with `spec` (threads: `RAYON_NUM_THREADS`) and
+/// returns runs.csv.
+fn sweep(spec: &str, threads: &str, dir: &Path) -> (Vec<String>, Vec<Vec<String>>, String) {
+    let spec_file = dir.join("sweep.toml");
+    std::fs::write(&spec_file, spec).unwrap();
+    let out = dir.join(format!("out_{threads}"));
+    let o = flexmb()
+        .current_dir(root())
+        .env("RAYON_NUM_THREADS", threads)
+        .args(["sweep", "models/three_beam.toml", "--quiet", "--spec"])
+        .arg(&spec_file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (head, rows, stdout)
+}
+
+/// A sweep runs the shipped code with each run's numbers (no rebuild), draws the same numbers
+/// whatever the number of threads, and each run is the `simulate` run of its numbers.
+#[test]
+fn a_sweep_runs_each_draw_on_the_generated_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let (head, rows, stdout) = sweep(&format!("{SWEEP}"), "2", dir.path());
+    let (_, rows1, _) = sweep(SWEEP, "1", dir.path());
+    assert!(
+        stdout.contains("2 runs, 2 ok") && stdout.contains("2 on the generated path"),
+        "{stdout}"
+    );
+    let col = |name: &str| {
+        head.iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("{name}: {head:?}"))
+    };
+    let wall = col("wall_s");
+    let without_wall = |r: &Vec<Vec<String>>| -> Vec<Vec<String>> {
+        r.iter()
+            .map(|row| {
+                row.iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != wall)
+                    .map(|(_, v)| v.clone())
+                    .collect()
+            })
+            .collect()
+    };
+    assert_eq!(
+        without_wall(&rows),
+        without_wall(&rows1),
+        "the draws depend on the threads"
+    );
+    // The grid in order; the draws in their ranges, different from run to run.
+    let num = |r: &Vec<String>, c: &str| r[col(c)].parse::<f64>().unwrap();
+    assert_eq!(
+        (num(&rows[0], "beam2.length"), num(&rows[1], "beam2.length")),
+        (9.5, 10.0)
+    );
+    for r in &rows {
+        assert_eq!(r[col("path")], "generated");
+        let a = num(r, "maneuver.profile.amplitude");
+        assert!((80.0..120.0).contains(&a), "{a}");
+    }
+    assert_ne!(
+        num(&rows[0], "beam2.density"),
+        num(&rows[1], "beam2.density")
+    );
+    // Run 1 against `flexmb simulate` of a file with its numbers.
+    let base = std::fs::read_to_string(root().join("models/three_beam.toml")).unwrap();
+    let r = &rows[1];
+    let mut doc: toml::Value = toml::from_str(&base).unwrap();
+    for b in doc["body"].as_array_mut().unwrap() {
+        if b["name"].as_str() == Some("beam2") {
+            b.as_table_mut().unwrap().insert(
+                "density".into(),
+                toml::Value::Float(num(r, "beam2.density")),
+            );
+        }
+    }
+    doc["torquer"][0]["profile"].as_table_mut().unwrap().insert(
+        "amplitude".into(),
+        toml::Value::Float(num(r, "maneuver.profile.amplitude")),
+    );
+    let file = dir.path().join("run1.toml");
+    std::fs::write(&file, toml::to_string(&doc).unwrap()).unwrap();
+    let out = dir.path().join("run1");
+    run_ok(
+        &[
+            "simulate",
+            file.to_str().unwrap(),
+            "--solution",
+            "nonlinear",
+            "--integrator",
+            "rk4",
+            "--dt",
+            "1e-3",
+            "--t-end",
+            "0.5",
+            "--no-plots",
+            "--quiet",
+            "--control",
+            "on",
+        ],
+        &out,
+    );
+    let (sh, srows) = read_csv(&out.join("states.csv"));
+    let last = &srows[srows.len() - 1];
+    for name in ["beam1.theta.3", "beam2.theta.3", "beam3.theta.3"] {
+        let s = last[sh.iter().position(|h| h == name).unwrap()];
+        let w = num(r, name);
+        assert!(
+            (s - w).abs() <= 1e-12 * s.abs().max(1.0),
+            "{name}: simulate {s}, sweep {w}"
+        );
+    }
+}
+
+/// The draws of a normal law have its mean and spread; a bad `[[vary]]` is named with its place
+/// and the fix.
+#[test]
+fn sweep_draws_follow_their_law_and_a_bad_spec_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = "runs = 400\nseed = 3\nsolution = \"zero\"\nt_end = 0.02\n[[vary]]\n\
+                path = \"beam1.density\"\nnormal = { mean = 2700.0, std = 100.0 }\n";
+    let (head, rows, _) = sweep(spec, "2", dir.path());
+    let c = head.iter().position(|h| h == "beam1.density").unwrap();
+    let x: Vec<f64> = rows.iter().map(|r| r[c].parse().unwrap()).collect();
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let std = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    // Four standard errors of the mean, and of the standard deviation (std / sqrt(2 n)).
+    assert!(
+        (mean - 2700.0).abs() < 4.0 * 100.0 / n.sqrt(),
+        "mean {mean}"
+    );
+    assert!(
+        (std - 100.0).abs() < 4.0 * 100.0 / (2.0 * n).sqrt(),
+        "std {std}"
+    );
+    let spec_file = dir.path().join("bad.toml");
+    std::fs::write(
+        &spec_file,
+        "runs = 2\n[[vary]]\npath = \"beam9.length\"\nuniform = { low = 1.0, high = 2.0 }\n",
+    )
+    .unwrap();
+    let o = flexmb()
+        .current_dir(root())
+        .args(["sweep", "models/three_beam.toml", "--spec"])
+        .arg(&spec_file)
+        .arg("--out")
+        .arg(dir.path().join("bad"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("bad.toml: [[vary]] 1 (`beam9.length`)")
+            && err.contains("no table or named body")
+            && err.contains("fix:"),
+        "{err}"
+    );
+}

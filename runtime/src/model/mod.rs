@@ -759,6 +759,21 @@ impl IntegratorKind {
         matches!(self, IntegratorKind::TrBdf2 | IntegratorKind::Esdirk4)
     }
 
+    /// Every method, in the order the docs list them.
+    pub const ALL: [IntegratorKind; 6] = [
+        IntegratorKind::Rk4,
+        IntegratorKind::Dp45,
+        IntegratorKind::Dop853,
+        IntegratorKind::TrBdf2,
+        IntegratorKind::Esdirk4,
+        IntegratorKind::Etdrk4,
+    ];
+
+    /// The method of a name (`"dop853"`), as [`IntegratorKind::name`] gives it.
+    pub fn from_name(name: &str) -> Option<IntegratorKind> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             IntegratorKind::Rk4 => "rk4",
