@@ -1,8 +1,8 @@
 //! `flexmb sweep MODEL --spec SWEEP.toml --out DIR`: many runs of one model with some of its
 //! numbers drawn or gridded (`[[vary]]`), on all cores, each on the generated path where the
 //! build has the model's structure (the generated code takes the numbers as inputs: no
-//! rebuild). Run `i` draws its numbers from its own stream of the seed, so the draws do not
-//! depend on the number of threads. Writes `DIR/runs.csv`, one row per run.
+//! rebuild). Run `i` draws its numbers from stream `i` of a PCG generator seeded with the
+//! sweep's seed, so the draws do not depend on the number of threads. Writes `DIR/runs.csv`, one row per run.
 
 use crate::progress::Progress;
 use crate::simulate::run_one;
@@ -12,8 +12,8 @@ use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
 use flexmb_runtime::model::{edit, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, SolutionKind};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
+use rand_pcg::Pcg64;
 use rayon::prelude::*;
 use serde::Deserialize;
 use std::fmt::Write as _;
@@ -132,8 +132,7 @@ fn laws(spec: &Spec, file: &Path, base: &toml::Value) -> Result<Vec<(String, Law
 /// The numbers of run `i` of `n`: each grid's entry (the last `[[vary]]` with values varies
 /// fastest) and each draw, from the seed's stream `i`.
 fn numbers(laws: &[(String, Law)], seed: u64, i: usize) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(i as u64);
+    let mut rng = Pcg64::new(u128::from(seed), i as u128);
     let mut rest = i;
     let mut grid_index: Vec<usize> = vec![0; laws.len()];
     for (k, (_, law)) in laws.iter().enumerate().rev() {
