@@ -2,14 +2,16 @@
 //! numbers drawn or gridded (`[[vary]]`), on all cores, each on the generated path where the
 //! build has the model's structure (the generated code takes the numbers as inputs: no
 //! rebuild). Run `i` draws its numbers from stream `i` of a PCG generator seeded with the
-//! sweep's seed, so the draws do not depend on the number of threads. Writes `DIR/runs.csv`, one row per run.
+//! sweep's seed, so the draws do not depend on the number of threads. Writes `DIR/summary.csv`,
+//! one row per run.
 
 use crate::progress::Progress;
 use crate::simulate::run_one;
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::control::lqr::elastic_energy;
+use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
-use flexmb_runtime::model::{edit, FirstOrderForm, Model};
+use flexmb_runtime::model::{edit, BodyKind, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, SolutionKind};
 use rand::Rng;
@@ -29,7 +31,7 @@ pub struct SweepArgs {
     /// `[[vary]]` per number (docs/cli.md, "sweep").
     #[arg(long)]
     pub spec: PathBuf,
-    /// Output directory (runs.csv; with --states, run_NNNN/states.csv).
+    /// Output directory (summary.csv; with --states, run_NNNN/states.csv).
     #[arg(long)]
     pub out: PathBuf,
     /// Also write each run's states.csv.
@@ -150,16 +152,52 @@ fn numbers(laws: &[(String, Law)], seed: u64, i: usize) -> Vec<f64> {
         .collect()
 }
 
-/// One run's row of runs.csv.
+/// One run's row of summary.csv.
 struct Outcome {
+    /// `ok`, `stopped` or `invalid` (a draw the model file refuses).
     status: &'static str,
     path: &'static str,
     t_stop: f64,
+    /// Why it stopped, or why the model refused it.
     message: String,
-    /// Per body: the final 1-2-3 angles (rad) and the largest |q| (m; NaN for a rigid body).
-    bodies: Vec<([f64; 3], f64)>,
+    /// Per body: the final 1-2-3 angles (rad), the largest |q| (m) and the largest deflection
+    /// at an end of the beam (m; NaN for a rigid body).
+    bodies: Vec<([f64; 3], f64, f64)>,
     elastic_energy: f64,
     wall: f64,
+}
+
+/// Refuses a law that can draw a number the model file refuses (a negative length, say): the
+/// grid's values, a uniform law's bounds, a normal law's mean +- 6 standard deviations (one draw
+/// in 5e8 falls beyond) are each set in the file and validated.
+fn check_reach(laws: &[(String, Law)], text: &str, file: &Path, model: &Path) -> Result<()> {
+    for (k, (path, law)) in laws.iter().enumerate() {
+        let (what, values): (&str, Vec<f64>) = match law {
+            Law::Grid(v) => ("the value", v.clone()),
+            Law::Uniform(lo, hi) => ("the bound", vec![*lo, *hi]),
+            Law::Normal(d) => (
+                "6 standard deviations from the mean,",
+                vec![d.mean() - 6.0 * d.std_dev(), d.mean() + 6.0 * d.std_dev()],
+            ),
+        };
+        for v in values {
+            let refused = edit::with_numbers(text, &[(path.as_str(), v)]).and_then(|t| {
+                Model::from_str(&t, model)
+                    .map(drop)
+                    .map_err(|e| e.to_string())
+            });
+            if let Err(e) = refused {
+                bail!(
+                    "{}: [[vary]] {} (`{path}`) can draw {v:e} ({what} {v:e}), which the model \
+                     refuses:\n  {e}\n  fix: a law within the valid range (a uniform one, or a \
+                     normal one whose mean is more than 6 standard deviations inside it)",
+                    file.display(),
+                    k + 1
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 pub fn run(args: &SweepArgs) -> Result<()> {
@@ -177,6 +215,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     })?;
     let base: toml::Value = toml::from_str(&text).map_err(|e| anyhow!("{e}"))?;
     let laws = laws(&spec, &args.spec, &base)?;
+    check_reach(&laws, &text, &args.spec, &args.model)?;
     let grid_runs: Option<usize> = (laws.iter())
         .filter_map(|(_, l)| match l {
             Law::Grid(v) => Some(v.len()),
@@ -288,13 +327,28 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             ) {
                 Ok(r) => {
                     let last = &r.samples[r.samples.len() - 1].bodies;
-                    let bodies = (0..m.bodies.len())
-                        .map(|b| {
+                    let bodies = (m.bodies.iter().enumerate())
+                        .map(|(b, body)| {
                             let th = last[b].theta;
                             let qmax = (r.samples.iter())
                                 .flat_map(|s| s.bodies[b].q.iter())
                                 .fold(f64::NAN, |a: f64, q| a.max(q.abs()));
-                            ([th.x, th.y, th.z], qmax)
+                            // `Phi` at both ends of a beam: the deflection there is `Phi q`.
+                            let ends: Vec<nalgebra::DMatrix<f64>> = match &body.kind {
+                                BodyKind::Beam(bm) => {
+                                    let ig = Integrals::of_body(body);
+                                    bm.xi.iter().map(|&xi| ig.phi_at(xi)).collect()
+                                }
+                                BodyKind::Rigid(_) => Vec::new(),
+                            };
+                            let tip = (r.samples.iter())
+                                .filter(|s| s.bodies[b].q.len() == body.n_q() && body.n_q() > 0)
+                                .flat_map(|s| {
+                                    let q = nalgebra::DVector::from_column_slice(&s.bodies[b].q);
+                                    ends.iter().map(move |phi| (phi * &q).norm())
+                                })
+                                .fold(f64::NAN, f64::max);
+                            ([th.x, th.y, th.z], qmax, tip)
                         })
                         .collect();
                     let energy = if kind == SolutionKind::Zero {
@@ -346,7 +400,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     if !args.quiet {
         eprintln!();
     }
-    // runs.csv
+    // summary.csv
     let mut csv = String::new();
     let mut head = vec!["run".to_string()];
     head.extend(paths.iter().map(|p| p.to_string()));
@@ -356,36 +410,41 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             head.push(format!("{}.theta.{a}", b.name));
         }
         head.push(format!("{}.max_abs_q", b.name));
+        head.push(format!("{}.max_tip_deflection", b.name));
     }
-    head.extend(["wall_s", "message"].map(String::from));
+    head.push("wall_s".to_string());
     writeln!(csv, "{}", head.join(","))?;
     for (i, (values, o)) in results.iter().enumerate() {
         let mut row = vec![i.to_string()];
         row.extend(values.iter().map(|v| format!("{v:e}")));
+        // `ok`, or why the run stopped: one quoted field, without line breaks.
+        let status = match o.status {
+            "ok" => "ok".to_string(),
+            s => format!(
+                "\"{s}: {}\"",
+                o.message.replace('"', "'").replace('\n', " ")
+            ),
+        };
         row.extend([
-            o.status.to_string(),
+            status,
             o.path.to_string(),
             format!("{:e}", o.t_stop),
             format!("{:e}", o.elastic_energy),
         ]);
         for b in 0..model.bodies.len() {
             match o.bodies.get(b) {
-                Some((th, q)) => {
+                Some((th, q, tip)) => {
                     row.extend(th.iter().map(|v| format!("{v:e}")));
                     row.push(format!("{q:e}"));
+                    row.push(format!("{tip:e}"));
                 }
-                None => row.extend(["NaN"; 4].map(String::from)),
+                None => row.extend(["NaN"; 5].map(String::from)),
             }
         }
         row.push(format!("{:.6}", o.wall));
-        // One field: no commas or line breaks.
-        row.push(format!(
-            "\"{}\"",
-            o.message.replace('"', "'").replace('\n', " ")
-        ));
         writeln!(csv, "{}", row.join(","))?;
     }
-    let file = args.out.join("runs.csv");
+    let file = args.out.join("summary.csv");
     std::fs::write(&file, csv).with_context(|| format!("cannot write {}", file.display()))?;
     let count = |s: &str| results.iter().filter(|(_, o)| o.status == s).count();
     let on_generated = results

@@ -2568,7 +2568,7 @@ const SWEEP: &str = "seed = 11\nsolution = \"nonlinear\"\nintegrator = \"rk4\"\n
     path = \"maneuver.profile.amplitude\"\nuniform = { low = 80.0, high = 120.0 }\n";
 
 /// Runs `flexmb sweep` on the three-beam model with `spec` (threads: `RAYON_NUM_THREADS`) and
-/// returns runs.csv.
+/// returns summary.csv.
 fn sweep(spec: &str, threads: &str, dir: &Path) -> (Vec<String>, Vec<Vec<String>>, String) {
     let spec_file = dir.join("sweep.toml");
     std::fs::write(&spec_file, spec).unwrap();
@@ -2588,7 +2588,7 @@ fn sweep(spec: &str, threads: &str, dir: &Path) -> (Vec<String>, Vec<Vec<String>
         "{stdout}{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let text = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let mut lines = text.lines();
     let head: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
     let rows = lines
@@ -2737,6 +2737,34 @@ fn sweep_draws_follow_their_law_and_a_bad_spec_is_named() {
             && err.contains("bad.toml: [[vary]] 1 (`beam9.length`)")
             && err.contains("no table or named body")
             && err.contains("fix:"),
+        "{err}"
+    );
+    let refused = |spec: &str| {
+        std::fs::write(&spec_file, spec).unwrap();
+        let o = flexmb()
+            .current_dir(root())
+            .args(["sweep", "models/three_beam.toml", "--spec"])
+            .arg(&spec_file)
+            .arg("--out")
+            .arg(dir.path().join("bad"))
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    // A normal length that can draw a negative one: refused up front, by the model's own rule.
+    let err = refused(
+        "runs = 2\n[[vary]]\npath = \"beam2.length\"\nnormal = { mean = 1.0, std = 0.5 }\n",
+    );
+    assert!(
+        err.contains("bad.toml: [[vary]] 1 (`beam2.length`) can draw -2e0")
+            && err.contains("which the model refuses")
+            && err.contains("fix: a law within the valid range"),
+        "{err}"
+    );
+    let err = refused("seed = 1\n");
+    assert!(
+        err.contains("bad.toml: no runs") && err.contains("fix:"),
         "{err}"
     );
 }
