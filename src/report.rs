@@ -485,14 +485,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
 
     // One series per integrator (and path): log10 wall s per simulated s against log10 err_max.
     let mut series = Vec::new();
-    let methods: [IntegratorKind; COLORS.len()] = [
-        IntegratorKind::Rk4,
-        IntegratorKind::Dp45,
-        IntegratorKind::Dop853,
-        IntegratorKind::TrBdf2,
-        IntegratorKind::Esdirk4,
-        IntegratorKind::Etdrk4,
-    ];
+    let methods: [IntegratorKind; COLORS.len()] = IntegratorKind::ALL;
     for (pi, &path) in paths.iter().enumerate() {
         for (mi, &m) in methods.iter().enumerate() {
             let mut points: Vec<(f64, f64)> = rows

@@ -109,13 +109,14 @@ pub fn spectrum(
         rigid: Vec::new(),
         elastic: Vec::new(),
     };
-    let quad = |m: &DMatrix<f64>, v: &DVector<Complex<f64>>| {
-        let mv = m.map(|x| Complex::new(x, 0.0)) * v;
-        v.iter()
-            .zip(mv.iter())
-            .map(|(x, y)| (x.conj() * y).re)
-            .sum::<f64>()
-    };
+    // The energy matrices as complex ones once, for the eigenvectors' quadratic forms.
+    let strain = energy.strain.map(|x| Complex::new(x, 0.0));
+    let kinetic = energy.kinetic.map(|x| Complex::new(x, 0.0));
+    // `Re(v^H m)` entry by entry, and its sum over `r`, for `mv = m v`.
+    let share =
+        |v: &DVector<Complex<f64>>, mv: &DVector<Complex<f64>>, r: std::ops::Range<usize>| {
+            r.map(|i| (v[i].conj() * mv[i]).re).sum::<f64>()
+        };
     for &l in &eig {
         if l.norm() <= zero {
             out.at_zero += 1;
@@ -125,16 +126,14 @@ pub fn spectrum(
             continue;
         }
         let v = eigenvector(a, l);
-        let (u, t) = (quad(energy.strain, &v), quad(energy.kinetic, &v));
+        let (sv, kv) = (&strain * &v, &kinetic * &v);
+        let (u, t) = (share(&v, &sv, 0..v.len()), share(&v, &kv, 0..v.len()));
         let elastic = u > 0.05 * (u + t).max(f64::MIN_POSITIVE);
         let largest = |w: &dyn Fn(usize) -> f64, r: std::ops::Range<usize>| {
             r.max_by(|&i, &j| w(i).total_cmp(&w(j))).unwrap_or(0)
         };
         let i = if elastic {
-            let sv = energy.strain.map(|x| Complex::new(x, 0.0)) * &v;
-            let body_strain = |r: &std::ops::Range<usize>| {
-                r.clone().map(|i| (v[i].conj() * sv[i]).re).sum::<f64>()
-            };
+            let body_strain = |r: &std::ops::Range<usize>| share(&v, &sv, r.clone());
             let body = (energy.bodies.iter())
                 .max_by(|a, b| body_strain(a).total_cmp(&body_strain(b)))
                 .cloned()
