@@ -1,10 +1,10 @@
 //! `flexmb bench MODEL [--json]`: nanoseconds per right-hand-side evaluation and per integrator
 //! step (RK4 at 1 ms, DOP853 at rtol 1e-8) on the generic and the generated path, for every
-//! solution that has generated code (`flexmb::generated::SOLUTIONS`; perturbed in the model's
+//! solution that has generated code (`crate::generated::SOLUTIONS`; perturbed in the model's
 //! first-order form), at the same state (the
 //! model's initial state, at t = 0.5 s, so that the torquers act), median of batches, the two
 //! paths in alternating batches (their ratio: the median of the batches' ratios, with half their
-//! interquartile range as its noise); the timing itself is `flexmb::measure`. A measurement for people, not a timed test. For an elastic
+//! interquartile range as its noise); the timing itself is `crate::measure`. A measurement for people, not a timed test. For an elastic
 //! solution of a model whose actuators act, the generated rhs is also timed with the control off
 //! (no sensors, no law call), in batches alternating with the control on: the median of the
 //! paired differences is what the actuators' law costs through `ActuatorLaw` on the generated
@@ -12,10 +12,10 @@
 //! path's own, exact; `-` where the system has none), beside what the integrators' forward
 //! differences would cost, `n + 1` generic right-hand sides.
 
-use anyhow::{anyhow, Context, Result};
-use flexmb::measure::{
+use crate::measure::{
     row_error, step_setup, time_jacobian, time_maneuver, time_rhs, time_steps, STEP_METHODS,
 };
+use anyhow::{anyhow, Context, Result};
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::first_order::{FirstOrder, Totals};
 use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
@@ -176,7 +176,7 @@ fn ns_per_step(
 /// on, over the `states.csv` grid with its output rows (`first_order::Totals`), timed (median of
 /// three runs) at the model's integrator and tolerances and with DOP853 at the same tolerances,
 /// each also without output; the error of the rows against a reference run (DOP853 at rtol
-/// 1e-12, atol 1e-14, same path): see [`flexmb::measure::row_error`].
+/// 1e-12, atol 1e-14, same path): see [`crate::measure::row_error`].
 struct Maneuver {
     t_end: f64,
     controlled: bool,
@@ -251,7 +251,7 @@ fn maneuver(model: &Model, text: &str) -> Result<Maneuver> {
         ..Options::default()
     };
     let sol = Solution::new(model, SolutionKind::Perturbed, &opts);
-    let mut d = flexmb::generated::dynamics_for(model, text, SolutionKind::Perturbed, &opts)
+    let mut d = crate::generated::dynamics_for(model, text, SolutionKind::Perturbed, &opts)
         .map_err(|e| anyhow!("{e}"))?;
     let form = model.simulation.first_order;
     let mut totals = Totals::new(&FirstOrder::new(model, form));
@@ -393,7 +393,7 @@ fn no_code(path: &Path, message: &str) -> anyhow::Error {
         "{}: {} (bench times the generated code against the generic path, so it needs the \
          code)",
         path.display(),
-        flexmb::generated::reason_only(message)
+        crate::generated::reason_only(message)
     )
 }
 
@@ -404,10 +404,10 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
     let opts = Options::default();
     let mut rows = Vec::new();
     let mut n_x = Vec::new();
-    for kind in flexmb::generated::SOLUTIONS {
+    for kind in crate::generated::SOLUTIONS {
         let sol = Solution::new(&model, kind, &opts);
         let mut generic = sol.dynamics;
-        let mut generated = flexmb::generated::dynamics_for(&model, &text, kind, &opts)
+        let mut generated = crate::generated::dynamics_for(&model, &text, kind, &opts)
             .map_err(|e| no_code(path, &e))?;
         let x = sol.x0.as_slice();
         // Fewer generic repetitions: it is the slow one.
@@ -423,7 +423,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
                 control: Some(false),
                 ..opts.clone()
             };
-            let mut d = flexmb::generated::dynamics_for(&model, &text, kind, &off)
+            let mut d = crate::generated::dynamics_for(&model, &text, kind, &off)
                 .map_err(|e| no_code(path, &e))?;
             // Off, a law with a state (an observer) has none: the plant's part of `x`.
             let n = d.dim().min(x.len());
@@ -607,7 +607,7 @@ pub fn run(path: &Path, json: bool, reps: usize) -> Result<()> {
             SolutionKind::Nonlinear,
         ]
         .into_iter()
-        .filter(|k| !flexmb::generated::SOLUTIONS.contains(k))
+        .filter(|k| !crate::generated::SOLUTIONS.contains(k))
         .map(|k| format!("{k:?}").to_lowercase())
         .collect();
         if !missing.is_empty() {

@@ -2,7 +2,7 @@
 //! generated code, and refuses a file whose every run stops at its first right-hand side.
 
 use crate::summary::counted;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use flexmb_runtime::control::modes::{self, Verdict};
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::model::{BodyKind, ControlLaw, FirstOrderForm, Model};
@@ -12,7 +12,18 @@ use std::path::Path;
 
 /// `flexmb check MODEL`: validates the file and prints the bodies with their integrals.
 pub fn check(path: &Path) -> Result<()> {
-    let model = Model::from_file(path)?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let (s, refused) = report(&text, path)?;
+    print!("{s}");
+    refused
+}
+
+/// What `flexmb check` prints of the model `text` (read from `path`, which it names), and
+/// whether some solution stops at its first right-hand side (the error says which). The outer
+/// error: the model does not read.
+pub fn report(text: &str, path: &Path) -> Result<(String, Result<()>)> {
+    let model = Model::from_str(text, path)?;
     let mut s = String::new();
     writeln!(s, "{}: model `{}` is valid", path.display(), model.name)?;
     for b in &model.bodies {
@@ -107,10 +118,8 @@ pub fn check(path: &Path) -> Result<()> {
     }
     feedback(&model, &mut s)?;
     // Which solutions `simulate` steps on generated code by default.
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let (mut have, mut why) = (Vec::new(), Vec::new());
-    for kind in flexmb::generated::SOLUTIONS {
+    for kind in crate::generated::SOLUTIONS {
         let name = match kind {
             SolutionKind::Zero => "zero".to_string(),
             SolutionKind::Perturbed => match model.simulation.first_order {
@@ -119,13 +128,13 @@ pub fn check(path: &Path) -> Result<()> {
             },
             SolutionKind::Nonlinear => "nonlinear".to_string(),
         };
-        match flexmb::generated::code_for(&model, &text, kind, None) {
+        match crate::generated::code_for(&model, &text, kind, None) {
             // The structure that serves this file, where it is another file's.
             Ok(f) if flexmb_runtime::generated::source_hash(&text) != f.source_hash() => {
                 have.push(format!("{name} (the code built from {})", f.source()))
             }
             Ok(_) => have.push(name),
-            Err(e) => why.push((name, flexmb::generated::reason_only(&e).to_string())),
+            Err(e) => why.push((name, crate::generated::reason_only(&e).to_string())),
         }
     }
     if !have.is_empty() {
@@ -149,15 +158,13 @@ pub fn check(path: &Path) -> Result<()> {
             "  initial state: every solution (zero, perturbed, nonlinear) evaluates its first \
              right-hand side"
         )?;
-        print!("{s}");
-        return Ok(());
+        return Ok((s, Ok(())));
     }
-    print!("{s}");
     let list: Vec<String> = refused
         .iter()
         .map(|(name, why)| format!("  {name}: {why}"))
         .collect();
-    bail!(
+    let refused = anyhow::anyhow!(
         "{}: the file parses, but a run of {} stops at its first right-hand side (t = 0, the \
          file's initial state, generic path, control off):\n{}\n  fix: change what the message \
          names (the `initial` state of a body, or data the solution cannot take)",
@@ -168,7 +175,8 @@ pub fn check(path: &Path) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", "),
         list.join("\n")
-    )
+    );
+    Ok((s, Err(refused)))
 }
 
 /// The solutions whose first right-hand side (generic path, control off, at t = 0 on the

@@ -12,8 +12,8 @@
 //! writes `DIR/control_energy.csv`, `DIR/control_strain_energy.csv` and
 //! `DIR/elastic_energy.{png,svg}`.
 
+use crate::cli::PathArg;
 use crate::plots::{line_chart, Series};
-use crate::PathArg;
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::control::lqr;
 use flexmb_runtime::control::modes;
@@ -120,7 +120,7 @@ fn run_case(case: &Case, grid: &[f64], generated: Option<&str>) -> Result<Outcom
     } = sol;
     if let Some(text) = generated {
         dynamics =
-            flexmb::generated::dynamics_for(&case.model, text, case.kind, &Options::default())
+            crate::generated::dynamics_for(&case.model, text, case.kind, &Options::default())
                 .map_err(|e| anyhow!("{}: {e}", case.label))?;
     }
     let nl = Nonlinear::new(&case.model);
@@ -207,15 +207,16 @@ pub fn run(args: &ControlArgs) -> Result<()> {
             } else {
                 &[SolutionKind::Perturbed]
             };
-            match kinds.iter().try_for_each(|&k| {
-                flexmb::generated::dynamics_for(&model, &text, k, &off).map(drop)
-            }) {
+            match kinds
+                .iter()
+                .try_for_each(|&k| crate::generated::dynamics_for(&model, &text, k, &off).map(drop))
+            {
                 Ok(()) => (Some(text), "generated path".to_string()),
                 // Asked for by name: as `flexmb simulate --path generated`, an error.
                 Err(why) if args.path.is_some() => bail!("{}: {why}", args.model.display()),
                 Err(why) => (
                     None,
-                    format!("generic path ({})", flexmb::generated::reason_only(&why)),
+                    format!("generic path ({})", crate::generated::reason_only(&why)),
                 ),
             }
         }

@@ -17,17 +17,25 @@ fn elastic_counts(model: &Model, samples: &[Sample]) -> Vec<usize> {
     }
 }
 
-pub(crate) fn write_states_csv(path: &Path, model: &Model, run: &Run) -> Result<()> {
-    let mut out = String::new();
-    out.push_str(&states_header(model, &elastic_counts(model, &run.samples)).join(","));
-    out.push('\n');
-    let mut row = Vec::new();
+/// The table of `states.csv`: its column names, and its rows one after the other (`t` first in
+/// each).
+pub fn states_table(model: &Model, run: &Run) -> (Vec<String>, Vec<f64>) {
+    let header = states_header(model, &elastic_counts(model, &run.samples));
+    let mut values = Vec::with_capacity(run.rows.len() * header.len());
     for s in run.rows.iter().map(|&i| &run.samples[i]) {
-        row.clear();
-        row.push(s.t);
+        values.push(s.t);
         for b in &s.bodies {
-            row.extend(b.columns());
+            values.extend(b.columns());
         }
+    }
+    (header, values)
+}
+
+pub fn write_states_csv(path: &Path, model: &Model, run: &Run) -> Result<()> {
+    let (header, values) = states_table(model, run);
+    let mut out = header.join(",");
+    out.push('\n');
+    for row in values.chunks(header.len().max(1)) {
         for (i, v) in row.iter().enumerate() {
             if i > 0 {
                 out.push(',');

@@ -7,8 +7,8 @@
 //! profile in place of the torquer's), `summary.txt`, `switching_function.csv` (+ PNG/SVG) and
 //! `residual_vibration.csv` (+ PNG/SVG).
 
+use crate::cli::PathArg;
 use crate::plots::{line_chart, Series};
-use crate::PathArg;
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::generated::{source_hash, SceneFactory};
@@ -139,7 +139,7 @@ fn vibration_scene(
 ) -> (Option<&'static (dyn SceneFactory + Sync)>, String) {
     match path {
         Some(PathArg::Generic) => (None, "generic path (--path generic)".to_string()),
-        Some(PathArg::Generated) | None => match flexmb::generated::find(&model.name) {
+        Some(PathArg::Generated) | None => match crate::generated::find(&model.name) {
             Some(f) if source_hash(text) == f.source_hash() => {
                 (Some(f), "generated path".to_string())
             }
@@ -391,7 +391,7 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     let generic = maneuver::Shooter::new(&model).map_err(|e| anyhow!(e))?;
     let (shooter, shooting_on) = match args.path {
         Some(PathArg::Generic) => (generic, "generic path (--path generic)".to_string()),
-        Some(PathArg::Generated) | None => match flexmb::generated::zero_order_for(&model, &text) {
+        Some(PathArg::Generated) | None => match crate::generated::zero_order_for(&model, &text) {
             Ok(run) => (
                 generic.with_run(run).map_err(|e| anyhow!(e))?,
                 "generated zero-order scene".to_string(),
@@ -402,7 +402,7 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             Err(why) if args.path.is_some() => bail!("{}: {why}", args.model.display()),
             Err(why) => (
                 generic,
-                format!("generic path ({})", flexmb::generated::reason_only(&why)),
+                format!("generic path ({})", crate::generated::reason_only(&why)),
             ),
         },
     };

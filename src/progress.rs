@@ -6,7 +6,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 /// Progress of the runs going on together, on stderr, once a second after the first second.
-pub(crate) struct Progress {
+pub struct Progress {
     quiet: bool,
     /// Whether stderr is a terminal: there one line, rewritten every second; into a file or pipe
     /// (a CI log) a line every 10 s, not carriage returns. Asked once (a system call), not at

@@ -6,10 +6,10 @@
 //! `work_precision.png` and `.svg` (the diagram uses the absolute `err_max`; the CSV also has
 //! the errors relative to each state component's range over the run).
 
+use crate::cli::{ReportArgs, ReportPath, Solution};
+use crate::measure::{max_nan_wins, Ranges};
 use crate::plots::{line_chart, Series};
-use crate::{ReportArgs, ReportPath, Solution};
 use anyhow::{bail, Context, Result};
-use flexmb::measure::{max_nan_wins, Ranges};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
 use flexmb_runtime::model::Model;
 use flexmb_runtime::solution::{self, Options, SolutionKind};
@@ -89,7 +89,7 @@ fn run_one(
     let sol = solution::Solution::new(model, kind, &opts);
     let mut dynamics = sol.dynamics;
     if path == Impl::Generated {
-        dynamics = flexmb::generated::dynamics_for(model, text, kind, &opts)
+        dynamics = crate::generated::dynamics_for(model, text, kind, &opts)
             .map_err(|e| (e, Stats::default()))?;
     }
     let mut states: Vec<Vec<f64>> = Vec::with_capacity(grid.len());
@@ -176,14 +176,14 @@ pub(crate) fn report_path(
     if let Some(p) = args.path {
         return (p, format!("path: {} (--path {})", name(p), name(p)));
     }
-    match flexmb::generated::code_for(model, text, kind, None) {
+    match crate::generated::code_for(model, text, kind, None) {
         Ok(_) => (
             ReportPath::Generated,
             format!("path: generated (the code built from the model file; {other_paths})"),
         ),
         Err(e) => (
             ReportPath::Generic,
-            format!("path: generic ({})", flexmb::generated::reason_only(&e)),
+            format!("path: generic ({})", crate::generated::reason_only(&e)),
         ),
     }
 }
@@ -228,7 +228,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         ReportPath::Both => vec![Impl::Generic, Impl::Generated],
     };
     if paths.contains(&Impl::Generated) {
-        flexmb::generated::dynamics_for(&model, &text, kind, &Options::default())
+        crate::generated::dynamics_for(&model, &text, kind, &Options::default())
             .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?;
     }
     let output_step = sim.output_step.min(t_end);

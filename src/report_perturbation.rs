@@ -10,6 +10,7 @@
 //! tip position and elastic coordinates; each also relative to the nonlinear run's own range of
 //! it; a row has the largest over the bodies.
 
+use crate::cli::{ReportArgs, ReportPath};
 use crate::compare::differences;
 use crate::plots::{line_chart, Series};
 use crate::progress::Progress;
@@ -17,7 +18,6 @@ use crate::report::write_csv;
 use crate::run::Run;
 use crate::run::SAMPLE_STEP;
 use crate::simulate::{refine, run_one};
-use crate::{ReportArgs, ReportPath};
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
 use flexmb_runtime::model::{FirstOrderForm, Model};
@@ -132,7 +132,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let gen_nl = match path {
         ReportPath::Generic => None,
         _ => Some(
-            flexmb::generated::code_for(&model, &text, SolutionKind::Nonlinear, None)
+            crate::generated::code_for(&model, &text, SolutionKind::Nonlinear, None)
                 .map(|_| text.as_str())
                 .map_err(|e| anyhow::anyhow!("{}: {e}", args.model.display()))?,
         ),
@@ -141,7 +141,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     // `path_perturbed` says which path ran it), looked up once.
     let gen_pert = FORMS.map(|(form, _)| {
         gen_nl.filter(|_| {
-            flexmb::generated::code_for(&model, &text, SolutionKind::Perturbed, Some(form)).is_ok()
+            crate::generated::code_for(&model, &text, SolutionKind::Perturbed, Some(form)).is_ok()
         })
     });
     let path_name = |g: Option<&str>| if g.is_some() { "generated" } else { "generic" };

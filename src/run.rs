@@ -66,7 +66,7 @@ pub(crate) fn control_moot(model: &Model, kind: SolutionKind) -> bool {
 
 /// Why a run stopped: the message, and when (where the error knows).
 #[derive(Debug, Clone)]
-pub(crate) struct Stop {
+pub struct Stop {
     pub t: Option<f64>,
     pub message: String,
 }

@@ -4,17 +4,18 @@
 //! Every solution is built through [`flexmb_runtime::solution::Solution`], so that the output,
 //! pictures and summary are written once for all of them.
 
+use crate::cli::{
+    CompareArg, ControlArg, FirstOrderArg, IntegratorArg, PathArg, SimulateArgs, Solution,
+};
 use crate::compare::difference_report;
 use crate::csv::{write_estimate_csv, write_states_csv};
 use crate::progress::Progress;
-use crate::run::{control_moot, Run, Sample, Stop, SAMPLE_STEP};
+use crate::request::{resolve, Names, PathKind, Request, Resolved};
+use crate::run::{control_moot, Run, Sample, Stop};
 use crate::summary::{counted, print_run};
-use crate::{
-    CompareArg, ControlArg, FirstOrderArg, IntegratorArg, PathArg, SimulateArgs, Solution,
-};
 use anyhow::{bail, Context, Result};
 use flexmb_runtime::first_order::{FirstOrder, Totals};
-use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
+use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
 use flexmb_runtime::model::{ControlLaw, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::output::snapshots_of_row;
@@ -22,15 +23,6 @@ use flexmb_runtime::solution::{self, Options, SolutionKind};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
-
-fn positive(name: &str, v: Option<f64>) -> Result<Option<f64>> {
-    match v {
-        Some(x) if !(x > 0.0 && x.is_finite()) => {
-            bail!("--{name} must be a positive number, got {x}")
-        }
-        _ => Ok(v),
-    }
-}
 
 /// Refuses a command-line end time whose output grid would have more points than a run takes
 /// (`flexmb_runtime::integrate::MAX_OUTPUT_POINTS`; `--t-end 1e9` aborted on 400 GB).
@@ -51,12 +43,12 @@ pub(crate) fn check_rtol(rtol: f64) -> Result<()> {
 }
 
 /// The runtime's solution for the command line's `--solution`.
-fn solution_kind(s: Solution) -> Result<SolutionKind> {
-    Ok(match s {
+fn solution_kind(s: Solution) -> SolutionKind {
+    match s {
         Solution::Zero => SolutionKind::Zero,
         Solution::Nonlinear => SolutionKind::Nonlinear,
         Solution::Perturbed => SolutionKind::Perturbed,
-    })
+    }
 }
 
 fn solution_name(s: Solution) -> &'static str {
@@ -111,7 +103,7 @@ pub(crate) fn run_one(
     // generic zero order integrates them; they stay exactly zero).
     let mut planar = planar;
     if let Some(text) = generated {
-        dynamics = flexmb::generated::dynamics_for(model, text, kind, opts)?;
+        dynamics = crate::generated::dynamics_for(model, text, kind, opts)?;
         planar |= model.is_planar();
     }
     let setup = start.elapsed();
@@ -261,74 +253,105 @@ fn cause_of(
     explain(&stopped, control_off, &mut rerun, &law_modes)
 }
 
+/// The request of `flexmb simulate`'s flags.
+fn request(args: &SimulateArgs) -> Request {
+    Request {
+        solution: solution_kind(args.solution),
+        control: args.control.map(|c| c == ControlArg::On),
+        integrator: args.integrator.map(|i| match i {
+            IntegratorArg::Rk4 => IntegratorKind::Rk4,
+            IntegratorArg::Dp45 => IntegratorKind::Dp45,
+            IntegratorArg::Dop853 => IntegratorKind::Dop853,
+            IntegratorArg::TrBdf2 => IntegratorKind::TrBdf2,
+            IntegratorArg::Esdirk4 => IntegratorKind::Esdirk4,
+            IntegratorArg::Etdrk4 => IntegratorKind::Etdrk4,
+        }),
+        rtol: args.rtol,
+        atol: args.atol,
+        dt: args.dt,
+        t_end: args.t_end,
+        relinearize: args.relinearize,
+        first_order: args.first_order.map(|f| match f {
+            FirstOrderArg::Paper => FirstOrderForm::Paper,
+            FirstOrderArg::FreeJoint => FirstOrderForm::FreeJoint,
+        }),
+        torque_scale: args.torque_scale,
+        path: args.path.map(|p| match p {
+            PathArg::Generic => PathKind::Generic,
+            PathArg::Generated => PathKind::Generated,
+        }),
+    }
+}
+
+/// What `flexmb simulate` says of the run of `resolved` (of `model`, read from `file`) that
+/// stopped with `e` after `wall`: which run, why, and what it can learn about the cause
+/// ([`crate::cause::explain`]; `other`, the run with the other control setting, where it ran).
+pub fn stop_message(
+    model: &Model,
+    file: &Path,
+    resolved: &Resolved,
+    e: &Stop,
+    wall: std::time::Duration,
+    other: Option<&Result<Run, Stop>>,
+) -> String {
+    let (kind, control) = (resolved.kind, resolved.control);
+    let on_off = match (control_moot(model, kind), control) {
+        (true, _) => "control n/a",
+        (false, true) => "control on",
+        (false, false) => "control off",
+    };
+    let name = match kind {
+        SolutionKind::Zero => "zero",
+        SolutionKind::Perturbed => "perturbed",
+        SolutionKind::Nonlinear => "nonlinear",
+    };
+    let why = cause_of(
+        e,
+        (model, kind, &|c| resolved.options(c)),
+        (control, wall, other),
+        (
+            &resolved.grid,
+            &resolved.rows,
+            &resolved.settings,
+            resolved.generated.as_deref(),
+        ),
+    );
+    let mut err = format!(
+        "the {} run ({name}, {on_off}) of {} stopped: {e}",
+        resolved.method.name(),
+        file.display()
+    );
+    for line in why {
+        err.push_str("\n  ");
+        err.push_str(&line);
+    }
+    err
+}
+
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let model = Model::from_file(&args.model)?;
-    let sim = &model.simulation;
-    let method = match args.integrator {
-        Some(IntegratorArg::Rk4) => IntegratorKind::Rk4,
-        Some(IntegratorArg::Dp45) => IntegratorKind::Dp45,
-        Some(IntegratorArg::Dop853) => IntegratorKind::Dop853,
-        Some(IntegratorArg::TrBdf2) => IntegratorKind::TrBdf2,
-        Some(IntegratorArg::Esdirk4) => IntegratorKind::Esdirk4,
-        Some(IntegratorArg::Etdrk4) => IntegratorKind::Etdrk4,
-        None => sim.integrator,
-    };
-    let rtol = positive("rtol", args.rtol)?.unwrap_or(sim.rtol);
-    let atol = positive("atol", args.atol)?.unwrap_or(if args.rtol.is_some() {
-        rtol * 1e-2
-    } else {
-        sim.atol
-    });
-    let dt = positive("dt", args.dt)?.unwrap_or(sim.dt);
-    let t_end = positive("t-end", args.t_end)?.unwrap_or(sim.t_end);
-    if !method.is_fixed_step() {
-        check_rtol(rtol)?;
-    }
-    if args.t_end.is_some() {
-        check_points(
-            t_end,
-            sim.output_step.min(t_end),
-            "the model's `output_step`",
-        )?;
-    }
-    let torque_scale = positive("torque-scale", args.torque_scale)?.unwrap_or(1.0);
-    let kind = solution_kind(args.solution)?;
-    let control = match args.control {
-        Some(ControlArg::On) => true,
-        Some(ControlArg::Off) => false,
-        None => model.control.enabled,
-    };
+    let text = std::fs::read_to_string(&args.model)
+        .with_context(|| format!("cannot read {}", args.model.display()))?;
+    let resolved = resolve(&model, &text, &request(args), Names::Flags)?;
+    let Resolved {
+        kind,
+        method,
+        ref settings,
+        t_end,
+        ref grid,
+        ref rows,
+        control,
+        ref generated,
+        ref path_note,
+        torque_scale,
+        ..
+    } = resolved;
+    let opts = |c: bool| resolved.options(c);
     // The zero-order problem has no elastic motion, so the actuators' feedback does nothing.
     let compare = kind != SolutionKind::Zero
         && model.control.law != ControlLaw::None
         && !model.actuators.is_empty()
         && !args.no_compare_control;
-    let mut settings = Settings::new(method, rtol, atol, dt);
-    settings.relinearize = match args.relinearize {
-        None => 0,
-        Some(k) if k >= 1 => k as usize,
-        Some(k) => bail!(
-            "--relinearize {k}: the steps between two refreshes of ETDRK4's linear part must \
-             be a whole number of 1 or more (1: every step)"
-        ),
-    };
-    let (grid, rows) = {
-        let grid = output_grid(t_end, sim.output_step.min(t_end));
-        if kind == SolutionKind::Zero {
-            let rows = (0..grid.len()).collect();
-            (grid, rows)
-        } else {
-            // A fixed-step method steps to every sample: sampled finer than a `--dt` it was
-            // given, it would take 2 ms steps whatever `--dt` says (ETDRK4's point is the
-            // longer step). Its default step keeps the 2 ms samples (and steps).
-            let sample = if method.is_fixed_step() && args.dt.is_some() {
-                SAMPLE_STEP.max(dt)
-            } else {
-                SAMPLE_STEP
-            };
-            refine(&grid, sample.max(t_end / 20_000.0))
-        }
-    };
     let name = solution_name(args.solution);
     // Flags this run does not use, said in the summary rather than dropped in silence.
     let mut unused = Vec::new();
@@ -368,56 +391,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         labels.push(on_off(!control).to_string());
     }
     let progress = Progress::new(args.quiet, t_end, labels);
-    let first_order = args.first_order.map(|f| match f {
-        FirstOrderArg::Paper => FirstOrderForm::Paper,
-        FirstOrderArg::FreeJoint => FirstOrderForm::FreeJoint,
-    });
     if args.compare.is_some() && kind != SolutionKind::Perturbed {
         bail!("--compare nonlinear compares a perturbed run with the nonlinear one; add --solution perturbed");
     }
-    // The generated path: check up front that this model has generated code (without
-    // `--path`, take it where it has, else the generic path, and say why).
-    let (generated, path_note) = match args.path {
-        Some(PathArg::Generic) => (None, "generic (--path generic)".to_string()),
-        Some(PathArg::Generated) | None => {
-            let text = std::fs::read_to_string(&args.model)
-                .with_context(|| format!("cannot read {}", args.model.display()))?;
-            match flexmb::generated::code_for(&model, &text, kind, first_order) {
-                Ok(f) => {
-                    let served = if flexmb_runtime::generated::source_hash(&text) == f.source_hash()
-                    {
-                        ""
-                    } else {
-                        ", a model of the same structure: the code takes this file's numbers as \
-                         inputs"
-                    };
-                    let note = format!(
-                        "generated (the code built from {}{served}{})",
-                        // The file it was built from (a copy of its text matches too).
-                        f.source(),
-                        if args.path.is_none() {
-                            "; --path generic for the reference"
-                        } else {
-                            ""
-                        }
-                    );
-                    (Some(text), note)
-                }
-                Err(e) if args.path.is_some() => {
-                    bail!("{}: {e}", args.model.display())
-                }
-                Err(e) => (
-                    None,
-                    format!("generic ({})", flexmb::generated::reason_only(&e)),
-                ),
-            }
-        }
-    };
-    let opts = |c: bool| Options {
-        control: Some(c),
-        torque_scale,
-        first_order,
-    };
     // The two control settings are independent runs: one on a second thread.
     let started = Instant::now();
     let (main, other) = std::thread::scope(|scope| {
@@ -460,20 +436,17 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     };
     let main = match main {
         Ok(run) => run,
-        Err(e) => {
-            let why = cause_of(
+        Err(e) => bail!(
+            "{}",
+            stop_message(
+                &model,
+                &args.model,
+                &resolved,
                 &e,
-                (&model, kind, &opts),
-                (control, started.elapsed(), other.as_ref()),
-                (&grid, &rows, &settings, generated.as_deref()),
-            );
-            let mut err = stopped(control, e).to_string();
-            for line in why {
-                err.push_str("\n  ");
-                err.push_str(&line);
-            }
-            bail!("{err}");
-        }
+                started.elapsed(),
+                other.as_ref()
+            )
+        ),
     };
     // --compare nonlinear: the reference run, same control setting, same grid.
     let reference = match args.compare {
@@ -622,7 +595,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 nl.as_ref(),
                 r,
                 &file,
-                (rtol, atol, dt),
+                (settings.rtol, settings.atol, settings.dt),
             )?;
             text.push_str(&s);
         }

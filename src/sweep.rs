@@ -5,15 +5,14 @@
 //! sweep's seed, so the draws do not depend on the number of threads. Writes `DIR/summary.csv`,
 //! one row per run.
 
-use crate::progress::Progress;
-use crate::simulate::run_one;
+use crate::request::{resolve, Names, Request};
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::control::lqr::elastic_energy;
 use flexmb_runtime::integrals::Integrals;
-use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
+use flexmb_runtime::integrate::IntegratorKind;
 use flexmb_runtime::model::{edit, BodyKind, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
-use flexmb_runtime::solution::{Options, SolutionKind};
+use flexmb_runtime::solution::SolutionKind;
 use rand::Rng;
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
@@ -152,19 +151,21 @@ fn numbers(laws: &[(String, Law)], seed: u64, i: usize) -> Vec<f64> {
         .collect()
 }
 
-/// One run's row of summary.csv.
-struct Outcome {
+/// How one run went: the metrics of its row of summary.csv.
+#[derive(Clone, Debug)]
+pub struct Outcome {
     /// `ok`, `stopped` or `invalid` (a draw the model file refuses).
-    status: &'static str,
-    path: &'static str,
-    t_stop: f64,
+    pub status: &'static str,
+    /// `generated` or `generic` (empty if it did not run).
+    pub path: &'static str,
+    pub t_stop: f64,
     /// Why it stopped, or why the model refused it.
-    message: String,
+    pub message: String,
     /// Per body: the final 1-2-3 angles (rad), the largest |q| (m) and the largest deflection
-    /// at an end of the beam (m; NaN for a rigid body).
-    bodies: Vec<([f64; 3], f64, f64)>,
-    elastic_energy: f64,
-    wall: f64,
+    /// at an end of the beam (m; NaN for a rigid body), over the output grid.
+    pub bodies: Vec<([f64; 3], f64, f64)>,
+    pub elastic_energy: f64,
+    pub wall: f64,
 }
 
 /// Refuses a law that can draw a number the model file refuses (a negative length, say): the
@@ -200,262 +201,375 @@ fn check_reach(laws: &[(String, Law)], text: &str, file: &Path, model: &Path) ->
     Ok(())
 }
 
-pub fn run(args: &SweepArgs) -> Result<()> {
-    let model = Model::from_file(&args.model)?;
-    let text = std::fs::read_to_string(&args.model)
-        .with_context(|| format!("cannot read {}", args.model.display()))?;
-    let spec_text = std::fs::read_to_string(&args.spec)
-        .with_context(|| format!("cannot read {}", args.spec.display()))?;
-    let spec: Spec = toml::from_str(&spec_text).map_err(|e| {
-        anyhow!(
-            "{}: {e}\n  fix: the keys are runs, seed, solution, control, integrator, rtol, atol, \
-             dt, t_end, first_order and [[vary]] tables of path and one of normal, uniform, values",
-            args.spec.display()
-        )
-    })?;
-    let base: toml::Value = toml::from_str(&text).map_err(|e| anyhow!("{e}"))?;
-    let laws = laws(&spec, &args.spec, &base)?;
-    check_reach(&laws, &text, &args.spec, &args.model)?;
-    let grid_runs: Option<usize> = (laws.iter())
-        .filter_map(|(_, l)| match l {
-            Law::Grid(v) => Some(v.len()),
-            _ => None,
-        })
-        .reduce(|a, b| a * b);
-    let n = match (grid_runs, spec.runs) {
-        (Some(g), Some(r)) if g != r => bail!(
-            "{}: runs = {r}, but the grids of `values` make {g} runs\n  fix: leave `runs` out \
-             (a grid's runs are the product of its values)",
-            args.spec.display()
-        ),
-        (Some(g), _) => g,
-        (None, Some(r)) if r > 0 => r,
-        _ => bail!(
-            "{}: no runs\n  fix: give `runs = N` (N > 0), or a `[[vary]]` with `values`",
-            args.spec.display()
-        ),
-    };
-    let kind = match spec.solution.as_deref().unwrap_or("nonlinear") {
-        "zero" => SolutionKind::Zero,
-        "perturbed" => SolutionKind::Perturbed,
-        "nonlinear" => SolutionKind::Nonlinear,
-        s => bail!(
-            "{}: solution = \"{s}\"\n  fix: \"zero\", \"perturbed\" or \"nonlinear\"",
-            args.spec.display()
-        ),
-    };
-    let form = match spec.first_order.as_deref() {
-        None => None,
-        Some("paper") => Some(FirstOrderForm::Paper),
-        Some("free_joint") | Some("free-joint") => Some(FirstOrderForm::FreeJoint),
-        Some(s) => bail!(
-            "{}: first_order = \"{s}\"\n  fix: \"paper\" or \"free_joint\"",
-            args.spec.display()
-        ),
-    };
-    let sim = &model.simulation;
-    let method = match spec.integrator.as_deref() {
-        None => sim.integrator,
-        Some(name) => IntegratorKind::from_name(name).ok_or_else(|| {
+/// A sweep ready to run: the model, its text, the laws of the varied numbers, the number of
+/// runs and the request every run makes. Run `i` ([`Sweep::run`]) depends on `i` and the seed
+/// alone, so runs can go in any order, on any number of threads or machines.
+pub struct Sweep {
+    model_path: PathBuf,
+    text: String,
+    model: Model,
+    laws: Vec<(String, Law)>,
+    seed: u64,
+    runs: usize,
+    request: Request,
+    t_end: f64,
+}
+
+/// One run's row of `summary.csv`.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// The varied numbers, in the spec's order.
+    pub values: Vec<f64>,
+    pub outcome: Outcome,
+}
+
+impl Sweep {
+    /// The sweep of spec file `spec_path` over the model file `model_path`.
+    pub fn load(model_path: &Path, spec_path: &Path) -> Result<Sweep> {
+        let text = std::fs::read_to_string(model_path)
+            .with_context(|| format!("cannot read {}", model_path.display()))?;
+        let spec_text = std::fs::read_to_string(spec_path)
+            .with_context(|| format!("cannot read {}", spec_path.display()))?;
+        Sweep::from_texts(&text, model_path, &spec_text, spec_path)
+    }
+
+    /// The sweep of spec `spec_text` (read from `spec_path`, which messages name) over the
+    /// model `text` (read from `model_path`).
+    pub fn from_texts(
+        text: &str,
+        model_path: &Path,
+        spec_text: &str,
+        spec_path: &Path,
+    ) -> Result<Sweep> {
+        let model = Model::from_str(text, model_path)?;
+        let spec: Spec = toml::from_str(spec_text).map_err(|e| {
             anyhow!(
-                "{}: integrator = \"{name}\"\n  fix: rk4, dp45, dop853, trbdf2, esdirk4 or etdrk4",
-                args.spec.display()
+                "{}: {e}\n  fix: the keys are runs, seed, solution, control, integrator, rtol, \
+                 atol, dt, t_end, first_order and [[vary]] tables of path and one of normal, \
+                 uniform, values",
+                spec_path.display()
             )
-        })?,
-    };
-    let positive = |name: &str, v: Option<f64>| -> Result<Option<f64>> {
-        match v {
-            Some(x) if !(x > 0.0 && x.is_finite()) => {
-                bail!(
-                    "{}: {name} = {x}\n  fix: a positive number",
-                    args.spec.display()
+        })?;
+        let base: toml::Value = toml::from_str(text).map_err(|e| anyhow!("{e}"))?;
+        let laws = laws(&spec, spec_path, &base)?;
+        check_reach(&laws, text, spec_path, model_path)?;
+        let grid_runs: Option<usize> = (laws.iter())
+            .filter_map(|(_, l)| match l {
+                Law::Grid(v) => Some(v.len()),
+                _ => None,
+            })
+            .reduce(|a, b| a * b);
+        let runs = match (grid_runs, spec.runs) {
+            (Some(g), Some(r)) if g != r => bail!(
+                "{}: runs = {r}, but the grids of `values` make {g} runs\n  fix: leave `runs` \
+                 out (a grid's runs are the product of its values)",
+                spec_path.display()
+            ),
+            (Some(g), _) => g,
+            (None, Some(r)) if r > 0 => r,
+            _ => bail!(
+                "{}: no runs\n  fix: give `runs = N` (N > 0), or a `[[vary]]` with `values`",
+                spec_path.display()
+            ),
+        };
+        let solution = match spec.solution.as_deref().unwrap_or("nonlinear") {
+            "zero" => SolutionKind::Zero,
+            "perturbed" => SolutionKind::Perturbed,
+            "nonlinear" => SolutionKind::Nonlinear,
+            s => bail!(
+                "{}: solution = \"{s}\"\n  fix: \"zero\", \"perturbed\" or \"nonlinear\"",
+                spec_path.display()
+            ),
+        };
+        let first_order = match spec.first_order.as_deref() {
+            None => None,
+            Some("paper") => Some(FirstOrderForm::Paper),
+            Some("free_joint") | Some("free-joint") => Some(FirstOrderForm::FreeJoint),
+            Some(s) => bail!(
+                "{}: first_order = \"{s}\"\n  fix: \"paper\" or \"free_joint\"",
+                spec_path.display()
+            ),
+        };
+        let integrator = match spec.integrator.as_deref() {
+            None => None,
+            Some(name) => Some(IntegratorKind::from_name(name).ok_or_else(|| {
+                anyhow!(
+                    "{}: integrator = \"{name}\"\n  fix: rk4, dp45, dop853, trbdf2, esdirk4 or \
+                     etdrk4",
+                    spec_path.display()
                 )
-            }
-            v => Ok(v),
+            })?),
+        };
+        let request = Request {
+            control: spec.control,
+            integrator,
+            rtol: spec.rtol,
+            atol: spec.atol,
+            dt: spec.dt,
+            t_end: spec.t_end,
+            first_order,
+            ..Request::new(solution)
+        };
+        // The settings once, on the model as the file has it: a bad one is the spec's.
+        let resolved = resolve(&model, text, &request, Names::Keys).map_err(|e| {
+            anyhow!(
+                "{}: {e}\n  fix: the spec's run settings",
+                spec_path.display()
+            )
+        })?;
+        Ok(Sweep {
+            model_path: model_path.to_path_buf(),
+            text: text.to_string(),
+            t_end: resolved.t_end,
+            model,
+            laws,
+            seed: spec.seed,
+            runs,
+            request,
+        })
+    }
+
+    /// The number of runs.
+    pub fn runs(&self) -> usize {
+        self.runs
+    }
+
+    /// The model as its file has it.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The varied paths, in the spec's order.
+    pub fn paths(&self) -> Vec<&str> {
+        self.laws.iter().map(|(p, _)| p.as_str()).collect()
+    }
+
+    /// The solution every run computes.
+    pub fn solution(&self) -> SolutionKind {
+        self.request.solution
+    }
+
+    /// The numbers of run `i`.
+    pub fn draws(&self, i: usize) -> Vec<f64> {
+        numbers(&self.laws, self.seed, i)
+    }
+
+    /// The model file of run `i`: the model's text with run `i`'s numbers set.
+    pub fn run_text(&self, i: usize) -> Result<String, String> {
+        let values = self.draws(i);
+        let edits: Vec<(&str, f64)> = self.paths().into_iter().zip(values).collect();
+        edit::with_numbers(&self.text, &edits)
+    }
+
+    /// Run `i`: its numbers, then the run of the model with them (the request `flexmb
+    /// simulate` makes with the spec's settings), its metrics, or why it did not run. With
+    /// `states`, its states.csv is written there.
+    pub fn run(&self, i: usize, states: Option<&Path>) -> Row {
+        let start = Instant::now();
+        let values = self.draws(i);
+        let outcome = self.outcome(i, states);
+        Row {
+            values,
+            outcome: Outcome {
+                wall: start.elapsed().as_secs_f64(),
+                ..outcome
+            },
         }
-    };
-    let rtol = positive("rtol", spec.rtol)?.unwrap_or(sim.rtol);
-    let atol = positive("atol", spec.atol)?.unwrap_or(sim.atol);
-    let dt = positive("dt", spec.dt)?.unwrap_or(sim.dt);
-    let t_end = positive("t_end", spec.t_end)?.unwrap_or(sim.t_end);
-    let settings = Settings::new(method, rtol, atol, dt);
-    let grid = output_grid(t_end, sim.output_step.min(t_end));
-    let rows: Vec<usize> = (0..grid.len()).collect();
-    let opts = Options {
-        control: spec.control,
-        first_order: form,
-        ..Options::default()
-    };
+    }
+
+    fn outcome(&self, i: usize, states: Option<&Path>) -> Outcome {
+        let invalid = |message: String| Outcome {
+            status: "invalid",
+            path: "",
+            t_stop: 0.0,
+            message,
+            bodies: Vec::new(),
+            elastic_energy: f64::NAN,
+            wall: 0.0,
+        };
+        let run_text = match self.run_text(i) {
+            Ok(t) => t,
+            Err(e) => return invalid(e),
+        };
+        let m = match Model::from_str(&run_text, &self.model_path) {
+            Ok(m) => m,
+            Err(e) => return invalid(e.to_string()),
+        };
+        let resolved = match resolve(&m, &run_text, &self.request, Names::Keys) {
+            Ok(r) => r,
+            Err(e) => return invalid(e.to_string()),
+        };
+        let path = if resolved.on_generated() {
+            "generated"
+        } else {
+            "generic"
+        };
+        let kind = self.request.solution;
+        match resolved.run(&m) {
+            Ok(r) => {
+                let grid_rows = || r.rows.iter().map(|&k| &r.samples[k]);
+                let last = &r.samples[r.samples.len() - 1].bodies;
+                let bodies = (m.bodies.iter().enumerate())
+                    .map(|(b, body)| {
+                        let th = last[b].theta;
+                        let qmax = grid_rows()
+                            .flat_map(|s| s.bodies[b].q.iter())
+                            .fold(f64::NAN, |a: f64, q| a.max(q.abs()));
+                        // `Phi` at both ends of a beam: the deflection there is `Phi q`.
+                        let ends: Vec<nalgebra::DMatrix<f64>> = match &body.kind {
+                            BodyKind::Beam(bm) => {
+                                let ig = Integrals::of_body(body);
+                                bm.xi.iter().map(|&xi| ig.phi_at(xi)).collect()
+                            }
+                            BodyKind::Rigid(_) => Vec::new(),
+                        };
+                        let tip = grid_rows()
+                            .filter(|s| s.bodies[b].q.len() == body.n_q() && body.n_q() > 0)
+                            .flat_map(|s| {
+                                let q = nalgebra::DVector::from_column_slice(&s.bodies[b].q);
+                                ends.iter().map(move |phi| (phi * &q).norm())
+                            })
+                            .fold(f64::NAN, f64::max);
+                        ([th.x, th.y, th.z], qmax, tip)
+                    })
+                    .collect();
+                let energy = if kind == SolutionKind::Zero {
+                    0.0
+                } else {
+                    elastic_energy(&Nonlinear::new(&m), last)
+                };
+                if let Some(dir) = states {
+                    let dir = dir.join(format!("run_{i:04}"));
+                    let _ = std::fs::create_dir_all(&dir);
+                    let _ = crate::csv::write_states_csv(&dir.join("states.csv"), &m, &r);
+                }
+                Outcome {
+                    status: "ok",
+                    path,
+                    t_stop: self.t_end,
+                    message: String::new(),
+                    bodies,
+                    elastic_energy: energy,
+                    wall: 0.0,
+                }
+            }
+            Err(e) => Outcome {
+                status: "stopped",
+                path,
+                t_stop: e.t.unwrap_or(0.0),
+                message: e.message,
+                bodies: Vec::new(),
+                elastic_energy: f64::NAN,
+                wall: 0.0,
+            },
+        }
+    }
+
+    /// The columns of `summary.csv`.
+    pub fn header(&self) -> Vec<String> {
+        let mut head = vec!["run".to_string()];
+        head.extend(self.paths().iter().map(|p| p.to_string()));
+        head.extend(["status", "path", "t_stop", "elastic_energy"].map(String::from));
+        for b in &self.model.bodies {
+            for a in ["1", "2", "3"] {
+                head.push(format!("{}.theta.{a}", b.name));
+            }
+            head.push(format!("{}.max_abs_q", b.name));
+            head.push(format!("{}.max_tip_deflection", b.name));
+        }
+        head.push("wall_s".to_string());
+        head
+    }
+
+    /// `summary.csv` of `rows` (row `i` is run `i`).
+    pub fn table(&self, rows: &[Row]) -> String {
+        let mut csv = self.header().join(",");
+        csv.push('\n');
+        for (i, row) in rows.iter().enumerate() {
+            let _ = writeln!(csv, "{}", row.fields(i, self.model.bodies.len()).join(","));
+        }
+        csv
+    }
+}
+
+impl Outcome {
+    /// `ok`, or why the run stopped or did not run (`stopped: ...`, `invalid: ...`).
+    pub fn status(&self) -> String {
+        match self.status {
+            "ok" => "ok".to_string(),
+            s => format!("{s}: {}", self.message),
+        }
+    }
+}
+
+impl Row {
+    /// The numbers of the row after `run`, `paths`, `status` and `path`: `t_stop`,
+    /// `elastic_energy`, each body's three angles, largest |q| and largest tip deflection, and
+    /// `wall_s` (NaN where the run did not finish).
+    pub fn metrics(&self, bodies: usize) -> Vec<f64> {
+        let o = &self.outcome;
+        let mut v = vec![o.t_stop, o.elastic_energy];
+        for b in 0..bodies {
+            match o.bodies.get(b) {
+                Some((th, q, tip)) => v.extend([th[0], th[1], th[2], *q, *tip]),
+                None => v.extend([f64::NAN; 5]),
+            }
+        }
+        v.push(o.wall);
+        v
+    }
+
+    /// The row of run `i` in `summary.csv`.
+    fn fields(&self, i: usize, bodies: usize) -> Vec<String> {
+        let mut row = vec![i.to_string()];
+        row.extend(self.values.iter().map(|v| format!("{v:e}")));
+        // `ok`, or why the run stopped: one quoted field, without line breaks.
+        let o = &self.outcome;
+        row.push(match o.status {
+            "ok" => "ok".to_string(),
+            _ => format!("\"{}\"", o.status().replace('"', "'").replace('\n', " ")),
+        });
+        row.push(o.path.to_string());
+        let m = self.metrics(bodies);
+        let (wall, numbers) = m.split_last().expect("wall_s is the last metric");
+        row.extend(numbers.iter().map(|v| format!("{v:e}")));
+        row.push(format!("{wall:.6}"));
+        row
+    }
+}
+
+pub fn run(args: &SweepArgs) -> Result<()> {
+    let sweep = Sweep::load(&args.model, &args.spec)?;
+    let n = sweep.runs();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let done = AtomicUsize::new(0);
     let started = Instant::now();
-    let paths: Vec<&str> = laws.iter().map(|(p, _)| p.as_str()).collect();
-    let one = |i: usize| -> (Vec<f64>, Outcome) {
-        let values = numbers(&laws, spec.seed, i);
-        let start = Instant::now();
-        let edits: Vec<(&str, f64)> = paths.iter().copied().zip(values.iter().copied()).collect();
-        let outcome = (|| -> Outcome {
-            let invalid = |message: String| Outcome {
-                status: "invalid",
-                path: "",
-                t_stop: 0.0,
-                message,
-                bodies: Vec::new(),
-                elastic_energy: f64::NAN,
-                wall: 0.0,
-            };
-            let run_text = match edit::with_numbers(&text, &edits) {
-                Ok(t) => t,
-                Err(e) => return invalid(e),
-            };
-            let mut m = match Model::from_str(&run_text, &args.model) {
-                Ok(m) => m,
-                Err(e) => return invalid(e.to_string()),
-            };
-            m.simulation.t_end = t_end;
-            let generated = flexmb::generated::code_for(&m, &run_text, kind, form).ok();
-            let quiet = Progress::new(true, t_end, vec![String::new()]);
-            let gen_text = generated.map(|_| run_text.as_str());
-            let path = if generated.is_some() {
-                "generated"
-            } else {
-                "generic"
-            };
-            match run_one(
-                &m, kind, &opts, &grid, &rows, &settings, &quiet, 0, gen_text,
-            ) {
-                Ok(r) => {
-                    let last = &r.samples[r.samples.len() - 1].bodies;
-                    let bodies = (m.bodies.iter().enumerate())
-                        .map(|(b, body)| {
-                            let th = last[b].theta;
-                            let qmax = (r.samples.iter())
-                                .flat_map(|s| s.bodies[b].q.iter())
-                                .fold(f64::NAN, |a: f64, q| a.max(q.abs()));
-                            // `Phi` at both ends of a beam: the deflection there is `Phi q`.
-                            let ends: Vec<nalgebra::DMatrix<f64>> = match &body.kind {
-                                BodyKind::Beam(bm) => {
-                                    let ig = Integrals::of_body(body);
-                                    bm.xi.iter().map(|&xi| ig.phi_at(xi)).collect()
-                                }
-                                BodyKind::Rigid(_) => Vec::new(),
-                            };
-                            let tip = (r.samples.iter())
-                                .filter(|s| s.bodies[b].q.len() == body.n_q() && body.n_q() > 0)
-                                .flat_map(|s| {
-                                    let q = nalgebra::DVector::from_column_slice(&s.bodies[b].q);
-                                    ends.iter().map(move |phi| (phi * &q).norm())
-                                })
-                                .fold(f64::NAN, f64::max);
-                            ([th.x, th.y, th.z], qmax, tip)
-                        })
-                        .collect();
-                    let energy = if kind == SolutionKind::Zero {
-                        0.0
-                    } else {
-                        elastic_energy(&Nonlinear::new(&m), last)
-                    };
-                    if args.states {
-                        let dir = args.out.join(format!("run_{i:04}"));
-                        let _ = std::fs::create_dir_all(&dir);
-                        let _ = crate::csv::write_states_csv(&dir.join("states.csv"), &m, &r);
-                    }
-                    Outcome {
-                        status: "ok",
-                        path,
-                        t_stop: t_end,
-                        message: String::new(),
-                        bodies,
-                        elastic_energy: energy,
-                        wall: 0.0,
-                    }
-                }
-                Err(e) => Outcome {
-                    status: "stopped",
-                    path,
-                    t_stop: e.t.unwrap_or(0.0),
-                    message: e.message,
-                    bodies: Vec::new(),
-                    elastic_energy: f64::NAN,
-                    wall: 0.0,
-                },
-            }
-        })();
+    let states = args.states.then_some(args.out.as_path());
+    let one = |i: usize| -> Row {
+        let row = sweep.run(i, states);
         let k = done.fetch_add(1, Ordering::Relaxed) + 1;
         if !args.quiet {
             let width = 30;
             let bar = "#".repeat(k * width / n) + &".".repeat(width - k * width / n);
             eprint!("\r  sweep [{bar}] {k}/{n} runs");
         }
-        (
-            values,
-            Outcome {
-                wall: start.elapsed().as_secs_f64(),
-                ..outcome
-            },
-        )
+        row
     };
-    let results: Vec<(Vec<f64>, Outcome)> = (0..n).into_par_iter().map(one).collect();
+    let results: Vec<Row> = (0..n).into_par_iter().map(one).collect();
     if !args.quiet {
         eprintln!();
     }
-    // summary.csv
-    let mut csv = String::new();
-    let mut head = vec!["run".to_string()];
-    head.extend(paths.iter().map(|p| p.to_string()));
-    head.extend(["status", "path", "t_stop", "elastic_energy"].map(String::from));
-    for b in &model.bodies {
-        for a in ["1", "2", "3"] {
-            head.push(format!("{}.theta.{a}", b.name));
-        }
-        head.push(format!("{}.max_abs_q", b.name));
-        head.push(format!("{}.max_tip_deflection", b.name));
-    }
-    head.push("wall_s".to_string());
-    writeln!(csv, "{}", head.join(","))?;
-    for (i, (values, o)) in results.iter().enumerate() {
-        let mut row = vec![i.to_string()];
-        row.extend(values.iter().map(|v| format!("{v:e}")));
-        // `ok`, or why the run stopped: one quoted field, without line breaks.
-        let status = match o.status {
-            "ok" => "ok".to_string(),
-            s => format!(
-                "\"{s}: {}\"",
-                o.message.replace('"', "'").replace('\n', " ")
-            ),
-        };
-        row.extend([
-            status,
-            o.path.to_string(),
-            format!("{:e}", o.t_stop),
-            format!("{:e}", o.elastic_energy),
-        ]);
-        for b in 0..model.bodies.len() {
-            match o.bodies.get(b) {
-                Some((th, q, tip)) => {
-                    row.extend(th.iter().map(|v| format!("{v:e}")));
-                    row.push(format!("{q:e}"));
-                    row.push(format!("{tip:e}"));
-                }
-                None => row.extend(["NaN"; 5].map(String::from)),
-            }
-        }
-        row.push(format!("{:.6}", o.wall));
-        writeln!(csv, "{}", row.join(","))?;
-    }
     let file = args.out.join("summary.csv");
-    std::fs::write(&file, csv).with_context(|| format!("cannot write {}", file.display()))?;
-    let count = |s: &str| results.iter().filter(|(_, o)| o.status == s).count();
-    let on_generated = results
-        .iter()
-        .filter(|(_, o)| o.path == "generated")
-        .count();
+    std::fs::write(&file, sweep.table(&results))
+        .with_context(|| format!("cannot write {}", file.display()))?;
+    let count = |s: &str| results.iter().filter(|r| r.outcome.status == s).count();
+    let on = |p: &str| results.iter().filter(|r| r.outcome.path == p).count();
     println!(
-        "sweep of {} ({}): {n} runs, {} ok, {} stopped, {} invalid; {on_generated} on the \
-         generated path, {} on the generic one; {:.2} s wall on {} threads",
+        "sweep of {} ({}): {n} runs, {} ok, {} stopped, {} invalid; {} on the generated path, \
+         {} on the generic one; {:.2} s wall on {} threads",
         args.model.display(),
-        match kind {
+        match sweep.solution() {
             SolutionKind::Zero => "zero order",
             SolutionKind::Perturbed => "perturbed",
             SolutionKind::Nonlinear => "nonlinear",
@@ -463,7 +577,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         count("ok"),
         count("stopped"),
         count("invalid"),
-        results.iter().filter(|(_, o)| o.path == "generic").count(),
+        on("generated"),
+        on("generic"),
         started.elapsed().as_secs_f64(),
         rayon::current_num_threads()
     );

@@ -199,6 +199,18 @@ pub(crate) fn unique(times: &[f64]) -> (Vec<f64>, Vec<usize>) {
     (u, idx)
 }
 
+/// The open-loop first-order system (78) of `fo` (its form) at each of `times` along the
+/// zero-order trajectory of `model`: what the LQR is designed on, for a caller that designs its
+/// own (the Python package's `linearize`). `times` do not decrease; a time at a torque switch
+/// takes the piece after it, or, given twice, the piece before, then the piece after.
+pub fn open_loop_along(
+    fo: &mut FirstOrder,
+    model: &Model,
+    times: &[f64],
+) -> Result<Vec<OpenLoop>, DynamicsError> {
+    Ok(tabulate(fo, model, times)?.0)
+}
+
 /// The open-loop system of `fo` on `times` along the zero-order trajectory of `model`.
 pub(crate) fn tabulate(
     fo: &mut FirstOrder,
