@@ -1,7 +1,6 @@
 //! The command line's arguments (clap): the subcommands and their flags, which `main` parses
 //! and the subcommands' modules read.
 
-use crate::{control, design, sweep};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -99,15 +98,15 @@ pub enum Command {
     /// Feedback comparison on a model with `[control.lqr]`: actuators off, direct velocity
     /// feedback, LQR, LQR with disturbance feedforward, at the same force limit; elastic energy
     /// (control_energy.csv, elastic_energy.png/.svg) and the design's closed-loop eigenvalues.
-    Control(control::ControlArgs),
+    Control(ControlArgs),
     /// Minimum-time bang-bang maneuver of the model's `[maneuver]` (zero-order problem), checked
     /// by Pontryagin's conditions; a smoothed profile of the same duration; the residual
     /// vibration of both in the nonlinear model. Writes DIR/maneuver.toml and a summary.
-    Design(design::DesignArgs),
+    Design(DesignArgs),
     /// Many runs of one model with numbers drawn or gridded by a sweep file's `[[vary]]`, on all
     /// cores and on the generated path where the build has the model's structure; writes
     /// DIR/runs.csv.
-    Sweep(sweep::SweepArgs),
+    Sweep(SweepArgs),
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -217,4 +216,81 @@ pub struct ReportArgs {
     /// The torque scales of `--perturbation` (only with it), comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 20.0], requires = "perturbation")]
     pub torque_scales: Vec<f64>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ControlArgs {
+    /// Model file with `[control] law = "lqr"` and `[control.lqr]`, e.g. models/control/three_beam_lqr.toml.
+    pub model: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// End time, s (default: the model file's).
+    #[arg(long, allow_negative_numbers = true)]
+    pub t_end: Option<f64>,
+    /// Relative tolerance of every case's integrator (default: the model file's `rtol`); rerun
+    /// with a smaller one to see how much of a difference between laws is the integrator's.
+    #[arg(long, allow_negative_numbers = true)]
+    pub rtol: Option<f64>,
+    /// Also run the nonlinear model with direct velocity feedback, with LQR + feedforward and
+    /// with LQR + feedforward on the observer's estimate.
+    #[arg(long)]
+    pub nonlinear: bool,
+    /// Also design the LQR at each of these force weights `r` (comma-separated, e.g.
+    /// 0.01,0.1,0.3,1,10) and print the strain energy each leaves on the design's table, at the
+    /// model's force limit (the counterpart of the DVF gain sweep).
+    #[arg(long, value_delimiter = ',')]
+    pub r_sweep: Vec<f64>,
+    /// Print nothing but errors and the results.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Which code runs the perturbed and nonlinear cases: `generated` (the model's generated
+    /// scenes; an error when this build has none for the file as it is now) or `generic`.
+    /// Default: the generated scenes when the build has them, else the generic path, and the
+    /// output says why. The designs and the runs on the design's table are the same on both.
+    #[arg(long, value_enum)]
+    pub path: Option<PathArg>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct DesignArgs {
+    /// Model file (TOML) with a `[maneuver]` section and a `max_torque` on the torquer.
+    pub model: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Which implementation shoots (the zero-order equations of the design) and runs the
+    /// nonlinear residual-vibration comparison: `generated` (an error when this build has no
+    /// generated code for the file as it is now) or `generic`. Default: the generated code
+    /// when the build has it, else the generic path, saying so in summary.txt.
+    #[arg(long, value_enum)]
+    pub path: Option<PathArg>,
+    /// Seconds simulated after the maneuver ends, for the residual vibration.
+    #[arg(long, default_value_t = 6.0, allow_negative_numbers = true)]
+    pub after: f64,
+    /// Ramp of the smoothed profile as a fraction of the shortest bang-bang piece (0.125 to 0.5).
+    #[arg(long, default_value_t = 0.5)]
+    pub ramp_fraction: f64,
+    /// Skip the nonlinear residual-vibration runs.
+    #[arg(long)]
+    pub no_vibration: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// The sweep (TOML): `runs`, `seed`, `solution`, `control`, the run settings and one
+    /// `[[vary]]` per number (docs/cli.md, "sweep").
+    #[arg(long)]
+    pub spec: PathBuf,
+    /// Output directory (summary.csv; with --states, run_NNNN/states.csv).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write each run's states.csv.
+    #[arg(long)]
+    pub states: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
 }

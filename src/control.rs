@@ -12,6 +12,7 @@
 //! writes `DIR/control_energy.csv`, `DIR/control_strain_energy.csv` and
 //! `DIR/elastic_energy.{png,svg}`.
 
+use crate::cli::ControlArgs;
 use crate::cli::PathArg;
 use crate::plots::{line_chart, Series};
 use anyhow::{anyhow, bail, Context, Result};
@@ -26,42 +27,7 @@ use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use nalgebra::DVector;
 use plotters::style::RGBColor;
 use std::io::Write;
-use std::path::PathBuf;
 use std::time::Instant;
-
-#[derive(clap::Args, Debug)]
-pub struct ControlArgs {
-    /// Model file with `[control] law = "lqr"` and `[control.lqr]`, e.g. models/control/three_beam_lqr.toml.
-    pub model: PathBuf,
-    /// Output directory (created if missing).
-    #[arg(long, default_value = "out")]
-    pub out: PathBuf,
-    /// End time, s (default: the model file's).
-    #[arg(long, allow_negative_numbers = true)]
-    pub t_end: Option<f64>,
-    /// Relative tolerance of every case's integrator (default: the model file's `rtol`); rerun
-    /// with a smaller one to see how much of a difference between laws is the integrator's.
-    #[arg(long, allow_negative_numbers = true)]
-    pub rtol: Option<f64>,
-    /// Also run the nonlinear model with direct velocity feedback, with LQR + feedforward and
-    /// with LQR + feedforward on the observer's estimate.
-    #[arg(long)]
-    pub nonlinear: bool,
-    /// Also design the LQR at each of these force weights `r` (comma-separated, e.g.
-    /// 0.01,0.1,0.3,1,10) and print the strain energy each leaves on the design's table, at the
-    /// model's force limit (the counterpart of the DVF gain sweep).
-    #[arg(long, value_delimiter = ',')]
-    pub r_sweep: Vec<f64>,
-    /// Print nothing but errors and the results.
-    #[arg(long, short)]
-    pub quiet: bool,
-    /// Which code runs the perturbed and nonlinear cases: `generated` (the model's generated
-    /// scenes; an error when this build has none for the file as it is now) or `generic`.
-    /// Default: the generated scenes when the build has them, else the generic path, and the
-    /// output says why. The designs and the runs on the design's table are the same on both.
-    #[arg(long, value_enum)]
-    pub path: Option<PathArg>,
-}
 
 /// One case of the comparison.
 struct Case {

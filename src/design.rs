@@ -7,6 +7,7 @@
 //! profile in place of the torquer's), `summary.txt`, `switching_function.csv` (+ PNG/SVG) and
 //! `residual_vibration.csv` (+ PNG/SVG).
 
+use crate::cli::DesignArgs;
 use crate::cli::PathArg;
 use crate::plots::{line_chart, Series};
 use anyhow::{anyhow, bail, Context, Result};
@@ -20,32 +21,8 @@ use flexmb_runtime::nonlinear::Nonlinear;
 use flexmb_runtime::solution::{Options, SolutionKind};
 use plotters::style::RGBColor;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
-
-#[derive(clap::Args, Debug)]
-pub struct DesignArgs {
-    /// Model file (TOML) with a `[maneuver]` section and a `max_torque` on the torquer.
-    pub model: PathBuf,
-    /// Output directory (created if missing).
-    #[arg(long, default_value = "out")]
-    pub out: PathBuf,
-    /// Which implementation shoots (the zero-order equations of the design) and runs the
-    /// nonlinear residual-vibration comparison: `generated` (an error when this build has no
-    /// generated code for the file as it is now) or `generic`. Default: the generated code
-    /// when the build has it, else the generic path, saying so in summary.txt.
-    #[arg(long, value_enum)]
-    pub path: Option<PathArg>,
-    /// Seconds simulated after the maneuver ends, for the residual vibration.
-    #[arg(long, default_value_t = 6.0, allow_negative_numbers = true)]
-    pub after: f64,
-    /// Ramp of the smoothed profile as a fraction of the shortest bang-bang piece (0.125 to 0.5).
-    #[arg(long, default_value_t = 0.5)]
-    pub ramp_fraction: f64,
-    /// Skip the nonlinear residual-vibration runs.
-    #[arg(long)]
-    pub no_vibration: bool,
-}
 
 /// The TOML inline table of a profile, full precision.
 pub fn profile_toml(p: &Profile) -> String {
@@ -56,6 +33,8 @@ pub fn profile_toml(p: &Profile) -> String {
             .join(", ")
     };
     match p {
+        // The file's profile: the inputs are set from outside, not written.
+        Profile::Input { base, .. } => profile_toml(base),
         Profile::Switched {
             amplitude,
             switches,

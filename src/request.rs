@@ -5,11 +5,15 @@
 //! run asked for in any of them is the same run.
 
 use crate::progress::Progress;
-use crate::run::{Run, Stop, SAMPLE_STEP};
+use crate::run::{Run, Sample, Stop, SAMPLE_STEP};
 use anyhow::{bail, Result};
-use flexmb_runtime::integrate::{output_grid, IntegratorKind, Settings};
-use flexmb_runtime::model::{FirstOrderForm, Model};
-use flexmb_runtime::solution::{Options, SolutionKind};
+use flexmb_runtime::first_order::{FirstOrder, Totals};
+use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
+use flexmb_runtime::model::{ControlLaw, FirstOrderForm, Model};
+use flexmb_runtime::nonlinear::Nonlinear;
+use flexmb_runtime::output::snapshots_of_row;
+use flexmb_runtime::solution::{self, Options, SolutionKind};
+use std::time::Instant;
 
 /// Which implementation steps a run.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -94,7 +98,7 @@ pub struct Resolved {
     pub settings: Settings,
     pub t_end: f64,
     /// Every time sampled: the output grid, refined for elastic solutions
-    /// ([`crate::simulate::refine`]), and the indices of the output grid in it (the rows of
+    /// ([`refine`]), and the indices of the output grid in it (the rows of
     /// `states.csv`).
     pub grid: Vec<f64>,
     pub rows: Vec<usize>,
@@ -173,7 +177,7 @@ pub fn resolve(model: &Model, text: &str, req: &Request, names: Names) -> Result
             } else {
                 SAMPLE_STEP
             };
-            crate::simulate::refine(&grid, sample.max(t_end / 20_000.0))
+            refine(&grid, sample.max(t_end / 20_000.0))
         }
     };
     // The generated path: check up front that this model has generated code (without a
@@ -258,7 +262,7 @@ impl Resolved {
         progress: &Progress,
         index: usize,
     ) -> Result<Run, Stop> {
-        crate::simulate::run_one(
+        run_one(
             model,
             kind,
             &self.options(on),
@@ -276,4 +280,139 @@ impl Resolved {
         let quiet = Progress::new(true, self.t_end, vec![String::new()]);
         self.run_kind(model, self.kind, self.control, &quiet, 0)
     }
+}
+
+/// The output grid with points added between its points so that no step exceeds `step`; returns
+/// the refined grid and the indices of the original points in it (kept exactly).
+pub fn refine(grid: &[f64], step: f64) -> (Vec<f64>, Vec<usize>) {
+    let mut fine = Vec::with_capacity(grid.len());
+    let mut rows = Vec::with_capacity(grid.len());
+    for (i, &t) in grid.iter().enumerate() {
+        if i > 0 {
+            let a = grid[i - 1];
+            let k = ((t - a) / step - 1e-9).ceil().max(1.0) as usize;
+            fine.extend((1..k).map(|j| a + (t - a) * j as f64 / k as f64));
+        }
+        rows.push(fine.len());
+        fine.push(t);
+    }
+    (fine, rows)
+}
+
+/// Builds and integrates one solution over `grid`, recording every body's snapshot.
+#[allow(clippy::too_many_arguments)]
+pub fn run_one(
+    model: &Model,
+    kind: SolutionKind,
+    opts: &Options,
+    grid: &[f64],
+    rows: &[usize],
+    settings: &Settings,
+    progress: &Progress,
+    index: usize,
+    generated: Option<&str>,
+) -> Result<Run, Stop> {
+    let start = Instant::now();
+    let sol = solution::Solution::try_new(model, kind, opts).map_err(|e| e.to_string())?;
+    let solution::Solution {
+        mut dynamics,
+        observer,
+        x0,
+        planar,
+        ..
+    } = sol;
+    // --path generated: the same solution, stepped by the scene's generated code, whose
+    // projected systems hold a planar scene's out-of-plane coordinates in every solution (the
+    // generic zero order integrates them; they stay exactly zero).
+    let mut planar = planar;
+    if let Some(text) = generated {
+        dynamics = crate::generated::dynamics_for(model, text, kind, opts)?;
+        planar |= model.is_planar();
+    }
+    let setup = start.elapsed();
+    let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
+    let mut x_end = x0.as_slice().to_vec();
+    // The plant's dimension: what the state holds after it is the law's state (an observer's
+    // estimate of the design form's first-order state, named after it).
+    let form = opts.first_order.unwrap_or(model.simulation.first_order);
+    let plant = match kind {
+        SolutionKind::Nonlinear => Nonlinear::new(model).layout.dim(),
+        SolutionKind::Perturbed => {
+            flexmb_runtime::dynamics::Dynamics::dim(&FirstOrder::new(model, form))
+        }
+        SolutionKind::Zero => x0.len(),
+    };
+    let estimate_names: Vec<String> = if x0.len() > plant {
+        let fo = FirstOrder::new(model, form);
+        (0..x0.len() - plant)
+            .map(|i| {
+                let name = flexmb_runtime::dynamics::Dynamics::state_name(&fo, fo.n0() + i);
+                format!("x_hat.{}", name.trim_end_matches(" (first order)"))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut estimate: Vec<Vec<f64>> = Vec::new();
+    // The generated perturbed path writes its output rows without allocating
+    // (`first_order::Totals`); the generic path keeps the generic totals, its reference.
+    let mut fast = (generated.is_some() && kind == SolutionKind::Perturbed).then(|| {
+        let form = opts.first_order.unwrap_or(model.simulation.first_order);
+        Totals::new(&FirstOrder::new(model, form))
+    });
+    let width = fast.as_ref().map_or(0, Totals::width);
+    let mut out_rows: Vec<f64> = Vec::with_capacity(grid.len() * width);
+    let stats = {
+        let mut obs = |t: f64, x: &[f64]| -> Result<(), String> {
+            match fast.as_mut() {
+                Some(totals) => {
+                    let n = out_rows.len();
+                    out_rows.resize(n + width, 0.0);
+                    totals.write(x, &mut out_rows[n..]);
+                }
+                None => samples.push(Sample {
+                    t,
+                    bodies: observer.snapshot(x),
+                }),
+            }
+            if x.len() > plant {
+                estimate.push(x[plant..].to_vec());
+            }
+            x_end.clear();
+            x_end.extend_from_slice(x);
+            progress.report(index, t);
+            Ok(())
+        };
+        integrate(dynamics.as_mut(), x0.as_slice(), grid, settings, &mut obs)
+    }
+    .map_err(|e| Stop {
+        t: e.time(),
+        message: e.to_string(),
+    })?;
+    if width > 0 {
+        // The rows back into snapshots for the pictures and the summary (after the run).
+        let n_q: Vec<usize> = model.bodies.iter().map(|b| b.n_q()).collect();
+        samples.extend(
+            grid.iter()
+                .zip(out_rows.chunks_exact(width))
+                .map(|(&t, row)| Sample {
+                    t,
+                    bodies: snapshots_of_row(row, &n_q),
+                }),
+        );
+    }
+    let control = opts.control.unwrap_or(model.control.enabled);
+    Ok(Run {
+        control,
+        controlled: control && model.control.law != ControlLaw::None && !model.actuators.is_empty(),
+        samples,
+        rows: rows.to_vec(),
+        x_end,
+        stats,
+        wall: start.elapsed(),
+        setup,
+        planar,
+        estimate,
+        estimate_names,
+    })
 }

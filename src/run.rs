@@ -20,7 +20,7 @@ pub struct Run {
     /// Whether any actuator could apply a force (control on, a law, at least one actuator).
     pub controlled: bool,
     /// Every sample taken: the output grid, refined for elastic solutions (see
-    /// `simulate::refine`).
+    /// `request::refine`).
     pub samples: Vec<Sample>,
     /// Indices in `samples` of the output grid (the rows of `states.csv`).
     pub rows: Vec<usize>,

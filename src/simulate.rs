@@ -10,16 +10,14 @@ use crate::cli::{
 use crate::compare::difference_report;
 use crate::csv::{write_estimate_csv, write_states_csv};
 use crate::progress::Progress;
-use crate::request::{resolve, Names, PathKind, Request, Resolved};
-use crate::run::{control_moot, Run, Sample, Stop};
+use crate::request::{resolve, run_one, Names, PathKind, Request, Resolved};
+use crate::run::{control_moot, Run, Stop};
 use crate::summary::{counted, print_run};
 use anyhow::{bail, Context, Result};
-use flexmb_runtime::first_order::{FirstOrder, Totals};
-use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
+use flexmb_runtime::integrate::{IntegratorKind, Settings};
 use flexmb_runtime::model::{ControlLaw, FirstOrderForm, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
-use flexmb_runtime::output::snapshots_of_row;
-use flexmb_runtime::solution::{self, Options, SolutionKind};
+use flexmb_runtime::solution::{Options, SolutionKind};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -57,141 +55,6 @@ fn solution_name(s: Solution) -> &'static str {
         Solution::Perturbed => "perturbed",
         Solution::Nonlinear => "nonlinear",
     }
-}
-
-/// The output grid with points added between its points so that no step exceeds `step`; returns
-/// the refined grid and the indices of the original points in it (kept exactly).
-pub fn refine(grid: &[f64], step: f64) -> (Vec<f64>, Vec<usize>) {
-    let mut fine = Vec::with_capacity(grid.len());
-    let mut rows = Vec::with_capacity(grid.len());
-    for (i, &t) in grid.iter().enumerate() {
-        if i > 0 {
-            let a = grid[i - 1];
-            let k = ((t - a) / step - 1e-9).ceil().max(1.0) as usize;
-            fine.extend((1..k).map(|j| a + (t - a) * j as f64 / k as f64));
-        }
-        rows.push(fine.len());
-        fine.push(t);
-    }
-    (fine, rows)
-}
-
-/// Builds and integrates one solution over `grid`, recording every body's snapshot.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn run_one(
-    model: &Model,
-    kind: SolutionKind,
-    opts: &Options,
-    grid: &[f64],
-    rows: &[usize],
-    settings: &Settings,
-    progress: &Progress,
-    index: usize,
-    generated: Option<&str>,
-) -> Result<Run, Stop> {
-    let start = Instant::now();
-    let sol = solution::Solution::try_new(model, kind, opts).map_err(|e| e.to_string())?;
-    let solution::Solution {
-        mut dynamics,
-        observer,
-        x0,
-        planar,
-        ..
-    } = sol;
-    // --path generated: the same solution, stepped by the scene's generated code, whose
-    // projected systems hold a planar scene's out-of-plane coordinates in every solution (the
-    // generic zero order integrates them; they stay exactly zero).
-    let mut planar = planar;
-    if let Some(text) = generated {
-        dynamics = crate::generated::dynamics_for(model, text, kind, opts)?;
-        planar |= model.is_planar();
-    }
-    let setup = start.elapsed();
-    let mut samples: Vec<Sample> = Vec::with_capacity(grid.len());
-    let mut x_end = x0.as_slice().to_vec();
-    // The plant's dimension: what the state holds after it is the law's state (an observer's
-    // estimate of the design form's first-order state, named after it).
-    let form = opts.first_order.unwrap_or(model.simulation.first_order);
-    let plant = match kind {
-        SolutionKind::Nonlinear => Nonlinear::new(model).layout.dim(),
-        SolutionKind::Perturbed => {
-            flexmb_runtime::dynamics::Dynamics::dim(&FirstOrder::new(model, form))
-        }
-        SolutionKind::Zero => x0.len(),
-    };
-    let estimate_names: Vec<String> = if x0.len() > plant {
-        let fo = FirstOrder::new(model, form);
-        (0..x0.len() - plant)
-            .map(|i| {
-                let name = flexmb_runtime::dynamics::Dynamics::state_name(&fo, fo.n0() + i);
-                format!("x_hat.{}", name.trim_end_matches(" (first order)"))
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let mut estimate: Vec<Vec<f64>> = Vec::new();
-    // The generated perturbed path writes its output rows without allocating
-    // (`first_order::Totals`); the generic path keeps the generic totals, its reference.
-    let mut fast = (generated.is_some() && kind == SolutionKind::Perturbed).then(|| {
-        let form = opts.first_order.unwrap_or(model.simulation.first_order);
-        Totals::new(&FirstOrder::new(model, form))
-    });
-    let width = fast.as_ref().map_or(0, Totals::width);
-    let mut out_rows: Vec<f64> = Vec::with_capacity(grid.len() * width);
-    let stats = {
-        let mut obs = |t: f64, x: &[f64]| -> Result<(), String> {
-            match fast.as_mut() {
-                Some(totals) => {
-                    let n = out_rows.len();
-                    out_rows.resize(n + width, 0.0);
-                    totals.write(x, &mut out_rows[n..]);
-                }
-                None => samples.push(Sample {
-                    t,
-                    bodies: observer.snapshot(x),
-                }),
-            }
-            if x.len() > plant {
-                estimate.push(x[plant..].to_vec());
-            }
-            x_end.clear();
-            x_end.extend_from_slice(x);
-            progress.report(index, t);
-            Ok(())
-        };
-        integrate(dynamics.as_mut(), x0.as_slice(), grid, settings, &mut obs)
-    }
-    .map_err(|e| Stop {
-        t: e.time(),
-        message: e.to_string(),
-    })?;
-    if width > 0 {
-        // The rows back into snapshots for the pictures and the summary (after the run).
-        let n_q: Vec<usize> = model.bodies.iter().map(|b| b.n_q()).collect();
-        samples.extend(
-            grid.iter()
-                .zip(out_rows.chunks_exact(width))
-                .map(|(&t, row)| Sample {
-                    t,
-                    bodies: snapshots_of_row(row, &n_q),
-                }),
-        );
-    }
-    let control = opts.control.unwrap_or(model.control.enabled);
-    Ok(Run {
-        control,
-        controlled: control && model.control.law != ControlLaw::None && !model.actuators.is_empty(),
-        samples,
-        rows: rows.to_vec(),
-        x_end,
-        stats,
-        wall: start.elapsed(),
-        setup,
-        planar,
-        estimate,
-        estimate_names,
-    })
 }
 
 /// What the stop `e` of the run of `model` (`kind`, the options `opts` of a control setting)

@@ -5,6 +5,7 @@
 //! sweep's seed, so the draws do not depend on the number of threads. Writes `DIR/summary.csv`,
 //! one row per run.
 
+use crate::cli::SweepArgs;
 use crate::request::{resolve, Names, Request};
 use anyhow::{anyhow, bail, Context, Result};
 use flexmb_runtime::control::lqr::elastic_energy;
@@ -21,25 +22,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
-
-#[derive(clap::Args, Debug)]
-pub struct SweepArgs {
-    /// Model file (TOML).
-    pub model: PathBuf,
-    /// The sweep (TOML): `runs`, `seed`, `solution`, `control`, the run settings and one
-    /// `[[vary]]` per number (docs/cli.md, "sweep").
-    #[arg(long)]
-    pub spec: PathBuf,
-    /// Output directory (summary.csv; with --states, run_NNNN/states.csv).
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Also write each run's states.csv.
-    #[arg(long)]
-    pub states: bool,
-    /// No progress bar.
-    #[arg(long, short)]
-    pub quiet: bool,
-}
 
 /// The sweep file.
 #[derive(Deserialize, Debug)]

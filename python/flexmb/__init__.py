@@ -116,10 +116,37 @@ class Stepper:
     def __init__(self, native):
         self._s = native
 
-    def step(self, n: int = 1) -> np.ndarray:
-        """Takes ``n`` steps; returns the new state."""
-        self._s.step(n)
+    def step(self, inputs=None, n: int = 1) -> np.ndarray:
+        """Sets the inputs, then takes ``n`` steps; returns the new state.
+
+        ``inputs``: ``{name: value}`` for some of ``input_names`` (the others keep their
+        values), or one value per name in that order: the torquers' torques (N m), then the
+        actuators' forces (N), added to what the model file applies and held until set again.
+        ``None`` keeps them. Raises ``RunError`` if a step fails."""
+        if isinstance(inputs, (int, float)):
+            raise TypeError("step(inputs=None, n=1): give the number of steps as n=")
+        if inputs is None:
+            u = None
+        elif isinstance(inputs, dict):
+            u = list(self._s.inputs)
+            names = self.input_names
+            for k, v in inputs.items():
+                if k not in names:
+                    raise KeyError(f"no input {k!r}; the inputs are {', '.join(names)}")
+                u[names.index(k)] = float(v)
+        else:
+            u = [float(v) for v in np.asarray(inputs, dtype=float).ravel()]
+        self._s.step(u, n)
         return self.state
+
+    @property
+    def input_names(self) -> List[str]:
+        """The torquers' names, then the actuators'."""
+        return list(self._s.input_names)
+
+    @property
+    def inputs(self) -> np.ndarray:
+        return np.asarray(self._s.inputs)
 
     @property
     def state(self) -> np.ndarray:

@@ -9,6 +9,7 @@ use flexmb::request::{resolve, Names, PathKind, Request};
 use flexmb_runtime::dynamics::{richardson_jacobian, Dynamics};
 use flexmb_runtime::first_order::FirstOrder;
 use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
+use flexmb_runtime::model::inputs::Inputs;
 use flexmb_runtime::model::{edit, FirstOrderForm, Model, ModelError};
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
 use pyo3::create_exception;
@@ -16,6 +17,7 @@ use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 create_exception!(
@@ -427,17 +429,22 @@ impl PyModel {
             path: path_of(path)?,
             ..Request::new(solution_of(solution)?)
         };
+        // The model with inputs that `step` sets: every solution built from it adds them.
+        let (model, inputs) = self.model.with_inputs();
         let resolved = py
-            .detach(|| resolve(&self.model, &self.text, &req, Names::Keys))
+            .detach(|| resolve(&model, &self.text, &req, Names::Keys))
             .map_err(error)?;
         let opts = resolved.options(resolved.control);
         let kind = resolved.kind;
-        let mut sol = Solution::try_new(&self.model, kind, &opts)
+        let mut sol = Solution::try_new(&model, kind, &opts)
             .map_err(|e| FlexmbError::new_err(format!("{}: {e}", self.source.display())))?;
         if let Some(text) = &resolved.generated {
-            sol.dynamics = flexmb::generated::dynamics_for(&self.model, text, kind, &opts)
+            sol.dynamics = flexmb::generated::dynamics_for(&model, text, kind, &opts)
                 .map_err(FlexmbError::new_err)?;
         }
+        let input_names = (model.torquers.iter().map(|t| t.name.clone()))
+            .chain(model.actuators.iter().map(|a| a.name.clone()))
+            .collect();
         let names = (0..sol.dynamics.dim())
             .map(|i| sol.dynamics.state_name(i))
             .collect();
@@ -449,6 +456,8 @@ impl PyModel {
             names,
             path: resolved.path_note.clone(),
             source: self.source.clone(),
+            inputs,
+            input_names,
         })
     }
 }
@@ -465,13 +474,41 @@ struct PyStepper {
     names: Vec<String>,
     path: String,
     source: PathBuf,
+    /// The input torques and forces the solution adds to the model file's.
+    inputs: Arc<Inputs>,
+    /// The torquers' names, then the actuators'.
+    input_names: Vec<String>,
 }
 
 #[pymethods]
 impl PyStepper {
-    /// Takes `n` steps; raises `RunError` (the stepper unchanged) if one fails.
-    #[pyo3(signature = (n = 1))]
-    fn step(&mut self, n: u64) -> PyResult<()> {
+    /// Sets the inputs (`inputs`: one value per name of `input_names`, the torquers' torques
+    /// in N m then the actuators' forces in N, added to the model file's; held until set
+    /// again), then takes `n` steps; raises `RunError` if one fails (the state is then that
+    /// before the failed step).
+    #[pyo3(signature = (inputs = None, n = 1))]
+    fn step(&mut self, inputs: Option<Vec<f64>>, n: u64) -> PyResult<()> {
+        if let Some(u) = inputs {
+            if u.len() != self.input_names.len() {
+                return Err(PyValueError::new_err(format!(
+                    "inputs has {} values; the stepper takes {} ({})",
+                    u.len(),
+                    self.input_names.len(),
+                    self.input_names.join(", ")
+                )));
+            }
+            if let Some(v) = u.iter().find(|v| !v.is_finite()) {
+                return Err(PyValueError::new_err(format!("inputs: {v} is not finite")));
+            }
+            let nt = self.inputs.n_torques();
+            for (i, v) in u.iter().enumerate() {
+                if i < nt {
+                    self.inputs.set_torque(i, *v);
+                } else {
+                    self.inputs.set_force(i - nt, *v);
+                }
+            }
+        }
         let dt = self.settings.dt;
         for _ in 0..n {
             let (t0, t1) = (self.k as f64 * dt, (self.k + 1) as f64 * dt);
@@ -546,6 +583,27 @@ impl PyStepper {
     #[getter]
     fn path(&self) -> &str {
         &self.path
+    }
+
+    /// The inputs' names: the torquers', then the actuators'.
+    #[getter]
+    fn input_names(&self) -> Vec<String> {
+        self.input_names.clone()
+    }
+
+    /// The inputs now set.
+    #[getter]
+    fn inputs(&self) -> Vec<f64> {
+        let nt = self.inputs.n_torques();
+        (0..self.input_names.len())
+            .map(|i| {
+                if i < nt {
+                    self.inputs.torque(i)
+                } else {
+                    self.inputs.force(i - nt)
+                }
+            })
+            .collect()
     }
 }
 

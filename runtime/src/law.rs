@@ -17,6 +17,7 @@
 
 use crate::model::{ControlLaw, Model};
 use std::fmt::Debug;
+use std::sync::Arc;
 
 /// What a law may read at one instant.
 #[derive(Debug, Clone, Copy)]
@@ -70,6 +71,74 @@ pub trait ActuatorLaw: Debug + Send + Sync {
     /// state `z` and the forces `u` it applies (those of [`ActuatorLaw::forces_with_state`]).
     /// Must not allocate.
     fn state_rhs(&self, _m: &Measured, _z: &[f64], _u: &[f64], _dz: &mut [f64]) {}
+}
+
+/// `law` with the input forces of `inputs` added (the model's [`Model::inputs`]); `law`
+/// itself without inputs. The input forces are not saturated: they are what the caller asks.
+pub fn with_inputs(
+    law: Arc<dyn ActuatorLaw>,
+    inputs: Option<&Arc<crate::model::inputs::Inputs>>,
+) -> Arc<dyn ActuatorLaw> {
+    match inputs {
+        Some(inputs) if inputs.n_forces() > 0 => Arc::new(WithInputs {
+            law,
+            inputs: inputs.clone(),
+        }),
+        _ => law,
+    }
+}
+
+/// A law whose forces gain the input forces set from outside between steps.
+#[derive(Debug)]
+pub struct WithInputs {
+    law: Arc<dyn ActuatorLaw>,
+    inputs: Arc<crate::model::inputs::Inputs>,
+}
+
+impl WithInputs {
+    fn add(&self, out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += self.inputs.force(i);
+        }
+    }
+}
+
+impl ActuatorLaw for WithInputs {
+    fn forces(&self, m: &Measured, out: &mut [f64]) {
+        if self.law.active() {
+            self.law.forces(m, out);
+        } else {
+            out.fill(0.0);
+        }
+        self.add(out);
+    }
+    fn active(&self) -> bool {
+        true
+    }
+    fn sensitivities(&self, m: &Measured, du_dy: &mut [f64], du_dstate: &mut [f64]) -> bool {
+        // The inputs do not depend on the state.
+        !self.law.active() || self.law.sensitivities(m, du_dy, du_dstate)
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.law.breakpoints()
+    }
+    fn state_dim(&self) -> usize {
+        self.law.state_dim()
+    }
+    fn initial_state(&self, z0: &mut [f64]) {
+        self.law.initial_state(z0)
+    }
+    fn forces_with_state(&self, m: &Measured, z: &[f64], out: &mut [f64]) {
+        if self.law.active() {
+            self.law.forces_with_state(m, z, out);
+        } else {
+            out.fill(0.0);
+        }
+        self.add(out);
+    }
+    fn state_rhs(&self, m: &Measured, z: &[f64], u: &[f64], dz: &mut [f64]) {
+        self.law.state_rhs(m, z, u, dz)
+    }
 }
 
 /// `a` and `b` merged, sorted, without repeats: a solution's own breakpoints (torque switches)

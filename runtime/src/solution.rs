@@ -217,13 +217,16 @@ pub fn actuator_law(
     form: crate::model::FirstOrderForm,
 ) -> Result<LawAndForm, crate::dynamics::DynamicsError> {
     let feedback = || std::sync::Arc::new(crate::law::Feedback::from_model(model));
+    let inputs = model.inputs.as_ref();
     if model.control.law != crate::model::ControlLaw::Lqr
         || !model.control.enabled
         || kind == SolutionKind::Zero
     {
-        return Ok((feedback(), None));
+        return Ok((crate::law::with_inputs(feedback(), inputs), None));
     }
-    designs::get_or_design(model, kind, form, || design_law(model, kind, form))
+    let (law, designed_on) =
+        designs::get_or_design(model, kind, form, || design_law(model, kind, form))?;
+    Ok((crate::law::with_inputs(law, inputs), designed_on))
 }
 
 /// The designs of [`actuator_law`] already made in this process. An LQR design integrates

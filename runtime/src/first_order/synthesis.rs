@@ -175,7 +175,7 @@ impl FirstOrder {
             joints,
             n0,
             segment_mid: None,
-            law: Arc::new(nl_feedback),
+            law: crate::law::with_inputs(Arc::new(nl_feedback), model.inputs.as_ref()),
         }
     }
 

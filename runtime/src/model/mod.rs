@@ -15,6 +15,7 @@
 pub mod edit;
 pub mod error;
 pub mod file;
+pub mod inputs;
 pub mod prescribed;
 pub mod validate;
 
@@ -48,9 +49,31 @@ pub struct Model {
     pub prescribed: Option<Prescribed>,
     /// The `[maneuver]` target of `flexmb design`, if the file has one.
     pub maneuver: Option<Maneuver>,
+    /// Inputs set from outside between steps ([`Model::with_inputs`]); never from a file.
+    pub inputs: Option<std::sync::Arc<inputs::Inputs>>,
 }
 
 impl Model {
+    /// The model with inputs set from outside between steps ([`inputs::Inputs`], all zero):
+    /// each torquer's profile gains its input torque, each actuator's law its input force, in
+    /// every solution built from the returned model.
+    pub fn with_inputs(&self) -> (Model, std::sync::Arc<inputs::Inputs>) {
+        let inputs = std::sync::Arc::new(inputs::Inputs::new(
+            self.torquers.len(),
+            self.actuators.len(),
+        ));
+        let mut m = self.clone();
+        for (index, t) in m.torquers.iter_mut().enumerate() {
+            t.profile = Profile::Input {
+                base: Box::new(t.profile.clone()),
+                inputs: inputs.clone(),
+                index,
+            };
+        }
+        m.inputs = Some(inputs.clone());
+        (m, inputs)
+    }
+
     /// Reads, parses and validates a model file.
     pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Model, ModelError> {
         let path = path.as_ref();
@@ -345,6 +368,14 @@ pub enum Profile {
         end: f64,
         ramp: f64,
     },
+    /// `base` plus torquer `index`'s input torque, set from outside between steps
+    /// ([`Model::with_inputs`]; never read from a file). Its breakpoints, end and integral are
+    /// those of `base` (the inputs are not known ahead).
+    Input {
+        base: Box<Profile>,
+        inputs: std::sync::Arc<inputs::Inputs>,
+        index: usize,
+    },
 }
 
 /// The breakpoints of all torquer `profiles` and of a prescribed rotation `spin`, sorted, without
@@ -409,6 +440,11 @@ impl Profile {
     #[inline]
     pub fn value(&self, t: f64) -> f64 {
         match self {
+            Profile::Input {
+                base,
+                inputs,
+                index,
+            } => base.value(t) + inputs.torque(*index),
             Profile::BangBang {
                 amplitude,
                 switch,
@@ -476,6 +512,16 @@ impl Profile {
     /// The same profile with every value multiplied by `k`.
     pub fn scaled(&self, k: f64) -> Profile {
         match self {
+            // The file's profile is scaled; the input is what it is.
+            Profile::Input {
+                base,
+                inputs,
+                index,
+            } => Profile::Input {
+                base: Box::new(base.scaled(k)),
+                inputs: inputs.clone(),
+                index: *index,
+            },
             Profile::BangBang {
                 amplitude,
                 switch,
@@ -520,6 +566,7 @@ impl Profile {
     /// Times at which the profile or its slope jumps; an integrator step must not straddle them.
     pub fn breakpoints(&self) -> Vec<f64> {
         match self {
+            Profile::Input { base, .. } => base.breakpoints(),
             Profile::BangBang { switch, end, .. } => vec![0.0, *switch, *end],
             Profile::Table { t, .. } => t.clone(),
             Profile::Switched { switches, end, .. } => std::iter::once(0.0)
@@ -545,6 +592,7 @@ impl Profile {
     /// table of zeros.
     pub fn active_until(&self) -> f64 {
         match self {
+            Profile::Input { base, .. } => base.active_until(),
             Profile::BangBang { end, .. }
             | Profile::Switched { end, .. }
             | Profile::VersineSwitched { end, .. } => *end,
@@ -558,6 +606,7 @@ impl Profile {
     /// `int_0^t value(s) ds`, exact for both kinds (used to check momentum against the impulse).
     pub fn integral(&self, t: f64) -> f64 {
         match self {
+            Profile::Input { base, .. } => base.integral(t),
             Profile::BangBang {
                 amplitude,
                 switch,
@@ -805,6 +854,11 @@ impl Profile {
     #[inline]
     pub fn value_on_piece(&self, t: f64, t_ref: f64) -> f64 {
         match self {
+            Profile::Input {
+                base,
+                inputs,
+                index,
+            } => base.value_on_piece(t, t_ref) + inputs.torque(*index),
             Profile::BangBang { .. } | Profile::Switched { .. } => self.value(t_ref),
             // Continuous: the value at `t` itself.
             Profile::VersineSwitched { .. } => self.value(t),

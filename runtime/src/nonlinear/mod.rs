@@ -285,7 +285,10 @@ impl Nonlinear {
             stiffening: model.simulation.geometric_stiffening,
             stiffness_check: true,
             first_frequency,
-            law: Arc::new(Feedback::from_model(model)),
+            law: crate::law::with_inputs(
+                Arc::new(Feedback::from_model(model)),
+                model.inputs.as_ref(),
+            ),
             segment_mid: None,
             breakpoints,
         }

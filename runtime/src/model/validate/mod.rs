@@ -372,6 +372,7 @@ impl<'a> Cx<'a> {
             control,
             simulation,
             maneuver,
+            inputs: None,
         })
     }
 }
