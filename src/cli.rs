@@ -107,6 +107,10 @@ pub enum Command {
     /// cores and on the generated path where the build has the model's structure; writes
     /// DIR/runs.csv.
     Sweep(SweepArgs),
+    /// An FMI 2.0 co-simulation FMU of a model's solution (RK4 at --dt), DIR/<model name>.fmu:
+    /// inputs the torquers' torques and the actuators' forces, outputs the states.csv columns,
+    /// parameters the model file's numbers.
+    Fmu(FmuArgs),
     /// Validate a model file and print a summary of its bodies.
     Check {
         /// Model file (TOML).
@@ -293,4 +297,19 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct FmuArgs {
+    /// Model file (TOML).
+    pub model: PathBuf,
+    /// Which solution the FMU steps.
+    #[arg(long, value_enum, default_value_t = Solution::Nonlinear)]
+    pub solution: Solution,
+    /// RK4's step (s); each communication step is stepped in substeps of at most this.
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    pub dt: f64,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
 }

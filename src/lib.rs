@@ -11,6 +11,7 @@ pub mod compare;
 pub mod control;
 pub mod csv;
 pub mod design;
+pub mod fmu;
 pub mod generated;
 pub mod measure;
 pub mod plots;

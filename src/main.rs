@@ -14,7 +14,7 @@
 
 use clap::Parser;
 use flexmb::cli::{Cli, Command};
-use flexmb::{bench, check, control, design, report, report_perturbation, simulate, sweep};
+use flexmb::{bench, check, control, design, fmu, report, report_perturbation, simulate, sweep};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -34,6 +34,7 @@ fn main() -> ExitCode {
         Command::Design(args) => design::run(&args),
         Command::Check { model } => check::check(&model),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Fmu(args) => fmu::run(&args),
         Command::Bench { model, json, reps } => bench::run(&model, json, reps.max(1)),
     };
     match result {

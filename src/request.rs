@@ -416,3 +416,45 @@ pub fn run_one(
         estimate_names,
     })
 }
+
+/// A fixed-step RK4 stepper of the request `resolved` of `model` (its solution, control and
+/// first-order form, on its path) from the initial state, steps of at most `dt`, with the
+/// observer that turns its state into each body's snapshot (the `states.csv` columns): what
+/// the Python package's stepper and the FMU step. Give `model` inputs
+/// ([`Model::with_inputs`]) to set torques and forces between steps.
+pub fn fixed_stepper(
+    model: &Model,
+    resolved: &Resolved,
+    dt: f64,
+) -> Result<
+    (
+        flexmb_runtime::integrate::FixedStepper,
+        Box<dyn flexmb_runtime::output::Snapshots>,
+    ),
+    String,
+> {
+    let opts = resolved.options(resolved.control);
+    let kind = resolved.kind;
+    let mut sol = solution::Solution::try_new(model, kind, &opts)
+        .map_err(|e| format!("{}: {e}", model.source.display()))?;
+    if let Some(text) = &resolved.generated {
+        sol.dynamics = crate::generated::dynamics_for(model, text, kind, &opts)?;
+    }
+    let stepper =
+        flexmb_runtime::integrate::FixedStepper::new(sol.dynamics, sol.x0.as_slice(), 0.0, dt);
+    Ok((stepper, sol.observer))
+}
+
+/// The number of elastic coordinates of each body in the snapshots of solution `kind` (none at
+/// zero order): what names the `q` and `p` columns of `states.csv`.
+pub fn elastic_counts(model: &Model, kind: SolutionKind) -> Vec<usize> {
+    (model.bodies.iter())
+        .map(|b| {
+            if kind == SolutionKind::Zero {
+                0
+            } else {
+                b.n_q()
+            }
+        })
+        .collect()
+}

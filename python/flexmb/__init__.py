@@ -110,8 +110,9 @@ class Linearization:
 
 
 class Stepper:
-    """A solution stepped ``dt`` at a time by a fixed-step method (``rk4`` or ``etdrk4``), for
-    loops closed in Python. ``state`` (named by ``names``) can be read and set between steps."""
+    """A solution stepped ``dt`` at a time by RK4 (the steps of ``flexmb simulate --integrator
+    rk4``; the FMU's stepper), for loops closed in Python. ``state`` (named by ``names``) can be
+    read and set between steps, and ``inputs`` (named by ``input_names``) set at each."""
 
     def __init__(self, native):
         self._s = native
@@ -143,6 +144,11 @@ class Stepper:
     def input_names(self) -> List[str]:
         """The torquers' names, then the actuators'."""
         return list(self._s.input_names)
+
+    @property
+    def n_torques(self) -> int:
+        """How many of ``input_names`` are torquers (the first ones; the actuators follow)."""
+        return self._s.n_torques
 
     @property
     def inputs(self) -> np.ndarray:

@@ -8,7 +8,7 @@
 use flexmb::request::{resolve, Names, PathKind, Request};
 use flexmb_runtime::dynamics::{richardson_jacobian, Dynamics};
 use flexmb_runtime::first_order::FirstOrder;
-use flexmb_runtime::integrate::{integrate, IntegratorKind, Settings};
+use flexmb_runtime::integrate::{FixedStepper, IntegratorKind};
 use flexmb_runtime::model::inputs::Inputs;
 use flexmb_runtime::model::{edit, FirstOrderForm, Model, ModelError};
 use flexmb_runtime::solution::{Options, Solution, SolutionKind};
@@ -415,9 +415,10 @@ impl PyModel {
         path: Option<&str>,
     ) -> PyResult<PyStepper> {
         let method = integrator_of(Some(method))?.expect("given");
-        if !method.is_fixed_step() {
+        if method != IntegratorKind::Rk4 {
             return Err(PyValueError::new_err(format!(
-                "method=\"{}\": a stepper takes a fixed-step method, \"rk4\" or \"etdrk4\"",
+                "method=\"{}\": the stepper is fixed-step RK4 (\"rk4\"), the steps of \
+                 `flexmb simulate --integrator rk4`",
                 method.name()
             )));
         }
@@ -434,25 +435,17 @@ impl PyModel {
         let resolved = py
             .detach(|| resolve(&model, &self.text, &req, Names::Keys))
             .map_err(error)?;
-        let opts = resolved.options(resolved.control);
-        let kind = resolved.kind;
-        let mut sol = Solution::try_new(&model, kind, &opts)
-            .map_err(|e| FlexmbError::new_err(format!("{}: {e}", self.source.display())))?;
-        if let Some(text) = &resolved.generated {
-            sol.dynamics = flexmb::generated::dynamics_for(&model, text, kind, &opts)
-                .map_err(FlexmbError::new_err)?;
-        }
+        let (stepper, _) =
+            flexmb::request::fixed_stepper(&model, &resolved, dt).map_err(FlexmbError::new_err)?;
+        let names = (0..stepper.system().dim())
+            .map(|i| stepper.system().state_name(i))
+            .collect();
         let input_names = (model.torquers.iter().map(|t| t.name.clone()))
             .chain(model.actuators.iter().map(|a| a.name.clone()))
             .collect();
-        let names = (0..sol.dynamics.dim())
-            .map(|i| sol.dynamics.state_name(i))
-            .collect();
         Ok(PyStepper {
-            dynamics: sol.dynamics,
-            x: sol.x0.as_slice().to_vec(),
+            stepper,
             k: 0,
-            settings: resolved.settings.clone(),
             names,
             path: resolved.path_note.clone(),
             source: self.source.clone(),
@@ -462,15 +455,13 @@ impl PyModel {
     }
 }
 
-/// A solution stepped `dt` at a time by a fixed-step method, its state in Python's hands
-/// between steps.
+/// A solution stepped `dt` at a time by RK4 (`FixedStepper`, the FMU's stepper too), its
+/// state and inputs in Python's hands between steps.
 #[pyclass(name = "Stepper", module = "flexmb._flexmb", unsendable)]
 struct PyStepper {
-    dynamics: Box<dyn Dynamics>,
-    x: Vec<f64>,
+    stepper: FixedStepper,
     /// Steps taken: the time is `k dt` (no sum of steps drifts).
     k: u64,
-    settings: Settings,
     names: Vec<String>,
     path: String,
     source: PathBuf,
@@ -509,34 +500,20 @@ impl PyStepper {
                 }
             }
         }
-        let dt = self.settings.dt;
+        let dt = self.stepper.dt();
         for _ in 0..n {
-            let (t0, t1) = (self.k as f64 * dt, (self.k + 1) as f64 * dt);
-            let mut x = Vec::new();
-            let mut keep = |_t: f64, y: &[f64]| -> Result<(), String> {
-                x.clear();
-                x.extend_from_slice(y);
-                Ok(())
-            };
-            integrate(
-                self.dynamics.as_mut(),
-                &self.x,
-                &[t0, t1],
-                &self.settings,
-                &mut keep,
-            )
-            .map_err(|e| {
-                let err = FlexmbRunError::new_err(format!(
-                    "the {} stepper of {} stopped: {e}",
-                    self.settings.method.name(),
-                    self.source.display()
-                ));
-                Python::attach(|py| {
-                    let _ = err.value(py).setattr("t", e.time());
-                });
-                err
-            })?;
-            self.x = x;
+            self.stepper
+                .advance_to((self.k + 1) as f64 * dt)
+                .map_err(|e| {
+                    let err = FlexmbRunError::new_err(format!(
+                        "the rk4 stepper of {} stopped: {e}",
+                        self.source.display()
+                    ));
+                    Python::attach(|py| {
+                        let _ = err.value(py).setattr("t", e.time());
+                    });
+                    err
+                })?;
             self.k += 1;
         }
         Ok(())
@@ -545,32 +522,32 @@ impl PyStepper {
     /// The state (see `names`).
     #[getter]
     fn get_state(&self) -> Vec<f64> {
-        self.x.clone()
+        self.stepper.state().to_vec()
     }
 
     /// Sets the state (as many entries as `names`).
     #[setter]
     fn set_state(&mut self, x: Vec<f64>) -> PyResult<()> {
-        if x.len() != self.x.len() {
+        let n = self.stepper.state().len();
+        if x.len() != n {
             return Err(PyValueError::new_err(format!(
-                "the state has {} entries, not {}",
-                self.x.len(),
+                "the state has {n} entries, not {}",
                 x.len()
             )));
         }
-        self.x = x;
+        self.stepper.set_state(&x);
         Ok(())
     }
 
     /// The time, s.
     #[getter]
     fn t(&self) -> f64 {
-        self.k as f64 * self.settings.dt
+        self.k as f64 * self.stepper.dt()
     }
 
     #[getter]
     fn dt(&self) -> f64 {
-        self.settings.dt
+        self.stepper.dt()
     }
 
     /// The state's names.
@@ -589,6 +566,12 @@ impl PyStepper {
     #[getter]
     fn input_names(&self) -> Vec<String> {
         self.input_names.clone()
+    }
+
+    /// How many of the inputs are torquers' torques (the first ones).
+    #[getter]
+    fn n_torques(&self) -> usize {
+        self.inputs.n_torques()
     }
 
     /// The inputs now set.

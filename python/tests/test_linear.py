@@ -62,7 +62,7 @@ def test_stepper_takes_the_cli_rk4_steps(root, run_cli):
     s2 = m.stepper(solution="nonlinear", method="rk4", dt=1e-3)
     s2.step(n=1000)
     assert np.array_equal(s2.state, x1)
-    with pytest.raises(ValueError, match="fixed-step"):
+    with pytest.raises(ValueError, match="RK4"):
         m.stepper(method="dp45")
 
 

@@ -18,6 +18,7 @@ mod etdrk4;
 mod fixed;
 mod newton;
 mod rk4;
+mod stepper;
 mod trbdf2;
 
 use crate::dynamics::{Dynamics, DynamicsError, Seconds};
@@ -27,6 +28,7 @@ pub use crate::limits::{
 };
 pub use crate::model::IntegratorKind;
 use std::fmt;
+pub use stepper::FixedStepper;
 
 /// Integrator settings.
 #[derive(Debug, Clone, PartialEq)]

@@ -230,6 +230,46 @@ pub fn set(doc: &mut Value, path: &str, value: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// Every number of the model text's document `doc` with its path, in the file's order: the
+/// named tables' by their names (`beam2.length`), the others by their keys
+/// (`simulation.t_end`), array entries by index (`beam1.hinge[0]`). Each path reads back its
+/// number with [`get`]; one that does not (a name that two tables share, say) is left out.
+pub fn numbers(doc: &Value) -> Vec<(String, f64)> {
+    fn leaves(prefix: &str, v: &Value, out: &mut Vec<(String, f64)>) {
+        match v {
+            Value::Float(x) => out.push((prefix.to_string(), *x)),
+            Value::Integer(n) => out.push((prefix.to_string(), *n as f64)),
+            Value::Table(t) => {
+                for (k, x) in t {
+                    leaves(&format!("{prefix}.{k}"), x, out);
+                }
+            }
+            Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    leaves(&format!("{prefix}[{i}]"), x, out);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    for (key, v) in doc.as_table().into_iter().flatten() {
+        match (NAMED.contains(&key.as_str()), v) {
+            (true, Value::Array(entries)) => {
+                for e in entries {
+                    if let Some(name) = e.get("name").and_then(Value::as_str) {
+                        leaves(name, e, &mut out);
+                    }
+                }
+            }
+            (_, Value::Table(_)) => leaves(key, v, &mut out),
+            _ => {}
+        }
+    }
+    out.retain(|(path, x)| get(doc, path).ok() == Some(*x));
+    out
+}
+
 /// `text` (a model file) with the numbers `edits` set, as TOML text.
 pub fn with_numbers(text: &str, edits: &[(&str, f64)]) -> Result<String, String> {
     let mut doc: Value = toml::from_str(text).map_err(|e| format!("the model file: {e}"))?;
@@ -305,5 +345,34 @@ mod tests {
         // A key the file leaves out is added, and the validation refuses a misspelt one.
         let text = with_numbers(THREE_BEAM, &[("beam2.lenght", 9.0)]).unwrap();
         assert!(Model::from_str(&text, "x.toml").is_err());
+    }
+
+    /// Every number the listing finds reads back by its path, and the listing has the numbers a
+    /// sweep edits, by the paths the docs give.
+    #[test]
+    fn every_number_is_listed_by_a_path_that_reads_it_back() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../models/three_beam.toml"
+        ))
+        .unwrap();
+        let doc: Value = toml::from_str(&text).unwrap();
+        let all = numbers(&doc);
+        for (path, v) in &all {
+            assert_eq!(get(&doc, path), Ok(*v), "{path}");
+        }
+        let has = |p: &str| all.iter().any(|(q, _)| q == p);
+        for p in [
+            "beam2.length",
+            "beam2.density",
+            "maneuver.profile.amplitude",
+            "simulation.t_end",
+            "control.gain",
+            "beam2.xi[1]",
+            "beam3.initial.theta[2]",
+        ] {
+            assert!(has(p), "{p} missing from {all:?}");
+        }
+        assert!(all.len() > 40, "{}", all.len());
     }
 }

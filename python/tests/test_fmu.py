@@ -1,0 +1,69 @@
+"""The FMU of `flexmb fmu`, checked by a real FMI client (fmpy): it validates, and its outputs
+with zero inputs are `flexmb simulate --integrator rk4 --dt 1e-3`'s states.csv."""
+
+import subprocess
+
+import fmpy
+from fmpy.validation import validate_fmu
+import numpy as np
+import pytest
+
+THREE_BEAM = "models/three_beam.toml"
+
+
+def export(cli, model, out, *flags):
+    p = subprocess.run(
+        [str(cli), "fmu", str(model), *flags, "--out", str(out)], capture_output=True, text=True
+    )
+    assert p.returncode == 0, p.stderr
+    return next(out.glob("*.fmu")), p.stdout
+
+
+def compare(result, columns, table, tol=1e-9):
+    assert len(result) == len(table)
+    assert np.allclose(result["time"], table[:, 0], rtol=0, atol=1e-12)
+    worst = 0.0
+    for j, name in enumerate(columns[1:], start=1):
+        worst = max(worst, np.max(np.abs(result[name] - table[:, j]) / np.maximum(1.0, np.abs(table[:, j]))))
+    assert worst <= tol, worst
+
+
+@pytest.mark.parametrize("solution", ["nonlinear", "perturbed", "zero"])
+def test_the_fmu_validates_and_steps_the_cli_rk4_run(root, cli, run_cli, tmp_path, solution):
+    fmu, said = export(cli, root / THREE_BEAM, tmp_path / "fmu", "--solution", solution)
+    assert "path: generated" in said
+    assert validate_fmu(str(fmu)) == []
+    md = fmpy.read_model_description(str(fmu))
+    names = {v.name: v for v in md.modelVariables}
+    assert names["maneuver.torque"].causality == "input"
+    assert names["beam2.length"].causality == "parameter"
+    code, err, columns, table = run_cli(
+        "simulate", root / THREE_BEAM, "--solution", solution, "--integrator", "rk4",
+        "--dt", "1e-3", "--t-end", 1, "--no-compare-control",
+    )
+    assert code == 0, err
+    outputs = columns[1:]
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == outputs
+    result = fmpy.simulate_fmu(
+        str(fmu), stop_time=1.0, output_interval=0.02, output=outputs, step_size=0.02
+    )
+    compare(result, columns, table)
+
+
+def test_a_parameter_set_in_the_fmu_is_the_edited_file(root, cli, run_cli, tmp_path):
+    fmu, _ = export(cli, root / THREE_BEAM, tmp_path / "fmu")
+    text = (root / THREE_BEAM).read_text()
+    i = text.index('name = "beam2"')
+    j = text.index("length = 10.0", i)
+    edited = tmp_path / "edited.toml"
+    edited.write_text(text[:j] + "length = 9.5" + text[j + len("length = 10.0") :])
+    code, err, columns, table = run_cli(
+        "simulate", edited, "--solution", "nonlinear", "--integrator", "rk4", "--dt", "1e-3",
+        "--t-end", 0.5, "--no-compare-control",
+    )
+    assert code == 0, err
+    result = fmpy.simulate_fmu(
+        str(fmu), stop_time=0.5, output_interval=0.02, output=columns[1:], step_size=0.02,
+        start_values={"beam2.length": 9.5},
+    )
+    compare(result, columns, table)
