@@ -21,7 +21,7 @@ MODEL = ROOT / "models" / "three_beam.toml"
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--runs", type=int, default=32)
     ap.add_argument("--cli", default=str(ROOT / "target" / "release" / "flexmb"))
     a = ap.parse_args()
     n = a.runs

@@ -116,3 +116,14 @@ def test_check_prints_what_the_cli_prints(root, cli):
     assert p.returncode == 0, p.stderr
     assert flexmb.Model.load(root / THREE_BEAM).check() == p.stdout
     assert "three_beam" in flexmb.GENERATED_MODELS
+
+
+def test_a_result_is_a_pandas_table_with_the_states_csv_columns(root):
+    import pandas as pd
+
+    r = flexmb.Model.load(root / THREE_BEAM).simulate(solution="zero", t_end=0.5)
+    df = r.to_pandas()
+    assert isinstance(df, pd.DataFrame) and list(df.columns) == r.columns
+    assert np.array_equal(df["beam2.theta.3"].to_numpy(), r["beam2.theta.3"])
+    with pytest.raises(KeyError, match="states.csv"):
+        r["beam2.nothing"]
