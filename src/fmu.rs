@@ -7,9 +7,9 @@
 //!
 //! The variables ([`Variables`]), shared by the archive's `modelDescription.xml` and the
 //! library, in the order of their value references:
-//! - inputs: each torquer's torque `<torquer>.torque` (N m) and each actuator's force
-//!   `<actuator>.force` (N), added to what the model file applies (zero inputs: the model
-//!   file's run);
+//! - inputs: each torquer's torque `<torquer>.torque` (N m) and, but for the zero-order
+//!   solution (which has no elastic motion), each actuator's force `<actuator>.force` (N),
+//!   added to what the model file applies (zero inputs: the model file's run);
 //! - outputs: the `states.csv` columns after `t`, by their names;
 //! - parameters: every number of the model file by its path (`beam2.length`), set before the
 //!   initialization ends.
@@ -85,7 +85,10 @@ impl Variables {
         let mut inputs: Vec<String> = (model.torquers.iter())
             .map(|t| format!("{}.torque", t.name))
             .collect();
-        inputs.extend(model.actuators.iter().map(|a| format!("{}.force", a.name)));
+        // The zero-order solution has no elastic motion for the actuators to act on.
+        if kind != SolutionKind::Zero {
+            inputs.extend(model.actuators.iter().map(|a| format!("{}.force", a.name)));
+        }
         let counts = crate::request::elastic_counts(model, kind);
         let outputs: Vec<String> = states_header(model, &counts).into_iter().skip(1).collect();
         let doc: toml::Value = toml::from_str(text).map_err(|e| e.to_string())?;
@@ -224,10 +227,11 @@ pub fn model_description(
         vr += 1;
     }
     s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
-    // Indices are 1-based positions in ModelVariables.
+    // Indices are 1-based positions in ModelVariables. The outputs are functions of the state
+    // alone: no input reaches them within a step (no direct feedthrough).
     let outputs = (vars.first_output() + 1)..=(vars.first_parameter());
     for k in outputs.clone() {
-        let _ = writeln!(s, r#"      <Unknown index="{k}"/>"#);
+        let _ = writeln!(s, r#"      <Unknown index="{k}" dependencies=""/>"#);
     }
     s.push_str("    </Outputs>\n    <InitialUnknowns>\n");
     for k in outputs {

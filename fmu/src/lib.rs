@@ -1,6 +1,7 @@
 //! The shared library of flexmb's FMUs (`flexmb fmu`): the FMI 2.0 co-simulation functions
 //! over a model's solution, stepped by `FixedStepper` (RK4, substeps of at most the archive's
-//! `dt` within each communication step, no allocation in `fmi2DoStep`). The instance reads the
+//! `dt` within each communication step; on the generated path `fmi2DoStep` allocates nothing,
+//! the generic path's right-hand sides do). The instance reads the
 //! model file and the settings from the archive's `resources/` (`model.toml`, `fmu.toml`); the
 //! variables are `flexmb::fmu::Variables`, in the order of their value references. Parameters
 //! (the model's numbers by path) are set before the initialization ends; at its end the model
@@ -48,8 +49,10 @@ struct Running {
     stepper: FixedStepper,
     observer: Box<dyn Snapshots>,
     inputs: Arc<Inputs>,
-    /// The outputs at the stepper's time; `None` after a step, formed on the next read.
-    outputs: Option<Vec<f64>>,
+    /// The outputs at the stepper's time when `fresh`; formed again on the first read after a
+    /// step (in `fmi2GetReal`, so that `fmi2DoStep` neither allocates nor frees).
+    outputs: Vec<f64>,
+    fresh: bool,
 }
 
 struct Instance {
@@ -66,6 +69,10 @@ struct Instance {
     inputs: Vec<f64>,
     t_start: f64,
     run: Option<Running>,
+    /// Whether the initialization has ended (the parameters are fixed).
+    initialized: bool,
+    /// Whether a step failed (the state is then at the last successful time).
+    failed: bool,
 }
 
 impl Instance {
@@ -126,7 +133,8 @@ impl Instance {
             stepper,
             observer,
             inputs,
-            outputs: None,
+            outputs: Vec::new(),
+            fresh: false,
         };
         self.run = Some(run);
         self.push_inputs();
@@ -146,13 +154,20 @@ impl Instance {
         }
     }
 
-    fn outputs(&mut self) -> Option<&[f64]> {
-        let run = self.run.as_mut()?;
-        if run.outputs.is_none() {
-            let bodies = run.observer.snapshot(run.stepper.state());
-            run.outputs = Some(bodies.iter().flat_map(|b| b.columns()).collect());
+    /// The outputs at the present time; in the initialization, of the model with the
+    /// parameters set so far (built for it).
+    fn outputs(&mut self) -> Result<&[f64], String> {
+        if self.run.is_none() {
+            self.start()?;
         }
-        run.outputs.as_deref()
+        let run = self.run.as_mut().expect("started");
+        if !run.fresh {
+            let bodies = run.observer.snapshot(run.stepper.state());
+            run.outputs.clear();
+            run.outputs.extend(bodies.iter().flat_map(|b| b.columns()));
+            run.fresh = true;
+        }
+        Ok(&run.outputs)
     }
 }
 
@@ -176,7 +191,8 @@ fn text(s: *const c_char) -> String {
     unsafe { CStr::from_ptr(s) }.to_string_lossy().into_owned()
 }
 
-/// The folder of a `file:` URI (`file:///a/b`, `file:/a/b`, with `%XX` escapes).
+/// The folder of a `file:` URI (`file:///a/b`, `file:/a/b`, `file://localhost/a/b`,
+/// `file:///C:/a/b` on Windows, with `%XX` escapes).
 fn folder(uri: &str) -> PathBuf {
     let path = uri
         .strip_prefix("file://")
@@ -187,9 +203,10 @@ fn folder(uri: &str) -> PathBuf {
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;
     while i < bytes.len() {
+        let hex = |b: u8| (b as char).to_digit(16);
         if bytes[i] == b'%' && i + 2 < bytes.len() {
-            if let Ok(b) = u8::from_str_radix(&path[i + 1..i + 3], 16) {
-                out.push(b);
+            if let (Some(a), Some(b)) = (hex(bytes[i + 1]), hex(bytes[i + 2])) {
+                out.push((a * 16 + b) as u8);
                 i += 3;
                 continue;
             }
@@ -197,7 +214,12 @@ fn folder(uri: &str) -> PathBuf {
         out.push(bytes[i]);
         i += 1;
     }
-    PathBuf::from(String::from_utf8_lossy(&out).into_owned())
+    let mut s = String::from_utf8_lossy(&out).into_owned();
+    // `/C:/...`: a Windows drive.
+    if s.len() >= 3 && s.as_bytes()[0] == b'/' && s.as_bytes()[2] == b':' {
+        s.remove(0);
+    }
+    PathBuf::from(s)
 }
 
 #[no_mangle]
@@ -256,6 +278,8 @@ pub extern "C" fn fmi2Instantiate(
             inputs: Vec::new(),
             t_start: 0.0,
             run: None,
+            initialized: false,
+            failed: false,
         };
         if kind != 1 {
             inst.fail("this FMU is for co-simulation (fmi2CoSimulation) only");
@@ -324,9 +348,18 @@ pub extern "C" fn fmi2EnterInitializationMode(c: *mut c_void) -> Status {
 
 #[no_mangle]
 pub extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> Status {
-    with(c, |inst| match inst.start() {
-        Ok(()) => OK,
-        Err(e) => inst.fail(&e),
+    with(c, |inst| {
+        let built = match inst.run {
+            Some(_) => Ok(()),
+            None => inst.start(),
+        };
+        match built {
+            Ok(()) => {
+                inst.initialized = true;
+                OK
+            }
+            Err(e) => inst.fail(&e),
+        }
     })
 }
 
@@ -339,6 +372,8 @@ pub extern "C" fn fmi2Terminate(c: *mut c_void) -> Status {
 pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
     with(c, |inst| {
         inst.run = None;
+        inst.initialized = false;
+        inst.failed = false;
         inst.parameters = inst.vars.parameters.iter().map(|(_, v)| *v).collect();
         inst.inputs.iter_mut().for_each(|u| *u = 0.0);
         inst.t_start = 0.0;
@@ -346,24 +381,23 @@ pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
     })
 }
 
-/// The value references `vr[..n]` as a slice.
+/// The value references `vr[..n]` as a slice (`vr` not null, `n > 0`: the callers check).
 fn refs<'a>(vr: *const u32, n: usize) -> &'a [u32] {
-    if n == 0 || vr.is_null() {
-        &[]
-    } else {
-        // SAFETY: FMI passes `n` value references.
-        unsafe { std::slice::from_raw_parts(vr, n) }
-    }
+    // SAFETY: FMI passes `n` value references.
+    unsafe { std::slice::from_raw_parts(vr, n) }
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const u32, n: usize, value: *mut f64) -> Status {
     with(c, |inst| {
-        let refs = refs(vr, n);
-        if n > 0 && value.is_null() {
-            return ERROR;
+        if n == 0 {
+            return OK;
         }
-        // SAFETY: FMI passes room for `n` values.
+        if vr.is_null() || value.is_null() {
+            return inst.fail("fmi2GetReal: a null array");
+        }
+        let refs = refs(vr, n);
+        // SAFETY: FMI passes room for `n` values (not null, checked above).
         let out = unsafe { std::slice::from_raw_parts_mut(value, n) };
         let (first_out, first_par) = (inst.vars.first_output(), inst.vars.first_parameter());
         let n_vars = inst.vars.len();
@@ -373,10 +407,8 @@ pub extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const u32, n: usize, value: *
                 inst.inputs[r]
             } else if r < first_par {
                 match inst.outputs() {
-                    Some(y) => y[r - first_out],
-                    None => {
-                        return inst.fail("the outputs exist once the initialization has ended")
-                    }
+                    Ok(y) => y[r - first_out],
+                    Err(e) => return inst.fail(&e),
                 }
             } else if r < n_vars {
                 inst.parameters[r - first_par]
@@ -396,11 +428,14 @@ pub extern "C" fn fmi2SetReal(
     value: *const f64,
 ) -> Status {
     with(c, |inst| {
-        let refs = refs(vr, n);
-        if n > 0 && value.is_null() {
-            return ERROR;
+        if n == 0 {
+            return OK;
         }
-        // SAFETY: FMI passes `n` values.
+        if vr.is_null() || value.is_null() {
+            return inst.fail("fmi2SetReal: a null array");
+        }
+        let refs = refs(vr, n);
+        // SAFETY: FMI passes `n` values (not null, checked above).
         let values = unsafe { std::slice::from_raw_parts(value, n) };
         let (first_out, first_par) = (inst.vars.first_output(), inst.vars.first_parameter());
         for (&r, &v) in refs.iter().zip(values) {
@@ -410,24 +445,29 @@ pub extern "C" fn fmi2SetReal(
                     return inst.fail(&format!("input {} = {v}: not finite", inst.vars.inputs[r]));
                 }
                 inst.inputs[r] = v;
+                inst.push_inputs();
             } else if r < first_par {
                 return inst.fail(&format!(
                     "{} is an output: it cannot be set",
                     inst.vars.outputs[r - first_out]
                 ));
             } else if r < inst.vars.len() {
-                if inst.run.is_some() {
+                if inst.initialized {
                     return inst.fail(&format!(
                         "parameter {} is fixed once the initialization has ended",
                         inst.vars.parameters[r - first_par].0
                     ));
                 }
-                inst.parameters[r - first_par] = v;
+                if inst.parameters[r - first_par].to_bits() != v.to_bits() {
+                    inst.parameters[r - first_par] = v;
+                    // Built again with it when the initialization ends (or its outputs are
+                    // read before).
+                    inst.run = None;
+                }
             } else {
                 return inst.fail(&format!("no variable has value reference {r}"));
             }
         }
-        inst.push_inputs();
         OK
     })
 }
@@ -440,9 +480,14 @@ pub extern "C" fn fmi2DoStep(
     _no_set_prior_state: c_int,
 ) -> Status {
     with(c, |inst| {
-        let Some(run) = inst.run.as_mut() else {
-            return inst.fail("fmi2DoStep before the initialization has ended");
-        };
+        if !inst.initialized || inst.failed {
+            return inst.fail(if inst.failed {
+                "fmi2DoStep after a failed step: the FMU is at its last successful time"
+            } else {
+                "fmi2DoStep before the initialization has ended"
+            });
+        }
+        let run = inst.run.as_mut().expect("initialized");
         let t = run.stepper.t();
         if (current - t).abs() > 1e-9 * t.abs().max(1.0) {
             let msg = format!("fmi2DoStep at t = {current} s, but the FMU is at t = {t} s");
@@ -451,12 +496,16 @@ pub extern "C" fn fmi2DoStep(
         if !(step > 0.0) {
             return inst.fail(&format!("fmi2DoStep with a step of {step} s"));
         }
-        run.outputs = None;
+        run.fresh = false;
         match run.stepper.advance_to(current + step) {
             Ok(()) => OK,
+            // The state stays at the start of the failed substep: fmi2Discard, with that time
+            // as fmi2LastSuccessfulTime (fmi2GetRealStatus).
             Err(e) => {
-                let msg = format!("the run stopped: {e}");
-                inst.fail(&msg)
+                let msg = format!("the run stopped at t = {} s: {e}", run.stepper.t());
+                inst.failed = true;
+                inst.log(DISCARD, &msg);
+                DISCARD
             }
         }
     })
@@ -627,10 +676,14 @@ pub extern "C" fn fmi2GetStatus(c: *mut c_void, _: c_int, _: *mut c_int) -> Stat
     with(c, |_| DISCARD)
 }
 
+/// `fmi2StatusKind`'s `fmi2LastSuccessfulTime` and `fmi2Terminated`.
+const LAST_SUCCESSFUL_TIME: c_int = 2;
+const TERMINATED: c_int = 3;
+
 #[no_mangle]
-pub extern "C" fn fmi2GetRealStatus(c: *mut c_void, _: c_int, value: *mut f64) -> Status {
+pub extern "C" fn fmi2GetRealStatus(c: *mut c_void, kind: c_int, value: *mut f64) -> Status {
     with(c, |inst| match (inst.run.as_ref(), value.is_null()) {
-        (Some(run), false) => {
+        (Some(run), false) if kind == LAST_SUCCESSFUL_TIME => {
             // SAFETY: the master's room for one value (fmi2LastSuccessfulTime).
             unsafe { *value = run.stepper.t() };
             OK
@@ -645,8 +698,15 @@ pub extern "C" fn fmi2GetIntegerStatus(c: *mut c_void, _: c_int, _: *mut c_int) 
 }
 
 #[no_mangle]
-pub extern "C" fn fmi2GetBooleanStatus(c: *mut c_void, _: c_int, _: *mut c_int) -> Status {
-    with(c, |_| DISCARD)
+pub extern "C" fn fmi2GetBooleanStatus(c: *mut c_void, kind: c_int, value: *mut c_int) -> Status {
+    with(c, |inst| {
+        if kind != TERMINATED || value.is_null() {
+            return DISCARD;
+        }
+        // SAFETY: the master's room for one value.
+        unsafe { *value = c_int::from(inst.failed) };
+        OK
+    })
 }
 
 #[no_mangle]

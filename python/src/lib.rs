@@ -440,8 +440,14 @@ impl PyModel {
         let names = (0..stepper.system().dim())
             .map(|i| stepper.system().state_name(i))
             .collect();
+        // The zero-order solution has no elastic motion for the actuators to act on.
+        let actuators = if resolved.kind == SolutionKind::Zero {
+            &[][..]
+        } else {
+            &model.actuators[..]
+        };
         let input_names = (model.torquers.iter().map(|t| t.name.clone()))
-            .chain(model.actuators.iter().map(|a| a.name.clone()))
+            .chain(actuators.iter().map(|a| a.name.clone()))
             .collect();
         Ok(PyStepper {
             stepper,
@@ -478,7 +484,7 @@ impl PyStepper {
     /// again), then takes `n` steps; raises `RunError` if one fails (the state is then that
     /// before the failed step).
     #[pyo3(signature = (inputs = None, n = 1))]
-    fn step(&mut self, inputs: Option<Vec<f64>>, n: u64) -> PyResult<()> {
+    fn step(&mut self, py: Python<'_>, inputs: Option<Vec<f64>>, n: u64) -> PyResult<()> {
         if let Some(u) = inputs {
             if u.len() != self.input_names.len() {
                 return Err(PyValueError::new_err(format!(
@@ -501,19 +507,21 @@ impl PyStepper {
             }
         }
         let dt = self.stepper.dt();
-        for _ in 0..n {
-            self.stepper
-                .advance_to((self.k + 1) as f64 * dt)
-                .map_err(|e| {
-                    let err = FlexmbRunError::new_err(format!(
-                        "the rk4 stepper of {} stopped: {e}",
-                        self.source.display()
-                    ));
-                    Python::attach(|py| {
-                        let _ = err.value(py).setattr("t", e.time());
-                    });
-                    err
-                })?;
+        for i in 0..n {
+            if i % 1000 == 999 {
+                py.check_signals()?;
+            }
+            let (x, t) = (self.stepper.state().to_vec(), self.stepper.t());
+            if let Err(e) = self.stepper.advance_to((self.k + 1) as f64 * dt) {
+                // Back to the state before the failed step.
+                self.stepper.restore(&x, t);
+                let err = FlexmbRunError::new_err(format!(
+                    "the rk4 stepper of {} stopped: {e}",
+                    self.source.display()
+                ));
+                let _ = err.value(py).setattr("t", e.time());
+                return Err(err);
+            }
             self.k += 1;
         }
         Ok(())

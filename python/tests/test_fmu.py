@@ -37,6 +37,9 @@ def test_the_fmu_validates_and_steps_the_cli_rk4_run(root, cli, run_cli, tmp_pat
     names = {v.name: v for v in md.modelVariables}
     assert names["maneuver.torque"].causality == "input"
     assert names["beam2.length"].causality == "parameter"
+    # The zero order has no elastic motion for the actuators: no force inputs there.
+    forces = [n for n, v in names.items() if v.causality == "input" and n.endswith(".force")]
+    assert len(forces) == (0 if solution == "zero" else 6)
     code, err, columns, table = run_cli(
         "simulate", root / THREE_BEAM, "--solution", solution, "--integrator", "rk4",
         "--dt", "1e-3", "--t-end", 1, "--no-compare-control",
@@ -67,3 +70,38 @@ def test_a_parameter_set_in_the_fmu_is_the_edited_file(root, cli, run_cli, tmp_p
         start_values={"beam2.length": 9.5},
     )
     compare(result, columns, table)
+
+
+def test_a_step_the_run_cannot_take_is_discarded_at_the_last_good_time(root, cli, tmp_path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi1 import FMICallException
+
+    fmu, _ = export(cli, root / THREE_BEAM, tmp_path / "fmu")
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
+    assert inputs[0] == "maneuver.torque" and sum(n.endswith(".force") for n in inputs) == 6
+    slave = FMU2Slave(
+        guid=md.guid, unzipDirectory=extract(str(fmu)),
+        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t",
+    )
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    # Outputs can be read in the initialization: the model's initial state.
+    assert slave.getReal([vr["beam2.R.x"]])[0] == pytest.approx(5.0)
+    slave.exitInitializationMode()
+    slave.setReal([vr["maneuver.torque"]], [1e7])
+    t, status = 0.0, None
+    try:
+        for _ in range(200):
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=0.02)
+            t += 0.02
+    except FMICallException as e:
+        status = e.status
+    assert status == 2, "fmi2Discard"
+    last = slave.getRealStatus(2)
+    assert 0.0 <= t <= last < t + 0.02
+    slave.terminate()
+    slave.freeInstance()

@@ -52,6 +52,12 @@ impl FixedStepper {
         self.t
     }
 
+    /// Back to state `x` at time `t` (a state and time it had: before a failed advance, say).
+    pub fn restore(&mut self, x: &[f64], t: f64) {
+        self.x.copy_from_slice(x);
+        self.t = t;
+    }
+
     pub fn dt(&self) -> f64 {
         self.dt
     }
