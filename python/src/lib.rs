@@ -199,9 +199,36 @@ impl PyModel {
     /// The model with the numbers `edits` (path to value) set: a new model, validated.
     fn with_numbers(&self, py: Python<'_>, edits: Vec<(String, f64)>) -> PyResult<PyModel> {
         let e: Vec<(&str, f64)> = edits.iter().map(|(p, v)| (p.as_str(), *v)).collect();
-        let text = edit::with_numbers(&self.text, &e)
-            .map_err(|e| FlexmbError::new_err(format!("{}: {e}", self.source.display())))?;
-        PyModel::new(py, text, self.source.clone())
+        let setting = (e.iter())
+            .map(|(p, v)| format!("{p} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let text = edit::with_numbers(&self.text, &e).map_err(|e| {
+            FlexmbError::new_err(format!("{}: setting {setting}: {e}", self.source.display()))
+        })?;
+        // The edited text is written anew: its line and column would point into that text, not
+        // the file, so the error names the numbers set instead.
+        let model = Model::from_str(&text, &self.source).map_err(|err| match &err {
+            ModelError::Invalid { message, fix, .. } => {
+                let e = FlexmbModelError::new_err(format!(
+                    "{}: setting {setting}: {message}\n  fix: {fix}",
+                    self.source.display()
+                ));
+                let v = e.value(py);
+                let _ = v.setattr("file", self.source.display().to_string());
+                let _ = v.setattr("line", None::<usize>);
+                let _ = v.setattr("column", None::<usize>);
+                let _ = v.setattr("message", message.clone());
+                let _ = v.setattr("fix", fix.clone());
+                e
+            }
+            ModelError::Io { .. } => model_error(py, &err),
+        })?;
+        Ok(PyModel {
+            text,
+            source: self.source.clone(),
+            model,
+        })
     }
 
     /// What `flexmb check` prints; raises if a solution stops at its first right-hand side.

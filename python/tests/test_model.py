@@ -85,8 +85,9 @@ def test_a_broken_model_raises_the_cli_message(root, cli, tmp_path):
 
 def test_a_refused_number_leaves_the_model_as_it_was(root):
     m = flexmb.Model.load(root / THREE_BEAM)
-    with pytest.raises(flexmb.ModelError, match="length"):
+    with pytest.raises(flexmb.ModelError, match="setting beam2.length = -1") as e:
         m.set("beam2.length", -1.0)
+    assert e.value.line is None and e.value.fix and e.value.file == m.source
     assert m.get("beam2.length") == 10.0
     with pytest.raises(flexmb.FlexmbError, match="beam9"):
         m.set("beam9.length", 1.0)
