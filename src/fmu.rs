@@ -33,35 +33,21 @@ pub struct Config {
 
 impl Config {
     pub fn to_toml(&self) -> String {
-        format!(
-            "solution = \"{}\"\ndt = {:?}\n",
-            solution_name(self.solution),
-            self.dt
-        )
+        format!("solution = \"{}\"\ndt = {:?}\n", self.solution, self.dt)
     }
 
     pub fn from_toml(text: &str) -> Result<Config, String> {
         let v: toml::Value = toml::from_str(text).map_err(|e| format!("fmu.toml: {e}"))?;
-        let solution = match v.get("solution").and_then(toml::Value::as_str) {
-            Some("zero") => SolutionKind::Zero,
-            Some("perturbed") => SolutionKind::Perturbed,
-            Some("nonlinear") => SolutionKind::Nonlinear,
-            other => return Err(format!("fmu.toml: solution = {other:?}")),
-        };
+        let name = v.get("solution").and_then(toml::Value::as_str);
+        let solution = name
+            .and_then(SolutionKind::from_name)
+            .ok_or_else(|| format!("fmu.toml: solution = {name:?}"))?;
         let dt = v
             .get("dt")
             .and_then(toml::Value::as_float)
             .filter(|d| *d > 0.0 && d.is_finite())
             .ok_or("fmu.toml: dt must be a positive number")?;
         Ok(Config { solution, dt })
-    }
-}
-
-fn solution_name(kind: SolutionKind) -> &'static str {
-    match kind {
-        SolutionKind::Zero => "zero",
-        SolutionKind::Perturbed => "perturbed",
-        SolutionKind::Nonlinear => "nonlinear",
     }
 }
 
@@ -179,7 +165,7 @@ pub fn model_description(
         guid(text, config),
         xml(&format!(
             "flexmb, {} solution of {}, RK4 at dt = {} s; {path_note}",
-            solution_name(config.solution),
+            config.solution,
             model.source.display(),
             config.dt
         )),
@@ -294,16 +280,14 @@ pub fn run(args: &FmuArgs) -> Result<()> {
         dt: args.dt,
     };
     // The path the FMU will step, and a check that the solution builds.
-    let req = crate::request::Request {
-        integrator: Some(flexmb_runtime::integrate::IntegratorKind::Rk4),
-        dt: Some(args.dt),
-        ..crate::request::Request::new(solution)
-    };
-    let (with_inputs, _) = model.with_inputs();
-    let resolved =
-        crate::request::resolve(&with_inputs, &text, &req, crate::request::Names::Flags)?;
-    crate::request::fixed_stepper(&with_inputs, &resolved, args.dt)
-        .map_err(|e| anyhow!("{}: {e}", args.model.display()))?;
+    let resolved = crate::request::rk4_stepper(
+        &model,
+        &text,
+        &crate::request::Request::new(solution),
+        args.dt,
+        crate::request::Names::Flags,
+    )?
+    .resolved;
     let vars = Variables::of(&model, &text, solution).map_err(|e| anyhow!("{e}"))?;
     let id = identifier(&model.name);
     let lib = library()?;
@@ -332,7 +316,7 @@ pub fn run(args: &FmuArgs) -> Result<()> {
         "wrote {} (FMI 2.0 co-simulation, {} solution, RK4 at dt = {} s; {} inputs, {} \
          outputs, {} parameters; path: {})",
         file.display(),
-        solution_name(solution),
+        solution,
         args.dt,
         vars.inputs.len(),
         vars.outputs.len(),

@@ -417,32 +417,53 @@ pub fn run_one(
     })
 }
 
-/// A fixed-step RK4 stepper of the request `resolved` of `model` (its solution, control and
-/// first-order form, on its path) from the initial state, steps of at most `dt`, with the
-/// observer that turns its state into each body's snapshot (the `states.csv` columns): what
-/// the Python package's stepper and the FMU step. Give `model` inputs
-/// ([`Model::with_inputs`]) to set torques and forces between steps.
-pub fn fixed_stepper(
+/// A solution stepped by RK4 from outside, with inputs set between steps: what
+/// [`rk4_stepper`] builds for the Python package's stepper and the FMU.
+pub struct Stepping {
+    /// The request as resolved (its path and why).
+    pub resolved: Resolved,
+    /// The solution from its initial state, steps of at most `dt`.
+    pub stepper: flexmb_runtime::integrate::FixedStepper,
+    /// What turns the stepper's state into each body's snapshot (the `states.csv` columns).
+    pub observer: Box<dyn flexmb_runtime::output::Snapshots>,
+    /// The torques and forces the solution adds to the model file's
+    /// ([`Model::with_inputs`]).
+    pub inputs: std::sync::Arc<flexmb_runtime::model::inputs::Inputs>,
+}
+
+/// The request `req` of `model` (read from `text`) stepped by RK4 at steps of at most `dt`
+/// (its integrator settings are those), on its path, with inputs. `names` names the settings
+/// in errors.
+pub fn rk4_stepper(
     model: &Model,
-    resolved: &Resolved,
+    text: &str,
+    req: &Request,
     dt: f64,
-) -> Result<
-    (
-        flexmb_runtime::integrate::FixedStepper,
-        Box<dyn flexmb_runtime::output::Snapshots>,
-    ),
-    String,
-> {
+    names: Names,
+) -> Result<Stepping> {
+    let (model, inputs) = model.with_inputs();
+    let req = Request {
+        integrator: Some(IntegratorKind::Rk4),
+        dt: Some(dt),
+        ..req.clone()
+    };
+    let resolved = resolve(&model, text, &req, names)?;
     let opts = resolved.options(resolved.control);
     let kind = resolved.kind;
-    let mut sol = solution::Solution::try_new(model, kind, &opts)
-        .map_err(|e| format!("{}: {e}", model.source.display()))?;
+    let mut sol = solution::Solution::try_new(&model, kind, &opts)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", model.source.display()))?;
     if let Some(text) = &resolved.generated {
-        sol.dynamics = crate::generated::dynamics_for(model, text, kind, &opts)?;
+        sol.dynamics = crate::generated::dynamics_for(&model, text, kind, &opts)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
     }
     let stepper =
         flexmb_runtime::integrate::FixedStepper::new(sol.dynamics, sol.x0.as_slice(), 0.0, dt);
-    Ok((stepper, sol.observer))
+    Ok(Stepping {
+        resolved,
+        stepper,
+        observer: sol.observer,
+        inputs,
+    })
 }
 
 /// The number of elastic coordinates of each body in the snapshots of solution `kind` (none at

@@ -163,11 +163,6 @@ pub fn stop_message(
         (false, true) => "control on",
         (false, false) => "control off",
     };
-    let name = match kind {
-        SolutionKind::Zero => "zero",
-        SolutionKind::Perturbed => "perturbed",
-        SolutionKind::Nonlinear => "nonlinear",
-    };
     let why = cause_of(
         e,
         (model, kind, &|c| resolved.options(c)),
@@ -180,7 +175,7 @@ pub fn stop_message(
         ),
     );
     let mut err = format!(
-        "the {} run ({name}, {on_off}) of {} stopped: {e}",
+        "the {} run ({kind}, {on_off}) of {} stopped: {e}",
         resolved.method.name(),
         file.display()
     );

@@ -254,23 +254,21 @@ impl Sweep {
                 spec_path.display()
             ),
         };
-        let solution = match spec.solution.as_deref().unwrap_or("nonlinear") {
-            "zero" => SolutionKind::Zero,
-            "perturbed" => SolutionKind::Perturbed,
-            "nonlinear" => SolutionKind::Nonlinear,
-            s => bail!(
+        let s = spec.solution.as_deref().unwrap_or("nonlinear");
+        let solution = SolutionKind::from_name(s).ok_or_else(|| {
+            anyhow!(
                 "{}: solution = \"{s}\"\n  fix: \"zero\", \"perturbed\" or \"nonlinear\"",
                 spec_path.display()
-            ),
-        };
+            )
+        })?;
         let first_order = match spec.first_order.as_deref() {
             None => None,
-            Some("paper") => Some(FirstOrderForm::Paper),
-            Some("free_joint") | Some("free-joint") => Some(FirstOrderForm::FreeJoint),
-            Some(s) => bail!(
-                "{}: first_order = \"{s}\"\n  fix: \"paper\" or \"free_joint\"",
-                spec_path.display()
-            ),
+            Some(s) => Some(FirstOrderForm::from_name(s).ok_or_else(|| {
+                anyhow!(
+                    "{}: first_order = \"{s}\"\n  fix: \"paper\" or \"free_joint\"",
+                    spec_path.display()
+                )
+            })?),
         };
         let integrator = match spec.integrator.as_deref() {
             None => None,

@@ -296,28 +296,33 @@ fn the_observer_law_does_not_allocate_on_the_generated_path() {
 }
 
 /// What the FMU's `fmi2DoStep` and the Python stepper run: `FixedStepper` over the generated
-/// scene of each solution, built as they build it (`request::fixed_stepper`, the model with
+/// scene of each solution, built as they build it (`request::rk4_stepper`, the model with
 /// inputs), advanced over communication steps with the inputs set between them, across the
 /// torque switch at 2 s.
 #[test]
 fn the_fixed_stepper_with_inputs_does_not_allocate() {
-    use flexmb::request::{fixed_stepper, resolve, Names, Request};
+    use flexmb::request::{rk4_stepper, Names, Request, Stepping};
     use flexmb_runtime::solution::SolutionKind;
     let model = Model::from_str(three_beam::MODEL_TEXT, three_beam::SOURCE).unwrap();
-    let (model, inputs) = model.with_inputs();
     for kind in [
         SolutionKind::Zero,
         SolutionKind::Perturbed,
         SolutionKind::Nonlinear,
     ] {
-        let req = Request {
-            integrator: Some(flexmb_runtime::integrate::IntegratorKind::Rk4),
-            dt: Some(1e-3),
-            ..Request::new(kind)
-        };
-        let resolved = resolve(&model, three_beam::MODEL_TEXT, &req, Names::Keys).unwrap();
+        let Stepping {
+            resolved,
+            mut stepper,
+            inputs,
+            ..
+        } = rk4_stepper(
+            &model,
+            three_beam::MODEL_TEXT,
+            &Request::new(kind),
+            1e-3,
+            Names::Keys,
+        )
+        .unwrap();
         assert!(resolved.on_generated(), "{kind:?}");
-        let (mut stepper, _) = fixed_stepper(&model, &resolved, 1e-3).unwrap();
         stepper.advance_to(1.9).unwrap();
         let before = allocations();
         for k in 1..=20 {

@@ -15,8 +15,8 @@
 #![allow(clippy::missing_safety_doc, clippy::not_unsafe_ptr_arg_deref)]
 
 use flexmb::fmu::{Config, Variables};
-use flexmb::request::{resolve, Names, Request};
-use flexmb_runtime::integrate::{FixedStepper, IntegratorKind};
+use flexmb::request::{rk4_stepper, Names, Request, Stepping};
+use flexmb_runtime::integrate::FixedStepper;
 use flexmb_runtime::model::inputs::Inputs;
 use flexmb_runtime::model::{edit, Model};
 use flexmb_runtime::output::Snapshots;
@@ -119,15 +119,19 @@ impl Instance {
             edit::with_numbers(&self.text, &edits)?
         };
         let model = Model::from_str(&text, &self.source).map_err(|e| e.to_string())?;
-        let (model, inputs) = model.with_inputs();
-        let req = Request {
-            integrator: Some(IntegratorKind::Rk4),
-            dt: Some(self.config.dt),
-            ..Request::new(self.config.solution)
-        };
-        let resolved = resolve(&model, &text, &req, Names::Keys).map_err(|e| format!("{e:#}"))?;
-        let (stepper, observer) =
-            flexmb::request::fixed_stepper(&model, &resolved, self.config.dt)?;
+        let Stepping {
+            resolved,
+            stepper,
+            observer,
+            inputs,
+        } = rk4_stepper(
+            &model,
+            &text,
+            &Request::new(self.config.solution),
+            self.config.dt,
+            Names::Keys,
+        )
+        .map_err(|e| format!("{e:#}"))?;
         self.log(OK, &format!("path: {}", resolved.path_note));
         let run = Running {
             stepper,
@@ -145,11 +149,7 @@ impl Instance {
     fn push_inputs(&self) {
         if let Some(run) = &self.run {
             for (i, v) in self.inputs.iter().enumerate() {
-                if i < self.vars.n_torques {
-                    run.inputs.set_torque(i, *v);
-                } else {
-                    run.inputs.set_force(i - self.vars.n_torques, *v);
-                }
+                run.inputs.set(i, *v);
             }
         }
     }
@@ -524,20 +524,24 @@ fn unsupported(c: *mut c_void, what: &str) -> Status {
     })
 }
 
+/// A get or set of `n` integers, booleans or strings: this FMU has none, so only an empty one
+/// succeeds.
+fn no_variables_of_the_type(c: *mut c_void, n: usize, what: &str) -> Status {
+    if n == 0 {
+        OK
+    } else {
+        unsupported(c, what)
+    }
+}
+
 #[no_mangle]
 pub extern "C" fn fmi2GetInteger(c: *mut c_void, _: *const u32, n: usize, _: *mut c_int) -> Status {
-    if n == 0 {
-        return OK;
-    }
-    unsupported(c, "fmi2GetInteger")
+    no_variables_of_the_type(c, n, "fmi2GetInteger")
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2GetBoolean(c: *mut c_void, _: *const u32, n: usize, _: *mut c_int) -> Status {
-    if n == 0 {
-        return OK;
-    }
-    unsupported(c, "fmi2GetBoolean")
+    no_variables_of_the_type(c, n, "fmi2GetBoolean")
 }
 
 #[no_mangle]
@@ -547,10 +551,7 @@ pub extern "C" fn fmi2GetString(
     n: usize,
     _: *mut *const c_char,
 ) -> Status {
-    if n == 0 {
-        return OK;
-    }
-    unsupported(c, "fmi2GetString")
+    no_variables_of_the_type(c, n, "fmi2GetString")
 }
 
 #[no_mangle]
@@ -560,10 +561,7 @@ pub extern "C" fn fmi2SetInteger(
     n: usize,
     _: *const c_int,
 ) -> Status {
-    if n == 0 {
-        return OK;
-    }
-    unsupported(c, "fmi2SetInteger")
+    no_variables_of_the_type(c, n, "fmi2SetInteger")
 }
 
 #[no_mangle]
@@ -573,10 +571,7 @@ pub extern "C" fn fmi2SetBoolean(
     n: usize,
     _: *const c_int,
 ) -> Status {
-    if n == 0 {
-        return OK;
-    }
-    unsupported(c, "fmi2SetBoolean")
+    no_variables_of_the_type(c, n, "fmi2SetBoolean")
 }
 
 #[no_mangle]
@@ -586,10 +581,7 @@ pub extern "C" fn fmi2SetString(
     n: usize,
     _: *const *const c_char,
 ) -> Status {
-    if n == 0 {
-        return OK;
-    }
-    unsupported(c, "fmi2SetString")
+    no_variables_of_the_type(c, n, "fmi2SetString")
 }
 
 #[no_mangle]

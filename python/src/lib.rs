@@ -79,25 +79,20 @@ fn bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
 }
 
 fn solution_of(name: &str) -> PyResult<SolutionKind> {
-    match name {
-        "zero" => Ok(SolutionKind::Zero),
-        "perturbed" => Ok(SolutionKind::Perturbed),
-        "nonlinear" => Ok(SolutionKind::Nonlinear),
-        s => Err(PyValueError::new_err(format!(
-            "solution=\"{s}\": one of \"zero\", \"perturbed\", \"nonlinear\""
-        ))),
-    }
+    SolutionKind::from_name(name).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "solution=\"{name}\": one of \"zero\", \"perturbed\", \"nonlinear\""
+        ))
+    })
 }
 
 fn form_of(name: Option<&str>) -> PyResult<Option<FirstOrderForm>> {
-    match name {
-        None => Ok(None),
-        Some("paper") => Ok(Some(FirstOrderForm::Paper)),
-        Some("free_joint") | Some("free-joint") => Ok(Some(FirstOrderForm::FreeJoint)),
-        Some(s) => Err(PyValueError::new_err(format!(
-            "first_order=\"{s}\": \"paper\" or \"free_joint\""
-        ))),
-    }
+    name.map(|s| {
+        FirstOrderForm::from_name(s).ok_or_else(|| {
+            PyValueError::new_err(format!("first_order=\"{s}\": \"paper\" or \"free_joint\""))
+        })
+    })
+    .transpose()
 }
 
 fn integrator_of(name: Option<&str>) -> PyResult<Option<IntegratorKind>> {
@@ -433,7 +428,6 @@ impl PyModel {
         first_order = None, path = None))]
     fn stepper(
         &self,
-        py: Python<'_>,
         solution: &str,
         method: &str,
         dt: f64,
@@ -451,19 +445,19 @@ impl PyModel {
         }
         let req = Request {
             control,
-            integrator: Some(method),
-            dt: Some(dt),
             first_order: form_of(first_order)?,
             path: path_of(path)?,
             ..Request::new(solution_of(solution)?)
         };
-        // The model with inputs that `step` sets: every solution built from it adds them.
-        let (model, inputs) = self.model.with_inputs();
-        let resolved = py
-            .detach(|| resolve(&model, &self.text, &req, Names::Keys))
+        // With inputs that `step` sets: the solution adds them to the model file's.
+        let flexmb::request::Stepping {
+            resolved,
+            stepper,
+            inputs,
+            ..
+        } = flexmb::request::rk4_stepper(&self.model, &self.text, &req, dt, Names::Keys)
             .map_err(error)?;
-        let (stepper, _) =
-            flexmb::request::fixed_stepper(&model, &resolved, dt).map_err(FlexmbError::new_err)?;
+        let model = &self.model;
         let names = (0..stepper.system().dim())
             .map(|i| stepper.system().state_name(i))
             .collect();
@@ -524,13 +518,8 @@ impl PyStepper {
             if let Some(v) = u.iter().find(|v| !v.is_finite()) {
                 return Err(PyValueError::new_err(format!("inputs: {v} is not finite")));
             }
-            let nt = self.inputs.n_torques();
             for (i, v) in u.iter().enumerate() {
-                if i < nt {
-                    self.inputs.set_torque(i, *v);
-                } else {
-                    self.inputs.set_force(i - nt, *v);
-                }
+                self.inputs.set(i, *v);
             }
         }
         let dt = self.stepper.dt();
@@ -612,15 +601,8 @@ impl PyStepper {
     /// The inputs now set.
     #[getter]
     fn inputs(&self) -> Vec<f64> {
-        let nt = self.inputs.n_torques();
         (0..self.input_names.len())
-            .map(|i| {
-                if i < nt {
-                    self.inputs.torque(i)
-                } else {
-                    self.inputs.force(i - nt)
-                }
-            })
+            .map(|i| self.inputs.get(i))
             .collect()
     }
 }
@@ -678,8 +660,23 @@ impl PySweep {
     /// Run `i`: `(values, status, path, metrics)`, the metrics in summary.csv's order after
     /// `path` (`t_stop`, `elastic_energy`, per body three angles, `max_abs_q`,
     /// `max_tip_deflection`, then `wall_s`).
-    fn run(&self, py: Python<'_>, i: usize) -> (Vec<f64>, String, String, Vec<f64>) {
-        let row = py.detach(|| self.sweep.run(i, None));
+    fn run(&self, py: Python<'_>, i: usize) -> RowTuple {
+        py.detach(|| self.row(i))
+    }
+
+    /// Runs `indices` on all cores (rayon), as `flexmb sweep` does; the rows in their order.
+    fn run_many(&self, py: Python<'_>, indices: Vec<usize>) -> Vec<RowTuple> {
+        use rayon::prelude::*;
+        py.detach(|| indices.par_iter().map(|&i| self.row(i)).collect())
+    }
+}
+
+/// A row of summary.csv as Python takes it: `(values, status, path, metrics)`.
+type RowTuple = (Vec<f64>, String, String, Vec<f64>);
+
+impl PySweep {
+    fn row(&self, i: usize) -> RowTuple {
+        let row = self.sweep.run(i, None);
         let metrics = row.metrics(self.sweep.model().bodies.len());
         (
             row.values,
@@ -687,31 +684,6 @@ impl PySweep {
             row.outcome.path.to_string(),
             metrics,
         )
-    }
-
-    /// Runs `indices` on all cores (rayon), as `flexmb sweep` does; the rows in their order.
-    fn run_many(
-        &self,
-        py: Python<'_>,
-        indices: Vec<usize>,
-    ) -> Vec<(Vec<f64>, String, String, Vec<f64>)> {
-        use rayon::prelude::*;
-        let bodies = self.sweep.model().bodies.len();
-        py.detach(|| {
-            indices
-                .par_iter()
-                .map(|&i| {
-                    let row = self.sweep.run(i, None);
-                    let metrics = row.metrics(bodies);
-                    (
-                        row.values,
-                        row.outcome.status(),
-                        row.outcome.path.to_string(),
-                        metrics,
-                    )
-                })
-                .collect()
-        })
     }
 }
 

@@ -57,6 +57,19 @@ impl std::fmt::Display for SolutionKind {
     }
 }
 
+impl SolutionKind {
+    /// The solution of that name (`zero`, `perturbed`, `nonlinear`: its `Display`).
+    pub fn from_name(name: &str) -> Option<SolutionKind> {
+        [
+            SolutionKind::Zero,
+            SolutionKind::Perturbed,
+            SolutionKind::Nonlinear,
+        ]
+        .into_iter()
+        .find(|k| k.to_string() == name)
+    }
+}
+
 /// A ready-to-integrate solution of a model.
 pub struct Solution {
     pub kind: SolutionKind,

@@ -51,6 +51,23 @@ impl Inputs {
     pub fn set_force(&self, i: usize, v: f64) {
         self.forces[i].store(v.to_bits(), Ordering::Relaxed);
     }
+
+    /// Input `i` of the list of all of them, the torques first, then the forces (the order of
+    /// the FMU's inputs and of the Python stepper's).
+    pub fn get(&self, i: usize) -> f64 {
+        match i.checked_sub(self.n_torques()) {
+            None => self.torque(i),
+            Some(k) => self.force(k),
+        }
+    }
+
+    /// Sets input `i` of that list.
+    pub fn set(&self, i: usize, v: f64) {
+        match i.checked_sub(self.n_torques()) {
+            None => self.set_torque(i, v),
+            Some(k) => self.set_force(k, v),
+        }
+    }
 }
 
 /// The sizes only: a model's `Debug` text keys the LQR designs (`solution::designs`), which do

@@ -779,6 +779,18 @@ pub enum FirstOrderForm {
     FreeJoint,
 }
 
+impl FirstOrderForm {
+    /// The form of that name: `paper`, or `free_joint` (the model file's spelling) or
+    /// `free-joint` (the command line's).
+    pub fn from_name(name: &str) -> Option<FirstOrderForm> {
+        match name {
+            "paper" => Some(FirstOrderForm::Paper),
+            "free_joint" | "free-joint" => Some(FirstOrderForm::FreeJoint),
+            _ => None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IntegratorKind {
     /// Classical fixed-step Runge-Kutta of order 4.
