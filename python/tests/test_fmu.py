@@ -19,12 +19,13 @@ def export(cli, model, out, *flags):
     return next(out.glob("*.fmu")), p.stdout
 
 
-def compare(result, columns, table, tol=1e-9):
+def compare(result, columns, table, tol=1e-9, what=""):
     assert len(result) == len(table)
     assert np.allclose(result["time"], table[:, 0], rtol=0, atol=1e-12)
     worst = 0.0
     for j, name in enumerate(columns[1:], start=1):
         worst = max(worst, np.max(np.abs(result[name] - table[:, j]) / np.maximum(1.0, np.abs(table[:, j]))))
+    print(f"FMU against the CLI's rk4 run{what}: largest difference {worst:.2e} of a column's size")
     assert worst <= tol, worst
 
 
@@ -50,7 +51,7 @@ def test_the_fmu_validates_and_steps_the_cli_rk4_run(root, cli, run_cli, tmp_pat
     result = fmpy.simulate_fmu(
         str(fmu), stop_time=1.0, output_interval=0.02, output=outputs, step_size=0.02
     )
-    compare(result, columns, table)
+    compare(result, columns, table, what=f" ({solution})")
 
 
 def test_a_parameter_set_in_the_fmu_is_the_edited_file(root, cli, run_cli, tmp_path):

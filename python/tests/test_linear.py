@@ -56,6 +56,7 @@ def test_stepper_takes_the_cli_rk4_steps(root, run_cli):
     assert len(shared) >= 30
     x = dict(zip(s.names, s.state))
     worst = max(abs(x[k] - last[k]) / max(1.0, abs(last[k])) for k in shared)
+    print(f"stepper against the CLI's rk4 run: largest difference {worst:.2e}")
     assert worst <= 1e-9, worst
     # The state can be set back: the same steps again give the same state.
     x1 = s.state
