@@ -65,11 +65,20 @@ pub fn report(text: &str, path: &Path) -> Result<(String, Result<()>)> {
         if let BodyKind::Beam(bm) = &b.kind {
             writeln!(
                 s,
-                "  {:<12} slenderness l/d = {}; natural frequencies clamped at its origin \
-                 (the Ritz values of its functions): {}",
+                "  {:<12} {}; natural frequencies clamped at its origin \
+                 (the Ritz values of its functions): {}{}",
                 "",
-                sig(flexmb_runtime::plausible::slenderness(bm)),
-                frequencies(&ig.natural_frequencies(), 6)
+                match (flexmb_runtime::plausible::slenderness(bm), &bm.table) {
+                    (Some(s), _) => format!("slenderness l/d = {}", sig(s)),
+                    (None, Some(t)) => format!(
+                        "section tabulated at {} points (mean rho A {} kg/m)",
+                        t.xi.len(),
+                        sig(bm.density)
+                    ),
+                    (None, None) => String::new(),
+                },
+                frequencies(&ig.natural_frequencies(), 6),
+                damping(&bm.damping_ratio)
             )?;
         }
     }
@@ -103,6 +112,16 @@ pub fn report(text: &str, path: &Path) -> Result<(String, Result<()>)> {
         flexmb_runtime::integrate::short(model.simulation.output_step),
         model.simulation.integrator.name()
     )?;
+    let g = model.simulation.gravity;
+    if g != nalgebra::Vector3::zeros() {
+        writeln!(
+            s,
+            "  gravity [{}, {}, {}] m/s^2 (inertial axes) on every mass element",
+            sig(g.x),
+            sig(g.y),
+            sig(g.z)
+        )?;
+    }
     if let Some(p) = &model.prescribed {
         writeln!(
             s,
@@ -233,6 +252,21 @@ fn sig(v: f64) -> String {
         }
     } else {
         format!("{v:.3e}")
+    }
+}
+
+/// A beam's modal damping ratios as words (empty for an undamped beam): one ratio, or the
+/// ratio of each mode in the order of the frequencies.
+fn damping(zeta: &[f64]) -> String {
+    match zeta {
+        [] => String::new(),
+        [z, rest @ ..] if rest.iter().all(|r| r == z) => {
+            format!("; damping ratio {} in every mode", sig(*z))
+        }
+        _ => format!(
+            "; damping ratios {} by mode",
+            zeta.iter().map(|&z| sig(z)).collect::<Vec<_>>().join(", ")
+        ),
     }
 }
 

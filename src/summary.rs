@@ -97,11 +97,17 @@ pub(crate) fn print_run(
                 nonlinear_state(nl, &last.bodies)
             };
             let (t, u) = nl.energy(x.as_slice());
+            let g = nl.gravity_energy(x.as_slice());
+            let gravity = if nl.gravity == nalgebra::Vector3::zeros() {
+                String::new()
+            } else {
+                format!(" + gravity {g:.6e} J")
+            };
             writeln!(
                 s,
-                "  energy at t = {} s: kinetic {t:.6e} J + strain {u:.6e} J = {:.6e} J",
+                "  energy at t = {} s: kinetic {t:.6e} J + strain {u:.6e} J{gravity} = {:.6e} J",
                 last.t,
-                t + u
+                t + u + g
             )?;
         }
     }

@@ -2430,6 +2430,8 @@ fn check_warns_of_unit_slips() {
         ("youngs_modulus = 70e9     # Pa", "youngs_modulus = 70", &["body `beam1`, `youngs_modulus`: 70 Pa is outside the moduli of structural materials (1 MPa-1200 GPa): in GPa? write 7e10"][..]),
         ("density = 2700.0          # kg/m^3", "density = 2.7", &["body `beam1`, `density`: 2.7 kg/m^3", "in g/cm^3? write 2700"][..]),
         ("theta = [0.0, 0.0, 3.141592653589793]", "theta = [0.0, 0.0, 180.0]", &["body `beam3`, `initial.theta[2]`: 180 rad is 28.65 turns: in degrees? write 3.1416"][..]),
+        ("rtol = 1e-8", "rtol = 1e-8\ngravity = [0.0, -981.0, 0.0]", &["`[simulation]`, `gravity`: a field of 981 m/s^2 is above the 30 m/s^2 of any planet's surface: in cm/s^2? write 9.81"][..]),
+        ("shape_functions = [\"CF1\", \"CP1\", \"CF2\", \"CP2\"]", "shape_functions = [\"CF1\", \"CP1\", \"CF2\", \"CP2\"]\ndamping_ratio = 2", &["body `beam1`, `damping_ratio`: a damping ratio of 2 is above the 0.2 of built structures (1 is critical damping): a percentage? write 0.02"][..]),
     ]
     .into_iter()
     .enumerate()

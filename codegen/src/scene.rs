@@ -116,6 +116,7 @@ pub fn describe(model: &Model) -> Value {
                     .map(|r| r.iter().map(dv).collect::<Vec<_>>()).collect::<Vec<_>>(),
                 "h_tilde": ig.h_tilde.iter().map(m).collect::<Vec<_>>(),
                 "k_g": m(&ig.k_g),
+                "c_q": m(&ig.c_q),
             })
         })
         .collect();

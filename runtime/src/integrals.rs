@@ -70,6 +70,12 @@ pub struct Integrals<N: Scalar = f64> {
     /// `1/2 (omega_y^2 + omega_z^2) q^T k_g q` with
     /// `k_g = rho A l / 2 int (xi_e^2 - xi^2) dphi/dxi dphi/dxi^T dxi` in every bending block.
     pub k_g: DMatrix<N>,
+    /// Modal structural damping `C_s = M_s V diag(2 zeta_k omega_k) V^T M_s` (N s/m), dim
+    /// n_q x n_q, symmetric positive semi-definite: `V` the clamped modes of `K_s v = omega^2
+    /// M_s v` scaled to `V^T M_s V = I`, so that mode `k` decays at the ratio `zeta_k` of the
+    /// beam's `damping_ratio`. Its force `-C_s p` joins the elastic rows of eq. (18); zero (and
+    /// absent from the generated code) for an undamped body.
+    pub c_q: DMatrix<N>,
 }
 
 /// Snaps the integrals of one beam that vanish exactly (a first moment about the middle of a
@@ -208,6 +214,7 @@ impl Integrals {
             h_tilde: [e0(), e0(), e0()],
             basis: None,
             k_g: e0(),
+            c_q: e0(),
         }
     }
 
@@ -222,7 +229,20 @@ impl Integrals {
         let basis = BeamBasis::new(beam);
         let (l, n_q, n_f) = (beam.length, basis.n_q(), basis.n_f());
         let rho_a_l = beam.density * beam.area * l; // kg per unit xi
-        let rule = basis.rule();
+                                                    // A `section_table`'s section relative to its mean, which the uniform fields hold
+                                                    // (`(rho A, E I_y, E I_z)` factors; 1 on a uniform beam), and the rule broken at its
+                                                    // rows, where the linear interpolation has its kinks.
+        let section = |xi: f64| match &beam.table {
+            None => (1.0, 1.0, 1.0),
+            Some(t) => {
+                let (m, ey, ez) = t.at(xi);
+                (m / beam.density, ey / beam.iy, ez / beam.iz)
+            }
+        };
+        let rule = match &beam.table {
+            None => basis.rule(),
+            Some(t) => basis.rule_with(&t.xi),
+        };
 
         let mut xi0 = 0.0; // int dxi
         let mut xi1 = 0.0; // int xi dxi
@@ -236,7 +256,9 @@ impl Integrals {
         ];
         let mut n: [[DMatrix<f64>; 3]; 3] =
             std::array::from_fn(|_| std::array::from_fn(|_| DMatrix::zeros(n_q, n_q)));
-        let mut kpp = DMatrix::zeros(n_f, n_f); // int phi'' phi''^T dxi
+        // int (E I / E I_mean) phi'' phi''^T dxi, for bending in y (E I_z) and in z (E I_y).
+        let mut kpp_y = DMatrix::zeros(n_f, n_f);
+        let mut kpp_z = DMatrix::zeros(n_f, n_f);
         let mut kg1 = DMatrix::zeros(n_f, n_f); // int (xi_e^2 - xi^2) phi' phi'^T dxi
                                                 // r = (l xi, 0, 0): only P_xb is non-zero.
         let mut first_moments: [[DVector<f64>; 3]; 3] =
@@ -246,7 +268,10 @@ impl Integrals {
 
         let mut values = basis.eval(0.0);
         let mut phi = DMatrix::zeros(3, n_q);
-        rule.for_each(|xi, w| {
+        rule.for_each(|xi, w_xi| {
+            let (fm, fy, fz) = section(xi);
+            // The mass weight of the point; `w_xi` alone weighs the stiffness.
+            let w = w_xi * fm;
             xi0 += w;
             xi1 += w * xi;
             xi2 += w * xi * xi;
@@ -271,10 +296,17 @@ impl Integrals {
                 }
             }
             let d2 = nalgebra::DVectorView::from_slice(&values.d2, n_f);
-            kpp.ger(w, &d2, &d2, 1.0);
+            kpp_y.ger(w_xi * fz, &d2, &d2, 1.0);
+            kpp_z.ger(w_xi * fy, &d2, &d2, 1.0);
             let xe = if xi >= 0.0 { beam.xi[1] } else { beam.xi[0] };
             let d1 = nalgebra::DVectorView::from_slice(&values.d1, n_f);
-            kg1.ger(w * (xe * xe - xi * xi), &d1, &d1, 1.0);
+            // The axial force's profile: (xi_e^2 - xi^2) rho A / 2 on a uniform beam,
+            // int_xi^xi_e rho A(s) s ds on a tabulated one (relative to the mean rho A).
+            let tension = match &beam.table {
+                None => xe * xe - xi * xi,
+                Some(t) => 2.0 * (t.mass_moment(xe) - t.mass_moment(xi)) / beam.density,
+            };
+            kg1.ger(w_xi * tension, &d1, &d1, 1.0);
         });
 
         let scale = |m: &mut DMatrix<f64>| *m *= rho_a_l;
@@ -294,13 +326,12 @@ impl Integrals {
                 .copy_from(&(&kg1 * (0.5 * rho_a_l)));
         }
         for (d, dir) in beam.bending.iter().enumerate() {
-            let ei = beam.youngs_modulus
-                * match dir {
-                    BendDir::Y => beam.iz,
-                    BendDir::Z => beam.iy,
-                };
+            let (ei, kpp) = match dir {
+                BendDir::Y => (beam.youngs_modulus * beam.iz, &kpp_y),
+                BendDir::Z => (beam.youngs_modulus * beam.iy, &kpp_z),
+            };
             k_q.view_mut((d * n_f, d * n_f), (n_f, n_f))
-                .copy_from(&(&kpp * (ei / l.powi(3))));
+                .copy_from(&(kpp * (ei / l.powi(3))));
         }
 
         // H-tilde_k = sum_ab (e_k~)_ab N_ab: Phi^T e_k~ Phi = sum_ab phi_a (e_k~)_ab phi_b^T.
@@ -317,9 +348,16 @@ impl Integrals {
             h
         });
 
-        let rotary = beam.density
-            * l
-            * Matrix3::from_diagonal(&Vector3::new(beam.iy + beam.iz, beam.iy, beam.iz));
+        // NOTE: a `section_table` gives no rotary inertia of its sections (`rho I` along the
+        // beam); it is left out, as Euler-Bernoulli theory leaves out its effect on bending.
+        let rotary = match &beam.table {
+            None => {
+                beam.density
+                    * l
+                    * Matrix3::from_diagonal(&Vector3::new(beam.iy + beam.iz, beam.iy, beam.iz))
+            }
+            Some(_) => Matrix3::zeros(),
+        };
         let line = rho_a_l * l * l * xi2 * Matrix3::from_diagonal(&Vector3::new(0.0, 1.0, 1.0));
         let mut s0 = Vector3::new(rho_a_l * l * xi1, 0.0, 0.0);
         Roundoff::new(tol, rho_a_l * xi0, rho_a_l * l * l * xi2, &n).snap(
@@ -333,6 +371,7 @@ impl Integrals {
             [&mut k_q, &mut k_g],
         );
         let m_q = &n[0][0] + &n[1][1] + &n[2][2];
+        let c_q = modal_damping(&m_q, &k_q, &beam.damping_ratio);
         Integrals {
             mass: rho_a_l * xi0,
             s0,
@@ -348,8 +387,55 @@ impl Integrals {
             h_tilde,
             basis: Some(basis),
             k_g,
+            c_q,
         }
     }
+}
+
+/// The clamped modes of `K v = omega^2 M v`: `L` of `M = L L^T` and the eigenpairs
+/// `(omega^2, u)` of the symmetric `L^-1 K L^-T`, ascending (the modes are `v = L^-T u`, scaled
+/// to `V^T M V = I`). `None` where `M` is not positive definite (dependent functions).
+fn clamped_modes(
+    m_q: &DMatrix<f64>,
+    k_q: &DMatrix<f64>,
+) -> Option<(DMatrix<f64>, Vec<(f64, DVector<f64>)>)> {
+    let l = m_q.clone().cholesky()?.l();
+    let l_inv = l.clone().try_inverse()?;
+    let s = &l_inv * k_q * l_inv.transpose();
+    let eig = ((&s + s.transpose()) * 0.5).symmetric_eigen();
+    let mut pairs: Vec<(f64, DVector<f64>)> = (0..eig.eigenvalues.len())
+        .map(|k| (eig.eigenvalues[k], eig.eigenvectors.column(k).into_owned()))
+        .collect();
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Some((l, pairs))
+}
+
+/// [`Integrals::c_q`] of the ratios `zeta` (one per mode, ascending; empty: undamped, the zero
+/// matrix). With `V = L^-T U`, `M V = L U`, so `C = L U diag(2 zeta omega) U^T L^T`.
+fn modal_damping(m_q: &DMatrix<f64>, k_q: &DMatrix<f64>, zeta: &[f64]) -> DMatrix<f64> {
+    let n = m_q.nrows();
+    let mut c = DMatrix::zeros(n, n);
+    if zeta.is_empty() {
+        return c;
+    }
+    // The validator has checked the mass matrix's functions; dependent ones leave it undamped.
+    let Some((l, modes)) = clamped_modes(m_q, k_q) else {
+        return c;
+    };
+    for ((w2, u), z) in modes.iter().zip(zeta) {
+        let mu = &l * u;
+        c += &mu * mu.transpose() * (2.0 * z * w2.max(0.0).sqrt());
+    }
+    // The couplings that vanish (between bending directions, whose modes a degenerate pair may
+    // mix) come out as round-off: snapped to 0 as the other integrals are, so that they stay
+    // structural zeros of the generated code.
+    let size = c.amax();
+    c.apply(|v| {
+        if v.abs() <= ROUNDOFF * size {
+            *v = 0.0
+        }
+    });
+    (&c + c.transpose()) * 0.5
 }
 
 impl<N: Scalar> Integrals<N> {
@@ -391,7 +477,7 @@ impl<N: Scalar> Integrals<N> {
 
     /// The same integrals with every number mapped by `f`, in one fixed order (the order of
     /// [`Integrals::number_names`]): `mass`, `s0`, `j0`, `phi_bar`, `phi_tilde`, `phi_hat`,
-    /// `n`, `m_q`, `k_q`, `first_moments`, `h_tilde`, `k_g`, each matrix column-major.
+    /// `n`, `m_q`, `k_q`, `first_moments`, `h_tilde`, `k_g`, `c_q`, each matrix column-major.
     pub fn map_numbers<M: Scalar>(&self, f: &mut impl FnMut(N) -> M) -> Integrals<M> {
         let mass = f(self.mass);
         let s0 = self.s0.map(&mut *f);
@@ -406,6 +492,7 @@ impl<N: Scalar> Integrals<N> {
             [0, 1, 2].map(|a| [0, 1, 2].map(|b| self.first_moments[a][b].map(&mut *f)));
         let h_tilde = [0, 1, 2].map(|k| self.h_tilde[k].map(&mut *f));
         let k_g = self.k_g.map(&mut *f);
+        let c_q = self.c_q.map(&mut *f);
         Integrals {
             mass,
             s0,
@@ -421,6 +508,7 @@ impl<N: Scalar> Integrals<N> {
             h_tilde,
             basis: self.basis.clone(),
             k_g,
+            c_q,
         }
     }
 
@@ -461,6 +549,7 @@ impl<N: Scalar> Integrals<N> {
             matrix(format!("H_tilde_{k}"), m);
         }
         matrix("k_g".into(), &self.k_g);
+        matrix("C".into(), &self.c_q);
         names
     }
 }
@@ -487,21 +576,10 @@ impl Integrals {
         if self.n_q == 0 {
             return Vec::new();
         }
-        let Some(chol) = self.m_q.clone().cholesky() else {
-            return Vec::new();
-        };
-        // L^-1 K L^-T: symmetric, with the eigenvalues of M^-1 K.
-        let l = chol.l();
-        let Some(l_inv) = l.clone().try_inverse() else {
-            return Vec::new();
-        };
-        let s = &l_inv * &self.k_q * l_inv.transpose();
-        let s = (&s + s.transpose()) * 0.5;
-        let mut w: Vec<f64> = (s.symmetric_eigenvalues().iter())
-            .map(|&l| l.max(0.0).sqrt())
-            .collect();
-        w.sort_by(f64::total_cmp);
-        w
+        match clamped_modes(&self.m_q, &self.k_q) {
+            Some((_, modes)) => modes.iter().map(|(w2, _)| w2.max(0.0).sqrt()).collect(),
+            None => Vec::new(),
+        }
     }
 
     /// `Phi(xi)` (eq. 12), dim 3 x n_q; 3 x 0 for a rigid body.

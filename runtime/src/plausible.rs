@@ -5,7 +5,8 @@
 //! The ranges are those of structural materials and of the structures the formulation models:
 //! densities from foams (about 30 kg/m^3) to osmium (22 600), Young's moduli from elastomers
 //! (about 1 MPa) to diamond (1 200 GPa); Euler-Bernoulli beams, which leave out shear and rotary
-//! inertia, slender (length over diameter above about 10); small elastic deflections.
+//! inertia, slender (length over diameter above about 10); small elastic deflections; structural
+//! damping ratios of a few percent.
 
 use crate::integrals::Integrals;
 use crate::model::{BodyKind, Model};
@@ -27,96 +28,124 @@ pub const SLENDERNESS: (f64, f64) = (10.0, 1e4);
 /// The range of body masses (kg) of the structures modelled here (a 1 g sensor to ten times the
 /// International Space Station's 420 t).
 pub const MASS: (f64, f64) = (1e-3, 4.2e6);
+/// The largest structural damping ratio of built structures: bolted and jointed ones reach a
+/// few percent, added dampers some ten; a ratio above this reads as a percentage.
+pub const DAMPING: f64 = 0.2;
+/// The strongest gravity (m/s^2) of the bodies structures stand on or orbit: Jupiter's cloud
+/// tops have 24.8.
+pub const GRAVITY: f64 = 30.0;
 /// The largest initial elastic deflection, as a share of the beam's length, of the
 /// small-deflection formulation.
 pub const DEFLECTION: f64 = 0.1;
 
 /// `length / diameter` of a beam, or `length / (4 r)` with `r = sqrt(I / A)` the radius of
-/// gyration of its section (the same for a solid circle, `r = d / 4`), the larger `I`.
-pub fn slenderness(beam: &crate::model::Beam) -> f64 {
-    match beam.diameter {
+/// gyration of its section (the same for a solid circle, `r = d / 4`), the larger `I`; `None`
+/// for a `section_table`, which gives no section's shape.
+pub fn slenderness(beam: &crate::model::Beam) -> Option<f64> {
+    if beam.table.is_some() {
+        return None;
+    }
+    Some(match beam.diameter {
         Some(d) => beam.length / d,
         None => beam.length / (4.0 * (beam.iy.max(beam.iz) / beam.area).sqrt()),
-    }
+    })
 }
 
 /// The warnings of `model`.
 pub fn warnings(model: &Model) -> Vec<Warning> {
     let mut out = Vec::new();
     let mut warn = |place: String, message: String| out.push(Warning { place, message });
+    let g = model.simulation.gravity.norm();
+    if g > GRAVITY {
+        let slip = if g / 100.0 <= GRAVITY {
+            format!(": in cm/s^2? write {}", short(g / 100.0))
+        } else {
+            String::new()
+        };
+        warn(
+            "`[simulation]`, `gravity`".to_string(),
+            format!(
+                "a field of {} m/s^2 is above the {} m/s^2 of any planet's surface{slip}",
+                short(g),
+                GRAVITY
+            ),
+        );
+    }
     for b in &model.bodies {
         let at = |key: &str| format!("body `{}`, `{key}`", b.name);
         let mass = Integrals::of_body(b).mass;
         if let BodyKind::Beam(bm) = &b.kind {
-            if let Some(m) = outside(bm.density, DENSITY, &[(1e3, "g/cm^3")]) {
-                warn(
-                    at("density"),
-                    format!(
-                        "{} kg/m^3 is outside the densities of structural materials \
+            // A tabulated section has no material and section of its own to check.
+            if bm.table.is_none() {
+                if let Some(m) = outside(bm.density, DENSITY, &[(1e3, "g/cm^3")]) {
+                    warn(
+                        at("density"),
+                        format!(
+                            "{} kg/m^3 is outside the densities of structural materials \
                          ({:.0}-{:.0} kg/m^3){m}",
-                        short(bm.density),
-                        DENSITY.0,
-                        DENSITY.1
-                    ),
-                );
-            }
-            if let Some(m) = outside(
-                bm.youngs_modulus,
-                MODULUS,
-                &[(1e9, "GPa"), (1e6, "MPa"), (1e3, "kPa")],
-            ) {
-                warn(
-                    at("youngs_modulus"),
-                    format!(
+                            short(bm.density),
+                            DENSITY.0,
+                            DENSITY.1
+                        ),
+                    );
+                }
+                if let Some(m) = outside(
+                    bm.youngs_modulus,
+                    MODULUS,
+                    &[(1e9, "GPa"), (1e6, "MPa"), (1e3, "kPa")],
+                ) {
+                    warn(
+                        at("youngs_modulus"),
+                        format!(
                         "{} Pa is outside the moduli of structural materials (1 MPa-1200 GPa){m}",
                         short(bm.youngs_modulus)
                     ),
-                );
-            }
-            let s = slenderness(bm);
-            let key = if bm.diameter.is_some() {
-                "diameter"
-            } else {
-                "iz"
-            };
-            if let Some(d) = bm.diameter.filter(|&d| d > bm.length) {
-                warn(
-                    at("diameter"),
-                    format!(
-                        "{} m is larger than the beam's length ({} m): in mm? write {}",
-                        short(d),
-                        short(bm.length),
-                        short(d / 1e3)
-                    ),
-                );
-            } else if s < SLENDERNESS.0 {
-                warn(
-                    at(key),
-                    format!(
-                        "slenderness length/diameter {} is below {}: Euler-Bernoulli theory \
-                         leaves out the shear and rotary inertia of so stubby a beam",
-                        short(s),
-                        SLENDERNESS.0
-                    ),
-                );
-            } else if s > SLENDERNESS.1 {
-                warn(
-                    at(key),
-                    format!(
-                        "slenderness length/diameter {} is above {}: a thread rather than a \
-                         beam (a diameter in m?)",
-                        short(s),
-                        SLENDERNESS.1
-                    ),
-                );
-            }
-            // No section of area A has a second moment below that of the solid circle.
-            let least = bm.area * bm.area / (4.0 * std::f64::consts::PI);
-            for (key, i) in [("iy", bm.iy), ("iz", bm.iz)] {
-                if bm.diameter.is_none() && i < 0.99 * least {
+                    );
+                }
+                let s = slenderness(bm).unwrap_or(SLENDERNESS.0);
+                let key = if bm.diameter.is_some() {
+                    "diameter"
+                } else {
+                    "iz"
+                };
+                if let Some(d) = bm.diameter.filter(|&d| d > bm.length) {
+                    warn(
+                        at("diameter"),
+                        format!(
+                            "{} m is larger than the beam's length ({} m): in mm? write {}",
+                            short(d),
+                            short(bm.length),
+                            short(d / 1e3)
+                        ),
+                    );
+                } else if s < SLENDERNESS.0 {
                     warn(
                         at(key),
                         format!(
+                            "slenderness length/diameter {} is below {}: Euler-Bernoulli theory \
+                         leaves out the shear and rotary inertia of so stubby a beam",
+                            short(s),
+                            SLENDERNESS.0
+                        ),
+                    );
+                } else if s > SLENDERNESS.1 {
+                    warn(
+                        at(key),
+                        format!(
+                            "slenderness length/diameter {} is above {}: a thread rather than a \
+                         beam (a diameter in m?)",
+                            short(s),
+                            SLENDERNESS.1
+                        ),
+                    );
+                }
+                // No section of area A has a second moment below that of the solid circle.
+                let least = bm.area * bm.area / (4.0 * std::f64::consts::PI);
+                for (key, i) in [("iy", bm.iy), ("iz", bm.iz)] {
+                    if bm.diameter.is_none() && i < 0.99 * least {
+                        warn(
+                            at(key),
+                            format!(
                             "{} m^4 is below what any section of area {} m^2 has (A^2 / (4 pi) \
                              = {} m^4, the solid circle's): are the area and the second \
                              moments in the same units (m^2, m^4)?",
@@ -124,8 +153,24 @@ pub fn warnings(model: &Model) -> Vec<Warning> {
                             short(bm.area),
                             short(least)
                         ),
-                    );
+                        );
+                    }
                 }
+            }
+            if let Some(&z) = bm.damping_ratio.iter().find(|&&z| z > DAMPING) {
+                let slip = if z <= 100.0 {
+                    format!(": a percentage? write {}", short(z / 100.0))
+                } else {
+                    String::new()
+                };
+                warn(
+                    at("damping_ratio"),
+                    format!(
+                        "a damping ratio of {} is above the {} of built structures (1 is critical damping){slip}",
+                        short(z),
+                        DAMPING
+                    ),
+                );
             }
             // The initial deflection at both ends of the beam.
             let q = &b.initial.q;

@@ -372,11 +372,18 @@ impl BeamBasis {
     /// fine enough that integrals of products of two functions or their derivatives (times
     /// polynomials of low degree in xi) are accurate to about 1e-14 relative.
     pub fn rule(&self) -> crate::quadrature::Composite {
+        self.rule_with(&[])
+    }
+
+    /// [`Self::rule`] broken at the points `extra` too (a section table's rows).
+    pub fn rule_with(&self, extra: &[f64]) -> crate::quadrature::Composite {
         // NOTE: 20 points per panel integrate exactly to degree 39; with at most ~2 radians of the
         // fastest product `e^{2 lambda z}` or `cos(2 lambda z)` per half-panel the truncation error
         // is far below an ulp.
         let panels = ((self.max_wavenumber() * self.pieces_width() / 2.0).ceil() as usize).max(4);
-        crate::quadrature::Composite::new(self.xi[0], self.xi[1], &self.breakpoints(), 20, panels)
+        let mut breaks = self.breakpoints();
+        breaks.extend_from_slice(extra);
+        crate::quadrature::Composite::new(self.xi[0], self.xi[1], &breaks, 20, panels)
     }
 
     /// Width of the widest piece between breakpoints.

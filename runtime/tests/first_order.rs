@@ -6,14 +6,47 @@ use flexmb_runtime::first_order::synthesis::project_on_constraint;
 use flexmb_runtime::first_order::{FirstOrder, FirstOrderForm};
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
 use flexmb_runtime::kinematics::{angular_velocity_matrix, direction_cosines};
-use flexmb_runtime::model::Model;
+use flexmb_runtime::model::{BodyKind, Model};
 use flexmb_runtime::nonlinear::Nonlinear;
 use nalgebra::{DMatrix, DVector, Vector3};
 
+/// A shipped model by name, with variants: `<name>+damped` has modal damping on every beam
+/// (ratios 0.01, 0.02, ... by mode), `<name>+gravity` its root clamped and a gravity field
+/// (in the plane of a planar scene) that swings the other bodies on their hinges.
 fn model(name: &str) -> Model {
-    let path = format!("{}/../models/{name}.toml", env!("CARGO_MANIFEST_DIR"));
-    Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"))
+    let mut parts = name.split('+');
+    let file = parts.next().unwrap();
+    let path = format!("{}/../models/{file}.toml", env!("CARGO_MANIFEST_DIR"));
+    let mut m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    for variant in parts {
+        match variant {
+            "damped" => {
+                for b in &mut m.bodies {
+                    if let BodyKind::Beam(beam) = &mut b.kind {
+                        beam.damping_ratio =
+                            (0..beam.n_q()).map(|k| 0.01 * (k + 1) as f64).collect();
+                    }
+                }
+            }
+            "gravity" => {
+                let z = if m.is_planar() { 0.0 } else { 0.2 };
+                m.simulation.gravity = Vector3::new(0.1, -0.3, z);
+                m.bodies[0].fixed = true;
+            }
+            _ => panic!("no variant {variant}"),
+        }
+    }
+    m
 }
+
+/// The scenes whose first-order systems are checked against the numerical linearization.
+const LINEARIZED: [&str; 5] = [
+    "three_beam",
+    "hub_arm_3d",
+    "three_beam+damped",
+    "three_beam+gravity",
+    "hub_arm_3d+gravity",
+];
 
 /// Zero-order states at a few instants of the run.
 fn zero_states(m: &Model, times: &[f64]) -> Vec<(f64, DVector<f64>)> {
@@ -130,7 +163,9 @@ fn compare(name: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, np: usize) -> f64 {
     ];
     for (k, (r, c)) in [(0, 0), (0, np), (np, 0), (np, np)].iter().enumerate() {
         let (x, y) = (a.view((*r, *c), (np, np)), b.view((*r, *c), (np, np)));
-        let scale = y.amax().max(x.amax()).max(1e-300);
+        // Relative to the block's size; a block that vanishes (the positions of a clamped
+        // root, whose finite differences leave 1e-11 of noise) against a rate of 1e-3.
+        let scale = y.amax().max(x.amax()).max(1e-3);
         let e = (x - y).amax() / scale;
         println!("  {name}: {} block: {e:.2e} (scale {scale:.2e})", names[k]);
         worst = worst.max(e);
@@ -141,7 +176,7 @@ fn compare(name: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, np: usize) -> f64 {
 #[test]
 fn free_joint_first_order_system_is_the_linearization_of_the_nonlinear_model() {
     let only = std::env::var("FO_MODEL").ok();
-    for name in ["three_beam", "hub_arm_3d"] {
+    for name in LINEARIZED {
         if only.as_deref().is_some_and(|o| o != name) {
             continue;
         }
@@ -185,7 +220,7 @@ fn free_joint_first_order_system_is_the_linearization_of_the_nonlinear_model() {
 fn paper_form_is_the_linearization_projected_on_its_constraint() {
     // The numerical linearization in mass form (metric: the free system's T^T M T), projected
     // onto (59) by the same projection, against the paper's form flexmb integrates.
-    for name in ["three_beam", "hub_arm_3d"] {
+    for name in LINEARIZED {
         let m = model(name);
         for (t, x0) in zero_states(&m, &[0.7, 2.6]) {
             let mut fo = FirstOrder::new(&m, FirstOrderForm::Paper);
@@ -201,7 +236,8 @@ fn paper_form_is_the_linearization_projected_on_its_constraint() {
             let d = &parts.mm * d_ref.rows(np, np);
             let pi = fo.tied_map(&z);
             let reference =
-                project_on_constraint(&kx, &ke, &parts.mm, &a21, &a22, &d, &pi, t).unwrap();
+                project_on_constraint(&kx, &ke, &parts.mm, &a21, &a22, &d, &pi, &fo.tied_held(), t)
+                    .unwrap();
             let npt = sys.a.nrows() / 2;
             println!("{name} at t = {t} (paper's form, {npt} positions):");
             let e = compare("A", &sys.a, &reference.a, npt);

@@ -96,6 +96,8 @@ fn beam(xi: [f64; 2], halves: Halves, bending: Vec<BendDir>, functions: Vec<Shap
         xi,
         bending,
         shapes: ShapeSet { halves, functions },
+        damping_ratio: Vec::new(),
+        table: None,
     }
 }
 
@@ -737,4 +739,176 @@ fn point_values_are_exact_zeros_where_the_closed_forms_vanish() {
         vec![combo(CF, 1), combo(CP, 1), combo(CF, 2), combo(CP, 2)],
     );
     assert_eq!(BeamBasis::new(&centre).phi(0.0), DMatrix::zeros(3, 4));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Non-uniform beams (`section_table`)
+
+use flexmb_runtime::model::{Model, SectionTable};
+
+/// A beam of the paper's section given as a `section_table` of `rows` rows (constant values).
+fn tabulated(b: &Beam, rows: usize) -> Beam {
+    let (rho_a, ei_y, ei_z) = (
+        b.density * b.area,
+        b.youngs_modulus * b.iy,
+        b.youngs_modulus * b.iz,
+    );
+    let xi: Vec<f64> = (0..rows)
+        .map(|k| b.xi[0] + (b.xi[1] - b.xi[0]) * k as f64 / (rows - 1) as f64)
+        .collect();
+    let mut t = b.clone();
+    t.table = Some(SectionTable {
+        rho_a: vec![rho_a; rows],
+        ei_y: vec![ei_y; rows],
+        ei_z: vec![ei_z; rows],
+        xi,
+    });
+    (t.diameter, t.area, t.density, t.youngs_modulus) = (None, 1.0, rho_a, 1.0);
+    (t.iy, t.iz) = (ei_y, ei_z);
+    t
+}
+
+#[test]
+fn a_constant_section_table_is_the_uniform_beam() {
+    // Every integral but the sections' rotary inertia (which a table does not give).
+    let funcs = vec![combo(CF, 1), combo(CP, 1), combo(CF, 2), combo(CP, 2)];
+    let uniform = beam(
+        [-0.3, 0.7],
+        Halves::Antisymmetric,
+        vec![BendDir::Y, BendDir::Z],
+        funcs,
+    );
+    let a = Integrals::of_beam(&uniform);
+    let b = Integrals::of_beam(&tabulated(&uniform, 4));
+    let pairs = [
+        ("M", &a.m_q, &b.m_q),
+        ("K", &a.k_q, &b.k_q),
+        ("k_g", &a.k_g, &b.k_g),
+        ("phi_bar", &a.phi_bar, &b.phi_bar),
+        ("phi_tilde", &a.phi_tilde, &b.phi_tilde),
+        ("N_yy", &a.n[1][1], &b.n[1][1]),
+        ("H_tilde_x", &a.h_tilde[0], &b.h_tilde[0]),
+    ];
+    for (what, x, y) in pairs {
+        let e = rel_mat(y, x);
+        assert!(e < 1e-13, "{what}: {e:.2e}");
+    }
+    assert!(rel(b.mass, a.mass) < 1e-14);
+    assert!((b.s0 - a.s0).norm() < 1e-13 * a.mass);
+    // J0 differs by the rotary inertia rho l diag(Iy + Iz, Iy, Iz) only.
+    let rotary = uniform.density
+        * uniform.length
+        * Matrix3::from_diagonal(&Vector3::new(
+            uniform.iy + uniform.iz,
+            uniform.iy,
+            uniform.iz,
+        ));
+    assert!((a.j0 - b.j0 - rotary).norm() < 1e-12 * a.j0.norm());
+}
+
+/// The natural frequencies (rad/s) of a cantilever with `rho A` and `E I` linear in `x` from
+/// `(m0, ei0)` at the clamp to `(m1, ei1)` at the tip, by an independent finite-element model:
+/// `n` Hermite-cubic Euler-Bernoulli elements, each with its section's linear variation
+/// integrated exactly (5-point Gauss-Legendre), consistent mass.
+fn tapered_fe_frequencies(l: f64, m0: f64, m1: f64, ei0: f64, ei1: f64, n: usize) -> Vec<f64> {
+    let h = l / n as f64;
+    let dofs = 2 * n; // w and w' at nodes 1..=n (node 0 clamped)
+    let mut k = DMatrix::<f64>::zeros(dofs, dofs);
+    let mut m = DMatrix::<f64>::zeros(dofs, dofs);
+    let gauss = [
+        (-0.906_179_845_938_664, 0.236_926_885_056_189),
+        (-0.538_469_310_105_683, 0.478_628_670_499_366),
+        (0.0, 0.568_888_888_888_889),
+        (0.538_469_310_105_683, 0.478_628_670_499_366),
+        (0.906_179_845_938_664, 0.236_926_885_056_189),
+    ];
+    for e in 0..n {
+        let mut ke = [[0.0; 4]; 4];
+        let mut me = [[0.0; 4]; 4];
+        for (g, w) in gauss {
+            let s = 0.5 * (g + 1.0); // in [0, 1] along the element
+            let x = (e as f64 + s) * h;
+            let (rho_a, ei) = (m0 + (m1 - m0) * x / l, ei0 + (ei1 - ei0) * x / l);
+            // Hermite shape functions of w(s) with dofs (w0, w0', w1, w1').
+            let nn = [
+                1.0 - 3.0 * s * s + 2.0 * s * s * s,
+                h * (s - 2.0 * s * s + s * s * s),
+                3.0 * s * s - 2.0 * s * s * s,
+                h * (-s * s + s * s * s),
+            ];
+            let dd = [
+                (-6.0 + 12.0 * s) / (h * h),
+                (-4.0 + 6.0 * s) / h,
+                (6.0 - 12.0 * s) / (h * h),
+                (-2.0 + 6.0 * s) / h,
+            ];
+            for i in 0..4 {
+                for j in 0..4 {
+                    ke[i][j] += 0.5 * w * h * ei * dd[i] * dd[j];
+                    me[i][j] += 0.5 * w * h * rho_a * nn[i] * nn[j];
+                }
+            }
+        }
+        for i in 0..4 {
+            for j in 0..4 {
+                // Element dofs 2e-2.. (node e) and 2e.. (node e+1), minus the clamped node 0.
+                let (gi, gj) = (2 * e + i, 2 * e + j);
+                if gi >= 2 && gj >= 2 {
+                    k[(gi - 2, gj - 2)] += ke[i][j];
+                    m[(gi - 2, gj - 2)] += me[i][j];
+                }
+            }
+        }
+    }
+    let l_chol = m.cholesky().unwrap().l();
+    let li = l_chol.try_inverse().unwrap();
+    let s = &li * k * li.transpose();
+    let mut w: Vec<f64> = ((&s + s.transpose()) * 0.5)
+        .symmetric_eigenvalues()
+        .iter()
+        .map(|v| v.sqrt())
+        .collect();
+    w.sort_by(f64::total_cmp);
+    w
+}
+
+#[test]
+fn a_tapered_cantilever_has_the_frequencies_of_an_independent_finite_element_model() {
+    // rho A and E I falling linearly to half and a quarter at the tip, given as a two-row table
+    // in a model file.
+    let (l, m0, m1, ei0, ei1) = (4.0, 6.0, 3.0, 2.0e4, 5.0e3);
+    let text = format!(
+        "[simulation]\nt_end = 1.0\noutput_step = 0.1\n[[body]]\nname = \"blade\"\nkind = \"beam\"\n\
+         fixed = true\nlength = {l}\nshape_functions = [\"CF1\", \"CF2\", \"CF3\", \"CF4\", \"CF5\", \"CF6\", \"CF7\", \"CF8\"]\n\
+         section_table = {{ xi = [0.0, 1.0], rho_A = [{m0}, {m1}], EI = [{ei0}, {ei1}] }}\n"
+    );
+    let model = Model::from_str(&text, "tapered.toml").unwrap_or_else(|e| panic!("{e}"));
+    let ig = Integrals::of_body(&model.bodies[0]);
+    assert!(rel(ig.mass, 0.5 * (m0 + m1) * l) < 1e-14, "{}", ig.mass);
+    let ritz = ig.natural_frequencies();
+    // 60 elements: the FE frequencies have converged to 1e-8 (a uniform beam's first one is
+    // the closed form's to 7e-9); finer meshes lose digits to the stiffness matrix's condition.
+    let fe = tapered_fe_frequencies(l, m0, m1, ei0, ei1, 60);
+    for k in 0..3 {
+        let e = rel(ritz[k], fe[k]);
+        println!(
+            "tapered cantilever mode {}: Ritz {:.8} rad/s, FE {:.8} rad/s ({e:.1e})",
+            k + 1,
+            ritz[k],
+            fe[k]
+        );
+        // The Ritz values of eight uniform-beam functions bound the tapered beam's from above,
+        // within the functions' truncation (4.8e-8, 2.6e-6, 7.0e-6 for the first three).
+        assert!(
+            e < 2e-5 && ritz[k] >= fe[k] * (1.0 - 1e-8),
+            "mode {}: {} vs {}",
+            k + 1,
+            ritz[k],
+            fe[k]
+        );
+    }
+    // And the FE model itself gives a uniform beam's closed-form first frequency.
+    let uniform = 1.875_104_068_711_96_f64.powi(2) * (ei0 / (m0 * l.powi(4))).sqrt();
+    let fe_uniform = tapered_fe_frequencies(l, m0, m0, ei0, ei0, 60)[0];
+    assert!(rel(fe_uniform, uniform) < 1e-7, "{fe_uniform} vs {uniform}");
 }

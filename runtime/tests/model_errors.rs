@@ -1092,3 +1092,92 @@ fn lqr_model_parses() {
     assert_eq!(w.weighting, flexmb_runtime::model::LqrWeighting::Energy);
     assert_eq!(w.tail, 4.0);
 }
+
+#[test]
+fn damping_ratios_of_the_wrong_count() {
+    let e = check(
+        "damping_count.toml",
+        16,
+        17,
+        "`damping_ratio` lists 3 ratios, but the beam has 4 modes",
+        ErrorKind::Value,
+    );
+    assert!(e.fix().unwrap().contains("4 of them"), "{e}");
+}
+
+#[test]
+fn a_negative_damping_ratio() {
+    check(
+        "damping_negative.toml",
+        15,
+        17,
+        "`damping_ratio` must be finite and not negative, got -0.02",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn damping_ratio_on_a_beam_without_modes() {
+    check(
+        "damping_no_modes.toml",
+        14,
+        17,
+        "it has no shape functions",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn damping_ratio_one_for_all_or_one_per_mode() {
+    let text = std::fs::read_to_string(three_beam_path()).unwrap();
+    let one = text.replacen(
+        "shape_functions = [\"CF1\", \"CF2\", \"CF3\"]\n",
+        "shape_functions = [\"CF1\", \"CF2\", \"CF3\"]\ndamping_ratio = 0.02\n",
+        1,
+    );
+    let m = Model::from_str(&one, "one.toml").unwrap_or_else(|e| panic!("{e}"));
+    let BodyKind::Beam(b) = &m.bodies[1].kind else {
+        unreachable!()
+    };
+    assert_eq!(b.damping_ratio, vec![0.02; 3]);
+    let each = one.replacen(
+        "damping_ratio = 0.02",
+        "damping_ratio = [0.01, 0.0, 0.03]",
+        1,
+    );
+    let m = Model::from_str(&each, "each.toml").unwrap_or_else(|e| panic!("{e}"));
+    let BodyKind::Beam(b) = &m.bodies[1].kind else {
+        unreachable!()
+    };
+    assert_eq!(b.damping_ratio, vec![0.01, 0.0, 0.03]);
+    // All zero is the undamped beam.
+    let zero = one.replacen("damping_ratio = 0.02", "damping_ratio = 0.0", 1);
+    let m = Model::from_str(&zero, "zero.toml").unwrap_or_else(|e| panic!("{e}"));
+    let BodyKind::Beam(b) = &m.bodies[1].kind else {
+        unreachable!()
+    };
+    assert!(b.damping_ratio.is_empty());
+}
+
+#[test]
+fn a_section_table_with_a_uniform_key() {
+    check(
+        "section_table_and_density.toml",
+        10,
+        11,
+        "`density` describes a uniform section, but this beam gives its section in `section_table`",
+        ErrorKind::Value,
+    );
+}
+
+#[test]
+fn a_section_table_short_of_the_beams_end() {
+    let e = check(
+        "section_table_short.toml",
+        11,
+        24,
+        "`section_table.xi` runs from 0 to 0.8, but the beam's `xi` range is [0, 1]",
+        ErrorKind::Value,
+    );
+    assert!(e.fix().unwrap().contains("end it at xi = 1"), "{e}");
+}

@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::WithWork;
+
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -280,39 +282,27 @@ fn with_the_maneuver_torque_angular_momentum_follows_the_impulse() {
 #[test]
 fn with_torque_and_control_energy_changes_at_the_power_of_the_inputs() {
     for (torque, control) in [(true, false), (false, true), (true, true)] {
-        energy_balance(torque, control);
+        energy_balance(torque, control, false);
     }
 }
 
-/// The nonlinear system with one more state: the work of the inputs, `w_dot = P(t, x)`.
-struct WithWork(Nonlinear);
-
-impl Dynamics for WithWork {
-    fn dim(&self) -> usize {
-        self.0.dim() + 1
-    }
-    fn begin_segment(&mut self, a: f64, b: f64) {
-        self.0.begin_segment(a, b);
-    }
-    fn breakpoints(&self) -> Vec<f64> {
-        self.0.breakpoints()
-    }
-    fn rhs(
-        &mut self,
-        t: f64,
-        x: &[f64],
-        dx: &mut [f64],
-    ) -> Result<(), flexmb_runtime::dynamics::DynamicsError> {
-        let n = self.0.dim();
-        self.0.rhs(t, &x[..n], &mut dx[..n])?;
-        dx[n] = self.0.input_power(t, &x[..n]);
-        Ok(())
-    }
+#[test]
+fn with_structural_damping_energy_falls_at_the_damping_power() {
+    // Free (no input), then with the maneuver torque and the feedback.
+    energy_balance(false, false, true);
+    energy_balance(true, true, true);
 }
 
-fn energy_balance(torque: bool, control: bool) {
+fn energy_balance(torque: bool, control: bool, damped: bool) {
     let mut m = model("three_beam");
     m.control.enabled = control;
+    if damped {
+        for b in &mut m.bodies {
+            if let BodyKind::Beam(beam) = &mut b.kind {
+                beam.damping_ratio = (0..beam.n_q()).map(|k| 0.01 * (k + 1) as f64).collect();
+            }
+        }
+    }
     if !torque {
         m.torquers.clear();
         let b2 = m.body_index("beam2").unwrap();
@@ -349,12 +339,17 @@ fn energy_balance(torque: bool, control: bool) {
         work_max = work_max.max(y[n].abs());
         worst = worst.max((ei - e0 - y[n]).abs());
     }
-    println!("torque {torque}, control {control}: max |E - E0 - int P dt| = {worst:.3e} J (peak E {peak:.3} J, |work| up to {work_max:.3} J)");
+    println!("torque {torque}, control {control}, damped {damped}: max |E - E0 - int (P - D) dt| = {worst:.3e} J (peak E {peak:.3} J, |work| up to {work_max:.3} J)");
     assert!(work_max > 1e-3, "the inputs should do work");
     assert!(worst < 1e-7 * peak.max(e0), "{worst}");
 }
 
 fn cantilever(control: bool) -> (Model, Nonlinear, DVector<f64>) {
+    cantilever_with(control, "")
+}
+
+/// The clamped cantilever, with `extra` lines in its `[[body]]` table.
+fn cantilever_with(control: bool, extra: &str) -> (Model, Nonlinear, DVector<f64>) {
     let text = format!(
         r#"
 [simulation]
@@ -371,6 +366,7 @@ youngs_modulus = 70e9
 xi = [0.0, 1.0]
 shape_functions = ["CF1", "CF2", "CF3"]
 initial = {{ q = [0.05, 0.01, 0.002] }}
+{extra}
 [[actuator]]
 name = "tip"
 body = "arm"
@@ -411,6 +407,41 @@ fn a_clamped_beam_vibrates_at_its_natural_frequencies() {
         lambdas[0].powi(2) * base
     );
     assert!(worst < 1e-8, "{worst}");
+}
+
+#[test]
+fn a_damped_clamped_beam_decays_at_its_modal_ratios() {
+    // The clamped-free functions are the cantilever's modes, so each coordinate is a damped
+    // oscillator: q_k = q_k0 e^(-zeta w t) (cos w_d t + zeta / sqrt(1 - zeta^2) sin w_d t),
+    // w_d = w sqrt(1 - zeta^2), with w from the closed-form roots of cos l cosh l = -1.
+    let zetas: [f64; 3] = [0.01, 0.03, 0.2];
+    let (m, mut nl, x0) = cantilever_with(false, "damping_ratio = [0.01, 0.03, 0.2]");
+    let BodyKind::Beam(b) = &m.bodies[0].kind else {
+        unreachable!()
+    };
+    let base = (b.youngs_modulus * b.iz / (b.density * b.area * b.length.powi(4))).sqrt();
+    let lambdas = [1.87510406871196, 4.69409113297418, 7.85475743823761];
+    let (grid, xs, _) = run(&mut nl, &x0, 10.0, 0.01, 1e-11);
+    let q0 = nl.layout.q(0);
+    let mut worst: f64 = 0.0;
+    for (t, x) in grid.iter().zip(&xs) {
+        for (k, (l, z)) in lambdas.iter().zip(zetas).enumerate() {
+            let w = l * l * base;
+            let wd = w * (1.0 - z * z).sqrt();
+            let exact = x0[q0 + k]
+                * (-z * w * t).exp()
+                * ((wd * t).cos() + z / (1.0 - z * z).sqrt() * (wd * t).sin());
+            worst = worst.max((x[q0 + k] - exact).abs());
+        }
+    }
+    let last = &xs[xs.len() - 1];
+    println!(
+        "damped cantilever: max |q_k - closed form| = {worst:.3e} m; q_1 {:.4e} -> {:.4e} m",
+        x0[q0], last[q0]
+    );
+    assert!(worst < 1e-8, "{worst}");
+    // The first mode has lost what e^(-zeta w t) says (and not nothing).
+    assert!(last[q0].abs() < 0.5 * x0[q0].abs());
 }
 
 #[test]

@@ -15,7 +15,7 @@
 //!         [0,     0,    0,       0,            0,         I              ],
 //!         [0,     0,    -Aleph,  -m w0~,       -Gamma,    -2 w0~ Phibar  ],
 //!         [0,     0,    -Xi,     -S0~ w0~,     -Delta,    -2 Phihat(w0)  ],
-//!         [0,     0,    -K_hat,  -Phibar^T w0~, -Upsilon, -2 Htilde(w0)  ]]
+//!         [0,     0,    -K_hat,  -Phibar^T w0~, -Upsilon, -2 Htilde(w0) - C_s]]
 //! B_s1 = [0; 0; 0; [I .. 0 ..]; [r_i~ .. I ..]; [Phi(r_i)^T .. Psi(r_j)^T ..]]             (41c)
 //! d_s1 = [0; 0; 0; delta]                                                               (41d)
 //! ```
@@ -322,9 +322,10 @@ impl<'a, T: Scalar> FirstOrderSubstructure<'a, T> {
         -T::const_tr_mul(&self.ig.phi_bar, &dm3(&skew(&self.zero.w0)))
     }
 
-    /// `-2 Htilde(w0)` (n_q x n_q), the `p` column of (35c).
+    /// `-2 Htilde(w0) - C_s` (n_q x n_q), the `p` column of (35c), with the modal damping
+    /// [`Integrals::c_q`].
     pub fn c_pp(&self) -> DMatrix<T> {
-        self.ig.h_tilde(&self.zero.w0) * T::c(-2.0)
+        self.ig.h_tilde(&self.zero.w0) * T::c(-2.0) - T::lift(&self.ig.c_q)
     }
 
     // ---- the state matrices (41) -------------------------------------------------------------
@@ -464,6 +465,7 @@ pub fn linearize<T: Scalar>(
         m0: fo.m_s0(),
         c_nu: rows.columns(6 + n, 6 + n).into_owned(),
         c_q: rows.columns(6, n).into_owned(),
+        c_beta: DMatrix::zeros(6 + n, 3),
         r0: fo.delta(),
     }
 }

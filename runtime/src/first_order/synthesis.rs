@@ -124,12 +124,15 @@ pub struct ZeroData<T: Scalar = f64> {
     pub x_dot: Vec<T>,
 }
 
-/// The per-body first-order blocks: `M0 nu1_dot = C_nu nu1 + C_q q + r0` (dynamic rows of 41).
+/// The per-body first-order blocks: `M0 nu1_dot = C_nu nu1 + C_q q + C_beta beta1 + r0`
+/// (dynamic rows of 41; `C_beta`, the loads' change with the body's attitude, is gravity's and
+/// zero without it).
 #[derive(Debug, Clone)]
 pub struct BodyBlocks<T: Scalar = f64> {
     pub m0: DMatrix<T>,
     pub c_nu: DMatrix<T>,
     pub c_q: DMatrix<T>,
+    pub c_beta: DMatrix<T>,
     pub r0: DVector<T>,
 }
 
@@ -287,6 +290,7 @@ impl FirstOrder {
                     let mut blk = b.c_q.rows_mut(6, n);
                     blk -= kg;
                 }
+                self.gravity_blocks(s, z, &mut b);
                 // Zero-order loads: the torquers (their q-independent moment and Psi^T m).
                 for (tq, profile) in &self.nl.torquers {
                     if tq.body != s {
@@ -305,6 +309,50 @@ impl FirstOrder {
             })
             .collect();
         out
+    }
+
+    /// Gravity's part of body `s`'s first-order blocks, about the zero-order attitude `C_s0`:
+    /// with `g_s0 = C_s0 g` and the perturbed attitude `C_s = (I - beta~) C_s0`, the loads
+    /// `F = m g_s`, `M = S(q) x g_s`, `Q = Phibar^T g_s` of [`Nonlinear`] have the zero-order
+    /// part `[m g_s0; S0 x g_s0; Phibar^T g_s0]` (into `r0`) and the first-order part
+    ///
+    /// ```text
+    /// delta g_s = g_s0~ beta1:   C_beta = [m g_s0~; S0~ g_s0~; Phibar^T g_s0~]
+    /// delta S   = Phibar q:      C_q (M rows) += -g_s0~ Phibar
+    /// ```
+    fn gravity_blocks<T: Scalar>(&self, s: usize, z: &ZeroData<T>, b: &mut BodyBlocks<T>) {
+        let g = self.nl.gravity;
+        if g == Vector3::zeros() {
+            return;
+        }
+        let ig = &self.nl.subs[s].ig;
+        let n = ig.n_q;
+        let gs = z.c[s] * lift3::<T>(&g);
+        let gx = skew(&gs);
+        let m = T::c(ig.mass);
+        let s0 = lift3::<T>(&ig.s0);
+        let phibar = T::lift(&ig.phi_bar);
+        {
+            let mut r = b.r0.fixed_rows_mut::<3>(0);
+            r += gs * m;
+        }
+        {
+            let mut r = b.r0.fixed_rows_mut::<3>(3);
+            r += s0.cross(&gs);
+        }
+        b.c_beta.view_mut((0, 0), (3, 3)).copy_from(&m3(&(gx * m)));
+        b.c_beta
+            .view_mut((3, 0), (3, 3))
+            .copy_from(&m3(&(skew(&s0) * gx)));
+        if n > 0 {
+            let mut r = b.r0.rows_mut(6, n);
+            r += phibar.tr_mul(&DVector::from_column_slice(gs.as_slice()));
+            b.c_beta
+                .view_mut((6, 0), (n, 3))
+                .copy_from(&(phibar.transpose() * m3(&gx)));
+            let mut cq = b.c_q.view_mut((3, 0), (3, n));
+            cq -= m3(&gx) * &phibar;
+        }
     }
 
     /// Per actuator: its body and the generalized load of a unit force at its point (eq. 28),
@@ -551,6 +599,9 @@ impl FirstOrder {
             let proj = t22.v.transpose();
             mm += &proj * &b.m0 * &t22.v;
             a21 += &proj * (&b.c_nu * &t21.v + &b.c_q * tq - &b.m0 * &t21.d - &m0t21 * &kx);
+            if self.nl.gravity != Vector3::zeros() {
+                a21 += &proj * &b.c_beta * &pos[s].1.v;
+            }
             a22 += &proj * (&b.c_nu * &t22.v - &m0t21 * &ke - &b.m0 * &t22.d);
             d += &proj * &b.r0;
         }
@@ -864,7 +915,10 @@ impl FirstOrder {
     ) -> Result<(OpenLoop<T>, ZeroData<T>), DynamicsError> {
         let f = self.free_parts(t, x0)?;
         let pi = self.tied_map(&f.z);
-        let (sys, b) = project_with_input(&f.kx, &f.ke, &f.mm, &f.a21, &f.a22, &f.d, &f.b, &pi, t)?;
+        let held = self.tied_held();
+        let (sys, b) = project_with_input(
+            &f.kx, &f.ke, &f.mm, &f.a21, &f.a22, &f.d, &f.b, &pi, &held, t,
+        )?;
         Ok((
             OpenLoop {
                 a: sys.a,
@@ -916,6 +970,13 @@ impl FirstOrder {
             &mut u,
         );
         u
+    }
+
+    /// The velocities of the paper's form that the scene holds: the root's held velocities
+    /// (a fixed or prescribed root, a planar scene's out-of-plane ones), which are the first six
+    /// of both forms' velocity blocks.
+    pub fn tied_held(&self) -> Vec<usize> {
+        self.nl.locked.iter().copied().filter(|&i| i < 6).collect()
     }
 
     /// The constraint (59) of the paper's form as `x_free = Pi x_tied`, and `Pi_dot`.
@@ -1062,7 +1123,9 @@ impl Snapshots for FirstOrder {
 }
 
 /// Projects a free-joint system in mass form onto a constraint `x_f = Pi x_t` (`pi = (Pi,
-/// Pi_dot)`): kinematic rows with `Pi11^T`, dynamic rows with `Pi22^T` (eqs. 77-79).
+/// Pi_dot)`): kinematic rows with `Pi11^T`, dynamic rows with `Pi22^T` (eqs. 77-79). The tied
+/// velocities `held` keep a zero rate: their rows of the projected equations are replaced by
+/// `eta_i_dot = 0` (a child's rotation tied to a held root velocity would otherwise drive it).
 #[allow(clippy::too_many_arguments)]
 pub fn project_on_constraint<T: Scalar>(
     kx: &DMatrix<T>,
@@ -1072,10 +1135,11 @@ pub fn project_on_constraint<T: Scalar>(
     a22: &DMatrix<T>,
     d: &DVector<T>,
     pi: &(DMatrix<T>, DMatrix<T>),
+    held: &[usize],
     t: f64,
 ) -> Result<System1<T>, DynamicsError> {
     let none = DMatrix::zeros(kx.nrows(), 0);
-    Ok(project_with_input(kx, ke, mm, a21, a22, d, &none, pi, t)?.0)
+    Ok(project_with_input(kx, ke, mm, a21, a22, d, &none, pi, held, t)?.0)
 }
 
 /// [`project_on_constraint`] with an input matrix `b` (mass form, dynamic rows): also returns
@@ -1090,6 +1154,7 @@ pub fn project_with_input<T: Scalar>(
     d: &DVector<T>,
     b: &DMatrix<T>,
     pi: &(DMatrix<T>, DMatrix<T>),
+    held: &[usize],
     t: f64,
 ) -> Result<(System1<T>, DMatrix<T>), DynamicsError> {
     let (pi, pi_d) = pi;
@@ -1110,20 +1175,32 @@ pub fn project_with_input<T: Scalar>(
     // Dynamic rows: P22^T [mm (P21 xi_t_dot + P21_dot xi_t + P22 eta_t_dot + P22_dot eta_t)
     //                     - a21 P11 xi_t - a22 (P21 xi_t + P22 eta_t) - d] = 0.
     let pt = p22.transpose();
-    let ct = (&pt * mm * &p22).cholesky().ok_or_else(|| DynamicsError {
+    let mut mt = &pt * mm * &p22;
+    let mut ax = &pt * (a21 * &p11 + a22 * &p21 - mm * (&p21d + &p21 * &kx_t));
+    let mut ae = &pt * (a22 * &p22 - mm * (&p22d + &p21 * &ke_t));
+    let mut dt = &pt * d;
+    let mut bp = &pt * b;
+    for &i in held {
+        mt.row_mut(i).fill(T::zero());
+        mt.column_mut(i).fill(T::zero());
+        mt[(i, i)] = T::one();
+        ax.row_mut(i).fill(T::zero());
+        ae.row_mut(i).fill(T::zero());
+        dt[i] = T::zero();
+        bp.row_mut(i).fill(T::zero());
+    }
+    let ct = mt.cholesky().ok_or_else(|| DynamicsError {
         t,
         message: "the first-order mass matrix of the paper's form is not positive definite".into(),
     })?;
-    let ax = &pt * (a21 * &p11 + a22 * &p21 - mm * (&p21d + &p21 * &kx_t));
-    let ae = &pt * (a22 * &p22 - mm * (&p22d + &p21 * &ke_t));
     let mut a = DMatrix::zeros(2 * npt, 2 * npt);
     a.view_mut((0, 0), (npt, npt)).copy_from(&kx_t);
     a.view_mut((0, npt), (npt, npt)).copy_from(&ke_t);
     a.view_mut((npt, 0), (npt, npt)).copy_from(&ct.solve(&ax));
     a.view_mut((npt, npt), (npt, npt)).copy_from(&ct.solve(&ae));
     let mut dd = DVector::zeros(2 * npt);
-    dd.rows_mut(npt, npt).copy_from(&ct.solve(&(&pt * d)));
+    dd.rows_mut(npt, npt).copy_from(&ct.solve(&dt));
     let mut bt = DMatrix::zeros(2 * npt, b.ncols());
-    bt.rows_mut(npt, npt).copy_from(&ct.solve(&(&pt * b)));
+    bt.rows_mut(npt, npt).copy_from(&ct.solve(&bp));
     Ok((System1 { a, d: dd }, bt))
 }

@@ -39,7 +39,7 @@ fn structure_of(eqs: &Equations0, model: &Model) -> String {
 
 /// The name of each number of [`Equations0::map_numbers`] for `model`, in its order:
 /// `<body>.mass`, `<body>.S0.x`, `<body>.J0.xy` (row x, column y), `<body>.hinge.x`,
-/// `<torquer>.axis.x`.
+/// `<torquer>.axis.x`, `simulation.gravity.x`.
 pub fn zero_order_names(model: &Model) -> Vec<String> {
     const XYZ: [&str; 3] = ["x", "y", "z"];
     let mut names = Vec::new();
@@ -57,6 +57,7 @@ pub fn zero_order_names(model: &Model) -> Vec<String> {
     for t in &model.torquers {
         names.extend(XYZ.map(|a| format!("{}.axis.{a}", t.name)));
     }
+    names.extend(XYZ.map(|a| format!("simulation.gravity.{a}")));
     names
 }
 
@@ -209,6 +210,7 @@ pub fn nonlinear_names(model: &Model) -> Vec<String> {
         names.extend(XYZ.map(|a| format!("{name}.direction.{a}")));
         matrix(&mut names, &format!("{name}.shape"), &load.shape);
     }
+    names.extend(XYZ.map(|a| format!("simulation.gravity.{a}")));
     names
 }
 

@@ -45,6 +45,8 @@ pub struct RawSimulation {
     pub first_order: Option<S<RawFirstOrder>>,
     /// Centrifugal (geometric) stiffening of the beams.
     pub geometric_stiffening: Option<S<bool>>,
+    /// A uniform gravity field, inertial axes (m/s^2).
+    pub gravity: Option<S<Vec<f64>>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -92,6 +94,8 @@ pub struct RawBody {
     pub bending: Option<S<Vec<S<RawBend>>>>,
     pub shape_functions: Option<S<Vec<S<String>>>>,
     pub halves: Option<S<RawHalves>>,
+    pub damping_ratio: Option<S<RawRatio>>,
+    pub section_table: Option<S<RawSectionTable>>,
     // Rigid bodies.
     pub mass: Option<S<f64>>,
     pub center_of_mass: Option<S<Vec<f64>>>,
@@ -112,6 +116,29 @@ pub enum RawBend {
     Y,
     #[serde(rename = "z")]
     Z,
+}
+
+/// `section_table = { xi = [..], rho_A = [..], EI = [..] }` (or `EIy` and `EIz` for `EI`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSectionTable {
+    pub xi: Option<S<Vec<f64>>>,
+    #[serde(rename = "rho_A")]
+    pub rho_a: Option<S<Vec<f64>>>,
+    #[serde(rename = "EI")]
+    pub ei: Option<S<Vec<f64>>>,
+    #[serde(rename = "EIy")]
+    pub ei_y: Option<S<Vec<f64>>>,
+    #[serde(rename = "EIz")]
+    pub ei_z: Option<S<Vec<f64>>>,
+}
+
+/// `damping_ratio`: one ratio for every mode, or one per mode.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum RawRatio {
+    One(f64),
+    Each(Vec<f64>),
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

@@ -106,13 +106,17 @@ impl Model {
     /// Whether the scene's motion stays in the inertial X-Y plane for all time: every body starts
     /// in the plane (theta.1 = theta.2 = 0, omega.x = omega.y = 0, no Z velocity), beams bend in
     /// y only, hinges, actuator points, centres of mass lie in the plane, actuator forces act in
-    /// it, torquer axes are along z and rigid bodies have no xz/yz products of inertia. Then the
-    /// out-of-plane coordinates stay exactly zero, and a solver may hold them there.
+    /// it, torquer axes are along z, gravity lies in the plane and rigid bodies have no xz/yz
+    /// products of inertia. Then the out-of-plane coordinates stay exactly zero, and a solver
+    /// may hold them there.
     pub fn is_planar(&self) -> bool {
         const EPS: f64 = 1e-14;
         let in_plane = |v: &Vector3<f64>| v.z.abs() <= EPS * (1.0 + v.norm());
         let root = &self.bodies[0].initial;
         if root.position.z.abs() > EPS || root.velocity.z.abs() > EPS {
+            return false;
+        }
+        if !in_plane(&self.simulation.gravity) {
             return false;
         }
         for b in &self.bodies {
@@ -199,6 +203,72 @@ pub struct Beam {
     pub bending: Vec<BendDir>,
     /// Shape functions (eq. 88), the same set for every bending direction.
     pub shapes: ShapeSet,
+    /// Modal damping ratios `zeta_k` of the beam's clamped modes (the Ritz vectors of
+    /// `K_s v = omega^2 M_s v`, ascending in frequency), one per elastic coordinate; empty when
+    /// the beam is undamped; the integrals form the damping matrix `c_q` from them.
+    pub damping_ratio: Vec<f64>,
+    /// A section that varies along the length (`section_table`); `None` for a uniform beam.
+    /// With a table, the uniform fields hold its mean section: `density` the mean `rho A`
+    /// (kg/m) over `area = 1`, `youngs_modulus = 1` and `iy`, `iz` the mean `E I_y`, `E I_z`
+    /// (N m^2), so that [`Beam::mass`] is the beam's mass.
+    pub table: Option<SectionTable>,
+}
+
+/// The section of a non-uniform beam against `xi`, linearly interpolated between the rows:
+/// `rho A` (kg/m) and the bending stiffnesses `E I_y` (bending in z) and `E I_z` (bending in
+/// y) (N m^2). The rows span the beam's `xi` range, strictly increasing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SectionTable {
+    pub xi: Vec<f64>,
+    pub rho_a: Vec<f64>,
+    pub ei_y: Vec<f64>,
+    pub ei_z: Vec<f64>,
+}
+
+impl SectionTable {
+    /// `(rho A, E I_y, E I_z)` at `xi` (linear between the rows, the end rows beyond them).
+    pub fn at(&self, xi: f64) -> (f64, f64, f64) {
+        let n = self.xi.len();
+        let k = self.xi[1..n - 1].partition_point(|&x| x <= xi);
+        let (a, b) = (self.xi[k], self.xi[k + 1]);
+        let s = ((xi - a) / (b - a)).clamp(0.0, 1.0);
+        let lerp = |v: &[f64]| v[k] + s * (v[k + 1] - v[k]);
+        (lerp(&self.rho_a), lerp(&self.ei_y), lerp(&self.ei_z))
+    }
+
+    /// The mean of a column over the table's range (exact for the linear interpolation).
+    pub fn mean(&self, column: &[f64]) -> f64 {
+        let area: f64 = (0..self.xi.len() - 1)
+            .map(|k| 0.5 * (column[k] + column[k + 1]) * (self.xi[k + 1] - self.xi[k]))
+            .sum();
+        area / (self.xi[self.xi.len() - 1] - self.xi[0])
+    }
+
+    /// `H(xi) = int_0^xi rho A(s) s ds` (kg, per unit length squared of `s = x / l`), exact for
+    /// the linear `rho A`: the moment of the mass between the origin and `xi`.
+    pub fn mass_moment(&self, xi: f64) -> f64 {
+        // On a row interval rho A = c0 + c1 s: int (c0 s + c1 s^2) ds = c0 s^2/2 + c1 s^3/3.
+        let piece = |k: usize, from: f64, to: f64| {
+            let (a, b) = (self.xi[k], self.xi[k + 1]);
+            let c1 = (self.rho_a[k + 1] - self.rho_a[k]) / (b - a);
+            let c0 = self.rho_a[k] - c1 * a;
+            let f = |s: f64| c0 * s * s / 2.0 + c1 * s * s * s / 3.0;
+            f(to) - f(from)
+        };
+        let (lo, hi, sign) = if xi >= 0.0 {
+            (0.0, xi, 1.0)
+        } else {
+            (xi, 0.0, -1.0)
+        };
+        let mut h = 0.0;
+        for k in 0..self.xi.len() - 1 {
+            let (a, b) = (self.xi[k].max(lo), self.xi[k + 1].min(hi));
+            if a < b {
+                h += piece(k, a, b);
+            }
+        }
+        sign * h
+    }
 }
 
 impl Beam {
@@ -206,7 +276,7 @@ impl Beam {
     pub fn n_q(&self) -> usize {
         self.bending.len() * self.shapes.functions.len()
     }
-    /// Mass `m_s = rho A l` (kg), eq. (83).
+    /// Mass `m_s = rho A l` (kg), eq. (83); the mean `rho A` of a `section_table`.
     pub fn mass(&self) -> f64 {
         self.density * self.area * self.length
     }
@@ -768,6 +838,9 @@ pub struct Simulation {
     /// Adds the centrifugal (geometric) stiffening of every beam, `K_g(omega)` (see
     /// `Integrals::k_g` and docs/derivation.md), to the nonlinear and first-order solutions.
     pub geometric_stiffening: bool,
+    /// A uniform gravity field `g` (m/s^2, inertial axes; zero by default) on every mass
+    /// element, its elastic displacement included: the force `dm C_s g` in body axes.
+    pub gravity: Vector3<f64>,
 }
 
 /// Which first-order kinematical synthesis a perturbed run uses.

@@ -156,6 +156,10 @@ pub struct Nonlinear<N: Scalar = f64> {
     /// `[simulation] geometric_stiffening`: the beams' centrifugal stiffness `K_g(omega)`
     /// ([`Integrals::k_geometric`]) is added to their elastic equations.
     pub stiffening: bool,
+    /// `[simulation] gravity` (m/s^2, inertial axes): on every body the loads of `dm C_s g`
+    /// over its deformed mass, `F = m g_s`, `M = S(q) x g_s`, `Q = Phibar^T g_s` with `g_s =
+    /// C_s g` ([`Self::gravity_loads`]).
+    pub gravity: Vector3<N>,
     /// Stop a run whose frozen-rate effective stiffness goes indefinite (default on; see
     /// [`Self::check_spin_stiffness`]). Off only to watch the unbounded response.
     pub stiffness_check: bool,
@@ -283,6 +287,7 @@ impl Nonlinear {
             feedback: Feedback::from_model(model),
             prescribed,
             stiffening: model.simulation.geometric_stiffening,
+            gravity: model.simulation.gravity,
             stiffness_check: true,
             first_frequency,
             law: crate::law::with_inputs(
@@ -448,6 +453,38 @@ impl Nonlinear {
             acc.1 += u;
         }
         acc
+    }
+
+    /// The potential energy of gravity at `x` (J): `-g . sum_s (m_s R_s + C_s^T S_s(q))`, the
+    /// mass-weighted height of every body's deformed mass. With [`Self::energy`] it makes the
+    /// total energy that the loads' power changes.
+    pub fn gravity_energy(&self, x: &[f64]) -> f64 {
+        if self.gravity == Vector3::zeros() {
+            return 0.0;
+        }
+        let k = self.kinematics(x);
+        (0..self.layout.n_bodies)
+            .map(|s| {
+                let (q, _) = self.slices(x, s);
+                let inr = self.subs[s].inertia(q);
+                let moment = k.r[s] * self.subs[s].ig.mass + k.c[s].transpose() * inr.s;
+                -self.gravity.dot(&moment)
+            })
+            .sum()
+    }
+
+    /// Power dissipated by the bodies' structural damping at `x` (W): `sum_s p_s^T C_s p_s`
+    /// ([`crate::integrals::Integrals::c_q`]), the rate at which it takes energy out of
+    /// [`Self::energy`].
+    pub fn damping_power(&self, x: &[f64]) -> f64 {
+        (0..self.layout.n_bodies)
+            .filter(|&s| self.layout.n_q[s] > 0)
+            .map(|s| {
+                let (_, p) = self.slices(x, s);
+                let p = DVector::from_column_slice(p);
+                p.dot(&(&self.subs[s].ig.c_q * &p))
+            })
+            .sum()
     }
 
     /// Power of the torquers and actuators at `(t, x)` (W): `sum m . (w + Psi p)` and
@@ -653,6 +690,29 @@ impl<N: Scalar> Nonlinear<N> {
         out
     }
 
+    /// Adds gravity's generalized loads on body `s` to `f` (its `[F; M; Q]` rows): with `g_s =
+    /// C_s g` in body axes, `F = m g_s`, `M = S(q) x g_s` (`s_q`, the first moment of the
+    /// deformed body) and `Q = Phibar^T g_s`, the virtual work of `dm g_s` over every mass
+    /// element at `r + Phi q`.
+    fn gravity_loads<T: Lift<N>>(
+        &self,
+        s: usize,
+        c: &Matrix3<T>,
+        s_q: &Vector3<T>,
+        f: &mut DVector<T>,
+    ) {
+        let ig = &self.subs[s].ig;
+        let g = c * lift3n::<N, T>(&self.gravity);
+        let mut lin = f.fixed_rows_mut::<3>(0);
+        lin += g * T::num(ig.mass);
+        let mut ang = f.fixed_rows_mut::<3>(3);
+        ang += s_q.cross(&g);
+        if ig.n_q > 0 {
+            let mut el = f.rows_mut(6, ig.n_q);
+            el += T::tr_mat_vec_n(&ig.phi_bar, g.as_slice());
+        }
+    }
+
     /// Eqs. (18)-(19) before any velocity is held: the kinematic rows (19) into `dx[..n_pos]`
     /// and `(sum T^T Mass T, sum T^T (rhs + loads - Mass a))` on every velocity, at the state
     /// `x` with the torquers' torques `torques` (N m, one each) and the actuators' force
@@ -711,6 +771,7 @@ impl<N: Scalar> Nonlinear<N> {
                 let mut a = f.rows_mut(6, nq);
                 a -= kg;
             }
+            self.gravity_loads(s, &k.c[s], &inr.s, &mut f);
             let (fl, ml, ql) = &loads[s];
             {
                 let mut a = f.fixed_rows_mut::<3>(0);
@@ -744,7 +805,8 @@ impl<N: Scalar> Nonlinear<N> {
     /// The same system with every number mapped by `f`, in one fixed order (which the generated
     /// code's `numbers::nonlinear_names` names): each body's integrals
     /// ([`Integrals::map_numbers`]), then each body's hinge point, `Phi_p` and `Psi_p` at it,
-    /// then each torquer's point, axis and `Psi`, then each actuator's point, direction and `Phi`.
+    /// then each torquer's point, axis and `Psi`, then each actuator's point, direction and `Phi`,
+    /// then gravity.
     pub fn map_numbers<M: Scalar>(&self, mut f: impl FnMut(N) -> M) -> Nonlinear<M> {
         let f = &mut f;
         let subs = (self.subs.iter())
@@ -762,6 +824,7 @@ impl<N: Scalar> Nonlinear<N> {
             .map(|(l, p)| (l.map_numbers(f), p.clone()))
             .collect();
         let actuators = self.actuators.iter().map(|l| l.map_numbers(f)).collect();
+        let gravity = self.gravity.map(&mut *f);
         Nonlinear {
             names: self.names.clone(),
             layout: self.layout.clone(),
@@ -779,6 +842,7 @@ impl<N: Scalar> Nonlinear<N> {
             feedback: self.feedback.clone(),
             prescribed: self.prescribed.clone(),
             stiffening: self.stiffening,
+            gravity,
             stiffness_check: self.stiffness_check,
             first_frequency: self.first_frequency.clone(),
             law: self.law.clone(),

@@ -79,6 +79,9 @@ pub struct Equations0<N: Scalar = f64> {
     pub held: Vec<usize>,
     /// The held velocity a prescribed rotation drives: its acceleration is the last `tau`.
     pub prescribed: Option<usize>,
+    /// The uniform gravity field `g` (m/s^2, inertial axes): the force `m_s C_s g` and the
+    /// moment `S_s0 x C_s g` about the origin on every body.
+    pub gravity: Vector3<N>,
 }
 
 impl<N: Scalar> Equations0<N> {
@@ -90,7 +93,7 @@ impl<N: Scalar> Equations0<N> {
 
     /// The same equations with every number of the model mapped by `f`, in one fixed order:
     /// each body's mass, `S_s0` and `J_s0` (column-major), then each body's hinge point, then
-    /// each torquer's axis. The generated code takes the numbers in this order
+    /// each torquer's axis, then gravity. The generated code takes the numbers in this order
     /// (`flexmb_runtime::generated::Scene` fills them from the model).
     pub fn map_numbers<M: Scalar>(&self, mut f: impl FnMut(N) -> M) -> Equations0<M> {
         let subs = self.subs.iter().map(|s| s.map_numbers(&mut f)).collect();
@@ -98,12 +101,14 @@ impl<N: Scalar> Equations0<N> {
         let torquers = (self.torquers.iter())
             .map(|(b, a)| (*b, a.map(&mut f)))
             .collect();
+        let gravity = self.gravity.map(&mut f);
         Equations0 {
             tree,
             subs,
             torquers,
             held: self.held.clone(),
             prescribed: self.prescribed,
+            gravity,
         }
     }
 
@@ -136,14 +141,19 @@ impl<N: Scalar> Equations0<N> {
             moments[*body] += lift3n::<N, T>(axis) * t;
         }
         let off = lay.v1();
+        let gravity = lift3n::<N, T>(&self.gravity);
         for s in 0..n {
             let sub = &self.subs[s];
             let (v, w) = (kin.v[s], kin.omega[s]);
             // Kinematic rows (31): theta_dot_s = D_s^-1 omega_s.
             let th = theta_dot(&kin.theta[s], &w).map_err(|g| (s, g))?;
             kin_rows[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
+            // Gravity in body axes, g_s = C_s g: the force m_s g_s at the centre of mass.
+            let g_s = kin.c[s] * gravity;
+            let force = g_s * T::num(sub.mass);
+            let moment = moments[s] + lift3n::<N, T>(&sub.s0).cross(&g_s);
             // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
-            let mut a = sub.dynamic_rhs(&v, &w, &Vector3::zeros(), &moments[s]);
+            let mut a = sub.dynamic_rhs(&v, &w, &force, &moment);
             let tdx = kin.t_dot_x_v[s];
             let mm = sub.mass_matrix.map(T::num);
             a -= mm.fixed_view::<6, 3>(0, 0) * tdx;
@@ -243,6 +253,7 @@ impl Equations0 {
             torquers,
             held,
             prescribed: model.prescribed.as_ref().map(|_| w0 + 2),
+            gravity: model.simulation.gravity,
         }
     }
 }

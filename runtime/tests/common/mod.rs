@@ -1,5 +1,6 @@
 //! Test problems shared by the test files (STYLE.md: shared test models): an oscillator with a
-//! bang-bang force and a known solution, and a beam whose integrals are all non-trivial.
+//! bang-bang force and a known solution, a beam whose integrals are all non-trivial, and the
+//! nonlinear system with its inputs' work and damping loss as one more state.
 
 // Each test file uses only some of these.
 #![allow(dead_code)]
@@ -112,4 +113,31 @@ pub fn chain_model(n: usize) -> String {
         s.push_str(&format!("initial = {{ omega = [0.0, 0.0, {w}]{q} }}\n"));
     }
     s
+}
+
+/// The nonlinear system with one more state: the work of the inputs less the energy the
+/// structural damping takes, `w_dot = P(t, x) - p^T C p`.
+pub struct WithWork(pub flexmb_runtime::nonlinear::Nonlinear);
+
+impl Dynamics for WithWork {
+    fn dim(&self) -> usize {
+        self.0.dim() + 1
+    }
+    fn begin_segment(&mut self, a: f64, b: f64) {
+        self.0.begin_segment(a, b);
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.0.breakpoints()
+    }
+    fn rhs(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        dx: &mut [f64],
+    ) -> Result<(), flexmb_runtime::dynamics::DynamicsError> {
+        let n = self.0.dim();
+        self.0.rhs(t, &x[..n], &mut dx[..n])?;
+        dx[n] = self.0.input_power(t, &x[..n]) - self.0.damping_power(&x[..n]);
+        Ok(())
+    }
 }

@@ -33,6 +33,8 @@ impl Cx<'_> {
                 r.shape_functions.as_ref().map(|v| v.span()),
             ),
             ("halves", r.halves.as_ref().map(|v| v.span())),
+            ("damping_ratio", r.damping_ratio.as_ref().map(|v| v.span())),
+            ("section_table", r.section_table.as_ref().map(|v| v.span())),
         ];
         let rigid_keys = [
             ("mass", r.mass.as_ref().map(|v| v.span())),
@@ -67,43 +69,6 @@ impl Cx<'_> {
             "length",
             self.required(who, "length", &r.length, table.clone())?,
         )?;
-        let (diameter, area, iy, iz) = match (&r.diameter, &r.area) {
-            (Some(_), Some(a)) => {
-                return Err(self.at(ErrorKind::Value, a.span(), format!("{who}: give the cross-section either as `diameter` or as `area`, `iy`, `iz`, not both"), "remove `diameter` or remove `area`, `iy` and `iz`"));
-            }
-            (Some(d), None) => {
-                for (key, v) in [("iy", &r.iy), ("iz", &r.iz)] {
-                    if let Some(v) = v {
-                        return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `{key}` goes with `area`; with `diameter` the section is a solid circle, iy = iz = pi d^4/64"), format!("remove `{key}`, or replace `diameter` by `area`, `iy` and `iz`")));
-                    }
-                }
-                let d = self.positive(who, "diameter", d)?;
-                let i = PI * d.powi(4) / 64.0;
-                (Some(d), PI * d * d / 4.0, i, i)
-            }
-            (None, Some(a)) => {
-                let area = self.positive(who, "area", a)?;
-                let iy =
-                    self.positive(who, "iy", self.required(who, "iy", &r.iy, table.clone())?)?;
-                let iz =
-                    self.positive(who, "iz", self.required(who, "iz", &r.iz, table.clone())?)?;
-                (None, area, iy, iz)
-            }
-            (None, None) => {
-                return Err(self.at(ErrorKind::Missing, table, format!("{who}: missing the cross-section: `diameter`, or `area` with `iy` and `iz`"), hint("diameter")));
-            }
-        };
-        let density = self.positive(
-            who,
-            "density",
-            self.required(who, "density", &r.density, table.clone())?,
-        )?;
-        let youngs_modulus = self.positive(
-            who,
-            "youngs_modulus",
-            self.required(who, "youngs_modulus", &r.youngs_modulus, table.clone())?,
-        )?;
-
         let xi = match &r.xi {
             None => [0.0, 1.0],
             Some(v) => {
@@ -116,6 +81,60 @@ impl Cx<'_> {
                     return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `xi` = [{}, {}] does not contain 0: the body-axes origin (the hinge, for a child) must lie on the beam", x[0], x[1]), hint("xi")));
                 }
                 [x[0], x[1]]
+            }
+        };
+
+        let (diameter, area, iy, iz, density, youngs_modulus, section) = match &r.section_table {
+            Some(t) => {
+                let uniform_keys = [
+                    ("diameter", r.diameter.as_ref().map(|v| v.span())),
+                    ("area", r.area.as_ref().map(|v| v.span())),
+                    ("iy", r.iy.as_ref().map(|v| v.span())),
+                    ("iz", r.iz.as_ref().map(|v| v.span())),
+                    ("density", r.density.as_ref().map(|v| v.span())),
+                    (
+                        "youngs_modulus",
+                        r.youngs_modulus.as_ref().map(|v| v.span()),
+                    ),
+                ];
+                if let Some((key, Some(sp))) = uniform_keys.iter().find(|(_, s)| s.is_some()) {
+                    return Err(self.at(ErrorKind::Value, sp.clone(), format!("{who}: `{key}` describes a uniform section, but this beam gives its section in `section_table`"), format!("remove `{key}` (the table's `rho_A` and `EI` hold the section), or remove `section_table`")));
+                }
+                let t = self.section_table(who, t, xi)?;
+                let (rho_a, ei_y, ei_z) = (t.mean(&t.rho_a), t.mean(&t.ei_y), t.mean(&t.ei_z));
+                (None, 1.0, ei_y, ei_z, rho_a, 1.0, Some(t))
+            }
+            None => {
+                let required_positive = |key: &str, v: &Option<S<f64>>| {
+                    self.positive(who, key, self.required(who, key, v, table.clone())?)
+                };
+                let (diameter, area, iy, iz) = match (&r.diameter, &r.area) {
+                    (Some(_), Some(a)) => {
+                        return Err(self.at(ErrorKind::Value, a.span(), format!("{who}: give the cross-section either as `diameter` or as `area`, `iy`, `iz`, not both"), "remove `diameter` or remove `area`, `iy` and `iz`"));
+                    }
+                    (Some(d), None) => {
+                        for (key, v) in [("iy", &r.iy), ("iz", &r.iz)] {
+                            if let Some(v) = v {
+                                return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `{key}` goes with `area`; with `diameter` the section is a solid circle, iy = iz = pi d^4/64"), format!("remove `{key}`, or replace `diameter` by `area`, `iy` and `iz`")));
+                            }
+                        }
+                        let d = self.positive(who, "diameter", d)?;
+                        let i = PI * d.powi(4) / 64.0;
+                        (Some(d), PI * d * d / 4.0, i, i)
+                    }
+                    (None, Some(a)) => {
+                        let area = self.positive(who, "area", a)?;
+                        let iy = required_positive("iy", &r.iy)?;
+                        let iz = required_positive("iz", &r.iz)?;
+                        (None, area, iy, iz)
+                    }
+                    (None, None) => {
+                        return Err(self.at(ErrorKind::Missing, table, format!("{who}: missing the cross-section: `diameter`, or `area` with `iy` and `iz`"), hint("diameter")));
+                    }
+                };
+                let density = required_positive("density", &r.density)?;
+                let youngs_modulus = required_positive("youngs_modulus", &r.youngs_modulus)?;
+                (diameter, area, iy, iz, density, youngs_modulus, None)
             }
         };
 
@@ -173,6 +192,12 @@ impl Cx<'_> {
             (None, false) => Halves::OneSided,
         };
 
+        let n_q = bending.len() * functions.len();
+        let damping_ratio = match &r.damping_ratio {
+            None => Vec::new(),
+            Some(v) => self.damping_ratio(who, v, n_q)?,
+        };
+
         Ok(Beam {
             length,
             diameter,
@@ -184,6 +209,117 @@ impl Cx<'_> {
             xi,
             bending,
             shapes: ShapeSet { halves, functions },
+            damping_ratio,
+            table: section,
+        })
+    }
+
+    /// `section_table`: `xi` strictly increasing from the beam's `xi_l` to its `xi_r`, and as
+    /// many positive `rho_A` and `EI` (or `EIy` and `EIz`) values.
+    fn section_table(
+        &self,
+        who: &str,
+        t: &S<RawSectionTable>,
+        range: [f64; 2],
+    ) -> Result<SectionTable> {
+        let key = "section_table";
+        let r = t.get_ref();
+        let xi = self.required(who, "section_table.xi", &r.xi, t.span())?;
+        let n = xi.get_ref().len();
+        let xs = self.list(who, "section_table.xi", xi, n)?;
+        if n < 2 {
+            return Err(self.at(
+                ErrorKind::Value,
+                xi.span(),
+                format!("{who}: `{key}.xi` needs at least two rows, got {n}"),
+                hint(key),
+            ));
+        }
+        if xs.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(self.at(
+                ErrorKind::Value,
+                xi.span(),
+                format!("{who}: `{key}.xi` must increase strictly"),
+                hint(key),
+            ));
+        }
+        if (xs[0] - range[0]).abs() > XI_LENGTH_TOL || (xs[n - 1] - range[1]).abs() > XI_LENGTH_TOL
+        {
+            return Err(self.at(
+                ErrorKind::Value,
+                xi.span(),
+                format!(
+                    "{who}: `{key}.xi` runs from {} to {}, but the beam's `xi` range is [{}, {}]",
+                    xs[0],
+                    xs[n - 1],
+                    range[0],
+                    range[1]
+                ),
+                format!(
+                    "start the table at xi = {} and end it at xi = {}",
+                    range[0], range[1]
+                ),
+            ));
+        }
+        let column = |name: &str, v: &Option<S<Vec<f64>>>| -> Result<Vec<f64>> {
+            let field = format!("{key}.{name}");
+            let v = self.required(who, &field, v, t.span())?;
+            let values = self.list(who, &field, v, n)?;
+            match values.iter().find(|&&x| x <= 0.0) {
+                Some(x) => Err(self.at(
+                    ErrorKind::Value,
+                    v.span(),
+                    format!("{who}: `{field}` must be positive, got {x}"),
+                    hint(key),
+                )),
+                None => Ok(values),
+            }
+        };
+        let rho_a = column("rho_A", &r.rho_a)?;
+        let (ei_y, ei_z) = match (&r.ei, &r.ei_y, &r.ei_z) {
+            (Some(_), None, None) => {
+                let ei = column("EI", &r.ei)?;
+                (ei.clone(), ei)
+            }
+            (None, Some(_), Some(_)) => (column("EIy", &r.ei_y)?, column("EIz", &r.ei_z)?),
+            _ => {
+                return Err(self.at(ErrorKind::Value, t.span(), format!("{who}: `{key}` needs the bending stiffness as `EI` (both directions) or as both `EIy` and `EIz`"), hint(key)));
+            }
+        };
+        Ok(SectionTable {
+            xi: xs,
+            rho_a,
+            ei_y,
+            ei_z,
+        })
+    }
+
+    /// `damping_ratio`: one ratio for all `n_q` modes or one per mode, each finite and not
+    /// negative; empty when every ratio is zero (an undamped beam).
+    fn damping_ratio(&self, who: &str, v: &S<RawRatio>, n_q: usize) -> Result<Vec<f64>> {
+        let key = "damping_ratio";
+        if n_q == 0 {
+            return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `{key}` damps the beam's modes, but it has no shape functions (it moves as a rigid body)"), "remove `damping_ratio`, or give the beam `shape_functions`"));
+        }
+        let ratios = match v.get_ref() {
+            RawRatio::One(z) => vec![*z; n_q],
+            RawRatio::Each(zs) if zs.len() == n_q => zs.clone(),
+            RawRatio::Each(zs) => {
+                return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `{key}` lists {} ratios, but the beam has {n_q} modes (bending directions times shape functions)", zs.len()), format!("give one ratio for every mode, e.g. `damping_ratio = 0.01`, or {n_q} of them, one per mode in ascending frequency")));
+            }
+        };
+        if let Some(z) = ratios.iter().find(|z| !(z.is_finite() && **z >= 0.0)) {
+            return Err(self.at(
+                ErrorKind::Value,
+                v.span(),
+                format!("{who}: `{key}` must be finite and not negative, got {z}"),
+                hint(key),
+            ));
+        }
+        Ok(if ratios.iter().all(|&z| z == 0.0) {
+            Vec::new()
+        } else {
+            ratios
         })
     }
 

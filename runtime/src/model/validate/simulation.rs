@@ -90,6 +90,10 @@ impl Cx<'_> {
             .geometric_stiffening
             .as_ref()
             .is_some_and(|g| *g.get_ref());
+        let gravity = match &r.gravity {
+            None => Vector3::zeros(),
+            Some(g) => self.vec3("[simulation]", "gravity", g)?,
+        };
         Ok(Simulation {
             t_end,
             output_step,
@@ -99,6 +103,7 @@ impl Cx<'_> {
             dt,
             first_order,
             geometric_stiffening,
+            gravity,
         })
     }
 }
