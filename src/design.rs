@@ -185,7 +185,8 @@ fn vibration(
                 .fold(0.0f64, |a, b| a.max(b.abs()));
             let (kinetic, strain) = nl.energy(x);
             out.t.push(t);
-            out.total.push(kinetic + strain);
+            // With gravity its potential too, so that the total is conserved without damping.
+            out.total.push(kinetic + strain + nl.gravity_energy(x));
             out.strain.push(strain);
             out.max_q.push(qmax);
             Ok(())
@@ -546,12 +547,22 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             ("bang-bang", after(&vb, d.t_final), &vb),
             ("smoothed ", after(&vs, d.t_final), &vs),
         ];
+        let damped = model.bodies.iter().any(|b| match &b.kind {
+            flexmb_runtime::model::BodyKind::Beam(bm) => !bm.damping_ratio.is_empty(),
+            flexmb_runtime::model::BodyKind::Rigid(_) => false,
+        });
+        let gravity = model.simulation.gravity != nalgebra::Vector3::zeros();
         let _ = writeln!(
             w,
             "residual vibration, nonlinear model ({vibration_on}, control off, DOP853 rtol 1e-9), \
-             t in [T, T + {}] s (the target is rest, so the energy left is residual motion; with \
-             no input it is constant, its drift is a check of the run):",
-            args.after
+             t in [T, T + {}] s (the target is rest, so the energy left is residual motion{}; {}):",
+            args.after,
+            if gravity { ", gravity's potential included" } else { "" },
+            if damped {
+                "the structural damping takes it out, so its drift is the damping's loss"
+            } else {
+                "with no input it is constant, its drift is a check of the run"
+            }
         );
         for (name, (e, drift, strain, q), v) in &rows {
             let _ = writeln!(
