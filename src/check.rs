@@ -43,6 +43,12 @@ pub fn report(text: &str, path: &Path) -> Result<(String, Result<()>)> {
                 counted(bm.n_q(), "elastic coordinate", "elastic coordinates")
             ),
             BodyKind::Rigid(_) => "rigid".to_string(),
+            BodyKind::Modal(m) => format!(
+                "modal, {} nodes, {} from {}",
+                m.nodes.len(),
+                counted(m.n_q(), "mode", "modes"),
+                m.file.display()
+            ),
         };
         // Fixed decimals where they read well, else exponent form (a 1e-300 kg mass printed as
         // 0.000000 and a 1e200 m beam with 200 digits).
@@ -79,6 +85,22 @@ pub fn report(text: &str, path: &Path) -> Result<(String, Result<()>)> {
                 },
                 frequencies(&ig.natural_frequencies(), 6),
                 damping(&bm.damping_ratio)
+            )?;
+        }
+        if let BodyKind::Modal(m) = &b.kind {
+            let zeta: Vec<f64> = m.modes.iter().map(|x| x.damping).collect();
+            writeln!(
+                s,
+                "  {:<12} natural frequencies clamped at its origin (its file's modes, from the \
+                 nodes' masses and K = diag(omega^2 mu)): {}{}; tip node `{}`",
+                "",
+                frequencies(&ig.natural_frequencies(), 6),
+                damping(if zeta.iter().all(|&z| z == 0.0) {
+                    &[]
+                } else {
+                    &zeta
+                }),
+                m.nodes[m.tip].name
             )?;
         }
     }

@@ -549,10 +549,12 @@ pub fn run(args: &DesignArgs) -> Result<()> {
         ];
         let damped = model.bodies.iter().any(|b| match &b.kind {
             flexmb_runtime::model::BodyKind::Beam(bm) => !bm.damping_ratio.is_empty(),
+            flexmb_runtime::model::BodyKind::Modal(m) => m.modes.iter().any(|x| x.damping > 0.0),
             flexmb_runtime::model::BodyKind::Rigid(_) => false,
         });
         let gravity = model.simulation.gravity != nalgebra::Vector3::zeros();
-        let _ = writeln!(
+        let _ =
+            writeln!(
             w,
             "residual vibration, nonlinear model ({vibration_on}, control off, DOP853 rtol 1e-9), \
              t in [T, T + {}] s (the target is rest, so the energy left is residual motion{}; {}):",

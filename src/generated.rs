@@ -50,11 +50,20 @@ pub fn find_perturbed(
         .find(|f| f.name() == name && f.form() == Some(form))
 }
 
+/// The model a generated scene was built from: its file's text as the build read it, its paths
+/// (a modal body's data file) resolved against the source tree it was built in.
+pub fn built_model(
+    f: &(dyn SceneFactory + Sync),
+) -> Result<Model, flexmb_runtime::model::ModelError> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(f.source());
+    Model::from_str(f.model_text(), path)
+}
+
 /// The generated nonlinear solution of the model named `name`, with the model file it was
 /// generated from and default options.
 pub fn generated(name: &str) -> Option<Box<dyn Dynamics>> {
     let f = find(name)?;
-    let model = Model::from_str(f.model_text(), f.source()).ok()?;
+    let model = built_model(f).ok()?;
     f.dynamics(&model, &Options::default()).ok()
 }
 
@@ -220,12 +229,12 @@ fn structure(model: &Model, kind: SolutionKind) -> String {
 /// Whether the code of `f` for solution `kind` serves a model of structure `wanted`
 /// ([`structure`]).
 fn serves(f: &(dyn SceneFactory + Sync), kind: SolutionKind, wanted: &str) -> bool {
-    Model::from_str(f.model_text(), f.source()).is_ok_and(|built| structure(&built, kind) == wanted)
+    built_model(f).is_ok_and(|built| structure(&built, kind) == wanted)
 }
 
 /// What keeps the generated code of solution `kind` of `f` off `model` (`None`: it serves it).
 fn difference(f: &(dyn SceneFactory + Sync), model: &Model, kind: SolutionKind) -> Option<String> {
-    match Model::from_str(f.model_text(), f.source()) {
+    match built_model(f) {
         Ok(built) => families(kind)
             .iter()
             .find_map(|family| family.difference(&built, model)),

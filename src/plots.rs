@@ -214,6 +214,12 @@ fn body_stations(model: &Model) -> Vec<Vec<(Vector3<f64>, nalgebra::DMatrix<f64>
                     (Vector3::zeros(), ig.phi_at(0.0)),
                     (r.center_of_mass, ig.phi_at(0.0)),
                 ],
+                // Its origin, then its nodes in the file's order.
+                BodyKind::Modal(_) => {
+                    std::iter::once((Vector3::zeros(), nalgebra::DMatrix::zeros(3, ig.n_q)))
+                        .chain(ig.nodes.iter().map(|(p, phi, _)| (*p, phi.clone())))
+                        .collect()
+                }
             }
         })
         .collect()
@@ -376,6 +382,7 @@ fn configuration(dir: &Path, model: &Model, solution: &str, run: &Run) -> Result
         .map(|b| match &b.kind {
             BodyKind::Beam(bm) => bm.length,
             BodyKind::Rigid(r) => r.center_of_mass.norm(),
+            BodyKind::Modal(m) => m.size(),
         })
         .fold(0.0, f64::max);
     let scale = exaggeration(largest_deflection(&stations, samples), scene);

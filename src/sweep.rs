@@ -401,6 +401,9 @@ impl Sweep {
                                 let ig = Integrals::of_body(body);
                                 bm.xi.iter().map(|&xi| ig.phi_at(xi)).collect()
                             }
+                            BodyKind::Modal(m) => {
+                                vec![Integrals::of_body(body).nodes[m.tip].1.clone()]
+                            }
                             BodyKind::Rigid(_) => Vec::new(),
                         };
                         let tip = grid_rows()

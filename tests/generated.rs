@@ -76,6 +76,16 @@ fn random_scene_state(model: &Model, np: usize, locked: &[usize], seed: u64) -> 
     x
 }
 
+/// The data files beside the model file `path` (a modal body's JSON) copied into `dir`, so that a
+/// copy of the model written there reads them.
+fn copy_data_files(path: &std::path::Path, dir: &std::path::Path) {
+    for e in std::fs::read_dir(path.parent().unwrap()).unwrap().flatten() {
+        if e.path().extension().is_some_and(|x| x == "json") {
+            std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
+        }
+    }
+}
+
 /// `models/*.toml` and `models/*/*.toml` (the generator reads one level of folders).
 fn shipped_model_files() -> Vec<std::path::PathBuf> {
     let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
@@ -857,8 +867,9 @@ fn numbers_only_copies_run_on_the_generated_zero_order() {
         let copy = common::with_other_numbers(&text, 900 + k as u64);
         let file = dir.path().join(path.file_name().unwrap());
         std::fs::write(&file, &copy).unwrap();
+        copy_data_files(&path, dir.path());
         let model = Model::from_file(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-        let shipped = Model::from_str(&text, "shipped").unwrap();
+        let shipped = Model::from_file(&path).unwrap();
         assert_ne!(
             flexmb_runtime::generated::numbers::zero_order(&model),
             flexmb_runtime::generated::numbers::zero_order(&shipped),
@@ -902,8 +913,9 @@ fn numbers_only_copies_run_on_the_generated_nonlinear_and_perturbed_solutions() 
         let copy = common::with_other_sections(&text, 700 + k as u64);
         let file = dir.path().join(path.file_name().unwrap());
         std::fs::write(&file, &copy).unwrap();
+        copy_data_files(&path, dir.path());
         let model = Model::from_file(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-        let shipped = Model::from_str(&text, "shipped").unwrap();
+        let shipped = Model::from_file(&path).unwrap();
         assert_ne!(
             flexmb_runtime::generated::numbers::nonlinear(&model),
             flexmb_runtime::generated::numbers::nonlinear(&shipped),

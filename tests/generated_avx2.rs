@@ -50,7 +50,9 @@ fn avx2_twins_give_the_baseline_rates_bit_for_bit() {
         for f in registry.iter() {
             let own = model_of(*f);
             let copy = with_other_sections(f.model_text(), 5);
-            let copy = Model::from_str(&copy, "copy.toml").unwrap();
+            // Beside the shipped file, where a modal body's data file is.
+            let beside = std::path::Path::new(f.source()).with_file_name("copy.toml");
+            let copy = Model::from_str(&copy, beside).unwrap();
             for (numbers, model) in [("own", own), ("other", copy)] {
                 // Without actuators the control setting changes nothing. An LQR law (designed anew
                 // at each build of the scene, seconds) runs in Rust outside the twins, on the

@@ -12,7 +12,7 @@
 //! are taken with the composite Gauss-Legendre rule of [`crate::quadrature`], split at the
 //! beam's interior origin, to about 1e-14 relative.
 
-use crate::model::{Beam, BendDir, Body, BodyKind, Rigid};
+use crate::model::{Beam, BendDir, Body, BodyKind, Modal, Rigid};
 use crate::scalar::{Lift, Scalar};
 use crate::shape::BeamBasis;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -76,6 +76,12 @@ pub struct Integrals<N: Scalar = f64> {
     /// beam's `damping_ratio`. Its force `-C_s p` joins the elastic rows of eq. (18); zero (and
     /// absent from the generated code) for an undamped body.
     pub c_q: DMatrix<N>,
+    /// Whether `c_q` is not zero (structural: decided by the model's `damping_ratio`), so that
+    /// an undamped body's equations skip its product.
+    pub damped: bool,
+    /// The nodes of a modal body (`kind = "modal"`): position (body axes), `Phi` and `Psi` there
+    /// (3 x n_q each); empty for beams and rigid bodies.
+    pub nodes: Vec<(Vector3<f64>, DMatrix<f64>, DMatrix<f64>)>,
 }
 
 /// Snaps the integrals of one beam that vanish exactly (a first moment about the middle of a
@@ -189,6 +195,7 @@ impl Integrals {
         match &body.kind {
             BodyKind::Beam(b) => Integrals::of_beam(b),
             BodyKind::Rigid(r) => Integrals::of_rigid(r),
+            BodyKind::Modal(m) => Integrals::of_modal(m),
         }
     }
 
@@ -215,6 +222,8 @@ impl Integrals {
             basis: None,
             k_g: e0(),
             c_q: e0(),
+            damped: false,
+            nodes: Vec::new(),
         }
     }
 
@@ -387,8 +396,93 @@ impl Integrals {
             h_tilde,
             basis: Some(basis),
             k_g,
+            damped: c_q.iter().any(|&v| v != 0.0),
             c_q,
+            nodes: Vec::new(),
         }
+    }
+
+    /// A modal body (finite-element data, [`Modal`]): the integrals of eqs. (5a), (14), (16) as
+    /// sums over its lumped nodes, with `Phi_n` (`Psi_n`) the nodal translations (rotations) of
+    /// the modes kept. A node's own rotary inertia `J_n` adds `J_n` to `J_s0`, `J_n Psi_n` to
+    /// `Phi-tilde` and `Psi_n^T J_n Psi_n` to `M_s`: the mass matrix of (18) is exact; its
+    /// velocity-dependent terms take the translations only (as a beam's take its line mass
+    /// only). `K_s = diag(omega_k^2 mu_k)` and `C_s = diag(2 zeta_k omega_k mu_k)` with the
+    /// modal masses `mu_k`; no geometric stiffness.
+    pub fn of_modal(modal: &Modal) -> Integrals {
+        let k = modal.n_q();
+        let e_skew = [Vector3::x(), Vector3::y(), Vector3::z()].map(|e| skew(&e));
+        let mut ig = Integrals {
+            mass: 0.0,
+            s0: Vector3::zeros(),
+            j0: Matrix3::zeros(),
+            n_q: k,
+            phi_bar: DMatrix::zeros(3, k),
+            phi_tilde: DMatrix::zeros(3, k),
+            phi_hat: std::array::from_fn(|_| DMatrix::zeros(3, k)),
+            n: std::array::from_fn(|_| std::array::from_fn(|_| DMatrix::zeros(k, k))),
+            m_q: DMatrix::zeros(k, k),
+            k_q: DMatrix::zeros(k, k),
+            first_moments: std::array::from_fn(|_| std::array::from_fn(|_| DVector::zeros(k))),
+            h_tilde: std::array::from_fn(|_| DMatrix::zeros(k, k)),
+            basis: None,
+            k_g: DMatrix::zeros(k, k),
+            c_q: DMatrix::zeros(k, k),
+            damped: false,
+            nodes: Vec::with_capacity(modal.nodes.len()),
+        };
+        for (i, node) in modal.nodes.iter().enumerate() {
+            let (m, r, jn) = (node.mass, node.position, node.inertia);
+            let phi = DMatrix::from_fn(3, k, |a, c| modal.modes[c].translation[i][a]);
+            let psi = DMatrix::from_fn(3, k, |a, c| modal.modes[c].rotation[i][a]);
+            let rs = DMatrix::from_column_slice(3, 3, skew(&r).as_slice());
+            let jd = DMatrix::from_column_slice(3, 3, jn.as_slice());
+            ig.mass += m;
+            ig.s0 += r * m;
+            ig.j0 += (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * m + jn;
+            ig.phi_bar += &phi * m;
+            ig.phi_tilde += &rs * &phi * m + &jd * &psi;
+            for (ph, es) in ig.phi_hat.iter_mut().zip(&e_skew) {
+                let res = DMatrix::from_column_slice(3, 3, (skew(&r) * es).as_slice());
+                *ph += &res * &phi * m;
+            }
+            for a in 0..3 {
+                let row_a = phi.row(a).transpose();
+                for b in 0..3 {
+                    let row_b = phi.row(b).transpose();
+                    ig.n[a][b] += &row_a * row_b.transpose() * m;
+                    ig.first_moments[a][b] += &row_b * (m * r[a]);
+                }
+            }
+            ig.m_q += psi.transpose() * &jd * &psi;
+            ig.nodes.push((r, phi, psi));
+        }
+        ig.m_q += &ig.n[0][0] + &ig.n[1][1] + &ig.n[2][2];
+        for kk in 0..3 {
+            for a in 0..3 {
+                for b in 0..3 {
+                    let c = e_skew[kk][(a, b)];
+                    if c != 0.0 {
+                        ig.h_tilde[kk] += &ig.n[a][b] * c;
+                    }
+                }
+            }
+        }
+        for (c, mode) in modal.modes.iter().enumerate() {
+            let mu = modal.modal_mass(c, c);
+            ig.k_q[(c, c)] = mode.frequency * mode.frequency * mu;
+            ig.c_q[(c, c)] = 2.0 * mode.damping * mode.frequency * mu;
+        }
+        ig.damped = ig.c_q.iter().any(|&v| v != 0.0);
+        ig
+    }
+
+    /// `Phi` and `Psi` (3 x n_q) at the node of a modal body at `point` (body axes); `None` for
+    /// another point or another kind of body.
+    pub fn at_node(&self, point: &Vector3<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+        (self.nodes.iter())
+            .find(|(p, _, _)| p == point)
+            .map(|(_, phi, psi)| (phi.clone(), psi.clone()))
     }
 }
 
@@ -509,6 +603,8 @@ impl<N: Scalar> Integrals<N> {
             basis: self.basis.clone(),
             k_g,
             c_q,
+            damped: self.damped,
+            nodes: self.nodes.clone(),
         }
     }
 

@@ -107,6 +107,7 @@ pub fn tip_points(model: &Model) -> Vec<Vector3<f64>> {
         .map(|b| match &b.kind {
             BodyKind::Beam(bm) => Vector3::new(bm.xi[1] * bm.length, 0.0, 0.0),
             BodyKind::Rigid(r) => r.center_of_mass,
+            BodyKind::Modal(m) => m.nodes[m.tip].position,
         })
         .collect()
 }

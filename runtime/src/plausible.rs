@@ -198,6 +198,7 @@ pub fn warnings(model: &Model) -> Vec<Warning> {
             let what = match &b.kind {
                 BodyKind::Beam(_) => "(from its section, length and density: check their units)",
                 BodyKind::Rigid(_) => "(in g?)",
+                BodyKind::Modal(_) => "(the sum of its file's nodal masses: in g?)",
             };
             warn(
                 at("mass"),

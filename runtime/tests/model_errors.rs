@@ -82,7 +82,7 @@ fn three_beam_parses_to_the_formulation_data() {
     }
     let beam = |i: usize| match &m.bodies[i].kind {
         BodyKind::Beam(b) => b.clone(),
-        BodyKind::Rigid(_) => unreachable!(),
+        _ => unreachable!(),
     };
     let b1 = beam(0);
     assert_eq!(b1.xi, [-0.5, 0.5]);
@@ -537,7 +537,7 @@ fn unknown_choice() {
         "unknown_kind.toml",
         8,
         8,
-        "`kind` must be one of \"beam\", \"rigid\", got \"beem\"",
+        "`kind` must be one of \"beam\", \"rigid\", \"modal\", got \"beem\"",
         ErrorKind::Type,
     );
     assert!(e.fix().unwrap().contains("\"beam\""));

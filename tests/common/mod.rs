@@ -31,7 +31,7 @@ pub fn rel_inf(a: &[f64], b: &[f64]) -> f64 {
 }
 
 pub fn model_of(f: &(dyn SceneFactory + Sync)) -> Model {
-    Model::from_str(f.model_text(), f.source()).expect("shipped model is valid")
+    flexmb::generated::built_model(f).expect("shipped model is valid")
 }
 
 /// The out-of-plane entries of a planar scene's 3 + 3 n_rot rigid positions (`R_z`, and

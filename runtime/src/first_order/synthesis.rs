@@ -321,10 +321,10 @@ impl FirstOrder {
     /// delta S   = Phibar q:      C_q (M rows) += -g_s0~ Phibar
     /// ```
     fn gravity_blocks<T: Scalar>(&self, s: usize, z: &ZeroData<T>, b: &mut BodyBlocks<T>) {
-        let g = self.nl.gravity;
-        if g == Vector3::zeros() {
+        if !self.nl.gravity_on {
             return;
         }
+        let g = self.nl.gravity;
         let ig = &self.nl.subs[s].ig;
         let n = ig.n_q;
         let gs = z.c[s] * lift3::<T>(&g);
@@ -599,7 +599,7 @@ impl FirstOrder {
             let proj = t22.v.transpose();
             mm += &proj * &b.m0 * &t22.v;
             a21 += &proj * (&b.c_nu * &t21.v + &b.c_q * tq - &b.m0 * &t21.d - &m0t21 * &kx);
-            if self.nl.gravity != Vector3::zeros() {
+            if self.nl.gravity_on {
                 a21 += &proj * &b.c_beta * &pos[s].1.v;
             }
             a22 += &proj * (&b.c_nu * &t22.v - &m0t21 * &ke - &b.m0 * &t22.d);

@@ -96,6 +96,11 @@ pub struct RawBody {
     pub halves: Option<S<RawHalves>>,
     pub damping_ratio: Option<S<RawRatio>>,
     pub section_table: Option<S<RawSectionTable>>,
+    // Modal bodies (and, for a child of one, the node its hinge is at).
+    pub file: Option<S<String>>,
+    pub modes: Option<S<usize>>,
+    pub tip_node: Option<S<String>>,
+    pub hinge_node: Option<S<String>>,
     // Rigid bodies.
     pub mass: Option<S<f64>>,
     pub center_of_mass: Option<S<Vec<f64>>>,
@@ -108,6 +113,7 @@ pub struct RawBody {
 pub enum RawKind {
     Beam,
     Rigid,
+    Modal,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -169,6 +175,7 @@ pub struct RawTorquer {
     pub body: Option<S<String>>,
     pub at_xi: Option<S<f64>>,
     pub at: Option<S<Vec<f64>>>,
+    pub at_node: Option<S<String>>,
     pub axis: Option<S<Vec<f64>>>,
     pub profile: Option<S<RawProfile>>,
     /// The torque limit `flexmb design` designs to (N m).
@@ -218,6 +225,7 @@ pub struct RawActuator {
     pub body: Option<S<String>>,
     pub at_xi: Option<S<f64>>,
     pub at: Option<S<Vec<f64>>>,
+    pub at_node: Option<S<String>>,
     pub direction: Option<S<Vec<f64>>>,
     pub gain: Option<S<f64>>,
 }

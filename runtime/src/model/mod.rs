@@ -16,6 +16,7 @@ pub mod edit;
 pub mod error;
 pub mod file;
 pub mod inputs;
+pub mod modal;
 pub mod prescribed;
 pub mod validate;
 
@@ -23,6 +24,7 @@ use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
 
 pub use error::ModelError;
+pub use modal::Modal;
 pub use prescribed::{Prescribed, SpinProfile};
 
 /// A validated model. Build one with [`Model::from_file`] or [`Model::from_str`].
@@ -133,6 +135,26 @@ impl Model {
                         return false;
                     }
                 }
+                // In the plane when every node lies in it, moves in it and turns about z.
+                BodyKind::Modal(m) => {
+                    let flat = |j: &Matrix3<f64>| {
+                        j[(0, 2)].abs() <= EPS * j.norm() && j[(1, 2)].abs() <= EPS * j.norm()
+                    };
+                    let nodes = m
+                        .nodes
+                        .iter()
+                        .all(|n| in_plane(&n.position) && flat(&n.inertia));
+                    let modes = m.modes.iter().all(|md| {
+                        md.translation.iter().all(in_plane)
+                            && md
+                                .rotation
+                                .iter()
+                                .all(|r| r.x.abs() <= EPS && r.y.abs() <= EPS)
+                    });
+                    if !(nodes && modes) {
+                        return false;
+                    }
+                }
                 BodyKind::Rigid(r) => {
                     let j = &r.inertia;
                     if !in_plane(&r.center_of_mass)
@@ -177,6 +199,8 @@ pub struct Body {
 pub enum BodyKind {
     Beam(Beam),
     Rigid(Rigid),
+    /// A flexible body from finite-element data ([`modal`]).
+    Modal(Modal),
 }
 
 /// A uniform Euler-Bernoulli beam along its body x axis (Sec. VIII).
@@ -926,6 +950,7 @@ impl Body {
         match &self.kind {
             BodyKind::Beam(b) => b.n_q(),
             BodyKind::Rigid(_) => 0,
+            BodyKind::Modal(m) => m.n_q(),
         }
     }
 }

@@ -160,6 +160,9 @@ pub struct Nonlinear<N: Scalar = f64> {
     /// over its deformed mass, `F = m g_s`, `M = S(q) x g_s`, `Q = Phibar^T g_s` with `g_s =
     /// C_s g` ([`Self::gravity_loads`]).
     pub gravity: Vector3<N>,
+    /// Whether the model has gravity (structural, as `stiffening`): without it the equations
+    /// skip its loads.
+    pub gravity_on: bool,
     /// Stop a run whose frozen-rate effective stiffness goes indefinite (default on; see
     /// [`Self::check_spin_stiffness`]). Off only to watch the unbounded response.
     pub stiffness_check: bool,
@@ -171,10 +174,25 @@ pub struct Nonlinear<N: Scalar = f64> {
     breakpoints: Vec<f64>,
 }
 
-fn xi_of(model: &Model, body: usize, point: &Vector3<f64>) -> f64 {
+/// `Phi` and `Psi` (3 x n_q) of `body` at `point` (body axes): a beam's functions at `xi = x /
+/// length`, a modal body's node there (the validator puts every point of one on a node), none
+/// (3 x 0) on a rigid body.
+pub fn shapes_at(
+    model: &Model,
+    integrals: &Integrals,
+    body: usize,
+    point: &Vector3<f64>,
+) -> (DMatrix<f64>, DMatrix<f64>) {
     match &model.bodies[body].kind {
-        BodyKind::Beam(b) => point.x / b.length,
-        BodyKind::Rigid(_) => 0.0,
+        BodyKind::Beam(b) => {
+            let xi = point.x / b.length;
+            (integrals.phi_at(xi), integrals.psi_at(xi))
+        }
+        BodyKind::Modal(_) => integrals.at_node(point).unwrap_or_else(|| {
+            let n = integrals.n_q;
+            (DMatrix::zeros(3, n), DMatrix::zeros(3, n))
+        }),
+        BodyKind::Rigid(_) => (DMatrix::zeros(3, 0), DMatrix::zeros(3, 0)),
     }
 }
 
@@ -182,17 +200,13 @@ impl Nonlinear {
     pub fn new(model: &Model) -> Nonlinear {
         let integrals: Vec<Integrals> = model.bodies.iter().map(Integrals::of_body).collect();
         let layout = Layout::new(integrals.iter().map(|i| i.n_q).collect());
-        // `Phi_p` or `Psi_p` (`at`) of every body's parent at its hinge; 3 x 0 for the root.
-        let at_hinges = |at: fn(&Integrals, f64) -> DMatrix<f64>| -> Vec<DMatrix<f64>> {
-            (model.bodies.iter())
-                .map(|b| match b.parent {
-                    Some(p) => at(&integrals[p], xi_of(model, p, &b.hinge)),
-                    None => DMatrix::zeros(3, 0),
-                })
-                .collect()
-        };
-        let phi_hinge = at_hinges(Integrals::phi_at);
-        let psi_hinge = at_hinges(Integrals::psi_at);
+        // `Phi_p` and `Psi_p` of every body's parent at its hinge; 3 x 0 for the root.
+        let (phi_hinge, psi_hinge): (Vec<_>, Vec<_>) = (model.bodies.iter())
+            .map(|b| match b.parent {
+                Some(p) => shapes_at(model, &integrals[p], p, &b.hinge),
+                None => (DMatrix::zeros(3, 0), DMatrix::zeros(3, 0)),
+            })
+            .unzip();
         let tip = model
             .bodies
             .iter()
@@ -203,19 +217,19 @@ impl Nonlinear {
                     ig.phi_at(bm.xi[1]),
                 ),
                 BodyKind::Rigid(r) => (r.center_of_mass, DMatrix::zeros(3, 0)),
+                BodyKind::Modal(m) => (m.nodes[m.tip].position, ig.nodes[m.tip].1.clone()),
             })
             .collect();
         let torquers = model
             .torquers
             .iter()
             .map(|t| {
-                let xi = xi_of(model, t.body, &t.point);
                 (
                     PointLoad {
                         body: t.body,
                         point: t.point,
                         dir: t.axis,
-                        shape: integrals[t.body].psi_at(xi),
+                        shape: shapes_at(model, &integrals[t.body], t.body, &t.point).1,
                     },
                     t.profile.clone(),
                 )
@@ -228,7 +242,7 @@ impl Nonlinear {
                 body: a.body,
                 point: a.point,
                 dir: a.direction,
-                shape: integrals[a.body].phi_at(xi_of(model, a.body, &a.point)),
+                shape: shapes_at(model, &integrals[a.body], a.body, &a.point).0,
             })
             .collect();
         let breakpoints = crate::model::profile_breakpoints(
@@ -265,6 +279,8 @@ impl Nonlinear {
         let deflection_bounds = (model.bodies.iter().enumerate())
             .filter_map(|(s, b)| match &b.kind {
                 BodyKind::Beam(bm) => Some((s, bm.length)),
+                // Its modes are scaled to a largest nodal translation of 1: q is a displacement.
+                BodyKind::Modal(m) => Some((s, m.size())),
                 BodyKind::Rigid(_) => None,
             })
             .flat_map(|(s, len)| (0..layout.n_q[s]).map(move |k| (s, len, k)))
@@ -288,6 +304,7 @@ impl Nonlinear {
             prescribed,
             stiffening: model.simulation.geometric_stiffening,
             gravity: model.simulation.gravity,
+            gravity_on: model.simulation.gravity != Vector3::zeros(),
             stiffness_check: true,
             first_frequency,
             law: crate::law::with_inputs(
@@ -459,7 +476,7 @@ impl Nonlinear {
     /// mass-weighted height of every body's deformed mass. With [`Self::energy`] it makes the
     /// total energy that the loads' power changes.
     pub fn gravity_energy(&self, x: &[f64]) -> f64 {
-        if self.gravity == Vector3::zeros() {
+        if !self.gravity_on {
             return 0.0;
         }
         let k = self.kinematics(x);
@@ -771,7 +788,9 @@ impl<N: Scalar> Nonlinear<N> {
                 let mut a = f.rows_mut(6, nq);
                 a -= kg;
             }
-            self.gravity_loads(s, &k.c[s], &inr.s, &mut f);
+            if self.gravity_on {
+                self.gravity_loads(s, &k.c[s], &inr.s, &mut f);
+            }
             let (fl, ml, ql) = &loads[s];
             {
                 let mut a = f.fixed_rows_mut::<3>(0);
@@ -843,6 +862,7 @@ impl<N: Scalar> Nonlinear<N> {
             prescribed: self.prescribed.clone(),
             stiffening: self.stiffening,
             gravity,
+            gravity_on: self.gravity_on,
             stiffness_check: self.stiffness_check,
             first_frequency: self.first_frequency.clone(),
             law: self.law.clone(),

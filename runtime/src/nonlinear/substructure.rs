@@ -154,12 +154,13 @@ impl<N: Scalar> Substructure<N> {
             }
             ang -= (v3(php.as_slice()) + w * qmp - c) * two;
             let wv = w.cross(v);
-            let el = -T::mat_vec_n(&ig.k_q, q)
-                - T::mat_vec_n(&ig.c_q, p)
-                - T::tr_mat_vec_n(&ig.phi_bar, wv.as_slice())
+            let mut el = -T::mat_vec_n(&ig.k_q, q) - T::tr_mat_vec_n(&ig.phi_bar, wv.as_slice())
                 + ph.tr_mul(&DVector::from_column_slice(w.as_slice()))
                 - (ig.h_tilde(w) * &pv) * two
                 - ig.h_bar(w) * &qv;
+            if ig.damped {
+                el -= T::mat_vec_n(&ig.c_q, p);
+            }
             out.rows_mut(6, n).copy_from(&el);
         }
         out.fixed_rows_mut::<3>(0).copy_from(&lin);

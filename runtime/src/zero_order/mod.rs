@@ -82,6 +82,8 @@ pub struct Equations0<N: Scalar = f64> {
     /// The uniform gravity field `g` (m/s^2, inertial axes): the force `m_s C_s g` and the
     /// moment `S_s0 x C_s g` about the origin on every body.
     pub gravity: Vector3<N>,
+    /// Whether the model has gravity (structural): without it the equations skip its loads.
+    pub gravity_on: bool,
 }
 
 impl<N: Scalar> Equations0<N> {
@@ -109,6 +111,7 @@ impl<N: Scalar> Equations0<N> {
             held: self.held.clone(),
             prescribed: self.prescribed,
             gravity,
+            gravity_on: self.gravity_on,
         }
     }
 
@@ -149,9 +152,13 @@ impl<N: Scalar> Equations0<N> {
             let th = theta_dot(&kin.theta[s], &w).map_err(|g| (s, g))?;
             kin_rows[lay.theta(s)..lay.theta(s) + 3].copy_from_slice(th.as_slice());
             // Gravity in body axes, g_s = C_s g: the force m_s g_s at the centre of mass.
-            let g_s = kin.c[s] * gravity;
-            let force = g_s * T::num(sub.mass);
-            let moment = moments[s] + lift3n::<N, T>(&sub.s0).cross(&g_s);
+            let (force, moment) = if self.gravity_on {
+                let g_s = kin.c[s] * gravity;
+                let force = g_s * T::num(sub.mass);
+                (force, moments[s] + lift3n::<N, T>(&sub.s0).cross(&g_s))
+            } else {
+                (Vector3::zeros(), moments[s])
+            };
             // Dynamic rows (30), minus M_s T_dot_s x (eq. 56); e has no dynamic rows.
             let mut a = sub.dynamic_rhs(&v, &w, &force, &moment);
             let tdx = kin.t_dot_x_v[s];
@@ -254,6 +261,7 @@ impl Equations0 {
             held,
             prescribed: model.prescribed.as_ref().map(|_| w0 + 2),
             gravity: model.simulation.gravity,
+            gravity_on: model.simulation.gravity != Vector3::zeros(),
         }
     }
 }

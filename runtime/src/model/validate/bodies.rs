@@ -45,20 +45,75 @@ impl Cx<'_> {
             ("inertia", r.inertia.as_ref().map(|v| v.span())),
             ("inertia_diag", r.inertia_diag.as_ref().map(|v| v.span())),
         ];
+        let modal_keys = [
+            ("file", r.file.as_ref().map(|v| v.span())),
+            ("modes", r.modes.as_ref().map(|v| v.span())),
+            ("tip_node", r.tip_node.as_ref().map(|v| v.span())),
+        ];
+        let refuse_modal = |what: &str| -> Result<()> {
+            match modal_keys.iter().find(|(_, s)| s.is_some()) {
+                Some((key, Some(s))) => Err(self.at(
+                    ErrorKind::Unknown,
+                    s.clone(),
+                    format!("{who}: `{key}` is a key of modal bodies, but this body is {what}"),
+                    format!("remove `{key}`, or set `kind = \"modal\"`"),
+                )),
+                _ => Ok(()),
+            }
+        };
         match kind {
+            RawKind::Modal => {
+                let other = beam_keys
+                    .iter()
+                    .chain(&rigid_keys)
+                    .find(|(_, s)| s.is_some());
+                if let Some((key, Some(s))) = other {
+                    return Err(self.at(ErrorKind::Unknown, s.clone(), format!("{who}: `{key}` is not a key of modal bodies, whose mass, stiffness and modes come from their `file`"), format!("remove `{key}`")));
+                }
+                Ok(BodyKind::Modal(self.modal(b, who)?))
+            }
             RawKind::Beam => {
+                refuse_modal("a beam")?;
                 if let Some((key, Some(s))) = rigid_keys.iter().find(|(_, s)| s.is_some()) {
                     return Err(self.at(ErrorKind::Unknown, s.clone(), format!("{who}: `{key}` is a key of rigid bodies, but this body is a beam"), format!("remove `{key}` (a beam's mass and inertia follow from `density`, the section and `length`), or set `kind = \"rigid\"`")));
                 }
                 Ok(BodyKind::Beam(self.beam(b, who)?))
             }
             RawKind::Rigid => {
+                refuse_modal("rigid")?;
                 if let Some((key, Some(s))) = beam_keys.iter().find(|(_, s)| s.is_some()) {
                     return Err(self.at(ErrorKind::Unknown, s.clone(), format!("{who}: `{key}` is a key of beams, but this body is rigid"), format!("remove `{key}` (a rigid body takes `mass`, `center_of_mass`, `inertia` or `inertia_diag`), or set `kind = \"beam\"`")));
                 }
                 Ok(BodyKind::Rigid(self.rigid(b, who)?))
             }
         }
+    }
+
+    /// A modal body: its `file` (relative to the model file's folder), `modes` and `tip_node`,
+    /// read and checked by [`Modal::load`].
+    fn modal(&self, b: &S<RawBody>, who: &str) -> Result<Modal> {
+        let r = b.get_ref();
+        let file = self.required(who, "file", &r.file, b.span())?;
+        let path = self
+            .path
+            .parent()
+            .unwrap_or(Path::new(""))
+            .join(file.get_ref());
+        let keep = r.modes.as_ref().map(|m| *m.get_ref());
+        let tip = r.tip_node.as_ref().map(|t| t.get_ref().as_str());
+        Modal::load(&path, keep, tip).map_err(|e| {
+            let span = match (&r.modes, &r.tip_node) {
+                (Some(m), _) if e.message.contains("but the body keeps") => m.span(),
+                (_, Some(t)) if e.message.contains("`tip_node`") => t.span(),
+                _ => file.span(),
+            };
+            self.at(
+                ErrorKind::Value,
+                span,
+                format!("{who}: {}", e.message),
+                e.fix,
+            )
+        })
     }
 
     fn beam(&self, b: &S<RawBody>, who: &str) -> Result<Beam> {
@@ -525,9 +580,38 @@ impl Cx<'_> {
         who: &str,
         (xi_key, xi): (&str, &Option<S<f64>>),
         (at_key, at): (&str, &Option<S<Vec<f64>>>),
+        (node_key, node): (&str, &Option<S<String>>),
         target: &BodyKind,
         target_name: &str,
     ) -> Result<Option<(Vector3<f64>, Option<f64>)>> {
+        // A modal body's points are its nodes, where its modes are known.
+        if let BodyKind::Modal(modal) = target {
+            let given = [
+                (xi_key, xi.as_ref().map(|v| v.span())),
+                (at_key, at.as_ref().map(|v| v.span())),
+            ];
+            if let Some((key, Some(s))) = given.iter().find(|(_, s)| s.is_some()) {
+                return Err(self.at(ErrorKind::Value, s.clone(), format!("{who}: `{key}` is not a point of the modal body `{target_name}`, whose points are its nodes"), format!("name the node: `{node_key} = \"...\"`")));
+            }
+            let Some(n) = node else { return Ok(None) };
+            let names: Vec<String> = modal.nodes.iter().map(|n| n.name.clone()).collect();
+            return match modal.node(n.get_ref()) {
+                Some(i) => Ok(Some((modal.nodes[i].position, None))),
+                None => Err(self.at(
+                    ErrorKind::Name,
+                    n.span(),
+                    format!(
+                        "{who}: the modal body `{target_name}` has no node named `{}` (in {})",
+                        n.get_ref(),
+                        modal.file.display()
+                    ),
+                    name_fix(n.get_ref(), &names),
+                )),
+            };
+        }
+        if let Some(n) = node {
+            return Err(self.at(ErrorKind::Value, n.span(), format!("{who}: `{node_key}` names a node of a modal body, but `{target_name}` is not one"), format!("give the point as `{at_key} = [x, y, z]` (m, in its body axes)")));
+        }
         match (xi, at) {
             (Some(_), Some(a)) => Err(self.at(
                 ErrorKind::Value,

@@ -160,6 +160,7 @@ impl<'a> Cx<'a> {
                     for (key, span) in [
                         ("hinge_xi", rb.hinge_xi.as_ref().map(|v| v.span())),
                         ("hinge", rb.hinge.as_ref().map(|v| v.span())),
+                        ("hinge_node", rb.hinge_node.as_ref().map(|v| v.span())),
                     ] {
                         if let Some(span) = span {
                             return Err(self.at(
@@ -177,11 +178,13 @@ impl<'a> Cx<'a> {
                     let fix = match parent.kind {
                         BodyKind::Beam(_) => format!("add `hinge_xi = ...` (a point of the beam `{}`) or `hinge = [x, y, z]` (m, in its body axes)", parent.name),
                         BodyKind::Rigid(_) => format!("add `hinge = [x, y, z]` (m, in the body axes of `{}`)", parent.name),
+                        BodyKind::Modal(_) => format!("add `hinge_node = \"...\"` (a node of `{}`)", parent.name),
                     };
                     match self.locate(
                         &who,
                         ("hinge_xi", &rb.hinge_xi),
                         ("hinge", &rb.hinge),
+                        ("hinge_node", &rb.hinge_node),
                         &parent.kind,
                         &parent.name,
                     )? {
@@ -200,6 +203,7 @@ impl<'a> Cx<'a> {
             let n_q = match &c.kind {
                 BodyKind::Beam(b) => b.n_q(),
                 BodyKind::Rigid(_) => 0,
+                BodyKind::Modal(m) => m.n_q(),
             };
             let initial = self.initial(&who, rb.initial.as_ref(), parents[d].is_none(), n_q)?;
             let fixed = match &rb.fixed {
@@ -251,6 +255,7 @@ impl<'a> Cx<'a> {
                     &who,
                     ("at_xi", &rt.at_xi),
                     ("at", &rt.at),
+                    ("at_node", &rt.at_node),
                     &checked[d].kind,
                     &checked[d].name,
                 )?
@@ -287,6 +292,7 @@ impl<'a> Cx<'a> {
                     &who,
                     ("at_xi", &ra.at_xi),
                     ("at", &ra.at),
+                    ("at_node", &ra.at_node),
                     &checked[d].kind,
                     &checked[d].name,
                 )?
