@@ -97,9 +97,13 @@ pub fn with_profile(text: &str, path: &Path, i: usize, profile: &Profile) -> Res
 /// Residual vibration of one run of the nonlinear model.
 struct Vibration {
     t: Vec<f64>,
-    /// Total energy, kinetic + strain (J): after the maneuver (no input, control off) it is
-    /// constant, and all of it is residual motion since the target is rest.
+    /// Total energy, kinetic + strain (J): after the maneuver (no input, control off) all of it
+    /// is residual motion since the target is rest.
     total: Vec<f64>,
+    /// `total` plus gravity's potential: what is conserved after the maneuver without damping
+    /// (its drift checks the run). Gravity's potential is absolute (it depends on where the
+    /// origin is), so it stays out of `total`.
+    conserved: Vec<f64>,
     /// Strain energy `1/2 q^T K q`, all bodies (J).
     strain: Vec<f64>,
     /// Largest |q_k| of any body at each output time (m).
@@ -168,6 +172,7 @@ fn vibration(
     let mut out = Vibration {
         t: Vec::new(),
         total: Vec::new(),
+        conserved: Vec::new(),
         strain: Vec::new(),
         max_q: Vec::new(),
         wall: 0.0,
@@ -185,8 +190,8 @@ fn vibration(
                 .fold(0.0f64, |a, b| a.max(b.abs()));
             let (kinetic, strain) = nl.energy(x);
             out.t.push(t);
-            // With gravity its potential too, so that the total is conserved without damping.
-            out.total.push(kinetic + strain + nl.gravity_energy(x));
+            out.total.push(kinetic + strain);
+            out.conserved.push(kinetic + strain + nl.gravity_energy(x));
             out.strain.push(strain);
             out.max_q.push(qmax);
             Ok(())
@@ -204,10 +209,12 @@ fn after(v: &Vibration, t0: f64) -> (f64, f64, f64, f64) {
     let idx: Vec<usize> = (0..v.t.len()).filter(|&i| v.t[i] >= t0 - 1e-12).collect();
     let n = idx.len().max(1) as f64;
     let mean = idx.iter().map(|&i| v.total[i]).sum::<f64>() / n;
+    // The drift of what is conserved, relative to the energy of the residual motion.
+    let c0 = idx.first().map_or(0.0, |&i| v.conserved[i]);
     (
         mean,
         idx.iter()
-            .map(|&i| (v.total[i] - mean).abs() / mean.abs().max(1e-300))
+            .map(|&i| (v.conserved[i] - c0).abs() / mean.abs().max(1e-300))
             .fold(0.0, f64::max),
         idx.iter().map(|&i| v.strain[i]).fold(0.0, f64::max),
         idx.iter().map(|&i| v.max_q[i]).fold(0.0, f64::max),
@@ -553,13 +560,18 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             flexmb_runtime::model::BodyKind::Rigid(_) => false,
         });
         let gravity = model.simulation.gravity != nalgebra::Vector3::zeros();
-        let _ =
-            writeln!(
+        let _ = writeln!(
             w,
             "residual vibration, nonlinear model ({vibration_on}, control off, DOP853 rtol 1e-9), \
-             t in [T, T + {}] s (the target is rest, so the energy left is residual motion{}; {}):",
+             t in [T, T + {}] s (the target is rest, so the energy left, kinetic and strain, is \
+             residual motion{}; {}):",
             args.after,
-            if gravity { ", gravity's potential included" } else { "" },
+            if gravity {
+                ", with the strain of the static sag under gravity; the drift counts gravity's \
+                 potential"
+            } else {
+                ""
+            },
             if damped {
                 "the structural damping takes it out, so its drift is the damping's loss"
             } else {

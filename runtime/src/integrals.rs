@@ -357,16 +357,13 @@ impl Integrals {
             h
         });
 
-        // NOTE: a `section_table` gives no rotary inertia of its sections (`rho I` along the
-        // beam); it is left out, as Euler-Bernoulli theory leaves out its effect on bending.
-        let rotary = match &beam.table {
-            None => {
-                beam.density
-                    * l
-                    * Matrix3::from_diagonal(&Vector3::new(beam.iy + beam.iz, beam.iy, beam.iz))
-            }
-            Some(_) => Matrix3::zeros(),
+        // The sections' rotary inertia, rho l diag(Iy + Iz, Iy, Iz) (eq. 83); a table's mean
+        // rho I over the beam (exact for the linear interpolation).
+        let (rho_iy, rho_iz) = match &beam.table {
+            None => (beam.density * beam.iy, beam.density * beam.iz),
+            Some(t) => (t.mean(&t.rho_iy), t.mean(&t.rho_iz)),
         };
+        let rotary = l * Matrix3::from_diagonal(&Vector3::new(rho_iy + rho_iz, rho_iy, rho_iz));
         let line = rho_a_l * l * l * xi2 * Matrix3::from_diagonal(&Vector3::new(0.0, 1.0, 1.0));
         let mut s0 = Vector3::new(rho_a_l * l * xi1, 0.0, 0.0);
         Roundoff::new(tol, rho_a_l * xi0, rho_a_l * l * l * xi2, &n).snap(
@@ -380,7 +377,21 @@ impl Integrals {
             [&mut k_q, &mut k_g],
         );
         let m_q = &n[0][0] + &n[1][1] + &n[2][2];
-        let c_q = modal_damping(&m_q, &k_q, &beam.damping_ratio);
+        // Per bending direction (M_s and K_s are block-diagonal over them), so that a pair of
+        // equal frequencies in y and z keeps each its own ratio and no coupling.
+        let mut c_q = DMatrix::zeros(n_q, n_q);
+        if !beam.damping_ratio.is_empty() {
+            for d in 0..beam.bending.len() {
+                let r = d * n_f;
+                let block = |m: &DMatrix<f64>| m.view((r, r), (n_f, n_f)).into_owned();
+                let zeta = &beam.damping_ratio[r..r + n_f];
+                c_q.view_mut((r, r), (n_f, n_f)).copy_from(&modal_damping(
+                    &block(&m_q),
+                    &block(&k_q),
+                    zeta,
+                ));
+            }
+        }
         Integrals {
             mass: rho_a_l * xi0,
             s0,
@@ -403,12 +414,13 @@ impl Integrals {
     }
 
     /// A modal body (finite-element data, [`Modal`]): the integrals of eqs. (5a), (14), (16) as
-    /// sums over its lumped nodes, with `Phi_n` (`Psi_n`) the nodal translations (rotations) of
-    /// the modes kept. A node's own rotary inertia `J_n` adds `J_n` to `J_s0`, `J_n Psi_n` to
-    /// `Phi-tilde` and `Psi_n^T J_n Psi_n` to `M_s`: the mass matrix of (18) is exact; its
-    /// velocity-dependent terms take the translations only (as a beam's take its line mass
-    /// only). `K_s = diag(omega_k^2 mu_k)` and `C_s = diag(2 zeta_k omega_k mu_k)` with the
-    /// modal masses `mu_k`; no geometric stiffness.
+    /// sums over its lumped nodes (point masses at `r_n`), with `Phi_n` (`Psi_n`) the nodal
+    /// translations (rotations) of the modes kept. A node's own rotary inertia `J_n` enters
+    /// `J_s0` only, as a beam's section inertia does: every elastic integral is the point
+    /// masses', so that (18) stays the kinetic energy's equations (a rotary part in `M_s` or
+    /// `Phi-tilde` would reach their velocity terms, which take `M_s = sum N_aa`).
+    /// `K_s = diag(omega_k^2 mu_k)` and `C_s = diag(2 zeta_k omega_k mu_k)` with the modal masses
+    /// `mu_k = sum m_n |Phi_n e_k|^2` of the same point masses; no geometric stiffness.
     pub fn of_modal(modal: &Modal) -> Integrals {
         let k = modal.n_q();
         let e_skew = [Vector3::x(), Vector3::y(), Vector3::z()].map(|e| skew(&e));
@@ -436,12 +448,11 @@ impl Integrals {
             let phi = DMatrix::from_fn(3, k, |a, c| modal.modes[c].translation[i][a]);
             let psi = DMatrix::from_fn(3, k, |a, c| modal.modes[c].rotation[i][a]);
             let rs = DMatrix::from_column_slice(3, 3, skew(&r).as_slice());
-            let jd = DMatrix::from_column_slice(3, 3, jn.as_slice());
             ig.mass += m;
             ig.s0 += r * m;
             ig.j0 += (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * m + jn;
             ig.phi_bar += &phi * m;
-            ig.phi_tilde += &rs * &phi * m + &jd * &psi;
+            ig.phi_tilde += &rs * &phi * m;
             for (ph, es) in ig.phi_hat.iter_mut().zip(&e_skew) {
                 let res = DMatrix::from_column_slice(3, 3, (skew(&r) * es).as_slice());
                 *ph += &res * &phi * m;
@@ -454,10 +465,9 @@ impl Integrals {
                     ig.first_moments[a][b] += &row_b * (m * r[a]);
                 }
             }
-            ig.m_q += psi.transpose() * &jd * &psi;
             ig.nodes.push((r, phi, psi));
         }
-        ig.m_q += &ig.n[0][0] + &ig.n[1][1] + &ig.n[2][2];
+        ig.m_q = &ig.n[0][0] + &ig.n[1][1] + &ig.n[2][2];
         for kk in 0..3 {
             for a in 0..3 {
                 for b in 0..3 {
@@ -469,7 +479,7 @@ impl Integrals {
             }
         }
         for (c, mode) in modal.modes.iter().enumerate() {
-            let mu = modal.modal_mass(c, c);
+            let mu = ig.m_q[(c, c)];
             ig.k_q[(c, c)] = mode.frequency * mode.frequency * mu;
             ig.c_q[(c, c)] = 2.0 * mode.damping * mode.frequency * mu;
         }

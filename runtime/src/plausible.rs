@@ -157,6 +157,21 @@ pub fn warnings(model: &Model) -> Vec<Warning> {
                     }
                 }
             }
+            let spins = !(model.is_planar() || (b.parent.is_none() && model.root_held()));
+            if bm
+                .table
+                .as_ref()
+                .is_some_and(|t| t.rho_iy.iter().all(|&v| v == 0.0))
+                && spins
+            {
+                warn(
+                    at("section_table"),
+                    "without `rho_Iy` and `rho_Iz` the beam has no inertia about its own axis, \
+                     and in a 3-D scene its free spin about it makes the mass matrix singular: \
+                     give the sections' rotary inertia per length (kg m)"
+                        .to_string(),
+                );
+            }
             if let Some(&z) = bm.damping_ratio.iter().find(|&&z| z > DAMPING) {
                 let slip = if z <= 100.0 {
                     format!(": a percentage? write {}", short(z / 100.0))

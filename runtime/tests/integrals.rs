@@ -761,6 +761,8 @@ fn tabulated(b: &Beam, rows: usize) -> Beam {
         rho_a: vec![rho_a; rows],
         ei_y: vec![ei_y; rows],
         ei_z: vec![ei_z; rows],
+        rho_iy: vec![b.density * b.iy; rows],
+        rho_iz: vec![b.density * b.iz; rows],
         xi,
     });
     (t.diameter, t.area, t.density, t.youngs_modulus) = (None, 1.0, rho_a, 1.0);
@@ -770,7 +772,7 @@ fn tabulated(b: &Beam, rows: usize) -> Beam {
 
 #[test]
 fn a_constant_section_table_is_the_uniform_beam() {
-    // Every integral but the sections' rotary inertia (which a table does not give).
+    // Every integral, the sections' rotary inertia included.
     let funcs = vec![combo(CF, 1), combo(CP, 1), combo(CF, 2), combo(CP, 2)];
     let uniform = beam(
         [-0.3, 0.7],
@@ -795,15 +797,7 @@ fn a_constant_section_table_is_the_uniform_beam() {
     }
     assert!(rel(b.mass, a.mass) < 1e-14);
     assert!((b.s0 - a.s0).norm() < 1e-13 * a.mass);
-    // J0 differs by the rotary inertia rho l diag(Iy + Iz, Iy, Iz) only.
-    let rotary = uniform.density
-        * uniform.length
-        * Matrix3::from_diagonal(&Vector3::new(
-            uniform.iy + uniform.iz,
-            uniform.iy,
-            uniform.iz,
-        ));
-    assert!((a.j0 - b.j0 - rotary).norm() < 1e-12 * a.j0.norm());
+    assert!((a.j0 - b.j0).norm() < 1e-12 * a.j0.norm());
 }
 
 /// The natural frequencies (rad/s) of a cantilever with `rho A` and `E I` linear in `x` from

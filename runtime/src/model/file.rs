@@ -137,6 +137,10 @@ pub struct RawSectionTable {
     pub ei_y: Option<S<Vec<f64>>>,
     #[serde(rename = "EIz")]
     pub ei_z: Option<S<Vec<f64>>>,
+    #[serde(rename = "rho_Iy")]
+    pub rho_iy: Option<S<Vec<f64>>>,
+    #[serde(rename = "rho_Iz")]
+    pub rho_iz: Option<S<Vec<f64>>>,
 }
 
 /// `damping_ratio`: one ratio for every mode, or one per mode.

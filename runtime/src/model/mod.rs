@@ -228,7 +228,8 @@ pub struct Beam {
     /// Shape functions (eq. 88), the same set for every bending direction.
     pub shapes: ShapeSet,
     /// Modal damping ratios `zeta_k` of the beam's clamped modes (the Ritz vectors of
-    /// `K_s v = omega^2 M_s v`, ascending in frequency), one per elastic coordinate; empty when
+    /// `K_s v = omega^2 M_s v`), one per elastic coordinate: for each bending direction in the
+    /// order of `bending`, its modes ascending in frequency; empty when
     /// the beam is undamped; the integrals form the damping matrix `c_q` from them.
     pub damping_ratio: Vec<f64>,
     /// A section that varies along the length (`section_table`); `None` for a uniform beam.
@@ -239,14 +240,17 @@ pub struct Beam {
 }
 
 /// The section of a non-uniform beam against `xi`, linearly interpolated between the rows:
-/// `rho A` (kg/m) and the bending stiffnesses `E I_y` (bending in z) and `E I_z` (bending in
-/// y) (N m^2). The rows span the beam's `xi` range, strictly increasing.
+/// `rho A` (kg/m), the bending stiffnesses `E I_y` (bending in z) and `E I_z` (bending in y)
+/// (N m^2), and the sections' rotary inertia per length `rho I_y`, `rho I_z` (kg m; zero when
+/// the file gives none). The rows span the beam's `xi` range, strictly increasing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SectionTable {
     pub xi: Vec<f64>,
     pub rho_a: Vec<f64>,
     pub ei_y: Vec<f64>,
     pub ei_z: Vec<f64>,
+    pub rho_iy: Vec<f64>,
+    pub rho_iz: Vec<f64>,
 }
 
 impl SectionTable {

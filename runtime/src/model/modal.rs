@@ -149,6 +149,15 @@ impl Modal {
                     "give finite positions (m) and inertias (kg m^2)",
                 ));
             }
+            let size = inertia.norm();
+            let asymmetric = (inertia - inertia.transpose()).norm() > 1e-12 * size;
+            if asymmetric || inertia.symmetric_eigenvalues().min() < -1e-12 * size {
+                return Err(refuse(
+                    file,
+                    format!("{at}: the inertia is not symmetric positive semi-definite"),
+                    "give the node's rotary inertia tensor about the node (kg m^2), or leave it out",
+                ));
+            }
             nodes.push(Node {
                 name: rn.name.clone(),
                 position,

@@ -320,7 +320,13 @@ impl Cx<'_> {
             let field = format!("{key}.{name}");
             let v = self.required(who, &field, v, t.span())?;
             let values = self.list(who, &field, v, n)?;
-            match values.iter().find(|&&x| x <= 0.0) {
+            // A rotary inertia may vanish (a line mass); a mass or a stiffness may not.
+            let floor = if name.starts_with("rho_I") {
+                -f64::MIN_POSITIVE
+            } else {
+                0.0
+            };
+            match values.iter().find(|&&x| x <= floor) {
                 Some(x) => Err(self.at(
                     ErrorKind::Value,
                     v.span(),
@@ -341,11 +347,25 @@ impl Cx<'_> {
                 return Err(self.at(ErrorKind::Value, t.span(), format!("{who}: `{key}` needs the bending stiffness as `EI` (both directions) or as both `EIy` and `EIz`"), hint(key)));
             }
         };
+        let (rho_iy, rho_iz) = match (&r.rho_iy, &r.rho_iz) {
+            (None, None) => (vec![0.0; n], vec![0.0; n]),
+            (Some(_), Some(_)) => (column("rho_Iy", &r.rho_iy)?, column("rho_Iz", &r.rho_iz)?),
+            _ => {
+                return Err(self.at(
+                    ErrorKind::Value,
+                    t.span(),
+                    format!("{who}: `{key}` gives one of `rho_Iy` and `rho_Iz` without the other"),
+                    "give both rotary inertias per length (kg m), or neither",
+                ));
+            }
+        };
         Ok(SectionTable {
             xi: xs,
             rho_a,
             ei_y,
             ei_z,
+            rho_iy,
+            rho_iz,
         })
     }
 
@@ -360,7 +380,7 @@ impl Cx<'_> {
             RawRatio::One(z) => vec![*z; n_q],
             RawRatio::Each(zs) if zs.len() == n_q => zs.clone(),
             RawRatio::Each(zs) => {
-                return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `{key}` lists {} ratios, but the beam has {n_q} modes (bending directions times shape functions)", zs.len()), format!("give one ratio for every mode, e.g. `damping_ratio = 0.01`, or {n_q} of them, one per mode in ascending frequency")));
+                return Err(self.at(ErrorKind::Value, v.span(), format!("{who}: `{key}` lists {} ratios, but the beam has {n_q} modes (bending directions times shape functions)", zs.len()), format!("give one ratio for every mode, e.g. `damping_ratio = 0.01`, or {n_q} of them, for each bending direction, its modes in ascending frequency")));
             }
         };
         if let Some(z) = ratios.iter().find(|z| !(z.is_finite() && **z >= 0.0)) {
