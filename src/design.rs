@@ -554,11 +554,8 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             ("bang-bang", after(&vb, d.t_final), &vb),
             ("smoothed ", after(&vs, d.t_final), &vs),
         ];
-        let damped = model.bodies.iter().any(|b| match &b.kind {
-            flexmb_runtime::model::BodyKind::Beam(bm) => !bm.damping_ratio.is_empty(),
-            flexmb_runtime::model::BodyKind::Modal(m) => m.modes.iter().any(|x| x.damping > 0.0),
-            flexmb_runtime::model::BodyKind::Rigid(_) => false,
-        });
+        let damped =
+            (model.bodies.iter()).any(|b| flexmb_runtime::integrals::Integrals::of_body(b).damped);
         let gravity = model.simulation.gravity != nalgebra::Vector3::zeros();
         let _ = writeln!(
             w,

@@ -530,8 +530,8 @@ fn modal_damping(m_q: &DMatrix<f64>, k_q: &DMatrix<f64>, zeta: &[f64]) -> DMatri
         let mu = &l * u;
         c += &mu * mu.transpose() * (2.0 * z * w2.max(0.0).sqrt());
     }
-    // The couplings that vanish (between bending directions, whose modes a degenerate pair may
-    // mix) come out as round-off: snapped to 0 as the other integrals are, so that they stay
+    // Couplings that vanish exactly (between functions the integrals decouple) come out of the
+    // eigenvectors as round-off: snapped to 0 as the other integrals are, so that they stay
     // structural zeros of the generated code.
     let size = c.amax();
     c.apply(|v| {

@@ -6,7 +6,6 @@
 
 mod common;
 
-use common::WithWork;
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
 use flexmb_runtime::model::{BodyKind, FirstOrderForm, Model};
@@ -265,21 +264,7 @@ fn under_gravity_energy_changes_at_the_inputs_power_less_the_damping() {
     let b2 = m.body_index("beam2").unwrap();
     m.bodies[b2].initial.q = vec![0.2, -0.05, 0.01];
     let nl = Nonlinear::new(&m);
-    let mut y0 = nl.initial_state(&m).as_slice().to_vec();
-    y0.push(0.0);
-    let grid = output_grid(20.0, 0.05);
-    let mut ys = Vec::new();
-    integrate(
-        &mut WithWork(nl.clone()),
-        &y0,
-        &grid,
-        &Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.0),
-        &mut |_, y| {
-            ys.push(y.to_vec());
-            Ok(())
-        },
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let ys = common::states_with_work(&nl, nl.initial_state(&m).as_slice(), 20.0);
     let n = nl.dim();
     let e = |x: &[f64]| {
         let (t, u) = nl.energy(x);

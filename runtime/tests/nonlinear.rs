@@ -5,8 +5,6 @@
 
 mod common;
 
-use common::WithWork;
-
 use flexmb_runtime::dynamics::Dynamics;
 use flexmb_runtime::integrals::Integrals;
 use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings, Stats};
@@ -309,23 +307,7 @@ fn energy_balance(torque: bool, control: bool, damped: bool) {
         m.bodies[b2].initial.q = vec![0.3, -0.05, 0.01];
     }
     let nl = Nonlinear::new(&m);
-    let x0 = nl.initial_state(&m);
-    let mut sys = WithWork(nl.clone());
-    let mut y0 = x0.as_slice().to_vec();
-    y0.push(0.0);
-    let grid = output_grid(10.0, 0.05);
-    let mut ys = Vec::new();
-    integrate(
-        &mut sys,
-        &y0,
-        &grid,
-        &Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.0),
-        &mut |_, y| {
-            ys.push(y.to_vec());
-            Ok(())
-        },
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let ys = common::states_with_work(&nl, nl.initial_state(&m).as_slice(), 10.0);
     let n = nl.dim();
     let e = |x: &[f64]| {
         let (t, u) = nl.energy(x);

@@ -115,6 +115,31 @@ pub fn chain_model(n: usize) -> String {
     s
 }
 
+/// The states of `nl` from `x0` over `[0, t_end]` every 0.05 s (DOP853, rtol 1e-10), each with
+/// one more entry: the work of the inputs less the damping's loss since 0 ([`WithWork`]).
+pub fn states_with_work(
+    nl: &flexmb_runtime::nonlinear::Nonlinear,
+    x0: &[f64],
+    t_end: f64,
+) -> Vec<Vec<f64>> {
+    use flexmb_runtime::integrate::{integrate, output_grid, IntegratorKind, Settings};
+    let mut y0 = x0.to_vec();
+    y0.push(0.0);
+    let mut ys = Vec::new();
+    integrate(
+        &mut WithWork(nl.clone()),
+        &y0,
+        &output_grid(t_end, 0.05),
+        &Settings::new(IntegratorKind::Dop853, 1e-10, 1e-12, 0.0),
+        &mut |_, y| {
+            ys.push(y.to_vec());
+            Ok(())
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    ys
+}
+
 /// The nonlinear system with one more state: the work of the inputs less the energy the
 /// structural damping takes, `w_dot = P(t, x) - p^T C p`.
 pub struct WithWork(pub flexmb_runtime::nonlinear::Nonlinear);

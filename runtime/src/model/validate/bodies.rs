@@ -15,17 +15,9 @@ impl Cx<'_> {
     pub(super) fn body_kind(&self, b: &S<RawBody>, who: &str) -> Result<BodyKind> {
         let r = b.get_ref();
         let kind = *self.required(who, "kind", &r.kind, b.span())?.get_ref();
-        let beam_keys = [
-            ("length", r.length.as_ref().map(|v| v.span())),
-            ("diameter", r.diameter.as_ref().map(|v| v.span())),
-            ("area", r.area.as_ref().map(|v| v.span())),
-            ("iy", r.iy.as_ref().map(|v| v.span())),
-            ("iz", r.iz.as_ref().map(|v| v.span())),
-            ("density", r.density.as_ref().map(|v| v.span())),
-            (
-                "youngs_modulus",
-                r.youngs_modulus.as_ref().map(|v| v.span()),
-            ),
+        let mut beam_keys = vec![("length", r.length.as_ref().map(|v| v.span()))];
+        beam_keys.extend(uniform_section_keys(r));
+        beam_keys.extend([
             ("xi", r.xi.as_ref().map(|v| v.span())),
             ("bending", r.bending.as_ref().map(|v| v.span())),
             (
@@ -35,7 +27,7 @@ impl Cx<'_> {
             ("halves", r.halves.as_ref().map(|v| v.span())),
             ("damping_ratio", r.damping_ratio.as_ref().map(|v| v.span())),
             ("section_table", r.section_table.as_ref().map(|v| v.span())),
-        ];
+        ]);
         let rigid_keys = [
             ("mass", r.mass.as_ref().map(|v| v.span())),
             (
@@ -141,17 +133,7 @@ impl Cx<'_> {
 
         let (diameter, area, iy, iz, density, youngs_modulus, section) = match &r.section_table {
             Some(t) => {
-                let uniform_keys = [
-                    ("diameter", r.diameter.as_ref().map(|v| v.span())),
-                    ("area", r.area.as_ref().map(|v| v.span())),
-                    ("iy", r.iy.as_ref().map(|v| v.span())),
-                    ("iz", r.iz.as_ref().map(|v| v.span())),
-                    ("density", r.density.as_ref().map(|v| v.span())),
-                    (
-                        "youngs_modulus",
-                        r.youngs_modulus.as_ref().map(|v| v.span()),
-                    ),
-                ];
+                let uniform_keys = uniform_section_keys(r);
                 if let Some((key, Some(sp))) = uniform_keys.iter().find(|(_, s)| s.is_some()) {
                     return Err(self.at(ErrorKind::Value, sp.clone(), format!("{who}: `{key}` describes a uniform section, but this beam gives its section in `section_table`"), format!("remove `{key}` (the table's `rho_A` and `EI` hold the section), or remove `section_table`")));
                 }
@@ -667,6 +649,21 @@ impl Cx<'_> {
             }
         }
     }
+}
+
+/// The keys of a uniform beam's section and material, with the place of each one given.
+fn uniform_section_keys(r: &RawBody) -> [(&'static str, Option<Range<usize>>); 6] {
+    [
+        ("diameter", r.diameter.as_ref().map(|v| v.span())),
+        ("area", r.area.as_ref().map(|v| v.span())),
+        ("iy", r.iy.as_ref().map(|v| v.span())),
+        ("iz", r.iz.as_ref().map(|v| v.span())),
+        ("density", r.density.as_ref().map(|v| v.span())),
+        (
+            "youngs_modulus",
+            r.youngs_modulus.as_ref().map(|v| v.span()),
+        ),
+    ]
 }
 
 /// Whether the coefficient rows of `functions` over `columns` are linearly independent.
